@@ -1,0 +1,10 @@
+"""`apollo-blender` subcommands: urdd (to be filled in by its owner)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def register(subparsers: argparse._SubParsersAction[Any]) -> None:
+    """Add this module's subcommands to ``subparsers``."""

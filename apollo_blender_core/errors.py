@@ -1,0 +1,35 @@
+"""The error family. Every message says what was wrong, with the offending value, and how to fix it."""
+
+from __future__ import annotations
+
+
+class ApolloBlenderError(Exception):
+    """Base of every error apollo_blender raises for bad input. The CLI prints these as ``error: ...``."""
+
+
+class URDFError(ApolloBlenderError):
+    """A URDF (or xacro, or URDD) that cannot be turned into a robot model."""
+
+
+class KinematicsError(ApolloBlenderError):
+    """Bad arguments to forward/inverse kinematics (wrong shape, unknown link)."""
+
+
+class URDDError(ApolloBlenderError):
+    """A Universal Robot Description Directory that cannot be read or written."""
+
+
+class MeshError(ApolloBlenderError):
+    """A mesh file that cannot be read."""
+
+
+class SessionError(ApolloBlenderError):
+    """A session file or rosbag that cannot be read or written."""
+
+
+class ReplayError(ApolloBlenderError):
+    """Input that cannot be replayed into a scene."""
+
+
+class RenderError(ApolloBlenderError):
+    """A render that cannot run (missing engine, EGL, bad settings)."""

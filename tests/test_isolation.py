@@ -1,0 +1,52 @@
+"""The harness keeps DDS on loopback and the pure core free of bpy, mathutils and rclpy."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+from apollo_blender_ros.isolation import FASTDDS_PROFILE
+
+PURE_IMPORT_CHECK = r"""
+import importlib, pkgutil, sys
+import apollo_blender_core
+names = ["apollo_blender_core"]
+for info in pkgutil.walk_packages(apollo_blender_core.__path__, "apollo_blender_core."):
+    if info.name.startswith("apollo_blender_core.blender") or info.name.startswith("apollo_blender_core.prelude_bpy"):
+        continue
+    names.append(info.name)
+for name in names:
+    importlib.import_module(name)
+# resolve every lazy export too
+for name in apollo_blender_core.__all__:
+    getattr(apollo_blender_core, name)
+leaked = sorted(m for m in ("bpy", "mathutils", "rclpy") if m in sys.modules)
+print("checked", len(names), "modules; leaked:", leaked)
+sys.exit(1 if leaked else 0)
+"""
+
+
+def test_pure_core_never_imports_bpy_mathutils_or_rclpy() -> None:
+    result = subprocess.run([sys.executable, "-c", PURE_IMPORT_CHECK], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "leaked: []" in result.stdout
+
+
+def test_ros_environment_is_loopback_only() -> None:
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert os.environ["ROS_LOCALHOST_ONLY"] == "1"
+    assert 0 <= int(os.environ["ROS_DOMAIN_ID"]) <= 101
+    assert os.path.isdir(os.environ["ROS_HOME"])
+    assert os.environ["FASTDDS_DEFAULT_PROFILES_FILE"] == str(FASTDDS_PROFILE)
+
+
+def test_fastdds_profile_allows_only_loopback_udp() -> None:
+    ns = {"d": "http://www.eprosima.com"}
+    root = ET.parse(FASTDDS_PROFILE).getroot()
+    descriptors = root.findall(".//d:transport_descriptor", ns)
+    assert [d.findtext("d:type", namespaces=ns) for d in descriptors] == ["UDPv4"]
+    addresses = [a.text for a in root.findall(".//d:interfaceWhiteList/d:address", ns)]
+    assert addresses == ["127.0.0.1"]
+    assert root.findtext(".//d:participant/d:rtps/d:useBuiltinTransports", namespaces=ns) == "false"
