@@ -14,7 +14,8 @@ import importlib, pkgutil, sys
 import apollo_blender_core
 names = ["apollo_blender_core"]
 for info in pkgutil.walk_packages(apollo_blender_core.__path__, "apollo_blender_core."):
-    if info.name.startswith("apollo_blender_core.blender") or info.name.startswith("apollo_blender_core.prelude_bpy") or info.name.endswith("__main__"):
+    skip = ("apollo_blender_core.blender", "apollo_blender_core.prelude_bpy")
+    if info.name.startswith(skip) or info.name.endswith("__main__"):
         continue
     names.append(info.name)
 for name in names:
