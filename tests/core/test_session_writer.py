@@ -1,0 +1,163 @@
+"""SessionWriter: its output opens in the mcap library and rosbags' AnyReader; crash safety; bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from apollo_blender_core.errors import SessionError
+from apollo_blender_core.session import SessionWriter
+from apollo_blender_core.session.format import METADATA_NAME, SESSION_FORMAT, SESSION_VERSION
+
+STORE = get_typestore(Stores.ROS2_HUMBLE)
+JointState = STORE.types["sensor_msgs/msg/JointState"]
+Header = STORE.types["std_msgs/msg/Header"]
+Time = STORE.types["builtin_interfaces/msg/Time"]
+String = STORE.types["std_msgs/msg/String"]
+
+
+def joint_state_cdr(stamp_ns: int, names: list[str], positions: list[float]) -> bytes:
+    msg = JointState(
+        header=Header(stamp=Time(sec=stamp_ns // 10**9, nanosec=stamp_ns % 10**9), frame_id=""),
+        name=names,
+        position=np.asarray(positions, dtype=np.float64),
+        velocity=np.zeros(0),
+        effort=np.zeros(0),
+    )
+    return bytes(STORE.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
+
+
+def write_small_session(path: Path) -> None:
+    with SessionWriter(path) as writer:
+        js = writer.add_topic("/joint_states", "sensor_msgs/msg/JointState", qos={"depth": 1000})
+        rd = writer.add_topic(
+            "/robot_description",
+            "std_msgs/msg/String",
+            qos={"reliability": "reliable", "durability": "transient_local", "depth": 1},
+        )
+        writer.write(rd, bytes(STORE.serialize_cdr(String(data="<robot name='r'/>"), "std_msgs/msg/String")), 5)
+        for i in range(100):
+            writer.write(js, joint_state_cdr(1_000 + i * 1_000_000, ["a", "b"], [i * 0.1, -i * 0.1]), 1_000 + i)
+        assert writer.add_asset("package://pkg/meshes/link.stl", b"solid x\nendsolid x\n")
+        assert not writer.add_asset("package://pkg/meshes/link.stl", b"other bytes")
+        writer.update_info(robot_name="r", missing_meshes=["package://pkg/meshes/gone.dae"])
+
+
+def test_output_opens_in_mcap_library(tmp_path: Path) -> None:
+    path = tmp_path / "s.mcap"
+    write_small_session(path)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        header = reader.get_header()
+        assert header.profile == "ros2"
+        assert header.library.startswith("apollo_blender")
+        summary = reader.get_summary()
+        assert summary is not None
+        counts = {summary.channels[cid].topic: n for cid, n in summary.statistics.channel_message_counts.items()}
+        assert counts == {"/joint_states": 100, "/robot_description": 1}
+        assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+        assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
+        attachments = list(reader.iter_attachments())
+        assert [(a.name, a.data) for a in attachments] == [("package://pkg/meshes/link.stl", b"solid x\nendsolid x\n")]
+        metadata = [m for m in reader.iter_metadata() if m.name == METADATA_NAME]
+        last = metadata[-1].metadata
+        assert last["format"] == SESSION_FORMAT
+        assert int(last["version"]) == SESSION_VERSION
+        assert json.loads(last["topics"])["/joint_states"] == {"type": "sensor_msgs/msg/JointState", "count": 100}
+        assert json.loads(last["info"])["missing_meshes"] == ["package://pkg/meshes/gone.dae"]
+        assert last["robot_name"] == "r"
+
+
+def test_output_opens_in_rosbags_anyreader(tmp_path: Path) -> None:
+    path = tmp_path / "s.mcap"
+    write_small_session(path)
+    with AnyReader([path]) as reader:
+        assert {c.topic: c.msgcount for c in reader.connections} == {"/joint_states": 100, "/robot_description": 1}
+        desc = next(c for c in reader.connections if c.topic == "/robot_description")
+        assert desc.ext.offered_qos_profiles[0].durability.name == "TRANSIENT_LOCAL"
+        positions = []
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == "/joint_states":
+                positions.append(list(msg.position))
+            else:
+                assert msg.data == "<robot name='r'/>"
+        assert len(positions) == 100
+        np.testing.assert_allclose(positions[7], [0.7, -0.7])
+
+
+def test_topic_readded_with_same_type_reuses_channel_and_other_type_fails(tmp_path: Path) -> None:
+    with SessionWriter(tmp_path / "s.mcap") as writer:
+        a = writer.add_topic("/js", "sensor_msgs/msg/JointState")
+        assert writer.add_topic("/js", "sensor_msgs/msg/JointState") == a
+        with pytest.raises(SessionError, match="'/js' was added as 'sensor_msgs/msg/JointState'"):
+            writer.add_topic("/js", "std_msgs/msg/String")
+
+
+def test_bad_input_errors_name_the_problem(tmp_path: Path) -> None:
+    with pytest.raises(SessionError, match=r"cannot create session file .*no_such_dir"):
+        SessionWriter(tmp_path / "no_such_dir" / "s.mcap")
+    with SessionWriter(tmp_path / "s.mcap") as writer:
+        with pytest.raises(SessionError, match="no message definition known for 'my_pkg/msg/Nope'"):
+            writer.add_topic("/x", "my_pkg/msg/Nope")
+        with pytest.raises(SessionError, match="unknown channel id 99"):
+            writer.write(99, b"", 0)
+        with pytest.raises(SessionError, match="not a ROS 2 name"):
+            writer.add_topic("/y", "std_msgs/String")
+        with pytest.raises(SessionError, match="unknown QoS durability 'sticky'"):
+            writer.add_topic("/z", "std_msgs/msg/String", qos={"durability": "sticky"})
+        # a custom type with its own definition is fine
+        cid = writer.add_topic("/c", "my_pkg/msg/Custom", msgdef="float64 x\n")
+        writer.write(cid, b"\x00\x01\x00\x00" + bytes(8), 1)
+    with pytest.raises(SessionError, match="is closed"):
+        writer.write(cid, b"", 0)
+
+
+KILL_SCRIPT = textwrap.dedent(
+    """
+    import sys, time
+    from apollo_blender_core.session import SessionWriter
+    writer = SessionWriter(sys.argv[1], flush_period_s=0.2)
+    cid = writer.add_topic("/chatter", "std_msgs/msg/String")
+    payload = b"\\x00\\x01\\x00\\x00" + (6).to_bytes(4, "little") + b"hello\\x00"
+    for i in range(200):
+        writer.write(cid, payload, 1_000_000 + i)
+    print("written", flush=True)
+    time.sleep(60)
+    """
+)
+
+
+def test_sigkill_leaves_every_flushed_message_readable(tmp_path: Path) -> None:
+    """No write for a while after the last message: the background timer must have flushed them."""
+    path = tmp_path / "killed.mcap"
+    proc = subprocess.Popen([sys.executable, "-c", KILL_SCRIPT, str(path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        assert proc.stdout.readline().strip() == "written"
+        time.sleep(0.8)  # > flush_period_s: the timer thread flushes the open chunk
+    finally:
+        proc.kill()
+        proc.wait()
+    assert os.path.getsize(path) > 0
+    from mcap.stream_reader import StreamReader
+
+    messages = 0
+    with open(path, "rb") as f:
+        try:
+            for record in StreamReader(f).records:
+                messages += type(record).__name__ == "Message"
+        except Exception:  # the file ends without a footer; every complete chunk came before
+            pass
+    assert messages == 200
