@@ -218,7 +218,7 @@ def test_visibility_runs_keep_only_changes() -> None:
 
 
 def test_trail_reveal() -> None:
-    frames, factors = trail_reveal([1, 2, 4, 8, 9], 5)
+    _, factors = trail_reveal([1, 2, 4, 8, 9], 5)
     assert factors.tolist() == [0, 0.25, 0.5, 0.75, 1.0]
     with pytest.raises(ReplayError, match="strictly increasing"):
         trail_reveal([1, 1, 2], 3)
