@@ -1,0 +1,601 @@
+"""Marker timelines with RViz semantics, planned onto replay frames (pure: numpy only).
+
+A marker is identified by ``(topic, ns, id)``. ADD/MODIFY replaces the whole marker and restarts its lifetime,
+DELETE removes one, DELETEALL removes every marker of the topic (or only of ``ns`` when set). Lifetimes count from
+the message's log time. ``frame_locked`` markers follow their frame at every frame; the others are placed once with
+the transform at their stamp (stamp 0: the log time, RViz's "latest").
+
+Every marker version is expanded into one of a few primitive *kinds* expressed in the marker's own pose frame:
+
+================  ==================================================================================
+kind              geometry of one version
+================  ==================================================================================
+``cubes``         ``points`` are cube centres; per-frame ``scale`` = edge lengths (CUBE, CUBE_LIST, POINTS)
+``spheres``       ``points`` are centres; ``scale`` = diameters (SPHERE, SPHERE_LIST)
+``cylinders``     ``points`` are centres; ``scale`` = x/y diameters, z height (CYLINDER)
+``lines``         ``points`` + ``edges`` (m, 2); ``scale[0]`` = line width (LINE_STRIP, LINE_LIST)
+``triangles``     ``points`` (scaled) + ``faces`` (k, 3) (TRIANGLE_LIST, ARROW as a generated mesh)
+``text``          ``text``; ``scale[2]`` = text height (TEXT_VIEW_FACING)
+``mesh``          ``mesh_resource``; ``scale`` per axis (MESH_RESOURCE)
+================  ==================================================================================
+
+Identical geometry is stored once per track: a marker republished unchanged at 30 Hz costs one geometry, and a
+version that is never alive at any frame costs nothing. The Blender layer turns each track into a handful of
+objects whose transform, scale, colour and "which geometry" are keyed only where they change.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from apollo_blender_core.errors import ReplayError
+
+# visualization_msgs/Marker type and action values
+ARROW, CUBE, SPHERE, CYLINDER, LINE_STRIP, LINE_LIST, CUBE_LIST, SPHERE_LIST, POINTS = range(9)
+TEXT_VIEW_FACING, MESH_RESOURCE, TRIANGLE_LIST = 9, 10, 11
+ADD, MODIFY_DEPRECATED, DELETE, DELETEALL = 0, 1, 2, 3
+
+TYPE_NAMES = {
+    ARROW: "ARROW", CUBE: "CUBE", SPHERE: "SPHERE", CYLINDER: "CYLINDER", LINE_STRIP: "LINE_STRIP",
+    LINE_LIST: "LINE_LIST", CUBE_LIST: "CUBE_LIST", SPHERE_LIST: "SPHERE_LIST", POINTS: "POINTS",
+    TEXT_VIEW_FACING: "TEXT_VIEW_FACING", MESH_RESOURCE: "MESH_RESOURCE", TRIANGLE_LIST: "TRIANGLE_LIST",
+}
+
+Kind = Literal["cubes", "spheres", "cylinders", "lines", "triangles", "text", "mesh"]
+KIND_OF_TYPE: dict[int, Kind] = {
+    ARROW: "triangles", CUBE: "cubes", SPHERE: "spheres", CYLINDER: "cylinders", LINE_STRIP: "lines",
+    LINE_LIST: "lines", CUBE_LIST: "cubes", SPHERE_LIST: "spheres", POINTS: "cubes", TEXT_VIEW_FACING: "text",
+    MESH_RESOURCE: "mesh", TRIANGLE_LIST: "triangles",
+}
+
+DEFAULT_MAX_POINTS = 200_000
+FloatArray = NDArray[np.float64]
+
+
+class MarkerLike(Protocol):
+    """What the planner reads from a marker (``apollo_blender_core.session.Marker`` has all of it)."""
+
+    frame_id: str
+    stamp_ns: int
+    ns: str
+    id: int
+    type: int
+    action: int
+    position: Any
+    orientation: Any
+    scale: Any
+    color: Any
+    lifetime_ns: int
+    frame_locked: bool
+    points: Any
+    colors: Any
+    text: str
+    mesh_resource: str
+
+
+class MarkerEventLike(Protocol):
+    """A marker with the log time and topic it arrived on (``apollo_blender_core.session.MarkerEvent``)."""
+
+    log_time_ns: int
+    topic: str
+    marker: Any
+
+
+# lookup_many(target_frame, source_frame, stamps_ns (T,)) -> (T, 4, 4) T_target_source, NaN or None where unknown
+TransformLookup = Callable[[str, str, NDArray[np.int64]], "FloatArray | None"]
+
+
+def srgb_to_linear(srgb: Any) -> NDArray[np.float32]:
+    """sRGB-encoded colours (..., 3 or 4) in [0, 1] to linear RGB; alpha (if any) is kept as is."""
+    rgba = np.clip(np.asarray(srgb, dtype=np.float64), 0.0, 1.0)
+    out = rgba.copy()
+    rgb = rgba[..., :3]
+    out[..., :3] = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    return out.astype(np.float32)
+
+
+def pose_matrix(position: Any, orientation_xyzw: Any) -> FloatArray:
+    """(4, 4) transform from a position (3,) and a quaternion (x, y, z, w); a zero quaternion means identity."""
+    x, y, z, w = (float(v) for v in np.asarray(orientation_xyzw, dtype=np.float64).reshape(4))
+    norm = np.sqrt(x * x + y * y + z * z + w * w)
+    T = np.eye(4)
+    if norm > 1e-12 and np.isfinite(norm):
+        x, y, z, w = x / norm, y / norm, z / norm, w / norm
+        T[:3, :3] = [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    T[:3, 3] = np.asarray(position, dtype=np.float64).reshape(3)
+    return T
+
+
+@dataclass(frozen=True)
+class MarkerGeometry:
+    """One distinct geometry of a track, in the marker's pose frame (metres).
+
+    ``points`` (n, 3); ``edges`` (m, 2) int32 for lines; ``faces`` (k, 3) int32 for triangles; ``colors`` (n, 4)
+    float32 linear RGBA per point, or None when the whole version has the track's per-frame colour.
+    """
+
+    points: FloatArray
+    edges: NDArray[np.int32] | None = None
+    faces: NDArray[np.int32] | None = None
+    colors: NDArray[np.float32] | None = None
+    text: str = ""
+    mesh_resource: str = ""
+    mesh_use_embedded_materials: bool = False
+
+
+@dataclass
+class MarkerTrack:
+    """One marker identity's primitives of one kind, sampled on the replay frames (F = number of frames).
+
+    ``geometry_index`` (F,) int32 indexes ``geometries`` (-1: not alive at that frame); ``T_fixed_marker``
+    (F, 4, 4) the marker pose in the fixed frame (identity where not alive); ``scale`` (F, 3) the marker scale;
+    ``color`` (F, 4) float32 linear RGBA (white where per-point colours hold the colour).
+    """
+
+    topic: str
+    ns: str
+    marker_id: int
+    kind: Kind
+    collection_name: str
+    geometries: list[MarkerGeometry]
+    geometry_index: NDArray[np.int32]
+    T_fixed_marker: FloatArray
+    scale: FloatArray
+    color: NDArray[np.float32]
+
+    @property
+    def alive(self) -> NDArray[np.bool_]:
+        """(F,) True where the marker is alive."""
+        return self.geometry_index >= 0
+
+    def visible_spans(self) -> NDArray[np.int64]:
+        """(k, 2) ``[first, last]`` frame indices (inclusive, 0-based) of every run of frames where it is alive."""
+        return runs_of_true(self.alive)
+
+
+@dataclass
+class MarkerTimeline:
+    """Every marker track of a replay, plus what went wrong (each problem reported once)."""
+
+    frame_stamps_ns: NDArray[np.int64]
+    fixed_frame: str
+    tracks: list[MarkerTrack] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)
+    num_events: int = 0
+
+    def identities(self) -> dict[str, list[MarkerTrack]]:
+        """Tracks grouped by collection name (one collection per marker identity)."""
+        grouped: dict[str, list[MarkerTrack]] = {}
+        for track in self.tracks:
+            grouped.setdefault(track.collection_name, []).append(track)
+        return grouped
+
+    def track(self, ns: str, marker_id: int, *, topic: str | None = None, kind: Kind | None = None) -> MarkerTrack:
+        """The track of one identity; raises ReplayError naming the ones that exist when there is none."""
+        for t in self.tracks:
+            same = t.ns == ns and t.marker_id == marker_id and (topic is None or t.topic == topic)
+            if same and (kind is None or t.kind == kind):
+                return t
+        known = ", ".join(sorted({f"{t.topic}:{t.ns}/{t.marker_id}" for t in self.tracks})) or "none"
+        raise ReplayError(f"no marker track {ns!r}/{marker_id} (topic {topic}); known: {known}")
+
+
+def runs_of_true(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """(k, 2) inclusive ``[first, last]`` index pairs of the runs of True in a 1-D boolean array."""
+    m = np.asarray(mask, dtype=bool).astype(np.int8)
+    edges = np.diff(np.concatenate([[0], m, [0]]))
+    starts = np.flatnonzero(edges == 1)
+    ends = np.flatnonzero(edges == -1) - 1
+    spans: NDArray[np.int64] = np.stack([starts, ends], axis=1).astype(np.int64)
+    return spans
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# building the timeline
+
+
+@dataclass
+class _Version:
+    """One alive interval of one marker message: [start_ns, end_ns) on the log-time timeline."""
+
+    topic: str
+    marker: Any
+    start_ns: int
+    end_ns: int
+
+
+@dataclass
+class _TrackBuilder:
+    topic: str
+    ns: str
+    marker_id: int
+    kind: Kind
+    geometries: list[MarkerGeometry] = field(default_factory=list)
+    geometry_keys: dict[bytes, int] = field(default_factory=dict)
+    versions: list[tuple[_Version, int]] = field(default_factory=list)
+
+
+class _Reporter:
+    """Collects problems, each distinct message once."""
+
+    def __init__(self) -> None:
+        self.messages: list[str] = []
+        self._seen: set[str] = set()
+
+    def once(self, key: str, message: str) -> None:
+        if key not in self._seen:
+            self._seen.add(key)
+            self.messages.append(message)
+
+
+def build_marker_timeline(
+    events: Iterable[MarkerEventLike],
+    frame_stamps_ns: Any,
+    *,
+    fixed_frame: str,
+    lookup_many: TransformLookup | None = None,
+    max_points: int = DEFAULT_MAX_POINTS,
+) -> MarkerTimeline:
+    """Plan every marker onto the replay frames.
+
+    Args:
+        events: marker events in any order (sorted here by log time, stable).
+        frame_stamps_ns: (F,) int64 source log time of every replay frame, non-decreasing.
+        fixed_frame: the frame the scene is expressed in; markers in that frame (or with an empty frame_id) need
+            no TF.
+        lookup_many: TF lookups ``(target, source, stamps_ns) -> (T, 4, 4)``; None when the session has no TF.
+        max_points: a marker with more points is thinned to this many (every k-th point) with a warning.
+
+    Returns:
+        The timeline; ``problems`` lists unknown frames, unknown types and actions, thinned markers (once each).
+    """
+    stamps = np.asarray(frame_stamps_ns, dtype=np.int64).reshape(-1)
+    if stamps.size > 1 and np.any(np.diff(stamps) < 0):
+        raise ReplayError("frame stamps must be non-decreasing; build them with apollo_blender_core.replay")
+    report = _Reporter()
+    ordered = sorted(events, key=lambda e: int(e.log_time_ns))
+    versions = _alive_versions(ordered, report)
+
+    builders: dict[tuple[str, str, int, Kind], _TrackBuilder] = {}
+    tf = _TFCache(fixed_frame, lookup_many, report)
+    placed: list[tuple[_TrackBuilder, _Version, int, int, int]] = []
+    for version in versions:
+        first = int(np.searchsorted(stamps, version.start_ns, side="left"))
+        stop = int(np.searchsorted(stamps, version.end_ns, side="left"))
+        if stop <= first:
+            continue  # alive between two frames only: never shown
+        m = version.marker
+        kind = KIND_OF_TYPE[int(m.type)]
+        key = (version.topic, str(m.ns), int(m.id), kind)
+        builder = builders.get(key)
+        if builder is None:
+            builder = builders[key] = _TrackBuilder(version.topic, str(m.ns), int(m.id), kind)
+        geometry = _expand(m, report, version.topic, max_points)
+        if geometry is None:
+            continue
+        g_key = _geometry_key(geometry)
+        index = builder.geometry_keys.get(g_key)
+        if index is None:
+            index = builder.geometry_keys[g_key] = len(builder.geometries)
+            builder.geometries.append(geometry)
+        placed.append((builder, version, first, stop, index))
+
+    n = stamps.size
+    arrays: dict[int, tuple[NDArray[np.int32], FloatArray, FloatArray, NDArray[np.float32]]] = {}
+    for builder, version, first, stop, geometry_index in placed:
+        slot = arrays.get(id(builder))
+        if slot is None:
+            T0 = np.zeros((n, 4, 4))
+            T0[:] = np.eye(4)
+            slot = arrays[id(builder)] = (
+                np.full(n, -1, np.int32), T0, np.zeros((n, 3)), np.zeros((n, 4), np.float32))
+        index_f, T_f, scale_f, color_f = slot
+        m = version.marker
+        T_fixed_marker = tf.pose(version.topic, m, stamps[first:stop], version.start_ns)
+        if T_fixed_marker is None:
+            continue
+        ok = np.isfinite(T_fixed_marker).all(axis=(1, 2))
+        rows = np.arange(first, stop)[ok]
+        index_f[rows] = geometry_index
+        T_f[rows] = T_fixed_marker[ok]
+        scale_f[rows] = np.asarray(m.scale, dtype=np.float64).reshape(3)
+        geometry = builder.geometries[geometry_index]
+        color_f[rows] = 1.0 if geometry.colors is not None else srgb_to_linear(np.asarray(m.color).reshape(4))
+
+    timeline = MarkerTimeline(frame_stamps_ns=stamps, fixed_frame=fixed_frame, num_events=len(ordered))
+    names = _collection_names(builders.values())
+    for builder in builders.values():
+        slot = arrays.get(id(builder))
+        if slot is None or not np.any(slot[0] >= 0):
+            continue
+        index_f, T_f, scale_f, color_f = slot
+        geometries, index_f = _drop_unshown(builder.geometries, index_f)
+        timeline.tracks.append(MarkerTrack(
+            topic=builder.topic, ns=builder.ns, marker_id=builder.marker_id, kind=builder.kind,
+            collection_name=names[(builder.topic, builder.ns, builder.marker_id)], geometries=geometries,
+            geometry_index=index_f, T_fixed_marker=T_f, scale=scale_f, color=color_f))
+    timeline.tracks.sort(key=lambda t: (t.collection_name, t.kind))
+    timeline.problems = report.messages
+    return timeline
+
+
+def _alive_versions(events: Sequence[MarkerEventLike], report: _Reporter) -> list[_Version]:
+    """Apply ADD/DELETE/DELETEALL in log-time order; every ADD yields one version, cut by what follows."""
+    alive: dict[tuple[str, str, int], _Version] = {}
+    versions: list[_Version] = []
+    for event in events:
+        m = event.marker
+        t = int(event.log_time_ns)
+        topic = str(event.topic)
+        action = int(m.action)
+        if action in (ADD, MODIFY_DEPRECATED):
+            if int(m.type) not in KIND_OF_TYPE:
+                report.once(f"type:{topic}:{int(m.type)}",
+                            f"marker {m.ns!r}/{m.id} on {topic}: unknown marker type {int(m.type)}, skipped "
+                            f"(known: {', '.join(f'{k}={v}' for k, v in TYPE_NAMES.items())})")
+                continue
+            key = (topic, str(m.ns), int(m.id))
+            previous = alive.get(key)
+            if previous is not None:
+                previous.end_ns = min(previous.end_ns, t)
+            lifetime = int(m.lifetime_ns)
+            end = t + lifetime if lifetime > 0 else np.iinfo(np.int64).max
+            version = _Version(topic, m, t, end)
+            alive[key] = version
+            versions.append(version)
+        elif action == DELETE:
+            previous = alive.pop((topic, str(m.ns), int(m.id)), None)
+            if previous is not None:
+                previous.end_ns = min(previous.end_ns, t)
+        elif action == DELETEALL:
+            ns = str(m.ns)
+            for key in [k for k in alive if k[0] == topic and (not ns or k[1] == ns)]:
+                v = alive.pop(key)
+                v.end_ns = min(v.end_ns, t)
+        else:
+            report.once(f"action:{topic}:{action}",
+                        f"marker {m.ns!r}/{m.id} on {topic}: unknown action {action}, ignored "
+                        "(ADD/MODIFY=0, DELETE=2, DELETEALL=3)")
+    return versions
+
+
+class _TFCache:
+    """Marker poses in the fixed frame; static lookups are cached per (frame, stamp)."""
+
+    def __init__(self, fixed_frame: str, lookup_many: TransformLookup | None, report: _Reporter) -> None:
+        self.fixed_frame = fixed_frame
+        self.lookup_many = lookup_many
+        self.report = report
+        self._cache: dict[tuple[str, int], FloatArray | None] = {}
+
+    def _lookup(self, frame_id: str, stamps: NDArray[np.int64]) -> FloatArray | None:
+        if not frame_id or frame_id.lstrip("/") == self.fixed_frame.lstrip("/"):
+            return np.broadcast_to(np.eye(4), (stamps.size, 4, 4))
+        if self.lookup_many is None:
+            return None
+        try:
+            result = self.lookup_many(self.fixed_frame, frame_id, stamps)
+        except Exception:  # an unknown frame: reported below, not crashed on
+            return None
+        if result is None:
+            return None
+        return np.asarray(result, dtype=np.float64).reshape(stamps.size, 4, 4)
+
+    def pose(self, topic: str, m: Any, stamps: NDArray[np.int64], log_time_ns: int) -> FloatArray | None:
+        """(T, 4, 4) T_fixed_marker at the given frame stamps (NaN rows where TF cannot say), or None."""
+        frame_id = str(m.frame_id)
+        T_frame_marker = pose_matrix(m.position, m.orientation)
+        if bool(m.frame_locked):
+            T = self._lookup(frame_id, stamps)
+        else:
+            stamp = int(m.stamp_ns) or int(log_time_ns)
+            key = (frame_id, stamp)
+            if key not in self._cache:
+                self._cache[key] = self._lookup(frame_id, np.array([stamp], dtype=np.int64))
+            one = self._cache[key]
+            T = None if one is None else np.broadcast_to(one[0], (stamps.size, 4, 4))
+        if T is None or not np.isfinite(T).all():
+            self.report.once(
+                f"frame:{topic}:{frame_id}",
+                f"markers on {topic} in frame {frame_id!r}: no transform to the fixed frame {self.fixed_frame!r} "
+                "(at some or all times); those markers are hidden there. Record /tf and /tf_static, or pass "
+                "--fixed-frame")
+        if T is None:
+            return None
+        return T @ T_frame_marker
+
+
+def _geometry_key(g: MarkerGeometry | None) -> bytes:
+    if g is None:
+        return b""
+    h = hashlib.blake2b(digest_size=16)
+    for a in (g.points, g.edges, g.faces, g.colors):
+        h.update(b"|" if a is None else np.ascontiguousarray(a).tobytes())
+    h.update(g.text.encode() + b"\0" + g.mesh_resource.encode() + bytes([g.mesh_use_embedded_materials]))
+    return h.digest()
+
+
+def _drop_unshown(geometries: list[MarkerGeometry], index_f: NDArray[np.int32]
+                  ) -> tuple[list[MarkerGeometry], NDArray[np.int32]]:
+    """Keep only geometries shown at some frame, re-indexed in order of first use."""
+    used = np.unique(index_f[index_f >= 0])
+    remap = np.full(len(geometries) + 1, -1, np.int32)
+    remap[used] = np.arange(used.size, dtype=np.int32)
+    return [geometries[i] for i in used], remap[index_f]
+
+
+def _collection_names(builders: Iterable[_TrackBuilder]) -> dict[tuple[str, str, int], str]:
+    """``markers/<ns>/<id>``, or ``markers/<ns>/<id>@<topic>`` when two topics share an (ns, id)."""
+    topics: dict[tuple[str, int], set[str]] = {}
+    for b in builders:
+        topics.setdefault((b.ns, b.marker_id), set()).add(b.topic)
+    names: dict[tuple[str, str, int], str] = {}
+    for (ns, marker_id), on in topics.items():
+        for topic in on:
+            name = f"markers/{ns}/{marker_id}"
+            names[(topic, ns, marker_id)] = name if len(on) == 1 else f"{name}@{topic}"
+    return names
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# expanding one marker into its primitive geometry
+
+
+def _points_and_colors(m: Any, report: _Reporter, topic: str, max_points: int
+                       ) -> tuple[FloatArray, NDArray[np.float32] | None]:
+    points = np.asarray(m.points if m.points is not None else np.zeros((0, 3)), dtype=np.float64).reshape(-1, 3)
+    colors_in = np.asarray(m.colors if m.colors is not None else np.zeros((0, 4)), dtype=np.float64).reshape(-1, 4)
+    finite = np.isfinite(points).all(axis=1)
+    if not finite.all():
+        report.once(f"nan:{topic}:{m.ns}:{m.id}",
+                    f"marker {m.ns!r}/{m.id} on {topic}: {int((~finite).sum())} non-finite points dropped")
+    colors: NDArray[np.float32] | None = None
+    if colors_in.shape[0] == points.shape[0] and points.shape[0] > 0:
+        base_alpha = float(np.asarray(m.color, dtype=np.float64).reshape(4)[3])
+        colors = srgb_to_linear(colors_in)
+        colors[:, 3] *= base_alpha  # RViz: alpha = color.a x colors[i].a
+        colors = colors[finite]
+    elif colors_in.shape[0] not in (0, points.shape[0]):
+        report.once(f"colors:{topic}:{m.ns}:{m.id}",
+                    f"marker {m.ns!r}/{m.id} on {topic}: {colors_in.shape[0]} colors for {points.shape[0]} points; "
+                    "using the marker colour")
+    points = points[finite]
+    return points, colors
+
+
+def _thin(m: Any, points: FloatArray, colors: NDArray[np.float32] | None, group: int, report: _Reporter,
+          topic: str, max_points: int) -> tuple[FloatArray, NDArray[np.float32] | None]:
+    """Keep at most ``max_points`` points (whole groups of ``group`` points: pairs, triangles)."""
+    if points.shape[0] <= max_points:
+        return points, colors
+    n_groups = points.shape[0] // group
+    stride = int(np.ceil(points.shape[0] / max_points))
+    keep = (np.arange(0, n_groups, stride)[:, None] * group + np.arange(group)[None, :]).reshape(-1)
+    report.once(f"big:{topic}:{m.ns}:{m.id}",
+                f"marker {m.ns!r}/{m.id} on {topic} ({TYPE_NAMES[int(m.type)]}) has {points.shape[0]} points, "
+                f"more than {max_points}: drawing every {stride}th {'point' if group == 1 else 'element'}")
+    return points[keep], None if colors is None else colors[keep]
+
+
+def _expand(m: Any, report: _Reporter, topic: str, max_points: int) -> MarkerGeometry | None:
+    """The geometry of one marker message, in its pose frame; None (reported) when nothing can be drawn."""
+    marker_type = int(m.type)
+    scale = np.asarray(m.scale, dtype=np.float64).reshape(3)
+    origin = np.zeros((1, 3))
+    if marker_type in (CUBE, SPHERE, CYLINDER):
+        return MarkerGeometry(points=origin)
+    if marker_type in (CUBE_LIST, SPHERE_LIST, POINTS):
+        points, colors = _points_and_colors(m, report, topic, max_points)
+        points, colors = _thin(m, points, colors, 1, report, topic, max_points)
+        return MarkerGeometry(points=points, colors=colors)
+    if marker_type == LINE_STRIP:
+        points, colors = _points_and_colors(m, report, topic, max_points)
+        points, colors = _thin(m, points, colors, 1, report, topic, max_points)
+        n = points.shape[0]
+        edges = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1).astype(np.int32) if n > 1 else \
+            np.zeros((0, 2), np.int32)
+        return MarkerGeometry(points=points, edges=edges, colors=colors)
+    if marker_type == LINE_LIST:
+        points, colors = _points_and_colors(m, report, topic, max_points)
+        if points.shape[0] % 2:
+            report.once(f"odd:{topic}:{m.ns}:{m.id}",
+                        f"LINE_LIST {m.ns!r}/{m.id} on {topic} has an odd number of points; the last is ignored")
+            points, colors = points[:-1], None if colors is None else colors[:-1]
+        points, colors = _thin(m, points, colors, 2, report, topic, max_points)
+        edges = np.arange(points.shape[0], dtype=np.int32).reshape(-1, 2)
+        return MarkerGeometry(points=points, edges=edges, colors=colors)
+    if marker_type == TRIANGLE_LIST:
+        points, colors = _points_and_colors(m, report, topic, max_points)
+        if points.shape[0] % 3:
+            report.once(f"tri:{topic}:{m.ns}:{m.id}",
+                        f"TRIANGLE_LIST {m.ns!r}/{m.id} on {topic} has {points.shape[0]} points, not a multiple of "
+                        "3; the incomplete triangle is ignored")
+            keep = points.shape[0] - points.shape[0] % 3
+            points, colors = points[:keep], None if colors is None else colors[:keep]
+        points, colors = _thin(m, points, colors, 3, report, topic, max_points)
+        faces = np.arange(points.shape[0], dtype=np.int32).reshape(-1, 3)
+        return MarkerGeometry(points=points * scale, faces=faces, colors=colors)
+    if marker_type == ARROW:
+        return _arrow(m, scale, report, topic)
+    if marker_type == TEXT_VIEW_FACING:
+        return MarkerGeometry(points=origin, text=str(m.text))
+    if marker_type == MESH_RESOURCE:
+        if not str(m.mesh_resource):
+            report.once(f"mesh:{topic}:{m.ns}:{m.id}",
+                        f"MESH_RESOURCE {m.ns!r}/{m.id} on {topic} has an empty mesh_resource; skipped")
+            return None
+        return MarkerGeometry(points=origin, mesh_resource=str(m.mesh_resource),
+                              mesh_use_embedded_materials=bool(getattr(m, "mesh_use_embedded_materials", False)))
+    return None
+
+
+ARROW_SEGMENTS = 16
+ARROW_HEAD_FRACTION = 0.23  # RViz: the head is 23 % of a pose arrow's length
+
+
+def arrow_mesh(start: Any, end: Any, shaft_diameter: float, head_diameter: float, head_length: float
+               ) -> tuple[FloatArray, NDArray[np.int32]]:
+    """A closed arrow mesh from ``start`` to ``end`` (3,): vertices (n, 3) metres, faces (k, 3)."""
+    p0 = np.asarray(start, dtype=np.float64).reshape(3)
+    p1 = np.asarray(end, dtype=np.float64).reshape(3)
+    axis = p1 - p0
+    length = float(np.linalg.norm(axis))
+    if length < 1e-12:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int32)
+    x = axis / length
+    helper = np.array([0.0, 0.0, 1.0]) if abs(x[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    y = np.cross(x, helper)
+    y /= np.linalg.norm(y)
+    z = np.cross(x, y)
+    head_length = min(max(head_length, 0.0), length)
+    shaft_length = length - head_length
+    angles = np.linspace(0.0, 2 * np.pi, ARROW_SEGMENTS, endpoint=False)
+    ring = np.cos(angles)[:, None] * y + np.sin(angles)[:, None] * z  # (s, 3) unit circle around the axis
+    r_shaft, r_head = shaft_diameter / 2.0, head_diameter / 2.0
+    s = ARROW_SEGMENTS
+    vertices = np.concatenate([
+        p0 + r_shaft * ring,                          # 0..s-1     shaft bottom ring
+        p0 + shaft_length * x + r_shaft * ring,       # s..2s-1    shaft top ring
+        p0 + shaft_length * x + r_head * ring,        # 2s..3s-1   head base ring
+        [p0, p0 + shaft_length * x, p1],              # 3s, 3s+1, 3s+2: bottom centre, head base centre, tip
+    ])
+    i = np.arange(s)
+    j = (i + 1) % s
+    bottom, head_centre, tip = 3 * s, 3 * s + 1, 3 * s + 2
+    faces = np.concatenate([
+        np.stack([np.full(s, bottom), j, i], axis=1),                 # bottom cap
+        np.stack([i, j, s + j], axis=1), np.stack([i, s + j, s + i], axis=1),  # shaft side
+        np.stack([np.full(s, head_centre), 2 * s + i, 2 * s + j], axis=1)[:, [0, 2, 1]],  # head base (facing back)
+        np.stack([2 * s + i, 2 * s + j, np.full(s, tip)], axis=1),    # cone
+    ]).astype(np.int32)
+    return vertices, faces
+
+
+def _arrow(m: Any, scale: FloatArray, report: _Reporter, topic: str) -> MarkerGeometry | None:
+    points = np.asarray(m.points if m.points is not None else np.zeros((0, 3)), dtype=np.float64).reshape(-1, 3)
+    if points.shape[0] == 2:
+        # two points: scale.x shaft diameter, scale.y head diameter, scale.z head length (0: RViz's default share)
+        length = float(np.linalg.norm(points[1] - points[0]))
+        head_length = float(scale[2]) if scale[2] > 0 else ARROW_HEAD_FRACTION * length
+        vertices, faces = arrow_mesh(points[0], points[1], float(scale[0]), float(scale[1]), head_length)
+    elif points.shape[0] == 0:
+        # from the pose: scale.x length, scale.y/z width/height of the head; the shaft is half as thick
+        unit_v, faces = arrow_mesh((0, 0, 0), (1, 0, 0), 0.5, 1.0, ARROW_HEAD_FRACTION)
+        vertices = unit_v * scale
+    else:
+        report.once(f"arrow:{topic}:{m.ns}:{m.id}",
+                    f"ARROW {m.ns!r}/{m.id} on {topic} has {points.shape[0]} points (needs 0 or 2); skipped")
+        return None
+    if vertices.shape[0] == 0 or not np.isfinite(vertices).all():
+        return None
+    return MarkerGeometry(points=vertices, faces=faces)
