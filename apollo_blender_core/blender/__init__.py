@@ -1,0 +1,62 @@
+"""The Blender layer: the only part of apollo_blender that imports ``bpy``.
+
+It turns ready numpy arrays (joint channels per frame, primitive poses, visibility spans) into datablocks and
+F-curves. Public names are resolved lazily, so ``import apollo_blender_core.blender`` costs nothing until a name
+is used, and a module another engineer has not written yet only fails when its names are asked for.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+# public name -> module (relative to this package) that defines it
+_LAZY = {
+    # robots
+    "ChainBlender": "robot",
+    # keyframing
+    "keyframe_channel": "animation",
+    "keyframe_channels": "animation",
+    "keyframe_visibility": "animation",
+    "keyframe_visibility_spans": "animation",
+    "fcurve_keys": "animation",
+    # materials and colour
+    "shared_material": "materials",
+    "assign_shared_material": "materials",
+    "set_object_color": "materials",
+    "set_object_alpha": "materials",
+    "keyframe_object_colors": "materials",
+    # meshes
+    "mesh_from_data": "mesh",
+    "cached_mesh": "mesh",
+    # version compatibility
+    "fcurve_for": "compat",
+    "engine_id": "compat",
+    "set_engine": "compat",
+    "set_video_output": "compat",
+    "BLENDER_VERSION": "compat",
+    # primitives (blender/primitives.py)
+    "BlenderLineSet": "primitives",
+    "BlenderCubeSet": "primitives",
+    "BlenderSphereSet": "primitives",
+    "BlenderArrowSet": "primitives",
+    "BlenderCylinderSet": "primitives",
+    "BlenderTextSet": "primitives",
+    "BlenderTriadSet": "primitives",
+    "BlenderTrail": "primitives",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'apollo_blender_core.blender' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

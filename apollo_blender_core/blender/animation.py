@@ -1,0 +1,244 @@
+"""Bulk keyframing: numpy arrays in, F-curves out (``keyframe_points.add`` + ``foreach_set``, never per key).
+
+Writing a range replaces the keys already inside ``[min(frames), max(frames)]``; keys outside it are kept.
+Version differences (slotted actions and the rest) are handled by :mod:`.compat`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import bpy
+import numpy as np
+from numpy.typing import ArrayLike
+
+from apollo_blender_core.blender import compat
+from apollo_blender_core.errors import ReplayError
+
+_INTERPOLATION_ENUM = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items
+_HANDLE_ENUM = bpy.types.Keyframe.bl_rna.properties["handle_left_type"].enum_items
+INTERPOLATIONS: tuple[str, ...] = tuple(item.identifier for item in _INTERPOLATION_ENUM)
+
+
+def _interpolation_code(interpolation: str) -> int:
+    item = _INTERPOLATION_ENUM.get(interpolation.upper())
+    if item is None:
+        raise ReplayError(f"unknown keyframe interpolation {interpolation!r}; use one of {list(INTERPOLATIONS)}")
+    return int(item.value)
+
+
+def _as_frames_values(frames: ArrayLike, values: ArrayLike, what: str) -> tuple[np.ndarray, np.ndarray]:
+    frames_arr = np.asarray(frames, dtype=np.float64).reshape(-1)
+    values_arr = np.asarray(values, dtype=np.float64)
+    if values_arr.ndim == 0:
+        values_arr = np.full(frames_arr.shape, float(values_arr))
+    values_arr = values_arr.reshape(-1)
+    if frames_arr.shape != values_arr.shape:
+        raise ReplayError(
+            f"{what}: got {frames_arr.size} frames but {values_arr.size} values; pass one value per frame"
+        )
+    if frames_arr.size == 0:
+        raise ReplayError(f"{what}: no frames given; pass at least one frame")
+    if not np.all(np.isfinite(frames_arr)) or not np.all(np.isfinite(values_arr)):
+        raise ReplayError(f"{what}: frames and values must be finite (found NaN or inf)")
+    order = np.argsort(frames_arr, kind="stable")
+    frames_arr, values_arr = frames_arr[order], values_arr[order]
+    if frames_arr.size > 1 and np.any(np.diff(frames_arr) == 0):
+        duplicate = frames_arr[1:][np.diff(frames_arr) == 0][0]
+        raise ReplayError(f"{what}: frame {duplicate:g} is given twice; pass each frame once")
+    return frames_arr, values_arr
+
+
+def keyframe_channel(
+    id_block: Any,
+    data_path: str,
+    index: int,
+    frames: ArrayLike,
+    values: ArrayLike,
+    *,
+    interpolation: str = "LINEAR",
+    group: str | None = None,
+) -> Any:
+    """Key ``id_block.<data_path>[index]`` at every frame in one bulk write; returns the F-curve.
+
+    Args:
+        id_block: any animatable ID (object, material, ...).
+        data_path: RNA path, e.g. ``"rotation_euler"``, ``"color"``, ``"hide_render"``.
+        index: array index (0 for scalar properties).
+        frames: (n,) frame numbers (floats allowed: subframes); each at most once.
+        values: (n,) values, or one scalar for every frame.
+        interpolation: Blender interpolation mode for the new keys (``"LINEAR"``, ``"CONSTANT"``, ``"BEZIER"``...).
+        group: optional channel group name.
+
+    Existing keys in ``[min(frames), max(frames)]`` are replaced; others stay.
+    """
+    what = f"keyframing {getattr(id_block, 'name', id_block)!s}.{data_path}[{index}]"
+    frames_arr, values_arr = _as_frames_values(frames, values, what)
+    code = _interpolation_code(interpolation)
+    _check_path(id_block, data_path, index, what)
+    fcurve = compat.fcurve_for(id_block, data_path, index, group)
+    points = fcurve.keyframe_points
+    n_old = len(points)
+    if n_old:
+        old = _read_keys(fcurve)
+        keep = (old["co"][:, 0] < frames_arr[0]) | (old["co"][:, 0] > frames_arr[-1])
+        compat.clear_keyframe_points(fcurve)
+        if np.any(keep):
+            kept = {name: array[keep] for name, array in old.items()}
+            _write_merged(fcurve, kept, frames_arr, values_arr, code)
+            return fcurve
+    _write_new(fcurve, frames_arr, values_arr, code)
+    return fcurve
+
+
+def _check_path(id_block: Any, data_path: str, index: int, what: str) -> None:
+    try:
+        target = id_block.path_resolve(data_path)
+    except (ValueError, AttributeError):
+        raise ReplayError(f"{what}: {type(id_block).__name__} has no property {data_path!r}; check the path") from None
+    try:
+        length = len(target)
+    except TypeError:
+        length = 1
+    if isinstance(target, str) or not 0 <= index < length:
+        raise ReplayError(f"{what}: index {index} is outside 0..{length - 1} or the property is not animatable")
+
+
+def keyframe_channels(
+    id_block: Any,
+    data_path: str,
+    frames: ArrayLike,
+    values: ArrayLike,
+    *,
+    indices: Sequence[int] | None = None,
+    interpolation: str = "LINEAR",
+    group: str | None = None,
+) -> list[Any]:
+    """Key several array entries of one property at once: ``values`` is ``(n, k)`` for ``indices`` (default
+    ``0..k-1``), e.g. a ``(n, 3)`` location track or a ``(n, 4)`` colour track. Returns the F-curves."""
+    values_arr = np.asarray(values, dtype=np.float64)
+    if values_arr.ndim != 2:
+        raise ReplayError(f"keyframing {data_path}: values must be (n_frames, n_channels), got {values_arr.shape}")
+    chosen = list(range(values_arr.shape[1])) if indices is None else list(indices)
+    if len(chosen) != values_arr.shape[1]:
+        raise ReplayError(
+            f"keyframing {data_path}: {values_arr.shape[1]} value columns but {len(chosen)} indices {chosen}"
+        )
+    return [
+        keyframe_channel(id_block, data_path, idx, frames, values_arr[:, col], interpolation=interpolation,
+                         group=group)
+        for col, idx in enumerate(chosen)
+    ]
+
+
+def keyframe_visibility(obj: Any, frames: ArrayLike, visible: ArrayLike, *, render: bool = True,
+                        viewport: bool = True) -> None:
+    """Key an object's visibility (``hide_render`` / ``hide_viewport``) with CONSTANT interpolation.
+
+    Args:
+        obj: a Blender object.
+        frames: (n,) frames at which the visibility changes.
+        visible: (n,) booleans (or one bool for all frames): True shows the object from that frame on.
+    """
+    hidden = ~np.asarray(visible, dtype=bool)
+    if render:
+        keyframe_channel(obj, "hide_render", 0, frames, hidden.astype(np.float64), interpolation="CONSTANT")
+    if viewport:
+        keyframe_channel(obj, "hide_viewport", 0, frames, hidden.astype(np.float64), interpolation="CONSTANT")
+
+
+def visibility_keys_for_spans(spans: ArrayLike, *, hidden_before: float | None = None) -> tuple[np.ndarray,
+                                                                                                np.ndarray]:
+    """Turn visible spans ``[(start, end), ...]`` (frames, end exclusive) into ``(frames, visible)`` keys.
+
+    The object is hidden before the first span (from ``hidden_before``, default ``first start - 1``), shown on
+    ``start`` and hidden again on ``end``. Touching or overlapping spans are merged.
+    """
+    spans_arr = np.asarray(spans, dtype=np.float64).reshape(-1, 2)
+    if spans_arr.size == 0:
+        raise ReplayError("visibility spans: none given; pass at least one (start, end) pair")
+    if np.any(spans_arr[:, 1] <= spans_arr[:, 0]):
+        bad = spans_arr[spans_arr[:, 1] <= spans_arr[:, 0]][0]
+        raise ReplayError(f"visibility span ({bad[0]:g}, {bad[1]:g}) ends before it starts; use start < end")
+    spans_arr = spans_arr[np.argsort(spans_arr[:, 0], kind="stable")]
+    merged: list[list[float]] = []
+    for start, end in spans_arr:
+        if merged and start <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], end)
+        else:
+            merged.append([float(start), float(end)])
+    first = merged[0][0]
+    before = first - 1.0 if hidden_before is None else float(hidden_before)
+    frames: list[float] = [] if before >= first else [before]
+    visible: list[bool] = [] if before >= first else [False]
+    for start, end in merged:
+        frames += [start, end]
+        visible += [True, False]
+    return np.asarray(frames), np.asarray(visible)
+
+
+def keyframe_visibility_spans(obj: Any, spans: ArrayLike, *, hidden_before: float | None = None,
+                              render: bool = True, viewport: bool = True) -> None:
+    """Show ``obj`` only during the given spans ``[(start, end), ...]`` (frames, end exclusive)."""
+    frames, visible = visibility_keys_for_spans(spans, hidden_before=hidden_before)
+    keyframe_visibility(obj, frames, visible, render=render, viewport=viewport)
+
+
+def fcurve_keys(fcurve: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(frames, values)`` of every key of ``fcurve``, as (n,) float64 arrays."""
+    n = len(fcurve.keyframe_points)
+    co = np.empty(2 * n, dtype=np.float32)
+    fcurve.keyframe_points.foreach_get("co", co)
+    co = co.reshape(n, 2).astype(np.float64)
+    return co[:, 0], co[:, 1]
+
+
+def _read_keys(fcurve: Any) -> dict[str, np.ndarray]:
+    points = fcurve.keyframe_points
+    n = len(points)
+    keys: dict[str, np.ndarray] = {}
+    for name, width, dtype in (("co", 2, np.float32), ("handle_left", 2, np.float32),
+                               ("handle_right", 2, np.float32), ("interpolation", 1, np.int32),
+                               ("handle_left_type", 1, np.int32), ("handle_right_type", 1, np.int32),
+                               ("easing", 1, np.int32)):
+        buffer = np.empty(n * width, dtype=dtype)
+        points.foreach_get(name, buffer)
+        keys[name] = buffer.reshape(n, width) if width > 1 else buffer
+    return keys
+
+
+def _write_new(fcurve: Any, frames: np.ndarray, values: np.ndarray, code: int) -> None:
+    points = fcurve.keyframe_points
+    n = frames.size
+    points.add(n)
+    co = np.empty((n, 2), dtype=np.float32)
+    co[:, 0] = frames
+    co[:, 1] = values
+    points.foreach_set("co", co.reshape(-1))
+    points.foreach_set("interpolation", np.full(n, code, dtype=np.int32))
+    fcurve.update()
+
+
+def _write_merged(fcurve: Any, kept: dict[str, np.ndarray], frames: np.ndarray, values: np.ndarray,
+                  code: int) -> None:
+    n_new, n_kept = frames.size, kept["co"].shape[0]
+    auto = int(_HANDLE_ENUM["AUTO_CLAMPED"].value)
+    co_new = np.stack([frames, values], axis=1).astype(np.float32)
+    merged = {
+        "co": np.concatenate([kept["co"], co_new]),
+        "handle_left": np.concatenate([kept["handle_left"], co_new]),
+        "handle_right": np.concatenate([kept["handle_right"], co_new]),
+        "interpolation": np.concatenate([kept["interpolation"], np.full(n_new, code, dtype=np.int32)]),
+        "handle_left_type": np.concatenate([kept["handle_left_type"], np.full(n_new, auto, dtype=np.int32)]),
+        "handle_right_type": np.concatenate([kept["handle_right_type"], np.full(n_new, auto, dtype=np.int32)]),
+        "easing": np.concatenate([kept["easing"], np.zeros(n_new, dtype=np.int32)]),
+    }
+    order = np.argsort(merged["co"][:, 0], kind="stable")
+    points = fcurve.keyframe_points
+    points.add(n_kept + n_new)
+    # types first: setting a handle type can move handles, so the handle positions are written after them
+    for name in ("interpolation", "handle_left_type", "handle_right_type", "easing", "co", "handle_left",
+                 "handle_right"):
+        points.foreach_set(name, np.ascontiguousarray(merged[name][order]).reshape(-1))
+    fcurve.update()

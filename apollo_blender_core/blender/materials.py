@@ -1,0 +1,146 @@
+"""One shared material for everything apollo_blender draws; colour and alpha live on each object.
+
+The material reads the object's colour and alpha (``obj.color`` through an Object Info node) and, where the
+object's custom property ``apollo_mesh_colors`` is 1, multiplies them by the mesh's colour attribute
+``apollo_color`` (per-vertex RGBA from the mesh file). Copies, linked duplicates and primitives therefore need no
+material of their own, and colour/alpha animation is plain keys on ``obj.color``.
+
+Transparency works in Cycles (Principled alpha), EEVEE (blended, front faces only) and Workbench (set the
+viewport shading's colour type to ``'OBJECT'``: it reads ``obj.color`` including alpha).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import bpy
+import numpy as np
+from numpy.typing import ArrayLike
+
+from apollo_blender_core.blender import compat
+from apollo_blender_core.blender.animation import keyframe_channel
+from apollo_blender_core.errors import ReplayError
+
+SHARED_MATERIAL_NAME = "apollo_shared"
+COLOR_ATTRIBUTE = "apollo_color"
+"""Name of the per-vertex colour attribute (``FLOAT_COLOR`` on points) the shared material multiplies in."""
+MESH_COLORS_PROPERTY = "apollo_mesh_colors"
+"""Object custom property: 1.0 uses the mesh's colour attribute, 0.0 (or absent) uses ``obj.color`` alone."""
+_MARKER = "apollo_shared_material_version"
+_VERSION = 1
+
+
+def shared_material() -> Any:
+    """The shared material of the current file, created on first use (one per ``.blend``)."""
+    material = bpy.data.materials.get(SHARED_MATERIAL_NAME)
+    if material is not None and material.get(_MARKER) == _VERSION:
+        return material
+    if material is None:
+        material = bpy.data.materials.new(SHARED_MATERIAL_NAME)
+    _build_nodes(material)
+    material[_MARKER] = _VERSION
+    return material
+
+
+def _build_nodes(material: Any) -> None:
+    tree = compat.ensure_node_tree(material)
+    nodes, links = tree.nodes, tree.links
+    nodes.clear()
+    output = nodes.new("ShaderNodeOutputMaterial")
+    bsdf = nodes.new("ShaderNodeBsdfPrincipled")
+    info = nodes.new("ShaderNodeObjectInfo")
+    mesh_color = nodes.new("ShaderNodeAttribute")
+    mesh_color.attribute_type = "GEOMETRY"
+    mesh_color.attribute_name = COLOR_ATTRIBUTE
+    use_mesh = nodes.new("ShaderNodeAttribute")
+    use_mesh.attribute_type = "OBJECT"
+    use_mesh.attribute_name = MESH_COLORS_PROPERTY
+    # colour = obj.rgb * mix(1, mesh.rgb, use_mesh): Mix MULTIPLY gives A*(1-f) + A*B*f
+    color_mix = nodes.new("ShaderNodeMix")
+    color_mix.data_type = "RGBA"
+    color_mix.blend_type = "MULTIPLY"
+    alpha_mix = nodes.new("ShaderNodeMix")
+    alpha_mix.data_type = "FLOAT"
+    _socket(alpha_mix, "A_Float").default_value = 1.0
+    alpha = nodes.new("ShaderNodeMath")
+    alpha.operation = "MULTIPLY"
+
+    links.new(use_mesh.outputs["Factor"], _socket(color_mix, "Factor_Float"))
+    links.new(info.outputs["Color"], _socket(color_mix, "A_Color"))
+    links.new(mesh_color.outputs["Color"], _socket(color_mix, "B_Color"))
+    links.new(use_mesh.outputs["Factor"], _socket(alpha_mix, "Factor_Float"))
+    links.new(mesh_color.outputs["Alpha"], _socket(alpha_mix, "B_Float"))
+    links.new(_socket(alpha_mix, "Result_Float", outputs=True), alpha.inputs[0])
+    links.new(info.outputs["Alpha"], alpha.inputs[1])
+    links.new(_socket(color_mix, "Result_Color", outputs=True), bsdf.inputs["Base Color"])
+    links.new(alpha.outputs["Value"], bsdf.inputs["Alpha"])
+    bsdf.inputs["Roughness"].default_value = 0.5
+    links.new(bsdf.outputs["BSDF"], output.inputs["Surface"])
+    for x, node in enumerate((use_mesh, mesh_color, info, color_mix, alpha_mix, alpha, bsdf, output)):
+        node.location = (x * 220.0 - 800.0, 0.0)
+    compat.configure_material_transparency(material)
+    material.diffuse_color = (0.8, 0.8, 0.8, 1.0)
+
+
+def _socket(node: Any, identifier: str, outputs: bool = False) -> Any:
+    """A node socket by its identifier (names repeat on the Mix node; identifiers do not)."""
+    for sock in node.outputs if outputs else node.inputs:
+        if sock.identifier == identifier:
+            return sock
+    raise KeyError(f"{node.bl_idname} has no socket {identifier!r}")
+
+
+def assign_shared_material(mesh: Any) -> Any:
+    """Give ``mesh`` (a ``bpy.types.Mesh``) the shared material as its only material; returns the material."""
+    material = shared_material()
+    if len(mesh.materials) != 1 or mesh.materials[0] != material:
+        mesh.materials.clear()
+        mesh.materials.append(material)
+    return material
+
+
+def _rgba(color: ArrayLike, what: str) -> np.ndarray:
+    rgba = np.asarray(color, dtype=np.float64).reshape(-1)
+    if rgba.size not in (3, 4) or not np.all(np.isfinite(rgba)):
+        raise ReplayError(f"{what}: colour must be 3 or 4 finite numbers (linear RGB[A] in 0..1), got {color!r}")
+    return rgba
+
+
+def set_object_color(obj: Any, color: ArrayLike, *, frame: float | None = None,
+                     use_mesh_colors: bool = False) -> None:
+    """Set ``obj``'s colour (linear RGB or RGBA, 0..1); with ``frame`` also key it there.
+
+    A colour replaces the mesh's own colours unless ``use_mesh_colors`` (then it tints them). Without alpha the
+    current alpha is kept.
+    """
+    rgba = _rgba(color, f"colour of {obj.name}")
+    values = list(obj.color)
+    values[: rgba.size] = [float(v) for v in rgba]
+    obj.color = values
+    obj[MESH_COLORS_PROPERTY] = 1.0 if use_mesh_colors else 0.0
+    if frame is not None:
+        for index in range(rgba.size):
+            keyframe_channel(obj, "color", index, [frame], [values[index]])
+        keyframe_channel(obj, f'["{MESH_COLORS_PROPERTY}"]', 0, [frame], [obj[MESH_COLORS_PROPERTY]],
+                         interpolation="CONSTANT")
+
+
+def set_object_alpha(obj: Any, alpha: float, *, frame: float | None = None) -> None:
+    """Set ``obj``'s alpha (0 transparent .. 1 opaque); with ``frame`` also key it there."""
+    value = float(alpha)
+    if not np.isfinite(value) or not 0.0 <= value <= 1.0:
+        raise ReplayError(f"alpha of {obj.name}: must be within 0..1, got {alpha!r}")
+    color = list(obj.color)
+    color[3] = value
+    obj.color = color
+    if frame is not None:
+        keyframe_channel(obj, "color", 3, [frame], [value])
+
+
+def keyframe_object_colors(obj: Any, frames: ArrayLike, rgba: ArrayLike, *, interpolation: str = "LINEAR") -> None:
+    """Key ``obj.color`` over many frames at once: ``rgba`` is (n, 3) or (n, 4) linear colours."""
+    colors = np.asarray(rgba, dtype=np.float64)
+    if colors.ndim != 2 or colors.shape[1] not in (3, 4):
+        raise ReplayError(f"colours of {obj.name}: expected (n, 3) or (n, 4), got shape {colors.shape}")
+    for index in range(colors.shape[1]):
+        keyframe_channel(obj, "color", index, frames, colors[:, index], interpolation=interpolation)

@@ -1,0 +1,139 @@
+"""The shared material: one per file, colour/alpha per object, mesh colours multiplied in, real renders."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
+
+from apollo_blender_core.blender import compat, materials, mesh  # noqa: E402
+from apollo_blender_core.errors import MeshError, ReplayError  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def empty_scene() -> None:
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+def _quad(colors: np.ndarray | None = None, size: float = 1.0) -> SimpleNamespace:
+    vertices = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], dtype=np.float64) * size
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    return SimpleNamespace(vertices=vertices, faces=faces, normals=None, colors=colors)
+
+
+def _object(data: SimpleNamespace, name: str = "quad") -> object:
+    obj = bpy.data.objects.new(name, mesh.mesh_from_data(data, name))
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def test_one_material_per_file() -> None:
+    first = materials.shared_material()
+    assert materials.shared_material() == first
+    a, b = _object(_quad(), "a"), _object(_quad(), "b")
+    assert a.data.materials[0] == b.data.materials[0] == first
+    assert len(bpy.data.materials) == 1
+    if hasattr(first, "surface_render_method"):
+        assert first.surface_render_method == "BLENDED"
+
+
+def test_colour_and_alpha_live_on_the_object_and_key() -> None:
+    obj = _object(_quad())
+    materials.set_object_color(obj, (0.1, 0.2, 0.9), frame=1)
+    materials.set_object_alpha(obj, 0.25, frame=1)
+    materials.set_object_color(obj, (1.0, 0.0, 0.0, 1.0), frame=11)
+    scene = bpy.context.scene
+    scene.frame_set(1)
+    np.testing.assert_allclose(tuple(obj.color), (0.1, 0.2, 0.9, 0.25), atol=1e-6)
+    scene.frame_set(6)
+    np.testing.assert_allclose(tuple(obj.color), (0.55, 0.1, 0.45, 0.625), atol=1e-6)
+    scene.frame_set(11)
+    np.testing.assert_allclose(tuple(obj.color), (1.0, 0.0, 0.0, 1.0), atol=1e-6)
+
+
+def test_bad_colour_and_alpha_are_reported() -> None:
+    obj = _object(_quad())
+    with pytest.raises(ReplayError, match="3 or 4 finite numbers"):
+        materials.set_object_color(obj, (1, 0))
+    with pytest.raises(ReplayError, match=r"within 0\.\.1"):
+        materials.set_object_alpha(obj, 1.5)
+
+
+def test_mesh_colours_become_a_colour_attribute() -> None:
+    colors = np.tile(np.array([[0.2, 0.4, 0.6, 1.0]], np.float32), (4, 1))
+    obj = _object(_quad(colors))
+    assert mesh.has_color_attribute(obj.data)
+    stored = np.empty(16, np.float32)
+    obj.data.color_attributes[materials.COLOR_ATTRIBUTE].data.foreach_get("color", stored)
+    np.testing.assert_allclose(stored.reshape(4, 4), colors, atol=1e-6)
+
+
+def test_bad_mesh_is_reported() -> None:
+    data = _quad()
+    data.faces = np.array([[0, 1, 7]])
+    with pytest.raises(MeshError, match="refers to vertex 7 but there are only 4"):
+        mesh.mesh_from_data(data, "broken")
+
+
+def test_cached_mesh_builds_once() -> None:
+    calls = []
+
+    def build() -> SimpleNamespace:
+        calls.append(1)
+        return _quad()
+
+    first = mesh.cached_mesh("quad-key", build, "quad")
+    assert mesh.cached_mesh("quad-key", build, "quad") == first
+    assert len(calls) == 1
+
+
+def _render_cycles(tmp_path: Path, name: str) -> np.ndarray:
+    scene = bpy.context.scene
+    compat.set_engine(scene, "CYCLES")
+    scene.cycles.samples = 64
+    scene.cycles.use_denoising = False
+    scene.cycles.device = "CPU"
+    scene.render.resolution_x = scene.render.resolution_y = 8
+    scene.render.film_transparent = True
+    compat.set_image_output(scene, "PNG")
+    scene.render.filepath = str(tmp_path / f"{name}.png")
+    bpy.ops.render.render(write_still=True)
+    image = bpy.data.images.load(str(tmp_path / f"{name}.png"))
+    pixels = np.empty(len(image.pixels), np.float32)
+    image.pixels.foreach_get(pixels)
+    return pixels.reshape(-1, 4)
+
+
+def _camera_looking_down() -> None:
+    data = bpy.data.cameras.new("cam")
+    data.type = "ORTHO"
+    data.ortho_scale = 1.0
+    cam = bpy.data.objects.new("cam", data)
+    cam.location = (0, 0, 2)
+    bpy.context.scene.collection.objects.link(cam)
+    bpy.context.scene.camera = cam
+    world = bpy.data.worlds.new("w")
+    bpy.context.scene.world = world
+    tree = compat.ensure_node_tree(world)
+    tree.nodes["Background"].inputs["Color"].default_value = (1, 1, 1, 1)
+
+
+def test_cycles_renders_object_alpha_and_mesh_colour(tmp_path: Path) -> None:
+    _camera_looking_down()
+    colors = np.tile(np.array([[0.0, 1.0, 0.0, 1.0]], np.float32), (4, 1))
+    obj = _object(_quad(colors, size=2.0))
+    materials.set_object_color(obj, (1.0, 1.0, 1.0, 1.0), use_mesh_colors=True)
+    materials.set_object_alpha(obj, 0.25)
+    pixels = _render_cycles(tmp_path, "tinted")
+    # film alpha = 1 - transparency = the object's alpha
+    assert pixels[:, 3].mean() == pytest.approx(0.25, abs=0.03)
+    # the mesh's green comes through (white object colour times green attribute)
+    assert np.all(pixels[:, 1] > pixels[:, 0] + 0.15)  # white specular lifts red a little
+    materials.set_object_color(obj, (1.0, 0.0, 0.0, 1.0))  # an explicit colour replaces the mesh colours
+    pixels = _render_cycles(tmp_path, "red")
+    np.testing.assert_allclose(pixels[:, 3], 1.0, atol=0.02)
+    assert np.all(pixels[:, 0] > pixels[:, 1] + 0.15)
