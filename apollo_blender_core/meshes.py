@@ -31,6 +31,7 @@ from apollo_blender_core.errors import MeshError
 __all__ = [
     "MESH_SUFFIXES",
     "MeshData",
+    "crease_shaded",
     "linear_to_srgb",
     "link_collision_mesh",
     "link_visual_mesh",
@@ -295,10 +296,71 @@ def primitive_mesh(geometry: GeometryLike) -> MeshData:
         )
     else:
         raise MeshError(f"unknown geometry kind {kind!r}; expected mesh, box, cylinder, sphere or capsule")
-    shaded = trimesh.graph.smooth_shade(tm, angle=CREASE_ANGLE_RAD)
-    vertices = np.asarray(shaded.vertices, dtype=_FLOAT)
-    faces = np.asarray(shaded.faces, dtype=np.int64)
-    return MeshData(vertices, faces, _vertex_normals(vertices, faces))
+    return crease_shaded(np.asarray(tm.vertices, dtype=_FLOAT), np.asarray(tm.faces, dtype=np.int64))
+
+
+def crease_shaded(
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    *,
+    crease_angle_rad: float = CREASE_ANGLE_RAD,
+    colors: ArrayLike | None = None,
+) -> MeshData:
+    """Normals for a mesh whose file has none: smooth across edges flatter than ``crease_angle_rad``, hard beyond.
+
+    Coincident vertices are welded first (STL files are triangle soups), then every vertex is split by the groups of
+    faces around it that meet at less than the crease angle, like Blender's "auto smooth". Pure numpy.
+
+    Args:
+        vertices: ``(n, 3)`` float, metres.
+        faces: ``(m, 3)`` int.
+        crease_angle_rad: faces meeting at a larger angle get separate normals.
+        colors: optional ``(n, 4)`` per-vertex colours carried over to the split vertices.
+    """
+    v = np.asarray(vertices, dtype=_FLOAT)
+    f = np.asarray(faces, dtype=np.int64)
+    rgba = None if colors is None else np.asarray(colors, dtype=np.float32)
+    if len(f) == 0:
+        return MeshData(v, f, np.tile([0.0, 0.0, 1.0], (len(v), 1)), rgba, _uniform_rgba(rgba))
+    # weld: vertices at the same position (to ~1e-9 m) and of the same colour become one
+    key = np.round(v / 1e-9).astype(np.int64)
+    if rgba is not None:
+        key = np.concatenate([key, np.round(rgba * 1000).astype(np.int64)], axis=1)
+    _, weld = np.unique(key, axis=0, return_inverse=True)
+    weld = weld.reshape(-1)
+    fw = weld[f]
+    tri = v[f]
+    area_normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    unit_normals = _unit_rows(area_normals)
+    # every (face, corner) incidence, grouped by welded vertex; pair it with every other face at that vertex
+    inc_vertex = fw.reshape(-1)
+    inc_face = np.repeat(np.arange(len(f)), 3)
+    order = np.argsort(inc_vertex, kind="stable")
+    v_sorted = inc_vertex[order]
+    f_sorted = inc_face[order]
+    group_size = np.bincount(v_sorted)[v_sorted]
+    group_start = np.searchsorted(v_sorted, v_sorted, side="left")
+    pair_i = np.repeat(np.arange(len(order)), group_size)
+    pair_offset = np.arange(len(pair_i)) - np.repeat(np.cumsum(group_size) - group_size, group_size)
+    pair_j = group_start[pair_i] + pair_offset
+    fi, fj = f_sorted[pair_i], f_sorted[pair_j]
+    smooth = np.einsum("ij,ij->i", unit_normals[fi], unit_normals[fj]) >= np.cos(crease_angle_rad)
+    corner_normals_sorted = np.zeros((len(order), 3))
+    np.add.at(corner_normals_sorted, pair_i[smooth], area_normals[fj[smooth]])
+    corner_normals = np.empty_like(corner_normals_sorted)
+    corner_normals[order] = _unit_rows(corner_normals_sorted)
+    fallback = np.linalg.norm(corner_normals, axis=1) < 0.5  # degenerate faces: give them their vertex's normal
+    corner_normals[fallback] = unit_normals[inc_face[fallback]]
+    # one output vertex per distinct (welded vertex, normal)
+    corner_key = np.concatenate([inc_vertex[:, None], np.round(corner_normals * 1e6).astype(np.int64)], axis=1)
+    _, corner_first, corner_index = np.unique(corner_key, axis=0, return_index=True, return_inverse=True)
+    corner_index = corner_index.reshape(-1)
+    source_vertex = f.reshape(-1)[corner_first]
+    out_colors = None if rgba is None else rgba[source_vertex]
+    return MeshData(
+        v[source_vertex], corner_index.reshape(-1, 3).astype(np.int64), corner_normals[corner_first], out_colors,
+        _uniform_rgba(out_colors),
+    )
 
 
 DEFAULT_LINEAR_RGBA = srgb_to_linear((0.8, 0.8, 0.8, 1.0))
@@ -396,8 +458,10 @@ def _part_mesh(geometry: Any, T_file_part: NDArray[np.float64], linear_colors: b
     if "vertex_normals" in getattr(getattr(geometry, "_cache", None), "cache", {}):
         normals = np.asarray(geometry.vertex_normals, dtype=_FLOAT)
     colors = _vertex_colors(geometry, linear_colors)
-    mesh = MeshData(vertices, faces, normals if normals is not None and normals.shape == vertices.shape else None,
-                    colors, _uniform_rgba(colors))
+    if normals is None or normals.shape != vertices.shape:
+        mesh = crease_shaded(vertices, faces, colors=colors)
+    else:
+        mesh = MeshData(vertices, faces, _unit_rows(normals), colors, _uniform_rgba(colors))
     return transform_mesh(mesh, T_file_part)
 
 

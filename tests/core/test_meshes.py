@@ -65,6 +65,23 @@ def test_stl_binary_and_ascii(tmp_path: Path) -> None:
         assert _normals_agree(mesh) == 1.0
 
 
+def test_stl_soup_gets_smooth_sides_and_hard_edges(tmp_path: Path) -> None:
+    cylinder = trimesh.creation.cylinder(radius=0.1, height=0.2, sections=32)
+    path = tmp_path / "cyl.stl"
+    cylinder.export(path)
+    mesh = load_mesh(path)
+    assert mesh.normals is not None
+    assert mesh.n_vertices < 3 * mesh.n_faces  # welded, not a soup
+    # 64 smooth side vertices + 2 x 33 flat cap vertices: the rim is split, the sides are not
+    assert mesh.n_vertices == 64 + 66
+    side = np.abs(mesh.normals[:, 2]) < 1e-6
+    assert side.sum() == 64
+    np.testing.assert_allclose(np.abs(mesh.normals[~side, 2]), 1.0, atol=1e-6)
+    radial = mesh.vertices[side, :2] / np.linalg.norm(mesh.vertices[side, :2], axis=1, keepdims=True)
+    np.testing.assert_allclose(np.einsum("ij,ij->i", mesh.normals[side, :2], radial), 1.0, atol=1e-2)
+    assert _normals_agree(mesh) == 1.0
+
+
 def test_obj_with_mtl_colour_is_linearised(tmp_path: Path) -> None:
     (tmp_path / "part.mtl").write_text("newmtl red\nKd 1.0 0.5 0.0\n")
     (tmp_path / "part.obj").write_text(
