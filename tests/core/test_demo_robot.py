@@ -71,7 +71,8 @@ def test_tool_path_stays_in_front_of_the_robot_above_the_table() -> None:
     tool = demo_robot.end_effector_positions(robot, q)
     assert tool.shape == (101, 3)
     assert tool[:, 2].min() > 0.15 and tool[:, 2].max() < 1.0
-    assert np.linalg.norm(tool, axis=1).max() < 0.95  # inside the UR5e's 850 mm reach (+ tool flange)
+    shoulder = np.array([0.0, 0.0, 0.1625])
+    assert np.linalg.norm(tool - shoulder, axis=1).max() < 0.95  # inside the UR5e's reach (850 mm + wrist)
     assert np.ptp(tool, axis=0).min() > 0.2  # a real 3-D loop, not a point
     target = demo_robot.demo_target_position(robot)
     assert np.min(np.linalg.norm(tool - target, axis=1)) < 0.02  # the cube sits on the path
