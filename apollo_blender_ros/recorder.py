@@ -1,0 +1,373 @@
+"""The recorder node: ``ros2 run apollo_blender recorder`` / ``apollo-blender-record --ros-args -p name:=value``.
+
+Records robot_description, joint states, markers, TF and extra topics into one session file (docs/recorder.md).
+This module only wires ROS: parameters, QoS, subscriptions, timers. The decisions live in plain modules that
+tests reach without rclpy: :mod:`.topics` (what to record), :mod:`.qos` (how), :mod:`.sink` (queue and writer
+threads), :mod:`.assets` (meshes) and :mod:`.status` (status line and summary).
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from apollo_blender_core.errors import ApolloBlenderError, SessionError
+from apollo_blender_ros.assets import AssetCollector
+from apollo_blender_ros.qos import (
+    BEST_EFFORT,
+    RELIABLE,
+    TRANSIENT_LOCAL,
+    VOLATILE,
+    OfferedQos,
+    SubscriptionQos,
+    adapt_qos,
+    needs_new_subscription,
+)
+from apollo_blender_ros.sink import SessionSink
+from apollo_blender_ros.status import RecordingStats, status_line, summary_lines
+from apollo_blender_ros.topics import (
+    RecorderConfig,
+    TopicPlan,
+    check_output_writable,
+    default_output_name,
+    explicit_topics,
+    parse_package_paths,
+    plan_topics,
+    split_list,
+)
+
+#: Parameter name -> (default, description). The launch file declares the same names (tests/ros check it).
+PARAMETERS: dict[str, tuple[Any, str]] = {
+    "output": ("", "session file to write; '' = apollo_session_<YYYYmmdd_HHMMSS>.mcap in the current folder"),
+    "robot_description_topic": ("/robot_description", "latched std_msgs/String URDF topic; '' to skip"),
+    "joint_states_topics": (["/joint_states"], "sensor_msgs/JointState topics ('*' = all of that type)"),
+    "marker_topics": (["*"], "visualization_msgs/Marker topics ('*' = all of that type, '' = none)"),
+    "marker_array_topics": (["*"], "visualization_msgs/MarkerArray topics ('*' = all of that type, '' = none)"),
+    "record_tf": (True, "record /tf and /tf_static (needs tf2_msgs)"),
+    "extra_topics": ("", "more topics of any type, comma separated or a string array"),
+    "package_paths": ("", "'pkg=/dir' entries (or folders holding packages) to find meshes, before the ament index"),
+    "max_duration_s": (0.0, "stop by itself after this many seconds (0 = until Ctrl-C)"),
+    "flush_period_s": (1.0, "longest time a message stays in memory before its chunk is on disk"),
+    "embed_meshes": (True, "embed every mesh/texture of robot_description in the session"),
+    "status_period_s": (5.0, "seconds between status lines (0 = none)"),
+    "discovery_period_s": (0.5, "seconds between checks of the ROS graph for new topics and publishers"),
+    "queue_size": (200_000, "most messages waiting for the disk before new ones are dropped (and counted)"),
+    "executor": ("events", "'events' (EventsExecutor, least CPU) or 'single_threaded'"),
+}
+EXIT_OK, EXIT_WRITE_FAILED, EXIT_BAD_CONFIG = 0, 1, 2
+
+_RELIABILITY = {ReliabilityPolicy.RELIABLE: RELIABLE, ReliabilityPolicy.BEST_EFFORT: BEST_EFFORT}
+_DURABILITY = {DurabilityPolicy.TRANSIENT_LOCAL: TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE: VOLATILE}
+
+
+def tf2_msgs_available() -> bool:
+    """Whether ``tf2_msgs`` imports (it is not on PyPI: tools/build_tf2_msgs.sh builds it)."""
+    try:
+        importlib.import_module("tf2_msgs.msg")
+    except ImportError:
+        return False
+    return True
+
+
+def message_class(msgtype: str) -> Any:
+    """The Python class of ``pkg/msg/Type``.
+
+    Raises:
+        SessionError: the package is not installed.
+    """
+    pkg, _, name = msgtype.replace("/msg/", "/").partition("/")
+    try:
+        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ImportError, AttributeError):
+        raise SessionError(f"message type {msgtype} is not installed (no Python module {pkg}.msg.{name})") from None
+
+
+def to_rclpy_qos(choice: SubscriptionQos) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=choice.depth,
+        reliability=ReliabilityPolicy.RELIABLE if choice.reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if choice.transient_local else DurabilityPolicy.VOLATILE,
+    )
+
+
+def _as_float(name: str, value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise SessionError(f"parameter {name} must be a number, got {value!r}") from None
+
+
+def _as_bool(name: str, value: Any) -> bool:
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, str) and value.strip().lower() in ("true", "false", "1", "0", "yes", "no"):
+        return value.strip().lower() in ("true", "1", "yes")
+    if isinstance(value, int):
+        return bool(value)
+    raise SessionError(f"parameter {name} must be true or false, got {value!r}")
+
+
+def config_from_parameters(values: dict[str, Any]) -> RecorderConfig:
+    """A validated :class:`RecorderConfig` from raw parameter values (strings, lists, numbers or bools).
+
+    Raises:
+        SessionError: a value of the wrong kind or out of range, naming the parameter.
+    """
+
+    def topics(name: str) -> tuple[str, ...]:
+        value = values[name]
+        if isinstance(value, (list, tuple, str)):
+            return split_list(value)
+        raise SessionError(f"parameter {name} must be a list of topic names, got {value!r}")
+
+    mappings, roots = parse_package_paths(split_list(values["package_paths"]))
+    output = str(values["output"] or "").strip() or default_output_name()
+    numbers = {n: _as_float(n, values[n]) for n in ("max_duration_s", "flush_period_s", "status_period_s",
+                                                     "discovery_period_s", "queue_size")}
+    for name in ("max_duration_s", "status_period_s"):
+        if numbers[name] < 0:
+            raise SessionError(f"parameter {name} must be >= 0 (0 disables it), got {numbers[name]}")
+    for name in ("flush_period_s", "discovery_period_s"):
+        if numbers[name] <= 0:
+            raise SessionError(f"parameter {name} must be > 0 seconds, got {numbers[name]}")
+    if numbers["queue_size"] < 1:
+        raise SessionError(f"parameter queue_size must be >= 1, got {values['queue_size']!r}")
+    executor = str(values["executor"]).strip()
+    if executor not in ("events", "single_threaded"):
+        raise SessionError(f"parameter executor must be 'events' or 'single_threaded', got {executor!r}")
+    return RecorderConfig(
+        output=Path(output),
+        robot_description_topic=str(values["robot_description_topic"] or "").strip(),
+        joint_states_topics=topics("joint_states_topics"),
+        marker_topics=topics("marker_topics"),
+        marker_array_topics=topics("marker_array_topics"),
+        record_tf=_as_bool("record_tf", values["record_tf"]),
+        extra_topics=topics("extra_topics"),
+        package_paths=mappings,
+        package_roots=roots,
+        max_duration_s=numbers["max_duration_s"],
+        flush_period_s=numbers["flush_period_s"],
+        embed_meshes=_as_bool("embed_meshes", values["embed_meshes"]),
+        status_period_s=numbers["status_period_s"],
+        discovery_period_s=numbers["discovery_period_s"],
+        queue_size=int(numbers["queue_size"]),
+    )
+
+
+class Recorder(Node):
+    """The node. Construction reads the parameters and opens the session file (errors raise before any
+    subscription); :meth:`run` spins until Ctrl-C, SIGTERM, ``max_duration_s`` or a failed write."""
+
+    def __init__(self) -> None:
+        super().__init__("apollo_blender_recorder")
+        dynamic = ParameterDescriptor(dynamic_typing=True)
+        values: dict[str, Any] = {}
+        for name, (default, text) in PARAMETERS.items():
+            descriptor = ParameterDescriptor(description=text, dynamic_typing=True) if text else dynamic
+            values[name] = self.declare_parameter(name, default, descriptor).value
+        self.executor_kind = str(values["executor"]).strip()
+        self.config = config_from_parameters(values)
+        self.output = check_output_writable(self.config.output)
+        self.tf_available = tf2_msgs_available()
+
+        from apollo_blender_core.session import SessionWriter
+
+        writer = SessionWriter(self.output, flush_period_s=self.config.flush_period_s)
+        self.stats = RecordingStats()
+        assets = None
+        if self.config.embed_meshes:
+            assets = AssetCollector(self.config.package_paths, self.config.package_roots)
+        self.sink = SessionSink(writer, self.stats, queue_size=self.config.queue_size, assets=assets,
+                                log=self._log_from_thread)
+        self._recorded: dict[str, tuple[Any, SubscriptionQos, TopicPlan]] = {}
+        self._warned: set[str] = set()
+        self._thread_messages: list[str] = []
+        self.started_s = time.monotonic()
+        self.stop_reason: str | None = None
+        self.get_logger().info(f"recording to {self.output}")
+        self._check_graph()
+        self.create_timer(self.config.discovery_period_s, self._check_graph)
+        if self.config.status_period_s > 0:
+            self.create_timer(self.config.status_period_s, self._print_status)
+        self.create_timer(0.2, self._watch)
+
+    # -- graph ------------------------------------------------------------------------------------------------
+
+    def _offered(self, topic: str) -> list[OfferedQos]:
+        offered = []
+        for info in self.get_publishers_info_by_topic(topic):
+            if info.node_name == self.get_name() and info.node_namespace == self.get_namespace():
+                continue
+            qos = info.qos_profile
+            offered.append(
+                OfferedQos(
+                    reliability=_RELIABILITY.get(qos.reliability, "unknown"),
+                    durability=_DURABILITY.get(qos.durability, "unknown"),
+                    depth=int(qos.depth),
+                    history="keep_all" if qos.history == HistoryPolicy.KEEP_ALL else "keep_last",
+                )
+            )
+        return offered
+
+    def _check_graph(self) -> None:
+        graph = {name: list(types) for name, types in self.get_topic_names_and_types()}
+        selection = plan_topics(
+            self.config, graph, subscribed=self._recorded, warned=self._warned,
+            namespace=self.get_namespace(), tf_available=self.tf_available,
+        )
+        for text in selection.warnings:
+            self.get_logger().warning(text)
+        for plan in selection.plans:
+            offered = self._offered(plan.topic)
+            if not offered:
+                continue  # only subscribers so far: subscribe once a publisher says which QoS it offers
+            self._subscribe(plan, offered)
+        for topic, (_, current, plan) in list(self._recorded.items()):
+            offered = self._offered(topic)
+            if needs_new_subscription(current, offered):
+                self._subscribe(plan, offered, replacing=True)
+
+    def _subscribe(self, plan: TopicPlan, offered: list[OfferedQos], *, replacing: bool = False) -> None:
+        choice = adapt_qos(offered, depth=plan.depth, latched=plan.latched)
+        try:
+            msg_class = message_class(plan.msgtype)
+            if replacing:
+                callback = self._recorded[plan.topic][0].callback
+            else:
+                callback = self.sink.add_topic(
+                    plan.topic, plan.msgtype, qos=[p.as_rosbag2_profile() for p in offered],
+                    robot_description=plan.role == "robot_description",
+                )
+        except ApolloBlenderError as exc:
+            key = f"subscribe:{plan.topic}"
+            if key not in self._warned:
+                self._warned.add(key)
+                self.get_logger().warning(f"not recording {plan.topic}: {exc}")
+            return
+        subscription = self.create_subscription(msg_class, plan.topic, callback, to_rclpy_qos(choice), raw=True)
+        if replacing:
+            old = self._recorded[plan.topic][0]
+            self.destroy_subscription(old)
+            self.get_logger().warning(
+                f"{plan.topic}: a publisher with other QoS appeared; resubscribed as {choice.describe()} "
+                "(messages in flight during the switch may be lost)"
+            )
+        else:
+            self.get_logger().info(f"recording {plan.topic} [{plan.msgtype}] qos {choice.describe()}")
+        self._recorded[plan.topic] = (subscription, choice, plan)
+
+    # -- periodic ---------------------------------------------------------------------------------------------
+
+    def _log_from_thread(self, text: str) -> None:
+        self._thread_messages.append(text)  # logged from the executor thread by _watch
+
+    def _watch(self) -> None:
+        while self._thread_messages:
+            text = self._thread_messages.pop(0)
+            if text.startswith("warning: "):
+                self.get_logger().warning(text[len("warning: "):])
+            else:
+                self.get_logger().info(text)
+        if self.sink.failed is not None and self.stop_reason is None:
+            self.stop_reason = self.sink.failed
+        limit = self.config.max_duration_s
+        if limit and self.stop_reason is None and time.monotonic() - self.started_s >= limit:
+            self.stop_reason = "max_duration_s"
+
+    def _file_bytes(self) -> int:
+        try:
+            return os.path.getsize(self.output)
+        except OSError:
+            return 0
+
+    def _print_status(self) -> None:
+        elapsed = time.monotonic() - self.started_s
+        self.get_logger().info(
+            status_line(self.stats, elapsed_s=elapsed, now_s=time.monotonic(), queued=self.sink.queued,
+                        file_bytes=self._file_bytes())
+        )
+
+    # -- lifecycle --------------------------------------------------------------------------------------------
+
+    def run(self) -> None:
+        """Spin until shutdown (SIGINT/SIGTERM), ``max_duration_s`` or a failed write."""
+        if self.executor_kind == "events":
+            from rclpy.experimental import EventsExecutor  # type: ignore[attr-defined]
+
+            executor: Any = EventsExecutor()
+        else:
+            executor = rclpy.executors.SingleThreadedExecutor()
+        executor.add_node(self)
+        try:
+            # spin() of the EventsExecutor hangs after SIGINT; spin_once with a timeout notices shutdown.
+            while rclpy.ok() and self.stop_reason is None:
+                executor.spin_once(timeout_sec=0.1)
+        finally:
+            executor.remove_node(self)
+            executor.shutdown(timeout_sec=1.0)
+
+    def finish(self) -> int:
+        """Drain the queue, close the file, print the summary; returns the exit code."""
+        elapsed = time.monotonic() - self.started_s
+        for _, (subscription, _, _) in list(self._recorded.items()):
+            self.destroy_subscription(subscription)
+        error = self.sink.failed
+        try:
+            self.sink.close()
+        except ApolloBlenderError as exc:
+            error = error or str(exc)
+        error = error or self.sink.failed
+        seen = set(self.stats.topics)
+        never = [t for t in explicit_topics(self.config, self.get_namespace()) if t not in seen]
+        lines = summary_lines(self.stats, path=str(self.output), elapsed_s=elapsed, file_bytes=self._file_bytes(),
+                              never_seen=never, error=error)
+        print("\n".join(lines), file=sys.stderr, flush=True)
+        return EXIT_WRITE_FAILED if error else EXIT_OK
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point of ``recorder`` / ``apollo-blender-record``; returns the exit code (0 ok, 1 write failed,
+    2 bad parameters or unwritable output)."""
+    rclpy.init(args=list(args) if args is not None else None)
+    node: Recorder | None = None
+    code = EXIT_OK
+    try:
+        node = Recorder()
+        try:
+            node.run()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            # a second Ctrl-C while the file is being completed would leave it without its summary
+            previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
+            try:
+                code = node.finish()
+            finally:
+                for sig, handler in previous.items():
+                    signal.signal(sig, handler)
+    except ApolloBlenderError as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        code = EXIT_BAD_CONFIG
+    except KeyboardInterrupt:
+        code = EXIT_OK
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,236 @@
+"""The recorder's disk side: a bounded queue between the ROS callbacks and a writer thread, plus an asset thread
+that embeds the meshes of every new robot_description (pure Python, no rclpy).
+
+Subscription callbacks only append ``(channel, bytes, receive_time_ns)`` to a deque (a few hundred ns), so disk
+writes never stall the executor. When the queue is full the message is dropped and counted per topic: loss is
+reported, never silent. A write that fails (disk full, file too large) stops the recording: :attr:`failed` says
+why and what was written before stays readable.
+"""
+
+from __future__ import annotations
+
+import struct
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Any, Protocol
+
+from apollo_blender_core.errors import ApolloBlenderError
+from apollo_blender_ros.assets import AssetCollector
+from apollo_blender_ros.status import RecordingStats, TopicCounter
+
+
+class SessionWriterLike(Protocol):
+    """What the sink needs of :class:`apollo_blender_core.session.SessionWriter`."""
+
+    def add_topic(self, topic: str, msgtype: str, *, msgdef: str | None = None, qos: Any = None) -> int: ...
+    def write(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None: ...
+    def add_asset(self, uri: str, data: bytes, *, log_time_ns: int | None = None) -> bool: ...
+    def update_info(self, **fields: Any) -> None: ...
+    def close(self) -> None: ...
+
+
+def decode_string_cdr(data: bytes) -> str:
+    """The text of a CDR-serialised ``std_msgs/msg/String`` (4-byte encapsulation header, uint32 length, UTF-8)."""
+    if len(data) < 8:
+        raise ValueError(f"a serialised std_msgs/String needs at least 8 bytes, got {len(data)}")
+    little = data[1] & 1  # encapsulation kind: 0x0001 CDR_LE, 0x0000 CDR_BE
+    (length,) = struct.unpack_from("<I" if little else ">I", data, 4)
+    if length > len(data) - 8:
+        raise ValueError(f"serialised std_msgs/String claims {length} bytes but holds {len(data) - 8}")
+    return data[8 : 8 + length].rstrip(b"\0").decode("utf-8", errors="replace")
+
+
+def robot_name_of(urdf_xml: str) -> str | None:
+    """The ``name`` attribute of the ``<robot>`` element, without parsing the whole document."""
+    start = urdf_xml.find("<robot")
+    if start < 0:
+        return None
+    end = urdf_xml.find(">", start)
+    tag = urdf_xml[start:end]
+    for quote in ('"', "'"):
+        key = f"name={quote}"
+        at = tag.find(key)
+        if at >= 0:
+            close = tag.find(quote, at + len(key))
+            return tag[at + len(key) : close] if close > 0 else None
+    return None
+
+
+class SessionSink:
+    """Queue, writer thread and asset thread in front of a session writer.
+
+    Args:
+        writer: the open session writer (closed by :meth:`close`).
+        stats: counters shared with the status line.
+        queue_size: most messages waiting for the disk before new ones are dropped (and counted).
+        assets: resolves and embeds meshes; None to embed nothing (``embed_meshes:=false``).
+        log: called with warnings and info lines (the node's logger).
+    """
+
+    def __init__(
+        self,
+        writer: SessionWriterLike,
+        stats: RecordingStats,
+        *,
+        queue_size: int = 200_000,
+        assets: AssetCollector | None = None,
+        log: Callable[[str], None] = print,
+    ) -> None:
+        if queue_size < 1:
+            raise ValueError(f"queue_size must be >= 1, got {queue_size}")
+        self.writer = writer
+        self.stats = stats
+        self.queue_size = queue_size
+        self.assets = assets
+        self.log = log
+        self.failed: str | None = None
+        self.descriptions = 0
+        self._queue: deque[tuple[int, bytes, int, TopicCounter]] = deque()
+        self._description_channels: set[int] = set()
+        self._descriptions: deque[str] = deque()
+        self._stop = threading.Event()
+        self._wake_assets = threading.Event()
+        self._writer_thread = threading.Thread(target=self._write_loop, name="recorder-writer", daemon=True)
+        self._asset_thread = threading.Thread(target=self._asset_loop, name="recorder-assets", daemon=True)
+        self._writer_thread.start()
+        self._asset_thread.start()
+
+    @property
+    def queued(self) -> int:
+        """Messages waiting for the writer thread."""
+        return len(self._queue)
+
+    def add_topic(
+        self, topic: str, msgtype: str, *, qos: Any = None, robot_description: bool = False
+    ) -> Callable[[bytes], None]:
+        """Register ``topic`` in the session and return the subscription callback that queues its raw messages.
+
+        Raises:
+            SessionError: the session writer refused the topic (unknown type definition, writer failed).
+        """
+        channel = self.writer.add_topic(topic, msgtype, qos=qos)
+        counter = self.stats.add_topic(topic, msgtype)
+        if robot_description:
+            self._description_channels.add(channel)
+        queue = self._queue
+        limit = self.queue_size
+        now_ns = time.time_ns
+
+        def on_message(data: bytes) -> None:
+            counter.received += 1
+            if len(queue) >= limit:
+                counter.dropped += 1
+                return
+            queue.append((channel, data, now_ns(), counter))
+
+        return on_message
+
+    def close(self, timeout_s: float = 30.0) -> None:
+        """Write what is queued, finish the assets, write the loss figures and close the session file.
+
+        Raises:
+            SessionError: the session could not be completed (the reason is also in :attr:`failed`).
+        """
+        self._stop.set()
+        self._wake_assets.set()
+        self._writer_thread.join(timeout_s)
+        self._asset_thread.join(timeout_s)
+        if self.failed is None:
+            try:
+                self.writer.update_info(**self.loss_info())
+            except ApolloBlenderError as exc:
+                self.failed = str(exc)
+        try:
+            self.writer.close()
+        except ApolloBlenderError as exc:
+            if self.failed is None:
+                self.failed = str(exc)
+            raise
+
+    def loss_info(self) -> dict[str, Any]:
+        """The metadata fields that report loss: ``dropped`` (total) and ``dropped_per_topic``."""
+        per_topic = {t: c.dropped for t, c in self.stats.topics.items() if c.dropped}
+        return {"dropped": self.stats.dropped, "dropped_per_topic": per_topic}
+
+    # -- threads ----------------------------------------------------------------------------------------------
+
+    def _write_loop(self) -> None:
+        queue = self._queue
+        write = self.writer.write
+        while True:
+            if not queue:
+                if self._stop.is_set():
+                    return
+                self._stop.wait(0.01)
+                continue
+            channel, data, stamp_ns, counter = queue.popleft()
+            if self.failed is not None:
+                counter.dropped += 1  # the file is gone: what is still queued is lost, and counted
+                continue
+            try:
+                write(channel, data, stamp_ns)
+            except ApolloBlenderError as exc:
+                self.failed = str(exc)
+                counter.dropped += 1
+                continue
+            counter.written += 1
+            if counter.first_ns is None:
+                counter.first_ns = stamp_ns
+            counter.last_ns = stamp_ns
+            if channel in self._description_channels:
+                self._queue_description(data)
+
+    def _queue_description(self, data: bytes) -> None:
+        try:
+            text = decode_string_cdr(data)
+        except ValueError as exc:
+            self.log(f"warning: robot_description message could not be decoded: {exc}")
+            return
+        self.descriptions += 1
+        name = robot_name_of(text)
+        if name:
+            try:
+                self.writer.update_info(robot_name=name)
+            except ApolloBlenderError as exc:
+                self.failed = self.failed or str(exc)
+        if self.assets is not None:
+            self._descriptions.append(text)
+            self._wake_assets.set()
+
+    def _asset_loop(self) -> None:
+        while True:
+            self._wake_assets.wait(0.5)
+            self._wake_assets.clear()
+            while self._descriptions and self.failed is None:
+                self._embed_assets(self._descriptions.popleft())
+            if self._stop.is_set() and not self._writer_thread.is_alive() and not self._descriptions:
+                return
+
+    def _embed_assets(self, urdf_xml: str) -> None:
+        assert self.assets is not None
+        started = time.monotonic()
+        try:
+            report = self.assets.collect(urdf_xml, lambda uri, data: self.writer.add_asset(uri, data))
+        except ValueError as exc:
+            self.log(f"warning: robot_description is not a URDF, no meshes embedded: {exc}")
+            return
+        except ApolloBlenderError as exc:
+            self.failed = self.failed or str(exc)
+            return
+        self.stats.assets_embedded += len(report.embedded)
+        self.stats.asset_bytes += report.embedded_bytes
+        for uri in report.missing:
+            self.log(f"warning: mesh/texture not found, not embedded: {uri} (add its package to package_paths)")
+            if uri not in self.stats.missing_assets:
+                self.stats.missing_assets.append(uri)
+        try:
+            self.writer.update_info(missing_meshes=list(self.stats.missing_assets))
+        except ApolloBlenderError as exc:
+            self.failed = self.failed or str(exc)
+        self.log(
+            f"robot_description #{self.descriptions}: embedded {len(report.embedded)} files "
+            f"({report.embedded_bytes / 1e6:.1f} MB), {report.already} already embedded, {len(report.missing)} "
+            f"missing, in {time.monotonic() - started:.2f} s"
+        )

@@ -1,0 +1,249 @@
+"""Which topics the recorder subscribes to, with which type and history depth (pure Python, no rclpy).
+
+The node reads its parameters into a :class:`RecorderConfig`, asks the ROS graph for ``{topic: [types]}`` every
+discovery period and hands both to :func:`plan_topics`, which says what to subscribe to now. Topics that are not
+in the graph yet are simply planned later: that is how late publishers get picked up.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from apollo_blender_core.errors import SessionError
+
+JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
+MARKER_TYPE = "visualization_msgs/msg/Marker"
+MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
+STRING_TYPE = "std_msgs/msg/String"
+TF_TYPE = "tf2_msgs/msg/TFMessage"
+TF_TOPIC = "/tf"
+TF_STATIC_TOPIC = "/tf_static"
+#: In a topic list, matches every topic of the role's type.
+ANY_TOPIC = "*"
+
+#: KEEP_LAST depth per role. 1000 is what keeps a 1 kHz topic lossless on a busy 2-core machine (PLATFORM.md);
+#: markers are often published in bursts of hundreds (one per object), so they get a deep history too.
+ROLE_DEPTHS = {
+    "robot_description": 10,
+    "joint_states": 1000,
+    "markers": 1000,
+    "marker_arrays": 100,
+    "tf": 1000,
+    "tf_static": 100,
+    "extra": 100,
+}
+#: Roles whose publishers latch (transient-local): subscribe transient-local until a publisher says otherwise.
+LATCHED_ROLES = frozenset({"robot_description", "tf_static"})
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """The recorder's parameters, validated. See docs/recorder.md for each one."""
+
+    output: Path
+    robot_description_topic: str = "/robot_description"
+    joint_states_topics: tuple[str, ...] = ("/joint_states",)
+    marker_topics: tuple[str, ...] = (ANY_TOPIC,)
+    marker_array_topics: tuple[str, ...] = (ANY_TOPIC,)
+    record_tf: bool = True
+    extra_topics: tuple[str, ...] = ()
+    package_paths: tuple[tuple[str, Path], ...] = ()
+    package_roots: tuple[Path, ...] = ()
+    max_duration_s: float = 0.0
+    flush_period_s: float = 1.0
+    embed_meshes: bool = True
+    status_period_s: float = 5.0
+    discovery_period_s: float = 0.5
+    queue_size: int = 200_000
+
+
+@dataclass(frozen=True)
+class TopicPlan:
+    """One subscription to make: ``topic`` of ``msgtype`` for ``role`` with a KEEP_LAST ``depth``."""
+
+    topic: str
+    msgtype: str
+    role: str
+    depth: int
+    latched: bool
+
+
+@dataclass
+class TopicSelection:
+    """What :func:`plan_topics` decided: new subscriptions, and warnings to log once each."""
+
+    plans: list[TopicPlan] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+
+def default_output_name(now_s: float | None = None) -> str:
+    """``apollo_session_<YYYYmmdd_HHMMSS>.mcap`` (local time)."""
+    stamp = time.strftime("%Y%m%d_%H%M%S", time.localtime(time.time() if now_s is None else now_s))
+    return f"apollo_session_{stamp}.mcap"
+
+
+def qualify_topic(name: str, namespace: str = "/") -> str:
+    """A fully qualified topic name: relative names are resolved against the node's ``namespace``."""
+    name = name.strip()
+    if not name or name == ANY_TOPIC or name.startswith("/"):
+        return name
+    if name.startswith("~"):
+        raise SessionError(f"topic {name!r}: private topic names (~) are not supported by the recorder")
+    ns = namespace.rstrip("/")
+    return f"{ns}/{name}"
+
+
+def split_list(value: str | Sequence[str] | None) -> tuple[str, ...]:
+    """A list parameter as a tuple: accepts a string array, or one string with comma/space separated items."""
+    if value is None:
+        return ()
+    items: Iterable[str] = value.replace(",", " ").split() if isinstance(value, str) else value
+    return tuple(item.strip() for item in items if isinstance(item, str) and item.strip())
+
+
+def parse_package_paths(entries: Iterable[str]) -> tuple[tuple[tuple[str, Path], ...], tuple[Path, ...]]:
+    """Split ``package_paths`` entries into ``pkg=/dir`` mappings and bare folders holding packages.
+
+    ``ur_description=/robots/ur5/ur_description`` resolves ``package://ur_description/x`` to
+    ``/robots/ur5/ur_description/x``; a bare ``/robots/ur5`` resolves it to ``/robots/ur5/ur_description/x``.
+
+    Raises:
+        SessionError: an entry with an empty package name or folder.
+    """
+    mappings: list[tuple[str, Path]] = []
+    roots: list[Path] = []
+    for entry in entries:
+        text = entry.strip()
+        if not text:
+            continue
+        if "=" in text:
+            pkg, _, folder = text.partition("=")
+            if not pkg.strip() or not folder.strip():
+                raise SessionError(
+                    f"package_paths entry {entry!r} is not 'pkg=/dir': "
+                    "write e.g. 'ur_description=/path/to/ur_description'"
+                )
+            mappings.append((pkg.strip(), Path(os.path.expanduser(folder.strip()))))
+        else:
+            roots.append(Path(os.path.expanduser(text)))
+    return tuple(mappings), tuple(roots)
+
+
+def check_output_writable(output: Path) -> Path:
+    """The absolute output path, after checking that its folder exists and is writable.
+
+    Raises:
+        SessionError: folder missing, not a folder, not writable, or the path is an existing folder.
+    """
+    path = Path(os.path.expanduser(str(output))).absolute()
+    if path.is_dir():
+        raise SessionError(f"output {str(path)!r} is a folder: give a file name such as {path / default_output_name()}")
+    folder = path.parent
+    if not folder.exists():
+        raise SessionError(
+            f"cannot write the session to {str(path)!r}: folder {str(folder)!r} does not exist; create it first"
+        )
+    if not folder.is_dir():
+        raise SessionError(f"cannot write the session to {str(path)!r}: {str(folder)!r} is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise SessionError(f"cannot write the session to {str(path)!r}: permission denied; choose a writable output")
+    return path
+
+
+def _wanted(topic: str, patterns: Sequence[str]) -> bool:
+    return any(p in (ANY_TOPIC, topic) for p in patterns)
+
+
+def plan_topics(
+    config: RecorderConfig,
+    graph: Mapping[str, Sequence[str]],
+    *,
+    subscribed: Iterable[str] = (),
+    warned: set[str] | None = None,
+    namespace: str = "/",
+    tf_available: bool = True,
+) -> TopicSelection:
+    """Decide which topics of ``graph`` to subscribe to now.
+
+    Args:
+        config: the recorder's parameters.
+        graph: ``{topic: [type, ...]}`` as ``node.get_topic_names_and_types()`` reports it (topics with
+            publishers or subscribers; the node only subscribes once a publisher exists).
+        subscribed: topics already recorded (never planned twice).
+        warned: keys of warnings already given; updated, so each warning is given once.
+        namespace: the node's namespace, for relative names in ``config``.
+        tf_available: whether ``tf2_msgs`` can be imported (else /tf is skipped, with a warning once).
+
+    Returns:
+        the new subscriptions, in a stable order (description, joint states, markers, TF, extras).
+    """
+    done = set(subscribed)
+    seen_warnings = warned if warned is not None else set()
+    selection = TopicSelection()
+
+    def warn_once(key: str, text: str) -> None:
+        if key not in seen_warnings:
+            seen_warnings.add(key)
+            selection.warnings.append(text)
+
+    def names(topics: Iterable[str]) -> tuple[str, ...]:
+        return tuple(qualify_topic(t, namespace) for t in topics)
+
+    roles: list[tuple[str, tuple[str, ...], str | None]] = []
+    if config.robot_description_topic:
+        roles.append(("robot_description", names([config.robot_description_topic]), STRING_TYPE))
+    roles.append(("joint_states", names(config.joint_states_topics), JOINT_STATE_TYPE))
+    roles.append(("markers", names(config.marker_topics), MARKER_TYPE))
+    roles.append(("marker_arrays", names(config.marker_array_topics), MARKER_ARRAY_TYPE))
+    if config.record_tf:
+        if tf_available:
+            roles.append(("tf", (TF_TOPIC,), TF_TYPE))
+            roles.append(("tf_static", (TF_STATIC_TOPIC,), TF_TYPE))
+        else:
+            warn_once(
+                "tf2_msgs",
+                "tf2_msgs is not importable: /tf and /tf_static are NOT recorded "
+                "(build it with 'bash tools/build_tf2_msgs.sh .venv', or source a ROS 2 install)",
+            )
+    roles.append(("extra", names(config.extra_topics), None))
+
+    for role, patterns, expected_type in roles:
+        for topic in sorted(graph):
+            if topic in done or not _wanted(topic, patterns):
+                continue
+            types = list(graph[topic])
+            if not types:
+                continue
+            if expected_type is None:
+                if len(types) > 1:
+                    warn_once(f"types:{topic}", f"topic {topic} has several types {types}: recording {types[0]}")
+                msgtype = types[0]
+            elif expected_type in types:
+                msgtype = expected_type
+            else:
+                if ANY_TOPIC not in patterns:  # an explicitly named topic of the wrong type deserves a word
+                    warn_once(
+                        f"type:{topic}",
+                        f"topic {topic} has type {types[0]}, not {expected_type}: not recorded as {role} "
+                        "(add it to extra_topics to record it anyway)",
+                    )
+                continue
+            if role == "extra" and msgtype == TF_TYPE and not tf_available:
+                warn_once(f"tf2_msgs:{topic}", f"topic {topic} needs tf2_msgs, which is not importable: not recorded")
+                continue
+            done.add(topic)
+            selection.plans.append(
+                TopicPlan(topic, msgtype, role, depth=ROLE_DEPTHS[role], latched=role in LATCHED_ROLES)
+            )
+    return selection
+
+
+def explicit_topics(config: RecorderConfig, namespace: str = "/") -> list[str]:
+    """The topics named explicitly (not ``*``), to report those that never showed up."""
+    names = [config.robot_description_topic, *config.joint_states_topics, *config.marker_topics,
+             *config.marker_array_topics, *config.extra_topics]
+    return [qualify_topic(n, namespace) for n in names if n and n != ANY_TOPIC]
