@@ -1,0 +1,374 @@
+"""Marker tracks (:class:`~apollo_blender_core.markers.MarkerTrack`) into Blender objects: O(identities).
+
+Each marker identity becomes one collection ``markers/<ns>/<id>``. Inside it:
+
+- ``cubes``/``spheres``/``cylinders``/``lines``/``triangles`` kinds: **one object per track**. Its mesh holds every
+  distinct geometry of the track once (points, edges or faces), each vertex tagged with the integer point attribute
+  ``apollo_version``. A Geometry Nodes modifier keeps only the vertices of the geometry whose index is keyed on the
+  modifier's ``Version`` input (CONSTANT keys, written only where it changes), then instances unit cubes/spheres/
+  cylinders on the points (scaled by the keyed ``Scale`` input) or sweeps the edges into tubes of the keyed width.
+  So 100 line strips whose points change at 30 Hz for ten minutes are 100 objects whose meshes hold the points of
+  the versions actually shown, and Blender builds tubes only for the current frame.
+- ``text`` and ``mesh`` kinds: one object per distinct text / mesh resource, keyed visible where it is current.
+
+Every object's pose (location + quaternion), object colour and visibility are keyed with CONSTANT interpolation
+only at the frames where they change, so a static marker costs a handful of keys however long it lives.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import bpy
+import numpy as np
+
+from apollo_blender_core.blender.animation import keyframe_channel
+from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, shared_material
+from apollo_blender_core.markers import MarkerTimeline, MarkerTrack
+from apollo_blender_core.primitives_geometry import quaternion_wxyz_from_matrix
+
+VERSION_ATTRIBUTE = "apollo_version"
+MODIFIER_NAME = "apollo_marker"
+NODE_GROUP_PREFIX = "apollo_marker_"
+GN_KINDS = ("cubes", "spheres", "cylinders", "lines", "triangles")
+TUBE_SECTIONS = 8
+
+# resolve a mesh_resource URI to a local file (None: cannot)
+ResourceResolver = Callable[[str], "Path | None"]
+
+
+def build_marker_objects(
+    timeline: MarkerTimeline,
+    frame_numbers: Any,
+    parent_collection: Any,
+    *,
+    resolve_resource: ResourceResolver | None = None,
+    problems: list[str] | None = None,
+) -> dict[str, Any]:
+    """Create one collection per marker identity under ``parent_collection``; returns name -> collection.
+
+    Args:
+        timeline: the planned markers.
+        frame_numbers: (F,) Blender frame numbers of the timeline's frames.
+        parent_collection: where the ``markers/...`` collections go.
+        resolve_resource: turns MESH_RESOURCE URIs into files; unresolved ones are reported once and skipped.
+        problems: list to append what could not be built to.
+    """
+    frames = np.asarray(frame_numbers, dtype=np.float64).reshape(-1)
+    problems = problems if problems is not None else []
+    out: dict[str, Any] = {}
+    for name, tracks in timeline.identities().items():
+        collection = bpy.data.collections.new(name)
+        parent_collection.children.link(collection)
+        out[name] = collection
+        for track in tracks:
+            if track.kind in GN_KINDS:
+                _build_gn_track(track, frames, collection)
+            elif track.kind == "text":
+                _build_per_geometry(track, frames, collection, _text_object)
+            elif track.kind == "mesh":
+                _build_per_geometry(track, frames, collection,
+                                    lambda t, g, i: _mesh_resource_object(t, g, i, resolve_resource, problems))
+    return out
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# keys only where values change
+
+
+def _change_frames(values: np.ndarray, alive: np.ndarray) -> np.ndarray:
+    """Indices (K,) where ``values`` (F, c) changes, considering alive frames only (dead frames repeat the last)."""
+    filled = _forward_fill(values, alive)
+    changed = np.ones(filled.shape[0], bool)
+    changed[1:] = np.any(filled[1:] != filled[:-1], axis=tuple(range(1, filled.ndim)))
+    return np.flatnonzero(changed)
+
+
+def _forward_fill(values: np.ndarray, alive: np.ndarray) -> np.ndarray:
+    """Values at dead frames replaced by the last alive value (the first alive one before any)."""
+    if alive.all() or not alive.any():
+        return values
+    idx = np.where(alive, np.arange(alive.size), -1)
+    idx = np.maximum.accumulate(idx)
+    idx[idx < 0] = int(np.flatnonzero(alive)[0])
+    filled: np.ndarray = values[idx]
+    return filled
+
+
+def _key_changes(id_block: Any, data_path: str, frames: np.ndarray, values: np.ndarray, alive: np.ndarray) -> None:
+    """CONSTANT keys of ``values`` (F, c) at the frames where they change."""
+    values = values.reshape(values.shape[0], -1)
+    at = _change_frames(values, alive)
+    filled = _forward_fill(values, alive)
+    for c in range(values.shape[1]):
+        keyframe_channel(id_block, data_path, c, frames[at], filled[at, c], interpolation="CONSTANT")
+
+
+def _continuous_quaternions(q: np.ndarray) -> np.ndarray:
+    """(F, 4) quaternions with signs flipped so neighbours lie in one hemisphere (vectorised)."""
+    if q.shape[0] < 2:
+        return q
+    dots = np.sum(q[1:] * q[:-1], axis=1)
+    sign = np.concatenate([[1.0], np.cumprod(np.where(dots < 0, -1.0, 1.0))])
+    flipped: np.ndarray = q * sign[:, None]
+    return flipped
+
+
+def _key_pose(obj: Any, frames: np.ndarray, T: np.ndarray, alive: np.ndarray, scale: np.ndarray | None) -> None:
+    obj.rotation_mode = "QUATERNION"
+    T = _forward_fill(T, alive)
+    q = _continuous_quaternions(quaternion_wxyz_from_matrix(T[:, :3, :3]))
+    _key_changes(obj, "location", frames, T[:, :3, 3], alive)
+    _key_changes(obj, "rotation_quaternion", frames, q, alive)
+    if scale is not None:
+        _key_changes(obj, "scale", frames, scale, alive)
+
+
+def _key_visibility(obj: Any, frames: np.ndarray, alive: np.ndarray) -> None:
+    hidden = (~alive).astype(np.float64)
+    at = np.flatnonzero(np.concatenate([[True], hidden[1:] != hidden[:-1]]))
+    keyframe_channel(obj, "hide_render", 0, frames[at], hidden[at], interpolation="CONSTANT")
+    keyframe_channel(obj, "hide_viewport", 0, frames[at], hidden[at], interpolation="CONSTANT")
+    obj.hide_render = bool(hidden[0])
+    obj.hide_viewport = bool(hidden[0])
+
+
+def _key_color(obj: Any, frames: np.ndarray, color: np.ndarray, alive: np.ndarray) -> None:
+    _key_changes(obj, "color", frames, color.astype(np.float64), alive)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Geometry Nodes kinds
+
+
+def _link(tree: Any, a: Any, b: Any) -> None:
+    tree.links.new(a, b)
+
+
+def _input(node: Any, identifier: str) -> Any:
+    """A node input by identifier (names repeat on multi-type nodes such as Compare)."""
+    for sock in node.inputs:
+        if sock.identifier == identifier:
+            return sock
+    raise KeyError(f"{node.bl_idname} has no input {identifier!r}")
+
+
+def marker_node_group(kind: str) -> Any:
+    """The shared Geometry Nodes group of one kind (built once per file): Geometry, Version, Scale -> Geometry."""
+    name = NODE_GROUP_PREFIX + kind
+    existing = bpy.data.node_groups.get(name)
+    if existing is not None:
+        return existing
+    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    version_socket = tree.interface.new_socket("Version", in_out="INPUT", socket_type="NodeSocketInt")
+    version_socket.default_value = 0
+    scale_socket = tree.interface.new_socket("Scale", in_out="INPUT", socket_type="NodeSocketVector")
+    scale_socket.default_value = (1.0, 1.0, 1.0)
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    nodes = tree.nodes
+    group_in = nodes.new("NodeGroupInput")
+    group_out = nodes.new("NodeGroupOutput")
+    attribute = nodes.new("GeometryNodeInputNamedAttribute")
+    attribute.data_type = "INT"
+    attribute.inputs["Name"].default_value = VERSION_ATTRIBUTE
+    compare = nodes.new("FunctionNodeCompare")
+    compare.data_type = "INT"
+    compare.operation = "NOT_EQUAL"
+    _link(tree, attribute.outputs["Attribute"], _input(compare, "A_INT"))
+    _link(tree, group_in.outputs["Version"], _input(compare, "B_INT"))
+    delete = nodes.new("GeometryNodeDeleteGeometry")
+    delete.domain = "POINT"
+    _link(tree, group_in.outputs["Geometry"], delete.inputs["Geometry"])
+    _link(tree, compare.outputs["Result"], delete.inputs["Selection"])
+    current = delete.outputs["Geometry"]
+    if kind in ("cubes", "spheres", "cylinders"):
+        if kind == "cubes":
+            unit = nodes.new("GeometryNodeMeshCube")
+            unit.inputs["Size"].default_value = (1.0, 1.0, 1.0)
+        elif kind == "spheres":
+            unit = nodes.new("GeometryNodeMeshUVSphere")
+            unit.inputs["Radius"].default_value = 0.5
+            unit.inputs["Segments"].default_value = 24
+            unit.inputs["Rings"].default_value = 12
+        else:
+            unit = nodes.new("GeometryNodeMeshCylinder")
+            unit.inputs["Radius"].default_value = 0.5
+            unit.inputs["Depth"].default_value = 1.0
+            unit.inputs["Vertices"].default_value = 24
+        instance = nodes.new("GeometryNodeInstanceOnPoints")
+        _link(tree, current, instance.inputs["Points"])
+        _link(tree, unit.outputs["Mesh"], instance.inputs["Instance"])
+        _link(tree, group_in.outputs["Scale"], instance.inputs["Scale"])
+        realize = nodes.new("GeometryNodeRealizeInstances")
+        _link(tree, instance.outputs["Instances"], realize.inputs["Geometry"])
+        current = realize.outputs["Geometry"]
+        if kind != "cubes":
+            smooth = nodes.new("GeometryNodeSetShadeSmooth")
+            _link(tree, current, smooth.inputs[0])
+            smooth.inputs["Shade Smooth"].default_value = True
+            current = smooth.outputs[0]
+    elif kind == "lines":
+        to_curve = nodes.new("GeometryNodeMeshToCurve")
+        _link(tree, current, to_curve.inputs["Mesh"])
+        circle = nodes.new("GeometryNodeCurvePrimitiveCircle")
+        circle.inputs["Radius"].default_value = 0.5  # x the keyed width: a tube of diameter scale.x
+        circle.inputs["Resolution"].default_value = TUBE_SECTIONS
+        split = nodes.new("ShaderNodeSeparateXYZ")
+        _link(tree, group_in.outputs["Scale"], split.inputs["Vector"])
+        to_mesh = nodes.new("GeometryNodeCurveToMesh")
+        _link(tree, to_curve.outputs["Curve"], to_mesh.inputs["Curve"])
+        _link(tree, circle.outputs["Curve"], to_mesh.inputs["Profile Curve"])
+        _link(tree, split.outputs["X"], to_mesh.inputs["Scale"])
+        smooth = nodes.new("GeometryNodeSetShadeSmooth")
+        _link(tree, to_mesh.outputs["Mesh"], smooth.inputs[0])
+        smooth.inputs["Shade Smooth"].default_value = True
+        current = smooth.outputs[0]
+    material = nodes.new("GeometryNodeSetMaterial")
+    material.inputs["Material"].default_value = shared_material()
+    _link(tree, current, material.inputs["Geometry"])
+    _link(tree, material.outputs["Geometry"], group_out.inputs["Geometry"])
+    for x, node in enumerate(nodes):
+        node.location = (x * 200.0, 0.0)
+    return tree
+
+
+def _socket_identifier(tree: Any, name: str) -> str:
+    for item in tree.interface.items_tree:
+        if getattr(item, "in_out", None) == "INPUT" and item.name == name:
+            return str(item.identifier)
+    raise KeyError(name)
+
+
+def track_mesh(track: MarkerTrack, name: str) -> Any:
+    """All geometries of a track in one mesh, each vertex tagged with its geometry index (``apollo_version``)."""
+    counts = [g.points.shape[0] for g in track.geometries]
+    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    n = int(offsets[-1])
+    points = np.concatenate([g.points for g in track.geometries]) if n else np.zeros((0, 3))
+    version = np.repeat(np.arange(len(counts), dtype=np.int32), counts)
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(n)
+    mesh.vertices.foreach_set("co", np.ascontiguousarray(points, dtype=np.float32).reshape(-1))
+    if track.kind == "lines":
+        edges = np.concatenate([g.edges + offsets[i] for i, g in enumerate(track.geometries)
+                                if g.edges is not None]) if n else np.zeros((0, 2), np.int64)
+        mesh.edges.add(len(edges))
+        mesh.edges.foreach_set("vertices", np.ascontiguousarray(edges, dtype=np.int32).reshape(-1))
+    elif track.kind == "triangles":
+        faces = np.concatenate([g.faces + offsets[i] for i, g in enumerate(track.geometries)
+                                if g.faces is not None]) if n else np.zeros((0, 3), np.int64)
+        mesh.loops.add(3 * len(faces))
+        mesh.loops.foreach_set("vertex_index", np.ascontiguousarray(faces, dtype=np.int32).reshape(-1))
+        mesh.polygons.add(len(faces))
+        mesh.polygons.foreach_set("loop_start", np.arange(0, 3 * len(faces), 3, dtype=np.int32))
+    mesh.update(calc_edges=track.kind == "triangles")
+    attribute = mesh.attributes.new(VERSION_ATTRIBUTE, "INT", "POINT")
+    attribute.data.foreach_set("value", version)
+    if any(g.colors is not None for g in track.geometries):
+        colors = np.concatenate([g.colors if g.colors is not None else np.ones((g.points.shape[0], 4), np.float32)
+                                 for g in track.geometries])
+        color_attribute = mesh.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
+        color_attribute.data.foreach_set("color", np.ascontiguousarray(colors, dtype=np.float32).reshape(-1))
+    mesh.materials.append(shared_material())
+    return mesh
+
+
+def _build_gn_track(track: MarkerTrack, frames: np.ndarray, collection: Any) -> Any:
+    name = f"{track.collection_name}/{track.kind}"
+    obj = bpy.data.objects.new(name, track_mesh(track, name))
+    collection.objects.link(obj)
+    tree = marker_node_group(track.kind)
+    modifier = obj.modifiers.new(MODIFIER_NAME, "NODES")
+    modifier.node_group = tree
+    alive = track.alive
+    version_path = f'modifiers["{MODIFIER_NAME}"]["{_socket_identifier(tree, "Version")}"]'
+    scale_path = f'modifiers["{MODIFIER_NAME}"]["{_socket_identifier(tree, "Scale")}"]'
+    version = np.where(alive, track.geometry_index, -1).astype(np.float64)
+    at = np.flatnonzero(np.concatenate([[True], version[1:] != version[:-1]]))
+    keyframe_channel(obj, version_path, 0, frames[at], version[at], interpolation="CONSTANT")
+    if track.kind != "triangles":
+        _key_changes(obj, scale_path, frames, track.scale, alive)
+    per_point = any(g.colors is not None for g in track.geometries)
+    obj[MESH_COLORS_PROPERTY] = 1.0 if per_point else 0.0
+    _key_color(obj, frames, track.color, alive)
+    _key_pose(obj, frames, track.T_fixed_marker, alive, None)
+    _key_visibility(obj, frames, alive)
+    obj["apollo_marker"] = f"{track.topic} {track.ns}/{track.marker_id} {track.kind}"
+    return obj
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# one object per distinct geometry: text and mesh resources
+
+
+def _build_per_geometry(track: MarkerTrack, frames: np.ndarray, collection: Any,
+                        make: Callable[[MarkerTrack, Any, int], Any]) -> None:
+    for index, geometry in enumerate(track.geometries):
+        obj = make(track, geometry, index)
+        if obj is None:
+            continue
+        collection.objects.link(obj)
+        alive = track.geometry_index == index
+        scale = track.scale if track.kind == "mesh" else np.repeat(track.scale[:, 2:3], 3, axis=1)
+        obj[MESH_COLORS_PROPERTY] = 0.0
+        _key_color(obj, frames, track.color, alive)
+        _key_pose(obj, frames, track.T_fixed_marker, alive, scale)
+        _key_visibility(obj, frames, alive)
+        obj["apollo_marker"] = f"{track.topic} {track.ns}/{track.marker_id} {track.kind}"
+
+
+def _text_object(track: MarkerTrack, geometry: Any, index: int) -> Any:
+    curve = bpy.data.curves.new(f"{track.collection_name}/text.{index}", "FONT")
+    curve.body = geometry.text or " "
+    curve.size = 1.0  # the keyed object scale is scale.z, the text height
+    curve.align_x = "CENTER"
+    curve.align_y = "CENTER"
+    curve.materials.append(shared_material())
+    obj = bpy.data.objects.new(f"{track.collection_name}/text.{index}", curve)
+    obj["apollo_view_facing"] = 1
+    return obj
+
+
+def face_texts_to_camera(camera: Any) -> int:
+    """Make every TEXT_VIEW_FACING object face ``camera`` (a Copy Rotation constraint); returns how many."""
+    count = 0
+    for obj in bpy.data.objects:
+        if obj.get("apollo_view_facing") and camera is not None:
+            constraint = obj.constraints.get("apollo_face_camera") or obj.constraints.new("COPY_ROTATION")
+            constraint.name = "apollo_face_camera"
+            constraint.target = camera
+            count += 1
+    return count
+
+
+def _mesh_resource_object(track: MarkerTrack, geometry: Any, index: int, resolve: ResourceResolver | None,
+                          problems: list[str]) -> Any:
+    from apollo_blender_core.blender.mesh import cached_mesh
+    from apollo_blender_core.meshes import load_mesh
+
+    uri = geometry.mesh_resource
+    path = resolve(uri) if resolve is not None else _default_resolve(uri)
+    if path is None or not Path(path).is_file():
+        message = (f"MESH_RESOURCE {uri!r} ({track.collection_name}) cannot be found; pass --package-path "
+                   "pkg=dir or record the mesh as a session asset. Skipped")
+        if message not in problems:
+            problems.append(message)
+        return None
+    try:
+        mesh = cached_mesh(f"marker-mesh:{Path(path).resolve()}", lambda: load_mesh(path), Path(path).stem)
+    except Exception as exc:  # a mesh file we cannot read is reported, not fatal
+        problems.append(f"MESH_RESOURCE {uri!r} could not be loaded: {exc}")
+        return None
+    obj = bpy.data.objects.new(f"{track.collection_name}/mesh.{index}", mesh)
+    return obj
+
+
+def _default_resolve(uri: str) -> Path | None:
+    if uri.startswith("file://"):
+        return Path(uri[len("file://"):])
+    if "://" not in uri:
+        return Path(uri)
+    return None

@@ -1,0 +1,159 @@
+"""Replayed scenes on the bpy wheel: markers keyed visible exactly while alive, at the right pose; robots follow FK."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
+
+from apollo_blender_core import markers as mk  # noqa: E402
+from apollo_blender_core.blender.replay_markers import build_marker_objects  # noqa: E402
+
+S = 1_000_000_000
+FRAMES = np.arange(0, 11) * S  # frame k (Blender frame k + 1) shows k seconds
+
+
+@dataclass
+class Msg:
+    """A visualization_msgs/Marker with the session contract's field names."""
+
+    frame_id: str = "map"
+    stamp_ns: int = 0
+    ns: str = ""
+    id: int = 0
+    type: int = mk.CUBE
+    action: int = mk.ADD
+    position: Any = field(default_factory=lambda: np.zeros(3))
+    orientation: Any = field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
+    scale: Any = field(default_factory=lambda: np.ones(3))
+    color: Any = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 1.0]))
+    lifetime_ns: int = 0
+    frame_locked: bool = False
+    points: Any = field(default_factory=lambda: np.zeros((0, 3)))
+    colors: Any = field(default_factory=lambda: np.zeros((0, 4)))
+    text: str = ""
+    mesh_resource: str = ""
+    mesh_use_embedded_materials: bool = False
+
+
+@dataclass
+class Event:
+    log_time_ns: int
+    topic: str
+    marker: Msg
+
+
+def ev(t_s: float, topic: str = "/markers", **kw: Any) -> Event:
+    for key in ("position", "scale", "color", "points", "colors"):
+        if key in kw:
+            kw[key] = np.asarray(kw[key], dtype=np.float64)
+    return Event(round(t_s * S), topic, Msg(**kw))
+
+
+def sliding_base(target: str, source: str, stamps: np.ndarray) -> np.ndarray | None:
+    """`base` moves along x at 1 m/s in `map`."""
+    if (target, source) != ("map", "base"):
+        return None
+    T = np.zeros((len(stamps), 4, 4))
+    T[:] = np.eye(4)
+    T[:, 0, 3] = np.asarray(stamps, dtype=np.float64) / S
+    return T
+
+
+@pytest.fixture
+def empty_scene() -> Any:
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    return bpy.context.scene
+
+
+def build(events: list[Event], scene: Any) -> dict[str, Any]:
+    timeline = mk.build_marker_timeline(events, FRAMES, fixed_frame="map", lookup_many=sliding_base)
+    return build_marker_objects(timeline, np.arange(1, 12), scene.collection)
+
+
+def state(scene: Any, obj: Any, frame: int) -> tuple[bool, np.ndarray, int]:
+    """(visible, world translation, evaluated vertex count) of ``obj`` at ``frame``."""
+    scene.frame_set(frame)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    visible = not obj.hide_render and not obj.hide_viewport
+    count = len(obj.evaluated_get(depsgraph).data.vertices) if visible and obj.type == "MESH" else 0
+    return visible, np.array(obj.matrix_world.translation), count
+
+
+def visible_frames(scene: Any, obj: Any) -> list[int]:
+    return [f for f in range(1, 12) if state(scene, obj, f)[0]]
+
+
+def test_add_replace_delete_and_lifetime_by_visibility(empty_scene: Any) -> None:
+    collections = build([
+        ev(1, ns="a", id=1, position=[1, 0, 0]), ev(4, ns="a", id=1, position=[2, 0, 0]),   # ADD then replace
+        ev(6, ns="a", id=1, action=mk.DELETE),
+        ev(2, ns="l", id=1, lifetime_ns=2 * S),                                              # lifetime 2 s
+    ], empty_scene)
+    assert sorted(collections) == ["markers/a/1", "markers/l/1"]
+    cube = collections["markers/a/1"].objects[0]
+    assert visible_frames(empty_scene, cube) == [2, 3, 4, 5, 6]  # shown from 1 s, deleted at 6 s
+    np.testing.assert_allclose(state(empty_scene, cube, 3)[1], [1, 0, 0])
+    np.testing.assert_allclose(state(empty_scene, cube, 5)[1], [2, 0, 0])
+    assert len(collections["markers/a/1"].objects) == 1  # the replace reused the object
+    assert visible_frames(empty_scene, collections["markers/l/1"].objects[0]) == [3, 4]
+
+
+def test_deleteall_by_namespace(empty_scene: Any) -> None:
+    collections = build([ev(1, ns="a", id=1), ev(1, ns="b", id=1), ev(3, ns="a", action=mk.DELETEALL),
+                         ev(5, ns="", action=mk.DELETEALL)], empty_scene)
+    assert visible_frames(empty_scene, collections["markers/a/1"].objects[0]) == [2, 3]
+    assert visible_frames(empty_scene, collections["markers/b/1"].objects[0]) == [2, 3, 4, 5]
+
+
+def test_frame_locked_follows_and_unlocked_stays(empty_scene: Any) -> None:
+    collections = build([ev(2, ns="f", id=1, frame_id="base", frame_locked=True, position=[0, 1, 0]),
+                         ev(2, ns="s", id=1, frame_id="base", position=[0, 1, 0])], empty_scene)
+    locked, placed = collections["markers/f/1"].objects[0], collections["markers/s/1"].objects[0]
+    for frame in (3, 6, 11):
+        np.testing.assert_allclose(state(empty_scene, locked, frame)[1], [frame - 1, 1, 0], atol=1e-6)
+        np.testing.assert_allclose(state(empty_scene, placed, frame)[1], [2, 1, 0], atol=1e-6)
+
+
+def test_changing_line_strip_is_one_object_whose_geometry_follows_the_frame(empty_scene: Any) -> None:
+    events = [ev(t, ns="path", id=0, type=mk.LINE_STRIP, scale=[0.02, 0, 0],
+                 points=[[0, 0, 0], [1, 0, 0], [1, float(t), 0]][: 2 + (t % 2)]) for t in range(1, 11)]
+    collections = build(events, empty_scene)
+    objects = list(collections["markers/path/0"].objects)
+    assert len(objects) == 1
+    line = objects[0]
+    counts = [state(empty_scene, line, f)[2] for f in range(2, 12)]
+    # three points (two segments) on odd seconds, two points on even ones; tubes of 8 sections per point
+    assert counts == [3 * 8 if t % 2 else 2 * 8 for t in range(1, 11)]
+    empty_scene.frame_set(6)
+    mesh = line.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    co = np.array([v.co[:] for v in mesh.vertices])
+    np.testing.assert_allclose(co[:, 1].max(), 5, atol=1e-4)  # the 5 s version: its tip at y = 5
+    np.testing.assert_allclose(co[:, 0].max(), 1 + 0.01, atol=1e-4)  # a tube of diameter scale.x = 0.02
+
+
+def test_cube_list_points_and_per_point_colours(empty_scene: Any) -> None:
+    collections = build([ev(1, ns="c", id=0, type=mk.CUBE_LIST, points=[[0, 0, 0], [1, 0, 0]],
+                            colors=[[1, 0, 0, 1], [0, 1, 0, 1]], scale=[0.1, 0.1, 0.1])], empty_scene)
+    obj = collections["markers/c/0"].objects[0]
+    assert state(empty_scene, obj, 3)[2] == 16  # two cubes of 8 vertices
+    mesh = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    co = np.array([v.co[:] for v in mesh.vertices])
+    np.testing.assert_allclose([co[:, 0].min(), co[:, 0].max()], [-0.05, 1.05], atol=1e-6)
+    assert "apollo_color" in mesh.attributes
+    assert obj["apollo_mesh_colors"] == 1.0
+
+
+def test_text_marker_gets_one_object_per_distinct_text(empty_scene: Any) -> None:
+    collections = build([ev(1, ns="t", id=0, type=mk.TEXT_VIEW_FACING, text="one", scale=[0, 0, 0.2]),
+                         ev(3, ns="t", id=0, type=mk.TEXT_VIEW_FACING, text="two", scale=[0, 0, 0.2]),
+                         ev(5, ns="t", id=0, type=mk.TEXT_VIEW_FACING, text="one", scale=[0, 0, 0.2])], empty_scene)
+    texts = sorted(collections["markers/t/0"].objects, key=lambda o: o.data.body)
+    assert [o.data.body for o in texts] == ["one", "two"]
+    assert visible_frames(empty_scene, texts[0]) == [2, 3, 6, 7, 8, 9, 10, 11]
+    assert visible_frames(empty_scene, texts[1]) == [4, 5]
+    np.testing.assert_allclose(texts[0].scale, [0.2, 0.2, 0.2])
