@@ -1,0 +1,98 @@
+"""The recorder's parameters: names, defaults, descriptions, and their validation into a
+:class:`~apollo_blender_ros.topics.RecorderConfig` (pure Python; the node and the launch file use the same names).
+
+Every parameter is declared with dynamic typing and coerced here, so ``-p max_duration_s:=5`` (an integer),
+``-p extra_topics:=/a,/b`` (a string) and ``-p extra_topics:="['/a', '/b']"`` (a string array) all work, and so
+do launch arguments, which are always strings.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from apollo_blender_core.errors import SessionError
+from apollo_blender_ros.topics import RecorderConfig, default_output_name, parse_package_paths, split_list
+
+#: Parameter name -> (default, description). The launch file declares the same names (tests/ros check it).
+PARAMETERS: dict[str, tuple[Any, str]] = {
+    "output": ("", "session file to write; '' = apollo_session_<YYYYmmdd_HHMMSS>.mcap in the current folder"),
+    "robot_description_topic": ("/robot_description", "latched std_msgs/String URDF topic; '' to skip"),
+    "joint_states_topics": (["/joint_states"], "sensor_msgs/JointState topics ('*' = all of that type)"),
+    "marker_topics": (["*"], "visualization_msgs/Marker topics ('*' = all of that type, '' = none)"),
+    "marker_array_topics": (["*"], "visualization_msgs/MarkerArray topics ('*' = all of that type, '' = none)"),
+    "record_tf": (True, "record /tf and /tf_static (needs tf2_msgs)"),
+    "extra_topics": ("", "more topics of any type, comma separated or a string array"),
+    "package_paths": ("", "'pkg=/dir' entries (or folders holding packages) to find meshes, before the ament index"),
+    "max_duration_s": (0.0, "stop by itself after this many seconds (0 = until Ctrl-C)"),
+    "flush_period_s": (1.0, "longest time a message stays in memory before its chunk is on disk"),
+    "embed_meshes": (True, "embed every mesh/texture of robot_description in the session"),
+    "status_period_s": (5.0, "seconds between status lines (0 = none)"),
+    "discovery_period_s": (0.5, "seconds between checks of the ROS graph for new topics and publishers"),
+    "queue_size": (200_000, "most messages waiting for the disk before new ones are dropped (and counted)"),
+    "executor": ("events", "'events' (EventsExecutor, least CPU) or 'single_threaded'"),
+}
+
+
+def _as_float(name: str, value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise SessionError(f"parameter {name} must be a number, got {value!r}") from None
+
+
+def _as_bool(name: str, value: Any) -> bool:
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, str) and value.strip().lower() in ("true", "false", "1", "0", "yes", "no"):
+        return value.strip().lower() in ("true", "1", "yes")
+    if isinstance(value, int):
+        return bool(value)
+    raise SessionError(f"parameter {name} must be true or false, got {value!r}")
+
+
+def config_from_parameters(values: dict[str, Any]) -> RecorderConfig:
+    """A validated :class:`RecorderConfig` from raw parameter values (strings, lists, numbers or bools).
+
+    Raises:
+        SessionError: a value of the wrong kind or out of range, naming the parameter.
+    """
+
+    def topics(name: str) -> tuple[str, ...]:
+        value = values[name]
+        if isinstance(value, (list, tuple, str)):
+            return split_list(value)
+        raise SessionError(f"parameter {name} must be a list of topic names, got {value!r}")
+
+    mappings, roots = parse_package_paths(split_list(values["package_paths"]))
+    output = str(values["output"] or "").strip() or default_output_name()
+    numbers = {n: _as_float(n, values[n]) for n in ("max_duration_s", "flush_period_s", "status_period_s",
+                                                     "discovery_period_s", "queue_size")}
+    for name in ("max_duration_s", "status_period_s"):
+        if numbers[name] < 0:
+            raise SessionError(f"parameter {name} must be >= 0 (0 disables it), got {numbers[name]}")
+    for name in ("flush_period_s", "discovery_period_s"):
+        if numbers[name] <= 0:
+            raise SessionError(f"parameter {name} must be > 0 seconds, got {numbers[name]}")
+    if numbers["queue_size"] < 1:
+        raise SessionError(f"parameter queue_size must be >= 1, got {values['queue_size']!r}")
+    executor = str(values["executor"]).strip()
+    if executor not in ("events", "single_threaded"):
+        raise SessionError(f"parameter executor must be 'events' or 'single_threaded', got {executor!r}")
+    return RecorderConfig(
+        output=Path(output),
+        robot_description_topic=str(values["robot_description_topic"] or "").strip(),
+        joint_states_topics=topics("joint_states_topics"),
+        marker_topics=topics("marker_topics"),
+        marker_array_topics=topics("marker_array_topics"),
+        record_tf=_as_bool("record_tf", values["record_tf"]),
+        extra_topics=topics("extra_topics"),
+        package_paths=mappings,
+        package_roots=roots,
+        max_duration_s=numbers["max_duration_s"],
+        flush_period_s=numbers["flush_period_s"],
+        embed_meshes=_as_bool("embed_meshes", values["embed_meshes"]),
+        status_period_s=numbers["status_period_s"],
+        discovery_period_s=numbers["discovery_period_s"],
+        queue_size=int(numbers["queue_size"]),
+    )

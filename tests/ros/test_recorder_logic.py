@@ -1,0 +1,361 @@
+"""The recorder's plain logic (no rclpy): QoS choice, topic planning, parameters, status, assets and the sink."""
+
+from __future__ import annotations
+
+import os
+import struct
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from conftest import shared_data
+from mcap.reader import make_reader
+
+from apollo_blender_core.errors import SessionError
+from apollo_blender_core.session import SessionWriter
+from apollo_blender_ros.assets import AssetCollector, description_uris, join_uri, referenced_files
+from apollo_blender_ros.parameters import PARAMETERS, config_from_parameters
+from apollo_blender_ros.qos import OfferedQos, adapt_qos, needs_new_subscription
+from apollo_blender_ros.sink import SessionSink, decode_string_cdr, robot_name_of
+from apollo_blender_ros.status import RecordingStats, format_bytes, format_rate, status_line, summary_lines
+from apollo_blender_ros.topics import (
+    RecorderConfig,
+    check_output_writable,
+    default_output_name,
+    parse_package_paths,
+    plan_topics,
+    qualify_topic,
+    split_list,
+)
+
+REL_VOL = OfferedQos("reliable", "volatile")
+BE_VOL = OfferedQos("best_effort", "volatile")
+REL_TL = OfferedQos("reliable", "transient_local")
+
+
+def string_cdr(text: str) -> bytes:
+    raw = text.encode() + b"\0"
+    return b"\x00\x01\x00\x00" + struct.pack("<I", len(raw)) + raw
+
+
+def defaults(**overrides: object) -> dict[str, object]:
+    values: dict[str, object] = {name: default for name, (default, _) in PARAMETERS.items()}
+    values.update(overrides)
+    return values
+
+
+# -- QoS ----------------------------------------------------------------------------------------------------
+
+
+def test_qos_reliable_only_when_every_publisher_is_reliable() -> None:
+    assert adapt_qos([REL_VOL, REL_VOL], depth=1000).reliable
+    mixed = adapt_qos([REL_VOL, BE_VOL], depth=1000)
+    assert not mixed.reliable and not mixed.transient_local and mixed.depth == 1000
+    assert mixed.matches(REL_VOL) and mixed.matches(BE_VOL)
+
+
+def test_qos_transient_local_only_when_every_publisher_latches() -> None:
+    assert adapt_qos([REL_TL], depth=1).transient_local
+    assert not adapt_qos([REL_TL, REL_VOL], depth=1).transient_local  # a volatile one would never match
+    assert adapt_qos([], depth=10, latched=True).transient_local
+    assert not adapt_qos([], depth=10).transient_local
+
+
+def test_qos_detects_a_publisher_the_subscription_cannot_match() -> None:
+    current = adapt_qos([REL_VOL], depth=1000)
+    assert not needs_new_subscription(current, [REL_VOL])
+    assert needs_new_subscription(current, [REL_VOL, BE_VOL])
+    with pytest.raises(ValueError, match="depth"):
+        adapt_qos([], depth=0)
+
+
+def test_offered_qos_becomes_a_rosbag2_profile() -> None:
+    profile = OfferedQos("best_effort", "volatile", depth=7).as_rosbag2_profile()
+    assert profile == {"reliability": "best_effort", "durability": "volatile", "history": "keep_last", "depth": 7}
+
+
+# -- topics ---------------------------------------------------------------------------------------------------
+
+GRAPH = {
+    "/robot_description": ["std_msgs/msg/String"],
+    "/joint_states": ["sensor_msgs/msg/JointState"],
+    "/arm/joint_states": ["sensor_msgs/msg/JointState"],
+    "/visualization_marker": ["visualization_msgs/msg/Marker"],
+    "/path_markers": ["visualization_msgs/msg/MarkerArray"],
+    "/tf": ["tf2_msgs/msg/TFMessage"],
+    "/tf_static": ["tf2_msgs/msg/TFMessage"],
+    "/camera/image": ["sensor_msgs/msg/Image"],
+    "/rosout": ["rcl_interfaces/msg/Log"],
+}
+
+
+def test_plan_topics_defaults_pick_roles_and_depths() -> None:
+    config = RecorderConfig(output=Path("x.mcap"))
+    plans = {p.topic: p for p in plan_topics(config, GRAPH).plans}
+    assert set(plans) == {"/robot_description", "/joint_states", "/visualization_marker", "/path_markers", "/tf",
+                          "/tf_static"}
+    assert plans["/joint_states"].depth == 1000
+    assert plans["/robot_description"].latched and plans["/tf_static"].latched and not plans["/tf"].latched
+    assert plans["/path_markers"].role == "marker_arrays"
+
+
+def test_plan_topics_skips_what_is_subscribed_and_warns_once() -> None:
+    config = RecorderConfig(output=Path("x.mcap"), joint_states_topics=("/camera/image",), record_tf=True)
+    warned: set[str] = set()
+    first = plan_topics(config, GRAPH, subscribed=["/tf"], warned=warned, tf_available=False)
+    topics = [p.topic for p in first.plans]
+    assert "/camera/image" not in topics and "/tf" not in topics and "/tf_static" not in topics
+    assert any("not sensor_msgs/msg/JointState" in w for w in first.warnings)
+    assert any("tf2_msgs is not importable" in w for w in first.warnings)
+    again = plan_topics(config, GRAPH, warned=warned, tf_available=False)
+    assert again.warnings == []
+
+
+def test_plan_topics_extra_relative_and_late_topics() -> None:
+    config = RecorderConfig(output=Path("x.mcap"), joint_states_topics=("joint_states",), marker_topics=(),
+                            marker_array_topics=(), record_tf=False, extra_topics=("image",))
+    assert plan_topics(config, GRAPH, namespace="/").plans[1].topic == "/joint_states"
+    plans = plan_topics(config, GRAPH, namespace="/camera").plans
+    assert [(p.topic, p.msgtype, p.role) for p in plans] == [
+        ("/robot_description", "std_msgs/msg/String", "robot_description"),
+        ("/camera/image", "sensor_msgs/msg/Image", "extra"),
+    ]
+    # a topic that is not in the graph yet is planned when it appears
+    assert plan_topics(config, {}, namespace="/camera").plans == []
+
+
+def test_topic_names_and_lists() -> None:
+    assert qualify_topic("joint_states", "/robot1") == "/robot1/joint_states"
+    assert qualify_topic("/tf", "/robot1") == "/tf"
+    with pytest.raises(SessionError, match="private"):
+        qualify_topic("~/x")
+    assert split_list("/a, /b /c") == ("/a", "/b", "/c")
+    assert split_list(["/a", " ", "/b"]) == ("/a", "/b")
+    assert split_list("") == ()
+    assert default_output_name(0).startswith("apollo_session_") and default_output_name(0).endswith(".mcap")
+
+
+def test_package_paths_mappings_and_roots(tmp_path: Path) -> None:
+    mappings, roots = parse_package_paths(["ur_description=/robots/ur5/ur_description", str(tmp_path)])
+    assert mappings == (("ur_description", Path("/robots/ur5/ur_description")),)
+    assert roots == (tmp_path,)
+    with pytest.raises(SessionError, match="'pkg=/dir'"):
+        parse_package_paths(["=/x"])
+
+
+def test_output_must_be_writable_before_anything_starts(tmp_path: Path) -> None:
+    assert check_output_writable(tmp_path / "a.mcap") == (tmp_path / "a.mcap").absolute()
+    with pytest.raises(SessionError, match="does not exist; create it first"):
+        check_output_writable(tmp_path / "missing" / "a.mcap")
+    with pytest.raises(SessionError, match="is a folder"):
+        check_output_writable(tmp_path)
+
+
+# -- parameters -----------------------------------------------------------------------------------------------
+
+
+def test_parameters_accept_strings_lists_and_numbers() -> None:
+    config = config_from_parameters(defaults(
+        output="run.mcap", joint_states_topics="/a,/b", extra_topics=["/c"], max_duration_s=5, record_tf="false",
+        package_paths="ur_description=/x", embed_meshes="true",
+    ))
+    assert config.output == Path("run.mcap")
+    assert config.joint_states_topics == ("/a", "/b") and config.extra_topics == ("/c",)
+    assert config.max_duration_s == 5.0 and config.record_tf is False and config.embed_meshes is True
+    assert config.package_paths == (("ur_description", Path("/x")),)
+    assert config_from_parameters(defaults()).output.name.startswith("apollo_session_")
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"max_duration_s": "soon"}, "max_duration_s must be a number"),
+        ({"flush_period_s": 0}, "flush_period_s must be > 0"),
+        ({"record_tf": "maybe"}, "record_tf must be true or false"),
+        ({"queue_size": 0}, "queue_size must be >= 1"),
+        ({"executor": "multi"}, "executor must be"),
+        ({"joint_states_topics": 3}, "joint_states_topics must be a list"),
+    ],
+)
+def test_parameters_bad_values_name_the_parameter(overrides: dict[str, object], message: str) -> None:
+    with pytest.raises(SessionError, match=message):
+        config_from_parameters(defaults(**overrides))
+
+
+# -- status ---------------------------------------------------------------------------------------------------
+
+
+def test_status_line_rates_and_summary() -> None:
+    stats = RecordingStats()
+    js = stats.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+    status_line(stats, elapsed_s=1.0, now_s=10.0, queued=0, file_bytes=0)
+    js.received, js.written, js.dropped = 2000, 1990, 10
+    js.first_ns, js.last_ns = 0, 1_989_000_000
+    line = status_line(stats, elapsed_s=3.0, now_s=12.0, queued=5, file_bytes=3_400_000)
+    assert "/joint_states 2000 @ 1.00 kHz" in line and "queue 5" in line and "lost 10" in line and "3.4 MB" in line
+    lines = summary_lines(stats, path="x.mcap", elapsed_s=3.0, file_bytes=10, never_seen=["/gone"], error=None)
+    assert lines[0].startswith("recording complete: x.mcap")
+    assert any("1990 msgs" in ln and "1.00 kHz" in ln and "LOST 10" in ln for ln in lines)
+    assert any("never published: /gone" in ln for ln in lines)
+    failed = summary_lines(stats, path="x", elapsed_s=1, file_bytes=0, never_seen=[], error="disk full")
+    assert failed[0].startswith("recording FAILED") and failed[-1] == "  error: disk full"
+    assert format_rate(30.0) == "30 Hz" and format_rate(0.5) == "0.5 Hz"
+    assert format_bytes(999) == "999 B" and format_bytes(1_500_000_000) == "1.5 GB"
+
+
+# -- assets ---------------------------------------------------------------------------------------------------
+
+
+def test_uri_joining_stays_inside_the_package() -> None:
+    base = "package://pr2/meshes/base_v0/base.dae"
+    assert join_uri(base, "base_color.tif") == "package://pr2/meshes/base_v0/base_color.tif"
+    assert join_uri("package://pr2/meshes/a/b.dae", "../tex/c.png") == "package://pr2/meshes/tex/c.png"
+    assert join_uri("package://pr2/b.dae", "../../x.png") is None
+    assert join_uri("file:///r/m/b.obj", "b.mtl") == "file:///r/m/b.mtl"
+    assert join_uri("package://p/a.gltf", "data:application/octet-stream;base64,AAAA") is None
+    assert join_uri("package://p/a.dae", "/abs/t.png") == "/abs/t.png"
+
+
+def test_referenced_files_of_obj_mtl_gltf_and_dae() -> None:
+    assert referenced_files("a.obj", b"mtllib a.mtl\nv 0 0 0\n") == ["a.mtl"]
+    assert referenced_files("a.mtl", b"newmtl m\nmap_Kd -bm 1 tex.png\nbump n.png\n") == ["tex.png", "n.png"]
+    gltf = b'{"buffers": [{"uri": "a.bin"}], "images": [{"uri": "t.png"}]}'
+    assert referenced_files("a.gltf", gltf) == ["a.bin", "t.png"]
+    dae = b'<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema"><library_images><image id="i">' \
+          b"<init_from>c.tif</init_from></image></library_images></COLLADA>"
+    assert referenced_files("x.dae", dae) == ["c.tif"]
+
+
+def test_ur5_meshes_resolve_from_package_paths_each_once() -> None:
+    root = shared_data("urdf", "ur5")
+    urdf = (root / "ur_description" / "urdf" / "ur5.urdf").read_text()
+    uris = description_uris(urdf)
+    assert len(uris) == 14 and all(u.startswith("package://ur_description/") for u in uris)
+    embedded: dict[str, bytes] = {}
+    collector = AssetCollector({"ur_description": root / "ur_description"})
+    report = collector.collect(urdf, embedded.__setitem__)
+    assert report.missing == [] and set(embedded) == set(uris)
+    assert embedded[uris[0]] == (root / "ur_description" / uris[0].split("ur_description/", 1)[1]).read_bytes()
+    again = collector.collect(urdf, embedded.__setitem__)  # the same description again: nothing new
+    assert again.embedded == [] and again.already == 14
+    # a bare folder holding the package works too
+    assert AssetCollector(package_roots=[root]).collect(urdf, lambda u, d: None).missing == []
+
+
+def test_pr2_textures_referenced_by_dae_are_embedded_and_absent_ones_reported() -> None:
+    root = shared_data("urdf", "pr2")
+    urdf = (root / "moveit_resources_pr2_description" / "urdf" / "robot.xml").read_text()
+    embedded: dict[str, int] = {}
+    collector = AssetCollector(package_roots=[root])
+    report = collector.collect(urdf, lambda uri, data: embedded.__setitem__(uri, len(data)))
+    textures = [u for u in embedded if u.endswith((".tif", ".png"))]
+    referenced_by_dae = [u for u in textures if "/meshes/" in u]
+    assert referenced_by_dae, "textures named inside the PR2's DAE files are embedded"
+    assert all(u.startswith("package://moveit_resources_pr2_description/") for u in embedded)
+    assert report.missing, "the data set deliberately lacks some bump maps"
+    assert all(collector.resolve(u) is None for u in report.missing)
+
+
+def test_missing_mesh_is_reported_not_raised(tmp_path: Path) -> None:
+    urdf = '<robot name="r"><link name="a"><visual><geometry><mesh filename="package://nope/m.stl"/></geometry>' \
+           "</visual></link></robot>"
+    report = AssetCollector().collect(urdf, lambda u, d: None)
+    assert report.missing == ["package://nope/m.stl"]
+    with pytest.raises(ValueError, match="not XML"):
+        AssetCollector().collect("", lambda u, d: None)
+
+
+# -- sink (real SessionWriter, real threads) ------------------------------------------------------------------
+
+
+def test_string_cdr_and_robot_name() -> None:
+    assert decode_string_cdr(string_cdr("<robot name='ur5'/>")) == "<robot name='ur5'/>"
+    with pytest.raises(ValueError, match="at least 8 bytes"):
+        decode_string_cdr(b"\x00\x01")
+    assert robot_name_of('<?xml version="1.0"?>\n<robot name="ur5">') == "ur5"
+    assert robot_name_of("<urdf/>") is None
+
+
+def test_sink_writes_everything_and_embeds_meshes(tmp_path: Path) -> None:
+    root = shared_data("urdf", "ur5")
+    urdf = (root / "ur_description" / "urdf" / "ur5.urdf").read_text()
+    stats = RecordingStats()
+    out = tmp_path / "s.mcap"
+    sink = SessionSink(SessionWriter(out), stats, assets=AssetCollector({"ur_description": root / "ur_description"}),
+                       log=lambda text: None)
+    describe = sink.add_topic("/robot_description", "std_msgs/msg/String", robot_description=True)
+    chatter = sink.add_topic("/chatter", "std_msgs/msg/String")
+    describe(string_cdr(urdf))
+    for k in range(5000):
+        chatter(string_cdr(f"hello {k}"))
+    sink.close()
+    assert stats.topics["/chatter"].written == 5000 and stats.dropped == 0 and stats.assets_embedded == 14
+    with out.open("rb") as handle:
+        reader = make_reader(handle)
+        counts = reader.get_summary().statistics.channel_message_counts  # type: ignore[union-attr]
+        assert sorted(counts.values()) == [1, 5000]
+        assert len(list(reader.iter_attachments())) == 14
+        meta = [m for m in reader.iter_metadata()][-1].metadata
+        assert meta["robot_name"] == "ur5_robot" and '"dropped": 0' in meta["info"]
+
+
+class SlowWriter(SessionWriter):
+    """A real writer whose disk is slow, to overflow the sink's bounded queue."""
+
+    gate = threading.Event()
+
+    def write(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        self.gate.wait(5.0)
+        super().write(channel_id, data, log_time_ns, publish_time_ns)
+
+
+def test_sink_counts_what_a_full_queue_drops(tmp_path: Path) -> None:
+    stats = RecordingStats()
+    writer = SlowWriter(tmp_path / "slow.mcap")
+    sink = SessionSink(writer, stats, queue_size=100, log=lambda text: None)
+    on_message = sink.add_topic("/chatter", "std_msgs/msg/String")
+    for k in range(1000):
+        on_message(string_cdr(str(k)))
+    SlowWriter.gate.set()
+    sink.close()
+    counter = stats.topics["/chatter"]
+    assert counter.received == 1000
+    assert counter.dropped >= 899 and counter.written + counter.dropped == 1000
+    assert sink.loss_info()["dropped_per_topic"] == {"/chatter": counter.dropped}
+
+
+def test_sink_stops_on_a_failed_write_and_keeps_what_was_written(tmp_path: Path) -> None:
+    import resource
+
+    stats = RecordingStats()
+    out = tmp_path / "full.mcap"
+    sink = SessionSink(SessionWriter(out, flush_period_s=0.05), stats, log=lambda text: None)
+    on_message = sink.add_topic("/chatter", "std_msgs/msg/String")
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    noise = os.urandom(2000)  # incompressible, so the limit is reached after ~100 messages
+    payload = b"\x00\x01\x00\x00" + struct.pack("<I", len(noise)) + noise
+    try:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, hard))  # "disk full" for this process's files
+        deadline = time.monotonic() + 20
+        while sink.failed is None and time.monotonic() < deadline:
+            on_message(payload)
+            time.sleep(0.0005)
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+    assert sink.failed is not None and "cannot write session file" in sink.failed
+    with pytest.raises(SessionError):
+        sink.close()
+    assert stats.topics["/chatter"].written > 0
+    # what was flushed before the failure is still there: read the complete chunks of the truncated file
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    readable = 0
+    with out.open("rb") as handle:
+        try:
+            for record in StreamReader(handle, skip_magic=False).records:
+                readable += isinstance(record, Message)
+        except Exception:  # the torn end of the file
+            pass
+    assert readable > 10
