@@ -79,8 +79,8 @@ def build_replay_scene(
 
     Args:
         plan: from :func:`apollo_blender_core.replay.plan_replay`.
-        chains: one URDD ``Chain`` per ``plan.robots`` entry (``ResourcesSubDirectory.to_chain_numpy()``); None
-            or a None entry skips that robot with a problem noted.
+        chains: one URDD ``Chain`` per ``plan.robots`` entry (``ResourcesSubDirectory.to_chain_numpy()``); where
+            None, the robot is spawned from its model (meshes loaded from the URDF's files).
         resolve_resource: MESH_RESOURCE URI -> file.
         progress: optional callable ``progress(stage: str)`` called between stages.
     """
@@ -97,10 +97,6 @@ def build_replay_scene(
         robot_collection = bpy.data.collections.new(f"robot/{motion.robot.name}")
         root.children.link(robot_collection)
         built.robot_collections.append(robot_collection)
-        if chain is None:
-            built.problems.append(f"robot {motion.robot.name!r} has no URDD chain; not spawned")
-            built.robots.append(None)
-            continue
         built.robots.append(spawn_robot_motion(motion, chain, plan.frame_numbers, robot_collection))
     if progress:
         progress("markers")
@@ -112,13 +108,14 @@ def build_replay_scene(
     return built
 
 
-def spawn_robot_motion(motion: Any, chain: Any, frame_numbers: Any, collection: Any) -> Any:
-    """Spawn one robot from its chain and key its joints (and its base when TF drove it)."""
+def spawn_robot_motion(motion: Any, chain: Any | None, frame_numbers: Any, collection: Any) -> Any:
+    """Spawn one robot (from its URDD chain, else its model) and key its joints and, when TF drove it, its base."""
     from apollo_blender_core.blender.robot import ChainBlender
 
-    blender_robot = ChainBlender.spawn(chain, collection=collection)
+    blender_robot = ChainBlender.spawn(chain if chain is not None else motion.robot, collection=collection)
     frames = np.asarray(frame_numbers, dtype=np.float64)
-    blender_robot.keyframe_trajectory(motion.q, frames)
+    if motion.robot.num_dofs:
+        blender_robot.keyframe_trajectory(frames, motion.q)
     if motion.base_from_tf:
-        blender_robot.keyframe_base(motion.T_fixed_root, frames)
+        blender_robot.keyframe_base_poses(frames, motion.T_fixed_root)
     return blender_robot

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -12,46 +11,18 @@ bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 
 from apollo_blender_core import markers as mk  # noqa: E402
 from apollo_blender_core.blender.replay_markers import build_marker_objects  # noqa: E402
+from apollo_blender_core.session import Marker, MarkerEvent  # noqa: E402
 
 S = 1_000_000_000
 FRAMES = np.arange(0, 11) * S  # frame k (Blender frame k + 1) shows k seconds
 
 
-@dataclass
-class Msg:
-    """A visualization_msgs/Marker with the session contract's field names."""
-
-    frame_id: str = "map"
-    stamp_ns: int = 0
-    ns: str = ""
-    id: int = 0
-    type: int = mk.CUBE
-    action: int = mk.ADD
-    position: Any = field(default_factory=lambda: np.zeros(3))
-    orientation: Any = field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
-    scale: Any = field(default_factory=lambda: np.ones(3))
-    color: Any = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 1.0]))
-    lifetime_ns: int = 0
-    frame_locked: bool = False
-    points: Any = field(default_factory=lambda: np.zeros((0, 3)))
-    colors: Any = field(default_factory=lambda: np.zeros((0, 4)))
-    text: str = ""
-    mesh_resource: str = ""
-    mesh_use_embedded_materials: bool = False
-
-
-@dataclass
-class Event:
-    log_time_ns: int
-    topic: str
-    marker: Msg
-
-
-def ev(t_s: float, topic: str = "/markers", **kw: Any) -> Event:
+def ev(t_s: float, topic: str = "/markers", **kw: Any) -> MarkerEvent:
+    kw.setdefault("frame_id", "map")
     for key in ("position", "scale", "color", "points", "colors"):
         if key in kw:
             kw[key] = np.asarray(kw[key], dtype=np.float64)
-    return Event(round(t_s * S), topic, Msg(**kw))
+    return MarkerEvent(round(t_s * S), topic, Marker(**kw))
 
 
 def sliding_base(target: str, source: str, stamps: np.ndarray) -> np.ndarray | None:
@@ -70,7 +41,7 @@ def empty_scene() -> Any:
     return bpy.context.scene
 
 
-def build(events: list[Event], scene: Any) -> dict[str, Any]:
+def build(events: list[MarkerEvent], scene: Any) -> dict[str, Any]:
     timeline = mk.build_marker_timeline(events, FRAMES, fixed_frame="map", lookup_many=sliding_base)
     return build_marker_objects(timeline, np.arange(1, 12), scene.collection)
 

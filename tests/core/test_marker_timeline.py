@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -10,47 +9,9 @@ import pytest
 
 from apollo_blender_core import markers as mk
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.session import Marker, MarkerEvent
 
 S = 1_000_000_000  # ns per second
-
-
-def _marker_class() -> Any:
-    """The session's Marker when it exists; otherwise a dataclass with the contract's fields."""
-    try:
-        from apollo_blender_core.session import Marker
-
-        return Marker
-    except (ImportError, AttributeError):
-        pass
-
-    @dataclass
-    class ContractMarker:
-        frame_id: str = "map"
-        stamp_ns: int = 0
-        ns: str = ""
-        id: int = 0
-        type: int = mk.CUBE
-        action: int = mk.ADD
-        position: np.ndarray = field(default_factory=lambda: np.zeros(3))
-        orientation: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
-        scale: np.ndarray = field(default_factory=lambda: np.ones(3))
-        color: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 1.0]))
-        lifetime_ns: int = 0
-        frame_locked: bool = False
-        points: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-        colors: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
-        text: str = ""
-        mesh_resource: str = ""
-        mesh_use_embedded_materials: bool = False
-
-    return ContractMarker
-
-
-@dataclass
-class Event:
-    log_time_ns: int
-    topic: str
-    marker: Any
 
 
 DEFAULTS: dict[str, Any] = dict(
@@ -64,11 +25,11 @@ def marker(**kw: Any) -> Any:
                   color=np.array([1.0, 0.0, 0.0, 1.0]), points=np.zeros((0, 3)), colors=np.zeros((0, 4)))
     fields.update({k: (np.asarray(v, dtype=np.float64) if k in {"position", "orientation", "scale", "color",
                                                                   "points", "colors"} else v) for k, v in kw.items()})
-    return _marker_class()(**fields)
+    return Marker(**fields)
 
 
-def ev(t_s: float, topic: str = "/markers", **kw: Any) -> Event:
-    return Event(round(t_s * S), topic, marker(**kw))
+def ev(t_s: float, topic: str = "/markers", **kw: Any) -> MarkerEvent:
+    return MarkerEvent(round(t_s * S), topic, marker(**kw))
 
 
 FRAMES = np.arange(0, 11) * S  # frames at 0, 1, ..., 10 s

@@ -11,6 +11,7 @@ import pytest
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.replay import ReplayOptions, frame_stamps, plan_replay, resample_positions
 from apollo_blender_core.robot import load_robot
+from apollo_blender_core.session.tf import TFBuffer, TFSamples
 
 S = 1_000_000_000
 
@@ -42,22 +43,13 @@ class SessionData:
     problems: list[str] = field(default_factory=list)
 
 
-class SlidingTF:
-    """TF with one edge: `base_link` moves along x at 1 m/s in `odom`, known only from t = 1 s."""
-
-    frames = ("odom", "base_link")
-
-    def roots(self) -> list[str]:
-        return ["odom"]
-
-    def lookup_many(self, target: str, source: str, stamps: np.ndarray) -> np.ndarray:
-        if (target, source) != ("odom", "base_link"):
-            raise KeyError(source)
-        T = np.zeros((len(stamps), 4, 4))
-        T[:] = np.eye(4)
-        T[:, 0, 3] = np.asarray(stamps) / S
-        T[np.asarray(stamps) < S] = np.nan
-        return T
+def sliding_tf() -> TFBuffer:
+    """Real TF: `base_link` moves along x at 1 m/s in `odom`, sampled from t = 1 s to 3 s."""
+    t = np.array([1, 2, 3]) * S
+    samples = TFSamples(log_ns=t, header_ns=t, parent=["odom"] * 3, child=["base_link"] * 3,
+                        translation=np.stack([t / S, np.zeros(3), np.zeros(3)], axis=1).astype(np.float64),
+                        rotation=np.tile([0.0, 0.0, 0.0, 1.0], (3, 1)))
+    return TFBuffer(dynamic=samples)
 
 
 @pytest.fixture(scope="module")
@@ -143,17 +135,17 @@ def test_no_joint_states_and_unmatched_names_are_reported(cart: Any) -> None:
     assert any("not in the robot model" in p and "stranger" in p for p in plan.problems)
 
 
-def test_mobile_base_from_tf_holds_before_first_transform(cart: Any) -> None:
-    plan = plan_replay(SessionData(0, 3 * S, None, tf=SlidingTF()), cart, ReplayOptions(fps=2))
+def test_mobile_base_from_tf(cart: Any) -> None:
+    plan = plan_replay(SessionData(0, 3 * S, None, tf=sliding_tf()), cart, ReplayOptions(fps=2))
     motion = plan.robots[0]
     assert plan.fixed_frame == "odom" and motion.base_from_tf
+    # TF holds its first transform before it starts (no extrapolation), then interpolates
     np.testing.assert_allclose(motion.T_fixed_root[:, 0, 3], [1, 1, 1, 1.5, 2, 2.5, 3])
-    assert any("unknown at some frames" in p for p in plan.problems)
 
 
 def test_unknown_fixed_frame_is_an_error(cart: Any) -> None:
     with pytest.raises(ReplayError, match=r"fixed frame 'nowhere'.*odom"):
-        plan_replay(SessionData(0, S, None, tf=SlidingTF()), cart, ReplayOptions(fixed_frame="nowhere"))
+        plan_replay(SessionData(0, S, None, tf=sliding_tf()), cart, ReplayOptions(fixed_frame="nowhere"))
 
 
 def test_several_robots_each_take_their_joints(cart: Any) -> None:
