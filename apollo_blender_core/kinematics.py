@@ -305,16 +305,20 @@ def solve_ik(
     max_iterations: int = 200,
     restarts: int = 20,
     seed: int | None = 0,
+    parallel: int = 8,
 ) -> IKResult:
     """Damped least squares (Levenberg-Marquardt damping) with joint-limit clamping and random restarts.
+
+    Up to ``parallel`` attempts run side by side as one numpy batch (the first from ``q0``, the others from
+    random configurations within the limits); an attempt that stalls or spends ``max_iterations`` is replaced
+    by a fresh random one until ``restarts`` extra attempts are used. The first attempt to converge wins.
 
     Args:
         link: name or index of the link whose origin should reach ``T_target (4, 4)`` (root frame).
         q0: first guess ``(num_dofs,)``; default: zeros clipped into the limits.
         position_only: match only the position (3 equations instead of 6).
-        tol: success when the position error (m) and rotation error (rad) are both below it.
-        max_iterations: per attempt. restarts: further attempts from random configurations within the limits.
-        seed: for the random restarts (None: fresh randomness).
+        tol: success when the position error (m) and rotation error (rad) are both at most ``tol``.
+        max_iterations: per attempt. restarts: attempts beyond the first. seed: of the restarts' randomness.
 
     Returns:
         :class:`IKResult`; a miss is ``success=False`` with the best configuration found, never an exception.
@@ -332,61 +336,77 @@ def solve_ik(
     start = np.clip(start, lower, upper)
     rng = np.random.default_rng(seed)
     rows = 3 if position_only else 6
-    active = sorted({int(tree.source_dof[j]) for j in tree.path[link_index] if tree.has_source[j]}
-                    | {d for j in tree.path[link_index] for d in robot.joints[j].dof_indices})
+    path = tree.path[link_index]
+    active = sorted({int(tree.source_dof[j]) for j in path if tree.has_source[j]}
+                    | {d for j in path for d in robot.joints[j].dof_indices})
     target_p, target_R = target[:3, 3], target[:3, :3]
 
-    def errors(q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        poses = tree.fk(q[None])
-        pose = poses[0, link_index]
-        error = np.empty(rows)
-        error[:3] = target_p - pose[:3, 3]
+    def evaluate(q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        poses = tree.fk(q)
+        error = np.empty((q.shape[0], rows))
+        error[:, :3] = target_p - poses[:, link_index, :3, 3]
         if not position_only:
-            error[3:] = rotation_error(target_R, pose[:3, :3])
-        return error, poses, pose
+            error[:, 3:] = rotation_error(target_R, poses[:, link_index, :3, :3])
+        return error, poses
 
-    best_q, best_cost, best_error = start, math.inf, np.full(rows, math.inf)
+    def converged(error: FloatArray) -> npt.NDArray[np.bool_]:
+        ok: npt.NDArray[np.bool_] = np.linalg.norm(error[:, :3], axis=1) <= tol
+        if not position_only:
+            ok &= np.linalg.norm(error[:, 3:], axis=1) <= tol
+        return ok
+
+    total_attempts = restarts + 1
+    width = max(1, min(parallel, total_attempts))
+    q = np.empty((width, robot.num_dofs))
+    q[0] = start
+    for k in range(1, width):
+        q[k] = _sample_configuration(rng, lower, upper)
+    started = width
+    error, poses = evaluate(q)
+    cost = np.einsum("ij,ij->i", error, error)
+    damping = np.full(width, 1e-2)
+    steps = np.zeros(width, dtype=np.int64)
+    alive = np.ones(width, dtype=bool)
+    best_q, best_error, best_cost = start, error[0], float(cost[0])
     iterations = 0
-    for attempt in range(restarts + 1):
-        q = start if attempt == 0 else _sample_configuration(rng, lower, upper)
-        error, poses, _ = errors(q)
-        cost = float(error @ error)
-        damping = 1e-2
-        for _ in range(max_iterations):
-            if _converged(error, tol, position_only):
-                break
-            iterations += 1
-            jac = tree._jacobian_from_poses(q[None], poses, link_index)[0, :rows][:, active]
-            lhs = jac @ jac.T + damping * np.eye(rows)
-            step = jac.T @ np.linalg.solve(lhs, error)
-            q_new = q.copy()
-            q_new[active] += step
-            np.clip(q_new, lower, upper, out=q_new)
-            error_new, poses_new, _ = errors(q_new)
-            cost_new = float(error_new @ error_new)
-            if cost_new < cost:
-                q, error, poses, cost = q_new, error_new, poses_new, cost_new
-                damping = max(damping * 0.3, 1e-9)
-            else:
-                damping *= 5.0
-                if damping > 1e4:
-                    break
-        if cost < best_cost:
-            best_q, best_cost, best_error = q, cost, error
-        if _converged(best_error, tol, position_only):
+    eye = np.eye(rows)
+    while True:
+        done = converged(error) & alive
+        if done.any():
+            k = int(np.flatnonzero(done)[np.argmin(cost[done])])
+            best_q, best_error = q[k].copy(), error[k]
             break
+        finished = alive & ((damping > 1e4) | (steps >= max_iterations))
+        for k in np.flatnonzero(finished):
+            if cost[k] < best_cost:
+                best_q, best_error, best_cost = q[k].copy(), error[k], float(cost[k])
+            if started < total_attempts:
+                q[k] = _sample_configuration(rng, lower, upper)
+                started += 1
+                damping[k], steps[k] = 1e-2, 0
+            else:
+                alive[k] = False
+        if finished.any():
+            error, poses = evaluate(q)
+            cost = np.einsum("ij,ij->i", error, error)
+        if not alive.any():
+            break
+        iterations += int(alive.sum())
+        jac = tree._jacobian_from_poses(q, poses, link_index)[:, :rows][:, :, active]
+        lhs = jac @ np.swapaxes(jac, 1, 2) + damping[:, None, None] * eye
+        step = (np.swapaxes(jac, 1, 2) @ np.linalg.solve(lhs, error[:, :, None]))[:, :, 0]
+        q_new = q.copy()
+        q_new[:, active] += step
+        np.clip(q_new, lower, upper, out=q_new)
+        error_new, poses_new = evaluate(q_new)
+        cost_new = np.einsum("ij,ij->i", error_new, error_new)
+        accept = (cost_new < cost) & alive
+        q[accept], error[accept], poses[accept], cost[accept] = (
+            q_new[accept], error_new[accept], poses_new[accept], cost_new[accept])
+        damping = np.where(accept, np.maximum(damping * 0.3, 1e-9), damping * 5.0)
+        steps += 1
     position_error = float(np.linalg.norm(best_error[:3]))
     rotation_error_rad = 0.0 if position_only else float(np.linalg.norm(best_error[3:]))
-    return IKResult(
-        q=best_q,
-        success=_converged(best_error, tol, position_only),
-        iterations=iterations,
-        position_error=position_error,
-        rotation_error=rotation_error_rad,
-    )
-
-
-def _converged(error: FloatArray, tol: float, position_only: bool) -> bool:
-    if float(np.linalg.norm(error[:3])) > tol:
-        return False
-    return position_only or float(np.linalg.norm(error[3:])) <= tol
+    success = position_error <= tol and rotation_error_rad <= tol
+    return IKResult(q=best_q, success=success, iterations=iterations, position_error=position_error,
+                    rotation_error=rotation_error_rad)

@@ -280,13 +280,14 @@ class Robot:
         max_iterations: int = 200,
         restarts: int = 20,
         seed: int | None = 0,
+        parallel: int = 8,
     ) -> IKResult:
         """Joint values that put ``link`` at ``T_target (4, 4)`` (root frame); see :func:`kinematics.solve_ik`."""
         from apollo_blender_core.kinematics import solve_ik
 
         return solve_ik(
             self, link, T_target, q0=q0, position_only=position_only, tol=tol,
-            max_iterations=max_iterations, restarts=restarts, seed=seed,
+            max_iterations=max_iterations, restarts=restarts, seed=seed, parallel=parallel,
         )
 
     def zero_configuration(self) -> FloatArray:
@@ -363,6 +364,8 @@ def load_robot(
         URDFError: the source cannot be read or describes no valid kinematic tree (the message names the
             element and how to fix it). Missing meshes are warnings, not errors.
     """
+    if isinstance(source, str) and not source.strip():
+        raise URDFError("load_robot got an empty string; pass a URDF/xacro path, URDF XML text or a URDD folder")
     if not (isinstance(source, str) and source.lstrip().startswith("<")):
         path = Path(source).expanduser()
         if path.is_dir():
