@@ -49,6 +49,7 @@ def mesh_from_data(data: MeshLike, name: str, *, key: str | None = None) -> Any:
                         f"{len(vertices)} vertices; the mesh file is corrupt")
     if not np.all(np.isfinite(vertices)):
         raise MeshError(f"mesh {name!r}: vertices contain NaN or inf")
+    faces = _clean_faces(faces)
     mesh = bpy.data.meshes.new(name)
     n_faces = len(faces)
     mesh.vertices.add(len(vertices))
@@ -82,6 +83,20 @@ def mesh_from_data(data: MeshLike, name: str, *, key: str | None = None) -> Any:
         mesh[MESH_KEY_PROPERTY] = key
         _cache[key] = mesh.name
     return mesh
+
+
+def _clean_faces(faces: np.ndarray) -> np.ndarray:
+    """Drop degenerate triangles (a repeated vertex) and repeated triangles: Blender's mesh code assumes neither
+    (custom normals on such faces crash it), and they draw nothing."""
+    if faces.size == 0:
+        return faces
+    degenerate = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
+    if np.any(degenerate):
+        faces = faces[~degenerate]
+    _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
+    if first.size != len(faces):
+        faces = faces[np.sort(first)]
+    return faces
 
 
 def find_cached_mesh(key: str) -> Any:

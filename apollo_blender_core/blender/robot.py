@@ -1,0 +1,602 @@
+"""``ChainBlender``: spawn, pose, keyframe and style a robot in Blender (the paper's API, exact and bulk).
+
+Scene graph of one instance (all objects in the collection ``<instance>``)::
+
+    <instance>                      root empty: the base pose (location + quaternion)
+      <instance>:<root link>        link empty (matrix_world = the link frame)
+        <instance>:<joint>:origin   static: joint origin, rotated so the joint axis is local +Z
+          <instance>:<joint>        motion: one F-curve per DoF on one local axis
+            <instance>:<child link> link empty (fixed joints: directly below the parent link)
+              <instance>:<link>:plain[.k]  mesh objects, identity local transform; also :convex_hull,
+                                           :convex_decomposition.<piece>, :collision (built on first use)
+
+Mimic joints are baked (their motion empty is keyed with ``multiplier * leader + offset``); continuous joints are
+unwrapped; floating joints key location + quaternion with hemisphere continuity. The layout maths is pure
+(:mod:`apollo_blender_core.joint_channels`). Meshes come from the URDD (``Chain``) or the robot model and are
+shared by every copy of the robot; colour and alpha live on each object (:mod:`.materials`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Callable, Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import bpy
+import numpy as np
+from mathutils import Matrix
+from numpy.typing import ArrayLike
+
+from apollo_blender_core import joint_channels
+from apollo_blender_core.blender import animation, compat, materials
+from apollo_blender_core.blender.mesh import cached_mesh, has_color_attribute
+from apollo_blender_core.errors import ApolloBlenderError, KinematicsError, ReplayError, URDDError
+from apollo_blender_core.transforms import matrix_to_quaternion
+
+ROBOT_PROPERTY = "apollo_robot"
+LINK_PROPERTY = "apollo_link"
+STYLE_PROPERTY = "apollo_style"
+PIECE_PROPERTY = "apollo_piece"
+
+STYLES = ("plain", "convex_hull", "convex_decomposition", "collision")
+_URDD_KIND = {"plain": "plain", "convex_hull": "convex_hull", "convex_decomposition": "convex_decomposition"}
+DEFAULT_COLOR = (0.7, 0.7, 0.7, 1.0)
+EMPTY_SIZE_M = 0.05
+
+_URDD_FAILURES = (ApolloBlenderError, OSError, KeyError, ValueError)
+LinkRef = int | str
+MeshSource = tuple[str, Callable[[], Any], str]  # cache key, builder, datablock name
+
+
+def _matrix(T: np.ndarray) -> Matrix:
+    return Matrix(np.asarray(T, dtype=np.float64).tolist())
+
+
+def _robot_digest(robot: Any) -> str:
+    text = f"{robot.name}\n{robot.source_path}\n{robot.urdf_xml}"
+    return hashlib.sha1(text.encode("utf-8")).hexdigest()[:12]
+
+
+def _unique_collection_name(base: str) -> str:
+    if bpy.data.collections.get(base) is None:
+        return base
+    k = 1
+    while bpy.data.collections.get(f"{base}.{k:03d}") is not None:
+        k += 1
+    return f"{base}.{k:03d}"
+
+
+def urdd_cache_dir() -> Path:
+    """Where URDDs built on demand for hull/decomposition meshes go (``$APOLLO_BLENDER_CACHE`` or
+    ``~/.cache/apollo_blender``)."""
+    base = os.environ.get("APOLLO_BLENDER_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "apollo_blender")
+    return Path(base) / "urdd"
+
+
+class ChainBlender:
+    """One robot instance in the current Blender scene. Create it with :meth:`spawn`."""
+
+    def __init__(self, robot: Any, *, urdd: Any | None, name: str, collection: Any, resources_root: Any | None,
+                 package_paths: Any | None = None) -> None:
+        self.robot = robot
+        self.urdd = urdd
+        self.name = name
+        self.collection = collection
+        self._resources_root = resources_root
+        self._package_paths = package_paths
+        self._digest = _robot_digest(robot)
+        self._layouts = joint_channels.joint_layouts(robot)
+        self._q = np.asarray(robot.zero_configuration(), dtype=np.float64)
+        self.root_object: Any = None
+        self._link_objects: list[Any] = []
+        self._motion_objects: dict[int, Any] = {}
+        self._style_objects: dict[str, dict[int, list[Any]]] = {style: {} for style in STYLES}
+
+    # -- spawning ----------------------------------------------------------------------------------------------
+    @classmethod
+    def spawn(
+        cls,
+        chain_or_robot: Any,
+        resources_root: Any | None = None,
+        *,
+        name: str | None = None,
+        collection: Any | None = None,
+        package_paths: Any | None = None,
+        base_pose: ArrayLike | None = None,
+    ) -> ChainBlender:
+        """Spawn a robot into the current scene and return its handle.
+
+        Args:
+            chain_or_robot: a URDD ``Chain`` (meshes from its URDD), a ``Robot`` (meshes from the robot model),
+                or a path to a URDF/xacro/URDD folder (loaded with ``load_robot``).
+            resources_root: optional ``ResourcesRootDirectory`` (or path) holding the robot's URDD, used for
+                convex hull/decomposition meshes when a ``Robot`` is given.
+            name: instance name (default: the robot's name, made unique: ``ur5``, ``ur5.001``, ...).
+            collection: parent collection (default: the scene's).
+            package_paths: ``package://`` mapping when a path is given.
+            base_pose: optional (4, 4) ``T_world_base``.
+        """
+        robot, urdd = _robot_and_urdd(chain_or_robot, package_paths)
+        instance = _unique_collection_name(name or robot.name)
+        coll = bpy.data.collections.new(instance)
+        (collection or bpy.context.scene.collection).children.link(coll)
+        blender_robot = cls(robot, urdd=urdd, name=instance, collection=coll, resources_root=resources_root,
+                            package_paths=package_paths)
+        blender_robot._build_hierarchy()
+        blender_robot._ensure_style("plain", visible=True)
+        blender_robot.set_state(blender_robot._q)
+        if base_pose is not None:
+            blender_robot.set_base_pose(base_pose)
+        return blender_robot
+
+    def _new_object(self, name: str, data: Any, parent: Any, T_parent_child: np.ndarray | None) -> Any:
+        obj = bpy.data.objects.new(name, data)
+        self.collection.objects.link(obj)
+        if data is None:
+            obj.empty_display_size = EMPTY_SIZE_M
+            obj.empty_display_type = "PLAIN_AXES"
+        if parent is not None:
+            obj.parent = parent
+        if T_parent_child is not None:
+            obj.matrix_basis = _matrix(T_parent_child)
+        obj[ROBOT_PROPERTY] = self.name
+        return obj
+
+    def _build_hierarchy(self) -> None:
+        robot = self.robot
+        root = self._new_object(self.name, None, None, None)
+        root.rotation_mode = "QUATERNION"
+        root.empty_display_size = 2 * EMPTY_SIZE_M
+        self.root_object = root
+        links: list[Any] = [None] * len(robot.links)
+        root_index = robot.link_index(robot.root_link)
+        links[root_index] = self._link_empty(root_index, root, None)
+        children: dict[str, list[joint_channels.JointLayout]] = {}
+        for layout in self._layouts:
+            children.setdefault(robot.joints[layout.joint_index].parent, []).append(layout)
+        pending = [robot.root_link]
+        while pending:  # breadth-first from the root: every parent exists before its children
+            parent_link = pending.pop(0)
+            parent_obj = links[robot.link_index(parent_link)]
+            for layout in children.get(parent_link, []):
+                joint = robot.joints[layout.joint_index]
+                child_index = robot.link_index(joint.child)
+                if layout.mode == "fixed":
+                    links[child_index] = self._link_empty(child_index, parent_obj, layout.T_parent_origin)
+                else:
+                    origin = self._new_object(f"{self.name}:{joint.name}:origin", None, parent_obj,
+                                              layout.T_parent_origin)
+                    origin.empty_display_size = 0.4 * EMPTY_SIZE_M
+                    motion = self._new_object(f"{self.name}:{joint.name}", None, origin, None)
+                    motion.empty_display_size = 0.4 * EMPTY_SIZE_M
+                    motion.rotation_mode = "QUATERNION" if layout.mode == "pose" else "XYZ"
+                    motion["apollo_joint"] = joint.name
+                    self._motion_objects[layout.joint_index] = motion
+                    links[child_index] = self._link_empty(child_index, motion, layout.T_motion_child)
+                pending.append(joint.child)
+        self._link_objects = links
+
+    def _link_empty(self, link_index: int, parent: Any, T_parent_link: np.ndarray | None) -> Any:
+        link_name = self.robot.link_names[link_index]
+        obj = self._new_object(f"{self.name}:{link_name}", None, parent, T_parent_link)
+        obj[LINK_PROPERTY] = link_name
+        return obj
+
+    # -- meshes ------------------------------------------------------------------------------------------------
+    def _mesh_sources(self, style: str, link_index: int) -> list[MeshSource]:
+        from apollo_blender_core import meshes
+
+        robot = self.robot
+        link_name = robot.link_names[link_index]
+        if style == "collision":
+            return [(f"collision:{self._digest}:{link_name}",
+                     lambda: meshes.link_collision_mesh(robot, link_name), f"{robot.name}:{link_name}:collision")]
+        urdd = self.urdd
+        if style != "plain" and urdd is None:
+            urdd = self._urdd_on_demand(decomposition=style == "convex_decomposition")
+        if urdd is not None:
+            paths = [Path(p) for p in urdd.mesh_paths(_URDD_KIND[style], self._urdd_link_index(urdd, link_name))]
+            if paths or style != "plain":
+                return [(f"file:{path.resolve()}", _loader(path), f"{robot.name}:{link_name}:{style}.{k}")
+                        for k, path in enumerate(paths)]
+        return [(f"visual:{self._digest}:{link_name}", lambda: meshes.link_visual_mesh(robot, link_name),
+                 f"{robot.name}:{link_name}:plain")]
+
+    def _urdd_link_index(self, urdd: Any, link_name: str) -> int:
+        urdd_robot = getattr(urdd, "robot", None)
+        if urdd_robot is not None and hasattr(urdd_robot, "link_index"):
+            return int(urdd_robot.link_index(link_name))
+        return int(self.robot.link_index(link_name))
+
+    def _urdd_on_demand(self, *, decomposition: bool) -> Any:
+        """The URDD subdirectory with hull (and decomposition) meshes for a robot spawned without one."""
+        from apollo_blender_core import urdd as urdd_module
+
+        if self._resources_root is not None:
+            root = self._resources_root
+            if isinstance(root, str | os.PathLike):
+                root = urdd_module.ResourcesRootDirectory(root)
+            try:
+                self.urdd = root.get_subdirectory(self.robot.name)
+                return self.urdd
+            except _URDD_FAILURES as exc:
+                raise URDDError(f"robot {self.robot.name!r} has no URDD in resources root {root!r} ({exc}); "
+                                f"build one with `apollo-blender urdd build`") from None
+        cache = urdd_cache_dir() / f"{self.robot.name}-{self._digest}{'-decomp' if decomposition else ''}"
+        source = self.robot.source_path or self.robot.urdf_xml
+        try:
+            root_dir = urdd_module.ResourcesRootDirectory(cache)
+            sub = root_dir.get_subdirectory(self.robot.name)
+        except _URDD_FAILURES:  # not built yet
+            try:
+                urdd_module.build_urdd(source, cache, package_paths=self._package_paths, decomposition=decomposition)
+                sub = urdd_module.ResourcesRootDirectory(cache).get_subdirectory(self.robot.name)
+            except _URDD_FAILURES as exc:
+                raise URDDError(
+                    f"convex meshes of robot {self.robot.name!r} need a URDD and building one into {cache} failed "
+                    f"({exc}); spawn from a URDD chain or pass resources_root"
+                ) from None
+        self.urdd = sub
+        return sub
+
+    def _ensure_style(self, style: str, *, visible: bool | None = None,
+                      links: Iterable[int] | None = None) -> dict[int, list[Any]]:
+        if style not in STYLES:
+            raise ReplayError(f"unknown mesh style {style!r}; use one of {list(STYLES)}")
+        objects = self._style_objects[style]
+        wanted = range(len(self.robot.links)) if links is None else links
+        for link_index in wanted:
+            if link_index in objects:
+                continue
+            objects[link_index] = self._build_style_objects(style, link_index, visible=style == "plain")
+        if visible is not None:
+            for link_index in wanted:
+                for obj in objects[link_index]:
+                    obj.hide_render = obj.hide_viewport = not visible
+        return objects
+
+    def _build_style_objects(self, style: str, link_index: int, *, visible: bool) -> list[Any]:
+        link_name = self.robot.link_names[link_index]
+        parent = self._link_objects[link_index]
+        created: list[Any] = []
+        for piece, (key, build, mesh_name) in enumerate(self._mesh_sources(style, link_index)):
+            built: dict[str, Any] = {}
+
+            def builder(build: Callable[[], Any] = build, built: dict[str, Any] = built) -> Any:
+                built["data"] = build()
+                return built["data"]
+
+            mesh = cached_mesh(key, builder, mesh_name)
+            if mesh is None or len(mesh.vertices) == 0:
+                continue
+            suffix = f"{style}.{piece}" if style == "convex_decomposition" else style
+            obj = self._new_object(f"{self.name}:{link_name}:{suffix}", mesh, parent, None)
+            obj[LINK_PROPERTY] = link_name
+            obj[STYLE_PROPERTY] = style
+            obj[PIECE_PROPERTY] = piece
+            _apply_default_look(obj, mesh, built.get("data"))
+            obj.hide_render = obj.hide_viewport = not visible
+            created.append(obj)
+        return created
+
+    # -- lookups -----------------------------------------------------------------------------------------------
+    def link_index(self, link: LinkRef) -> int:
+        """Index of a link given by index or name (``KinematicsError`` when unknown)."""
+        if isinstance(link, int | np.integer):
+            index = int(link)
+            if not 0 <= index < len(self.robot.links):
+                raise KinematicsError(f"robot {self.name!r} has {len(self.robot.links)} links; link index {index} "
+                                      f"is outside 0..{len(self.robot.links) - 1}")
+            return index
+        return int(self.robot.link_index(str(link)))
+
+    def link_object(self, link: LinkRef) -> Any:
+        """The empty whose ``matrix_world`` is ``link``'s frame (link given by index or name)."""
+        return self._link_objects[self.link_index(link)]
+
+    @property
+    def link_objects(self) -> tuple[Any, ...]:
+        """Every link empty, in ``robot.link_names`` order."""
+        return tuple(self._link_objects)
+
+    def motion_object(self, joint: str) -> Any:
+        """The motion empty of a moving joint (``KinematicsError`` for fixed or unknown joints)."""
+        j = self.robot.joint_index(joint)
+        if j not in self._motion_objects:
+            raise KinematicsError(f"joint {joint!r} of robot {self.name!r} is fixed: it has no motion object")
+        return self._motion_objects[j]
+
+    def mesh_objects(self, style: str = "plain", link: LinkRef | None = None) -> list[Any]:
+        """The mesh objects of ``style`` (built on demand), of one link or all."""
+        links = None if link is None else [self.link_index(link)]
+        objects = self._ensure_style(style, links=links)
+        chosen = range(len(self.robot.links)) if links is None else links
+        return [obj for i in chosen for obj in objects[i]]
+
+    @property
+    def state(self) -> np.ndarray:
+        """The state last set with :meth:`set_state` ``(num_dofs,)``."""
+        return self._q.copy()
+
+    # -- posing and keyframing ---------------------------------------------------------------------------------
+    def set_state(self, q: ArrayLike) -> None:
+        """Pose the robot at ``q (num_dofs,)`` (not keyed; see :meth:`keyframe_state`)."""
+        values = joint_channels.channel_values(self.robot, self._layouts, q)
+        self._q = np.asarray(q, dtype=np.float64).reshape(-1).copy()
+        for layout in self._layouts:
+            if layout.mode == "fixed":
+                continue
+            motion = self._motion_objects[layout.joint_index]
+            row = values[layout.joint_index][0]
+            for (path, index), value in zip(layout.channels, row, strict=True):
+                getattr(motion, path)[index] = float(value)
+
+    def keyframe_state(self, frame: float, q: ArrayLike | None = None, *, interpolation: str = "LINEAR") -> None:
+        """Key the current state (or ``q``) at ``frame``."""
+        state = self._q if q is None else q
+        self.keyframe_trajectory([frame], np.asarray(state, dtype=np.float64).reshape(1, -1),
+                                 interpolation=interpolation)
+
+    def keyframe_discrete_trajectory(self, states: ArrayLike, frame_stride: float = 1, start_frame: float = 1, *,
+                                     interpolation: str = "LINEAR") -> np.ndarray:
+        """Key ``states (n, num_dofs)`` at ``start_frame, start_frame + frame_stride, ...``; returns the frames."""
+        q = np.asarray(states, dtype=np.float64)
+        if q.ndim != 2:
+            raise KinematicsError(f"states must be (n, num_dofs) for robot {self.name!r}, got shape {q.shape}")
+        if not frame_stride > 0:
+            raise ReplayError(f"frame_stride must be positive, got {frame_stride!r}")
+        frames = float(start_frame) + float(frame_stride) * np.arange(q.shape[0], dtype=np.float64)
+        self.keyframe_trajectory(frames, q, interpolation=interpolation)
+        return frames
+
+    def keyframe_trajectory(self, frames: ArrayLike, states: ArrayLike, *, interpolation: str = "LINEAR") -> None:
+        """Key ``states (n, num_dofs)`` at ``frames (n,)`` (any increasing frames, subframes allowed), in bulk.
+
+        Keys already in ``[min(frames), max(frames)]`` are replaced.
+        """
+        frames_arr = np.asarray(frames, dtype=np.float64).reshape(-1)
+        q = np.asarray(states, dtype=np.float64)
+        if q.ndim != 2 or q.shape[0] != frames_arr.size:
+            raise ReplayError(f"keyframing robot {self.name!r}: {frames_arr.size} frames need states of shape "
+                              f"({frames_arr.size}, {self.robot.num_dofs}), got {q.shape}")
+        if frames_arr.size > 1 and np.any(np.diff(frames_arr) <= 0):
+            raise ReplayError(f"keyframing robot {self.name!r}: frames must strictly increase")
+        values = joint_channels.channel_values(self.robot, self._layouts, q)
+        for layout in self._layouts:
+            if layout.mode == "fixed":
+                continue
+            motion = self._motion_objects[layout.joint_index]
+            previous = self._previous_row(motion, layout, frames_arr[0])
+            channel = joint_channels.make_continuous(layout, values[layout.joint_index], previous)
+            for c, (path, index) in enumerate(layout.channels):
+                animation.keyframe_channel(motion, path, index, frames_arr, channel[:, c],
+                                           interpolation=interpolation, group=layout.name)
+
+    def _previous_row(self, motion: Any, layout: joint_channels.JointLayout, frame: float) -> np.ndarray | None:
+        """Channel values of the last key before ``frame`` (for unwrapping and quaternion continuity)."""
+        if layout.mode == "translation" or (layout.mode == "rotation" and not layout.continuous):
+            return None
+        row = []
+        for path, index in layout.channels:
+            fcurve = compat.find_fcurve(motion, path, index)
+            if fcurve is None or len(fcurve.keyframe_points) == 0:
+                return None
+            key_frames, key_values = animation.fcurve_keys(fcurve)
+            before = np.nonzero(key_frames < frame)[0]
+            if before.size == 0:
+                return None
+            row.append(key_values[before[-1]])
+        return np.asarray(row)
+
+    # -- base pose ---------------------------------------------------------------------------------------------
+    def set_base_pose(self, T_world_base: ArrayLike, *, frame: float | None = None) -> None:
+        """Place the robot's root at ``T_world_base (4, 4)``; with ``frame`` also key it there."""
+        T = _as_poses(T_world_base, f"base pose of robot {self.name!r}")[0]
+        self.root_object.location = T[:3, 3].tolist()
+        self.root_object.rotation_quaternion = _wxyz(T[None, :3, :3])[0].tolist()
+        if frame is not None:
+            self.keyframe_base_poses([frame], T[None])
+
+    def keyframe_base_poses(self, frames: ArrayLike, T_world_base: ArrayLike, *,
+                            interpolation: str = "LINEAR") -> None:
+        """Key the root at ``T_world_base (n, 4, 4)`` for ``frames (n,)``: location + quaternion, quaternions
+        made hemisphere-continuous (also with the key before ``frames[0]``)."""
+        T = _as_poses(T_world_base, f"base poses of robot {self.name!r}")
+        frames_arr = np.asarray(frames, dtype=np.float64).reshape(-1)
+        if frames_arr.size != T.shape[0]:
+            raise ReplayError(f"base poses of robot {self.name!r}: {frames_arr.size} frames but {T.shape[0]} poses")
+        previous = None
+        quat_curves = [compat.find_fcurve(self.root_object, "rotation_quaternion", i) for i in range(4)]
+        if all(fc is not None and len(fc.keyframe_points) for fc in quat_curves):
+            rows = [animation.fcurve_keys(fc) for fc in quat_curves]
+            before = np.nonzero(rows[0][0] < frames_arr.min())[0]
+            if before.size:
+                previous = np.array([row[1][before[-1]] for row in rows])
+        wxyz = joint_channels.continuous_quaternions(_wxyz(T[:, :3, :3]), previous)
+        animation.keyframe_channels(self.root_object, "location", frames_arr, T[:, :3, 3],
+                                    interpolation=interpolation, group="base")
+        animation.keyframe_channels(self.root_object, "rotation_quaternion", frames_arr, wxyz,
+                                    interpolation=interpolation, group="base")
+
+    # -- styling -----------------------------------------------------------------------------------------------
+    def _select(self, style: str, links: LinkRef | Sequence[LinkRef] | None,
+                pieces: int | Sequence[int] | None = None) -> list[Any]:
+        if links is None:
+            link_indices = list(range(len(self.robot.links)))
+        elif isinstance(links, int | str | np.integer):
+            link_indices = [self.link_index(links)]
+        else:
+            link_indices = [self.link_index(link) for link in links]
+        objects = self._ensure_style(style, links=link_indices)
+        chosen = [obj for i in link_indices for obj in objects[i]]
+        if pieces is None:
+            return chosen
+        wanted = {int(pieces)} if isinstance(pieces, int | np.integer) else {int(p) for p in pieces}
+        return [obj for obj in chosen if int(obj[PIECE_PROPERTY]) in wanted]
+
+    def set_visibility(self, style: str, visible: bool, *, links: LinkRef | Sequence[LinkRef] | None = None,
+                       pieces: int | Sequence[int] | None = None, frame: float | None = None) -> None:
+        """Show or hide the ``style`` meshes of some links (default all); with ``frame`` key it (CONSTANT)."""
+        for obj in self._select(style, links, pieces):
+            obj.hide_render = obj.hide_viewport = not visible
+            if frame is not None:
+                animation.keyframe_visibility(obj, [frame], [visible])
+
+    def set_color(self, style: str, color: ArrayLike, *, links: LinkRef | Sequence[LinkRef] | None = None,
+                  pieces: int | Sequence[int] | None = None, frame: float | None = None) -> None:
+        """Colour (linear RGB or RGBA, 0..1) the ``style`` meshes of some links; with ``frame`` key it."""
+        for obj in self._select(style, links, pieces):
+            materials.set_object_color(obj, color, frame=frame)
+
+    def set_alpha(self, style: str, alpha: float, *, links: LinkRef | Sequence[LinkRef] | None = None,
+                  pieces: int | Sequence[int] | None = None, frame: float | None = None) -> None:
+        """Set the alpha (0..1) of the ``style`` meshes of some links; with ``frame`` key it."""
+        for obj in self._select(style, links, pieces):
+            materials.set_object_alpha(obj, alpha, frame=frame)
+
+    # the paper's names: plain meshes
+    def set_plain_meshes_visibility(self, visible: bool, *, frame: float | None = None) -> None:
+        self.set_visibility("plain", visible, frame=frame)
+
+    def set_link_plain_mesh_visibility(self, link: LinkRef, visible: bool, *, frame: float | None = None) -> None:
+        self.set_visibility("plain", visible, links=link, frame=frame)
+
+    def set_all_links_plain_mesh_color(self, color: ArrayLike, *, frame: float | None = None) -> None:
+        self.set_color("plain", color, frame=frame)
+
+    def set_all_links_plain_mesh_alpha(self, alpha: float, *, frame: float | None = None) -> None:
+        self.set_alpha("plain", alpha, frame=frame)
+
+    def set_link_plain_mesh_color(self, link: LinkRef, color: ArrayLike, *, frame: float | None = None) -> None:
+        self.set_color("plain", color, links=link, frame=frame)
+
+    def set_link_plain_mesh_alpha(self, link: LinkRef, alpha: float, *, frame: float | None = None) -> None:
+        self.set_alpha("plain", alpha, links=link, frame=frame)
+
+    # convex hulls
+    def set_convex_hull_meshes_visibility(self, visible: bool, *, frame: float | None = None) -> None:
+        self.set_visibility("convex_hull", visible, frame=frame)
+
+    def set_link_convex_hull_mesh_visibility(self, link: LinkRef, visible: bool, *,
+                                             frame: float | None = None) -> None:
+        self.set_visibility("convex_hull", visible, links=link, frame=frame)
+
+    def set_all_links_convex_hull_mesh_color(self, color: ArrayLike, *, frame: float | None = None) -> None:
+        self.set_color("convex_hull", color, frame=frame)
+
+    def set_all_links_convex_hull_mesh_alpha(self, alpha: float, *, frame: float | None = None) -> None:
+        self.set_alpha("convex_hull", alpha, frame=frame)
+
+    def set_link_convex_hull_mesh_color(self, link: LinkRef, color: ArrayLike, *,
+                                        frame: float | None = None) -> None:
+        self.set_color("convex_hull", color, links=link, frame=frame)
+
+    def set_link_convex_hull_mesh_alpha(self, link: LinkRef, alpha: float, *, frame: float | None = None) -> None:
+        self.set_alpha("convex_hull", alpha, links=link, frame=frame)
+
+    # convex decomposition (pieces selectable)
+    def set_convex_decomposition_meshes_visibility(self, visible: bool, *, pieces: int | Sequence[int] | None = None,
+                                                   frame: float | None = None) -> None:
+        self.set_visibility("convex_decomposition", visible, pieces=pieces, frame=frame)
+
+    def set_link_convex_decomposition_mesh_visibility(self, link: LinkRef, visible: bool, *,
+                                                      pieces: int | Sequence[int] | None = None,
+                                                      frame: float | None = None) -> None:
+        self.set_visibility("convex_decomposition", visible, links=link, pieces=pieces, frame=frame)
+
+    def set_all_links_convex_decomposition_mesh_color(self, color: ArrayLike, *,
+                                                      pieces: int | Sequence[int] | None = None,
+                                                      frame: float | None = None) -> None:
+        self.set_color("convex_decomposition", color, pieces=pieces, frame=frame)
+
+    def set_all_links_convex_decomposition_mesh_alpha(self, alpha: float, *,
+                                                      pieces: int | Sequence[int] | None = None,
+                                                      frame: float | None = None) -> None:
+        self.set_alpha("convex_decomposition", alpha, pieces=pieces, frame=frame)
+
+    def set_link_convex_decomposition_mesh_color(self, link: LinkRef, color: ArrayLike, *,
+                                                 pieces: int | Sequence[int] | None = None,
+                                                 frame: float | None = None) -> None:
+        self.set_color("convex_decomposition", color, links=link, pieces=pieces, frame=frame)
+
+    def set_link_convex_decomposition_mesh_alpha(self, link: LinkRef, alpha: float, *,
+                                                 pieces: int | Sequence[int] | None = None,
+                                                 frame: float | None = None) -> None:
+        self.set_alpha("convex_decomposition", alpha, links=link, pieces=pieces, frame=frame)
+
+    # collision meshes
+    def set_collision_meshes_visibility(self, visible: bool, *, frame: float | None = None) -> None:
+        self.set_visibility("collision", visible, frame=frame)
+
+    def set_link_collision_mesh_visibility(self, link: LinkRef, visible: bool, *,
+                                           frame: float | None = None) -> None:
+        self.set_visibility("collision", visible, links=link, frame=frame)
+
+    def set_all_links_collision_mesh_color(self, color: ArrayLike, *, frame: float | None = None) -> None:
+        self.set_color("collision", color, frame=frame)
+
+    def set_all_links_collision_mesh_alpha(self, alpha: float, *, frame: float | None = None) -> None:
+        self.set_alpha("collision", alpha, frame=frame)
+
+    def set_link_collision_mesh_color(self, link: LinkRef, color: ArrayLike, *, frame: float | None = None) -> None:
+        self.set_color("collision", color, links=link, frame=frame)
+
+    def set_link_collision_mesh_alpha(self, link: LinkRef, alpha: float, *, frame: float | None = None) -> None:
+        self.set_alpha("collision", alpha, links=link, frame=frame)
+
+    def __repr__(self) -> str:
+        return f"ChainBlender({self.name!r}, robot={self.robot.name!r}, {len(self._link_objects)} links)"
+
+
+def _loader(path: Path) -> Callable[[], Any]:
+    def load() -> Any:
+        from apollo_blender_core.meshes import load_mesh
+
+        return load_mesh(path)
+
+    return load
+
+
+def _apply_default_look(obj: Any, mesh: Any, data: Any) -> None:
+    """URDF/mesh colours by default: one colour on the object, or the mesh's per-vertex colours."""
+    rgba = getattr(data, "rgba", None) if data is not None else mesh.get("apollo_rgba")
+    if data is not None and rgba is not None:
+        mesh["apollo_rgba"] = [float(v) for v in np.asarray(rgba).reshape(4)]
+    if rgba is not None:
+        obj.color = [float(v) for v in np.asarray(rgba).reshape(4)]
+        obj[materials.MESH_COLORS_PROPERTY] = 0.0
+    elif has_color_attribute(mesh):
+        obj.color = (1.0, 1.0, 1.0, 1.0)
+        obj[materials.MESH_COLORS_PROPERTY] = 1.0
+    else:
+        obj.color = DEFAULT_COLOR
+        obj[materials.MESH_COLORS_PROPERTY] = 0.0
+
+
+def _as_poses(T: ArrayLike, what: str) -> np.ndarray:
+    poses = np.asarray(T, dtype=np.float64)
+    if poses.shape == (4, 4):
+        poses = poses[None]
+    if poses.ndim != 3 or poses.shape[1:] != (4, 4) or not np.all(np.isfinite(poses)):
+        raise ReplayError(f"{what}: expected finite (4, 4) or (n, 4, 4) transforms, got shape {poses.shape}")
+    return poses
+
+
+def _wxyz(R: np.ndarray) -> np.ndarray:
+    xyzw = np.asarray(matrix_to_quaternion(R)).reshape(-1, 4)
+    return np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
+
+
+def _robot_and_urdd(source: Any, package_paths: Any | None) -> tuple[Any, Any | None]:
+    """(robot, URDD subdirectory or None) from a Chain, a Robot or a path."""
+    if hasattr(source, "robot") and hasattr(source, "urdd"):
+        return source.robot, source.urdd
+    if hasattr(source, "link_names") and hasattr(source, "joint_values"):
+        return source, None
+    if isinstance(source, str | os.PathLike):
+        from apollo_blender_core.robot import load_robot
+
+        return load_robot(source, package_paths=package_paths), None
+    raise ReplayError(f"ChainBlender.spawn needs a URDD Chain, a Robot or a URDF path; got {type(source).__name__}")
