@@ -19,6 +19,7 @@ _LAZY = {
     "keyframe_channels": "animation",
     "keyframe_visibility": "animation",
     "keyframe_visibility_spans": "animation",
+    "visibility_keys_for_spans": "animation",
     "fcurve_keys": "animation",
     # materials and colour
     "shared_material": "materials",
@@ -31,10 +32,27 @@ _LAZY = {
     "cached_mesh": "mesh",
     # version compatibility
     "fcurve_for": "compat",
+    "find_fcurve": "compat",
     "engine_id": "compat",
     "set_engine": "compat",
     "set_video_output": "compat",
     "BLENDER_VERSION": "compat",
+    # scene helpers (blender/scene.py)
+    "clear_scene": "scene",
+    "set_world_color": "scene",
+    "frame_camera": "scene",
+    "add_lighting": "scene",
+    "add_ground_plane": "scene",
+    "save_blend": "scene",
+    "world_bounding_points": "scene",
+    # rendering (blender/render.py)
+    "render_still": "render",
+    "render_animation": "render",
+    "configure_render": "render",
+    "available_engines": "render",
+    "probe_engine": "render",
+    # session replay (blender/replay.py)
+    "build_replay_scene": "replay",
     # primitives (blender/primitives.py)
     "BlenderLineSet": "primitives",
     "BlenderCubeSet": "primitives",
@@ -44,6 +62,7 @@ _LAZY = {
     "BlenderTextSet": "primitives",
     "BlenderTriadSet": "primitives",
     "BlenderTrail": "primitives",
+    "PrimitiveSet": "primitives",
 }
 
 __all__ = sorted(_LAZY)
