@@ -176,7 +176,10 @@ def _clean_trajectory(traj: Any, problems: list[str]) -> tuple[NDArray[np.int64]
         # keep the last sample of equal stamps
         keep = np.concatenate([stamps[1:] != stamps[:-1], [True]])
         stamps, positions = stamps[keep], positions[keep]
-    bad = ~np.isfinite(positions)
+    # NaN before a joint's first value means "not published yet" (the reader's convention), not bad data
+    finite = np.isfinite(positions)
+    seen = np.maximum.accumulate(finite, axis=0) if positions.size else finite
+    bad = np.isinf(positions) | (np.isnan(positions) & seen)
     if bad.any():
         worst = [names[j] for j in np.flatnonzero(bad.any(axis=0))[:5]]
         problems.append(f"dropped {int(bad.sum())} non-finite joint positions (NaN/inf) in {', '.join(worst)}"

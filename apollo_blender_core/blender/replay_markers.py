@@ -23,6 +23,7 @@ from typing import Any
 
 import bpy
 import numpy as np
+from numpy.typing import NDArray
 
 from apollo_blender_core.blender.animation import keyframe_channel
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, shared_material
@@ -34,6 +35,7 @@ MODIFIER_NAME = "apollo_marker"
 NODE_GROUP_PREFIX = "apollo_marker_"
 GN_KINDS = ("cubes", "spheres", "cylinders", "lines", "triangles")
 TUBE_SECTIONS = 8
+FACE_CAMERA_CONSTRAINT = "apollo_face_camera"  # the name blender/scene.py retargets when it places a camera
 
 # resolve a mesh_resource URI to a local file (None: cannot)
 ResourceResolver = Callable[[str], "Path | None"]
@@ -78,7 +80,7 @@ def build_marker_objects(
 # keys only where values change
 
 
-def _change_frames(values: np.ndarray, alive: np.ndarray) -> np.ndarray:
+def _change_frames(values: NDArray[Any], alive: NDArray[Any]) -> NDArray[Any]:
     """Indices (K,) where ``values`` (F, c) changes, considering alive frames only (dead frames repeat the last)."""
     filled = _forward_fill(values, alive)
     changed = np.ones(filled.shape[0], bool)
@@ -86,18 +88,19 @@ def _change_frames(values: np.ndarray, alive: np.ndarray) -> np.ndarray:
     return np.flatnonzero(changed)
 
 
-def _forward_fill(values: np.ndarray, alive: np.ndarray) -> np.ndarray:
+def _forward_fill(values: NDArray[Any], alive: NDArray[Any]) -> NDArray[Any]:
     """Values at dead frames replaced by the last alive value (the first alive one before any)."""
     if alive.all() or not alive.any():
         return values
     idx = np.where(alive, np.arange(alive.size), -1)
     idx = np.maximum.accumulate(idx)
     idx[idx < 0] = int(np.flatnonzero(alive)[0])
-    filled: np.ndarray = values[idx]
+    filled: NDArray[Any] = values[idx]
     return filled
 
 
-def _key_changes(id_block: Any, data_path: str, frames: np.ndarray, values: np.ndarray, alive: np.ndarray) -> None:
+def _key_changes(id_block: Any, data_path: str, frames: NDArray[Any], values: NDArray[Any],
+                 alive: NDArray[Any]) -> None:
     """CONSTANT keys of ``values`` (F, c) at the frames where they change."""
     values = values.reshape(values.shape[0], -1)
     at = _change_frames(values, alive)
@@ -106,17 +109,17 @@ def _key_changes(id_block: Any, data_path: str, frames: np.ndarray, values: np.n
         keyframe_channel(id_block, data_path, c, frames[at], filled[at, c], interpolation="CONSTANT")
 
 
-def _continuous_quaternions(q: np.ndarray) -> np.ndarray:
+def _continuous_quaternions(q: NDArray[Any]) -> NDArray[Any]:
     """(F, 4) quaternions with signs flipped so neighbours lie in one hemisphere (vectorised)."""
     if q.shape[0] < 2:
         return q
     dots = np.sum(q[1:] * q[:-1], axis=1)
     sign = np.concatenate([[1.0], np.cumprod(np.where(dots < 0, -1.0, 1.0))])
-    flipped: np.ndarray = q * sign[:, None]
+    flipped: NDArray[Any] = q * sign[:, None]
     return flipped
 
 
-def _key_pose(obj: Any, frames: np.ndarray, T: np.ndarray, alive: np.ndarray, scale: np.ndarray | None) -> None:
+def _key_pose(obj: Any, frames: NDArray[Any], T: NDArray[Any], alive: NDArray[Any], scale: NDArray[Any] | None) -> None:
     obj.rotation_mode = "QUATERNION"
     T = _forward_fill(T, alive)
     q = _continuous_quaternions(quaternion_wxyz_from_matrix(T[:, :3, :3]))
@@ -126,7 +129,7 @@ def _key_pose(obj: Any, frames: np.ndarray, T: np.ndarray, alive: np.ndarray, sc
         _key_changes(obj, "scale", frames, scale, alive)
 
 
-def _key_visibility(obj: Any, frames: np.ndarray, alive: np.ndarray) -> None:
+def _key_visibility(obj: Any, frames: NDArray[Any], alive: NDArray[Any]) -> None:
     hidden = (~alive).astype(np.float64)
     at = np.flatnonzero(np.concatenate([[True], hidden[1:] != hidden[:-1]]))
     keyframe_channel(obj, "hide_render", 0, frames[at], hidden[at], interpolation="CONSTANT")
@@ -135,7 +138,7 @@ def _key_visibility(obj: Any, frames: np.ndarray, alive: np.ndarray) -> None:
     obj.hide_viewport = bool(hidden[0])
 
 
-def _key_color(obj: Any, frames: np.ndarray, color: np.ndarray, alive: np.ndarray) -> None:
+def _key_color(obj: Any, frames: NDArray[Any], color: NDArray[Any], alive: NDArray[Any]) -> None:
     _key_changes(obj, "color", frames, color.astype(np.float64), alive)
 
 
@@ -276,7 +279,7 @@ def track_mesh(track: MarkerTrack, name: str) -> Any:
     return mesh
 
 
-def _build_gn_track(track: MarkerTrack, frames: np.ndarray, collection: Any) -> Any:
+def _build_gn_track(track: MarkerTrack, frames: NDArray[Any], collection: Any) -> Any:
     name = f"{track.collection_name}/{track.kind}"
     obj = bpy.data.objects.new(name, track_mesh(track, name))
     collection.objects.link(obj)
@@ -304,7 +307,7 @@ def _build_gn_track(track: MarkerTrack, frames: np.ndarray, collection: Any) -> 
 # one object per distinct geometry: text and mesh resources
 
 
-def _build_per_geometry(track: MarkerTrack, frames: np.ndarray, collection: Any,
+def _build_per_geometry(track: MarkerTrack, frames: NDArray[Any], collection: Any,
                         make: Callable[[MarkerTrack, Any, int], Any]) -> None:
     for index, geometry in enumerate(track.geometries):
         obj = make(track, geometry, index)
@@ -328,20 +331,11 @@ def _text_object(track: MarkerTrack, geometry: Any, index: int) -> Any:
     curve.align_y = "CENTER"
     curve.materials.append(shared_material())
     obj = bpy.data.objects.new(f"{track.collection_name}/text.{index}", curve)
-    obj["apollo_view_facing"] = 1
+    # view facing: copy the camera's rotation; scene.frame_camera retargets this constraint to the scene camera
+    constraint = obj.constraints.new("COPY_ROTATION")
+    constraint.name = FACE_CAMERA_CONSTRAINT
+    constraint.target = bpy.context.scene.camera
     return obj
-
-
-def face_texts_to_camera(camera: Any) -> int:
-    """Make every TEXT_VIEW_FACING object face ``camera`` (a Copy Rotation constraint); returns how many."""
-    count = 0
-    for obj in bpy.data.objects:
-        if obj.get("apollo_view_facing") and camera is not None:
-            constraint = obj.constraints.get("apollo_face_camera") or obj.constraints.new("COPY_ROTATION")
-            constraint.name = "apollo_face_camera"
-            constraint.target = camera
-            count += 1
-    return count
 
 
 def _mesh_resource_object(track: MarkerTrack, geometry: Any, index: int, resolve: ResourceResolver | None,

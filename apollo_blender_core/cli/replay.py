@@ -1,10 +1,208 @@
-"""`apollo-blender` subcommands: replay (to be filled in by its owner)."""
+"""`apollo-blender replay` (session or rosbag -> .blend / PNG / MP4) and `apollo-blender addon build`.
+
+The replay runs in a Python that has ``bpy`` as a module (the project's .venv); bpy is imported only inside the
+command, so ``--help`` stays fast and works without Blender.
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
+import time
+from pathlib import Path
 from typing import Any
+
+from apollo_blender_core.errors import ReplayError
+
+ENGINES = ("workbench", "eevee", "cycles")
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
-    """Add this module's subcommands to ``subparsers``."""
+    """Add ``replay`` and ``addon`` to ``subparsers``."""
+    p = subparsers.add_parser(
+        "replay",
+        help="replay a session or rosbag into a Blender scene (and render it)",
+        description="Replay what the robot did (our .mcap session, a ROS 1 bag, a ROS 2 bag folder or a bare .mcap) "
+                    "into a Blender scene: the robot spawned through a URDD and keyed per frame, the mobile base "
+                    "from TF, every RViz marker. Save it as .blend (-o) and/or render it (--render).",
+        epilog="examples:\n"
+               "  apollo-blender replay session.mcap -o scene.blend\n"
+               "  apollo-blender replay run.bag --urdf robot.urdf --package-path my_description=./desc -o s.blend\n"
+               "  apollo-blender replay session.mcap --render still.png --frames -1:-1 --engine cycles\n"
+               "  apollo-blender replay session.mcap --render slow.mp4 --speed 0.5 --frames 1:300",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("input", metavar="INPUT", help="session .mcap, ROS 1 .bag, ROS 2 bag folder or bare .mcap")
+    p.add_argument("-o", "--output", metavar="SCENE.blend", help="write the scene to this .blend file")
+    p.add_argument("--render", metavar="OUT", help="render to OUT.png (one frame; a range gives OUT_####.png) or "
+                                                   "OUT.mp4; without -o no .blend is kept")
+    p.add_argument("--engine", choices=ENGINES, default="workbench", help="render engine (default: workbench)")
+    p.add_argument("--samples", type=int, metavar="N", help="render samples (engine default when omitted)")
+    p.add_argument("--resolution", default="1280x720", metavar="WxH", help="render size (default: 1280x720)")
+    p.add_argument("--frames", metavar="A:B", help="frames to render, inclusive, Blender numbering from 1; negative "
+                                                   "counts from the end (-1:-1 = the last frame). A still renders A "
+                                                   "(default: the last frame)")
+    p.add_argument("--camera", default="auto", metavar="auto|NAME",
+                   help="'auto' frames the robots and markers; or the name of a camera object in the scene")
+    p.add_argument("--look", default="studio", metavar="studio|none", help="lighting/world preset (default: studio)")
+    p.add_argument("--fps", type=float, default=30.0, help="scene frames per second (default: 30)")
+    p.add_argument("--start", type=float, metavar="S", help="start at S seconds from the session start")
+    p.add_argument("--end", type=float, metavar="S", help="end at S seconds from the session start")
+    p.add_argument("--speed", type=float, default=1.0, help="playback speed (0.5 = slow motion; default: 1)")
+    p.add_argument("--fixed-frame", metavar="FRAME", help="TF frame of the scene (default: the TF root)")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--urdf", metavar="FILE", help="robot URDF/xacro when the session has no robot_description")
+    source.add_argument("--urdd", metavar="DIR", help="a URDD robot folder to spawn instead of building one")
+    p.add_argument("--package-path", action="append", default=[], metavar="PKG=DIR",
+                   help="resolve package://PKG/... to DIR/... (repeatable)")
+    p.add_argument("--hulls", action="store_true", help="also build convex hulls in the URDD")
+    p.add_argument("--decomposition", action="store_true", help="also build convex decompositions in the URDD")
+    p.add_argument("--cache-dir", metavar="DIR", help="URDD cache (default: ~/.cache/apollo_blender/urdd)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, only the summary")
+    p.set_defaults(func=run_replay)
+
+    a = subparsers.add_parser("addon", help="the Blender add-on (extension) of apollo_blender",
+                              description="Build the Blender 4.2+ extension zip (File > Import > ROS session / "
+                                          "rosbag, URDF robot).")
+    sub = a.add_subparsers(dest="addon_command", metavar="ACTION")
+    b = sub.add_parser("build", help="write the extension zip",
+                       description="Write apollo_blender-<version>.zip, installable with Blender's "
+                                   "Preferences > Get Extensions > Install from Disk.")
+    b.add_argument("-o", "--output", default=".", metavar="DIR", help="folder for the zip (default: .)")
+    b.set_defaults(func=run_addon_build)
+    a.set_defaults(func=lambda args: (a.print_help(), 2)[1])
+
+
+def parse_resolution(text: str) -> tuple[int, int]:
+    """``"1280x720"`` -> (1280, 720)."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ReplayError(f"--resolution must be WIDTHxHEIGHT, e.g. 1280x720; got {text!r}") from None
+    if width < 1 or height < 1:
+        raise ReplayError(f"--resolution must be positive, got {text!r}")
+    return width, height
+
+
+def parse_frames(text: str | None, first: int, last: int) -> tuple[int, int] | None:
+    """``"A:B"`` (inclusive; negatives count from the end, -1 = last) -> absolute frames clipped to the range."""
+    if text is None:
+        return None
+    parts = text.split(":")
+    if len(parts) == 1:
+        parts = [parts[0], parts[0]]
+    if len(parts) != 2:
+        raise ReplayError(f"--frames must be A:B (e.g. 1:120 or -1:-1), got {text!r}")
+    count = last - first + 1
+
+    def absolute(part: str, default: int) -> int:
+        if part.strip() == "":
+            return default
+        try:
+            value = int(part)
+        except ValueError:
+            raise ReplayError(f"--frames must be integers A:B, got {text!r}") from None
+        return last + 1 + value if value < 0 else value
+
+    a, b = absolute(parts[0], first), absolute(parts[1], last)
+    if b < a:
+        raise ReplayError(f"--frames {text}: the end is before the start")
+    if b < first or a > last:
+        raise ReplayError(f"--frames {text} is outside the replayed frames {first}..{last} ({count} frames)")
+    return max(a, first), min(b, last)
+
+
+def parse_package_paths(items: list[str]) -> dict[str, Path]:
+    out: dict[str, Path] = {}
+    for item in items:
+        name, sep, folder = item.partition("=")
+        if not sep or not name or not folder:
+            raise ReplayError(f"--package-path must be PKG=DIR, got {item!r}")
+        out[name] = Path(folder).expanduser()
+    return out
+
+
+class _Stages:
+    """A progress bar over the replay's stages, plus wall time per stage."""
+
+    def __init__(self, names: list[str], quiet: bool) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=len(names), disable=quiet, unit="stage", file=sys.stderr, leave=False)
+        self.times: dict[str, float] = {}
+        self._name: str | None = None
+        self._t = time.perf_counter()
+
+    def start(self, name: str) -> None:
+        self.finish()
+        self._name = name
+        self._t = time.perf_counter()
+        self.bar.set_description(name)
+
+    def finish(self) -> None:
+        if self._name is not None:
+            self.times[self._name] = time.perf_counter() - self._t
+            self.bar.update(1)
+            self._name = None
+
+    def close(self) -> None:
+        self.finish()
+        self.bar.close()
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    """The ``replay`` command: returns the exit code."""
+    from apollo_blender_core.replay import ReplayOptions
+
+    if not args.output and not args.render:
+        raise ReplayError("nothing to write: give -o scene.blend and/or --render out.png|out.mp4")
+    if args.output and not str(args.output).endswith(".blend"):
+        raise ReplayError(f"-o must name a .blend file, got {args.output!r}")
+    if args.render and Path(args.render).suffix.lower() not in (".png", ".mp4"):
+        raise ReplayError(f"--render must end in .png or .mp4, got {args.render!r}")
+    resolution = parse_resolution(args.resolution)
+    if args.samples is not None and args.samples < 1:
+        raise ReplayError(f"--samples must be >= 1, got {args.samples}")
+    options = ReplayOptions(fps=args.fps, start_s=args.start, end_s=args.end, speed=args.speed,
+                            fixed_frame=args.fixed_frame)
+    package_paths = parse_package_paths(args.package_path)
+    source = Path(args.input)
+    if not source.exists():
+        raise ReplayError(f"input {source} does not exist; give a session .mcap, a .bag or a ROS 2 bag folder")
+
+    from apollo_blender_core.blender.replay import replay_to_scene
+
+    stages = _Stages(["read", "robot", "plan", "scene", "camera", "save", "render"], args.quiet)
+    try:
+        result = replay_to_scene(
+            source, options, urdf=args.urdf, urdd=args.urdd, package_paths=package_paths, hulls=args.hulls,
+            decomposition=args.decomposition, cache_dir=args.cache_dir, camera=args.camera, look=args.look,
+            stage=stages.start)
+        stages.start("save")
+        if args.output:
+            result.save(Path(args.output))
+        rendered: list[Path] = []
+        if args.render:
+            stages.start("render")
+            frames = parse_frames(args.frames, result.frame_start, result.frame_end)
+            rendered = result.render(Path(args.render), frames=frames, engine=args.engine, samples=args.samples,
+                                     resolution=resolution)
+    finally:
+        stages.close()
+    print(result.summary(), file=sys.stdout)
+    if args.output:
+        print(f"wrote {args.output}")
+    for path in rendered[:3]:
+        print(f"rendered {path}")
+    if len(rendered) > 3:
+        print(f"rendered {len(rendered)} files in {rendered[0].parent}")
+    return 0
+
+
+def run_addon_build(args: argparse.Namespace) -> int:
+    """The ``addon build`` command: writes the extension zip, prints its path."""
+    from apollo_blender_core.blender.addon.build import build_extension_zip
+
+    path = build_extension_zip(Path(args.output))
+    print(f"wrote {path}")
+    return 0
