@@ -1,0 +1,559 @@
+"""Open any bag as raw CDR messages: our sessions, bare MCAP, ROS 2 bag folders (sqlite3, mcap, split), ROS 1 bags.
+
+:func:`open_bag` returns a :class:`BagSource`: its topics (ROS 2 type names, topics with a leading slash), an
+iterator over ``(topic, log_time_ns, cdr_bytes)``, MCAP attachments and metadata records, a typestore that knows
+every type in the bag (for per-message fallback decoding) and the problems met on the way.
+
+Quirks handled (see ../shared/data/README.md):
+
+- MCAP files are read record by record with the ``mcap`` stream reader, so a file whose writer was killed
+  (no summary, a torn last chunk) yields every complete chunk.
+- ROS 2 folders are read file by file through rosbags' storage readers, not through ``metadata.yaml``: rosbags
+  matches the QoS in ``metadata.yaml`` against the one stored in the files and iterates nothing when they differ
+  (rosbag2_talker), and a folder whose recorder was SIGKILLed has no ``metadata.yaml`` at all.
+- ROS 1 bags go through rosbags' rosbag1 reader with the noetic typestore as the base, because old bags embed a
+  ``roslib/Header`` definition that AnyReader refuses; messages are converted to CDR, and the legacy
+  ``tf/tfMessage`` becomes ``tf2_msgs/msg/TFMessage`` (identical layout).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Collection, Iterator, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from apollo_blender_core.errors import SessionError
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
+
+#: ROS 1 type names that mean the same as a ROS 2 one and are renamed on reading.
+RENAMED_TYPES = {"tf/msg/tfMessage": "tf2_msgs/msg/TFMessage"}
+#: Typestore used for ROS 2 bags without embedded definitions when metadata.yaml names no known distro.
+DEFAULT_ROS2_DISTRO = "humble"
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+_ROSBAG1_MAGIC = b"#ROSBAG V2.0"
+
+
+@dataclass
+class BagTopic:
+    """One topic of a bag. ``msgdef`` is the ros2msg text ("" when the bag has none), ``qos`` rosbag2's
+    ``offered_qos_profiles`` YAML ("" when unknown)."""
+
+    name: str
+    msgtype: str
+    msgdef: str = ""
+    qos: str = ""
+    count: int = 0
+
+
+@dataclass
+class BagSource:
+    """An opened bag. ``messages()`` may be iterated once."""
+
+    path: Path
+    kind: str  # "session", "mcap", "rosbag2" or "rosbag1"
+    topics: dict[str, BagTopic]
+    attachments: dict[str, bytes] = field(default_factory=dict)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)
+    distro: str = DEFAULT_ROS2_DISTRO
+    #: messages the summaries announce for readable topics (0 when unknown): for progress bars
+    expected_messages: int = 0
+    #: called with (name, record) for every MCAP metadata record, as soon as it is read
+    on_metadata: Callable[[str, dict[str, str]], None] | None = None
+    _iterate: Callable[[Collection[str] | None], Iterator[tuple[str, int, bytes]]] | None = None
+    _typestore: Typestore | None = None
+    _definitions: dict[str, tuple[str, str]] = field(default_factory=dict)  # msgtype -> (format, text)
+    _base_store: Any = None
+
+    def messages(self, topics: Collection[str] | None = None) -> Iterator[tuple[str, int, bytes]]:
+        """``(topic, log_time_ns, cdr_bytes)`` in file order (log-time order within each file of a bag).
+
+        Args:
+            topics: decode (convert, copy) only these topics: the others are yielded with empty data (``b""``),
+                so their counts and times stay known at no cost; None for all. Topics of a file without summary
+                are added to :attr:`topics` as they are met.
+        """
+        if self._iterate is None:
+            raise SessionError(f"the messages of {self.path} were already read; open the bag again")
+        iterate, self._iterate = self._iterate, None
+        return iterate(None if topics is None else set(topics))
+
+    @property
+    def typestore(self) -> Typestore:
+        """A typestore knowing every type of this bag: the distro's standard types, overridden by the bag's own
+        definitions (built on first use)."""
+        if self._typestore is None:
+            self._typestore = _build_typestore(self._base_store or _ros2_store(self.distro), self._definitions)
+        return self._typestore
+
+
+def open_bag(path: str | Path) -> BagSource:
+    """Open a session, bare ``.mcap``, ROS 2 bag folder, single ``.db3`` or ROS 1 ``.bag``.
+
+    Raises:
+        SessionError: the path does not exist, is not a bag, or the bag is broken beyond reading.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise SessionError(f"no such bag or session: {path}")
+    if path.is_dir():
+        return _open_rosbag2_folder(path)
+    with open(path, "rb") as f:
+        head = f.read(16)
+    if head.startswith(_MCAP_MAGIC):
+        return _open_mcap_files(path, [path], kind="mcap")
+    if head.startswith(_ROSBAG1_MAGIC):
+        return _open_rosbag1(path)
+    if head.startswith(b"SQLite format 3"):
+        return _open_sqlite_files(path, [path], distro=DEFAULT_ROS2_DISTRO)
+    if path.name == "metadata.yaml":
+        return _open_rosbag2_folder(path.parent)
+    if not head:
+        raise SessionError(f"{path} is empty (0 bytes): it is not a bag or session")
+    raise SessionError(
+        f"{path} is not a bag or session (it starts with {head[:8]!r}); give a .mcap file, a ROS 2 bag folder, "
+        "a .db3 file or a ROS 1 .bag"
+    )
+
+
+def normalize_topic(name: str) -> str:
+    """Topic names with a leading slash (ROS 1 bags often store ``joint_states``)."""
+    return name if name.startswith("/") else "/" + name
+
+
+# -- MCAP ---------------------------------------------------------------------------------------------------------
+
+
+def _open_mcap_files(path: Path, files: list[Path], *, kind: str, distro: str = DEFAULT_ROS2_DISTRO) -> BagSource:
+    """Read each file's summary (topics, attachments, metadata) when it has one; the messages are read lazily in
+    one pass, which also picks up the records of files without a summary (a killed writer)."""
+    source = BagSource(path=path, kind=kind, topics={}, distro=distro)
+    indexed = [_read_mcap_summary(file, source) for file in files]
+    if any(name.startswith("apollo_blender") for name in source.metadata):
+        source.kind = "session"
+    source._iterate = lambda wanted: _iter_mcap_messages(files, indexed, source, wanted)
+    return source
+
+
+def _read_mcap_summary(file: Path, source: BagSource) -> bool:
+    """Fill ``source`` from the file's summary section; False when the file has none (or a torn end)."""
+    from mcap.reader import make_reader
+
+    with open(file, "rb") as f:
+        if f.seek(0, 2) < 2 * len(_MCAP_MAGIC):
+            return False
+        f.seek(-len(_MCAP_MAGIC), 2)
+        if f.read() != _MCAP_MAGIC:
+            return False
+        f.seek(0)
+        try:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            if summary is None:
+                return False
+            for channel in summary.channels.values():
+                _add_mcap_channel(channel, summary.schemas, source)
+            if summary.statistics is not None:
+                for channel_id, count in summary.statistics.channel_message_counts.items():
+                    counted = summary.channels.get(channel_id)
+                    if counted is not None and normalize_topic(counted.topic) in source.topics:
+                        source.expected_messages += count
+            for attachment in reader.iter_attachments():
+                source.attachments.setdefault(attachment.name, bytes(attachment.data))
+            for metadata in reader.iter_metadata():
+                _add_mcap_metadata(metadata, source)
+        except SessionError:
+            raise
+        except Exception:  # the mcap library raises many kinds on damaged summaries: read linearly instead
+            return False
+    return True
+
+
+def _add_mcap_metadata(record: Any, source: BagSource) -> None:
+    source.metadata[record.name] = dict(record.metadata)  # the last record of a name wins
+    if source.on_metadata is not None:
+        source.on_metadata(record.name, source.metadata[record.name])
+
+
+def _mcap_records(file: Path, source: BagSource) -> Iterator[Any]:
+    """Every record of an MCAP file with chunks expanded; a torn end becomes a problem, not an error."""
+    from mcap.stream_reader import StreamReader
+
+    with open(file, "rb") as f:
+        try:
+            yield from StreamReader(f, skip_magic=False).records
+        except Exception as exc:  # the mcap library raises McapError, EndOfFile, struct.error, lz4/zstd errors
+            note = (
+                f"{file.name} ends early or is damaged ({type(exc).__name__}): read every complete chunk before "
+                f"that; 'apollo-blender session repair {file} OUT' rewrites a complete file"
+            )
+            if note not in source.problems:
+                source.problems.append(note)
+
+
+def _add_mcap_channel(channel: Any, schemas: Mapping[int, Any], source: BagSource) -> str | None:
+    """Register a channel's topic; returns the topic when its messages are to be read."""
+    schema = schemas.get(channel.schema_id)
+    topic = normalize_topic(channel.topic)
+    if schema is None:
+        return None  # a channel without schema: nothing we can decode
+    msgtype = RENAMED_TYPES.get(schema.name, schema.name)
+    if channel.message_encoding != "cdr":
+        note = f"topic {topic!r} is encoded as {channel.message_encoding!r}, not CDR: skipped"
+        if note not in source.problems:
+            source.problems.append(note)
+        return None
+    text = bytes(schema.data).decode("utf-8", errors="replace")
+    if schema.encoding in ("ros2msg", "ros2idl") and text.strip():
+        source._definitions.setdefault(msgtype, (schema.encoding, text))
+    known = source.topics.get(topic)
+    if known is None:
+        msgdef = text if schema.encoding == "ros2msg" else ""
+        source.topics[topic] = BagTopic(topic, msgtype, msgdef, channel.metadata.get("offered_qos_profiles", ""))
+    elif known.msgtype != msgtype:
+        note = f"topic {topic!r} carries both {known.msgtype!r} and {msgtype!r}: only {known.msgtype!r} is read"
+        if note not in source.problems:
+            source.problems.append(note)
+        return None
+    return topic
+
+
+def _iter_mcap_messages(
+    files: list[Path], indexed: list[bool], source: BagSource, wanted: Collection[str] | None
+) -> Iterator[tuple[str, int, bytes]]:
+    from mcap.records import Attachment, Channel, Message, Metadata, Schema
+
+    for file, has_summary in zip(files, indexed, strict=True):
+        schemas: dict[int, Any] = {}
+        channel_topics: dict[int, BagTopic | None] = {}
+        for record in _mcap_records(file, source):
+            if isinstance(record, Message):
+                known = channel_topics.get(record.channel_id)
+                if known is None:
+                    continue
+                known.count += 1
+                if wanted is None or known.name in wanted:
+                    yield known.name, record.log_time, bytes(record.data)
+                else:
+                    yield known.name, record.log_time, b""
+            elif isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                topic = _add_mcap_channel(record, schemas, source)
+                channel_topics[record.id] = None if topic is None else source.topics[topic]
+            elif not has_summary and isinstance(record, Attachment):
+                source.attachments.setdefault(record.name, bytes(record.data))
+            elif not has_summary and isinstance(record, Metadata):
+                _add_mcap_metadata(record, source)
+
+
+# -- ROS 2 folders and sqlite3 ------------------------------------------------------------------------------------
+
+
+def _split_index(path: Path) -> tuple[int, str]:
+    match = re.search(r"_(\d+)$", path.stem)
+    return (int(match.group(1)) if match else -1, path.name)
+
+
+def _open_rosbag2_folder(path: Path) -> BagSource:
+    problems: list[str] = []
+    distro = DEFAULT_ROS2_DISTRO
+    listed: list[Path] = []
+    meta_path = path / "metadata.yaml"
+    if meta_path.exists():
+        from ruamel.yaml import YAML
+        from ruamel.yaml.error import YAMLError
+
+        try:
+            info = YAML(typ="safe").load(meta_path.read_text()) or {}
+            bag_info = info.get("rosbag2_bagfile_information", {})
+            distro = str(bag_info.get("ros_distro") or DEFAULT_ROS2_DISTRO)
+            listed = [path / Path(x).name for x in bag_info.get("relative_file_paths", [])]
+            if bag_info.get("compression_mode", "").lower() not in ("", "none"):
+                raise SessionError(
+                    f"{path} is a compressed rosbag2 bag ({bag_info.get('compression_format')}, mode "
+                    f"{bag_info.get('compression_mode')}); decompress it first with 'ros2 bag convert'"
+                )
+        except (YAMLError, AttributeError, TypeError) as exc:
+            problems.append(f"{meta_path} cannot be parsed ({exc}); read the storage files directly")
+        missing = [p.name for p in listed if not p.exists()]
+        if missing:
+            problems.append(f"metadata.yaml lists files that are missing: {missing}; read the others")
+    else:
+        problems.append(
+            f"{path} has no metadata.yaml (the recorder was probably killed): read its storage files directly"
+        )
+    files = sorted((p for p in path.iterdir() if p.suffix in (".mcap", ".db3")), key=_split_index)
+    if not files:
+        raise SessionError(
+            f"{path} is a folder without .mcap or .db3 files: give a ROS 2 bag folder, a .mcap/.db3 file or a "
+            "ROS 1 .bag"
+        )
+    if {p.suffix for p in files} == {".mcap"}:
+        source = _open_mcap_files(path, files, kind="rosbag2", distro=distro)
+    elif {p.suffix for p in files} == {".db3"}:
+        source = _open_sqlite_files(path, files, distro=distro)
+    else:
+        raise SessionError(f"{path} mixes .mcap and .db3 files; read one storage format at a time")
+    source.kind = "rosbag2" if source.kind != "session" else source.kind
+    source.problems[:0] = problems
+    return source
+
+
+def _open_sqlite_files(path: Path, files: list[Path], *, distro: str) -> BagSource:
+    from rosbags.interfaces import MessageDefinitionFormat
+    from rosbags.rosbag2 import Reader
+    from rosbags.rosbag2.errors import ReaderError
+
+    source = BagSource(path=path, kind="rosbag2", topics={}, distro=distro)
+    readers = []
+    for file in files:
+        try:
+            reader = Reader(file)
+            reader.open()
+        except ReaderError as exc:
+            if _is_empty_sqlite(file):
+                continue
+            raise SessionError(f"cannot read {file}: {exc}") from None
+        readers.append(reader)
+        for conn in reader.connections:
+            topic = normalize_topic(conn.topic)
+            msgtype = conn.msgtype
+            if conn.msgdef.format == MessageDefinitionFormat.MSG and conn.msgdef.data.strip():
+                source._definitions.setdefault(msgtype, ("ros2msg", conn.msgdef.data))
+            elif conn.msgdef.format == MessageDefinitionFormat.IDL and conn.msgdef.data.strip():
+                source._definitions.setdefault(msgtype, ("ros2idl", conn.msgdef.data))
+            ext: Any = conn.ext
+            if ext.serialization_format != "cdr":
+                source.problems.append(f"topic {topic!r} is serialized as {ext.serialization_format!r}: skipped")
+                continue
+            if topic not in source.topics:
+                msgdef = conn.msgdef.data if conn.msgdef.format == MessageDefinitionFormat.MSG else ""
+                source.topics[topic] = BagTopic(topic, msgtype, msgdef, _dump_qos(ext.offered_qos_profiles))
+
+    def iterate(wanted: Collection[str] | None) -> Iterator[tuple[str, int, bytes]]:
+        try:
+            for reader in readers:
+                conns = [c for c in reader.connections if normalize_topic(c.topic) in source.topics]
+                if not conns:
+                    continue
+                for conn, stamp, data in reader.messages(conns):
+                    topic = normalize_topic(conn.topic)
+                    if source.topics[topic].msgtype != conn.msgtype:
+                        continue
+                    source.topics[topic].count += 1
+                    yield topic, int(stamp), bytes(data) if wanted is None or topic in wanted else b""
+        finally:
+            for reader in readers:
+                reader.close()
+
+    source._iterate = iterate
+    source.expected_messages = sum(c.msgcount for r in readers for c in r.connections)
+    return source
+
+
+def _is_empty_sqlite(file: Path) -> bool:
+    import sqlite3
+
+    try:
+        with sqlite3.connect(f"file:{file}?mode=ro", uri=True) as db:
+            tables = {row[0] for row in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+    except sqlite3.Error:
+        return False
+    return "messages" not in tables
+
+
+def _dump_qos(profiles: list[Any]) -> str:
+    from rosbags.rosbag2.metadata import dump_qos_v8
+
+    try:
+        return str(dump_qos_v8(profiles)) if profiles else ""
+    except Exception:  # exotic values: the QoS is informative only
+        return ""
+
+
+# -- ROS 1 --------------------------------------------------------------------------------------------------------
+
+
+def _open_rosbag1(path: Path) -> BagSource:
+    from rosbags.rosbag1 import Reader
+    from rosbags.rosbag1.reader import ReaderError
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    try:
+        reader = Reader(path)
+        reader.open()
+    except ReaderError as exc:
+        raise SessionError(f"cannot read ROS 1 bag {path}: {exc}") from None
+    noetic = get_typestore(Stores.ROS1_NOETIC)
+    own: dict[str, Any] = {}
+    source = BagSource(path=path, kind="rosbag1", topics={}, distro="noetic")
+    try:
+        for conn in reader.connections:
+            msgtype = conn.msgtype
+            if msgtype in noetic.fielddefs or msgtype in own:
+                continue  # standard types: noetic's definitions (old bags embed ones AnyReader refuses)
+            if not conn.msgdef.data.strip():
+                raise SessionError(
+                    f"ROS 1 bag {path} is broken: topic {conn.topic!r} ({msgtype}) has an empty message definition "
+                    f"(md5 {conn.digest}), so its messages cannot be decoded; re-record the bag or rewrite it with "
+                    "a tool that knows the type"
+                )
+            try:
+                parsed = get_types_from_msg(conn.msgdef.data, msgtype)
+            except Exception as exc:  # rosbags' parser errors have no common base
+                raise SessionError(
+                    f"ROS 1 bag {path}: the definition of {msgtype} on {conn.topic!r} cannot be parsed ({exc})"
+                ) from None
+            own.update({name: tree for name, tree in parsed.items() if name not in noetic.fielddefs})
+        used = {conn.msgtype for conn in reader.connections}
+        ros1_store = _build_typestore(noetic, {}, extra=own, roots=used)
+        # The same types as ROS 2 sees them: only std_msgs/Header differs (no seq) among those we decode.
+        ros2_header = _ros2_store(DEFAULT_ROS2_DISTRO).fielddefs["std_msgs/msg/Header"]
+        ros2_store = _build_typestore(noetic, {}, extra={**own, "std_msgs/msg/Header": ros2_header}, roots=used)
+        source._typestore = ros2_store
+        for conn in reader.connections:
+            topic = normalize_topic(conn.topic)
+            msgtype = RENAMED_TYPES.get(conn.msgtype, conn.msgtype)
+            if topic not in source.topics:
+                if conn.topic != topic and f"ROS 1 topic {conn.topic!r} read as {topic!r}" not in source.problems:
+                    source.problems.append(f"ROS 1 topic {conn.topic!r} read as {topic!r}")
+                msgdef = ros2_store.generate_msgdef(conn.msgtype, ros_version=2)[0]
+                qos = '[{"history": 1, "depth": 1, "reliability": 1, "durability": 1}]' if _latched(conn) else ""
+                source.topics[topic] = BagTopic(topic, msgtype, msgdef, qos)
+            elif source.topics[topic].msgtype != msgtype:
+                source.problems.append(
+                    f"topic {topic!r} carries both {source.topics[topic].msgtype!r} and {msgtype!r}: only the first "
+                    "is read"
+                )
+    except BaseException:
+        reader.close()
+        raise
+
+    def iterate(wanted: Collection[str] | None) -> Iterator[tuple[str, int, bytes]]:
+        # rosbags 0.11.9's ros1_to_cdr misreads string arrays, so go through message objects.
+        converters: dict[str, Any] = {}
+        try:
+            for conn, stamp, data in reader.messages():
+                topic = normalize_topic(conn.topic)
+                if source.topics[topic].msgtype != RENAMED_TYPES.get(conn.msgtype, conn.msgtype):
+                    continue
+                if wanted is not None and topic not in wanted:
+                    source.topics[topic].count += 1
+                    yield topic, int(stamp), b""
+                    continue
+                try:
+                    msg = ros1_store.deserialize_ros1(data, conn.msgtype)
+                    convert = converters.get(conn.msgtype)
+                    if convert is None:
+                        convert = converters[conn.msgtype] = _object_converter(ros2_store, conn.msgtype)
+                    cdr = ros2_store.serialize_cdr(convert(msg), conn.msgtype)
+                except Exception as exc:  # rosbags raises plain struct/index errors on truncated messages
+                    raise SessionError(
+                        f"ROS 1 bag {path}: a {conn.msgtype} message on {topic!r} at {stamp} ns cannot be decoded "
+                        f"({type(exc).__name__}: {exc}); the bag is damaged"
+                    ) from None
+                source.topics[topic].count += 1
+                yield topic, int(stamp), bytes(cdr)
+        finally:
+            reader.close()
+
+    source._iterate = iterate
+    source.expected_messages = sum(c.msgcount for c in reader.connections)
+    return source
+
+
+def _object_converter(store: Typestore, msgtype: str) -> Any:
+    """A function turning a message object of another store into ``store``'s class for ``msgtype`` (by field
+    name; fields the target lacks, such as ROS 1's ``Header.seq``, are dropped)."""
+    from rosbags.interfaces import Nodetype
+
+    cls = store.types[msgtype]
+    plan: list[tuple[str, Any, bool]] = []  # field name, converter of a nested message or None, is a sequence
+    fields: list[tuple[str, tuple[Any, Any]]] = list(store.fielddefs[msgtype][1])
+    for name, (nodetype, desc) in fields:
+        if nodetype == Nodetype.NAME:
+            plan.append((name, _object_converter(store, desc), False))
+        elif nodetype in (Nodetype.ARRAY, Nodetype.SEQUENCE) and desc[0][0] == Nodetype.NAME:
+            plan.append((name, _object_converter(store, desc[0][1]), True))
+        else:
+            plan.append((name, None, False))
+
+    def convert(obj: Any) -> Any:
+        kwargs: dict[str, Any] = {}
+        for name, sub, many in plan:
+            value = getattr(obj, name)
+            if sub is not None:
+                value = [sub(v) for v in value] if many else sub(value)
+            kwargs[name] = value
+        return cls(**kwargs)
+
+    return convert
+
+
+def _latched(conn: Any) -> bool:
+    return bool(getattr(conn.ext, "latching", 0))
+
+
+# -- typestores ---------------------------------------------------------------------------------------------------
+
+
+def _ros2_store(distro: str) -> Typestore:
+    from rosbags.typesys import Stores, get_typestore
+
+    store = getattr(Stores, f"ROS2_{distro.upper()}", None)
+    return get_typestore(store if store is not None else Stores.LATEST)
+
+
+def _build_typestore(
+    base: Typestore,
+    definitions: dict[str, tuple[str, str]],
+    *,
+    extra: dict[str, Any] | None = None,
+    roots: Collection[str] | None = None,
+) -> Typestore:
+    """``base``'s types overridden by the bag's own definitions (format, text) and ``extra`` parse trees;
+    restricted to ``roots`` and what they depend on when given (registering fewer types is much faster)."""
+    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+
+    typs: dict[str, Any] = dict(base.fielddefs)
+    for msgtype, (fmt, text) in definitions.items():
+        try:
+            if fmt == "ros2msg":
+                typs.update(get_types_from_msg(text, msgtype))
+            else:
+                sep = "=" * 80 + "\n"
+                parts = text.split(sep)[1:] if text.startswith(f"{sep}IDL: ") else [text]
+                for part in parts:
+                    typs.update(get_types_from_idl(part.split("\n", 1)[1] if part.startswith("IDL: ") else part))
+        except Exception:  # a definition rosbags cannot parse: keep the distro's (fallback decoding only)
+            continue
+    typs.update(extra or {})
+    if roots is not None:
+        typs = {name: typs[name] for name in _with_dependencies(typs, roots)}
+    store = get_typestore(Stores.EMPTY)
+    store.register(typs)
+    return store
+
+
+def _with_dependencies(typs: Mapping[str, Any], roots: Collection[str]) -> list[str]:
+    """``roots`` and every type their fields name, transitively (only names present in ``typs``)."""
+    from rosbags.interfaces import Nodetype
+
+    seen: list[str] = []
+    todo = [r for r in roots if r in typs]
+    while todo:
+        name = todo.pop()
+        if name in seen:
+            continue
+        seen.append(name)
+        for _, (nodetype, desc) in typs[name][1]:
+            if nodetype == Nodetype.NAME:
+                todo.append(desc)
+            elif nodetype in (Nodetype.ARRAY, Nodetype.SEQUENCE) and desc[0][0] == Nodetype.NAME:
+                todo.append(desc[0][1])
+    return [name for name in seen if name in typs]

@@ -1,0 +1,275 @@
+"""Fast decoding of ``visualization_msgs/msg/Marker`` and ``MarkerArray`` CDR into numpy-backed :class:`Marker`.
+
+One pass of ``struct`` over the bytes per marker; ``points``/``colors`` and the pose are ``np.frombuffer`` views
+into the message (read-only, no copy), so a 30 Hz MarkerArray of 100 LINE_STRIPs x 50 points costs a few
+microseconds per marker instead of rosbags' object-per-point deserialisation.
+
+Two layouts exist: Humble and later add ``texture_resource``, ``texture``, ``uv_coordinates`` (before ``text``) and
+``mesh_file`` (before ``mesh_use_embedded_materials``); Foxy/Galactic and ROS 1 (converted) have none of them.
+The layout comes from the bag's definition; if it does not fit, the other one and then rosbags are tried.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
+
+from apollo_blender_core.session.typestores import StoreArg, default_store, resolve_store
+
+MARKER_TYPE = "visualization_msgs/msg/Marker"
+MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
+
+# Marker.type and Marker.action values
+ARROW, CUBE, SPHERE, CYLINDER, LINE_STRIP, LINE_LIST = 0, 1, 2, 3, 4, 5
+CUBE_LIST, SPHERE_LIST, POINTS, TEXT_VIEW_FACING, MESH_RESOURCE, TRIANGLE_LIST = 6, 7, 8, 9, 10, 11
+ADD, MODIFY, DELETE, DELETEALL = 0, 0, 2, 3
+
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iI")
+_IDS = struct.Struct("<iii")
+_LIFE = struct.Struct("<iIB")
+
+_NO_POINTS = np.zeros((0, 3))
+_NO_COLORS = np.zeros((0, 4), dtype=np.float32)
+_NO_POINTS.flags.writeable = False
+_NO_COLORS.flags.writeable = False
+
+
+@dataclass(slots=True)
+class Marker:
+    """``visualization_msgs/Marker`` with numpy arrays (ROS units: metres, sRGB colours in [0, 1]).
+
+    ``position`` (3,), ``orientation`` (4,) xyzw, ``scale`` (3,) float64; ``color`` (4,) float32 RGBA;
+    ``points`` (n, 3) float64; ``colors`` (n, 4) float32 (empty when the marker has one colour). Arrays decoded
+    from a bag are read-only views into the message bytes: copy before changing them.
+    """
+
+    frame_id: str = ""
+    stamp_ns: int = 0
+    ns: str = ""
+    id: int = 0
+    type: int = 0
+    action: int = 0
+    position: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
+    orientation: NDArray[np.float64] = field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
+    scale: NDArray[np.float64] = field(default_factory=lambda: np.ones(3))
+    color: NDArray[np.float32] = field(default_factory=lambda: np.ones(4, dtype=np.float32))
+    lifetime_ns: int = 0
+    frame_locked: bool = False
+    points: NDArray[np.float64] = field(default_factory=lambda: _NO_POINTS)
+    colors: NDArray[np.float32] = field(default_factory=lambda: _NO_COLORS)
+    text: str = ""
+    mesh_resource: str = ""
+    mesh_use_embedded_materials: bool = False
+
+
+@dataclass(slots=True)
+class MarkerEvent:
+    """One marker as it arrived: ``log_time_ns`` (the bag's timeline), the ``topic`` and the marker."""
+
+    log_time_ns: int
+    topic: str
+    marker: Marker
+
+
+def _align(pos: int, n: int) -> int:
+    return 4 + ((pos - 4 + n - 1) & ~(n - 1))
+
+
+def _string(data: bytes, pos: int) -> tuple[str, int]:
+    pos = 4 + ((pos - 1) & ~3)  # align 4
+    (n,) = _U32.unpack_from(data, pos)
+    pos += 4
+    end = pos + n
+    if end > len(data):
+        raise ValueError("string runs past the end")
+    return (data[pos : end - 1].decode() if n else ""), end
+
+
+def _skip_bytes(data: bytes, pos: int) -> int:
+    pos = 4 + ((pos - 1) & ~3)
+    (n,) = _U32.unpack_from(data, pos)
+    return pos + 4 + int(n)
+
+
+def _parse_marker(data: bytes, pos: int, textured: bool) -> tuple[Marker, int]:
+    """Decode one Marker starting at ``pos`` (after alignment); returns it and the position after it."""
+    pos = 4 + ((pos - 1) & ~3)
+    sec, nsec = _STAMP.unpack_from(data, pos)
+    frame_id, pos = _string(data, pos + 8)
+    ns, pos = _string(data, pos)
+    pos = 4 + ((pos - 1) & ~3)
+    mid, mtype, action = _IDS.unpack_from(data, pos)
+    pos = 4 + ((pos + 12 - 4 + 7) & ~7)  # pose is 8-aligned
+    if pos + 96 + 9 > len(data):
+        raise ValueError("marker runs past the end")
+    pose_scale = np.frombuffer(data, "<f8", 10, pos)
+    color = np.frombuffer(data, "<f4", 4, pos + 80)
+    life_sec, life_nsec, frame_locked = _LIFE.unpack_from(data, pos + 96)
+    pos += 105
+    pos = 4 + ((pos - 1) & ~3)
+    (n_points,) = _U32.unpack_from(data, pos)
+    pos += 4
+    if n_points:
+        pos = 4 + ((pos - 4 + 7) & ~7)
+        points = np.frombuffer(data, "<f8", 3 * n_points, pos).reshape(n_points, 3)
+        pos += 24 * n_points
+    else:
+        points = _NO_POINTS
+    pos = 4 + ((pos - 1) & ~3)
+    (n_colors,) = _U32.unpack_from(data, pos)
+    pos += 4
+    if n_colors:
+        colors = np.frombuffer(data, "<f4", 4 * n_colors, pos).reshape(n_colors, 4)
+        pos += 16 * n_colors
+    else:
+        colors = _NO_COLORS
+    if textured:
+        _, pos = _string(data, pos)  # texture_resource
+        pos = 4 + ((pos - 1) & ~3)  # texture: sensor_msgs/CompressedImage (header, format, data)
+        _, pos = _string(data, pos + 8)
+        _, pos = _string(data, pos)
+        pos = _skip_bytes(data, pos)
+        pos = 4 + ((pos - 1) & ~3)  # uv_coordinates: (u, v) float32 pairs
+        (n_uv,) = _U32.unpack_from(data, pos)
+        pos += 4 + 8 * n_uv
+    text, pos = _string(data, pos)
+    mesh_resource, pos = _string(data, pos)
+    if textured:
+        _, pos = _string(data, pos)  # mesh_file.filename
+        pos = _skip_bytes(data, pos)  # mesh_file.data
+    if pos >= len(data) + 1:
+        raise ValueError("marker runs past the end")
+    embedded = data[pos] if pos < len(data) else 0
+    pos += 1
+    if pos > len(data) or frame_locked > 1 or embedded > 1:
+        raise ValueError("marker does not fit the layout")
+    marker = Marker(
+        frame_id.lstrip("/"),
+        sec * 1_000_000_000 + nsec,
+        ns,
+        mid,
+        mtype,
+        action,
+        pose_scale[0:3],
+        pose_scale[3:7],
+        pose_scale[7:10],
+        color,
+        life_sec * 1_000_000_000 + life_nsec,
+        bool(frame_locked),
+        points,
+        colors,
+        text,
+        mesh_resource,
+        bool(embedded),
+    )
+    return marker, pos
+
+
+def _parse_message(data: bytes, is_array: bool, textured: bool) -> list[Marker]:
+    if len(data) < 8 or data[1] != 1:
+        raise ValueError("not little-endian CDR")
+    if not is_array:
+        marker, _ = _parse_marker(data, 4, textured)
+        return [marker]
+    (count,) = _U32.unpack_from(data, 4)
+    if count > len(data):
+        raise ValueError("marker count larger than the message")
+    pos = 8
+    markers = []
+    for _ in range(count):
+        marker, pos = _parse_marker(data, pos, textured)
+        markers.append(marker)
+    return markers
+
+
+def textured_layout(typestore: Typestore | None, msgtype: str = MARKER_TYPE) -> bool:
+    """Whether ``typestore``'s Marker has Humble's texture/mesh_file fields (True when unknown)."""
+    if typestore is None or MARKER_TYPE not in typestore.fielddefs:
+        return True
+    return any(name == "texture_resource" for name, _ in typestore.fielddefs[MARKER_TYPE][1])
+
+
+def decode_marker_messages(
+    topic: str,
+    datas: Sequence[bytes],
+    log_ns: Sequence[int],
+    *,
+    is_array: bool,
+    typestore: StoreArg = None,
+    textured: bool | None = None,
+    problems: list[str] | None = None,
+) -> list[MarkerEvent]:
+    """Decode raw Marker (or MarkerArray) CDR messages into events; an array becomes one event per marker, all at
+    its log time. Messages that cannot be decoded are skipped and counted in ``problems``.
+
+    Args:
+        typestore: for the rosbags fallback (or a function returning it, called only when needed).
+        textured: whether the bag's Marker has Humble's texture fields; None: ask ``typestore``.
+    """
+    if textured is None:
+        textured = textured_layout(resolve_store(typestore))
+    events: list[MarkerEvent] = []
+    bad = 0
+    for data, log in zip(datas, log_ns, strict=True):
+        log = int(log)
+        try:
+            markers = _parse_message(data, is_array, textured)
+        except (ValueError, struct.error, UnicodeDecodeError):
+            try:
+                markers = _parse_message(data, is_array, not textured)
+                textured = not textured  # the bag's definition was wrong about the layout: keep the one that fits
+            except (ValueError, struct.error, UnicodeDecodeError):
+                fallback = _fallback(data, is_array, resolve_store(typestore))
+                if fallback is None:
+                    bad += 1
+                    continue
+                markers = fallback
+        events.extend(MarkerEvent(log, topic, m) for m in markers)
+    if bad and problems is not None:
+        problems.append(f"{bad} marker message(s) on {topic} could not be decoded: skipped")
+    return events
+
+
+def _fallback(data: bytes, is_array: bool, typestore: Typestore | None) -> list[Marker] | None:
+    if typestore is None:
+        typestore = default_store()
+    try:
+        msg: Any = typestore.deserialize_cdr(data, MARKER_ARRAY_TYPE if is_array else MARKER_TYPE)
+    except Exception:  # rosbags raises SerdeError, struct.error or IndexError on bad bytes
+        return None
+    return [marker_from_message(m) for m in (msg.markers if is_array else [msg])]
+
+
+def marker_from_message(m: Any) -> Marker:
+    """A :class:`Marker` from a rosbags (or rclpy) Marker message object."""
+    p, o, s, c = m.pose.position, m.pose.orientation, m.scale, m.color
+    points = np.array([[q.x, q.y, q.z] for q in m.points], dtype=np.float64).reshape(-1, 3)
+    colors = np.array([[q.r, q.g, q.b, q.a] for q in m.colors], dtype=np.float32).reshape(-1, 4)
+    return Marker(
+        str(m.header.frame_id).lstrip("/"),
+        int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec),
+        str(m.ns),
+        int(m.id),
+        int(m.type),
+        int(m.action),
+        np.array([p.x, p.y, p.z], dtype=np.float64),
+        np.array([o.x, o.y, o.z, o.w], dtype=np.float64),
+        np.array([s.x, s.y, s.z], dtype=np.float64),
+        np.array([c.r, c.g, c.b, c.a], dtype=np.float32),
+        int(m.lifetime.sec) * 1_000_000_000 + int(m.lifetime.nanosec),
+        bool(m.frame_locked),
+        points,
+        colors,
+        str(m.text),
+        str(m.mesh_resource),
+        bool(m.mesh_use_embedded_materials),
+    )

@@ -1,0 +1,322 @@
+"""``read_session``: a session file or any rosbag -> :class:`Session` of numpy arrays (pure: no ROS, no bpy).
+
+What is decoded, by message type (any topic name):
+
+- ``sensor_msgs/msg/JointState`` -> :attr:`Session.joint_states`, one trajectory merged by joint name;
+- ``tf2_msgs/msg/TFMessage`` (and ROS 1 ``tf/tfMessage``) -> :attr:`Session.tf`; topics named ``.../tf_static``
+  are static;
+- ``visualization_msgs/msg/Marker`` / ``MarkerArray`` -> :attr:`Session.markers`;
+- ``std_msgs/msg/String`` on a topic named ``.../robot_description`` -> :attr:`Session.robot_descriptions`.
+
+Every other topic is only counted. All times are log times in int nanoseconds (the bag's timeline).
+
+Session format versions (the metadata record's ``version``): see :mod:`apollo_blender_core.session.format`.
+A session written by a newer apollo_blender is refused with a message saying to upgrade.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from apollo_blender_core.errors import SessionError
+from apollo_blender_core.session.bags import BagSource, open_bag
+from apollo_blender_core.session.format import (
+    METADATA_NAME,
+    SESSION_FORMAT,
+    SESSION_VERSION,
+    SessionMetadata,
+    decode_metadata,
+)
+from apollo_blender_core.session.jointstate import (
+    JOINT_STATE_TYPE,
+    JointStateBatch,
+    JointTrajectory,
+    decode_joint_states,
+    merge_joint_states,
+)
+from apollo_blender_core.session.markers_cdr import (
+    MARKER_ARRAY_TYPE,
+    MARKER_TYPE,
+    MarkerEvent,
+    decode_marker_messages,
+    textured_layout,
+)
+from apollo_blender_core.session.tf import TF_TYPES, TFBuffer, TFSamples, decode_tf_messages
+
+STRING_TYPE = "std_msgs/msg/String"
+# Raw JointState/TF messages are decoded in batches of this many, so memory stays bounded on long bags.
+_BATCH = 200_000
+
+
+@dataclass
+class TopicInfo:
+    """One topic: ``type``, message ``count``, first/last log time (0 when empty), ``qos`` YAML ("" unknown)."""
+
+    name: str
+    type: str
+    count: int = 0
+    first_ns: int = 0
+    last_ns: int = 0
+    qos: str = ""
+
+    @property
+    def rate_hz(self) -> float:
+        """Mean message rate over the topic's own time span (0 for fewer than two messages)."""
+        if self.count < 2 or self.last_ns <= self.first_ns:
+            return 0.0
+        return (self.count - 1) * 1e9 / (self.last_ns - self.first_ns)
+
+
+@dataclass
+class Session:
+    """Everything read from a session or bag. Times are log times, int nanoseconds."""
+
+    path: Path
+    kind: str  # "session", "mcap", "rosbag2" or "rosbag1"
+    robot_descriptions: list[tuple[int, str]] = field(default_factory=list)
+    assets: dict[str, bytes] = field(default_factory=dict)
+    joint_states: JointTrajectory = field(default_factory=JointTrajectory.empty)
+    markers: list[MarkerEvent] = field(default_factory=list)
+    tf: TFBuffer = field(default_factory=TFBuffer)
+    start_ns: int = 0
+    end_ns: int = 0
+    topics: dict[str, TopicInfo] = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)
+    metadata: SessionMetadata = field(default_factory=lambda: SessionMetadata())
+
+    @property
+    def robot_description(self) -> str | None:
+        """The latest URDF text, None when the bag has none."""
+        return self.robot_descriptions[-1][1] if self.robot_descriptions else None
+
+    @property
+    def robot_name(self) -> str | None:
+        """The robot's name from the metadata or the URDF's ``<robot name=...>``."""
+        name = self.metadata.get("robot_name") or self.metadata.get("info", {}).get("robot_name")
+        if isinstance(name, str) and name:
+            return name
+        text = self.robot_description
+        match = re.search(r"<robot\b[^>]*\bname\s*=\s*[\"']([^\"']*)[\"']", text or "")
+        return match.group(1) if match else None
+
+    @property
+    def duration_s(self) -> float:
+        return max(0, self.end_ns - self.start_ns) / 1e9
+
+    @property
+    def is_session(self) -> bool:
+        """Whether this is an apollo_blender session (not a plain bag)."""
+        return self.kind == "session"
+
+
+def check_session_version(record: dict[str, str], path: Path) -> None:
+    """Raise SessionError when a session metadata record is from a newer format version than this code reads."""
+    if record.get("format") not in (None, SESSION_FORMAT):
+        return
+    try:
+        version = int(record.get("version", "1"))
+    except ValueError:
+        raise SessionError(
+            f"{path}: the session metadata has a non-integer version {record.get('version')!r}; the file is damaged"
+        ) from None
+    if version > SESSION_VERSION:
+        raise SessionError(
+            f"{path} is a session of format version {version}, written by {record.get('library', 'a newer tool')}; "
+            f"this apollo_blender reads versions up to {SESSION_VERSION}. Upgrade apollo_blender "
+            "(pip install -U apollo_blender) to read it"
+        )
+
+
+def read_session(path: str | os.PathLike[str], *, progress: bool = False) -> Session:
+    """Read a session file or any rosbag into a :class:`Session`.
+
+    Args:
+        path: a session / bare ``.mcap`` file, a ROS 2 bag folder (sqlite3 or mcap, split or not, with or without
+            ``metadata.yaml``), a ``.db3`` file or a ROS 1 ``.bag`` (plain, bz2, lz4).
+        progress: show a tqdm progress bar over the messages.
+
+    Raises:
+        SessionError: the path is not a readable bag, is broken, or is a session from a newer version.
+    """
+    path = Path(path)
+    source = open_bag(path)
+    source.on_metadata = lambda name, record: check_session_version(record, path) if name == METADATA_NAME else None
+    if METADATA_NAME in source.metadata:
+        check_session_version(source.metadata[METADATA_NAME], path)
+    return _collect(source, progress=progress)
+
+
+class _Collector:
+    """Gathers raw messages by kind while the bag is read once; decodes in batches."""
+
+    def __init__(self, source: BagSource) -> None:
+        self.source = source
+        self.joint_raw: dict[str, tuple[list[bytes], list[int]]] = {}
+        self.joint_batches: dict[str, list[JointStateBatch]] = {}
+        self.tf_raw: dict[str, tuple[list[bytes], list[int]]] = {}
+        self.tf_samples: dict[bool, list[TFSamples]] = {True: [], False: []}
+        self.markers: list[MarkerEvent] = []
+        self.descriptions: list[tuple[int, str]] = []
+        self.textured: dict[str, bool] = {}
+        self.first: dict[str, int] = {}
+        self.last: dict[str, int] = {}
+
+    def kind_of(self, topic: str) -> str | None:
+        msgtype = self.source.topics[topic].msgtype
+        if msgtype == JOINT_STATE_TYPE:
+            return "joint"
+        if msgtype in TF_TYPES:
+            return "tf"
+        if msgtype in (MARKER_TYPE, MARKER_ARRAY_TYPE):
+            return "marker"
+        if msgtype == STRING_TYPE and topic.rstrip("/").endswith("robot_description"):
+            return "description"
+        return None
+
+    def add(self, topic: str, log_ns: int, data: bytes, kind: str) -> None:
+        if kind == "joint":
+            datas, logs = self.joint_raw.setdefault(topic, ([], []))
+            datas.append(data)
+            logs.append(log_ns)
+            if len(datas) >= _BATCH:
+                self.flush_joint(topic)
+        elif kind == "tf":
+            datas, logs = self.tf_raw.setdefault(topic, ([], []))
+            datas.append(data)
+            logs.append(log_ns)
+            if len(datas) >= _BATCH:
+                self.flush_tf(topic)
+        elif kind == "marker":
+            info = self.source.topics[topic]
+            textured = self.textured.get(topic)
+            if textured is None:
+                textured = self.textured[topic] = (
+                    "texture_resource" in info.msgdef if info.msgdef else textured_layout(self.typestore())
+                )
+            self.markers.extend(
+                decode_marker_messages(
+                    topic,
+                    [data],
+                    [log_ns],
+                    is_array=info.msgtype == MARKER_ARRAY_TYPE,
+                    typestore=self.typestore,
+                    textured=textured,
+                    problems=self.source.problems,
+                )
+            )
+        elif kind == "description":
+            text = _decode_string(data)
+            if text is None:
+                self.source.problems.append(f"a robot_description message on {topic} at {log_ns} ns is not a String")
+            else:
+                self.descriptions.append((log_ns, text))
+
+    def typestore(self) -> Any:
+        try:
+            return self.source.typestore
+        except Exception as exc:  # a bag whose own definitions rosbags cannot register: decoders use defaults
+            note = f"the bag's message definitions cannot all be loaded ({exc}); standard definitions used"
+            if note not in self.source.problems:
+                self.source.problems.append(note)
+            return None
+
+    def flush_joint(self, topic: str) -> None:
+        datas, logs = self.joint_raw.pop(topic, ([], []))
+        if datas:
+            batches = decode_joint_states(
+                datas, np.array(logs, np.int64), typestore=self.typestore, problems=self.source.problems, topic=topic
+            )
+            self.joint_batches.setdefault(topic, []).extend(batches)
+
+    def flush_tf(self, topic: str) -> None:
+        datas, logs = self.tf_raw.pop(topic, ([], []))
+        if datas:
+            msgtype = self.source.topics[topic].msgtype
+            samples = decode_tf_messages(
+                datas, logs, typestore=self.typestore, msgtype=msgtype, problems=self.source.problems, topic=topic
+            )
+            self.tf_samples[topic.rstrip("/").endswith("tf_static")].append(samples)
+
+
+def _decode_string(data: bytes) -> str | None:
+    if len(data) < 8 or data[1] != 1:
+        return None
+    n = int.from_bytes(data[4:8], "little")
+    if n == 0 or 8 + n > len(data):
+        return None
+    return data[8 : 8 + n - 1].decode("utf-8", errors="replace")
+
+
+def _concat_samples(parts: list[TFSamples]) -> TFSamples:
+    if not parts:
+        return TFSamples()
+    return TFSamples(
+        np.concatenate([p.log_ns for p in parts]),
+        np.concatenate([p.header_ns for p in parts]),
+        [f for p in parts for f in p.parent],
+        [f for p in parts for f in p.child],
+        np.concatenate([p.translation for p in parts]),
+        np.concatenate([p.rotation for p in parts]),
+    )
+
+
+def _collect(source: BagSource, *, progress: bool) -> Session:
+    collector = _Collector(source)
+    kinds: dict[str, str | None] = {}
+    first, last = collector.first, collector.last
+    # Only the kinds we decode need their bytes (ROS 1 messages are converted to CDR one by one).
+    wanted = {t for t in source.topics if collector.kind_of(t) is not None} if source.kind == "rosbag1" else None
+    messages = source.messages(wanted)
+    bar: Any = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=source.expected_messages or None, unit="msg", desc=source.path.name, leave=False)
+    try:
+        for topic, log_ns, data in messages:
+            kind = kinds.get(topic, "?")
+            if kind == "?":
+                kind = kinds[topic] = collector.kind_of(topic)
+            if topic not in first:
+                first[topic] = log_ns
+                last[topic] = log_ns
+            elif log_ns < first[topic]:
+                first[topic] = log_ns
+            elif log_ns > last[topic]:
+                last[topic] = log_ns
+            if kind is not None:
+                collector.add(topic, log_ns, data, kind)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    for topic in list(collector.joint_raw):
+        collector.flush_joint(topic)
+    for topic in list(collector.tf_raw):
+        collector.flush_tf(topic)
+
+    session = Session(path=source.path, kind=source.kind, problems=source.problems, assets=source.attachments)
+    session.topics = {
+        name: TopicInfo(name, t.msgtype, t.count, first.get(name, 0), last.get(name, 0), t.qos)
+        for name, t in sorted(source.topics.items())
+    }
+    if first:
+        session.start_ns = min(first.values())
+        session.end_ns = max(last.values())
+    record = source.metadata.get(METADATA_NAME)
+    if record is not None:
+        session.metadata = decode_metadata(record)
+    session.joint_states = merge_joint_states(sorted(collector.joint_batches.items()))
+    session.tf = TFBuffer(_concat_samples(collector.tf_samples[False]), _concat_samples(collector.tf_samples[True]))
+    session.problems.extend(session.tf.problems)
+    collector.markers.sort(key=lambda event: event.log_time_ns)  # stable: array order kept within one message
+    session.markers = collector.markers
+    session.robot_descriptions = sorted(collector.descriptions, key=lambda item: item[0])
+    return session

@@ -1,0 +1,361 @@
+"""TF: decoding ``tf2_msgs/msg/TFMessage`` CDR and :class:`TFBuffer`, a transform tree queryable at any time.
+
+Time base: every TF sample is keyed by the **log time** of its message, the session's one timeline (the
+replay planner asks for transforms at log times). ``header.stamp`` is kept in :attr:`TFSamples.header_ns`.
+Static transforms (``/tf_static``) hold at every time.
+
+Between two samples of an edge the translation is interpolated linearly and the rotation by slerp. Before the
+first sample of a dynamic edge its first value holds, after the last its last value (tf2 would refuse to
+extrapolate; a replay wants the pose held). ``lookup`` returns None, and ``lookup_many`` None, when the two
+frames are not connected.
+
+CDR layout of one TransformStamped (little endian, after the count): ``int32 sec, uint32 nanosec,
+string frame_id, string child_frame_id, float64[3] translation (8-aligned), float64[4] rotation xyzw``.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
+
+from apollo_blender_core.session.typestores import StoreArg, default_store, resolve_store
+
+TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
+_HEAD = struct.Struct("<iiI")  # sec, nanosec, frame_id length
+_U32 = struct.Struct("<I")
+_POSE = struct.Struct("<7d")
+
+
+@dataclass
+class TFSamples:
+    """Transforms as flat arrays: ``log_ns``/``header_ns`` (n,) int64, ``translation`` (n, 3) metres,
+    ``rotation`` (n, 4) xyzw, ``parent``/``child`` frame names (leading slashes removed)."""
+
+    log_ns: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    header_ns: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    parent: list[str] = field(default_factory=list)
+    child: list[str] = field(default_factory=list)
+    translation: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+    rotation: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 4)))
+
+    def __len__(self) -> int:
+        return len(self.child)
+
+
+def _frame(name: str) -> str:
+    return name.lstrip("/")
+
+
+def decode_tf_messages(
+    datas: Sequence[bytes],
+    log_ns: Sequence[int] | NDArray[np.int64],
+    *,
+    typestore: StoreArg = None,
+    msgtype: str = "tf2_msgs/msg/TFMessage",
+    problems: list[str] | None = None,
+    topic: str = "",
+) -> TFSamples:
+    """Decode raw TFMessage CDR messages (each holding several transforms) into :class:`TFSamples`."""
+    logs: list[int] = []
+    headers: list[int] = []
+    parents: list[str] = []
+    children: list[str] = []
+    poses: list[tuple[float, ...]] = []
+    bad = 0
+    for data, log in zip(datas, log_ns, strict=True):
+        if not _parse_tf(data, int(log), logs, headers, parents, children, poses) and not _fallback_tf(
+            data, int(log), resolve_store(typestore), msgtype, logs, headers, parents, children, poses
+        ):
+            bad += 1
+    if bad and problems is not None:
+        problems.append(f"{bad} TF message(s) on {topic or 'a TF topic'} could not be decoded: skipped")
+    pose = np.array(poses, dtype=np.float64).reshape(-1, 7)
+    return TFSamples(
+        np.array(logs, np.int64), np.array(headers, np.int64), parents, children, pose[:, :3].copy(), pose[:, 3:].copy()
+    )
+
+
+def _parse_tf(
+    data: bytes,
+    log: int,
+    logs: list[int],
+    headers: list[int],
+    parents: list[str],
+    children: list[str],
+    poses: list[tuple[float, ...]],
+) -> bool:
+    """Append the transforms of one little-endian TFMessage; False (nothing appended) when it does not parse."""
+    if len(data) < 8 or data[1] != 1:
+        return False
+    found: list[tuple[int, str, str, tuple[float, ...]]] = []
+    try:
+        (count,) = _U32.unpack_from(data, 4)
+        pos = 8
+        for _ in range(count):
+            pos = 4 + ((pos - 4 + 3) & ~3)
+            sec, nsec, flen = _HEAD.unpack_from(data, pos)
+            pos += 12
+            parent = data[pos : pos + flen - 1].decode()
+            pos += flen
+            pos = 4 + ((pos - 4 + 3) & ~3)
+            (clen,) = _U32.unpack_from(data, pos)
+            pos += 4
+            child = data[pos : pos + clen - 1].decode()
+            pos += clen
+            pos = 4 + ((pos - 4 + 7) & ~7)
+            values = _POSE.unpack_from(data, pos)
+            pos += 56
+            found.append((sec * 1_000_000_000 + nsec, parent, child, values))
+    except (struct.error, UnicodeDecodeError):
+        return False
+    for stamp, parent, child, values in found:
+        logs.append(log)
+        headers.append(stamp)
+        parents.append(_frame(parent))
+        children.append(_frame(child))
+        poses.append(values)
+    return True
+
+
+def _fallback_tf(
+    data: bytes,
+    log: int,
+    typestore: Typestore | None,
+    msgtype: str,
+    logs: list[int],
+    headers: list[int],
+    parents: list[str],
+    children: list[str],
+    poses: list[tuple[float, ...]],
+) -> bool:
+    if typestore is None:
+        typestore = default_store()
+        msgtype = "tf2_msgs/msg/TFMessage"
+    try:
+        msg: Any = typestore.deserialize_cdr(data, msgtype)
+    except Exception:  # rosbags raises SerdeError, struct.error or IndexError on bad bytes
+        return False
+    for tr in msg.transforms:
+        t, q = tr.transform.translation, tr.transform.rotation
+        logs.append(log)
+        headers.append(int(tr.header.stamp.sec) * 1_000_000_000 + int(tr.header.stamp.nanosec))
+        parents.append(_frame(str(tr.header.frame_id)))
+        children.append(_frame(str(tr.child_frame_id)))
+        poses.append((t.x, t.y, t.z, q.x, q.y, q.z, q.w))
+    return True
+
+
+# -- the buffer ---------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Edge:
+    parent: str
+    stamps_ns: NDArray[np.int64]  # (n,) sorted; empty for static
+    translation: NDArray[np.float64]  # (n, 3)
+    rotation: NDArray[np.float64]  # (n, 4) xyzw, unit, sign-continuous
+    static: bool
+
+
+def _normalize_quaternions(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    out = np.where(norm > 1e-12, q / np.where(norm > 1e-12, norm, 1.0), np.array([0.0, 0.0, 0.0, 1.0]))
+    return np.asarray(out, dtype=np.float64)
+
+
+def _slerp(q0: NDArray[np.float64], q1: NDArray[np.float64], alpha: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Batched slerp of (T, 4) unit quaternions by (T,) fractions (the shorter arc)."""
+    dot = np.sum(q0 * q1, axis=-1)
+    q1 = np.where(dot[:, None] < 0, -q1, q1)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    sin_theta = np.sin(theta)
+    small = sin_theta < 1e-9
+    safe = np.where(small, 1.0, sin_theta)
+    w0 = np.where(small, 1.0 - alpha, np.sin((1.0 - alpha) * theta) / safe)
+    w1 = np.where(small, alpha, np.sin(alpha * theta) / safe)
+    return _normalize_quaternions(w0[:, None] * q0 + w1[:, None] * q1)
+
+
+def _matrices(translation: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(T, 3) and (T, 4) xyzw -> (T, 4, 4)."""
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    T = np.zeros((q.shape[0], 4, 4))
+    T[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    T[:, 0, 1] = 2 * (x * y - z * w)
+    T[:, 0, 2] = 2 * (x * z + y * w)
+    T[:, 1, 0] = 2 * (x * y + z * w)
+    T[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    T[:, 1, 2] = 2 * (y * z - x * w)
+    T[:, 2, 0] = 2 * (x * z - y * w)
+    T[:, 2, 1] = 2 * (y * z + x * w)
+    T[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    T[:, :3, 3] = translation
+    T[:, 3, 3] = 1.0
+    return T
+
+
+def _invert(T: NDArray[np.float64]) -> NDArray[np.float64]:
+    R = T[:, :3, :3]
+    out = np.zeros_like(T)
+    out[:, :3, :3] = np.transpose(R, (0, 2, 1))
+    out[:, :3, 3] = -np.einsum("nji,nj->ni", R, T[:, :3, 3])
+    out[:, 3, 3] = 1.0
+    return out
+
+
+class TFBuffer:
+    """The TF tree of a session: dynamic and static transforms, queryable at any log time.
+
+    Each child frame has one parent (as in tf2); if a bag publishes a child under two parents, the parent with
+    more samples wins and the other is listed in :attr:`problems`.
+    """
+
+    def __init__(self, dynamic: TFSamples | None = None, static: TFSamples | None = None) -> None:
+        self.problems: list[str] = []
+        self._edges: dict[str, _Edge] = {}
+        self._frames: set[str] = set()
+        self._build(static or TFSamples(), is_static=True)
+        self._build(dynamic or TFSamples(), is_static=False)
+
+    # -- construction ---------------------------------------------------------------------------------------------
+
+    def _build(self, samples: TFSamples, *, is_static: bool) -> None:
+        if len(samples) == 0:
+            return
+        by_child: dict[tuple[str, str], list[int]] = {}
+        for i, (parent, child) in enumerate(zip(samples.parent, samples.child, strict=True)):
+            by_child.setdefault((child, parent), []).append(i)
+        for (child, parent), indices in sorted(by_child.items(), key=lambda item: -len(item[1])):
+            if not child or child == parent:
+                continue
+            known = self._edges.get(child)
+            if known is not None:
+                if known.parent != parent:
+                    self.problems.append(
+                        f"TF frame {child!r} has two parents ({known.parent!r} and {parent!r}): kept {known.parent!r}"
+                    )
+                    continue
+                if known.static and not is_static:
+                    self.problems.append(f"TF frame {child!r} is published as static and dynamic: kept static")
+                    continue
+            idx = np.asarray(indices, dtype=np.intp)
+            stamps = samples.log_ns[idx]
+            order = np.argsort(stamps, kind="stable")
+            idx, stamps = idx[order], stamps[order]
+            rotation = _normalize_quaternions(samples.rotation[idx])
+            translation = samples.translation[idx]
+            if is_static:  # the latest static value holds forever
+                self._edges[child] = _Edge(parent, stamps[-1:], translation[-1:], rotation[-1:], True)
+            else:
+                self._edges[child] = _Edge(parent, stamps, translation, rotation, False)
+            self._frames.update((child, parent))
+
+    # -- queries ----------------------------------------------------------------------------------------------------
+
+    @property
+    def frames(self) -> list[str]:
+        """Every frame name (sorted)."""
+        return sorted(self._frames)
+
+    def parent(self, frame: str) -> str | None:
+        """The parent of ``frame``, None for a root or an unknown frame."""
+        edge = self._edges.get(_frame(frame))
+        return None if edge is None else edge.parent
+
+    def roots(self) -> list[str]:
+        """Frames without a parent, the one with the most descendants first."""
+        roots = [f for f in self._frames if f not in self._edges]
+        size = {r: 0 for r in roots}
+        for frame in self._frames:
+            root = self._chain(frame)[-1]
+            if root in size:
+                size[root] += 1
+        return sorted(roots, key=lambda r: (-size[r], r))
+
+    def is_static(self, frame: str) -> bool:
+        """Whether the edge from ``frame`` to its parent is static."""
+        edge = self._edges.get(_frame(frame))
+        return bool(edge and edge.static)
+
+    def time_range(self, frame: str) -> tuple[int, int] | None:
+        """(first, last) log time of the dynamic edge ``frame`` -> parent; None for static or unknown."""
+        edge = self._edges.get(_frame(frame))
+        if edge is None or edge.static:
+            return None
+        return int(edge.stamps_ns[0]), int(edge.stamps_ns[-1])
+
+    def __len__(self) -> int:
+        return len(self._frames)
+
+    def _chain(self, frame: str) -> list[str]:
+        """[frame, parent, grandparent, ..., root]."""
+        chain = [frame]
+        seen = {frame}
+        while (edge := self._edges.get(chain[-1])) is not None:
+            if edge.parent in seen:  # a cycle in bad data: stop there
+                break
+            chain.append(edge.parent)
+            seen.add(edge.parent)
+        return chain
+
+    def _edge_at(self, child: str, stamps: NDArray[np.int64]) -> NDArray[np.float64]:
+        """(T, 4, 4) T_parent_child at the stamps."""
+        edge = self._edges[child]
+        n = edge.stamps_ns.shape[0]
+        if edge.static or n == 1:
+            one = _matrices(edge.translation[:1], edge.rotation[:1])[0]
+            return np.broadcast_to(one, (stamps.shape[0], 4, 4)).copy()
+        hi = np.searchsorted(edge.stamps_ns, stamps, side="right")
+        i1 = np.clip(hi, 1, n - 1)
+        i0 = i1 - 1
+        t0 = edge.stamps_ns[i0]
+        span = (edge.stamps_ns[i1] - t0).astype(np.float64)
+        alpha = np.where(span > 0, (stamps - t0) / np.where(span > 0, span, 1.0), 0.0)
+        alpha = np.clip(alpha, 0.0, 1.0)
+        translation = edge.translation[i0] + alpha[:, None] * (edge.translation[i1] - edge.translation[i0])
+        rotation = _slerp(edge.rotation[i0], edge.rotation[i1], alpha)
+        return _matrices(translation, rotation)
+
+    def _to_ancestor(self, chain: list[str], stamps: NDArray[np.int64]) -> NDArray[np.float64]:
+        """(T, 4, 4) T_ancestor_frame along ``chain`` (frame first, ancestor last)."""
+        T = np.broadcast_to(np.eye(4), (stamps.shape[0], 4, 4)).copy()
+        for child in chain[:-1]:
+            T = self._edge_at(child, stamps) @ T
+        return T
+
+    def lookup_many(self, target_frame: str, source_frame: str, stamps_ns: Any) -> NDArray[np.float64] | None:
+        """(T, 4, 4) ``T_target_source`` at the log times ``stamps_ns`` (T,) int64; None when not connected."""
+        stamps = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+        target, source = _frame(target_frame), _frame(source_frame)
+        if target == source:
+            return np.broadcast_to(np.eye(4), (stamps.shape[0], 4, 4)).copy()
+        if target not in self._frames or source not in self._frames:
+            return None
+        up_source, up_target = self._chain(source), self._chain(target)
+        in_target = set(up_target)
+        common = next((f for f in up_source if f in in_target), None)
+        if common is None:
+            return None
+        source_part = up_source[: up_source.index(common) + 1]
+        target_part = up_target[: up_target.index(common) + 1]
+        T_common_source = self._to_ancestor(source_part, stamps)
+        T_common_target = self._to_ancestor(target_part, stamps)
+        return np.asarray(_invert(T_common_target) @ T_common_source, dtype=np.float64)
+
+    def lookup(self, target_frame: str, source_frame: str, stamp_ns: int) -> NDArray[np.float64] | None:
+        """(4, 4) ``T_target_source`` at one log time, or None when the frames are not connected."""
+        many = self.lookup_many(target_frame, source_frame, np.array([int(stamp_ns)], dtype=np.int64))
+        return None if many is None else many[0]
+
+    def __repr__(self) -> str:
+        static = sum(e.static for e in self._edges.values())
+        return f"TFBuffer({len(self._frames)} frames, {len(self._edges) - static} dynamic and {static} static edges)"
