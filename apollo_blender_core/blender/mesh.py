@@ -7,6 +7,7 @@ links the same datablocks: a ghost copy costs objects, not geometry. The cache s
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from typing import Any, Protocol
 
 import bpy
@@ -16,7 +17,13 @@ from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, assign_shared
 from apollo_blender_core.errors import MeshError
 
 MESH_KEY_PROPERTY = "apollo_mesh_key"
+MESH_RGBA_PROPERTY = "apollo_rgba"
+"""Mesh custom property: the mesh's one colour (MeshData.rgba, linear RGBA), when it has one."""
+DATA_CACHE_BYTES = 512 * 2**20
+"""Budget of the in-process cache of loaded MeshData (so a new file, e.g. after ``read_factory_settings``, does not
+parse the same mesh files again)."""
 _cache: dict[str, str] = {}  # key -> mesh name; validated against the key property before use
+_data_cache: OrderedDict[str, tuple[Any, int]] = OrderedDict()  # key -> (MeshData, bytes), least recent first
 
 
 class MeshLike(Protocol):
@@ -78,6 +85,9 @@ def mesh_from_data(data: MeshLike, name: str, *, key: str | None = None) -> Any:
         attribute.data.foreach_set("color", np.ascontiguousarray(colors_arr).reshape(-1))
         mesh.color_attributes.active_color = attribute
         mesh.color_attributes.render_color_index = mesh.color_attributes.find(COLOR_ATTRIBUTE)
+    rgba = getattr(data, "rgba", None)
+    if rgba is not None:
+        mesh[MESH_RGBA_PROPERTY] = [float(v) for v in np.asarray(rgba, dtype=np.float64).reshape(4)]
     assign_shared_material(mesh)
     if key is not None:
         mesh[MESH_KEY_PROPERTY] = key
@@ -122,10 +132,33 @@ def cached_mesh(key: str, build: Any, name: str) -> Any:
     mesh = find_cached_mesh(key)
     if mesh is not None:
         return mesh
-    data = build()
+    if key in _data_cache:
+        _data_cache.move_to_end(key)
+        data = _data_cache[key][0]
+    else:
+        data = build()
+        _remember_data(key, data)
     if data is None:
         return None
     return mesh_from_data(data, name, key=key)
+
+
+def cached_mesh_data(key: str) -> Any:
+    """The MeshData loaded for ``key`` in this process, or None."""
+    entry = _data_cache.get(key)
+    return None if entry is None else entry[0]
+
+
+def _remember_data(key: str, data: Any) -> None:
+    size = 0 if data is None else sum(int(getattr(getattr(data, name, None), "nbytes", 0))
+                                      for name in ("vertices", "faces", "normals", "colors"))
+    if size > DATA_CACHE_BYTES:
+        return
+    _data_cache[key] = (data, size)
+    total = sum(entry[1] for entry in _data_cache.values())
+    while total > DATA_CACHE_BYTES and _data_cache:
+        _, (_, dropped) = _data_cache.popitem(last=False)
+        total -= dropped
 
 
 def has_color_attribute(mesh: Any) -> bool:

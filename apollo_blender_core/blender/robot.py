@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike
 
 from apollo_blender_core import joint_channels
 from apollo_blender_core.blender import animation, compat, materials
-from apollo_blender_core.blender.mesh import cached_mesh, has_color_attribute
+from apollo_blender_core.blender.mesh import MESH_RGBA_PROPERTY, cached_mesh, has_color_attribute
 from apollo_blender_core.errors import ApolloBlenderError, KinematicsError, ReplayError, URDDError
 from apollo_blender_core.transforms import matrix_to_quaternion
 
@@ -199,7 +199,7 @@ class ChainBlender:
         if urdd is not None:
             paths = [Path(p) for p in urdd.mesh_paths(_URDD_KIND[style], self._urdd_link_index(urdd, link_name))]
             if paths or style != "plain":
-                return [(f"file:{path.resolve()}", _loader(path), f"{robot.name}:{link_name}:{style}.{k}")
+                return [(_file_key(path), _loader(path), f"{robot.name}:{link_name}:{style}.{k}")
                         for k, path in enumerate(paths)]
         return [(f"visual:{self._digest}:{link_name}", lambda: meshes.link_visual_mesh(robot, link_name),
                  f"{robot.name}:{link_name}:plain")]
@@ -262,13 +262,7 @@ class ChainBlender:
         parent = self._link_objects[link_index]
         created: list[Any] = []
         for piece, (key, build, mesh_name) in enumerate(self._mesh_sources(style, link_index)):
-            built: dict[str, Any] = {}
-
-            def builder(build: Callable[[], Any] = build, built: dict[str, Any] = built) -> Any:
-                built["data"] = build()
-                return built["data"]
-
-            mesh = cached_mesh(key, builder, mesh_name)
+            mesh = cached_mesh(key, build, mesh_name)
             if mesh is None or len(mesh.vertices) == 0:
                 continue
             suffix = f"{style}.{piece}" if style == "convex_decomposition" else style
@@ -276,7 +270,7 @@ class ChainBlender:
             obj[LINK_PROPERTY] = link_name
             obj[STYLE_PROPERTY] = style
             obj[PIECE_PROPERTY] = piece
-            _apply_default_look(obj, mesh, built.get("data"))
+            _apply_default_look(obj, mesh)
             obj.hide_render = obj.hide_viewport = not visible
             created.append(obj)
         return created
@@ -440,9 +434,10 @@ class ChainBlender:
                        pieces: int | Sequence[int] | None = None, frame: float | None = None) -> None:
         """Show or hide the ``style`` meshes of some links (default all); with ``frame`` key it (CONSTANT)."""
         for obj in self._select(style, links, pieces):
+            was_visible = not obj.hide_render
             obj.hide_render = obj.hide_viewport = not visible
             if frame is not None:
-                animation.keyframe_visibility(obj, [frame], [visible])
+                _key_visibility_from(obj, frame, visible, was_visible)
 
     def set_color(self, style: str, color: ArrayLike, *, links: LinkRef | Sequence[LinkRef] | None = None,
                   pieces: int | Sequence[int] | None = None, frame: float | None = None) -> None:
@@ -550,6 +545,23 @@ class ChainBlender:
         return f"ChainBlender({self.name!r}, robot={self.robot.name!r}, {len(self._link_objects)} links)"
 
 
+def _key_visibility_from(obj: Any, frame: float, visible: bool, was_visible: bool) -> None:
+    """Key "visible (or hidden) from ``frame`` on": without an earlier key, the state before is kept up to the
+    frame before (one CONSTANT key alone would hold for the whole timeline)."""
+    fcurve = compat.find_fcurve(obj, "hide_render", 0)
+    earlier = fcurve is not None and len(fcurve.keyframe_points) and animation.fcurve_keys(fcurve)[0][0] < frame
+    if earlier or was_visible == visible:
+        animation.keyframe_visibility(obj, [frame], [visible])
+    else:
+        animation.keyframe_visibility(obj, [frame - 1, frame], [was_visible, visible])
+
+
+def _file_key(path: Path) -> str:
+    """Cache key of a mesh file: its path and modification stamp (an edited file is loaded again)."""
+    stat = path.stat()
+    return f"file:{path.resolve()}:{stat.st_mtime_ns}:{stat.st_size}"
+
+
 def _loader(path: Path) -> Callable[[], Any]:
     def load() -> Any:
         from apollo_blender_core.meshes import load_mesh
@@ -559,13 +571,11 @@ def _loader(path: Path) -> Callable[[], Any]:
     return load
 
 
-def _apply_default_look(obj: Any, mesh: Any, data: Any) -> None:
-    """URDF/mesh colours by default: one colour on the object, or the mesh's per-vertex colours."""
-    rgba = getattr(data, "rgba", None) if data is not None else mesh.get("apollo_rgba")
-    if data is not None and rgba is not None:
-        mesh["apollo_rgba"] = [float(v) for v in np.asarray(rgba).reshape(4)]
+def _apply_default_look(obj: Any, mesh: Any) -> None:
+    """URDF/mesh colours by default: the mesh's one colour on the object, or its per-vertex colours."""
+    rgba = mesh.get(MESH_RGBA_PROPERTY)
     if rgba is not None:
-        obj.color = [float(v) for v in np.asarray(rgba).reshape(4)]
+        obj.color = [float(v) for v in rgba]
         obj[materials.MESH_COLORS_PROPERTY] = 0.0
     elif has_color_attribute(mesh):
         obj.color = (1.0, 1.0, 1.0, 1.0)
