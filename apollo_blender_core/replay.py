@@ -103,11 +103,12 @@ class ReplayPlan:
 
 
 def frame_stamps(start_ns: int, end_ns: int, fps: float, speed: float = 1.0) -> NDArray[np.int64]:
-    """(F,) int64 source log times of the frames covering ``[start_ns, end_ns]`` (at least one frame)."""
+    """(F,) int64 source log times of frames ``1 / fps`` apart from ``start_ns`` until one reaches ``end_ns``."""
     if end_ns < start_ns:
         raise ReplayError(f"the replay window ends ({end_ns} ns) before it starts ({start_ns} ns)")
     step_ns = speed * NS_PER_S / fps
-    count = int(np.floor((end_ns - start_ns) / step_ns + 1e-9)) + 1
+    # the last frame reaches the end of the window (so the final state is shown), nothing is extrapolated there
+    count = int(np.ceil((end_ns - start_ns) / step_ns - 1e-9)) + 1
     stamps: NDArray[np.int64] = start_ns + np.round(np.arange(count) * step_ns).astype(np.int64)
     return stamps
 
@@ -262,7 +263,7 @@ def _tf_roots(tf: Any) -> list[str]:
 
 
 def _choose_fixed_frame(tf: Any, robots: Sequence[Any], requested: str | None,
-                        stamps: NDArray[np.int64]) -> str:
+                        stamps: NDArray[np.int64], markers: Sequence[Any] = ()) -> str:
     frames = _tf_frames(tf)
     if requested:
         name = requested.lstrip("/")
@@ -279,7 +280,14 @@ def _choose_fixed_frame(tf: Any, robots: Sequence[Any], requested: str | None,
                 return root
     if roots:
         return roots[0]
-    return str(robots[0].root_link) if robots else "world"
+    if robots:
+        return str(robots[0].root_link)
+    # no TF and no robot: the frame most markers are in (RViz users would pick it as the fixed frame)
+    counts: dict[str, int] = {}
+    for event in markers:
+        name = str(event.marker.frame_id).lstrip("/")
+        counts[name] = counts.get(name, 0) + 1
+    return max(counts, key=lambda k: counts[k]) if counts else "world"
 
 
 def _hold_nan_rows(T: FloatArray) -> FloatArray:
@@ -317,7 +325,7 @@ def plan_replay(session: Any, robot: Any = None, options: ReplayOptions | None =
     stamps = frame_stamps(t0, max(t0, t1), options.fps, options.speed)
     frame_numbers = options.frame_start + np.arange(stamps.size, dtype=np.int64)
     tf = getattr(session, "tf", None)
-    fixed_frame = _choose_fixed_frame(tf, robots, options.fixed_frame, stamps)
+    fixed_frame = _choose_fixed_frame(tf, robots, options.fixed_frame, stamps, getattr(session, "markers", []) or [])
 
     traj = getattr(session, "joint_states", None)
     if traj is None or np.asarray(traj.stamps_ns).size == 0:

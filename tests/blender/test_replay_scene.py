@@ -128,3 +128,113 @@ def test_text_marker_gets_one_object_per_distinct_text(empty_scene: Any) -> None
     assert visible_frames(empty_scene, texts[0]) == [2, 3, 6, 7, 8, 9, 10, 11]
     assert visible_frames(empty_scene, texts[1]) == [4, 5]
     np.testing.assert_allclose(texts[0].scale, [0.2, 0.2, 0.2])
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# proofs on real bags
+
+
+PR2_PACKAGES = ("urdf", "pr2", "moveit_resources_pr2_description", "urdf")
+
+
+def _expected_q(session: Any, robot: Any, stamps_ns: np.ndarray) -> np.ndarray:
+    """The bag's joint state at each stamp: per joint, linear between the messages around it (held outside).
+
+    Several messages logged at the same time (a third of this bag) count as the last of them: the state the
+    robot had reached at that time."""
+    traj = session.joint_states
+    last_of_equal = np.concatenate([traj.stamps_ns[1:] != traj.stamps_ns[:-1], [True]])
+    t = traj.stamps_ns[last_of_equal].astype(np.float64)
+    q = np.tile(robot.zero_configuration(), (len(stamps_ns), 1))
+    for j, name in enumerate(traj.names):
+        if name in robot.dof_names:
+            column = traj.positions[last_of_equal, j]
+            ok = np.isfinite(column)
+            q[:, robot.dof_names.index(name)] = np.interp(stamps_ns.astype(np.float64), t[ok], column[ok])
+    return q
+
+
+@pytest.mark.parametrize("bag", [("ros1", "pr2_joint_states", "joint_states_indexed.bag"),
+                                 ("derived", "pr2_joint_states_mcap"), ("derived", "pr2_joint_states_sqlite3")],
+                         ids=["ros1", "ros2-mcap", "ros2-sqlite3"])
+def test_pr2_bag_links_follow_fk_of_the_bag_joint_states(bag: tuple[str, ...], tmp_path: Any) -> None:
+    from conftest import shared_data
+
+    from apollo_blender_core.blender.replay import frame_stamp_ns, replay_to_scene
+    from apollo_blender_core.replay import ReplayOptions
+    from apollo_blender_core.session import read_session
+
+    path = shared_data("bags", *bag)
+    options = ReplayOptions(fps=10, start_s=2.0, end_s=6.0)
+    if bag[0] == "ros1":  # no description in the bag: the URDF and its meshes are given
+        urdf = shared_data("bags", "ros1", "pr2_joint_states", "pr2.urdf")
+        packages = {"pr2_description": shared_data(*PR2_PACKAGES)}
+        result = replay_to_scene(path, options, urdf=urdf, package_paths=packages, cache_dir=tmp_path,
+                                 camera="none", look="none")
+    else:  # the re-encodings carry the URDF on /robot_description (meshes absent: links are bare frames)
+        result = replay_to_scene(path, options, cache_dir=tmp_path, camera="none", look="none")
+        assert any("meshes are neither attached" in p for p in result.problems)
+    scene, robot = result.scene, result.plan.robots[0].robot
+    chain_blender = result.built.robots[0]
+    assert scene.frame_start == 1 and scene.frame_end == 41 and scene.render.fps == 10
+    session = read_session(path)
+    frames = [1, 7, 18, 33, 41]
+    stamps = np.array([frame_stamp_ns(scene, f) for f in frames])
+    np.testing.assert_array_equal(stamps, session.start_ns + np.array([2.0, 2.6, 3.7, 5.2, 6.0]) * S)
+    expected = robot.fk(_expected_q(session, robot, stamps))  # (frames, links, 4, 4)
+    for k, frame in enumerate(frames):
+        scene.frame_set(frame)
+        for i, link in enumerate(robot.link_names):
+            actual = np.array(chain_blender.link_object(link).matrix_world)
+            np.testing.assert_allclose(actual, expected[k, i], atol=1e-5, err_msg=f"{link} at frame {frame}")
+
+
+TURTLE_URDF = """<robot name="turtle"><link name="turtle1"/><link name="shell"/>
+  <joint name="shell_joint" type="fixed"><parent link="turtle1"/><child link="shell"/></joint></robot>"""
+
+
+def test_turtlesim_tf_drives_the_base(tmp_path: Any) -> None:
+    from conftest import shared_data
+
+    from apollo_blender_core.blender.replay import frame_stamp_ns, replay_to_scene
+    from apollo_blender_core.replay import ReplayOptions
+    from apollo_blender_core.session import read_session
+
+    path = shared_data("bags", "ros1", "turtlesim_tf", "example.bag")
+    urdf = tmp_path / "turtle.urdf"
+    urdf.write_text(TURTLE_URDF)
+    result = replay_to_scene(path, ReplayOptions(fps=5), urdf=urdf, cache_dir=tmp_path, camera="none", look="none")
+    assert result.plan.fixed_frame == "world" and result.plan.robots[0].base_from_tf
+    scene, turtle = result.scene, result.built.robots[0]
+    tf = read_session(path).tf
+    positions = []
+    for frame in (1, 20, 60, scene.frame_end):
+        scene.frame_set(frame)
+        expected = tf.lookup("world", "turtle1", frame_stamp_ns(scene, frame))
+        actual = np.array(turtle.link_object("turtle1").matrix_world)
+        np.testing.assert_allclose(actual, expected, atol=1e-5)
+        positions.append(actual[:3, 3])
+    assert np.ptp(np.array(positions), axis=0).max() > 0.5  # it really moved
+
+
+def test_marker_cube_bag_shows_the_cube_in_its_frame(tmp_path: Any) -> None:
+    from conftest import shared_data
+
+    from apollo_blender_core.blender.replay import replay_to_scene
+    from apollo_blender_core.session import read_session
+
+    path = shared_data("bags", "ros1", "markers", "only-a-cube.bag")
+    result = replay_to_scene(path, cache_dir=tmp_path, camera="none", look="none")
+    session = read_session(path)
+    collection = result.built.marker_collections["markers//0"]
+    cube = collection.objects[0]
+    scene = result.scene
+    scene.frame_set(scene.frame_end)
+    assert not cube.hide_render
+    fixed = result.plan.fixed_frame
+    expected = session.tf.lookup(fixed, "parent_frame", session.markers[0].marker.stamp_ns)
+    np.testing.assert_allclose(np.array(cube.matrix_world), expected, atol=1e-6)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    co = np.array([v.co[:] for v in cube.evaluated_get(depsgraph).data.vertices])
+    np.testing.assert_allclose(co.max(axis=0) - co.min(axis=0), [1, 1, 1], atol=1e-6)  # scale 1 m cube
+    np.testing.assert_allclose(cube.color, [0, 0, 1, 0.5], atol=1e-6)  # sRGB blue stays blue, alpha 0.5

@@ -61,6 +61,7 @@ def test_frame_stamps_follow_fps_and_speed() -> None:
     np.testing.assert_array_equal(frame_stamps(10, 10 + S, 4), 10 + np.array([0, 0.25, 0.5, 0.75, 1.0]) * S)
     np.testing.assert_array_equal(frame_stamps(0, S, 2, speed=0.5), [0, S // 4, S // 2, 3 * S // 4, S])
     assert frame_stamps(5, 5, 30).tolist() == [5]
+    assert frame_stamps(0, S + 1, 1).tolist() == [0, S, 2 * S]  # the last frame reaches the end: final state shown
     with pytest.raises(ReplayError, match="before it starts"):
         frame_stamps(2, 1, 30)
 
