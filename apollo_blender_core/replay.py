@@ -108,7 +108,10 @@ def frame_stamps(start_ns: int, end_ns: int, fps: float, speed: float = 1.0) -> 
         raise ReplayError(f"the replay window ends ({end_ns} ns) before it starts ({start_ns} ns)")
     step_ns = speed * NS_PER_S / fps
     # the last frame reaches the end of the window (so the final state is shown), nothing is extrapolated there
-    count = int(np.ceil((end_ns - start_ns) / step_ns - 1e-9)) + 1
+    steps = int(np.floor((end_ns - start_ns) / step_ns + 1e-9))
+    if start_ns + round(steps * step_ns) < end_ns:
+        steps += 1
+    count = steps + 1
     stamps: NDArray[np.int64] = start_ns + np.round(np.arange(count) * step_ns).astype(np.int64)
     return stamps
 
