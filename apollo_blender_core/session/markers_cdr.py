@@ -80,36 +80,55 @@ class MarkerEvent:
     marker: Marker
 
 
-def _align(pos: int, n: int) -> int:
-    return 4 + ((pos - 4 + n - 1) & ~(n - 1))
-
-
-def _string(data: bytes, pos: int) -> tuple[str, int]:
-    pos = 4 + ((pos - 1) & ~3)  # align 4
+def _string(data: bytes, pos: int, lengths: list[int] | None = None) -> tuple[str, int, int]:
+    """Read a CDR string at ``pos`` (aligned to 4 first): (text, offset of its first byte, position after it);
+    the offset of its length field is appended to ``lengths``."""
+    pos = 4 + ((pos - 1) & ~3)
     (n,) = _U32.unpack_from(data, pos)
+    if lengths is not None:
+        lengths.append(pos)
     pos += 4
     end = pos + n
     if end > len(data):
         raise ValueError("string runs past the end")
-    return (data[pos : end - 1].decode() if n else ""), end
+    return (data[pos : end - 1].decode() if n else ""), pos, end
 
 
-def _skip_bytes(data: bytes, pos: int) -> int:
+def _skip_bytes(data: bytes, pos: int, lengths: list[int]) -> int:
     pos = 4 + ((pos - 1) & ~3)
     (n,) = _U32.unpack_from(data, pos)
+    lengths.append(pos)
     return pos + 4 + int(n)
 
 
-def _parse_marker(data: bytes, pos: int, textured: bool) -> tuple[Marker, int]:
-    """Decode one Marker starting at ``pos`` (after alignment); returns it and the position after it."""
+@dataclass(frozen=True)
+class _Layout:
+    """Where one marker's fields lie in the message (absolute byte offsets)."""
+
+    start: int
+    next_start: int  # where the following marker would start (end aligned to 4)
+    lengths: tuple[int, ...]  # offsets of every length/count field: equal values mean an equal layout
+    strings: tuple[tuple[int, int], ...]  # (offset, byte count without NUL) of frame_id, ns, text, mesh_resource
+    pose: int  # 10 float64: position, orientation, scale; then color 4 float32, lifetime, frame_locked
+    points: int
+    n_points: int
+    colors: int
+    n_colors: int
+    embedded: int
+
+
+def _parse_marker(data: bytes, pos: int, textured: bool) -> tuple[Marker, _Layout]:
+    """Decode one Marker starting at ``pos`` (before alignment); returns it and its layout."""
     pos = 4 + ((pos - 1) & ~3)
+    start = pos
+    lengths: list[int] = []
     sec, nsec = _STAMP.unpack_from(data, pos)
-    frame_id, pos = _string(data, pos + 8)
-    ns, pos = _string(data, pos)
+    frame_id, frame_at, pos = _string(data, pos + 8, lengths)
+    ns, ns_at, pos = _string(data, pos, lengths)
     pos = 4 + ((pos - 1) & ~3)
     mid, mtype, action = _IDS.unpack_from(data, pos)
-    pos = 4 + ((pos + 12 - 4 + 7) & ~7)  # pose is 8-aligned
-    if pos + 96 + 9 > len(data):
+    pose_at = pos = 4 + ((pos + 12 - 4 + 7) & ~7)  # pose is 8-aligned
+    if pos + 105 > len(data):
         raise ValueError("marker runs past the end")
     pose_scale = np.frombuffer(data, "<f8", 10, pos)
     color = np.frombuffer(data, "<f4", 4, pos + 80)
@@ -117,40 +136,48 @@ def _parse_marker(data: bytes, pos: int, textured: bool) -> tuple[Marker, int]:
     pos += 105
     pos = 4 + ((pos - 1) & ~3)
     (n_points,) = _U32.unpack_from(data, pos)
+    lengths.append(pos)
     pos += 4
     if n_points:
         pos = 4 + ((pos - 4 + 7) & ~7)
+        if pos + 24 * n_points > len(data):
+            raise ValueError("points run past the end")
         points = np.frombuffer(data, "<f8", 3 * n_points, pos).reshape(n_points, 3)
-        pos += 24 * n_points
     else:
         points = _NO_POINTS
+    points_at = pos
+    pos += 24 * n_points
     pos = 4 + ((pos - 1) & ~3)
     (n_colors,) = _U32.unpack_from(data, pos)
+    lengths.append(pos)
     pos += 4
     if n_colors:
+        if pos + 16 * n_colors > len(data):
+            raise ValueError("colors run past the end")
         colors = np.frombuffer(data, "<f4", 4 * n_colors, pos).reshape(n_colors, 4)
-        pos += 16 * n_colors
     else:
         colors = _NO_COLORS
+    colors_at = pos
+    pos += 16 * n_colors
     if textured:
-        _, pos = _string(data, pos)  # texture_resource
+        _, _, pos = _string(data, pos, lengths)  # texture_resource
         pos = 4 + ((pos - 1) & ~3)  # texture: sensor_msgs/CompressedImage (header, format, data)
-        _, pos = _string(data, pos + 8)
-        _, pos = _string(data, pos)
-        pos = _skip_bytes(data, pos)
+        _, _, pos = _string(data, pos + 8, lengths)
+        _, _, pos = _string(data, pos, lengths)
+        pos = _skip_bytes(data, pos, lengths)
         pos = 4 + ((pos - 1) & ~3)  # uv_coordinates: (u, v) float32 pairs
         (n_uv,) = _U32.unpack_from(data, pos)
+        lengths.append(pos)
         pos += 4 + 8 * n_uv
-    text, pos = _string(data, pos)
-    mesh_resource, pos = _string(data, pos)
+    text, text_at, pos = _string(data, pos, lengths)
+    mesh_resource, mesh_at, pos = _string(data, pos, lengths)
     if textured:
-        _, pos = _string(data, pos)  # mesh_file.filename
-        pos = _skip_bytes(data, pos)  # mesh_file.data
-    if pos >= len(data) + 1:
+        _, _, pos = _string(data, pos, lengths)  # mesh_file.filename
+        pos = _skip_bytes(data, pos, lengths)  # mesh_file.data
+    if pos >= len(data):
         raise ValueError("marker runs past the end")
-    embedded = data[pos] if pos < len(data) else 0
-    pos += 1
-    if pos > len(data) or frame_locked > 1 or embedded > 1:
+    embedded = data[pos]
+    if frame_locked > 1 or embedded > 1:
         raise ValueError("marker does not fit the layout")
     marker = Marker(
         frame_id.lstrip("/"),
@@ -171,24 +198,149 @@ def _parse_marker(data: bytes, pos: int, textured: bool) -> tuple[Marker, int]:
         mesh_resource,
         bool(embedded),
     )
-    return marker, pos
+    strings = (
+        (frame_at, len(frame_id.encode())),
+        (ns_at, len(ns.encode())),
+        (text_at, len(text.encode())),
+        (mesh_at, len(mesh_resource.encode())),
+    )
+    layout = _Layout(
+        start, 4 + ((pos + 1 - 1) & ~3), tuple(lengths), strings, pose_at, points_at, n_points, colors_at, n_colors, pos
+    )
+    return marker, layout
 
 
 def _parse_message(data: bytes, is_array: bool, textured: bool) -> list[Marker]:
     if len(data) < 8 or data[1] != 1:
         raise ValueError("not little-endian CDR")
     if not is_array:
-        marker, _ = _parse_marker(data, 4, textured)
+        marker, layout = _parse_marker(data, 4, textured)
+        _check_end(data, layout.embedded + 1)
         return [marker]
     (count,) = _U32.unpack_from(data, 4)
     if count > len(data):
         raise ValueError("marker count larger than the message")
     pos = 8
-    markers = []
-    for _ in range(count):
-        marker, pos = _parse_marker(data, pos, textured)
+    markers: list[Marker] = []
+    end = pos
+    while len(markers) < count:
+        marker, layout = _parse_marker(data, pos, textured)
         markers.append(marker)
+        pos, end = layout.next_start, layout.embedded + 1
+        left = count - len(markers)
+        if left < 4:
+            continue
+        unit = [layout]
+        if (layout.next_start - layout.start) % 8:  # float64 alignment alternates: repeat in pairs of markers
+            marker, second = _parse_marker(data, pos, textured)
+            markers.append(marker)
+            pos, end = second.next_start, second.embedded + 1
+            unit.append(second)
+            left -= 1
+            if (second.next_start - layout.start) % 8:
+                continue
+        _, pos, end = _parse_run(data, unit, left, markers, pos, end)
+    _check_end(data, end)
     return markers
+
+
+def _check_end(data: bytes, end: int) -> None:
+    """A layout that fits leaves at most a few padding bytes: a wrong layout (textured or not) leaves more."""
+    if len(data) - end >= 16:
+        raise ValueError("bytes left after the last marker: another layout")
+
+
+def _parse_run(
+    data: bytes, unit: list[_Layout], left: int, out: list[Marker], pos: int, end: int
+) -> tuple[int, int, int]:
+    """Decode the markers after ``unit`` that repeat its layout with a constant stride, vectorised.
+
+    ``unit`` is 1 or 2 just-parsed markers whose size is a multiple of 8 bytes, so that markers one unit further on
+    have the same alignment. Returns (markers decoded, next position, end of the last marker).
+    """
+    size = unit[-1].next_start - unit[0].start
+    first = unit[0].start + size  # the instance after the parsed one
+    m = min(left // len(unit), (len(data) - first) // size)
+    if m <= 0:
+        return 0, pos, end
+    block = np.frombuffer(data, np.uint8, m * size, first).reshape(m, size)
+    base = unit[0].start
+    same = np.ones(m, dtype=bool)
+    for layout in unit:  # every length field equal to the parsed marker's -> equal layout
+        for offset in layout.lengths:
+            r = offset - base
+            same &= (block[:, r : r + 4] == np.frombuffer(data, np.uint8, 4, offset)).all(axis=1)
+    run = int(m if same.all() else np.argmin(same))
+    if run == 0:
+        return 0, pos, end
+    block = block[:run]
+    for layout in unit:
+        _emit(data, block, layout, base, out)
+    last = unit[-1]
+    return run * len(unit), last.next_start + run * size, last.embedded + 1 + run * size
+
+
+def _emit(data: bytes, block: NDArray[np.uint8], layout: _Layout, base: int, out: list[Marker]) -> None:
+    """Append one Marker per row of ``block`` following ``layout`` (offsets relative to ``base``)."""
+    k = block.shape[0]
+    r = layout.start - base
+    head = block[:, r : r + 8].copy().view("<i4")
+    stamps = (head[:, 0].astype(np.int64) * 1_000_000_000 + head[:, 1].view("<u4").astype(np.int64)).tolist()
+    texts = []
+    for offset, n in layout.strings:
+        a = offset - base
+        column = block[:, a : a + n]
+        if (column == np.frombuffer(data, np.uint8, n, offset)).all():
+            texts.append([data[offset : offset + n].decode()] * k)
+        else:
+            texts.append([bytes(row).decode() for row in column])
+    frames = [t.lstrip("/") for t in texts[0]]
+    p = layout.pose - base
+    ids_offset = _ids_offset(layout)
+    ids = block[:, ids_offset - base : ids_offset - base + 12].copy().view("<i4").tolist()
+    pose = block[:, p : p + 80].copy().view("<f8")
+    position, orientation, scale = pose[:, 0:3], pose[:, 3:7], pose[:, 7:10]
+    color = block[:, p + 80 : p + 96].copy().view("<f4")
+    life = block[:, p + 96 : p + 104].copy().view("<i4")
+    lifetime = (life[:, 0].astype(np.int64) * 1_000_000_000 + life[:, 1].view("<u4").astype(np.int64)).tolist()
+    locked = block[:, p + 104].astype(bool).tolist()
+    embedded = block[:, layout.embedded - base].astype(bool).tolist()
+    if layout.n_points:
+        a = layout.points - base
+        points = block[:, a : a + 24 * layout.n_points].copy().view("<f8").reshape(k, layout.n_points, 3)
+    if layout.n_colors:
+        a = layout.colors - base
+        colors = block[:, a : a + 16 * layout.n_colors].copy().view("<f4").reshape(k, layout.n_colors, 4)
+    ns, text, mesh = texts[1], texts[2], texts[3]
+    for i in range(k):
+        mid, mtype, action = ids[i]
+        out.append(
+            Marker(
+                frames[i],
+                stamps[i],
+                ns[i],
+                mid,
+                mtype,
+                action,
+                position[i],
+                orientation[i],
+                scale[i],
+                color[i],
+                lifetime[i],
+                locked[i],
+                points[i] if layout.n_points else _NO_POINTS,
+                colors[i] if layout.n_colors else _NO_COLORS,
+                text[i],
+                mesh[i],
+                embedded[i],
+            )
+        )
+
+
+def _ids_offset(layout: _Layout) -> int:
+    """id/type/action sit right after ns, aligned to 4."""
+    ns_at, ns_n = layout.strings[1]
+    return 4 + ((ns_at + ns_n + 1 - 1) & ~3)
 
 
 def textured_layout(typestore: Typestore | None, msgtype: str = MARKER_TYPE) -> bool:

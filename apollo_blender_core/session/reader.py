@@ -16,6 +16,7 @@ A session written by a newer apollo_blender is refused with a message saying to 
 
 from __future__ import annotations
 
+import gc
 import os
 import re
 from dataclasses import dataclass, field
@@ -149,7 +150,15 @@ def read_session(path: str | os.PathLike[str], *, progress: bool = False) -> Ses
     source.on_metadata = lambda name, record: check_session_version(record, path) if name == METADATA_NAME else None
     if METADATA_NAME in source.metadata:
         check_session_version(source.metadata[METADATA_NAME], path)
-    return _collect(source, progress=progress)
+    # Millions of small marker objects make the cyclic GC rescan the heap again and again; none of them form
+    # cycles, so pause it while reading.
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return _collect(source, progress=progress)
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
 class _Collector:
