@@ -20,6 +20,7 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from apollo_blender_core.errors import ApolloBlenderError, SessionError
 from apollo_blender_ros.assets import AssetCollector
@@ -105,6 +106,7 @@ class Recorder(Node):
         self._thread_messages: list[str] = []
         self.started_s = time.monotonic()
         self.stop_reason: str | None = None
+        self._hurry = False
         self.get_logger().info(f"recording to {self.output}")
         self._check_graph()
         self.create_timer(self.config.discovery_period_s, self._check_graph)
@@ -210,8 +212,16 @@ class Recorder(Node):
 
     # -- lifecycle --------------------------------------------------------------------------------------------
 
+    def request_stop(self, reason: str) -> None:
+        """Ask :meth:`run` to stop (signal handlers call this); a second request skips the final drain."""
+        if self.stop_reason is None:
+            self.stop_reason = reason
+        else:
+            self._hurry = True
+
     def run(self) -> None:
-        """Spin until shutdown (SIGINT/SIGTERM), ``max_duration_s`` or a failed write."""
+        """Spin until SIGINT/SIGTERM, ``max_duration_s`` or a failed write, then briefly drain what DDS has
+        already delivered, so a message received before the signal is also in the file."""
         if self.executor_kind == "events":
             from rclpy.experimental import EventsExecutor  # type: ignore[attr-defined]
 
@@ -220,12 +230,26 @@ class Recorder(Node):
             executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(self)
         try:
-            # spin() of the EventsExecutor hangs after SIGINT; spin_once with a timeout notices shutdown.
+            # spin() of the EventsExecutor hangs after SIGINT; spin_once with a timeout notices the stop.
             while rclpy.ok() and self.stop_reason is None:
                 executor.spin_once(timeout_sec=0.1)
+            if self.sink.failed is None:
+                self._drain(executor)
         finally:
             executor.remove_node(self)
             executor.shutdown(timeout_sec=1.0)
+
+    def _drain(self, executor: Any, *, quiet_s: float = 0.3, most_s: float = 2.0) -> None:
+        """Keep taking messages until none arrived for ``quiet_s`` (at most ``most_s``)."""
+        start = last_change = time.monotonic()
+        seen = self.stats.received
+        while rclpy.ok() and not self._hurry:
+            now = time.monotonic()
+            if now - last_change >= quiet_s or now - start >= most_s:
+                return
+            executor.spin_once(timeout_sec=0.05)
+            if self.stats.received != seen:
+                seen, last_change = self.stats.received, time.monotonic()
 
     def finish(self) -> int:
         """Drain the queue, close the file, print the summary; returns the exit code."""
@@ -241,7 +265,7 @@ class Recorder(Node):
         seen = set(self.stats.topics)
         never = [t for t in explicit_topics(self.config, self.get_namespace()) if t not in seen]
         lines = summary_lines(self.stats, path=str(self.output), elapsed_s=elapsed, file_bytes=self._file_bytes(),
-                              never_seen=never, error=error)
+                              never_seen=never, error=error, stopped_by=self.stop_reason)
         print("\n".join(lines), file=sys.stderr, flush=True)
         return EXIT_WRITE_FAILED if error else EXIT_OK
 
@@ -249,32 +273,38 @@ class Recorder(Node):
 def main(args: Sequence[str] | None = None) -> int:
     """Entry point of ``recorder`` / ``apollo-blender-record``; returns the exit code (0 ok, 1 write failed,
     2 bad parameters or unwritable output)."""
-    rclpy.init(args=list(args) if args is not None else None)
+    # Our own SIGINT/SIGTERM handlers: rclpy's would shut the context down at once, dropping what DDS has
+    # delivered but the executor has not taken yet; ours stop the loop, drain, then close the file.
+    rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)
     node: Recorder | None = None
     code = EXIT_OK
+
+    def on_signal(signum: int, _frame: object) -> None:
+        if node is None:
+            raise KeyboardInterrupt
+        node.request_stop(signal.Signals(signum).name)
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         node = Recorder()
         try:
             node.run()
-        except KeyboardInterrupt:
-            pass
         finally:
-            # a second Ctrl-C while the file is being completed would leave it without its summary
-            previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)}
-            try:
-                code = node.finish()
-            finally:
-                for sig, handler in previous.items():
-                    signal.signal(sig, handler)
+            # a signal while the file is being completed must not leave it without its summary
+            for sig in previous:
+                signal.signal(sig, signal.SIG_IGN)
+            code = node.finish()
     except ApolloBlenderError as exc:
         print(f"error: {exc}", file=sys.stderr, flush=True)
         code = EXIT_BAD_CONFIG
     except KeyboardInterrupt:
-        code = EXIT_OK
+        code = EXIT_OK  # interrupted while starting: nothing was recorded
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code
 
 

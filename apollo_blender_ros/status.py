@@ -101,11 +101,19 @@ def status_line(stats: RecordingStats, *, elapsed_s: float, now_s: float, queued
 
 
 def summary_lines(
-    stats: RecordingStats, *, path: str, elapsed_s: float, file_bytes: int, never_seen: list[str], error: str | None
+    stats: RecordingStats,
+    *,
+    path: str,
+    elapsed_s: float,
+    file_bytes: int,
+    never_seen: list[str],
+    error: str | None,
+    stopped_by: str | None = None,
 ) -> list[str]:
     """The exit summary: one line per topic (count, mean rate, loss), assets, missing files and the outcome."""
     head = "recording FAILED" if error else "recording complete"
-    lines = [f"{head}: {path} ({format_bytes(file_bytes)}, {elapsed_s:.1f} s)"]
+    why = f", stopped by {stopped_by}" if stopped_by and not error else ""
+    lines = [f"{head}: {path} ({format_bytes(file_bytes)}, {elapsed_s:.1f} s{why})"]
     width = max((len(t) for t in stats.topics), default=0)
     for topic in sorted(stats.topics):
         c = stats.topics[topic]

@@ -1,0 +1,319 @@
+"""The recorder node for real: rclpy processes on an isolated loopback domain, a bounded synthetic load, and the
+session read back with rosbags, the mcap library and read_session.
+
+Every wait is for an event with a timeout (discovery can take ~3 s here); the only fixed wait is the 3 s of
+recording before the SIGKILL, which is what that test is about.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from conftest import shared_data
+
+pytest.importorskip("rclpy", reason="needs rclpy (the ROS 2 Kilted wheels in .venv)")
+
+from mcap.reader import make_reader
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+PY = sys.executable
+TF_AVAILABLE = importlib.util.find_spec("tf2_msgs") is not None
+TYPESTORE = get_typestore(Stores.ROS2_KILTED)
+DISCOVERY_TIMEOUT_S = 30.0
+
+
+@dataclass
+class Recording:
+    out: Path
+    log: Path
+    returncode: int
+    sent: dict[str, int]
+    log_text: str
+
+
+def recorder_command(out: Path, *params: str) -> list[str]:
+    args = [PY, "-m", "apollo_blender_ros.recorder", "--ros-args", "-p", f"output:={out}",
+            "-p", "status_period_s:=0.5", "-p", "discovery_period_s:=0.2"]
+    for param in params:
+        args += ["-p", param]
+    return args
+
+
+def wait_for(predicate: object, timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():  # type: ignore[operator]
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+
+def last_json(path: Path) -> dict[str, object]:
+    lines = [ln for ln in path.read_text().splitlines() if ln.startswith("{")]
+    assert lines, f"no JSON report in {path}: {path.read_text()[-2000:]}"
+    result: dict[str, object] = json.loads(lines[-1])
+    return result
+
+
+def stop(process: subprocess.Popen[bytes], sig: int = signal.SIGINT, timeout_s: float = 30.0) -> int:
+    if process.poll() is None:
+        process.send_signal(sig)
+    try:
+        return process.wait(timeout_s)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait(5)
+        raise AssertionError(f"recorder did not exit within {timeout_s} s of {signal.Signals(sig).name}") from None
+
+
+def record(tmp_path: Path, env: dict[str, str], traffic: list[str], *params: str) -> Recording:
+    """Run the recorder and the synthetic traffic together; after the traffic ends and the recorder has logged
+    every message, SIGINT the recorder."""
+    out, log = tmp_path / "session.mcap", tmp_path / "recorder.log"
+    traffic_log = tmp_path / "traffic.log"
+    with log.open("wb") as rec_out, traffic_log.open("wb") as traffic_out:
+        recorder = subprocess.Popen(recorder_command(out, *params), env=env, stdout=rec_out, stderr=subprocess.STDOUT)
+        try:
+            gen = subprocess.run([PY, "-m", "apollo_blender_ros.synthetic_traffic",
+                                  "--match-timeout", str(DISCOVERY_TIMEOUT_S), *traffic],
+                                 env=env, stdout=traffic_out, stderr=subprocess.STDOUT, timeout=90)
+            report = last_json(traffic_log)
+            assert gen.returncode == 0, report
+            sent = {str(k): int(v) for k, v in report["sent"].items()}  # type: ignore[attr-defined]
+            # the recorder's status line shows per-topic counts: wait until it shows what was sent
+            expected = [f"{topic} {count} @" for topic, count in sent.items()]
+            try:
+                wait_for(lambda: all(e in log.read_text().rsplit("rec ", 1)[-1] for e in expected), 15.0,
+                         f"the recorder to count {sent}")
+            except AssertionError as exc:
+                raise AssertionError(f"{exc}; recorder log:\n{log.read_text()[-3000:]}") from None
+        finally:
+            code = stop(recorder)
+    return Recording(out, log, code, sent, log.read_text())
+
+
+def mcap_counts(path: Path) -> tuple[Counter[str], int]:
+    with path.open("rb") as handle:
+        reader = make_reader(handle)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None, "the file has no summary: not complete"
+        by_channel = summary.statistics.channel_message_counts
+        counts = Counter({summary.channels[cid].topic: n for cid, n in by_channel.items()})
+        return counts, len(list(reader.iter_attachments()))
+
+
+@pytest.fixture(scope="module")
+def full_recording(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Recording]:
+    from conftest import ROS_ENV
+
+    env = dict(os.environ)
+    env.update(ROS_ENV)
+    ur5 = shared_data("urdf", "ur5")
+    traffic = ["--duration", "5", "--joint-rate", "1000", "--split-joints", "--marker-array-rate", "30",
+               "--marker-rate", "10", "--description", str(ur5 / "ur_description" / "urdf" / "ur5.urdf"),
+               "--late-topic", "/late_marker", "--late-after", "2", "--late-rate", "20"]
+    if TF_AVAILABLE:
+        traffic += ["--tf-rate", "100", "--tf-static"]
+    tmp = tmp_path_factory.mktemp("full")
+    yield record(tmp, env, traffic, f"package_paths:=ur_description={ur5 / 'ur_description'}")
+
+
+def test_tf2_msgs_is_built() -> None:
+    """TF recording is tested for real: in CI a missing tf2_msgs build is a failure, locally a skip."""
+    if not TF_AVAILABLE:
+        message = "tf2_msgs is not importable: run 'bash tools/build_tf2_msgs.sh .venv'"
+        if os.environ.get("CI"):
+            pytest.fail(message)
+        pytest.skip(message)
+
+
+def test_sigint_leaves_a_complete_file_with_every_message(full_recording: Recording) -> None:
+    rec = full_recording
+    assert rec.returncode == 0, rec.log_text[-3000:]
+    assert "recording complete" in rec.log_text and "stopped by SIGINT" in rec.log_text
+    counts, attachments = mcap_counts(rec.out)
+    assert dict(counts) == rec.sent  # exact: nothing lost, nothing duplicated, late topic included
+    assert rec.sent["/joint_states"] == 10_000 and rec.sent["/visualization_marker_array"] == 150
+    assert rec.sent["/late_marker"] > 0
+    if TF_AVAILABLE:
+        assert counts["/tf"] == 500 and counts["/tf_static"] == 1
+    assert attachments == 14
+
+
+def test_session_opens_in_rosbags_with_both_joint_subsets_and_the_late_topic(full_recording: Recording) -> None:
+    with AnyReader([full_recording.out], default_typestore=TYPESTORE) as reader:
+        counts = Counter(conn.topic for conn, _, _ in reader.messages())
+        assert dict(counts) == full_recording.sent
+        names: set[str] = set()
+        joints = [c for c in reader.connections if c.topic == "/joint_states"]
+        for i, (conn, _, raw) in enumerate(reader.messages(connections=joints)):
+            names.update(reader.deserialize(raw, conn.msgtype).name)
+            if i > 200:
+                break
+        assert names == {"shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
+                         "wrist_2_joint", "wrist_3_joint"}  # the reliable and the best-effort publisher
+        arrays = [c for c in reader.connections if c.topic == "/visualization_marker_array"]
+        conn, _, raw = next(iter(reader.messages(connections=arrays)))
+        markers = reader.deserialize(raw, conn.msgtype).markers
+        assert len(markers) == 100 and len(markers[0].points) == 50
+        if TF_AVAILABLE:
+            static = [c for c in reader.connections if c.topic == "/tf_static"]
+            conn, _, raw = next(iter(reader.messages(connections=static)))
+            assert reader.deserialize(raw, conn.msgtype).transforms[0].child_frame_id == "base_link"
+            offered = static[0].ext.offered_qos_profiles  # type: ignore[union-attr]
+            assert offered and offered[0].durability.name == "TRANSIENT_LOCAL"
+
+
+def test_every_ur5_mesh_is_embedded_byte_for_byte(full_recording: Recording) -> None:
+    ur5 = shared_data("urdf", "ur5", "ur_description")
+    with full_recording.out.open("rb") as handle:
+        attachments = {a.name: a.data for a in make_reader(handle).iter_attachments()}
+    assert len(attachments) == 14
+    for uri, data in attachments.items():
+        assert uri.startswith("package://ur_description/meshes/ur5/")
+        assert data == (ur5 / uri.removeprefix("package://ur_description/")).read_bytes()
+
+
+def test_read_session_reads_the_recording(full_recording: Recording) -> None:
+    if importlib.util.find_spec("apollo_blender_core.session.reader") is None:
+        pytest.skip("read_session (apollo_blender_core.session.reader) has not landed yet")
+    from apollo_blender_core.session import read_session
+
+    session = read_session(full_recording.out)
+    assert len(session.joint_states.stamps_ns) == 10_000
+    assert set(session.joint_states.names) >= {"shoulder_pan_joint", "wrist_3_joint"}
+    assert len(session.assets) == 14 and "ur5" in session.robot_description
+
+
+def test_sigkill_keeps_at_least_two_seconds_of_joint_states(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    out, log, traffic_log = tmp_path / "killed.mcap", tmp_path / "rec.log", tmp_path / "traffic.log"
+    with log.open("wb") as rec_out, traffic_log.open("wb") as traffic_out:
+        recorder = subprocess.Popen(recorder_command(out, "marker_topics:=''", "marker_array_topics:=''"),
+                                    env=ros_env, stdout=rec_out, stderr=subprocess.STDOUT)
+        gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.synthetic_traffic", "--duration", "5",
+                                "--joint-rate", "1000", "--marker-array-rate", "0",
+                                "--match-timeout", str(DISCOVERY_TIMEOUT_S)],
+                               env=ros_env, stdout=traffic_out, stderr=subprocess.STDOUT)
+        try:
+            wait_for(lambda: '"ready"' in traffic_log.read_text(), DISCOVERY_TIMEOUT_S + 5, "the publisher to match")
+            time.sleep(3.0)  # record for 3 s, then the power cut
+            recorder.send_signal(signal.SIGKILL)
+            recorder.wait(10)
+        finally:
+            gen.kill()
+            gen.wait(10)
+            if recorder.poll() is None:
+                recorder.kill()
+    stamps = []
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    with out.open("rb") as handle:
+        try:
+            for record in StreamReader(handle).records:
+                if isinstance(record, Message) and record.channel_id:
+                    stamps.append(record.log_time)
+        except Exception:  # the torn end of the file after the kill
+            pass
+    assert stamps, log.read_text()[-2000:]
+    span_s = (max(stamps) - min(stamps)) / 1e9
+    assert span_s >= 2.0, f"only {span_s:.2f} s of joint states survived the SIGKILL"
+    assert len(stamps) >= 1900
+    msg = TYPESTORE.deserialize_cdr(bytes(_first_joint_state(out)), "sensor_msgs/msg/JointState")
+    assert len(msg.name) == 6
+    if importlib.util.find_spec("apollo_blender_core.session.reader") is not None:
+        from apollo_blender_core.session import read_session
+
+        session = read_session(out)
+        stamps_ns = session.joint_states.stamps_ns
+        assert (stamps_ns[-1] - stamps_ns[0]) / 1e9 >= 2.0
+
+
+def _first_joint_state(path: Path) -> bytes:
+    from mcap.records import Channel, Message
+    from mcap.stream_reader import StreamReader
+
+    topics: dict[int, str] = {}
+    with path.open("rb") as handle:
+        for record in StreamReader(handle).records:
+            if isinstance(record, Channel):
+                topics[record.id] = record.topic
+            if isinstance(record, Message) and topics.get(record.channel_id) == "/joint_states":
+                return record.data
+    raise AssertionError("no joint state in the file")
+
+
+def test_unwritable_output_fails_before_subscribing(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    result = subprocess.run(recorder_command(tmp_path / "no" / "such" / "folder" / "x.mcap"), env=ros_env,
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert "error: cannot write the session to" in result.stderr and "does not exist; create it first" in result.stderr
+    assert "Traceback" not in result.stderr and "recording /" not in result.stderr
+
+
+def test_bad_parameter_is_a_clear_error(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    result = subprocess.run(recorder_command(tmp_path / "x.mcap", "flush_period_s:=-1"), env=ros_env,
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and "error: parameter flush_period_s must be > 0" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_disk_full_mid_run_stops_cleanly_and_keeps_what_was_written(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    limit = 1_000_000
+
+    def small_disk() -> None:  # writes past `limit` bytes fail with EFBIG, as on a full disk
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    out, log, traffic_log = tmp_path / "full.mcap", tmp_path / "rec.log", tmp_path / "traffic.log"
+    with log.open("wb") as rec_out, traffic_log.open("wb") as traffic_out:
+        recorder = subprocess.Popen(recorder_command(out, "flush_period_s:=0.2"), env=ros_env, stdout=rec_out,
+                                    stderr=subprocess.STDOUT, preexec_fn=small_disk)
+        gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.synthetic_traffic", "--duration", "8",
+                                "--joint-rate", "0", "--marker-array-rate", "30",
+                                "--match-timeout", str(DISCOVERY_TIMEOUT_S)],
+                               env=ros_env, stdout=traffic_out, stderr=subprocess.STDOUT)
+        try:
+            code = recorder.wait(DISCOVERY_TIMEOUT_S + 20)
+        finally:
+            gen.kill()
+            gen.wait(10)
+            if recorder.poll() is None:
+                recorder.kill()
+    text = log.read_text()
+    assert code == 1, text[-3000:]
+    assert "recording FAILED" in text and "cannot write session file" in text and "Traceback" not in text
+    assert 0 < out.stat().st_size <= limit
+    from mcap.records import Message
+    from mcap.stream_reader import StreamReader
+
+    kept = 0
+    with out.open("rb") as handle:
+        try:
+            for record in StreamReader(handle).records:
+                kept += isinstance(record, Message)
+        except Exception:  # the end of the file is torn
+            pass
+    assert kept >= 1, "the chunks flushed before the disk filled up are readable"
+
+
+def test_without_tf2_msgs_tf_is_skipped_with_a_warning(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    hide_tf2 = ("import sys; sys.modules['tf2_msgs'] = None; sys.modules['tf2_msgs.msg'] = None; "
+                "from apollo_blender_ros.recorder import main; sys.exit(main(sys.argv[1:]))")
+    args = recorder_command(tmp_path / "notf.mcap", "max_duration_s:=1.0")[3:]  # drop `-m module`
+    result = subprocess.run([PY, "-c", hide_tf2, *args], env=ros_env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "tf2_msgs is not importable: /tf and /tf_static are NOT recorded" in result.stderr
+    assert "stopped by max_duration_s" in result.stderr
