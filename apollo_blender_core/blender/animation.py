@@ -19,6 +19,8 @@ from apollo_blender_core.errors import ReplayError
 _INTERPOLATION_ENUM = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items
 _HANDLE_ENUM = bpy.types.Keyframe.bl_rna.properties["handle_left_type"].enum_items
 INTERPOLATIONS: tuple[str, ...] = tuple(item.identifier for item in _INTERPOLATION_ENUM)
+_BEZIER = int(_INTERPOLATION_ENUM["BEZIER"].value)
+_HANDLE_FREE = {int(_INTERPOLATION_ENUM[name].value) for name in ("LINEAR", "CONSTANT")}
 
 
 def _interpolation_code(interpolation: str) -> int:
@@ -216,7 +218,13 @@ def _write_new(fcurve: Any, frames: np.ndarray, values: np.ndarray, code: int) -
     co[:, 0] = frames
     co[:, 1] = values
     points.foreach_set("co", co.reshape(-1))
-    points.foreach_set("interpolation", np.full(n, code, dtype=np.int32))
+    if code != _BEZIER:  # new keys are BEZIER already
+        points.foreach_set("interpolation", np.full(n, code, dtype=np.int32))
+    if code in _HANDLE_FREE:
+        # keys are written sorted, and LINEAR/CONSTANT segments never read handles, so the costly sort and handle
+        # pass of fcurve.update() (half the time of a bulk write) is skipped; Blender recomputes handles itself
+        # when someone edits these keys or switches them to BEZIER
+        return
     fcurve.update()
 
 

@@ -1,0 +1,125 @@
+"""Keyframing speed: ChainBlender.keyframe_discrete_trajectory (bulk F-curves) against a per-frame keyframe_insert loop.
+
+A 7-DoF arm (revolute chain, no meshes) is keyed over 100k frames in bulk, and over 1k frames the way the
+original library does it (set the joints, ``keyframe_insert`` every joint, next frame), in the same process.
+Both are normalised per key; times are the best of 2 (loop) and 3 (bulk) runs. A third row shows
+``keyframe_points.insert(options={'FAST'})`` per key for reference.
+Run: ``.venv/bin/python bench/keyframes.py [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import bpy
+import numpy as np
+
+from apollo_blender_core.blender import compat
+from apollo_blender_core.blender.robot import ChainBlender
+from apollo_blender_core.robot import load_robot
+
+N_DOFS = 7
+
+
+def arm_urdf(n: int = N_DOFS) -> str:
+    """A revolute chain of ``n`` joints with alternating axes (no geometry: the bench measures keys only)."""
+    links = "".join(f'<link name="l{i}"/>' for i in range(n + 1))
+    joints = "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>'
+        f'<origin xyz="0 0 0.2"/><axis xyz="{"0 0 1" if i % 2 == 0 else "0 1 0"}"/>'
+        f'<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>'
+        for i in range(n)
+    )
+    return f'<robot name="arm7">{links}{joints}</robot>'
+
+
+def states(n_frames: int) -> np.ndarray:
+    t = np.linspace(0.0, 20.0, n_frames)[:, None]
+    return np.sin(t * (1.0 + 0.1 * np.arange(N_DOFS))[None, :])
+
+
+def bulk(robot: object, n_frames: int) -> tuple[float, int]:
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    arm = ChainBlender.spawn(robot)
+    q = states(n_frames)
+    start = time.perf_counter()
+    arm.keyframe_discrete_trajectory(q, frame_stride=1, start_frame=1)
+    return time.perf_counter() - start, n_frames * N_DOFS
+
+
+def per_frame_loop(robot: object, n_frames: int) -> tuple[float, int]:
+    """The original library's way: pose, then ``keyframe_insert`` on every joint object, frame by frame."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    arm = ChainBlender.spawn(robot)
+    motions = [arm.motion_object(f"j{i}") for i in range(N_DOFS)]
+    q = states(n_frames)
+    start = time.perf_counter()
+    for frame in range(n_frames):
+        for i, motion in enumerate(motions):
+            motion.rotation_euler[2] = q[frame, i]
+            motion.keyframe_insert("rotation_euler", index=2, frame=frame + 1)
+    return time.perf_counter() - start, n_frames * N_DOFS
+
+
+def fast_insert_loop(robot: object, n_frames: int) -> tuple[float, int]:
+    """A middle ground: ``keyframe_points.insert(..., options={'FAST'})`` per key on the same F-curves."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    arm = ChainBlender.spawn(robot)
+    curves = []
+    for i in range(N_DOFS):
+        motion = arm.motion_object(f"j{i}")
+        motion.keyframe_insert("rotation_euler", index=2, frame=0)  # creates the F-curve the usual way
+        curves.append(compat.find_fcurve(motion, "rotation_euler", 2))
+    q = states(n_frames)
+    start = time.perf_counter()
+    for frame in range(n_frames):
+        for i, fcurve in enumerate(curves):
+            key = fcurve.keyframe_points.insert(frame + 1, q[frame, i], options={"FAST"})
+            key.interpolation = "LINEAR"
+    for fcurve in curves:
+        fcurve.update()
+    return time.perf_counter() - start, n_frames * N_DOFS
+
+
+def check(robot: object, n_frames: int) -> float:
+    """Largest link-pose error against robot.fk at a few keyed frames (the bulk result must be right too)."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    arm = ChainBlender.spawn(robot)
+    q = states(n_frames)
+    arm.keyframe_discrete_trajectory(q)
+    error = 0.0
+    for frame in (1, n_frames // 2, n_frames):
+        bpy.context.scene.frame_set(frame)
+        fk = robot.fk(q[frame - 1])  # type: ignore[attr-defined]
+        error = max(error, max(float(np.abs(np.array(o.matrix_world) - fk[i]).max())
+                               for i, o in enumerate(arm.link_objects)))
+    return error
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="10k bulk frames and 200 loop frames")
+    parser.add_argument("--frames", type=int, default=None, help="bulk frames (default 100000)")
+    args = parser.parse_args()
+    bulk_frames = args.frames or (10_000 if args.quick else 100_000)
+    loop_frames = 200 if args.quick else 1_000
+    robot = load_robot(arm_urdf())
+    loop_s, loop_keys = min(per_frame_loop(robot, loop_frames) for _ in range(2))
+    fast_s, fast_keys = fast_insert_loop(robot, loop_frames)
+    bulk_s, bulk_keys = min(bulk(robot, bulk_frames) for _ in range(3))
+    error = check(robot, min(bulk_frames, 2_000))
+    loop_rate, bulk_rate = loop_keys / loop_s, bulk_keys / bulk_s
+    print(f"bpy {bpy.app.version_string}, {N_DOFS}-DoF arm")
+    print(f"{'method':<42} {'frames':>8} {'keys':>9} {'time s':>9} {'keys/s':>12}")
+    print(f"{'per-frame keyframe_insert loop (baseline)':<42} {loop_frames:>8} {loop_keys:>9} {loop_s:>9.3f} "
+          f"{loop_rate:>12,.0f}")
+    print(f"{'keyframe_points.insert FAST loop':<42} {loop_frames:>8} {fast_keys:>9} {fast_s:>9.3f} "
+          f"{fast_keys / fast_s:>12,.0f}")
+    print(f"{'keyframe_discrete_trajectory (bulk)':<42} {bulk_frames:>8} {bulk_keys:>9} {bulk_s:>9.3f} "
+          f"{bulk_rate:>12,.0f}")
+    print(f"ratio (per key): {bulk_rate / loop_rate:,.0f}x   (aim >= 1000x)   max pose error vs fk: {error:.1e} m")
+
+
+if __name__ == "__main__":
+    main()
