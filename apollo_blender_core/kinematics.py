@@ -33,7 +33,10 @@ _TYPE_CODES = {
     "floating": _FLOATING, "planar": _PLANAR,
 }
 # Configurations per block in batched FK: keeps the temporaries in cache and bounds their memory.
-_BLOCK = 1024
+_BLOCK = 256
+# Up to this many configurations FK uses one (N, n_joints, 4, 4) array of local transforms (fewest numpy calls);
+# above it, link-major blocks whose matmuls run over contiguous stacks.
+_SMALL_BATCH = 16
 
 
 def planar_basis(axis: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -115,6 +118,15 @@ class KinematicTree:
         self.origin_P = self.origin @ P
         self.motion_K, self.motion_K2, self.motion_P = K, K2, P
         self.multi_dof_joints = [j for j in range(n_joints) if self.type_code[j] in (_FLOATING, _PLANAR)]
+        # Joints whose transform depends on q, and each joint's slot among them (-1: constant origin).
+        self.moving_joints = np.array([j for j in range(n_joints) if self.has_source[j] or self.offset[j] != 0.0
+                                       or j in self.multi_dof_joints],
+                                      dtype=np.int64)
+        self.local_basis = np.stack(
+            [self.origin, self.origin_K, self.origin_K2, self.origin_P], axis=1
+        )[self.moving_joints].reshape(len(self.moving_joints), 4, 16)
+        self.local_slot = np.full(n_joints, -1, dtype=np.int64)
+        self.local_slot[self.moving_joints] = np.arange(len(self.moving_joints))
         self.planar_bases = {j: planar_basis(self.axis[j]) for j in self.multi_dof_joints
                              if self.type_code[j] == _PLANAR}
 
@@ -218,11 +230,41 @@ class KinematicTree:
         batch_shape = array.shape[:-1]
         flat = array.reshape(-1, self.num_dofs)
         out = np.empty((flat.shape[0], self.n_links, 4, 4))
-        for start in range(0, flat.shape[0], _BLOCK):
-            self._fk_block(flat[start:start + _BLOCK], out[start:start + _BLOCK])
+        if flat.shape[0] <= _SMALL_BATCH:
+            self._fk_small(flat, out)
+        else:
+            for start in range(0, flat.shape[0], _BLOCK):
+                self._fk_block(flat[start:start + _BLOCK], out[start:start + _BLOCK])
         return out.reshape(*batch_shape, self.n_links, 4, 4)
 
     def _fk_block(self, q: FloatArray, out: FloatArray) -> None:
+        """Link-major FK of ``q (N, num_dofs)`` into ``out (N, n_links, 4, 4)``.
+
+        Poses and local transforms live as ``(link or joint, N, 4, 4)`` so that every matmul runs over
+        contiguous stacks; fixed joints use their constant origin.
+        """
+        n = q.shape[0]
+        moving = self.moving_joints
+        values = self._values(q)[:, moving].T  # (n_moving, N)
+        # local = origin + sin(v) origin K + (1 - cos(v)) origin K^2 + v origin P, as one stacked matmul
+        coefficients = np.empty((len(moving), n, 4))
+        coefficients[:, :, 0] = 1.0
+        np.sin(values, out=coefficients[:, :, 1])
+        np.cos(values, out=coefficients[:, :, 2])
+        np.subtract(1.0, coefficients[:, :, 2], out=coefficients[:, :, 2])
+        coefficients[:, :, 3] = values
+        local = np.matmul(coefficients, self.local_basis).reshape(len(moving), n, 4, 4)
+        for j in self.multi_dof_joints:
+            local[self.local_slot[j]] = self.origin[j] @ self._multi_dof_motion(j, q)
+        poses = np.empty((self.n_links, n, 4, 4))
+        poses[self.root_index] = np.eye(4)
+        matmul = np.matmul
+        for j, parent, child in self._steps:
+            slot = self.local_slot[j]
+            matmul(poses[parent], self.origin[j] if slot < 0 else local[slot], out=poses[child])
+        out[...] = poses.transpose(1, 0, 2, 3)
+
+    def _fk_small(self, q: FloatArray, out: FloatArray) -> None:
         local = self._local(q)
         out[:, self.root_index] = np.eye(4)
         matmul = np.matmul
