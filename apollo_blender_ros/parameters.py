@@ -96,3 +96,23 @@ def config_from_parameters(values: dict[str, Any]) -> RecorderConfig:
         discovery_period_s=numbers["discovery_period_s"],
         queue_size=int(numbers["queue_size"]),
     )
+
+
+def describe_config(config: RecorderConfig) -> str:
+    """``name=value`` for every parameter, as the node understood it (logged at start)."""
+    packages = [f"{pkg}={folder}" for pkg, folder in config.package_paths] + [str(r) for r in config.package_roots]
+    fields = {
+        "output": str(config.output),
+        "robot_description_topic": config.robot_description_topic,
+        "joint_states_topics": list(config.joint_states_topics),
+        "marker_topics": list(config.marker_topics),
+        "marker_array_topics": list(config.marker_array_topics),
+        "record_tf": config.record_tf,
+        "extra_topics": list(config.extra_topics),
+        "package_paths": packages,
+        "max_duration_s": config.max_duration_s,
+        "flush_period_s": config.flush_period_s,
+        "embed_meshes": config.embed_meshes,
+        "status_period_s": config.status_period_s,
+    }
+    return ", ".join(f"{name}={value!r}" for name, value in fields.items())

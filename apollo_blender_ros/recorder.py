@@ -24,7 +24,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from apollo_blender_core.errors import ApolloBlenderError, SessionError
 from apollo_blender_ros.assets import AssetCollector
-from apollo_blender_ros.parameters import PARAMETERS, config_from_parameters
+from apollo_blender_ros.parameters import PARAMETERS, config_from_parameters, describe_config
 from apollo_blender_ros.qos import (
     BEST_EFFORT,
     RELIABLE,
@@ -108,6 +108,7 @@ class Recorder(Node):
         self.stop_reason: str | None = None
         self._hurry = False
         self.get_logger().info(f"recording to {self.output}")
+        self.get_logger().info("parameters: " + describe_config(self.config))
         self._check_graph()
         self.create_timer(self.config.discovery_period_s, self._check_graph)
         if self.config.status_period_s > 0:
