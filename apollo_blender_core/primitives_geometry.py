@@ -521,3 +521,19 @@ def trail_reveal(frames: ArrayLike, num_points: int) -> tuple[FloatArray, FloatA
     if np.any(np.diff(f) <= 0):
         raise ReplayError("trail frames must be strictly increasing")
     return f, np.arange(num_points, dtype=np.float64) / (num_points - 1)
+
+
+def redundant_key_mask(values: ArrayLike) -> BoolArray:
+    """Which of ``values (F, ...)`` (one row per key, in frame order) are needed under LINEAR interpolation.
+
+    An interior key equal to both neighbours lies inside a constant run and can be dropped exactly; the first and
+    last keys are always kept. Returns ``keep (F,)``.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    rows = v.reshape(len(v), -1)
+    keep = np.ones(len(rows), dtype=bool)
+    if len(rows) > 2:
+        same_prev = np.all(rows[1:-1] == rows[:-2], axis=1)
+        same_next = np.all(rows[1:-1] == rows[2:], axis=1)
+        keep[1:-1] = ~(same_prev & same_next)
+    return keep

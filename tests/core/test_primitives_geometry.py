@@ -224,3 +224,11 @@ def test_trail_reveal() -> None:
         trail_reveal([1, 1, 2], 3)
     with pytest.raises(ReplayError, match="one frame per point"):
         trail_reveal([1, 2], 3)
+
+
+def test_redundant_key_mask_drops_only_constant_interiors() -> None:
+    from apollo_blender_core.primitives_geometry import redundant_key_mask
+
+    values = np.array([[0, 1], [0, 1], [0, 1], [1, 1], [2, 1], [2, 1]], dtype=float)
+    assert redundant_key_mask(values).tolist() == [True, False, True, True, True, True]
+    assert redundant_key_mask(np.zeros((1, 4))).tolist() == [True]

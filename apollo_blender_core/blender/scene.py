@@ -1,0 +1,352 @@
+"""Scene helpers: a camera that frames chosen objects over a frame range, lighting presets, a ground plane
+(a shadow catcher in Cycles), the world colour, and saving the ``.blend``.
+
+The placement maths lives in :mod:`apollo_blender_core.scene_geometry` (pure, tested without Blender).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import bpy
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from apollo_blender_core.blender import compat
+from apollo_blender_core.blender.materials import MESH_COLORS_PROPERTY, assign_shared_material
+from apollo_blender_core.errors import RenderError
+from apollo_blender_core.scene_geometry import (
+    frame_points,
+    lens_tangents,
+    light_placements,
+    view_direction,
+)
+
+LIGHT_PROPERTY = "apollo_light"
+GROUND_NAME = "apollo_ground"
+FACE_CAMERA_CONSTRAINT = "apollo_face_camera"
+MAX_FRAMING_SAMPLES = 60
+
+
+def clear_scene(scene: Any | None = None) -> Any:
+    """Remove every object of ``scene`` (the factory cube, light and camera included) and orphaned data;
+    returns the scene. Use it at the top of a script that builds a figure from nothing."""
+    scene = scene or bpy.context.scene
+    for obj in list(scene.objects):
+        bpy.data.objects.remove(obj, do_unlink=True)
+    for collection in list(scene.collection.children):
+        if collection.users <= 1 and not collection.objects and not collection.children:
+            bpy.data.collections.remove(collection)
+    for datablocks in (bpy.data.meshes, bpy.data.cameras, bpy.data.lights, bpy.data.curves):
+        for block in list(datablocks):
+            if block.users == 0:
+                datablocks.remove(block)
+    return scene
+
+
+def set_world_color(color: ArrayLike = (1.0, 1.0, 1.0), strength: float = 1.0, scene: Any | None = None) -> Any:
+    """Background / ambient colour (linear RGB) for every engine; returns the world.
+
+    Workbench draws ``world.color``; EEVEE and Cycles light the scene with the world's Background node.
+    """
+    scene = scene or bpy.context.scene
+    rgb = np.asarray(color, dtype=np.float64).reshape(-1)[:3]
+    if rgb.size != 3 or not np.all(np.isfinite(rgb)) or strength < 0:
+        raise RenderError(f"world colour must be linear RGB (3 numbers) and strength >= 0, got {color!r}, {strength}")
+    world = scene.world or bpy.data.worlds.new("World")
+    scene.world = world
+    world.color = [float(c) for c in rgb]
+    tree = compat.ensure_node_tree(world)
+    background = next((n for n in tree.nodes if n.type == "BACKGROUND"), None)
+    if background is None:
+        background = tree.nodes.new("ShaderNodeBackground")
+        output = next((n for n in tree.nodes if n.type == "OUTPUT_WORLD"), None) or tree.nodes.new(
+            "ShaderNodeOutputWorld"
+        )
+        tree.links.new(background.outputs["Background"], output.inputs["Surface"])
+    background.inputs["Color"].default_value = (*[float(c) for c in rgb], 1.0)
+    background.inputs["Strength"].default_value = float(strength)
+    return world
+
+
+def _mesh_like(obj: Any) -> bool:
+    return obj.type in {"MESH", "CURVE", "FONT", "SURFACE", "META"}
+
+
+def _with_children(objects: Iterable[Any]) -> list[Any]:
+    out: list[Any] = []
+    seen: set[str] = set()
+    stack = list(objects)
+    while stack:
+        obj = stack.pop()
+        if obj.name in seen:
+            continue
+        seen.add(obj.name)
+        out.append(obj)
+        stack.extend(obj.children)
+    return out
+
+
+def _resolve_objects(objects: Any) -> list[Any]:
+    """Objects from a list of objects / names, a collection, an object, or anything with ``.objects``."""
+    if objects is None:
+        return [obj for obj in bpy.context.scene.objects if _mesh_like(obj)]
+    if isinstance(objects, bpy.types.Collection):
+        return list(objects.all_objects)
+    if isinstance(objects, bpy.types.Object):
+        return [objects]
+    if hasattr(objects, "objects") and not isinstance(objects, (list, tuple)):
+        inner = objects.objects
+        return _resolve_objects(list(inner() if callable(inner) else inner))
+    resolved = []
+    for item in objects:
+        if isinstance(item, str):
+            obj = bpy.data.objects.get(item)
+            if obj is None:
+                raise RenderError(f"no object named {item!r} to frame; check the name (bpy.data.objects)")
+            resolved.append(obj)
+        elif isinstance(item, (list, tuple)):
+            resolved.extend(_resolve_objects(item))
+        else:
+            resolved.extend(_resolve_objects(item))
+    return resolved
+
+
+def world_bounding_points(
+    objects: Any, frames: Sequence[int] | None = None, scene: Any | None = None
+) -> NDArray[np.float64]:
+    """World-space bounding-box corners ``(k, 3)`` of the visible geometry of ``objects`` (and their children)
+    at each of ``frames`` (default: the current frame). The scene is returned to its current frame."""
+    scene = scene or bpy.context.scene
+    chosen = [obj for obj in _with_children(_resolve_objects(objects)) if _mesh_like(obj)]
+    if not chosen:
+        raise RenderError("nothing to frame: the chosen objects hold no meshes, curves or text")
+    current = scene.frame_current
+    sample_frames = [current] if frames is None else list(frames)
+    corners: list[NDArray[np.float64]] = []
+    try:
+        for frame in sample_frames:
+            if frames is not None:
+                scene.frame_set(int(frame))
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+            for obj in chosen:
+                if obj.hide_render:
+                    continue
+                # the evaluated object: curves, text and modifiers only have their real extent there
+                evaluated = obj.evaluated_get(depsgraph)
+                box = _evaluated_box(evaluated)
+                if box is None:
+                    continue
+                M = np.array(evaluated.matrix_world, dtype=np.float64)
+                corners.append(box @ M[:3, :3].T + M[:3, 3])
+    finally:
+        if frames is not None:
+            scene.frame_set(current)
+    if not corners:
+        raise RenderError("nothing to frame: the chosen objects are hidden or empty on every sampled frame")
+    return np.concatenate(corners, axis=0)
+
+
+def _evaluated_box(evaluated: Any) -> NDArray[np.float64] | None:
+    """Local bounding-box corners (8, 3) of an evaluated object, or None when it has no geometry."""
+    if evaluated.type == "MESH":
+        box = np.array([tuple(c) for c in evaluated.bound_box], dtype=np.float64)
+        return box if len(evaluated.data.vertices) else None
+    # curves and text: bound_box of an empty curve is a unit cube placeholder, so measure the evaluated mesh
+    mesh = evaluated.to_mesh()
+    try:
+        n = len(mesh.vertices)
+        if n == 0:
+            return None
+        co = np.empty(3 * n, dtype=np.float64)
+        mesh.vertices.foreach_get("co", co)
+        co = co.reshape(n, 3)
+        lo, hi = co.min(axis=0), co.max(axis=0)
+        return np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2]] for i in (0, 1) for j in (0, 1)
+                         for k in (0, 1)])
+    finally:
+        evaluated.to_mesh_clear()
+
+
+def _sample_frames(frame_range: tuple[int, int] | None) -> list[int] | None:
+    if frame_range is None:
+        return None
+    start, end = int(frame_range[0]), int(frame_range[1])
+    if end < start:
+        raise RenderError(f"frame_range end {end} is before its start {start}")
+    count = min(end - start + 1, MAX_FRAMING_SAMPLES)
+    return sorted({round(float(f)) for f in np.linspace(start, end, count)})
+
+
+def frame_camera(
+    objects: Any = None,
+    *,
+    frame_range: tuple[int, int] | None = None,
+    azimuth_deg: float = -50.0,
+    elevation_deg: float = 22.0,
+    direction: ArrayLike | None = None,
+    lens_mm: float = 50.0,
+    margin: float = 0.06,
+    orthographic: bool = False,
+    resolution: Sequence[int] | None = None,
+    camera: Any | None = None,
+    scene: Any | None = None,
+) -> Any:
+    """Aim a camera so ``objects`` fill the picture on every frame of ``frame_range``; returns the camera object.
+
+    Args:
+        objects: objects, names, a collection, or a robot/primitive set (anything with ``.objects``); children
+            are included. Default: every mesh in the scene.
+        frame_range: ``(start, end)``: frame the union of the objects' extents over these frames (sampled).
+        azimuth_deg, elevation_deg: viewing direction (from +x about +z; above the ground). Ignored when
+            ``direction`` (subject -> camera vector) is given.
+        lens_mm: focal length (36 mm sensor). ``orthographic`` uses an orthographic camera instead.
+        margin: free border on the tightest side, as a fraction of the picture.
+        resolution: ``(width, height)`` the picture will have (default: the scene's); sets the scene's.
+        camera: reuse this camera object (default: the scene camera, created when missing).
+    """
+    scene = scene or bpy.context.scene
+    if resolution is not None:
+        scene.render.resolution_x, scene.render.resolution_y = (int(v) for v in resolution)
+    width = scene.render.resolution_x * scene.render.resolution_percentage // 100
+    height = scene.render.resolution_y * scene.render.resolution_percentage // 100
+    points = world_bounding_points(objects, _sample_frames(frame_range), scene)
+    d = view_direction(azimuth_deg, elevation_deg) if direction is None else np.asarray(direction, dtype=float)
+    cam = camera or scene.camera
+    if cam is None:
+        cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+        scene.collection.objects.link(cam)
+    data = cam.data
+    data.sensor_fit = "AUTO"
+    data.sensor_width = 36.0
+    data.lens = float(lens_mm)
+    tx, ty = lens_tangents(data.lens, data.sensor_width, width, height)
+    placement = frame_points(points, d, tan_half_x=tx, tan_half_y=ty, margin=margin)
+    cam.rotation_mode = "QUATERNION"
+    cam.rotation_quaternion = [float(v) for v in placement.rotation_wxyz]
+    cam.location = [float(v) for v in placement.location]
+    if orthographic:
+        data.type = "ORTHO"
+        data.ortho_scale = placement.ortho_scale
+        cam.location = [float(v) for v in placement.location + placement.rotation[:, 2] * placement.distance]
+    else:
+        data.type = "PERSP"
+    data.clip_start = placement.clip_start
+    data.clip_end = placement.clip_end + (placement.distance if orthographic else 0.0)
+    scene.camera = cam
+    _retarget_face_camera(cam)
+    return cam
+
+
+def _retarget_face_camera(camera: Any) -> None:
+    for obj in bpy.data.objects:
+        constraint = obj.constraints.get(FACE_CAMERA_CONSTRAINT)
+        if constraint is not None:
+            constraint.target = camera
+
+
+def _subject_bounds(objects: Any, scene: Any) -> tuple[NDArray[np.float64], float, float]:
+    """Centre (3,), diagonal (m) and lowest z of ``objects`` (default: all meshes in the scene)."""
+    try:
+        points = world_bounding_points(objects, None, scene)
+    except RenderError:
+        return np.zeros(3), 1.0, 0.0
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    return 0.5 * (lo + hi), float(np.linalg.norm(hi - lo)), float(lo[2])
+
+
+def add_lighting(preset: str = "studio", objects: Any = None, *, scene: Any | None = None,
+                 replace: bool = True) -> list[Any]:
+    """Add a lighting preset sized and aimed to ``objects`` (default: every mesh); returns the light objects.
+
+    Presets: ``studio`` (key, fill, rim area lights), ``soft`` (a large overhead area light + faint sun), ``sun``
+    (one sun, crisp shadows), ``flat`` (no lights: world colour only). With ``replace`` earlier preset lights go.
+    Workbench ignores lights (it has its own studio lighting); EEVEE and Cycles use them.
+    """
+    scene = scene or bpy.context.scene
+    centre, size, _ = _subject_bounds(objects, scene)
+    placements = light_placements(preset, centre, size)
+    if replace:
+        for obj in [o for o in scene.objects if o.get(LIGHT_PROPERTY)]:
+            data = obj.data
+            bpy.data.objects.remove(obj, do_unlink=True)
+            if data is not None and data.users == 0:
+                bpy.data.lights.remove(data)
+    lights = []
+    for spec, location, rotation_wxyz, power, light_size in placements:
+        data = bpy.data.lights.new(f"{preset}_{spec.name}", spec.kind)
+        data.color = spec.color
+        data.energy = power
+        if spec.kind == "AREA":
+            data.shape = "DISK"
+            data.size = light_size
+        elif spec.kind == "SUN":
+            data.angle = np.radians(3.0)
+        obj = bpy.data.objects.new(f"{preset}_{spec.name}", data)
+        obj.rotation_mode = "QUATERNION"
+        obj.location = [float(v) for v in location]
+        obj.rotation_quaternion = [float(v) for v in rotation_wxyz]
+        obj[LIGHT_PROPERTY] = preset
+        scene.collection.objects.link(obj)
+        lights.append(obj)
+    return lights
+
+
+def add_ground_plane(
+    objects: Any = None,
+    *,
+    z: float | None = 0.0,
+    size: float | None = None,
+    color: ArrayLike = (1.0, 1.0, 1.0, 1.0),
+    shadow_catcher: bool = True,
+    scene: Any | None = None,
+) -> Any:
+    """A square ground plane under ``objects``; returns the plane object (replacing an earlier one).
+
+    Args:
+        z: height of the plane (default 0, the floor robots stand on); None puts it under the lowest point.
+        size: edge length in m (default: 6x the objects' extent, at least 4 m).
+        color: linear RGBA shown by Workbench/EEVEE.
+        shadow_catcher: in Cycles the plane then only shows the shadows cast on it.
+    """
+    scene = scene or bpy.context.scene
+    centre, extent, lowest = _subject_bounds(objects, scene)
+    height = lowest if z is None else float(z)
+    edge = float(size) if size is not None else max(6.0 * extent, 4.0)
+    if edge <= 0:
+        raise RenderError(f"ground plane size must be > 0 metres, got {size}")
+    old = bpy.data.objects.get(GROUND_NAME)
+    if old is not None:
+        bpy.data.objects.remove(old, do_unlink=True)
+    half = 0.5 * edge
+    mesh = bpy.data.meshes.new(GROUND_NAME)
+    mesh.from_pydata([(-half, -half, 0.0), (half, -half, 0.0), (half, half, 0.0), (-half, half, 0.0)], [],
+                     [(0, 1, 2, 3)])
+    mesh.update()
+    assign_shared_material(mesh)
+    plane = bpy.data.objects.new(GROUND_NAME, mesh)
+    plane.location = (float(centre[0]), float(centre[1]), height)
+    rgba = np.asarray(color, dtype=np.float64).reshape(-1)
+    plane.color = [*[float(c) for c in rgba[:3]], float(rgba[3]) if rgba.size > 3 else 1.0]
+    plane[MESH_COLORS_PROPERTY] = 0.0
+    plane.is_shadow_catcher = bool(shadow_catcher)
+    scene.collection.objects.link(plane)
+    return plane
+
+
+def save_blend(path: str | Path, *, compress: bool = False) -> Path:
+    """Save the current file as ``path`` (``.blend`` appended when missing); returns the path written."""
+    out = Path(path).expanduser().resolve()
+    if out.suffix != ".blend":
+        out = out.with_name(out.name + ".blend")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RenderError(f"cannot create the folder {out.parent} for {out.name}: {exc.strerror}") from None
+    try:
+        bpy.ops.wm.save_as_mainfile(filepath=str(out), check_existing=False, compress=compress)
+    except RuntimeError as exc:
+        raise RenderError(f"could not save {out}: {exc}") from None
+    return out
