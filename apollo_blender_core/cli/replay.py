@@ -201,7 +201,7 @@ def run_replay(args: argparse.Namespace) -> int:
 
 def run_addon_build(args: argparse.Namespace) -> int:
     """The ``addon build`` command: writes the extension zip, prints its path."""
-    from apollo_blender_core.blender.addon.build import build_extension_zip
+    from apollo_blender_core.addon_build import build_extension_zip
 
     path = build_extension_zip(Path(args.output))
     print(f"wrote {path}")
