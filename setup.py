@@ -36,10 +36,12 @@ setup(
         "rosbags>=0.10",
         "mcap>=1.1",
         "tqdm>=4.60",
+        "scipy>=1.9",
     ],
     extras_require={
         "ros": [line for line in open("requirements/ros.txt") if line.strip() and not line.startswith("#")],
         "blender": ["bpy>=4.2"],
+        "decompose": ["vhacdx>=0.1"],
     },
     zip_safe=False,
     entry_points={

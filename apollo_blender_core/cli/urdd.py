@@ -1,10 +1,146 @@
-"""`apollo-blender` subcommands: urdd (to be filled in by its owner)."""
+"""`apollo-blender urdd`: build a URDD from a URDF (``build``) and describe one (``info``)."""
 
 from __future__ import annotations
 
 import argparse
+import json
+from pathlib import Path
 from typing import Any
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
-    """Add this module's subcommands to ``subparsers``."""
+    """Add ``urdd build`` and ``urdd info`` to ``subparsers``."""
+    urdd_parser = subparsers.add_parser("urdd", help="build and inspect URDDs (robot description directories)")
+    commands = urdd_parser.add_subparsers(dest="urdd_command", metavar="URDD_COMMAND")
+    urdd_parser.set_defaults(func=lambda args: _print_help(urdd_parser))
+
+    build = commands.add_parser(
+        "build",
+        help="write the URDD of a URDF/xacro: modules, plain meshes, convex hulls and decompositions",
+        description="Write <ROOT>/<NAME>/ with the URDF, DoF, chain, connections and bounds modules and the "
+        "original, plain, convex-hull and convex-decomposition mesh modules (STL, OBJ, GLB), in the layout "
+        "apollo-toolbox-py reads. Decompositions are cached by mesh content; an unchanged rebuild returns at once.",
+    )
+    build.add_argument("source", metavar="SOURCE", help="a .urdf/.xml/.xacro file")
+    build.add_argument("-o", "--output", required=True, metavar="ROOT", help="the resources root to write into")
+    build.add_argument("--name", help="robot folder name (default: the URDF's <robot name>)")
+    build.add_argument(
+        "--package-path",
+        action="append",
+        default=[],
+        metavar="PKG=DIR",
+        help="where ROS package PKG lives, for package:// URIs and $(find PKG); repeatable",
+    )
+    build.add_argument("--no-decomposition", action="store_true", help="skip convex decompositions (the slow step)")
+    build.add_argument("--no-meshes", action="store_true", help="write the kinematic modules only")
+    build.add_argument("--jobs", type=int, default=None, metavar="N", help="decomposition worker processes")
+    build.add_argument("--cache-dir", default=None, metavar="DIR", help="decomposition cache (default: user cache)")
+    build.add_argument("--no-cache", action="store_true", help="do not read or write the decomposition cache")
+    build.add_argument("--force", action="store_true", help="rebuild even if the folder is up to date")
+    build.add_argument("--no-progress", action="store_true", help="no progress bars")
+    build.add_argument("--json", action="store_true", help="print the build report as JSON")
+    build.set_defaults(func=run_build)
+
+    info = commands.add_parser(
+        "info",
+        help="describe a URDD robot folder (or list the robots of a resources root)",
+        description="Print a URDD robot's name, generation, links, DoFs, module versions and mesh counts; "
+        "given a resources root, list its robots.",
+    )
+    info.add_argument("directory", metavar="DIR", help="a URDD robot folder (<root>/<name>) or a resources root")
+    info.add_argument("--json", action="store_true", help="print JSON instead of text")
+    info.set_defaults(func=run_info)
+
+
+def _print_help(parser: argparse.ArgumentParser) -> int:
+    parser.print_help()
+    return 2
+
+
+def run_build(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from apollo_blender_core.errors import URDDError
+    from apollo_blender_core.urdd import build_urdd
+    from apollo_blender_core.urdf import parse_package_paths
+
+    if args.jobs is not None and args.jobs < 1:
+        raise URDDError(f"--jobs must be at least 1, got {args.jobs}")
+    cache: str | bool = False if args.no_cache else (args.cache_dir or True)
+    report = build_urdd(
+        args.source,
+        args.output,
+        package_paths=parse_package_paths(args.package_path),
+        name=args.name,
+        decomposition=not args.no_decomposition,
+        jobs=args.jobs,
+        progress=not args.no_progress,
+        cache_dir=cache,
+        force=args.force,
+        meshes=not args.no_meshes,
+    )
+    if args.json:
+        data = asdict(report)
+        data["directory"] = str(report.directory)
+        print(json.dumps(data, indent=2))
+    else:
+        print(report.summary())
+    return 0
+
+
+def run_info(args: argparse.Namespace) -> int:
+    from apollo_blender_core.errors import URDDError
+    from apollo_blender_core.urdd import MESH_MODULE_FOLDERS, ResourcesRootDirectory
+
+    folder = Path(args.directory).expanduser().resolve()
+    if not folder.is_dir():
+        raise URDDError(f"{str(folder)!r} is not a folder; pass a URDD robot folder or a resources root")
+    if not (folder / "urdf_module" / "module.json").is_file():
+        names = ResourcesRootDirectory(folder).robot_names()
+        if not names:
+            raise URDDError(f"{str(folder)!r} is not a URDD robot folder (no urdf_module) and holds no URDD robots")
+        if args.json:
+            print(json.dumps({"root": str(folder), "robots": names}))
+        else:
+            print(f"resources root {folder}: {len(names)} robots")
+            for name in names:
+                print(f"  {name}")
+        return 0
+    sub = ResourcesRootDirectory(folder.parent).get_subdirectory(folder.name)
+    chain = sub.to_chain_numpy()
+    versions = {}
+    for module in ("urdf_module", "dof_module", "chain_module", "connections_module", "bounds_module",
+                   *MESH_MODULE_FOLDERS.values()):
+        version = sub.module_version(module)
+        if version is not None:
+            versions[module] = version
+    n_links = len(chain.link_names)
+    meshes = {
+        kind: sum(len(sub.mesh_paths(kind, i)) for i in range(n_links))
+        for kind in MESH_MODULE_FOLDERS
+        if sub.has_module(MESH_MODULE_FOLDERS[kind])
+    }
+    dof_joints = [chain.joint_names[j] for j in chain.dof_module.dof_idx_to_joint_idx_mapping]
+    data: dict[str, Any] = {
+        "name": sub.name,
+        "robot_name": chain.urdf_module["name"],
+        "directory": str(sub.directory),
+        "generation": sub.generation,
+        "links": n_links,
+        "joints": len(chain.joint_names),
+        "num_dofs": chain.num_dofs,
+        "dof_joints": dof_joints,
+        "module_versions": versions,
+        "mesh_files": meshes,
+        "warnings": sub.warnings,
+    }
+    if args.json:
+        print(json.dumps(data, indent=2))
+        return 0
+    print(f"URDD {sub.name} (robot {data['robot_name']!r}, {sub.generation} generation) at {sub.directory}")
+    print(f"  {n_links} links, {data['joints']} joints, {chain.num_dofs} DoFs: {', '.join(dof_joints)}")
+    print("  modules: " + ", ".join(f"{m} {v}" for m, v in versions.items()))
+    print("  mesh files: " + ", ".join(f"{kind} {count}" for kind, count in meshes.items()))
+    for warning in sub.warnings:
+        print(f"  warning: {warning}")
+    return 0

@@ -6,6 +6,7 @@ one from a URDF. The format and every module we write are described in ``docs/ur
 
 from __future__ import annotations
 
+from apollo_blender_core.urdd.build import BuildReport, SkippedItem, build_urdd
 from apollo_blender_core.urdd.chain import Chain, DOFModule
 from apollo_blender_core.urdd.read import (
     DEFAULT_ROOT,
@@ -22,9 +23,12 @@ __all__ = [
     "MESH_FORMATS",
     "MESH_MODULE_FOLDERS",
     "MODULE_VERSIONS",
+    "BuildReport",
     "Chain",
     "DOFModule",
     "ResourcesRootDirectory",
     "ResourcesSubDirectory",
+    "SkippedItem",
+    "build_urdd",
     "robot_from_urdd",
 ]

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.errors import KinematicsError, URDDError
-from apollo_blender_core.transforms import axis_angle_to_matrix, transform_from_xyz_rpy
+from apollo_blender_core.transforms import axis_angle_to_matrix, rpy_to_matrix, transform_from_xyz_rpy
 
 if TYPE_CHECKING:
     from apollo_blender_core.robot import Robot
@@ -132,8 +132,8 @@ class Chain:
 
         Args:
             q: ``(..., num_dofs)`` state in the URDD's DoF layout (radians, metres). A planar joint takes
-                ``(x, y)`` in its joint frame; a floating joint ``(x, y, z, rx, ry, rz)`` (translation, rotation
-                vector); a spherical joint a rotation vector.
+                ``(x, y)`` in its joint frame; a floating joint ``(x, y, z, roll, pitch, yaw)`` as in
+                :class:`~apollo_blender_core.robot.Robot`; a spherical joint a rotation vector.
         """
         state = np.asarray(q, dtype=np.float64)
         if state.ndim == 0 or state.shape[-1] != self.num_dofs:
@@ -167,7 +167,7 @@ class Chain:
             motion[..., :3, :3] = axis_angle_to_matrix(values)
         elif joint_type == "Floating":
             motion[..., :3, 3] = values[..., :3]
-            motion[..., :3, :3] = axis_angle_to_matrix(values[..., 3:6])
+            motion[..., :3, :3] = rpy_to_matrix(values[..., 3:6])
         return motion
 
     # --- state conversion to and from the Robot model -----------------------------------------------------------

@@ -1,0 +1,628 @@
+"""Building a URDD from a URDF: ``build_urdd(source, root)`` writes ``<root>/<name>/`` with every module.
+
+What is written, module by module, is documented in ``docs/urdd.md``. The layout is the ``apollo-rust``
+generation's, so ``apollo-toolbox-py`` 0.0.13 loads it. A link whose mesh is broken or degenerate gets what can be
+computed; :class:`BuildReport` lists what was skipped and why.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import time
+from collections.abc import Iterable, Mapping
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import asdict, dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from apollo_blender_core.errors import URDDError
+from apollo_blender_core.meshes import MeshData, link_visual_mesh
+from apollo_blender_core.urdd import decompose as dec
+from apollo_blender_core.urdd.glb import write_mesh
+from apollo_blender_core.urdd.schema import (
+    MESH_FORMATS,
+    MESH_MODULE_FOLDERS,
+    MODULE_VERSIONS,
+    BoundsModuleJSON,
+    ChainModuleJSON,
+    ConnectionsModuleJSON,
+    DOFModuleJSON,
+    JointInChainJSON,
+    LinkInChainJSON,
+)
+from apollo_blender_core.urdd.urdf_json import robot_to_urdf_module
+
+BUILD_STAMP = "apollo_blender_build.json"
+"""Written last into the robot folder: the hash of the build's inputs, so an unchanged rebuild is skipped."""
+BUILD_FORMAT = 1  # bump when what build_urdd writes changes
+
+# bounds written for DoFs without finite limits (JSON has no infinity)
+CONTINUOUS_BOUND_RAD = 2.0 * float(np.pi)
+UNBOUNDED_TRANSLATION_M = 100.0
+
+
+@dataclass(frozen=True)
+class SkippedItem:
+    """Something a build could not make: ``what`` is a mesh kind (``"plain"``, ``"convex_hull"``, ...)."""
+
+    link: str
+    what: str
+    reason: str
+
+
+@dataclass
+class BuildReport:
+    """What :func:`build_urdd` wrote.
+
+    Attributes:
+        name, directory: the robot's name and folder (``<root>/<name>``).
+        plain_links, hull_links, decomposition_links: links that got each mesh kind.
+        decomposition_pieces: convex pieces written over all links.
+        cache_hits, cache_misses: decompositions read from / added to the cache.
+        decomposition: library, version and parameters, or None when decompositions were not made.
+        skipped: what could not be made, per link, and why.
+        warnings: the robot model's loading warnings and the build's own notes.
+        seconds: wall time per stage (``"robot"``, ``"meshes"``, ``"decomposition"``, ``"total"``).
+    """
+
+    name: str
+    directory: Path
+    n_links: int
+    num_dofs: int
+    plain_links: int = 0
+    hull_links: int = 0
+    decomposition_links: int = 0
+    decomposition_pieces: int = 0
+    cache_hits: int = 0
+    cache_misses: int = 0
+    decomposition: dict[str, Any] | None = None
+    skipped: list[SkippedItem] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    seconds: dict[str, float] = field(default_factory=dict)
+    reused: bool = False
+
+    def summary(self) -> str:
+        """A few human-readable lines."""
+        lines = [
+            f"URDD {self.name!r} {'up to date in' if self.reused else 'written to'} {self.directory}",
+            f"  {self.n_links} links, {self.num_dofs} DoFs; plain meshes {self.plain_links}, hulls {self.hull_links}, "
+            f"decompositions {self.decomposition_links} ({self.decomposition_pieces} pieces; cache: "
+            f"{self.cache_hits} hits, {self.cache_misses} new)",
+            "  time: " + ", ".join(f"{k} {v:.2f} s" for k, v in self.seconds.items()),
+        ]
+        lines.extend(f"  skipped {s.what} of link {s.link!r}: {s.reason}" for s in self.skipped)
+        lines.extend(f"  note: {w}" for w in self.warnings)
+        return "\n".join(lines)
+
+
+def build_urdd(
+    source: Any,
+    root: str | os.PathLike[str],
+    *,
+    package_paths: Mapping[str, str | os.PathLike[str]] | None = None,
+    name: str | None = None,
+    decomposition: bool = True,
+    jobs: int | None = None,
+    progress: bool = True,
+    cache_dir: str | os.PathLike[str] | bool | None = True,
+    force: bool = False,
+    meshes: bool = True,
+) -> BuildReport:
+    """Write the URDD of a robot to ``<root>/<name>/``.
+
+    Args:
+        source: a URDF/xacro path, robot_description XML text, or a loaded ``Robot``.
+        root: the resources root (created if needed); an existing robot folder of that name is rewritten.
+        package_paths: ROS package name -> folder, for ``package://`` URIs.
+        name: the robot folder's name; default the URDF ``<robot name>``.
+        decomposition: also make convex decompositions (the slow step).
+        jobs: worker processes for decompositions; default one per CPU core.
+        progress: show tqdm progress bars.
+        cache_dir: decomposition cache folder; True for :func:`decompose.default_cache_dir`, None/False for none.
+        meshes: write mesh files (plain, hulls, originals); False writes the kinematic modules and empty mesh
+            modules only (fast; decompositions are then skipped too).
+        force: rebuild even when the folder already holds a build of the same inputs (URDF text, mesh file
+            contents, options and versions); otherwise such a rebuild returns at once.
+
+    Raises:
+        URDFError: the source cannot be loaded. URDDError: the folder cannot be written.
+    """
+    from apollo_blender_core.robot import Robot, load_robot
+
+    started = time.perf_counter()
+    robot = source if isinstance(source, Robot) else load_robot(source, package_paths=package_paths)
+    robot_name = _folder_name(name or robot.name)
+    root_path = Path(root).expanduser()
+    folder = root_path / robot_name
+    report = BuildReport(name=robot_name, directory=folder, n_links=len(robot.links), num_dofs=0)
+    report.warnings.extend(robot.warnings)
+    report.seconds["robot"] = time.perf_counter() - started
+    decomposition = decomposition and meshes
+    input_key = _input_key(robot, robot_name, decomposition, meshes)
+    if not force:
+        previous = _read_stamp(folder, input_key)
+        if previous is not None:
+            previous.seconds = {"total": time.perf_counter() - started}
+            return previous
+    try:
+        (folder / BUILD_STAMP).unlink(missing_ok=True)
+        folder.mkdir(parents=True, exist_ok=True)
+        _clear_modules(folder)
+        _write_kinematic_modules(robot, folder, report)
+        if robot.urdf_xml:
+            (folder / f"{robot_name}.urdf").write_text(robot.urdf_xml, encoding="utf-8")
+        stage = time.perf_counter()
+        link_meshes = _write_mesh_modules(robot, root_path, folder, report, progress, meshes)
+        report.seconds["meshes"] = time.perf_counter() - stage
+        stage = time.perf_counter()
+        cache = dec.default_cache_dir() if cache_dir is True else (Path(cache_dir) if cache_dir else None)
+        _write_decomposition_module(
+            robot, root_path, folder, link_meshes, report, decomposition, jobs, progress, cache
+        )
+        report.seconds["decomposition"] = time.perf_counter() - stage
+    except OSError as exc:
+        raise URDDError(f"cannot write URDD {robot_name!r} under {root_path}: {exc}") from None
+    report.seconds["total"] = time.perf_counter() - started
+    _write_stamp(folder, input_key, report)
+    return report
+
+
+def _input_key(robot: Any, name: str, decomposition: bool, meshes: bool) -> str:
+    """Hash of everything a build reads: URDF text, mesh files (path and bytes), options and versions."""
+    digest = hashlib.sha256()
+    options = {
+        "format": BUILD_FORMAT,
+        "name": name,
+        "meshes": meshes,
+        "modules": MODULE_VERSIONS,
+        "decomposition": decomposition and dec.library_version() is not None,
+        "library": dec.library_version() if decomposition else None,
+        "parameters": dec.VHACD_PARAMETERS if decomposition else None,
+    }
+    digest.update(json.dumps(options, sort_keys=True).encode())
+    digest.update(robot.urdf_xml.encode())
+    seen: set[Path] = set()
+    for link in robot.links:
+        for visual in link.visuals:
+            path = visual.geometry.path
+            if path is None or Path(path) in seen:
+                continue
+            seen.add(Path(path))
+            digest.update(str(path).encode())
+            try:
+                digest.update(Path(path).read_bytes())
+            except OSError:
+                digest.update(b"<unreadable>")
+    return digest.hexdigest()
+
+
+def _read_stamp(folder: Path, input_key: str) -> BuildReport | None:
+    """The report of a previous build with the same inputs whose files are all still there, or None."""
+    try:
+        stamp = json.loads((folder / BUILD_STAMP).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if stamp.get("input_key") != input_key:
+        return None
+    for folder_name in MESH_MODULE_FOLDERS.values():
+        try:
+            module = json.loads((folder / folder_name / "module.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return None
+        for entries in module.values():
+            if not isinstance(entries, list):
+                continue
+            for entry in entries:
+                for rel in [entry] if isinstance(entry, str) else (entry or []):
+                    if rel is not None and not (folder.parent / rel).is_file():
+                        return None
+    report = stamp["report"]
+    return BuildReport(
+        name=report["name"],
+        directory=folder,
+        n_links=report["n_links"],
+        num_dofs=report["num_dofs"],
+        plain_links=report["plain_links"],
+        hull_links=report["hull_links"],
+        decomposition_links=report["decomposition_links"],
+        decomposition_pieces=report["decomposition_pieces"],
+        cache_hits=report["cache_hits"],
+        cache_misses=report["cache_misses"],
+        decomposition=report["decomposition"],
+        skipped=[SkippedItem(**item) for item in report["skipped"]],
+        warnings=list(report["warnings"]),
+        reused=True,
+    )
+
+
+def _write_stamp(folder: Path, input_key: str, report: BuildReport) -> None:
+    data = asdict(report)
+    data["directory"] = str(report.directory)
+    (folder / BUILD_STAMP).write_text(json.dumps({"input_key": input_key, "report": data}, indent=1), encoding="utf-8")
+
+
+# --- kinematic modules -------------------------------------------------------------------------------------------
+
+
+def _write_module(folder: Path, module: str, content: Any, extra: Mapping[str, Any] | None = None) -> None:
+    module_dir = folder / module
+    module_dir.mkdir(parents=True, exist_ok=True)
+    (module_dir / "VERSION").write_text(MODULE_VERSIONS[module], encoding="utf-8")
+    data = dict(content)
+    if extra:
+        data.update(extra)
+    (module_dir / "module.json").write_text(json.dumps(data, separators=(",", ":")), encoding="utf-8")
+
+
+def _clear_modules(folder: Path) -> None:
+    """Remove the modules a previous build wrote here (only ours: other folders are left alone)."""
+    for module in MODULE_VERSIONS:
+        path = folder / module
+        if path.is_dir():
+            shutil.rmtree(path)
+
+
+def dof_layout(robot: Any) -> DOFModuleJSON:
+    """The URDD DoF layout: one DoF per revolute/continuous/prismatic joint, 2 planar, 6 floating; mimic joints
+    and fixed joints none (the ``apollo-rust`` convention)."""
+    counts = {"revolute": 1, "continuous": 1, "prismatic": 1, "planar": 2, "floating": 6}
+    dof_to_joint: list[int] = []
+    joint_to_dofs: list[list[int]] = []
+    for joint_index, joint in enumerate(robot.joints):
+        n = 0 if joint.mimic is not None else counts.get(joint.type, 0)
+        joint_to_dofs.append(list(range(len(dof_to_joint), len(dof_to_joint) + n)))
+        dof_to_joint.extend([joint_index] * n)
+    return {
+        "num_dofs": len(dof_to_joint),
+        "dof_idx_to_joint_idx_mapping": dof_to_joint,
+        "joint_idx_to_dof_idxs_mapping": joint_to_dofs,
+    }
+
+
+def chain_layout(robot: Any) -> ChainModuleJSON:
+    """``chain_module``: parents and children per link, joints with their link indices, BFS layers from the root."""
+    link_index = {name: i for i, name in enumerate(robot.link_names)}
+    parent_joint: dict[int, int] = {}
+    children: dict[int, list[tuple[int, int]]] = {i: [] for i in range(len(robot.links))}
+    joints_in_chain: list[JointInChainJSON] = []
+    for joint_index, joint in enumerate(robot.joints):
+        parent, child = link_index[joint.parent], link_index[joint.child]
+        parent_joint[child] = joint_index
+        children[parent].append((joint_index, child))
+        joints_in_chain.append(
+            {
+                "joint_name": joint.name,
+                "joint_idx": joint_index,
+                "parent_link_name": joint.parent,
+                "parent_link_idx": parent,
+                "child_link_name": joint.child,
+                "child_link_idx": child,
+            }
+        )
+    links_in_chain: list[LinkInChainJSON] = []
+    for i, link in enumerate(robot.links):
+        pj = parent_joint.get(i)
+        links_in_chain.append(
+            {
+                "name": link.name,
+                "link_idx": i,
+                "parent_joint_idx": pj,
+                "parent_link_idx": None if pj is None else link_index[robot.joints[pj].parent],
+                "children_joint_idxs": [j for j, _ in children[i]],
+                "children_link_idxs": [c for _, c in children[i]],
+            }
+        )
+    root = link_index[robot.root_link]
+    layers = [[root]]
+    while True:
+        below = sorted(c for parent in layers[-1] for _, c in children[parent])
+        if not below:
+            break
+        layers.append(below)
+    return {
+        "links_in_chain": links_in_chain,
+        "joints_in_chain": joints_in_chain,
+        "kinematic_hierarchy": layers,
+        "root_idx": root,
+    }
+
+
+def connections_layout(chain: ChainModuleJSON) -> ConnectionsModuleJSON:
+    """``connections_module``: ``[i][j]`` = links from ``i`` down to ``j`` (excluding ``i``; ``[i]`` when equal)."""
+    n = len(chain["links_in_chain"])
+    parent = [entry["parent_link_idx"] for entry in chain["links_in_chain"]]
+    paths: list[list[list[int] | None]] = [[None] * n for _ in range(n)]
+    for j in range(n):
+        ancestors = [j]  # j, its parent, ..., the root
+        while parent[ancestors[-1]] is not None:
+            ancestors.append(int(parent[ancestors[-1]]))  # type: ignore[arg-type]
+        for depth, i in enumerate(ancestors):
+            paths[i][j] = [j] if i == j else list(reversed(ancestors[:depth]))
+    return {"link_connection_paths": paths}
+
+
+def bounds_layout(robot: Any, dof: DOFModuleJSON) -> BoundsModuleJSON:
+    """``bounds_module``: ``[lower, upper]`` per DoF; infinite limits as +-2 pi (rotation) or +-100 m."""
+    lower: list[float] = []
+    upper: list[float] = []
+    for dof_index, joint_index in enumerate(dof["dof_idx_to_joint_idx_mapping"]):
+        joint = robot.joints[joint_index]
+        first = dof["joint_idx_to_dof_idxs_mapping"][joint_index][0]
+        if joint.type in ("revolute", "prismatic") and np.isfinite(joint.lower) and np.isfinite(joint.upper):
+            lo, hi = float(joint.lower), float(joint.upper)
+        elif joint.type in ("revolute", "continuous") or (joint.type == "floating" and dof_index - first >= 3):
+            lo, hi = -CONTINUOUS_BOUND_RAD, CONTINUOUS_BOUND_RAD
+        else:
+            lo, hi = -UNBOUNDED_TRANSLATION_M, UNBOUNDED_TRANSLATION_M
+        lower.append(lo)
+        upper.append(hi)
+    return {
+        "bounds": [[lo, hi] for lo, hi in zip(lower, upper, strict=True)],
+        "dof_lower_bounds": lower,
+        "dof_upper_bounds": upper,
+    }
+
+
+def _write_kinematic_modules(robot: Any, folder: Path, report: BuildReport) -> None:
+    dof = dof_layout(robot)
+    chain = chain_layout(robot)
+    report.num_dofs = dof["num_dofs"]
+    _write_module(folder, "urdf_module", robot_to_urdf_module(robot))
+    _write_module(folder, "dof_module", dof)
+    _write_module(folder, "chain_module", chain)
+    _write_module(folder, "connections_module", connections_layout(chain))
+    _write_module(folder, "bounds_module", bounds_layout(robot, dof))
+
+
+# --- mesh modules ------------------------------------------------------------------------------------------------
+
+
+def _folder_name(name: str) -> str:
+    cleaned = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")
+    if not cleaned:
+        raise URDDError(f"robot name {name!r} gives an empty folder name; pass name= (CLI: --name)")
+    return cleaned
+
+
+def _link_file_names(link_names: Iterable[str]) -> list[str]:
+    """File-system-safe, unique stems per link."""
+    used: set[str] = set()
+    out = []
+    for name in link_names:
+        stem = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip(".") or "link"
+        candidate, k = stem, 1
+        while candidate.lower() in used:
+            k += 1
+            candidate = f"{stem}_{k}"
+        used.add(candidate.lower())
+        out.append(candidate)
+    return out
+
+
+def _relative(root: Path, path: Path) -> str:
+    return path.relative_to(root).as_posix()
+
+
+def _mean_rgba(mesh: MeshData) -> NDArray[np.float32] | None:
+    if mesh.rgba is not None:
+        return mesh.rgba
+    if mesh.colors is not None and len(mesh.colors):
+        return np.asarray(mesh.colors.mean(axis=0), dtype=np.float32)
+    return None
+
+
+def _piece_mesh(
+    vertices: NDArray[np.float64], faces: NDArray[np.int64], rgba: NDArray[np.float32] | None
+) -> MeshData:
+    from apollo_blender_core.meshes import crease_shaded
+
+    mesh = crease_shaded(vertices, faces)
+    return mesh if rgba is None else mesh.with_uniform_color(rgba)
+
+
+def _write_mesh_modules(
+    robot: Any, root: Path, folder: Path, report: BuildReport, progress: bool, enabled: bool
+) -> list[MeshData | None]:
+    """Original copies, plain meshes and hulls; returns each link's plain mesh (None where it has none)."""
+    from tqdm import tqdm
+
+    stems = _link_file_names(robot.link_names)
+    original_dir = folder / MESH_MODULE_FOLDERS["original"] / "meshes"
+    copied: dict[Path, Path] = {}
+    original_paths: list[list[str]] = []
+    plain: dict[str, list[str | None]] = {fmt: [] for fmt in MESH_FORMATS}
+    hull: dict[str, list[str | None]] = {fmt: [] for fmt in MESH_FORMATS}
+    meshes: list[MeshData | None] = []
+    hull_note_done = False
+    if not enabled:
+        report.warnings.append("mesh files were not written (meshes disabled)")
+    links = robot.links if enabled else ()
+    for index, link in enumerate(tqdm(links, desc=f"{report.name}: meshes", unit="link", disable=not progress)):
+        # originals: the visual mesh files as they are, one copy per distinct source file
+        link_originals: list[str] = []
+        for visual in link.visuals:
+            path = visual.geometry.path
+            if visual.geometry.kind != "mesh" or path is None or not Path(path).is_file():
+                continue
+            source = Path(path).resolve()
+            if source not in copied:
+                target = original_dir / source.name
+                k = 1
+                while target in copied.values():
+                    k += 1
+                    target = original_dir / f"{source.stem}_{k}{source.suffix}"
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(source, target)
+                copied[source] = target
+            link_originals.append(_relative(root, copied[source]))
+        original_paths.append(link_originals)
+        # plain: every visual merged in the link frame
+        mesh: MeshData | None = None
+        if link.visuals:
+            try:
+                mesh = link_visual_mesh(robot, index)
+            except Exception as exc:  # a broken mesh file costs this link its meshes, not the build
+                report.skipped.append(SkippedItem(link.name, "plain", f"{type(exc).__name__}: {exc}"))
+            else:
+                if mesh is None:
+                    report.skipped.append(SkippedItem(link.name, "plain", "no visual mesh could be loaded"))
+        meshes.append(mesh)
+        if mesh is None:
+            for fmt in MESH_FORMATS:
+                plain[fmt].append(None)
+                hull[fmt].append(None)
+            continue
+        for fmt in MESH_FORMATS:
+            path = folder / MESH_MODULE_FOLDERS["plain"] / "meshes" / fmt / f"{stems[index]}.{fmt}"
+            write_mesh(mesh, path)
+            plain[fmt].append(_relative(root, path))
+        report.plain_links += 1
+        # convex hull
+        reason = dec.flatness_reason(mesh.vertices, mesh.faces)
+        hull_mesh = None
+        if reason is None:
+            try:
+                hull_vertices, hull_faces = dec.convex_hull(mesh.vertices)
+                hull_mesh = _piece_mesh(hull_vertices, hull_faces, _mean_rgba(mesh))
+            except ImportError:
+                reason = "scipy is not installed (pip install scipy)"
+                if not hull_note_done:
+                    report.warnings.append("convex hulls need scipy, which is not installed: hulls were skipped")
+                    hull_note_done = True
+            except ValueError as exc:
+                reason = str(exc)
+        if hull_mesh is None:
+            report.skipped.append(SkippedItem(link.name, "convex_hull", str(reason)))
+            for fmt in MESH_FORMATS:
+                hull[fmt].append(None)
+            continue
+        for fmt in MESH_FORMATS:
+            path = folder / MESH_MODULE_FOLDERS["convex_hull"] / "meshes" / fmt / f"{stems[index]}.{fmt}"
+            write_mesh(hull_mesh, path)
+            hull[fmt].append(_relative(root, path))
+        report.hull_links += 1
+    if not enabled:
+        original_paths = [[] for _ in robot.links]
+        meshes = [None for _ in robot.links]
+        for fmt in MESH_FORMATS:
+            plain[fmt] = [None for _ in robot.links]
+            hull[fmt] = [None for _ in robot.links]
+    _write_module(folder, MESH_MODULE_FOLDERS["original"], {"link_mesh_relative_paths": original_paths})
+    _write_module(
+        folder, MESH_MODULE_FOLDERS["plain"], {f"{fmt}_link_mesh_relative_paths": plain[fmt] for fmt in MESH_FORMATS}
+    )
+    _write_module(
+        folder,
+        MESH_MODULE_FOLDERS["convex_hull"],
+        {f"{fmt}_link_mesh_relative_paths": hull[fmt] for fmt in MESH_FORMATS},
+    )
+    return meshes
+
+
+def _write_decomposition_module(
+    robot: Any,
+    root: Path,
+    folder: Path,
+    meshes: list[MeshData | None],
+    report: BuildReport,
+    enabled: bool,
+    jobs: int | None,
+    progress: bool,
+    cache_dir: Path | None,
+) -> None:
+    from tqdm import tqdm
+
+    n = len(robot.links)
+    paths: dict[str, list[list[str]]] = {fmt: [[] for _ in range(n)] for fmt in MESH_FORMATS}
+    parameters = dict(dec.VHACD_PARAMETERS)
+    version = dec.library_version()
+    extra: dict[str, Any] = {}
+    if not enabled:
+        if meshes and any(mesh is not None for mesh in meshes):
+            report.warnings.append("convex decompositions were not made (decomposition disabled)")
+    elif version is None:
+        report.warnings.append(
+            "convex decompositions were skipped: the vhacdx package is not installed "
+            "(pip install vhacdx, or apollo_blender[decompose])"
+        )
+    else:
+        report.decomposition = {"library": dec.DECOMPOSITION_LIBRARY, "version": version, "parameters": parameters}
+        extra["decomposition"] = report.decomposition
+        stems = _link_file_names(robot.link_names)
+        work = []
+        results: list[Any] = []
+        for index, mesh in enumerate(meshes):
+            if mesh is None:
+                continue
+            reason = dec.flatness_reason(mesh.vertices, mesh.faces)
+            if reason is not None:
+                report.skipped.append(SkippedItem(robot.links[index].name, "convex_decomposition", reason))
+                continue
+            cached = dec.load_cached(mesh.vertices, mesh.faces, parameters, cache_dir)
+            if cached is not None:  # no worker process for what the cache already holds
+                results.append((index, cached, True, None))
+                continue
+            work.append((index, mesh.vertices, mesh.faces, parameters, None if cache_dir is None else str(cache_dir)))
+        results.extend(_run_jobs(work, jobs, progress, f"{report.name}: decomposition", tqdm))
+        results.sort(key=lambda result: int(result[0]))
+        for index, pieces, hit, error in results:
+            link_name = robot.links[index].name
+            if pieces is None:
+                report.skipped.append(SkippedItem(link_name, "convex_decomposition", str(error)))
+                continue
+            report.cache_hits += int(hit)
+            report.cache_misses += int(not hit)
+            mesh = meshes[index]
+            rgba = None if mesh is None else _mean_rgba(mesh)
+            for piece_index, (piece_vertices, piece_faces) in enumerate(pieces):
+                piece = _piece_mesh(piece_vertices, piece_faces, rgba)
+                for fmt in MESH_FORMATS:
+                    module_dir = folder / MESH_MODULE_FOLDERS["convex_decomposition"] / "meshes"
+                    path = module_dir / fmt / stems[index] / f"{piece_index}.{fmt}"
+                    write_mesh(piece, path)
+                    paths[fmt][index].append(_relative(root, path))
+            report.decomposition_links += 1
+            report.decomposition_pieces += len(pieces)
+    _write_module(
+        folder,
+        MESH_MODULE_FOLDERS["convex_decomposition"],
+        {f"{fmt}_link_mesh_relative_paths": paths[fmt] for fmt in MESH_FORMATS},
+        extra,
+    )
+
+
+def _run_jobs(work: list[Any], jobs: int | None, progress: bool, desc: str, tqdm: Any) -> list[Any]:
+    """Decompose in worker processes (spawned: safe next to bpy or rclpy threads); in-process for one job."""
+    if not work:
+        return []
+    workers = max(1, min(jobs or os.cpu_count() or 1, len(work)))
+    bar = tqdm(total=len(work), desc=desc, unit="link", disable=not progress)
+    results: list[Any] = []
+    try:
+        if workers == 1:
+            for job in work:
+                results.append(dec.decompose_job(job))
+                bar.update()
+            return results
+        # biggest meshes first, so the slowest link does not start last
+        ordered = sorted(work, key=lambda job: -len(job[2]))
+        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+            futures = [pool.submit(dec.decompose_job, job) for job in ordered]
+            for future, job in zip(futures, ordered, strict=True):
+                try:
+                    results.append(future.result())
+                except BrokenProcessPool:
+                    results.append((job[0], None, False, "the decomposition worker crashed on this mesh"))
+                bar.update()
+    finally:
+        bar.close()
+    return results
