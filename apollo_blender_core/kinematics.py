@@ -32,8 +32,8 @@ _TYPE_CODES = {
     "fixed": _FIXED, "revolute": _REVOLUTE, "continuous": _REVOLUTE, "prismatic": _PRISMATIC,
     "floating": _FLOATING, "planar": _PLANAR,
 }
-# Configurations per block in batched FK: keeps the temporaries in cache and bounds their memory.
-_BLOCK = 256
+# Pose-workspace entries (links x configurations) per block of batched FK: keeps the workspace in cache.
+_BLOCK_ENTRIES = 32768
 # Up to this many configurations FK uses one (N, n_joints, 4, 4) array of local transforms (fewest numpy calls);
 # above it, link-major blocks whose matmuls run over contiguous stacks.
 _SMALL_BATCH = 16
@@ -233,11 +233,15 @@ class KinematicTree:
         if flat.shape[0] <= _SMALL_BATCH:
             self._fk_small(flat, out)
         else:
-            for start in range(0, flat.shape[0], _BLOCK):
-                self._fk_block(flat[start:start + _BLOCK], out[start:start + _BLOCK])
+            # One workspace for all blocks: it stays in cache, and the output is written once, in order.
+            block = max(64, min(1024, _BLOCK_ENTRIES // self.n_links))
+            workspace = np.empty((self.n_links, min(block, flat.shape[0]), 4, 4))
+            workspace[self.root_index] = np.eye(4)
+            for start in range(0, flat.shape[0], block):
+                self._fk_block(flat[start:start + block], out[start:start + block], workspace)
         return out.reshape(*batch_shape, self.n_links, 4, 4)
 
-    def _fk_block(self, q: FloatArray, out: FloatArray) -> None:
+    def _fk_block(self, q: FloatArray, out: FloatArray, workspace: FloatArray) -> None:
         """Link-major FK of ``q (N, num_dofs)`` into ``out (N, n_links, 4, 4)``.
 
         Poses and local transforms live as ``(link or joint, N, 4, 4)`` so that every matmul runs over
@@ -256,8 +260,7 @@ class KinematicTree:
         local = np.matmul(coefficients, self.local_basis).reshape(len(moving), n, 4, 4)
         for j in self.multi_dof_joints:
             local[self.local_slot[j]] = self.origin[j] @ self._multi_dof_motion(j, q)
-        poses = np.empty((self.n_links, n, 4, 4))
-        poses[self.root_index] = np.eye(4)
+        poses = workspace[:, :n]  # root already the identity
         matmul = np.matmul
         for j, parent, child in self._steps:
             slot = self.local_slot[j]

@@ -333,3 +333,14 @@ def test_revolute_without_limit_warns_and_is_unlimited() -> None:
         '<limit lower="-1" upper="1" effort="1" velocity="1"/>', "")))
     assert robot.lower[0] == -math.inf and robot.upper[0] == math.inf
     assert any("'j1' (revolute) has no <limit>" in w for w in robot.warnings)
+
+
+def test_a_urdd_robot_folder_is_delegated_to_the_urdd_reader() -> None:
+    folder = shared_data("urdd", "apollo-rust", "robots", "ur5")
+    urdd = pytest.importorskip("apollo_blender_core.urdd")
+    if not hasattr(urdd, "robot_from_urdd"):
+        pytest.skip("apollo_blender_core.urdd.robot_from_urdd is not there yet")
+    robot = load_robot(folder)
+    assert robot.num_dofs == 6 and len(robot.links) == 11
+    assert robot.dof_names == ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
+                               "wrist_2_joint", "wrist_3_joint")
