@@ -7,6 +7,7 @@ command, so ``--help`` stays fast and works without Blender.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 from pathlib import Path
@@ -60,6 +61,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--cache-dir", metavar="DIR", help="URDD cache (default: ~/.cache/apollo_blender/urdd)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, only the summary")
     p.set_defaults(func=run_replay)
+    # let "--frames -1:-1" through: argparse takes a leading "-" for an option unless it looks like a number
+    p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?\d*:-?\d*$")
 
     a = subparsers.add_parser("addon", help="the Blender add-on (extension) of apollo_blender",
                               description="Build the Blender 4.2+ extension zip (File > Import > ROS session / "
