@@ -228,7 +228,7 @@ class KinematicTree:
         """Link poses ``T_root_link (..., n_links, 4, 4)`` for ``q (..., num_dofs)``."""
         array = self._q(q)
         batch_shape = array.shape[:-1]
-        flat = array.reshape(-1, self.num_dofs)
+        flat = array.reshape(math.prod(batch_shape), self.num_dofs)
         out = np.empty((flat.shape[0], self.n_links, 4, 4))
         if flat.shape[0] <= _SMALL_BATCH:
             self._fk_small(flat, out)
@@ -284,7 +284,7 @@ class KinematicTree:
         array = self._q(q)
         link_index = self._link(link)
         batch_shape = array.shape[:-1]
-        flat = array.reshape(-1, self.num_dofs)
+        flat = array.reshape(math.prod(batch_shape), self.num_dofs)
         poses = self.fk(flat)
         return self._jacobian_from_poses(flat, poses, link_index).reshape(*batch_shape, 6, self.num_dofs)
 

@@ -183,3 +183,25 @@ def test_panda_mimic_without_attributes_defaults_to_one_and_zero(tmp_path: Path)
     robot = load_robot(shared_data("urdf", "panda", "moveit_resources_panda_description", "urdf", "panda.urdf"))
     mimic = robot.joint("panda_finger_joint2").mimic
     assert mimic == Mimic("panda_finger_joint1", 1.0, 0.0)
+
+
+def test_large_batches_match_single_configurations_with_floating_planar_and_mimic(mixed: Robot) -> None:
+    q = np.random.default_rng(9).uniform(-2, 2, size=(300, mixed.num_dofs))  # beyond the small-batch path
+    batched = mixed.fk(q)
+    one_by_one = np.stack([mixed.fk(row) for row in q[::37]])
+    np.testing.assert_allclose(batched[::37], one_by_one, atol=1e-13)
+    motion = mixed.joint_motion(q)
+    for j, joint in enumerate(mixed.joints):
+        np.testing.assert_allclose(batched[:, mixed.link_index(joint.child)],
+                                   batched[:, mixed.link_index(joint.parent)] @ joint.origin @ motion[:, j], atol=1e-12)
+
+
+def test_robots_without_degrees_of_freedom() -> None:
+    single = load_robot('<robot name="one"><link name="a"/></robot>')
+    assert single.num_dofs == 0 and single.fk(np.zeros(0)).shape == (1, 4, 4)
+    assert single.fk(np.zeros((40, 0))).shape == (40, 1, 4, 4)
+    fixed = load_robot('<robot name="two"><link name="a"/><link name="b"/><joint name="j" type="fixed">'
+                       '<parent link="a"/><child link="b"/><origin xyz="1 0 0"/></joint></robot>')
+    np.testing.assert_allclose(fixed.fk([])[1, :3, 3], [1, 0, 0])
+    assert fixed.joint_values(np.zeros((2, 0))).shape == (2, 1)
+    assert not fixed.ik("b", np.eye(4)).success
