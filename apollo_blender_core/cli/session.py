@@ -1,10 +1,201 @@
-"""`apollo-blender` subcommands: session (to be filled in by its owner)."""
+"""`apollo-blender` session commands: ``convert`` (any bag -> session), ``info`` (summary of a session or bag),
+``session repair`` (complete a truncated file) and ``session extract-assets``."""
 
 from __future__ import annotations
 
 import argparse
-from typing import Any
+import datetime as dt
+import json
+import sys
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from apollo_blender_core.session.reader import Session
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
-    """Add this module's subcommands to ``subparsers``."""
+    """Add ``convert``, ``info`` and ``session {repair,extract-assets}`` to ``subparsers``."""
+    convert = subparsers.add_parser(
+        "convert",
+        help="turn any rosbag into a self-contained session file (meshes embedded)",
+        description="Read a ROS 1 .bag, a ROS 2 bag folder (sqlite3/mcap, split), a bare .mcap or a session, and "
+        "write a session: every topic as CDR (rosbag2 MCAP conventions) plus every mesh and texture file the "
+        "robot description needs, attached. The description is the bag's /robot_description or --urdf.",
+    )
+    convert.add_argument("bag", metavar="BAG", help="the bag (file or ROS 2 bag folder)")
+    convert.add_argument("-o", "--output", required=True, metavar="SESSION.mcap", help="the session file to write")
+    convert.add_argument("--urdf", metavar="FILE", help="URDF/xacro to use as the robot description")
+    convert.add_argument(
+        "--package-path",
+        action="append",
+        default=[],
+        metavar="PKG=DIR",
+        help="where ROS package PKG lives, for package:// mesh URIs; repeatable",
+    )
+    convert.add_argument("--no-meshes", action="store_true", help="do not embed meshes and textures")
+    convert.add_argument("--quiet", action="store_true", help="no progress bar, only the summary line")
+    convert.set_defaults(func=run_convert)
+
+    info = subparsers.add_parser(
+        "info",
+        help="summary of a session or bag: topics, rates, duration, robot, joints, attachments, problems",
+        description="Read a session or any bag and print its topics (type, count, rate), duration, robot, "
+        "joints, TF frames, markers, attachments and the problems met while reading.",
+    )
+    info.add_argument("path", metavar="PATH", help="a session, .mcap, .db3, .bag or ROS 2 bag folder")
+    info.add_argument("--json", action="store_true", help="print JSON instead of text")
+    info.set_defaults(func=run_info)
+
+    session = subparsers.add_parser("session", help="session file tools (repair, extract-assets)")
+    session_commands = session.add_subparsers(dest="session_command", metavar="SESSION_COMMAND")
+    session.set_defaults(func=lambda args: _print_help(session))
+    repair = session_commands.add_parser(
+        "repair",
+        help="rewrite a truncated session (recorder killed) as a complete file",
+        description="Copy every complete chunk, attachment and metadata record of a damaged MCAP into a new, "
+        "complete file with summary and index. The input is left unchanged.",
+    )
+    repair.add_argument("input", metavar="IN", help="the damaged .mcap")
+    repair.add_argument("output", metavar="OUT", help="the repaired .mcap to write")
+    repair.set_defaults(func=run_repair)
+    extract = session_commands.add_parser(
+        "extract-assets",
+        help="write a session's embedded meshes and textures into a folder",
+        description="Write every attachment under DIR/<scheme>/<path of its URI> (package://pkg/m.dae -> "
+        "DIR/package/pkg/m.dae). Unsafe names (.., links) are skipped, never written outside DIR.",
+    )
+    extract.add_argument("session", metavar="SESSION", help="the session file")
+    extract.add_argument("folder", metavar="DIR", help="the folder to write into")
+    extract.set_defaults(func=run_extract_assets)
+
+
+def _print_help(parser: argparse.ArgumentParser) -> int:
+    parser.print_help()
+    return 2
+
+
+def run_convert(args: argparse.Namespace) -> int:
+    from apollo_blender_core.session.convert import convert_bag
+    from apollo_blender_core.urdf import parse_package_paths
+
+    report = convert_bag(
+        args.bag,
+        args.output,
+        urdf=args.urdf,
+        package_paths=parse_package_paths(args.package_path),
+        embed_meshes=not args.no_meshes,
+        progress=not args.quiet and sys.stderr.isatty(),
+    )
+    print(
+        f"wrote {report.output}: {report.messages} messages on {len(report.topics)} topics, "
+        f"{report.assets} assets ({report.asset_bytes / 1e6:.1f} MB)"
+        + (f", robot {report.robot_name!r}" if report.robot_name else "")
+    )
+    if report.missing_meshes:
+        print(f"warning: {len(report.missing_meshes)} mesh/texture file(s) not found (pass --package-path):")
+        for uri in report.missing_meshes[:20]:
+            print(f"  {uri}")
+    for problem in report.problems:
+        print(f"warning: {problem}")
+    return 0
+
+
+def _iso(stamp_ns: int) -> str:
+    return dt.datetime.fromtimestamp(stamp_ns / 1e9, tz=dt.timezone.utc).isoformat(timespec="milliseconds")
+
+
+def session_summary(session: Session) -> dict[str, Any]:
+    """The facts ``info`` prints, as plain data."""
+    traj = session.joint_states
+    return {
+        "path": str(session.path),
+        "kind": session.kind,
+        "format_version": session.metadata.get("version") if session.is_session else None,
+        "library": session.metadata.get("library"),
+        "start_ns": session.start_ns,
+        "end_ns": session.end_ns,
+        "duration_s": session.duration_s,
+        "topics": {
+            name: {"type": t.type, "count": t.count, "rate_hz": round(t.rate_hz, 3)}
+            for name, t in session.topics.items()
+        },
+        "robot": session.robot_name,
+        "robot_descriptions": len(session.robot_descriptions),
+        "joint_states": len(traj),
+        "joints": traj.names,
+        "tf_frames": session.tf.frames,
+        "tf_roots": session.tf.roots(),
+        "markers": len(session.markers),
+        "attachments": {"count": len(session.assets), "bytes": sum(len(d) for d in session.assets.values())},
+        "missing_meshes": session.metadata.get("info", {}).get("missing_meshes", []),
+        "problems": session.problems,
+    }
+
+
+def run_info(args: argparse.Namespace) -> int:
+    from apollo_blender_core.session.reader import read_session
+
+    session = read_session(args.path, progress=sys.stderr.isatty() and not args.json)
+    summary = session_summary(session)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    print(f"{summary['path']}  ({summary['kind']}" + (
+        f", session format v{summary['format_version']}, {summary['library']})" if session.is_session else ")"))
+    if session.topics and session.end_ns:
+        print(f"  time      {_iso(session.start_ns)} .. {_iso(session.end_ns)}  ({session.duration_s:.3f} s)")
+    else:
+        print("  time      (no messages)")
+    print(f"  topics    {len(session.topics)}")
+    if session.topics:
+        width = max(len(name) for name in session.topics)
+        type_width = max(len(t.type) for t in session.topics.values())
+        for name, t in session.topics.items():
+            rate = f"{t.rate_hz:9.2f} Hz" if t.rate_hz else "         - "
+            print(f"    {name:<{width}}  {t.type:<{type_width}}  {t.count:>8}  {rate}")
+    robot = summary["robot"]
+    print(f"  robot     {robot or '(no robot_description)'}"
+          + (f"  ({summary['robot_descriptions']} description(s))" if summary["robot_descriptions"] else ""))
+    joints = summary["joints"]
+    if joints:
+        shown = ", ".join(joints[:8]) + (f", ... (+{len(joints) - 8})" if len(joints) > 8 else "")
+        print(f"  joints    {len(joints)} in {summary['joint_states']} states: {shown}")
+    else:
+        print("  joints    (no joint states)")
+    if summary["tf_frames"]:
+        print(f"  tf        {len(summary['tf_frames'])} frames, roots: {', '.join(summary['tf_roots'])}")
+    if summary["markers"]:
+        print(f"  markers   {summary['markers']}")
+    att = summary["attachments"]
+    print(f"  attached  {att['count']} files, {att['bytes'] / 1e6:.2f} MB")
+    for uri in summary["missing_meshes"]:
+        print(f"  missing   {uri}")
+    for problem in summary["problems"]:
+        print(f"  problem   {problem}")
+    return 0
+
+
+def run_repair(args: argparse.Namespace) -> int:
+    from apollo_blender_core.session.repair import repair_session
+
+    report = repair_session(args.input, args.output, progress=sys.stderr.isatty())
+    state = "was already complete" if report.complete else "was damaged"
+    print(f"{args.input} {state}; wrote {args.output}: {report.messages} messages on {report.channels} channels, "
+          f"{report.attachments} attachments, {report.metadata} metadata records")
+    for problem in report.problems:
+        print(f"note: {problem}")
+    return 0
+
+
+def run_extract_assets(args: argparse.Namespace) -> int:
+    from apollo_blender_core.session.assets import extract_assets
+    from apollo_blender_core.session.reader import read_session
+
+    session = read_session(args.session)
+    extracted = extract_assets(session.assets, args.folder)
+    print(f"wrote {len(extracted.paths)} files under {extracted.folder}")
+    for pkg, folder in sorted(extracted.package_paths.items()):
+        print(f"  --package-path {pkg}={folder}")
+    for uri, reason in extracted.skipped:
+        print(f"warning: skipped {uri!r}: {reason}")
+    return 1 if extracted.skipped else 0

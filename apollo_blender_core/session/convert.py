@@ -1,0 +1,164 @@
+"""``convert_bag``: any bag -> a self-contained session (the messages as CDR + the robot's meshes attached)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from apollo_blender_core.errors import SessionError
+from apollo_blender_core.session.assets import collect_assets
+from apollo_blender_core.session.bags import BagSource, open_bag
+from apollo_blender_core.session.reader import STRING_TYPE, _decode_string, check_session_version
+from apollo_blender_core.session.writer import SessionWriter
+
+ROBOT_DESCRIPTION_TOPIC = "/robot_description"
+_LATCHED = {"reliability": "reliable", "durability": "transient_local", "depth": 1}
+
+
+@dataclass
+class ConvertReport:
+    """What :func:`convert_bag` wrote."""
+
+    output: Path
+    messages: int = 0
+    topics: dict[str, int] = field(default_factory=dict)
+    assets: int = 0
+    asset_bytes: int = 0
+    missing_meshes: list[str] = field(default_factory=list)
+    robot_name: str | None = None
+    problems: list[str] = field(default_factory=list)
+
+
+def _string_cdr(text: str) -> bytes:
+    data = text.encode("utf-8") + b"\x00"
+    return b"\x00\x01\x00\x00" + len(data).to_bytes(4, "little") + data
+
+
+def _robot_name(urdf_xml: str) -> str | None:
+    import re
+
+    match = re.search(r"<robot\b[^>]*\bname\s*=\s*[\"']([^\"']*)[\"']", urdf_xml)
+    return match.group(1) if match else None
+
+
+def _msgdef(source: BagSource, topic: str) -> str | None:
+    """The ros2msg definition to store for a topic: the bag's own, else generated from its typestore."""
+    info = source.topics[topic]
+    if info.msgdef.strip():
+        return info.msgdef
+    try:
+        text, _ = source.typestore.generate_msgdef(info.msgtype, ros_version=2)
+    except Exception:  # an unknown type without a definition: add_topic's own lookup reports it
+        return None
+    return str(text)
+
+
+def convert_bag(
+    bag: str | os.PathLike[str],
+    output: str | os.PathLike[str],
+    *,
+    urdf: str | os.PathLike[str] | None = None,
+    package_paths: Mapping[str, str | os.PathLike[str]] | None = None,
+    embed_meshes: bool = True,
+    progress: bool = False,
+) -> ConvertReport:
+    """Write ``bag`` (any format :func:`read_session` reads) as a session at ``output``.
+
+    Args:
+        bag: the input bag or session.
+        output: the ``.mcap`` session to write.
+        urdf: a URDF/xacro file used as the robot description (written on ``/robot_description`` when the bag has
+            none there, and used for the meshes); by default the bag's latest ``/robot_description``.
+        package_paths: ``{pkg: folder}`` for ``package://`` mesh URIs (then ``AMENT_PREFIX_PATH``).
+        embed_meshes: attach every mesh/texture file the description(s) need.
+        progress: show a tqdm bar.
+
+    Raises:
+        SessionError: unreadable bag, output equal to the input, or an unwritable output.
+        URDFError: ``urdf`` cannot be read.
+    """
+    bag, output = Path(bag), Path(output)
+    if output.exists() and bag.exists() and output.resolve() == bag.resolve():
+        raise SessionError(f"convert writes a new file: give an output path other than {bag}")
+    urdf_text: str | None = None
+    urdf_dir: Path | None = None
+    if urdf is not None:
+        from apollo_blender_core.urdf import read_urdf_source
+
+        urdf_text, urdf_path = read_urdf_source(urdf, package_paths=package_paths)
+        urdf_dir = Path(urdf_path).parent if urdf_path is not None else None
+    source = open_bag(bag)
+    source.on_metadata = lambda name, record: check_session_version(record, bag) if name.startswith("apollo") else None
+    report = ConvertReport(output=output, problems=source.problems)
+    descriptions: list[str] = []
+    channels: dict[str, int] = {}
+    bar: Any = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=source.expected_messages or None, unit="msg", desc=f"convert {bag.name}", leave=False)
+    with SessionWriter(output) as writer:
+        first_ns: int | None = None
+        for topic, log_ns, data in source.messages():
+            channel = channels.get(topic)
+            if channel is None:
+                info = source.topics[topic]
+                try:
+                    channel = channels[topic] = writer.add_topic(
+                        topic, info.msgtype, msgdef=_msgdef(source, topic), qos=info.qos or None
+                    )
+                except SessionError as exc:
+                    report.problems.append(f"topic {topic!r} left out: {exc}")
+                    channel = channels[topic] = -1
+            if first_ns is None:
+                first_ns = log_ns
+            if channel < 0:
+                continue
+            writer.write(channel, data, log_ns)
+            report.messages += 1
+            report.topics[topic] = report.topics.get(topic, 0) + 1
+            if source.topics[topic].msgtype == STRING_TYPE and topic.rstrip("/").endswith("robot_description"):
+                text = _decode_string(data)
+                if text is not None and text not in descriptions:
+                    descriptions.append(text)
+            if bar is not None:
+                bar.update(1)
+        if bar is not None:
+            bar.close()
+        if urdf_text is not None and ROBOT_DESCRIPTION_TOPIC not in channels:
+            channel = writer.add_topic(ROBOT_DESCRIPTION_TOPIC, STRING_TYPE, qos=_LATCHED)
+            writer.write(channel, _string_cdr(urdf_text), first_ns or 0)
+            report.topics[ROBOT_DESCRIPTION_TOPIC] = 1
+            report.messages += 1
+        for uri, data in source.attachments.items():  # a session converted again keeps its assets
+            writer.add_asset(uri, data)
+        if urdf_text is not None:
+            descriptions = [urdf_text]
+        if embed_meshes:
+            for text in descriptions:
+                collected = collect_assets(
+                    text, package_paths=package_paths, base_dir=urdf_dir, skip=set(source.attachments)
+                )
+                for uri, data in collected.files.items():
+                    if writer.add_asset(uri, data):
+                        report.assets += 1
+                        report.asset_bytes += len(data)
+                report.missing_meshes.extend(m for m in collected.missing if m not in report.missing_meshes)
+        if descriptions:
+            report.robot_name = _robot_name(descriptions[-1])
+        if not descriptions and embed_meshes:
+            report.problems.append(
+                "the bag has no /robot_description and no --urdf was given: no meshes embedded (replay will need "
+                "--urdf)"
+            )
+        writer.update_info(
+            robot_name=report.robot_name,
+            missing_meshes=report.missing_meshes,
+            converted_from=str(bag),
+            source_kind=source.kind,
+            problems=report.problems,
+        )
+    return report
