@@ -7,7 +7,10 @@ links the same datablocks: a ghost copy costs objects, not geometry. The cache s
 
 from __future__ import annotations
 
+import hashlib
+import os
 from collections import OrderedDict
+from pathlib import Path
 from typing import Any, Protocol
 
 import bpy
@@ -56,7 +59,7 @@ def mesh_from_data(data: MeshLike, name: str, *, key: str | None = None) -> Any:
                         f"{len(vertices)} vertices; the mesh file is corrupt")
     if not np.all(np.isfinite(vertices)):
         raise MeshError(f"mesh {name!r}: vertices contain NaN or inf")
-    faces = _clean_faces(faces)
+    faces = _clean_faces(faces, len(vertices))
     mesh = bpy.data.meshes.new(name)
     n_faces = len(faces)
     mesh.vertices.add(len(vertices))
@@ -68,12 +71,7 @@ def mesh_from_data(data: MeshLike, name: str, *, key: str | None = None) -> Any:
     mesh.update(calc_edges=True)
     normals = getattr(data, "normals", None)
     if normals is not None and n_faces:
-        normals_arr = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
-        if normals_arr.shape == vertices.shape and np.all(np.isfinite(normals_arr)):
-            mesh.polygons.foreach_set("use_smooth", np.ones(n_faces, dtype=bool))
-            lengths = np.linalg.norm(normals_arr, axis=1, keepdims=True)
-            unit = np.where(lengths > 1e-12, normals_arr / np.maximum(lengths, 1e-12), 0.0)
-            mesh.normals_split_custom_set_from_vertices(unit.astype(np.float32))
+        _set_normals(mesh, np.asarray(normals, dtype=np.float64).reshape(-1, 3), n_faces)
     colors = getattr(data, "colors", None)
     if colors is not None:
         colors_arr = np.asarray(colors, dtype=np.float32)
@@ -95,7 +93,33 @@ def mesh_from_data(data: MeshLike, name: str, *, key: str | None = None) -> Any:
     return mesh
 
 
-def _clean_faces(faces: np.ndarray) -> np.ndarray:
+CUSTOM_NORMALS_ANGLE_DEG = 10.0
+CUSTOM_NORMALS_FRACTION = 0.005
+"""Given vertex normals are stored as custom normals when more than this fraction of vertices differ from Blender's
+own smooth-shading normals by more than ``CUSTOM_NORMALS_ANGLE_DEG``."""
+
+
+def _set_normals(mesh: Any, normals: np.ndarray, n_faces: int) -> None:
+    """Shade smooth with the given vertex normals. Loaders split vertices at creases, so Blender's own smooth
+    normals usually agree with them; custom normals (slow to set, and per-corner memory) only where they differ."""
+    if normals.shape != (len(mesh.vertices), 3) or not np.all(np.isfinite(normals)):
+        return
+    mesh.polygons.foreach_set("use_smooth", np.ones(n_faces, dtype=bool))
+    lengths = np.linalg.norm(normals, axis=1, keepdims=True)
+    unit = np.where(lengths > 1e-12, normals / np.maximum(lengths, 1e-12), 0.0)
+    own = np.empty(3 * len(mesh.vertices), dtype=np.float32)
+    mesh.vertices.foreach_get("normal", own)
+    own = own.reshape(-1, 3)
+    # loose vertices (Blender: zero normal) and zero given normals do not count
+    counted = (np.abs(own).sum(axis=1) > 0.5) & (lengths[:, 0] > 1e-12)
+    cosines = np.einsum("ij,ij->i", own[counted], unit[counted])
+    # a few stray vertices (on sliver triangles) do not show; a real difference in shading touches many
+    differing = np.count_nonzero(cosines < np.cos(np.radians(CUSTOM_NORMALS_ANGLE_DEG)))
+    if differing > CUSTOM_NORMALS_FRACTION * max(cosines.size, 1):
+        mesh.normals_split_custom_set_from_vertices(unit.astype(np.float32))
+
+
+def _clean_faces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
     """Drop degenerate triangles (a repeated vertex) and repeated triangles: Blender's mesh code assumes neither
     (custom normals on such faces crash it), and they draw nothing."""
     if faces.size == 0:
@@ -103,7 +127,12 @@ def _clean_faces(faces: np.ndarray) -> np.ndarray:
     degenerate = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
     if np.any(degenerate):
         faces = faces[~degenerate]
-    _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
+    ordered = np.sort(faces, axis=1)
+    if n_vertices < 2**21:  # one int64 per triangle: far faster than np.unique over rows
+        keys = (ordered[:, 0] << 42) | (ordered[:, 1] << 21) | ordered[:, 2]
+        _, first = np.unique(keys, return_index=True)
+    else:
+        _, first = np.unique(ordered, axis=0, return_index=True)
     if first.size != len(faces):
         faces = faces[np.sort(first)]
     return faces
@@ -123,11 +152,13 @@ def find_cached_mesh(key: str) -> Any:
     return None
 
 
-def cached_mesh(key: str, build: Any, name: str) -> Any:
+def cached_mesh(key: str, build: Any, name: str, *, persistent: bool = False) -> Any:
     """The mesh cached under ``key``, or ``mesh_from_data(build(), name, key=key)`` when there is none.
 
     ``build`` is a zero-argument callable returning MeshData (called only on a miss); returns None when it
-    returns None (a link without geometry).
+    returns None (a link without geometry). Parsed MeshData is kept in this process; with ``persistent`` (for
+    keys that change whenever their source files do) also on disk, in :func:`mesh_cache_dir`, so the next process
+    skips parsing mesh files.
     """
     mesh = find_cached_mesh(key)
     if mesh is not None:
@@ -136,11 +167,64 @@ def cached_mesh(key: str, build: Any, name: str) -> Any:
         _data_cache.move_to_end(key)
         data = _data_cache[key][0]
     else:
-        data = build()
+        data = _load_from_disk(key) if persistent else None
+        if data is None:
+            data = build()
+            if persistent and data is not None:
+                _save_to_disk(key, data)
         _remember_data(key, data)
     if data is None:
         return None
     return mesh_from_data(data, name, key=key)
+
+
+def mesh_cache_dir() -> Path | None:
+    """Folder of the on-disk MeshData cache: ``$APOLLO_BLENDER_CACHE/meshes`` (default ``~/.cache/apollo_blender``);
+    None when ``APOLLO_BLENDER_CACHE`` is ``off``."""
+    base = os.environ.get("APOLLO_BLENDER_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "apollo_blender")
+    if base.lower() in ("off", "0", "none"):
+        return None
+    return Path(base) / "meshes"
+
+
+def _disk_path(key: str) -> Path | None:
+    folder = mesh_cache_dir()
+    if folder is None:
+        return None
+    return folder / f"{hashlib.sha1(key.encode('utf-8')).hexdigest()}.npz"
+
+
+_ARRAYS = ("vertices", "faces", "normals", "colors", "rgba")
+
+
+def _load_from_disk(key: str) -> Any:
+    path = _disk_path(key)
+    if path is None or not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as stored:
+            if str(stored["key"]) != key:
+                return None
+            arrays = {name: stored[name] if name in stored.files else None for name in _ARRAYS}
+    except (OSError, ValueError, KeyError):
+        return None  # a damaged cache file is rebuilt
+    from apollo_blender_core.meshes import MeshData
+
+    return MeshData(**arrays)
+
+
+def _save_to_disk(key: str, data: Any) -> None:
+    path = _disk_path(key)
+    if path is None:
+        return
+    arrays = {name: np.asarray(getattr(data, name)) for name in _ARRAYS if getattr(data, name, None) is not None}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npz")
+        np.savez(partial, key=np.array(key), **arrays)
+        os.replace(partial, path)
+    except OSError:
+        return  # the cache is an optimisation: a read-only home just means parsing again next time
 
 
 def cached_mesh_data(key: str) -> Any:

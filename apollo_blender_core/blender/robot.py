@@ -78,6 +78,9 @@ def urdd_cache_dir() -> Path:
 class ChainBlender:
     """One robot instance in the current Blender scene. Create it with :meth:`spawn`."""
 
+    persistent_mesh_cache = True
+    """Keep parsed mesh files on disk (see :func:`.mesh.mesh_cache_dir`) so later processes skip parsing."""
+
     def __init__(self, robot: Any, *, urdd: Any | None, name: str, collection: Any, resources_root: Any | None,
                  package_paths: Any | None = None) -> None:
         self.robot = robot
@@ -191,7 +194,7 @@ class ChainBlender:
         robot = self.robot
         link_name = robot.link_names[link_index]
         if style == "collision":
-            return [(f"collision:{self._digest}:{link_name}",
+            return [(f"collision:{self._digest}:{link_name}:{_files_stamp(robot, link_name, 'collisions')}",
                      lambda: meshes.link_collision_mesh(robot, link_name), f"{robot.name}:{link_name}:collision")]
         urdd = self.urdd
         if style != "plain" and urdd is None:
@@ -201,7 +204,8 @@ class ChainBlender:
             if paths or style != "plain":
                 return [(_file_key(path), _loader(path), f"{robot.name}:{link_name}:{style}.{k}")
                         for k, path in enumerate(paths)]
-        return [(f"visual:{self._digest}:{link_name}", lambda: meshes.link_visual_mesh(robot, link_name),
+        return [(f"visual:{self._digest}:{link_name}:{_files_stamp(robot, link_name, 'visuals')}",
+                 lambda: meshes.link_visual_mesh(robot, link_name),
                  f"{robot.name}:{link_name}:plain")]
 
     def _urdd_link_index(self, urdd: Any, link_name: str) -> int:
@@ -262,7 +266,7 @@ class ChainBlender:
         parent = self._link_objects[link_index]
         created: list[Any] = []
         for piece, (key, build, mesh_name) in enumerate(self._mesh_sources(style, link_index)):
-            mesh = cached_mesh(key, build, mesh_name)
+            mesh = cached_mesh(key, build, mesh_name, persistent=self.persistent_mesh_cache)
             if mesh is None or len(mesh.vertices) == 0:
                 continue
             suffix = f"{style}.{piece}" if style == "convex_decomposition" else style
@@ -554,6 +558,20 @@ def _key_visibility_from(obj: Any, frame: float, visible: bool, was_visible: boo
         animation.keyframe_visibility(obj, [frame], [visible])
     else:
         animation.keyframe_visibility(obj, [frame - 1, frame], [was_visible, visible])
+
+
+def _files_stamp(robot: Any, link_name: str, elements: str) -> str:
+    """Modification stamps of the mesh files a link's visuals (or collisions) use, so cache keys change with them."""
+    stamps = []
+    for element in getattr(robot.link(link_name), elements):
+        path = getattr(element.geometry, "path", None)
+        if path is not None:
+            try:
+                stat = Path(path).stat()
+                stamps.append(f"{stat.st_mtime_ns}-{stat.st_size}")
+            except OSError:
+                stamps.append("missing")
+    return hashlib.sha1(",".join(stamps).encode()).hexdigest()[:10]
 
 
 def _file_key(path: Path) -> str:

@@ -137,3 +137,25 @@ def test_cycles_renders_object_alpha_and_mesh_colour(tmp_path: Path) -> None:
     pixels = _render_cycles(tmp_path, "red")
     np.testing.assert_allclose(pixels[:, 3], 1.0, atol=0.02)
     assert np.all(pixels[:, 0] > pixels[:, 1] + 0.15)
+
+
+def test_persistent_mesh_cache_skips_parsing_in_a_new_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path))
+    from apollo_blender_core.meshes import MeshData
+
+    calls = []
+    colors = np.tile(np.array([[0.1, 0.2, 0.3, 1.0]], np.float32), (4, 1))
+
+    def build() -> MeshData:
+        calls.append(1)
+        quad = _quad(colors)
+        return MeshData(vertices=quad.vertices, faces=quad.faces, colors=colors)
+
+    first = mesh.cached_mesh("disk-key", build, "quad", persistent=True)
+    assert len(list((tmp_path / "meshes").glob("*.npz"))) == 1
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    mesh._data_cache.clear()  # as in a new process
+    again = mesh.cached_mesh("disk-key", build, "quad", persistent=True)
+    assert calls == [1]
+    assert len(again.vertices) == 4 and len(again.polygons) == 2 and first is not again
+    assert mesh.has_color_attribute(again)
