@@ -79,7 +79,7 @@ class Chain:
     @cached_property
     def robot(self) -> Robot:
         """The :class:`~apollo_blender_core.robot.Robot` of the same URDD (built on first use)."""
-        return self.urdd.to_robot()
+        return self.urdd.robot
 
     def _prepare(self) -> None:
         joints = self.urdf_module["joints"]

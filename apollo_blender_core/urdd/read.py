@@ -265,6 +265,11 @@ class ResourcesSubDirectory:
 
     # --- robot and chain ---------------------------------------------------------------------------------------
 
+    @cached_property
+    def robot(self) -> Robot:
+        """:meth:`to_robot`, built once."""
+        return self.to_robot()
+
     def to_robot(self) -> Robot:
         """The robot model of this URDD (links in ``urdf_module`` order).
 

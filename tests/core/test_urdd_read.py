@@ -149,3 +149,17 @@ def test_fk_rejects_wrong_state_shape() -> None:
     chain = ResourcesRootDirectory(_root("apollo-rust")).get_subdirectory("ur5").to_chain_numpy()
     with pytest.raises(KinematicsError, match=r"q must have shape \(\.\.\., 6\)"):
         chain.fk(np.zeros(5))
+
+
+def test_paper_listing_with_the_prelude() -> None:
+    from apollo_blender_core import prelude
+
+    root = prelude.ResourcesRootDirectory(prelude.PathBuf(_root("apollo-rust")))
+    chain = root.get_subdirectory("ur5").to_chain_numpy()
+    state = prelude.V([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+    poses = chain.fk(state)
+    assert chain.dof_module.num_dofs == 6 and poses.shape == (11, 4, 4)
+    assert prelude.PathBuf("/a").append("b/c").to_string() == "/a/b/c"
+    with pytest.raises(KinematicsError, match="V takes a flat list"):
+        prelude.V([[1.0]])
+    assert set(prelude.__all__) <= set(dir(prelude))
