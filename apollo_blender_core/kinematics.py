@@ -224,12 +224,28 @@ class KinematicTree:
         return local
 
     # -- forward kinematics ---------------------------------------------------------------------------------
-    def fk(self, q: npt.ArrayLike) -> FloatArray:
-        """Link poses ``T_root_link (..., n_links, 4, 4)`` for ``q (..., num_dofs)``."""
+    def fk(self, q: npt.ArrayLike, *, out: FloatArray | None = None) -> FloatArray:
+        """Link poses ``T_root_link (..., n_links, 4, 4)`` for ``q (..., num_dofs)``.
+
+        ``out``: optional C-contiguous float64 array of the result's shape to write into (saves the cost of
+        fresh memory when FK runs repeatedly on large batches); it is returned.
+        """
         array = self._q(q)
         batch_shape = array.shape[:-1]
         flat = array.reshape(math.prod(batch_shape), self.num_dofs)
-        out = np.empty((flat.shape[0], self.n_links, 4, 4))
+        result_shape = (*batch_shape, self.n_links, 4, 4)
+        if out is None:
+            result = np.empty(result_shape)
+        elif out.shape != result_shape or out.dtype != np.float64 or not out.flags.c_contiguous:
+            raise KinematicsError(
+                f"out must be a C-contiguous float64 array of shape {result_shape}, got {out.dtype} {out.shape}"
+            )
+        else:
+            result = out
+        self._fk_into(flat, result.reshape(flat.shape[0], self.n_links, 4, 4))
+        return result
+
+    def _fk_into(self, flat: FloatArray, out: FloatArray) -> None:
         if flat.shape[0] <= _SMALL_BATCH:
             self._fk_small(flat, out)
         else:
@@ -239,7 +255,6 @@ class KinematicTree:
             workspace[self.root_index] = np.eye(4)
             for start in range(0, flat.shape[0], block):
                 self._fk_block(flat[start:start + block], out[start:start + block], workspace)
-        return out.reshape(*batch_shape, self.n_links, 4, 4)
 
     def _fk_block(self, q: FloatArray, out: FloatArray, workspace: FloatArray) -> None:
         """Link-major FK of ``q (N, num_dofs)`` into ``out (N, n_links, 4, 4)``.

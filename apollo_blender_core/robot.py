@@ -253,9 +253,12 @@ class Robot:
         return frozenset(joint.name for joint in self.joints if joint.mimic is not None)
 
     # -- kinematics -----------------------------------------------------------------------------------------
-    def fk(self, q: npt.ArrayLike) -> FloatArray:
-        """Link poses ``T_root_link (..., n_links, 4, 4)`` in ``link_names`` order for ``q (..., num_dofs)``."""
-        return self._tree.fk(q)
+    def fk(self, q: npt.ArrayLike, *, out: FloatArray | None = None) -> FloatArray:
+        """Link poses ``T_root_link (..., n_links, 4, 4)`` in ``link_names`` order for ``q (..., num_dofs)``.
+
+        ``out``: optional C-contiguous float64 array of that shape to reuse (see :meth:`KinematicTree.fk`).
+        """
+        return self._tree.fk(q, out=out)
 
     def joint_values(self, q: npt.ArrayLike) -> FloatArray:
         """Scalar value of every joint ``(..., n_joints)``: mimics from their leader, fixed/floating/planar 0."""

@@ -115,10 +115,17 @@ def bench_robot(name: str, batches: list[int], rounds: int, have_pinocchio: bool
         q = random_q(robot, batch, seed=2)
         q_call = q[0] if batch == 1 else q
         repeats = max(1, 3000 // batch)
-        per_call = best_time(lambda q_call=q_call: robot.fk(q_call), repeats, rounds if batch < 100_000 else 2)
-        rate = batch / per_call
-        print(f"{name:<5} {batch:>7} {rate:>12,.0f} {1e6 / rate:>8.2f} | {pin_rate:>10,.0f} "
-              f"{rate / pin_rate:>6.2f} | {pin_poses_rate:>10,.0f} {rate / pin_poses_rate:>6.2f}")
+        runs = rounds if batch < 100_000 else 3
+        rows = [(f"{batch}", best_time(lambda q_call=q_call: robot.fk(q_call), repeats, runs))]
+        if batch == batches[-1]:
+            # Fresh memory for a large result costs the kernel a lot here; out= reuses one array.
+            out = robot.fk(q_call)
+            reuse = best_time(lambda q_call=q_call, out=out: robot.fk(q_call, out=out), repeats, runs)
+            rows.append((f"{batch}*", reuse))
+        for label, per_call in rows:
+            rate = batch / per_call
+            print(f"{name:<5} {label:>7} {rate:>12,.0f} {1e6 / rate:>8.2f} | {pin_rate:>10,.0f} "
+                  f"{rate / pin_rate:>6.2f} | {pin_poses_rate:>10,.0f} {rate / pin_poses_rate:>6.2f}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -142,6 +149,7 @@ def main(argv: list[str] | None = None) -> int:
     print("-" * len(header))
     for name in args.robots:
         bench_robot(name, batches, rounds, have_pinocchio, args.quick)
+    print("*: writing into a reused array (Robot.fk(q, out=...)) instead of fresh memory")
     print("ratio > 1: apollo_blender's batched FK is faster per configuration than pinocchio's Python loop "
           "(pin: compute only; pin+poses: also copying every link pose to numpy, the same output as Robot.fk)")
     return 0

@@ -251,3 +251,13 @@ def test_transform_helpers() -> None:
     points = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
     np.testing.assert_allclose(transform_points(T, points), (T[:3, :3] @ points.T).T + np.array([1, 2, 3]))
     np.testing.assert_allclose(matrix_to_rpy(rpy_to_matrix([0.4, math.pi / 2, 0.1]))[1], math.pi / 2)
+
+
+def test_fk_writes_into_a_given_array() -> None:
+    robot = shared_robot("ur5")
+    q = random_q(robot, 40, np.random.default_rng(1)).reshape(4, 10, 6)
+    out = np.empty((4, 10, len(robot.links), 4, 4))
+    assert robot.fk(q, out=out) is out
+    np.testing.assert_allclose(out, robot.fk(q), atol=0)
+    with pytest.raises(KinematicsError, match=r"out must be a C-contiguous float64 array of shape \(4, 10, 11, 4, 4\)"):
+        robot.fk(q, out=np.empty((4, 10, 11, 4, 4), dtype=np.float32))
