@@ -65,10 +65,10 @@ def _build_nodes(material: Any) -> None:
     alpha = nodes.new("ShaderNodeMath")
     alpha.operation = "MULTIPLY"
 
-    links.new(use_mesh.outputs["Factor"], _socket(color_mix, "Factor_Float"))
+    links.new(_socket(use_mesh, "Fac", outputs=True), _socket(color_mix, "Factor_Float"))
     links.new(info.outputs["Color"], _socket(color_mix, "A_Color"))
     links.new(mesh_color.outputs["Color"], _socket(color_mix, "B_Color"))
-    links.new(use_mesh.outputs["Factor"], _socket(alpha_mix, "Factor_Float"))
+    links.new(_socket(use_mesh, "Fac", outputs=True), _socket(alpha_mix, "Factor_Float"))
     links.new(mesh_color.outputs["Alpha"], _socket(alpha_mix, "B_Float"))
     links.new(_socket(alpha_mix, "Result_Float", outputs=True), alpha.inputs[0])
     links.new(info.outputs["Alpha"], alpha.inputs[1])
