@@ -255,7 +255,7 @@ def test_transform_helpers() -> None:
 
 def test_fk_writes_into_a_given_array() -> None:
     robot = shared_robot("ur5")
-    q = random_q(robot, 40, np.random.default_rng(1)).reshape(4, 10, 6)
+    q = random_q(robot, np.random.default_rng(1), 40).reshape(4, 10, 6)
     out = np.empty((4, 10, len(robot.links), 4, 4))
     assert robot.fk(q, out=out) is out
     np.testing.assert_allclose(out, robot.fk(q), atol=0)
