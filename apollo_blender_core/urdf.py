@@ -43,6 +43,8 @@ JOINT_TYPES = frozenset({"fixed", "revolute", "continuous", "prismatic", "floati
 # Children of <robot> that the robot model uses; everything else is dropped (with a warning unless harmless).
 _ROBOT_CHILDREN = frozenset({"link", "joint", "material"})
 _GEOMETRY_KINDS = frozenset({"box", "cylinder", "sphere", "mesh", "capsule"})
+# Marks the cylinders that stand in for capsules while urdf_parser_py (which has no capsule) reads the text.
+_CAPSULE_MARK = "apollo_capsule"
 
 # urdf_parser_py keeps its error hook in a module global; parses swap it under this lock.
 _PARSE_LOCK = threading.Lock()
@@ -57,7 +59,7 @@ class ParsedURDF:
         xml: the sanitised XML text that was parsed.
         warnings: what was dropped or repaired, one sentence each.
         capsules: ``(link name, "visual" | "collision", index)`` of geometries written as ``<capsule>``; they reach
-            urdf_parser_py as cylinders of the same radius and length.
+            urdf_parser_py as cylinders of the same radius and length (``xml`` keeps them as ``<capsule>``).
     """
 
     model: Any
@@ -142,7 +144,8 @@ def sanitize_urdf(xml_text: str, source_name: str = "URDF") -> tuple[Any, list[s
     """Parse ``xml_text`` safely with lxml and drop what urdf_parser_py cannot read.
 
     Returns:
-        ``(root lxml element, warnings, capsules)``; see :class:`ParsedURDF` for ``capsules``.
+        ``(root lxml element, warnings, capsules)``; see :class:`ParsedURDF` for ``capsules`` (in the returned
+        tree they are ``<cylinder>`` elements with a marker attribute).
 
     Raises:
         URDFError: not XML, entities declared, too large, the root is not ``<robot>``, an unknown joint type,
@@ -232,6 +235,7 @@ def sanitize_urdf(xml_text: str, source_name: str = "URDF") -> tuple[Any, list[s
                         if shape.tag == "capsule":
                             capsules.add((str(link.get("name")), kind, index))
                             shape.tag = "cylinder"
+                            shape.set(_CAPSULE_MARK, "1")
                         elif shape.tag not in _GEOMETRY_KINDS:
                             raise URDFError(
                                 f"{source_name}: link {link.get('name')!r} {kind} {index} has geometry "
@@ -260,6 +264,12 @@ def parse_urdf_text(xml_text: str, source_name: str = "URDF") -> ParsedURDF:
         URDFError: the text is not a URDF urdf_parser_py can read (its message and element path are kept).
     """
     root, warnings, capsules = sanitize_urdf(xml_text, source_name)
+    marked = root.xpath(f"//cylinder[@{_CAPSULE_MARK}]")
+    for element in marked:
+        del element.attrib[_CAPSULE_MARK]
+    for_parser = etree.tostring(root, encoding="unicode")
+    for element in marked:  # the text handed out keeps <capsule>
+        element.tag = "capsule"
     sanitized = etree.tostring(root, encoding="unicode")
     from urdf_parser_py import urdf as urdf_module
     from urdf_parser_py.xml_reflection import core as xml_core
@@ -269,7 +279,7 @@ def parse_urdf_text(xml_text: str, source_name: str = "URDF") -> ParsedURDF:
         saved = xml_core.on_error
         xml_core.on_error = parser_messages.append
         try:
-            model = urdf_module.URDF.from_xml_string(sanitized)
+            model = urdf_module.URDF.from_xml_string(for_parser)
         except Exception as exc:  # urdf_parser_py raises ParseError, AssertionError, ValueError, ...
             raise URDFError(f"{source_name}: urdf_parser_py could not read the robot: {_describe(exc)}") from None
         finally:

@@ -106,6 +106,9 @@ def test_capsule_geometry_is_kept_as_capsule() -> None:
     capsule, cylinder = robot.link("base").collisions
     assert (capsule.geometry.kind, capsule.geometry.radius, capsule.geometry.length) == ("capsule", 0.1, 0.4)
     assert cylinder.geometry.kind == "cylinder"
+    assert robot.urdf_xml.count("<capsule") == 1 and "apollo_capsule" not in robot.urdf_xml
+    again = load_robot(robot.urdf_xml)  # the sanitised text round-trips
+    assert [c.geometry.kind for c in again.link("base").collisions] == ["capsule", "cylinder"]
 
 
 def test_undeclared_namespace_prefix_is_dropped_with_a_warning() -> None:
