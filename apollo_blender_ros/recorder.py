@@ -18,6 +18,7 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -168,7 +169,15 @@ class Recorder(Node):
                 self._warned.add(key)
                 self.get_logger().warning(f"not recording {plan.topic}: {exc}")
             return
-        subscription = self.create_subscription(msg_class, plan.topic, callback, to_rclpy_qos(choice), raw=True)
+        counter = self.stats.topics[plan.topic]
+
+        def on_lost(info: Any) -> None:  # DDS saw a gap: messages that never reached the recorder
+            counter.dds_lost += int(info.total_count_change)
+
+        subscription = self.create_subscription(
+            msg_class, plan.topic, callback, to_rclpy_qos(choice), raw=True,
+            event_callbacks=SubscriptionEventCallbacks(message_lost=on_lost),
+        )
         if replacing:
             old = self._recorded[plan.topic][0]
             self.destroy_subscription(old)

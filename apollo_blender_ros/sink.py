@@ -150,9 +150,11 @@ class SessionSink:
             raise
 
     def loss_info(self) -> dict[str, Any]:
-        """The metadata fields that report loss: ``dropped`` (total) and ``dropped_per_topic``."""
+        """The metadata fields that report loss: ``dropped`` (total), ``dropped_per_topic`` and
+        ``dds_lost_per_topic`` (gaps DDS reported before the messages reached the recorder)."""
         per_topic = {t: c.dropped for t, c in self.stats.topics.items() if c.dropped}
-        return {"dropped": self.stats.dropped, "dropped_per_topic": per_topic}
+        dds = {t: c.dds_lost for t, c in self.stats.topics.items() if c.dds_lost}
+        return {"dropped": self.stats.dropped, "dropped_per_topic": per_topic, "dds_lost_per_topic": dds}
 
     # -- threads ----------------------------------------------------------------------------------------------
 

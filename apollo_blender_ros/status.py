@@ -16,7 +16,8 @@ class TopicCounter:
     msgtype: str
     received: int = 0
     written: int = 0
-    dropped: int = 0
+    dropped: int = 0  # arrived but not written (queue full, or the file failed)
+    dds_lost: int = 0  # reported lost by DDS before reaching the recorder (best-effort gaps)
     first_ns: int | None = None  # receive time of the first and last written message
     last_ns: int | None = None
     _received_at_last_status: int = 0
@@ -55,6 +56,10 @@ class RecordingStats:
     @property
     def dropped(self) -> int:
         return sum(c.dropped for c in self.topics.values())
+
+    @property
+    def dds_lost(self) -> int:
+        return sum(c.dds_lost for c in self.topics.values())
 
 
 def format_rate(hz: float) -> str:
@@ -95,6 +100,8 @@ def status_line(stats: RecordingStats, *, elapsed_s: float, now_s: float, queued
         parts.append("waiting for publishers")
     parts.append(f"queue {queued}")
     parts.append(f"lost {stats.dropped}")
+    if stats.dds_lost:
+        parts.append(f"dds lost {stats.dds_lost}")
     parts.append(format_bytes(file_bytes))
     stats._last_status_s = now_s
     return " | ".join(parts)
@@ -119,6 +126,7 @@ def summary_lines(
         c = stats.topics[topic]
         rate = c.mean_rate_hz()
         loss = f", LOST {c.dropped}" if c.dropped else ""
+        loss += f", DDS lost {c.dds_lost}" if c.dds_lost else ""
         lines.append(f"  {topic:<{width}}  {c.written:>8} msgs  {format_rate(rate):>9}  {c.msgtype}{loss}")
     if not stats.topics:
         lines.append("  no topic was recorded (no publisher of a requested topic appeared)")
@@ -130,6 +138,8 @@ def summary_lines(
         lines.append(f"  never published: {', '.join(never_seen)}")
     lost = stats.dropped
     lines.append(f"  lost: {lost} messages (writer queue full)" if lost else "  lost: 0 messages")
+    if stats.dds_lost:
+        lines.append(f"  lost before the recorder: {stats.dds_lost} messages (reported by DDS)")
     if error:
         lines.append(f"  error: {error}")
     return lines

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -46,6 +47,7 @@ class Stream:
     make: Any
     start_s: float = 0.0
     sent: int = 0
+    failed: int = 0
     matched: bool = False
     next_due: float = 0.0
     index: int = field(default=0)
@@ -200,11 +202,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                     if s.publisher.get_subscription_count() >= 1:
                         s.matched, s.next_due = True, now
                     continue
-                # catch up on every message that is due (a lagging loop sends a burst, not fewer messages)
-                while s.next_due <= now:
-                    s.publisher.publish(s.make(s.index))
+                # catch up on every message that is due (a lagging loop sends a burst, not fewer messages);
+                # the burst is bounded so that a rate faster than publishing ("max rate") still ends on time
+                burst = 0
+                while s.next_due <= now and burst < 1000:
+                    burst += 1
+                    try:
+                        s.publisher.publish(s.make(s.index))
+                        s.sent += 1
+                    except RCLError:  # a reliable writer whose history is full of unacknowledged messages
+                        s.failed += 1
                     s.index += 1
-                    s.sent += 1
                     s.next_due += 1.0 / s.rate_hz
                 next_wake = min(next_wake, s.next_due)
             delay = next_wake - time.monotonic()
@@ -218,6 +226,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for topic, _ in latched:
             sent[topic] = 1
         report = {"sent": sent, "duration_s": time.monotonic() - begin,
+                  "publish_failed": sum(s.failed for s in streams),
                   "late_matched": bool(late and late.matched)}
         print(json.dumps(report), flush=True)
         # keep the latched publishers and the endpoints alive until the reliable backlog is acknowledged
