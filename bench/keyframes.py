@@ -82,6 +82,18 @@ def fast_insert_loop(robot: object, n_frames: int) -> tuple[float, int]:
     return time.perf_counter() - start, n_frames * N_DOFS
 
 
+def paper_loop(robot: object, n_frames: int) -> tuple[float, int]:
+    """The paper's frame-by-frame API: ``set_state(q)`` then ``keyframe_state(frame)`` for every frame."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    arm = ChainBlender.spawn(robot)
+    q = states(n_frames)
+    start = time.perf_counter()
+    for frame in range(n_frames):
+        arm.set_state(q[frame])
+        arm.keyframe_state(frame + 1)
+    return time.perf_counter() - start, n_frames * N_DOFS
+
+
 def check(robot: object, n_frames: int) -> float:
     """Largest link-pose error against robot.fk at a few keyed frames (the bulk result must be right too)."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -107,6 +119,7 @@ def main() -> None:
     robot = load_robot(arm_urdf())
     loop_s, loop_keys = min(per_frame_loop(robot, loop_frames) for _ in range(2))
     fast_s, fast_keys = fast_insert_loop(robot, loop_frames)
+    paper_s, paper_keys = paper_loop(robot, loop_frames)
     bulk_s, bulk_keys = min(bulk(robot, bulk_frames) for _ in range(3))
     error = check(robot, min(bulk_frames, 2_000))
     loop_rate, bulk_rate = loop_keys / loop_s, bulk_keys / bulk_s
@@ -116,6 +129,8 @@ def main() -> None:
           f"{loop_rate:>12,.0f}")
     print(f"{'keyframe_points.insert FAST loop':<42} {loop_frames:>8} {fast_keys:>9} {fast_s:>9.3f} "
           f"{fast_keys / fast_s:>12,.0f}")
+    print(f"{'set_state + keyframe_state per frame':<42} {loop_frames:>8} {paper_keys:>9} {paper_s:>9.3f} "
+          f"{paper_keys / paper_s:>12,.0f}")
     print(f"{'keyframe_discrete_trajectory (bulk)':<42} {bulk_frames:>8} {bulk_keys:>9} {bulk_s:>9.3f} "
           f"{bulk_rate:>12,.0f}")
     print(f"ratio (per key): {bulk_rate / loop_rate:,.0f}x   (aim >= 1000x)   max pose error vs fk: {error:.1e} m")

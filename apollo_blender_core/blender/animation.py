@@ -20,6 +20,7 @@ _INTERPOLATION_ENUM = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum
 _HANDLE_ENUM = bpy.types.Keyframe.bl_rna.properties["handle_left_type"].enum_items
 INTERPOLATIONS: tuple[str, ...] = tuple(item.identifier for item in _INTERPOLATION_ENUM)
 _BEZIER = int(_INTERPOLATION_ENUM["BEZIER"].value)
+_SMALL_APPEND = 16  # up to this many keys after the last one are appended key by key
 _HANDLE_FREE = {int(_INTERPOLATION_ENUM[name].value) for name in ("LINEAR", "CONSTANT")}
 
 
@@ -82,6 +83,9 @@ def keyframe_channel(
     fcurve = compat.fcurve_for(id_block, data_path, index, group)
     points = fcurve.keyframe_points
     n_old = len(points)
+    if n_old and frames_arr.size <= _SMALL_APPEND and frames_arr[0] > points[n_old - 1].co[0]:
+        _append_small(fcurve, frames_arr, values_arr, interpolation.upper(), code)
+        return fcurve
     if n_old:
         old = _read_keys(fcurve)
         keep = (old["co"][:, 0] < frames_arr[0]) | (old["co"][:, 0] > frames_arr[-1])
@@ -208,6 +212,20 @@ def _read_keys(fcurve: Any) -> dict[str, np.ndarray]:
         points.foreach_get(name, buffer)
         keys[name] = buffer.reshape(n, width) if width > 1 else buffer
     return keys
+
+
+def _append_small(fcurve: Any, frames: np.ndarray, values: np.ndarray, interpolation: str, code: int) -> None:
+    """A few keys after the last one (a frame-by-frame script): set them one by one instead of rewriting the
+    whole curve, so such loops stay linear in the number of frames."""
+    points = fcurve.keyframe_points
+    n_old = len(points)
+    points.add(frames.size)
+    for i, (frame, value) in enumerate(zip(frames.tolist(), values.tolist(), strict=True)):
+        key = points[n_old + i]
+        key.co = key.handle_left = key.handle_right = (frame, value)
+        key.interpolation = interpolation
+    if code not in _HANDLE_FREE:
+        fcurve.update()
 
 
 def _write_new(fcurve: Any, frames: np.ndarray, values: np.ndarray, code: int) -> None:

@@ -381,6 +381,10 @@ class ChainBlender:
             fcurve = compat.find_fcurve(motion, path, index)
             if fcurve is None or len(fcurve.keyframe_points) == 0:
                 return None
+            last = fcurve.keyframe_points[len(fcurve.keyframe_points) - 1].co
+            if last[0] < frame:  # appending after the last key (frame-by-frame scripts): no need to read them all
+                row.append(last[1])
+                continue
             key_frames, key_values = animation.fcurve_keys(fcurve)
             before = np.nonzero(key_frames < frame)[0]
             if before.size == 0:

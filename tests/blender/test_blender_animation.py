@@ -111,3 +111,20 @@ def test_unknown_property_or_index_is_reported() -> None:
         animation.keyframe_channel(obj, "locaton", 0, [1], [1])
     with pytest.raises(ReplayError, match=r"index 5 is outside 0\.\.2"):
         animation.keyframe_channel(obj, "location", 5, [1], [1])
+
+
+@pytest.mark.parametrize("interpolation", ["LINEAR", "BEZIER", "CONSTANT"])
+def test_frame_by_frame_appends_match_one_bulk_write(interpolation: str) -> None:
+    one_by_one, bulk = _empty("one_by_one"), _empty("bulk")
+    frames = np.arange(1, 31)
+    values = np.cos(frames / 4.0)
+    for frame, value in zip(frames, values, strict=True):
+        animation.keyframe_channel(one_by_one, "location", 0, [frame], [value], interpolation=interpolation)
+    animation.keyframe_channel(bulk, "location", 0, frames, values, interpolation=interpolation)
+    a = compat.find_fcurve(one_by_one, "location", 0)
+    b = compat.find_fcurve(bulk, "location", 0)
+    np.testing.assert_allclose(animation.fcurve_keys(a)[1], animation.fcurve_keys(b)[1])
+    assert {k.interpolation for k in a.keyframe_points} == {interpolation}
+    b.update()  # the reference: handles computed the standard way
+    for frame in (1.0, 7.5, 12.25, 29.9):
+        assert a.evaluate(frame) == pytest.approx(b.evaluate(frame), abs=1e-6), frame
