@@ -147,7 +147,12 @@ class KinematicTree:
                     nxt.append(int(self.child_link[j]))
             frontier = nxt
         self.order = order
-        self._steps = [(j, int(self.parent_link[j]), int(self.child_link[j])) for j in order]
+        # (constant origin or None, moving-joint slot, parent link, child link) per joint, in topological order
+        self._steps = [
+            (None if self.local_slot[j] >= 0 else self.origin[j], int(self.local_slot[j]),
+             int(self.parent_link[j]), int(self.child_link[j]))
+            for j in order
+        ]
         # Joints from the root to each link, root first.
         parent_joint = {int(self.child_link[j]): j for j in range(n_joints)}
         self.path: list[list[int]] = []
@@ -213,16 +218,6 @@ class KinematicTree:
             out[..., :3, 3] = params[..., 0:1] * u + params[..., 1:2] * v
         return out
 
-    def _local(self, q: FloatArray) -> FloatArray:
-        """``T_parent_child`` of every joint ``(N, n_joints, 4, 4)`` for ``q (N, num_dofs)``."""
-        values = self._values(q)[:, :, None, None]
-        local: FloatArray = self.origin + np.sin(values) * self.origin_K
-        local += (1.0 - np.cos(values)) * self.origin_K2
-        local += values * self.origin_P
-        for j in self.multi_dof_joints:
-            local[:, j] = self.origin[j] @ self._multi_dof_motion(j, q)
-        return local
-
     # -- forward kinematics ---------------------------------------------------------------------------------
     def fk(self, q: npt.ArrayLike, *, out: FloatArray | None = None) -> FloatArray:
         """Link poses ``T_root_link (..., n_links, 4, 4)`` for ``q (..., num_dofs)``.
@@ -263,31 +258,36 @@ class KinematicTree:
         contiguous stacks; fixed joints use their constant origin.
         """
         n = q.shape[0]
+        local = self._moving_local(q)
+        poses = workspace[:, :n]  # root already the identity
+        matmul = np.matmul
+        for origin, slot, parent, child in self._steps:
+            matmul(poses[parent], local[slot] if origin is None else origin, out=poses[child])
+        out[...] = poses.transpose(1, 0, 2, 3)
+
+    def _fk_small(self, q: FloatArray, out: FloatArray) -> None:
+        local = self._moving_local(q)
+        out[:, self.root_index] = np.eye(4)
+        matmul = np.matmul
+        for origin, slot, parent, child in self._steps:
+            matmul(out[:, parent], local[slot] if origin is None else origin, out=out[:, child])
+
+    def _moving_local(self, q: FloatArray) -> FloatArray:
+        """``T_parent_child`` of the joints that move, ``(n_moving, N, 4, 4)``, for ``q (N, num_dofs)``."""
+        n = q.shape[0]
         moving = self.moving_joints
         values = self._values(q)[:, moving].T  # (n_moving, N)
-        # local = origin + sin(v) origin K + (1 - cos(v)) origin K^2 + v origin P, as one stacked matmul
+        # origin + sin(v) origin K + (1 - cos(v)) origin K^2 + v origin P, as one stacked matmul
         coefficients = np.empty((len(moving), n, 4))
         coefficients[:, :, 0] = 1.0
         np.sin(values, out=coefficients[:, :, 1])
         np.cos(values, out=coefficients[:, :, 2])
         np.subtract(1.0, coefficients[:, :, 2], out=coefficients[:, :, 2])
         coefficients[:, :, 3] = values
-        local = np.matmul(coefficients, self.local_basis).reshape(len(moving), n, 4, 4)
+        local: FloatArray = np.matmul(coefficients, self.local_basis).reshape(len(moving), n, 4, 4)
         for j in self.multi_dof_joints:
             local[self.local_slot[j]] = self.origin[j] @ self._multi_dof_motion(j, q)
-        poses = workspace[:, :n]  # root already the identity
-        matmul = np.matmul
-        for j, parent, child in self._steps:
-            slot = self.local_slot[j]
-            matmul(poses[parent], self.origin[j] if slot < 0 else local[slot], out=poses[child])
-        out[...] = poses.transpose(1, 0, 2, 3)
-
-    def _fk_small(self, q: FloatArray, out: FloatArray) -> None:
-        local = self._local(q)
-        out[:, self.root_index] = np.eye(4)
-        matmul = np.matmul
-        for j, parent, child in self._steps:
-            matmul(out[:, parent], local[:, j], out=out[:, child])
+        return local
 
     # -- Jacobian -------------------------------------------------------------------------------------------
     def jacobian(self, q: npt.ArrayLike, link: str | int) -> FloatArray:
