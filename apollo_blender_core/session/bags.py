@@ -179,22 +179,6 @@ def _add_mcap_metadata(record: Any, source: BagSource) -> None:
         source.on_metadata(record.name, source.metadata[record.name])
 
 
-def _mcap_records(file: Path, source: BagSource) -> Iterator[Any]:
-    """Every record of an MCAP file with chunks expanded; a torn end becomes a problem, not an error."""
-    from mcap.stream_reader import StreamReader
-
-    with open(file, "rb") as f:
-        try:
-            yield from StreamReader(f, skip_magic=False).records
-        except Exception as exc:  # the mcap library raises McapError, EndOfFile, struct.error, lz4/zstd errors
-            note = (
-                f"{file.name} ends early or is damaged ({type(exc).__name__}): read every complete chunk before "
-                f"that; 'apollo-blender session repair {file} OUT' rewrites a complete file"
-            )
-            if note not in source.problems:
-                source.problems.append(note)
-
-
 def _add_mcap_channel(channel: Any, schemas: Mapping[int, Any], source: BagSource) -> str | None:
     """Register a channel's topic; returns the topic when its messages are to be read."""
     schema = schemas.get(channel.schema_id)
@@ -225,30 +209,46 @@ def _add_mcap_channel(channel: Any, schemas: Mapping[int, Any], source: BagSourc
 def _iter_mcap_messages(
     files: list[Path], indexed: list[bool], source: BagSource, wanted: Collection[str] | None
 ) -> Iterator[tuple[str, int, bytes]]:
-    from mcap.records import Attachment, Channel, Message, Metadata, Schema
+    from apollo_blender_core.session.mcap_scan import TornFileError, scan_mcap
 
     for file, has_summary in zip(files, indexed, strict=True):
         schemas: dict[int, Any] = {}
         channel_topics: dict[int, BagTopic | None] = {}
-        for record in _mcap_records(file, source):
-            if isinstance(record, Message):
-                known = channel_topics.get(record.channel_id)
-                if known is None:
-                    continue
-                known.count += 1
-                if wanted is None or known.name in wanted:
-                    yield known.name, record.log_time, bytes(record.data)
-                else:
-                    yield known.name, record.log_time, b""
-            elif isinstance(record, Schema):
-                schemas[record.id] = record
-            elif isinstance(record, Channel):
+
+        def on_channel(record: Any, schemas: dict[int, Any] = schemas, topics: Any = channel_topics) -> None:
+            if record.id not in topics:
                 topic = _add_mcap_channel(record, schemas, source)
-                channel_topics[record.id] = None if topic is None else source.topics[topic]
-            elif not has_summary and isinstance(record, Attachment):
-                source.attachments.setdefault(record.name, bytes(record.data))
-            elif not has_summary and isinstance(record, Metadata):
-                _add_mcap_metadata(record, source)
+                topics[record.id] = None if topic is None else source.topics[topic]
+
+        def on_schema(record: Any, schemas: dict[int, Any] = schemas) -> None:
+            schemas.setdefault(record.id, record)
+
+        def on_attachment(record: Any) -> None:
+            source.attachments.setdefault(record.name, record.data)
+
+        with open(file, "rb") as f:
+            records = scan_mcap(
+                f,
+                on_schema=on_schema,
+                on_channel=on_channel,
+                on_attachment=on_attachment,
+                on_metadata=lambda record: _add_mcap_metadata(record, source),
+                read_attachments=not has_summary,
+            )
+            try:
+                for channel_id, log_time, data in records:
+                    known = channel_topics.get(channel_id)
+                    if known is None:
+                        continue
+                    known.count += 1
+                    yield known.name, log_time, (data if wanted is None or known.name in wanted else b"")
+            except TornFileError as exc:
+                note = (
+                    f"{file.name} ends early or is damaged ({exc}): read every complete chunk before that; "
+                    f"'apollo-blender session repair {file} OUT' rewrites a complete file"
+                )
+                if note not in source.problems:
+                    source.problems.append(note)
 
 
 # -- ROS 2 folders and sqlite3 ------------------------------------------------------------------------------------

@@ -179,24 +179,22 @@ def _decode_length_group(
     fallback: list[int],
 ) -> None:
     length = len(datas[int(group[0])])
-    members = [datas[int(i)] for i in group]
+    members = [datas[i] for i in group.tolist()]
     block = np.frombuffer(b"".join(members), dtype=np.uint8).reshape(len(members), length)
     remaining = np.arange(len(members))
     for _ in range(_MAX_LAYOUTS_PER_LENGTH):
         if remaining.size == 0:
             return
-        first = members[int(remaining[0])]
-        layout = _parse_layout(first)
+        first = int(remaining[0])
+        layout = _parse_layout(members[first])
         if layout is None:
-            fallback.append(int(group[remaining[0]]))
+            fallback.append(int(group[first]))
             remaining = remaining[1:]
             continue
-        key = first[:2] + first[12 : layout.key_end]
-        match = np.fromiter(
-            (d[:2] + d[12 : layout.key_end] == key for d in (members[int(i)] for i in remaining)),
-            dtype=bool,
-            count=remaining.size,
-        )
+        # the encapsulation, the frame id and the names fix every offset: compare those bytes row-wise
+        rows = block if remaining.size == block.shape[0] else block[remaining]
+        end = layout.key_end
+        match = (rows[:, 12:end] == block[first, 12:end]).all(axis=1) & (rows[:, :2] == block[first, :2]).all(axis=1)
         candidates = np.flatnonzero(match)
         rows = block[remaining[candidates]]
         same_counts = np.ones(candidates.size, dtype=bool)

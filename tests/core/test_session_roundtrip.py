@@ -181,3 +181,24 @@ def test_not_a_bag_errors(tmp_path: Path) -> None:
     folder.mkdir()
     with pytest.raises(SessionError, match=r"folder without \.mcap or \.db3"):
         read_session(folder)
+
+
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_chunk_compressions_and_unchunked(tmp_path: Path, compression: str) -> None:
+    from mcap.writer import CompressionType
+
+    kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+    path = tmp_path / f"{compression}.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, compression=kinds[compression], use_chunking=compression != "none", chunk_size=2000)
+        w.start(profile="ros2", library="test")
+        schema = w.register_schema("sensor_msgs/msg/JointState", "ros2msg",
+                                   msgdef_for("sensor_msgs/msg/JointState").encode())
+        channel = w.register_channel("joint_states", "cdr", schema)  # no leading slash, as some tools write
+        for i in range(100):
+            w.add_message(channel, i, joint_state(i, ["a"], [float(i)]), i)
+        w.finish()
+    s = read_session(path)
+    assert s.kind == "mcap"
+    np.testing.assert_array_equal(s.joint_states.column("a"), np.arange(100.0))
+    assert list(s.topics) == ["/joint_states"]

@@ -1,0 +1,185 @@
+"""Session reading speed: JointState and MarkerArray decoding, ours vs rosbags' per-message deserialize_cdr.
+
+Run: ``.venv/bin/python bench/session_read.py [--quick]``. Everything is measured in this process on the same
+inputs; CPU time (process_time) is the figure compared, since wall time on a shared machine is noisy.
+
+1. JointState (7 joints, two publishers with disjoint names): ``decode_joint_states`` + merge vs
+   ``typestore.deserialize_cdr`` per message.
+2. ``read_session`` end to end on a session file (1 kHz joint states + /tf at 100 Hz) written with SessionWriter.
+3. MarkerArray of 100 LINE_STRIPs x 50 points: ``decode_marker_messages`` vs ``deserialize_cdr`` (+ conversion of
+   the message objects to the same numpy ``Marker``), and the time 10 minutes at 30 Hz (1.8M markers) would take.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from rosbags.typesys import Stores, get_typestore
+
+from apollo_blender_core.session import SessionWriter, read_session
+from apollo_blender_core.session.jointstate import decode_joint_states, merge_joint_states
+from apollo_blender_core.session.markers_cdr import decode_marker_messages, marker_from_message
+
+STORE = get_typestore(Stores.ROS2_HUMBLE)
+T = STORE.types
+
+
+REPEATS = 3
+
+
+def timed(fn: Callable[[], Any]) -> tuple[Any, float, float]:
+    """(result, cpu seconds, wall seconds) of the fastest of REPEATS runs (the box is shared: the best run is
+    the one least disturbed by other work)."""
+    best: tuple[Any, float, float] | None = None
+    for _ in range(REPEATS):
+        wall, cpu = time.perf_counter(), time.process_time()
+        result = fn()
+        run = (result, time.process_time() - cpu, time.perf_counter() - wall)
+        if best is None or run[1] < best[1]:
+            best = run
+        del result, run
+    assert best is not None
+    return best
+
+
+def stamp(ns: int) -> Any:
+    return T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
+
+
+def joint_state(ns: int, names: list[str], pos: np.ndarray) -> bytes:
+    msg = T["sensor_msgs/msg/JointState"](
+        header=T["std_msgs/msg/Header"](stamp=stamp(ns), frame_id=""),
+        name=names,
+        position=pos,
+        velocity=np.zeros(len(names)),
+        effort=np.zeros(len(names)),
+    )
+    return bytes(STORE.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
+
+
+def tf_message(ns: int, yaw: float) -> bytes:
+    tr = T["geometry_msgs/msg/TransformStamped"](
+        header=T["std_msgs/msg/Header"](stamp=stamp(ns), frame_id="world"),
+        child_frame_id="base_link",
+        transform=T["geometry_msgs/msg/Transform"](
+            translation=T["geometry_msgs/msg/Vector3"](x=1.0, y=0.0, z=0.0),
+            rotation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=np.sin(yaw / 2), w=np.cos(yaw / 2)),
+        ),
+    )
+    return bytes(STORE.serialize_cdr(T["tf2_msgs/msg/TFMessage"](transforms=[tr]), "tf2_msgs/msg/TFMessage"))
+
+
+def line_strip_array(n_markers: int, n_points: int) -> bytes:
+    H = T["std_msgs/msg/Header"]
+    empty_image = T["sensor_msgs/msg/CompressedImage"](header=H(stamp=stamp(0), frame_id=""), format="",
+                                                       data=np.zeros(0, np.uint8))
+    markers = [
+        T["visualization_msgs/msg/Marker"](
+            header=H(stamp=stamp(10**9), frame_id="world"), ns="paths", id=i, type=4, action=0,
+            pose=T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+                                             orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0,
+                                                                                           w=1.0)),
+            scale=T["geometry_msgs/msg/Vector3"](x=0.01, y=0.0, z=0.0),
+            color=T["std_msgs/msg/ColorRGBA"](r=1.0, g=0.2, b=0.1, a=1.0),
+            lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0), frame_locked=False,
+            points=[T["geometry_msgs/msg/Point"](x=0.01 * k, y=0.1 * i, z=0.5) for k in range(n_points)],
+            colors=[], texture_resource="", texture=empty_image, uv_coordinates=[], text="", mesh_resource="",
+            mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
+            mesh_use_embedded_materials=False,
+        )
+        for i in range(n_markers)
+    ]
+    array = T["visualization_msgs/msg/MarkerArray"](markers=markers)
+    return bytes(STORE.serialize_cdr(array, "visualization_msgs/msg/MarkerArray"))
+
+
+def bench_joint_states(n: int) -> list[tuple[str, str, float, float]]:
+    arm = [f"arm_joint_{i}" for i in range(5)]
+    grip = ["finger_left", "finger_right"]
+    rng = np.random.default_rng(1)
+    datas = [
+        joint_state(k * 10**6, arm if k % 2 == 0 else grip, rng.normal(size=5 if k % 2 == 0 else 2)) for k in range(n)
+    ]
+    logs = np.arange(n, dtype=np.int64) * 10**6
+    ours, cpu_ours, wall_ours = timed(lambda: merge_joint_states([("/js", decode_joint_states(datas, logs))]))
+    ref, cpu_ref, wall_ref = timed(lambda: [STORE.deserialize_cdr(d, "sensor_msgs/msg/JointState") for d in datas])
+    assert len(ours) == n and len(ref) == n
+    return [
+        ("JointState decode", "ours (vectorised)", n / cpu_ours, wall_ours),
+        ("JointState decode", "rosbags deserialize_cdr", n / cpu_ref, wall_ref),
+    ]
+
+
+def bench_read_session(seconds: int) -> list[tuple[str, str, float, float]]:
+    names = [f"joint_{i}" for i in range(7)]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.mcap"
+        with SessionWriter(path) as writer:
+            js = writer.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+            tf = writer.add_topic("/tf", "tf2_msgs/msg/TFMessage")
+            for k in range(seconds * 1000):
+                ns = k * 10**6
+                writer.write(js, joint_state(ns, names, np.full(7, k * 1e-3)), ns)
+                if k % 10 == 0:
+                    writer.write(tf, tf_message(ns, k * 1e-3), ns)
+        total = seconds * 1000 + seconds * 100
+        session, cpu, wall = timed(lambda: read_session(path))
+        assert len(session.joint_states) == seconds * 1000
+    return [("read_session (1 kHz JointState + 100 Hz TF)", f"{seconds} s session, {total} msgs", total / cpu, wall)]
+
+
+def bench_markers(n_arrays: int) -> list[tuple[str, str, float, float]]:
+    raw = line_strip_array(100, 50)
+    datas = [raw] * n_arrays
+    logs = list(range(n_arrays))
+    events, cpu_ours, wall_ours = timed(lambda: decode_marker_messages("/m", datas, logs, is_array=True))
+    assert len(events) == 100 * n_arrays
+    n_ref = max(2, n_arrays // 50)
+
+    def rosbags_decode() -> list[Any]:
+        out = []
+        for d in datas[:n_ref]:
+            out.extend(marker_from_message(m) for m in STORE.deserialize_cdr(d, "visualization_msgs/msg/MarkerArray")
+                       .markers)
+        return out
+
+    ref, cpu_ref, wall_ref = timed(rosbags_decode)
+    assert len(ref) == 100 * n_ref
+    rate_ours, rate_ref = len(events) / cpu_ours, len(ref) / cpu_ref
+    return [
+        ("MarkerArray 100 LINE_STRIPs x 50 pts", "ours -> Marker", rate_ours, wall_ours),
+        ("MarkerArray 100 LINE_STRIPs x 50 pts", "rosbags deserialize_cdr -> Marker", rate_ref, wall_ref),
+        ("  1.8M markers (10 min at 30 Hz), projected", "ours", 1.8e6 / rate_ours, 0.0),
+        ("  1.8M markers (10 min at 30 Hz), projected", "rosbags", 1.8e6 / rate_ref, 0.0),
+    ]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="smaller inputs (~10 s)")
+    args = parser.parse_args()
+    n_js, seconds, n_arrays = (20_000, 5, 200) if args.quick else (100_000, 30, 1000)
+    rows = bench_joint_states(n_js) + bench_read_session(seconds) + bench_markers(n_arrays)
+    print(f"{'what':<46} {'how':<36} {'rate (per CPU s)':>18} {'wall s':>8}")
+    for what, how, rate, wall in rows:
+        unit = "s" if what.startswith("  1.8M") else "/s"
+        value = f"{rate:,.1f} {unit}" if unit == "s" else f"{rate:,.0f} {unit}"
+        print(f"{what:<46} {how:<36} {value:>18} {wall:>8.2f}")
+    js_ratio = rows[0][2] / rows[1][2]
+    marker_ratio = rows[3][2] / rows[4][2]
+    print(f"\nratio JointState ours/rosbags: {js_ratio:.1f}x   MarkerArray ours/rosbags: {marker_ratio:.1f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
