@@ -159,3 +159,35 @@ def test_persistent_mesh_cache_skips_parsing_in_a_new_file(tmp_path: Path, monke
     assert calls == [1]
     assert len(again.vertices) == 4 and len(again.polygons) == 2 and first is not again
     assert mesh.has_color_attribute(again)
+
+
+def test_workbench_object_colour_mode_shows_object_alpha(tmp_path: Path) -> None:
+    from apollo_blender_core.blender import render
+    from apollo_blender_core.errors import RenderError
+
+    try:
+        render.probe_engine("WORKBENCH")
+    except RenderError as exc:
+        pytest.skip(f"Workbench cannot render here: {exc}")
+    _camera_looking_down()
+    obj = _object(_quad(size=2.0))
+    scene = bpy.context.scene
+    compat.set_engine(scene, "WORKBENCH")
+    scene.display.shading.color_type = "OBJECT"
+    scene.render.resolution_x = scene.render.resolution_y = 8
+    scene.render.film_transparent = True
+    compat.set_image_output(scene, "PNG")
+    alphas = {}
+    for alpha in (1.0, 0.25):
+        materials.set_object_color(obj, (1.0, 0.0, 0.0))
+        materials.set_object_alpha(obj, alpha)
+        scene.render.filepath = str(tmp_path / f"wb_{alpha}.png")
+        bpy.ops.render.render(write_still=True)
+        image = bpy.data.images.load(scene.render.filepath)
+        pixels = np.empty(len(image.pixels), np.float32)
+        image.pixels.foreach_get(pixels)
+        pixels = pixels.reshape(-1, 4)
+        alphas[alpha] = float(pixels[:, 3].mean())
+        assert np.all(pixels[:, 0] > pixels[:, 1] + 0.1)  # red object colour
+    assert alphas[1.0] > 0.95
+    assert alphas[0.25] < 0.5
