@@ -190,6 +190,12 @@ class Robot:
                 dof_names.extend(f"{joint.name}/{axis}" for axis in axes)
                 lower.extend([-math.inf] * len(axes))
                 upper.extend([math.inf] * len(axes))
+        owned = [index for joint in self.joints for index in joint.dof_indices]
+        if owned != list(range(len(dof_names))):
+            raise URDFError(
+                f"robot {name!r}: joints' dof_indices {owned} are not 0..{len(dof_names) - 1} in joint order; "
+                "give each revolute/continuous/prismatic joint 1, floating 6, planar 3, fixed and mimic 0"
+            )
         self.dof_names: tuple[str, ...] = tuple(dof_names)
         self.num_dofs = len(dof_names)
         self.lower: FloatArray = _frozen_array(lower, (self.num_dofs,))

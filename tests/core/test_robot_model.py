@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from conftest import shared_data
 
-from apollo_blender_core.errors import KinematicsError
+from apollo_blender_core.errors import KinematicsError, URDFError
 from apollo_blender_core.robot import Joint, Link, Mimic, Robot, load_robot
 from apollo_blender_core.transforms import make_transform, rpy_to_matrix
 
@@ -205,3 +205,10 @@ def test_robots_without_degrees_of_freedom() -> None:
     np.testing.assert_allclose(fixed.fk([])[1, :3, 3], [1, 0, 0])
     assert fixed.joint_values(np.zeros((2, 0))).shape == (2, 1)
     assert not fixed.ik("b", np.eye(4)).success
+
+
+def test_robot_from_elements_checks_dof_indices() -> None:
+    links = [Link("a"), Link("b")]
+    joint = Joint("j", "revolute", "a", "b", np.eye(4), np.array([0.0, 0.0, 1.0]), dof_indices=(3,))
+    with pytest.raises(URDFError, match=r"dof_indices \[3\] are not 0\.\.0 in joint order"):
+        Robot("bad", links, [joint])
