@@ -204,7 +204,7 @@ def runs_of_true(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
 # building the timeline
 
 
-@dataclass
+@dataclass(slots=True)
 class _Version:
     """One alive interval of one marker message: [start_ns, end_ns) on the log-time timeline."""
 
@@ -269,11 +269,13 @@ def build_marker_timeline(
     builders: dict[tuple[str, str, int, Kind], _TrackBuilder] = {}
     tf = _TFCache(fixed_frame, lookup_many, report)
     placed: list[tuple[_TrackBuilder, _Version, int, int, int]] = []
-    for version in versions:
-        first = int(np.searchsorted(stamps, version.start_ns, side="left"))
-        stop = int(np.searchsorted(stamps, version.end_ns, side="left"))
-        if stop <= first:
-            continue  # alive between two frames only: never shown
+    starts = np.fromiter((v.start_ns for v in versions), dtype=np.int64, count=len(versions))
+    ends = np.fromiter((v.end_ns for v in versions), dtype=np.int64, count=len(versions))
+    firsts = np.searchsorted(stamps, starts, side="left")
+    stops = np.searchsorted(stamps, ends, side="left")
+    shown = np.flatnonzero(stops > firsts)  # a version alive only between two frames is never shown
+    for i, first, stop in zip(shown.tolist(), firsts[shown].tolist(), stops[shown].tolist(), strict=True):
+        version = versions[i]
         m = version.marker
         kind = KIND_OF_TYPE[int(m.type)]
         key = (version.topic, str(m.ns), int(m.id), kind)
@@ -292,6 +294,7 @@ def build_marker_timeline(
 
     n = stamps.size
     arrays: dict[int, tuple[NDArray[np.int32], FloatArray, FloatArray, NDArray[np.float32]]] = {}
+    linear_colors: dict[bytes, NDArray[np.float32]] = {}
     for builder, version, first, stop, geometry_index in placed:
         slot = arrays.get(id(builder))
         if slot is None:
@@ -304,13 +307,23 @@ def build_marker_timeline(
         T_fixed_marker = tf.pose(version.topic, m, stamps[first:stop], version.start_ns)
         if T_fixed_marker is None:
             continue
-        ok = np.isfinite(T_fixed_marker).all(axis=(1, 2))
-        rows = np.arange(first, stop)[ok]
+        if T_fixed_marker.ndim == 2:  # placed once: one pose for the whole version (the common, cheap case)
+            rows: slice | NDArray[np.int64] = slice(first, stop)
+            T_f[rows] = T_fixed_marker
+        else:
+            ok = np.isfinite(T_fixed_marker).all(axis=(1, 2))
+            rows = np.arange(first, stop)[ok]
+            T_f[rows] = T_fixed_marker[ok]
         index_f[rows] = geometry_index
-        T_f[rows] = T_fixed_marker[ok]
-        scale_f[rows] = np.asarray(m.scale, dtype=np.float64).reshape(3)
-        geometry = builder.geometries[geometry_index]
-        color_f[rows] = 1.0 if geometry.colors is not None else srgb_to_linear(np.asarray(m.color).reshape(4))
+        scale_f[rows] = m.scale
+        if builder.geometries[geometry_index].colors is not None:
+            color_f[rows] = 1.0
+        else:
+            color_key = np.asarray(m.color, dtype=np.float32).tobytes()
+            linear = linear_colors.get(color_key)
+            if linear is None:
+                linear = linear_colors[color_key] = srgb_to_linear(np.asarray(m.color).reshape(4))
+            color_f[rows] = linear
 
     timeline = MarkerTimeline(frame_stamps_ns=stamps, fixed_frame=fixed_frame, num_events=len(ordered))
     names = _collection_names(builders.values())
@@ -370,17 +383,19 @@ def _alive_versions(events: Sequence[MarkerEventLike], report: _Reporter) -> lis
 
 
 class _TFCache:
-    """Marker poses in the fixed frame; static lookups are cached per (frame, stamp)."""
+    """Marker poses in the fixed frame; placed-once lookups and marker poses are cached."""
 
     def __init__(self, fixed_frame: str, lookup_many: TransformLookup | None, report: _Reporter) -> None:
         self.fixed_frame = fixed_frame
         self.lookup_many = lookup_many
         self.report = report
         self._cache: dict[tuple[str, int], FloatArray | None] = {}
+        self._poses: dict[bytes, FloatArray] = {}
+
+    def _is_fixed(self, frame_id: str) -> bool:
+        return not frame_id or frame_id.lstrip("/") == self.fixed_frame.lstrip("/")
 
     def _lookup(self, frame_id: str, stamps: NDArray[np.int64]) -> FloatArray | None:
-        if not frame_id or frame_id.lstrip("/") == self.fixed_frame.lstrip("/"):
-            return np.broadcast_to(np.eye(4), (stamps.size, 4, 4))
         if self.lookup_many is None:
             return None
         try:
@@ -391,28 +406,43 @@ class _TFCache:
             return None
         return np.asarray(result, dtype=np.float64).reshape(stamps.size, 4, 4)
 
+    def _marker_pose(self, m: Any) -> FloatArray:
+        key = np.asarray(m.position, dtype=np.float64).tobytes() + np.asarray(m.orientation, np.float64).tobytes()
+        T = self._poses.get(key)
+        if T is None:
+            T = self._poses[key] = pose_matrix(m.position, m.orientation)
+        return T
+
+    def _report_unknown(self, topic: str, frame_id: str) -> None:
+        self.report.once(
+            f"frame:{topic}:{frame_id}",
+            f"markers on {topic} in frame {frame_id!r}: no transform to the fixed frame {self.fixed_frame!r} "
+            "(at some or all times); those markers are hidden there. Record /tf and /tf_static, or pass "
+            "--fixed-frame")
+
     def pose(self, topic: str, m: Any, stamps: NDArray[np.int64], log_time_ns: int) -> FloatArray | None:
-        """(T, 4, 4) T_fixed_marker at the given frame stamps (NaN rows where TF cannot say), or None."""
+        """T_fixed_marker: (4, 4) for a marker placed once, (T, 4, 4) (NaN rows where TF cannot say) for a
+        frame-locked one at the given frame stamps; None when its frame is unknown."""
         frame_id = str(m.frame_id)
-        T_frame_marker = pose_matrix(m.position, m.orientation)
+        T_frame_marker = self._marker_pose(m)
+        if self._is_fixed(frame_id):
+            return T_frame_marker
         if bool(m.frame_locked):
             T = self._lookup(frame_id, stamps)
-        else:
-            stamp = int(m.stamp_ns) or int(log_time_ns)
-            key = (frame_id, stamp)
-            if key not in self._cache:
-                self._cache[key] = self._lookup(frame_id, np.array([stamp], dtype=np.int64))
-            one = self._cache[key]
-            T = None if one is None else np.broadcast_to(one[0], (stamps.size, 4, 4))
-        if T is None or not np.isfinite(T).all():
-            self.report.once(
-                f"frame:{topic}:{frame_id}",
-                f"markers on {topic} in frame {frame_id!r}: no transform to the fixed frame {self.fixed_frame!r} "
-                "(at some or all times); those markers are hidden there. Record /tf and /tf_static, or pass "
-                "--fixed-frame")
-        if T is None:
+            if T is None or not np.isfinite(T).all():
+                self._report_unknown(topic, frame_id)
+            return None if T is None else T @ T_frame_marker
+        stamp = int(m.stamp_ns) or int(log_time_ns)
+        key = (frame_id, stamp)
+        if key not in self._cache:
+            one = self._lookup(frame_id, np.array([stamp], dtype=np.int64))
+            self._cache[key] = None if one is None or not np.isfinite(one).all() else one[0]
+        T_fixed_frame = self._cache[key]
+        if T_fixed_frame is None:
+            self._report_unknown(topic, frame_id)
             return None
-        return T @ T_frame_marker
+        placed: FloatArray = T_fixed_frame @ T_frame_marker
+        return placed
 
 
 def _geometry_key(g: MarkerGeometry | None) -> bytes:
@@ -455,6 +485,8 @@ def _points_and_colors(m: Any, report: _Reporter, topic: str, max_points: int
                        ) -> tuple[FloatArray, NDArray[np.float32] | None]:
     points = np.asarray(m.points if m.points is not None else np.zeros((0, 3)), dtype=np.float64).reshape(-1, 3)
     colors_in = np.asarray(m.colors if m.colors is not None else np.zeros((0, 4)), dtype=np.float64).reshape(-1, 4)
+    if colors_in.shape[0] == 0 and np.isfinite(points).all():  # the common case, cheaply
+        return points, None
     finite = np.isfinite(points).all(axis=1)
     if not finite.all():
         report.once(f"nan:{topic}:{m.ns}:{m.id}",
@@ -487,6 +519,21 @@ def _thin(m: Any, points: FloatArray, colors: NDArray[np.float32] | None, group:
     return points[keep], None if colors is None else colors[keep]
 
 
+_STRIP_EDGES: dict[int, NDArray[np.int32]] = {}
+
+
+def _strip_edges(n: int) -> NDArray[np.int32]:
+    """(n - 1, 2) edges of a polyline of n points (shared, read-only: strips of one length are common)."""
+    edges = _STRIP_EDGES.get(n)
+    if edges is None:
+        i = np.arange(max(n - 1, 0), dtype=np.int32)
+        edges = np.stack([i, i + 1], axis=1)
+        edges.setflags(write=False)
+        if len(_STRIP_EDGES) < 4096:
+            _STRIP_EDGES[n] = edges
+    return edges
+
+
 def _expand(m: Any, report: _Reporter, topic: str, max_points: int) -> MarkerGeometry | None:
     """The geometry of one marker message, in its pose frame; None (reported) when nothing can be drawn."""
     marker_type = int(m.type)
@@ -501,10 +548,7 @@ def _expand(m: Any, report: _Reporter, topic: str, max_points: int) -> MarkerGeo
     if marker_type == LINE_STRIP:
         points, colors = _points_and_colors(m, report, topic, max_points)
         points, colors = _thin(m, points, colors, 1, report, topic, max_points)
-        n = points.shape[0]
-        edges = np.stack([np.arange(n - 1), np.arange(1, n)], axis=1).astype(np.int32) if n > 1 else \
-            np.zeros((0, 2), np.int32)
-        return MarkerGeometry(points=points, edges=edges, colors=colors)
+        return MarkerGeometry(points=points, edges=_strip_edges(points.shape[0]), colors=colors)
     if marker_type == LINE_LIST:
         points, colors = _points_and_colors(m, report, topic, max_points)
         if points.shape[0] % 2:

@@ -1,0 +1,213 @@
+"""Replay benchmark: a long synthetic session (1 kHz 7-DoF joint states + 30 Hz MarkerArray of 100 line strips)
+replayed at 30 fps. Prints wall time per stage (read, resample, markers, keyframe, save), peak RSS and object count.
+
+    .venv/bin/python bench/replay.py            # 10 minutes of session time (the issue's case)
+    .venv/bin/python bench/replay.py --quick    # 1 minute
+    .venv/bin/python bench/replay.py --minutes 3 --points 20
+
+Messages are written as CDR patched into templates serialised once by rosbags (per-message serialisation of
+MarkerArrays in Python would take longer than the replay). The session is cached in the temp folder.
+Baseline in the same process: keying the same robot frames one ``keyframe_insert`` per frame and channel on a
+slice of the frames, extrapolated (the naive way a Blender script would do it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+S = 1_000_000_000
+T0 = 1_700_000_000 * S
+JOINTS = [f"joint_{i + 1}" for i in range(7)]
+ARM_URDF = "<robot name='arm7'><link name='base_link'/>" + "".join(
+    f"<link name='link_{i + 1}'><visual><geometry><box size='0.05 0.05 0.2'/></geometry></visual></link>"
+    f"<joint name='joint_{i + 1}' type='revolute'><parent link='{'base_link' if i == 0 else f'link_{i}'}'/>"
+    f"<child link='link_{i + 1}'/><origin xyz='0 0 0.2'/><axis xyz='{'0 0 1' if i % 2 == 0 else '0 1 0'}'/>"
+    "<limit lower='-3' upper='3' effort='1' velocity='1'/></joint>" for i in range(7)) + "</robot>"
+
+
+def _sentinel_offsets(data: bytes, values: np.ndarray) -> np.ndarray:
+    """Byte offsets of each float64 sentinel value in ``data``."""
+    offsets = []
+    for v in values.reshape(-1):
+        at = data.find(np.float64(v).tobytes())
+        if at < 0:
+            raise RuntimeError("sentinel not found in the template")
+        offsets.append(at)
+    return np.asarray(offsets)
+
+
+def write_session(path: Path, minutes: float, points: int, strips: int = 100) -> None:
+    from rosbags.typesys import Stores, get_typestore
+
+    from apollo_blender_core.session import SessionWriter
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+
+    def header(frame: str = "") -> Any:
+        return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=frame)
+
+    # JointState template: 7 sentinel positions
+    js_sentinels = 1e9 + np.arange(7) * 1.5
+    js = T["sensor_msgs/msg/JointState"](header=header(), name=JOINTS, position=js_sentinels.copy(),
+                                         velocity=np.zeros(0), effort=np.zeros(0))
+    js_template = bytes(store.serialize_cdr(js, "sensor_msgs/msg/JointState"))
+    js_offsets = _sentinel_offsets(js_template, js_sentinels)
+    # MarkerArray template: `strips` LINE_STRIPs of `points` points with sentinel coordinates
+    sentinels = 2e9 + np.arange(strips * points * 3, dtype=np.float64).reshape(strips, points, 3) * 0.25
+    markers = []
+    for i in range(strips):
+        markers.append(T["visualization_msgs/msg/Marker"](
+            header=header("base_link"), ns="strips", id=i, type=4, action=0,
+            pose=T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+                                             orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0,
+                                                                                           w=1.0)),
+            scale=T["geometry_msgs/msg/Vector3"](x=0.01, y=0.0, z=0.0),
+            color=T["std_msgs/msg/ColorRGBA"](r=0.1, g=0.4, b=0.9, a=1.0),
+            lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0), frame_locked=False,
+            points=[T["geometry_msgs/msg/Point"](x=p[0], y=p[1], z=p[2]) for p in sentinels[i]], colors=[],
+            texture_resource="", texture=T["sensor_msgs/msg/CompressedImage"](header=header(), format="",
+                                                                                data=np.zeros(0, np.uint8)),
+            uv_coordinates=[], text="", mesh_resource="",
+            mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
+            mesh_use_embedded_materials=False))
+    ma_template = bytes(store.serialize_cdr(T["visualization_msgs/msg/MarkerArray"](markers=markers),
+                                            "visualization_msgs/msg/MarkerArray"))
+    ma_offsets = _sentinel_offsets(ma_template, sentinels)
+
+    duration_ns = int(minutes * 60 * S)
+    with SessionWriter(path) as writer:
+        rd = writer.add_topic("/robot_description", "std_msgs/msg/String", qos={"durability": "transient_local"})
+        writer.write(rd, bytes(store.serialize_cdr(T["std_msgs/msg/String"](data=ARM_URDF), "std_msgs/msg/String")),
+                     T0)
+        js_id = writer.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+        ma_id = writer.add_topic("/markers", "visualization_msgs/msg/MarkerArray")
+        buffer = bytearray(js_template)
+        view = np.frombuffer(buffer, dtype=np.uint8)
+        phases = np.arange(7) * 0.3
+        for k in range(duration_ns // (S // 1000) + 1):
+            t = k / 1000.0
+            q = np.sin(0.5 * t + phases)
+            for j in range(7):
+                view[js_offsets[j]:js_offsets[j] + 8] = np.frombuffer(q[j].tobytes(), np.uint8)
+            writer.write(js_id, bytes(buffer), T0 + k * (S // 1000))
+        ma_buffer = bytearray(ma_template)
+        ma_view = np.frombuffer(ma_buffer, dtype=np.uint8)
+        u = np.linspace(0.0, 1.0, points)
+        index = (ma_offsets[:, None] + np.arange(8)[None, :]).reshape(-1)
+        for k in range(duration_ns * 30 // S + 1):
+            t = k / 30.0
+            xyz = np.empty((strips, points, 3))
+            xyz[:, :, 0] = u[None, :]
+            xyz[:, :, 1] = np.arange(strips)[:, None] * 0.02
+            xyz[:, :, 2] = 0.1 * np.sin(2 * np.pi * (u[None, :] + 0.2 * t))
+            ma_view[index] = np.frombuffer(xyz.reshape(-1).tobytes(), np.uint8)
+            writer.write(ma_id, bytes(ma_buffer), T0 + k * S // 30)
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="one minute of session time")
+    parser.add_argument("--minutes", type=float, default=10.0, help="session length (default 10)")
+    parser.add_argument("--points", type=int, default=10, help="points per line strip (default 10)")
+    parser.add_argument("--fps", type=float, default=30.0)
+    args = parser.parse_args()
+    minutes = 1.0 if args.quick else args.minutes
+    folder = Path(tempfile.gettempdir()) / "apollo_bench_replay"
+    folder.mkdir(exist_ok=True)
+    os.environ.setdefault("APOLLO_BLENDER_CACHE", str(folder / "cache"))
+    session_path = folder / f"session_{minutes:g}min_{args.points}pts.mcap"
+    if not session_path.exists():
+        t = time.perf_counter()
+        write_session(session_path, minutes, args.points)
+        print(f"(wrote {session_path.name}: {session_path.stat().st_size / 1e6:.0f} MB in "
+              f"{time.perf_counter() - t:.1f} s; not part of the timings)")
+
+    import bpy
+
+    from apollo_blender_core.blender.replay import build_replay_scene
+    from apollo_blender_core.blender.scene import save_blend
+    from apollo_blender_core.replay import ReplayOptions, plan_replay
+    from apollo_blender_core.replay_robots import robots_for_replay
+    from apollo_blender_core.session import read_session
+
+    stages: dict[str, float] = {}
+    t = time.perf_counter()
+    session = read_session(session_path)
+    stages["read"] = time.perf_counter() - t
+    sources = robots_for_replay(session, use_urdd=False)
+    options = ReplayOptions(fps=args.fps)
+    t = time.perf_counter()
+    session_markers = session.markers
+    session.markers = []
+    plan_robot = plan_replay(session, [s.robot for s in sources], options)  # joint resampling + base only
+    stages["resample"] = time.perf_counter() - t
+    session.markers = session_markers
+    t = time.perf_counter()
+    plan = plan_replay(session, [s.robot for s in sources], options)
+    stages["markers"] = max(0.0, time.perf_counter() - t - stages["resample"])
+    del plan_robot
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    t = time.perf_counter()
+    built = build_replay_scene(plan)
+    stages["keyframe"] = time.perf_counter() - t
+    t = time.perf_counter()
+    out = save_blend(folder / "bench_replay.blend")
+    stages["save"] = time.perf_counter() - t
+    total = sum(stages.values())
+
+    # baseline (same process): keyframe_insert per frame and channel, on a slice, extrapolated
+    robot = built.robots[0]
+    n_frames = plan.num_frames
+    slice_frames = min(n_frames, 300)
+    motions = [robot.motion_object(name) for name in robot.robot.joint_names]
+    t = time.perf_counter()
+    for f in range(slice_frames):
+        for obj in motions:
+            obj.keyframe_insert("rotation_euler", index=2, frame=100000 + f)
+    naive_per_frame = (time.perf_counter() - t) / slice_frames
+    naive_robot = naive_per_frame * n_frames
+
+    keys = sum(len(fc.keyframe_points) for a in bpy.data.actions for fc in _fcurves(a))
+    messages = plan.markers.num_events
+    print(f"replay benchmark: {minutes:g} min session, 1 kHz x 7 joints, 30 Hz x 100 LINE_STRIPs x {args.points} "
+          f"points, {args.fps:g} fps -> {n_frames} frames  (2-core shared box)")
+    print(f"{'stage':<10} {'wall s':>8}")
+    for name, seconds in stages.items():
+        print(f"{name:<10} {seconds:8.2f}")
+    print(f"{'total':<10} {total:8.2f}   (aim < 30 s)")
+    print(f"peak RSS {peak_rss_mb():.0f} MB (aim < 2048); .blend {out.stat().st_size / 1e6:.0f} MB")
+    print(f"objects {len(bpy.data.objects)} for {messages} marker messages ({len(plan.markers.tracks)} tracks); "
+          f"keys {keys}")
+    print(f"robot keying: bulk F-curves (inside 'keyframe') vs keyframe_insert per frame (baseline, measured on "
+          f"{slice_frames} frames, extrapolated): {naive_robot:.1f} s -> ratio x{naive_robot / max(1e-9, total):.1f} "
+          "of the whole replay")
+    return 0
+
+
+def _fcurves(action: Any) -> list[Any]:
+    if hasattr(action, "fcurves") and not hasattr(action, "layers"):
+        return list(action.fcurves)
+    out = []
+    for layer in action.layers:
+        for strip in layer.strips:
+            for bag in strip.channelbags:
+                out.extend(bag.fcurves)
+    return out
+
+
+if __name__ == "__main__":
+    sys.exit(main())
