@@ -215,7 +215,8 @@ class ChainBlender:
         return int(self.robot.link_index(link_name))
 
     def _urdd_on_demand(self, *, decomposition: bool) -> Any:
-        """The URDD subdirectory with hull (and decomposition) meshes for a robot spawned without one."""
+        """The URDD subdirectory with hull (and decomposition) meshes for a robot spawned without one: from
+        ``resources_root`` when given, else built once with ``build_urdd`` into :func:`urdd_cache_dir`."""
         from apollo_blender_core import urdd as urdd_module
 
         if self._resources_root is not None:
@@ -224,26 +225,21 @@ class ChainBlender:
                 root = urdd_module.ResourcesRootDirectory(root)
             try:
                 self.urdd = root.get_subdirectory(self.robot.name)
-                return self.urdd
             except _URDD_FAILURES as exc:
                 raise URDDError(f"robot {self.robot.name!r} has no URDD in resources root {root!r} ({exc}); "
-                                f"build one with `apollo-blender urdd build`") from None
-        cache = urdd_cache_dir() / f"{self.robot.name}-{self._digest}{'-decomp' if decomposition else ''}"
-        source = self.robot.source_path or self.robot.urdf_xml
+                                f"build one with `apollo-blender urdd build`, or spawn without resources_root "
+                                f"to build it on demand") from None
+            return self.urdd
+        cache = urdd_cache_dir() / f"{self.robot.name}-{self._digest}{'-decomposition' if decomposition else ''}"
         try:
-            root_dir = urdd_module.ResourcesRootDirectory(cache)
-            sub = root_dir.get_subdirectory(self.robot.name)
-        except _URDD_FAILURES:  # not built yet
-            try:
-                urdd_module.build_urdd(source, cache, package_paths=self._package_paths, decomposition=decomposition)
-                sub = urdd_module.ResourcesRootDirectory(cache).get_subdirectory(self.robot.name)
-            except _URDD_FAILURES as exc:
-                raise URDDError(
-                    f"convex meshes of robot {self.robot.name!r} need a URDD and building one into {cache} failed "
-                    f"({exc}); spawn from a URDD chain or pass resources_root"
-                ) from None
-        self.urdd = sub
-        return sub
+            report = urdd_module.build_urdd(self.robot, cache, decomposition=decomposition)
+            self.urdd = urdd_module.ResourcesRootDirectory(cache).get_subdirectory(report.name)
+        except _URDD_FAILURES as exc:
+            raise URDDError(
+                f"convex meshes of robot {self.robot.name!r} need a URDD, and building one into {cache} failed "
+                f"({exc}); spawn from a URDD chain or pass resources_root"
+            ) from None
+        return self.urdd
 
     def _ensure_style(self, style: str, *, visible: bool | None = None,
                       links: Iterable[int] | None = None) -> dict[int, list[Any]]:

@@ -148,3 +148,18 @@ def test_bad_style_input_is_reported() -> None:
         blender_robot.set_all_links_plain_mesh_color((1, 0))
     with pytest.raises(ReplayError, match=r"within 0\.\.1"):
         blender_robot.set_link_plain_mesh_alpha(1, 2.0)
+
+
+def test_hulls_for_a_robot_without_urdd_are_built_on_demand(tmp_path: object, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path))
+    urdf = """<robot name="two_boxes"><link name="a"><visual><geometry><box size="0.2 0.2 0.2"/></geometry></visual>
+      </link><link name="b"><visual><origin xyz="0 0 0.3"/><geometry><sphere radius="0.1"/></geometry></visual></link>
+      <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
+      <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
+    blender_robot = ChainBlender.spawn(load_robot(urdf))
+    blender_robot.set_convex_hull_meshes_visibility(True)
+    hulls = blender_robot.mesh_objects("convex_hull")
+    assert [obj["apollo_link"] for obj in hulls] == ["a", "b"]
+    sphere_hull = np.array([v.co for v in hulls[1].data.vertices])
+    np.testing.assert_allclose(sphere_hull.mean(0), [0, 0, 0.3], atol=0.02)  # in the link frame
+    assert any((tmp_path / "urdd").iterdir())
