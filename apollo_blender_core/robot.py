@@ -361,6 +361,7 @@ def load_robot(
     source: str | os.PathLike[str],
     *,
     package_paths: Mapping[str, str | os.PathLike[str]] | None = None,
+    xacro_args: Mapping[str, str] | None = None,
 ) -> Robot:
     """Load a robot from a URDF/xacro file, URDF XML text, or a URDD robot folder.
 
@@ -368,6 +369,7 @@ def load_robot(
         source: a ``.urdf``/``.xml``/``.xacro`` path, URDF XML text, or a folder holding
             ``urdf_module/module.json`` (a URDD robot).
         package_paths: ROS package name -> folder, searched first for ``package://`` URIs and ``$(find ...)``.
+        xacro_args: ``$(arg name)`` values for ``.xacro`` sources.
 
     Raises:
         URDFError: the source cannot be read or describes no valid kinematic tree (the message names the
@@ -387,7 +389,7 @@ def load_robot(
                 f"{str(path)!r} is a folder but not a URDD robot folder (no urdf_module/module.json); "
                 "pass the .urdf or .xacro file inside it"
             )
-    xml_text, source_path = read_urdf_source(source, package_paths=package_paths)
+    xml_text, source_path = read_urdf_source(source, package_paths=package_paths, xacro_args=xacro_args)
     source_name = str(source_path) if source_path is not None else "URDF text"
     parsed = parse_urdf_text(xml_text, source_name)
     base_dir = source_path.parent if source_path is not None else None

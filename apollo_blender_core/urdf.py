@@ -69,11 +69,15 @@ class ParsedURDF:
 
 
 def read_urdf_source(
-    source: str | os.PathLike[str], *, package_paths: Mapping[str, str | os.PathLike[str]] | None = None
+    source: str | os.PathLike[str],
+    *,
+    package_paths: Mapping[str, str | os.PathLike[str]] | None = None,
+    xacro_args: Mapping[str, str] | None = None,
 ) -> tuple[str, Path | None]:
     """Return ``(urdf xml text, path or None)`` for a URDF/xacro file path or URDF XML text.
 
-    ``.xacro`` files are expanded with the xacro package (``$(find pkg)`` honours ``package_paths``).
+    ``.xacro`` files are expanded with the xacro package (``$(find pkg)`` honours ``package_paths``;
+    ``xacro_args`` are the ``name:=value`` arguments).
 
     Raises:
         URDFError: the file does not exist, is too large, or xacro fails.
@@ -89,7 +93,7 @@ def read_urdf_source(
     if size > MAX_URDF_BYTES:
         raise URDFError(f"URDF file {str(path)!r} is {size} bytes, over the {MAX_URDF_BYTES}-byte limit")
     if path.suffix == ".xacro":
-        return expand_xacro(path, package_paths=package_paths), path.resolve()
+        return expand_xacro(path, package_paths=package_paths, xacro_args=xacro_args), path.resolve()
     data = path.read_bytes()
     try:
         text = data.decode("utf-8-sig")
@@ -98,8 +102,13 @@ def read_urdf_source(
     return text, path.resolve()
 
 
-def expand_xacro(path: Path, *, package_paths: Mapping[str, str | os.PathLike[str]] | None = None) -> str:
-    """Expand a xacro file into URDF XML text.
+def expand_xacro(
+    path: Path,
+    *,
+    package_paths: Mapping[str, str | os.PathLike[str]] | None = None,
+    xacro_args: Mapping[str, str] | None = None,
+) -> str:
+    """Expand a xacro file into URDF XML text; ``xacro_args`` are its ``$(arg name)`` values.
 
     Raises:
         URDFError: the file declares XML entities, or xacro reports an error (its message is kept).
@@ -121,7 +130,7 @@ def expand_xacro(path: Path, *, package_paths: Mapping[str, str | os.PathLike[st
         saved = substitution_args._eval_find
         substitution_args._eval_find = find
         try:
-            document = xacro.process_file(str(path))
+            document = xacro.process_file(str(path), mappings=dict(xacro_args or {}))
             return str(document.toprettyxml(indent="  "))
         except URDFError:
             raise

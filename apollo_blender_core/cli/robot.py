@@ -8,7 +8,7 @@ import math
 from collections import Counter
 from typing import TYPE_CHECKING, Any
 
-from apollo_blender_core.errors import KinematicsError
+from apollo_blender_core.errors import KinematicsError, URDFError
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -30,6 +30,13 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         default=[],
         metavar="PKG=DIR",
         help="where ROS package PKG lives, for package:// URIs and $(find PKG); repeatable",
+    )
+    common.add_argument(
+        "--xacro-arg",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="an argument for a .xacro source; repeatable",
     )
     common.add_argument("--json", action="store_true", help="print JSON instead of text")
 
@@ -70,7 +77,22 @@ def _load(args: argparse.Namespace) -> Robot:
     from apollo_blender_core.robot import load_robot
     from apollo_blender_core.urdf import parse_package_paths
 
-    return load_robot(args.urdf, package_paths=parse_package_paths(args.package_path))
+    return load_robot(
+        args.urdf, package_paths=parse_package_paths(args.package_path), xacro_args=parse_xacro_args(args.xacro_arg)
+    )
+
+
+def parse_xacro_args(entries: list[str]) -> dict[str, str]:
+    """``["name:=value", ...]`` (``name=value`` also accepted) -> ``{name: value}``."""
+    result: dict[str, str] = {}
+    for entry in entries:
+        name, sep, value = entry.partition(":=")
+        if not sep:
+            name, sep, value = entry.partition("=")
+        if not sep or not name.strip():
+            raise URDFError(f"--xacro-arg {entry!r} is not of the form NAME:=VALUE")
+        result[name.strip()] = value
+    return result
 
 
 def _limit(value: float) -> str:

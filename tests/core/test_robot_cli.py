@@ -106,3 +106,13 @@ def test_help_works_in_a_subprocess() -> None:
                               text=True, timeout=60, check=False)
         assert done.returncode == 0, done.stderr
         assert "usage: apollo-blender robot" in done.stdout
+
+
+def test_xacro_arg_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "one.xacro"
+    path.write_text('<robot name="one" xmlns:xacro="http://www.ros.org/wiki/xacro"><xacro:arg name="n" default="a"/>'
+                    '<link name="$(arg n)"/></robot>')
+    assert main(["robot", "info", str(path), "--json", "--xacro-arg", "n:=base"]) == 0
+    assert json.loads(capsys.readouterr().out)["links"] == ["base"]
+    assert main(["robot", "info", str(path), "--xacro-arg", "oops"]) == 1
+    assert "NAME:=VALUE" in capsys.readouterr().err

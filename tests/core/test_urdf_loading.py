@@ -347,3 +347,17 @@ def test_a_urdd_robot_folder_is_delegated_to_the_urdd_reader() -> None:
     assert robot.num_dofs == 6 and len(robot.links) == 11
     assert robot.dof_names == ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
                                "wrist_2_joint", "wrist_3_joint")
+
+
+def test_xacro_args(tmp_path: Path) -> None:
+    path = tmp_path / "arm.xacro"
+    path.write_text(
+        '<robot name="arm" xmlns:xacro="http://www.ros.org/wiki/xacro">'
+        '<xacro:arg name="prefix" default="left_"/><xacro:arg name="reach" default="1.0"/>'
+        '<link name="$(arg prefix)base"/><link name="$(arg prefix)tip"/>'
+        '<joint name="$(arg prefix)j" type="prismatic"><parent link="$(arg prefix)base"/>'
+        '<child link="$(arg prefix)tip"/><limit lower="0" upper="$(arg reach)" effort="1" velocity="1"/></joint>'
+        "</robot>")
+    assert load_robot(path).link_names == ("left_base", "left_tip")
+    robot = load_robot(path, xacro_args={"prefix": "right_", "reach": "0.3"})
+    assert robot.link_names == ("right_base", "right_tip") and robot.upper[0] == pytest.approx(0.3)
