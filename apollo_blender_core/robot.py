@@ -545,7 +545,7 @@ def _robot_from_model(
         links.append(Link(name=link_name, visuals=tuple(visuals), collisions=tuple(collisions)))
     warnings.extend(resolver.warnings)
 
-    joints = _joints_from_model(model, seen_links, warnings, source_name, name)
+    joints = _joints_from_model(model, seen_links, warnings, source_name)
     _check_tree(name, [link.name for link in links], joints, source_name)
     return Robot(
         name,
@@ -558,9 +558,7 @@ def _robot_from_model(
     )
 
 
-def _joints_from_model(
-    model: Any, link_names: set[str], warnings: list[str], source_name: str, robot_name: str
-) -> list[Joint]:
+def _joints_from_model(model: Any, link_names: set[str], warnings: list[str], source_name: str) -> list[Joint]:
     raw: list[dict[str, Any]] = []
     seen: set[str] = set()
     for joint_model in model.joints:
@@ -658,7 +656,6 @@ def _joints_from_model(
             count = {"revolute": 1, "continuous": 1, "prismatic": 1, "floating": 6, "planar": 3}.get(entry["type"], 0)
         joints.append(Joint(**entry, dof_indices=tuple(range(next_dof, next_dof + count))))
         next_dof += count
-    del robot_name
     return joints
 
 
