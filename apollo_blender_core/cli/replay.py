@@ -43,9 +43,10 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--frames", metavar="A:B", help="frames to render, inclusive, Blender numbering from 1; negative "
                                                    "counts from the end (-1:-1 = the last frame). A still renders A "
                                                    "(default: the last frame)")
-    p.add_argument("--camera", default="auto", metavar="auto|NAME",
-                   help="'auto' frames the robots and markers; or the name of a camera object in the scene")
-    p.add_argument("--look", default="studio", metavar="studio|none", help="lighting/world preset (default: studio)")
+    p.add_argument("--camera", default="auto", metavar="auto|none|NAME",
+                   help="'auto' frames the robots and markers over the replay (default); 'none' adds no camera")
+    p.add_argument("--look", default="studio", choices=("studio", "soft", "sun", "flat", "none"),
+                   help="lighting preset; studio also adds a ground plane (default: studio)")
     p.add_argument("--fps", type=float, default=30.0, help="scene frames per second (default: 30)")
     p.add_argument("--start", type=float, metavar="S", help="start at S seconds from the session start")
     p.add_argument("--end", type=float, metavar="S", help="end at S seconds from the session start")
