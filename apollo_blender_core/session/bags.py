@@ -311,7 +311,9 @@ def _open_sqlite_files(path: Path, files: list[Path], *, distro: str) -> BagSour
 
     source = BagSource(path=path, kind="rosbag2", topics={}, distro=distro)
     readers = []
+    scratch: list[Any] = []  # temporary folders holding WAL-merged copies, removed after reading
     for file in files:
+        file = _merge_write_ahead_log(file, scratch, source.problems)
         try:
             reader = Reader(file)
             reader.open()
@@ -350,10 +352,38 @@ def _open_sqlite_files(path: Path, files: list[Path], *, distro: str) -> BagSour
         finally:
             for reader in readers:
                 reader.close()
+            for folder in scratch:
+                folder.cleanup()
 
     source._iterate = iterate
     source.expected_messages = sum(c.msgcount for r in readers for c in r.connections)
     return source
+
+
+def _merge_write_ahead_log(file: Path, scratch: list[Any], problems: list[str]) -> Path:
+    """A database whose ``-wal`` file still holds data (the recorder was killed before a checkpoint): rosbags opens
+    databases as immutable and would not see those messages, so merge them into a temporary copy first."""
+    import shutil
+    import sqlite3
+    import tempfile
+
+    wal = file.with_name(file.name + "-wal")
+    if not wal.is_file() or wal.stat().st_size == 0:
+        return file
+    folder = tempfile.TemporaryDirectory(prefix="apollo_blender_wal_")
+    scratch.append(folder)
+    copy = Path(folder.name) / file.name
+    shutil.copyfile(file, copy)
+    shutil.copyfile(wal, copy.with_name(copy.name + "-wal"))
+    try:
+        with sqlite3.connect(copy) as db:
+            db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        db.close()
+    except sqlite3.Error as exc:
+        problems.append(f"{file.name}: its write-ahead log cannot be merged ({exc}); read without it")
+        return file
+    problems.append(f"{file.name} had unmerged writes in {wal.name} (recorder killed?): read them too")
+    return copy
 
 
 def _is_empty_sqlite(file: Path) -> bool:

@@ -176,3 +176,36 @@ def test_rosbag2_folder_without_metadata_yaml_reads(tmp_path: Path) -> None:
     session = read_session(folder)
     assert len(session.joint_states) == 1598
     assert any("no metadata.yaml" in p for p in session.problems)
+
+
+def test_killed_sqlite_bag_with_write_ahead_log(tmp_path: Path) -> None:
+    """Messages still in the -wal file of a killed sqlite3 recorder are read too (rosbags alone misses them)."""
+    import sqlite3
+
+    from rosbags.rosbag2 import Writer
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    string = store.types["std_msgs/msg/String"]
+    bag = tmp_path / "bag"
+    with Writer(bag, version=8) as writer:
+        conn = writer.add_connection("/chatter", "std_msgs/msg/String", typestore=store)
+        for i in range(5):
+            writer.write(conn, i, bytes(store.serialize_cdr(string(data=f"m{i}"), "std_msgs/msg/String")))
+    db_path = next(bag.glob("*.db3"))
+    crashed = tmp_path / "crashed"
+    crashed.mkdir()
+    db = sqlite3.connect(db_path)
+    db.execute("PRAGMA journal_mode=WAL")
+    db.execute("PRAGMA wal_autocheckpoint=0")
+    for i in range(5, 12):
+        data = bytes(store.serialize_cdr(string(data=f"m{i}"), "std_msgs/msg/String"))
+        db.execute("INSERT INTO messages (topic_id, timestamp, data) VALUES (1, ?, ?)", (i, data))
+    db.commit()
+    for f in bag.iterdir():  # the files as a crash leaves them: the last writes only in the -wal file
+        if f.name != "metadata.yaml":
+            shutil.copy(f, crashed / f.name)
+    db.close()
+    assert (crashed / (db_path.name + "-wal")).stat().st_size > 0
+    session = read_session(crashed)
+    assert session.topics["/chatter"].count == 12
+    assert any("-wal" in p for p in session.problems)
