@@ -59,7 +59,7 @@ def _marker(ns_time: int, ns: str, marker_id: int, marker_type: int, frame: str,
 
 
 def write_session(path: Path, *, description: str | None = ARM_URDF, joint_names: tuple[str, ...] = ("shoulder",),
-                  positions: Any = None, seconds: float = 2.0) -> Path:
+                  positions: Any = None, seconds: float = 2.0, more_descriptions: tuple[str, ...] = ()) -> Path:
     """A session as our recorder writes it: description + mesh asset, 50 Hz joint states, /tf, 10 Hz markers."""
     import trimesh
 
@@ -67,6 +67,10 @@ def write_session(path: Path, *, description: str | None = ARM_URDF, joint_names
         if description is not None:
             rd = writer.add_topic("/robot_description", "std_msgs/msg/String", qos={"durability": "transient_local"})
             writer.write(rd, _cdr(T["std_msgs/msg/String"](data=description), "std_msgs/msg/String"), T0)
+            for i, other in enumerate(more_descriptions):
+                other_id = writer.add_topic(f"/robot{i + 2}/robot_description", "std_msgs/msg/String",
+                                            qos={"durability": "transient_local"})
+                writer.write(other_id, _cdr(T["std_msgs/msg/String"](data=other), "std_msgs/msg/String"), T0)
             stl = trimesh.creation.box(extents=(0.2, 0.2, 0.1)).export(file_type="stl")
             writer.add_asset("package://tiny_description/meshes/box.stl", bytes(stl))
         js = writer.add_topic("/joint_states", "sensor_msgs/msg/JointState")
@@ -218,3 +222,18 @@ def test_corrupt_bag_is_one_error_line(tmp_path: Path) -> None:
     assert run.returncode == 1
     assert run.stderr.strip().splitlines()[-1].startswith("error:")
     assert "Traceback" not in run.stderr
+
+
+def test_several_robot_descriptions_give_one_collection_each(tmp_path: Path, monkeypatch: Any, capsys: Any) -> None:
+    bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
+    monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path / "cache"))
+    second = ARM_URDF.replace('name="tiny"', 'name="tiny2"').replace('"shoulder"', '"shoulder2"')
+    session = write_session(tmp_path / "two.mcap", seconds=0.5, joint_names=("shoulder", "shoulder2"),
+                            positions=np.stack([np.linspace(0, 1, 26), -np.linspace(0, 1, 26)], axis=1),
+                            more_descriptions=(second,))
+    out = tmp_path / "two.blend"
+    assert main(["replay", str(session), "-o", str(out), "--quiet"]) == 0
+    summary = capsys.readouterr().out
+    assert "robot 'tiny'" in summary and "robot 'tiny2'" in summary
+    bpy.ops.wm.open_mainfile(filepath=str(out))
+    assert {c.name for c in bpy.data.collections if c.name.startswith("robot/")} == {"robot/tiny", "robot/tiny2"}
