@@ -174,9 +174,11 @@ class Recorder(Node):
         def on_lost(info: Any) -> None:  # DDS saw a gap: messages that never reached the recorder
             counter.dds_lost += int(info.total_count_change)
 
+        # rclpy 9.1's EventsExecutor deadlocks taking frequent message_lost events under load (the DDS reader's
+        # mutex against the GIL, seen at max rate): count DDS-level loss only with the SingleThreadedExecutor.
+        events = SubscriptionEventCallbacks(message_lost=on_lost) if self.executor_kind == "single_threaded" else None
         subscription = self.create_subscription(
-            msg_class, plan.topic, callback, to_rclpy_qos(choice), raw=True,
-            event_callbacks=SubscriptionEventCallbacks(message_lost=on_lost),
+            msg_class, plan.topic, callback, to_rclpy_qos(choice), raw=True, event_callbacks=events
         )
         if replacing:
             old = self._recorded[plan.topic][0]

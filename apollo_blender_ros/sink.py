@@ -224,7 +224,7 @@ class SessionSink:
         self.stats.assets_embedded += len(report.embedded)
         self.stats.asset_bytes += report.embedded_bytes
         for uri in report.missing:
-            self.log(f"warning: mesh/texture not found, not embedded: {uri} (add its package to package_paths)")
+            self.log(f"warning: mesh not found: {uri} (not embedded; add its package to package_paths)")
             if uri not in self.stats.missing_assets:
                 self.stats.missing_assets.append(uri)
         try:
