@@ -8,6 +8,7 @@ inputs; CPU time (process_time) is the figure compared, since wall time on a sha
 2. ``read_session`` end to end on a session file (1 kHz joint states + /tf at 100 Hz) written with SessionWriter.
 3. MarkerArray of 100 LINE_STRIPs x 50 points: ``decode_marker_messages`` vs ``deserialize_cdr`` (+ conversion of
    the message objects to the same numpy ``Marker``), and the time 10 minutes at 30 Hz (1.8M markers) would take.
+4. TFMessage (one transform each): ``decode_tf_messages`` vs ``deserialize_cdr``.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from rosbags.typesys import Stores, get_typestore
 from apollo_blender_core.session import SessionWriter, read_session
 from apollo_blender_core.session.jointstate import decode_joint_states, merge_joint_states
 from apollo_blender_core.session.markers_cdr import decode_marker_messages, marker_from_message
+from apollo_blender_core.session.tf import decode_tf_messages
 
 STORE = get_typestore(Stores.ROS2_HUMBLE)
 T = STORE.types
@@ -120,6 +122,18 @@ def bench_joint_states(n: int) -> list[tuple[str, str, float, float]]:
     ]
 
 
+def bench_tf(n: int) -> list[tuple[str, str, float, float]]:
+    datas = [tf_message(k * 10**6, k * 1e-3) for k in range(n)]
+    logs = [k * 10**6 for k in range(n)]
+    ours, cpu_ours, wall_ours = timed(lambda: decode_tf_messages(datas, logs))
+    ref, cpu_ref, wall_ref = timed(lambda: [STORE.deserialize_cdr(d, "tf2_msgs/msg/TFMessage") for d in datas])
+    assert len(ours) == n and len(ref) == n
+    return [
+        ("TFMessage decode (1 transform)", "ours (struct) -> arrays", n / cpu_ours, wall_ours),
+        ("TFMessage decode (1 transform)", "rosbags deserialize_cdr", n / cpu_ref, wall_ref),
+    ]
+
+
 def bench_read_session(seconds: int) -> list[tuple[str, str, float, float]]:
     names = [f"joint_{i}" for i in range(7)]
     with tempfile.TemporaryDirectory() as tmp:
@@ -169,7 +183,7 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="smaller inputs (~10 s)")
     args = parser.parse_args()
     n_js, seconds, n_arrays = (20_000, 5, 200) if args.quick else (100_000, 30, 1000)
-    rows = bench_joint_states(n_js) + bench_read_session(seconds) + bench_markers(n_arrays)
+    rows = bench_joint_states(n_js) + bench_read_session(seconds) + bench_markers(n_arrays) + bench_tf(n_js // 5)
     print(f"{'what':<46} {'how':<36} {'rate (per CPU s)':>18} {'wall s':>8}")
     for what, how, rate, wall in rows:
         unit = "s" if what.startswith("  1.8M") else "/s"
@@ -177,7 +191,8 @@ def main() -> int:
         print(f"{what:<46} {how:<36} {value:>18} {wall:>8.2f}")
     js_ratio = rows[0][2] / rows[1][2]
     marker_ratio = rows[3][2] / rows[4][2]
-    print(f"\nratio JointState ours/rosbags: {js_ratio:.1f}x   MarkerArray ours/rosbags: {marker_ratio:.1f}x")
+    tf_ratio = rows[7][2] / rows[8][2]
+    print(f"\nratio ours/rosbags: JointState {js_ratio:.1f}x   MarkerArray {marker_ratio:.1f}x   TF {tf_ratio:.1f}x")
     return 0
 
 

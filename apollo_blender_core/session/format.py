@@ -111,7 +111,8 @@ def qos_profiles_yaml(qos: str | Mapping[str, Any] | list[Mapping[str, Any]] | N
             ``"reliable"``/``"transient_local"``), or None for none known.
 
     Returns:
-        YAML text (JSON flow style, which both rosbags and rosbag2's yaml-cpp parse), "" for None.
+        YAML text (JSON flow style, which both rosbags and rosbag2's yaml-cpp parse), "" for None. Enum names
+        that are not rosbag2's are stored as its "unknown" value.
     """
     if qos is None:
         return ""
@@ -146,12 +147,8 @@ def _full_qos(profile: Mapping[str, Any]) -> dict[str, Any]:
     }
     for key, value in profile.items():
         if key in _QOS_ENUMS and isinstance(value, str):
-            try:
-                value = _QOS_ENUMS[key][value.lower()]
-            except KeyError:
-                raise ValueError(
-                    f"unknown QoS {key} {value!r}: use one of {sorted(_QOS_ENUMS[key])} or rosbag2's integer"
-                ) from None
+            # QoS is informative here: a name we do not know is stored as rosbag2's "unknown", never refused
+            value = _QOS_ENUMS[key].get(value.lower(), _QOS_ENUMS[key]["unknown"])
         full[key] = value
     for key in ("deadline", "lifespan", "liveliness_lease_duration"):
         if not isinstance(full[key], Mapping):

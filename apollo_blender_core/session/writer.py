@@ -150,7 +150,7 @@ class SessionWriter:
                 raise SessionError(f"message type {msgtype!r} is not a ROS 2 name: write it like 'std_msgs/msg/String'")
             try:
                 qos_text = qos_profiles_yaml(qos)
-            except ValueError as exc:
+            except (ValueError, TypeError) as exc:
                 raise SessionError(f"topic {topic!r}: {exc}") from None
             key = (msgtype, msgdef or "")
             schema_id = self._schemas.get(key)

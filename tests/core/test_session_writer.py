@@ -115,8 +115,8 @@ def test_bad_input_errors_name_the_problem(tmp_path: Path) -> None:
             writer.write(99, b"", 0)
         with pytest.raises(SessionError, match="not a ROS 2 name"):
             writer.add_topic("/y", "std_msgs/String")
-        with pytest.raises(SessionError, match="unknown QoS durability 'sticky'"):
-            writer.add_topic("/z", "std_msgs/msg/String", qos={"durability": "sticky"})
+        odd = writer.add_topic("/z", "std_msgs/msg/String", qos={"durability": "sticky"})  # stored as unknown
+        assert odd > 0
         # a custom type with its own definition is fine
         cid = writer.add_topic("/c", "my_pkg/msg/Custom", msgdef="float64 x\n")
         writer.write(cid, b"\x00\x01\x00\x00" + bytes(8), 1)
