@@ -400,6 +400,7 @@ def solve_ik(
     active = sorted({int(tree.source_dof[j]) for j in path if tree.has_source[j]}
                     | {d for j in path for d in robot.joints[j].dof_indices})
     target_p, target_R = target[:3, 3], target[:3, :3]
+    active_lower, active_upper = lower[active], upper[active]
 
     def evaluate(q: FloatArray) -> tuple[FloatArray, FloatArray]:
         poses = tree.fk(q)
@@ -453,8 +454,13 @@ def solve_ik(
             break
         iterations += int(alive.sum())
         jac = tree._jacobian_from_poses(q, poses, link_index)[:, :rows][:, :, active]
-        lhs = jac @ np.swapaxes(jac, 1, 2) + damping[:, None, None] * eye
-        step = (np.swapaxes(jac, 1, 2) @ np.linalg.solve(lhs, error[:, :, None]))[:, :, 0]
+        step = _damped_step(jac, error, damping, eye)
+        # DoFs that the step would push through a limit they already sit on are frozen and the step solved again,
+        # so that the other DoFs make up for them instead of the clamp undoing part of the step.
+        q_active = q[:, active]
+        blocked = ((q_active <= active_lower) & (step < 0)) | ((q_active >= active_upper) & (step > 0))
+        if blocked.any():
+            step = _damped_step(np.where(blocked[:, None, :], 0.0, jac), error, damping, eye)
         q_new = q.copy()
         q_new[:, active] += step
         np.clip(q_new, lower, upper, out=q_new)
@@ -470,3 +476,11 @@ def solve_ik(
     success = position_error <= tol and rotation_error_rad <= tol
     return IKResult(q=best_q, success=success, iterations=iterations, position_error=position_error,
                     rotation_error=rotation_error_rad)
+
+
+def _damped_step(jac: FloatArray, error: FloatArray, damping: FloatArray, eye: FloatArray) -> FloatArray:
+    """``J^T (J J^T + lambda I)^-1 e`` per batch entry: ``jac (N, rows, n)``, ``error (N, rows)`` -> ``(N, n)``."""
+    jac_t = np.swapaxes(jac, 1, 2)
+    lhs = jac @ jac_t + damping[:, None, None] * eye
+    step: FloatArray = (jac_t @ np.linalg.solve(lhs, error[:, :, None]))[:, :, 0]
+    return step
