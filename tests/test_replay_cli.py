@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -180,6 +181,22 @@ def test_recorded_session_round_trips_into_a_blend(tmp_path: Path, capsys: Any, 
     np.testing.assert_allclose(np.array(tool.matrix_world.translation), [0.5, 0, 0.5], atol=1e-6)
     assert not path.hide_render
     assert float(scene["apollo_stamp_s"]) == pytest.approx(1.0)
+
+
+def test_second_replay_reuses_the_cached_urdd(tmp_path: Path, monkeypatch: Any, capsys: Any) -> None:
+    pytest.importorskip("bpy", reason="needs Blender's bpy module")
+    monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path / "cache"))
+    session = write_session(tmp_path / "run.mcap", seconds=0.2)
+    assert main(["replay", str(session), "-o", str(tmp_path / "a.blend"), "--quiet"]) == 0
+    first = capsys.readouterr().out
+    match = re.search(r"URDD (\S+)\)", first)
+    assert match, first
+    folder = Path(match.group(1))
+    assert (folder / "urdf_module" / "module.json").is_file()
+    stamps = {p: p.stat().st_mtime_ns for p in folder.rglob("*") if p.is_file()}
+    assert main(["replay", str(session), "-o", str(tmp_path / "b.blend"), "--quiet"]) == 0
+    assert f"URDD {folder})" in capsys.readouterr().out
+    assert {p: p.stat().st_mtime_ns for p in folder.rglob("*") if p.is_file()} == stamps  # not rebuilt
 
 
 def test_render_still_without_keeping_a_blend(tmp_path: Path, monkeypatch: Any, capsys: Any) -> None:
