@@ -196,6 +196,14 @@ def sanitize_urdf(xml_text: str, source_name: str = "URDF") -> tuple[Any, list[s
     docinfo = root.getroottree().docinfo
     if docinfo.internalDTD is not None and list(docinfo.internalDTD.iterentities()):
         _refuse_entities("<!ENTITY", source_name)
+    default_namespace = root.nsmap.get(None)
+    if default_namespace and str(root.tag).startswith("{"):
+        # <robot xmlns="..."> puts every unprefixed element in that namespace: read them as plain URDF.
+        for element in root.iter():
+            if isinstance(element.tag, str) and element.tag.startswith(f"{{{default_namespace}}}"):
+                element.tag = element.tag.split("}", 1)[1]
+        etree.cleanup_namespaces(root)
+        warnings.append(f"{source_name}: ignored the default XML namespace {default_namespace!r} of <robot>")
     if _local_name(root) != "robot" or _is_foreign(root):
         raise URDFError(f"{source_name}: the root element is <{root.tag}>, expected <robot>; is this an SDF or MJCF?")
 
@@ -206,14 +214,14 @@ def sanitize_urdf(xml_text: str, source_name: str = "URDF") -> tuple[Any, list[s
             root.remove(child)
             continue
         if _is_foreign(child) or child.tag not in _ROBOT_CHILDREN:
-            dropped[child.tag] += 1
+            dropped[_display_tag(child)] += 1
             root.remove(child)
     for element in root.iter():
         if not isinstance(element.tag, str):
             continue
         for sub in list(element):
             if isinstance(sub.tag, str) and _is_foreign(sub):
-                dropped[sub.tag] += 1
+                dropped[_display_tag(sub)] += 1
                 element.remove(sub)
         for name in list(element.attrib):
             if ":" in name or name.startswith("{"):
@@ -254,6 +262,14 @@ def sanitize_urdf(xml_text: str, source_name: str = "URDF") -> tuple[Any, list[s
         warnings.append(f"{source_name}: <robot> has no name attribute; using 'robot'")
         root.set("name", "robot")
     return root, warnings, capsules
+
+
+def _display_tag(element: Any) -> str:
+    """``prefix:name`` for namespaced elements (not lxml's ``{uri}name``)."""
+    tag = str(element.tag)
+    if tag.startswith("{"):
+        return f"{element.prefix}:{tag.split('}', 1)[1]}" if element.prefix else tag.split("}", 1)[1]
+    return tag
 
 
 def _local_name(element: Any) -> str:

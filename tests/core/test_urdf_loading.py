@@ -361,3 +361,12 @@ def test_xacro_args(tmp_path: Path) -> None:
     assert load_robot(path).link_names == ("left_base", "left_tip")
     robot = load_robot(path, xacro_args={"prefix": "right_", "reach": "0.3"})
     assert robot.link_names == ("right_base", "right_tip") and robot.upper[0] == pytest.approx(0.3)
+
+
+def test_declared_namespaces_and_a_default_namespace() -> None:
+    text = ('<robot xmlns="http://drake.mit.edu" xmlns:drake="http://drake.mit.edu/ext" name="d">'
+            + TWO_LINKS.replace("</joint>", "<drake:acceleration>3</drake:acceleration></joint>") + "</robot>")
+    robot = load_robot(text)
+    assert robot.link_names == ("base", "arm") and robot.dof_names == ("j1",)
+    assert any("default XML namespace 'http://drake.mit.edu'" in w for w in robot.warnings)
+    assert any("dropped 1 <drake:acceleration>" in w for w in robot.warnings)
