@@ -25,6 +25,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from apollo_blender_core.errors import ApolloBlenderError, SessionError
 from apollo_blender_ros.assets import AssetCollector
+from apollo_blender_ros.msgdefs import installed_msgdef
 from apollo_blender_ros.parameters import PARAMETERS, config_from_parameters, describe_config
 from apollo_blender_ros.qos import (
     BEST_EFFORT,
@@ -159,10 +160,13 @@ class Recorder(Node):
             if replacing:
                 callback = self._recorded[plan.topic][0].callback
             else:
-                callback = self.sink.add_topic(
-                    plan.topic, plan.msgtype, qos=[p.as_rosbag2_profile() for p in offered],
-                    robot_description=plan.role == "robot_description",
-                )
+                qos = [p.as_rosbag2_profile() for p in offered]
+                description = plan.role == "robot_description"
+                try:
+                    callback = self.sink.add_topic(plan.topic, plan.msgtype, qos=qos, robot_description=description)
+                except SessionError:  # a type rosbags does not know: take its definition from the installed .msg
+                    callback = self.sink.add_topic(plan.topic, plan.msgtype, qos=qos, robot_description=description,
+                                                   msgdef=installed_msgdef(plan.msgtype))
         except ApolloBlenderError as exc:
             key = f"subscribe:{plan.topic}"
             if key not in self._warned:

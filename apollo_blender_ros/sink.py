@@ -103,14 +103,14 @@ class SessionSink:
         return len(self._queue)
 
     def add_topic(
-        self, topic: str, msgtype: str, *, qos: Any = None, robot_description: bool = False
+        self, topic: str, msgtype: str, *, qos: Any = None, robot_description: bool = False, msgdef: str | None = None
     ) -> Callable[[bytes], None]:
         """Register ``topic`` in the session and return the subscription callback that queues its raw messages.
 
         Raises:
             SessionError: the session writer refused the topic (unknown type definition, writer failed).
         """
-        channel = self.writer.add_topic(topic, msgtype, qos=qos)
+        channel = self.writer.add_topic(topic, msgtype, qos=qos, msgdef=msgdef)
         counter = self.stats.add_topic(topic, msgtype)
         if robot_description:
             self._description_channels.add(channel)

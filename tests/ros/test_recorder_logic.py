@@ -359,3 +359,73 @@ def test_sink_stops_on_a_failed_write_and_keeps_what_was_written(tmp_path: Path)
         except Exception:  # the torn end of the file
             pass
     assert readable > 10
+
+
+def test_changed_robot_description_is_recorded_with_its_new_meshes(tmp_path: Path) -> None:
+    ur5 = shared_data("urdf", "ur5")
+    fanuc = shared_data("urdf", "fanuc")
+    fanuc_urdf = next(fanuc.rglob("*.urdf"))
+    stats = RecordingStats()
+    out = tmp_path / "two.mcap"
+    collector = AssetCollector(package_roots=[ur5, fanuc])
+    sink = SessionSink(SessionWriter(out), stats, assets=collector, log=lambda text: None)
+    describe = sink.add_topic("/robot_description", "std_msgs/msg/String", robot_description=True)
+    ur5_text = (ur5 / "ur_description" / "urdf" / "ur5.urdf").read_text()
+    describe(string_cdr(ur5_text))
+    describe(string_cdr(ur5_text))  # republished unchanged: nothing new to embed
+    describe(string_cdr(fanuc_urdf.read_text()))
+    sink.close()
+    fanuc_uris = description_uris(fanuc_urdf.read_text())
+    assert sink.descriptions == 3 and stats.missing_assets == []
+    with out.open("rb") as handle:
+        names = [a.name for a in make_reader(handle).iter_attachments()]
+    assert len(names) == len(set(names)) == 14 + len(fanuc_uris)
+    assert set(fanuc_uris) <= set(names)
+
+
+# -- message definitions of installed types -------------------------------------------------------------------
+
+
+def write_msg(prefix: Path, msgtype: str, text: str) -> None:
+    pkg, name = msgtype.split("/")
+    folder = prefix / "share" / pkg / "msg"
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{name}.msg").write_text(text)
+
+
+def test_installed_msgdef_follows_rosbag2_layout(tmp_path: Path) -> None:
+    write_msg(tmp_path, "my_pkg/Custom", "# a custom type\nHeader header\ngeometry_msgs/Point[] pts\nOther o\n"
+                                         "uint8 MODE_A=1\nstring<=10 label\n")
+    write_msg(tmp_path, "my_pkg/Other", "float64[3] v\n")
+    write_msg(tmp_path, "std_msgs/Header", "builtin_interfaces/Time stamp\nstring frame_id\n")
+    write_msg(tmp_path, "builtin_interfaces/Time", "int32 sec\nuint32 nanosec\n")
+    write_msg(tmp_path, "geometry_msgs/Point", "float64 x\nfloat64 y\nfloat64 z\n")
+    from apollo_blender_ros.msgdefs import installed_msgdef
+
+    text = installed_msgdef("my_pkg/msg/Custom", [tmp_path])
+    sections = text.split("=" * 80 + "\nMSG: ")
+    assert [s.split("\n", 1)[0] for s in sections[1:]] == [
+        "std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Point", "my_pkg/Other"]
+    from rosbags.typesys import get_types_from_msg
+
+    types = get_types_from_msg(text, "my_pkg/msg/Custom")
+    assert {"my_pkg/msg/Custom", "my_pkg/msg/Other", "std_msgs/msg/Header", "geometry_msgs/msg/Point"} <= set(types)
+    with pytest.raises(SessionError, match="source the workspace"):
+        installed_msgdef("nope_pkg/msg/Missing", [tmp_path])
+    write_msg(tmp_path, "my_pkg/Broken", "my_pkg/Absent a\n")
+    with pytest.raises(SessionError, match="uses my_pkg/Absent"):
+        installed_msgdef("my_pkg/msg/Broken", [tmp_path])
+
+
+def test_installed_msgdef_matches_rosbags_for_real_types() -> None:
+    from rosbags.typesys import get_types_from_msg
+
+    from apollo_blender_core.session.writer import msgdef_for
+    from apollo_blender_ros.msgdefs import ament_prefixes, find_msg_file, installed_msgdef
+
+    if find_msg_file("visualization_msgs/msg/MarkerArray", ament_prefixes()) is None:
+        pytest.skip("needs the ROS message packages' share/ folders (the .venv with the ROS wheels)")
+    for msgtype in ("visualization_msgs/msg/MarkerArray", "sensor_msgs/msg/JointState"):
+        ours = get_types_from_msg(installed_msgdef(msgtype), msgtype)
+        theirs = get_types_from_msg(msgdef_for(msgtype), msgtype)
+        assert ours == theirs
