@@ -111,11 +111,11 @@ def qos_profiles_yaml(qos: str | Mapping[str, Any] | list[Mapping[str, Any]] | N
             ``"reliable"``/``"transient_local"``), or None for none known.
 
     Returns:
-        YAML text (JSON flow style, which both rosbags and rosbag2's yaml-cpp parse), "" for None. Enum names
-        that are not rosbag2's are stored as its "unknown" value.
+        YAML text (JSON flow style, which both rosbags and rosbag2's yaml-cpp parse); ``[]`` (no profiles: players
+        use their defaults) for None. Enum names that are not rosbag2's are stored as its "unknown" value.
     """
     if qos is None:
-        return ""
+        return "[]"
     if isinstance(qos, str):
         return qos
     profiles = [qos] if isinstance(qos, Mapping) else list(qos)
