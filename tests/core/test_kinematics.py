@@ -84,6 +84,35 @@ def test_fk_matches_pinocchio_at_100_random_configurations(name: str) -> None:
     np.testing.assert_allclose(robot.fk(q), expected, atol=1e-9, rtol=0)
 
 
+def naive_poses(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """A deliberately plain reference: recursion from the root, one joint and one configuration at a time."""
+    values = robot.joint_values(q)
+    poses = {robot.root_link: np.eye(4)}
+
+    def visit(link: str) -> None:
+        for joint in robot.child_joints(link):
+            value = values[robot.joint_index(joint.name)]
+            motion = np.eye(4)
+            if joint.type in ("revolute", "continuous"):
+                motion[:3, :3] = axis_angle_to_matrix(joint.axis * value)
+            elif joint.type == "prismatic":
+                motion[:3, 3] = joint.axis * value
+            poses[joint.child] = poses[link] @ joint.origin @ motion
+            visit(joint.child)
+
+    visit(robot.root_link)
+    return np.stack([poses[name] for name in robot.link_names])
+
+
+@pytest.mark.parametrize("name", sorted(ROBOT_FILES))
+def test_fk_matches_a_plain_recursive_reference(name: str) -> None:
+    # Runs without pinocchio too (the core-only environment).
+    robot = shared_robot(name)
+    q = random_q(robot, np.random.default_rng(8), 20)
+    expected = np.stack([naive_poses(robot, row) for row in q])
+    np.testing.assert_allclose(robot.fk(q), expected, atol=1e-12, rtol=0)
+
+
 def test_mimic_joints_move_in_the_pinocchio_comparison() -> None:
     # Guard against a vacuous comparison: the PR2 gripper's mimic links must actually move with their leader.
     robot = shared_robot("pr2")
