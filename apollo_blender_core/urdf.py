@@ -99,6 +99,9 @@ def read_urdf_source(
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise URDFError(f"URDF file {str(path)!r} is not UTF-8 text ({exc}); is it a URDF at all?") from None
+    if re.search(r"<xacro:(include|macro|property|arg|if|unless)\b", text):
+        # xacro written to a .urdf name: expand it rather than dropping its macros.
+        return expand_xacro(path, package_paths=package_paths, xacro_args=xacro_args), path.resolve()
     return text, path.resolve()
 
 

@@ -370,3 +370,10 @@ def test_declared_namespaces_and_a_default_namespace() -> None:
     assert robot.link_names == ("base", "arm") and robot.dof_names == ("j1",)
     assert any("default XML namespace 'http://drake.mit.edu'" in w for w in robot.warnings)
     assert any("dropped 1 <drake:acceleration>" in w for w in robot.warnings)
+
+
+def test_xacro_content_under_a_urdf_name_is_expanded(tmp_path: Path) -> None:
+    path = tmp_path / "robot.urdf"
+    path.write_text('<robot name="x" xmlns:xacro="http://www.ros.org/wiki/xacro"><xacro:property name="n" value="b"/>'
+                    '<link name="${n}ase"/></robot>')
+    assert load_robot(path).link_names == ("base",)
