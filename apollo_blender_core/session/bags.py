@@ -467,6 +467,7 @@ def _open_rosbag1(path: Path) -> BagSource:
     def iterate(wanted: Collection[str] | None) -> Iterator[tuple[str, int, bytes]]:
         # rosbags 0.11.9's ros1_to_cdr misreads string arrays, so go through message objects.
         converters: dict[str, Any] = {}
+        failed: dict[str, int] = {}
         try:
             for conn, stamp, data in reader.messages():
                 topic = normalize_topic(conn.topic)
@@ -483,14 +484,19 @@ def _open_rosbag1(path: Path) -> BagSource:
                         convert = converters[conn.msgtype] = _object_converter(ros2_store, conn.msgtype)
                     cdr = ros2_store.serialize_cdr(convert(msg), conn.msgtype)
                 except Exception as exc:  # rosbags raises plain struct/index errors on truncated messages
-                    raise SessionError(
-                        f"ROS 1 bag {path}: a {conn.msgtype} message on {topic!r} at {stamp} ns cannot be decoded "
-                        f"({type(exc).__name__}: {exc}); the bag is damaged"
-                    ) from None
+                    failed[topic] = failed.get(topic, 0) + 1
+                    if failed[topic] == 1:
+                        source.problems.append(
+                            f"{conn.msgtype} messages on {topic!r} cannot be decoded ({type(exc).__name__}: {exc}); "
+                            "they are skipped"
+                        )
+                    continue
                 source.topics[topic].count += 1
                 yield topic, int(stamp), bytes(cdr)
         finally:
             reader.close()
+            for topic, n in failed.items():
+                source.problems.append(f"{n} message(s) on {topic!r} skipped: they cannot be decoded")
 
     source._iterate = iterate
     source.expected_messages = sum(c.msgcount for c in reader.connections)

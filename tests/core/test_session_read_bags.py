@@ -209,3 +209,23 @@ def test_killed_sqlite_bag_with_write_ahead_log(tmp_path: Path) -> None:
     session = read_session(crashed)
     assert session.topics["/chatter"].count == 12
     assert any("-wal" in p for p in session.problems)
+
+
+def test_ros1_damaged_message_is_skipped_and_reported(tmp_path: Path) -> None:
+    from rosbags.rosbag1 import Writer as Rosbag1Writer
+
+    noetic = get_typestore(Stores.ROS1_NOETIC)
+    T = noetic.types
+    path = tmp_path / "damaged.bag"
+    with Rosbag1Writer(path) as writer:
+        conn = writer.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=noetic)
+        for i in range(4):
+            msg = T["sensor_msgs/msg/JointState"](
+                header=T["std_msgs/msg/Header"](seq=i, stamp=T["builtin_interfaces/msg/Time"](sec=i, nanosec=0),
+                                                frame_id=""),
+                name=["a"], position=np.array([i * 1.0]), velocity=np.zeros(0), effort=np.zeros(0))
+            data = bytes(noetic.serialize_ros1(msg, "sensor_msgs/msg/JointState"))
+            writer.write(conn, (i + 1) * 10**9, data if i != 2 else data[:9])  # one message cut short
+    session = read_session(path)
+    np.testing.assert_array_equal(session.joint_states.column("a"), [0.0, 1.0, 3.0])
+    assert any("1 message(s) on '/joint_states' skipped" in p for p in session.problems)
