@@ -96,6 +96,7 @@ class ChainBlender:
         self._link_objects: list[Any] = []
         self._motion_objects: dict[int, Any] = {}
         self._style_objects: dict[str, dict[int, list[Any]]] = {style: {} for style in STYLES}
+        self._build_problems: list[str] = []
 
     # -- spawning ----------------------------------------------------------------------------------------------
     @classmethod
@@ -234,6 +235,7 @@ class ChainBlender:
         try:
             report = urdd_module.build_urdd(self.robot, cache, decomposition=decomposition)
             self.urdd = urdd_module.ResourcesRootDirectory(cache).get_subdirectory(report.name)
+            self._build_problems = [f"{item.what} of {item.link}: {item.reason}" for item in report.skipped]
         except _URDD_FAILURES as exc:
             raise URDDError(
                 f"convex meshes of robot {self.robot.name!r} need a URDD, and building one into {cache} failed "
@@ -420,7 +422,9 @@ class ChainBlender:
 
     # -- styling -----------------------------------------------------------------------------------------------
     def _select(self, style: str, links: LinkRef | Sequence[LinkRef] | None,
-                pieces: int | Sequence[int] | None = None) -> list[Any]:
+                pieces: int | Sequence[int] | None = None, *, strict: bool = True) -> list[Any]:
+        """The mesh objects of ``style`` for the links/pieces asked for; ``strict``: a style of which the robot has
+        no mesh at all is an error (hiding nothing is not)."""
         if links is None:
             link_indices = list(range(len(self.robot.links)))
         elif isinstance(links, int | str | np.integer):
@@ -429,6 +433,12 @@ class ChainBlender:
             link_indices = [self.link_index(link) for link in links]
         objects = self._ensure_style(style, links=link_indices)
         chosen = [obj for i in link_indices for obj in objects[i]]
+        has_geometry = any(link.visuals for link in self.robot.links)
+        if strict and not chosen and links is None and style != "plain" and has_geometry:
+            problems = "; ".join(p for p in self._build_problems if p.startswith(style)) or "none listed"
+            raise URDDError(f"robot {self.name!r} has no {style.replace('_', ' ')} meshes (its URDD "
+                            f"{getattr(self.urdd, 'name', self.urdd)!r} holds none; build problems: {problems}); "
+                            f"rebuild the URDD with them")
         if pieces is None:
             return chosen
         wanted = {int(pieces)} if isinstance(pieces, int | np.integer) else {int(p) for p in pieces}
@@ -437,7 +447,7 @@ class ChainBlender:
     def set_visibility(self, style: str, visible: bool, *, links: LinkRef | Sequence[LinkRef] | None = None,
                        pieces: int | Sequence[int] | None = None, frame: float | None = None) -> None:
         """Show or hide the ``style`` meshes of some links (default all); with ``frame`` key it (CONSTANT)."""
-        for obj in self._select(style, links, pieces):
+        for obj in self._select(style, links, pieces, strict=visible):
             was_visible = not obj.hide_render
             obj.hide_render = obj.hide_viewport = not visible
             if frame is not None:

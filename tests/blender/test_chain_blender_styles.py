@@ -12,7 +12,7 @@ from conftest import shared_data  # noqa: E402
 
 from apollo_blender_core.blender.materials import MESH_COLORS_PROPERTY, SHARED_MATERIAL_NAME  # noqa: E402
 from apollo_blender_core.blender.robot import PIECE_PROPERTY, ChainBlender  # noqa: E402
-from apollo_blender_core.errors import ReplayError  # noqa: E402
+from apollo_blender_core.errors import ReplayError, URDDError  # noqa: E402
 from apollo_blender_core.robot import load_robot  # noqa: E402
 
 _cache: dict[str, object] = {}
@@ -140,6 +140,18 @@ def test_collision_meshes_from_the_robot_model() -> None:
     assert hidden == ["shoulder_link"]
 
 
+def test_a_urdd_without_hulls_is_reported(tmp_path: object) -> None:
+    from apollo_blender_core.urdd import ResourcesRootDirectory, build_urdd
+
+    urdf = shared_data("urdf", "fanuc", "moveit_resources_fanuc_description", "urdf", "fanuc.urdf")
+    report = build_urdd(urdf, tmp_path, meshes=False, progress=False)
+    chain = ResourcesRootDirectory(tmp_path).get_subdirectory(report.name).to_chain_numpy()
+    blender_robot = ChainBlender.spawn(chain)
+    blender_robot.set_convex_hull_meshes_visibility(False)  # hiding nothing is fine
+    with pytest.raises(URDDError, match="has no convex hull meshes"):
+        blender_robot.set_convex_hull_meshes_visibility(True)
+
+
 def test_bad_style_input_is_reported() -> None:
     blender_robot = ChainBlender.spawn(ur5())
     with pytest.raises(ReplayError, match="unknown mesh style 'wireframe'"):
@@ -151,6 +163,7 @@ def test_bad_style_input_is_reported() -> None:
 
 
 def test_hulls_for_a_robot_without_urdd_are_built_on_demand(tmp_path: object, monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("scipy", reason="build_urdd computes convex hulls with scipy (trimesh)")
     monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path))
     urdf = """<robot name="two_boxes"><link name="a"><visual><geometry><box size="0.2 0.2 0.2"/></geometry></visual>
       </link><link name="b"><visual><origin xyz="0 0 0.3"/><geometry><sphere radius="0.1"/></geometry></visual></link>
