@@ -95,7 +95,7 @@ def test_plan_topics_defaults_pick_roles_and_depths() -> None:
     plans = {p.topic: p for p in plan_topics(config, GRAPH).plans}
     assert set(plans) == {"/robot_description", "/joint_states", "/visualization_marker", "/path_markers", "/tf",
                           "/tf_static"}
-    assert plans["/joint_states"].depth == 1000
+    assert plans["/joint_states"].depth == 10_000
     assert plans["/robot_description"].latched and plans["/tf_static"].latched and not plans["/tf"].latched
     assert plans["/path_markers"].role == "marker_arrays"
 
