@@ -119,3 +119,17 @@ def test_default_look_uses_urdf_colours() -> None:
     assert len(body) == 1
     assert body[0].color[0] > 0.9 and body[0].color[1] < 0.1 and body[0].color[2] < 0.1
     assert blender_robot.mesh_objects("plain", "lift") == []
+
+
+def test_spawn_into_a_collection_at_a_base_pose_from_urdf_text() -> None:
+    parent = bpy.data.collections.new("robots")
+    bpy.context.scene.collection.children.link(parent)
+    T = np.eye(4)
+    T[:3, :3] = rpy_to_matrix(np.array([0.0, 0.0, 0.5]))
+    T[:3, 3] = [1.0, 2.0, 0.0]
+    blender_robot = ChainBlender.spawn(URDF, collection=parent, base_pose=T, name="probe")
+    assert blender_robot.collection.name in parent.children
+    assert blender_robot.root_object.name in blender_robot.collection.objects
+    bpy.context.view_layer.update()
+    robot = blender_robot.robot
+    assert _pose_error(blender_robot, robot.fk(blender_robot.state), T) < 1e-5
