@@ -178,13 +178,19 @@ def cached_mesh(key: str, build: Any, name: str, *, persistent: bool = False) ->
     return mesh_from_data(data, name, key=key)
 
 
-def mesh_cache_dir() -> Path | None:
-    """Folder of the on-disk MeshData cache: ``$APOLLO_BLENDER_CACHE/meshes`` (default ``~/.cache/apollo_blender``);
-    None when ``APOLLO_BLENDER_CACHE`` is ``off``."""
+def cache_root() -> Path | None:
+    """apollo_blender's cache folder: ``$APOLLO_BLENDER_CACHE``, default ``~/.cache/apollo_blender``; None when
+    ``APOLLO_BLENDER_CACHE`` is ``off``."""
     base = os.environ.get("APOLLO_BLENDER_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "apollo_blender")
     if base.lower() in ("off", "0", "none"):
         return None
-    return Path(base) / "meshes"
+    return Path(base)
+
+
+def mesh_cache_dir() -> Path | None:
+    """Folder of the on-disk MeshData cache, ``<cache root>/meshes`` (None when the cache is off)."""
+    root = cache_root()
+    return None if root is None else root / "meshes"
 
 
 def _disk_path(key: str) -> Path | None:

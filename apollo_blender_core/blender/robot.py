@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import tempfile
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -31,7 +32,7 @@ from numpy.typing import ArrayLike
 
 from apollo_blender_core import joint_channels
 from apollo_blender_core.blender import animation, compat, materials
-from apollo_blender_core.blender.mesh import MESH_RGBA_PROPERTY, cached_mesh, has_color_attribute
+from apollo_blender_core.blender.mesh import MESH_RGBA_PROPERTY, cache_root, cached_mesh, has_color_attribute
 from apollo_blender_core.errors import ApolloBlenderError, KinematicsError, ReplayError, URDDError
 from apollo_blender_core.transforms import matrix_to_quaternion
 
@@ -69,10 +70,10 @@ def _unique_collection_name(base: str) -> str:
 
 
 def urdd_cache_dir() -> Path:
-    """Where URDDs built on demand for hull/decomposition meshes go (``$APOLLO_BLENDER_CACHE`` or
-    ``~/.cache/apollo_blender``)."""
-    base = os.environ.get("APOLLO_BLENDER_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "apollo_blender")
-    return Path(base) / "urdd"
+    """Where URDDs built on demand for hull/decomposition meshes go: ``<cache root>/urdd`` (see
+    :func:`.mesh.cache_root`; with the disk cache turned off, a folder in the system's temporary directory)."""
+    root = cache_root()
+    return (root if root is not None else Path(tempfile.gettempdir()) / "apollo_blender") / "urdd"
 
 
 class ChainBlender:
@@ -123,8 +124,8 @@ class ChainBlender:
             base_pose: optional (4, 4) ``T_world_base``.
         """
         robot, urdd = _robot_and_urdd(chain_or_robot, package_paths)
-        instance = _unique_collection_name(name or robot.name)
-        coll = bpy.data.collections.new(instance)
+        coll = bpy.data.collections.new(_unique_collection_name(name or robot.name))
+        instance = coll.name  # Blender may shorten a long name
         (collection or bpy.context.scene.collection).children.link(coll)
         blender_robot = cls(robot, urdd=urdd, name=instance, collection=coll, resources_root=resources_root,
                             package_paths=package_paths)
