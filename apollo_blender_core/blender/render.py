@@ -114,7 +114,8 @@ def configure_render(
         engine: ``"WORKBENCH"`` (fast, flat studio look), ``"EEVEE"`` or ``"CYCLES"`` (path traced; shadow
             catcher ground planes).
         resolution: ``(width, height)`` pixels.
-        samples: anti-aliasing / path-tracing samples (defaults: Workbench 16, EEVEE 32, Cycles 64).
+        samples: anti-aliasing / path-tracing samples (defaults: Workbench 8, EEVEE 32, Cycles 64; Workbench
+            below 5 uses FXAA, one pass).
         transparent: transparent background (film) instead of the world colour.
         denoise: Cycles denoising (OpenImageDenoise) when the build has it.
     """
@@ -132,7 +133,7 @@ def configure_render(
     render.resolution_percentage = 100
     render.film_transparent = transparent
     if short == "WORKBENCH":
-        _configure_workbench(scene, samples or 16)
+        _configure_workbench(scene, samples or 8)
     elif short == "EEVEE":
         scene.eevee.taa_render_samples = samples or 32
     else:
@@ -172,8 +173,9 @@ def _configure_workbench(scene: Any, samples: int) -> None:
     if hasattr(scene.display, "shadow_focus"):
         scene.display.shadow_focus = 0.4
     scene.display.light_direction = (0.35, -0.45, 0.82)
-    aa = [item for item in ("32", "16", "11", "8", "5") if int(item) <= max(samples, 5)]
-    scene.display.render_aa = aa[0] if aa else "8"
+    # Workbench re-renders the scene once per AA sample; on software GL that is the whole cost (8 is ~5x FXAA)
+    levels = [item for item in ("32", "16", "11", "8", "5") if int(item) <= samples]
+    scene.display.render_aa = levels[0] if levels else "FXAA"
 
 
 def _prepare_path(path: str | Path, suffix: str) -> Path:

@@ -97,6 +97,9 @@ def _resolve_objects(objects: Any) -> list[Any]:
         return list(objects.all_objects)
     if isinstance(objects, bpy.types.Object):
         return [objects]
+    collection = getattr(objects, "collection", None)
+    if isinstance(collection, bpy.types.Collection):  # a ChainBlender, a primitive set
+        return list(collection.all_objects)
     if hasattr(objects, "objects") and not isinstance(objects, (list, tuple)):
         inner = objects.objects
         return _resolve_objects(list(inner() if callable(inner) else inner))

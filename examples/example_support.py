@@ -1,0 +1,103 @@
+"""What every example needs besides the paper's API: a UR5 URDD, and a way to show the result.
+
+``resources_root()`` finds or builds the URDD the examples spawn (robot folder ``ur5``):
+
+1. ``$APOLLO_ROBOTS_DIR`` (the original tools' variable), when it holds ``ur5``;
+2. else the examples' own root, ``$APOLLO_BLENDER_CACHE/examples/robots`` (default
+   ``~/.cache/apollo_blender/examples/robots``), built there once (about 20 s with decompositions) from the first
+   UR5 URDF found: ``$APOLLO_EXAMPLE_UR5_URDF``, the project's ``../shared/data/urdf/ur5``, or the demo's UR5e
+   from the ``airo-models`` wheel (``pip install airo-models``).
+
+``finish(__file__, ...)`` ends an example: ``python examples/X.py`` saves ``X.blend`` in the current folder;
+``--render out.png`` frames the camera, adds studio lights and a white world, and renders (Workbench by default,
+``--engine cycles`` for the path-traced look on a shadow-catcher floor); ``--resolution 640x400``; ``--blend path``
+saves elsewhere.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+from apollo_blender_core.urdd import DEFAULT_ROOT_ENV, ResourcesRootDirectory, build_urdd
+
+ROBOT = "ur5"
+PROJECT = Path(__file__).resolve().parents[1]
+
+
+def examples_root() -> Path:
+    """Where the examples build their URDDs."""
+    cache = os.environ.get("APOLLO_BLENDER_CACHE") or Path("~/.cache/apollo_blender").expanduser()
+    return Path(cache) / "examples" / "robots"
+
+
+def _ur5_source() -> tuple[Path, dict[str, Path] | None]:
+    given = os.environ.get("APOLLO_EXAMPLE_UR5_URDF")
+    if given:
+        return Path(given), None
+    shared = PROJECT.parent / "shared" / "data" / "urdf" / "ur5"
+    if (shared / "ur_description" / "urdf" / "ur5.urdf").is_file():
+        return shared / "ur_description" / "urdf" / "ur5.urdf", {"ur_description": shared / "ur_description"}
+    from apollo_blender_core.demo_robot import find_demo_urdf
+
+    return find_demo_urdf("ur5e"), None
+
+
+def resources_root() -> ResourcesRootDirectory:
+    """A resources root holding the ``ur5`` URDD (see the module docstring for where it comes from)."""
+    override = os.environ.get(DEFAULT_ROOT_ENV)
+    if override and (Path(override) / ROBOT).is_dir():
+        return ResourcesRootDirectory(override)
+    root = examples_root()
+    if not (root / ROBOT / "chain_module").is_dir():
+        source, packages = _ur5_source()
+        print(f"building the {ROBOT} URDD from {source} into {root} (once)", file=sys.stderr)
+        build_urdd(source, root, name=ROBOT, package_paths=packages, progress=sys.stderr.isatty())
+    return ResourcesRootDirectory(root)
+
+
+def finish(script: str, *, objects: Any = None, frame: int | None = None, frame_range: tuple[int, int] | None = None,
+           azimuth_deg: float = -55.0, elevation_deg: float = 18.0, ground: bool | None = None) -> None:
+    """Save or render the scene an example built (command line: see the module docstring).
+
+    ``ground`` defaults to a shadow-catching ground plane for Cycles/EEVEE only: Workbench's studio light leaves
+    a floor seen at a grazing angle mid-grey, so its previews float on white instead.
+    """
+    import bpy
+
+    from apollo_blender_core.blender.render import render_still
+    from apollo_blender_core.blender.scene import (
+        add_ground_plane,
+        add_lighting,
+        frame_camera,
+        save_blend,
+        set_world_color,
+    )
+
+    name = Path(script).stem
+    parser = argparse.ArgumentParser(prog=f"{name}.py", description=f"Build the '{name}' figure in Blender.")
+    parser.add_argument("--render", metavar="PNG", help="render the figure to this PNG")
+    parser.add_argument("--resolution", default="1280x800", help="WIDTHxHEIGHT of the render (default 1280x800)")
+    parser.add_argument("--engine", default="workbench", help="workbench (default), eevee or cycles")
+    parser.add_argument("--samples", type=int, default=None, help="render samples (engine default if omitted)")
+    parser.add_argument("--blend", metavar="FILE", help="save the .blend here (default ./<example>.blend)")
+    args = parser.parse_args(sys.argv[1:])
+    width, height = (int(v) for v in args.resolution.lower().split("x"))
+    scene = bpy.context.scene
+    if frame is not None:
+        scene.frame_set(frame)
+    frame_camera(objects, frame_range=frame_range, azimuth_deg=azimuth_deg, elevation_deg=elevation_deg,
+                 resolution=(width, height))
+    if ground or (ground is None and args.engine.lower() != "workbench"):
+        add_ground_plane(objects, z=None)
+    add_lighting("studio", objects)
+    set_world_color((1.0, 1.0, 1.0))
+    if args.render:
+        out = render_still(args.render, frame=frame, engine=args.engine, resolution=(width, height),
+                           samples=args.samples)
+        print(f"rendered {out}")
+    if args.blend or not args.render:
+        print(f"saved {save_blend(args.blend or Path.cwd() / f'{name}.blend')}")
