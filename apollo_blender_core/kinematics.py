@@ -125,6 +125,13 @@ class KinematicTree:
         self.local_basis = np.stack(
             [self.origin, self.origin_K, self.origin_K2, self.origin_P], axis=1
         )[self.moving_joints].reshape(len(self.moving_joints), 4, 16)
+        self.moving_source = self.source_dof[self.moving_joints]
+        self.moving_multiplier = self.multiplier[self.moving_joints]
+        self.moving_offset = self.offset[self.moving_joints]
+        self.moving_origin = self.origin[self.moving_joints]
+        self.moving_origin_K = self.origin_K[self.moving_joints]
+        self.moving_origin_K2 = self.origin_K2[self.moving_joints]
+        self.moving_origin_P = self.origin_P[self.moving_joints]
         self.local_slot = np.full(n_joints, -1, dtype=np.int64)
         self.local_slot[self.moving_joints] = np.arange(len(self.moving_joints))
         self.planar_bases = {j: planar_basis(self.axis[j]) for j in self.multi_dof_joints
@@ -276,6 +283,16 @@ class KinematicTree:
         """``T_parent_child`` of the joints that move, ``(n_moving, N, 4, 4)``, for ``q (N, num_dofs)``."""
         n = q.shape[0]
         moving = self.moving_joints
+        if n == 1 and self.num_dofs:
+            # One configuration: plain broadcasting over the moving joints costs fewer numpy calls.
+            value = (q[0, self.moving_source] * self.moving_multiplier + self.moving_offset)[:, None, None]
+            single: FloatArray = self.moving_origin + np.sin(value) * self.moving_origin_K
+            single += (1.0 - np.cos(value)) * self.moving_origin_K2
+            single += value * self.moving_origin_P
+            local = single[:, None]
+            for j in self.multi_dof_joints:
+                local[self.local_slot[j]] = self.origin[j] @ self._multi_dof_motion(j, q)
+            return local
         values = self._values(q)[:, moving].T  # (n_moving, N)
         # origin + sin(v) origin K + (1 - cos(v)) origin K^2 + v origin P, as one stacked matmul
         coefficients = np.empty((len(moving), n, 4))
