@@ -45,11 +45,13 @@ def _as_frames_values(frames: ArrayLike, values: ArrayLike, what: str) -> tuple[
         raise ReplayError(f"{what}: no frames given; pass at least one frame")
     if not np.all(np.isfinite(frames_arr)) or not np.all(np.isfinite(values_arr)):
         raise ReplayError(f"{what}: frames and values must be finite (found NaN or inf)")
-    order = np.argsort(frames_arr, kind="stable")
-    frames_arr, values_arr = frames_arr[order], values_arr[order]
-    if frames_arr.size > 1 and np.any(np.diff(frames_arr) == 0):
-        duplicate = frames_arr[1:][np.diff(frames_arr) == 0][0]
-        raise ReplayError(f"{what}: frame {duplicate:g} is given twice; pass each frame once")
+    steps = np.diff(frames_arr)
+    if np.any(steps <= 0):  # not already increasing (the usual case skips the sort)
+        order = np.argsort(frames_arr, kind="stable")
+        frames_arr, values_arr = frames_arr[order], values_arr[order]
+        steps = np.diff(frames_arr)
+        if np.any(steps == 0):
+            raise ReplayError(f"{what}: frame {frames_arr[1:][steps == 0][0]:g} is given twice; pass each frame once")
     return frames_arr, values_arr
 
 
