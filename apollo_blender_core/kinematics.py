@@ -289,10 +289,10 @@ class KinematicTree:
             single: FloatArray = self.moving_origin + np.sin(value) * self.moving_origin_K
             single += (1.0 - np.cos(value)) * self.moving_origin_K2
             single += value * self.moving_origin_P
-            local = single[:, None]
+            local_single = single[:, None]
             for j in self.multi_dof_joints:
-                local[self.local_slot[j]] = self.origin[j] @ self._multi_dof_motion(j, q)
-            return local
+                local_single[self.local_slot[j]] = self.origin[j] @ self._multi_dof_motion(j, q)
+            return local_single
         values = self._values(q)[:, moving].T  # (n_moving, N)
         # origin + sin(v) origin K + (1 - cos(v)) origin K^2 + v origin P, as one stacked matmul
         coefficients = np.empty((len(moving), n, 4))
