@@ -87,7 +87,9 @@ class BagSource:
         """A typestore knowing every type of this bag: the distro's standard types, overridden by the bag's own
         definitions (built on first use)."""
         if self._typestore is None:
-            self._typestore = _build_typestore(self._base_store or _ros2_store(self.distro), self._definitions)
+            from apollo_blender_core.session.typestores import build_typestore, ros2_store
+
+            self._typestore = build_typestore(self._base_store or ros2_store(self.distro), self._definitions)
         return self._typestore
 
 
@@ -107,7 +109,9 @@ def open_bag(path: str | Path) -> BagSource:
     if head.startswith(_MCAP_MAGIC):
         return _open_mcap_files(path, [path], kind="mcap")
     if head.startswith(_ROSBAG1_MAGIC):
-        return _open_rosbag1(path)
+        from apollo_blender_core.session.rosbag1 import open_rosbag1
+
+        return open_rosbag1(path)
     if head.startswith(b"SQLite format 3"):
         return _open_sqlite_files(path, [path], distro=DEFAULT_ROS2_DISTRO)
     if path.name == "metadata.yaml":
@@ -404,192 +408,3 @@ def _dump_qos(profiles: list[Any]) -> str:
         return str(dump_qos_v8(profiles)) if profiles else ""
     except Exception:  # exotic values: the QoS is informative only
         return ""
-
-
-# -- ROS 1 --------------------------------------------------------------------------------------------------------
-
-
-def _open_rosbag1(path: Path) -> BagSource:
-    from rosbags.rosbag1 import Reader
-    from rosbags.rosbag1.reader import ReaderError
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
-    try:
-        reader = Reader(path)
-        reader.open()
-    except ReaderError as exc:
-        raise SessionError(f"cannot read ROS 1 bag {path}: {exc}") from None
-    noetic = get_typestore(Stores.ROS1_NOETIC)
-    own: dict[str, Any] = {}
-    source = BagSource(path=path, kind="rosbag1", topics={}, distro="noetic")
-    try:
-        for conn in reader.connections:
-            msgtype = conn.msgtype
-            if msgtype in noetic.fielddefs or msgtype in own:
-                continue  # standard types: noetic's definitions (old bags embed ones AnyReader refuses)
-            if not conn.msgdef.data.strip():
-                raise SessionError(
-                    f"ROS 1 bag {path} is broken: topic {conn.topic!r} ({msgtype}) has an empty message definition "
-                    f"(md5 {conn.digest}), so its messages cannot be decoded; re-record the bag or rewrite it with "
-                    "a tool that knows the type"
-                )
-            try:
-                parsed = get_types_from_msg(conn.msgdef.data, msgtype)
-            except Exception as exc:  # rosbags' parser errors have no common base
-                raise SessionError(
-                    f"ROS 1 bag {path}: the definition of {msgtype} on {conn.topic!r} cannot be parsed ({exc})"
-                ) from None
-            own.update({name: tree for name, tree in parsed.items() if name not in noetic.fielddefs})
-        used = {conn.msgtype for conn in reader.connections}
-        ros1_store = _build_typestore(noetic, {}, extra=own, roots=used)
-        # The same types as ROS 2 sees them: only std_msgs/Header differs (no seq) among those we decode.
-        ros2_header = _ros2_store(DEFAULT_ROS2_DISTRO).fielddefs["std_msgs/msg/Header"]
-        ros2_store = _build_typestore(noetic, {}, extra={**own, "std_msgs/msg/Header": ros2_header}, roots=used)
-        source._typestore = ros2_store
-        for conn in reader.connections:
-            topic = normalize_topic(conn.topic)
-            msgtype = RENAMED_TYPES.get(conn.msgtype, conn.msgtype)
-            if topic not in source.topics:
-                if conn.topic != topic and f"ROS 1 topic {conn.topic!r} read as {topic!r}" not in source.problems:
-                    source.problems.append(f"ROS 1 topic {conn.topic!r} read as {topic!r}")
-                msgdef = ros2_store.generate_msgdef(conn.msgtype, ros_version=2)[0]
-                qos = '[{"history": 1, "depth": 1, "reliability": 1, "durability": 1}]' if _latched(conn) else ""
-                source.topics[topic] = BagTopic(topic, msgtype, msgdef, qos)
-            elif source.topics[topic].msgtype != msgtype:
-                source.problems.append(
-                    f"topic {topic!r} carries both {source.topics[topic].msgtype!r} and {msgtype!r}: only the first "
-                    "is read"
-                )
-    except BaseException:
-        reader.close()
-        raise
-
-    def iterate(wanted: Collection[str] | None) -> Iterator[tuple[str, int, bytes]]:
-        # rosbags 0.11.9's ros1_to_cdr misreads string arrays, so go through message objects.
-        converters: dict[str, Any] = {}
-        failed: dict[str, int] = {}
-        try:
-            for conn, stamp, data in reader.messages():
-                topic = normalize_topic(conn.topic)
-                if source.topics[topic].msgtype != RENAMED_TYPES.get(conn.msgtype, conn.msgtype):
-                    continue
-                if wanted is not None and topic not in wanted:
-                    source.topics[topic].count += 1
-                    yield topic, int(stamp), b""
-                    continue
-                try:
-                    msg = ros1_store.deserialize_ros1(data, conn.msgtype)
-                    convert = converters.get(conn.msgtype)
-                    if convert is None:
-                        convert = converters[conn.msgtype] = _object_converter(ros2_store, conn.msgtype)
-                    cdr = ros2_store.serialize_cdr(convert(msg), conn.msgtype)
-                except Exception as exc:  # rosbags raises plain struct/index errors on truncated messages
-                    failed[topic] = failed.get(topic, 0) + 1
-                    if failed[topic] == 1:
-                        source.problems.append(
-                            f"{conn.msgtype} messages on {topic!r} cannot be decoded ({type(exc).__name__}: {exc}); "
-                            "they are skipped"
-                        )
-                    continue
-                source.topics[topic].count += 1
-                yield topic, int(stamp), bytes(cdr)
-        finally:
-            reader.close()
-            for topic, n in failed.items():
-                source.problems.append(f"{n} message(s) on {topic!r} skipped: they cannot be decoded")
-
-    source._iterate = iterate
-    source.expected_messages = sum(c.msgcount for c in reader.connections)
-    return source
-
-
-def _object_converter(store: Typestore, msgtype: str) -> Any:
-    """A function turning a message object of another store into ``store``'s class for ``msgtype`` (by field
-    name; fields the target lacks, such as ROS 1's ``Header.seq``, are dropped)."""
-    from rosbags.interfaces import Nodetype
-
-    cls = store.types[msgtype]
-    plan: list[tuple[str, Any, bool]] = []  # field name, converter of a nested message or None, is a sequence
-    fields: list[tuple[str, tuple[Any, Any]]] = list(store.fielddefs[msgtype][1])
-    for name, (nodetype, desc) in fields:
-        if nodetype == Nodetype.NAME:
-            plan.append((name, _object_converter(store, desc), False))
-        elif nodetype in (Nodetype.ARRAY, Nodetype.SEQUENCE) and desc[0][0] == Nodetype.NAME:
-            plan.append((name, _object_converter(store, desc[0][1]), True))
-        else:
-            plan.append((name, None, False))
-
-    def convert(obj: Any) -> Any:
-        kwargs: dict[str, Any] = {}
-        for name, sub, many in plan:
-            value = getattr(obj, name)
-            if sub is not None:
-                value = [sub(v) for v in value] if many else sub(value)
-            kwargs[name] = value
-        return cls(**kwargs)
-
-    return convert
-
-
-def _latched(conn: Any) -> bool:
-    return bool(getattr(conn.ext, "latching", 0))
-
-
-# -- typestores ---------------------------------------------------------------------------------------------------
-
-
-def _ros2_store(distro: str) -> Typestore:
-    from rosbags.typesys import Stores, get_typestore
-
-    store = getattr(Stores, f"ROS2_{distro.upper()}", None)
-    return get_typestore(store if store is not None else Stores.LATEST)
-
-
-def _build_typestore(
-    base: Typestore,
-    definitions: dict[str, tuple[str, str]],
-    *,
-    extra: dict[str, Any] | None = None,
-    roots: Collection[str] | None = None,
-) -> Typestore:
-    """``base``'s types overridden by the bag's own definitions (format, text) and ``extra`` parse trees;
-    restricted to ``roots`` and what they depend on when given (registering fewer types is much faster)."""
-    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
-
-    typs: dict[str, Any] = dict(base.fielddefs)
-    for msgtype, (fmt, text) in definitions.items():
-        try:
-            if fmt == "ros2msg":
-                typs.update(get_types_from_msg(text, msgtype))
-            else:
-                sep = "=" * 80 + "\n"
-                parts = text.split(sep)[1:] if text.startswith(f"{sep}IDL: ") else [text]
-                for part in parts:
-                    typs.update(get_types_from_idl(part.split("\n", 1)[1] if part.startswith("IDL: ") else part))
-        except Exception:  # a definition rosbags cannot parse: keep the distro's (fallback decoding only)
-            continue
-    typs.update(extra or {})
-    if roots is not None:
-        typs = {name: typs[name] for name in _with_dependencies(typs, roots)}
-    store = get_typestore(Stores.EMPTY)
-    store.register(typs)
-    return store
-
-
-def _with_dependencies(typs: Mapping[str, Any], roots: Collection[str]) -> list[str]:
-    """``roots`` and every type their fields name, transitively (only names present in ``typs``)."""
-    from rosbags.interfaces import Nodetype
-
-    seen: list[str] = []
-    todo = [r for r in roots if r in typs]
-    while todo:
-        name = todo.pop()
-        if name in seen:
-            continue
-        seen.append(name)
-        for _, (nodetype, desc) in typs[name][1]:
-            if nodetype == Nodetype.NAME:
-                todo.append(desc)
-            elif nodetype in (Nodetype.ARRAY, Nodetype.SEQUENCE) and desc[0][0] == Nodetype.NAME:
-                todo.append(desc[0][1])
-    return [name for name in seen if name in typs]
