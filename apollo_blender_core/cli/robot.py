@@ -47,6 +47,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         description="Load a robot and print its name, links, joints by type, degrees of freedom with their "
         "limits, the meshes that could not be found and the loader's warnings.",
     )
+    info.add_argument("--tree", action="store_true", help="also print the kinematic tree, root first")
     info.set_defaults(func=run_info)
 
     fk = robot_commands.add_parser(
@@ -108,6 +109,10 @@ def robot_summary(robot: Robot) -> dict[str, Any]:
         "root_link": robot.root_link,
         "links": list(robot.link_names),
         "joints_by_type": dict(sorted(joints_by_type.items())),
+        "joints": [
+            {"name": joint.name, "type": joint.type, "parent": joint.parent, "child": joint.child}
+            for joint in robot.joints
+        ],
         "mimic_joints": {
             joint.name: {"joint": joint.mimic.joint, "multiplier": joint.mimic.multiplier, "offset": joint.mimic.offset}
             for joint in robot.joints
@@ -142,12 +147,26 @@ def run_info(args: argparse.Namespace) -> int:
     width = max((len(name) for name in robot.dof_names), default=0)
     for name, lower, upper in zip(robot.dof_names, robot.lower, robot.upper, strict=True):
         lines.append(f"  {name:<{width}}  [{_limit(float(lower))}, {_limit(float(upper))}]")
+    if getattr(args, "tree", False):
+        lines.append("tree:")
+        lines.extend(f"  {line}" for line in tree_lines(robot))
     lines.append(f"missing meshes: {len(robot.missing_meshes)}")
     lines.extend(f"  {uri}" for uri in robot.missing_meshes)
     lines.append(f"warnings: {len(robot.warnings)}")
     lines.extend(f"  {warning}" for warning in robot.warnings)
     print("\n".join(lines))
     return 0
+
+
+def tree_lines(robot: Robot) -> list[str]:
+    """The kinematic tree as indented lines: ``link`` then ``-- joint (type) -> child`` below it."""
+    lines: list[str] = [robot.root_link]
+    stack = [(joint, 1) for joint in reversed(robot.child_joints(robot.root_link))]
+    while stack:
+        joint, depth = stack.pop()
+        lines.append(f"{'  ' * depth}{joint.child}  <- {joint.name} ({joint.type})")
+        stack.extend((child, depth + 1) for child in reversed(robot.child_joints(joint.child)))
+    return lines
 
 
 def parse_configuration(robot: Robot, tokens: list[str]) -> npt.NDArray[Any]:

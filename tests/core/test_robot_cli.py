@@ -47,6 +47,10 @@ def test_info_json_lists_mimics_and_missing_meshes(tmp_path: Path, capsys: pytes
     assert main(["robot", "info", str(path)]) == 0
     out = capsys.readouterr().out
     assert "k = -1 * j + 0" in out and "j  [unlimited, unlimited]" in out and "package://nope/x.stl" in out
+    assert summary["joints"][1] == {"name": "k", "type": "continuous", "parent": "a", "child": "c"}
+    assert main(["robot", "info", str(path), "--tree"]) == 0
+    out = capsys.readouterr().out
+    assert "tree:\n  a\n    b  <- j (continuous)\n    c  <- k (continuous)\n" in out
 
 
 def test_package_path_option_resolves_meshes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
