@@ -98,6 +98,7 @@ class ChainBlender:
         self._motion_objects: dict[int, Any] = {}
         self._style_objects: dict[str, dict[int, list[Any]]] = {style: {} for style in STYLES}
         self._build_problems: list[str] = []
+        self._chain_state: Any = None  # the Chain whose state vector differs from the robot's, if any
 
     # -- spawning ----------------------------------------------------------------------------------------------
     @classmethod
@@ -124,11 +125,14 @@ class ChainBlender:
             base_pose: optional (4, 4) ``T_world_base``.
         """
         robot, urdd = _robot_and_urdd(chain_or_robot, package_paths)
+        chain = chain_or_robot if urdd is not None else None
         coll = bpy.data.collections.new(_unique_collection_name(name or robot.name))
         instance = coll.name  # Blender may shorten a long name
         (collection or bpy.context.scene.collection).children.link(coll)
         blender_robot = cls(robot, urdd=urdd, name=instance, collection=coll, resources_root=resources_root,
                             package_paths=package_paths)
+        if chain is not None and int(chain.num_dofs) != robot.num_dofs and hasattr(chain, "robot_q"):
+            blender_robot._chain_state = chain  # an older URDD where mimic joints own DoFs
         blender_robot._build_hierarchy()
         blender_robot._ensure_style("plain", visible=True)
         blender_robot.set_state(blender_robot._q)
@@ -314,12 +318,22 @@ class ChainBlender:
 
     @property
     def state(self) -> np.ndarray:
-        """The state last set with :meth:`set_state` ``(num_dofs,)``."""
+        """The state last set with :meth:`set_state`, in the robot model's DoFs ``(robot.num_dofs,)``."""
         return self._q.copy()
 
     # -- posing and keyframing ---------------------------------------------------------------------------------
+    def _robot_states(self, q: ArrayLike) -> np.ndarray:
+        """States in the robot model's DoFs; a URDD chain whose state vector is longer (mimic joints owning DoFs,
+        older URDDs) is converted with ``chain.robot_q``."""
+        states = np.asarray(q, dtype=np.float64)
+        chain = self._chain_state
+        if chain is not None and states.ndim >= 1 and states.shape[-1] == int(chain.num_dofs):
+            return np.asarray(chain.robot_q(states), dtype=np.float64)
+        return states
+
     def set_state(self, q: ArrayLike) -> None:
         """Pose the robot at ``q (num_dofs,)`` (not keyed; see :meth:`keyframe_state`)."""
+        q = self._robot_states(q)
         values = joint_channels.channel_values(self.robot, self._layouts, q)
         self._q = np.asarray(q, dtype=np.float64).reshape(-1).copy()
         for layout in self._layouts:
@@ -354,7 +368,7 @@ class ChainBlender:
         Keys already in ``[min(frames), max(frames)]`` are replaced.
         """
         frames_arr = np.asarray(frames, dtype=np.float64).reshape(-1)
-        q = np.asarray(states, dtype=np.float64)
+        q = self._robot_states(states)
         if q.ndim != 2 or q.shape[0] != frames_arr.size:
             raise ReplayError(f"keyframing robot {self.name!r}: {frames_arr.size} frames need states of shape "
                               f"({frames_arr.size}, {self.robot.num_dofs}), got {q.shape}")

@@ -176,3 +176,35 @@ def test_hulls_for_a_robot_without_urdd_are_built_on_demand(tmp_path: object, mo
     sphere_hull = np.array([v.co for v in hulls[1].data.vertices])
     np.testing.assert_allclose(sphere_hull.mean(0), [0, 0, 0.3], atol=0.02)  # in the link frame
     assert any((tmp_path / "urdd").iterdir())
+
+
+def test_a_urdd_whose_mimic_joints_own_dofs_takes_its_own_state_vector(tmp_path: object) -> None:
+    import json
+    import shutil
+
+    from apollo_blender_core.urdd import ResourcesRootDirectory
+
+    source = shared_data("urdd", "apollo-resources", "robots", "robotiq_140")
+    robots = tmp_path / "robots"  # type: ignore[operator]
+    shutil.copytree(source, robots / "robotiq_140", ignore=shutil.ignore_patterns("mesh_modules"))
+    (robots / "robotiq_140" / "mesh_modules").symlink_to(source / "mesh_modules")  # same files: cached meshes
+    urdf_module = json.loads((robots / "robotiq_140" / "urdf_module" / "module.json").read_text())
+    dof_path = robots / "robotiq_140" / "dof_module" / "module.json"
+    dof = json.loads(dof_path.read_text())
+    for j, joint in enumerate(urdf_module["joints"]):  # the older generation: every mimic joint owns a DoF
+        if joint.get("mimic") and not dof["joint_idx_to_dof_idxs_mapping"][j]:
+            dof["joint_idx_to_dof_idxs_mapping"][j] = [dof["num_dofs"]]
+            dof["dof_idx_to_joint_idx_mapping"].append(j)
+            dof["num_dofs"] += 1
+    dof_path.write_text(json.dumps(dof))
+    chain = ResourcesRootDirectory(robots).get_subdirectory("robotiq_140").to_chain_numpy()
+    assert chain.num_dofs > chain.robot.num_dofs == 1
+    blender_robot = ChainBlender.spawn(chain)
+    q_chain = chain.urdd_q(np.array([0.4]))
+    blender_robot.set_state(q_chain)  # the paper's way: a state sized by chain.dof_module.num_dofs
+    np.testing.assert_allclose(blender_robot.state, [0.4])
+    blender_robot.keyframe_discrete_trajectory(np.stack([q_chain, chain.urdd_q(np.array([0.1]))]))
+    bpy.context.scene.frame_set(2)
+    fk = chain.robot.fk(np.array([0.1]))
+    for i, obj in enumerate(blender_robot.link_objects):
+        np.testing.assert_allclose(np.array(obj.matrix_world), fk[i], atol=1e-5)
