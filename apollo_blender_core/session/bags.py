@@ -275,7 +275,11 @@ def _open_rosbag2_folder(path: Path) -> BagSource:
         try:
             info = YAML(typ="safe").load(meta_path.read_text()) or {}
             bag_info = info.get("rosbag2_bagfile_information", {})
-            distro = str(bag_info.get("ros_distro") or DEFAULT_ROS2_DISTRO)
+            # Bags before metadata version 5 (Foxy and older) name no distro and use Foxy's message layouts
+            # (rcl_interfaces/Log, visualization_msgs/Marker differ from Humble's).
+            version = bag_info.get("version", 0)
+            default = "foxy" if isinstance(version, int) and version <= 4 else DEFAULT_ROS2_DISTRO
+            distro = str(bag_info.get("ros_distro") or default)
             listed = [path / Path(x).name for x in bag_info.get("relative_file_paths", [])]
             if bag_info.get("compression_mode", "").lower() not in ("", "none"):
                 raise SessionError(

@@ -44,16 +44,35 @@ def _robot_name(urdf_xml: str) -> str | None:
     return match.group(1) if match else None
 
 
-def _msgdef(source: BagSource, topic: str) -> str | None:
-    """The ros2msg definition to store for a topic: the bag's own, else generated from its typestore."""
+def _msgdef(source: BagSource, topic: str, sample: bytes, problems: list[str]) -> str | None:
+    """The ros2msg definition to store for a topic: the bag's own (or its typestore's) when it decodes the topic's
+    first message, else that of a standard distro store that does (some bags carry wrong definitions)."""
+    from apollo_blender_core.session.typestores import ros2_store
+
     info = source.topics[topic]
-    if info.msgdef.strip():
-        return info.msgdef
     try:
-        text, _ = source.typestore.generate_msgdef(info.msgtype, ros_version=2)
-    except Exception:  # an unknown type without a definition: add_topic's own lookup reports it
-        return None
-    return str(text)
+        own = source.typestore
+        if not sample or _decodes(own, sample, info.msgtype):
+            return info.msgdef if info.msgdef.strip() else str(own.generate_msgdef(info.msgtype, ros_version=2)[0])
+    except Exception:  # a bag whose definitions rosbags cannot load: try the standard ones
+        pass
+    for distro in dict.fromkeys((source.distro, "humble", "foxy", "jazzy", "kilted")):
+        store = ros2_store(distro)
+        if info.msgtype in store.fielddefs and _decodes(store, sample, info.msgtype):
+            problems.append(
+                f"the bag's definition of {info.msgtype} does not match its messages on {topic!r}: stored the "
+                f"{distro} definition, which does"
+            )
+            return str(store.generate_msgdef(info.msgtype, ros_version=2)[0])
+    return info.msgdef or None  # nothing decodes it: keep what the bag says (add_topic generates when None)
+
+
+def _decodes(store: Any, data: bytes, msgtype: str) -> bool:
+    try:
+        store.deserialize_cdr(data, msgtype)
+    except Exception:  # rosbags raises SerdeError, struct.error, IndexError, KeyError
+        return False
+    return True
 
 
 def convert_bag(
@@ -107,9 +126,9 @@ def convert_bag(
             if channel is None:
                 info = source.topics[topic]
                 try:
-                    channel = channels[topic] = writer.add_topic(
-                        topic, info.msgtype, msgdef=_msgdef(source, topic), qos=info.qos or None
-                    )
+                    msgdef = _msgdef(source, topic, data, report.problems)
+                    qos = info.qos or None
+                    channel = channels[topic] = writer.add_topic(topic, info.msgtype, msgdef=msgdef, qos=qos)
                 except SessionError as exc:
                     report.problems.append(f"topic {topic!r} left out: {exc}")
                     channel = channels[topic] = -1

@@ -14,10 +14,14 @@ from typing import TYPE_CHECKING, Any
 
 from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session.bags import DEFAULT_ROS2_DISTRO, RENAMED_TYPES, BagSource, BagTopic, normalize_topic
+from apollo_blender_core.session.format import qos_profiles_yaml
 from apollo_blender_core.session.typestores import build_typestore, ros2_store
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
+
+# a latched ROS 1 topic, as the ROS 2 QoS that replays it the same way
+_LATCHED = {"history": "keep_last", "depth": 1, "reliability": "reliable", "durability": "transient_local"}
 
 
 # -- ROS 1 --------------------------------------------------------------------------------------------------------
@@ -68,7 +72,7 @@ def open_rosbag1(path: Path) -> BagSource:
                 if conn.topic != topic and f"ROS 1 topic {conn.topic!r} read as {topic!r}" not in source.problems:
                     source.problems.append(f"ROS 1 topic {conn.topic!r} read as {topic!r}")
                 msgdef = as_ros2.generate_msgdef(conn.msgtype, ros_version=2)[0]
-                qos = '[{"history": 1, "depth": 1, "reliability": 1, "durability": 1}]' if _latched(conn) else ""
+                qos = qos_profiles_yaml(_LATCHED) if _latched(conn) else ""
                 source.topics[topic] = BagTopic(topic, msgtype, msgdef, qos)
             elif source.topics[topic].msgtype != msgtype:
                 source.problems.append(

@@ -177,3 +177,26 @@ def test_cli_repair(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["session", "repair", str(path), str(out)]) == 0
     assert "was damaged" in capsys.readouterr().out
     assert os.path.getsize(out) > 0 and read_session(out).problems == []
+
+
+CONVERTED = [
+    ("ros2", "rosbag2_talker", "sqlite3", "talker"),
+    ("ros1", "turtlesim_tf", "example.bag"),
+    ("ros2", "rosbags_rs_alltypes", "test_bag_mcap"),
+]
+
+
+@pytest.mark.parametrize("bag", CONVERTED)
+def test_converted_bags_decode_completely_in_rosbags(tmp_path: Path, bag: tuple[str, ...]) -> None:
+    """Every message of a converted bag decodes with the definitions stored in the session, also where the
+    source bag carries wrong ones (rosbag2_talker's sqlite3 file stores a one-line rcl_interfaces/Log)."""
+    from apollo_blender_core.session.convert import convert_bag
+
+    source = shared_data("bags", *bag)
+    out = tmp_path / "out.mcap"
+    report = convert_bag(source, out)
+    with AnyReader([out]) as reader:
+        decoded = sum(1 for c, _, d in reader.messages() if reader.deserialize(d, c.msgtype) is not None)
+    assert decoded == report.messages == sum(t.count for t in read_session(source).topics.values())
+    if bag[1] == "rosbag2_talker":
+        assert any("stored the foxy definition" in p for p in report.problems)
