@@ -28,6 +28,7 @@ from apollo_blender_core.errors import URDDError
 from apollo_blender_core.meshes import MeshData, link_visual_mesh
 from apollo_blender_core.urdd import decompose as dec
 from apollo_blender_core.urdd.glb import write_mesh
+from apollo_blender_core.urdd.read import folder_name
 from apollo_blender_core.urdd.schema import (
     MESH_FORMATS,
     MESH_MODULE_FOLDERS,
@@ -140,7 +141,7 @@ def build_urdd(
 
     started = time.perf_counter()
     robot = source if isinstance(source, Robot) else load_robot(source, package_paths=package_paths)
-    robot_name = _folder_name(name or robot.name)
+    robot_name = folder_name(name or robot.name)
     root_path = Path(root).expanduser()
     folder = root_path / robot_name
     report = BuildReport(name=robot_name, directory=folder, n_links=len(robot.links), num_dofs=0)
@@ -213,9 +214,9 @@ def _read_stamp(folder: Path, input_key: str) -> BuildReport | None:
         return None
     if stamp.get("input_key") != input_key:
         return None
-    for folder_name in MESH_MODULE_FOLDERS.values():
+    for module_folder in MESH_MODULE_FOLDERS.values():
         try:
-            module = json.loads((folder / folder_name / "module.json").read_text(encoding="utf-8"))
+            module = json.loads((folder / module_folder / "module.json").read_text(encoding="utf-8"))
         except (OSError, ValueError):
             return None
         for entries in module.values():
@@ -384,13 +385,6 @@ def _write_kinematic_modules(robot: Any, folder: Path, report: BuildReport) -> N
 
 
 # --- mesh modules ------------------------------------------------------------------------------------------------
-
-
-def _folder_name(name: str) -> str:
-    cleaned = re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._")
-    if not cleaned:
-        raise URDDError(f"robot name {name!r} gives an empty folder name; pass name= (CLI: --name)")
-    return cleaned
 
 
 def _link_file_names(link_names: Iterable[str]) -> list[str]:
@@ -600,8 +594,20 @@ def _write_decomposition_module(
     )
 
 
+def _worker_context() -> Any:
+    """Workers forked from a clean fork server (started once, with numpy and vhacdx preloaded): cheap to start and,
+    unlike a plain fork, safe next to bpy's or rclpy's threads. Spawn where there is no fork server (Windows)."""
+    import multiprocessing
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return get_context("spawn")
+    context = get_context("forkserver")
+    context.set_forkserver_preload(["numpy", "vhacdx", "apollo_blender_core.urdd.decompose"])
+    return context
+
+
 def _run_jobs(work: list[Any], jobs: int | None, progress: bool, desc: str, tqdm: Any) -> list[Any]:
-    """Decompose in worker processes (spawned: safe next to bpy or rclpy threads); in-process for one job."""
+    """Decompose in worker processes (see :func:`_worker_context`); in-process for one job."""
     if not work:
         return []
     workers = max(1, min(jobs or os.cpu_count() or 1, len(work)))
@@ -615,7 +621,7 @@ def _run_jobs(work: list[Any], jobs: int | None, progress: bool, desc: str, tqdm
             return results
         # biggest meshes first, so the slowest link does not start last
         ordered = sorted(work, key=lambda job: -len(job[2]))
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=_worker_context()) as pool:
             futures = [pool.submit(dec.decompose_job, job) for job in ordered]
             for future, job in zip(futures, ordered, strict=True):
                 try:

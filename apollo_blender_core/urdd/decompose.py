@@ -1,7 +1,7 @@
 """Convex hulls and convex decompositions of link meshes, with a content-addressed cache.
 
-Decomposition uses V-HACD 4 through the ``vhacdx`` wheel (see ``docs/urdd.md`` for why not CoACD): about 0.2-0.7 s
-per link on one core here, against tens of seconds for CoACD at comparable quality settings. It is an optional
+Decomposition uses V-HACD 4 through the ``vhacdx`` wheel (see ``docs/urdd.md`` for why not CoACD): on a UR5 forearm
+5 s against 48 s for CoACD on the same loaded 2-core machine, and minutes for CoACD on the shoulder. It is an optional
 dependency (``pip install apollo_blender[decompose]``); without it builds skip decompositions and say so.
 
 Cache: one ``.npz`` per (mesh content, library version, parameters), in ``$APOLLO_BLENDER_CACHE`` or

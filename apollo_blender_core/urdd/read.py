@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -42,6 +43,14 @@ DEFAULT_ROOT = Path("~/Documents/apollo-resources/robots")
 """The original tools' default resources root."""
 
 REQUIRED_MODULES = ("urdf_module", "dof_module", "chain_module")
+
+
+def folder_name(robot_name: str) -> str:
+    """The folder :func:`~apollo_blender_core.urdd.build_urdd` writes a robot named ``robot_name`` to."""
+    cleaned = re.sub(r"[^A-Za-z0-9._-]+", "_", robot_name).strip("._")
+    if not cleaned:
+        raise URDDError(f"robot name {robot_name!r} gives an empty folder name; pass name= (CLI: --name)")
+    return cleaned
 
 
 def _as_path(path: Any) -> Path:
@@ -97,6 +106,9 @@ class ResourcesRootDirectory:
                 f"`apollo-blender urdd build ROBOT.urdf -o ROOT` or set ${DEFAULT_ROOT_ENV}"
             )
         folder = self.directory / name
+        if not folder.is_dir() and (self.directory / folder_name(name)).is_dir():
+            name = folder_name(name)  # build_urdd replaces characters a folder name should not hold
+            folder = self.directory / name
         if not folder.is_dir():
             available = ", ".join(self.robot_names()) or "none"
             raise URDDError(f"no robot {name!r} in URDD root {str(self.directory)!r}; robots there: {available}")

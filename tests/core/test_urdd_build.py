@@ -213,6 +213,16 @@ def test_cli_build_and_info(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert "not a URDD robot folder" in capsys.readouterr().err
 
 
+def test_odd_robot_names_get_a_clean_folder_that_reads_back(tmp_path: Path) -> None:
+    text = _write_test_robot(tmp_path / "src").read_text().replace('name="test_bot"', 'name="test bot/v2"')
+    odd = tmp_path / "src" / "odd.urdf"
+    odd.write_text(text)
+    report = build_urdd(odd, tmp_path / "robots", meshes=False, progress=False)
+    assert report.directory.name == "test_bot_v2"
+    sub = ResourcesRootDirectory(tmp_path / "robots").get_subdirectory("test bot/v2")
+    assert sub.to_chain_numpy().robot.name == "test bot/v2"
+
+
 def test_bad_source_is_a_urdf_error(tmp_path: Path) -> None:
     with pytest.raises(URDFError):
         build_urdd("<robot name='x'><link name='a'/><joint name='j' type='fixed'><parent link='a'/>"
