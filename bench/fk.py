@@ -3,8 +3,9 @@
 Run: ``.venv/bin/python bench/fk.py`` (about a minute) or ``--quick``. For UR5 and PR2 (../shared/data) it prints
 configurations per second for batch sizes 1, 1k and 100k, and pinocchio (the ``pin`` wheel, C++) looping over
 configurations in the same process, two ways: computing only (``forwardKinematics`` + ``updateFramePlacements``),
-and computing plus copying every link pose into a numpy array (the same output ``Robot.fk`` returns). Each time is
-the best of several rounds, so that other load on a shared machine disturbs it less; the ratio is ours / theirs.
+and computing plus copying every link pose into a numpy array (the same output ``Robot.fk`` returns). Each figure
+is the best of several rounds of process CPU time, so that other load on a shared machine disturbs it less; the
+ratio is ours / theirs.
 """
 
 from __future__ import annotations
@@ -31,14 +32,17 @@ ROBOTS = {
 
 
 def best_time(func: Callable[[], Any], repeats: int, rounds: int) -> float:
-    """Seconds per call: the best of ``rounds`` means over ``repeats`` calls."""
+    """CPU seconds of this process per call: the best of ``rounds`` means over ``repeats`` calls.
+
+    CPU time rather than wall time, so that other work on a shared machine (waiting for a core) counts less.
+    """
     func()
     times = []
     for _ in range(rounds):
-        start = time.perf_counter()
+        start = time.process_time()
         for _ in range(repeats):
             func()
-        times.append((time.perf_counter() - start) / repeats)
+        times.append((time.process_time() - start) / repeats)
     return min(times)
 
 
