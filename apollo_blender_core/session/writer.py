@@ -112,9 +112,13 @@ class SessionWriter:
         self._pending_since: float | None = None  # monotonic time of the oldest message not yet on disk
         self._library = library_identifier()
         self._created_ns = time.time_ns()
-        self._guard(lambda: self._writer.start(profile=PROFILE, library=self._library))
-        self._write_metadata()
-        self._guard(self._flush_to_disk)
+        try:
+            self._guard(lambda: self._writer.start(profile=PROFILE, library=self._library))
+            self._write_metadata()
+            self._guard(self._flush_to_disk)
+        except SessionError:
+            self._file.close()
+            raise
         self._stop = threading.Event()
         self._timer = threading.Thread(target=self._flush_periodically, name="session-writer-flush", daemon=True)
         self._timer.start()

@@ -161,3 +161,76 @@ def test_sigkill_leaves_every_flushed_message_readable(tmp_path: Path) -> None:
         except Exception:  # the file ends without a footer; every complete chunk came before
             pass
     assert messages == 200
+
+
+FILL_DISK = textwrap.dedent(
+    """
+    import resource, signal, sys
+    from apollo_blender_core.errors import SessionError
+    from apollo_blender_core.session import SessionWriter
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # past the limit a write fails with EFBIG, as on a full disk
+    resource.setrlimit(resource.RLIMIT_FSIZE, (300_000, 300_000))
+    writer = SessionWriter(sys.argv[1])
+    cid = writer.add_topic("/chatter", "std_msgs/msg/String")
+    payload = b"\\x00\\x01\\x00\\x00" + (1001).to_bytes(4, "little") + b"x" * 1000 + b"\\x00"
+    written = 0
+    try:
+        for i in range(100_000):
+            writer.write(cid, payload, i)
+            written += 1
+            if i % 50 == 49:
+                writer.flush()
+    except SessionError as exc:
+        print("stopped", written, exc, flush=True)
+    try:
+        writer.write(cid, payload, 0)
+    except SessionError as exc:
+        print("refused", exc, flush=True)
+    try:
+        writer.close()
+    except SessionError:
+        print("close reported it", flush=True)
+    """
+)
+
+
+def test_disk_full_stops_cleanly_and_keeps_what_was_flushed(tmp_path: Path) -> None:
+    from apollo_blender_core.session import read_session
+
+    path = tmp_path / "full.mcap"
+    done = subprocess.run([sys.executable, "-c", FILL_DISK, str(path)], capture_output=True, text=True, timeout=60)
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith("stopped ") and "File too large" in lines[0], done.stdout + done.stderr
+    assert lines[1].startswith("refused ") and lines[2] == "close reported it"
+    written = int(lines[0].split()[1])
+    session = read_session(path)
+    kept = session.topics["/chatter"].count
+    assert 0 < kept <= written and written - kept < 200  # at most the chunk in flight is lost
+    assert any("ends early" in p for p in session.problems)
+
+
+def test_concurrent_writers_lose_nothing(tmp_path: Path) -> None:
+    import threading
+
+    from apollo_blender_core.session import read_session
+
+    path = tmp_path / "threads.mcap"
+    with SessionWriter(path, flush_period_s=0.05) as writer:
+        channels = [writer.add_topic(f"/t{i}", "sensor_msgs/msg/JointState") for i in range(3)]
+
+        def produce(k: int) -> None:
+            for i in range(500):
+                writer.write(channels[k], joint_state_cdr(i, [f"j{k}"], [float(i)]), i * 1000 + k)
+                if i % 100 == 0:
+                    writer.update_info(**{f"progress_{k}": i})
+                    writer.add_asset(f"package://p/{k}_{i}.stl", b"solid\n")
+
+        threads = [threading.Thread(target=produce, args=(k,)) for k in range(3)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    session = read_session(path)
+    assert {name: t.count for name, t in session.topics.items()} == {"/t0": 500, "/t1": 500, "/t2": 500}
+    assert len(session.assets) == 15 and session.metadata["info"]["progress_2"] == 400
+    np.testing.assert_array_equal(session.joint_states.column("j1")[-1], 499.0)
