@@ -33,6 +33,7 @@ from numpy.typing import ArrayLike
 from apollo_blender_core import joint_channels
 from apollo_blender_core.blender import animation, compat, materials
 from apollo_blender_core.blender.mesh import MESH_RGBA_PROPERTY, cache_root, cached_mesh, has_color_attribute
+from apollo_blender_core.blender.robot_style import StyleSetters
 from apollo_blender_core.errors import ApolloBlenderError, KinematicsError, ReplayError, URDDError
 from apollo_blender_core.transforms import matrix_to_quaternion
 
@@ -76,7 +77,7 @@ def urdd_cache_dir() -> Path:
     return (root if root is not None else Path(tempfile.gettempdir()) / "apollo_blender") / "urdd"
 
 
-class ChainBlender:
+class ChainBlender(StyleSetters):
     """One robot instance in the current Blender scene. Create it with :meth:`spawn`."""
 
     persistent_mesh_cache = True
@@ -479,96 +480,6 @@ class ChainBlender:
         """Set the alpha (0..1) of the ``style`` meshes of some links; with ``frame`` key it."""
         for obj in self._select(style, links, pieces):
             materials.set_object_alpha(obj, alpha, frame=frame)
-
-    # the paper's names: plain meshes
-    def set_plain_meshes_visibility(self, visible: bool, *, frame: float | None = None) -> None:
-        self.set_visibility("plain", visible, frame=frame)
-
-    def set_link_plain_mesh_visibility(self, link: LinkRef, visible: bool, *, frame: float | None = None) -> None:
-        self.set_visibility("plain", visible, links=link, frame=frame)
-
-    def set_all_links_plain_mesh_color(self, color: ArrayLike, *, frame: float | None = None) -> None:
-        self.set_color("plain", color, frame=frame)
-
-    def set_all_links_plain_mesh_alpha(self, alpha: float, *, frame: float | None = None) -> None:
-        self.set_alpha("plain", alpha, frame=frame)
-
-    def set_link_plain_mesh_color(self, link: LinkRef, color: ArrayLike, *, frame: float | None = None) -> None:
-        self.set_color("plain", color, links=link, frame=frame)
-
-    def set_link_plain_mesh_alpha(self, link: LinkRef, alpha: float, *, frame: float | None = None) -> None:
-        self.set_alpha("plain", alpha, links=link, frame=frame)
-
-    # convex hulls
-    def set_convex_hull_meshes_visibility(self, visible: bool, *, frame: float | None = None) -> None:
-        self.set_visibility("convex_hull", visible, frame=frame)
-
-    def set_link_convex_hull_mesh_visibility(self, link: LinkRef, visible: bool, *,
-                                             frame: float | None = None) -> None:
-        self.set_visibility("convex_hull", visible, links=link, frame=frame)
-
-    def set_all_links_convex_hull_mesh_color(self, color: ArrayLike, *, frame: float | None = None) -> None:
-        self.set_color("convex_hull", color, frame=frame)
-
-    def set_all_links_convex_hull_mesh_alpha(self, alpha: float, *, frame: float | None = None) -> None:
-        self.set_alpha("convex_hull", alpha, frame=frame)
-
-    def set_link_convex_hull_mesh_color(self, link: LinkRef, color: ArrayLike, *,
-                                        frame: float | None = None) -> None:
-        self.set_color("convex_hull", color, links=link, frame=frame)
-
-    def set_link_convex_hull_mesh_alpha(self, link: LinkRef, alpha: float, *, frame: float | None = None) -> None:
-        self.set_alpha("convex_hull", alpha, links=link, frame=frame)
-
-    # convex decomposition (pieces selectable)
-    def set_convex_decomposition_meshes_visibility(self, visible: bool, *, pieces: int | Sequence[int] | None = None,
-                                                   frame: float | None = None) -> None:
-        self.set_visibility("convex_decomposition", visible, pieces=pieces, frame=frame)
-
-    def set_link_convex_decomposition_mesh_visibility(self, link: LinkRef, visible: bool, *,
-                                                      pieces: int | Sequence[int] | None = None,
-                                                      frame: float | None = None) -> None:
-        self.set_visibility("convex_decomposition", visible, links=link, pieces=pieces, frame=frame)
-
-    def set_all_links_convex_decomposition_mesh_color(self, color: ArrayLike, *,
-                                                      pieces: int | Sequence[int] | None = None,
-                                                      frame: float | None = None) -> None:
-        self.set_color("convex_decomposition", color, pieces=pieces, frame=frame)
-
-    def set_all_links_convex_decomposition_mesh_alpha(self, alpha: float, *,
-                                                      pieces: int | Sequence[int] | None = None,
-                                                      frame: float | None = None) -> None:
-        self.set_alpha("convex_decomposition", alpha, pieces=pieces, frame=frame)
-
-    def set_link_convex_decomposition_mesh_color(self, link: LinkRef, color: ArrayLike, *,
-                                                 pieces: int | Sequence[int] | None = None,
-                                                 frame: float | None = None) -> None:
-        self.set_color("convex_decomposition", color, links=link, pieces=pieces, frame=frame)
-
-    def set_link_convex_decomposition_mesh_alpha(self, link: LinkRef, alpha: float, *,
-                                                 pieces: int | Sequence[int] | None = None,
-                                                 frame: float | None = None) -> None:
-        self.set_alpha("convex_decomposition", alpha, links=link, pieces=pieces, frame=frame)
-
-    # collision meshes
-    def set_collision_meshes_visibility(self, visible: bool, *, frame: float | None = None) -> None:
-        self.set_visibility("collision", visible, frame=frame)
-
-    def set_link_collision_mesh_visibility(self, link: LinkRef, visible: bool, *,
-                                           frame: float | None = None) -> None:
-        self.set_visibility("collision", visible, links=link, frame=frame)
-
-    def set_all_links_collision_mesh_color(self, color: ArrayLike, *, frame: float | None = None) -> None:
-        self.set_color("collision", color, frame=frame)
-
-    def set_all_links_collision_mesh_alpha(self, alpha: float, *, frame: float | None = None) -> None:
-        self.set_alpha("collision", alpha, frame=frame)
-
-    def set_link_collision_mesh_color(self, link: LinkRef, color: ArrayLike, *, frame: float | None = None) -> None:
-        self.set_color("collision", color, links=link, frame=frame)
-
-    def set_link_collision_mesh_alpha(self, link: LinkRef, alpha: float, *, frame: float | None = None) -> None:
-        self.set_alpha("collision", alpha, links=link, frame=frame)
 
     def __repr__(self) -> str:
         return f"ChainBlender({self.name!r}, robot={self.robot.name!r}, {len(self._link_objects)} links)"

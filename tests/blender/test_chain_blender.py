@@ -171,3 +171,24 @@ def test_bad_input_is_reported() -> None:
         blender_robot.keyframe_trajectory([1, 2, 3], np.zeros((2, 6)))
     with pytest.raises(ReplayError, match="needs a URDD Chain, a Robot or a URDF path"):
         ChainBlender.spawn(42)
+
+
+def test_a_saved_blend_keeps_the_animation_and_the_link_properties(tmp_path: object) -> None:
+    robot = robot_named("ur5")
+    blender_robot = ChainBlender.spawn(robot, name="saved")
+    states = random_states(robot, 2, seed=11)
+    blender_robot.keyframe_trajectory([1, 9], states)
+    blender_robot.set_all_links_plain_mesh_alpha(0.5, frame=1)
+    path = str(tmp_path / "robot.blend")  # type: ignore[operator]
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    links = {o[LINK_PROPERTY]: o for o in bpy.data.objects
+             if o.get(ROBOT_PROPERTY) == "saved" and o.type == "EMPTY" and LINK_PROPERTY in o}
+    assert set(links) == set(robot.link_names)
+    bpy.context.scene.frame_set(5)
+    expected = robot.fk(0.5 * (states[0] + states[1]))
+    for i, name in enumerate(robot.link_names):
+        np.testing.assert_allclose(np.array(links[name].matrix_world), expected[i], atol=1e-5)
+    meshes = [o for o in bpy.data.objects if o.get(ROBOT_PROPERTY) == "saved" and o.type == "MESH"]
+    assert meshes and all(o.color[3] == pytest.approx(0.5) for o in meshes)
