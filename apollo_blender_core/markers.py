@@ -116,7 +116,7 @@ def pose_matrix(position: Any, orientation_xyzw: Any) -> FloatArray:
     return T
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class MarkerGeometry:
     """One distinct geometry of a track, in the marker's pose frame (metres).
 
@@ -222,7 +222,7 @@ class _TrackBuilder:
     kind: Kind
     geometries: list[MarkerGeometry] = field(default_factory=list)
     geometry_keys: dict[bytes, int] = field(default_factory=dict)
-    versions: list[tuple[_Version, int]] = field(default_factory=list)
+    spans: list[Any] = field(default_factory=list)
 
 
 class _Reporter:
@@ -268,70 +268,50 @@ def build_marker_timeline(
 
     builders: dict[tuple[str, str, int, Kind], _TrackBuilder] = {}
     tf = _TFCache(fixed_frame, lookup_many, report)
-    placed: list[tuple[_TrackBuilder, _Version, int, int, int]] = []
     starts = np.fromiter((v.start_ns for v in versions), dtype=np.int64, count=len(versions))
     ends = np.fromiter((v.end_ns for v in versions), dtype=np.int64, count=len(versions))
     firsts = np.searchsorted(stamps, starts, side="left")
     stops = np.searchsorted(stamps, ends, side="left")
     shown = np.flatnonzero(stops > firsts)  # a version alive only between two frames is never shown
+    linear_colors: dict[bytes, NDArray[np.float32]] = {}
+    white = np.ones(4, np.float32)
     for i, first, stop in zip(shown.tolist(), firsts[shown].tolist(), stops[shown].tolist(), strict=True):
         version = versions[i]
         m = version.marker
         kind = KIND_OF_TYPE[int(m.type)]
-        key = (version.topic, str(m.ns), int(m.id), kind)
+        key = (version.topic, m.ns, m.id, kind)
         builder = builders.get(key)
         if builder is None:
             builder = builders[key] = _TrackBuilder(version.topic, str(m.ns), int(m.id), kind)
         geometry = _expand(m, report, version.topic, max_points)
         if geometry is None:
             continue
-        g_key = _geometry_key(geometry)
+        g_key = _geometry_key(geometry, int(m.type))
         index = builder.geometry_keys.get(g_key)
         if index is None:
             index = builder.geometry_keys[g_key] = len(builder.geometries)
             builder.geometries.append(geometry)
-        placed.append((builder, version, first, stop, index))
-
-    n = stamps.size
-    arrays: dict[int, tuple[NDArray[np.int32], FloatArray, FloatArray, NDArray[np.float32]]] = {}
-    linear_colors: dict[bytes, NDArray[np.float32]] = {}
-    for builder, version, first, stop, geometry_index in placed:
-        slot = arrays.get(id(builder))
-        if slot is None:
-            T0 = np.zeros((n, 4, 4))
-            T0[:] = np.eye(4)
-            slot = arrays[id(builder)] = (
-                np.full(n, -1, np.int32), T0, np.zeros((n, 3)), np.zeros((n, 4), np.float32))
-        index_f, T_f, scale_f, color_f = slot
-        m = version.marker
         T_fixed_marker = tf.pose(version.topic, m, stamps[first:stop], version.start_ns)
         if T_fixed_marker is None:
             continue
-        if T_fixed_marker.ndim == 2:  # placed once: one pose for the whole version (the common, cheap case)
-            rows: slice | NDArray[np.int64] = slice(first, stop)
-            T_f[rows] = T_fixed_marker
-        else:
-            ok = np.isfinite(T_fixed_marker).all(axis=(1, 2))
-            rows = np.arange(first, stop)[ok]
-            T_f[rows] = T_fixed_marker[ok]
-        index_f[rows] = geometry_index
-        scale_f[rows] = m.scale
-        if builder.geometries[geometry_index].colors is not None:
-            color_f[rows] = 1.0
+        if geometry.colors is not None:
+            color = white
         else:
             color_key = np.asarray(m.color, dtype=np.float32).tobytes()
-            linear = linear_colors.get(color_key)
-            if linear is None:
-                linear = linear_colors[color_key] = srgb_to_linear(np.asarray(m.color).reshape(4))
-            color_f[rows] = linear
+            color = linear_colors.get(color_key)  # type: ignore[assignment]
+            if color is None:
+                color = linear_colors[color_key] = srgb_to_linear(np.asarray(m.color).reshape(4))
+        builder.spans.append((first, stop, index, T_fixed_marker, m.scale, color))
 
+    n = stamps.size
     timeline = MarkerTimeline(frame_stamps_ns=stamps, fixed_frame=fixed_frame, num_events=len(ordered))
     names = _collection_names(builders.values())
     for builder in builders.values():
-        slot = arrays.get(id(builder))
-        if slot is None or not np.any(slot[0] >= 0):
+        if not builder.spans:
             continue
-        index_f, T_f, scale_f, color_f = slot
+        index_f, T_f, scale_f, color_f = _fill_frames(builder.spans, n)
+        if not np.any(index_f >= 0):
+            continue
         geometries, index_f = _drop_unshown(builder.geometries, index_f)
         timeline.tracks.append(MarkerTrack(
             topic=builder.topic, ns=builder.ns, marker_id=builder.marker_id, kind=builder.kind,
@@ -342,27 +322,67 @@ def build_marker_timeline(
     return timeline
 
 
+_Span = tuple[int, int, int, FloatArray, Any, NDArray[np.float32]]  # first, stop, geometry, pose(s), scale, colour
+
+
+def _fill_frames(spans: list[_Span], n: int) -> tuple[NDArray[np.int32], FloatArray, FloatArray,
+                                                        NDArray[np.float32]]:
+    """Per-frame arrays of a track from its spans, in bulk: spans placed once are written with one fancy index."""
+    index_f = np.full(n, -1, np.int32)
+    T_f = np.zeros((n, 4, 4))
+    T_f[:] = np.eye(4)
+    scale_f = np.zeros((n, 3))
+    color_f = np.zeros((n, 4), np.float32)
+    placed = [s for s in spans if s[3].ndim == 2]
+    if placed:
+        firsts = np.fromiter((s[0] for s in placed), dtype=np.int64, count=len(placed))
+        lengths = np.fromiter((s[1] - s[0] for s in placed), dtype=np.int64, count=len(placed))
+        rows = np.arange(int(lengths.sum())) - np.repeat(np.cumsum(lengths) - lengths - firsts, lengths)
+        which = np.repeat(np.arange(len(placed)), lengths)
+        index_f[rows] = np.fromiter((s[2] for s in placed), dtype=np.int32, count=len(placed))[which]
+        T_f[rows] = np.stack([s[3] for s in placed])[which]
+        scale_f[rows] = np.asarray([s[4] for s in placed], dtype=np.float64).reshape(-1, 3)[which]
+        color_f[rows] = np.stack([s[5] for s in placed])[which]
+    for first, stop, geometry_index, T, scale, color in spans:  # frame-locked: one pose per frame
+        if T.ndim == 2:
+            continue
+        ok = np.isfinite(T).all(axis=(1, 2))
+        rows_locked = np.arange(first, stop)[ok]
+        index_f[rows_locked] = geometry_index
+        T_f[rows_locked] = T[ok]
+        scale_f[rows_locked] = scale
+        color_f[rows_locked] = color
+    return index_f, T_f, scale_f, color_f
+
+
+
+
+
+_FOREVER_NS = int(np.iinfo(np.int64).max)
+_ADDS = (ADD, MODIFY_DEPRECATED)
+
+
 def _alive_versions(events: Sequence[MarkerEventLike], report: _Reporter) -> list[_Version]:
     """Apply ADD/DELETE/DELETEALL in log-time order; every ADD yields one version, cut by what follows."""
     alive: dict[tuple[str, str, int], _Version] = {}
     versions: list[_Version] = []
     for event in events:
         m = event.marker
-        t = int(event.log_time_ns)
-        topic = str(event.topic)
-        action = int(m.action)
-        if action in (ADD, MODIFY_DEPRECATED):
-            if int(m.type) not in KIND_OF_TYPE:
+        t = event.log_time_ns
+        topic = event.topic
+        action = m.action
+        if action in _ADDS:
+            if m.type not in KIND_OF_TYPE:
                 report.once(f"type:{topic}:{int(m.type)}",
                             f"marker {m.ns!r}/{m.id} on {topic}: unknown marker type {int(m.type)}, skipped "
                             f"(known: {', '.join(f'{k}={v}' for k, v in TYPE_NAMES.items())})")
                 continue
-            key = (topic, str(m.ns), int(m.id))
+            key = (topic, m.ns, m.id)
             previous = alive.get(key)
-            if previous is not None:
-                previous.end_ns = min(previous.end_ns, t)
-            lifetime = int(m.lifetime_ns)
-            end = t + lifetime if lifetime > 0 else np.iinfo(np.int64).max
+            if previous is not None and previous.end_ns > t:
+                previous.end_ns = t
+            lifetime = m.lifetime_ns
+            end = t + lifetime if lifetime > 0 else _FOREVER_NS
             version = _Version(topic, m, t, end)
             alive[key] = version
             versions.append(version)
@@ -445,13 +465,16 @@ class _TFCache:
         return placed
 
 
-def _geometry_key(g: MarkerGeometry | None) -> bytes:
-    if g is None:
-        return b""
+def _geometry_key(g: MarkerGeometry, marker_type: int) -> bytes:
+    """Content hash of a geometry; edges and faces follow from the type and the point count."""
     h = hashlib.blake2b(digest_size=16)
-    for a in (g.points, g.edges, g.faces, g.colors):
-        h.update(b"|" if a is None else np.ascontiguousarray(a).tobytes())
-    h.update(g.text.encode() + b"\0" + g.mesh_resource.encode() + bytes([g.mesh_use_embedded_materials]))
+    h.update(marker_type.to_bytes(2, "little"))
+    h.update(np.ascontiguousarray(g.points).data)
+    if g.colors is not None:
+        h.update(b"c")
+        h.update(np.ascontiguousarray(g.colors).data)
+    if g.text or g.mesh_resource:
+        h.update(g.text.encode() + b"\0" + g.mesh_resource.encode() + bytes([g.mesh_use_embedded_materials]))
     return h.digest()
 
 
@@ -483,10 +506,12 @@ def _collection_names(builders: Iterable[_TrackBuilder]) -> dict[tuple[str, str,
 
 def _points_and_colors(m: Any, report: _Reporter, topic: str, max_points: int
                        ) -> tuple[FloatArray, NDArray[np.float32] | None]:
-    points = np.asarray(m.points if m.points is not None else np.zeros((0, 3)), dtype=np.float64).reshape(-1, 3)
-    colors_in = np.asarray(m.colors if m.colors is not None else np.zeros((0, 4)), dtype=np.float64).reshape(-1, 4)
-    if colors_in.shape[0] == 0 and np.isfinite(points).all():  # the common case, cheaply
+    points = m.points
+    if not (isinstance(points, np.ndarray) and points.dtype == np.float64 and points.ndim == 2):
+        points = np.asarray(points if points is not None else _NO_POINTS, dtype=np.float64).reshape(-1, 3)
+    if (m.colors is None or len(m.colors) == 0) and np.isfinite(points).all():  # the common case, cheaply
         return points, None
+    colors_in = np.asarray(m.colors if m.colors is not None else np.zeros((0, 4)), dtype=np.float64).reshape(-1, 4)
     finite = np.isfinite(points).all(axis=1)
     if not finite.all():
         report.once(f"nan:{topic}:{m.ns}:{m.id}",
@@ -520,6 +545,9 @@ def _thin(m: Any, points: FloatArray, colors: NDArray[np.float32] | None, group:
 
 
 _STRIP_EDGES: dict[int, NDArray[np.int32]] = {}
+_NO_POINTS = np.zeros((0, 3))
+_ORIGIN = np.zeros((1, 3))
+_ORIGIN.setflags(write=False)
 
 
 def _strip_edges(n: int) -> NDArray[np.int32]:
@@ -537,8 +565,7 @@ def _strip_edges(n: int) -> NDArray[np.int32]:
 def _expand(m: Any, report: _Reporter, topic: str, max_points: int) -> MarkerGeometry | None:
     """The geometry of one marker message, in its pose frame; None (reported) when nothing can be drawn."""
     marker_type = int(m.type)
-    scale = np.asarray(m.scale, dtype=np.float64).reshape(3)
-    origin = np.zeros((1, 3))
+    origin = _ORIGIN
     if marker_type in (CUBE, SPHERE, CYLINDER):
         return MarkerGeometry(points=origin)
     if marker_type in (CUBE_LIST, SPHERE_LIST, POINTS):
@@ -568,9 +595,10 @@ def _expand(m: Any, report: _Reporter, topic: str, max_points: int) -> MarkerGeo
             points, colors = points[:keep], None if colors is None else colors[:keep]
         points, colors = _thin(m, points, colors, 3, report, topic, max_points)
         faces = np.arange(points.shape[0], dtype=np.int32).reshape(-1, 3)
-        return MarkerGeometry(points=points * scale, faces=faces, colors=colors)
+        return MarkerGeometry(points=points * np.asarray(m.scale, dtype=np.float64).reshape(3), faces=faces,
+                              colors=colors)
     if marker_type == ARROW:
-        return _arrow(m, scale, report, topic)
+        return _arrow(m, np.asarray(m.scale, dtype=np.float64).reshape(3), report, topic)
     if marker_type == TEXT_VIEW_FACING:
         return MarkerGeometry(points=origin, text=str(m.text))
     if marker_type == MESH_RESOURCE:

@@ -144,32 +144,41 @@ def main() -> int:
     from apollo_blender_core.replay_robots import robots_for_replay
     from apollo_blender_core.session import read_session
 
-    stages: dict[str, float] = {}
-    t = time.perf_counter()
-    session = read_session(session_path)
-    stages["read"] = time.perf_counter() - t
+    stages: dict[str, tuple[float, float]] = {}  # name -> (wall s, CPU s)
+
+    class Stage:
+        def __init__(self, name: str) -> None:
+            self.name = name
+
+        def __enter__(self) -> None:
+            self.wall, self.cpu = time.perf_counter(), time.process_time()
+
+        def __exit__(self, *exc: object) -> None:
+            stages[self.name] = (time.perf_counter() - self.wall, time.process_time() - self.cpu)
+
+    with Stage("read"):
+        session = read_session(session_path)
     sources = robots_for_replay(session, use_urdd=False)
     options = ReplayOptions(fps=args.fps)
-    t = time.perf_counter()
-    session_markers = session.markers
-    session.markers = []
-    plan_robot = plan_replay(session, [s.robot for s in sources], options)  # joint resampling + base only
-    stages["resample"] = time.perf_counter() - t
+    session_markers, session.markers = session.markers, []
+    with Stage("resample"):  # joint resampling + base only
+        plan_replay(session, [s.robot for s in sources], options)
     session.markers = session_markers
-    t = time.perf_counter()
-    plan = plan_replay(session, [s.robot for s in sources], options)
-    stages["markers"] = max(0.0, time.perf_counter() - t - stages["resample"])
-    del plan_robot
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    t = time.perf_counter()
-    built = build_replay_scene(plan)
-    stages["keyframe"] = time.perf_counter() - t
-    t = time.perf_counter()
-    out = save_blend(folder / "bench_replay.blend")
-    stages["save"] = time.perf_counter() - t
-    total = sum(stages.values())
 
-    # baseline (same process): keyframe_insert per frame and channel, on a slice, extrapolated
+    with Stage("markers"):
+        plan = plan_replay(session, [s.robot for s in sources], options)
+    wall, cpu = stages["markers"]
+    stages["markers"] = (max(0.0, wall - stages["resample"][0]), max(0.0, cpu - stages["resample"][1]))
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    with Stage("keyframe"):
+        built = build_replay_scene(plan)
+    with Stage("save"):
+        out = save_blend(folder / "bench_replay.blend")
+    total = sum(w for w, _ in stages.values())
+    total_cpu = sum(c for _, c in stages.values())
+
+    # baseline (same process): the robot's frames keyed with keyframe_insert per frame and joint (on a slice,
+    # extrapolated) against the bulk F-curves apollo_blender writes (ChainBlender.keyframe_trajectory)
     robot = built.robots[0]
     n_frames = plan.num_frames
     slice_frames = min(n_frames, 300)
@@ -178,23 +187,25 @@ def main() -> int:
     for f in range(slice_frames):
         for obj in motions:
             obj.keyframe_insert("rotation_euler", index=2, frame=100000 + f)
-    naive_per_frame = (time.perf_counter() - t) / slice_frames
-    naive_robot = naive_per_frame * n_frames
+    naive_robot = (time.perf_counter() - t) / slice_frames * n_frames
+    t = time.perf_counter()
+    robot.keyframe_trajectory(plan.frame_numbers.astype(float) + 200000, plan.robots[0].q)
+    bulk_robot = time.perf_counter() - t
 
     keys = sum(len(fc.keyframe_points) for a in bpy.data.actions for fc in _fcurves(a))
     messages = plan.markers.num_events
     print(f"replay benchmark: {minutes:g} min session, 1 kHz x 7 joints, 30 Hz x 100 LINE_STRIPs x {args.points} "
           f"points, {args.fps:g} fps -> {n_frames} frames  (2-core shared box)")
-    print(f"{'stage':<10} {'wall s':>8}")
-    for name, seconds in stages.items():
-        print(f"{name:<10} {seconds:8.2f}")
-    print(f"{'total':<10} {total:8.2f}   (aim < 30 s)")
+    print(f"{'stage':<10} {'wall s':>8} {'CPU s':>8}")
+    for name, (wall, cpu) in stages.items():
+        print(f"{name:<10} {wall:8.2f} {cpu:8.2f}")
+    print(f"{'total':<10} {total:8.2f} {total_cpu:8.2f}   (aim < 30 s; wall time counts the other users of the box)")
     print(f"peak RSS {peak_rss_mb():.0f} MB (aim < 2048); .blend {out.stat().st_size / 1e6:.0f} MB")
     print(f"objects {len(bpy.data.objects)} for {messages} marker messages ({len(plan.markers.tracks)} tracks); "
           f"keys {keys}")
-    print(f"robot keying: bulk F-curves (inside 'keyframe') vs keyframe_insert per frame (baseline, measured on "
-          f"{slice_frames} frames, extrapolated): {naive_robot:.1f} s -> ratio x{naive_robot / max(1e-9, total):.1f} "
-          "of the whole replay")
+    print(f"robot keying, {n_frames} frames x 7 joints: bulk F-curves {bulk_robot:.3f} s vs keyframe_insert per "
+          f"frame {naive_robot:.1f} s (baseline, {slice_frames} frames measured, extrapolated): "
+          f"x{naive_robot / max(1e-9, bulk_robot):.0f} faster")
     return 0
 
 

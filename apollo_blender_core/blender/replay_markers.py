@@ -245,32 +245,47 @@ def _socket_identifier(tree: Any, name: str) -> str:
     raise KeyError(name)
 
 
+def _concatenated(parts: list[Any], width: int, offsets: NDArray[Any], dtype: Any) -> NDArray[Any]:
+    """Index arrays (k_i, width) of every geometry, shifted by its vertex offset and stacked: (sum k_i, width)."""
+    present = [(i, p) for i, p in enumerate(parts) if p is not None and len(p)]
+    if not present:
+        return np.zeros((0, width), dtype)
+    stacked = np.concatenate([p for _, p in present]).astype(np.int64)
+    counts = np.fromiter((len(p) for _, p in present), dtype=np.int64, count=len(present))
+    shift = np.repeat(offsets[np.fromiter((i for i, _ in present), dtype=np.int64, count=len(present))], counts)
+    out: NDArray[Any] = (stacked + shift[:, None]).astype(dtype)
+    return out
+
+
+def _has_point_colors(track: MarkerTrack) -> bool:
+    return any(g.colors is not None for g in track.geometries)
+
+
 def track_mesh(track: MarkerTrack, name: str) -> Any:
     """All geometries of a track in one mesh, each vertex tagged with its geometry index (``apollo_version``)."""
-    counts = [g.points.shape[0] for g in track.geometries]
+    geometries = track.geometries
+    counts = np.fromiter((g.points.shape[0] for g in geometries), dtype=np.int64, count=len(geometries))
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     n = int(offsets[-1])
-    points = np.concatenate([g.points for g in track.geometries]) if n else np.zeros((0, 3))
+    points = np.concatenate([g.points for g in geometries]) if n else np.zeros((0, 3))
     version = np.repeat(np.arange(len(counts), dtype=np.int32), counts)
     mesh = bpy.data.meshes.new(name)
     mesh.vertices.add(n)
     mesh.vertices.foreach_set("co", np.ascontiguousarray(points, dtype=np.float32).reshape(-1))
     if track.kind == "lines":
-        edges = np.concatenate([g.edges + offsets[i] for i, g in enumerate(track.geometries)
-                                if g.edges is not None]) if n else np.zeros((0, 2), np.int64)
+        edges = _concatenated([g.edges for g in geometries], 2, offsets, np.int32)
         mesh.edges.add(len(edges))
-        mesh.edges.foreach_set("vertices", np.ascontiguousarray(edges, dtype=np.int32).reshape(-1))
+        mesh.edges.foreach_set("vertices", np.ascontiguousarray(edges).reshape(-1))
     elif track.kind == "triangles":
-        faces = np.concatenate([g.faces + offsets[i] for i, g in enumerate(track.geometries)
-                                if g.faces is not None]) if n else np.zeros((0, 3), np.int64)
+        faces = _concatenated([g.faces for g in geometries], 3, offsets, np.int32)
         mesh.loops.add(3 * len(faces))
-        mesh.loops.foreach_set("vertex_index", np.ascontiguousarray(faces, dtype=np.int32).reshape(-1))
+        mesh.loops.foreach_set("vertex_index", np.ascontiguousarray(faces).reshape(-1))
         mesh.polygons.add(len(faces))
         mesh.polygons.foreach_set("loop_start", np.arange(0, 3 * len(faces), 3, dtype=np.int32))
     mesh.update(calc_edges=track.kind == "triangles")
     attribute = mesh.attributes.new(VERSION_ATTRIBUTE, "INT", "POINT")
     attribute.data.foreach_set("value", version)
-    if any(g.colors is not None for g in track.geometries):
+    if _has_point_colors(track):
         colors = np.concatenate([g.colors if g.colors is not None else np.ones((g.points.shape[0], 4), np.float32)
                                  for g in track.geometries])
         color_attribute = mesh.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
@@ -294,8 +309,7 @@ def _build_gn_track(track: MarkerTrack, frames: NDArray[Any], collection: Any) -
     keyframe_channel(obj, version_path, 0, frames[at], version[at], interpolation="CONSTANT")
     if track.kind != "triangles":
         _key_changes(obj, scale_path, frames, track.scale, alive)
-    per_point = any(g.colors is not None for g in track.geometries)
-    obj[MESH_COLORS_PROPERTY] = 1.0 if per_point else 0.0
+    obj[MESH_COLORS_PROPERTY] = 1.0 if _has_point_colors(track) else 0.0
     _key_color(obj, frames, track.color, alive)
     _key_pose(obj, frames, track.T_fixed_marker, alive, None)
     _key_visibility(obj, frames, alive)
