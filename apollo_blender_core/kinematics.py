@@ -268,8 +268,12 @@ class KinematicTree:
         local = self._moving_local(q)
         poses = workspace[:, :n]  # root already the identity
         matmul = np.matmul
+        rows = (4 * n, 4)
         for origin, slot, parent, child in self._steps:
-            matmul(poses[parent], local[slot] if origin is None else origin, out=poses[child])
+            if origin is None:
+                matmul(poses[parent], local[slot], out=poses[child])
+            else:  # a constant right factor: one (4N, 4) x (4, 4) product instead of N small ones
+                matmul(poses[parent].reshape(rows), origin, out=poses[child].reshape(rows))
         out[...] = poses.transpose(1, 0, 2, 3)
 
     def _fk_small(self, q: FloatArray, out: FloatArray) -> None:
