@@ -35,6 +35,11 @@ _LAZY = {
     "read_session": "apollo_blender_core.session",
     "Session": "apollo_blender_core.session",
     "SessionWriter": "apollo_blender_core.session",
+    "plan_replay": "apollo_blender_core.replay",
+    "ReplayOptions": "apollo_blender_core.replay",
+    "ReplayPlan": "apollo_blender_core.replay",
+    "build_marker_timeline": "apollo_blender_core.markers",
+    "MarkerTimeline": "apollo_blender_core.markers",
 }
 
 __all__ = [
