@@ -402,6 +402,25 @@ def _link_file_names(link_names: Iterable[str]) -> list[str]:
     return out
 
 
+def _copy_collada_images(source: Path, target_dir: Path) -> None:
+    """Copy the images a COLLADA file names by a relative path beside it, so the copy keeps its textures."""
+    from lxml import etree
+
+    try:
+        tree = etree.parse(str(source), etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=True))
+    except (etree.XMLSyntaxError, OSError):
+        return
+    for element in tree.iter("{*}init_from"):
+        name = (element.text or "").strip()
+        if not name or "://" in name or name.startswith(("/", "..")) or "/.." in name:
+            continue
+        image = source.parent / name
+        destination = target_dir / name
+        if image.is_file() and not destination.exists():
+            destination.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(image, destination)
+
+
 def _relative(root: Path, path: Path) -> str:
     return path.relative_to(root).as_posix()
 
@@ -457,6 +476,8 @@ def _write_mesh_modules(
                 target.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copyfile(source, target)
                 copied[source] = target
+                if source.suffix.lower() == ".dae":
+                    _copy_collada_images(source, target.parent)
             link_originals.append(_relative(root, copied[source]))
         original_paths.append(link_originals)
         # plain: every visual merged in the link frame

@@ -213,6 +213,20 @@ def test_cli_build_and_info(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     assert "not a URDD robot folder" in capsys.readouterr().err
 
 
+def test_original_dae_copies_keep_their_textures(tmp_path: Path) -> None:
+    wheel = next(shared_data("urdf", "pr2").rglob("wheel.dae"))
+    urdf = tmp_path / "wheel.urdf"
+    urdf.write_text(f'<robot name="wheel"><link name="w"><visual><geometry><mesh filename="file://{wheel}"/>'
+                    "</geometry></visual></link></robot>")
+    report = build_urdd(urdf, tmp_path / "robots", decomposition=False, progress=False)
+    sub = ResourcesRootDirectory(tmp_path / "robots").get_subdirectory(report.name)
+    copy = sub.mesh_paths("original", 0)[0]
+    assert copy.name == "wheel.dae" and (copy.parent / "wheel_color.tif").is_file()
+    assert not (copy.parent / "wheel_normals.tif").exists()  # absent upstream: nothing to copy, no failure
+    textured = load_mesh(copy)
+    np.testing.assert_allclose(textured.colors, load_mesh(wheel).colors)
+
+
 def test_odd_robot_names_get_a_clean_folder_that_reads_back(tmp_path: Path) -> None:
     text = _write_test_robot(tmp_path / "src").read_text().replace('name="test_bot"', 'name="test bot/v2"')
     odd = tmp_path / "src" / "odd.urdf"
