@@ -241,6 +241,11 @@ def sanitize_urdf(xml_text: str, source_name: str = "URDF") -> tuple[Any, list[s
         raise URDFError(f"{source_name}: robot {root.get('name')!r} has no <link>; a URDF needs at least one link")
     for joint in (e for e in root if e.tag == "joint"):
         joint_type = joint.get("type")
+        if joint_type is None:
+            raise URDFError(
+                f"{source_name}: joint {joint.get('name')!r} has no type attribute; add type=\"...\" with one of "
+                f"{', '.join(sorted(JOINT_TYPES))}"
+            )
         if joint_type not in JOINT_TYPES:
             raise URDFError(
                 f"{source_name}: joint {joint.get('name')!r} has unknown type {joint_type!r}; "

@@ -377,3 +377,18 @@ def test_xacro_content_under_a_urdf_name_is_expanded(tmp_path: Path) -> None:
     path.write_text('<robot name="x" xmlns:xacro="http://www.ros.org/wiki/xacro"><xacro:property name="n" value="b"/>'
                     '<link name="${n}ase"/></robot>')
     assert load_robot(path).link_names == ("base",)
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ('<joint name="j" type="fixed"><child link="b"/></joint>',
+         r"joint\[@name='j'\]: Required element not set in XML: parent"),
+        ('<joint name="j" type="fixed"><parent link="a"/><child link="b"/><origin xyz="1 x 0"/></joint>',
+         r"joint\[@name='j'\]/origin\[@xyz\]: could not convert string to float"),
+        ('<joint name="j"><parent link="a"/><child link="b"/></joint>', r"joint 'j' has no type attribute"),
+    ],
+)
+def test_malformed_elements_are_named(body: str, message: str) -> None:
+    with pytest.raises(URDFError, match=message):
+        load_robot(tiny_urdf('<link name="a"/><link name="b"/>' + body))
