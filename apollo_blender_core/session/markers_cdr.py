@@ -11,6 +11,7 @@ The layout comes from the bag's definition; if it does not fit, the other one an
 
 from __future__ import annotations
 
+import itertools
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -265,17 +266,23 @@ def _parse_run(
         return 0, pos, end
     block = np.frombuffer(data, np.uint8, m * size, first).reshape(m, size)
     base = unit[0].start
-    same = np.ones(m, dtype=bool)
-    for layout in unit:  # every length field equal to the parsed marker's -> equal layout
-        for offset in layout.lengths:
-            r = offset - base
-            same &= (block[:, r : r + 4] == np.frombuffer(data, np.uint8, 4, offset)).all(axis=1)
+    # every length/count field equal to the parsed marker's -> the same layout, one comparison for all of them
+    offsets = np.array([offset for layout in unit for offset in layout.lengths], dtype=np.intp)
+    columns = ((offsets - base)[:, None] + np.arange(4)).ravel()
+    reference = np.frombuffer(data, np.uint8, size, base)[columns]
+    same = (block[:, columns] == reference).all(axis=1)
     run = int(m if same.all() else np.argmin(same))
     if run == 0:
         return 0, pos, end
     block = block[:run]
-    for layout in unit:
-        _emit(data, block, layout, base, out)
+    if len(unit) == 1:
+        _emit(data, block, unit[0], base, out)
+    else:  # row i holds the i-th pair: interleave the two layouts' markers back into array order
+        firsts: list[Marker] = []
+        seconds: list[Marker] = []
+        _emit(data, block, unit[0], base, firsts)
+        _emit(data, block, unit[1], base, seconds)
+        out.extend(itertools.chain.from_iterable(zip(firsts, seconds, strict=True)))
     last = unit[-1]
     return run * len(unit), last.next_start + run * size, last.embedded + 1 + run * size
 
@@ -312,29 +319,31 @@ def _emit(data: bytes, block: NDArray[np.uint8], layout: _Layout, base: int, out
         a = layout.colors - base
         colors = block[:, a : a + 16 * layout.n_colors].copy().view("<f4").reshape(k, layout.n_colors, 4)
     ns, text, mesh = texts[1], texts[2], texts[3]
-    for i in range(k):
-        mid, mtype, action = ids[i]
-        out.append(
-            Marker(
-                frames[i],
-                stamps[i],
-                ns[i],
-                mid,
-                mtype,
-                action,
-                position[i],
-                orientation[i],
-                scale[i],
-                color[i],
-                lifetime[i],
-                locked[i],
-                points[i] if layout.n_points else _NO_POINTS,
-                colors[i] if layout.n_colors else _NO_COLORS,
-                text[i],
-                mesh[i],
-                embedded[i],
-            )
+    point_rows = points if layout.n_points else itertools.repeat(_NO_POINTS, k)
+    color_rows = colors if layout.n_colors else itertools.repeat(_NO_COLORS, k)
+    # zip over the arrays yields row views at C speed: cheaper than indexing each array per marker
+    out.extend(
+        map(
+            Marker,
+            frames,
+            stamps,
+            ns,
+            (row[0] for row in ids),
+            (row[1] for row in ids),
+            (row[2] for row in ids),
+            position,
+            orientation,
+            scale,
+            color,
+            lifetime,
+            locked,
+            point_rows,
+            color_rows,
+            text,
+            mesh,
+            embedded,
         )
+    )
 
 
 def _ids_offset(layout: _Layout) -> int:
@@ -385,7 +394,7 @@ def decode_marker_messages(
                     bad += 1
                     continue
                 markers = fallback
-        events.extend(MarkerEvent(log, topic, m) for m in markers)
+        events.extend(map(MarkerEvent, itertools.repeat(log, len(markers)), itertools.repeat(topic), markers))
     if bad and problems is not None:
         problems.append(f"{bad} marker message(s) on {topic} could not be decoded: skipped")
     return events

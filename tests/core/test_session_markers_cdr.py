@@ -104,3 +104,23 @@ def test_garbage_is_counted_not_raised() -> None:
     events = decode_marker_messages("/m", [b"\x00\x01\x00\x00\xff\xff"], [0], is_array=True, problems=problems)
     assert events == []
     assert problems == ["1 marker message(s) on /m could not be decoded: skipped"]
+
+
+def test_pairwise_runs_keep_array_order() -> None:
+    """The run decoder's two-marker unit (for layouts whose alignment alternates) interleaves back in order."""
+    from apollo_blender_core.session import markers_cdr
+
+    markers = [make_marker(HUMBLE, i, n_points=i % 2 + 1) for i in range(10, 31)]  # alternating shapes
+    raw = bytes(HUMBLE.serialize_cdr(HUMBLE.types["visualization_msgs/msg/MarkerArray"](markers=markers),
+                                     "visualization_msgs/msg/MarkerArray"))
+    first, a = markers_cdr._parse_marker(raw, 8, True)
+    second, b = markers_cdr._parse_marker(raw, a.next_start, True)
+    assert (b.next_start - a.start) % 8 == 0
+    out = [first, second]
+    done, _, _ = markers_cdr._parse_run(raw, [a, b], 19, out, b.next_start, b.embedded + 1)
+    assert done >= 16
+    want = [marker_from_message(m) for m in markers[: len(out)]]
+    for got, expected in zip(out, want, strict=True):
+        assert_same(got, expected)
+    events = decode_marker_messages("/m", [raw], [0], is_array=True, textured=True)
+    assert [e.marker.id for e in events] == list(range(10, 31))
