@@ -122,6 +122,20 @@ def bench_joint_states(n: int) -> list[tuple[str, str, float, float]]:
     ]
 
 
+def bench_read_markers(n_arrays: int) -> list[tuple[str, str, float, float]]:
+    raw = line_strip_array(100, 50)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "markers.mcap"
+        with SessionWriter(path) as writer:
+            cid = writer.add_topic("/paths", "visualization_msgs/msg/MarkerArray")
+            for k in range(n_arrays):
+                writer.write(cid, raw, k * 33_333_333)
+        session, cpu, wall = timed(lambda: read_session(path))
+        assert len(session.markers) == 100 * n_arrays
+    return [("read_session (30 Hz MarkerArray, 100 x 50 pts)", f"{n_arrays} arrays -> markers", 100 * n_arrays / cpu,
+             wall)]
+
+
 def bench_tf(n: int) -> list[tuple[str, str, float, float]]:
     datas = [tf_message(k * 10**6, k * 1e-3) for k in range(n)]
     logs = [k * 10**6 for k in range(n)]
@@ -184,6 +198,7 @@ def main() -> int:
     args = parser.parse_args()
     n_js, seconds, n_arrays = (20_000, 5, 200) if args.quick else (100_000, 30, 1000)
     rows = bench_joint_states(n_js) + bench_read_session(seconds) + bench_markers(n_arrays) + bench_tf(n_js // 5)
+    rows += bench_read_markers(n_arrays // 2)
     print(f"{'what':<46} {'how':<36} {'rate (per CPU s)':>18} {'wall s':>8}")
     for what, how, rate, wall in rows:
         unit = "s" if what.startswith("  1.8M") else "/s"
