@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import os
 import re
+from collections.abc import Mapping
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -282,18 +283,19 @@ class ResourcesSubDirectory:
         """:meth:`to_robot`, built once."""
         return self.to_robot()
 
-    def to_robot(self) -> Robot:
+    def to_robot(self, *, package_paths: Mapping[str, str | os.PathLike[str]] | None = None) -> Robot:
         """The robot model of this URDD (links in ``urdf_module`` order).
 
         Mesh visuals point at the URDD's own copies of the original meshes where the original-meshes module pairs
-        them up unambiguously; otherwise at the URI written in the module (resolved as usual).
+        them up unambiguously; other meshes (collision meshes, which a URDD does not copy) keep the URI written in
+        the module, resolved with ``package_paths`` and the usual package search.
         """
         from apollo_blender_core.robot import load_robot
         from apollo_blender_core.urdd.urdf_json import urdf_module_to_xml
 
         module = self.to_urdf_module()
         xml = urdf_module_to_xml(module, mesh_files=self._original_mesh_files(module), source=str(self.directory))
-        return load_robot(xml)
+        return load_robot(xml, package_paths=package_paths)
 
     def _original_mesh_files(self, module: URDFModuleJSON) -> dict[tuple[int, int], Path]:
         folder = MESH_MODULE_FOLDERS["original"]
@@ -330,11 +332,13 @@ def _as_list(entry: Any) -> list[str]:
     return [str(e) for e in entry if e is not None]
 
 
-def robot_from_urdd(folder: str | os.PathLike[str]) -> Robot:
+def robot_from_urdd(
+    folder: str | os.PathLike[str], *, package_paths: Mapping[str, str | os.PathLike[str]] | None = None
+) -> Robot:
     """The :class:`~apollo_blender_core.robot.Robot` of a URDD robot folder (``<root>/<name>/``).
 
     Raises:
         URDDError: the folder is not a readable URDD robot.
     """
     path = Path(folder).expanduser().resolve()
-    return ResourcesRootDirectory(path.parent).get_subdirectory(path.name).to_robot()
+    return ResourcesRootDirectory(path.parent).get_subdirectory(path.name).to_robot(package_paths=package_paths)

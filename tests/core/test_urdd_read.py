@@ -67,6 +67,10 @@ def test_urdd_robot_uses_the_urdd_original_meshes() -> None:
     assert geometry.path is not None and geometry.path.is_relative_to(folder)
     mesh = link_visual_mesh(robot, "shoulder_link")
     assert mesh is not None and mesh.n_faces > 1000 and mesh.colors is not None
+    assert any(uri.endswith("collision/base.stl") for uri in robot.missing_meshes)  # a URDD holds no collision meshes
+    package = shared_data("urdf", "ur5", "ur_description")
+    with_collisions = robot_from_urdd(folder, package_paths={"ur_description": package})
+    assert not with_collisions.missing_meshes
 
 
 def test_mimic_joint_owning_a_dof_follows_its_leader(tmp_path: Path) -> None:
