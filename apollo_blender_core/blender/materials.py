@@ -2,8 +2,10 @@
 
 The material reads the object's colour and alpha (``obj.color`` through an Object Info node) and, where the
 object's custom property ``apollo_mesh_colors`` is 1, multiplies them by the mesh's colour attribute
-``apollo_color`` (per-vertex RGBA from the mesh file). Copies, linked duplicates and primitives therefore need no
-material of their own, and colour/alpha animation is plain keys on ``obj.color``.
+``apollo_color`` (per-vertex RGBA from the mesh file) divided by the mesh's mean colour (mesh property
+``apollo_color_mean_offset``, when set). Objects showing mesh colours carry that mean as ``obj.color``, so
+Workbench (which reads only ``obj.color``) shows their mean colour. Copies, linked duplicates and primitives need
+no material of their own, and colour/alpha animation is plain keys on ``obj.color``.
 
 Transparency works in Cycles (Principled alpha), EEVEE (blended, front faces only) and Workbench (set the
 viewport shading's colour type to ``'OBJECT'``: it reads ``obj.color`` including alpha).
@@ -26,8 +28,12 @@ COLOR_ATTRIBUTE = "apollo_color"
 """Name of the per-vertex colour attribute (``FLOAT_COLOR`` on points) the shared material multiplies in."""
 MESH_COLORS_PROPERTY = "apollo_mesh_colors"
 """Object custom property: 1.0 uses the mesh's colour attribute, 0.0 (or absent) uses ``obj.color`` alone."""
+MEAN_OFFSET_PROPERTY = "apollo_color_mean_offset"
+"""Mesh custom property: the mean RGB of its colour attribute minus 1 (absent = 0: no normalisation). The material
+divides the attribute by this mean, so an object coloured with the mean shows the exact mesh colours in Cycles and
+EEVEE and the mean colour in Workbench (which only reads ``obj.color``)."""
 _MARKER = "apollo_shared_material_version"
-_VERSION = 1
+_VERSION = 2
 
 
 def shared_material() -> Any:
@@ -55,7 +61,15 @@ def _build_nodes(material: Any) -> None:
     use_mesh = nodes.new("ShaderNodeAttribute")
     use_mesh.attribute_type = "OBJECT"
     use_mesh.attribute_name = MESH_COLORS_PROPERTY
-    # colour = obj.rgb * mix(1, mesh.rgb, use_mesh): Mix MULTIPLY gives A*(1-f) + A*B*f
+    mean_offset = nodes.new("ShaderNodeAttribute")  # found on the object's data (the mesh)
+    mean_offset.attribute_type = "OBJECT"
+    mean_offset.attribute_name = MEAN_OFFSET_PROPERTY
+    mean = nodes.new("ShaderNodeVectorMath")
+    mean.operation = "ADD"
+    _socket(mean, "Vector_001").default_value = (1.0, 1.0, 1.0)
+    normalised = nodes.new("ShaderNodeVectorMath")
+    normalised.operation = "DIVIDE"
+    # colour = obj.rgb * mix(1, mesh.rgb / mean, use_mesh): Mix MULTIPLY gives A*(1-f) + A*B*f
     color_mix = nodes.new("ShaderNodeMix")
     color_mix.data_type = "RGBA"
     color_mix.blend_type = "MULTIPLY"
@@ -66,18 +80,23 @@ def _build_nodes(material: Any) -> None:
     alpha.operation = "MULTIPLY"
 
     links.new(_socket(use_mesh, "Fac", outputs=True), _socket(color_mix, "Factor_Float"))
-    links.new(info.outputs["Color"], _socket(color_mix, "A_Color"))
-    links.new(mesh_color.outputs["Color"], _socket(color_mix, "B_Color"))
+    links.new(_socket(info, "Color", outputs=True), _socket(color_mix, "A_Color"))
+    links.new(_socket(mean_offset, "Vector", outputs=True), _socket(mean, "Vector"))
+    links.new(_socket(mesh_color, "Color", outputs=True), _socket(normalised, "Vector"))
+    links.new(_socket(mean, "Vector", outputs=True), _socket(normalised, "Vector_001"))
+    links.new(_socket(normalised, "Vector", outputs=True), _socket(color_mix, "B_Color"))
     links.new(_socket(use_mesh, "Fac", outputs=True), _socket(alpha_mix, "Factor_Float"))
-    links.new(mesh_color.outputs["Alpha"], _socket(alpha_mix, "B_Float"))
+    links.new(_socket(mesh_color, "Alpha", outputs=True), _socket(alpha_mix, "B_Float"))
     links.new(_socket(alpha_mix, "Result_Float", outputs=True), alpha.inputs[0])
-    links.new(info.outputs["Alpha"], alpha.inputs[1])
+    links.new(_socket(info, "Alpha", outputs=True), alpha.inputs[1])
     links.new(_socket(color_mix, "Result_Color", outputs=True), bsdf.inputs["Base Color"])
     links.new(alpha.outputs["Value"], bsdf.inputs["Alpha"])
     bsdf.inputs["Roughness"].default_value = 0.5
     links.new(bsdf.outputs["BSDF"], output.inputs["Surface"])
-    for x, node in enumerate((use_mesh, mesh_color, info, color_mix, alpha_mix, alpha, bsdf, output)):
-        node.location = (x * 220.0 - 800.0, 0.0)
+    for x, column in enumerate(((use_mesh, mesh_color, mean_offset), (info, mean), (normalised,),
+                                 (color_mix, alpha_mix), (alpha,), (bsdf,), (output,))):
+        for y, node in enumerate(column):
+            node.location = (x * 220.0 - 800.0, -y * 220.0)
     compat.configure_material_transparency(material)
     material.diffuse_color = (0.8, 0.8, 0.8, 1.0)
 

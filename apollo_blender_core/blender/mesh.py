@@ -16,10 +16,11 @@ from typing import Any, Protocol
 import bpy
 import numpy as np
 
-from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, assign_shared_material
+from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MEAN_OFFSET_PROPERTY, assign_shared_material
 from apollo_blender_core.errors import MeshError
 
 MESH_KEY_PROPERTY = "apollo_mesh_key"
+MIN_MEAN_COLOR = 1e-3  # a black mesh's mean, clamped so the material's division stays finite
 MESH_RGBA_PROPERTY = "apollo_rgba"
 """Mesh custom property: the mesh's one colour (MeshData.rgba, linear RGBA), when it has one."""
 DATA_CACHE_BYTES = 512 * 2**20
@@ -79,6 +80,9 @@ def mesh_from_data(data: MeshLike, name: str, *, key: str | None = None) -> Any:
             colors_arr = np.concatenate([colors_arr, np.ones((len(vertices), 1), np.float32)], axis=1)
         if colors_arr.shape != (len(vertices), 4):
             raise MeshError(f"mesh {name!r}: colors must be (n, 4) RGBA per vertex, got shape {colors_arr.shape}")
+        # the mean colour normalises the attribute in the shared material (Workbench shows the mean itself)
+        mean = np.clip(colors_arr[:, :3].mean(axis=0), MIN_MEAN_COLOR, None) if len(colors_arr) else np.ones(3)
+        mesh[MEAN_OFFSET_PROPERTY] = [float(v) - 1.0 for v in mean]
         attribute = mesh.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
         attribute.data.foreach_set("color", np.ascontiguousarray(colors_arr).reshape(-1))
         mesh.color_attributes.active_color = attribute
@@ -249,6 +253,15 @@ def _remember_data(key: str, data: Any) -> None:
     while total > DATA_CACHE_BYTES and _data_cache:
         _, (_, dropped) = _data_cache.popitem(last=False)
         total -= dropped
+
+
+def mean_color(mesh: Any) -> tuple[float, float, float] | None:
+    """The mean RGB of a mesh's colour attribute (as stored by :func:`mesh_from_data`), or None."""
+    offset = mesh.get(MEAN_OFFSET_PROPERTY) if mesh is not None else None
+    if offset is None:
+        return None
+    r, g, b = (float(v) + 1.0 for v in offset)
+    return (r, g, b)
 
 
 def has_color_attribute(mesh: Any) -> bool:

@@ -32,7 +32,13 @@ from numpy.typing import ArrayLike
 
 from apollo_blender_core import joint_channels
 from apollo_blender_core.blender import animation, compat, materials
-from apollo_blender_core.blender.mesh import MESH_RGBA_PROPERTY, cache_root, cached_mesh, has_color_attribute
+from apollo_blender_core.blender.mesh import (
+    MESH_RGBA_PROPERTY,
+    cache_root,
+    cached_mesh,
+    has_color_attribute,
+    mean_color,
+)
 from apollo_blender_core.blender.robot_style import StyleSetters
 from apollo_blender_core.errors import ApolloBlenderError, KinematicsError, ReplayError, URDDError
 from apollo_blender_core.transforms import matrix_to_quaternion
@@ -532,7 +538,7 @@ def _apply_default_look(obj: Any, mesh: Any) -> None:
         obj.color = [float(v) for v in rgba]
         obj[materials.MESH_COLORS_PROPERTY] = 0.0
     elif has_color_attribute(mesh):
-        obj.color = (1.0, 1.0, 1.0, 1.0)
+        obj.color = (*(mean_color(mesh) or (1.0, 1.0, 1.0)), 1.0)  # the material divides the attribute by it
         obj[materials.MESH_COLORS_PROPERTY] = 1.0
     else:
         obj.color = DEFAULT_COLOR

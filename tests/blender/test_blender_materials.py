@@ -191,3 +191,19 @@ def test_workbench_object_colour_mode_shows_object_alpha(tmp_path: Path) -> None
         assert np.all(pixels[:, 0] > pixels[:, 1] + 0.1)  # red object colour
     assert alphas[1.0] > 0.95
     assert alphas[0.25] < 0.5
+
+
+def test_mean_coloured_object_shows_the_exact_mesh_colours_in_cycles(tmp_path: Path) -> None:
+    _camera_looking_down()
+    rgb = (0.2, 0.4, 0.6)
+    colors = np.tile(np.array([[*rgb, 1.0]], np.float32), (4, 1))
+    painted = _object(_quad(colors, size=2.0), "painted")
+    np.testing.assert_allclose(mesh.mean_color(painted.data), rgb, atol=1e-6)
+    painted.color = (*mesh.mean_color(painted.data), 1.0)  # the default look of mesh-coloured robot links
+    painted[materials.MESH_COLORS_PROPERTY] = 1.0
+    from_mesh = _render_cycles(tmp_path, "from_mesh")
+    painted.hide_render = True
+    plain = _object(_quad(size=2.0), "plain")
+    materials.set_object_color(plain, rgb)
+    from_object = _render_cycles(tmp_path, "from_object")
+    np.testing.assert_allclose(from_mesh.mean(axis=0), from_object.mean(axis=0), atol=0.02)

@@ -208,3 +208,12 @@ def test_a_urdd_whose_mimic_joints_own_dofs_takes_its_own_state_vector(tmp_path:
     fk = chain.robot.fk(np.array([0.1]))
     for i, obj in enumerate(blender_robot.link_objects):
         np.testing.assert_allclose(np.array(obj.matrix_world), fk[i], atol=1e-5)
+
+
+def test_mesh_coloured_links_carry_their_mean_colour_for_workbench() -> None:
+    from apollo_blender_core.blender.mesh import mean_color
+
+    blender_robot = ChainBlender.spawn(ur5())
+    for obj in blender_robot.mesh_objects("plain"):
+        np.testing.assert_allclose(tuple(obj.color)[:3], mean_color(obj.data), atol=1e-6)
+    assert max(blender_robot.mesh_objects("plain", "upper_arm_link")[0].color[:3]) < 0.3  # UR5's dark blue-grey
