@@ -2,7 +2,8 @@
 
 Messages are stored as received (raw CDR). Chunks are LZ4-compressed and flushed to the file at least every
 ``flush_period_s`` (by the writing thread and by a small background timer, so a quiet topic is not held back),
-which means that after a SIGKILL or power cut every complete chunk is readable (``read_session`` reads them,
+and fsynced by the timer outside the lock (writers never wait for the disk), which means that after a SIGKILL
+or power cut every complete chunk is readable (``read_session`` reads them,
 ``repair_session`` rewrites a complete file). ``close()`` writes the summary and indexes.
 
 The writer is thread-safe: every public method takes one lock, so a recorder may call ``write`` from its writer
@@ -110,12 +111,14 @@ class SessionWriter:
         self._start_ns: int | None = None
         self._end_ns: int | None = None
         self._pending_since: float | None = None  # monotonic time of the oldest message not yet on disk
+        self._unsynced = False  # flushed to the OS but not yet fsynced
         self._library = library_identifier()
         self._created_ns = time.time_ns()
         try:
             self._guard(lambda: self._writer.start(profile=PROFILE, library=self._library))
             self._write_metadata()
             self._guard(self._flush_to_disk)
+            self._guard(self._flush_to_disk_file)
         except SessionError:
             self._file.close()
             raise
@@ -321,22 +324,35 @@ class SessionWriter:
         self._guard(lambda: self._writer.add_metadata(METADATA_NAME, record))
 
     def _flush_to_disk(self) -> None:
+        """Finish the open chunk and hand it to the OS (enough to survive a killed process); the fsync that
+        survives a power cut is done by the timer thread outside the lock, so writers never wait for the disk."""
         self._writer.flush()  # type: ignore[no-untyped-call]
-        self._flush_to_disk_file()
+        self._file.flush()
         self._pending_since = None
+        self._unsynced = True
 
     def _flush_to_disk_file(self) -> None:
         self._file.flush()
-        os.fsync(self._file.fileno())  # survive a power cut, not only a killed process
+        os.fsync(self._file.fileno())
+        self._unsynced = False
 
     def _flush_periodically(self) -> None:
         interval = min(self.flush_period_s / 4.0, 0.25)
         while not self._stop.wait(interval):
             with self._lock:
-                if self._closed or self._failed is not None or self._pending_since is None:
-                    continue
-                if time.monotonic() - self._pending_since >= self.flush_period_s:
+                if self._closed or self._failed is not None:
+                    return
+                if self._pending_since is not None and time.monotonic() - self._pending_since >= self.flush_period_s:
                     try:
                         self._guard(self._flush_to_disk)
                     except SessionError:
                         return  # reported to the next caller of write()/close()
+                fd = self._file.fileno() if self._unsynced else None
+                self._unsynced = False
+            if fd is not None:
+                try:
+                    os.fsync(fd)
+                except OSError as exc:  # the next write or close reports it
+                    with self._lock:
+                        self._failed = self._failed or f"cannot write session file {self.path}: {exc.strerror}"
+                    return
