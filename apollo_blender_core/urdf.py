@@ -9,6 +9,7 @@ prefixes such as ``drake:``) with a warning. What remains is handed to urdf_pars
 
 from __future__ import annotations
 
+import functools
 import os
 import re
 import threading
@@ -355,7 +356,8 @@ def find_package(
     """The folder of ROS package ``pkg``, or None.
 
     Search order: ``package_paths``, then ``$AMENT_PREFIX_PATH/<prefix>/share/<pkg>``, then ``$ROS_PACKAGE_PATH``
-    entries (the entry itself when it is named ``pkg``, or ``<entry>/<pkg>``), then upward from ``base_dir``
+    entries (the entry itself when it is named ``pkg``, ``<entry>/<pkg>``, or a ``<pkg>`` folder with a
+    ``package.xml`` one or two levels further down), then upward from ``base_dir``
     for a folder named ``pkg`` (the folder itself or a child of an ancestor).
     """
     for folder in _package_candidates(pkg, package_paths, base_dir):
@@ -378,12 +380,23 @@ def _package_candidates(
         if entry_path.name == pkg:
             yield entry_path
         yield entry_path / pkg
+        yield from _nested_packages(entry, pkg)
     if base_dir is not None:
         start = Path(base_dir).resolve()
         for folder in (start, *start.parents):
             if folder.name == pkg:
                 yield folder
             yield folder / pkg
+
+
+@functools.lru_cache(maxsize=512)
+def _nested_packages(entry: str, pkg: str) -> tuple[Path, ...]:
+    """``<pkg>`` folders holding a package.xml one or two levels below a ROS_PACKAGE_PATH entry (cached: globbing a
+    large workspace once per mesh would be slow). ROS 1 searches entries recursively; this covers src/<repo>/<pkg>.
+    """
+    root = Path(entry)
+    found = [*root.glob(f"*/{pkg}/package.xml"), *root.glob(f"*/*/{pkg}/package.xml")]
+    return tuple(sorted(path.parent for path in found))
 
 
 _PACKAGE_URI = re.compile(r"^package://+(?P<pkg>[^/]+)/(?P<rest>.*)$")

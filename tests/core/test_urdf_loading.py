@@ -166,6 +166,10 @@ def test_resolve_mesh_uri_search_order(tmp_path: Path, monkeypatch: pytest.Monke
     assert resolve_mesh_uri("package:///p/meshes/a.stl", base_dir=base_dir) == ament
     monkeypatch.delenv("AMENT_PREFIX_PATH")
     assert resolve_mesh_uri(uri, base_dir=base_dir) == ros
+    nested = make(tmp_path / "ws1" / "src" / "repo", "q")
+    (nested.parents[1] / "package.xml").write_text("<package/>")
+    monkeypatch.setenv("ROS_PACKAGE_PATH", str(tmp_path / "ws1"))
+    assert resolve_mesh_uri("package://q/meshes/a.stl") == nested
     monkeypatch.delenv("ROS_PACKAGE_PATH")
     assert resolve_mesh_uri(uri, base_dir=base_dir) == upward
     assert resolve_mesh_uri(uri) is None
