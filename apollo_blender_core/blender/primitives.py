@@ -19,12 +19,13 @@ Colours are linear RGB(A) in 0..1 as Blender's colour pickers give them (convert
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from typing import Any
 
 import bpy
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.blender import compat
 from apollo_blender_core.blender.animation import keyframe_channel, keyframe_visibility
@@ -48,6 +49,8 @@ from apollo_blender_core.primitives_geometry import (
     visibility_runs,
 )
 
+FloatArray = NDArray[np.float64]
+
 PRIMITIVE_PROPERTY = "apollo_primitive"
 """Custom property on every pooled object: the name of its set."""
 SLOT_PROPERTY = "apollo_slot"
@@ -55,6 +58,90 @@ SLOT_PROPERTY = "apollo_slot"
 DEFAULT_COLOR = (0.2, 0.2, 0.2, 1.0)
 TRIAD_COLORS = ((0.85, 0.05, 0.05, 1.0), (0.05, 0.65, 0.05, 1.0), (0.05, 0.15, 0.85, 1.0))
 FACE_CAMERA_CONSTRAINT = "apollo_face_camera"
+_CHANNELS = (("location", 3), ("rotation_quaternion", 4), ("scale", 3), ("color", 4), ("hide_render", 1),
+             ("hide_viewport", 1))
+_INTERPOLATION_CODES = {
+    name: int(bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items[name].value)
+    for name in ("LINEAR", "CONSTANT")
+}
+
+
+_PENDING: weakref.WeakSet[PrimitiveSet] = weakref.WeakSet()
+
+
+def flush_primitives() -> None:
+    """Write every primitive set's queued per-frame calls (run automatically before frame changes, renders and
+    saves)."""
+    for primitive_set in list(_PENDING):
+        primitive_set.flush()
+
+
+@bpy.app.handlers.persistent  # type: ignore[untyped-decorator]  # survive loading files (and factory resets)
+def _flush_handler(*_args: Any) -> None:
+    if _PENDING:
+        flush_primitives()
+
+
+_flush_handler.apollo_flush = True  # type: ignore[attr-defined]
+
+
+def _install_handlers() -> None:
+    for handlers in (bpy.app.handlers.frame_change_pre, bpy.app.handlers.render_init, bpy.app.handlers.save_pre):
+        for existing in list(handlers):
+            if getattr(existing, "apollo_flush", False):
+                handlers.remove(existing)
+        handlers.append(_flush_handler)
+
+
+_install_handlers()
+
+
+def _merge_keys(obj: Any, path: str, frames: FloatArray, values: FloatArray, interpolation: str, *,
+                continuous: bool = False) -> None:
+    """Add keys ``values (k, c)`` at ``frames (k,)`` to ``obj.<path>[0..c-1]``, replacing keys on the same frames
+    and keeping all others. With ``continuous`` (quaternions) signs are fixed over the whole merged track."""
+    code = _INTERPOLATION_CODES[interpolation]
+    curves = [compat.fcurve_for(obj, path, index) for index in range(values.shape[1])]
+    old = [_read_keys(curve) for curve in curves]
+    if continuous and all(np.array_equal(o[0], old[0][0]) for o in old):
+        keep = ~np.isin(old[0][0], frames)
+        all_frames = np.concatenate([old[0][0][keep], frames])
+        block = np.concatenate([np.stack([o[1][keep] for o in old], axis=1), values], axis=0)
+        codes = np.concatenate([old[0][2][keep], np.full(len(frames), code, np.int32)])
+        order = np.argsort(all_frames, kind="stable")
+        block = make_quaternions_continuous(block[order], axis=0)
+        for index, curve in enumerate(curves):
+            _write_keys(curve, all_frames[order], block[:, index], codes[order])
+        return
+    for index, (curve, (old_frames, old_values, old_codes)) in enumerate(zip(curves, old, strict=True)):
+        keep = ~np.isin(old_frames, frames)
+        all_frames = np.concatenate([old_frames[keep], frames])
+        all_values = np.concatenate([old_values[keep], values[:, index]])
+        codes = np.concatenate([old_codes[keep], np.full(len(frames), code, np.int32)])
+        order = np.argsort(all_frames, kind="stable")
+        _write_keys(curve, all_frames[order], all_values[order], codes[order])
+
+
+def _read_keys(fcurve: Any) -> tuple[FloatArray, FloatArray, NDArray[np.int32]]:
+    points = fcurve.keyframe_points
+    n = len(points)
+    co = np.empty(2 * n, dtype=np.float32)
+    codes = np.empty(n, dtype=np.int32)
+    if n:
+        points.foreach_get("co", co)
+        points.foreach_get("interpolation", codes)
+    co64 = co.reshape(n, 2).astype(np.float64)
+    return co64[:, 0], co64[:, 1], codes
+
+
+def _write_keys(fcurve: Any, frames: FloatArray, values: FloatArray, codes: NDArray[np.int32]) -> None:
+    points = fcurve.keyframe_points
+    compat.clear_keyframe_points(fcurve)
+    points.add(len(frames))
+    co = np.column_stack([frames, values]).astype(np.float32)
+    points.foreach_set("co", co.reshape(-1))
+    points.foreach_set("interpolation", np.ascontiguousarray(codes, dtype=np.int32))
+    fcurve.update()
 
 
 def unit_mesh(kind: str) -> Any:
@@ -74,7 +161,7 @@ def unit_mesh(kind: str) -> Any:
     return mesh
 
 
-def _rgba(color: ArrayLike | None, alpha: float | None, default: Sequence[float], what: str) -> np.ndarray:
+def _rgba(color: ArrayLike | None, alpha: float | None, default: ArrayLike, what: str) -> FloatArray:
     rgba = np.array(default, dtype=np.float64)
     if color is not None:
         given = np.asarray(color, dtype=np.float64).reshape(-1)
@@ -86,6 +173,20 @@ def _rgba(color: ArrayLike | None, alpha: float | None, default: Sequence[float]
             raise ReplayError(f"{what}: alpha must be within 0..1, got {alpha!r}")
         rgba[3] = float(alpha)
     return rgba
+
+
+def _vec(value: ArrayLike, size: int, name: str, owner: str) -> FloatArray:
+    array = np.asarray(value, dtype=np.float64).reshape(-1)
+    if array.size != size or not np.isfinite(array).all():  # the method: np.all's dispatch costs more here
+        raise ReplayError(f"{owner}: {name} must be {size} finite numbers, got {value!r}")
+    return array
+
+
+def _length(value: float, name: str, owner: str) -> float:
+    number = float(value)
+    if not np.isfinite(number) or number < 0:
+        raise ReplayError(f"{owner}: {name} must be finite and >= 0 metres, got {value!r}")
+    return number
 
 
 def _new_collection(name: str, parent: Any | None) -> Any:
@@ -134,18 +235,22 @@ class PrimitiveSet:
                 obj.hide_render = True
                 obj.hide_viewport = True
                 self.collection.objects.link(obj)
+                # Every channel's F-curve exists from the start: queued keys written later (even from inside a
+                # frame-change handler) then change only key data, never the dependency graph's relations.
+                for path, size in _CHANNELS:
+                    for index in range(size):
+                        compat.fcurve_for(obj, path, index)
                 row.append(obj)
             self.objects.append(row)
         assign_shared_material(meshes[0])
         self._next_free: dict[int, int] = {}
         self._shown: list[set[int]] = [set() for _ in range(self.n)]
-        self._last_rotation: list[dict[int, np.ndarray]] = [{} for _ in range(self.n)]
-        self._fcurves: dict[tuple[str, str, int], Any] = {}
+        self._pending: dict[int, dict[int, FloatArray]] = {}
 
     def __len__(self) -> int:
         return self.n
 
-    def _part_color(self, part: int, rgba: np.ndarray) -> np.ndarray:
+    def _part_color(self, part: int, rgba: FloatArray) -> FloatArray:
         """Colour of part ``part`` when the primitive's colour is ``rgba`` (triads override it per axis)."""
         return rgba
 
@@ -164,45 +269,45 @@ class PrimitiveSet:
         self._next_free[frame] = slot + 1
         return slot
 
-    def _fcurve(self, obj: Any, path: str, index: int) -> Any:
-        key = (obj.name, path, index)
-        fcurve = self._fcurves.get(key)
-        if fcurve is None:
-            fcurve = compat.fcurve_for(obj, path, index)
-            self._fcurves[key] = fcurve
-        return fcurve
+    def _poses_from_raw(self, raw: FloatArray) -> list[InstancePoses]:
+        """Poses ``(k, ...)`` of every part from queued raw arguments ``raw (k, m)`` (subclasses, vectorised)."""
+        raise NotImplementedError
 
-    def _key(self, obj: Any, path: str, index: int, frame: float, value: float, interpolation: str) -> None:
-        point = self._fcurve(obj, path, index).keyframe_points.insert(frame, value, options={"FAST"})
-        point.interpolation = interpolation
+    def _show_at_frame(self, slot: int, frame: int, raw: Sequence[Any], rgba: FloatArray) -> None:
+        """Queue primitive ``slot`` at ``frame``, shown on exactly that frame; ``raw`` are the call's checked
+        arguments, turned into poses in bulk by :meth:`flush`.
 
-    def _show_at_frame(self, slot: int, frame: int, poses: Sequence[InstancePoses], rgba: np.ndarray) -> None:
-        """Key primitive ``slot`` at ``frame`` (one pose per part) and show it on exactly that frame."""
-        shown = self._shown[slot]
-        shown.add(frame)
-        neighbours = [f for f in (frame - 1, frame + 1) if f not in shown]
-        earlier = [f for f in self._last_rotation[slot] if f < frame]
-        for part, (obj, pose) in enumerate(zip(self.objects[slot], poses, strict=True)):
-            q = np.asarray(pose.rotation_wxyz, dtype=np.float64).reshape(4)
-            if earlier:
-                previous = self._last_rotation[slot][max(earlier)][part]
-                if float(np.dot(previous, q)) < 0.0:
-                    q = -q
-            for path, values in (("location", pose.location), ("rotation_quaternion", q), ("scale", pose.scale)):
-                for index, value in enumerate(np.asarray(values, dtype=np.float64).reshape(-1)):
-                    self._key(obj, path, index, frame, float(value), "LINEAR")
-            for index, value in enumerate(self._part_color(part, rgba)):
-                self._key(obj, "color", index, frame, float(value), "LINEAR")
-            for path in ("hide_render", "hide_viewport"):
-                self._key(obj, path, 0, frame, 0.0, "CONSTANT")
-                for f in neighbours:
-                    self._key(obj, path, 0, f, 1.0, "CONSTANT")
-            if part == 0:
-                self._last_rotation[slot][frame] = np.zeros((len(self.parts), 4))
-            self._last_rotation[slot][frame][part] = q
-        for obj in self.objects[slot]:
-            for fcurve in (self._fcurve(obj, p, 0) for p in ("hide_render", "hide_viewport")):
-                fcurve.update()
+        Per-frame calls are collected and written in bulk by :meth:`flush`, which runs by itself before a frame
+        change, a render or a save (Blender handlers), and at the start of every bulk call.
+        """
+        row = np.concatenate([np.asarray(v, dtype=np.float64).reshape(-1) for v in raw] + [rgba])
+        self._pending.setdefault(slot, {})[frame] = row
+        self._shown[slot].add(frame)
+        _PENDING.add(self)
+
+    def flush(self) -> None:
+        """Write the queued per-frame calls into the F-curves (merged with the keys already there)."""
+        pending, self._pending = self._pending, {}
+        _PENDING.discard(self)
+        for slot, rows in pending.items():
+            frames = np.array(sorted(rows), dtype=np.float64)
+            table = np.stack([rows[int(f)] for f in frames])  # (k, m + 4): raw arguments, then RGBA
+            poses = self._poses_from_raw(table[:, :-4])
+            rgba = table[:, -4:]
+            shown = self._shown[slot]
+            hide_frames = sorted({g for f in rows for g in (f - 1, f + 1)} - shown)
+            vis_frames = np.array(sorted(rows) + hide_frames, dtype=np.float64)
+            vis_hidden = np.array([0.0] * len(rows) + [1.0] * len(hide_frames))
+            order = np.argsort(vis_frames)
+            for part, obj in enumerate(self.objects[slot]):
+                pose = poses[part]
+                _merge_keys(obj, "location", frames, pose.location.reshape(-1, 3), "LINEAR")
+                _merge_keys(obj, "rotation_quaternion", frames, pose.rotation_wxyz.reshape(-1, 4), "LINEAR",
+                            continuous=True)
+                _merge_keys(obj, "scale", frames, pose.scale.reshape(-1, 3), "LINEAR")
+                _merge_keys(obj, "color", frames, self._part_color(part, rgba), "LINEAR")
+                for path in ("hide_render", "hide_viewport"):
+                    _merge_keys(obj, path, vis_frames[order], vis_hidden[order, None], "CONSTANT")
 
     # --- bulk path ---------------------------------------------------------------------------------------------
 
@@ -225,6 +330,7 @@ class PrimitiveSet:
             visible: ``(F, N)`` booleans; default all visible. A primitive keeps its state until the next frame.
             hide_outside: hide every keyed primitive before ``frames[0]`` and after ``frames[-1]``.
         """
+        self.flush()
         frames_arr = np.asarray(frames, dtype=np.float64).reshape(-1)
         if len(poses) != len(self.parts):
             raise ReplayError(f"{self.name}: expected {len(self.parts)} pose arrays (one per part), got {len(poses)}")
@@ -264,7 +370,7 @@ class PrimitiveSet:
                     ("location", np.asarray(poses[part].location, dtype=np.float64)[shown, slot]),
                     ("rotation_quaternion", rotations[part][shown, slot]),
                     ("scale", np.asarray(poses[part].scale, dtype=np.float64)[shown, slot]),
-                    ("color", np.array([self._part_color(part, c) for c in rgba[shown, slot]])),
+                    ("color", self._part_color(part, np.asarray(rgba[shown, slot]))),
                 )
                 for path, values in channels:
                     keep = redundant_key_mask(values)
@@ -275,7 +381,7 @@ class PrimitiveSet:
             if float(f).is_integer():
                 self._next_free[int(f)] = max(self._next_free.get(int(f), 0), n_items)
 
-    def _bulk_colors(self, colors: ArrayLike | None, F: int, N: int) -> np.ndarray:
+    def _bulk_colors(self, colors: ArrayLike | None, F: int, N: int) -> FloatArray:
         if colors is None:
             return np.broadcast_to(self.default_color, (F, N, 4))
         c = np.asarray(colors, dtype=np.float64)
@@ -296,7 +402,7 @@ class PrimitiveSet:
         return sorted(slot for slot, shown in enumerate(self._shown) if frame in shown)
 
 
-def _stack_frames(values: ArrayLike, name: str, n_frames: int | None = None) -> np.ndarray:
+def _stack_frames(values: ArrayLike, name: str, n_frames: int | None = None) -> FloatArray:
     array = np.asarray(values, dtype=np.float64)
     if array.ndim != 3 or array.shape[-1] != 3:
         raise ReplayError(f"{name} must have shape (F, N, 3) (frames, items, xyz), got {array.shape}")
@@ -311,6 +417,9 @@ class BlenderLineSet(PrimitiveSet):
     parts = ("cylinder",)
     default_name = "LineSet"
 
+    def _poses_from_raw(self, raw: FloatArray) -> list[InstancePoses]:
+        return [segment_poses(raw[:, 0:3], raw[:, 3:6], raw[:, 6])]
+
     def set_line_at_frame(
         self,
         start: ArrayLike,
@@ -321,10 +430,10 @@ class BlenderLineSet(PrimitiveSet):
         alpha: float | None = None,
     ) -> int:
         """Show the next free line of ``frame`` from ``start`` to ``end`` (metres) on that frame; returns its index."""
-        poses = segment_poses(start, end, radius)
+        raw = [_vec(start, 3, "start", self.name), _vec(end, 3, "end", self.name), _length(radius, "radius", self.name)]
         rgba = _rgba(color, alpha, self.default_color, f"{self.name} line")
         slot = self._take_slot(frame)
-        self._show_at_frame(slot, int(frame), [poses], rgba)
+        self._show_at_frame(slot, int(frame), raw, rgba)
         return slot
 
     def set_lines(
@@ -351,6 +460,9 @@ class BlenderCubeSet(PrimitiveSet):
     parts = ("cube",)
     default_name = "CubeSet"
 
+    def _poses_from_raw(self, raw: FloatArray) -> list[InstancePoses]:
+        return [box_poses(raw[:, 0:3], raw[:, 3:6], raw[:, 6:9])]
+
     def set_cube_at_frame(
         self,
         center: ArrayLike,
@@ -361,10 +473,13 @@ class BlenderCubeSet(PrimitiveSet):
         alpha: float | None = None,
     ) -> int:
         """Show the next free cube of ``frame``: centre (m), roll-pitch-yaw (rad), edge lengths ``lwh`` (m)."""
-        poses = box_poses(center, rpy, lwh)
+        size = _vec(lwh, 3, "lwh", self.name)
+        if np.any(size < 0):
+            raise ReplayError(f"{self.name}: lwh (edge lengths) must be >= 0 metres, got {size.tolist()}")
+        raw = [_vec(center, 3, "center", self.name), _vec(rpy, 3, "rpy", self.name), size]
         rgba = _rgba(color, alpha, self.default_color, f"{self.name} cube")
         slot = self._take_slot(frame)
-        self._show_at_frame(slot, int(frame), [poses], rgba)
+        self._show_at_frame(slot, int(frame), raw, rgba)
         return slot
 
     def set_cubes(
@@ -394,6 +509,9 @@ class BlenderSphereSet(PrimitiveSet):
     parts = ("sphere",)
     default_name = "SphereSet"
 
+    def _poses_from_raw(self, raw: FloatArray) -> list[InstancePoses]:
+        return [sphere_poses(raw[:, 0:3], raw[:, 3:6])]
+
     def set_sphere_at_frame(
         self,
         center: ArrayLike,
@@ -403,10 +521,14 @@ class BlenderSphereSet(PrimitiveSet):
         alpha: float | None = None,
     ) -> int:
         """Show the next free sphere of ``frame`` at ``center`` (m) with ``radius`` (m, or three radii)."""
-        poses = sphere_poses(center, radius)
+        radii = np.broadcast_to(np.asarray(radius, dtype=np.float64).reshape(-1), 3) if np.size(radius) in (1, 3) \
+            else None
+        if radii is None or not np.all(np.isfinite(radii)) or np.any(radii < 0):
+            raise ReplayError(f"{self.name}: radius must be one or three numbers >= 0 (metres), got {radius!r}")
+        raw = [_vec(center, 3, "center", self.name), radii]
         rgba = _rgba(color, alpha, self.default_color, f"{self.name} sphere")
         slot = self._take_slot(frame)
-        self._show_at_frame(slot, int(frame), [poses], rgba)
+        self._show_at_frame(slot, int(frame), raw, rgba)
         return slot
 
     def set_spheres(
@@ -431,6 +553,9 @@ class BlenderCylinderSet(PrimitiveSet):
     parts = ("cylinder",)
     default_name = "CylinderSet"
 
+    def _poses_from_raw(self, raw: FloatArray) -> list[InstancePoses]:
+        return [InstancePoses(raw[:, 0:3], quaternion_wxyz_from_rpy(raw[:, 3:6]), raw[:, 6:9])]
+
     def set_cylinder_at_frame(
         self,
         center: ArrayLike,
@@ -444,11 +569,10 @@ class BlenderCylinderSet(PrimitiveSet):
         """Show the next free cylinder of ``frame``: centre (m), rpy (rad) of its axis frame, radius, length (m)."""
         if radius < 0 or length < 0:
             raise ReplayError(f"{self.name}: radius and length must be >= 0 metres, got {radius}, {length}")
-        center_arr = np.asarray(center, dtype=np.float64)
-        poses = InstancePoses(center_arr, quaternion_wxyz_from_rpy(rpy), np.array([radius, radius, length], float))
+        raw = [_vec(center, 3, "center", self.name), _vec(rpy, 3, "rpy", self.name), [radius, radius, length]]
         rgba = _rgba(color, alpha, self.default_color, f"{self.name} cylinder")
         slot = self._take_slot(frame)
-        self._show_at_frame(slot, int(frame), [poses], rgba)
+        self._show_at_frame(slot, int(frame), raw, rgba)
         return slot
 
     def set_cylinders(
@@ -476,6 +600,12 @@ class BlenderArrowSet(PrimitiveSet):
     parts = ("cylinder", "cone")
     default_name = "ArrowSet"
 
+    def _poses_from_raw(self, raw: FloatArray) -> list[InstancePoses]:
+        length = np.linalg.norm(raw[:, 3:6] - raw[:, 0:3], axis=1)
+        head = np.where(np.isnan(raw[:, 8]), 0.23 * length, raw[:, 8])
+        arrow = arrow_poses(raw[:, 0:3], raw[:, 3:6], raw[:, 6], raw[:, 7], head)
+        return [arrow.shaft, arrow.head]
+
     def set_arrow_at_frame(
         self,
         start: ArrayLike,
@@ -488,10 +618,15 @@ class BlenderArrowSet(PrimitiveSet):
         alpha: float | None = None,
     ) -> int:
         """Show the next free arrow of ``frame`` from ``start`` to ``end`` (m); head length defaults to 23 %."""
-        arrow = arrow_poses(start, end, shaft_diameter, head_diameter, head_length)
+        sizes = [
+            _length(shaft_diameter, "shaft_diameter", self.name),
+            _length(head_diameter, "head_diameter", self.name),
+            np.nan if head_length is None else _length(head_length, "head_length", self.name),
+        ]
+        raw = [_vec(start, 3, "start", self.name), _vec(end, 3, "end", self.name), sizes]
         rgba = _rgba(color, alpha, self.default_color, f"{self.name} arrow")
         slot = self._take_slot(frame)
-        self._show_at_frame(slot, int(frame), [arrow.shaft, arrow.head], rgba)
+        self._show_at_frame(slot, int(frame), raw, rgba)
         return slot
 
     def set_arrows(
@@ -524,17 +659,28 @@ class BlenderTriadSet(PrimitiveSet):
     def __init__(self, n: int, *, name: str | None = None, alpha: float = 1.0, collection: Any | None = None) -> None:
         super().__init__(n, name=name, color=(1.0, 1.0, 1.0, alpha), collection=collection)
 
-    def _part_color(self, part: int, rgba: np.ndarray) -> np.ndarray:
-        return np.array([*TRIAD_COLORS[part][:3], rgba[3]])
+    def _part_color(self, part: int, rgba: FloatArray) -> FloatArray:
+        out = np.array(rgba, dtype=np.float64)
+        out[..., :3] = TRIAD_COLORS[part][:3]
+        return out
+
+    def _poses_from_raw(self, raw: FloatArray) -> list[InstancePoses]:
+        poses = triad_poses(raw[:, :16].reshape(-1, 4, 4), 1.0)
+        size = raw[:, 16:17]
+        return [InstancePoses(poses.location[:, p], poses.rotation_wxyz[:, p], poses.scale[:, p] * size)
+                for p in range(3)]
 
     def set_triad_at_frame(self, T_world_frame: ArrayLike, frame: int, size: float = 0.1,
                            alpha: float | None = None) -> int:
         """Show the next free triad of ``frame`` at the pose ``T_world_frame (4, 4)``, axes ``size`` metres long."""
-        poses = triad_poses(T_world_frame, size)
-        parts = [InstancePoses(poses.location[p], poses.rotation_wxyz[p], poses.scale[p]) for p in range(3)]
+        T = np.asarray(T_world_frame, dtype=np.float64)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ReplayError(f"{self.name}: T_world_frame must be a finite (4, 4) transform, got shape {T.shape}")
+        if size <= 0:
+            raise ReplayError(f"{self.name}: triad size must be > 0 metres, got {size}")
         rgba = _rgba(None, alpha, self.default_color, f"{self.name} triad")
         slot = self._take_slot(frame)
-        self._show_at_frame(slot, int(frame), parts, rgba)
+        self._show_at_frame(slot, int(frame), [T, [size]], rgba)
         return slot
 
     def set_triads(

@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.blender import compat
 from apollo_blender_core.blender.materials import MESH_COLORS_PROPERTY, assign_shared_material
+from apollo_blender_core.blender.primitives import flush_primitives
 from apollo_blender_core.errors import RenderError
 from apollo_blender_core.scene_geometry import (
     frame_points,
@@ -123,6 +124,7 @@ def world_bounding_points(
     """World-space bounding-box corners ``(k, 3)`` of the visible geometry of ``objects`` (and their children)
     at each of ``frames`` (default: the current frame). The scene is returned to its current frame."""
     scene = scene or bpy.context.scene
+    flush_primitives()
     chosen = [obj for obj in _with_children(_resolve_objects(objects)) if _mesh_like(obj)]
     if not chosen:
         raise RenderError("nothing to frame: the chosen objects hold no meshes, curves or text")
@@ -348,6 +350,7 @@ def save_blend(path: str | Path, *, compress: bool = False) -> Path:
         out.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise RenderError(f"cannot create the folder {out.parent} for {out.name}: {exc.strerror}") from None
+    flush_primitives()
     try:
         bpy.ops.wm.save_as_mainfile(filepath=str(out), check_existing=False, compress=compress)
     except RuntimeError as exc:

@@ -251,3 +251,39 @@ def test_trail_grows_to_point_k_at_frame_k() -> None:
     assert _evaluated_vertices(whole.object)[:, 0].max() == pytest.approx(2.0, abs=0.012)
     with pytest.raises(ReplayError, match=r"points must have shape \(T, 3\)"):
         BlenderTrail(np.zeros((1, 3)))
+
+
+def test_queued_calls_are_written_before_a_plain_blender_save(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    lines = BlenderLineSet(1)
+    lines.set_line_at_frame([0, 0, 0], [0, 0, 2], 3)
+    name = lines.objects[0][0].name
+    path = tmp_path / "plain.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))  # not our save_blend: the save_pre handler flushes
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    obj = bpy.data.objects[name]
+    bpy.context.scene.frame_set(3)
+    assert _shown(obj)
+    np.testing.assert_allclose(_world(obj, [[0, 0, 0.5]])[0], [0, 0, 2], atol=1e-5)
+    bpy.context.scene.frame_set(4)
+    assert not _shown(obj)
+
+
+def test_per_frame_calls_merge_with_bulk_keys() -> None:
+    lines = BlenderLineSet(1)
+    starts = np.zeros((5, 1, 3))
+    ends = np.zeros((5, 1, 3))
+    ends[:, 0, 0] = np.arange(1, 6)
+    lines.set_lines(starts, ends, np.arange(10, 15))
+    lines.set_line_at_frame([0, 0, 0], [0, 7, 0], 20)
+    lines.set_line_at_frame([0, 0, 0], [0, 0, 9], 7)
+    with pytest.raises(ReplayError, match="already used at frame 12"):  # the bulk call holds that frame
+        lines.set_line_at_frame([0, 0, 0], [0, 0, 9], 12)
+    scene = bpy.context.scene
+    obj = lines.objects[0][0]
+    expected = {7: [0, 0, 9], 10: [1, 0, 0], 11: [2, 0, 0], 12: [3, 0, 0], 13: [4, 0, 0], 14: [5, 0, 0],
+                20: [0, 7, 0]}
+    for frame in range(5, 23):
+        scene.frame_set(frame)
+        assert _shown(obj) == (frame in expected), frame
+        if frame in expected:
+            np.testing.assert_allclose(_world(obj, [[0, 0, 0.5]])[0], expected[frame], atol=1e-5)
