@@ -9,6 +9,8 @@ inputs; CPU time (process_time) is the figure compared, since wall time on a sha
 3. MarkerArray of 100 LINE_STRIPs x 50 points: ``decode_marker_messages`` vs ``deserialize_cdr`` (+ conversion of
    the message objects to the same numpy ``Marker``), and the time 10 minutes at 30 Hz (1.8M markers) would take.
 4. TFMessage (one transform each): ``decode_tf_messages`` vs ``deserialize_cdr``.
+5. ``read_session`` over MarkerArrays end to end, and SessionWriter's write rate (what the recorder pays per
+   message).
 """
 
 from __future__ import annotations
@@ -136,6 +138,32 @@ def bench_read_markers(n_arrays: int) -> list[tuple[str, str, float, float]]:
              wall)]
 
 
+def bench_write(n: int, n_arrays: int) -> list[tuple[str, str, float, float]]:
+    names = [f"joint_{i}" for i in range(7)]
+    js_raw = joint_state(0, names, np.zeros(7))
+    marker_raw = line_strip_array(100, 50)
+    with tempfile.TemporaryDirectory() as tmp:
+
+        def write_js() -> None:
+            with SessionWriter(Path(tmp) / "w.mcap") as writer:
+                cid = writer.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+                for k in range(n):
+                    writer.write(cid, js_raw, k * 10**6)
+
+        def write_markers() -> None:
+            with SessionWriter(Path(tmp) / "m.mcap") as writer:
+                cid = writer.add_topic("/paths", "visualization_msgs/msg/MarkerArray")
+                for k in range(n_arrays):
+                    writer.write(cid, marker_raw, k * 33_333_333)
+
+        _, cpu_js, wall_js = timed(write_js)
+        _, cpu_m, wall_m = timed(write_markers)
+    return [
+        ("SessionWriter.write JointState (7 joints)", f"{n} msgs, LZ4 chunks", n / cpu_js, wall_js),
+        ("SessionWriter.write MarkerArray (143 kB)", f"{n_arrays} msgs, LZ4 chunks", n_arrays / cpu_m, wall_m),
+    ]
+
+
 def bench_tf(n: int) -> list[tuple[str, str, float, float]]:
     datas = [tf_message(k * 10**6, k * 1e-3) for k in range(n)]
     logs = [k * 10**6 for k in range(n)]
@@ -198,7 +226,7 @@ def main() -> int:
     args = parser.parse_args()
     n_js, seconds, n_arrays = (20_000, 5, 200) if args.quick else (100_000, 30, 1000)
     rows = bench_joint_states(n_js) + bench_read_session(seconds) + bench_markers(n_arrays) + bench_tf(n_js // 5)
-    rows += bench_read_markers(n_arrays // 2)
+    rows += bench_read_markers(n_arrays // 2) + bench_write(n_js, n_arrays // 2)
     print(f"{'what':<46} {'how':<36} {'rate (per CPU s)':>18} {'wall s':>8}")
     for what, how, rate, wall in rows:
         unit = "s" if what.startswith("  1.8M") else "/s"
