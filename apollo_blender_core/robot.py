@@ -176,6 +176,10 @@ class Robot:
         self._parent_joint: dict[str, Joint] = {joint.child: joint for joint in self.joints}
         self._child_joints: dict[str, list[Joint]] = {link_name: [] for link_name in self.link_names}
         for joint in self.joints:
+            for role in ("parent", "child"):
+                if getattr(joint, role) not in self._link_index:
+                    raise URDFError(f"robot {name!r}: joint {joint.name!r} names {role} link "
+                                    f"{getattr(joint, role)!r}, which is not among its links")
             self._child_joints[joint.parent].append(joint)
         dof_names: list[str] = []
         lower: list[float] = []

@@ -212,3 +212,9 @@ def test_robot_from_elements_checks_dof_indices() -> None:
     joint = Joint("j", "revolute", "a", "b", np.eye(4), np.array([0.0, 0.0, 1.0]), dof_indices=(3,))
     with pytest.raises(URDFError, match=r"dof_indices \[3\] are not 0\.\.0 in joint order"):
         Robot("bad", links, [joint])
+
+
+def test_robot_from_elements_checks_link_names() -> None:
+    joint = Joint("j", "fixed", "a", "ghost", np.eye(4), np.array([1.0, 0.0, 0.0]))
+    with pytest.raises(URDFError, match=r"joint 'j' names child link 'ghost', which is not among its links"):
+        Robot("bad", [Link("a")], [joint])
