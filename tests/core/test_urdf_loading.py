@@ -396,3 +396,11 @@ def test_xacro_content_under_a_urdf_name_is_expanded(tmp_path: Path) -> None:
 def test_malformed_elements_are_named(body: str, message: str) -> None:
     with pytest.raises(URDFError, match=message):
         load_robot(tiny_urdf('<link name="a"/><link name="b"/>' + body))
+
+
+def test_an_external_dtd_is_not_fetched(tmp_path: Path) -> None:
+    dtd = tmp_path / "evil.dtd"
+    dtd.write_text('<!ATTLIST robot name CDATA "from-the-dtd">')
+    robot = load_robot(f'<?xml version="1.0"?><!DOCTYPE robot SYSTEM "file://{dtd}"><robot><link name="a"/></robot>')
+    assert robot.name == "robot"  # the DTD's default name was not applied
+    assert any("no name attribute" in w for w in robot.warnings)
