@@ -327,5 +327,9 @@ def _collect(source: BagSource, *, progress: bool) -> Session:
     session.problems.extend(session.tf.problems)
     collector.markers.sort(key=lambda event: event.log_time_ns)  # stable: array order kept within one message
     session.markers = collector.markers
-    session.robot_descriptions = sorted(collector.descriptions, key=lambda item: item[0])
+    history: list[tuple[int, str]] = []
+    for stamp, text in sorted(collector.descriptions, key=lambda item: item[0]):
+        if not history or history[-1][1] != text:  # a latched description re-sent unchanged is not a new one
+            history.append((stamp, text))
+    session.robot_descriptions = history
     return session

@@ -202,3 +202,15 @@ def test_chunk_compressions_and_unchunked(tmp_path: Path, compression: str) -> N
     assert s.kind == "mcap"
     np.testing.assert_array_equal(s.joint_states.column("a"), np.arange(100.0))
     assert list(s.topics) == ["/joint_states"]
+
+
+def test_robot_description_history_skips_unchanged_repeats(tmp_path: Path) -> None:
+    path = tmp_path / "descriptions.mcap"
+    other = URDF.replace("'two'", "'three'")
+    with SessionWriter(path) as w:
+        rd = w.add_topic("/robot_description", "std_msgs/msg/String")
+        for stamp, text in [(1, URDF), (2, URDF), (3, other), (4, other), (5, URDF)]:
+            w.write(rd, cdr(T["std_msgs/msg/String"](data=text), "std_msgs/msg/String"), stamp)
+    s = read_session(path)
+    assert [stamp for stamp, _ in s.robot_descriptions] == [1, 3, 5]
+    assert s.robot_description == URDF and s.topics["/robot_description"].count == 5
