@@ -642,14 +642,23 @@ def _run_jobs(work: list[Any], jobs: int | None, progress: bool, desc: str, tqdm
             return results
         # biggest meshes first, so the slowest link does not start last
         ordered = sorted(work, key=lambda job: -len(job[2]))
+        broken: list[Any] = []
         with ProcessPoolExecutor(max_workers=workers, mp_context=_worker_context()) as pool:
             futures = [pool.submit(dec.decompose_job, job) for job in ordered]
             for future, job in zip(futures, ordered, strict=True):
                 try:
                     results.append(future.result())
+                    bar.update()
                 except BrokenProcessPool:
-                    results.append((job[0], None, False, "the decomposition worker crashed on this mesh"))
+                    broken.append(job)
+        if broken and not results:
+            # no worker ever worked: the environment cannot start them (a script read from stdin, an embedded
+            # interpreter), not a mesh that crashes V-HACD; decompose here instead
+            for job in broken:
+                results.append(dec.decompose_job(job))
                 bar.update()
+        else:
+            results.extend((job[0], None, False, "the decomposition worker crashed on this mesh") for job in broken)
     finally:
         bar.close()
     return results
