@@ -11,9 +11,11 @@ The layout comes from the bag's definition; if it does not fit, the other one an
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import itertools
 import struct
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -378,6 +380,32 @@ def decode_marker_messages(
     """
     if textured is None:
         textured = textured_layout(resolve_store(typestore))
+    with paused_gc():
+        return _decode(topic, datas, log_ns, is_array, typestore, textured, problems)
+
+
+@contextlib.contextmanager
+def paused_gc() -> Iterator[None]:
+    """Pause the cyclic garbage collector: millions of small marker objects (none in a cycle) would make it
+    rescan the heap again and again."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
+def _decode(
+    topic: str,
+    datas: Sequence[bytes],
+    log_ns: Sequence[int],
+    is_array: bool,
+    typestore: StoreArg,
+    textured: bool,
+    problems: list[str] | None,
+) -> list[MarkerEvent]:
     events: list[MarkerEvent] = []
     bad = 0
     for data, log in zip(datas, log_ns, strict=True):

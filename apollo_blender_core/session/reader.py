@@ -16,7 +16,6 @@ A session written by a newer apollo_blender is refused with a message saying to 
 
 from __future__ import annotations
 
-import gc
 import os
 import re
 from dataclasses import dataclass, field
@@ -46,6 +45,7 @@ from apollo_blender_core.session.markers_cdr import (
     MARKER_TYPE,
     MarkerEvent,
     decode_marker_messages,
+    paused_gc,
     textured_layout,
 )
 from apollo_blender_core.session.tf import TF_TYPES, TFBuffer, TFSamples, decode_tf_messages
@@ -150,15 +150,8 @@ def read_session(path: str | os.PathLike[str], *, progress: bool = False) -> Ses
     source.on_metadata = lambda name, record: check_session_version(record, path) if name == METADATA_NAME else None
     if METADATA_NAME in source.metadata:
         check_session_version(source.metadata[METADATA_NAME], path)
-    # Millions of small marker objects make the cyclic GC rescan the heap again and again; none of them form
-    # cycles, so pause it while reading.
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
+    with paused_gc():  # millions of small marker objects, none in a cycle
         return _collect(source, progress=progress)
-    finally:
-        if was_enabled:
-            gc.enable()
 
 
 class _Collector:
