@@ -81,7 +81,7 @@ def mesh_from_data(data: MeshLike, name: str, *, key: str | None = None) -> Any:
         if colors_arr.shape != (len(vertices), 4):
             raise MeshError(f"mesh {name!r}: colors must be (n, 4) RGBA per vertex, got shape {colors_arr.shape}")
         # the mean colour normalises the attribute in the shared material (Workbench shows the mean itself)
-        mean = np.clip(colors_arr[:, :3].mean(axis=0), MIN_MEAN_COLOR, None) if len(colors_arr) else np.ones(3)
+        mean = np.clip(_area_weighted_mean(colors_arr[:, :3], vertices, faces), MIN_MEAN_COLOR, None)
         mesh[MEAN_OFFSET_PROPERTY] = [float(v) - 1.0 for v in mean]
         attribute = mesh.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
         attribute.data.foreach_set("color", np.ascontiguousarray(colors_arr).reshape(-1))
@@ -121,6 +121,20 @@ def _set_normals(mesh: Any, normals: np.ndarray, n_faces: int) -> None:
     differing = np.count_nonzero(cosines < np.cos(np.radians(CUSTOM_NORMALS_ANGLE_DEG)))
     if differing > CUSTOM_NORMALS_FRACTION * max(cosines.size, 1):
         mesh.normals_split_custom_set_from_vertices(unit.astype(np.float32))
+
+
+def _area_weighted_mean(values: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Mean of per-vertex ``values (n, k)`` weighted by the surface area around each vertex (a third of each
+    adjacent triangle), so densely meshed small details do not outweigh large plain surfaces."""
+    if len(values) == 0:
+        return np.ones(values.shape[1])
+    if len(faces) == 0:
+        return values.mean(axis=0)
+    corners = vertices.astype(np.float64)[faces]
+    areas = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+    weights = np.bincount(faces.reshape(-1), weights=np.repeat(areas / 3.0, 3), minlength=len(values))
+    total = float(weights.sum())
+    return values.mean(axis=0) if total <= 0.0 else (weights[:, None] * values).sum(axis=0) / total
 
 
 def _clean_faces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
