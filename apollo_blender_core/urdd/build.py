@@ -575,6 +575,8 @@ def _write_decomposition_module(
         stems = _link_file_names(robot.link_names)
         work = []
         results: list[Any] = []
+        first_with_key: dict[str, int] = {}
+        copies: list[tuple[int, int]] = []
         for index, mesh in enumerate(meshes):
             if mesh is None:
                 continue
@@ -582,12 +584,21 @@ def _write_decomposition_module(
             if reason is not None:
                 report.skipped.append(SkippedItem(robot.links[index].name, "convex_decomposition", reason))
                 continue
+            key = dec.mesh_key(mesh.vertices, mesh.faces, parameters)
+            if key in first_with_key:  # the same mesh as an earlier link (left and right arms): decompose once
+                copies.append((index, first_with_key[key]))
+                continue
+            first_with_key[key] = index
             cached = dec.load_cached(mesh.vertices, mesh.faces, parameters, cache_dir)
             if cached is not None:  # no worker process for what the cache already holds
                 results.append((index, cached, True, None))
                 continue
             work.append((index, mesh.vertices, mesh.faces, parameters, None if cache_dir is None else str(cache_dir)))
         results.extend(_run_jobs(work, jobs, progress, f"{report.name}: decomposition", tqdm))
+        by_index = {int(result[0]): result for result in results}
+        for index, original in copies:
+            _, pieces, _, error = by_index[original]
+            results.append((index, pieces, True, error))
         results.sort(key=lambda result: int(result[0]))
         for index, pieces, hit, error in results:
             link_name = robot.links[index].name

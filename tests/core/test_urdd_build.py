@@ -179,11 +179,19 @@ def test_decomposition_pieces_are_convex_and_cached(tmp_path: Path) -> None:
     assert len(sub.mesh_paths("convex_decomposition", 0)) == len(pieces)
 
 
-def test_decomposition_in_worker_processes(tmp_path: Path) -> None:
+def test_decomposition_in_worker_processes_once_per_distinct_mesh(tmp_path: Path) -> None:
     pytest.importorskip("vhacdx", reason="convex decomposition needs the vhacdx package")
     urdf = _write_test_robot(tmp_path / "src")
+    text = urdf.read_text().replace("</robot>", """
+  <link name="base_twin"><visual><geometry><mesh filename="meshes/ell.stl"/></geometry></visual></link>
+  <joint name="j4" type="fixed"><parent link="base"/><child link="base_twin"/></joint>
+</robot>""")
+    urdf.write_text(text)
     report = build_urdd(urdf, tmp_path / "robots", progress=False, cache_dir=None, jobs=2)
-    assert report.decomposition_links == 2 and report.cache_misses == 2
+    assert report.decomposition_links == 3 and report.cache_misses == 2 and report.cache_hits == 1
+    sub = ResourcesRootDirectory(tmp_path / "robots").get_subdirectory("test_bot")
+    twin = sub.to_chain_numpy().link_names.index("base_twin")
+    assert len(sub.mesh_paths("convex_decomposition", twin)) == len(sub.mesh_paths("convex_decomposition", 0))
 
 
 def test_missing_decomposition_library_is_reported(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
