@@ -85,12 +85,14 @@ def keyframe_channel(
     fcurve = compat.fcurve_for(id_block, data_path, index, group)
     points = fcurve.keyframe_points
     n_old = len(points)
-    if n_old and frames_arr.size <= _SMALL_APPEND and frames_arr[0] > points[n_old - 1].co[0]:
+    # keys store float32 frames: compare the range in float32 too, so a key on the same frame is always replaced
+    first, last = np.float32(frames_arr[0]), np.float32(frames_arr[-1])
+    if n_old and frames_arr.size <= _SMALL_APPEND and first > np.float32(points[n_old - 1].co[0]):
         _append_small(fcurve, frames_arr, values_arr, interpolation.upper(), code)
         return fcurve
     if n_old:
         old = _read_keys(fcurve)
-        keep = (old["co"][:, 0] < frames_arr[0]) | (old["co"][:, 0] > frames_arr[-1])
+        keep = (old["co"][:, 0] < first) | (old["co"][:, 0] > last)
         compat.clear_keyframe_points(fcurve)
         if np.any(keep):
             kept = {name: array[keep] for name, array in old.items()}

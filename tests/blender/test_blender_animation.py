@@ -128,3 +128,14 @@ def test_frame_by_frame_appends_match_one_bulk_write(interpolation: str) -> None
     b.update()  # the reference: handles computed the standard way
     for frame in (1.0, 7.5, 12.25, 29.9):
         assert a.evaluate(frame) == pytest.approx(b.evaluate(frame), abs=1e-6), frame
+
+
+def test_rewriting_subframe_keys_never_duplicates_them() -> None:
+    obj = _empty()
+    frames = np.array([1.0, 10.1, 10.3, 20.7])
+    animation.keyframe_channel(obj, "location", 0, frames, [0, 1, 2, 3])
+    for start in (10.1, 10.3):
+        fcurve = animation.keyframe_channel(obj, "location", 0, [start, 20.7], [5, 6])
+    key_frames, _ = animation.fcurve_keys(fcurve)
+    assert np.all(np.diff(key_frames) > 0)
+    np.testing.assert_allclose(key_frames, [1.0, 10.1, 10.3, 20.7], atol=1e-5)
