@@ -187,6 +187,9 @@ def test_jacobian_of_floating_planar_and_mimic_joints() -> None:
     for i in range(len(q)):
         np.testing.assert_allclose(jac[i], numeric_jacobian(robot, q[i], "g"), atol=1e-6)
     np.testing.assert_array_equal(robot.jacobian(q[0], "w"), 0.0)
+    many = rng.uniform(-1.2, 1.2, size=(40, robot.num_dofs))  # the batched FK path under the Jacobian
+    np.testing.assert_allclose(robot.jacobian(many, "g")[::13], np.stack([robot.jacobian(x, "g") for x in many[::13]]),
+                               atol=1e-12)
 
 
 def test_jacobian_rejects_an_unknown_link() -> None:
