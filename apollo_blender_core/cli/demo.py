@@ -66,7 +66,8 @@ class DemoSettings:
     duration_s: float = 10.0
     preview_resolution: tuple[int, int] = (960, 540)
     video_resolution: tuple[int, int] = (480, 270)
-    video_fps: int = 15
+    video_fps: int = 12
+    preview_samples: int | None = None
     render: bool = True
 
 
@@ -88,7 +89,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     parser.add_argument("--no-render", action="store_true", help="stop after writing scene.blend")
     parser.add_argument("--resolution", type=_resolution, default=(960, 540), metavar="WxH",
                         help="preview image size (default: 960x540); the MP4 is half of it")
-    parser.add_argument("--fps", type=int, default=15, help="frames per second of the MP4 (default: 15)")
+    parser.add_argument("--fps", type=int, default=12, help="frames per second of the MP4 (default: 12)")
+    parser.add_argument("--samples", type=int, default=None, metavar="N",
+                        help="anti-aliasing samples of the preview (default: the renderer's; 1 = fastest)")
     parser.set_defaults(func=run_demo_command)
 
 
@@ -105,6 +108,8 @@ def _resolution(text: str) -> tuple[int, int]:
 def run_demo_command(args: argparse.Namespace) -> int:
     if not 1.0 <= args.duration <= 600.0:
         raise DemoError(f"--duration {args.duration} is out of range: record between 1 and 600 seconds")
+    if args.samples is not None and not 1 <= args.samples <= 4096:
+        raise DemoError(f"--samples {args.samples} is out of range: use 1..4096")
     if not 1 <= args.fps <= 120:
         raise DemoError(f"--fps {args.fps} is out of range: use 1..120")
     width, height = args.resolution
@@ -113,6 +118,7 @@ def run_demo_command(args: argparse.Namespace) -> int:
         preview_resolution=(width, height),
         video_resolution=(max(16, width // 2 // 2 * 2), max(16, height // 2 // 2 * 2)),  # even sizes for H.264
         video_fps=args.fps,
+        preview_samples=args.samples,
         render=not args.no_render,
     )
     run_demo(DemoPaths(args.out), settings)
@@ -134,7 +140,7 @@ def run_demo(paths: DemoPaths, settings: DemoSettings, *, log: Callable[[str], N
     ]
     if settings.render:
         stages += [
-            ("preview", lambda: render_preview(paths, settings.preview_resolution)),
+            ("preview", lambda: render_preview(paths, settings.preview_resolution, settings.preview_samples)),
             ("video", lambda: render_video(paths, settings.video_resolution, settings.video_fps)),
         ]
     urdf = demo_robot.find_demo_urdf()
@@ -278,8 +284,7 @@ def record_session(paths: DemoPaths, duration_s: float) -> str:
         shm_after = set(glob.glob("/dev/shm/fastdds_*")) | set(glob.glob("/dev/shm/fast_datasharing*"))
         for leftover in shm_after - shm_before:  # FastDDS leaves shared-memory files behind: remove ours
             Path(leftover).unlink(missing_ok=True)
-    size_mb = paths.session.stat().st_size / 1e6
-    return f"{paths.session} ({size_mb:.1f} MB)"
+    return f"{paths.session} ({_size(paths.session)})"
 
 
 def summarise_session(paths: DemoPaths) -> str:
@@ -297,14 +302,15 @@ def replay_scene(paths: DemoPaths) -> str:
     return str(paths.scene)
 
 
-def render_preview(paths: DemoPaths, resolution: tuple[int, int]) -> str:
-    """Render one still (two thirds into the motion, when the tool's path is long) to ``paths.preview``."""
+def render_preview(paths: DemoPaths, resolution: tuple[int, int], samples: int | None = None) -> str:
+    """Render the last frame (the tool's whole path drawn) to ``paths.preview``."""
     paths.preview.unlink(missing_ok=True)
     width, height = resolution
+    extra = ["--samples", str(samples)] if samples is not None else []
     _run_logged(
         "preview",
         _cli_command("replay", str(paths.session), "--render", str(paths.preview), "--engine", "workbench",
-                     "--resolution", f"{width}x{height}", "--frames", "-1:-1"),
+                     "--resolution", f"{width}x{height}", "--frames=-1:-1", *extra),
         paths.logs / "preview.log", timeout_s=600.0,
     )
     _require_file("preview", paths.preview)
@@ -318,11 +324,18 @@ def render_video(paths: DemoPaths, resolution: tuple[int, int], fps: int) -> str
     _run_logged(
         "video",
         _cli_command("replay", str(paths.session), "--render", str(paths.video), "--engine", "workbench",
-                     "--resolution", f"{width}x{height}", "--fps", str(fps)),
+                     "--resolution", f"{width}x{height}", "--fps", str(fps),
+                     # FXAA instead of 8x AA: on software GL every AA sample costs a full frame (~8x the time)
+                     "--samples", "1"),
         paths.logs / "video.log", timeout_s=900.0,
     )
     _require_file("video", paths.video)
-    return f"{paths.video} ({paths.video.stat().st_size / 1e6:.1f} MB)"
+    return f"{paths.video} ({_size(paths.video)})"
+
+
+def _size(path: Path) -> str:
+    size = path.stat().st_size
+    return f"{size / 1e6:.1f} MB" if size >= 1e6 else f"{size / 1e3:.0f} kB"
 
 
 def _require_file(stage: str, path: Path) -> None:
