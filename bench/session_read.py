@@ -171,7 +171,7 @@ def bench_tf(n: int) -> list[tuple[str, str, float, float]]:
     ref, cpu_ref, wall_ref = timed(lambda: [STORE.deserialize_cdr(d, "tf2_msgs/msg/TFMessage") for d in datas])
     assert len(ours) == n and len(ref) == n
     return [
-        ("TFMessage decode (1 transform)", "ours (struct) -> arrays", n / cpu_ours, wall_ours),
+        ("TFMessage decode (1 transform)", "ours (vectorised) -> arrays", n / cpu_ours, wall_ours),
         ("TFMessage decode (1 transform)", "rosbags deserialize_cdr", n / cpu_ref, wall_ref),
     ]
 

@@ -11,6 +11,7 @@ frames are not connected.
 
 CDR layout of one TransformStamped (little endian, after the count): ``int32 sec, uint32 nanosec,
 string frame_id, string child_frame_id, float64[3] translation (8-aligned), float64[4] rotation xyzw``.
+Decoding groups messages of one layout (same frames) and reads their stamps and poses as numpy columns.
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
 _HEAD = struct.Struct("<iiI")  # sec, nanosec, frame_id length
 _U32 = struct.Struct("<I")
 _POSE = struct.Struct("<7d")
+# A length group holding more distinct layouts than this is decoded message by message.
+_MAX_LAYOUTS_PER_LENGTH = 64
 
 
 @dataclass
@@ -63,24 +66,147 @@ def decode_tf_messages(
     problems: list[str] | None = None,
     topic: str = "",
 ) -> TFSamples:
-    """Decode raw TFMessage CDR messages (each holding several transforms) into :class:`TFSamples`."""
-    logs: list[int] = []
-    headers: list[int] = []
-    parents: list[str] = []
-    children: list[str] = []
-    poses: list[tuple[float, ...]] = []
+    """Decode raw TFMessage CDR messages (each holding several transforms) into :class:`TFSamples`.
+
+    Messages of one broadcaster repeat one byte layout (same frames), so they are grouped by length and by every
+    byte except the stamps and poses, and each group's stamps and poses are read as numpy columns. Other messages
+    are parsed one by one (rosbags as the last resort).
+    """
+    logs = np.asarray(log_ns, dtype=np.int64).reshape(-1)
+    if len(datas) != logs.shape[0]:
+        raise ValueError(f"{len(datas)} messages but {logs.shape[0]} log times")
+    pieces: list[TFSamples] = []
+    sources: list[NDArray[np.int64]] = []  # per piece, the message index of each sample: restores message order
+    singles: list[int] = []
+    lengths = np.fromiter(map(len, datas), dtype=np.int64, count=len(datas))
+    order = np.argsort(lengths, kind="stable")
+    for group in np.split(order, np.flatnonzero(np.diff(lengths[order])) + 1):
+        if group.size:
+            _decode_tf_group(datas, logs, group, pieces, sources, singles)
     bad = 0
-    for data, log in zip(datas, log_ns, strict=True):
-        if not _parse_tf(data, int(log), logs, headers, parents, children, poses) and not _fallback_tf(
-            data, int(log), resolve_store(typestore), msgtype, logs, headers, parents, children, poses
-        ):
-            bad += 1
+    if singles:
+        out: tuple[list[int], list[int], list[str], list[str], list[tuple[float, ...]]] = ([], [], [], [], [])
+        index: list[int] = []
+        for i in sorted(singles):
+            if not _parse_tf(datas[i], int(logs[i]), *out) and not _fallback_tf(
+                datas[i], int(logs[i]), resolve_store(typestore), msgtype, *out
+            ):
+                bad += 1
+            index.extend([i] * (len(out[0]) - len(index)))
+        sources.append(np.array(index, dtype=np.int64))
+        pose = np.array(out[4], dtype=np.float64).reshape(-1, 7)
+        pieces.append(TFSamples(np.array(out[0], np.int64), np.array(out[1], np.int64), out[2], out[3],
+                                pose[:, :3].copy(), pose[:, 3:].copy()))
     if bad and problems is not None:
         problems.append(f"{bad} TF message(s) on {topic or 'a TF topic'} could not be decoded: skipped")
-    pose = np.array(poses, dtype=np.float64).reshape(-1, 7)
+    if not pieces:
+        return TFSamples()
+    if len(pieces) == 1:
+        return pieces[0]
+    order = np.argsort(np.concatenate(sources), kind="stable")  # message order; transforms in order within each
+    parents = [f for p in pieces for f in p.parent]
+    children = [f for p in pieces for f in p.child]
     return TFSamples(
-        np.array(logs, np.int64), np.array(headers, np.int64), parents, children, pose[:, :3].copy(), pose[:, 3:].copy()
+        np.concatenate([p.log_ns for p in pieces])[order],
+        np.concatenate([p.header_ns for p in pieces])[order],
+        [parents[i] for i in order.tolist()],
+        [children[i] for i in order.tolist()],
+        np.concatenate([p.translation for p in pieces])[order],
+        np.concatenate([p.rotation for p in pieces])[order],
     )
+
+
+@dataclass(frozen=True)
+class _TFLayout:
+    stamps: tuple[int, ...]  # offset of each transform's (sec, nanosec)
+    poses: tuple[int, ...]  # offset of each transform's 7 float64 (translation, rotation xyzw)
+    parents: tuple[str, ...]
+    children: tuple[str, ...]
+    end: int
+
+
+def _tf_layout(data: bytes) -> _TFLayout | None:
+    if len(data) < 8 or data[1] != 1:
+        return None
+    stamps, poses, parents, children = [], [], [], []
+    try:
+        (count,) = _U32.unpack_from(data, 4)
+        if count * 64 > len(data):
+            return None
+        pos = 8
+        for _ in range(count):
+            pos = 4 + ((pos - 4 + 3) & ~3)
+            stamps.append(pos)
+            _, _, flen = _HEAD.unpack_from(data, pos)
+            pos += 12
+            parents.append(_frame(data[pos : pos + flen - 1].decode()))
+            pos += flen
+            pos = 4 + ((pos - 4 + 3) & ~3)
+            (clen,) = _U32.unpack_from(data, pos)
+            pos += 4
+            children.append(_frame(data[pos : pos + clen - 1].decode()))
+            pos += clen
+            pos = 4 + ((pos - 4 + 7) & ~7)
+            poses.append(pos)
+            pos += 56
+    except (struct.error, UnicodeDecodeError):
+        return None
+    if pos > len(data):
+        return None
+    return _TFLayout(tuple(stamps), tuple(poses), tuple(parents), tuple(children), pos)
+
+
+def _decode_tf_group(
+    datas: Sequence[bytes],
+    logs: NDArray[np.int64],
+    group: NDArray[np.intp],
+    pieces: list[TFSamples],
+    sources: list[NDArray[np.int64]],
+    singles: list[int],
+) -> None:
+    members = [datas[i] for i in group.tolist()]
+    length = len(members[0])
+    block = np.frombuffer(b"".join(members), dtype=np.uint8).reshape(len(members), length)
+    remaining = np.arange(len(members))
+    for _ in range(_MAX_LAYOUTS_PER_LENGTH):
+        if remaining.size == 0:
+            return
+        first = int(remaining[0])
+        layout = _tf_layout(members[first])
+        if layout is None or not layout.stamps:
+            singles.append(int(group[first]))
+            remaining = remaining[1:]
+            continue
+        varying = np.zeros(layout.end, dtype=bool)  # stamps and poses may differ; every other byte fixes the layout
+        for at in layout.stamps:
+            varying[at : at + 8] = True
+        for at in layout.poses:
+            varying[at : at + 56] = True
+        columns = np.flatnonzero(~varying)
+        rows = block if remaining.size == block.shape[0] else block[remaining]
+        match = (rows[:, columns] == block[first, columns]).all(axis=1)
+        rows = rows[match]
+        chosen = group[remaining[match]]
+        remaining = remaining[~match]
+        n = len(layout.stamps)
+        stamp_cols = (np.array(layout.stamps)[:, None] + np.arange(8)).ravel()
+        stamp = rows[:, stamp_cols].copy().view("<i4").reshape(-1, n, 2)
+        header = stamp[:, :, 0].astype(np.int64) * 1_000_000_000 + stamp[:, :, 1].view("<u4").astype(np.int64)
+        pose_cols = (np.array(layout.poses)[:, None] + np.arange(56)).ravel()
+        pose = rows[:, pose_cols].copy().view("<f8").reshape(-1, 7)
+        k = rows.shape[0]
+        sources.append(np.repeat(chosen.astype(np.int64), n))
+        pieces.append(
+            TFSamples(
+                np.repeat(logs[chosen], n),
+                header.reshape(-1),
+                list(layout.parents) * k,
+                list(layout.children) * k,
+                pose[:, :3].copy(),
+                pose[:, 3:].copy(),
+            )
+        )
+    singles.extend(int(i) for i in group[remaining])
 
 
 def _parse_tf(

@@ -152,3 +152,41 @@ def test_tf_garbage_reported(bad: bytes) -> None:
     problems: list[str] = []
     samples = decode_tf_messages([bad], [0], problems=problems, topic="/tf")
     assert len(samples) == 0 and problems == ["1 TF message(s) on /tf could not be decoded: skipped"]
+
+
+def test_tf_vectorised_groups_match_rosbags_in_message_order() -> None:
+    rng = np.random.default_rng(3)
+    datas = []
+    for i in range(200):
+        kind = i % 4
+        q = tuple(float(v) for v in rng.normal(size=4))
+        t = tuple(float(v) for v in rng.normal(size=3))
+        if kind == 0:  # a robot_state_publisher-like message: several frames
+            datas.append(tf_msg([("base", "l1", t, q), ("l1", "l2", t, q), ("l2", "tool", t, q)]))
+        elif kind == 1:  # same byte length as another layout would be fine; different frames
+            datas.append(tf_msg([("odom", "base", t, q)]))
+        elif kind == 2:  # frame names shift the float64 alignment
+            datas.append(tf_msg([("map", "odom_x", t, q)]))
+        else:  # big endian: decoded by the per-message path
+            transforms = [T["geometry_msgs/msg/TransformStamped"](
+                header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=i, nanosec=5),
+                                                frame_id="map"),
+                child_frame_id="beacon",
+                transform=T["geometry_msgs/msg/Transform"](
+                    translation=T["geometry_msgs/msg/Vector3"](x=t[0], y=t[1], z=t[2]),
+                    rotation=T["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3])))]
+            datas.append(bytes(STORE.serialize_cdr(T["tf2_msgs/msg/TFMessage"](transforms=transforms),
+                                                   "tf2_msgs/msg/TFMessage", little_endian=False)))
+    logs = np.arange(200, dtype=np.int64) * 10
+    got = decode_tf_messages(datas, logs)
+    want_log, want_parent, want_child, want_pose = [], [], [], []
+    for log, d in zip(logs, datas, strict=True):
+        for tr in STORE.deserialize_cdr(d, "tf2_msgs/msg/TFMessage").transforms:
+            want_log.append(log)
+            want_parent.append(tr.header.frame_id)
+            want_child.append(tr.child_frame_id)
+            a, b = tr.transform.translation, tr.transform.rotation
+            want_pose.append([a.x, a.y, a.z, b.x, b.y, b.z, b.w])
+    assert got.log_ns.tolist() == want_log
+    assert got.parent == want_parent and got.child == want_child
+    np.testing.assert_array_equal(np.hstack([got.translation, got.rotation]), want_pose)
