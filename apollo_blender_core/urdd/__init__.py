@@ -6,7 +6,7 @@ one from a URDF. The format and every module we write are described in ``docs/ur
 
 from __future__ import annotations
 
-from apollo_blender_core.urdd.build import BuildReport, SkippedItem, build_urdd
+from apollo_blender_core.urdd.build import build_urdd
 from apollo_blender_core.urdd.chain import Chain, DOFModule
 from apollo_blender_core.urdd.read import (
     DEFAULT_ROOT,
@@ -15,6 +15,7 @@ from apollo_blender_core.urdd.read import (
     ResourcesSubDirectory,
     robot_from_urdd,
 )
+from apollo_blender_core.urdd.report import BuildReport, SkippedItem
 from apollo_blender_core.urdd.schema import MESH_FORMATS, MESH_MODULE_FOLDERS, MODULE_VERSIONS
 
 __all__ = [

@@ -7,7 +7,6 @@ computed; :class:`BuildReport` lists what was skipped and why.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
@@ -16,7 +15,6 @@ import time
 from collections.abc import Iterable, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -28,81 +26,12 @@ from apollo_blender_core.errors import URDDError
 from apollo_blender_core.meshes import MeshData, link_visual_mesh
 from apollo_blender_core.urdd import decompose as dec
 from apollo_blender_core.urdd.glb import write_mesh
+from apollo_blender_core.urdd.layout import bounds_layout, chain_layout, connections_layout, dof_layout
 from apollo_blender_core.urdd.read import folder_name
-from apollo_blender_core.urdd.schema import (
-    MESH_FORMATS,
-    MESH_MODULE_FOLDERS,
-    MODULE_VERSIONS,
-    BoundsModuleJSON,
-    ChainModuleJSON,
-    ConnectionsModuleJSON,
-    DOFModuleJSON,
-    JointInChainJSON,
-    LinkInChainJSON,
-)
+from apollo_blender_core.urdd.report import BuildReport, SkippedItem
+from apollo_blender_core.urdd.schema import MESH_FORMATS, MESH_MODULE_FOLDERS, MODULE_VERSIONS
+from apollo_blender_core.urdd.stamp import BUILD_STAMP, input_key, read_stamp, write_stamp
 from apollo_blender_core.urdd.urdf_json import robot_to_urdf_module
-
-BUILD_STAMP = "apollo_blender_build.json"
-"""Written last into the robot folder: the hash of the build's inputs, so an unchanged rebuild is skipped."""
-BUILD_FORMAT = 1  # bump when what build_urdd writes changes
-
-# bounds written for DoFs without finite limits (JSON has no infinity)
-CONTINUOUS_BOUND_RAD = 2.0 * float(np.pi)
-UNBOUNDED_TRANSLATION_M = 100.0
-
-
-@dataclass(frozen=True)
-class SkippedItem:
-    """Something a build could not make: ``what`` is a mesh kind (``"plain"``, ``"convex_hull"``, ...)."""
-
-    link: str
-    what: str
-    reason: str
-
-
-@dataclass
-class BuildReport:
-    """What :func:`build_urdd` wrote.
-
-    Attributes:
-        name, directory: the robot's name and folder (``<root>/<name>``).
-        plain_links, hull_links, decomposition_links: links that got each mesh kind.
-        decomposition_pieces: convex pieces written over all links.
-        cache_hits, cache_misses: decompositions read from / added to the cache.
-        decomposition: library, version and parameters, or None when decompositions were not made.
-        skipped: what could not be made, per link, and why.
-        warnings: the robot model's loading warnings and the build's own notes.
-        seconds: wall time per stage (``"robot"``, ``"meshes"``, ``"decomposition"``, ``"total"``).
-    """
-
-    name: str
-    directory: Path
-    n_links: int
-    num_dofs: int
-    plain_links: int = 0
-    hull_links: int = 0
-    decomposition_links: int = 0
-    decomposition_pieces: int = 0
-    cache_hits: int = 0
-    cache_misses: int = 0
-    decomposition: dict[str, Any] | None = None
-    skipped: list[SkippedItem] = field(default_factory=list)
-    warnings: list[str] = field(default_factory=list)
-    seconds: dict[str, float] = field(default_factory=dict)
-    reused: bool = False
-
-    def summary(self) -> str:
-        """A few human-readable lines."""
-        lines = [
-            f"URDD {self.name!r} {'up to date in' if self.reused else 'written to'} {self.directory}",
-            f"  {self.n_links} links, {self.num_dofs} DoFs; plain meshes {self.plain_links}, hulls {self.hull_links}, "
-            f"decompositions {self.decomposition_links} ({self.decomposition_pieces} pieces; cache: "
-            f"{self.cache_hits} hits, {self.cache_misses} new)",
-            "  time: " + ", ".join(f"{k} {v:.2f} s" for k, v in self.seconds.items()),
-        ]
-        lines.extend(f"  skipped {s.what} of link {s.link!r}: {s.reason}" for s in self.skipped)
-        lines.extend(f"  note: {w}" for w in self.warnings)
-        return "\n".join(lines)
 
 
 def build_urdd(
@@ -148,14 +77,14 @@ def build_urdd(
     report.warnings.extend(robot.warnings)
     report.seconds["robot"] = time.perf_counter() - started
     decomposition = decomposition and meshes
-    input_key = _input_key(robot, robot_name, decomposition, meshes)
+    build_key = input_key(robot, robot_name, decomposition, meshes)
     if not force:
-        previous = _read_stamp(folder, input_key)
+        previous = read_stamp(folder, build_key)
         if previous is not None:
             previous.seconds = {"total": time.perf_counter() - started}
             return previous
     try:
-        (folder / BUILD_STAMP).unlink(missing_ok=True)
+        (folder / BUILD_STAMP).unlink(missing_ok=True)  # a build cut short leaves no stamp
         folder.mkdir(parents=True, exist_ok=True)
         _clear_modules(folder)
         _write_kinematic_modules(robot, folder, report)
@@ -173,82 +102,8 @@ def build_urdd(
     except OSError as exc:
         raise URDDError(f"cannot write URDD {robot_name!r} under {root_path}: {exc}") from None
     report.seconds["total"] = time.perf_counter() - started
-    _write_stamp(folder, input_key, report)
+    write_stamp(folder, build_key, report)
     return report
-
-
-def _input_key(robot: Any, name: str, decomposition: bool, meshes: bool) -> str:
-    """Hash of everything a build reads: URDF text, mesh files (path and bytes), options and versions."""
-    digest = hashlib.sha256()
-    options = {
-        "format": BUILD_FORMAT,
-        "name": name,
-        "meshes": meshes,
-        "modules": MODULE_VERSIONS,
-        "decomposition": decomposition and dec.library_version() is not None,
-        "library": dec.library_version() if decomposition else None,
-        "parameters": dec.VHACD_PARAMETERS if decomposition else None,
-    }
-    digest.update(json.dumps(options, sort_keys=True).encode())
-    digest.update(robot.urdf_xml.encode())
-    seen: set[Path] = set()
-    for link in robot.links:
-        for visual in link.visuals:
-            path = visual.geometry.path
-            if path is None or Path(path) in seen:
-                continue
-            seen.add(Path(path))
-            digest.update(str(path).encode())
-            try:
-                digest.update(Path(path).read_bytes())
-            except OSError:
-                digest.update(b"<unreadable>")
-    return digest.hexdigest()
-
-
-def _read_stamp(folder: Path, input_key: str) -> BuildReport | None:
-    """The report of a previous build with the same inputs whose files are all still there, or None."""
-    try:
-        stamp = json.loads((folder / BUILD_STAMP).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    if stamp.get("input_key") != input_key:
-        return None
-    for module_folder in MESH_MODULE_FOLDERS.values():
-        try:
-            module = json.loads((folder / module_folder / "module.json").read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            return None
-        for entries in module.values():
-            if not isinstance(entries, list):
-                continue
-            for entry in entries:
-                for rel in [entry] if isinstance(entry, str) else (entry or []):
-                    if rel is not None and not (folder.parent / rel).is_file():
-                        return None
-    report = stamp["report"]
-    return BuildReport(
-        name=report["name"],
-        directory=folder,
-        n_links=report["n_links"],
-        num_dofs=report["num_dofs"],
-        plain_links=report["plain_links"],
-        hull_links=report["hull_links"],
-        decomposition_links=report["decomposition_links"],
-        decomposition_pieces=report["decomposition_pieces"],
-        cache_hits=report["cache_hits"],
-        cache_misses=report["cache_misses"],
-        decomposition=report["decomposition"],
-        skipped=[SkippedItem(**item) for item in report["skipped"]],
-        warnings=list(report["warnings"]),
-        reused=True,
-    )
-
-
-def _write_stamp(folder: Path, input_key: str, report: BuildReport) -> None:
-    data = asdict(report)
-    data["directory"] = str(report.directory)
-    (folder / BUILD_STAMP).write_text(json.dumps({"input_key": input_key, "report": data}, indent=1), encoding="utf-8")
 
 
 # --- kinematic modules -------------------------------------------------------------------------------------------
@@ -270,107 +125,6 @@ def _clear_modules(folder: Path) -> None:
         path = folder / module
         if path.is_dir():
             shutil.rmtree(path)
-
-
-def dof_layout(robot: Any) -> DOFModuleJSON:
-    """The URDD DoF layout: one DoF per revolute/continuous/prismatic joint, 2 planar, 6 floating; mimic joints
-    and fixed joints none (the ``apollo-rust`` convention)."""
-    counts = {"revolute": 1, "continuous": 1, "prismatic": 1, "planar": 2, "floating": 6}
-    dof_to_joint: list[int] = []
-    joint_to_dofs: list[list[int]] = []
-    for joint_index, joint in enumerate(robot.joints):
-        n = 0 if joint.mimic is not None else counts.get(joint.type, 0)
-        joint_to_dofs.append(list(range(len(dof_to_joint), len(dof_to_joint) + n)))
-        dof_to_joint.extend([joint_index] * n)
-    return {
-        "num_dofs": len(dof_to_joint),
-        "dof_idx_to_joint_idx_mapping": dof_to_joint,
-        "joint_idx_to_dof_idxs_mapping": joint_to_dofs,
-    }
-
-
-def chain_layout(robot: Any) -> ChainModuleJSON:
-    """``chain_module``: parents and children per link, joints with their link indices, BFS layers from the root."""
-    link_index = {name: i for i, name in enumerate(robot.link_names)}
-    parent_joint: dict[int, int] = {}
-    children: dict[int, list[tuple[int, int]]] = {i: [] for i in range(len(robot.links))}
-    joints_in_chain: list[JointInChainJSON] = []
-    for joint_index, joint in enumerate(robot.joints):
-        parent, child = link_index[joint.parent], link_index[joint.child]
-        parent_joint[child] = joint_index
-        children[parent].append((joint_index, child))
-        joints_in_chain.append(
-            {
-                "joint_name": joint.name,
-                "joint_idx": joint_index,
-                "parent_link_name": joint.parent,
-                "parent_link_idx": parent,
-                "child_link_name": joint.child,
-                "child_link_idx": child,
-            }
-        )
-    links_in_chain: list[LinkInChainJSON] = []
-    for i, link in enumerate(robot.links):
-        pj = parent_joint.get(i)
-        links_in_chain.append(
-            {
-                "name": link.name,
-                "link_idx": i,
-                "parent_joint_idx": pj,
-                "parent_link_idx": None if pj is None else link_index[robot.joints[pj].parent],
-                "children_joint_idxs": [j for j, _ in children[i]],
-                "children_link_idxs": [c for _, c in children[i]],
-            }
-        )
-    root = link_index[robot.root_link]
-    layers = [[root]]
-    while True:
-        below = sorted(c for parent in layers[-1] for _, c in children[parent])
-        if not below:
-            break
-        layers.append(below)
-    return {
-        "links_in_chain": links_in_chain,
-        "joints_in_chain": joints_in_chain,
-        "kinematic_hierarchy": layers,
-        "root_idx": root,
-    }
-
-
-def connections_layout(chain: ChainModuleJSON) -> ConnectionsModuleJSON:
-    """``connections_module``: ``[i][j]`` = links from ``i`` down to ``j`` (excluding ``i``; ``[i]`` when equal)."""
-    n = len(chain["links_in_chain"])
-    parent = [entry["parent_link_idx"] for entry in chain["links_in_chain"]]
-    paths: list[list[list[int] | None]] = [[None] * n for _ in range(n)]
-    for j in range(n):
-        ancestors = [j]  # j, its parent, ..., the root
-        while parent[ancestors[-1]] is not None:
-            ancestors.append(int(parent[ancestors[-1]]))  # type: ignore[arg-type]
-        for depth, i in enumerate(ancestors):
-            paths[i][j] = [j] if i == j else list(reversed(ancestors[:depth]))
-    return {"link_connection_paths": paths}
-
-
-def bounds_layout(robot: Any, dof: DOFModuleJSON) -> BoundsModuleJSON:
-    """``bounds_module``: ``[lower, upper]`` per DoF; infinite limits as +-2 pi (rotation) or +-100 m."""
-    lower: list[float] = []
-    upper: list[float] = []
-    for dof_index, joint_index in enumerate(dof["dof_idx_to_joint_idx_mapping"]):
-        joint = robot.joints[joint_index]
-        first = dof["joint_idx_to_dof_idxs_mapping"][joint_index][0]
-        if joint.type in ("revolute", "prismatic") and np.isfinite(joint.lower) and np.isfinite(joint.upper):
-            lo, hi = float(joint.lower), float(joint.upper)
-        elif joint.type in ("revolute", "continuous") or (joint.type == "floating" and dof_index - first >= 3):
-            lo, hi = -CONTINUOUS_BOUND_RAD, CONTINUOUS_BOUND_RAD
-        else:
-            lo, hi = -UNBOUNDED_TRANSLATION_M, UNBOUNDED_TRANSLATION_M
-        lower.append(lo)
-        upper.append(hi)
-    return {
-        "bounds": [[lo, hi] for lo, hi in zip(lower, upper, strict=True)],
-        "dof_lower_bounds": lower,
-        "dof_upper_bounds": upper,
-    }
 
 
 def _write_kinematic_modules(robot: Any, folder: Path, report: BuildReport) -> None:
