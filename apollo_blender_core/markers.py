@@ -297,7 +297,7 @@ def build_marker_timeline(
         if geometry.colors is not None:
             color = white
         else:
-            color_key = np.asarray(m.color, dtype=np.float32).tobytes()
+            color_key = m.color.tobytes() if isinstance(m.color, np.ndarray) else np.asarray(m.color).tobytes()
             color = linear_colors.get(color_key)  # type: ignore[assignment]
             if color is None:
                 color = linear_colors[color_key] = srgb_to_linear(np.asarray(m.color).reshape(4))
@@ -313,6 +313,7 @@ def build_marker_timeline(
         if not np.any(index_f >= 0):
             continue
         geometries, index_f = _drop_unshown(builder.geometries, index_f)
+        geometries = _finite_geometries(geometries, report, builder)
         timeline.tracks.append(MarkerTrack(
             topic=builder.topic, ns=builder.ns, marker_id=builder.marker_id, kind=builder.kind,
             collection_name=names[(builder.topic, builder.ns, builder.marker_id)], geometries=geometries,
@@ -411,9 +412,13 @@ class _TFCache:
         self.report = report
         self._cache: dict[tuple[str, int], FloatArray | None] = {}
         self._poses: dict[bytes, FloatArray] = {}
+        self._fixed: dict[str, bool] = {}
 
     def _is_fixed(self, frame_id: str) -> bool:
-        return not frame_id or frame_id.lstrip("/") == self.fixed_frame.lstrip("/")
+        fixed = self._fixed.get(frame_id)
+        if fixed is None:
+            fixed = self._fixed[frame_id] = not frame_id or frame_id.lstrip("/") == self.fixed_frame.lstrip("/")
+        return fixed
 
     def _lookup(self, frame_id: str, stamps: NDArray[np.int64]) -> FloatArray | None:
         if self.lookup_many is None:
@@ -427,7 +432,11 @@ class _TFCache:
         return np.asarray(result, dtype=np.float64).reshape(stamps.size, 4, 4)
 
     def _marker_pose(self, m: Any) -> FloatArray:
-        key = np.asarray(m.position, dtype=np.float64).tobytes() + np.asarray(m.orientation, np.float64).tobytes()
+        position, orientation = m.position, m.orientation
+        if isinstance(position, np.ndarray) and isinstance(orientation, np.ndarray):
+            key = position.tobytes() + orientation.tobytes()
+        else:
+            key = np.asarray(position, np.float64).tobytes() + np.asarray(orientation, np.float64).tobytes()
         T = self._poses.get(key)
         if T is None:
             T = self._poses[key] = pose_matrix(m.position, m.orientation)
@@ -467,15 +476,38 @@ class _TFCache:
 
 def _geometry_key(g: MarkerGeometry, marker_type: int) -> bytes:
     """Content hash of a geometry; edges and faces follow from the type and the point count."""
-    h = hashlib.blake2b(digest_size=16)
-    h.update(marker_type.to_bytes(2, "little"))
-    h.update(np.ascontiguousarray(g.points).data)
+    parts = [marker_type.to_bytes(2, "little"), g.points.tobytes()]
     if g.colors is not None:
-        h.update(b"c")
-        h.update(np.ascontiguousarray(g.colors).data)
+        parts += [b"c", g.colors.tobytes()]
     if g.text or g.mesh_resource:
-        h.update(g.text.encode() + b"\0" + g.mesh_resource.encode() + bytes([g.mesh_use_embedded_materials]))
-    return h.digest()
+        parts.append(g.text.encode() + b"\0" + g.mesh_resource.encode() + bytes([g.mesh_use_embedded_materials]))
+    return hashlib.blake2b(b"".join(parts), digest_size=16).digest()
+
+
+def _finite_geometries(geometries: list[MarkerGeometry], report: _Reporter, builder: _TrackBuilder
+                       ) -> list[MarkerGeometry]:
+    """Geometries with non-finite points fixed (checked once per track, in bulk): such points are dropped, and
+    lines/triangles that used them too."""
+    if not geometries or np.isfinite(np.concatenate([g.points for g in geometries])).all():
+        return geometries
+    fixed: list[MarkerGeometry] = []
+    dropped = 0
+    for g in geometries:
+        finite = np.isfinite(g.points).all(axis=1)
+        if finite.all():
+            fixed.append(g)
+            continue
+        dropped += int((~finite).sum())
+        remap = np.cumsum(finite) - 1
+        edges = None if g.edges is None else remap[g.edges[finite[g.edges].all(axis=1)]].astype(np.int32)
+        faces = None if g.faces is None else remap[g.faces[finite[g.faces].all(axis=1)]].astype(np.int32)
+        fixed.append(MarkerGeometry(points=g.points[finite], edges=edges, faces=faces,
+                                    colors=None if g.colors is None else g.colors[finite], text=g.text,
+                                    mesh_resource=g.mesh_resource,
+                                    mesh_use_embedded_materials=g.mesh_use_embedded_materials))
+    report.once(f"nan:{builder.topic}:{builder.ns}:{builder.marker_id}",
+                f"marker {builder.ns!r}/{builder.marker_id} on {builder.topic}: {dropped} non-finite points dropped")
+    return fixed
 
 
 def _drop_unshown(geometries: list[MarkerGeometry], index_f: NDArray[np.int32]
@@ -509,7 +541,7 @@ def _points_and_colors(m: Any, report: _Reporter, topic: str, max_points: int
     points = m.points
     if not (isinstance(points, np.ndarray) and points.dtype == np.float64 and points.ndim == 2):
         points = np.asarray(points if points is not None else _NO_POINTS, dtype=np.float64).reshape(-1, 3)
-    if (m.colors is None or len(m.colors) == 0) and np.isfinite(points).all():  # the common case, cheaply
+    if m.colors is None or len(m.colors) == 0:  # the common case, cheaply; finiteness is checked per track
         return points, None
     colors_in = np.asarray(m.colors if m.colors is not None else np.zeros((0, 4)), dtype=np.float64).reshape(-1, 4)
     finite = np.isfinite(points).all(axis=1)

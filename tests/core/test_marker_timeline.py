@@ -215,3 +215,15 @@ def test_runs_of_true() -> None:
 def test_frame_stamps_must_be_sorted() -> None:
     with pytest.raises(ReplayError, match="non-decreasing"):
         mk.build_marker_timeline([], np.array([2, 1]), fixed_frame="map")
+
+
+def test_non_finite_points_are_dropped_with_the_segments_that_use_them() -> None:
+    nan = float("nan")
+    tl = mk.build_marker_timeline(
+        [ev(1, ns="n", id=0, type=mk.LINE_STRIP, points=[[0, 0, 0], [nan, 0, 0], [2, 0, 0], [3, 0, 0]]),
+         ev(2, ns="n", id=0, type=mk.LINE_STRIP, points=[[0, 0, 0], [nan, 0, 0], [2, 0, 0], [3, 0, 0]])],
+        FRAMES, fixed_frame="map")
+    (geometry,) = tl.track("n", 0).geometries
+    np.testing.assert_allclose(geometry.points[:, 0], [0, 2, 3])
+    assert geometry.edges.tolist() == [[1, 2]]
+    assert sum("non-finite points dropped" in p for p in tl.problems) == 1
