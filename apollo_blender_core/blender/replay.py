@@ -238,6 +238,7 @@ def replay_to_scene(
     look: str = "studio",
     new_file: bool = True,
     stage: Any = None,
+    progress: bool = False,
 ) -> ReplayResult:
     """Read ``source``, plan the replay, build the scene (in a fresh empty file unless ``new_file=False``).
 
@@ -249,6 +250,7 @@ def replay_to_scene(
         camera: ``"auto"`` (frame robots and markers over the whole replay), ``"none"``, or a camera object name.
         look: ``"studio"`` (lights + ground plane), another lighting preset of blender/scene.py, or ``"none"``.
         stage: optional callable ``stage(name)`` called as each stage starts (progress reporting).
+        progress: a progress bar over the messages while reading.
     """
     import time
 
@@ -272,7 +274,7 @@ def replay_to_scene(
     package_paths = dict(package_paths or {})
     cache_root = Path(cache_dir).expanduser() if cache_dir else None
     begin("read")
-    session = read_session(source)
+    session = read_session(source, progress=progress)
     begin("robot")
     problems: list[str] = []
     robot_sources = robots_for_replay(session, urdf=urdf, urdd=urdd, package_paths=package_paths, hulls=hulls,

@@ -181,7 +181,7 @@ def run_replay(args: argparse.Namespace) -> int:
         result = replay_to_scene(
             source, options, urdf=args.urdf, urdd=args.urdd, package_paths=package_paths, hulls=args.hulls,
             decomposition=args.decomposition, cache_dir=args.cache_dir, camera=args.camera, look=args.look,
-            stage=stages.start)
+            stage=stages.start, progress=not args.quiet)
         stages.start("save")
         if args.output:
             result.save(Path(args.output))
