@@ -487,6 +487,30 @@ class ChainBlender(StyleSetters):
         for obj in self._select(style, links, pieces):
             materials.set_object_alpha(obj, alpha, frame=frame)
 
+    # -- housekeeping ------------------------------------------------------------------------------------------
+    def clear_animation(self) -> None:
+        """Remove every key of this instance (joints, base, colours, visibility); the current pose stays."""
+        for obj in self.collection.objects:
+            anim = obj.animation_data
+            if anim is not None and anim.action is not None:
+                action = anim.action
+                obj.animation_data_clear()
+                if action.users == 0:
+                    bpy.data.actions.remove(action)
+
+    def remove(self) -> None:
+        """Delete this instance's objects, actions and collection; mesh datablocks other copies use stay."""
+        self.clear_animation()
+        meshes = {obj.data for obj in self.collection.objects if obj.type == "MESH"}
+        for obj in list(self.collection.objects):
+            bpy.data.objects.remove(obj, do_unlink=True)
+        bpy.data.collections.remove(self.collection)
+        for mesh in meshes:
+            if mesh.users == 0:
+                bpy.data.meshes.remove(mesh)
+        self._link_objects, self._motion_objects = [], {}
+        self._style_objects = {style: {} for style in STYLES}
+
     def __repr__(self) -> str:
         return f"ChainBlender({self.name!r}, robot={self.robot.name!r}, {len(self._link_objects)} links)"
 

@@ -217,3 +217,19 @@ def test_mesh_coloured_links_carry_their_mean_colour_for_workbench() -> None:
     for obj in blender_robot.mesh_objects("plain"):
         np.testing.assert_allclose(tuple(obj.color)[:3], mean_color(obj.data), atol=1e-6)
     assert max(blender_robot.mesh_objects("plain", "upper_arm_link")[0].color[:3]) < 0.3  # UR5's dark blue-grey
+
+
+def test_clear_animation_and_remove_keep_what_others_use() -> None:
+    first, second = ChainBlender.spawn(ur5()), ChainBlender.spawn(ur5())
+    first.keyframe_trajectory([1, 5], np.zeros((2, 6)))
+    first.set_all_links_plain_mesh_alpha(0.5, frame=1)
+    first.clear_animation()
+    assert all(obj.animation_data is None for obj in first.collection.objects)
+    assert len(bpy.data.actions) == 0
+    n_objects = len(second.collection.objects)
+    first.remove()
+    assert first.name not in bpy.data.collections
+    assert len(bpy.data.objects) == n_objects
+    assert all(obj.data is not None and len(obj.data.vertices) for obj in second.mesh_objects("plain"))
+    second.remove()
+    assert len(bpy.data.objects) == 0 and len(bpy.data.meshes) == 0
