@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session.bags import BagSource, open_bag
@@ -90,6 +91,10 @@ class Session:
     topics: dict[str, TopicInfo] = field(default_factory=dict)
     problems: list[str] = field(default_factory=list)
     metadata: SessionMetadata = field(default_factory=lambda: SessionMetadata())
+    #: median of (log time - header stamp) over stamped JointState and dynamic TF messages: add it to a header
+    #: stamp (e.g. ``Marker.stamp_ns``) to place it on the log-time axis; 0 when nothing is stamped. Large for
+    #: bags recorded with simulated time.
+    header_to_log_ns: int = 0
 
     @property
     def robot_description(self) -> str | None:
@@ -255,6 +260,16 @@ def _decode_string(data: bytes) -> str | None:
     return data[8 : 8 + n - 1].decode("utf-8", errors="replace")
 
 
+def _clock_offset(log_times: list[NDArray[np.int64]], header_stamps: list[NDArray[np.int64]]) -> int:
+    """Median (log - header) over the samples whose header stamp is set."""
+    logs = np.concatenate(log_times) if log_times else np.zeros(0, np.int64)
+    headers = np.concatenate(header_stamps) if header_stamps else np.zeros(0, np.int64)
+    stamped = headers > 0
+    if not stamped.any():
+        return 0
+    return int(np.median(logs[stamped] - headers[stamped]))
+
+
 def _concat_samples(parts: list[TFSamples]) -> TFSamples:
     if not parts:
         return TFSamples()
@@ -316,7 +331,12 @@ def _collect(source: BagSource, *, progress: bool) -> Session:
     if record is not None:
         session.metadata = decode_metadata(record)
     session.joint_states = merge_joint_states(sorted(collector.joint_batches.items()))
-    session.tf = TFBuffer(_concat_samples(collector.tf_samples[False]), _concat_samples(collector.tf_samples[True]))
+    dynamic_tf = _concat_samples(collector.tf_samples[False])
+    session.tf = TFBuffer(dynamic_tf, _concat_samples(collector.tf_samples[True]))
+    traj = session.joint_states
+    session.header_to_log_ns = _clock_offset(
+        [traj.stamps_ns, dynamic_tf.log_ns], [traj.header_stamps_ns, dynamic_tf.header_ns]
+    )
     session.problems.extend(session.tf.problems)
     collector.markers.sort(key=lambda event: event.log_time_ns)  # stable: array order kept within one message
     session.markers = collector.markers

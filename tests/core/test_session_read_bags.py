@@ -229,3 +229,14 @@ def test_ros1_damaged_message_is_skipped_and_reported(tmp_path: Path) -> None:
     session = read_session(path)
     np.testing.assert_array_equal(session.joint_states.column("a"), [0.0, 1.0, 3.0])
     assert any("1 message(s) on '/joint_states' skipped" in p for p in session.problems)
+
+
+def test_header_clock_offset_is_measured() -> None:
+    """only-a-cube.bag's TF and marker stamps lie 24 days before their log times: the offset says so."""
+    session = read_session(shared_data("bags", "ros1", "markers", "only-a-cube.bag"))
+    offset_days = session.header_to_log_ns / 86400e9
+    assert 24.0 < offset_days < 24.5
+    marker = session.markers[0]
+    assert abs(marker.marker.stamp_ns + session.header_to_log_ns - marker.log_time_ns) < 86400e9
+    pr2 = read_session(shared_data("bags", "ros1", "pr2_joint_states", "joint_states_indexed.bag"))
+    assert abs(pr2.header_to_log_ns) < 50_000_000  # recorded live: header stamps within milliseconds
