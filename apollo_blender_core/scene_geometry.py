@@ -149,13 +149,13 @@ class LightSpec:
 LIGHTING_PRESETS: dict[str, tuple[LightSpec, ...]] = {
     # key, fill and rim: the classic product-shot rig
     "studio": (
-        LightSpec("key", "AREA", (1.0, -1.2, 1.4), 3.0, 60.0, 1.2, (1.0, 0.97, 0.92)),
-        LightSpec("fill", "AREA", (-1.4, -0.6, 0.6), 3.0, 18.0, 2.0, (0.9, 0.95, 1.0)),
-        LightSpec("rim", "AREA", (-0.4, 1.5, 1.2), 3.0, 35.0, 1.0),
+        LightSpec("key", "AREA", (1.0, -1.2, 1.4), 3.0, 20.0, 1.2, (1.0, 0.97, 0.92)),
+        LightSpec("fill", "AREA", (-1.4, -0.6, 0.6), 3.0, 6.0, 2.0, (0.9, 0.95, 1.0)),
+        LightSpec("rim", "AREA", (-0.4, 1.5, 1.2), 3.0, 12.0, 1.0),
     ),
     # one large soft source from above plus a faint sun for direction
     "soft": (
-        LightSpec("top", "AREA", (0.2, -0.3, 1.0), 3.0, 70.0, 4.0),
+        LightSpec("top", "AREA", (0.2, -0.3, 1.0), 3.0, 25.0, 4.0),
         LightSpec("sun", "SUN", (0.6, -0.8, 1.0), 0.0, 1.0, 0.02),
     ),
     # a single sun: crisp shadows on a ground plane

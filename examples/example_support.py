@@ -10,8 +10,8 @@
 
 ``finish(__file__, ...)`` ends an example: ``python examples/X.py`` saves ``X.blend`` in the current folder;
 ``--render out.png`` frames the camera, adds studio lights and a white world, and renders (Workbench by default,
-``--engine cycles`` for the path-traced look on a shadow-catcher floor); ``--resolution 640x400``; ``--blend path``
-saves elsewhere.
+``--engine cycles`` for the path-traced look: a transparent PNG with the floor's shadow); ``--resolution 640x400``;
+``--blend path`` saves elsewhere.
 """
 
 from __future__ import annotations
@@ -94,10 +94,13 @@ def finish(script: str, *, objects: Any = None, frame: int | None = None, frame_
     if ground or (ground is None and args.engine.lower() != "workbench"):
         add_ground_plane(objects, z=None)
     add_lighting("studio", objects)
-    set_world_color((1.0, 1.0, 1.0))
+    workbench = args.engine.lower() == "workbench"
+    # Workbench shows the world as a white background; Cycles/EEVEE are lit by it, so a dim world lights them and
+    # the film is transparent instead (paste the PNG on any background; the floor's shadow stays in its alpha)
+    set_world_color((1.0, 1.0, 1.0), strength=1.0 if workbench else 0.35)
     if args.render:
         out = render_still(args.render, frame=frame, engine=args.engine, resolution=(width, height),
-                           samples=args.samples)
+                           samples=args.samples, transparent=not workbench)
         print(f"rendered {out}")
     if args.blend or not args.render:
         print(f"saved {save_blend(args.blend or Path.cwd() / f'{name}.blend')}")
