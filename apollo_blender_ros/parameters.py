@@ -30,7 +30,7 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "status_period_s": (5.0, "seconds between status lines (0 = none)"),
     "discovery_period_s": (0.5, "seconds between checks of the ROS graph for new topics and publishers"),
     "queue_size": (200_000, "most messages waiting for the disk before new ones are dropped (and counted)"),
-    "executor": ("events", "'events' (EventsExecutor, least CPU) or 'single_threaded'"),
+    "executor": ("polling", "'polling' (batched takes, least CPU), 'events' (EventsExecutor) or 'single_threaded'"),
 }
 
 
@@ -77,8 +77,10 @@ def config_from_parameters(values: dict[str, Any]) -> RecorderConfig:
     if numbers["queue_size"] < 1:
         raise SessionError(f"parameter queue_size must be >= 1, got {values['queue_size']!r}")
     executor = str(values["executor"]).strip()
-    if executor not in ("events", "single_threaded"):
-        raise SessionError(f"parameter executor must be 'events' or 'single_threaded', got {executor!r}")
+    if executor not in ("polling", "events", "single_threaded"):
+        raise SessionError(
+            f"parameter executor must be 'polling', 'events' or 'single_threaded', got {executor!r}"
+        )
     return RecorderConfig(
         output=Path(output),
         robot_description_topic=str(values["robot_description_topic"] or "").strip(),

@@ -42,6 +42,8 @@ from apollo_blender_ros.status import RecordingStats, status_line, summary_lines
 from apollo_blender_ros.topics import TopicPlan, check_output_writable, explicit_topics, plan_topics
 
 EXIT_OK, EXIT_WRITE_FAILED, EXIT_BAD_CONFIG = 0, 1, 2
+#: How often the polling loop takes the waiting messages (the subscriptions' history holds 10 s at 1 kHz).
+POLL_PERIOD_S = 0.01
 
 _RELIABILITY = {ReliabilityPolicy.RELIABLE: RELIABLE, ReliabilityPolicy.BEST_EFFORT: BEST_EFFORT}
 _DURABILITY = {DurabilityPolicy.TRANSIENT_LOCAL: TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE: VOLATILE}
@@ -89,8 +91,16 @@ class Recorder(Node):
         for name, (default, text) in PARAMETERS.items():
             descriptor = ParameterDescriptor(description=text, dynamic_typing=True) if text else dynamic
             values[name] = self.declare_parameter(name, default, descriptor).value
-        self.executor_kind = str(values["executor"]).strip()
         self.config = config_from_parameters(values)
+        self.executor_kind = str(values["executor"]).strip()
+        # polling: the subscriptions live on a second node that no executor waits on; the loop takes their
+        # messages in batches every POLL_PERIOD_S (see run), the executor only serves timers and services.
+        self._subscriber: Node = (
+            Node(f"{self.get_name()}_subscriptions", namespace=self.get_namespace(), context=self.context,
+                 start_parameter_services=False)
+            if self.executor_kind == "polling" else self
+        )
+        self._polled: list[tuple[Any, Any]] = []
         self.output = check_output_writable(self.config.output)
         self.tf_available = tf2_msgs_available()
 
@@ -105,6 +115,7 @@ class Recorder(Node):
                                 log=self._log_from_thread)
         self._recorded: dict[str, tuple[Any, SubscriptionQos, TopicPlan]] = {}
         self._warned: set[str] = set()
+        self._matched: dict[str, int] = {}
         self._thread_messages: list[str] = []
         self.started_s = time.monotonic()
         self.stop_reason: str | None = None
@@ -122,7 +133,9 @@ class Recorder(Node):
     def _offered(self, topic: str) -> list[OfferedQos]:
         offered = []
         for info in self.get_publishers_info_by_topic(topic):
-            if info.node_name == self.get_name() and info.node_namespace == self.get_namespace():
+            if info.node_name in (self.get_name(), self._subscriber.get_name()) and (
+                info.node_namespace == self.get_namespace()
+            ):
                 continue
             qos = info.qos_profile
             offered.append(
@@ -148,10 +161,17 @@ class Recorder(Node):
             if not offered:
                 continue  # only subscribers so far: subscribe once a publisher says which QoS it offers
             self._subscribe(plan, offered)
-        for topic, (_, current, plan) in list(self._recorded.items()):
+        for topic, (subscription, current, plan) in list(self._recorded.items()):
             offered = self._offered(topic)
             if needs_new_subscription(current, offered):
                 self._subscribe(plan, offered, replacing=True)
+                continue
+            # the subscription's own view of its matched publishers: what has really connected (the graph can
+            # list a publisher before the two endpoints have matched)
+            matched = subscription.get_publisher_count()
+            if matched != self._matched.get(topic):
+                self._matched[topic] = matched
+                self.get_logger().info(f"{topic}: {matched} publisher{'s' if matched != 1 else ''} matched")
 
     def _subscribe(self, plan: TopicPlan, offered: list[OfferedQos], *, replacing: bool = False) -> None:
         choice = adapt_qos(offered, depth=plan.depth, latched=plan.latched)
@@ -181,12 +201,15 @@ class Recorder(Node):
         # rclpy 9.1's EventsExecutor deadlocks taking frequent message_lost events under load (the DDS reader's
         # mutex against the GIL, seen at max rate): count DDS-level loss only with the SingleThreadedExecutor.
         events = SubscriptionEventCallbacks(message_lost=on_lost) if self.executor_kind == "single_threaded" else None
-        subscription = self.create_subscription(
+        subscription = self._subscriber.create_subscription(
             msg_class, plan.topic, callback, to_rclpy_qos(choice), raw=True, event_callbacks=events
         )
+        if self.executor_kind == "polling":
+            self._polled.append((subscription, callback))
         if replacing:
             old = self._recorded[plan.topic][0]
-            self.destroy_subscription(old)
+            self._polled = [(s, c) for s, c in self._polled if s is not old]
+            self._subscriber.destroy_subscription(old)
             self.get_logger().warning(
                 f"{plan.topic}: a publisher with other QoS appeared; resubscribed as {choice.describe()} "
                 "(messages in flight during the switch may be lost)"
@@ -245,15 +268,35 @@ class Recorder(Node):
         else:
             executor = rclpy.executors.SingleThreadedExecutor()
         executor.add_node(self)
+        polling = self.executor_kind == "polling"
         try:
             # spin() of the EventsExecutor hangs after SIGINT; spin_once with a timeout notices the stop.
             while rclpy.ok() and self.stop_reason is None:
-                executor.spin_once(timeout_sec=0.1)
+                if polling:
+                    executor.spin_once(timeout_sec=POLL_PERIOD_S)
+                    self._poll()
+                else:
+                    executor.spin_once(timeout_sec=0.1)
             if self.sink.failed is None:
                 self._drain(executor)
         finally:
             executor.remove_node(self)
             executor.shutdown(timeout_sec=1.0)
+
+    def _poll(self, most: int = 20_000) -> None:
+        """Take every message waiting in each polled subscription (at most ``most`` each, to keep timers on time).
+
+        One ``take_message`` per message and no wait-set per message: at 1 kHz this costs a small fraction of
+        an executor's per-message overhead, and unlike the EventsExecutor it cannot miss a wake-up.
+        """
+        for subscription, callback in self._polled:
+            handle, msg_type = subscription.handle, subscription.msg_type
+            with handle:
+                for _ in range(most):
+                    taken = handle.take_message(msg_type, True)
+                    if taken is None:
+                        break
+                    callback(taken[0])
 
     def _drain(self, executor: Any, *, quiet_s: float = 0.3, most_s: float = 2.0) -> None:
         """Keep taking messages until none arrived for ``quiet_s`` (at most ``most_s``)."""
@@ -264,6 +307,7 @@ class Recorder(Node):
             if now - last_change >= quiet_s or now - start >= most_s:
                 return
             executor.spin_once(timeout_sec=0.05)
+            self._poll()
             if self.stats.received != seen:
                 seen, last_change = self.stats.received, time.monotonic()
 
@@ -271,7 +315,10 @@ class Recorder(Node):
         """Drain the queue, close the file, print the summary; returns the exit code."""
         elapsed = time.monotonic() - self.started_s
         for _, (subscription, _, _) in list(self._recorded.items()):
-            self.destroy_subscription(subscription)
+            self._subscriber.destroy_subscription(subscription)
+        self._polled.clear()
+        if self._subscriber is not self:
+            self._subscriber.destroy_node()
         error = self.sink.failed
         try:
             self.sink.close()

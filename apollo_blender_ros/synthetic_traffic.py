@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -91,6 +92,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--late-after", type=float, default=1.0)
     parser.add_argument("--late-rate", type=float, default=20.0)
     parser.add_argument("--match-timeout", type=float, default=20.0, help="most seconds to wait for subscribers")
+    parser.add_argument("--linger-file", help="after the report, keep the publishers alive until this file exists "
+                        "(max --match-timeout s): with shared-memory transport a sample the subscriber has not "
+                        "taken yet is lost when its publisher goes away")
+    parser.add_argument("--go-dir", help="also wait, per topic, for the file GO_DIR/<topic with / as _>.go (made by "
+                        "a test once the subscriber side reports the match, so no message races discovery)")
     args = parser.parse_args(argv)
 
     from sensor_msgs.msg import JointState
@@ -166,12 +172,20 @@ def main(argv: Sequence[str] | None = None) -> int:
 
                 streams.append(Stream("/tf", pub, args.tf_rate, make_tf))
 
-        # wait until every publisher present now has matched a subscriber
+        def go(topic: str) -> bool:
+            if args.go_dir is None:
+                return True
+            return os.path.exists(os.path.join(args.go_dir, topic.split("#")[0].replace("/", "_") + ".go"))
+
+        def ready(s: Stream) -> bool:
+            return s.publisher.get_subscription_count() >= 1 and go(s.topic)
+
+        # wait until every publisher present now has matched a subscriber (and the subscriber said so)
         deadline = time.monotonic() + args.match_timeout
         everything = [s.publisher for s in streams] + [p for _, p in latched]
-        while any(p.get_subscription_count() < 1 for p in everything):
+        while any(p.get_subscription_count() < 1 for p in everything) or not all(go(s.topic) for s in streams):
             if time.monotonic() > deadline:
-                missing = [s.topic for s in streams if s.publisher.get_subscription_count() < 1]
+                missing = [s.topic for s in streams if not ready(s)]
                 missing += [t for t, p in latched if p.get_subscription_count() < 1]
                 print(json.dumps({"error": f"no subscriber matched {missing} within {args.match_timeout} s"}),
                       flush=True)
@@ -199,7 +213,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             next_wake = now + 0.05
             for s in streams:
                 if not s.matched:
-                    if s.publisher.get_subscription_count() >= 1:
+                    if ready(s):
                         s.matched, s.next_due = True, now
                     continue
                 # catch up on every message that is due (a lagging loop sends a burst, not fewer messages);
@@ -229,6 +243,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                   "publish_failed": sum(s.failed for s in streams),
                   "late_matched": bool(late and late.matched)}
         print(json.dumps(report), flush=True)
+        if args.linger_file:
+            linger_until = time.monotonic() + args.match_timeout
+            while not os.path.exists(args.linger_file) and time.monotonic() < linger_until:
+                time.sleep(0.02)
         # keep the latched publishers and the endpoints alive until the reliable backlog is acknowledged
         for s in streams:
             if hasattr(s.publisher, "wait_for_all_acked"):

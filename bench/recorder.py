@@ -1,10 +1,10 @@
 """Recorder throughput and CPU: ``.venv/bin/python bench/recorder.py [--duration 30] [--quick]``.
 
 Runs the recorder node against the synthetic load (1 kHz JointState + 30 Hz MarkerArray of 100 LINE_STRIPs x 50
-points) once per executor, the SingleThreadedExecutor being the baseline, then a max-rate JointState run with
-the default executor. Prints sent vs recorded (exact, from the session's summary), the recorder's CPU % of one
-core while the load runs (utime + stime from /proc/<pid>/stat), and the file size. Aim: zero loss at 1 kHz +
-markers under 15 % of one core. Everything stays on loopback (isolate_ros_network).
+points) once per executor (SingleThreadedExecutor = the baseline, EventsExecutor, and the default polling loop),
+then a max-rate JointState run with the default. Prints sent vs recorded (exact, from the session's summary),
+the recorder's CPU % of one core while the load runs (utime + stime from /proc/<pid>/stat), and the file size.
+Aim: zero loss at 1 kHz + markers under 15 % of one core. Everything stays on loopback (isolate_ros_network).
 """
 
 from __future__ import annotations
@@ -75,19 +75,23 @@ def run_once(label: str, workdir: Path, env: dict[str, str], *, executor: str, t
              f"executor:={executor}", "-p", "status_period_s:=0", "-p", "robot_description_topic:=''"],
             env=env, stdout=rec_out, stderr=subprocess.STDOUT,
         )
+        linger = workdir / f"{label}.done"
+        gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.synthetic_traffic", "--match-timeout", "30",
+                                "--linger-file", str(linger), *traffic], env=env, stdout=gen_out,
+                               stderr=subprocess.STDOUT)
         try:
-            gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.synthetic_traffic", "--match-timeout", "30",
-                                    *traffic], env=env, stdout=gen_out, stderr=subprocess.STDOUT)
             wait_for_text(gen_log, '"ready"', 40)
             cpu0, t0 = cpu_seconds(recorder.pid), time.monotonic()
             wait_for_text(gen_log, '{"sent"', 600)  # printed the moment publishing ends
             cpu1, t1 = cpu_seconds(recorder.pid), time.monotonic()
-            gen.wait(timeout=60)
             report = json.loads([ln for ln in gen_log.read_text().splitlines() if ln.startswith('{"sent"')][-1])
             time.sleep(0.5)  # let the last messages arrive before the stop (the recorder also drains)
         finally:
+            # the publishers stay until the recorder is done: a shared-memory sample dies with its publisher
             recorder.send_signal(signal.SIGINT)
             recorder.wait(timeout=60)
+            linger.touch()
+            gen.wait(timeout=60)
     counts = recorded_counts(out)
     sent = sum(report["sent"].values())
     recorded = sum(counts.get(topic, 0) for topic in report["sent"])
@@ -113,13 +117,13 @@ def main() -> int:
     results: list[Result] = []
     with tempfile.TemporaryDirectory(prefix="apollo_bench_recorder_") as tmp:
         workdir = Path(tmp)
-        for executor in ("single_threaded", "events"):
+        for executor in ("single_threaded", "events", "polling"):
             label = f"1kHz JS + 30Hz MA, {executor}"
             print(f"running {label} for {duration:.0f} s ...", file=sys.stderr, flush=True)
             results.append(run_once(label, workdir, env, executor=executor, traffic=load))
         print(f"running max-rate JointState for {max_duration:.0f} s ...", file=sys.stderr, flush=True)
         max_load = ["--duration", str(max_duration), "--joint-rate", "1000000", "--marker-array-rate", "0"]
-        results.append(run_once("max-rate JS, events", workdir, env, executor="events", traffic=max_load))
+        results.append(run_once("max-rate JS, polling", workdir, env, executor="polling", traffic=max_load))
 
     print(f"\nrecorder benchmark ({os.cpu_count()} CPUs; CPU % = share of one core while the load runs)")
     header = (f"{'run':<34} {'sent':>9} {'recorded':>9} {'lost':>6} {'q-drop':>6} {'dds-lost':>8} {'rec msg/s':>10} "
@@ -130,12 +134,15 @@ def main() -> int:
         print(f"{r.label:<34} {r.sent:>9} {r.recorded:>9} {r.lost:>6} {r.queue_drops:>6} {r.dds_lost:>8} "
               f"{r.recorded / r.seconds:>10.0f} "
               f"{r.cpu_percent:>7.1f} {r.file_mb:>8.1f}")
-    baseline, events = results[0], results[1]
-    ratio = events.cpu_percent / baseline.cpu_percent if baseline.cpu_percent else float("nan")
-    print(f"\nCPU events / single_threaded: {ratio:.2f}x")
-    aim = events.lost == 0 and events.cpu_percent < 15.0
-    print(f"aim (zero loss at 1 kHz + markers, < 15 % of one core): {'met' if aim else 'NOT met'} "
-          f"(lost {events.lost}, {events.cpu_percent:.1f} %)")
+    baseline = results[0]
+    print()
+    for r in results[1:3]:
+        ratio = r.cpu_percent / baseline.cpu_percent if baseline.cpu_percent else float("nan")
+        print(f"CPU {r.label.rsplit(', ', 1)[1]} / single_threaded: {ratio:.2f}x")
+    default = results[2]
+    aim = default.lost == 0 and default.cpu_percent < 15.0
+    print(f"aim with the default executor (polling): zero loss at 1 kHz + markers, < 15 % of one core: "
+          f"{'met' if aim else 'NOT met'} (lost {default.lost}, {default.cpu_percent:.1f} %)")
     return 0
 
 

@@ -10,10 +10,12 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import re
 import resource
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections import Counter
 from collections.abc import Iterator
@@ -79,19 +81,41 @@ def stop(process: subprocess.Popen[bytes], sig: int = signal.SIGINT, timeout_s: 
         raise AssertionError(f"recorder did not exit within {timeout_s} s of {signal.Signals(sig).name}") from None
 
 
-def record(tmp_path: Path, env: dict[str, str], traffic: list[str], *params: str) -> Recording:
+MATCHED = re.compile(r"\]: (/\S+): (\d+) publishers? matched")
+
+
+def give_go_signals(log: Path, go_dir: Path, publishers: dict[str, int], done: threading.Event) -> None:
+    """Touch ``go_dir/<topic>.go`` once the recorder logs that its subscription matched the topic's publishers:
+    the generator counts a topic's messages only from then on, so none races discovery (a writer can see the
+    match before the reader does)."""
+    while not done.wait(0.05):
+        for topic, count in MATCHED.findall(log.read_text()):
+            if int(count) >= publishers.get(topic, 1):
+                (go_dir / (topic.replace("/", "_") + ".go")).touch()
+
+
+def record(
+    tmp_path: Path, env: dict[str, str], traffic: list[str], *params: str, publishers: dict[str, int] | None = None
+) -> Recording:
     """Run the recorder and the synthetic traffic together; after the traffic ends and the recorder has logged
     every message, SIGINT the recorder."""
     out, log = tmp_path / "session.mcap", tmp_path / "recorder.log"
-    traffic_log = tmp_path / "traffic.log"
+    traffic_log, go_dir = tmp_path / "traffic.log", tmp_path / "go"
+    go_dir.mkdir()
+    done = threading.Event()
     with log.open("wb") as rec_out, traffic_log.open("wb") as traffic_out:
         recorder = subprocess.Popen(recorder_command(out, *params), env=env, stdout=rec_out, stderr=subprocess.STDOUT)
+        watcher = threading.Thread(target=give_go_signals, args=(log, go_dir, publishers or {}, done), daemon=True)
+        watcher.start()
+        linger = tmp_path / "traffic.done"
+        gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.synthetic_traffic", "--go-dir", str(go_dir),
+                                "--linger-file", str(linger), "--match-timeout", str(DISCOVERY_TIMEOUT_S), *traffic],
+                               env=env, stdout=traffic_out, stderr=subprocess.STDOUT)
         try:
-            gen = subprocess.run([PY, "-m", "apollo_blender_ros.synthetic_traffic",
-                                  "--match-timeout", str(DISCOVERY_TIMEOUT_S), *traffic],
-                                 env=env, stdout=traffic_out, stderr=subprocess.STDOUT, timeout=90)
+            wait_for(lambda: '"sent"' in traffic_log.read_text() or gen.poll() is not None, 90.0, "the traffic")
+            done.set()
             report = last_json(traffic_log)
-            assert gen.returncode == 0, report
+            assert "sent" in report, report
             sent = {str(k): int(v) for k, v in report["sent"].items()}  # type: ignore[attr-defined]
             # the recorder's status line shows per-topic counts: wait until it shows what was sent
             expected = [f"{topic} {count} @" for topic, count in sent.items()]
@@ -101,6 +125,12 @@ def record(tmp_path: Path, env: dict[str, str], traffic: list[str], *params: str
             except AssertionError as exc:
                 raise AssertionError(f"{exc}; recorder log:\n{log.read_text()[-3000:]}") from None
         finally:
+            done.set()
+            linger.touch()  # the publishers may go now: the recorder has taken every message
+            try:
+                gen.wait(30)
+            except subprocess.TimeoutExpired:
+                gen.kill()
             code = stop(recorder)
     return Recording(out, log, code, sent, log.read_text())
 
@@ -128,7 +158,8 @@ def full_recording(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Recordi
     if TF_AVAILABLE:
         traffic += ["--tf-rate", "100", "--tf-static"]
     tmp = tmp_path_factory.mktemp("full")
-    yield record(tmp, env, traffic, f"package_paths:=ur_description={ur5 / 'ur_description'}")
+    yield record(tmp, env, traffic, f"package_paths:=ur_description={ur5 / 'ur_description'}",
+                 publishers={"/joint_states": 2})
 
 
 def test_tf2_msgs_is_built() -> None:
