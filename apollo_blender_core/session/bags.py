@@ -230,6 +230,9 @@ def _iter_mcap_messages(
         def on_attachment(record: Any) -> None:
             source.attachments.setdefault(record.name, record.data)
 
+        def on_bad_chunk(reason: str, name: str = file.name) -> None:
+            source.problems.append(f"{name}: {reason}")
+
         with open(file, "rb") as f:
             records = scan_mcap(
                 f,
@@ -238,6 +241,7 @@ def _iter_mcap_messages(
                 on_attachment=on_attachment,
                 on_metadata=lambda record: _add_mcap_metadata(record, source),
                 read_attachments=not has_summary,
+                on_bad_chunk=on_bad_chunk,
             )
             try:
                 for channel_id, log_time, data in records:

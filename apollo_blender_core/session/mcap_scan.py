@@ -14,6 +14,7 @@ before it has been delivered.
 from __future__ import annotations
 
 import struct
+import zlib
 from collections.abc import Callable, Iterator
 from typing import IO, NamedTuple
 
@@ -125,9 +126,14 @@ def scan_mcap(
     on_attachment: Callable[[AttachmentRecord], None] | None = None,
     on_metadata: Callable[[MetadataRecord], None] | None = None,
     read_attachments: bool = True,
+    on_bad_chunk: Callable[[str], None] | None = None,
 ) -> Iterator[tuple[int, int, bytes]]:
     """Yield ``(channel_id, log_time_ns, data)`` of every message, calling the callbacks for the other records
     as they appear (a channel always before its messages).
+
+    A complete chunk record whose content cannot be read (bit rot, a bad compressor) is passed to
+    ``on_bad_chunk`` with the reason and skipped, so the chunks after it are still read; without the callback it
+    raises.
 
     Raises:
         TornFileError: at the first damaged or missing byte (everything before it was delivered).
@@ -160,13 +166,17 @@ def scan_mcap(
         if op == OP_CHUNK:
             try:
                 cur = _Cursor(body, _CHUNK.size)
-                _, _, size, _ = _CHUNK.unpack_from(body, 0)
+                _, _, size, crc = _CHUNK.unpack_from(body, 0)
                 compression = cur.string()
                 records = _decompress(compression, cur.raw(cur.u64()), size)
-            except TornFileError:
-                raise
+                if len(records) != size or (crc and zlib.crc32(records) != crc):
+                    raise TornFileError("its size or CRC does not match")
             except Exception as exc:  # lz4/zstd errors, struct.error on a short body
-                raise TornFileError(f"a chunk cannot be read ({type(exc).__name__})") from None
+                reason = str(exc) if isinstance(exc, TornFileError) else f"{type(exc).__name__}: {exc}"
+                if on_bad_chunk is None:
+                    raise TornFileError(f"a chunk cannot be read ({reason})") from None
+                on_bad_chunk(f"a chunk at byte {f.tell() - length - 9} cannot be read ({reason}): skipped")
+                continue
             yield from _walk(records, on_schema, on_channel, on_attachment, on_metadata)
         else:
             yield from _walk(head + body, on_schema, on_channel, on_attachment, on_metadata)

@@ -214,3 +214,24 @@ def test_robot_description_history_skips_unchanged_repeats(tmp_path: Path) -> No
     s = read_session(path)
     assert [stamp for stamp, _ in s.robot_descriptions] == [1, 3, 5]
     assert s.robot_description == URDF and s.topics["/robot_description"].count == 5
+
+
+def test_a_corrupt_chunk_in_the_middle_is_skipped(tmp_path: Path) -> None:
+    path = tmp_path / "rot.mcap"
+    with SessionWriter(path) as w:
+        cid = w.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+        for i in range(300):
+            w.write(cid, joint_state(i, ["a"], [float(i)]), i)
+            if i % 100 == 99:
+                w.flush()  # three chunks of 100 messages
+    data = bytearray(path.read_bytes())
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as f:
+        second = make_reader(f).get_summary().chunk_indexes[1]
+    middle = second.chunk_start_offset + second.chunk_length // 2
+    data[middle : middle + 16] = b"\xff" * 16  # bit rot inside the compressed data of the second chunk
+    path.write_bytes(bytes(data))
+    s = read_session(path)
+    np.testing.assert_array_equal(s.joint_states.column("a"), np.r_[0:100, 200:300].astype(float))
+    assert any("cannot be read" in p and "skipped" in p for p in s.problems)
