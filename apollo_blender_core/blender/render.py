@@ -141,6 +141,8 @@ def configure_render(
         cycles.device = "CPU"
         cycles.samples = samples or 64
         cycles.use_denoising = bool(denoise) and _has_oidn()
+        if cycles.use_denoising:
+            cycles.denoiser = "OPENIMAGEDENOISE"
         cycles.use_adaptive_sampling = True
     scene.view_settings.view_transform = "Standard" if short == "WORKBENCH" else _filmic_or_agx(scene)
     # Workbench's studio light leaves light colours (a white ground seen at a grazing angle) mid-grey
@@ -154,7 +156,12 @@ def _filmic_or_agx(scene: Any) -> str:
 
 
 def _has_oidn() -> bool:
-    return bool(getattr(bpy.app.build_options, "openimagedenoise", False))
+    """Whether this Cycles build has OpenImageDenoise (the CPU denoiser)."""
+    try:
+        import _cycles  # Cycles' own module, importable once bpy is
+    except ImportError:
+        return False
+    return bool(getattr(_cycles, "with_openimagedenoise", False))
 
 
 def _configure_workbench(scene: Any, samples: int) -> None:
