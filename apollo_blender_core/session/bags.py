@@ -67,6 +67,7 @@ class BagSource:
     _iterate: Callable[[Collection[str] | None], Iterator[tuple[str, int, bytes]]] | None = None
     _typestore: Typestore | None = None
     _definitions: dict[str, tuple[str, str]] = field(default_factory=dict)  # msgtype -> (format, text)
+    _keep: list[Any] = field(default_factory=list)  # temporary folders that must live as long as the source
     _base_store: Any = None
 
     def messages(self, topics: Collection[str] | None = None) -> Iterator[tuple[str, int, bytes]]:
@@ -271,6 +272,7 @@ def _open_rosbag2_folder(path: Path) -> BagSource:
     problems: list[str] = []
     distro = DEFAULT_ROS2_DISTRO
     listed: list[Path] = []
+    compression = ""
     meta_path = path / "metadata.yaml"
     if meta_path.exists():
         from ruamel.yaml import YAML
@@ -285,10 +287,12 @@ def _open_rosbag2_folder(path: Path) -> BagSource:
             default = "foxy" if isinstance(version, int) and version <= 4 else DEFAULT_ROS2_DISTRO
             distro = str(bag_info.get("ros_distro") or default)
             listed = [path / Path(x).name for x in bag_info.get("relative_file_paths", [])]
-            if bag_info.get("compression_mode", "").lower() not in ("", "none"):
+            compression = str(bag_info.get("compression_mode") or "").lower()
+            compression = "" if compression == "none" else compression
+            if compression and str(bag_info.get("compression_format") or "").lower() != "zstd":
                 raise SessionError(
-                    f"{path} is a compressed rosbag2 bag ({bag_info.get('compression_format')}, mode "
-                    f"{bag_info.get('compression_mode')}); decompress it first with 'ros2 bag convert'"
+                    f"{path} is compressed with {bag_info.get('compression_format')!r} (mode {compression}); only "
+                    "zstd is supported: decompress it first with 'ros2 bag convert'"
                 )
         except (YAMLError, AttributeError, TypeError) as exc:
             problems.append(f"{meta_path} cannot be parsed ({exc}); read the storage files directly")
@@ -299,7 +303,13 @@ def _open_rosbag2_folder(path: Path) -> BagSource:
         problems.append(
             f"{path} has no metadata.yaml (the recorder was probably killed): read its storage files directly"
         )
-    files = sorted((p for p in path.iterdir() if p.suffix in (".mcap", ".db3")), key=_split_index)
+    keep: list[Any] = []
+    compressed = sorted(p for p in path.iterdir() if p.suffixes[-2:] in ([".mcap", ".zstd"], [".db3", ".zstd"]))
+    if compressed:  # rosbag2 "file" compression: each storage file zstd-compressed as a whole
+        files = sorted(_decompress_files(compressed, keep), key=_split_index)
+        compression = ""
+    else:
+        files = sorted((p for p in path.iterdir() if p.suffix in (".mcap", ".db3")), key=_split_index)
     if not files:
         raise SessionError(
             f"{path} is a folder without .mcap or .db3 files: give a ROS 2 bag folder, a .mcap/.db3 file or a "
@@ -313,7 +323,46 @@ def _open_rosbag2_folder(path: Path) -> BagSource:
         raise SessionError(f"{path} mixes .mcap and .db3 files; read one storage format at a time")
     source.kind = "rosbag2" if source.kind != "session" else source.kind
     source.problems[:0] = problems
+    source._keep.extend(keep)
+    if compression == "message":  # rosbag2 "message" compression: each message zstd-compressed
+        source._iterate = _decompressing(source._iterate)
     return source
+
+
+def _decompress_files(files: list[Path], keep: list[Any]) -> list[Path]:
+    """zstd-decompress ``x.mcap.zstd`` files into a temporary folder (kept alive in ``keep``)."""
+    import tempfile
+
+    import zstandard
+
+    folder = tempfile.TemporaryDirectory(prefix="apollo_blender_zstd_")
+    keep.append(folder)
+    out = []
+    for file in files:
+        target = Path(folder.name) / file.name[: -len(".zstd")]
+        try:
+            with open(file, "rb") as src, open(target, "wb") as dst:
+                zstandard.ZstdDecompressor().copy_stream(src, dst)
+        except zstandard.ZstdError as exc:
+            raise SessionError(f"{file} cannot be decompressed ({exc}): the file is damaged") from None
+        out.append(target)
+    return out
+
+
+def _decompressing(
+    iterate: Callable[[Collection[str] | None], Iterator[tuple[str, int, bytes]]] | None,
+) -> Callable[[Collection[str] | None], Iterator[tuple[str, int, bytes]]]:
+    import zstandard
+
+    assert iterate is not None
+
+    def wrapped(wanted: Collection[str] | None) -> Iterator[tuple[str, int, bytes]]:
+        decompressor = zstandard.ZstdDecompressor()
+        for topic, stamp, data in iterate(wanted):
+            # decompressobj: frames written without their content size (rosbags, rosbag2) decode too
+            yield topic, stamp, decompressor.decompressobj().decompress(data) if data else data
+
+    return wrapped
 
 
 def _open_sqlite_files(path: Path, files: list[Path], *, distro: str) -> BagSource:

@@ -240,3 +240,25 @@ def test_header_clock_offset_is_measured() -> None:
     assert abs(marker.marker.stamp_ns + session.header_to_log_ns - marker.log_time_ns) < 86400e9
     pr2 = read_session(shared_data("bags", "ros1", "pr2_joint_states", "joint_states_indexed.bag"))
     assert abs(pr2.header_to_log_ns) < 50_000_000  # recorded live: header stamps within milliseconds
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+@pytest.mark.parametrize("mode", ["file", "message"])
+def test_zstd_compressed_rosbag2(tmp_path: Path, storage: str, mode: str) -> None:
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    bag = tmp_path / "bag"
+    writer = Writer(bag, version=8, storage_plugin=StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3)
+    writer.set_compression(CompressionMode.FILE if mode == "file" else CompressionMode.MESSAGE, CompressionFormat.ZSTD)
+    with writer:
+        conn = writer.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=store)
+        for i in range(50):
+            msg = T["sensor_msgs/msg/JointState"](
+                header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=i, nanosec=0), frame_id=""),
+                name=["a"], position=np.array([i * 1.0]), velocity=np.zeros(0), effort=np.zeros(0))
+            writer.write(conn, i, bytes(store.serialize_cdr(msg, "sensor_msgs/msg/JointState")))
+    session = read_session(bag)
+    np.testing.assert_array_equal(session.joint_states.column("a"), np.arange(50.0))
