@@ -113,9 +113,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="10k bulk frames and 200 loop frames")
     parser.add_argument("--frames", type=int, default=None, help="bulk frames (default 100000)")
+    parser.add_argument("--loop-frames", type=int, default=None,
+                        help="frames of the per-frame loops (default 1000; their cost per key grows with length)")
     args = parser.parse_args()
     bulk_frames = args.frames or (10_000 if args.quick else 100_000)
-    loop_frames = 200 if args.quick else 1_000
+    loop_frames = args.loop_frames or (200 if args.quick else 1_000)
     robot = load_robot(arm_urdf())
     loop_s, loop_keys = min(per_frame_loop(robot, loop_frames) for _ in range(2))
     fast_s, fast_keys = fast_insert_loop(robot, loop_frames)
