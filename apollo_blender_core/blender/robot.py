@@ -106,6 +106,7 @@ class ChainBlender(StyleSetters):
         self._style_objects: dict[str, dict[int, list[Any]]] = {style: {} for style in STYLES}
         self._build_problems: list[str] = []
         self._chain_state: Any = None  # the Chain whose state vector differs from the robot's, if any
+        self._own_urdd: str | None = None  # "hull" or "decomposition" when built on demand
 
     # -- spawning ----------------------------------------------------------------------------------------------
     @classmethod
@@ -210,8 +211,9 @@ class ChainBlender(StyleSetters):
             return [(f"collision:{self._digest}:{link_name}:{_files_stamp(robot, link_name, 'collisions')}",
                      lambda: meshes.link_collision_mesh(robot, link_name), f"{robot.name}:{link_name}:collision")]
         urdd = self.urdd
-        if style != "plain" and urdd is None:
-            urdd = self._urdd_on_demand(decomposition=style == "convex_decomposition")
+        wants_decomposition = style == "convex_decomposition"
+        if style != "plain" and (urdd is None or (wants_decomposition and self._own_urdd == "hull")):
+            urdd = self._urdd_on_demand(decomposition=wants_decomposition)
         if urdd is not None:
             paths = [Path(p) for p in urdd.mesh_paths(_URDD_KIND[style], self._urdd_link_index(urdd, link_name))]
             if paths or style != "plain":
@@ -247,6 +249,7 @@ class ChainBlender(StyleSetters):
         try:
             report = urdd_module.build_urdd(self.robot, cache, decomposition=decomposition)
             self.urdd = urdd_module.ResourcesRootDirectory(cache).get_subdirectory(report.name)
+            self._own_urdd = "decomposition" if decomposition else "hull"
             self._build_problems = [f"{item.what} of {item.link}: {item.reason}" for item in report.skipped]
         except _URDD_FAILURES as exc:
             raise URDDError(

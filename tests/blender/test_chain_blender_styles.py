@@ -3,6 +3,8 @@ decomposition pieces from a URDD, collision meshes, and ghost copies that share 
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 import pytest
 
@@ -176,6 +178,11 @@ def test_hulls_for_a_robot_without_urdd_are_built_on_demand(tmp_path: object, mo
     sphere_hull = np.array([v.co for v in hulls[1].data.vertices])
     np.testing.assert_allclose(sphere_hull.mean(0), [0, 0, 0.3], atol=0.02)  # in the link frame
     assert any((tmp_path / "urdd").iterdir())
+    if importlib.util.find_spec("coacd") is not None:  # decompositions later rebuild the URDD with them
+        blender_robot.set_convex_decomposition_meshes_visibility(True)
+        pieces = blender_robot.mesh_objects("convex_decomposition")
+        assert {obj["apollo_link"] for obj in pieces} == {"a", "b"}
+        assert all(not obj.hide_render for obj in pieces)
 
 
 def test_a_urdd_whose_mimic_joints_own_dofs_takes_its_own_state_vector(tmp_path: object) -> None:
