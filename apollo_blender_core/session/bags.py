@@ -311,9 +311,14 @@ def _open_rosbag2_folder(path: Path) -> BagSource:
     else:
         files = sorted((p for p in path.iterdir() if p.suffix in (".mcap", ".db3")), key=_split_index)
     if not files:
+        ros1 = sorted((p for p in path.iterdir() if p.suffix == ".bag"), key=_split_index)
+        if ros1:  # a folder of ROS 1 bags (rosbag record --split): one recording
+            from apollo_blender_core.session.rosbag1 import open_rosbag1
+
+            return open_rosbag1(path, ros1)
         raise SessionError(
-            f"{path} is a folder without .mcap or .db3 files: give a ROS 2 bag folder, a .mcap/.db3 file or a "
-            "ROS 1 .bag"
+            f"{path} is a folder without .mcap, .db3 or .bag files: give a ROS 2 bag folder, a .mcap/.db3 file "
+            "or a ROS 1 .bag"
         )
     if {p.suffix for p in files} == {".mcap"}:
         source = _open_mcap_files(path, files, kind="rosbag2", distro=distro)

@@ -27,22 +27,31 @@ _LATCHED = {"history": "keep_last", "depth": 1, "reliability": "reliable", "dura
 # -- ROS 1 --------------------------------------------------------------------------------------------------------
 
 
-def open_rosbag1(path: Path) -> BagSource:
-    """Open a ROS 1 bag (see the module docstring)."""
+def open_rosbag1(path: Path, files: list[Path] | None = None) -> BagSource:
+    """Open a ROS 1 bag, or several (``files``, e.g. the parts of ``rosbag record --split``) as one recording
+    whose messages are merged in time order."""
+    import heapq
+
     from rosbags.rosbag1 import Reader
     from rosbags.rosbag1.reader import ReaderError
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
+    readers: list[Any] = []
     try:
-        reader = Reader(path)
-        reader.open()
+        for file in files or [path]:
+            reader = Reader(file)
+            reader.open()
+            readers.append(reader)
     except ReaderError as exc:
-        raise SessionError(f"cannot read ROS 1 bag {path}: {exc}") from None
+        for reader in readers:
+            reader.close()
+        raise SessionError(f"cannot read ROS 1 bag {file}: {exc}") from None
+    connections = [conn for reader in readers for conn in reader.connections]
     noetic = get_typestore(Stores.ROS1_NOETIC)
     own: dict[str, Any] = {}
     source = BagSource(path=path, kind="rosbag1", topics={}, distro="noetic")
     try:
-        for conn in reader.connections:
+        for conn in connections:
             msgtype = conn.msgtype
             if msgtype in noetic.fielddefs or msgtype in own:
                 continue  # standard types: noetic's definitions (old bags embed ones AnyReader refuses)
@@ -59,13 +68,13 @@ def open_rosbag1(path: Path) -> BagSource:
                     f"ROS 1 bag {path}: the definition of {msgtype} on {conn.topic!r} cannot be parsed ({exc})"
                 ) from None
             own.update({name: tree for name, tree in parsed.items() if name not in noetic.fielddefs})
-        used = {conn.msgtype for conn in reader.connections}
+        used = {conn.msgtype for conn in connections}
         ros1_store = build_typestore(noetic, {}, extra=own, roots=used)
         # The same types as ROS 2 sees them: only std_msgs/Header differs (no seq) among those we decode.
         ros2_header = ros2_store(DEFAULT_ROS2_DISTRO).fielddefs["std_msgs/msg/Header"]
         as_ros2 = build_typestore(noetic, {}, extra={**own, "std_msgs/msg/Header": ros2_header}, roots=used)
         source._typestore = as_ros2
-        for conn in reader.connections:
+        for conn in connections:
             topic = normalize_topic(conn.topic)
             msgtype = RENAMED_TYPES.get(conn.msgtype, conn.msgtype)
             if topic not in source.topics:
@@ -80,15 +89,17 @@ def open_rosbag1(path: Path) -> BagSource:
                     "is read"
                 )
     except BaseException:
-        reader.close()
+        for reader in readers:
+            reader.close()
         raise
 
     def iterate(wanted: Collection[str] | None) -> Iterator[tuple[str, int, bytes]]:
         # rosbags 0.11.9's ros1_to_cdr misreads string arrays, so go through message objects.
         converters: dict[str, Any] = {}
         failed: dict[str, int] = {}
+        streams = [reader.messages() for reader in readers]
         try:
-            for conn, stamp, data in reader.messages():
+            for conn, stamp, data in streams[0] if len(streams) == 1 else heapq.merge(*streams, key=_stamp):
                 topic = normalize_topic(conn.topic)
                 if source.topics[topic].msgtype != RENAMED_TYPES.get(conn.msgtype, conn.msgtype):
                     continue
@@ -113,13 +124,18 @@ def open_rosbag1(path: Path) -> BagSource:
                 source.topics[topic].count += 1
                 yield topic, int(stamp), bytes(cdr)
         finally:
-            reader.close()
+            for reader in readers:
+                reader.close()
             for topic, n in failed.items():
                 source.problems.append(f"{n} message(s) on {topic!r} skipped: they cannot be decoded")
 
     source._iterate = iterate
-    source.expected_messages = sum(c.msgcount for c in reader.connections)
+    source.expected_messages = sum(c.msgcount for c in connections)
     return source
+
+
+def _stamp(item: tuple[Any, int, bytes]) -> int:
+    return item[1]
 
 
 def _object_converter(store: Typestore, msgtype: str) -> Any:

@@ -262,3 +262,25 @@ def test_zstd_compressed_rosbag2(tmp_path: Path, storage: str, mode: str) -> Non
             writer.write(conn, i, bytes(store.serialize_cdr(msg, "sensor_msgs/msg/JointState")))
     session = read_session(bag)
     np.testing.assert_array_equal(session.joint_states.column("a"), np.arange(50.0))
+
+
+def test_folder_of_split_ros1_bags_reads_as_one(tmp_path: Path) -> None:
+    from rosbags.rosbag1 import Writer as Rosbag1Writer
+
+    noetic = get_typestore(Stores.ROS1_NOETIC)
+    T = noetic.types
+    folder = tmp_path / "split"
+    folder.mkdir()
+    for part in range(3):
+        with Rosbag1Writer(folder / f"run_{part}.bag") as writer:
+            conn = writer.add_connection("joint_states", "sensor_msgs/msg/JointState", typestore=noetic)
+            for k in range(10):
+                i = part * 10 + k
+                msg = T["sensor_msgs/msg/JointState"](
+                    header=T["std_msgs/msg/Header"](seq=i, stamp=T["builtin_interfaces/msg/Time"](sec=i, nanosec=0),
+                                                    frame_id=""),
+                    name=["a"], position=np.array([float(i)]), velocity=np.zeros(0), effort=np.zeros(0))
+                writer.write(conn, (i + 1) * 10**9, bytes(noetic.serialize_ros1(msg, "sensor_msgs/msg/JointState")))
+    session = read_session(folder)
+    assert session.kind == "rosbag1" and session.topics["/joint_states"].count == 30
+    np.testing.assert_array_equal(session.joint_states.column("a"), np.arange(30.0))

@@ -179,7 +179,7 @@ def test_not_a_bag_errors(tmp_path: Path) -> None:
         read_session(text)
     folder = tmp_path / "folder"
     folder.mkdir()
-    with pytest.raises(SessionError, match=r"folder without \.mcap or \.db3"):
+    with pytest.raises(SessionError, match=r"folder without \.mcap, \.db3 or \.bag"):
         read_session(folder)
 
 
