@@ -54,13 +54,14 @@ def recorder_command(out: Path, *params: str) -> list[str]:
     return args
 
 
-def wait_for(predicate: object, timeout_s: float, what: str) -> None:
+def wait_for(predicate: object, timeout_s: float, what: str, log: Path | None = None) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if predicate():  # type: ignore[operator]
             return
         time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+    tail = f"; recorder log:\n{log.read_text()[-3000:]}" if log is not None else ""
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}{tail}")
 
 
 def last_json(path: Path) -> dict[str, object]:
@@ -348,3 +349,43 @@ def test_without_tf2_msgs_tf_is_skipped_with_a_warning(tmp_path: Path, ros_env: 
     assert result.returncode == 0, result.stderr[-2000:]
     assert "tf2_msgs is not importable: /tf and /tf_static are NOT recorded" in result.stderr
     assert "stopped by max_duration_s" in result.stderr
+
+
+def test_a_best_effort_publisher_appearing_later_is_resubscribed(tmp_path: Path, ros_env: dict[str, str]) -> None:
+    """A reliable subscription never hears a best-effort publisher: when one appears the recorder resubscribes."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    out, log = tmp_path / "resub.mcap", tmp_path / "rec.log"
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("resubscribe_test", context=context)
+    with log.open("wb") as rec_out:
+        recorder = subprocess.Popen(recorder_command(out, "marker_topics:=''", "marker_array_topics:=''"),
+                                    env=ros_env, stdout=rec_out, stderr=subprocess.STDOUT)
+        try:
+            reliable = node.create_publisher(JointState, "/joint_states", QoSProfile(depth=100))
+            wait_for(lambda: "/joint_states: 1 publisher matched" in log.read_text(), DISCOVERY_TIMEOUT_S,
+                     "the reliable match", log)
+            assert "qos reliable/volatile" in log.read_text()
+            best_effort = node.create_publisher(
+                JointState, "/joint_states", QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+            wait_for(lambda: "resubscribed as best_effort/volatile" in log.read_text()
+                     and "/joint_states: 2 publishers matched" in log.read_text(), DISCOVERY_TIMEOUT_S,
+                     "the resubscription", log)
+            wait_for(lambda: reliable.get_subscription_count() >= 1 and best_effort.get_subscription_count() >= 1,
+                     DISCOVERY_TIMEOUT_S, "both publishers to match", log)
+            for k in range(20):
+                reliable.publish(JointState(name=["a"], position=[float(k)]))
+                best_effort.publish(JointState(name=["b"], position=[float(k)]))
+                time.sleep(0.005)
+            wait_for(lambda: "/joint_states 40 @" in log.read_text().rsplit("rec ", 1)[-1], 15.0, "40 messages", log)
+        finally:
+            code = stop(recorder)
+            node.destroy_node()
+            rclpy.try_shutdown(context=context)
+    assert code == 0, log.read_text()[-2000:]
+    with AnyReader([out], default_typestore=TYPESTORE) as reader:
+        names = Counter(reader.deserialize(raw, conn.msgtype).name[0] for conn, _, raw in reader.messages())
+    assert names == {"a": 20, "b": 20}
