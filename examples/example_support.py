@@ -55,7 +55,8 @@ def resources_root() -> ResourcesRootDirectory:
     if not (root / ROBOT / "chain_module").is_dir():
         source, packages = _ur5_source()
         print(f"building the {ROBOT} URDD from {source} into {root} (once)", file=sys.stderr)
-        build_urdd(source, root, name=ROBOT, package_paths=packages, progress=sys.stderr.isatty())
+        # jobs=1: worker processes would re-run the example script (it is their __main__)
+        build_urdd(source, root, name=ROBOT, package_paths=packages, progress=sys.stderr.isatty(), jobs=1)
     return ResourcesRootDirectory(root)
 
 
