@@ -50,7 +50,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller sizes (a few seconds)")
     args = parser.parse_args()
-    N, F, F_baseline = (10, 200, 20) if args.quick else (20, 2000, 50)
+    N, F, F_baseline = (10, 200, 20) if args.quick else (20, 2000, 500)
     rng = np.random.default_rng(0)
     starts = rng.normal(size=(F, N, 3))
     ends = starts + rng.normal(size=(F, N, 3))
