@@ -139,3 +139,17 @@ def test_rewriting_subframe_keys_never_duplicates_them() -> None:
     key_frames, _ = animation.fcurve_keys(fcurve)
     assert np.all(np.diff(key_frames) > 0)
     np.testing.assert_allclose(key_frames, [1.0, 10.1, 10.3, 20.7], atol=1e-5)
+
+
+def test_other_id_types_key_too() -> None:
+    scene = bpy.context.scene
+    scene["apollo_probe"] = 0.0
+    animation.keyframe_channel(scene, '["apollo_probe"]', 0, [1, 11], [0.0, 10.0])
+    material = bpy.data.materials.new("probe")
+    tree = compat.ensure_node_tree(material)
+    bsdf = next(node for node in tree.nodes if node.bl_idname == "ShaderNodeBsdfPrincipled")
+    path = f'nodes["{bsdf.name}"].inputs["Roughness"].default_value'
+    animation.keyframe_channel(tree, path, 0, [1, 11], [0.0, 1.0])
+    scene.frame_set(6)
+    assert scene["apollo_probe"] == pytest.approx(5.0)
+    assert bsdf.inputs["Roughness"].default_value == pytest.approx(0.5, abs=1e-6)
