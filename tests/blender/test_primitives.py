@@ -287,3 +287,32 @@ def test_per_frame_calls_merge_with_bulk_keys() -> None:
         assert _shown(obj) == (frame in expected), frame
         if frame in expected:
             np.testing.assert_allclose(_world(obj, [[0, 0, 0.5]])[0], expected[frame], atol=1e-5)
+
+
+def test_bulk_spheres_cylinders_arrows() -> None:
+    F = 4
+    frames = np.arange(1, F + 1)
+    centers = RNG.normal(size=(F, 2, 3))
+    spheres = BlenderSphereSet(2)
+    spheres.set_spheres(centers, frames, radius=np.full((F, 2), 0.2), colors=(0, 1, 0, 1))
+    cylinders = BlenderCylinderSet(1)
+    half = np.sqrt(0.5)
+    cylinders.set_cylinders(centers[:, :1], frames, scale=(0.1, 0.1, 2.0), quaternions_xyzw=(half, 0, 0, half))
+    arrows = BlenderArrowSet(2)
+    up = np.array([0.0, 0.0, 1.0])
+    arrows.set_arrows(centers, centers + up, frames, head_length=0.25)
+    scene = bpy.context.scene
+    for k in range(F):
+        scene.frame_set(int(frames[k]))
+        for i in range(2):
+            np.testing.assert_allclose(_world(spheres.objects[i][0], [[0, 0, 1]])[0], centers[k, i] + 0.2 * up,
+                                       atol=1e-5)
+            tip = _world(arrows.objects[i][1], [[0, 0, 1]])[0]
+            np.testing.assert_allclose(tip, centers[k, i] + up, atol=1e-5)
+        # a quarter turn about x takes the cylinder axis (+z) onto -y
+        axis_end = _world(cylinders.objects[0][0], [[0, 0, 0.5]])[0]
+        np.testing.assert_allclose(axis_end, centers[k, 0] - np.array([0.0, 1.0, 0.0]), atol=1e-5)
+    with pytest.raises(ReplayError, match=r"centers must have shape \(F, N, 3\)"):
+        spheres.set_spheres(np.zeros((F, 3)), frames)
+    with pytest.raises(ReplayError, match="holds 2"):
+        spheres.set_spheres(np.zeros((F, 3, 3)), frames)
