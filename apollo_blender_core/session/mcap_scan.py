@@ -28,6 +28,7 @@ _U64 = struct.Struct("<Q")
 _MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 _CHUNK = struct.Struct("<QQQI")  # start, end, uncompressed size, uncompressed crc
 _MAX_RECORD = 4 << 30  # a length field beyond this is damage, not a record
+_MAX_TIME = (1 << 63) - 1
 
 
 class TornFileError(Exception):
@@ -198,8 +199,11 @@ def _walk(
         if end > n:
             raise TornFileError("a record runs past the end of its chunk")
         if op == OP_MESSAGE:
+            if length < 22:
+                raise TornFileError("a message record is shorter than its header")
             channel_id, _, log_time, _ = unpack_message(buf, start)
-            yield channel_id, log_time, buf[start + 22 : end]
+            if log_time <= _MAX_TIME:  # beyond int64 nanoseconds is damage, not a time
+                yield channel_id, log_time, buf[start + 22 : end]
         elif op in (OP_SCHEMA, OP_CHANNEL, OP_ATTACHMENT, OP_METADATA):
             try:
                 _dispatch(op, _Cursor(buf[start:end], 0), on_schema, on_channel, on_attachment, on_metadata)

@@ -292,7 +292,8 @@ class _Edge:
 
 
 def _normalize_quaternions(q: NDArray[np.float64]) -> NDArray[np.float64]:
-    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    with np.errstate(over="ignore", invalid="ignore"):  # garbage quaternions (1e300) become NaN rows, quietly
+        norm = np.linalg.norm(q, axis=-1, keepdims=True)
     out = np.where(norm > 1e-12, q / np.where(norm > 1e-12, norm, 1.0), np.array([0.0, 0.0, 0.0, 1.0]))
     return np.asarray(out, dtype=np.float64)
 
