@@ -107,6 +107,48 @@ def ensure_node_tree(material: Any) -> Any:
     return material.node_tree
 
 
+def set_vertex_positions(mesh: Any, positions: Any) -> None:
+    """Write ``positions`` (flat float32, 3 per vertex) into a mesh whose vertices were added; the ``position``
+    attribute (3.5+) takes a raw copy, far faster than ``vertices.foreach_set("co")``."""
+    attribute = mesh.attributes.get("position")
+    if attribute is not None:
+        attribute.data.foreach_set("vector", positions)
+    else:
+        mesh.vertices.foreach_set("co", positions)
+
+
+def set_corner_vertices(mesh: Any, vertex_indices: Any) -> None:
+    """Write the vertex of every face corner (flat int32) into a mesh whose loops were added (``.corner_vert``
+    attribute where it exists: ~100x faster than ``loops.foreach_set("vertex_index")``)."""
+    attribute = mesh.attributes.get(".corner_vert")
+    if attribute is not None:
+        attribute.data.foreach_set("value", vertex_indices)
+    else:
+        mesh.loops.foreach_set("vertex_index", vertex_indices)
+
+
+def shade_smooth(mesh: Any) -> None:
+    """Mark every face of ``mesh`` smooth-shaded."""
+    if hasattr(mesh, "shade_smooth"):  # 4.1+: drops the sharp_face attribute
+        mesh.shade_smooth()
+    else:
+        import numpy as np
+
+        mesh.polygons.foreach_set("use_smooth", np.ones(len(mesh.polygons), dtype=bool))
+
+
+def vertex_normals(mesh: Any) -> Any:
+    """Blender's own vertex normals of ``mesh`` as a flat float32 array (3 per vertex)."""
+    import numpy as np
+
+    out = np.empty(3 * len(mesh.vertices), dtype=np.float32)
+    if hasattr(mesh, "vertex_normals"):  # 4.1+
+        mesh.vertex_normals.foreach_get("vector", out)
+    else:
+        mesh.vertices.foreach_get("normal", out)
+    return out
+
+
 def ensure_action(id_block: Any) -> Any:
     """The action animating ``id_block``, created (and its slot assigned) on first use."""
     anim = id_block.animation_data or id_block.animation_data_create()

@@ -16,6 +16,7 @@ from typing import Any, Protocol
 import bpy
 import numpy as np
 
+from apollo_blender_core.blender import compat
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MEAN_OFFSET_PROPERTY, assign_shared_material
 from apollo_blender_core.errors import MeshError
 
@@ -64,15 +65,15 @@ def mesh_from_data(data: MeshLike, name: str, *, key: str | None = None) -> Any:
     mesh = bpy.data.meshes.new(name)
     n_faces = len(faces)
     mesh.vertices.add(len(vertices))
-    mesh.vertices.foreach_set("co", vertices.reshape(-1))
+    compat.set_vertex_positions(mesh, vertices.reshape(-1))
     mesh.loops.add(3 * n_faces)
-    mesh.loops.foreach_set("vertex_index", faces.astype(np.int32).reshape(-1))
+    compat.set_corner_vertices(mesh, np.ascontiguousarray(faces, dtype=np.int32).reshape(-1))
     mesh.polygons.add(n_faces)
     mesh.polygons.foreach_set("loop_start", np.arange(0, 3 * n_faces, 3, dtype=np.int32))
     mesh.update(calc_edges=True)
     normals = getattr(data, "normals", None)
     if normals is not None and n_faces:
-        _set_normals(mesh, np.asarray(normals, dtype=np.float64).reshape(-1, 3), n_faces)
+        _set_normals(mesh, np.asarray(normals, dtype=np.float64).reshape(-1, 3))
     colors = getattr(data, "colors", None)
     if colors is not None:
         colors_arr = np.asarray(colors, dtype=np.float32)
@@ -103,17 +104,15 @@ CUSTOM_NORMALS_FRACTION = 0.005
 own smooth-shading normals by more than ``CUSTOM_NORMALS_ANGLE_DEG``."""
 
 
-def _set_normals(mesh: Any, normals: np.ndarray, n_faces: int) -> None:
+def _set_normals(mesh: Any, normals: np.ndarray) -> None:
     """Shade smooth with the given vertex normals. Loaders split vertices at creases, so Blender's own smooth
     normals usually agree with them; custom normals (slow to set, and per-corner memory) only where they differ."""
     if normals.shape != (len(mesh.vertices), 3) or not np.all(np.isfinite(normals)):
         return
-    mesh.polygons.foreach_set("use_smooth", np.ones(n_faces, dtype=bool))
+    compat.shade_smooth(mesh)
     lengths = np.linalg.norm(normals, axis=1, keepdims=True)
     unit = np.where(lengths > 1e-12, normals / np.maximum(lengths, 1e-12), 0.0)
-    own = np.empty(3 * len(mesh.vertices), dtype=np.float32)
-    mesh.vertices.foreach_get("normal", own)
-    own = own.reshape(-1, 3)
+    own = compat.vertex_normals(mesh).reshape(-1, 3)
     # loose vertices (Blender: zero normal) and zero given normals do not count
     counted = (np.abs(own).sum(axis=1) > 0.5) & (lengths[:, 0] > 1e-12)
     cosines = np.einsum("ij,ij->i", own[counted], unit[counted])

@@ -207,3 +207,23 @@ def test_mean_coloured_object_shows_the_exact_mesh_colours_in_cycles(tmp_path: P
     materials.set_object_color(plain, rgb)
     from_object = _render_cycles(tmp_path, "from_object")
     np.testing.assert_allclose(from_mesh.mean(axis=0), from_object.mean(axis=0), atol=0.02)
+
+
+def test_mesh_geometry_reads_back_exactly_without_bad_triangles() -> None:
+    rng = np.random.default_rng(2)
+    vertices = rng.normal(size=(50, 3))
+    faces = rng.integers(0, 50, size=(80, 3))
+    faces[3] = [7, 7, 9]  # degenerate
+    faces[5] = faces[4][::-1]  # the same triangle again
+    normals = rng.normal(size=(50, 3))
+    built = mesh.mesh_from_data(SimpleNamespace(vertices=vertices, faces=faces, normals=normals, colors=None), "rb")
+    assert built.validate(verbose=False) is False  # nothing for Blender to repair
+    co = np.empty(150, np.float32)
+    built.vertices.foreach_get("co", co)
+    np.testing.assert_allclose(co.reshape(-1, 3), vertices, atol=1e-6)
+    corners = np.empty(3 * len(built.polygons), np.int32)
+    built.loops.foreach_get("vertex_index", corners)
+    kept = [f for k, f in enumerate(faces.tolist()) if k not in (3, 5) and len(set(f)) == 3]
+    unique = list({tuple(sorted(f)): f for f in reversed(kept)}.values())
+    assert len(built.polygons) == len(unique)
+    assert {tuple(sorted(f)) for f in corners.reshape(-1, 3).tolist()} == {tuple(sorted(f)) for f in unique}
