@@ -255,3 +255,32 @@ def test_bad_input_errors(tmp_path: Path) -> None:
         primitive_mesh(_Geometry("torus"))
     with pytest.raises(MeshError, match="package_paths"):
         primitive_mesh(_Geometry("mesh", uri="package://x/y.stl"))
+
+
+def test_link_meshes_of_a_real_robot_line_up() -> None:
+    """robotiq_2f_85: every visual loads (scale 0.001, mixed up-axis tags) and sits on its collision geometry."""
+    from apollo_blender_core.meshes import link_collision_mesh, link_visual_mesh
+    from apollo_blender_core.robot import load_robot
+
+    urdf = shared_data("urdf", "robotiq_2f_85", "robotiq_2f_85_gripper_visualization", "urdf",
+                       "robotiq_arg2f_85_model.urdf")
+    robot = load_robot(urdf)
+    checked = 0
+    for link in robot.links:
+        visual = link_visual_mesh(robot, link.name)
+        collision = link_collision_mesh(robot, link)
+        if not link.visuals:
+            assert visual is None
+            continue
+        assert visual is not None and visual.normals is not None
+        if collision is None:
+            continue
+        assert collision.colors is None
+        extent = visual.bounds()[1] - visual.bounds()[0]
+        assert 0.005 < extent.max() < 0.2  # millimetre files scaled to metres
+        centre_offset = np.linalg.norm(visual.bounds().mean(axis=0) - collision.bounds().mean(axis=0))
+        assert centre_offset < 0.25 * np.linalg.norm(extent), link.name
+        checked += 1
+    assert checked >= 8
+    with pytest.raises(MeshError, match="robot has no link 'nope'"):
+        link_visual_mesh(robot, "nope")
