@@ -383,10 +383,10 @@ def _open_sqlite_files(path: Path, files: list[Path], *, distro: str) -> BagSour
         try:
             reader = Reader(file)
             reader.open()
-        except ReaderError as exc:
-            if _is_empty_sqlite(file):
+        except Exception as exc:  # ReaderError, or sqlite3.DatabaseError for a damaged file
+            if isinstance(exc, ReaderError) and _is_empty_sqlite(file):
                 continue
-            raise SessionError(f"cannot read {file}: {exc}") from None
+            raise SessionError(f"cannot read {file}: {exc}; the file is damaged or not a rosbag2 database") from None
         readers.append(reader)
         for conn in reader.connections:
             topic = normalize_topic(conn.topic)
@@ -409,7 +409,8 @@ def _open_sqlite_files(path: Path, files: list[Path], *, distro: str) -> BagSour
                 conns = [c for c in reader.connections if normalize_topic(c.topic) in source.topics]
                 if not conns:
                     continue
-                for conn, stamp, data in reader.messages(conns):
+                stream = _sqlite_until_damage(reader.messages(conns), Path(str(reader.path)), source.problems)
+                for conn, stamp, data in stream:
                     topic = normalize_topic(conn.topic)
                     if source.topics[topic].msgtype != conn.msgtype:
                         continue
@@ -424,6 +425,22 @@ def _open_sqlite_files(path: Path, files: list[Path], *, distro: str) -> BagSour
     source._iterate = iterate
     source.expected_messages = sum(c.msgcount for r in readers for c in r.connections)
     return source
+
+
+def _sqlite_until_damage(
+    stream: Iterator[tuple[Any, int, bytes]], file: Path, problems: list[str]
+) -> Iterator[tuple[Any, int, bytes]]:
+    count = 0
+    while True:
+        try:
+            item = next(stream)
+        except StopIteration:
+            return
+        except Exception as exc:  # sqlite3.DatabaseError: database disk image is malformed
+            problems.append(f"{Path(file).name} is damaged after {count} messages ({exc}); the rest is not read")
+            return
+        count += 1
+        yield item
 
 
 def _merge_write_ahead_log(file: Path, scratch: list[Any], problems: list[str]) -> Path:

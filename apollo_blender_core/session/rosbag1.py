@@ -42,10 +42,11 @@ def open_rosbag1(path: Path, files: list[Path] | None = None) -> BagSource:
             reader = Reader(file)
             reader.open()
             readers.append(reader)
-    except ReaderError as exc:
+    except Exception as exc:  # rosbags raises ReaderError, but also UnicodeDecodeError/struct.error on damage
         for reader in readers:
             reader.close()
-        raise SessionError(f"cannot read ROS 1 bag {file}: {exc}") from None
+        reason = str(exc) if isinstance(exc, ReaderError) else f"{type(exc).__name__}: {exc}"
+        raise SessionError(f"cannot read ROS 1 bag {file}: {reason}; the file is damaged or not a bag") from None
     connections = [conn for reader in readers for conn in reader.connections]
     noetic = get_typestore(Stores.ROS1_NOETIC)
     own: dict[str, Any] = {}
@@ -99,7 +100,9 @@ def open_rosbag1(path: Path, files: list[Path] | None = None) -> BagSource:
         failed: dict[str, int] = {}
         streams = [reader.messages() for reader in readers]
         try:
-            for conn, stamp, data in streams[0] if len(streams) == 1 else heapq.merge(*streams, key=_stamp):
+            for conn, stamp, data in _until_damage(
+                streams[0] if len(streams) == 1 else heapq.merge(*streams, key=_stamp), path, source.problems
+            ):
                 topic = normalize_topic(conn.topic)
                 if source.topics[topic].msgtype != RENAMED_TYPES.get(conn.msgtype, conn.msgtype):
                     continue
@@ -136,6 +139,25 @@ def open_rosbag1(path: Path, files: list[Path] | None = None) -> BagSource:
 
 def _stamp(item: tuple[Any, int, bytes]) -> int:
     return item[1]
+
+
+def _until_damage(
+    stream: Iterator[tuple[Any, int, bytes]], path: Path, problems: list[str]
+) -> Iterator[tuple[Any, int, bytes]]:
+    """The messages of ``stream`` up to the first damaged chunk (rosbags raises assorted errors there)."""
+    count = 0
+    while True:
+        try:
+            item = next(stream)
+        except StopIteration:
+            return
+        except Exception as exc:  # RuntimeError from lz4/bz2, AssertionError, struct.error, ReaderError
+            problems.append(
+                f"{path.name} is damaged after {count} messages ({type(exc).__name__}: {exc}); the rest is not read"
+            )
+            return
+        count += 1
+        yield item
 
 
 def _object_converter(store: Typestore, msgtype: str) -> Any:

@@ -120,3 +120,25 @@ def test_mutated_unchunked_mcap_files_read_or_fail_with_session_error(tmp_path: 
     with pytest.raises(SessionError):
         damaged.write_bytes(base[:5])
         read_session(damaged)
+
+
+@pytest.mark.parametrize(
+    "parts", [("ros1", "turtlesim_tf", "example-lz4.bag"), ("ros1", "markers", "only-a-cube.bag"),
+              ("derived", "pr2_joint_states_sqlite3", "pr2_joint_states_sqlite3.db3")],
+)
+def test_mutated_real_bags_read_or_fail_with_session_error(tmp_path: Path, parts: tuple[str, ...]) -> None:
+    from conftest import shared_data
+
+    base = shared_data("bags", *parts).read_bytes()
+    rng = random.Random(3)
+    damaged = tmp_path / f"damaged{Path(parts[-1]).suffix}"
+    outcomes = {"read": 0, "refused": 0}
+    for _ in range(10):
+        damaged.write_bytes(mutate(rng, base))
+        try:
+            read_session(damaged)
+            outcomes["read"] += 1
+        except SessionError as exc:
+            assert str(exc)  # a message, not a bare error
+            outcomes["refused"] += 1
+    assert sum(outcomes.values()) == 10
