@@ -129,8 +129,9 @@ def _area_weighted_mean(values: np.ndarray, vertices: np.ndarray, faces: np.ndar
         return np.ones(values.shape[1])
     if len(faces) == 0:
         return values.mean(axis=0)
-    corners = vertices.astype(np.float64)[faces]
-    areas = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+    corners = vertices.astype(np.float32, copy=False)[faces]  # a colour weight needs no float64 precision
+    edges_a, edges_b = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+    areas = 0.5 * np.sqrt(np.einsum("ij,ij->i", *([np.cross(edges_a, edges_b)] * 2)))
     weights = np.bincount(faces.reshape(-1), weights=np.repeat(areas / 3.0, 3), minlength=len(values))
     total = float(weights.sum())
     return values.mean(axis=0) if total <= 0.0 else (weights[:, None] * values).sum(axis=0) / total
