@@ -126,6 +126,7 @@ def session_summary(session: Session) -> dict[str, Any]:
         "tf_frames": session.tf.frames,
         "tf_roots": session.tf.roots(),
         "markers": len(session.markers),
+        "header_to_log_s": session.header_to_log_ns / 1e9,
         "attachments": {"count": len(session.assets), "bytes": sum(len(d) for d in session.assets.values())},
         "missing_meshes": session.metadata.get("info", {}).get("missing_meshes", []),
         "problems": session.problems,
@@ -166,6 +167,10 @@ def run_info(args: argparse.Namespace) -> int:
         print(f"  tf        {len(summary['tf_frames'])} frames, roots: {', '.join(summary['tf_roots'])}")
     if summary["markers"]:
         print(f"  markers   {summary['markers']}")
+    if abs(session.header_to_log_ns) > 1e9:
+        side = "before" if session.header_to_log_ns > 0 else "after"
+        print(f"  clock     header stamps lie {abs(session.header_to_log_ns) / 1e9:.3f} s {side} log time "
+              "(simulated time or an unsynchronised clock); the session timeline is log time")
     att = summary["attachments"]
     print(f"  attached  {att['count']} files, {att['bytes'] / 1e6:.2f} MB")
     for uri in summary["missing_meshes"]:
