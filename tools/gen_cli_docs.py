@@ -23,7 +23,7 @@ this page and `--help` disagree. Regenerate it with `.venv/bin/python tools/gen_
 
 Besides `apollo-blender`, the package installs the ROS 2 executables `apollo-blender-record` (also
 `ros2 run apollo_blender recorder`) and `demo_publisher` (`ros2 run apollo_blender demo_publisher`); they take
-`--ros-args -p name:=value` like any ROS node (see [the recorder](recording.md)).
+`--ros-args -p name:=value` like any ROS node (see [the recorder](recorder.md)).
 """
 
 

@@ -66,7 +66,7 @@ class DemoSettings:
     duration_s: float = 10.0
     preview_resolution: tuple[int, int] = (960, 540)
     video_resolution: tuple[int, int] = (480, 270)
-    video_fps: int = 12
+    video_fps: int = 8
     preview_samples: int | None = None
     render: bool = True
 
@@ -89,7 +89,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     parser.add_argument("--no-render", action="store_true", help="stop after writing scene.blend")
     parser.add_argument("--resolution", type=_resolution, default=(960, 540), metavar="WxH",
                         help="preview image size (default: 960x540); the MP4 is half of it")
-    parser.add_argument("--fps", type=int, default=12, help="frames per second of the MP4 (default: 12)")
+    parser.add_argument("--fps", type=int, default=8, help="frames per second of the MP4 (default: 8)")
     parser.add_argument("--samples", type=int, default=None, metavar="N",
                         help="anti-aliasing samples of the preview (default: the renderer's; 1 = fastest)")
     parser.set_defaults(func=run_demo_command)
