@@ -15,6 +15,8 @@ from typing import Any
 from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session.format import METADATA_NAME, SESSION_FORMAT, decode_metadata, encode_metadata
 
+_MAX_RESYNCS = 100  # damaged records skipped before giving up on the rest of the file
+
 
 @dataclass
 class RepairReport:
@@ -78,14 +80,24 @@ def repair_session(
         other_meta: list[Any] = []
         started = False
         with open(src, "rb") as f:
-            records = StreamReader(f, skip_magic=False).records
+            records = StreamReader(f, skip_magic=False, validate_crcs=True).records
+            resyncs = 0
             while True:
+                before = f.tell()
                 try:
                     record = next(records)
                 except StopIteration:
                     break
-                except Exception as exc:  # the mcap library raises many kinds on a torn end
+                except Exception as exc:  # the mcap library raises many kinds on a torn end or a bad chunk
                     report.complete = False
+                    if f.tell() < size and f.tell() > before and resyncs < _MAX_RESYNCS:
+                        # a whole record was read but could not be decoded (a damaged chunk): go on after it
+                        resyncs += 1
+                        report.problems.append(
+                            f"skipped a damaged record at bytes {before}..{f.tell()} ({type(exc).__name__})"
+                        )
+                        records = StreamReader(f, skip_magic=True, validate_crcs=True).records
+                        continue
                     report.problems.append(f"stopped at byte {f.tell()} of {size}: {type(exc).__name__}")
                     break
                 if bar is not None:

@@ -200,3 +200,27 @@ def test_converted_bags_decode_completely_in_rosbags(tmp_path: Path, bag: tuple[
     assert decoded == report.messages == sum(t.count for t in read_session(source).topics.values())
     if bag[1] == "rosbag2_talker":
         assert any("stored the foxy definition" in p for p in report.problems)
+
+
+def test_repair_skips_a_damaged_chunk_in_the_middle(tmp_path: Path) -> None:
+    from apollo_blender_core.session import SessionWriter
+
+    path = tmp_path / "rot.mcap"
+    payload = b"\x00\x01\x00\x00" + (6).to_bytes(4, "little") + b"hello\x00"
+    with SessionWriter(path) as w:
+        cid = w.add_topic("/chatter", "std_msgs/msg/String")
+        for i in range(300):
+            w.write(cid, payload, i)
+            if i % 100 == 99:
+                w.flush()
+    with open(path, "rb") as f:
+        second = make_reader(f).get_summary().chunk_indexes[1]
+    data = bytearray(path.read_bytes())
+    middle = second.chunk_start_offset + second.chunk_length // 2
+    data[middle : middle + 8] = b"\xff" * 8
+    path.write_bytes(bytes(data))
+    fixed = tmp_path / "fixed.mcap"
+    report = repair_session(path, fixed)
+    assert report.messages == 200 and not report.complete
+    assert any("skipped a damaged record" in p for p in report.problems)
+    assert read_session(fixed).topics["/chatter"].count == 200
