@@ -6,6 +6,7 @@ Version differences (slotted actions and the rest) are handled by :mod:`.compat`
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -43,6 +44,10 @@ def _as_frames_values(frames: ArrayLike, values: ArrayLike, what: str) -> tuple[
         )
     if frames_arr.size == 0:
         raise ReplayError(f"{what}: no frames given; pass at least one frame")
+    if frames_arr.size == 1:  # frame-by-frame scripts: skip the array machinery
+        if not (math.isfinite(frames_arr[0]) and math.isfinite(values_arr[0])):
+            raise ReplayError(f"{what}: frames and values must be finite (found NaN or inf)")
+        return frames_arr, values_arr
     if not np.all(np.isfinite(frames_arr)) or not np.all(np.isfinite(values_arr)):
         raise ReplayError(f"{what}: frames and values must be finite (found NaN or inf)")
     steps = np.diff(frames_arr)
