@@ -2,6 +2,8 @@
 
 Each example runs in its own Python process (a fresh Blender scene), so one failing example is reported and the
 others still render. ``--only 03 07`` renders a subset; ``--resolution`` and ``--engine`` override the defaults.
+``docs/gallery/cycles/`` holds path-traced versions of two figures (transparent PNGs, about 100 s each here):
+``python examples/render_gallery.py --engine cycles --only 03 07 --out docs/gallery/cycles``.
 """
 
 from __future__ import annotations
