@@ -211,11 +211,20 @@ def mesh_cache_dir() -> Path | None:
     return None if root is None else root / "meshes"
 
 
+def _loader_stamp() -> str:
+    """Changes whenever the mesh loader's code does, so a fixed loader never meets data an older one parsed."""
+    import apollo_blender_core.meshes as loader
+
+    stat = Path(loader.__file__).stat()
+    return f"{stat.st_mtime_ns}-{stat.st_size}"
+
+
 def _disk_path(key: str) -> Path | None:
     folder = mesh_cache_dir()
     if folder is None:
         return None
-    return folder / f"{hashlib.sha1(key.encode('utf-8')).hexdigest()}.npz"
+    digest = hashlib.sha1(f"{key}\n{_loader_stamp()}".encode()).hexdigest()
+    return folder / f"{digest}.npz"
 
 
 _ARRAYS = ("vertices", "faces", "normals", "colors", "rgba")
