@@ -24,6 +24,8 @@ MESH_KEY_PROPERTY = "apollo_mesh_key"
 MIN_MEAN_COLOR = 1e-3  # a black mesh's mean, clamped so the material's division stays finite
 MESH_RGBA_PROPERTY = "apollo_rgba"
 """Mesh custom property: the mesh's one colour (MeshData.rgba, linear RGBA), when it has one."""
+DISK_CACHE_BYTES = 2 * 2**30
+"""Budget of the on-disk MeshData cache; the least recently used files go first."""
 DATA_CACHE_BYTES = 512 * 2**20
 """Budget of the in-process cache of loaded MeshData (so a new file, e.g. after ``read_factory_settings``, does not
 parse the same mesh files again)."""
@@ -239,6 +241,7 @@ def _load_from_disk(key: str) -> Any:
             if str(stored["key"]) != key:
                 return None
             arrays = {name: stored[name] if name in stored.files else None for name in _ARRAYS}
+        os.utime(path)  # recently used: pruned last
     except (OSError, ValueError, KeyError):
         return None  # a damaged cache file is rebuilt
     from apollo_blender_core.meshes import MeshData
@@ -256,8 +259,25 @@ def _save_to_disk(key: str, data: Any) -> None:
         partial = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npz")
         np.savez(partial, key=np.array(key), **arrays)
         os.replace(partial, path)
+        _prune_disk_cache(path.parent, keep=path)
     except OSError:
         return  # the cache is an optimisation: a read-only home just means parsing again next time
+
+
+def _prune_disk_cache(folder: Path, *, keep: Path) -> None:
+    """Keep the disk cache under ``DISK_CACHE_BYTES``, dropping the least recently used files first (never
+    ``keep``, the file just written)."""
+    entries = []
+    for entry in os.scandir(folder):
+        if entry.name.endswith(".npz") and ".tmp." not in entry.name and entry.path != str(keep):
+            stat = entry.stat()
+            entries.append((stat.st_mtime, stat.st_size, entry.path))
+    total = sum(size for _, size, _ in entries)
+    for _, size, file_path in sorted(entries):
+        if total <= DISK_CACHE_BYTES:
+            break
+        Path(file_path).unlink(missing_ok=True)
+        total -= size
 
 
 def cached_mesh_data(key: str) -> Any:

@@ -227,3 +227,18 @@ def test_mesh_geometry_reads_back_exactly_without_bad_triangles() -> None:
     unique = list({tuple(sorted(f)): f for f in reversed(kept)}.values())
     assert len(built.polygons) == len(unique)
     assert {tuple(sorted(f)) for f in corners.reshape(-1, 3).tolist()} == {tuple(sorted(f)) for f in unique}
+
+
+def test_disk_cache_is_pruned_least_recently_used_first(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path))
+    monkeypatch.setattr(mesh, "DISK_CACHE_BYTES", 1)  # every save drops all but the newest file
+    from apollo_blender_core.meshes import MeshData
+
+    def build() -> MeshData:
+        quad = _quad()
+        return MeshData(vertices=quad.vertices, faces=quad.faces)
+
+    mesh.cached_mesh("first", build, "a", persistent=True)
+    mesh.cached_mesh("second", build, "b", persistent=True)
+    files = list((tmp_path / "meshes").glob("*.npz"))
+    assert files == [mesh._disk_path("second")]
