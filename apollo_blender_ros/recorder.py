@@ -93,13 +93,8 @@ class Recorder(Node):
             values[name] = self.declare_parameter(name, default, descriptor).value
         self.config = config_from_parameters(values)
         self.executor_kind = str(values["executor"]).strip()
-        # polling: the subscriptions live on a second node that no executor waits on; the loop takes their
-        # messages in batches every POLL_PERIOD_S (see run), the executor only serves timers and services.
-        self._subscriber: Node = (
-            Node(f"{self.get_name()}_subscriptions", namespace=self.get_namespace(), context=self.context,
-                 start_parameter_services=False)
-            if self.executor_kind == "polling" else self
-        )
+        # polling: every POLL_PERIOD_S the loop lets the executor run what is ready (timers, services, one
+        # subscription), then takes every waiting message of every subscription in one batch (see run).
         self._polled: list[tuple[Any, Any]] = []
         self.output = check_output_writable(self.config.output)
         self.tf_available = tf2_msgs_available()
@@ -133,9 +128,7 @@ class Recorder(Node):
     def _offered(self, topic: str) -> list[OfferedQos]:
         offered = []
         for info in self.get_publishers_info_by_topic(topic):
-            if info.node_name in (self.get_name(), self._subscriber.get_name()) and (
-                info.node_namespace == self.get_namespace()
-            ):
+            if info.node_name == self.get_name() and info.node_namespace == self.get_namespace():
                 continue
             qos = info.qos_profile
             offered.append(
@@ -201,7 +194,7 @@ class Recorder(Node):
         # rclpy 9.1's EventsExecutor deadlocks taking frequent message_lost events under load (the DDS reader's
         # mutex against the GIL, seen at max rate): count DDS-level loss only with the SingleThreadedExecutor.
         events = SubscriptionEventCallbacks(message_lost=on_lost) if self.executor_kind == "single_threaded" else None
-        subscription = self._subscriber.create_subscription(
+        subscription = self.create_subscription(
             msg_class, plan.topic, callback, to_rclpy_qos(choice), raw=True, event_callbacks=events
         )
         if self.executor_kind == "polling":
@@ -209,7 +202,7 @@ class Recorder(Node):
         if replacing:
             old = self._recorded[plan.topic][0]
             self._polled = [(s, c) for s, c in self._polled if s is not old]
-            self._subscriber.destroy_subscription(old)
+            self.destroy_subscription(old)
             self.get_logger().warning(
                 f"{plan.topic}: a publisher with other QoS appeared; resubscribed as {choice.describe()} "
                 "(messages in flight during the switch may be lost)"
@@ -271,10 +264,19 @@ class Recorder(Node):
         polling = self.executor_kind == "polling"
         try:
             # spin() of the EventsExecutor hangs after SIGINT; spin_once with a timeout notices the stop.
+            next_poll = time.monotonic()
             while rclpy.ok() and self.stop_reason is None:
                 if polling:
-                    executor.spin_once(timeout_sec=POLL_PERIOD_S)
+                    # one wait-set pass per period instead of one per message: the per-message cost is then
+                    # only the take (an executor spends ~0.4 ms per message on its own bookkeeping)
+                    executor.spin_once(timeout_sec=0.0)
                     self._poll()
+                    next_poll += POLL_PERIOD_S
+                    delay = next_poll - time.monotonic()
+                    if delay > 0:
+                        time.sleep(delay)
+                    else:
+                        next_poll = time.monotonic()
                 else:
                     executor.spin_once(timeout_sec=0.1)
             if self.sink.failed is None:
@@ -315,10 +317,8 @@ class Recorder(Node):
         """Drain the queue, close the file, print the summary; returns the exit code."""
         elapsed = time.monotonic() - self.started_s
         for _, (subscription, _, _) in list(self._recorded.items()):
-            self._subscriber.destroy_subscription(subscription)
+            self.destroy_subscription(subscription)
         self._polled.clear()
-        if self._subscriber is not self:
-            self._subscriber.destroy_node()
         error = self.sink.failed
         try:
             self.sink.close()
