@@ -38,7 +38,7 @@ STORE = get_typestore(Stores.ROS2_HUMBLE)
 T = STORE.types
 
 
-REPEATS = 3
+REPEATS = 5
 
 
 def timed(fn: Callable[[], Any]) -> tuple[Any, float, float]:
