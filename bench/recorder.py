@@ -66,7 +66,11 @@ def recorded_counts(path: Path) -> dict[str, int]:
     return {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
 
 
-def run_once(label: str, workdir: Path, env: dict[str, str], *, executor: str, traffic: list[str]) -> Result:
+def run_once(label: str, workdir: Path, base_env: dict[str, str], *, executor: str, traffic: list[str]) -> Result:
+    # a fresh loopback domain per run: Fast DDS leaves shared-memory port files behind, and a participant that
+    # reuses a dead one's port on the same domain stops receiving after a few seconds
+    env = dict(base_env)
+    isolate_ros_network(env, keep_domain=False)
     out = workdir / f"{label.replace(' ', '_')}.mcap"
     rec_log, gen_log = workdir / f"{label}.rec.log", workdir / f"{label}.gen.log"
     with rec_log.open("wb") as rec_out, gen_log.open("wb") as gen_out:
@@ -111,8 +115,7 @@ def main() -> int:
     duration = 5.0 if args.quick else args.duration
     max_duration = 3.0 if args.quick else args.max_rate_duration
 
-    env = dict(os.environ)
-    isolate_ros_network(env, keep_domain=False)
+    base_env = dict(os.environ)
     load = ["--duration", str(duration), "--joint-rate", "1000", "--marker-array-rate", "30"]
     results: list[Result] = []
     with tempfile.TemporaryDirectory(prefix="apollo_bench_recorder_") as tmp:
@@ -120,10 +123,10 @@ def main() -> int:
         for executor in ("single_threaded", "events", "polling"):
             label = f"1kHz JS + 30Hz MA, {executor}"
             print(f"running {label} for {duration:.0f} s ...", file=sys.stderr, flush=True)
-            results.append(run_once(label, workdir, env, executor=executor, traffic=load))
+            results.append(run_once(label, workdir, base_env, executor=executor, traffic=load))
         print(f"running max-rate JointState for {max_duration:.0f} s ...", file=sys.stderr, flush=True)
         max_load = ["--duration", str(max_duration), "--joint-rate", "1000000", "--marker-array-rate", "0"]
-        results.append(run_once("max-rate JS, polling", workdir, env, executor="polling", traffic=max_load))
+        results.append(run_once("max-rate JS, polling", workdir, base_env, executor="polling", traffic=max_load))
 
     print(f"\nrecorder benchmark ({os.cpu_count()} CPUs; CPU % = share of one core while the load runs)")
     header = (f"{'run':<34} {'sent':>9} {'recorded':>9} {'lost':>6} {'q-drop':>6} {'dds-lost':>8} {'rec msg/s':>10} "

@@ -146,12 +146,35 @@ def mcap_counts(path: Path) -> tuple[Counter[str], int]:
         return counts, len(list(reader.iter_attachments()))
 
 
+_USED_DOMAINS: set[int] = set()
+
+
+def fresh_domain_env(base: dict[str, str]) -> dict[str, str]:
+    """``base`` with a ROS_DOMAIN_ID this module has not used yet. Fast DDS leaves shared-memory port files behind
+    when a process dies (and SIGKILL tests make them die); a later participant on the same domain may reuse such a
+    stale port and stop receiving a few seconds later. A fresh domain per scenario avoids that."""
+    import random
+
+    used = _USED_DOMAINS | {int(base["ROS_DOMAIN_ID"])}
+    domain = random.SystemRandom().choice([d for d in range(1, 102) if d not in used])
+    _USED_DOMAINS.add(domain)
+    env = dict(base)
+    env["ROS_DOMAIN_ID"] = str(domain)
+    return env
+
+
+@pytest.fixture
+def own_domain(ros_env: dict[str, str]) -> dict[str, str]:
+    return fresh_domain_env(ros_env)
+
+
 @pytest.fixture(scope="module")
 def full_recording(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Recording]:
     from conftest import ROS_ENV
 
     env = dict(os.environ)
     env.update(ROS_ENV)
+    env = fresh_domain_env(env)
     ur5 = shared_data("urdf", "ur5")
     traffic = ["--duration", "5", "--joint-rate", "1000", "--split-joints", "--marker-array-rate", "30",
                "--marker-rate", "10", "--description", str(ur5 / "ur_description" / "urdf" / "ur5.urdf"),
@@ -230,15 +253,15 @@ def test_read_session_reads_the_recording(full_recording: Recording) -> None:
     assert len(session.assets) == 14 and "ur5" in session.robot_description
 
 
-def test_sigkill_keeps_at_least_two_seconds_of_joint_states(tmp_path: Path, ros_env: dict[str, str]) -> None:
+def test_sigkill_keeps_at_least_two_seconds_of_joint_states(tmp_path: Path, own_domain: dict[str, str]) -> None:
     out, log, traffic_log = tmp_path / "killed.mcap", tmp_path / "rec.log", tmp_path / "traffic.log"
     with log.open("wb") as rec_out, traffic_log.open("wb") as traffic_out:
         recorder = subprocess.Popen(recorder_command(out, "marker_topics:=''", "marker_array_topics:=''"),
-                                    env=ros_env, stdout=rec_out, stderr=subprocess.STDOUT)
+                                    env=own_domain, stdout=rec_out, stderr=subprocess.STDOUT)
         gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.synthetic_traffic", "--duration", "5",
                                 "--joint-rate", "1000", "--marker-array-rate", "0",
                                 "--match-timeout", str(DISCOVERY_TIMEOUT_S)],
-                               env=ros_env, stdout=traffic_out, stderr=subprocess.STDOUT)
+                               env=own_domain, stdout=traffic_out, stderr=subprocess.STDOUT)
         try:
             wait_for(lambda: '"ready"' in traffic_log.read_text(), DISCOVERY_TIMEOUT_S + 5, "the publisher to match")
             time.sleep(3.0)  # record for 3 s, then the power cut
@@ -303,7 +326,7 @@ def test_bad_parameter_is_a_clear_error(tmp_path: Path, ros_env: dict[str, str])
     assert "Traceback" not in result.stderr
 
 
-def test_disk_full_mid_run_stops_cleanly_and_keeps_what_was_written(tmp_path: Path, ros_env: dict[str, str]) -> None:
+def test_disk_full_mid_run_stops_cleanly_and_keeps_what_was_written(tmp_path: Path, own_domain: dict[str, str]) -> None:
     limit = 1_000_000
 
     def small_disk() -> None:  # writes past `limit` bytes fail with EFBIG, as on a full disk
@@ -311,12 +334,12 @@ def test_disk_full_mid_run_stops_cleanly_and_keeps_what_was_written(tmp_path: Pa
 
     out, log, traffic_log = tmp_path / "full.mcap", tmp_path / "rec.log", tmp_path / "traffic.log"
     with log.open("wb") as rec_out, traffic_log.open("wb") as traffic_out:
-        recorder = subprocess.Popen(recorder_command(out, "flush_period_s:=0.2"), env=ros_env, stdout=rec_out,
+        recorder = subprocess.Popen(recorder_command(out, "flush_period_s:=0.2"), env=own_domain, stdout=rec_out,
                                     stderr=subprocess.STDOUT, preexec_fn=small_disk)
         gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.synthetic_traffic", "--duration", "8",
                                 "--joint-rate", "0", "--marker-array-rate", "30",
                                 "--match-timeout", str(DISCOVERY_TIMEOUT_S)],
-                               env=ros_env, stdout=traffic_out, stderr=subprocess.STDOUT)
+                               env=own_domain, stdout=traffic_out, stderr=subprocess.STDOUT)
         try:
             code = recorder.wait(DISCOVERY_TIMEOUT_S + 20)
         finally:
@@ -341,17 +364,17 @@ def test_disk_full_mid_run_stops_cleanly_and_keeps_what_was_written(tmp_path: Pa
     assert kept >= 1, "the chunks flushed before the disk filled up are readable"
 
 
-def test_without_tf2_msgs_tf_is_skipped_with_a_warning(tmp_path: Path, ros_env: dict[str, str]) -> None:
+def test_without_tf2_msgs_tf_is_skipped_with_a_warning(tmp_path: Path, own_domain: dict[str, str]) -> None:
     hide_tf2 = ("import sys; sys.modules['tf2_msgs'] = None; sys.modules['tf2_msgs.msg'] = None; "
                 "from apollo_blender_ros.recorder import main; sys.exit(main(sys.argv[1:]))")
     args = recorder_command(tmp_path / "notf.mcap", "max_duration_s:=1.0")[3:]  # drop `-m module`
-    result = subprocess.run([PY, "-c", hide_tf2, *args], env=ros_env, capture_output=True, text=True, timeout=60)
+    result = subprocess.run([PY, "-c", hide_tf2, *args], env=own_domain, capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr[-2000:]
     assert "tf2_msgs is not importable: /tf and /tf_static are NOT recorded" in result.stderr
     assert "stopped by max_duration_s" in result.stderr
 
 
-def test_a_best_effort_publisher_appearing_later_is_resubscribed(tmp_path: Path, ros_env: dict[str, str]) -> None:
+def test_a_best_effort_publisher_appearing_later_is_resubscribed(tmp_path: Path, own_domain: dict[str, str]) -> None:
     """A reliable subscription never hears a best-effort publisher: when one appears the recorder resubscribes."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -359,11 +382,11 @@ def test_a_best_effort_publisher_appearing_later_is_resubscribed(tmp_path: Path,
 
     out, log = tmp_path / "resub.mcap", tmp_path / "rec.log"
     context = rclpy.Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, domain_id=int(own_domain["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("resubscribe_test", context=context)
     with log.open("wb") as rec_out:
         recorder = subprocess.Popen(recorder_command(out, "marker_topics:=''", "marker_array_topics:=''"),
-                                    env=ros_env, stdout=rec_out, stderr=subprocess.STDOUT)
+                                    env=own_domain, stdout=rec_out, stderr=subprocess.STDOUT)
         try:
             reliable = node.create_publisher(JointState, "/joint_states", QoSProfile(depth=100))
             wait_for(lambda: "/joint_states: 1 publisher matched" in log.read_text(), DISCOVERY_TIMEOUT_S,
