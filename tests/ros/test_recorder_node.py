@@ -412,3 +412,17 @@ def test_a_best_effort_publisher_appearing_later_is_resubscribed(tmp_path: Path,
     with AnyReader([out], default_typestore=TYPESTORE) as reader:
         names = Counter(reader.deserialize(raw, conn.msgtype).name[0] for conn, _, raw in reader.messages())
     assert names == {"a": 20, "b": 20}
+
+
+def test_sigterm_completes_the_file(tmp_path: Path, own_domain: dict[str, str]) -> None:
+    out, log = tmp_path / "term.mcap", tmp_path / "rec.log"
+    with log.open("wb") as rec_out:
+        recorder = subprocess.Popen(recorder_command(out), env=own_domain, stdout=rec_out, stderr=subprocess.STDOUT)
+        try:
+            wait_for(lambda: "| queue " in log.read_text(), 30.0, "a status line", log)
+        finally:
+            code = stop(recorder, signal.SIGTERM)
+    assert code == 0, log.read_text()[-2000:]
+    assert "stopped by SIGTERM" in log.read_text()
+    with out.open("rb") as handle:
+        assert make_reader(handle).get_summary() is not None
