@@ -211,14 +211,30 @@ class PrimitiveSet:
         n: int,
         *,
         name: str | None = None,
-        color: ArrayLike = DEFAULT_COLOR,
+        color: ArrayLike | None = None,
         collection: Any | None = None,
+        collection_name: str | None = None,
+        default_color: ArrayLike | None = None,
+        material_type: str | None = None,
+        linked_material_for_each_line: bool = True,
     ) -> None:
+        """Create the pool.
+
+        Args:
+            n: number of primitives (the most shown on any one frame).
+            name: name of the set's collection (default ``LineSet``, ``CubeSet``, ...; made unique by Blender).
+            color: default linear RGB(A) colour.
+            collection: parent collection (default: the scene's).
+            collection_name, default_color: the original toolbox's names for ``name`` and ``color``.
+            material_type, linked_material_for_each_line: accepted for the original toolbox's listings and
+                ignored: every primitive uses the shared material with its colour on the object.
+        """
         if int(n) != n or n < 1:
             raise ReplayError(f"{type(self).__name__}: the number of primitives must be a positive integer, got {n!r}")
         self.n = int(n)
-        self.default_color = _rgba(color, None, DEFAULT_COLOR, f"{type(self).__name__} default colour")
-        self.collection = _new_collection(name or self.default_name, collection)
+        chosen = color if color is not None else default_color
+        self.default_color = _rgba(chosen, None, DEFAULT_COLOR, f"{type(self).__name__} default colour")
+        self.collection = _new_collection(name or collection_name or self.default_name, collection)
         self.name: str = self.collection.name
         meshes = [unit_mesh(kind) for kind in self.parts]
         self.objects: list[list[Any]] = []
@@ -459,6 +475,18 @@ class BlenderCubeSet(PrimitiveSet):
 
     parts = ("cube",)
     default_name = "CubeSet"
+
+    def __init__(self, n: int, *, wireframe: bool = False, wireframe_thickness: float = 0.01, **kwargs: Any) -> None:
+        """``BlenderCubeSet(n, wireframe=True)`` draws only the edges (a Wireframe modifier, ``wireframe_thickness``
+        metres thick in the unit cube, so it scales with each box); other arguments as :class:`PrimitiveSet`."""
+        super().__init__(n, **kwargs)
+        if wireframe:
+            if wireframe_thickness <= 0:
+                raise ReplayError(f"{self.name}: wireframe_thickness must be > 0, got {wireframe_thickness}")
+            for row in self.objects:
+                modifier = row[0].modifiers.new("apollo_wireframe", "WIREFRAME")
+                modifier.thickness = float(wireframe_thickness)
+                modifier.use_even_offset = False
 
     def _poses_from_raw(self, raw: FloatArray) -> list[InstancePoses]:
         return [box_poses(raw[:, 0:3], raw[:, 3:6], raw[:, 6:9])]

@@ -316,3 +316,20 @@ def test_bulk_spheres_cylinders_arrows() -> None:
         spheres.set_spheres(np.zeros((F, 3)), frames)
     with pytest.raises(ReplayError, match="holds 2"):
         spheres.set_spheres(np.zeros((F, 3, 3)), frames)
+
+
+def test_original_toolbox_keywords_and_wireframe_cubes() -> None:
+    lines = BlenderLineSet(2, collection_name="MyLines", material_type="Emission", default_color=(0, 1, 0, 1),
+                           linked_material_for_each_line=False)
+    assert lines.collection.name == "MyLines"
+    np.testing.assert_allclose(lines.default_color, (0, 1, 0, 1))
+    assert len(bpy.data.materials) == 1  # still the one shared material
+    cubes = BlenderCubeSet(1, wireframe=True, wireframe_thickness=0.05)
+    cubes.set_cube_at_frame([0, 0, 0], [0, 0, 0], [1, 1, 1], 1)
+    bpy.context.scene.frame_set(1)
+    co = _evaluated_vertices(cubes.objects[0][0])
+    assert len(co) > 24  # the modifier built the edge struts
+    # hollow: no vertex near the centre of any face
+    assert np.min(np.linalg.norm(co[:, :2], axis=1)) > 0.3
+    with pytest.raises(ReplayError, match="wireframe_thickness must be > 0"):
+        BlenderCubeSet(1, wireframe=True, wireframe_thickness=0)
