@@ -30,6 +30,7 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "status_period_s": (5.0, "seconds between status lines (0 = none)"),
     "discovery_period_s": (0.5, "seconds between checks of the ROS graph for new topics and publishers"),
     "queue_size": (200_000, "most messages waiting for the disk before new ones are dropped (and counted)"),
+    "queue_mb": (512.0, "most megabytes waiting for the disk before new messages are dropped (and counted)"),
     "executor": ("polling", "'polling' (batched takes, least CPU), 'events' (EventsExecutor) or 'single_threaded'"),
 }
 
@@ -67,7 +68,7 @@ def config_from_parameters(values: dict[str, Any]) -> RecorderConfig:
     mappings, roots = parse_package_paths(split_list(values["package_paths"]))
     output = str(values["output"] or "").strip() or default_output_name()
     numbers = {n: _as_float(n, values[n]) for n in ("max_duration_s", "flush_period_s", "status_period_s",
-                                                     "discovery_period_s", "queue_size")}
+                                                     "discovery_period_s", "queue_size", "queue_mb")}
     for name in ("max_duration_s", "status_period_s"):
         if numbers[name] < 0:
             raise SessionError(f"parameter {name} must be >= 0 (0 disables it), got {numbers[name]}")
@@ -76,6 +77,8 @@ def config_from_parameters(values: dict[str, Any]) -> RecorderConfig:
             raise SessionError(f"parameter {name} must be > 0 seconds, got {numbers[name]}")
     if numbers["queue_size"] < 1:
         raise SessionError(f"parameter queue_size must be >= 1, got {values['queue_size']!r}")
+    if numbers["queue_mb"] <= 0:
+        raise SessionError(f"parameter queue_mb must be > 0 megabytes, got {values['queue_mb']!r}")
     executor = str(values["executor"]).strip()
     if executor not in ("polling", "events", "single_threaded"):
         raise SessionError(
@@ -97,6 +100,7 @@ def config_from_parameters(values: dict[str, Any]) -> RecorderConfig:
         status_period_s=numbers["status_period_s"],
         discovery_period_s=numbers["discovery_period_s"],
         queue_size=int(numbers["queue_size"]),
+        queue_bytes=int(numbers["queue_mb"] * 1e6),
     )
 
 

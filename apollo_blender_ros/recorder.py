@@ -106,8 +106,8 @@ class Recorder(Node):
         assets = None
         if self.config.embed_meshes:
             assets = AssetCollector(self.config.package_paths, self.config.package_roots)
-        self.sink = SessionSink(writer, self.stats, queue_size=self.config.queue_size, assets=assets,
-                                log=self._log_from_thread)
+        self.sink = SessionSink(writer, self.stats, queue_size=self.config.queue_size,
+                                queue_bytes=self.config.queue_bytes, assets=assets, log=self._log_from_thread)
         self._recorded: dict[str, tuple[Any, SubscriptionQos, TopicPlan]] = {}
         self._warned: set[str] = set()
         self._matched: dict[str, int] = {}

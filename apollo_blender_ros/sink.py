@@ -65,6 +65,7 @@ class SessionSink:
         writer: the open session writer (closed by :meth:`close`).
         stats: counters shared with the status line.
         queue_size: most messages waiting for the disk before new ones are dropped (and counted).
+        queue_bytes: most bytes waiting for the disk (the bound that matters for large MarkerArrays).
         assets: resolves and embeds meshes; None to embed nothing (``embed_meshes:=false``).
         log: called with warnings and info lines (the node's logger).
     """
@@ -75,6 +76,7 @@ class SessionSink:
         stats: RecordingStats,
         *,
         queue_size: int = 200_000,
+        queue_bytes: int = 512_000_000,
         assets: AssetCollector | None = None,
         log: Callable[[str], None] = print,
     ) -> None:
@@ -83,6 +85,10 @@ class SessionSink:
         self.writer = writer
         self.stats = stats
         self.queue_size = queue_size
+        self.queue_bytes = queue_bytes
+        # queued bytes = enqueued - written; each counter has a single writer thread, so no lock is needed
+        self._enqueued_bytes = [0]
+        self._written_bytes = [0]
         self.assets = assets
         self.log = log
         self.failed: str | None = None
@@ -102,6 +108,11 @@ class SessionSink:
         """Messages waiting for the writer thread."""
         return len(self._queue)
 
+    @property
+    def queued_bytes(self) -> int:
+        """Bytes waiting for the writer thread."""
+        return self._enqueued_bytes[0] - self._written_bytes[0]
+
     def add_topic(
         self, topic: str, msgtype: str, *, qos: Any = None, robot_description: bool = False, msgdef: str | None = None
     ) -> Callable[[bytes], None]:
@@ -115,14 +126,16 @@ class SessionSink:
         if robot_description:
             self._description_channels.add(channel)
         queue = self._queue
-        limit = self.queue_size
+        limit, byte_limit = self.queue_size, self.queue_bytes
+        enqueued, written = self._enqueued_bytes, self._written_bytes
         now_ns = time.time_ns
 
         def on_message(data: bytes) -> None:
             counter.received += 1
-            if len(queue) >= limit:
+            if len(queue) >= limit or enqueued[0] - written[0] > byte_limit:
                 counter.dropped += 1
                 return
+            enqueued[0] += len(data)
             queue.append((channel, data, now_ns(), counter))
 
         return on_message
@@ -168,6 +181,7 @@ class SessionSink:
                 self._stop.wait(0.01)
                 continue
             channel, data, stamp_ns, counter = queue.popleft()
+            self._written_bytes[0] += len(data)
             if self.failed is not None:
                 counter.dropped += 1  # the file is gone: what is still queued is lost, and counted
                 continue

@@ -61,6 +61,7 @@ class RecorderConfig:
     status_period_s: float = 5.0
     discovery_period_s: float = 0.5
     queue_size: int = 200_000
+    queue_bytes: int = 512_000_000
 
 
 @dataclass(frozen=True)

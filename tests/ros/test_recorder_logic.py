@@ -325,6 +325,21 @@ def test_sink_counts_what_a_full_queue_drops(tmp_path: Path) -> None:
     assert sink.loss_info()["dropped_per_topic"] == {"/chatter": counter.dropped}
 
 
+def test_sink_bounds_the_queue_in_bytes_too(tmp_path: Path) -> None:
+    stats = RecordingStats()
+    SlowWriter.gate.clear()
+    sink = SessionSink(SlowWriter(tmp_path / "bytes.mcap"), stats, queue_bytes=100_000, log=lambda text: None)
+    on_message = sink.add_topic("/big", "std_msgs/msg/String")
+    big = string_cdr("x" * 10_000)
+    for _ in range(100):
+        on_message(big)
+    assert 9 <= sink.queued <= 12 and sink.queued_bytes <= 100_000 + len(big)
+    SlowWriter.gate.set()
+    sink.close()
+    counter = stats.topics["/big"]
+    assert counter.dropped >= 88 and counter.written + counter.dropped == 100 and sink.queued_bytes == 0
+
+
 def test_sink_stops_on_a_failed_write_and_keeps_what_was_written(tmp_path: Path) -> None:
     import resource
 
