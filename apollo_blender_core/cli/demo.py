@@ -138,23 +138,31 @@ def run_demo(paths: DemoPaths, settings: DemoSettings, *, log: Callable[[str], N
         ("summarise", lambda: summarise_session(paths)),
         ("replay", lambda: replay_scene(paths)),
     ]
+    video_jobs: list[_LoggedJob] = []
+
+    def preview_beside_video() -> str:
+        # Workbench on software GL renders on one core: the video starts now and uses the other one
+        video_jobs.append(start_video(paths, settings.video_resolution, settings.video_fps))
+        return render_preview(paths, settings.preview_resolution, settings.preview_samples)
+
     if settings.render:
-        stages += [
-            ("preview", lambda: render_preview(paths, settings.preview_resolution, settings.preview_samples)),
-            ("video", lambda: render_video(paths, settings.video_resolution, settings.video_fps)),
-        ]
+        stages += [("preview", preview_beside_video), ("video", lambda: finish_video(paths, video_jobs[0]))]
     urdf = demo_robot.find_demo_urdf()
     log(f"apollo-blender demo: robot {urdf.stem} from {demo_robot.DEMO_ROBOT_PACKAGE} ({urdf}), "
         f"ROS domain {os.environ['ROS_DOMAIN_ID']} on loopback only")
     started = time.monotonic()
-    for number, (name, stage) in enumerate(stages, start=1):
-        log(f"[{number}/{len(stages)}] {_STAGE_TEXT[name].format(duration=settings.duration_s)} ...")
-        stage_started = time.monotonic()
-        result = stage()
-        detail = f": {result}" if isinstance(result, str) and result and name != "summarise" else ""
-        log(f"      done in {time.monotonic() - stage_started:.1f} s{detail}")
-        if name == "summarise" and isinstance(result, str):
-            log("\n".join("      | " + line for line in result.rstrip().splitlines()))
+    try:
+        for number, (name, stage) in enumerate(stages, start=1):
+            log(f"[{number}/{len(stages)}] {_STAGE_TEXT[name].format(duration=settings.duration_s)} ...")
+            stage_started = time.monotonic()
+            result = stage()
+            detail = f": {result}" if isinstance(result, str) and result and name != "summarise" else ""
+            log(f"      done in {time.monotonic() - stage_started:.1f} s{detail}")
+            if name == "summarise" and isinstance(result, str):
+                log("\n".join("      | " + line for line in result.rstrip().splitlines()))
+    finally:
+        for job in video_jobs:  # a failed or interrupted stage leaves no render running
+            job.kill()
     log(f"\ndemo finished in {time.monotonic() - started:.0f} s. Files:")
     for label, path in _outputs(paths, settings.render):
         log(f"  {label:<9} {path}")
@@ -169,7 +177,7 @@ _STAGE_TEXT = {
               "markers, TF)",
     "summarise": "summarising the session (apollo-blender info)",
     "replay": "replaying the session into a Blender scene",
-    "preview": "rendering the preview still (Workbench)",
+    "preview": "rendering the preview still (Workbench; the video starts alongside)",
     "video": "rendering the motion video (Workbench)",
 }
 
@@ -197,6 +205,34 @@ def _python_module_command(module: str, *args: str) -> list[str]:
 
 def _cli_command(*args: str) -> list[str]:
     return _python_module_command("apollo_blender_core.cli", *args)
+
+
+class _LoggedJob:
+    """A child process whose stdout and stderr go to a log file; :meth:`finish` waits and checks it."""
+
+    def __init__(self, stage: str, command: Sequence[str], log_path: Path) -> None:
+        self.stage, self.log_path = stage, log_path
+        self._log = open(log_path, "w", encoding="utf-8")  # closed in finish() or kill()
+        self._log.write("$ " + shlex.join(command) + "\n")
+        self._log.flush()
+        self._process = subprocess.Popen(command, stdout=self._log, stderr=subprocess.STDOUT, text=True)
+
+    def finish(self, timeout_s: float) -> None:
+        try:
+            returncode = self._process.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            raise DemoError(f"stage {self.stage!r} took longer than {timeout_s:.0f} s; see {self.log_path}") from None
+        self._log.close()
+        if returncode != 0:
+            raise DemoError(f"stage {self.stage!r} failed (exit {returncode}):\n{_tail(self.log_path)}\n"
+                            f"(full log: {self.log_path})")
+
+    def kill(self) -> None:
+        if self._process.poll() is None:
+            self._process.kill()
+            self._process.wait()
+        self._log.close()
 
 
 def _run_logged(stage: str, command: Sequence[str], log_path: Path, *, timeout_s: float) -> str:
@@ -317,20 +353,29 @@ def render_preview(paths: DemoPaths, resolution: tuple[int, int], samples: int |
     return str(paths.preview)
 
 
-def render_video(paths: DemoPaths, resolution: tuple[int, int], fps: int) -> str:
-    """Render the whole motion to ``paths.video`` (MP4, Workbench)."""
+def start_video(paths: DemoPaths, resolution: tuple[int, int], fps: int) -> _LoggedJob:
+    """Start rendering the whole motion to ``paths.video`` (MP4, Workbench) in a child process."""
     paths.video.unlink(missing_ok=True)
     width, height = resolution
-    _run_logged(
-        "video",
-        _cli_command("replay", str(paths.session), "--render", str(paths.video), "--engine", "workbench",
-                     "--resolution", f"{width}x{height}", "--fps", str(fps),
-                     # FXAA instead of 8x AA: on software GL every AA sample costs a full frame (~8x the time)
-                     "--samples", "1"),
-        paths.logs / "video.log", timeout_s=900.0,
+    command = _cli_command(
+        "replay", str(paths.session), "--render", str(paths.video), "--engine", "workbench",
+        "--resolution", f"{width}x{height}", "--fps", str(fps),
+        # FXAA instead of 8x AA: on software GL every AA sample costs a full frame (~8x the time)
+        "--samples", "1",
     )
+    return _LoggedJob("video", command, paths.logs / "video.log")
+
+
+def finish_video(paths: DemoPaths, job: _LoggedJob) -> str:
+    """Wait for :func:`start_video`'s job and check its MP4."""
+    job.finish(timeout_s=1800.0)
     _require_file("video", paths.video)
     return f"{paths.video} ({_size(paths.video)})"
+
+
+def render_video(paths: DemoPaths, resolution: tuple[int, int], fps: int) -> str:
+    """Render the whole motion to ``paths.video`` (MP4, Workbench)."""
+    return finish_video(paths, start_video(paths, resolution, fps))
 
 
 def _size(path: Path) -> str:
