@@ -36,7 +36,7 @@ all: test
 
 setup: $(VENV)/.stamp $(CORE_VENV)/.stamp $(BPY45_VENV)/.stamp $(APOLLO_VENV)/.stamp
 
-$(VENV)/.stamp: requirements/core.txt requirements/ros.txt requirements/blender.txt requirements/dev.txt setup.py tools/build_tf2_msgs.sh
+$(VENV)/.stamp: requirements/core.txt requirements/ros.txt requirements/rosidl.txt requirements/blender.txt requirements/dev.txt setup.py tools/build_tf2_msgs.sh
 	@$(PYTHON) -c "import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else 'error: bpy wheels need CPython 3.11; set PYTHON=python3.11')"
 	@echo "setup: $(VENV) (core + ROS 2 Kilted wheels + bpy + test tools)"
 	@test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)

@@ -6,7 +6,6 @@ Fast DDS profile, a fresh ROS_DOMAIN_ID for this process and a temporary ROS_HOM
 
 from __future__ import annotations
 
-import glob
 import os
 import shutil
 from collections.abc import Iterator
@@ -14,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from apollo_blender_ros.isolation import isolate_ros_network
+from apollo_blender_ros.isolation import fastdds_shm_files, isolate_ros_network, remove_stale_fastdds_files
 
 ROS_ENV = isolate_ros_network(keep_domain=False)
-_SHM_BEFORE = set(glob.glob("/dev/shm/fastdds_*")) | set(glob.glob("/dev/shm/fast_datasharing*"))
+_SHM_BEFORE = fastdds_shm_files()
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("APOLLO_SHARED_DATA", ROOT.parent / "shared" / "data"))
@@ -42,7 +41,6 @@ def ros_env() -> dict[str, str]:
 @pytest.fixture(scope="session", autouse=True)
 def _cleanup_ros_leftovers() -> Iterator[None]:
     yield
-    for path in set(glob.glob("/dev/shm/fastdds_*")) | set(glob.glob("/dev/shm/fast_datasharing*")):
-        if path not in _SHM_BEFORE:
-            Path(path).unlink(missing_ok=True)
+    # only segments this run created and no live process still uses (other runs may share the machine)
+    remove_stale_fastdds_files(fastdds_shm_files() - _SHM_BEFORE)
     shutil.rmtree(ROS_ENV["ROS_HOME"], ignore_errors=True)

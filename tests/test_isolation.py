@@ -51,3 +51,33 @@ def test_fastdds_profile_allows_only_loopback_udp() -> None:
     addresses = [a.text for a in root.findall(".//d:interfaceWhiteList/d:address", ns)]
     assert addresses == ["127.0.0.1"]
     assert root.findtext(".//d:participant/d:rtps/d:useBuiltinTransports", namespaces=ns) == "false"
+
+
+def test_parallel_processes_reserve_different_domains() -> None:
+    script = "from apollo_blender_ros.isolation import reserve_domain_id; import sys, time; " \
+             "print(reserve_domain_id(), flush=True); sys.stdin.read()"
+    procs = [subprocess.Popen([sys.executable, "-c", script], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                              text=True) for _ in range(3)]
+    try:
+        domains = [int(p.stdout.readline()) for p in procs if p.stdout]
+    finally:
+        for p in procs:
+            p.communicate("", timeout=30)
+    assert len(set(domains)) == 3
+    assert int(os.environ["ROS_DOMAIN_ID"]) not in domains  # this test process holds its own domain too
+
+
+def test_stale_shm_sweep_keeps_files_in_use() -> None:
+    from pathlib import Path
+
+    from apollo_blender_ros.isolation import remove_stale_fastdds_files
+
+    in_use = Path("/dev/shm/fastdds_apollo_test_in_use")
+    stale = Path("/dev/shm/fastdds_apollo_test_stale")
+    stale.write_bytes(b"x")
+    with in_use.open("wb") as handle:
+        handle.write(b"x")
+        removed = remove_stale_fastdds_files({in_use, stale})
+        assert removed == [stale]
+        assert in_use.exists() and not stale.exists()
+    in_use.unlink()
