@@ -54,6 +54,9 @@ def test_demo_reports_each_stage_and_where_the_files_are(
     for path in (demo.session, demo.scene, demo.preview, demo.video):
         assert str(path) in stdout
     assert "Next, try:" in stdout and "apollo-blender info" in stdout
+    # the demo reserves a ROS domain of its own, even when started from an isolated parent (this test)
+    assert "on loopback only" in stdout and f"ROS domain {ROS_ENV['ROS_DOMAIN_ID']} " not in stdout
+    assert any((demo.logs / "ros").iterdir()), "the demo's ROS logs belong in its logs folder"
 
 
 def test_session_is_summarised_by_info(demo: DemoPaths) -> None:

@@ -9,7 +9,6 @@ Workbench. Child output goes to ``<out>/logs/``; a failed stage prints the tail 
 from __future__ import annotations
 
 import argparse
-import glob
 import os
 import shlex
 import signal
@@ -128,11 +127,13 @@ def run_demo_command(args: argparse.Namespace) -> int:
 def run_demo(paths: DemoPaths, settings: DemoSettings, *, log: Callable[[str], None] = print) -> DemoPaths:
     """Run every stage; returns the paths written. Raises :class:`DemoError` naming the stage that failed."""
     from apollo_blender_core import demo_robot
-    from apollo_blender_ros.isolation import isolate_ros_network
+    from apollo_blender_ros.isolation import loopback_environment
 
-    isolate_ros_network()  # before anything imports rclpy; the children inherit os.environ
     paths.out_dir.mkdir(parents=True, exist_ok=True)
     paths.logs.mkdir(exist_ok=True)
+    # Loopback only, on a domain reserved for this run (even under make or a test, whose domain others may share),
+    # set before anything imports rclpy; the children inherit os.environ. ROS logs stay with the demo's logs.
+    os.environ.update(loopback_environment(ros_home=str((paths.logs / "ros").resolve())))
     stages: list[tuple[str, Callable[[], object]]] = [
         ("record", lambda: record_session(paths, settings.duration_s)),
         ("summarise", lambda: summarise_session(paths)),
@@ -277,9 +278,11 @@ def record_session(paths: DemoPaths, duration_s: float) -> str:
     The publisher starts first (its description is latched); the recorder stops itself after ``max_duration_s``,
     then the publisher is stopped. Requires an isolated ROS environment in ``os.environ``.
     """
+    from apollo_blender_ros.isolation import fastdds_shm_files, remove_stale_fastdds_files
+
     paths.logs.mkdir(parents=True, exist_ok=True)
     paths.session.unlink(missing_ok=True)
-    shm_before = set(glob.glob("/dev/shm/fastdds_*")) | set(glob.glob("/dev/shm/fast_datasharing*"))
+    shm_before = fastdds_shm_files()
     publisher_log = open(paths.logs / "demo_publisher.log", "wb")  # closed in finally
     recorder_log_path = paths.logs / "recorder.log"
     recorder_log = open(recorder_log_path, "wb")
@@ -317,9 +320,8 @@ def record_session(paths: DemoPaths, duration_s: float) -> str:
         _stop(publisher)
         publisher_log.close()
         recorder_log.close()
-        shm_after = set(glob.glob("/dev/shm/fastdds_*")) | set(glob.glob("/dev/shm/fast_datasharing*"))
-        for leftover in shm_after - shm_before:  # FastDDS leaves shared-memory files behind: remove ours
-            Path(leftover).unlink(missing_ok=True)
+        # Fast DDS leaves shared-memory files behind: remove those of this run that no live process still uses
+        remove_stale_fastdds_files(fastdds_shm_files() - shm_before)
     return f"{paths.session} ({_size(paths.session)})"
 
 

@@ -1,0 +1,41 @@
+"""`apollo-blender demo` refuses bad input with a clear message before it starts anything."""
+
+from __future__ import annotations
+
+import sys
+
+import pytest
+
+from apollo_blender_core import demo_robot
+from apollo_blender_core.cli import main
+from apollo_blender_core.errors import URDFError
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--duration", "0"], "error: --duration 0.0 is out of range: record between 1 and 600 seconds"),
+        (["--duration", "601"], "error: --duration 601.0 is out of range"),
+        (["--fps", "0"], "error: --fps 0 is out of range: use 1..120"),
+        (["--samples", "0"], "error: --samples 0 is out of range: use 1..4096"),
+    ],
+)
+def test_out_of_range_options_fail_before_any_work(
+    argv: list[str], message: str, tmp_path: object, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["demo", "--out", str(tmp_path), *argv]) == 1
+    assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("resolution", ["960", "axb", "8x8", "100000x10"])
+def test_bad_resolution_is_an_argparse_error(resolution: str, capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(["demo", "--resolution", resolution])
+    assert exit_info.value.code == 2
+    assert "--resolution" in capsys.readouterr().err
+
+
+def test_missing_demo_robot_package_says_how_to_install_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "airo_models", None)  # what find_spec reports for an absent package
+    with pytest.raises(URDFError, match=r"pip install airo-models==0\.0\.12"):
+        demo_robot.find_demo_urdf()
