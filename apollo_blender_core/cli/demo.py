@@ -148,6 +148,7 @@ def run_demo(paths: DemoPaths, settings: DemoSettings, *, log: Callable[[str], N
 
     if settings.render:
         stages += [("preview", preview_beside_video), ("video", lambda: finish_video(paths, video_jobs[0]))]
+    check_demo_requirements()
     urdf = demo_robot.find_demo_urdf()
     log(f"apollo-blender demo: robot {urdf.stem} from {demo_robot.DEMO_ROBOT_PACKAGE} ({urdf}), "
         f"ROS domain {os.environ['ROS_DOMAIN_ID']} on loopback only")
@@ -181,6 +182,24 @@ _STAGE_TEXT = {
     "preview": "rendering the preview still (Workbench; the video starts alongside)",
     "video": "rendering the motion video (Workbench)",
 }
+
+
+# module -> how to get it, for the preflight check
+_REQUIREMENTS = {
+    "rclpy": "ROS 2's rclpy: source a ROS 2 distro, or `pip install -r requirements/ros.txt` (make demo does)",
+    "sensor_msgs": "ROS 2 message packages: `pip install -r requirements/ros.txt`",
+    "visualization_msgs": "ROS 2 message packages: `pip install -r requirements/ros.txt`",
+    "bpy": "Blender as a Python module (CPython 3.11): `pip install -r requirements/blender.txt`",
+}
+
+
+def check_demo_requirements() -> None:
+    """Raise :class:`DemoError` listing what the demo needs and this Python lacks (checked without importing)."""
+    import importlib.util
+
+    missing = [f"{module} ({how})" for module, how in _REQUIREMENTS.items() if importlib.util.find_spec(module) is None]
+    if missing:
+        raise DemoError(f"the demo needs modules this Python ({sys.executable}) lacks: " + "; ".join(missing))
 
 
 def _outputs(paths: DemoPaths, rendered: bool) -> list[tuple[str, Path]]:

@@ -39,3 +39,12 @@ def test_missing_demo_robot_package_says_how_to_install_it(monkeypatch: pytest.M
     monkeypatch.setitem(sys.modules, "airo_models", None)  # what find_spec reports for an absent package
     with pytest.raises(URDFError, match=r"pip install airo-models==0\.0\.12"):
         demo_robot.find_demo_urdf()
+
+
+def test_missing_bpy_or_rclpy_is_named_with_the_fix(monkeypatch: pytest.MonkeyPatch) -> None:
+    from apollo_blender_core.cli.demo import DemoError, check_demo_requirements
+
+    monkeypatch.setitem(sys.modules, "bpy", None)
+    monkeypatch.setitem(sys.modules, "rclpy", None)
+    with pytest.raises(DemoError, match=r"lacks: rclpy \(ROS 2's rclpy.*bpy \(Blender as a Python module"):
+        check_demo_requirements()
