@@ -21,13 +21,20 @@ from apollo_blender_core import demo_robot  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RUN_PUBLISHER = "import sys; from apollo_blender_ros.demo_publisher import main; sys.exit(main())"
+# the publisher as it runs where tf2_msgs is not installed (it is not on PyPI)
+RUN_PUBLISHER_WITHOUT_TF2 = "import sys; sys.modules['tf2_msgs'] = None; " + RUN_PUBLISHER
 
 
-def test_demo_publisher_publishes_description_motion_markers_and_tf(ros_env: dict[str, str]) -> None:
+@pytest.mark.parametrize("publisher_has_tf2", [True, False], ids=["with-tf2_msgs", "without-tf2_msgs"])
+def test_demo_publisher_publishes_description_motion_markers_and_tf(
+    ros_env: dict[str, str], publisher_has_tf2: bool
+) -> None:
     try:
         from tf2_msgs.msg import TFMessage
     except ImportError:
         TFMessage = None
+    if TFMessage is None and not publisher_has_tf2:
+        pytest.skip("without tf2_msgs here the first case already covers a publisher without TF")
     rclpy.init()
     node = rclpy.create_node("demo_publisher_listener")
     received: dict[str, list[object]] = {"description": [], "joints": [], "markers": [], "tf_static": [], "tf": []}
@@ -38,7 +45,8 @@ def test_demo_publisher_publishes_description_motion_markers_and_tf(ros_env: dic
         node.create_subscription(TFMessage, "/tf_static", received["tf_static"].append, LATCHED)
         node.create_subscription(TFMessage, "/tf", received["tf"].append, 1000)
     publisher = subprocess.Popen(
-        [sys.executable, "-c", RUN_PUBLISHER, "--ros-args", "-p", "duration_s:=2.0", "-p", "marker_rate_hz:=20.0"],
+        [sys.executable, "-c", RUN_PUBLISHER if publisher_has_tf2 else RUN_PUBLISHER_WITHOUT_TF2,
+         "--ros-args", "-p", "duration_s:=2.0", "-p", "marker_rate_hz:=20.0"],
         env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
     )
     try:
@@ -80,8 +88,11 @@ def test_demo_publisher_publishes_description_motion_markers_and_tf(ros_env: dic
     assert by_type[Marker.CUBE] and by_type[Marker.TEXT_VIEW_FACING]
     assert "ur5e" in by_type[Marker.TEXT_VIEW_FACING][0].text
 
-    if TFMessage is None:
-        assert strips[0].header.frame_id == "base_link"
+    if TFMessage is None or not publisher_has_tf2:
+        assert strips[0].header.frame_id == "base_link", "without TF the markers use the robot's root link"
+        assert not received["tf_static"] and not received["tf"]
+        if not publisher_has_tf2:
+            assert "tf2_msgs is not importable" in output
         return
     assert strips[0].header.frame_id == "world"
     static = {(t.header.frame_id, t.child_frame_id) for m in received["tf_static"] for t in m.transforms}
