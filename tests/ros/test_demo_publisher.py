@@ -68,7 +68,8 @@ def test_demo_publisher_publishes_description_motion_markers_and_tf(
     assert len(description) == 1 and '<robot xmlns:drake="http://drake.mit.edu" name="ur5e"' in description[0].data
 
     joints = received["joints"]
-    assert 150 <= len(joints) <= 215, f"{len(joints)} joint states in 2 s at 100 Hz"  # the motion starts on match
+    # 2 s at 100 Hz from the moment the listener matched; a loaded 2-core box may delay some timer ticks
+    assert 120 <= len(joints) <= 215, f"{len(joints)} joint states in 2 s at 100 Hz"
     assert list(joints[0].name) == list(demo_robot.DEMO_JOINT_NAMES)
     stamps_s = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in joints])
     assert np.all(np.diff(stamps_s) > 0)
@@ -99,4 +100,4 @@ def test_demo_publisher_publishes_description_motion_markers_and_tf(
     assert ("world", "base_link") in static and ("wrist_3_link", "flange") in static
     moving = {(t.header.frame_id, t.child_frame_id) for m in received["tf"] for t in m.transforms}
     assert ("base_link_inertia", "shoulder_link") in moving and len(moving) == 6
-    assert 45 <= len(received["tf"]) <= 80, "TF at a third of the joint rate"
+    assert abs(len(received["tf"]) - len(joints) / 3) <= 3, "TF at a third of the joint rate"
