@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -21,7 +22,7 @@ from apollo_blender_core.errors import URDFError
     ],
 )
 def test_out_of_range_options_fail_before_any_work(
-    argv: list[str], message: str, tmp_path: object, capsys: pytest.CaptureFixture[str]
+    argv: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     assert main(["demo", "--out", str(tmp_path), *argv]) == 1
     assert message in capsys.readouterr().err
@@ -48,3 +49,16 @@ def test_missing_bpy_or_rclpy_is_named_with_the_fix(monkeypatch: pytest.MonkeyPa
     monkeypatch.setitem(sys.modules, "rclpy", None)
     with pytest.raises(DemoError, match=r"lacks: rclpy \(ROS 2's rclpy.*bpy \(Blender as a Python module"):
         check_demo_requirements()
+
+
+def test_the_suggested_next_commands_exist(tmp_path: Path) -> None:
+    import shlex
+
+    from apollo_blender_core.cli import build_parser
+    from apollo_blender_core.cli.demo import DemoPaths, _next_commands
+
+    suggested = [c for c in _next_commands(DemoPaths(tmp_path)) if c.startswith("apollo-blender ")]
+    assert len(suggested) >= 3
+    for command in suggested:
+        args = build_parser().parse_args(shlex.split(command)[1:])  # exits (fails the test) if it does not parse
+        assert callable(args.func)
