@@ -3,7 +3,7 @@
 Records robot_description, joint states, markers, TF and extra topics into one session file (docs/recorder.md).
 This module only wires ROS: parameters, QoS, subscriptions, timers. The decisions live in plain modules that
 tests reach without rclpy: :mod:`.topics` (what to record), :mod:`.qos` (how), :mod:`.sink` (queue and writer
-threads), :mod:`.assets` (meshes) and :mod:`.status` (status line and summary).
+threads), :mod:`.status` (status line and summary), and the core's ``session.assets.AssetCollector`` (meshes).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from apollo_blender_core.errors import ApolloBlenderError, SessionError
-from apollo_blender_ros.assets import AssetCollector
+from apollo_blender_core.session.assets import AssetCollector
 from apollo_blender_ros.msgdefs import installed_msgdef
 from apollo_blender_ros.parameters import PARAMETERS, config_from_parameters, describe_config
 from apollo_blender_ros.qos import (

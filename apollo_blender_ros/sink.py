@@ -16,8 +16,8 @@ from collections import deque
 from collections.abc import Callable
 from typing import Any, Protocol
 
-from apollo_blender_core.errors import ApolloBlenderError
-from apollo_blender_ros.assets import AssetCollector
+from apollo_blender_core.errors import ApolloBlenderError, SessionError
+from apollo_blender_core.session.assets import AssetCollector, description_uris
 from apollo_blender_ros.status import RecordingStats, TopicCounter
 
 
@@ -228,10 +228,12 @@ class SessionSink:
         assert self.assets is not None
         started = time.monotonic()
         try:
-            report = self.assets.collect(urdf_xml, lambda uri, data: self.writer.add_asset(uri, data))
-        except ValueError as exc:
+            uris = description_uris(urdf_xml)
+        except SessionError as exc:
             self.log(f"warning: robot_description is not a URDF, no meshes embedded: {exc}")
             return
+        try:
+            report = self.assets.collect_uris(uris, lambda uri, data: self.writer.add_asset(uri, data))
         except ApolloBlenderError as exc:
             self.failed = self.failed or str(exc)
             return

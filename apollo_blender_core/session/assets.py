@@ -19,7 +19,7 @@ import os
 import posixpath
 import re
 import urllib.parse
-from collections.abc import Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
@@ -43,9 +43,9 @@ def description_uris(urdf_xml: str) -> list[str]:
     try:
         root = etree.fromstring(urdf_xml.encode("utf-8"), parser=parser)
     except etree.XMLSyntaxError as exc:
-        raise SessionError(f"the robot description is not XML ({exc}); pass a URDF with --urdf") from None
+        raise SessionError(f"the robot description is not XML ({exc}); give a URDF (convert: --urdf)") from None
     if root is None:
-        raise SessionError("the robot description is empty; pass a URDF with --urdf")
+        raise SessionError("the robot description is empty or not XML; give a URDF (convert: --urdf)")
     found: dict[str, None] = {}
     for element in root.iter("mesh", "texture"):
         uri = (element.get("filename") or "").strip()
@@ -125,6 +125,103 @@ class CollectedAssets:
         return sum(len(data) for data in self.files.values())
 
 
+@dataclass
+class AssetReport:
+    """What one :meth:`AssetCollector.collect` call did: ``embedded`` (URI, bytes), ``missing`` URIs and how many
+    URIs were ``already`` embedded by an earlier call."""
+
+    embedded: list[tuple[str, int]] = field(default_factory=list)
+    missing: list[str] = field(default_factory=list)
+    already: int = 0
+
+    @property
+    def embedded_bytes(self) -> int:
+        return sum(size for _, size in self.embedded)
+
+
+class AssetCollector:
+    """Resolves and hands over the files of one or more robot descriptions, each distinct URI once.
+
+    Used by the recorder (one collector for the whole recording, so a republished description embeds nothing
+    new) and by :func:`collect_assets`.
+
+    Args:
+        package_paths: ``{pkg: folder}`` (or its items) searched first for ``package://`` URIs.
+        package_roots: folders that hold packages (``<root>/<pkg>``), searched next; then ``AMENT_PREFIX_PATH``
+            and ``ROS_PACKAGE_PATH`` (see :func:`apollo_blender_core.urdf.resolve_mesh_uri`).
+        base_dir: the folder relative mesh paths are relative to (the URDF's folder; None: they stay missing).
+    """
+
+    def __init__(
+        self,
+        package_paths: Iterable[tuple[str, str | os.PathLike[str]]] | Mapping[str, str | os.PathLike[str]] = (),
+        package_roots: Iterable[str | os.PathLike[str]] = (),
+        *,
+        base_dir: str | os.PathLike[str] | None = None,
+    ) -> None:
+        items = package_paths.items() if isinstance(package_paths, Mapping) else package_paths
+        self.package_paths: dict[str, Path] = {pkg: Path(folder) for pkg, folder in items}
+        self.package_roots = tuple(Path(root) for root in package_roots)
+        self.base_dir = None if base_dir is None else Path(base_dir)
+        #: URIs handed over (or found missing) so far; they are not read again, nor their references followed.
+        self.seen: set[str] = set()
+        #: every URI found missing so far, in the order found.
+        self.missing: list[str] = []
+
+    def resolve(self, uri: str) -> Path | None:
+        """The file ``uri`` names on this machine, or None."""
+        from apollo_blender_core.urdf import resolve_mesh_uri
+
+        paths = self.package_paths
+        if uri.startswith("package://") and self.package_roots:
+            package = uri[len("package://"):].lstrip("/").partition("/")[0]
+            if package not in paths:
+                folder = next((root / package for root in self.package_roots if (root / package).is_dir()), None)
+                if folder is not None:
+                    paths = {**paths, package: folder}
+        return resolve_mesh_uri(uri, package_paths=paths, base_dir=self.base_dir)
+
+    def collect(self, urdf_xml: str, embed: Callable[[str, bytes], object]) -> AssetReport:
+        """Hand every file ``urdf_xml`` needs that no earlier call handed over to ``embed(uri, data)``, following
+        the references inside each file found.
+
+        Missing or oversized files are reported (and remembered in :attr:`missing`), never raised: a session
+        without one mesh is still worth having.
+
+        Raises:
+            SessionError: ``urdf_xml`` is not XML.
+        """
+        return self.collect_uris(description_uris(urdf_xml), embed)
+
+    def collect_uris(self, uris: Iterable[str], embed: Callable[[str, bytes], object]) -> AssetReport:
+        """:meth:`collect` for URIs already taken from a description (:func:`description_uris`)."""
+        report = AssetReport()
+        pending = list(uris)
+        while pending:
+            uri = pending.pop(0)
+            if uri in self.seen:
+                report.already += 1
+                continue
+            self.seen.add(uri)
+            path = self.resolve(uri)
+            try:
+                if path is None or path.stat().st_size > MAX_ASSET_BYTES:
+                    raise OSError
+                data = path.read_bytes()
+            except OSError:
+                report.missing.append(uri)
+                if uri not in self.missing:
+                    self.missing.append(uri)
+                continue
+            embed(uri, data)
+            report.embedded.append((uri, len(data)))
+            for reference in file_references(uri, data):
+                joined = resolve_reference(uri, reference)
+                if joined is not None and joined not in self.seen and joined not in pending:
+                    pending.append(joined)
+        return report
+
+
 def collect_assets(
     urdf_xml: str,
     *,
@@ -142,30 +239,14 @@ def collect_assets(
         skip: URIs already embedded (not read again, but their references are not followed either).
 
     Missing files are listed, never raised: a session with one mesh missing is still worth having.
-    """
-    from apollo_blender_core.urdf import resolve_mesh_uri
 
+    Raises:
+        SessionError: ``urdf_xml`` is not XML.
+    """
+    collector = AssetCollector(package_paths or {}, base_dir=base_dir)
+    collector.seen.update(skip or ())
     result = CollectedAssets()
-    pending = description_uris(urdf_xml)
-    seen: set[str] = set(skip or ())
-    while pending:
-        uri = pending.pop(0)
-        if uri in seen:
-            continue
-        seen.add(uri)
-        path = resolve_mesh_uri(uri, package_paths=package_paths, base_dir=base_dir)
-        try:
-            if path is None or path.stat().st_size > MAX_ASSET_BYTES:
-                raise OSError
-            data = path.read_bytes()
-        except OSError:
-            result.missing.append(uri)
-            continue
-        result.files[uri] = data
-        for reference in file_references(uri, data):
-            joined = resolve_reference(uri, reference)
-            if joined is not None and joined not in seen and joined not in pending:
-                pending.append(joined)
+    result.missing = collector.collect(urdf_xml, result.files.__setitem__).missing
     return result
 
 

@@ -14,7 +14,7 @@ from mcap.reader import make_reader
 
 from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session import SessionWriter
-from apollo_blender_ros.assets import AssetCollector, description_uris, join_uri, referenced_files
+from apollo_blender_core.session.assets import AssetCollector, description_uris, file_references, resolve_reference
 from apollo_blender_ros.parameters import PARAMETERS, config_from_parameters
 from apollo_blender_ros.qos import OfferedQos, adapt_qos, needs_new_subscription
 from apollo_blender_ros.sink import SessionSink, decode_string_cdr, robot_name_of
@@ -209,22 +209,22 @@ def test_status_line_rates_and_summary() -> None:
 
 def test_uri_joining_stays_inside_the_package() -> None:
     base = "package://pr2/meshes/base_v0/base.dae"
-    assert join_uri(base, "base_color.tif") == "package://pr2/meshes/base_v0/base_color.tif"
-    assert join_uri("package://pr2/meshes/a/b.dae", "../tex/c.png") == "package://pr2/meshes/tex/c.png"
-    assert join_uri("package://pr2/b.dae", "../../x.png") is None
-    assert join_uri("file:///r/m/b.obj", "b.mtl") == "file:///r/m/b.mtl"
-    assert join_uri("package://p/a.gltf", "data:application/octet-stream;base64,AAAA") is None
-    assert join_uri("package://p/a.dae", "/abs/t.png") == "/abs/t.png"
+    assert resolve_reference(base, "base_color.tif") == "package://pr2/meshes/base_v0/base_color.tif"
+    assert resolve_reference("package://pr2/meshes/a/b.dae", "../tex/c.png") == "package://pr2/meshes/tex/c.png"
+    assert resolve_reference("package://pr2/b.dae", "../../x.png") is None
+    assert resolve_reference("file:///r/m/b.obj", "b.mtl") == "file:///r/m/b.mtl"
+    assert resolve_reference("package://p/a.gltf", "data:application/octet-stream;base64,AAAA") is None
+    assert resolve_reference("package://p/a.dae", "/abs/t.png") == "/abs/t.png"
 
 
 def test_referenced_files_of_obj_mtl_gltf_and_dae() -> None:
-    assert referenced_files("a.obj", b"mtllib a.mtl\nv 0 0 0\n") == ["a.mtl"]
-    assert referenced_files("a.mtl", b"newmtl m\nmap_Kd -bm 1 tex.png\nbump n.png\n") == ["tex.png", "n.png"]
+    assert file_references("a.obj", b"mtllib a.mtl\nv 0 0 0\n") == ["a.mtl"]
+    assert file_references("a.mtl", b"newmtl m\nmap_Kd -bm 1 tex.png\nbump n.png\n") == ["tex.png", "n.png"]
     gltf = b'{"buffers": [{"uri": "a.bin"}], "images": [{"uri": "t.png"}]}'
-    assert referenced_files("a.gltf", gltf) == ["a.bin", "t.png"]
+    assert file_references("a.gltf", gltf) == ["a.bin", "t.png"]
     dae = b'<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema"><library_images><image id="i">' \
           b"<init_from>c.tif</init_from></image></library_images></COLLADA>"
-    assert referenced_files("x.dae", dae) == ["c.tif"]
+    assert file_references("x.dae", dae) == ["c.tif"]
 
 
 def test_ur5_meshes_resolve_from_package_paths_each_once() -> None:
@@ -262,7 +262,7 @@ def test_missing_mesh_is_reported_not_raised(tmp_path: Path) -> None:
            "</visual></link></robot>"
     report = AssetCollector().collect(urdf, lambda u, d: None)
     assert report.missing == ["package://nope/m.stl"]
-    with pytest.raises(ValueError, match="not XML"):
+    with pytest.raises(SessionError, match="not XML"):
         AssetCollector().collect("", lambda u, d: None)
 
 
