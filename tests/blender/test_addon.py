@@ -72,7 +72,11 @@ ext.register()
 import apollo_blender_core
 assert str(out) in apollo_blender_core.__file__, apollo_blender_core.__file__  # the vendored copy is used
 print(bpy.ops.import_scene.apollo_ros_session(filepath=bag, look="none"))
-print(sorted(c.name for c in bpy.data.collections if c.name.startswith("markers/")))
+print(sorted(c.name for c in bpy.data.collections if c.name.startswith("markers/")), flush=True)
+# bpy 4.5 can hang in its C-level teardown (after Python has finalised) when stdio is not a terminal; the add-on's
+# work is done and printed by now, so leave without that teardown
+import os
+os._exit(0)
 """
 
 
@@ -91,6 +95,7 @@ def test_addon_build_writes_a_self_contained_extension_zip(tmp_path: Path, monke
     env_cache = tmp_path / "cache"
     monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(env_cache))
     run = subprocess.run([sys.executable, "-c", ZIP_CHECK, str(zip_path), str(tmp_path), str(bag)],
-                         capture_output=True, text=True, timeout=300, cwd=tmp_path)
+                         capture_output=True, text=True, timeout=300, cwd=tmp_path,
+                         stdin=subprocess.DEVNULL)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "{'FINISHED'}" in run.stdout and "markers//0" in run.stdout
