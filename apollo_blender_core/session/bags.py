@@ -409,7 +409,7 @@ def _open_sqlite_files(path: Path, files: list[Path], *, distro: str) -> BagSour
                 conns = [c for c in reader.connections if normalize_topic(c.topic) in source.topics]
                 if not conns:
                     continue
-                stream = _sqlite_until_damage(reader.messages(conns), Path(str(reader.path)), source.problems)
+                stream = messages_until_damage(reader.messages(conns), Path(str(reader.path)), source.problems)
                 for conn, stamp, data in stream:
                     topic = normalize_topic(conn.topic)
                     if source.topics[topic].msgtype != conn.msgtype:
@@ -427,17 +427,25 @@ def _open_sqlite_files(path: Path, files: list[Path], *, distro: str) -> BagSour
     return source
 
 
-def _sqlite_until_damage(
+def messages_until_damage(
     stream: Iterator[tuple[Any, int, bytes]], file: Path, problems: list[str]
 ) -> Iterator[tuple[Any, int, bytes]]:
+    """The ``(connection, stamp_ns, data)`` items of a rosbags reader's ``messages()`` up to the first damaged part.
+
+    Readers raise assorted errors there (sqlite3.DatabaseError for a malformed database; RuntimeError from
+    lz4/bz2, AssertionError, struct.error or ReaderError for a ROS 1 chunk); one line naming ``file`` and how many
+    messages came before goes to ``problems`` and the stream ends, so what was readable is kept.
+    """
     count = 0
     while True:
         try:
             item = next(stream)
         except StopIteration:
             return
-        except Exception as exc:  # sqlite3.DatabaseError: database disk image is malformed
-            problems.append(f"{Path(file).name} is damaged after {count} messages ({exc}); the rest is not read")
+        except Exception as exc:  # any error of a reader past this point means damage
+            problems.append(
+                f"{file.name} is damaged after {count} messages ({type(exc).__name__}: {exc}); the rest is not read"
+            )
             return
         count += 1
         yield item

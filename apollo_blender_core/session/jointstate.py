@@ -24,12 +24,11 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
+from apollo_blender_core.session.cdr_groups import MAX_LAYOUTS_PER_LENGTH, byte_rows, length_groups
 from apollo_blender_core.session.typestores import StoreArg, default_store, resolve_store
 
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 _U32 = struct.Struct("<I")
-# A length group holding more distinct layouts than this is decoded message by message.
-_MAX_LAYOUTS_PER_LENGTH = 64
 
 
 @dataclass(frozen=True)
@@ -160,12 +159,8 @@ def decode_joint_states(
         raise ValueError(f"{len(datas)} messages but {log_ns.shape[0]} log times")
     batches: list[JointStateBatch] = []
     fallback: list[int] = []
-    lengths = np.fromiter(map(len, datas), dtype=np.int64, count=len(datas))
-    order = np.argsort(lengths, kind="stable")
-    bounds = np.flatnonzero(np.diff(lengths[order])) + 1
-    for group in np.split(order, bounds):
-        if group.size:
-            _decode_length_group(datas, log_ns, group, batches, fallback)
+    for group in length_groups(datas):
+        _decode_length_group(datas, log_ns, group, batches, fallback)
     if fallback:
         batches.extend(_decode_fallback(datas, log_ns, fallback, resolve_store(typestore), problems, topic))
     return batches
@@ -178,11 +173,9 @@ def _decode_length_group(
     batches: list[JointStateBatch],
     fallback: list[int],
 ) -> None:
-    length = len(datas[int(group[0])])
-    members = [datas[i] for i in group.tolist()]
-    block = np.frombuffer(b"".join(members), dtype=np.uint8).reshape(len(members), length)
+    members, block = byte_rows(datas, group)
     remaining = np.arange(len(members))
-    for _ in range(_MAX_LAYOUTS_PER_LENGTH):
+    for _ in range(MAX_LAYOUTS_PER_LENGTH):
         if remaining.size == 0:
             return
         first = int(remaining[0])

@@ -97,6 +97,27 @@ def _string(data: bytes, pos: int, lengths: list[int] | None = None) -> tuple[st
     return (data[pos : end - 1].decode() if n else ""), pos, end
 
 
+def _rows(
+    data: bytes, pos: int, lengths: list[int], dtype: str, width: int, what: str, empty: NDArray[Any]
+) -> tuple[NDArray[Any], int, int]:
+    """Read a CDR sequence of ``width``-wide numeric rows at ``pos`` (count aligned to 4, rows to their item size):
+    (rows (n, width) viewing ``data`` or ``empty`` when n is 0, offset of the first row, position after them); the
+    offset of the count is appended to ``lengths``."""
+    pos = 4 + ((pos - 1) & ~3)
+    (n,) = _U32.unpack_from(data, pos)
+    lengths.append(pos)
+    pos += 4
+    if not n:
+        return empty, pos, pos
+    item = np.dtype(dtype).itemsize
+    if item == 8:
+        pos = 4 + ((pos - 4 + 7) & ~7)
+    end = pos + item * width * n
+    if end > len(data):
+        raise ValueError(f"{what} run past the end")
+    return np.frombuffer(data, dtype, width * n, pos).reshape(n, width), pos, end
+
+
 def _skip_bytes(data: bytes, pos: int, lengths: list[int]) -> int:
     pos = 4 + ((pos - 1) & ~3)
     (n,) = _U32.unpack_from(data, pos)
@@ -137,31 +158,9 @@ def _parse_marker(data: bytes, pos: int, textured: bool) -> tuple[Marker, _Layou
     color = np.frombuffer(data, "<f4", 4, pos + 80)
     life_sec, life_nsec, frame_locked = _LIFE.unpack_from(data, pos + 96)
     pos += 105
-    pos = 4 + ((pos - 1) & ~3)
-    (n_points,) = _U32.unpack_from(data, pos)
-    lengths.append(pos)
-    pos += 4
-    if n_points:
-        pos = 4 + ((pos - 4 + 7) & ~7)
-        if pos + 24 * n_points > len(data):
-            raise ValueError("points run past the end")
-        points = np.frombuffer(data, "<f8", 3 * n_points, pos).reshape(n_points, 3)
-    else:
-        points = _NO_POINTS
-    points_at = pos
-    pos += 24 * n_points
-    pos = 4 + ((pos - 1) & ~3)
-    (n_colors,) = _U32.unpack_from(data, pos)
-    lengths.append(pos)
-    pos += 4
-    if n_colors:
-        if pos + 16 * n_colors > len(data):
-            raise ValueError("colors run past the end")
-        colors = np.frombuffer(data, "<f4", 4 * n_colors, pos).reshape(n_colors, 4)
-    else:
-        colors = _NO_COLORS
-    colors_at = pos
-    pos += 16 * n_colors
+    points, points_at, pos = _rows(data, pos, lengths, "<f8", 3, "points", _NO_POINTS)
+    colors, colors_at, pos = _rows(data, pos, lengths, "<f4", 4, "colors", _NO_COLORS)
+    n_points, n_colors = len(points), len(colors)
     if textured:
         _, _, pos = _string(data, pos, lengths)  # texture_resource
         pos = 4 + ((pos - 1) & ~3)  # texture: sensor_msgs/CompressedImage (header, format, data)

@@ -13,7 +13,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from apollo_blender_core.errors import SessionError
-from apollo_blender_core.session.bags import DEFAULT_ROS2_DISTRO, RENAMED_TYPES, BagSource, BagTopic, normalize_topic
+from apollo_blender_core.session.bags import (
+    DEFAULT_ROS2_DISTRO,
+    RENAMED_TYPES,
+    BagSource,
+    BagTopic,
+    messages_until_damage,
+    normalize_topic,
+)
 from apollo_blender_core.session.format import qos_profiles_yaml
 from apollo_blender_core.session.typestores import build_typestore, ros2_store
 
@@ -100,7 +107,7 @@ def open_rosbag1(path: Path, files: list[Path] | None = None) -> BagSource:
         failed: dict[str, int] = {}
         streams = [reader.messages() for reader in readers]
         try:
-            for conn, stamp, data in _until_damage(
+            for conn, stamp, data in messages_until_damage(
                 streams[0] if len(streams) == 1 else heapq.merge(*streams, key=_stamp), path, source.problems
             ):
                 topic = normalize_topic(conn.topic)
@@ -139,25 +146,6 @@ def open_rosbag1(path: Path, files: list[Path] | None = None) -> BagSource:
 
 def _stamp(item: tuple[Any, int, bytes]) -> int:
     return item[1]
-
-
-def _until_damage(
-    stream: Iterator[tuple[Any, int, bytes]], path: Path, problems: list[str]
-) -> Iterator[tuple[Any, int, bytes]]:
-    """The messages of ``stream`` up to the first damaged chunk (rosbags raises assorted errors there)."""
-    count = 0
-    while True:
-        try:
-            item = next(stream)
-        except StopIteration:
-            return
-        except Exception as exc:  # RuntimeError from lz4/bz2, AssertionError, struct.error, ReaderError
-            problems.append(
-                f"{path.name} is damaged after {count} messages ({type(exc).__name__}: {exc}); the rest is not read"
-            )
-            return
-        count += 1
-        yield item
 
 
 def _object_converter(store: Typestore, msgtype: str) -> Any:

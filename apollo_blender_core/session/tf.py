@@ -27,14 +27,15 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
+from apollo_blender_core.session.cdr_groups import MAX_LAYOUTS_PER_LENGTH, byte_rows, length_groups
 from apollo_blender_core.session.typestores import StoreArg, default_store, resolve_store
 
 TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
 _HEAD = struct.Struct("<iiI")  # sec, nanosec, frame_id length
 _U32 = struct.Struct("<I")
 _POSE = struct.Struct("<7d")
-# A length group holding more distinct layouts than this is decoded message by message.
-_MAX_LAYOUTS_PER_LENGTH = 64
+# One decoded transform: header stamp (ns), parent frame, child frame, (x, y, z, qx, qy, qz, qw).
+_Transform = tuple[int, str, str, tuple[float, ...]]
 
 
 @dataclass
@@ -78,25 +79,33 @@ def decode_tf_messages(
     pieces: list[TFSamples] = []
     sources: list[NDArray[np.int64]] = []  # per piece, the message index of each sample: restores message order
     singles: list[int] = []
-    lengths = np.fromiter(map(len, datas), dtype=np.int64, count=len(datas))
-    order = np.argsort(lengths, kind="stable")
-    for group in np.split(order, np.flatnonzero(np.diff(lengths[order])) + 1):
-        if group.size:
-            _decode_tf_group(datas, logs, group, pieces, sources, singles)
+    for group in length_groups(datas):
+        _decode_tf_group(datas, logs, group, pieces, sources, singles)
     bad = 0
     if singles:
-        out: tuple[list[int], list[int], list[str], list[str], list[tuple[float, ...]]] = ([], [], [], [], [])
-        index: list[int] = []
+        index: list[int] = []  # message of each transform
+        transforms: list[_Transform] = []
         for i in sorted(singles):
-            if not _parse_tf(datas[i], int(logs[i]), *out) and not _fallback_tf(
-                datas[i], int(logs[i]), resolve_store(typestore), msgtype, *out
-            ):
+            found = _parse_tf(datas[i])
+            if found is None:
+                found = _fallback_tf(datas[i], resolve_store(typestore), msgtype)
+            if found is None:
                 bad += 1
-            index.extend([i] * (len(out[0]) - len(index)))
+                continue
+            transforms.extend(found)
+            index.extend([i] * len(found))
         sources.append(np.array(index, dtype=np.int64))
-        pose = np.array(out[4], dtype=np.float64).reshape(-1, 7)
-        pieces.append(TFSamples(np.array(out[0], np.int64), np.array(out[1], np.int64), out[2], out[3],
-                                pose[:, :3].copy(), pose[:, 3:].copy()))
+        pose = np.array([values for _, _, _, values in transforms], dtype=np.float64).reshape(-1, 7)
+        pieces.append(
+            TFSamples(
+                logs[np.array(index, dtype=np.intp)],
+                np.array([stamp for stamp, _, _, _ in transforms], np.int64),
+                [_frame(parent) for _, parent, _, _ in transforms],
+                [_frame(child) for _, _, child, _ in transforms],
+                pose[:, :3].copy(),
+                pose[:, 3:].copy(),
+            )
+        )
     if bad and problems is not None:
         problems.append(f"{bad} TF message(s) on {topic or 'a TF topic'} could not be decoded: skipped")
     if not pieces:
@@ -164,11 +173,9 @@ def _decode_tf_group(
     sources: list[NDArray[np.int64]],
     singles: list[int],
 ) -> None:
-    members = [datas[i] for i in group.tolist()]
-    length = len(members[0])
-    block = np.frombuffer(b"".join(members), dtype=np.uint8).reshape(len(members), length)
+    members, block = byte_rows(datas, group)
     remaining = np.arange(len(members))
-    for _ in range(_MAX_LAYOUTS_PER_LENGTH):
+    for _ in range(MAX_LAYOUTS_PER_LENGTH):
         if remaining.size == 0:
             return
         first = int(remaining[0])
@@ -209,19 +216,11 @@ def _decode_tf_group(
     singles.extend(int(i) for i in group[remaining])
 
 
-def _parse_tf(
-    data: bytes,
-    log: int,
-    logs: list[int],
-    headers: list[int],
-    parents: list[str],
-    children: list[str],
-    poses: list[tuple[float, ...]],
-) -> bool:
-    """Append the transforms of one little-endian TFMessage; False (nothing appended) when it does not parse."""
+def _parse_tf(data: bytes) -> list[_Transform] | None:
+    """The transforms of one little-endian TFMessage (frame names as written); None when it does not parse."""
     if len(data) < 8 or data[1] != 1:
-        return False
-    found: list[tuple[int, str, str, tuple[float, ...]]] = []
+        return None
+    found: list[_Transform] = []
     try:
         (count,) = _U32.unpack_from(data, 4)
         pos = 8
@@ -241,42 +240,25 @@ def _parse_tf(
             pos += 56
             found.append((sec * 1_000_000_000 + nsec, parent, child, values))
     except (struct.error, UnicodeDecodeError):
-        return False
-    for stamp, parent, child, values in found:
-        logs.append(log)
-        headers.append(stamp)
-        parents.append(_frame(parent))
-        children.append(_frame(child))
-        poses.append(values)
-    return True
+        return None
+    return found
 
 
-def _fallback_tf(
-    data: bytes,
-    log: int,
-    typestore: Typestore | None,
-    msgtype: str,
-    logs: list[int],
-    headers: list[int],
-    parents: list[str],
-    children: list[str],
-    poses: list[tuple[float, ...]],
-) -> bool:
+def _fallback_tf(data: bytes, typestore: Typestore | None, msgtype: str) -> list[_Transform] | None:
+    """:func:`_parse_tf` through rosbags (big-endian or odd messages); None when it does not deserialize."""
     if typestore is None:
         typestore = default_store()
         msgtype = "tf2_msgs/msg/TFMessage"
     try:
         msg: Any = typestore.deserialize_cdr(data, msgtype)
     except Exception:  # rosbags raises SerdeError, struct.error or IndexError on bad bytes
-        return False
+        return None
+    found: list[_Transform] = []
     for tr in msg.transforms:
         t, q = tr.transform.translation, tr.transform.rotation
-        logs.append(log)
-        headers.append(int(tr.header.stamp.sec) * 1_000_000_000 + int(tr.header.stamp.nanosec))
-        parents.append(_frame(str(tr.header.frame_id)))
-        children.append(_frame(str(tr.child_frame_id)))
-        poses.append((t.x, t.y, t.z, q.x, q.y, q.z, q.w))
-    return True
+        stamp_ns = int(tr.header.stamp.sec) * 1_000_000_000 + int(tr.header.stamp.nanosec)
+        found.append((stamp_ns, str(tr.header.frame_id), str(tr.child_frame_id), (t.x, t.y, t.z, q.x, q.y, q.z, q.w)))
+    return found
 
 
 # -- the buffer ---------------------------------------------------------------------------------------------------
