@@ -8,7 +8,13 @@ import math
 from collections import Counter
 from typing import TYPE_CHECKING, Any
 
-from apollo_blender_core.errors import KinematicsError, URDFError
+from apollo_blender_core.cli.common import (
+    add_command_group,
+    add_json_argument,
+    add_robot_source_arguments,
+    load_robot_from_args,
+)
+from apollo_blender_core.errors import KinematicsError
 
 if TYPE_CHECKING:
     import numpy.typing as npt
@@ -18,27 +24,13 @@ if TYPE_CHECKING:
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     """Add ``robot info`` and ``robot fk`` to ``subparsers``."""
-    robot_parser = subparsers.add_parser("robot", help="inspect a robot model (URDF, xacro or URDD)")
-    robot_commands = robot_parser.add_subparsers(dest="robot_command", metavar="ROBOT_COMMAND")
-    robot_parser.set_defaults(func=lambda args: _print_help(robot_parser))
-
+    _, robot_commands = add_command_group(
+        subparsers, "robot", help="inspect a robot model (URDF, xacro or URDD)", dest="robot_command",
+        metavar="ROBOT_COMMAND",
+    )
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("urdf", metavar="URDF", help="a .urdf/.xml/.xacro file or a URDD robot folder")
-    common.add_argument(
-        "--package-path",
-        action="append",
-        default=[],
-        metavar="PKG=DIR",
-        help="where ROS package PKG lives, for package:// URIs and $(find PKG); repeatable",
-    )
-    common.add_argument(
-        "--xacro-arg",
-        action="append",
-        default=[],
-        metavar="NAME:=VALUE",
-        help="an argument for a .xacro source; repeatable",
-    )
-    common.add_argument("--json", action="store_true", help="print JSON instead of text")
+    add_robot_source_arguments(common)
+    add_json_argument(common)
 
     info = robot_commands.add_parser(
         "info",
@@ -67,33 +59,6 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     )
     fk.add_argument("--link", action="append", default=[], metavar="LINK", help="only this link; repeatable")
     fk.set_defaults(func=run_fk)
-
-
-def _print_help(parser: argparse.ArgumentParser) -> int:
-    parser.print_help()
-    return 2
-
-
-def _load(args: argparse.Namespace) -> Robot:
-    from apollo_blender_core.robot import load_robot
-    from apollo_blender_core.urdf import parse_package_paths
-
-    return load_robot(
-        args.urdf, package_paths=parse_package_paths(args.package_path), xacro_args=parse_xacro_args(args.xacro_arg)
-    )
-
-
-def parse_xacro_args(entries: list[str]) -> dict[str, str]:
-    """``["name:=value", ...]`` (``name=value`` also accepted) -> ``{name: value}``."""
-    result: dict[str, str] = {}
-    for entry in entries:
-        name, sep, value = entry.partition(":=")
-        if not sep:
-            name, sep, value = entry.partition("=")
-        if not sep or not name.strip():
-            raise URDFError(f"--xacro-arg {entry!r} is not of the form NAME:=VALUE")
-        result[name.strip()] = value
-    return result
 
 
 def _limit(value: float) -> str:
@@ -128,7 +93,7 @@ def robot_summary(robot: Robot) -> dict[str, Any]:
 
 
 def run_info(args: argparse.Namespace) -> int:
-    robot = _load(args)
+    robot = load_robot_from_args(args)
     summary = robot_summary(robot)
     if args.json:
         print(json.dumps(summary, indent=2, allow_nan=True))
@@ -201,7 +166,7 @@ def _number(text: str, token: str) -> float:
 def run_fk(args: argparse.Namespace) -> int:
     from apollo_blender_core.transforms import matrix_to_quaternion, matrix_to_rpy
 
-    robot = _load(args)
+    robot = load_robot_from_args(args)
     q = parse_configuration(robot, args.q)
     poses = robot.fk(q)
     names = args.link or list(robot.link_names)

@@ -9,6 +9,13 @@ import json
 import sys
 from typing import TYPE_CHECKING, Any
 
+from apollo_blender_core.cli.common import (
+    add_command_group,
+    add_json_argument,
+    add_package_path_argument,
+    package_paths_of,
+)
+
 if TYPE_CHECKING:
     from apollo_blender_core.session.reader import Session
 
@@ -25,13 +32,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     convert.add_argument("bag", metavar="BAG", help="the bag (file or ROS 2 bag folder)")
     convert.add_argument("-o", "--output", required=True, metavar="SESSION.mcap", help="the session file to write")
     convert.add_argument("--urdf", metavar="FILE", help="URDF/xacro to use as the robot description")
-    convert.add_argument(
-        "--package-path",
-        action="append",
-        default=[],
-        metavar="PKG=DIR",
-        help="where ROS package PKG lives, for package:// mesh URIs; repeatable",
-    )
+    add_package_path_argument(convert, uses="package:// mesh URIs")
     convert.add_argument("--no-meshes", action="store_true", help="do not embed meshes and textures")
     convert.add_argument("--quiet", action="store_true", help="no progress bar, only the summary line")
     convert.set_defaults(func=run_convert)
@@ -43,12 +44,13 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "joints, TF frames, markers, attachments and the problems met while reading.",
     )
     info.add_argument("path", metavar="PATH", help="a session, .mcap, .db3, .bag or ROS 2 bag folder")
-    info.add_argument("--json", action="store_true", help="print JSON instead of text")
+    add_json_argument(info)
     info.set_defaults(func=run_info)
 
-    session = subparsers.add_parser("session", help="session file tools (repair, extract-assets)")
-    session_commands = session.add_subparsers(dest="session_command", metavar="SESSION_COMMAND")
-    session.set_defaults(func=lambda args: _print_help(session))
+    _, session_commands = add_command_group(
+        subparsers, "session", help="session file tools (repair, extract-assets)", dest="session_command",
+        metavar="SESSION_COMMAND",
+    )
     repair = session_commands.add_parser(
         "repair",
         help="rewrite a truncated session (recorder killed) as a complete file",
@@ -69,20 +71,14 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     extract.set_defaults(func=run_extract_assets)
 
 
-def _print_help(parser: argparse.ArgumentParser) -> int:
-    parser.print_help()
-    return 2
-
-
 def run_convert(args: argparse.Namespace) -> int:
     from apollo_blender_core.session.convert import convert_bag
-    from apollo_blender_core.urdf import parse_package_paths
 
     report = convert_bag(
         args.bag,
         args.output,
         urdf=args.urdf,
-        package_paths=parse_package_paths(args.package_path),
+        package_paths=package_paths_of(args),
         embed_meshes=not args.no_meshes,
         progress=not args.quiet and sys.stderr.isatty(),
     )

@@ -7,12 +7,20 @@ import json
 from pathlib import Path
 from typing import Any
 
+from apollo_blender_core.cli.common import (
+    add_command_group,
+    add_json_argument,
+    add_package_path_argument,
+    package_paths_of,
+)
+
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     """Add ``urdd build`` and ``urdd info`` to ``subparsers``."""
-    urdd_parser = subparsers.add_parser("urdd", help="build and inspect URDDs (robot description directories)")
-    commands = urdd_parser.add_subparsers(dest="urdd_command", metavar="URDD_COMMAND")
-    urdd_parser.set_defaults(func=lambda args: _print_help(urdd_parser))
+    _, commands = add_command_group(
+        subparsers, "urdd", help="build and inspect URDDs (robot description directories)", dest="urdd_command",
+        metavar="URDD_COMMAND",
+    )
 
     build = commands.add_parser(
         "build",
@@ -24,13 +32,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     build.add_argument("source", metavar="SOURCE", help="a .urdf/.xml/.xacro file")
     build.add_argument("-o", "--output", required=True, metavar="ROOT", help="the resources root to write into")
     build.add_argument("--name", help="robot folder name (default: the URDF's <robot name>)")
-    build.add_argument(
-        "--package-path",
-        action="append",
-        default=[],
-        metavar="PKG=DIR",
-        help="where ROS package PKG lives, for package:// URIs and $(find PKG); repeatable",
-    )
+    add_package_path_argument(build)
     build.add_argument("--no-decomposition", action="store_true", help="skip convex decompositions (the slow step)")
     build.add_argument("--no-meshes", action="store_true", help="write the kinematic modules only")
     build.add_argument("--jobs", type=int, default=None, metavar="N", help="decomposition worker processes")
@@ -38,7 +40,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     build.add_argument("--no-cache", action="store_true", help="do not read or write the decomposition cache")
     build.add_argument("--force", action="store_true", help="rebuild even if the folder is up to date")
     build.add_argument("--no-progress", action="store_true", help="no progress bars")
-    build.add_argument("--json", action="store_true", help="print the build report as JSON")
+    add_json_argument(build, help="print the build report as JSON")
     build.set_defaults(func=run_build)
 
     info = commands.add_parser(
@@ -48,13 +50,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "given a resources root, list its robots.",
     )
     info.add_argument("directory", metavar="DIR", help="a URDD robot folder (<root>/<name>) or a resources root")
-    info.add_argument("--json", action="store_true", help="print JSON instead of text")
+    add_json_argument(info)
     info.set_defaults(func=run_info)
-
-
-def _print_help(parser: argparse.ArgumentParser) -> int:
-    parser.print_help()
-    return 2
 
 
 def run_build(args: argparse.Namespace) -> int:
@@ -62,15 +59,13 @@ def run_build(args: argparse.Namespace) -> int:
 
     from apollo_blender_core.errors import URDDError
     from apollo_blender_core.urdd import build_urdd
-    from apollo_blender_core.urdf import parse_package_paths
-
     if args.jobs is not None and args.jobs < 1:
         raise URDDError(f"--jobs must be at least 1, got {args.jobs}")
     cache: str | bool = False if args.no_cache else (args.cache_dir or True)
     report = build_urdd(
         args.source,
         args.output,
-        package_paths=parse_package_paths(args.package_path),
+        package_paths=package_paths_of(args),
         name=args.name,
         decomposition=not args.no_decomposition,
         jobs=args.jobs,
