@@ -188,6 +188,6 @@ def robots_for_replay(
         problems.extend(notes)
         sources.append(RobotSource(robot, session_chain, "session robot_description", where, notes))
     if not descriptions:
-        problems.append("the session has no robot_description; only markers are replayed. Pass --urdf FILE (with "
-                        "--package-path PKG=DIR) or --urdd DIR to replay the robot")
+        problems.append("the session has no robot_description: pass --urdf FILE (with --package-path PKG=DIR) or "
+                        "--urdd DIR to replay the robot")
     return sources
