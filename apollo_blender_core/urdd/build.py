@@ -179,6 +179,17 @@ def _relative(root: Path, path: Path) -> str:
     return path.relative_to(root).as_posix()
 
 
+def _write_every_format(mesh: MeshData, module_folder: Path, name: str, root: Path) -> list[tuple[str, str]]:
+    """Write ``mesh`` as ``module_folder/meshes/<fmt>/<name>.<fmt>`` in every URDD mesh format; ``(fmt, path
+    relative to root)`` of each file, in :data:`MESH_FORMATS` order."""
+    written: list[tuple[str, str]] = []
+    for fmt in MESH_FORMATS:
+        path = module_folder / "meshes" / fmt / f"{name}.{fmt}"
+        write_mesh(mesh, path)
+        written.append((fmt, _relative(root, path)))
+    return written
+
+
 def _mean_rgba(mesh: MeshData) -> NDArray[np.float32] | None:
     if mesh.rgba is not None:
         return mesh.rgba
@@ -250,10 +261,8 @@ def _write_mesh_modules(
                 plain[fmt].append(None)
                 hull[fmt].append(None)
             continue
-        for fmt in MESH_FORMATS:
-            path = folder / MESH_MODULE_FOLDERS["plain"] / "meshes" / fmt / f"{stems[index]}.{fmt}"
-            write_mesh(mesh, path)
-            plain[fmt].append(_relative(root, path))
+        for fmt, relative in _write_every_format(mesh, folder / MESH_MODULE_FOLDERS["plain"], stems[index], root):
+            plain[fmt].append(relative)
         report.plain_links += 1
         # convex hull
         reason = dec.flatness_reason(mesh.vertices, mesh.faces)
@@ -274,10 +283,9 @@ def _write_mesh_modules(
             for fmt in MESH_FORMATS:
                 hull[fmt].append(None)
             continue
-        for fmt in MESH_FORMATS:
-            path = folder / MESH_MODULE_FOLDERS["convex_hull"] / "meshes" / fmt / f"{stems[index]}.{fmt}"
-            write_mesh(hull_mesh, path)
-            hull[fmt].append(_relative(root, path))
+        hull_folder = folder / MESH_MODULE_FOLDERS["convex_hull"]
+        for fmt, relative in _write_every_format(hull_mesh, hull_folder, stems[index], root):
+            hull[fmt].append(relative)
         report.hull_links += 1
     if not enabled:
         original_paths = [[] for _ in robot.links]
@@ -365,11 +373,9 @@ def _write_decomposition_module(
             rgba = None if mesh is None else _mean_rgba(mesh)
             for piece_index, (piece_vertices, piece_faces) in enumerate(pieces):
                 piece = _piece_mesh(piece_vertices, piece_faces, rgba)
-                for fmt in MESH_FORMATS:
-                    module_dir = folder / MESH_MODULE_FOLDERS["convex_decomposition"] / "meshes"
-                    path = module_dir / fmt / stems[index] / f"{piece_index}.{fmt}"
-                    write_mesh(piece, path)
-                    paths[fmt][index].append(_relative(root, path))
+                module_folder = folder / MESH_MODULE_FOLDERS["convex_decomposition"]
+                for fmt, relative in _write_every_format(piece, module_folder, f"{stems[index]}/{piece_index}", root):
+                    paths[fmt][index].append(relative)
             report.decomposition_links += 1
             report.decomposition_pieces += len(pieces)
     _write_module(
