@@ -187,18 +187,13 @@ class _Collector:
         return None
 
     def add(self, topic: str, log_ns: int, data: bytes, kind: str) -> None:
-        if kind == "joint":
-            datas, logs = self.joint_raw.setdefault(topic, ([], []))
+        if kind in ("joint", "tf"):  # raw bytes, decoded in batches of _BATCH messages
+            raw, flush = (self.joint_raw, self.flush_joint) if kind == "joint" else (self.tf_raw, self.flush_tf)
+            datas, logs = raw.setdefault(topic, ([], []))
             datas.append(data)
             logs.append(log_ns)
             if len(datas) >= _BATCH:
-                self.flush_joint(topic)
-        elif kind == "tf":
-            datas, logs = self.tf_raw.setdefault(topic, ([], []))
-            datas.append(data)
-            logs.append(log_ns)
-            if len(datas) >= _BATCH:
-                self.flush_tf(topic)
+                flush(topic)
         elif kind == "marker":
             info = self.source.topics[topic]
             textured = self.textured.get(topic)
