@@ -254,3 +254,13 @@ def test_several_robot_descriptions_give_one_collection_each(tmp_path: Path, mon
     assert "robot 'tiny'" in summary and "robot 'tiny2'" in summary
     bpy.ops.wm.open_mainfile(filepath=str(out))
     assert {c.name for c in bpy.data.collections if c.name.startswith("robot/")} == {"robot/tiny", "robot/tiny2"}
+
+
+def test_a_frame_range_renders_a_png_sequence(tmp_path: Path, monkeypatch: Any, capsys: Any) -> None:
+    pytest.importorskip("bpy", reason="needs Blender's bpy module")
+    monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path / "cache"))
+    session = write_session(tmp_path / "run.mcap", seconds=0.2)
+    code = main(["replay", str(session), "--render", str(tmp_path / "shot.png"), "--frames", "2:3", "--resolution",
+                 "32x24", "--quiet"])
+    assert code == 0, capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.glob("shot_*.png")) == ["shot_0002.png", "shot_0003.png"]
