@@ -238,3 +238,21 @@ def test_marker_cube_bag_shows_the_cube_in_its_frame(tmp_path: Any) -> None:
     co = np.array([v.co[:] for v in cube.evaluated_get(depsgraph).data.vertices])
     np.testing.assert_allclose(co.max(axis=0) - co.min(axis=0), [1, 1, 1], atol=1e-6)  # scale 1 m cube
     np.testing.assert_allclose(cube.color, [0, 0, 1, 0.5], atol=1e-6)  # sRGB blue stays blue, alpha 0.5
+
+
+def test_mesh_resource_marker_loads_its_mesh_and_scales_it(empty_scene: Any, tmp_path: Any) -> None:
+    import trimesh
+
+    stl = tmp_path / "part.stl"
+    trimesh.creation.box(extents=(1.0, 1.0, 1.0)).export(stl)
+    collections = build([ev(1, ns="m", id=0, type=mk.MESH_RESOURCE, mesh_resource=f"file://{stl}",
+                            scale=[2, 1, 0.5], position=[0, 0, 1]),
+                         ev(1, ns="m", id=1, type=mk.MESH_RESOURCE, mesh_resource="package://nowhere/x.stl")],
+                        empty_scene)
+    (part,) = collections["markers/m/0"].objects
+    assert visible_frames(empty_scene, part) == list(range(2, 12))
+    empty_scene.frame_set(3)
+    np.testing.assert_allclose(part.scale, [2, 1, 0.5])
+    np.testing.assert_allclose(np.array(part.matrix_world.translation), [0, 0, 1])
+    assert len(part.data.vertices) >= 8
+    assert len(collections["markers/m/1"].objects) == 0  # unresolvable: reported, not crashed on
