@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
-from apollo_blender_core.session.cdr_groups import MAX_LAYOUTS_PER_LENGTH, byte_rows, length_groups
+from apollo_blender_core.session.cdr_groups import layout_rounds, length_groups
 from apollo_blender_core.session.typestores import StoreArg, default_store, resolve_store
 
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
@@ -173,31 +173,7 @@ def _decode_length_group(
     batches: list[JointStateBatch],
     fallback: list[int],
 ) -> None:
-    members, block = byte_rows(datas, group)
-    remaining = np.arange(len(members))
-    for _ in range(MAX_LAYOUTS_PER_LENGTH):
-        if remaining.size == 0:
-            return
-        first = int(remaining[0])
-        layout = _parse_layout(members[first])
-        if layout is None:
-            fallback.append(int(group[first]))
-            remaining = remaining[1:]
-            continue
-        # the encapsulation, the frame id and the names fix every offset: compare those bytes row-wise
-        rows = block if remaining.size == block.shape[0] else block[remaining]
-        end = layout.key_end
-        match = (rows[:, 12:end] == block[first, 12:end]).all(axis=1) & (rows[:, :2] == block[first, :2]).all(axis=1)
-        candidates = np.flatnonzero(match)
-        rows = block[remaining[candidates]]
-        same_counts = np.ones(candidates.size, dtype=bool)
-        for offset, count in zip(layout.count_offsets, layout.counts, strict=True):
-            same_counts &= rows[:, offset : offset + 4].copy().view("<u4")[:, 0] == count
-        keep = np.zeros(remaining.size, dtype=bool)
-        keep[candidates[same_counts]] = True  # always holds the first message: every round makes progress
-        rows = rows[same_counts]
-        chosen = group[remaining[keep]]
-        remaining = remaining[~keep]
+    for layout, rows, chosen in layout_rounds(datas, group, _parse_layout, _same_layout, fallback):
         n_pos = layout.counts[0]
         if n_pos == 0 or n_pos != len(layout.names):
             if n_pos:  # positions for only some names: ambiguous, let the fallback report it
@@ -208,8 +184,21 @@ def _decode_length_group(
         start = layout.position_offset
         positions = rows[:, start : start + 8 * n_pos].copy().view("<f8")
         batches.append(JointStateBatch(layout.names, log_ns[chosen], sec * 1_000_000_000 + nsec, positions))
-    if remaining.size:
-        fallback.extend(int(i) for i in group[remaining])
+
+
+def _same_layout(layout: _Layout, rows: NDArray[np.uint8], first: NDArray[np.uint8]) -> NDArray[np.bool_]:
+    """Which ``rows`` share ``layout``: the encapsulation, the frame id and the names fix every offset, and the
+    sequence counts must match."""
+    end = layout.key_end
+    match = (rows[:, 12:end] == first[12:end]).all(axis=1) & (rows[:, :2] == first[:2]).all(axis=1)
+    candidates = np.flatnonzero(match)
+    picked = rows[candidates]
+    same_counts = np.ones(candidates.size, dtype=bool)
+    for offset, count in zip(layout.count_offsets, layout.counts, strict=True):
+        same_counts &= picked[:, offset : offset + 4].copy().view("<u4")[:, 0] == count
+    keep = np.zeros(rows.shape[0], dtype=bool)
+    keep[candidates[same_counts]] = True
+    return keep
 
 
 def _decode_fallback(

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
-from apollo_blender_core.session.cdr_groups import MAX_LAYOUTS_PER_LENGTH, byte_rows, length_groups
+from apollo_blender_core.session.cdr_groups import layout_rounds, length_groups
 from apollo_blender_core.session.typestores import StoreArg, default_store, resolve_store
 
 TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
@@ -173,28 +173,7 @@ def _decode_tf_group(
     sources: list[NDArray[np.int64]],
     singles: list[int],
 ) -> None:
-    members, block = byte_rows(datas, group)
-    remaining = np.arange(len(members))
-    for _ in range(MAX_LAYOUTS_PER_LENGTH):
-        if remaining.size == 0:
-            return
-        first = int(remaining[0])
-        layout = _tf_layout(members[first])
-        if layout is None or not layout.stamps:
-            singles.append(int(group[first]))
-            remaining = remaining[1:]
-            continue
-        varying = np.zeros(layout.end, dtype=bool)  # stamps and poses may differ; every other byte fixes the layout
-        for at in layout.stamps:
-            varying[at : at + 8] = True
-        for at in layout.poses:
-            varying[at : at + 56] = True
-        columns = np.flatnonzero(~varying)
-        rows = block if remaining.size == block.shape[0] else block[remaining]
-        match = (rows[:, columns] == block[first, columns]).all(axis=1)
-        rows = rows[match]
-        chosen = group[remaining[match]]
-        remaining = remaining[~match]
+    for layout, rows, chosen in layout_rounds(datas, group, _columnar_tf_layout, _same_tf_layout, singles):
         n = len(layout.stamps)
         stamp_cols = (np.array(layout.stamps)[:, None] + np.arange(8)).ravel()
         stamp = rows[:, stamp_cols].copy().view("<i4").reshape(-1, n, 2)
@@ -213,7 +192,24 @@ def _decode_tf_group(
                 pose[:, 3:].copy(),
             )
         )
-    singles.extend(int(i) for i in group[remaining])
+
+
+def _columnar_tf_layout(data: bytes) -> _TFLayout | None:
+    """The layout of a TFMessage with at least one transform, or None (read one by one)."""
+    layout = _tf_layout(data)
+    return layout if layout is not None and layout.stamps else None
+
+
+def _same_tf_layout(layout: _TFLayout, rows: NDArray[np.uint8], first: NDArray[np.uint8]) -> NDArray[np.bool_]:
+    """Which ``rows`` share ``layout``: stamps and poses may differ, every other byte fixes the layout."""
+    varying = np.zeros(layout.end, dtype=bool)
+    for at in layout.stamps:
+        varying[at : at + 8] = True
+    for at in layout.poses:
+        varying[at : at + 56] = True
+    columns = np.flatnonzero(~varying)
+    result: NDArray[np.bool_] = (rows[:, columns] == first[columns]).all(axis=1)
+    return result
 
 
 def _parse_tf(data: bytes) -> list[_Transform] | None:
