@@ -240,7 +240,7 @@ def _load_from_disk(key: str) -> Any:
         with np.load(path, allow_pickle=False) as stored:
             if str(stored["key"]) != key:
                 return None
-            arrays = {name: stored[name] if name in stored.files else None for name in _ARRAYS}
+            arrays: dict[str, Any] = {name: stored[name] if name in stored.files else None for name in _ARRAYS}
         os.utime(path)  # recently used: pruned last
     except (OSError, ValueError, KeyError):
         return None  # a damaged cache file is rebuilt
