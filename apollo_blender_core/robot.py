@@ -218,21 +218,11 @@ class Robot:
     # -- the tree -------------------------------------------------------------------------------------------
     def link_index(self, name: str) -> int:
         """Index of link ``name`` in ``link_names`` (and in the link axis of :meth:`fk`)."""
-        try:
-            return self._link_index[name]
-        except KeyError:
-            raise KinematicsError(
-                f"robot {self.name!r} has no link {name!r}; links: {', '.join(self.link_names)}"
-            ) from None
+        return self._index(self._link_index, name, "link", "links", self.link_names)
 
     def joint_index(self, name: str) -> int:
         """Index of joint ``name`` in ``joint_names``."""
-        try:
-            return self._joint_index[name]
-        except KeyError:
-            raise KinematicsError(
-                f"robot {self.name!r} has no joint {name!r}; joints: {', '.join(self.joint_names)}"
-            ) from None
+        return self._index(self._joint_index, name, "joint", "joints", self.joint_names)
 
     def link(self, name: str) -> Link:
         return self.links[self.link_index(name)]
@@ -251,12 +241,15 @@ class Robot:
         return tuple(self._child_joints[link])
 
     def dof_index(self, name: str) -> int:
+        """Index of degree of freedom ``name`` in ``dof_names`` (and in ``q``)."""
+        return self._index(self._dof_index, name, "degree of freedom", "dofs", self.dof_names)
+
+    def _index(self, table: Mapping[str, int], name: str, what: str, plural: str, names: Sequence[str]) -> int:
+        """``table[name]``, or a :class:`KinematicsError` naming ``name`` and the ``names`` there are."""
         try:
-            return self._dof_index[name]
+            return table[name]
         except KeyError:
-            raise KinematicsError(
-                f"robot {self.name!r} has no degree of freedom {name!r}; dofs: {', '.join(self.dof_names)}"
-            ) from None
+            raise KinematicsError(f"robot {self.name!r} has no {what} {name!r}; {plural}: {', '.join(names)}") from None
 
     @cached_property
     def mimic_joint_names(self) -> frozenset[str]:
