@@ -17,6 +17,7 @@ from conftest import ROOT, shared_data  # noqa: E402
 EXAMPLES = ROOT / "examples"
 SCRIPTS = sorted(EXAMPLES.glob("[0-9][0-9]_*.py"))
 USES_UR5 = {s.stem for s in SCRIPTS if "resources_root()" in s.read_text()}
+NEEDS_MESHES = {"04_convex_hulls": "convex_hull", "05_convex_decomposition": "convex_decomposition"}
 
 
 @pytest.fixture(scope="module")
@@ -29,10 +30,18 @@ def ur5_root(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     root = tmp_path_factory.mktemp("robots")
     build_urdd(urdf_dir / "ur_description" / "urdf" / "ur5.urdf", root, name="ur5", progress=False,
                package_paths={"ur_description": urdf_dir / "ur_description"})
+    from apollo_blender_core.urdd import ResourcesRootDirectory
+
+    sub = ResourcesRootDirectory(root).get_subdirectory("ur5")
+    n_links = len(sub.to_chain_numpy().robot.link_names)
+    _built.update(kind for kind in NEEDS_MESHES.values() if any(sub.mesh_paths(kind, i) for i in range(n_links)))
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("APOLLO_ROBOTS_DIR", str(root))
         patch.syspath_prepend(str(EXAMPLES))
         yield root
+
+
+_built: set[str] = set()  # mesh kinds the URDD build could make in this environment
 
 
 def _pixels(path: Path) -> np.ndarray:
@@ -58,6 +67,10 @@ def test_every_example_is_short_and_uses_the_two_preludes() -> None:
 @pytest.mark.parametrize("script", SCRIPTS, ids=[s.stem for s in SCRIPTS])
 def test_example_renders_a_non_blank_image(script: Path, ur5_root: Path, tmp_path: Path,
                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    kind = NEEDS_MESHES.get(script.stem)
+    if kind is not None and kind not in _built:
+        pytest.skip(f"the URDD build made no {kind} meshes in this environment (a missing optional dependency of "
+                    f"build_urdd, e.g. scipy or vhacdx)")
     bpy.ops.wm.read_factory_settings(use_empty=True)
     out = tmp_path / f"{script.stem}.png"
     monkeypatch.setattr(sys, "argv", [str(script), "--render", str(out), "--resolution", "160x100", "--samples", "1"])
