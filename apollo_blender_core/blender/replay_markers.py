@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.blender.animation import keyframe_channel
+from apollo_blender_core.blender.compat import set_corner_vertices, set_vertex_positions
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, shared_material
 from apollo_blender_core.markers import MarkerTimeline, MarkerTrack
 from apollo_blender_core.primitives_geometry import quaternion_wxyz_from_matrix
@@ -246,14 +247,24 @@ def _socket_identifier(tree: Any, name: str) -> str:
 
 
 def _concatenated(parts: list[Any], width: int, offsets: NDArray[Any], dtype: Any) -> NDArray[Any]:
-    """Index arrays (k_i, width) of every geometry, shifted by its vertex offset and stacked: (sum k_i, width)."""
-    present = [(i, p) for i, p in enumerate(parts) if p is not None and len(p)]
-    if not present:
+    """Index arrays (k_i, width) of every geometry, shifted by its vertex offset and stacked: (sum k_i, width).
+
+    Runs of geometries sharing one index array (line strips of one length share a cached edge array) are shifted
+    with one broadcast each instead of one concatenation entry per geometry."""
+    out_parts: list[NDArray[Any]] = []
+    i, n = 0, len(parts)
+    while i < n:
+        part = parts[i]
+        j = i + 1
+        while j < n and parts[j] is part:
+            j += 1
+        if part is not None and len(part):
+            block = np.asarray(part, dtype=np.int64)[None, :, :] + offsets[i:j, None, None]
+            out_parts.append(block.reshape(-1, width))
+        i = j
+    if not out_parts:
         return np.zeros((0, width), dtype)
-    stacked = np.concatenate([p for _, p in present]).astype(np.int64)
-    counts = np.fromiter((len(p) for _, p in present), dtype=np.int64, count=len(present))
-    shift = np.repeat(offsets[np.fromiter((i for i, _ in present), dtype=np.int64, count=len(present))], counts)
-    out: NDArray[Any] = (stacked + shift[:, None]).astype(dtype)
+    out: NDArray[Any] = np.concatenate(out_parts).astype(dtype)
     return out
 
 
@@ -261,31 +272,42 @@ def _has_point_colors(track: MarkerTrack) -> bool:
     return any(g.colors is not None for g in track.geometries)
 
 
+def _set_edge_vertices(mesh: Any, flat_i32: NDArray[Any]) -> None:
+    """Write the vertex pair of every edge (flat int32): the ``.edge_verts`` attribute (4.0+) takes a raw copy."""
+    attribute = mesh.attributes.get(".edge_verts")
+    if attribute is not None:
+        attribute.data.foreach_set("value", flat_i32)
+    else:
+        mesh.edges.foreach_set("vertices", flat_i32)
+
+
 def track_mesh(track: MarkerTrack, name: str) -> Any:
     """All geometries of a track in one mesh, each vertex tagged with its geometry index (``apollo_version``)."""
     geometries = track.geometries
-    counts = np.fromiter((g.points.shape[0] for g in geometries), dtype=np.int64, count=len(geometries))
+    point_colors = _has_point_colors(track)
+    point_arrays = [g.points for g in geometries]
+    counts = np.array([len(p) for p in point_arrays], dtype=np.int64)
     offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     n = int(offsets[-1])
-    points = np.concatenate([g.points for g in geometries]) if n else np.zeros((0, 3))
+    points = np.concatenate(point_arrays).astype(np.float32, copy=False) if n else np.zeros((0, 3), np.float32)
     version = np.repeat(np.arange(len(counts), dtype=np.int32), counts)
     mesh = bpy.data.meshes.new(name)
     mesh.vertices.add(n)
-    mesh.vertices.foreach_set("co", np.ascontiguousarray(points, dtype=np.float32).reshape(-1))
+    set_vertex_positions(mesh, np.ascontiguousarray(points, dtype=np.float32).reshape(-1))
     if track.kind == "lines":
         edges = _concatenated([g.edges for g in geometries], 2, offsets, np.int32)
         mesh.edges.add(len(edges))
-        mesh.edges.foreach_set("vertices", np.ascontiguousarray(edges).reshape(-1))
+        _set_edge_vertices(mesh, np.ascontiguousarray(edges, dtype=np.int32).reshape(-1))
     elif track.kind == "triangles":
         faces = _concatenated([g.faces for g in geometries], 3, offsets, np.int32)
         mesh.loops.add(3 * len(faces))
-        mesh.loops.foreach_set("vertex_index", np.ascontiguousarray(faces).reshape(-1))
+        set_corner_vertices(mesh, np.ascontiguousarray(faces, dtype=np.int32).reshape(-1))
         mesh.polygons.add(len(faces))
         mesh.polygons.foreach_set("loop_start", np.arange(0, 3 * len(faces), 3, dtype=np.int32))
     mesh.update(calc_edges=track.kind == "triangles")
     attribute = mesh.attributes.new(VERSION_ATTRIBUTE, "INT", "POINT")
     attribute.data.foreach_set("value", version)
-    if _has_point_colors(track):
+    if point_colors:
         colors = np.concatenate([g.colors if g.colors is not None else np.ones((g.points.shape[0], 4), np.float32)
                                  for g in track.geometries])
         color_attribute = mesh.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
@@ -309,7 +331,7 @@ def _build_gn_track(track: MarkerTrack, frames: NDArray[Any], collection: Any) -
     keyframe_channel(obj, version_path, 0, frames[at], version[at], interpolation="CONSTANT")
     if track.kind != "triangles":
         _key_changes(obj, scale_path, frames, track.scale, alive)
-    obj[MESH_COLORS_PROPERTY] = 1.0 if _has_point_colors(track) else 0.0
+    obj[MESH_COLORS_PROPERTY] = 1.0 if obj.data.color_attributes.get(COLOR_ATTRIBUTE) is not None else 0.0
     _key_color(obj, frames, track.color, alive)
     _key_pose(obj, frames, track.T_fixed_marker, alive, None)
     _key_visibility(obj, frames, alive)
