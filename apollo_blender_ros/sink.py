@@ -9,7 +9,6 @@ why and what was written before stays readable.
 
 from __future__ import annotations
 
-import struct
 import threading
 import time
 from collections import deque
@@ -18,6 +17,7 @@ from typing import Any, Protocol
 
 from apollo_blender_core.errors import ApolloBlenderError, SessionError
 from apollo_blender_core.session.assets import AssetCollector, description_uris
+from apollo_blender_core.session.string_msg import decode_string_cdr, robot_name_of
 from apollo_blender_ros.status import RecordingStats, TopicCounter
 
 
@@ -29,33 +29,6 @@ class SessionWriterLike(Protocol):
     def add_asset(self, uri: str, data: bytes, *, log_time_ns: int | None = None) -> bool: ...
     def update_info(self, **fields: Any) -> None: ...
     def close(self) -> None: ...
-
-
-def decode_string_cdr(data: bytes) -> str:
-    """The text of a CDR-serialised ``std_msgs/msg/String`` (4-byte encapsulation header, uint32 length, UTF-8)."""
-    if len(data) < 8:
-        raise ValueError(f"a serialised std_msgs/String needs at least 8 bytes, got {len(data)}")
-    little = data[1] & 1  # encapsulation kind: 0x0001 CDR_LE, 0x0000 CDR_BE
-    (length,) = struct.unpack_from("<I" if little else ">I", data, 4)
-    if length > len(data) - 8:
-        raise ValueError(f"serialised std_msgs/String claims {length} bytes but holds {len(data) - 8}")
-    return data[8 : 8 + length].rstrip(b"\0").decode("utf-8", errors="replace")
-
-
-def robot_name_of(urdf_xml: str) -> str | None:
-    """The ``name`` attribute of the ``<robot>`` element, without parsing the whole document."""
-    start = urdf_xml.find("<robot")
-    if start < 0:
-        return None
-    end = urdf_xml.find(">", start)
-    tag = urdf_xml[start:end]
-    for quote in ('"', "'"):
-        key = f"name={quote}"
-        at = tag.find(key)
-        if at >= 0:
-            close = tag.find(quote, at + len(key))
-            return tag[at + len(key) : close] if close > 0 else None
-    return None
 
 
 class SessionSink:

@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from apollo_blender_core.errors import SessionError
+from apollo_blender_core.session.string_msg import STRING_TYPE
 
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 MARKER_TYPE = "visualization_msgs/msg/Marker"
 MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
-STRING_TYPE = "std_msgs/msg/String"
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 TF_TOPIC = "/tf"
 TF_STATIC_TOPIC = "/tf_static"

@@ -11,7 +11,8 @@ from typing import Any
 from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session.assets import collect_assets
 from apollo_blender_core.session.bags import BagSource, open_bag
-from apollo_blender_core.session.reader import STRING_TYPE, _decode_string, check_session_version
+from apollo_blender_core.session.reader import _decode_string, check_session_version
+from apollo_blender_core.session.string_msg import STRING_TYPE, encode_string_cdr, robot_name_of
 from apollo_blender_core.session.writer import SessionWriter
 
 ROBOT_DESCRIPTION_TOPIC = "/robot_description"
@@ -30,18 +31,6 @@ class ConvertReport:
     missing_meshes: list[str] = field(default_factory=list)
     robot_name: str | None = None
     problems: list[str] = field(default_factory=list)
-
-
-def _string_cdr(text: str) -> bytes:
-    data = text.encode("utf-8") + b"\x00"
-    return b"\x00\x01\x00\x00" + len(data).to_bytes(4, "little") + data
-
-
-def _robot_name(urdf_xml: str) -> str | None:
-    import re
-
-    match = re.search(r"<robot\b[^>]*\bname\s*=\s*[\"']([^\"']*)[\"']", urdf_xml)
-    return match.group(1) if match else None
 
 
 def _msgdef(source: BagSource, topic: str, sample: bytes, problems: list[str]) -> str | None:
@@ -149,7 +138,7 @@ def convert_bag(
             bar.close()
         if urdf_text is not None and ROBOT_DESCRIPTION_TOPIC not in channels:
             channel = writer.add_topic(ROBOT_DESCRIPTION_TOPIC, STRING_TYPE, qos=_LATCHED)
-            writer.write(channel, _string_cdr(urdf_text), first_ns or 0)
+            writer.write(channel, encode_string_cdr(urdf_text), first_ns or 0)
             report.topics[ROBOT_DESCRIPTION_TOPIC] = 1
             report.messages += 1
         for uri, data in source.attachments.items():  # a session converted again keeps its assets
@@ -167,7 +156,7 @@ def convert_bag(
                         report.asset_bytes += len(data)
                 report.missing_meshes.extend(m for m in collected.missing if m not in report.missing_meshes)
         if descriptions:
-            report.robot_name = _robot_name(descriptions[-1])
+            report.robot_name = robot_name_of(descriptions[-1])
         if not descriptions and embed_meshes:
             report.problems.append(
                 "the bag has no /robot_description and no --urdf was given: no meshes embedded (replay will need "

@@ -17,7 +17,6 @@ A session written by a newer apollo_blender is refused with a message saying to 
 from __future__ import annotations
 
 import os
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,9 +48,9 @@ from apollo_blender_core.session.markers_cdr import (
     paused_gc,
     textured_layout,
 )
+from apollo_blender_core.session.string_msg import STRING_TYPE, decode_string_cdr, robot_name_of
 from apollo_blender_core.session.tf import TF_TYPES, TFBuffer, TFSamples, decode_tf_messages
 
-STRING_TYPE = "std_msgs/msg/String"
 # Raw JointState/TF messages are decoded in batches of this many, so memory stays bounded on long bags.
 _BATCH = 200_000
 
@@ -107,9 +106,7 @@ class Session:
         name = self.metadata.get("robot_name") or self.metadata.get("info", {}).get("robot_name")
         if isinstance(name, str) and name:
             return name
-        text = self.robot_description
-        match = re.search(r"<robot\b[^>]*\bname\s*=\s*[\"']([^\"']*)[\"']", text or "")
-        return match.group(1) if match else None
+        return robot_name_of(self.robot_description or "")
 
     @property
     def duration_s(self) -> float:
@@ -247,12 +244,11 @@ class _Collector:
 
 
 def _decode_string(data: bytes) -> str | None:
-    if len(data) < 8 or data[1] != 1:
+    """The text of a ``std_msgs/String`` message; None when it is empty or not one."""
+    try:
+        return decode_string_cdr(data) or None
+    except ValueError:
         return None
-    n = int.from_bytes(data[4:8], "little")
-    if n == 0 or 8 + n > len(data):
-        return None
-    return data[8 : 8 + n - 1].decode("utf-8", errors="replace")
 
 
 def _clock_offset(log_times: list[NDArray[np.int64]], header_stamps: list[NDArray[np.int64]]) -> int:

@@ -15,9 +15,10 @@ from mcap.reader import make_reader
 from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session import SessionWriter
 from apollo_blender_core.session.assets import AssetCollector, description_uris, file_references, resolve_reference
+from apollo_blender_core.session.string_msg import decode_string_cdr, encode_string_cdr, robot_name_of
 from apollo_blender_ros.parameters import PARAMETERS, config_from_parameters
 from apollo_blender_ros.qos import OfferedQos, adapt_qos, needs_new_subscription
-from apollo_blender_ros.sink import SessionSink, decode_string_cdr, robot_name_of
+from apollo_blender_ros.sink import SessionSink
 from apollo_blender_ros.status import RecordingStats, format_bytes, format_rate, status_line, summary_lines
 from apollo_blender_ros.topics import (
     RecorderConfig,
@@ -32,11 +33,6 @@ from apollo_blender_ros.topics import (
 REL_VOL = OfferedQos("reliable", "volatile")
 BE_VOL = OfferedQos("best_effort", "volatile")
 REL_TL = OfferedQos("reliable", "transient_local")
-
-
-def string_cdr(text: str) -> bytes:
-    raw = text.encode() + b"\0"
-    return b"\x00\x01\x00\x00" + struct.pack("<I", len(raw)) + raw
 
 
 def defaults(**overrides: object) -> dict[str, object]:
@@ -270,7 +266,7 @@ def test_missing_mesh_is_reported_not_raised(tmp_path: Path) -> None:
 
 
 def test_string_cdr_and_robot_name() -> None:
-    assert decode_string_cdr(string_cdr("<robot name='ur5'/>")) == "<robot name='ur5'/>"
+    assert decode_string_cdr(encode_string_cdr("<robot name='ur5'/>")) == "<robot name='ur5'/>"
     with pytest.raises(ValueError, match="at least 8 bytes"):
         decode_string_cdr(b"\x00\x01")
     assert robot_name_of('<?xml version="1.0"?>\n<robot name="ur5">') == "ur5"
@@ -286,9 +282,9 @@ def test_sink_writes_everything_and_embeds_meshes(tmp_path: Path) -> None:
                        log=lambda text: None)
     describe = sink.add_topic("/robot_description", "std_msgs/msg/String", robot_description=True)
     chatter = sink.add_topic("/chatter", "std_msgs/msg/String")
-    describe(string_cdr(urdf))
+    describe(encode_string_cdr(urdf))
     for k in range(5000):
-        chatter(string_cdr(f"hello {k}"))
+        chatter(encode_string_cdr(f"hello {k}"))
     sink.close()
     assert stats.topics["/chatter"].written == 5000 and stats.dropped == 0 and stats.assets_embedded == 14
     with out.open("rb") as handle:
@@ -316,7 +312,7 @@ def test_sink_counts_what_a_full_queue_drops(tmp_path: Path) -> None:
     sink = SessionSink(writer, stats, queue_size=100, log=lambda text: None)
     on_message = sink.add_topic("/chatter", "std_msgs/msg/String")
     for k in range(1000):
-        on_message(string_cdr(str(k)))
+        on_message(encode_string_cdr(str(k)))
     SlowWriter.gate.set()
     sink.close()
     counter = stats.topics["/chatter"]
@@ -330,7 +326,7 @@ def test_sink_bounds_the_queue_in_bytes_too(tmp_path: Path) -> None:
     SlowWriter.gate.clear()
     sink = SessionSink(SlowWriter(tmp_path / "bytes.mcap"), stats, queue_bytes=100_000, log=lambda text: None)
     on_message = sink.add_topic("/big", "std_msgs/msg/String")
-    big = string_cdr("x" * 10_000)
+    big = encode_string_cdr("x" * 10_000)
     for _ in range(100):
         on_message(big)
     assert 9 <= sink.queued <= 12 and sink.queued_bytes <= 100_000 + len(big)
@@ -386,9 +382,9 @@ def test_changed_robot_description_is_recorded_with_its_new_meshes(tmp_path: Pat
     sink = SessionSink(SessionWriter(out), stats, assets=collector, log=lambda text: None)
     describe = sink.add_topic("/robot_description", "std_msgs/msg/String", robot_description=True)
     ur5_text = (ur5 / "ur_description" / "urdf" / "ur5.urdf").read_text()
-    describe(string_cdr(ur5_text))
-    describe(string_cdr(ur5_text))  # republished unchanged: nothing new to embed
-    describe(string_cdr(fanuc_urdf.read_text()))
+    describe(encode_string_cdr(ur5_text))
+    describe(encode_string_cdr(ur5_text))  # republished unchanged: nothing new to embed
+    describe(encode_string_cdr(fanuc_urdf.read_text()))
     sink.close()
     fanuc_uris = description_uris(fanuc_urdf.read_text())
     assert sink.descriptions == 3 and stats.missing_assets == []
