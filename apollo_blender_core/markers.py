@@ -116,6 +116,30 @@ def pose_matrix(position: Any, orientation_xyzw: Any) -> FloatArray:
     return T
 
 
+def pose_matrices(positions: Any, orientations_xyzw: Any) -> FloatArray:
+    """(K, 4, 4) transforms from positions (K, 3) and quaternions (K, 4) xyzw, as :func:`pose_matrix` row by row
+    (a zero or non-finite quaternion means identity)."""
+    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    q = np.asarray(orientations_xyzw, dtype=np.float64).reshape(-1, 4)
+    norm = np.sqrt(np.sum(q * q, axis=1))
+    ok = (norm > 1e-12) & np.isfinite(norm)
+    q = np.where(ok[:, None], q / np.where(ok, norm, 1.0)[:, None], np.array([0.0, 0.0, 0.0, 1.0]))
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    T = np.zeros((p.shape[0], 4, 4))
+    T[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    T[:, 0, 1] = 2 * (x * y - z * w)
+    T[:, 0, 2] = 2 * (x * z + y * w)
+    T[:, 1, 0] = 2 * (x * y + z * w)
+    T[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    T[:, 1, 2] = 2 * (y * z - x * w)
+    T[:, 2, 0] = 2 * (x * z - y * w)
+    T[:, 2, 1] = 2 * (y * z + x * w)
+    T[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    T[:, :3, 3] = p
+    T[:, 3, 3] = 1.0
+    return T
+
+
 @dataclass(slots=True)
 class MarkerGeometry:
     """One distinct geometry of a track, in the marker's pose frame (metres).
@@ -273,35 +297,29 @@ def build_marker_timeline(
     firsts = np.searchsorted(stamps, starts, side="left")
     stops = np.searchsorted(stamps, ends, side="left")
     shown = np.flatnonzero(stops > firsts)  # a version alive only between two frames is never shown
-    linear_colors: dict[bytes, NDArray[np.float32]] = {}
-    white = np.ones(4, np.float32)
     for i, first, stop in zip(shown.tolist(), firsts[shown].tolist(), stops[shown].tolist(), strict=True):
         version = versions[i]
         m = version.marker
+        topic = version.topic
         kind = KIND_OF_TYPE[int(m.type)]
-        key = (version.topic, m.ns, m.id, kind)
+        key = (topic, m.ns, m.id, kind)
         builder = builders.get(key)
         if builder is None:
-            builder = builders[key] = _TrackBuilder(version.topic, str(m.ns), int(m.id), kind)
-        geometry = _expand(m, report, version.topic, max_points)
+            builder = builders[key] = _TrackBuilder(topic, str(m.ns), int(m.id), kind)
+        geometry = _expand(m, report, topic, max_points)
         if geometry is None:
+            continue
+        T_fixed_frame = tf.frame_transform(topic, m, stamps, first, stop, version.start_ns)
+        if T_fixed_frame is _UNKNOWN_FRAME:
             continue
         g_key = _geometry_key(geometry, int(m.type))
         index = builder.geometry_keys.get(g_key)
         if index is None:
             index = builder.geometry_keys[g_key] = len(builder.geometries)
             builder.geometries.append(geometry)
-        T_fixed_marker = tf.pose(version.topic, m, stamps[first:stop], version.start_ns)
-        if T_fixed_marker is None:
-            continue
-        if geometry.colors is not None:
-            color = white
-        else:
-            color_key = m.color.tobytes() if isinstance(m.color, np.ndarray) else np.asarray(m.color).tobytes()
-            color = linear_colors.get(color_key)  # type: ignore[assignment]
-            if color is None:
-                color = linear_colors[color_key] = srgb_to_linear(np.asarray(m.color).reshape(4))
-        builder.spans.append((first, stop, index, T_fixed_marker, m.scale, color))
+        # the marker's own pose and colour stay raw here: they are converted per track in bulk (_fill_frames)
+        builder.spans.append((first, stop, index, T_fixed_frame, m.position, m.orientation, m.scale,
+                              None if geometry.colors is not None else m.color))
 
     n = stamps.size
     timeline = MarkerTimeline(frame_stamps_ns=stamps, fixed_frame=fixed_frame, num_events=len(ordered))
@@ -323,40 +341,58 @@ def build_marker_timeline(
     return timeline
 
 
-_Span = tuple[int, int, int, FloatArray, Any, NDArray[np.float32]]  # first, stop, geometry, pose(s), scale, colour
+# first, stop, geometry index, T_fixed_frame (None: the fixed frame; (4, 4) placed once; (stop - first, 4, 4)
+# frame-locked), marker position (3,), orientation (4,) xyzw, scale (3,), sRGB colour (4,) or None (white: per-point)
+_Span = tuple[int, int, int, "FloatArray | None", Any, Any, Any, Any]
+_WHITE = np.ones(4, np.float32)
+
+
+def _span_colors(spans: Sequence[_Span]) -> NDArray[np.float32]:
+    """(K, 4) linear colours of spans (white where per-point colours hold the colour)."""
+    srgb = np.array([_WHITE if s[7] is None else s[7] for s in spans], dtype=np.float64).reshape(-1, 4)
+    linear = srgb_to_linear(srgb)
+    white = np.fromiter((s[7] is None for s in spans), dtype=bool, count=len(spans))
+    linear[white] = _WHITE
+    return linear
 
 
 def _fill_frames(spans: list[_Span], n: int) -> tuple[NDArray[np.int32], FloatArray, FloatArray,
                                                         NDArray[np.float32]]:
-    """Per-frame arrays of a track from its spans, in bulk: spans placed once are written with one fancy index."""
+    """Per-frame arrays of a track from its spans, in bulk: spans placed once are converted and written with one
+    fancy index; frame-locked spans one by one."""
     index_f = np.full(n, -1, np.int32)
     T_f = np.zeros((n, 4, 4))
     T_f[:] = np.eye(4)
     scale_f = np.zeros((n, 3))
     color_f = np.zeros((n, 4), np.float32)
-    placed = [s for s in spans if s[3].ndim == 2]
+    placed = [s for s in spans if s[3] is None or s[3].ndim == 2]
     if placed:
-        firsts = np.fromiter((s[0] for s in placed), dtype=np.int64, count=len(placed))
-        lengths = np.fromiter((s[1] - s[0] for s in placed), dtype=np.int64, count=len(placed))
+        k = len(placed)
+        firsts = np.fromiter((s[0] for s in placed), dtype=np.int64, count=k)
+        lengths = np.fromiter((s[1] - s[0] for s in placed), dtype=np.int64, count=k)
         rows = np.arange(int(lengths.sum())) - np.repeat(np.cumsum(lengths) - lengths - firsts, lengths)
-        which = np.repeat(np.arange(len(placed)), lengths)
-        index_f[rows] = np.fromiter((s[2] for s in placed), dtype=np.int32, count=len(placed))[which]
-        T_f[rows] = np.stack([s[3] for s in placed])[which]
-        scale_f[rows] = np.asarray([s[4] for s in placed], dtype=np.float64).reshape(-1, 3)[which]
-        color_f[rows] = np.stack([s[5] for s in placed])[which]
-    for first, stop, geometry_index, T, scale, color in spans:  # frame-locked: one pose per frame
-        if T.ndim == 2:
+        which = np.repeat(np.arange(k), lengths)
+        index_f[rows] = np.fromiter((s[2] for s in placed), dtype=np.int32, count=k)[which]
+        T_span = pose_matrices(np.array([s[4] for s in placed], dtype=np.float64),
+                               np.array([s[5] for s in placed], dtype=np.float64))
+        in_frame = [j for j, s in enumerate(placed) if s[3] is not None]
+        if in_frame:
+            T_frames = np.stack([placed[j][3] for j in in_frame])  # type: ignore[misc]
+            T_span[in_frame] = T_frames @ T_span[in_frame]
+        T_f[rows] = T_span[which]
+        scale_f[rows] = np.array([s[6] for s in placed], dtype=np.float64).reshape(-1, 3)[which]
+        color_f[rows] = _span_colors(placed)[which]
+    for first, stop, geometry_index, T_frame, position, orientation, scale, color in spans:
+        if T_frame is None or T_frame.ndim == 2:
             continue
+        T = T_frame @ pose_matrix(position, orientation)  # frame-locked: one pose per frame
         ok = np.isfinite(T).all(axis=(1, 2))
         rows_locked = np.arange(first, stop)[ok]
         index_f[rows_locked] = geometry_index
         T_f[rows_locked] = T[ok]
-        scale_f[rows_locked] = scale
-        color_f[rows_locked] = color
+        scale_f[rows_locked] = np.asarray(scale, dtype=np.float64).reshape(3)
+        color_f[rows_locked] = _WHITE if color is None else srgb_to_linear(np.asarray(color).reshape(4))
     return index_f, T_f, scale_f, color_f
-
-
-
 
 
 _FOREVER_NS = int(np.iinfo(np.int64).max)
@@ -411,7 +447,6 @@ class _TFCache:
         self.lookup_many = lookup_many
         self.report = report
         self._cache: dict[tuple[str, int], FloatArray | None] = {}
-        self._poses: dict[bytes, FloatArray] = {}
         self._fixed: dict[str, bool] = {}
 
     def _is_fixed(self, frame_id: str) -> bool:
@@ -431,17 +466,6 @@ class _TFCache:
             return None
         return np.asarray(result, dtype=np.float64).reshape(stamps.size, 4, 4)
 
-    def _marker_pose(self, m: Any) -> FloatArray:
-        position, orientation = m.position, m.orientation
-        if isinstance(position, np.ndarray) and isinstance(orientation, np.ndarray):
-            key = position.tobytes() + orientation.tobytes()
-        else:
-            key = np.asarray(position, np.float64).tobytes() + np.asarray(orientation, np.float64).tobytes()
-        T = self._poses.get(key)
-        if T is None:
-            T = self._poses[key] = pose_matrix(m.position, m.orientation)
-        return T
-
     def _report_unknown(self, topic: str, frame_id: str) -> None:
         self.report.once(
             f"frame:{topic}:{frame_id}",
@@ -449,18 +473,20 @@ class _TFCache:
             "(at some or all times); those markers are hidden there. Record /tf and /tf_static, or pass "
             "--fixed-frame")
 
-    def pose(self, topic: str, m: Any, stamps: NDArray[np.int64], log_time_ns: int) -> FloatArray | None:
-        """T_fixed_marker: (4, 4) for a marker placed once, (T, 4, 4) (NaN rows where TF cannot say) for a
-        frame-locked one at the given frame stamps; None when its frame is unknown."""
-        frame_id = str(m.frame_id)
-        T_frame_marker = self._marker_pose(m)
+    def frame_transform(self, topic: str, m: Any, stamps: NDArray[np.int64], first: int, stop: int,
+                        log_time_ns: int) -> FloatArray | object | None:
+        """T_fixed_frame of a marker's header frame: None for the fixed frame itself, (4, 4) for a marker placed
+        once (TF at its stamp), (stop - first, 4, 4) for a frame-locked one at the frame stamps (NaN rows where TF
+        cannot say); ``_UNKNOWN_FRAME`` (reported) when its frame is unknown."""
+        frame_id = m.frame_id
         if self._is_fixed(frame_id):
-            return T_frame_marker
-        if bool(m.frame_locked):
-            T = self._lookup(frame_id, stamps)
+            return None
+        frame_id = str(frame_id)
+        if m.frame_locked:
+            T = self._lookup(frame_id, stamps[first:stop])
             if T is None or not np.isfinite(T).all():
                 self._report_unknown(topic, frame_id)
-            return None if T is None else T @ T_frame_marker
+            return _UNKNOWN_FRAME if T is None else T
         stamp = int(m.stamp_ns) or int(log_time_ns)
         key = (frame_id, stamp)
         if key not in self._cache:
@@ -469,9 +495,11 @@ class _TFCache:
         T_fixed_frame = self._cache[key]
         if T_fixed_frame is None:
             self._report_unknown(topic, frame_id)
-            return None
-        placed: FloatArray = T_fixed_frame @ T_frame_marker
-        return placed
+            return _UNKNOWN_FRAME
+        return T_fixed_frame
+
+
+_UNKNOWN_FRAME = object()
 
 
 def _geometry_key(g: MarkerGeometry, marker_type: int) -> bytes:
