@@ -213,31 +213,17 @@ def _same_tf_layout(layout: _TFLayout, rows: NDArray[np.uint8], first: NDArray[n
 
 
 def _parse_tf(data: bytes) -> list[_Transform] | None:
-    """The transforms of one little-endian TFMessage (frame names as written); None when it does not parse."""
-    if len(data) < 8 or data[1] != 1:
+    """The transforms of one little-endian TFMessage; None when it does not parse."""
+    layout = _tf_layout(data)
+    if layout is None:
         return None
-    found: list[_Transform] = []
-    try:
-        (count,) = _U32.unpack_from(data, 4)
-        pos = 8
-        for _ in range(count):
-            pos = 4 + ((pos - 4 + 3) & ~3)
-            sec, nsec, flen = _HEAD.unpack_from(data, pos)
-            pos += 12
-            parent = data[pos : pos + flen - 1].decode()
-            pos += flen
-            pos = 4 + ((pos - 4 + 3) & ~3)
-            (clen,) = _U32.unpack_from(data, pos)
-            pos += 4
-            child = data[pos : pos + clen - 1].decode()
-            pos += clen
-            pos = 4 + ((pos - 4 + 7) & ~7)
-            values = _POSE.unpack_from(data, pos)
-            pos += 56
-            found.append((sec * 1_000_000_000 + nsec, parent, child, values))
-    except (struct.error, UnicodeDecodeError):
-        return None
-    return found
+    return [
+        (sec * 1_000_000_000 + nsec, parent, child, _POSE.unpack_from(data, pose_at))
+        for (sec, nsec, _), parent, child, pose_at in zip(
+            (_HEAD.unpack_from(data, at) for at in layout.stamps), layout.parents, layout.children, layout.poses,
+            strict=True,
+        )
+    ]
 
 
 def _fallback_tf(data: bytes, typestore: Typestore | None, msgtype: str) -> list[_Transform] | None:

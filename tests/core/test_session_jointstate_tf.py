@@ -190,3 +190,18 @@ def test_tf_vectorised_groups_match_rosbags_in_message_order() -> None:
     assert got.log_ns.tolist() == want_log
     assert got.parent == want_parent and got.child == want_child
     np.testing.assert_array_equal(np.hstack([got.translation, got.rotation]), want_pose)
+
+
+def test_tf_past_the_layout_limit_is_parsed_one_by_one_like_rosbags() -> None:
+    """80 layouts of one byte length: 64 are read as columns, the rest message by message; same result."""
+    from apollo_blender_core.session.cdr_groups import MAX_LAYOUTS_PER_LENGTH
+
+    n = MAX_LAYOUTS_PER_LENGTH + 16
+    datas = [tf_msg([(f"/p{i:02d}", f"c{i:02d}", (i, 0.5, -1.0), (0.0, 0.0, 0.6, 0.8))]) for i in range(n)]
+    datas.append(tf_msg([]))  # no transforms: parsed one by one, contributes nothing
+    assert len({len(d) for d in datas[:n]}) == 1
+    got = decode_tf_messages(datas, np.arange(n + 1, dtype=np.int64))
+    assert got.parent == [f"p{i:02d}" for i in range(n)] and got.child == [f"c{i:02d}" for i in range(n)]
+    assert got.log_ns.tolist() == list(range(n)) and set(got.header_ns.tolist()) == {1_000_000_002}
+    np.testing.assert_array_equal(got.translation[:, 0], np.arange(n))
+    np.testing.assert_array_equal(got.rotation, np.tile([0.0, 0.0, 0.6, 0.8], (n, 1)))
