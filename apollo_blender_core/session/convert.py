@@ -12,7 +12,7 @@ from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session.assets import collect_assets
 from apollo_blender_core.session.bags import BagSource, open_bag
 from apollo_blender_core.session.reader import _decode_string, check_session_version
-from apollo_blender_core.session.string_msg import STRING_TYPE, encode_string_cdr, robot_name_of
+from apollo_blender_core.session.string_msg import STRING_TYPE, encode_string_cdr, is_description_topic, robot_name_of
 from apollo_blender_core.session.writer import SessionWriter
 
 ROBOT_DESCRIPTION_TOPIC = "/robot_description"
@@ -128,7 +128,7 @@ def convert_bag(
             writer.write(channel, data, log_ns)
             report.messages += 1
             report.topics[topic] = report.topics.get(topic, 0) + 1
-            if source.topics[topic].msgtype == STRING_TYPE and topic.rstrip("/").endswith("robot_description"):
+            if is_description_topic(topic, source.topics[topic].msgtype):
                 text = _decode_string(data)
                 if text is not None and text not in descriptions:
                     descriptions.append(text)

@@ -48,7 +48,7 @@ from apollo_blender_core.session.markers_cdr import (
     paused_gc,
     textured_layout,
 )
-from apollo_blender_core.session.string_msg import STRING_TYPE, decode_string_cdr, robot_name_of
+from apollo_blender_core.session.string_msg import decode_string_cdr, is_description_topic, robot_name_of
 from apollo_blender_core.session.tf import TF_TYPES, TFBuffer, TFSamples, decode_tf_messages
 
 # Raw JointState/TF messages are decoded in batches of this many, so memory stays bounded on long bags.
@@ -179,7 +179,7 @@ class _Collector:
             return "tf"
         if msgtype in (MARKER_TYPE, MARKER_ARRAY_TYPE):
             return "marker"
-        if msgtype == STRING_TYPE and topic.rstrip("/").endswith("robot_description"):
+        if is_description_topic(topic, msgtype):
             return "description"
         return None
 

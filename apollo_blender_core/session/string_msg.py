@@ -31,6 +31,11 @@ def decode_string_cdr(data: bytes) -> str:
     return data[8 : 8 + length].rstrip(b"\0").decode("utf-8", errors="replace")
 
 
+def is_description_topic(topic: str, msgtype: str) -> bool:
+    """Whether ``topic`` carries a robot description: a ``std_msgs/msg/String`` named ``.../robot_description``."""
+    return msgtype == STRING_TYPE and topic.rstrip("/").endswith("robot_description")
+
+
 def robot_name_of(urdf_xml: str) -> str | None:
     """The ``name`` attribute of the first ``<robot>`` element, or None (no such element or no name)."""
     match = _ROBOT_NAME.search(urdf_xml)

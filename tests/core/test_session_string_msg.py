@@ -7,7 +7,12 @@ import struct
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from apollo_blender_core.session.string_msg import decode_string_cdr, encode_string_cdr, robot_name_of
+from apollo_blender_core.session.string_msg import (
+    decode_string_cdr,
+    encode_string_cdr,
+    is_description_topic,
+    robot_name_of,
+)
 
 STORE = get_typestore(Stores.ROS2_HUMBLE)
 
@@ -36,3 +41,10 @@ def test_robot_name_of_reads_the_robot_element_only() -> None:
     assert robot_name_of('<robot name="it\'s">') == "it's"
     assert robot_name_of('<robot_description name="no"/><robot>') is None
     assert robot_name_of("<urdf/>") is None and robot_name_of("") is None
+
+
+def test_description_topics() -> None:
+    assert is_description_topic("/robot_description", "std_msgs/msg/String")
+    assert is_description_topic("/arm/robot_description/", "std_msgs/msg/String")
+    assert not is_description_topic("/robot_description", "std_msgs/msg/Int32")
+    assert not is_description_topic("/robot_description_semantic_x", "std_msgs/msg/String")
