@@ -29,6 +29,7 @@ __all__ = [
     "transform_from_xyz_rpy",
     "transform_points",
     "transform_to_xyz_quaternion",
+    "unit_quaternion_to_matrix",
 ]
 
 
@@ -97,7 +98,14 @@ def quaternion_to_matrix(quaternion_xyzw: ArrayLike) -> FloatArray:
     norm = np.linalg.norm(quat, axis=-1, keepdims=True)
     if np.any(norm < 1e-12) or not np.all(np.isfinite(norm)):
         raise ValueError("quaternion_xyzw contains a zero-length or non-finite quaternion; use (0, 0, 0, 1) for none")
-    x, y, z, w = np.moveaxis(quat / norm, -1, 0)
+    return unit_quaternion_to_matrix(quat / norm)
+
+
+def unit_quaternion_to_matrix(quaternion_xyzw: ArrayLike) -> FloatArray:
+    """:func:`quaternion_to_matrix` without its checks, for quaternions ``(..., 4)`` known to be unit length (hot
+    paths such as TF interpolation); a non-unit input gives a non-rotation, NaN gives NaN."""
+    quat = np.asarray(quaternion_xyzw, dtype=np.float64)
+    x, y, z, w = np.moveaxis(quat, -1, 0)
     out = np.empty((*quat.shape[:-1], 3, 3))
     out[..., 0, 0] = 1 - 2 * (y * y + z * z)
     out[..., 0, 1] = 2 * (x * y - z * w)

@@ -29,6 +29,7 @@ if TYPE_CHECKING:
 
 from apollo_blender_core.session.cdr_groups import layout_rounds, length_groups
 from apollo_blender_core.session.typestores import StoreArg, default_store, resolve_store
+from apollo_blender_core.transforms import invert_transform, make_transform, unit_quaternion_to_matrix
 
 TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
 _HEAD = struct.Struct("<iiI")  # sec, nanosec, frame_id length
@@ -277,30 +278,8 @@ def _slerp(q0: NDArray[np.float64], q1: NDArray[np.float64], alpha: NDArray[np.f
 
 
 def _matrices(translation: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(T, 3) and (T, 4) xyzw -> (T, 4, 4)."""
-    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    T = np.zeros((q.shape[0], 4, 4))
-    T[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    T[:, 0, 1] = 2 * (x * y - z * w)
-    T[:, 0, 2] = 2 * (x * z + y * w)
-    T[:, 1, 0] = 2 * (x * y + z * w)
-    T[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    T[:, 1, 2] = 2 * (y * z - x * w)
-    T[:, 2, 0] = 2 * (x * z - y * w)
-    T[:, 2, 1] = 2 * (y * z + x * w)
-    T[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    T[:, :3, 3] = translation
-    T[:, 3, 3] = 1.0
-    return T
-
-
-def _invert(T: NDArray[np.float64]) -> NDArray[np.float64]:
-    R = T[:, :3, :3]
-    out = np.zeros_like(T)
-    out[:, :3, :3] = np.transpose(R, (0, 2, 1))
-    out[:, :3, 3] = -np.einsum("nji,nj->ni", R, T[:, :3, 3])
-    out[:, 3, 3] = 1.0
-    return out
+    """(T, 3) and (T, 4) unit xyzw -> (T, 4, 4)."""
+    return make_transform(unit_quaternion_to_matrix(q), translation)
 
 
 class TFBuffer:
@@ -440,7 +419,7 @@ class TFBuffer:
         target_part = up_target[: up_target.index(common) + 1]
         T_common_source = self._to_ancestor(source_part, stamps)
         T_common_target = self._to_ancestor(target_part, stamps)
-        return np.asarray(_invert(T_common_target) @ T_common_source, dtype=np.float64)
+        return np.asarray(invert_transform(T_common_target) @ T_common_source, dtype=np.float64)
 
     def lookup(self, target_frame: str, source_frame: str, stamp_ns: int) -> NDArray[np.float64] | None:
         """(4, 4) ``T_target_source`` at one log time, or None when the frames are not connected."""
