@@ -272,6 +272,10 @@ def test_rotation_conversions_round_trip() -> None:
                                atol=1e-15)
     with pytest.raises(ValueError, match="zero-length"):
         quaternion_to_matrix([0, 0, 0, 0])
+    from apollo_blender_core.transforms import unit_quaternion_to_matrix
+
+    np.testing.assert_allclose(unit_quaternion_to_matrix(quat), R, atol=1e-12)
+    assert np.isnan(unit_quaternion_to_matrix([np.nan, 0, 0, 1])).any()  # no check: NaN passes through
 
 
 def test_transform_helpers() -> None:
