@@ -26,6 +26,7 @@ objects whose transform, scale, colour and "which geometry" are keyed only where
 
 from __future__ import annotations
 
+import gc
 import hashlib
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
@@ -286,6 +287,19 @@ def build_marker_timeline(
     stamps = np.asarray(frame_stamps_ns, dtype=np.int64).reshape(-1)
     if stamps.size > 1 and np.any(np.diff(stamps) < 0):
         raise ReplayError("frame stamps must be non-decreasing; build them with apollo_blender_core.replay")
+    # millions of small objects (versions, spans) and none in a cycle: the cyclic collector would rescan every
+    # marker of the session again and again while they are made
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return _plan_timeline(events, stamps, fixed_frame, lookup_many, max_points)
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
+def _plan_timeline(events: Iterable[MarkerEventLike], stamps: NDArray[np.int64], fixed_frame: str,
+                   lookup_many: TransformLookup | None, max_points: int) -> MarkerTimeline:
     report = _Reporter()
     ordered = sorted(events, key=lambda e: int(e.log_time_ns))
     versions = _alive_versions(ordered, report)
@@ -301,18 +315,36 @@ def build_marker_timeline(
         version = versions[i]
         m = version.marker
         topic = version.topic
-        kind = KIND_OF_TYPE[int(m.type)]
+        marker_type = m.type
+        kind = KIND_OF_TYPE[marker_type]
         key = (topic, m.ns, m.id, kind)
         builder = builders.get(key)
         if builder is None:
             builder = builders[key] = _TrackBuilder(topic, str(m.ns), int(m.id), kind)
+        points, colors = m.points, m.colors
+        if (marker_type in _POINTS_AS_GIVEN and (colors is None or len(colors) == 0)
+                and type(points) is np.ndarray and points.dtype == np.float64 and points.ndim == 2
+                and points.shape[0] <= max_points):
+            # the common case (lines, point lists with one colour): the geometry is the points as they are, so it
+            # is hashed before anything is built and only a new one becomes a MarkerGeometry
+            T_fixed_frame = tf.frame_transform(topic, m, stamps, first, stop, version.start_ns)
+            if T_fixed_frame is _UNKNOWN_FRAME:
+                continue
+            g_key = hashlib.blake2b(_TYPE_BYTES[marker_type] + points.tobytes(), digest_size=16).digest()
+            index = builder.geometry_keys.get(g_key)
+            if index is None:
+                index = builder.geometry_keys[g_key] = len(builder.geometries)
+                edges = _strip_edges(points.shape[0]) if marker_type == LINE_STRIP else None
+                builder.geometries.append(MarkerGeometry(points=points, edges=edges))
+            builder.spans.append((first, stop, index, T_fixed_frame, m.position, m.orientation, m.scale, m.color))
+            continue
         geometry = _expand(m, report, topic, max_points)
         if geometry is None:
             continue
         T_fixed_frame = tf.frame_transform(topic, m, stamps, first, stop, version.start_ns)
         if T_fixed_frame is _UNKNOWN_FRAME:
             continue
-        g_key = _geometry_key(geometry, int(m.type))
+        g_key = _geometry_key(geometry, int(marker_type))
         index = builder.geometry_keys.get(g_key)
         if index is None:
             index = builder.geometry_keys[g_key] = len(builder.geometries)
@@ -502,9 +534,15 @@ class _TFCache:
 _UNKNOWN_FRAME = object()
 
 
+# types whose geometry is their points unchanged (when they have one colour and not too many points)
+_POINTS_AS_GIVEN = frozenset((LINE_STRIP, CUBE_LIST, SPHERE_LIST, POINTS))
+_TYPE_BYTES = {t: t.to_bytes(2, "little") for t in TYPE_NAMES}
+
+
 def _geometry_key(g: MarkerGeometry, marker_type: int) -> bytes:
-    """Content hash of a geometry; edges and faces follow from the type and the point count."""
-    parts = [marker_type.to_bytes(2, "little"), g.points.tobytes()]
+    """Content hash of a geometry; edges and faces follow from the type and the point count (the fast path in
+    ``_plan_timeline`` hashes the same bytes for points taken as they are)."""
+    parts = [_TYPE_BYTES[marker_type], g.points.tobytes()]
     if g.colors is not None:
         parts += [b"c", g.colors.tobytes()]
     if g.text or g.mesh_resource:
