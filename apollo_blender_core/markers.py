@@ -300,77 +300,189 @@ def build_marker_timeline(
 
 def _plan_timeline(events: Iterable[MarkerEventLike], stamps: NDArray[np.int64], fixed_frame: str,
                    lookup_many: TransformLookup | None, max_points: int) -> MarkerTimeline:
-    report = _Reporter()
-    ordered = sorted(events, key=lambda e: int(e.log_time_ns))
-    versions = _alive_versions(ordered, report)
+    builder = MarkerTimelineBuilder(max_points=max_points)
+    builder.add(sorted(events, key=lambda e: int(e.log_time_ns)))
+    return builder.finish(stamps, fixed_frame=fixed_frame, lookup_many=lookup_many)
 
-    builders: dict[tuple[str, str, int, Kind], _TrackBuilder] = {}
-    tf = _TFCache(fixed_frame, lookup_many, report)
-    starts = np.fromiter((v.start_ns for v in versions), dtype=np.int64, count=len(versions))
-    ends = np.fromiter((v.end_ns for v in versions), dtype=np.int64, count=len(versions))
-    firsts = np.searchsorted(stamps, starts, side="left")
-    stops = np.searchsorted(stamps, ends, side="left")
-    shown = np.flatnonzero(stops > firsts)  # a version alive only between two frames is never shown
-    for i, first, stop in zip(shown.tolist(), firsts[shown].tolist(), stops[shown].tolist(), strict=True):
-        version = versions[i]
+
+# a closed version of a marker, kept until the frames are known: start_ns, end_ns, geometry index, frame_id,
+# frame_locked, TF stamp (header stamp or log time), position (3,), orientation (4,), scale (3,), sRGB colour or None
+_Closed = tuple[int, int, int, str, bool, int, Any, Any, Any, Any]
+
+
+class MarkerTimelineBuilder:
+    """Builds a :class:`MarkerTimeline` from marker events fed in log-time order (per topic), without keeping the
+    messages: each marker version is reduced to its geometry (deduplicated per track) and a few numbers as soon as
+    the next message of its identity ends it. So a reader can stream a long session through it and hold only the
+    markers alive at once plus the distinct geometries.
+
+    ``add(events)`` any number of times, then ``finish(frame_stamps_ns, fixed_frame=, lookup_many=)`` once.
+    ``out_of_order`` tells whether some topic went back in time (the result would then be wrong: sort the events
+    and use :func:`build_marker_timeline`).
+    """
+
+    def __init__(self, *, max_points: int = DEFAULT_MAX_POINTS) -> None:
+        self.max_points = max_points
+        self.report = _Reporter()
+        self.num_events = 0
+        self.out_of_order = False
+        #: marker count per header frame (to choose a fixed frame when there is neither TF nor robot)
+        self.frame_counts: dict[str, int] = {}
+        self._alive: dict[tuple[str, str, int], _Version] = {}
+        self._last_ns: dict[str, int] = {}
+        self._builders: dict[tuple[str, str, int, Kind], _TrackBuilder] = {}
+
+    def add(self, events: Iterable[MarkerEventLike]) -> None:
+        """Apply ADD/DELETE/DELETEALL in the given order (log-time order within each topic)."""
+        was_enabled = gc.isenabled()
+        gc.disable()  # many small objects, none in a cycle
+        try:
+            self._add(events)
+        finally:
+            if was_enabled:
+                gc.enable()
+
+    def _add(self, events: Iterable[MarkerEventLike]) -> None:
+        alive, last_ns, report, frame_counts = self._alive, self._last_ns, self.report, self.frame_counts
+        close = self._close
+        count = 0
+        for event in events:
+            count += 1
+            m = event.marker
+            t = event.log_time_ns
+            topic = event.topic
+            if t < last_ns.get(topic, t):
+                self.out_of_order = True
+            last_ns[topic] = t
+            action = m.action
+            if action in _ADDS:
+                if m.type not in KIND_OF_TYPE:
+                    report.once(f"type:{topic}:{int(m.type)}",
+                                f"marker {m.ns!r}/{m.id} on {topic}: unknown marker type {int(m.type)}, skipped "
+                                f"(known: {', '.join(f'{k}={v}' for k, v in TYPE_NAMES.items())})")
+                    continue
+                frame_id = m.frame_id
+                frame_counts[frame_id] = frame_counts.get(frame_id, 0) + 1
+                key = (topic, m.ns, m.id)
+                previous = alive.get(key)
+                if previous is not None:
+                    if previous.end_ns > t:
+                        previous.end_ns = t
+                    close(previous)
+                lifetime = m.lifetime_ns
+                alive[key] = _Version(topic, m, t, t + lifetime if lifetime > 0 else _FOREVER_NS)
+            elif action == DELETE:
+                previous = alive.pop((topic, str(m.ns), int(m.id)), None)
+                if previous is not None:
+                    previous.end_ns = min(previous.end_ns, t)
+                    close(previous)
+            elif action == DELETEALL:
+                ns = str(m.ns)
+                for key in [k for k in alive if k[0] == topic and (not ns or k[1] == ns)]:
+                    v = alive.pop(key)
+                    v.end_ns = min(v.end_ns, t)
+                    close(v)
+            else:
+                report.once(f"action:{topic}:{action}",
+                            f"marker {m.ns!r}/{m.id} on {topic}: unknown action {action}, ignored "
+                            "(ADD/MODIFY=0, DELETE=2, DELETEALL=3)")
+        self.num_events += count
+
+    def _close(self, version: _Version) -> None:
+        """Reduce an ended version to its geometry index and pose numbers (the message is not kept)."""
+        if version.end_ns <= version.start_ns:
+            return  # replaced at the instant it came: never shown
         m = version.marker
         topic = version.topic
         marker_type = m.type
         kind = KIND_OF_TYPE[marker_type]
         key = (topic, m.ns, m.id, kind)
-        builder = builders.get(key)
+        builder = self._builders.get(key)
         if builder is None:
-            builder = builders[key] = _TrackBuilder(topic, str(m.ns), int(m.id), kind)
+            builder = self._builders[key] = _TrackBuilder(topic, str(m.ns), int(m.id), kind)
         points, colors = m.points, m.colors
+        per_point_colors = False
         if (marker_type in _POINTS_AS_GIVEN and (colors is None or len(colors) == 0)
                 and type(points) is np.ndarray and points.dtype == np.float64 and points.ndim == 2
-                and points.shape[0] <= max_points):
+                and points.shape[0] <= self.max_points):
             # the common case (lines, point lists with one colour): the geometry is the points as they are, so it
             # is hashed before anything is built and only a new one becomes a MarkerGeometry
-            T_fixed_frame = tf.frame_transform(topic, m, stamps, first, stop, version.start_ns)
-            if T_fixed_frame is _UNKNOWN_FRAME:
-                continue
             g_key = hashlib.blake2b(_TYPE_BYTES[marker_type] + points.tobytes(), digest_size=16).digest()
             index = builder.geometry_keys.get(g_key)
             if index is None:
                 index = builder.geometry_keys[g_key] = len(builder.geometries)
                 edges = _strip_edges(points.shape[0]) if marker_type == LINE_STRIP else None
                 builder.geometries.append(MarkerGeometry(points=points, edges=edges))
-            builder.spans.append((first, stop, index, T_fixed_frame, m.position, m.orientation, m.scale, m.color))
-            continue
-        geometry = _expand(m, report, topic, max_points)
-        if geometry is None:
-            continue
-        T_fixed_frame = tf.frame_transform(topic, m, stamps, first, stop, version.start_ns)
-        if T_fixed_frame is _UNKNOWN_FRAME:
-            continue
-        g_key = _geometry_key(geometry, int(marker_type))
-        index = builder.geometry_keys.get(g_key)
-        if index is None:
-            index = builder.geometry_keys[g_key] = len(builder.geometries)
-            builder.geometries.append(geometry)
-        # the marker's own pose and colour stay raw here: they are converted per track in bulk (_fill_frames)
-        builder.spans.append((first, stop, index, T_fixed_frame, m.position, m.orientation, m.scale,
-                              None if geometry.colors is not None else m.color))
+        else:
+            geometry = _expand(m, self.report, topic, self.max_points)
+            if geometry is None:
+                return
+            g_key = _geometry_key(geometry, int(marker_type))
+            index = builder.geometry_keys.get(g_key)
+            if index is None:
+                index = builder.geometry_keys[g_key] = len(builder.geometries)
+                builder.geometries.append(geometry)
+            per_point_colors = geometry.colors is not None
+        # pose and colour stay raw: they are converted per track in bulk (_fill_frames)
+        builder.spans.append((version.start_ns, version.end_ns, index, m.frame_id, bool(m.frame_locked),
+                              int(m.stamp_ns) or int(version.start_ns), m.position, m.orientation, m.scale,
+                              None if per_point_colors else m.color))
 
-    n = stamps.size
-    timeline = MarkerTimeline(frame_stamps_ns=stamps, fixed_frame=fixed_frame, num_events=len(ordered))
-    names = _collection_names(builders.values())
-    for builder in builders.values():
-        if not builder.spans:
-            continue
-        index_f, T_f, scale_f, color_f = _fill_frames(builder.spans, n)
-        if not np.any(index_f >= 0):
-            continue
-        geometries, index_f = _drop_unshown(builder.geometries, index_f)
-        geometries = _finite_geometries(geometries, report, builder)
-        timeline.tracks.append(MarkerTrack(
-            topic=builder.topic, ns=builder.ns, marker_id=builder.marker_id, kind=builder.kind,
-            collection_name=names[(builder.topic, builder.ns, builder.marker_id)], geometries=geometries,
-            geometry_index=index_f, T_fixed_marker=T_f, scale=scale_f, color=color_f))
-    timeline.tracks.sort(key=lambda t: (t.collection_name, t.kind))
-    timeline.problems = report.messages
-    return timeline
+    def finish(self, frame_stamps_ns: Any, *, fixed_frame: str, lookup_many: TransformLookup | None = None
+               ) -> MarkerTimeline:
+        """The timeline on the given frames (as :func:`build_marker_timeline`); the builder is spent after."""
+        stamps = np.asarray(frame_stamps_ns, dtype=np.int64).reshape(-1)
+        if stamps.size > 1 and np.any(np.diff(stamps) < 0):
+            raise ReplayError("frame stamps must be non-decreasing; build them with apollo_blender_core.replay")
+        was_enabled = gc.isenabled()
+        gc.disable()
+        try:
+            return self._finish(stamps, fixed_frame, lookup_many)
+        finally:
+            if was_enabled:
+                gc.enable()
+
+    def _finish(self, stamps: NDArray[np.int64], fixed_frame: str, lookup_many: TransformLookup | None
+                ) -> MarkerTimeline:
+        for version in sorted(self._alive.values(), key=lambda v: v.start_ns):
+            self._close(version)
+        self._alive.clear()
+        report = self.report
+        tf = _TFCache(fixed_frame, lookup_many, report)
+        n = stamps.size
+        timeline = MarkerTimeline(frame_stamps_ns=stamps, fixed_frame=fixed_frame, num_events=self.num_events)
+        names = _collection_names(self._builders.values())
+        for builder in self._builders.values():
+            closed: list[_Closed] = builder.spans
+            if not closed:
+                continue
+            starts = np.fromiter((c[0] for c in closed), dtype=np.int64, count=len(closed))
+            ends = np.fromiter((c[1] for c in closed), dtype=np.int64, count=len(closed))
+            firsts = np.searchsorted(stamps, starts, side="left")
+            stops = np.searchsorted(stamps, ends, side="left")
+            shown = np.flatnonzero(stops > firsts)  # a version alive only between two frames is never shown
+            spans: list[_Span] = []
+            for i, first, stop in zip(shown.tolist(), firsts[shown].tolist(), stops[shown].tolist(), strict=True):
+                c = closed[i]
+                T_fixed_frame = tf.frame_transform(builder.topic, c[3], c[4], c[5], stamps, first, stop)
+                if T_fixed_frame is not _UNKNOWN_FRAME:
+                    spans.append((first, stop, c[2], T_fixed_frame, c[6], c[7], c[8], c[9]))  # type: ignore[arg-type]
+            builder.spans = []
+            if not spans:
+                continue
+            index_f, T_f, scale_f, color_f = _fill_frames(spans, n)
+            if not np.any(index_f >= 0):
+                continue
+            geometries, index_f = _drop_unshown(builder.geometries, index_f)
+            geometries = _finite_geometries(geometries, report, builder)
+            timeline.tracks.append(MarkerTrack(
+                topic=builder.topic, ns=builder.ns, marker_id=builder.marker_id, kind=builder.kind,
+                collection_name=names[(builder.topic, builder.ns, builder.marker_id)], geometries=geometries,
+                geometry_index=index_f, T_fixed_marker=T_f, scale=scale_f, color=color_f))
+        self._builders.clear()
+        timeline.tracks.sort(key=lambda t: (t.collection_name, t.kind))
+        timeline.problems = report.messages
+        return timeline
 
 
 # first, stop, geometry index, T_fixed_frame (None: the fixed frame; (4, 4) placed once; (stop - first, 4, 4)
@@ -431,46 +543,6 @@ _FOREVER_NS = int(np.iinfo(np.int64).max)
 _ADDS = (ADD, MODIFY_DEPRECATED)
 
 
-def _alive_versions(events: Sequence[MarkerEventLike], report: _Reporter) -> list[_Version]:
-    """Apply ADD/DELETE/DELETEALL in log-time order; every ADD yields one version, cut by what follows."""
-    alive: dict[tuple[str, str, int], _Version] = {}
-    versions: list[_Version] = []
-    for event in events:
-        m = event.marker
-        t = event.log_time_ns
-        topic = event.topic
-        action = m.action
-        if action in _ADDS:
-            if m.type not in KIND_OF_TYPE:
-                report.once(f"type:{topic}:{int(m.type)}",
-                            f"marker {m.ns!r}/{m.id} on {topic}: unknown marker type {int(m.type)}, skipped "
-                            f"(known: {', '.join(f'{k}={v}' for k, v in TYPE_NAMES.items())})")
-                continue
-            key = (topic, m.ns, m.id)
-            previous = alive.get(key)
-            if previous is not None and previous.end_ns > t:
-                previous.end_ns = t
-            lifetime = m.lifetime_ns
-            end = t + lifetime if lifetime > 0 else _FOREVER_NS
-            version = _Version(topic, m, t, end)
-            alive[key] = version
-            versions.append(version)
-        elif action == DELETE:
-            previous = alive.pop((topic, str(m.ns), int(m.id)), None)
-            if previous is not None:
-                previous.end_ns = min(previous.end_ns, t)
-        elif action == DELETEALL:
-            ns = str(m.ns)
-            for key in [k for k in alive if k[0] == topic and (not ns or k[1] == ns)]:
-                v = alive.pop(key)
-                v.end_ns = min(v.end_ns, t)
-        else:
-            report.once(f"action:{topic}:{action}",
-                        f"marker {m.ns!r}/{m.id} on {topic}: unknown action {action}, ignored "
-                        "(ADD/MODIFY=0, DELETE=2, DELETEALL=3)")
-    return versions
-
-
 class _TFCache:
     """Marker poses in the fixed frame; placed-once lookups and marker poses are cached."""
 
@@ -505,24 +577,22 @@ class _TFCache:
             "(at some or all times); those markers are hidden there. Record /tf and /tf_static, or pass "
             "--fixed-frame")
 
-    def frame_transform(self, topic: str, m: Any, stamps: NDArray[np.int64], first: int, stop: int,
-                        log_time_ns: int) -> FloatArray | object | None:
+    def frame_transform(self, topic: str, frame_id: str, frame_locked: bool, stamp_ns: int,
+                        stamps: NDArray[np.int64], first: int, stop: int) -> FloatArray | object | None:
         """T_fixed_frame of a marker's header frame: None for the fixed frame itself, (4, 4) for a marker placed
-        once (TF at its stamp), (stop - first, 4, 4) for a frame-locked one at the frame stamps (NaN rows where TF
-        cannot say); ``_UNKNOWN_FRAME`` (reported) when its frame is unknown."""
-        frame_id = m.frame_id
+        once (TF at ``stamp_ns``), (stop - first, 4, 4) for a frame-locked one at the frame stamps (NaN rows where
+        TF cannot say); ``_UNKNOWN_FRAME`` (reported) when its frame is unknown."""
         if self._is_fixed(frame_id):
             return None
         frame_id = str(frame_id)
-        if m.frame_locked:
+        if frame_locked:
             T = self._lookup(frame_id, stamps[first:stop])
             if T is None or not np.isfinite(T).all():
                 self._report_unknown(topic, frame_id)
             return _UNKNOWN_FRAME if T is None else T
-        stamp = int(m.stamp_ns) or int(log_time_ns)
-        key = (frame_id, stamp)
+        key = (frame_id, stamp_ns)
         if key not in self._cache:
-            one = self._lookup(frame_id, np.array([stamp], dtype=np.int64))
+            one = self._lookup(frame_id, np.array([stamp_ns], dtype=np.int64))
             self._cache[key] = None if one is None or not np.isfinite(one).all() else one[0]
         T_fixed_frame = self._cache[key]
         if T_fixed_frame is None:
