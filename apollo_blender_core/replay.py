@@ -21,7 +21,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ReplayError
-from apollo_blender_core.markers import DEFAULT_MAX_POINTS, MarkerTimeline, build_marker_timeline
+from apollo_blender_core.markers import (
+    DEFAULT_MAX_POINTS,
+    MarkerTimeline,
+    MarkerTimelineBuilder,
+    build_marker_timeline,
+)
 
 FloatArray = NDArray[np.float64]
 NS_PER_S = 1_000_000_000
@@ -266,7 +271,7 @@ def _tf_roots(tf: Any) -> list[str]:
 
 
 def _choose_fixed_frame(tf: Any, robots: Sequence[Any], requested: str | None,
-                        stamps: NDArray[np.int64], markers: Sequence[Any] = ()) -> str:
+                        stamps: NDArray[np.int64], marker_frames: dict[str, int] | None = None) -> str:
     frames = _tf_frames(tf)
     if requested:
         name = requested.lstrip("/")
@@ -287,9 +292,9 @@ def _choose_fixed_frame(tf: Any, robots: Sequence[Any], requested: str | None,
         return str(robots[0].root_link)
     # no TF and no robot: the frame most markers are in (RViz users would pick it as the fixed frame)
     counts: dict[str, int] = {}
-    for event in markers:
-        name = str(event.marker.frame_id).lstrip("/")
-        counts[name] = counts.get(name, 0) + 1
+    for frame, count in (marker_frames or {}).items():
+        name = frame.lstrip("/")
+        counts[name] = counts.get(name, 0) + count
     return max(counts, key=lambda k: counts[k]) if counts else "world"
 
 
@@ -304,13 +309,16 @@ def _hold_nan_rows(T: FloatArray) -> FloatArray:
     return filled
 
 
-def plan_replay(session: Any, robot: Any = None, options: ReplayOptions | None = None) -> ReplayPlan:
+def plan_replay(session: Any, robot: Any = None, options: ReplayOptions | None = None, *,
+                markers: MarkerTimelineBuilder | None = None) -> ReplayPlan:
     """Plan a replay of ``session`` for one robot, several robots (a sequence) or none (markers only).
 
     Args:
         session: a :class:`apollo_blender_core.session.Session` (or anything with its fields).
         robot: a ``Robot``, a sequence of them, or None.
         options: timing and frames; defaults to :class:`ReplayOptions()`.
+        markers: the session's markers already fed to a planner while reading
+            (``session.marker_stream.read_session_for_replay``); None: ``session.markers`` is planned.
 
     Raises:
         ReplayError: an impossible window or an unknown ``fixed_frame``. Everything else that cannot be replayed
@@ -328,7 +336,14 @@ def plan_replay(session: Any, robot: Any = None, options: ReplayOptions | None =
     stamps = frame_stamps(t0, max(t0, t1), options.fps, options.speed)
     frame_numbers = options.frame_start + np.arange(stamps.size, dtype=np.int64)
     tf = getattr(session, "tf", None)
-    fixed_frame = _choose_fixed_frame(tf, robots, options.fixed_frame, stamps, getattr(session, "markers", []) or [])
+    if markers is not None:
+        frame_counts = dict(markers.frame_counts)
+    else:
+        frame_counts = {}
+        for event in getattr(session, "markers", []) or []:
+            name = str(event.marker.frame_id)
+            frame_counts[name] = frame_counts.get(name, 0) + 1
+    fixed_frame = _choose_fixed_frame(tf, robots, options.fixed_frame, stamps, frame_counts)
 
     traj = getattr(session, "joint_states", None)
     if traj is None or np.asarray(traj.stamps_ns).size == 0:
@@ -366,9 +381,11 @@ def plan_replay(session: Any, robot: Any = None, options: ReplayOptions | None =
             problems.append(f"{len(strangers)} joint names in the session are not in the robot model, ignored: "
                             f"{', '.join(strangers[:8])}{' ...' if len(strangers) > 8 else ''}")
 
-    markers = build_marker_timeline(
-        getattr(session, "markers", []) or [], stamps, fixed_frame=fixed_frame,
-        lookup_many=None if tf is None else (lambda target, source, s: lookup_many_or_nan(tf, target, source, s)),
-        max_points=options.max_marker_points)
-    problems.extend(markers.problems)
-    return ReplayPlan(options, fixed_frame, frame_numbers, stamps, motions, markers, problems)
+    lookup = None if tf is None else (lambda target, source, s: lookup_many_or_nan(tf, target, source, s))
+    if markers is not None:
+        timeline = markers.finish(stamps, fixed_frame=fixed_frame, lookup_many=lookup)
+    else:
+        timeline = build_marker_timeline(getattr(session, "markers", []) or [], stamps, fixed_frame=fixed_frame,
+                                         lookup_many=lookup, max_points=options.max_marker_points)
+    problems.extend(timeline.problems)
+    return ReplayPlan(options, fixed_frame, frame_numbers, stamps, motions, timeline, problems)

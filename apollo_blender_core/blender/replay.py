@@ -256,7 +256,7 @@ def replay_to_scene(
 
     from apollo_blender_core.replay import ReplayOptions, plan_replay
     from apollo_blender_core.replay_robots import robots_for_replay
-    from apollo_blender_core.session import read_session
+    from apollo_blender_core.session.marker_stream import read_session_for_replay
 
     timings: dict[str, float] = {}
     current: dict[str, Any] = {"name": "", "t": time.perf_counter()}
@@ -274,16 +274,19 @@ def replay_to_scene(
     package_paths = dict(package_paths or {})
     cache_root = Path(cache_dir).expanduser() if cache_dir else None
     begin("read")
-    session = read_session(source, progress=progress)
+    # markers go straight into the planner while reading: the session never holds every marker message
+    session, marker_stream = read_session_for_replay(source, progress=progress,
+                                                     max_points=options.max_marker_points)
+    has_markers = bool(session.markers) or (marker_stream is not None and marker_stream.num_events > 0)
     begin("robot")
     problems: list[str] = []
     robot_sources = robots_for_replay(session, urdf=urdf, urdd=urdd, package_paths=package_paths, hulls=hulls,
                                       decomposition=decomposition, cache_root=cache_root, problems=problems)
-    if not robot_sources and not session.markers:
+    if not robot_sources and not has_markers:
         raise ReplayError(f"{source} has nothing to replay: no usable robot and no markers"
                           + (f" ({'; '.join(problems)})" if problems else ""))
     begin("plan")
-    plan = plan_replay(session, [s.robot for s in robot_sources], options)
+    plan = plan_replay(session, [s.robot for s in robot_sources], options, markers=marker_stream)
     begin("scene")
     if new_file:
         bpy.ops.wm.read_factory_settings(use_empty=True)
