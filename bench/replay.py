@@ -124,6 +124,8 @@ def main() -> int:
     parser.add_argument("--minutes", type=float, default=10.0, help="session length (default 10)")
     parser.add_argument("--points", type=int, default=10, help="points per line strip (default 10)")
     parser.add_argument("--fps", type=float, default=30.0)
+    parser.add_argument("--full-read", action="store_true",
+                        help="the old path for comparison: read_session keeps every marker message, then plan them")
     args = parser.parse_args()
     minutes = 1.0 if args.quick else args.minutes
     folder = Path(tempfile.gettempdir()) / "apollo_bench_replay"
@@ -143,6 +145,7 @@ def main() -> int:
     from apollo_blender_core.replay import ReplayOptions, plan_replay
     from apollo_blender_core.replay_robots import robots_for_replay
     from apollo_blender_core.session import read_session
+    from apollo_blender_core.session.marker_stream import read_session_for_replay
 
     stages: dict[str, tuple[float, float]] = {}  # name -> (wall s, CPU s)
 
@@ -156,8 +159,14 @@ def main() -> int:
         def __exit__(self, *exc: object) -> None:
             stages[self.name] = (time.perf_counter() - self.wall, time.process_time() - self.cpu)
 
+    # streaming (what replay_to_scene does): "read" includes reducing each marker version to its geometry + pose
+    # numbers as it ends; "markers" is the rest of the planning (frames, TF, per-frame arrays)
+    stream = None
     with Stage("read"):
-        session = read_session(session_path)
+        if args.full_read:
+            session = read_session(session_path)
+        else:
+            session, stream = read_session_for_replay(session_path)
     sources = robots_for_replay(session, use_urdd=False)
     options = ReplayOptions(fps=args.fps)
     session_markers, session.markers = session.markers, []
@@ -166,7 +175,7 @@ def main() -> int:
     session.markers = session_markers
 
     with Stage("markers"):
-        plan = plan_replay(session, [s.robot for s in sources], options)
+        plan = plan_replay(session, [s.robot for s in sources], options, markers=stream)
     wall, cpu = stages["markers"]
     stages["markers"] = (max(0.0, wall - stages["resample"][0]), max(0.0, cpu - stages["resample"][1]))
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -194,7 +203,8 @@ def main() -> int:
 
     keys = sum(len(fc.keyframe_points) for a in bpy.data.actions for fc in _fcurves(a))
     messages = plan.markers.num_events
-    print(f"replay benchmark: {minutes:g} min session, 1 kHz x 7 joints, 30 Hz x 100 LINE_STRIPs x {args.points} "
+    print(f"replay benchmark ({'read_session, every marker kept' if args.full_read else 'markers streamed'}): "
+          f"{minutes:g} min session, 1 kHz x 7 joints, 30 Hz x 100 LINE_STRIPs x {args.points} "
           f"points, {args.fps:g} fps -> {n_frames} frames  (2-core shared box)")
     print(f"{'stage':<10} {'wall s':>8} {'CPU s':>8}")
     for name, (wall, cpu) in stages.items():
