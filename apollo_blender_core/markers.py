@@ -28,7 +28,8 @@ from __future__ import annotations
 
 import gc
 import hashlib
-from collections.abc import Callable, Iterable, Sequence
+from array import array
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
@@ -247,7 +248,16 @@ class _TrackBuilder:
     kind: Kind
     geometries: list[MarkerGeometry] = field(default_factory=list)
     geometry_keys: dict[bytes, int] = field(default_factory=dict)
-    spans: list[Any] = field(default_factory=list)
+    # one row per ended version, in compact columns (no Python object per version): alive [start, end) log time,
+    # geometry index, look index, TF stamp (header stamp or log time)
+    starts: array[int] = field(default_factory=lambda: array("q"))
+    ends: array[int] = field(default_factory=lambda: array("q"))
+    geometry: array[int] = field(default_factory=lambda: array("q"))
+    look: array[int] = field(default_factory=lambda: array("q"))
+    stamps: array[int] = field(default_factory=lambda: array("q"))
+    # distinct (frame_id, frame_locked, position, orientation, scale, sRGB colour or None for per-point colours)
+    looks: list[_Look] = field(default_factory=list)
+    look_keys: dict[Any, int] = field(default_factory=dict)
 
 
 class _Reporter:
@@ -305,9 +315,16 @@ def _plan_timeline(events: Iterable[MarkerEventLike], stamps: NDArray[np.int64],
     return builder.finish(stamps, fixed_frame=fixed_frame, lookup_many=lookup_many)
 
 
-# a closed version of a marker, kept until the frames are known: start_ns, end_ns, geometry index, frame_id,
-# frame_locked, TF stamp (header stamp or log time), position (3,), orientation (4,), scale (3,), sRGB colour or None
-_Closed = tuple[int, int, int, str, bool, int, Any, Any, Any, Any]
+def _detached(points: FloatArray) -> FloatArray:
+    """``points`` copied when they view a whole message's bytes (which they would keep alive)."""
+    if isinstance(points.base, (bytes, bytearray, memoryview)):
+        return points.copy()
+    return points
+
+
+def _raw(values: Any, dtype: Any) -> bytes:
+    """The bytes of a small array (a key): numpy views as they are, anything else converted."""
+    return values.tobytes() if type(values) is np.ndarray else np.asarray(values, dtype).tobytes()
 
 
 class MarkerTimelineBuilder:
@@ -412,7 +429,7 @@ class MarkerTimelineBuilder:
             if index is None:
                 index = builder.geometry_keys[g_key] = len(builder.geometries)
                 edges = _strip_edges(points.shape[0]) if marker_type == LINE_STRIP else None
-                builder.geometries.append(MarkerGeometry(points=points, edges=edges))
+                builder.geometries.append(MarkerGeometry(points=_detached(points), edges=edges))
         else:
             geometry = _expand(m, self.report, topic, self.max_points)
             if geometry is None:
@@ -421,12 +438,24 @@ class MarkerTimelineBuilder:
             index = builder.geometry_keys.get(g_key)
             if index is None:
                 index = builder.geometry_keys[g_key] = len(builder.geometries)
+                geometry.points = _detached(geometry.points)
                 builder.geometries.append(geometry)
             per_point_colors = geometry.colors is not None
-        # pose and colour stay raw: they are converted per track in bulk (_fill_frames)
-        builder.spans.append((version.start_ns, version.end_ns, index, m.frame_id, bool(m.frame_locked),
-                              int(m.stamp_ns) or int(version.start_ns), m.position, m.orientation, m.scale,
-                              None if per_point_colors else m.color))
+        # the pose, scale and colour are shared by many versions (often all of a track): stored once per track
+        position, orientation, scale, color = m.position, m.orientation, m.scale, m.color
+        frame_id, locked = m.frame_id, bool(m.frame_locked)
+        look_key = (frame_id, locked, per_point_colors, _raw(position, np.float64) + _raw(orientation, np.float64)
+                    + _raw(scale, np.float64) + _raw(color, np.float32))
+        look = builder.look_keys.get(look_key)
+        if look is None:
+            look = builder.look_keys[look_key] = len(builder.looks)
+            builder.looks.append((str(frame_id), locked, position, orientation, scale,
+                                  None if per_point_colors else color))
+        builder.starts.append(version.start_ns)
+        builder.ends.append(min(version.end_ns, _FOREVER_NS))
+        builder.geometry.append(index)
+        builder.look.append(look)
+        builder.stamps.append(int(m.stamp_ns) or int(version.start_ns))
 
     def finish(self, frame_stamps_ns: Any, *, fixed_frame: str, lookup_many: TransformLookup | None = None
                ) -> MarkerTimeline:
@@ -449,28 +478,24 @@ class MarkerTimelineBuilder:
         self._alive.clear()
         report = self.report
         tf = _TFCache(fixed_frame, lookup_many, report)
-        n = stamps.size
         timeline = MarkerTimeline(frame_stamps_ns=stamps, fixed_frame=fixed_frame, num_events=self.num_events)
         names = _collection_names(self._builders.values())
         for builder in self._builders.values():
-            closed: list[_Closed] = builder.spans
-            if not closed:
+            if not builder.starts:
                 continue
-            starts = np.fromiter((c[0] for c in closed), dtype=np.int64, count=len(closed))
-            ends = np.fromiter((c[1] for c in closed), dtype=np.int64, count=len(closed))
+            starts = np.frombuffer(builder.starts, dtype=np.int64)
+            ends = np.frombuffer(builder.ends, dtype=np.int64)
             firsts = np.searchsorted(stamps, starts, side="left")
             stops = np.searchsorted(stamps, ends, side="left")
             shown = np.flatnonzero(stops > firsts)  # a version alive only between two frames is never shown
-            spans: list[_Span] = []
-            for i, first, stop in zip(shown.tolist(), firsts[shown].tolist(), stops[shown].tolist(), strict=True):
-                c = closed[i]
-                T_fixed_frame = tf.frame_transform(builder.topic, c[3], c[4], c[5], stamps, first, stop)
-                if T_fixed_frame is not _UNKNOWN_FRAME:
-                    spans.append((first, stop, c[2], T_fixed_frame, c[6], c[7], c[8], c[9]))  # type: ignore[arg-type]
-            builder.spans = []
-            if not spans:
+            if not shown.size:
                 continue
-            index_f, T_f, scale_f, color_f = _fill_frames(spans, n)
+            spans = _Spans(firsts[shown], stops[shown], np.frombuffer(builder.geometry, dtype=np.int64)[shown],
+                           np.frombuffer(builder.look, dtype=np.int64)[shown],
+                           np.frombuffer(builder.stamps, dtype=np.int64)[shown])
+            builder.starts, builder.ends, builder.geometry, builder.look, builder.stamps = (
+                array("q"), array("q"), array("q"), array("q"), array("q"))
+            index_f, T_f, scale_f, color_f = _fill_frames(spans, builder, tf, stamps)
             if not np.any(index_f >= 0):
                 continue
             geometries, index_f = _drop_unshown(builder.geometries, index_f)
@@ -485,57 +510,76 @@ class MarkerTimelineBuilder:
         return timeline
 
 
-# first, stop, geometry index, T_fixed_frame (None: the fixed frame; (4, 4) placed once; (stop - first, 4, 4)
-# frame-locked), marker position (3,), orientation (4,) xyzw, scale (3,), sRGB colour (4,) or None (white: per-point)
-_Span = tuple[int, int, int, "FloatArray | None", Any, Any, Any, Any]
+# (frame_id, frame_locked, position (3,), orientation (4,) xyzw, scale (3,), sRGB colour (4,) or None: per-point)
+_Look = tuple[str, bool, Any, Any, Any, Any]
 _WHITE = np.ones(4, np.float32)
 
 
-def _span_colors(spans: Sequence[_Span]) -> NDArray[np.float32]:
-    """(K, 4) linear colours of spans (white where per-point colours hold the colour)."""
-    srgb = np.array([_WHITE if s[7] is None else s[7] for s in spans], dtype=np.float64).reshape(-1, 4)
-    linear = srgb_to_linear(srgb)
-    white = np.fromiter((s[7] is None for s in spans), dtype=bool, count=len(spans))
-    linear[white] = _WHITE
-    return linear
+@dataclass
+class _Spans:
+    """The shown versions of one track (K rows): frame range [first, stop), geometry, look, TF stamp."""
+
+    firsts: NDArray[np.int64]
+    stops: NDArray[np.int64]
+    geometry: NDArray[np.int64]
+    look: NDArray[np.int64]
+    stamps: NDArray[np.int64]
 
 
-def _fill_frames(spans: list[_Span], n: int) -> tuple[NDArray[np.int32], FloatArray, FloatArray,
-                                                        NDArray[np.float32]]:
-    """Per-frame arrays of a track from its spans, in bulk: spans placed once are converted and written with one
-    fancy index; frame-locked spans one by one."""
+def _fill_frames(spans: _Spans, builder: _TrackBuilder, tf: _TFCache, frame_stamps: NDArray[np.int64]
+                 ) -> tuple[NDArray[np.int32], FloatArray, FloatArray, NDArray[np.float32]]:
+    """Per-frame arrays (F rows) of a track, in bulk: versions placed once are posed with one TF lookup per frame
+    and written with one fancy index; frame-locked versions one by one."""
+    n = frame_stamps.size
     index_f = np.full(n, -1, np.int32)
     T_f = np.zeros((n, 4, 4))
     T_f[:] = np.eye(4)
     scale_f = np.zeros((n, 3))
     color_f = np.zeros((n, 4), np.float32)
-    placed = [s for s in spans if s[3] is None or s[3].ndim == 2]
-    if placed:
-        k = len(placed)
-        firsts = np.fromiter((s[0] for s in placed), dtype=np.int64, count=k)
-        lengths = np.fromiter((s[1] - s[0] for s in placed), dtype=np.int64, count=k)
-        rows = np.arange(int(lengths.sum())) - np.repeat(np.cumsum(lengths) - lengths - firsts, lengths)
-        which = np.repeat(np.arange(k), lengths)
-        index_f[rows] = np.fromiter((s[2] for s in placed), dtype=np.int32, count=k)[which]
-        T_span = pose_matrices(np.array([s[4] for s in placed], dtype=np.float64),
-                               np.array([s[5] for s in placed], dtype=np.float64))
-        in_frame = [j for j, s in enumerate(placed) if s[3] is not None]
-        if in_frame:
-            T_frames = np.stack([placed[j][3] for j in in_frame])  # type: ignore[misc]
-            T_span[in_frame] = T_frames @ T_span[in_frame]
-        T_f[rows] = T_span[which]
-        scale_f[rows] = np.array([s[6] for s in placed], dtype=np.float64).reshape(-1, 3)[which]
-        color_f[rows] = _span_colors(placed)[which]
-    for first, stop, geometry_index, T_frame, position, orientation, scale, color in spans:
-        if T_frame is None or T_frame.ndim == 2:
+    looks = builder.looks
+    T_look = pose_matrices(np.array([lk[2] for lk in looks], dtype=np.float64),
+                           np.array([lk[3] for lk in looks], dtype=np.float64))
+    scale_look = np.array([lk[4] for lk in looks], dtype=np.float64).reshape(-1, 3)
+    srgb = np.array([_WHITE if lk[5] is None else lk[5] for lk in looks], dtype=np.float64).reshape(-1, 4)
+    color_look = srgb_to_linear(srgb)
+    color_look[[lk[5] is None for lk in looks]] = _WHITE
+    fixed_look = np.array([tf.is_fixed(lk[0]) for lk in looks], dtype=bool)
+    locked_look = np.array([lk[1] for lk in looks], dtype=bool) & ~fixed_look
+
+    locked = locked_look[spans.look]
+    placed = np.flatnonzero(~locked)
+    if placed.size:
+        look = spans.look[placed]
+        T_span = T_look[look]
+        keep = np.ones(placed.size, bool)
+        # markers in another frame: the transform to the fixed frame at their stamp, one lookup per frame name
+        for frame_id in {looks[i][0] for i in np.unique(look[~fixed_look[look]]).tolist()}:
+            rows = np.flatnonzero(np.array([looks[i][0] == frame_id for i in range(len(looks))])[look]
+                                  & ~fixed_look[look])
+            T_frame = tf.placed_transforms(builder.topic, frame_id, spans.stamps[placed[rows]])
+            ok = np.isfinite(T_frame).all(axis=(1, 2))
+            T_span[rows[ok]] = T_frame[ok] @ T_span[rows[ok]]
+            keep[rows[~ok]] = False
+        placed, look, T_span = placed[keep], look[keep], T_span[keep]
+        firsts, lengths = spans.firsts[placed], spans.stops[placed] - spans.firsts[placed]
+        rows_f = np.arange(int(lengths.sum())) - np.repeat(np.cumsum(lengths) - lengths - firsts, lengths)
+        which = np.repeat(np.arange(placed.size), lengths)
+        index_f[rows_f] = spans.geometry[placed][which]
+        T_f[rows_f] = T_span[which]
+        scale_f[rows_f] = scale_look[look][which]
+        color_f[rows_f] = color_look[look][which]
+    for k in np.flatnonzero(locked).tolist():  # frame-locked: one pose per frame, from TF at every frame
+        first, stop, lk = int(spans.firsts[k]), int(spans.stops[k]), int(spans.look[k])
+        T_locked = tf.locked_transforms(builder.topic, looks[lk][0], frame_stamps[first:stop])
+        if T_locked is None:
             continue
-        T = T_frame @ pose_matrix(position, orientation)  # frame-locked: one pose per frame
+        T = T_locked @ T_look[lk]
         ok = np.isfinite(T).all(axis=(1, 2))
         rows_locked = np.arange(first, stop)[ok]
-        index_f[rows_locked] = geometry_index
+        index_f[rows_locked] = spans.geometry[k]
         T_f[rows_locked] = T[ok]
-        scale_f[rows_locked] = np.asarray(scale, dtype=np.float64).reshape(3)
-        color_f[rows_locked] = _WHITE if color is None else srgb_to_linear(np.asarray(color).reshape(4))
+        scale_f[rows_locked] = scale_look[lk]
+        color_f[rows_locked] = color_look[lk]
     return index_f, T_f, scale_f, color_f
 
 
@@ -550,10 +594,9 @@ class _TFCache:
         self.fixed_frame = fixed_frame
         self.lookup_many = lookup_many
         self.report = report
-        self._cache: dict[tuple[str, int], FloatArray | None] = {}
         self._fixed: dict[str, bool] = {}
 
-    def _is_fixed(self, frame_id: str) -> bool:
+    def is_fixed(self, frame_id: str) -> bool:
         fixed = self._fixed.get(frame_id)
         if fixed is None:
             fixed = self._fixed[frame_id] = not frame_id or frame_id.lstrip("/") == self.fixed_frame.lstrip("/")
@@ -577,31 +620,24 @@ class _TFCache:
             "(at some or all times); those markers are hidden there. Record /tf and /tf_static, or pass "
             "--fixed-frame")
 
-    def frame_transform(self, topic: str, frame_id: str, frame_locked: bool, stamp_ns: int,
-                        stamps: NDArray[np.int64], first: int, stop: int) -> FloatArray | object | None:
-        """T_fixed_frame of a marker's header frame: None for the fixed frame itself, (4, 4) for a marker placed
-        once (TF at ``stamp_ns``), (stop - first, 4, 4) for a frame-locked one at the frame stamps (NaN rows where
-        TF cannot say); ``_UNKNOWN_FRAME`` (reported) when its frame is unknown."""
-        if self._is_fixed(frame_id):
-            return None
-        frame_id = str(frame_id)
-        if frame_locked:
-            T = self._lookup(frame_id, stamps[first:stop])
-            if T is None or not np.isfinite(T).all():
-                self._report_unknown(topic, frame_id)
-            return _UNKNOWN_FRAME if T is None else T
-        key = (frame_id, stamp_ns)
-        if key not in self._cache:
-            one = self._lookup(frame_id, np.array([stamp_ns], dtype=np.int64))
-            self._cache[key] = None if one is None or not np.isfinite(one).all() else one[0]
-        T_fixed_frame = self._cache[key]
-        if T_fixed_frame is None:
+    def placed_transforms(self, topic: str, frame_id: str, stamps_ns: NDArray[np.int64]) -> FloatArray:
+        """(K, 4, 4) T_fixed_frame at each stamp for markers placed once; NaN (reported) where TF cannot say."""
+        unique, inverse = np.unique(stamps_ns, return_inverse=True)
+        T = self._lookup(frame_id, unique.astype(np.int64))
+        if T is None:
+            T = np.full((unique.size, 4, 4), np.nan)
+        if not np.isfinite(T).all():
             self._report_unknown(topic, frame_id)
-            return _UNKNOWN_FRAME
-        return T_fixed_frame
+        placed: FloatArray = T[inverse.reshape(-1)]
+        return placed
 
-
-_UNKNOWN_FRAME = object()
+    def locked_transforms(self, topic: str, frame_id: str, stamps_ns: NDArray[np.int64]) -> FloatArray | None:
+        """(T, 4, 4) T_fixed_frame at the frame stamps of a frame-locked marker (NaN rows where TF cannot say);
+        None (reported) when its frame is unknown."""
+        T = self._lookup(frame_id, stamps_ns)
+        if T is None or not np.isfinite(T).all():
+            self._report_unknown(topic, frame_id)
+        return T
 
 
 # types whose geometry is their points unchanged (when they have one colour and not too many points)
