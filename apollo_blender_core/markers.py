@@ -317,7 +317,10 @@ def _plan_timeline(events: Iterable[MarkerEventLike], stamps: NDArray[np.int64],
 
 def _detached(points: FloatArray) -> FloatArray:
     """``points`` copied when they view a whole message's bytes (which they would keep alive)."""
-    if isinstance(points.base, (bytes, bytearray, memoryview)):
+    base = points.base
+    while isinstance(base, np.ndarray):
+        base = base.base
+    if isinstance(base, (bytes, bytearray, memoryview)):
         return points.copy()
     return points
 
