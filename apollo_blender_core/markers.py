@@ -447,8 +447,14 @@ class MarkerTimelineBuilder:
         # the pose, scale and colour are shared by many versions (often all of a track): stored once per track
         position, orientation, scale, color = m.position, m.orientation, m.scale, m.color
         frame_id, locked = m.frame_id, bool(m.frame_locked)
-        look_key = (frame_id, locked, per_point_colors, _raw(position, np.float64) + _raw(orientation, np.float64)
-                    + _raw(scale, np.float64) + _raw(color, np.float32))
+        ndarray = np.ndarray
+        if (type(position) is ndarray and type(orientation) is ndarray and type(scale) is ndarray
+                and type(color) is ndarray):  # what the session reader gives: no conversion
+            raw = position.tobytes() + orientation.tobytes() + scale.tobytes() + color.tobytes()
+        else:
+            raw = (_raw(position, np.float64) + _raw(orientation, np.float64) + _raw(scale, np.float64)
+                   + _raw(color, np.float32))
+        look_key = (frame_id, locked, per_point_colors, raw)
         look = builder.look_keys.get(look_key)
         if look is None:
             look = builder.look_keys[look_key] = len(builder.looks)
@@ -458,7 +464,7 @@ class MarkerTimelineBuilder:
         builder.ends.append(min(version.end_ns, _FOREVER_NS))
         builder.geometry.append(index)
         builder.look.append(look)
-        builder.stamps.append(int(m.stamp_ns) or int(version.start_ns))
+        builder.stamps.append(m.stamp_ns or version.start_ns)
 
     def finish(self, frame_stamps_ns: Any, *, fixed_frame: str, lookup_many: TransformLookup | None = None
                ) -> MarkerTimeline:
