@@ -64,7 +64,7 @@ def test_urdd_robot_uses_the_urdd_original_meshes() -> None:
     folder = _root("apollo-rust") / "ur5"
     robot = robot_from_urdd(folder)
     geometry = robot.links[1].visuals[0].geometry
-    assert geometry.path is not None and geometry.path.is_relative_to(folder)
+    assert geometry.path is not None and geometry.path.is_relative_to(folder.resolve())
     mesh = link_visual_mesh(robot, "shoulder_link")
     assert mesh is not None and mesh.n_faces > 1000 and mesh.colors is not None
     assert any(uri.endswith("collision/base.stl") for uri in robot.missing_meshes)  # a URDD holds no collision meshes
