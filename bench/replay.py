@@ -148,6 +148,7 @@ def main() -> int:
     from apollo_blender_core.session.marker_stream import read_session_for_replay
 
     stages: dict[str, tuple[float, float]] = {}  # name -> (wall s, CPU s)
+    peaks: dict[str, float] = {}  # name -> peak RSS (MB) at the end of the stage
 
     class Stage:
         def __init__(self, name: str) -> None:
@@ -158,6 +159,7 @@ def main() -> int:
 
         def __exit__(self, *exc: object) -> None:
             stages[self.name] = (time.perf_counter() - self.wall, time.process_time() - self.cpu)
+            peaks[self.name] = peak_rss_mb()
 
     # streaming (what replay_to_scene does): "read" includes reducing each marker version to its geometry + pose
     # numbers as it ends; "markers" is the rest of the planning (frames, TF, per-frame arrays)
@@ -206,9 +208,9 @@ def main() -> int:
     print(f"replay benchmark ({'read_session, every marker kept' if args.full_read else 'markers streamed'}): "
           f"{minutes:g} min session, 1 kHz x 7 joints, 30 Hz x 100 LINE_STRIPs x {args.points} "
           f"points, {args.fps:g} fps -> {n_frames} frames  (2-core shared box)")
-    print(f"{'stage':<10} {'wall s':>8} {'CPU s':>8}")
+    print(f"{'stage':<10} {'wall s':>8} {'CPU s':>8} {'peak RSS MB':>12}")
     for name, (wall, cpu) in stages.items():
-        print(f"{name:<10} {wall:8.2f} {cpu:8.2f}")
+        print(f"{name:<10} {wall:8.2f} {cpu:8.2f} {peaks[name]:12.0f}")
     print(f"{'total':<10} {total:8.2f} {total_cpu:8.2f}   (aim < 30 s; wall time counts the other users of the box)")
     print(f"peak RSS {peak_rss_mb():.0f} MB (aim < 2048); .blend {out.stat().st_size / 1e6:.0f} MB")
     print(f"objects {len(bpy.data.objects)} for {messages} marker messages ({len(plan.markers.tracks)} tracks); "
