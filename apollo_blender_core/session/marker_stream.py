@@ -13,21 +13,17 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Collection, Iterator
-from pathlib import Path
 from typing import Any
 
 from apollo_blender_core.markers import DEFAULT_MAX_POINTS, MarkerTimelineBuilder
-from apollo_blender_core.session import reader as session_reader
-from apollo_blender_core.session.bags import BagSource, open_bag
-from apollo_blender_core.session.format import METADATA_NAME
+from apollo_blender_core.session.bags import BagSource
 from apollo_blender_core.session.markers_cdr import (
     MARKER_ARRAY_TYPE,
     MARKER_TYPE,
     decode_marker_messages,
-    paused_gc,
     textured_layout,
 )
-from apollo_blender_core.session.reader import Session, check_session_version, read_session
+from apollo_blender_core.session.reader import Session, collect_session, open_session_source, read_session
 
 
 def read_session_for_replay(
@@ -43,15 +39,9 @@ def read_session_for_replay(
     Raises:
         SessionError: as :func:`read_session`.
     """
-    path = Path(path)
-    source = open_bag(path)
-    source.on_metadata = lambda name, record: check_session_version(record, path) if name == METADATA_NAME else None
-    if METADATA_NAME in source.metadata:
-        check_session_version(source.metadata[METADATA_NAME], path)
     builder = MarkerTimelineBuilder(max_points=max_points)
-    streaming = _MarkerStreamingSource(source, builder)
-    with paused_gc():
-        session = session_reader._collect(streaming, progress=progress)  # type: ignore[arg-type]
+    streaming = _MarkerStreamingSource(open_session_source(path), builder)
+    session = collect_session(streaming, progress=progress)  # type: ignore[arg-type]
     if builder.out_of_order:
         return read_session(path, progress=progress), None
     streaming.restore_times(session)

@@ -147,11 +147,21 @@ def read_session(path: str | os.PathLike[str], *, progress: bool = False) -> Ses
     Raises:
         SessionError: the path is not a readable bag, is broken, or is a session from a newer version.
     """
+    return collect_session(open_session_source(path), progress=progress)
+
+
+def open_session_source(path: str | os.PathLike[str]) -> BagSource:
+    """Open ``path`` as a message source for :func:`collect_session`, refusing sessions from a newer version."""
     path = Path(path)
     source = open_bag(path)
     source.on_metadata = lambda name, record: check_session_version(record, path) if name == METADATA_NAME else None
     if METADATA_NAME in source.metadata:
         check_session_version(source.metadata[METADATA_NAME], path)
+    return source
+
+
+def collect_session(source: BagSource, *, progress: bool = False) -> Session:
+    """Read every message of ``source`` once into a :class:`Session` (a wrapping source may divert some)."""
     with paused_gc():  # millions of small marker objects, none in a cycle
         return _collect(source, progress=progress)
 
