@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.transforms import unit_quaternion_to_matrix
 
 # visualization_msgs/Marker type and action values
 ARROW, CUBE, SPHERE, CYLINDER, LINE_STRIP, LINE_LIST, CUBE_LIST, SPHERE_LIST, POINTS = range(9)
@@ -126,17 +127,8 @@ def pose_matrices(positions: Any, orientations_xyzw: Any) -> FloatArray:
     norm = np.sqrt(np.sum(q * q, axis=1))
     ok = (norm > 1e-12) & np.isfinite(norm)
     q = np.where(ok[:, None], q / np.where(ok, norm, 1.0)[:, None], np.array([0.0, 0.0, 0.0, 1.0]))
-    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
     T = np.zeros((p.shape[0], 4, 4))
-    T[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    T[:, 0, 1] = 2 * (x * y - z * w)
-    T[:, 0, 2] = 2 * (x * z + y * w)
-    T[:, 1, 0] = 2 * (x * y + z * w)
-    T[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    T[:, 1, 2] = 2 * (y * z - x * w)
-    T[:, 2, 0] = 2 * (x * z - y * w)
-    T[:, 2, 1] = 2 * (y * z + x * w)
-    T[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    T[:, :3, :3] = unit_quaternion_to_matrix(q)
     T[:, :3, 3] = p
     T[:, 3, 3] = 1.0
     return T
