@@ -190,7 +190,8 @@ class DemoPublisher(Node):  # type: ignore[misc]
         marker = self._marker(now_ns, 2, Marker.TEXT_VIEW_FACING)
         marker.pose.position.z = 1.05
         marker.scale.z = 0.07
-        marker.color.r = marker.color.g = marker.color.b = marker.color.a = 1.0
+        # dark text: replay's studio look has a light backdrop
+        marker.color.r, marker.color.g, marker.color.b, marker.color.a = 0.12, 0.14, 0.18, 1.0
         marker.text = f"apollo_blender demo: {self.robot.name}"
         return marker
 

@@ -299,6 +299,9 @@ def replay_to_scene(
     return ReplayResult(source, plan, built, robot_sources, all_problems, timings)
 
 
+STUDIO_WORLD_RGB = (0.55, 0.58, 0.62)  # linear: a light blue-grey backdrop (sRGB ~0.77) behind the grey ground
+
+
 def _camera_and_look(built: ReplayScene, plan: ReplayPlan, camera: str, look: str) -> None:
     from apollo_blender_core.blender import scene as scene_helpers
 
@@ -323,3 +326,4 @@ def _camera_and_look(built: ReplayScene, plan: ReplayPlan, camera: str, look: st
         scene_helpers.add_lighting("studio" if look == "studio" else look, subject, scene=scene)
         if look == "studio":
             scene_helpers.add_ground_plane(subject, z=None, scene=scene)
+            scene_helpers.set_world_color(STUDIO_WORLD_RGB, scene=scene)
