@@ -301,6 +301,14 @@ class PrimitiveSet:
         self._shown[slot].add(frame)
         _PENDING.add(self)
 
+    def _place_at_frame(self, frame: int, raw: Sequence[Any], color: ArrayLike | None, alpha: float | None,
+                        what: str) -> int:
+        """The paper's per-frame calls: colour checked, the next free slot of ``frame`` taken and queued."""
+        rgba = _rgba(color, alpha, self.default_color, f"{self.name} {what}")
+        slot = self._take_slot(frame)
+        self._show_at_frame(slot, int(frame), raw, rgba)
+        return slot
+
     def flush(self) -> None:
         """Write the queued per-frame calls into the F-curves (merged with the keys already there)."""
         pending, self._pending = self._pending, {}
@@ -447,10 +455,7 @@ class BlenderLineSet(PrimitiveSet):
     ) -> int:
         """Show the next free line of ``frame`` from ``start`` to ``end`` (metres) on that frame; returns its index."""
         raw = [_vec(start, 3, "start", self.name), _vec(end, 3, "end", self.name), _length(radius, "radius", self.name)]
-        rgba = _rgba(color, alpha, self.default_color, f"{self.name} line")
-        slot = self._take_slot(frame)
-        self._show_at_frame(slot, int(frame), raw, rgba)
-        return slot
+        return self._place_at_frame(frame, raw, color, alpha, "line")
 
     def set_lines(
         self,
@@ -505,10 +510,7 @@ class BlenderCubeSet(PrimitiveSet):
         if np.any(size < 0):
             raise ReplayError(f"{self.name}: lwh (edge lengths) must be >= 0 metres, got {size.tolist()}")
         raw = [_vec(center, 3, "center", self.name), _vec(rpy, 3, "rpy", self.name), size]
-        rgba = _rgba(color, alpha, self.default_color, f"{self.name} cube")
-        slot = self._take_slot(frame)
-        self._show_at_frame(slot, int(frame), raw, rgba)
-        return slot
+        return self._place_at_frame(frame, raw, color, alpha, "cube")
 
     def set_cubes(
         self,
@@ -554,10 +556,7 @@ class BlenderSphereSet(PrimitiveSet):
         if radii is None or not np.all(np.isfinite(radii)) or np.any(radii < 0):
             raise ReplayError(f"{self.name}: radius must be one or three numbers >= 0 (metres), got {radius!r}")
         raw = [_vec(center, 3, "center", self.name), radii]
-        rgba = _rgba(color, alpha, self.default_color, f"{self.name} sphere")
-        slot = self._take_slot(frame)
-        self._show_at_frame(slot, int(frame), raw, rgba)
-        return slot
+        return self._place_at_frame(frame, raw, color, alpha, "sphere")
 
     def set_spheres(
         self,
@@ -598,10 +597,7 @@ class BlenderCylinderSet(PrimitiveSet):
         if radius < 0 or length < 0:
             raise ReplayError(f"{self.name}: radius and length must be >= 0 metres, got {radius}, {length}")
         raw = [_vec(center, 3, "center", self.name), _vec(rpy, 3, "rpy", self.name), [radius, radius, length]]
-        rgba = _rgba(color, alpha, self.default_color, f"{self.name} cylinder")
-        slot = self._take_slot(frame)
-        self._show_at_frame(slot, int(frame), raw, rgba)
-        return slot
+        return self._place_at_frame(frame, raw, color, alpha, "cylinder")
 
     def set_cylinders(
         self,
@@ -652,10 +648,7 @@ class BlenderArrowSet(PrimitiveSet):
             np.nan if head_length is None else _length(head_length, "head_length", self.name),
         ]
         raw = [_vec(start, 3, "start", self.name), _vec(end, 3, "end", self.name), sizes]
-        rgba = _rgba(color, alpha, self.default_color, f"{self.name} arrow")
-        slot = self._take_slot(frame)
-        self._show_at_frame(slot, int(frame), raw, rgba)
-        return slot
+        return self._place_at_frame(frame, raw, color, alpha, "arrow")
 
     def set_arrows(
         self,
@@ -706,10 +699,7 @@ class BlenderTriadSet(PrimitiveSet):
             raise ReplayError(f"{self.name}: T_world_frame must be a finite (4, 4) transform, got shape {T.shape}")
         if size <= 0:
             raise ReplayError(f"{self.name}: triad size must be > 0 metres, got {size}")
-        rgba = _rgba(None, alpha, self.default_color, f"{self.name} triad")
-        slot = self._take_slot(frame)
-        self._show_at_frame(slot, int(frame), [T, [size]], rgba)
-        return slot
+        return self._place_at_frame(frame, [T, [size]], None, alpha, "triad")
 
     def set_triads(
         self,
