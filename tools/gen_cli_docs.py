@@ -13,6 +13,9 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from generated_doc import write_or_check
+
 ROOT = Path(__file__).resolve().parents[1]
 CLI_DOC = ROOT / "docs" / "cli.md"
 HELP_WIDTH = 100
@@ -52,19 +55,9 @@ def cli_reference() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    args.add_argument("--check", action="store_true", help="exit 1 if docs/cli.md is out of date, write nothing")
-    options = args.parse_args(argv)
-    text = cli_reference()
-    if options.check:
-        current = CLI_DOC.read_text(encoding="utf-8") if CLI_DOC.exists() else ""
-        if current != text:
-            print(f"{CLI_DOC} is out of date: run .venv/bin/python tools/gen_cli_docs.py", file=sys.stderr)
-            return 1
-        return 0
-    CLI_DOC.write_text(text, encoding="utf-8")
-    print(f"wrote {CLI_DOC}")
-    return 0
+    return write_or_check(
+        CLI_DOC, cli_reference,
+        generator="gen_cli_docs.py", description=__doc__.splitlines()[0], argv=argv)
 
 
 if __name__ == "__main__":

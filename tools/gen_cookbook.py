@@ -8,10 +8,12 @@ pictures when rendered.
 
 from __future__ import annotations
 
-import argparse
 import ast
 import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from generated_doc import write_or_check
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -63,19 +65,9 @@ def cookbook() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description="Write docs/cookbook.md from examples/.")
-    parser.add_argument("--check", action="store_true", help="exit 1 if docs/cookbook.md is out of date")
-    options = parser.parse_args(argv)
-    text = cookbook()
-    if options.check:
-        current = COOKBOOK.read_text(encoding="utf-8") if COOKBOOK.exists() else ""
-        if current != text:
-            print(f"{COOKBOOK} is out of date: run .venv/bin/python tools/gen_cookbook.py", file=sys.stderr)
-            return 1
-        return 0
-    COOKBOOK.write_text(text, encoding="utf-8")
-    print(f"wrote {COOKBOOK}")
-    return 0
+    return write_or_check(
+        COOKBOOK, cookbook,
+        generator="gen_cookbook.py", description="Write docs/cookbook.md from examples/.", argv=argv)
 
 
 if __name__ == "__main__":
