@@ -26,7 +26,6 @@ objects whose transform, scale, colour and "which geometry" are keyed only where
 
 from __future__ import annotations
 
-import gc
 import hashlib
 from array import array
 from collections.abc import Callable, Iterable
@@ -37,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.session.markers_cdr import paused_gc
 from apollo_blender_core.transforms import unit_quaternion_to_matrix
 
 # visualization_msgs/Marker type and action values
@@ -286,18 +286,11 @@ def build_marker_timeline(
     Returns:
         The timeline; ``problems`` lists unknown frames, unknown types and actions, thinned markers (once each).
     """
-    stamps = np.asarray(frame_stamps_ns, dtype=np.int64).reshape(-1)
-    if stamps.size > 1 and np.any(np.diff(stamps) < 0):
-        raise ReplayError("frame stamps must be non-decreasing; build them with apollo_blender_core.replay")
+    stamps = _frame_stamps(frame_stamps_ns)
     # millions of small objects (versions, spans) and none in a cycle: the cyclic collector would rescan every
     # marker of the session again and again while they are made
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
+    with paused_gc():
         return _plan_timeline(events, stamps, fixed_frame, lookup_many, max_points)
-    finally:
-        if was_enabled:
-            gc.enable()
 
 
 def _plan_timeline(events: Iterable[MarkerEventLike], stamps: NDArray[np.int64], fixed_frame: str,
@@ -305,6 +298,14 @@ def _plan_timeline(events: Iterable[MarkerEventLike], stamps: NDArray[np.int64],
     builder = MarkerTimelineBuilder(max_points=max_points)
     builder.add(sorted(events, key=lambda e: int(e.log_time_ns)))
     return builder.finish(stamps, fixed_frame=fixed_frame, lookup_many=lookup_many)
+
+
+def _frame_stamps(frame_stamps_ns: Any) -> NDArray[np.int64]:
+    """The replay frames' source stamps as a checked ``(F,)`` int64 array."""
+    stamps = np.asarray(frame_stamps_ns, dtype=np.int64).reshape(-1)
+    if stamps.size > 1 and np.any(np.diff(stamps) < 0):
+        raise ReplayError("frame stamps must be non-decreasing; build them with apollo_blender_core.replay")
+    return stamps
 
 
 def _detached(points: FloatArray) -> FloatArray:
@@ -346,13 +347,8 @@ class MarkerTimelineBuilder:
 
     def add(self, events: Iterable[MarkerEventLike]) -> None:
         """Apply ADD/DELETE/DELETEALL in the given order (log-time order within each topic)."""
-        was_enabled = gc.isenabled()
-        gc.disable()  # many small objects, none in a cycle
-        try:
+        with paused_gc():
             self._add(events)
-        finally:
-            if was_enabled:
-                gc.enable()
 
     def _add(self, events: Iterable[MarkerEventLike]) -> None:
         alive, last_ns, report, frame_counts = self._alive, self._last_ns, self.report, self.frame_counts
@@ -461,16 +457,9 @@ class MarkerTimelineBuilder:
     def finish(self, frame_stamps_ns: Any, *, fixed_frame: str, lookup_many: TransformLookup | None = None
                ) -> MarkerTimeline:
         """The timeline on the given frames (as :func:`build_marker_timeline`); the builder is spent after."""
-        stamps = np.asarray(frame_stamps_ns, dtype=np.int64).reshape(-1)
-        if stamps.size > 1 and np.any(np.diff(stamps) < 0):
-            raise ReplayError("frame stamps must be non-decreasing; build them with apollo_blender_core.replay")
-        was_enabled = gc.isenabled()
-        gc.disable()
-        try:
+        stamps = _frame_stamps(frame_stamps_ns)
+        with paused_gc():
             return self._finish(stamps, fixed_frame, lookup_many)
-        finally:
-            if was_enabled:
-                gc.enable()
 
     def _finish(self, stamps: NDArray[np.int64], fixed_frame: str, lookup_many: TransformLookup | None
                 ) -> MarkerTimeline:
