@@ -107,24 +107,29 @@ def ensure_node_tree(material: Any) -> Any:
     return material.node_tree
 
 
-def set_vertex_positions(mesh: Any, positions: Any) -> None:
-    """Write ``positions`` (flat float32, 3 per vertex) into a mesh whose vertices were added; the ``position``
-    attribute (3.5+) takes a raw copy, far faster than ``vertices.foreach_set("co")``."""
-    attribute = mesh.attributes.get("position")
-    if attribute is not None:
-        attribute.data.foreach_set("vector", positions)
+def _write_geometry(mesh: Any, attribute: str, field: str, fallback: str, fallback_field: str, values: Any) -> None:
+    """Write flat ``values`` through the raw geometry attribute where this Blender has it (3.5+/4.0+: a plain
+    copy, 10-100x faster), else through the older per-element collection."""
+    raw = mesh.attributes.get(attribute)
+    if raw is not None:
+        raw.data.foreach_set(field, values)
     else:
-        mesh.vertices.foreach_set("co", positions)
+        getattr(mesh, fallback).foreach_set(fallback_field, values)
+
+
+def set_vertex_positions(mesh: Any, positions: Any) -> None:
+    """Write ``positions`` (flat float32, 3 per vertex) into a mesh whose vertices were added."""
+    _write_geometry(mesh, "position", "vector", "vertices", "co", positions)
 
 
 def set_corner_vertices(mesh: Any, vertex_indices: Any) -> None:
-    """Write the vertex of every face corner (flat int32) into a mesh whose loops were added (``.corner_vert``
-    attribute where it exists: ~100x faster than ``loops.foreach_set("vertex_index")``)."""
-    attribute = mesh.attributes.get(".corner_vert")
-    if attribute is not None:
-        attribute.data.foreach_set("value", vertex_indices)
-    else:
-        mesh.loops.foreach_set("vertex_index", vertex_indices)
+    """Write the vertex of every face corner (flat int32) into a mesh whose loops were added."""
+    _write_geometry(mesh, ".corner_vert", "value", "loops", "vertex_index", vertex_indices)
+
+
+def set_edge_vertices(mesh: Any, vertex_pairs: Any) -> None:
+    """Write the vertex pair of every edge (flat int32) into a mesh whose edges were added."""
+    _write_geometry(mesh, ".edge_verts", "value", "edges", "vertices", vertex_pairs)
 
 
 def shade_smooth(mesh: Any) -> None:

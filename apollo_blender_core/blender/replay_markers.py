@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.blender.animation import keyframe_channel
-from apollo_blender_core.blender.compat import set_corner_vertices, set_vertex_positions
+from apollo_blender_core.blender.compat import set_corner_vertices, set_edge_vertices, set_vertex_positions
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, shared_material
 from apollo_blender_core.markers import MarkerTimeline, MarkerTrack
 from apollo_blender_core.primitives_geometry import quaternion_wxyz_from_matrix
@@ -272,15 +272,6 @@ def _has_point_colors(track: MarkerTrack) -> bool:
     return any(g.colors is not None for g in track.geometries)
 
 
-def _set_edge_vertices(mesh: Any, flat_i32: NDArray[Any]) -> None:
-    """Write the vertex pair of every edge (flat int32): the ``.edge_verts`` attribute (4.0+) takes a raw copy."""
-    attribute = mesh.attributes.get(".edge_verts")
-    if attribute is not None:
-        attribute.data.foreach_set("value", flat_i32)
-    else:
-        mesh.edges.foreach_set("vertices", flat_i32)
-
-
 def track_mesh(track: MarkerTrack, name: str) -> Any:
     """All geometries of a track in one mesh, each vertex tagged with its geometry index (``apollo_version``)."""
     geometries = track.geometries
@@ -297,7 +288,7 @@ def track_mesh(track: MarkerTrack, name: str) -> Any:
     if track.kind == "lines":
         edges = _concatenated([g.edges for g in geometries], 2, offsets, np.int32)
         mesh.edges.add(len(edges))
-        _set_edge_vertices(mesh, np.ascontiguousarray(edges, dtype=np.int32).reshape(-1))
+        set_edge_vertices(mesh, np.ascontiguousarray(edges, dtype=np.int32).reshape(-1))
     elif track.kind == "triangles":
         faces = _concatenated([g.faces for g in geometries], 3, offsets, np.int32)
         mesh.loops.add(3 * len(faces))
