@@ -10,17 +10,14 @@ from typing import Any
 
 import numpy as np
 import pytest
-from rosbags.typesys import Stores, get_typestore
+from ros_messages import S, T, cdr, header, point
 
 from apollo_blender_core.cli import main
 from apollo_blender_core.cli.replay import parse_frames, parse_package_paths, parse_resolution
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.session import SessionWriter
 
-S = 1_000_000_000
 T0 = 1_700_000_000 * S
-STORE = get_typestore(Stores.ROS2_HUMBLE)
-T = STORE.types
 
 ARM_URDF = """<robot name="tiny">
   <link name="base_link"><visual><geometry><mesh filename="package://tiny_description/meshes/box.stl"/></geometry>
@@ -31,30 +28,23 @@ ARM_URDF = """<robot name="tiny">
 </robot>"""
 
 
-def _cdr(msg: object, msgtype: str) -> bytes:
-    return bytes(STORE.serialize_cdr(msg, msgtype))
 
 
-def _header(ns: int, frame: str = "") -> Any:
-    return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=ns // S, nanosec=ns % S),
-                                    frame_id=frame)
 
 
-def _point(x: float, y: float, z: float) -> Any:
-    return T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=float(z))
 
 
 def _marker(ns_time: int, ns: str, marker_id: int, marker_type: int, frame: str, *, points: list[Any] | None = None,
             frame_locked: bool = False, action: int = 0, scale: float = 0.1) -> Any:
     return T["visualization_msgs/msg/Marker"](
-        header=_header(ns_time, frame), ns=ns, id=marker_id, type=marker_type, action=action,
-        pose=T["geometry_msgs/msg/Pose"](position=_point(0, 0, 0.5),
+        header=header(ns_time, frame), ns=ns, id=marker_id, type=marker_type, action=action,
+        pose=T["geometry_msgs/msg/Pose"](position=point(0, 0, 0.5),
                                          orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)),
         scale=T["geometry_msgs/msg/Vector3"](x=scale, y=scale, z=scale),
         color=T["std_msgs/msg/ColorRGBA"](r=1.0, g=0.5, b=0.0, a=1.0),
         lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0), frame_locked=frame_locked,
         points=points or [], colors=[], texture_resource="", texture=T["sensor_msgs/msg/CompressedImage"](
-            header=_header(0), format="", data=np.zeros(0, np.uint8)), uv_coordinates=[], text="",
+            header=header(0), format="", data=np.zeros(0, np.uint8)), uv_coordinates=[], text="",
         mesh_resource="", mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
         mesh_use_embedded_materials=False)
 
@@ -67,11 +57,11 @@ def write_session(path: Path, *, description: str | None = ARM_URDF, joint_names
     with SessionWriter(path) as writer:
         if description is not None:
             rd = writer.add_topic("/robot_description", "std_msgs/msg/String", qos={"durability": "transient_local"})
-            writer.write(rd, _cdr(T["std_msgs/msg/String"](data=description), "std_msgs/msg/String"), T0)
+            writer.write(rd, cdr(T["std_msgs/msg/String"](data=description), "std_msgs/msg/String"), T0)
             for i, other in enumerate(more_descriptions):
                 other_id = writer.add_topic(f"/robot{i + 2}/robot_description", "std_msgs/msg/String",
                                             qos={"durability": "transient_local"})
-                writer.write(other_id, _cdr(T["std_msgs/msg/String"](data=other), "std_msgs/msg/String"), T0)
+                writer.write(other_id, cdr(T["std_msgs/msg/String"](data=other), "std_msgs/msg/String"), T0)
             stl = trimesh.creation.box(extents=(0.2, 0.2, 0.1)).export(file_type="stl")
             writer.add_asset("package://tiny_description/meshes/box.stl", bytes(stl))
         js = writer.add_topic("/joint_states", "sensor_msgs/msg/JointState")
@@ -81,22 +71,22 @@ def write_session(path: Path, *, description: str | None = ARM_URDF, joint_names
         for k in range(steps):
             t = T0 + k * S // 50
             q = [k / 50.0] if positions is None else list(positions[k])
-            msg = T["sensor_msgs/msg/JointState"](header=_header(t), name=list(joint_names),
+            msg = T["sensor_msgs/msg/JointState"](header=header(t), name=list(joint_names),
                                                   position=np.array(q, dtype=np.float64), velocity=np.zeros(0),
                                                   effort=np.zeros(0))
-            writer.write(js, _cdr(msg, "sensor_msgs/msg/JointState"), t)
+            writer.write(js, cdr(msg, "sensor_msgs/msg/JointState"), t)
             transform = T["geometry_msgs/msg/TransformStamped"](
-                header=_header(t, "odom"), child_frame_id="base_link",
+                header=header(t, "odom"), child_frame_id="base_link",
                 transform=T["geometry_msgs/msg/Transform"](
                     translation=T["geometry_msgs/msg/Vector3"](x=0.5 * k / 50.0, y=0.0, z=0.0),
                     rotation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))
-            writer.write(tf, _cdr(T["tf2_msgs/msg/TFMessage"](transforms=[transform]), "tf2_msgs/msg/TFMessage"), t)
+            writer.write(tf, cdr(T["tf2_msgs/msg/TFMessage"](transforms=[transform]), "tf2_msgs/msg/TFMessage"), t)
             if k % 5 == 0:
-                path_points = [_point(i * 0.1, 0.1 * k / 50.0, 0) for i in range(k // 5 + 2)]
+                path_points = [point(i * 0.1, 0.1 * k / 50.0, 0) for i in range(k // 5 + 2)]
                 array = T["visualization_msgs/msg/MarkerArray"](markers=[
                     _marker(t, "path", 0, 4, "odom", points=path_points, scale=0.02),
                     _marker(t, "tool", 1, 1, "base_link", frame_locked=True)])
-                writer.write(mk, _cdr(array, "visualization_msgs/msg/MarkerArray"), t)
+                writer.write(mk, cdr(array, "visualization_msgs/msg/MarkerArray"), t)
     return path
 
 

@@ -9,6 +9,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 
+from ros_messages import sliding_base  # noqa: E402
+
 from apollo_blender_core import markers as mk  # noqa: E402
 from apollo_blender_core.blender.replay_markers import build_marker_objects  # noqa: E402
 from apollo_blender_core.session import Marker, MarkerEvent  # noqa: E402
@@ -25,14 +27,6 @@ def ev(t_s: float, topic: str = "/markers", **kw: Any) -> MarkerEvent:
     return MarkerEvent(round(t_s * S), topic, Marker(**kw))
 
 
-def sliding_base(target: str, source: str, stamps: np.ndarray) -> np.ndarray | None:
-    """`base` moves along x at 1 m/s in `map`."""
-    if (target, source) != ("map", "base"):
-        return None
-    T = np.zeros((len(stamps), 4, 4))
-    T[:] = np.eye(4)
-    T[:, 0, 3] = np.asarray(stamps, dtype=np.float64) / S
-    return T
 
 
 @pytest.fixture

@@ -6,42 +6,32 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rosbags.typesys import Stores, get_typestore
+from ros_messages import S, T, cdr, header, point
 
 from apollo_blender_core.replay import ReplayOptions, plan_replay
 from apollo_blender_core.session import SessionWriter, read_session
 from apollo_blender_core.session.marker_stream import read_session_for_replay
 
-S = 1_000_000_000
 T0 = 1_700_000_000 * S
-STORE = get_typestore(Stores.ROS2_HUMBLE)
-T = STORE.types
 
 
-def _cdr(msg: object, msgtype: str) -> bytes:
-    return bytes(STORE.serialize_cdr(msg, msgtype))
 
 
-def _header(ns: int, frame: str = "") -> Any:
-    return T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=ns // S, nanosec=ns % S),
-                                    frame_id=frame)
 
 
-def _point(x: float, y: float, z: float) -> Any:
-    return T["geometry_msgs/msg/Point"](x=float(x), y=float(y), z=float(z))
 
 
 def _marker(t: int, ns: str, marker_id: int, marker_type: int, frame: str, *, action: int = 0,
             points: list[Any] | None = None, lifetime_ns: int = 0, x: float = 0.0) -> Any:
     return T["visualization_msgs/msg/Marker"](
-        header=_header(t, frame), ns=ns, id=marker_id, type=marker_type, action=action,
-        pose=T["geometry_msgs/msg/Pose"](position=_point(x, 0, 0.5),
+        header=header(t, frame), ns=ns, id=marker_id, type=marker_type, action=action,
+        pose=T["geometry_msgs/msg/Pose"](position=point(x, 0, 0.5),
                                          orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.6, w=0.8)),
         scale=T["geometry_msgs/msg/Vector3"](x=0.05, y=0.05, z=0.05),
         color=T["std_msgs/msg/ColorRGBA"](r=1.0, g=0.5, b=0.0, a=1.0),
         lifetime=T["builtin_interfaces/msg/Duration"](sec=lifetime_ns // S, nanosec=lifetime_ns % S),
         frame_locked=False, points=points or [], colors=[], texture_resource="",
-        texture=T["sensor_msgs/msg/CompressedImage"](header=_header(0), format="", data=np.zeros(0, np.uint8)),
+        texture=T["sensor_msgs/msg/CompressedImage"](header=header(0), format="", data=np.zeros(0, np.uint8)),
         uv_coordinates=[], text="", mesh_resource="",
         mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
         mesh_use_embedded_materials=False)
@@ -56,29 +46,29 @@ def _write(path: Path, *, backwards: bool = False) -> Path:
         single = writer.add_topic("/marker", "visualization_msgs/msg/Marker")
         for k in range(101):
             t = T0 + k * S // 50
-            writer.write(js, _cdr(T["sensor_msgs/msg/JointState"](header=_header(t), name=["j"],
+            writer.write(js, cdr(T["sensor_msgs/msg/JointState"](header=header(t), name=["j"],
                                                                   position=np.array([k / 50.0]),
                                                                   velocity=np.zeros(0), effort=np.zeros(0)),
                                   "sensor_msgs/msg/JointState"), t)
             transform = T["geometry_msgs/msg/TransformStamped"](
-                header=_header(t, "odom"), child_frame_id="base_link",
+                header=header(t, "odom"), child_frame_id="base_link",
                 transform=T["geometry_msgs/msg/Transform"](
                     translation=T["geometry_msgs/msg/Vector3"](x=0.01 * k, y=0.0, z=0.0),
                     rotation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))
-            writer.write(tf, _cdr(T["tf2_msgs/msg/TFMessage"](transforms=[transform]), "tf2_msgs/msg/TFMessage"), t)
+            writer.write(tf, cdr(T["tf2_msgs/msg/TFMessage"](transforms=[transform]), "tf2_msgs/msg/TFMessage"), t)
         times = [T0 - S // 2 + k * S // 10 for k in range(26)]
         if backwards:
             times[10], times[11] = times[11], times[10]
         for k, t in enumerate(times):
-            strip = [_point(i * 0.1, 0.01 * (k // 3), 0) for i in range(5)]  # changes every third message
+            strip = [point(i * 0.1, 0.01 * (k // 3), 0) for i in range(5)]  # changes every third message
             markers = [_marker(t, "box", k % 3, 1, "base_link", x=0.1 * k, lifetime_ns=S // 20)]
             if k < 15:
                 markers.append(_marker(t, "path", 0, 4, "odom", points=strip))
             elif k == 15:
                 markers.append(_marker(t, "path", 0, 4, "odom", action=2))
-            writer.write(mk, _cdr(T["visualization_msgs/msg/MarkerArray"](markers=markers),
+            writer.write(mk, cdr(T["visualization_msgs/msg/MarkerArray"](markers=markers),
                                   "visualization_msgs/msg/MarkerArray"), t)
-            writer.write(single, _cdr(_marker(t, "dot", 7, 2, "odom", x=0.05 * k), "visualization_msgs/msg/Marker"),
+            writer.write(single, cdr(_marker(t, "dot", 7, 2, "odom", x=0.05 * k), "visualization_msgs/msg/Marker"),
                          t)
     return path
 

@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from ros_messages import sliding_base
 
 from apollo_blender_core import markers as mk
 from apollo_blender_core.errors import ReplayError
@@ -78,20 +79,12 @@ def test_lifetime_counts_from_log_time_and_is_restarted_by_add() -> None:
     assert alive(tl, "l", 1) == [1, 2, 6, 7, 8]
 
 
-def _moving_frame(target: str, source: str, stamps: np.ndarray) -> np.ndarray | None:
-    """TF: `base` moves along x at 1 m/s in `map`; other frames are unknown."""
-    if (target, source) != ("map", "base"):
-        return None
-    T = np.zeros((len(stamps), 4, 4))
-    T[:] = np.eye(4)
-    T[:, 0, 3] = np.asarray(stamps, dtype=np.float64) / S
-    return T
 
 
 def test_frame_locked_follows_the_frame_others_stay_where_placed() -> None:
     events = [ev(2, ns="f", id=1, frame_id="base", frame_locked=True, position=[0, 1, 0]),
               ev(2, ns="s", id=1, frame_id="base", frame_locked=False, stamp_ns=3 * S, position=[0, 1, 0])]
-    tl = mk.build_marker_timeline(events, FRAMES, fixed_frame="map", lookup_many=_moving_frame)
+    tl = mk.build_marker_timeline(events, FRAMES, fixed_frame="map", lookup_many=sliding_base)
     locked, placed = tl.track("f", 1), tl.track("s", 1)
     np.testing.assert_allclose(locked.T_fixed_marker[5][:3, 3], [5, 1, 0])
     np.testing.assert_allclose(locked.T_fixed_marker[9][:3, 3], [9, 1, 0])
@@ -103,7 +96,7 @@ def test_frame_locked_follows_the_frame_others_stay_where_placed() -> None:
 def test_unknown_frame_is_reported_once_and_hidden() -> None:
     events = [ev(t, ns="u", id=i, frame_id="nowhere") for t in (1, 2, 3) for i in range(3)]
     events.append(ev(1, ns="k", id=0))
-    tl = mk.build_marker_timeline(events, FRAMES, fixed_frame="map", lookup_many=_moving_frame)
+    tl = mk.build_marker_timeline(events, FRAMES, fixed_frame="map", lookup_many=sliding_base)
     frame_problems = [p for p in tl.problems if "nowhere" in p]
     assert len(frame_problems) == 1 and "/markers" in frame_problems[0]
     assert [t.ns for t in tl.tracks] == ["k"]
