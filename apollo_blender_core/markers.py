@@ -27,16 +27,17 @@ objects whose transform, scale, colour and "which geometry" are keyed only where
 from __future__ import annotations
 
 import hashlib
+import itertools
 from array import array
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol
+from typing import Any, Literal, Protocol, overload
 
 import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ReplayError
-from apollo_blender_core.session.markers_cdr import paused_gc
+from apollo_blender_core.session.markers_cdr import MarkerBlock, paused_gc
 from apollo_blender_core.transforms import unit_quaternion_to_matrix
 
 # visualization_msgs/Marker type and action values
@@ -142,7 +143,7 @@ class MarkerGeometry:
     float32 linear RGBA per point, or None when the whole version has the track's per-frame colour.
     """
 
-    points: FloatArray
+    points: NDArray[np.floating[Any]]
     edges: NDArray[np.int32] | None = None
     faces: NDArray[np.int32] | None = None
     colors: NDArray[np.float32] | None = None
@@ -151,13 +152,115 @@ class MarkerGeometry:
     mesh_use_embedded_materials: bool = False
 
 
+
+class MarkerGeometries(Sequence[MarkerGeometry]):
+    """The distinct geometries of one track (G of them) as flat arrays, which the Blender layer turns into one mesh
+    without a Python object per geometry; indexing gives a :class:`MarkerGeometry` viewing them.
+
+    ``points`` (N, 3) float32 (what Blender stores; the marker pose stays float64) with ``point_offsets`` (G + 1,);
+    ``edges`` (E, 2) / ``faces`` (K, 3) int32 with indices local to their geometry and ``edge_offsets`` /
+    ``face_offsets`` (G + 1,); ``colors`` (N, 4) float32 linear RGBA or None when no geometry has per-point
+    colours, ``has_colors`` (G,) which do; ``texts``, ``mesh_resources`` and ``embedded`` per geometry (text and
+    mesh kinds).
+    """
+
+    def __init__(self, points: NDArray[np.float32], point_offsets: NDArray[np.int64], *,
+                 edges: NDArray[np.int32] | None = None, edge_offsets: NDArray[np.int64] | None = None,
+                 faces: NDArray[np.int32] | None = None, face_offsets: NDArray[np.int64] | None = None,
+                 colors: NDArray[np.float32] | None = None, has_colors: NDArray[np.bool_] | None = None,
+                 texts: list[str] | None = None, mesh_resources: list[str] | None = None,
+                 embedded: list[bool] | None = None) -> None:
+        g = len(point_offsets) - 1
+        none = np.zeros(g + 1, np.int64)
+        self.points = points
+        self.point_offsets = point_offsets
+        self.edges = edges if edges is not None else np.zeros((0, 2), np.int32)
+        self.edge_offsets = edge_offsets if edge_offsets is not None else none
+        self.faces = faces if faces is not None else np.zeros((0, 3), np.int32)
+        self.face_offsets = face_offsets if face_offsets is not None else none
+        self.colors = colors
+        self.has_colors = has_colors if has_colors is not None else np.zeros(g, bool)
+        self.texts = texts if texts is not None else [""] * g
+        self.mesh_resources = mesh_resources if mesh_resources is not None else [""] * g
+        self.embedded = embedded if embedded is not None else [False] * g
+
+    @classmethod
+    def from_list(cls, geometries: Sequence[MarkerGeometry]) -> MarkerGeometries:
+        """The table of a list of geometries."""
+        if isinstance(geometries, MarkerGeometries):
+            return geometries
+        def offsets(sizes: list[int]) -> NDArray[np.int64]:
+            return np.concatenate([[0], np.cumsum(sizes, dtype=np.int64)]).astype(np.int64)
+        points = [np.asarray(g.points, np.float32).reshape(-1, 3) for g in geometries]
+        edges = [np.zeros((0, 2), np.int32) if g.edges is None else np.asarray(g.edges, np.int32).reshape(-1, 2)
+                 for g in geometries]
+        faces = [np.zeros((0, 3), np.int32) if g.faces is None else np.asarray(g.faces, np.int32).reshape(-1, 3)
+                 for g in geometries]
+        has_colors = np.array([g.colors is not None for g in geometries], bool)
+        colors = None
+        if has_colors.any():
+            colors = np.concatenate([np.ones((len(p), 4), np.float32) if g.colors is None
+                                     else np.asarray(g.colors, np.float32).reshape(-1, 4)
+                                     for g, p in zip(geometries, points, strict=True)])
+        return cls(np.concatenate(points) if points else np.zeros((0, 3), np.float32),
+                   offsets([len(p) for p in points]),
+                   edges=np.concatenate(edges) if edges else None, edge_offsets=offsets([len(e) for e in edges]),
+                   faces=np.concatenate(faces) if faces else None, face_offsets=offsets([len(f) for f in faces]),
+                   colors=colors, has_colors=has_colors, texts=[g.text for g in geometries],
+                   mesh_resources=[g.mesh_resource for g in geometries],
+                   embedded=[g.mesh_use_embedded_materials for g in geometries])
+
+    def __len__(self) -> int:
+        return len(self.point_offsets) - 1
+
+    @overload
+    def __getitem__(self, index: int) -> MarkerGeometry: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> list[MarkerGeometry]: ...
+
+    def __getitem__(self, index: int | slice) -> MarkerGeometry | list[MarkerGeometry]:
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        g = int(index) + len(self) if index < 0 else int(index)
+        if not 0 <= g < len(self):
+            raise IndexError(f"geometry {index} of {len(self)}")
+        a, b = int(self.point_offsets[g]), int(self.point_offsets[g + 1])
+        ea, eb = int(self.edge_offsets[g]), int(self.edge_offsets[g + 1])
+        fa, fb = int(self.face_offsets[g]), int(self.face_offsets[g + 1])
+        return MarkerGeometry(
+            points=self.points[a:b], edges=self.edges[ea:eb] if eb > ea else None,
+            faces=self.faces[fa:fb] if fb > fa else None,
+            colors=self.colors[a:b] if self.colors is not None and self.has_colors[g] else None,
+            text=self.texts[g], mesh_resource=self.mesh_resources[g], mesh_use_embedded_materials=self.embedded[g])
+
+    def vertex_geometry(self) -> NDArray[np.int32]:
+        """(N,) the geometry index of every point."""
+        return np.repeat(np.arange(len(self), dtype=np.int32), np.diff(self.point_offsets))
+
+    def mesh_edges(self) -> NDArray[np.int32]:
+        """(E, 2) edges indexing :attr:`points` (local indices shifted by their geometry's first point)."""
+        shift = np.repeat(self.point_offsets[:-1], np.diff(self.edge_offsets))
+        edges: NDArray[np.int32] = (self.edges + shift[:, None]).astype(np.int32)
+        return edges
+
+    def mesh_faces(self) -> NDArray[np.int32]:
+        """(K, 3) triangles indexing :attr:`points`."""
+        shift = np.repeat(self.point_offsets[:-1], np.diff(self.face_offsets))
+        faces: NDArray[np.int32] = (self.faces + shift[:, None]).astype(np.int32)
+        return faces
+
+
 @dataclass
 class MarkerTrack:
     """One marker identity's primitives of one kind, sampled on the replay frames (F = number of frames).
 
-    ``geometry_index`` (F,) int32 indexes ``geometries`` (-1: not alive at that frame); ``T_fixed_marker``
-    (F, 4, 4) the marker pose in the fixed frame (identity where not alive); ``scale`` (F, 3) the marker scale;
-    ``color`` (F, 4) float32 linear RGBA (white where per-point colours hold the colour).
+    ``geometries`` the distinct geometries (a list of :class:`MarkerGeometry` is turned into the table);
+    ``geometry_index`` (F,) int32 indexes them (-1: not alive at that frame). The pose, scale and colour are held
+    once per distinct value (L rows) and indexed per frame by ``look_index`` (F,) (-1: not alive): ``look_pose``
+    (L, 4, 4) the marker pose in the fixed frame, ``look_scale`` (L, 3) the marker scale, ``look_color`` (L, 4)
+    float32 linear RGBA (white where per-point colours hold the colour). :attr:`T_fixed_marker`, :attr:`scale`
+    and :attr:`color` give them per frame.
     """
 
     topic: str
@@ -165,16 +268,43 @@ class MarkerTrack:
     marker_id: int
     kind: Kind
     collection_name: str
-    geometries: list[MarkerGeometry]
+    geometries: MarkerGeometries
     geometry_index: NDArray[np.int32]
-    T_fixed_marker: FloatArray
-    scale: FloatArray
-    color: NDArray[np.float32]
+    look_index: NDArray[np.int32]
+    look_pose: FloatArray
+    look_scale: FloatArray
+    look_color: NDArray[np.float32]
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.geometries, MarkerGeometries):  # a list of MarkerGeometry
+            self.geometries = MarkerGeometries.from_list(self.geometries)
 
     @property
     def alive(self) -> NDArray[np.bool_]:
         """(F,) True where the marker is alive."""
         return self.geometry_index >= 0
+
+    def _per_frame(self, values: NDArray[Any], dead: NDArray[Any]) -> NDArray[Any]:
+        out: NDArray[Any] = np.empty((self.look_index.size, *values.shape[1:]), values.dtype)
+        out[:] = dead
+        alive = self.look_index >= 0
+        out[alive] = values[self.look_index[alive]]
+        return out
+
+    @property
+    def T_fixed_marker(self) -> FloatArray:
+        """(F, 4, 4) the marker pose in the fixed frame at every frame (identity where not alive)."""
+        return self._per_frame(self.look_pose, np.eye(4))
+
+    @property
+    def scale(self) -> FloatArray:
+        """(F, 3) the marker scale at every frame (zero where not alive)."""
+        return self._per_frame(self.look_scale, np.zeros(3))
+
+    @property
+    def color(self) -> NDArray[np.float32]:
+        """(F, 4) float32 linear RGBA at every frame (zero where not alive)."""
+        return self._per_frame(self.look_color, np.zeros(4, np.float32))
 
     def visible_spans(self) -> NDArray[np.int64]:
         """(k, 2) ``[first, last]`` frame indices (inclusive, 0-based) of every run of frames where it is alive."""
@@ -218,38 +348,9 @@ def runs_of_true(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
     return spans
 
 
+
 # ----------------------------------------------------------------------------------------------------------------
 # building the timeline
-
-
-@dataclass(slots=True)
-class _Version:
-    """One alive interval of one marker message: [start_ns, end_ns) on the log-time timeline."""
-
-    topic: str
-    marker: Any
-    start_ns: int
-    end_ns: int
-
-
-@dataclass
-class _TrackBuilder:
-    topic: str
-    ns: str
-    marker_id: int
-    kind: Kind
-    geometries: list[MarkerGeometry] = field(default_factory=list)
-    geometry_keys: dict[bytes, int] = field(default_factory=dict)
-    # one row per ended version, in compact columns (no Python object per version): alive [start, end) log time,
-    # geometry index, look index, TF stamp (header stamp or log time)
-    starts: array[int] = field(default_factory=lambda: array("q"))
-    ends: array[int] = field(default_factory=lambda: array("q"))
-    geometry: array[int] = field(default_factory=lambda: array("q"))
-    look: array[int] = field(default_factory=lambda: array("q"))
-    stamps: array[int] = field(default_factory=lambda: array("q"))
-    # distinct (frame_id, frame_locked, position, orientation, scale, sRGB colour or None for per-point colours)
-    looks: list[_Look] = field(default_factory=list)
-    look_keys: dict[Any, int] = field(default_factory=dict)
 
 
 class _Reporter:
@@ -287,14 +388,6 @@ def build_marker_timeline(
         The timeline; ``problems`` lists unknown frames, unknown types and actions, thinned markers (once each).
     """
     stamps = _frame_stamps(frame_stamps_ns)
-    # millions of small objects (versions, spans) and none in a cycle: the cyclic collector would rescan every
-    # marker of the session again and again while they are made
-    with paused_gc():
-        return _plan_timeline(events, stamps, fixed_frame, lookup_many, max_points)
-
-
-def _plan_timeline(events: Iterable[MarkerEventLike], stamps: NDArray[np.int64], fixed_frame: str,
-                   lookup_many: TransformLookup | None, max_points: int) -> MarkerTimeline:
     builder = MarkerTimelineBuilder(max_points=max_points)
     builder.add(sorted(events, key=lambda e: int(e.log_time_ns)))
     return builder.finish(stamps, fixed_frame=fixed_frame, lookup_many=lookup_many)
@@ -308,30 +401,123 @@ def _frame_stamps(frame_stamps_ns: Any) -> NDArray[np.int64]:
     return stamps
 
 
-def _detached(points: FloatArray) -> FloatArray:
-    """``points`` copied when they view a whole message's bytes (which they would keep alive)."""
-    base = points.base
-    while isinstance(base, np.ndarray):
-        base = base.base
-    if isinstance(base, (bytes, bytearray, memoryview)):
-        return points.copy()
-    return points
+_KINDS: tuple[Kind, ...] = ("cubes", "spheres", "cylinders", "lines", "triangles", "text", "mesh")
+_N_TYPES = len(TYPE_NAMES)
+_KIND_CODE = np.array([_KINDS.index(KIND_OF_TYPE[t]) for t in range(_N_TYPES)], np.int64)
+# types whose geometry is their points unchanged (when they have one colour and not too many points), and types
+# whose geometry is the origin (their size is the keyed scale)
+_GIVEN = np.isin(np.arange(_N_TYPES), [LINE_STRIP, CUBE_LIST, SPHERE_LIST, POINTS])
+_AT_ORIGIN = np.isin(np.arange(_N_TYPES), [CUBE, SPHERE, CYLINDER])
+_FOREVER_NS = int(np.iinfo(np.int64).max)
+_LOG_COLUMNS = ("i", "q", "q", "i", "q", "i", "q")  # array typecodes of the builder's log columns
+_LOG_DTYPES: dict[str, np.dtype[Any]] = {"i": np.dtype(np.int32), "q": np.dtype(np.int64)}
+_LOOK_WIDTH = 17  # position 3, orientation 4, scale 3, sRGB colour 4, frame code, frame_locked, per-point colours
 
 
-def _raw(values: Any, dtype: Any) -> bytes:
-    """The bytes of a small array (a key): numpy views as they are, anything else converted."""
-    return values.tobytes() if type(values) is np.ndarray else np.asarray(values, dtype).tobytes()
+class _RowStore:
+    """Rows of one shape (a geometry's points, or a look's numbers) in fixed-size slabs, each row with an id.
+
+    Each track's last row is kept beside, so that a row equal to its track's previous one is not stored again: a
+    marker republished unchanged costs one row. Slabs are large enough to be returned to the system when freed.
+    """
+
+    SLAB_BYTES = 16 << 20
+
+    def __init__(self, shape: tuple[int, ...], dtype: Any = np.float64, index: int = 0, strip: bool = False
+                 ) -> None:
+        self.shape = shape
+        self.dtype = np.dtype(dtype)
+        self.index = index  # position among the builder's point stores
+        self.strip = strip  # rows are the points of LINE_STRIPs (edges follow from the point count)
+        self.slab_rows = max(256, self.SLAB_BYTES // max(8, self.dtype.itemsize * int(np.prod(shape))))
+        self.slabs: list[NDArray[Any] | None] = []
+        self.ids: list[NDArray[np.int64]] = []
+        self.count = 0  # rows stored
+        self._slot_of_track = np.full(0, -1, np.int64)
+        self._last = np.zeros((0, *shape), self.dtype)
+        self._last_id = np.zeros(0, np.int64)
+
+    def _slots(self, tracks: NDArray[np.int64]) -> NDArray[np.int64]:
+        top = int(tracks.max()) + 1
+        if top > self._slot_of_track.size:
+            grown = np.full(max(top, 2 * self._slot_of_track.size), -1, np.int64)
+            grown[: self._slot_of_track.size] = self._slot_of_track
+            self._slot_of_track = grown
+        slots = self._slot_of_track[tracks]
+        new = np.flatnonzero(slots < 0)
+        if new.size:
+            first = self._last_id.size
+            self._slot_of_track[tracks[new]] = first + np.arange(new.size)
+            self._last = np.concatenate([self._last, np.zeros((new.size, *self.shape), self.dtype)])
+            self._last_id = np.concatenate([self._last_id, np.full(new.size, -1, np.int64)])
+            slots = self._slot_of_track[tracks]
+        return slots
+
+    def add(self, tracks: NDArray[np.int64], rows: FloatArray, next_id: int) -> tuple[NDArray[np.int64], int]:
+        """Ids of ``rows`` (one per track, no track twice): the track's last id where the row repeats it, else new
+        ids from ``next_id`` on. Returns (ids, next free id)."""
+        slots = self._slots(tracks)
+        last_id = self._last_id[slots]
+        # bitwise equality (as a content hash would): NaN equals NaN, -0.0 differs from 0.0
+        rows = np.ascontiguousarray(rows, self.dtype)
+        bits = np.dtype(f"i{self.dtype.itemsize}")
+        flat = rows.reshape(rows.shape[0], -1).view(bits)
+        repeat = (last_id >= 0) & (self._last[slots].reshape(flat.shape).view(bits) == flat).all(axis=1)
+        if repeat.all():
+            return last_id, next_id
+        new = np.flatnonzero(~repeat)
+        ids = last_id.copy()
+        ids[new] = np.arange(next_id, next_id + new.size)
+        self._last[slots[new]] = rows[new]
+        self._last_id[slots[new]] = ids[new]
+        self._append(rows[new], ids[new])
+        return ids, next_id + new.size
+
+    def _append(self, rows: FloatArray, ids: NDArray[np.int64]) -> None:
+        done = 0
+        while done < rows.shape[0]:
+            at = self.count % self.slab_rows
+            if at == 0:
+                self.slabs.append(np.empty((self.slab_rows, *self.shape), self.dtype))
+                self.ids.append(np.full(self.slab_rows, -1, np.int64))
+            take = min(rows.shape[0] - done, self.slab_rows - at)
+            slab = self.slabs[-1]
+            assert slab is not None
+            slab[at : at + take] = rows[done : done + take]
+            self.ids[-1][at : at + take] = ids[done : done + take]
+            self.count += take
+            done += take
+
+    def gather(self, rows: NDArray[np.int64]) -> FloatArray:
+        """The stored rows at positions ``rows``."""
+        out = np.empty((rows.size, *self.shape), self.dtype)
+        slab_of, at = np.divmod(rows, self.slab_rows)
+        for s in np.unique(slab_of).tolist():
+            pick = slab_of == s
+            slab = self.slabs[s]
+            assert slab is not None
+            out[pick] = slab[at[pick]]
+        return out
+
+
+@dataclass
+class _Track:
+    topic: str
+    ns: str
+    marker_id: int
+    kind: Kind
 
 
 class MarkerTimelineBuilder:
-    """Builds a :class:`MarkerTimeline` from marker events fed in log-time order (per topic), without keeping the
-    messages: each marker version is reduced to its geometry (deduplicated per track) and a few numbers as soon as
-    the next message of its identity ends it. So a reader can stream a long session through it and hold only the
-    markers alive at once plus the distinct geometries.
+    """Builds a :class:`MarkerTimeline` from markers fed in log-time order (per topic), without keeping the
+    messages: every marker is reduced, a whole message at a time, to a few numbers in columns, and its geometry to
+    an id (a geometry or pose equal to the marker's previous one is not stored again). So a reader can stream a long
+    session through it and hold only the distinct geometries; ``finish`` works out the alive spans (ADD/MODIFY
+    replaces, DELETE, DELETEALL by namespace, lifetimes) in bulk.
 
-    ``add(events)`` any number of times, then ``finish(frame_stamps_ns, fixed_frame=, lookup_many=)`` once.
-    ``out_of_order`` tells whether some topic went back in time (the result would then be wrong: sort the events
-    and use :func:`build_marker_timeline`).
+    ``add_block(topic, log_ns, block)`` or ``add(events)`` any number of times, then ``finish(frame_stamps_ns,
+    fixed_frame=, lookup_many=)`` once. ``out_of_order`` tells whether some topic went back in time (the result
+    would then be wrong: sort the events and use :func:`build_marker_timeline`).
     """
 
     def __init__(self, *, max_points: int = DEFAULT_MAX_POINTS) -> None:
@@ -341,118 +527,228 @@ class MarkerTimelineBuilder:
         self.out_of_order = False
         #: marker count per header frame (to choose a fixed frame when there is neither TF nor robot)
         self.frame_counts: dict[str, int] = {}
-        self._alive: dict[tuple[str, str, int], _Version] = {}
         self._last_ns: dict[str, int] = {}
-        self._builders: dict[tuple[str, str, int, Kind], _TrackBuilder] = {}
+        # identities (topic, ns, id) and tracks (identity, kind)
+        self._identity_maps: dict[str, dict[tuple[str, int], int]] = {}
+        self._identity_topic: list[str] = []
+        self._identity_ns: list[str] = []
+        self._track_of = np.full((0, len(_KINDS)), -1, np.int64)
+        self._tracks: list[_Track] = []
+        # one row per ADD or DELETE, in arrival order, in growable columns (numpy views them without a copy):
+        # identity, log time, lifetime end, track (-1: DELETE), geometry id (-1: nothing to draw), look id, TF stamp
+        self._log_columns = tuple(array(code) for code in _LOG_COLUMNS)
+        self._rows = 0
+        self._deleteall: list[tuple[int, int, str, str]] = []  # (rows before it, log time, topic, ns)
+        # geometries: rows of (n, 3) points per (edges, n); others (arrows, triangles, text, ...) as objects
+        self._point_stores: dict[tuple[bool, int], _RowStore] = {}
+        self._store_list: list[_RowStore] = []
+        self._geometry_store = array("i")  # per geometry id: index in _store_list, or -1 for an object
+        self._geometry_row = array("q")  # row in that store, or index in _objects
+        self._objects: list[MarkerGeometry] = []
+        self._object_keys: dict[tuple[int, bytes], int] = {}
+        self._looks = _RowStore((_LOOK_WIDTH,))
+        self._frame_codes: dict[str, int] = {}
+        self._frame_names: list[str] = []
+
+    # -- feeding ---------------------------------------------------------------------------------------------------
 
     def add(self, events: Iterable[MarkerEventLike]) -> None:
-        """Apply ADD/DELETE/DELETEALL in the given order (log-time order within each topic)."""
+        """Apply ADD/DELETE/DELETEALL in the given order (log-time order within each topic); events of one topic at
+        one log time (a MarkerArray) are taken together."""
         with paused_gc():
-            self._add(events)
+            batch: list[Any] = []
+            key: tuple[str, int] | None = None
+            for event in events:
+                k = (event.topic, int(event.log_time_ns))
+                if k != key and batch:
+                    self.add_block(key[0], key[1], MarkerBlock.from_markers(batch))  # type: ignore[index]
+                    batch = []
+                key = k
+                batch.append(event.marker)
+            if batch and key is not None:
+                self.add_block(key[0], key[1], MarkerBlock.from_markers(batch))
 
-    def _add(self, events: Iterable[MarkerEventLike]) -> None:
-        alive, last_ns, report, frame_counts = self._alive, self._last_ns, self.report, self.frame_counts
-        close = self._close
-        count = 0
-        for event in events:
-            count += 1
-            m = event.marker
-            t = event.log_time_ns
-            topic = event.topic
-            if t < last_ns.get(topic, t):
-                self.out_of_order = True
-            last_ns[topic] = t
-            action = m.action
-            if action in _ADDS:
-                if m.type not in KIND_OF_TYPE:
-                    report.once(f"type:{topic}:{int(m.type)}",
-                                f"marker {m.ns!r}/{m.id} on {topic}: unknown marker type {int(m.type)}, skipped "
-                                f"(known: {', '.join(f'{k}={v}' for k, v in TYPE_NAMES.items())})")
-                    continue
-                frame_id = m.frame_id
-                frame_counts[frame_id] = frame_counts.get(frame_id, 0) + 1
-                key = (topic, m.ns, m.id)
-                previous = alive.get(key)
-                if previous is not None:
-                    if previous.end_ns > t:
-                        previous.end_ns = t
-                    close(previous)
-                lifetime = m.lifetime_ns
-                alive[key] = _Version(topic, m, t, t + lifetime if lifetime > 0 else _FOREVER_NS)
-            elif action == DELETE:
-                previous = alive.pop((topic, str(m.ns), int(m.id)), None)
-                if previous is not None:
-                    previous.end_ns = min(previous.end_ns, t)
-                    close(previous)
-            elif action == DELETEALL:
-                ns = str(m.ns)
-                for key in [k for k in alive if k[0] == topic and (not ns or k[1] == ns)]:
-                    v = alive.pop(key)
-                    v.end_ns = min(v.end_ns, t)
-                    close(v)
-            else:
-                report.once(f"action:{topic}:{action}",
-                            f"marker {m.ns!r}/{m.id} on {topic}: unknown action {action}, ignored "
-                            "(ADD/MODIFY=0, DELETE=2, DELETEALL=3)")
-        self.num_events += count
+    def add_block(self, topic: str, log_ns: int, block: MarkerBlock) -> None:
+        """Apply the markers of one message (all at log time ``log_ns``), in order."""
+        k = len(block)
+        self.num_events += k
+        if not k:
+            return
+        if log_ns < self._last_ns.get(topic, log_ns):
+            self.out_of_order = True
+        self._last_ns[topic] = log_ns
+        types, actions = block.types, block.actions
+        known = (types >= 0) & (types < _N_TYPES)
+        adds = (actions == ADD) | (actions == MODIFY_DEPRECATED)
+        deletes, deletealls = actions == DELETE, actions == DELETEALL
+        if not (known | ~adds).all() or not (adds | deletes | deletealls).all():
+            self._report_unknown(topic, block, known, adds | deletes | deletealls)
+        logged = (adds & known) | deletes
+        if deletealls.any():
+            before = np.cumsum(logged) - logged
+            for i in np.flatnonzero(deletealls).tolist():
+                self._deleteall.append((self._rows + int(before[i]), log_ns, topic, block.ns[i]))
+        rows = np.flatnonzero(logged)
+        if not rows.size:
+            return
+        identity = self._identities(topic, block, rows)
+        if np.unique(identity).size < identity.size:  # one identity twice in a message: one marker at a time
+            for r, i in zip(rows.tolist(), identity.tolist(), strict=True):
+                self._log(topic, log_ns, block, np.array([r]), np.array([i]))
+        else:
+            self._log(topic, log_ns, block, rows, identity)
 
-    def _close(self, version: _Version) -> None:
-        """Reduce an ended version to its geometry index and pose numbers (the message is not kept)."""
-        if version.end_ns <= version.start_ns:
-            return  # replaced at the instant it came: never shown
-        m = version.marker
-        topic = version.topic
-        marker_type = m.type
-        kind = KIND_OF_TYPE[marker_type]
-        key = (topic, m.ns, m.id, kind)
-        builder = self._builders.get(key)
-        if builder is None:
-            builder = self._builders[key] = _TrackBuilder(topic, str(m.ns), int(m.id), kind)
-        points, colors = m.points, m.colors
-        per_point_colors = False
-        if (marker_type in _POINTS_AS_GIVEN and (colors is None or len(colors) == 0)
-                and type(points) is np.ndarray and points.dtype == np.float64 and points.ndim == 2
-                and points.shape[0] <= self.max_points):
-            # the common case (lines, point lists with one colour): the geometry is the points as they are, so it
-            # is hashed before anything is built and only a new one becomes a MarkerGeometry
-            g_key = hashlib.blake2b(_TYPE_BYTES[marker_type] + points.tobytes(), digest_size=16).digest()
-            index = builder.geometry_keys.get(g_key)
-            if index is None:
-                index = builder.geometry_keys[g_key] = len(builder.geometries)
-                edges = _strip_edges(points.shape[0]) if marker_type == LINE_STRIP else None
-                builder.geometries.append(MarkerGeometry(points=_detached(points), edges=edges))
+    def _report_unknown(self, topic: str, block: MarkerBlock, known: NDArray[np.bool_],
+                        valid_action: NDArray[np.bool_]) -> None:
+        for i in range(len(block)):
+            action, marker_type = int(block.actions[i]), int(block.types[i])
+            name = f"marker {block.ns[i]!r}/{int(block.ids[i])} on {topic}"
+            if not valid_action[i]:
+                self.report.once(f"action:{topic}:{action}", f"{name}: unknown action {action}, ignored "
+                                 "(ADD/MODIFY=0, DELETE=2, DELETEALL=3)")
+            elif action in (ADD, MODIFY_DEPRECATED) and not known[i]:
+                self.report.once(f"type:{topic}:{marker_type}",
+                                 f"{name}: unknown marker type {marker_type}, skipped "
+                                 f"(known: {', '.join(f'{k}={v}' for k, v in TYPE_NAMES.items())})")
+
+    def _identities(self, topic: str, block: MarkerBlock, rows: NDArray[np.int64]) -> NDArray[np.int64]:
+        known = self._identity_maps.setdefault(topic, {})
+        all_rows = rows.size == len(block)
+        ns = block.ns if all_rows else [block.ns[r] for r in rows.tolist()]
+        keys = list(zip(ns, (block.ids if all_rows else block.ids[rows]).tolist(), strict=True))
+        found = list(map(known.get, keys))
+        if None in found:
+            for j, key in enumerate(keys):
+                if found[j] is None:
+                    index = known.get(key)
+                    if index is None:
+                        index = known[key] = len(self._identity_topic)
+                        self._identity_topic.append(topic)
+                        self._identity_ns.append(key[0])
+                    found[j] = index
+        return np.array(found, np.int64)
+
+    def _track_ids(self, topic: str, block: MarkerBlock, rows: NDArray[np.int64], identity: NDArray[np.int64],
+                   kind: NDArray[np.int64]) -> NDArray[np.int64]:
+        n_identities = len(self._identity_topic)
+        if n_identities > self._track_of.shape[0]:
+            grown = np.full((max(n_identities, 2 * self._track_of.shape[0]), len(_KINDS)), -1, np.int64)
+            grown[: self._track_of.shape[0]] = self._track_of
+            self._track_of = grown
+        tracks = self._track_of[identity, kind]
+        for j in np.flatnonzero(tracks < 0).tolist():
+            i, kd = int(identity[j]), int(kind[j])
+            if self._track_of[i, kd] < 0:
+                self._track_of[i, kd] = len(self._tracks)
+                r = int(rows[j])
+                self._tracks.append(_Track(topic, block.ns[r], int(block.ids[r]), _KINDS[kd]))
+            tracks[j] = self._track_of[i, kd]
+        return tracks
+
+    def _log(self, topic: str, log_ns: int, block: MarkerBlock, rows: NDArray[np.int64],
+             identity: NDArray[np.int64]) -> None:
+        """Append the rows of ADDs (with their geometry and look) and DELETEs."""
+        n = rows.size
+        types = block.types[rows]
+        add = (block.actions[rows] != DELETE)
+        track = np.full(n, -1, np.int64)
+        geometry = np.full(n, -1, np.int64)
+        look = np.full(n, -1, np.int64)
+        lifetime = block.lifetime_ns[rows]
+        end = np.where(lifetime > 0, log_ns + lifetime, _FOREVER_NS)
+        stamps = block.stamps_ns[rows]
+        stamps = np.where(stamps != 0, stamps, log_ns)
+        a = np.flatnonzero(add)
+        if a.size:
+            add_rows = rows[a]
+            track[a] = tracks = self._track_ids(topic, block, add_rows, identity[a], _KIND_CODE[types[a]])
+            geometry[a], per_point_colors = self._geometries(topic, block, add_rows, tracks)
+            look[a] = self._look_ids(block, add_rows, tracks, per_point_colors)
+            frames = block.frame_ids if add_rows.size == len(block) else [block.frame_ids[r] for r in add_rows]
+            for frame_id in set(frames):
+                self.frame_counts[frame_id] = self.frame_counts.get(frame_id, 0) + frames.count(frame_id)
+        for column, code, values in zip(self._log_columns, _LOG_COLUMNS, (
+                identity, np.full(n, log_ns, np.int64), end, track, geometry, look, stamps), strict=True):
+            column.frombytes(np.ascontiguousarray(values, _LOG_DTYPES[code]).tobytes())
+        self._rows += n
+
+    def _geometries(self, topic: str, block: MarkerBlock, rows: NDArray[np.int64], tracks: NDArray[np.int64]
+                    ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+        """Geometry ids of ADD rows, and which have per-point colours: points taken as they are go to a row store
+        in bulk; everything else is expanded marker by marker."""
+        types = block.types[rows]
+        n_points, n_colors = block.point_counts()[rows], block.color_counts()[rows]
+        given = _GIVEN[types] & (n_colors == 0) & (n_points <= self.max_points)
+        origin = _AT_ORIGIN[types]
+        ids = np.full(rows.size, -1, np.int64)
+        per_point_colors = np.zeros(rows.size, bool)
+        uniform = isinstance(block.points, np.ndarray)
+        at_origin = np.flatnonzero(origin)
+        if at_origin.size:
+            ids[at_origin] = self._store_points(False, tracks[at_origin], np.zeros((at_origin.size, 1, 3)))
+        for strip in (True, False):
+            pick = np.flatnonzero(given & ((types == LINE_STRIP) == strip))
+            for n in np.unique(n_points[pick]).tolist():
+                part = pick[n_points[pick] == n]
+                if uniform:
+                    points = block.points[rows[part]]
+                else:
+                    points = np.stack([block.points[r] for r in rows[part].tolist()]).reshape(-1, n, 3)
+                ids[part] = self._store_points(strip, tracks[part], points)
+        for j in np.flatnonzero(~(given | origin)).tolist():
+            ids[j], per_point_colors[j] = self._object(topic, block.row(int(rows[j])), int(tracks[j]))
+        return ids, per_point_colors
+
+    def _store_points(self, strip: bool, tracks: NDArray[np.int64], points: FloatArray) -> NDArray[np.int64]:
+        n = points.shape[1]
+        store = self._point_stores.get((strip, n))
+        if store is None:
+            store = self._point_stores[strip, n] = _RowStore((n, 3), np.float32, len(self._store_list), strip)
+            self._store_list.append(store)
+        first_row, next_id = store.count, len(self._geometry_store)
+        ids, end_id = store.add(tracks, points, next_id)
+        if end_id > next_id:
+            self._geometry_store.extend([store.index] * (end_id - next_id))
+            self._geometry_row.frombytes(np.arange(first_row, first_row + end_id - next_id, dtype=np.int64).tobytes())
+        return ids
+
+    def _object(self, topic: str, m: Any, track: int) -> tuple[int, bool]:
+        geometry = _expand(m, self.report, topic, self.max_points)
+        if geometry is None:
+            return -1, False
+        key = (track, _geometry_key(geometry, int(m.type)))
+        index = self._object_keys.get(key)
+        if index is None:
+            index = self._object_keys[key] = len(self._geometry_store)
+            geometry.points = np.array(geometry.points, np.float64)
+            self._geometry_store.append(-1)
+            self._geometry_row.append(len(self._objects))
+            self._objects.append(geometry)
+        return index, geometry.colors is not None
+
+    def _look_ids(self, block: MarkerBlock, rows: NDArray[np.int64], tracks: NDArray[np.int64],
+                  per_point_colors: NDArray[np.bool_]) -> NDArray[np.int64]:
+        looks = np.empty((rows.size, _LOOK_WIDTH))
+        looks[:, :10] = block.pose[rows]
+        looks[:, 10:14] = block.color[rows]
+        frame_ids = block.frame_ids
+        if frame_ids.count(frame_ids[0]) == len(frame_ids):
+            looks[:, 14] = self._frame_code(frame_ids[0])
         else:
-            geometry = _expand(m, self.report, topic, self.max_points)
-            if geometry is None:
-                return
-            g_key = _geometry_key(geometry, int(marker_type))
-            index = builder.geometry_keys.get(g_key)
-            if index is None:
-                index = builder.geometry_keys[g_key] = len(builder.geometries)
-                geometry.points = _detached(geometry.points)
-                builder.geometries.append(geometry)
-            per_point_colors = geometry.colors is not None
-        # the pose, scale and colour are shared by many versions (often all of a track): stored once per track
-        position, orientation, scale, color = m.position, m.orientation, m.scale, m.color
-        frame_id, locked = m.frame_id, bool(m.frame_locked)
-        ndarray = np.ndarray
-        if (type(position) is ndarray and type(orientation) is ndarray and type(scale) is ndarray
-                and type(color) is ndarray):  # what the session reader gives: no conversion
-            raw = position.tobytes() + orientation.tobytes() + scale.tobytes() + color.tobytes()
-        else:
-            raw = (_raw(position, np.float64) + _raw(orientation, np.float64) + _raw(scale, np.float64)
-                   + _raw(color, np.float32))
-        look_key = (frame_id, locked, per_point_colors, raw)
-        look = builder.look_keys.get(look_key)
-        if look is None:
-            look = builder.look_keys[look_key] = len(builder.looks)
-            builder.looks.append((str(frame_id), locked, position, orientation, scale,
-                                  None if per_point_colors else color))
-        builder.starts.append(version.start_ns)
-        builder.ends.append(min(version.end_ns, _FOREVER_NS))
-        builder.geometry.append(index)
-        builder.look.append(look)
-        builder.stamps.append(m.stamp_ns or version.start_ns)
+            looks[:, 14] = [self._frame_code(frame_ids[r]) for r in rows.tolist()]
+        looks[:, 15] = block.frame_locked[rows]
+        looks[:, 16] = per_point_colors
+        ids, _ = self._looks.add(tracks, looks, self._looks.count)
+        return ids
+
+    def _frame_code(self, frame_id: str) -> int:
+        code = self._frame_codes.get(frame_id)
+        if code is None:
+            code = self._frame_codes[frame_id] = len(self._frame_names)
+            self._frame_names.append(frame_id)
+        return code
+
+    # -- finishing -------------------------------------------------------------------------------------------------
 
     def finish(self, frame_stamps_ns: Any, *, fixed_frame: str, lookup_many: TransformLookup | None = None
                ) -> MarkerTimeline:
@@ -461,53 +757,192 @@ class MarkerTimelineBuilder:
         with paused_gc():
             return self._finish(stamps, fixed_frame, lookup_many)
 
+    def _columns(self) -> tuple[NDArray[Any], ...]:
+        return tuple(np.frombuffer(column, _LOG_DTYPES[code]) if self._rows else np.zeros(0, _LOG_DTYPES[code])
+                     for column, code in zip(self._log_columns, _LOG_COLUMNS, strict=True))
+
+    def _ends(self, identity: NDArray[np.int64], t: NDArray[np.int64], end: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Where every version ends: its lifetime, the next ADD/DELETE of its identity, or a DELETEALL between."""
+        n = identity.size
+        order = np.argsort(identity, kind="stable")
+        same = identity[order][1:] == identity[order][:-1]
+        next_row = np.full(n, n, np.int64)
+        next_row[order[:-1]] = np.where(same, order[1:], n)
+        end = np.minimum(end, np.where(next_row < n, t[np.minimum(next_row, n - 1)], _FOREVER_NS))
+        if self._deleteall:
+            topics = np.array(self._identity_topic, dtype=object)[identity]
+            namespaces = np.array(self._identity_ns, dtype=object)[identity]
+            groups: dict[tuple[str, str], list[tuple[int, int]]] = {}
+            for before, log_ns, topic, ns in self._deleteall:
+                groups.setdefault((topic, ns), []).append((before, log_ns))
+            seq = np.arange(n)
+            for (topic, ns), entries in groups.items():
+                rows = np.flatnonzero((topics == topic) & ((namespaces == ns) if ns else True))
+                if not rows.size:
+                    continue
+                positions = np.array([e[0] for e in entries], np.int64)
+                at = np.array([e[1] for e in entries], np.int64)
+                k = np.searchsorted(positions, seq[rows], side="right")  # the first DELETEALL after the row
+                hit = k < positions.size
+                hit[hit] &= positions[k[hit]] <= next_row[rows[hit]]  # ... before the identity's next message
+                end[rows[hit]] = np.minimum(end[rows[hit]], at[k[hit]])
+        return end
+
     def _finish(self, stamps: NDArray[np.int64], fixed_frame: str, lookup_many: TransformLookup | None
                 ) -> MarkerTimeline:
-        for version in sorted(self._alive.values(), key=lambda v: v.start_ns):
-            self._close(version)
-        self._alive.clear()
-        report = self.report
-        tf = _TFCache(fixed_frame, lookup_many, report)
+        identity, t, end, track, geometry, look, tf_stamps = self._columns()
+        self._log_columns = tuple(array(code) for code in _LOG_COLUMNS)  # spent: freed with the views below
+        self._identity_maps, self._track_of = {}, self._track_of[:0]
         timeline = MarkerTimeline(frame_stamps_ns=stamps, fixed_frame=fixed_frame, num_events=self.num_events)
-        names = _collection_names(self._builders.values())
-        for builder in self._builders.values():
-            if not builder.starts:
-                continue
-            starts = np.frombuffer(builder.starts, dtype=np.int64)
-            ends = np.frombuffer(builder.ends, dtype=np.int64)
-            firsts = np.searchsorted(stamps, starts, side="left")
-            stops = np.searchsorted(stamps, ends, side="left")
-            shown = np.flatnonzero(stops > firsts)  # a version alive only between two frames is never shown
-            if not shown.size:
-                continue
-            spans = _Spans(firsts[shown], stops[shown], np.frombuffer(builder.geometry, dtype=np.int64)[shown],
-                           np.frombuffer(builder.look, dtype=np.int64)[shown],
-                           np.frombuffer(builder.stamps, dtype=np.int64)[shown])
-            builder.starts, builder.ends, builder.geometry, builder.look, builder.stamps = (
-                array("q"), array("q"), array("q"), array("q"), array("q"))
-            index_f, T_f, scale_f, color_f = _fill_frames(spans, builder, tf, stamps)
-            if not np.any(index_f >= 0):
-                continue
-            geometries, index_f = _drop_unshown(builder.geometries, index_f)
-            geometries = _finite_geometries(geometries, report, builder)
-            timeline.tracks.append(MarkerTrack(
-                topic=builder.topic, ns=builder.ns, marker_id=builder.marker_id, kind=builder.kind,
-                collection_name=names[(builder.topic, builder.ns, builder.marker_id)], geometries=geometries,
-                geometry_index=index_f, T_fixed_marker=T_f, scale=scale_f, color=color_f))
-        self._builders.clear()
-        timeline.tracks.sort(key=lambda t: (t.collection_name, t.kind))
+        report = self.report
+        if identity.size:
+            end = self._ends(identity, t, end)
+            firsts = np.searchsorted(stamps, t, side="left")
+            stops = np.searchsorted(stamps, end, side="left")
+            # a version alive only between two frames, or with nothing to draw, is never shown
+            shown = np.flatnonzero((track >= 0) & (geometry >= 0) & (stops > firsts) & (end > t))
+            order = shown[np.argsort(track[shown], kind="stable")]
+            bounds = np.flatnonzero(np.diff(track[order])) + 1
+            tf = _TFCache(fixed_frame, lookup_many, report)
+            planned: list[tuple[int, tuple[Any, ...], NDArray[np.int64]]] = []
+            for rows in np.split(order, bounds) if order.size else []:
+                spans = _Spans(firsts[rows], stops[rows], geometry[rows], look[rows], tf_stamps[rows])
+                tr = int(track[rows[0]])
+                frames = _fill_frames(spans, self._tracks[tr].topic, self._look_table(spans), tf, stamps)
+                used = np.unique(frames[0][frames[0] >= 0])
+                if used.size:
+                    planned.append((tr, frames, used))
+            tables = self._geometry_tables([used for _, _, used in planned])
+            names = _collection_names(self._tracks)
+            for (tr, (index_f, look_f, T, scale, color), used), table in zip(planned, tables, strict=True):
+                info = self._tracks[tr]
+                index = np.where(index_f >= 0, np.searchsorted(used, index_f), -1).astype(np.int32)
+                table = _finite_geometries(table, report, info)
+                timeline.tracks.append(MarkerTrack(
+                    topic=info.topic, ns=info.ns, marker_id=info.marker_id, kind=info.kind,
+                    collection_name=names[(info.topic, info.ns, info.marker_id)], geometries=table,
+                    geometry_index=index, look_index=look_f.astype(np.int32), look_pose=T, look_scale=scale,
+                    look_color=color))
+        timeline.tracks.sort(key=lambda tk: (tk.collection_name, tk.kind))
         timeline.problems = report.messages
         return timeline
 
+    def _look_table(self, spans: _Spans) -> _Looks:
+        """The distinct looks of a track's versions; ``spans.look`` is renumbered to index them."""
+        ids, spans.look = np.unique(spans.look, return_inverse=True)
+        rows = self._looks.gather(ids)
+        frame_codes = rows[:, 14].astype(np.int64).tolist()
+        per_point = rows[:, 16] > 0
+        color = srgb_to_linear(rows[:, 10:14])
+        color[per_point] = _WHITE
+        return _Looks(frame_ids=[self._frame_names[c] for c in frame_codes], locked=rows[:, 15] > 0,
+                      T=pose_matrices(rows[:, 0:3], rows[:, 3:7]), scale=rows[:, 7:10], color=color)
 
-# (frame_id, frame_locked, position (3,), orientation (4,) xyzw, scale (3,), sRGB colour (4,) or None: per-point)
-_Look = tuple[str, bool, Any, Any, Any, Any]
+    def _geometry_tables(self, used: list[NDArray[np.int64]]) -> list[MarkerGeometries]:
+        """One table per track of its used geometry ids (sorted), copied out of the stores, which are emptied slab
+        by slab so that the geometries are never held twice."""
+        n_geometries = len(self._geometry_store)
+        store_of = np.frombuffer(self._geometry_store, np.int32) if n_geometries else np.zeros(0, np.int32)
+        row_of = np.frombuffer(self._geometry_row, np.int64) if n_geometries else np.zeros(0, np.int64)
+        stores = self._store_list
+        sizes = np.array([s.shape[0] for s in stores], np.int64)
+        strip_sizes = np.array([max(s.shape[0] - 1, 0) if s.strip else 0 for s in stores], np.int64)
+
+        def count(ids: NDArray[np.int64], of_store: Any, of_object: Any) -> NDArray[np.int64]:
+            stores_ = store_of[ids]
+            out = np.zeros(ids.size, np.int64)
+            in_store = stores_ >= 0
+            out[in_store] = of_store[stores_[in_store]]
+            for j in np.flatnonzero(~in_store).tolist():
+                out[j] = of_object(self._objects[int(row_of[ids[j]])])
+            return out
+
+        layout = []
+        total = 0
+        for ids in used:
+            n_points = count(ids, sizes, lambda g: len(g.points))
+            offsets = np.concatenate([[0], np.cumsum(n_points)]).astype(np.int64)
+            layout.append((ids, offsets, total))
+            total += int(offsets[-1])
+        points = np.empty((total, 3), np.float32)
+        # where every geometry goes: the first point's row in ``points`` (-1: unused)
+        destination = np.full(n_geometries, -1, np.int64)
+        for ids, offsets, base in layout:
+            destination[ids] = base + offsets[:-1]
+        for store in stores:
+            n = store.shape[0]
+            for s, slab in enumerate(store.slabs):
+                if slab is None:
+                    continue
+                ids = store.ids[s]
+                valid = ids >= 0
+                dest = destination[ids[valid]]
+                keep = dest >= 0
+                if keep.any():
+                    rows = (dest[keep][:, None] + np.arange(n)[None, :]).reshape(-1)
+                    points[rows] = slab[: valid.sum()][keep].reshape(-1, 3)
+                store.slabs[s] = None  # freed as soon as copied out
+        tables = []
+        for ids, offsets, base in layout:
+            in_store = store_of[ids] >= 0
+            for j in np.flatnonzero(~in_store).tolist():
+                g = self._objects[int(row_of[ids[j]])]
+                points[base + offsets[j] : base + offsets[j + 1]] = g.points
+            tables.append(self._table(ids, points[base : base + offsets[-1]], offsets, strip_sizes, store_of,
+                                      row_of))
+        self._objects, self._object_keys, self._point_stores, self._store_list = [], {}, {}, []
+        self._geometry_store, self._geometry_row = array("i"), array("q")
+        return tables
+
+    def _table(self, ids: NDArray[np.int64], points: NDArray[np.float32], offsets: NDArray[np.int64],
+               strip_sizes: NDArray[np.int64], store_of: NDArray[np.int32], row_of: NDArray[np.int64]
+               ) -> MarkerGeometries:
+        g_count = ids.size
+        stores = store_of[ids]
+        n_edges = np.zeros(g_count, np.int64)
+        in_store = stores >= 0
+        n_edges[in_store] = strip_sizes[stores[in_store]]
+        n_faces = np.zeros(g_count, np.int64)
+        objects = {j: self._objects[int(row_of[ids[j]])] for j in np.flatnonzero(~in_store).tolist()}
+        for j, g in objects.items():
+            n_edges[j] = 0 if g.edges is None else len(g.edges)
+            n_faces[j] = 0 if g.faces is None else len(g.faces)
+        edge_offsets = np.concatenate([[0], np.cumsum(n_edges)]).astype(np.int64)
+        face_offsets = np.concatenate([[0], np.cumsum(n_faces)]).astype(np.int64)
+        edges = np.empty((int(edge_offsets[-1]), 2), np.int32)
+        faces = np.empty((int(face_offsets[-1]), 3), np.int32)
+        # strips of one store share their edges: one broadcast per run of geometries from the same store
+        run_starts = [*np.flatnonzero(np.concatenate([[True], stores[1:] != stores[:-1]])).tolist(), g_count]
+        for j, k in itertools.pairwise(run_starts):
+            if stores[j] >= 0 and n_edges[j]:
+                template = _strip_edges(int(n_edges[j]) + 1)
+                edges[edge_offsets[j] : edge_offsets[k]] = np.broadcast_to(
+                    template, (k - j, *template.shape)).reshape(-1, 2)
+        has_colors = np.zeros(g_count, bool)
+        colors = None
+        texts, resources, embedded = [""] * g_count, [""] * g_count, [False] * g_count
+        for j, g in objects.items():
+            if g.edges is not None:
+                edges[edge_offsets[j] : edge_offsets[j + 1]] = g.edges
+            if g.faces is not None:
+                faces[face_offsets[j] : face_offsets[j + 1]] = g.faces
+            if g.colors is not None:
+                if colors is None:
+                    colors = np.ones((points.shape[0], 4), np.float32)
+                colors[offsets[j] : offsets[j + 1]] = g.colors
+                has_colors[j] = True
+            texts[j], resources[j], embedded[j] = g.text, g.mesh_resource, g.mesh_use_embedded_materials
+        return MarkerGeometries(points, offsets, edges=edges, edge_offsets=edge_offsets, faces=faces,
+                                face_offsets=face_offsets, colors=colors, has_colors=has_colors, texts=texts,
+                                mesh_resources=resources, embedded=embedded)
+
+
 _WHITE = np.ones(4, np.float32)
 
 
 @dataclass
 class _Spans:
-    """The shown versions of one track (K rows): frame range [first, stop), geometry, look, TF stamp."""
+    """The shown versions of one track (K rows): frame range [first, stop), geometry id, look, TF stamp."""
 
     firsts: NDArray[np.int64]
     stops: NDArray[np.int64]
@@ -516,65 +951,80 @@ class _Spans:
     stamps: NDArray[np.int64]
 
 
-def _fill_frames(spans: _Spans, builder: _TrackBuilder, tf: _TFCache, frame_stamps: NDArray[np.int64]
-                 ) -> tuple[NDArray[np.int32], FloatArray, FloatArray, NDArray[np.float32]]:
-    """Per-frame arrays (F rows) of a track, in bulk: versions placed once are posed with one TF lookup per frame
-    and written with one fancy index; frame-locked versions one by one."""
+@dataclass
+class _Looks:
+    """The distinct looks of one track (L rows): frame, frame_locked, pose (L, 4, 4), scale (L, 3), linear colour."""
+
+    frame_ids: list[str]
+    locked: NDArray[np.bool_]
+    T: FloatArray
+    scale: FloatArray
+    color: NDArray[np.float32]
+
+
+def _fill_frames(spans: _Spans, topic: str, looks: _Looks, tf: _TFCache, frame_stamps: NDArray[np.int64]
+                 ) -> tuple[NDArray[np.int64], NDArray[np.int64], FloatArray, FloatArray, NDArray[np.float32]]:
+    """A track on the frames, in bulk: ``(geometry id per frame, look row per frame, poses (L, 4, 4), scales
+    (L, 3), colours (L, 4))`` (-1 where not alive). Versions placed once are posed with one TF lookup per frame
+    name, and consecutive versions with the same pose and look share a row; frame-locked versions get one row per
+    frame, from TF at that frame."""
     n = frame_stamps.size
-    index_f = np.full(n, -1, np.int32)
-    T_f = np.zeros((n, 4, 4))
-    T_f[:] = np.eye(4)
-    scale_f = np.zeros((n, 3))
-    color_f = np.zeros((n, 4), np.float32)
-    looks = builder.looks
-    T_look = pose_matrices(np.array([lk[2] for lk in looks], dtype=np.float64),
-                           np.array([lk[3] for lk in looks], dtype=np.float64))
-    scale_look = np.array([lk[4] for lk in looks], dtype=np.float64).reshape(-1, 3)
-    srgb = np.array([_WHITE if lk[5] is None else lk[5] for lk in looks], dtype=np.float64).reshape(-1, 4)
-    color_look = srgb_to_linear(srgb)
-    color_look[[lk[5] is None for lk in looks]] = _WHITE
-    fixed_look = np.array([tf.is_fixed(lk[0]) for lk in looks], dtype=bool)
-    locked_look = np.array([lk[1] for lk in looks], dtype=bool) & ~fixed_look
+    index_f = np.full(n, -1, np.int64)
+    look_f = np.full(n, -1, np.int64)
+    T_rows: list[FloatArray] = []
+    scale_rows: list[FloatArray] = []
+    color_rows: list[NDArray[np.float32]] = []
+    count = 0
+    fixed_look = np.array([tf.is_fixed(f) for f in looks.frame_ids], dtype=bool)
+    locked_look = looks.locked & ~fixed_look
+    frame_look = np.array(looks.frame_ids, dtype=object)
 
     locked = locked_look[spans.look]
     placed = np.flatnonzero(~locked)
     if placed.size:
         look = spans.look[placed]
-        T_span = T_look[look]
+        T_span = looks.T[look]
         keep = np.ones(placed.size, bool)
         # markers in another frame: the transform to the fixed frame at their stamp, one lookup per frame name
-        for frame_id in {looks[i][0] for i in np.unique(look[~fixed_look[look]]).tolist()}:
-            rows = np.flatnonzero(np.array([looks[i][0] == frame_id for i in range(len(looks))])[look]
-                                  & ~fixed_look[look])
-            T_frame = tf.placed_transforms(builder.topic, frame_id, spans.stamps[placed[rows]])
+        moving = ~fixed_look[look]
+        for frame_id in sorted(set(frame_look[look[moving]].tolist())):
+            rows = np.flatnonzero((frame_look[look] == frame_id) & moving)
+            T_frame = tf.placed_transforms(topic, frame_id, spans.stamps[placed[rows]])
             ok = np.isfinite(T_frame).all(axis=(1, 2))
             T_span[rows[ok]] = T_frame[ok] @ T_span[rows[ok]]
             keep[rows[~ok]] = False
         placed, look, T_span = placed[keep], look[keep], T_span[keep]
-        firsts, lengths = spans.firsts[placed], spans.stops[placed] - spans.firsts[placed]
-        rows_f = np.arange(int(lengths.sum())) - np.repeat(np.cumsum(lengths) - lengths - firsts, lengths)
-        which = np.repeat(np.arange(placed.size), lengths)
-        index_f[rows_f] = spans.geometry[placed][which]
-        T_f[rows_f] = T_span[which]
-        scale_f[rows_f] = scale_look[look][which]
-        color_f[rows_f] = color_look[look][which]
+        if placed.size:
+            # one row per run of versions with the same pose and look
+            new = np.ones(placed.size, bool)
+            new[1:] = (look[1:] != look[:-1]) | np.any(T_span[1:] != T_span[:-1], axis=(1, 2))
+            row_of = count + np.cumsum(new) - 1
+            T_rows.append(T_span[new])
+            scale_rows.append(looks.scale[look[new]])
+            color_rows.append(looks.color[look[new]])
+            count += int(new.sum())
+            firsts, lengths = spans.firsts[placed], spans.stops[placed] - spans.firsts[placed]
+            rows_f = np.arange(int(lengths.sum())) - np.repeat(np.cumsum(lengths) - lengths - firsts, lengths)
+            which = np.repeat(np.arange(placed.size), lengths)
+            index_f[rows_f] = spans.geometry[placed][which]
+            look_f[rows_f] = row_of[which]
     for k in np.flatnonzero(locked).tolist():  # frame-locked: one pose per frame, from TF at every frame
         first, stop, lk = int(spans.firsts[k]), int(spans.stops[k]), int(spans.look[k])
-        T_locked = tf.locked_transforms(builder.topic, looks[lk][0], frame_stamps[first:stop])
+        T_locked = tf.locked_transforms(topic, looks.frame_ids[lk], frame_stamps[first:stop])
         if T_locked is None:
             continue
-        T = T_locked @ T_look[lk]
+        T = T_locked @ looks.T[lk]
         ok = np.isfinite(T).all(axis=(1, 2))
         rows_locked = np.arange(first, stop)[ok]
         index_f[rows_locked] = spans.geometry[k]
-        T_f[rows_locked] = T[ok]
-        scale_f[rows_locked] = scale_look[lk]
-        color_f[rows_locked] = color_look[lk]
-    return index_f, T_f, scale_f, color_f
-
-
-_FOREVER_NS = int(np.iinfo(np.int64).max)
-_ADDS = (ADD, MODIFY_DEPRECATED)
+        look_f[rows_locked] = count + np.arange(rows_locked.size)
+        T_rows.append(T[ok])
+        scale_rows.append(np.repeat(looks.scale[lk : lk + 1], rows_locked.size, axis=0))
+        color_rows.append(np.repeat(looks.color[lk : lk + 1], rows_locked.size, axis=0))
+        count += rows_locked.size
+    if not T_rows:
+        return index_f, look_f, np.zeros((0, 4, 4)), np.zeros((0, 3)), np.zeros((0, 4), np.float32)
+    return index_f, look_f, np.concatenate(T_rows), np.concatenate(scale_rows), np.concatenate(color_rows)
 
 
 class _TFCache:
@@ -631,13 +1081,12 @@ class _TFCache:
 
 
 # types whose geometry is their points unchanged (when they have one colour and not too many points)
-_POINTS_AS_GIVEN = frozenset((LINE_STRIP, CUBE_LIST, SPHERE_LIST, POINTS))
+
 _TYPE_BYTES = {t: t.to_bytes(2, "little") for t in TYPE_NAMES}
 
 
 def _geometry_key(g: MarkerGeometry, marker_type: int) -> bytes:
-    """Content hash of a geometry; edges and faces follow from the type and the point count (the fast path in
-    ``_plan_timeline`` hashes the same bytes for points taken as they are)."""
+    """Content hash of a geometry; edges and faces follow from the type and the point count."""
     parts = [_TYPE_BYTES[marker_type], g.points.tobytes()]
     if g.colors is not None:
         parts += [b"c", g.colors.tobytes()]
@@ -646,15 +1095,15 @@ def _geometry_key(g: MarkerGeometry, marker_type: int) -> bytes:
     return hashlib.blake2b(b"".join(parts), digest_size=16).digest()
 
 
-def _finite_geometries(geometries: list[MarkerGeometry], report: _Reporter, builder: _TrackBuilder
-                       ) -> list[MarkerGeometry]:
+
+def _finite_geometries(table: MarkerGeometries, report: _Reporter, track: _Track) -> MarkerGeometries:
     """Geometries with non-finite points fixed (checked once per track, in bulk): such points are dropped, and
     lines/triangles that used them too."""
-    if not geometries or np.isfinite(np.concatenate([g.points for g in geometries])).all():
-        return geometries
+    if np.isfinite(table.points).all():
+        return table
     fixed: list[MarkerGeometry] = []
     dropped = 0
-    for g in geometries:
+    for g in table:
         finite = np.isfinite(g.points).all(axis=1)
         if finite.all():
             fixed.append(g)
@@ -667,21 +1116,12 @@ def _finite_geometries(geometries: list[MarkerGeometry], report: _Reporter, buil
                                     colors=None if g.colors is None else g.colors[finite], text=g.text,
                                     mesh_resource=g.mesh_resource,
                                     mesh_use_embedded_materials=g.mesh_use_embedded_materials))
-    report.once(f"nan:{builder.topic}:{builder.ns}:{builder.marker_id}",
-                f"marker {builder.ns!r}/{builder.marker_id} on {builder.topic}: {dropped} non-finite points dropped")
-    return fixed
+    report.once(f"nan:{track.topic}:{track.ns}:{track.marker_id}",
+                f"marker {track.ns!r}/{track.marker_id} on {track.topic}: {dropped} non-finite points dropped")
+    return MarkerGeometries.from_list(fixed)
 
 
-def _drop_unshown(geometries: list[MarkerGeometry], index_f: NDArray[np.int32]
-                  ) -> tuple[list[MarkerGeometry], NDArray[np.int32]]:
-    """Keep only geometries shown at some frame, re-indexed in order of first use."""
-    used = np.unique(index_f[index_f >= 0])
-    remap = np.full(len(geometries) + 1, -1, np.int32)
-    remap[used] = np.arange(used.size, dtype=np.int32)
-    return [geometries[i] for i in used], remap[index_f]
-
-
-def _collection_names(builders: Iterable[_TrackBuilder]) -> dict[tuple[str, str, int], str]:
+def _collection_names(builders: Iterable[_Track]) -> dict[tuple[str, str, int], str]:
     """``markers/<ns>/<id>``, or ``markers/<ns>/<id>@<topic>`` when two topics share an (ns, id)."""
     topics: dict[tuple[str, int], set[str]] = {}
     for b in builders:

@@ -246,63 +246,29 @@ def _socket_identifier(tree: Any, name: str) -> str:
     raise KeyError(name)
 
 
-def _concatenated(parts: list[Any], width: int, offsets: NDArray[Any], dtype: Any) -> NDArray[Any]:
-    """Index arrays (k_i, width) of every geometry, shifted by its vertex offset and stacked: (sum k_i, width).
-
-    Runs of geometries sharing one index array (line strips of one length share a cached edge array) are shifted
-    with one broadcast each instead of one concatenation entry per geometry."""
-    out_parts: list[NDArray[Any]] = []
-    i, n = 0, len(parts)
-    while i < n:
-        part = parts[i]
-        j = i + 1
-        while j < n and parts[j] is part:
-            j += 1
-        if part is not None and len(part):
-            block = np.asarray(part, dtype=np.int64)[None, :, :] + offsets[i:j, None, None]
-            out_parts.append(block.reshape(-1, width))
-        i = j
-    if not out_parts:
-        return np.zeros((0, width), dtype)
-    out: NDArray[Any] = np.concatenate(out_parts).astype(dtype)
-    return out
-
-
-def _has_point_colors(track: MarkerTrack) -> bool:
-    return any(g.colors is not None for g in track.geometries)
-
-
 def track_mesh(track: MarkerTrack, name: str) -> Any:
     """All geometries of a track in one mesh, each vertex tagged with its geometry index (``apollo_version``)."""
-    geometries = track.geometries
-    point_colors = _has_point_colors(track)
-    point_arrays = [g.points for g in geometries]
-    counts = np.array([len(p) for p in point_arrays], dtype=np.int64)
-    offsets = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    n = int(offsets[-1])
-    points = np.concatenate(point_arrays).astype(np.float32, copy=False) if n else np.zeros((0, 3), np.float32)
-    version = np.repeat(np.arange(len(counts), dtype=np.int32), counts)
+    table = track.geometries
+    n = table.points.shape[0]
     mesh = bpy.data.meshes.new(name)
     mesh.vertices.add(n)
-    set_vertex_positions(mesh, np.ascontiguousarray(points, dtype=np.float32).reshape(-1))
+    set_vertex_positions(mesh, np.ascontiguousarray(table.points, dtype=np.float32).reshape(-1))
     if track.kind == "lines":
-        edges = _concatenated([g.edges for g in geometries], 2, offsets, np.int32)
+        edges = table.mesh_edges()
         mesh.edges.add(len(edges))
         set_edge_vertices(mesh, np.ascontiguousarray(edges, dtype=np.int32).reshape(-1))
     elif track.kind == "triangles":
-        faces = _concatenated([g.faces for g in geometries], 3, offsets, np.int32)
+        faces = table.mesh_faces()
         mesh.loops.add(3 * len(faces))
         set_corner_vertices(mesh, np.ascontiguousarray(faces, dtype=np.int32).reshape(-1))
         mesh.polygons.add(len(faces))
         mesh.polygons.foreach_set("loop_start", np.arange(0, 3 * len(faces), 3, dtype=np.int32))
     mesh.update(calc_edges=track.kind == "triangles")
     attribute = mesh.attributes.new(VERSION_ATTRIBUTE, "INT", "POINT")
-    attribute.data.foreach_set("value", version)
-    if point_colors:
-        colors = np.concatenate([g.colors if g.colors is not None else np.ones((g.points.shape[0], 4), np.float32)
-                                 for g in track.geometries])
+    attribute.data.foreach_set("value", table.vertex_geometry())
+    if table.colors is not None:
         color_attribute = mesh.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
-        color_attribute.data.foreach_set("color", np.ascontiguousarray(colors, dtype=np.float32).reshape(-1))
+        color_attribute.data.foreach_set("color", np.ascontiguousarray(table.colors, dtype=np.float32).reshape(-1))
     mesh.materials.append(shared_material())
     return mesh
 

@@ -4,7 +4,7 @@
 a 30 Hz MarkerArray of 100 markers holds 1.8 million of them, over 3 GB). Replay needs only what the markers
 become on the replay frames, so :func:`read_session_for_replay` reads the same session through the same reader
 (:mod:`apollo_blender_core.session.reader`) but hands every marker message, decoded by the same fast decoder
-(:mod:`apollo_blender_core.session.markers_cdr`), to a
+(:mod:`apollo_blender_core.session.markers_cdr`) into columns, to a
 :class:`~apollo_blender_core.markers.MarkerTimelineBuilder` as it is read and drops it. Everything else in the
 returned :class:`Session` is as ``read_session`` makes it, except ``markers``, which stays empty.
 """
@@ -20,7 +20,7 @@ from apollo_blender_core.session.bags import BagSource
 from apollo_blender_core.session.markers_cdr import (
     MARKER_ARRAY_TYPE,
     MARKER_TYPE,
-    decode_marker_messages,
+    decode_marker_blocks,
     textured_layout,
 )
 from apollo_blender_core.session.reader import Session, collect_session, open_session_source, read_session
@@ -95,9 +95,9 @@ class _MarkerStreamingSource:
                 "texture_resource" in info.msgdef if info.msgdef else textured_layout(self._typestore())
             )
         typestore: Callable[[], Any] = self._typestore
-        self._builder.add(decode_marker_messages(topic, [data], [log_ns], is_array=info.msgtype == MARKER_ARRAY_TYPE,
-                                                 typestore=typestore, textured=textured,
-                                                 problems=self._source.problems))
+        for log, block in decode_marker_blocks(topic, [data], [log_ns], is_array=info.msgtype == MARKER_ARRAY_TYPE,
+                                               typestore=typestore, textured=textured, problems=self._source.problems):
+            self._builder.add_block(topic, log, block)
 
     def restore_times(self, session: Session) -> None:
         """Put the marker topics' first/last log times (the reader did not see them) into ``session``."""

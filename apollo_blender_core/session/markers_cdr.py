@@ -83,6 +83,123 @@ class MarkerEvent:
     marker: Marker
 
 
+@dataclass(slots=True)
+class MarkerBlock:
+    """``k`` markers of one message as columns, in message order: what the replay planner reads in bulk.
+
+    ``pose`` (k, 10) float64 is position, orientation xyzw and scale; ``color`` (k, 4) float32. ``points`` is
+    (k, n, 3) float64 when every row has ``n`` points, else a list of (n_i, 3) arrays; ``colors`` likewise (k, c, 4)
+    float32 or a list. The other columns are (k,) arrays or lists of str.
+    """
+
+    frame_ids: list[str]
+    stamps_ns: NDArray[np.int64]
+    ns: list[str]
+    ids: NDArray[np.int64]
+    types: NDArray[np.int64]
+    actions: NDArray[np.int64]
+    pose: NDArray[np.float64]
+    color: NDArray[np.float32]
+    lifetime_ns: NDArray[np.int64]
+    frame_locked: NDArray[np.bool_]
+    points: Any
+    colors: Any
+    texts: list[str]
+    mesh_resources: list[str]
+    embedded: NDArray[np.bool_]
+
+    def __len__(self) -> int:
+        return len(self.ns)
+
+    def point_counts(self) -> NDArray[np.int64]:
+        """(k,) number of points of each row."""
+        if isinstance(self.points, np.ndarray):
+            return np.full(len(self), self.points.shape[1], np.int64)
+        return np.array([len(p) for p in self.points], np.int64)
+
+    def color_counts(self) -> NDArray[np.int64]:
+        """(k,) number of per-point colours of each row."""
+        if isinstance(self.colors, np.ndarray):
+            return np.full(len(self), self.colors.shape[1], np.int64)
+        return np.array([len(c) for c in self.colors], np.int64)
+
+    def row(self, i: int) -> Marker:
+        """Row ``i`` as a :class:`Marker` (its arrays view the block's)."""
+        pose = self.pose[i]
+        return Marker(self.frame_ids[i], int(self.stamps_ns[i]), self.ns[i], int(self.ids[i]), int(self.types[i]),
+                      int(self.actions[i]), pose[0:3], pose[3:7], pose[7:10], self.color[i],
+                      int(self.lifetime_ns[i]), bool(self.frame_locked[i]), self.points[i], self.colors[i],
+                      self.texts[i], self.mesh_resources[i], bool(self.embedded[i]))
+
+    def markers(self) -> list[Marker]:
+        """Every row as a :class:`Marker`, in order."""
+        pose = self.pose
+        # zip over the arrays yields row views at C speed: cheaper than indexing each array per marker
+        return list(map(Marker, self.frame_ids, self.stamps_ns.tolist(), self.ns, self.ids.tolist(),
+                        self.types.tolist(), self.actions.tolist(), pose[:, 0:3], pose[:, 3:7], pose[:, 7:10],
+                        self.color, self.lifetime_ns.tolist(), self.frame_locked.tolist(), self.points,
+                        self.colors, self.texts, self.mesh_resources, self.embedded.tolist()))
+
+    @classmethod
+    def from_markers(cls, markers: Sequence[Any]) -> MarkerBlock:
+        """Columns of any marker objects with :class:`Marker`'s attributes (numpy arrays or sequences)."""
+        points = [_as_rows(m.points, 3, np.float64) for m in markers]
+        colors = [_as_rows(m.colors, 4, np.float32) for m in markers]
+        return cls(
+            [str(m.frame_id).lstrip("/") for m in markers],
+            np.array([int(m.stamp_ns) for m in markers], np.int64),
+            [str(m.ns) for m in markers],
+            np.array([int(m.id) for m in markers], np.int64),
+            np.array([int(m.type) for m in markers], np.int64),
+            np.array([int(m.action) for m in markers], np.int64),
+            np.array([np.concatenate([_as_rows(m.position, 3, np.float64)[0], _as_rows(m.orientation, 4,
+                      np.float64)[0], _as_rows(m.scale, 3, np.float64)[0]]) for m in markers],
+                     np.float64).reshape(-1, 10),
+            np.array([_as_rows(m.color, 4, np.float32)[0] for m in markers], np.float32).reshape(-1, 4),
+            np.array([int(m.lifetime_ns) for m in markers], np.int64),
+            np.array([bool(m.frame_locked) for m in markers], bool),
+            _stacked(points, 3, np.float64),
+            _stacked(colors, 4, np.float32),
+            [str(m.text) for m in markers],
+            [str(m.mesh_resource) for m in markers],
+            np.array([bool(getattr(m, "mesh_use_embedded_materials", False)) for m in markers], bool),
+        )
+
+    @classmethod
+    def concatenate(cls, blocks: Sequence[MarkerBlock]) -> MarkerBlock:
+        """One block of every row of ``blocks``, in order."""
+        if len(blocks) == 1:
+            return blocks[0]
+        points = [p for b in blocks for p in b.points]
+        colors = [c for b in blocks for c in b.colors]
+        return cls(
+            [f for b in blocks for f in b.frame_ids], np.concatenate([b.stamps_ns for b in blocks]),
+            [n for b in blocks for n in b.ns], np.concatenate([b.ids for b in blocks]),
+            np.concatenate([b.types for b in blocks]), np.concatenate([b.actions for b in blocks]),
+            np.concatenate([b.pose for b in blocks]), np.concatenate([b.color for b in blocks]),
+            np.concatenate([b.lifetime_ns for b in blocks]), np.concatenate([b.frame_locked for b in blocks]),
+            _stacked(points, 3, np.float64), _stacked(colors, 4, np.float32),
+            [t for b in blocks for t in b.texts], [m for b in blocks for m in b.mesh_resources],
+            np.concatenate([b.embedded for b in blocks]),
+        )
+
+
+def _as_rows(values: Any, width: int, dtype: Any) -> NDArray[Any]:
+    if type(values) is np.ndarray and values.dtype == dtype and values.ndim == 2:
+        return values
+    return np.asarray(values if values is not None else (), dtype=dtype).reshape(-1, width)
+
+
+def _stacked(rows: list[NDArray[Any]], width: int, dtype: Any) -> Any:
+    """(k, n, width) when every row has ``n`` entries, else the list itself."""
+    if not rows:
+        return np.zeros((0, 0, width), dtype)
+    n = len(rows[0])
+    if all(len(r) == n for r in rows):
+        return np.stack(rows) if n else np.zeros((len(rows), 0, width), dtype)
+    return rows
+
+
 def _string(data: bytes, pos: int, lengths: list[int] | None = None) -> tuple[str, int, int]:
     """Read a CDR string at ``pos`` (aligned to 4 first): (text, offset of its first byte, position after it);
     the offset of its length field is appended to ``lengths``."""
@@ -212,38 +329,57 @@ def _parse_marker(data: bytes, pos: int, textured: bool) -> tuple[Marker, _Layou
     return marker, layout
 
 
-def _parse_message(data: bytes, is_array: bool, textured: bool) -> list[Marker]:
+def _parse_message(data: bytes, is_array: bool, textured: bool) -> MarkerBlock:
+    """Every marker of one message as one block (runs of one layout are decoded vectorised)."""
     if len(data) < 8 or data[1] != 1:
         raise ValueError("not little-endian CDR")
     if not is_array:
         marker, layout = _parse_marker(data, 4, textured)
         _check_end(data, layout.embedded + 1)
-        return [marker]
+        return MarkerBlock.from_markers([marker])
     (count,) = _U32.unpack_from(data, 4)
     if count > len(data):
         raise ValueError("marker count larger than the message")
     pos = 8
-    markers: list[Marker] = []
+    pieces: list[MarkerBlock] = []
+    singles: list[Marker] = []  # markers parsed one by one and not followed by a run of their layout
+    parsed = 0
     end = pos
-    while len(markers) < count:
+    while parsed < count:
         marker, layout = _parse_marker(data, pos, textured)
-        markers.append(marker)
+        unit_markers = [marker]
+        parsed += 1
         pos, end = layout.next_start, layout.embedded + 1
-        left = count - len(markers)
+        left = count - parsed
         if left < 4:
+            singles.extend(unit_markers)
             continue
         unit = [layout]
         if (layout.next_start - layout.start) % 8:  # float64 alignment alternates: repeat in pairs of markers
             marker, second = _parse_marker(data, pos, textured)
-            markers.append(marker)
+            unit_markers.append(marker)
+            parsed += 1
             pos, end = second.next_start, second.embedded + 1
             unit.append(second)
             left -= 1
             if (second.next_start - layout.start) % 8:
+                singles.extend(unit_markers)
                 continue
-        _, pos, end = _parse_run(data, unit, left, markers, pos, end)
+        run, pos, end = _parse_run(data, unit, left, pos, end)
+        if run is None:
+            singles.extend(unit_markers)
+            continue
+        if singles:
+            pieces.append(MarkerBlock.from_markers(singles))
+            singles = []
+        pieces.append(run)
+        parsed += len(run) - len(unit)
     _check_end(data, end)
-    return markers
+    if singles:
+        pieces.append(MarkerBlock.from_markers(singles))
+    if not pieces:
+        return MarkerBlock.from_markers([])
+    return MarkerBlock.concatenate(pieces)
 
 
 def _check_end(data: bytes, end: int) -> None:
@@ -252,19 +388,23 @@ def _check_end(data: bytes, end: int) -> None:
         raise ValueError("bytes left after the last marker: another layout")
 
 
-def _parse_run(
-    data: bytes, unit: list[_Layout], left: int, out: list[Marker], pos: int, end: int
-) -> tuple[int, int, int]:
-    """Decode the markers after ``unit`` that repeat its layout with a constant stride, vectorised.
+def _parse_run(data: bytes, unit: list[_Layout], left: int, pos: int, end: int
+               ) -> tuple[MarkerBlock | None, int, int]:
+    """The just-parsed ``unit`` and the markers after it that repeat its layout with a constant stride, as one
+    block decoded vectorised.
 
     ``unit`` is 1 or 2 just-parsed markers whose size is a multiple of 8 bytes, so that markers one unit further on
-    have the same alignment. Returns (markers decoded, next position, end of the last marker).
+    have the same alignment. Returns (the block, or None when no marker repeats the unit; next position; end of the
+    last marker).
     """
     size = unit[-1].next_start - unit[0].start
     first = unit[0].start + size  # the instance after the parsed one
-    m = min(left // len(unit), (len(data) - first) // size)
+    used = unit[-1].embedded + 1 - unit[0].start  # the last instance of a message may lack the trailing padding
+    m = min(left // len(unit), (len(data) - first - used) // size + 1)
     if m <= 0:
-        return 0, pos, end
+        return None, pos, end
+    if first + m * size > len(data):
+        data = data + bytes(first + m * size - len(data))
     block = np.frombuffer(data, np.uint8, m * size, first).reshape(m, size)
     base = unit[0].start
     # every length/count field equal to the parsed marker's -> the same layout, one comparison for all of them
@@ -274,26 +414,37 @@ def _parse_run(
     same = (block[:, columns] == reference).all(axis=1)
     run = int(m if same.all() else np.argmin(same))
     if run == 0:
-        return 0, pos, end
-    block = block[:run]
+        return None, pos, end
+    rows = np.frombuffer(data, np.uint8, (run + 1) * size, base).reshape(run + 1, size)  # the unit included
     if len(unit) == 1:
-        _emit(data, block, unit[0], base, out)
+        out = _columns(data, rows, unit[0], base)
     else:  # row i holds the i-th pair: interleave the two layouts' markers back into array order
-        firsts: list[Marker] = []
-        seconds: list[Marker] = []
-        _emit(data, block, unit[0], base, firsts)
-        _emit(data, block, unit[1], base, seconds)
-        out.extend(itertools.chain.from_iterable(zip(firsts, seconds, strict=True)))
+        out = _interleave(_columns(data, rows, unit[0], base), _columns(data, rows, unit[1], base))
     last = unit[-1]
-    return run * len(unit), last.next_start + run * size, last.embedded + 1 + run * size
+    return out, last.next_start + run * size, last.embedded + 1 + run * size
 
 
-def _emit(data: bytes, block: NDArray[np.uint8], layout: _Layout, base: int, out: list[Marker]) -> None:
-    """Append one Marker per row of ``block`` following ``layout`` (offsets relative to ``base``)."""
+def _interleave(a: MarkerBlock, b: MarkerBlock) -> MarkerBlock:
+    """Rows a0, b0, a1, b1, ... (two blocks of equal length)."""
+    def mix(x: Any, y: Any) -> Any:
+        if isinstance(x, list):
+            out_list = [None] * (len(x) + len(y))
+            out_list[0::2], out_list[1::2] = x, y
+            return out_list
+        if x.shape[1:] != y.shape[1:]:  # different point counts: ragged rows
+            return mix(list(x), list(y))
+        out = np.empty((x.shape[0] + y.shape[0], *x.shape[1:]), x.dtype)
+        out[0::2], out[1::2] = x, y
+        return out
+    return MarkerBlock(*(mix(getattr(a, name), getattr(b, name)) for name in MarkerBlock.__slots__))
+
+
+def _columns(data: bytes, block: NDArray[np.uint8], layout: _Layout, base: int) -> MarkerBlock:
+    """The markers of ``block`` (one per row, following ``layout``; offsets relative to ``base``) as columns."""
     k = block.shape[0]
     r = layout.start - base
     head = block[:, r : r + 8].copy().view("<i4")
-    stamps = (head[:, 0].astype(np.int64) * 1_000_000_000 + head[:, 1].view("<u4").astype(np.int64)).tolist()
+    stamps = head[:, 0].astype(np.int64) * 1_000_000_000 + head[:, 1].view("<u4").astype(np.int64)
     texts = []
     for offset, n in layout.strings:
         a = offset - base
@@ -302,49 +453,30 @@ def _emit(data: bytes, block: NDArray[np.uint8], layout: _Layout, base: int, out
             texts.append([data[offset : offset + n].decode()] * k)
         else:
             texts.append([bytes(row).decode() for row in column])
-    frames = [t.lstrip("/") for t in texts[0]]
+    frames = texts[0]
+    if any(f[:1] == "/" for f in frames):
+        frames = [f.lstrip("/") for f in frames]
     p = layout.pose - base
     ids_offset = _ids_offset(layout)
-    ids = block[:, ids_offset - base : ids_offset - base + 12].copy().view("<i4").tolist()
+    ids = block[:, ids_offset - base : ids_offset - base + 12].copy().view("<i4").astype(np.int64)
     pose = block[:, p : p + 80].copy().view("<f8")
-    position, orientation, scale = pose[:, 0:3], pose[:, 3:7], pose[:, 7:10]
     color = block[:, p + 80 : p + 96].copy().view("<f4")
     life = block[:, p + 96 : p + 104].copy().view("<i4")
-    lifetime = (life[:, 0].astype(np.int64) * 1_000_000_000 + life[:, 1].view("<u4").astype(np.int64)).tolist()
-    locked = block[:, p + 104].astype(bool).tolist()
-    embedded = block[:, layout.embedded - base].astype(bool).tolist()
+    lifetime = life[:, 0].astype(np.int64) * 1_000_000_000 + life[:, 1].view("<u4").astype(np.int64)
+    locked = block[:, p + 104].astype(bool)
+    embedded = block[:, layout.embedded - base].astype(bool)
     if layout.n_points:
         a = layout.points - base
         points = block[:, a : a + 24 * layout.n_points].copy().view("<f8").reshape(k, layout.n_points, 3)
+    else:
+        points = np.zeros((k, 0, 3))
     if layout.n_colors:
         a = layout.colors - base
         colors = block[:, a : a + 16 * layout.n_colors].copy().view("<f4").reshape(k, layout.n_colors, 4)
-    ns, text, mesh = texts[1], texts[2], texts[3]
-    point_rows = points if layout.n_points else itertools.repeat(_NO_POINTS, k)
-    color_rows = colors if layout.n_colors else itertools.repeat(_NO_COLORS, k)
-    # zip over the arrays yields row views at C speed: cheaper than indexing each array per marker
-    out.extend(
-        map(
-            Marker,
-            frames,
-            stamps,
-            ns,
-            (row[0] for row in ids),
-            (row[1] for row in ids),
-            (row[2] for row in ids),
-            position,
-            orientation,
-            scale,
-            color,
-            lifetime,
-            locked,
-            point_rows,
-            color_rows,
-            text,
-            mesh,
-            embedded,
-        )
-    )
+    else:
+        colors = np.zeros((k, 0, 4), np.float32)
+    return MarkerBlock(frames, stamps, texts[1], ids[:, 0], ids[:, 1], ids[:, 2], pose, color, lifetime, locked,
+                       points, colors, texts[2], texts[3], embedded)
 
 
 def _ids_offset(layout: _Layout) -> int:
@@ -377,10 +509,47 @@ def decode_marker_messages(
         typestore: for the rosbags fallback (or a function returning it, called only when needed).
         textured: whether the bag's Marker has Humble's texture fields; None: ask ``typestore``.
     """
+    events: list[MarkerEvent] = []
+    with paused_gc():
+        for log, block in decode_marker_blocks(topic, datas, log_ns, is_array=is_array, typestore=typestore,
+                                               textured=textured, problems=problems):
+            markers = block.markers()
+            events.extend(map(MarkerEvent, itertools.repeat(log, len(markers)), itertools.repeat(topic), markers))
+    return events
+
+
+def decode_marker_blocks(
+    topic: str,
+    datas: Sequence[bytes],
+    log_ns: Sequence[int],
+    *,
+    is_array: bool,
+    typestore: StoreArg = None,
+    textured: bool | None = None,
+    problems: list[str] | None = None,
+) -> list[tuple[int, MarkerBlock]]:
+    """As :func:`decode_marker_messages`, but one ``(log_ns, MarkerBlock)`` per message: no object per marker."""
     if textured is None:
         textured = textured_layout(resolve_store(typestore))
-    with paused_gc():
-        return _decode(topic, datas, log_ns, is_array, typestore, textured, problems)
+    out: list[tuple[int, MarkerBlock]] = []
+    bad = 0
+    for data, log in zip(datas, log_ns, strict=True):
+        try:
+            block = _parse_message(data, is_array, textured)
+        except (ValueError, struct.error, UnicodeDecodeError):
+            try:
+                block = _parse_message(data, is_array, not textured)
+                textured = not textured  # the bag's definition was wrong about the layout: keep the one that fits
+            except (ValueError, struct.error, UnicodeDecodeError):
+                fallback = _fallback(data, is_array, resolve_store(typestore))
+                if fallback is None:
+                    bad += 1
+                    continue
+                block = MarkerBlock.from_markers(fallback)
+        out.append((int(log), block))
+    if bad and problems is not None:
+        problems.append(f"{bad} marker message(s) on {topic} could not be decoded: skipped")
+    return out
 
 
 @contextlib.contextmanager
@@ -394,37 +563,6 @@ def paused_gc() -> Iterator[None]:
     finally:
         if was_enabled:
             gc.enable()
-
-
-def _decode(
-    topic: str,
-    datas: Sequence[bytes],
-    log_ns: Sequence[int],
-    is_array: bool,
-    typestore: StoreArg,
-    textured: bool,
-    problems: list[str] | None,
-) -> list[MarkerEvent]:
-    events: list[MarkerEvent] = []
-    bad = 0
-    for data, log in zip(datas, log_ns, strict=True):
-        log = int(log)
-        try:
-            markers = _parse_message(data, is_array, textured)
-        except (ValueError, struct.error, UnicodeDecodeError):
-            try:
-                markers = _parse_message(data, is_array, not textured)
-                textured = not textured  # the bag's definition was wrong about the layout: keep the one that fits
-            except (ValueError, struct.error, UnicodeDecodeError):
-                fallback = _fallback(data, is_array, resolve_store(typestore))
-                if fallback is None:
-                    bad += 1
-                    continue
-                markers = fallback
-        events.extend(map(MarkerEvent, itertools.repeat(log, len(markers)), itertools.repeat(topic), markers))
-    if bad and problems is not None:
-        problems.append(f"{bad} marker message(s) on {topic} could not be decoded: skipped")
-    return events
 
 
 def _fallback(data: bytes, is_array: bool, typestore: Typestore | None) -> list[Marker] | None:

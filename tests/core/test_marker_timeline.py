@@ -148,11 +148,11 @@ def test_arrow_from_two_points_uses_shaft_head_scale() -> None:
     tl = mk.build_marker_timeline(
         [ev(1, ns="a", id=0, type=mk.ARROW, points=[[1, 0, 0], [1, 0, 3]], scale=[0.1, 0.4, 0.5])],
         FRAMES, fixed_frame="map")
-    v = tl.tracks[0].geometries[0].points
-    np.testing.assert_allclose([v[:, 2].min(), v[:, 2].max()], [0, 3], atol=1e-12)
+    v = tl.tracks[0].geometries[0].points.astype(np.float64)  # float32, as Blender stores vertices
+    np.testing.assert_allclose([v[:, 2].min(), v[:, 2].max()], [0, 3], atol=1e-6)
     radius = np.hypot(v[:, 0] - 1, v[:, 1])
-    np.testing.assert_allclose(radius.max(), 0.2)                              # head diameter 0.4
-    np.testing.assert_allclose(radius[v[:, 2] < 2.4].max(), 0.05, atol=1e-12)  # shaft diameter 0.1 below the head
+    np.testing.assert_allclose(radius.max(), 0.2, rtol=1e-6)                  # head diameter 0.4
+    np.testing.assert_allclose(radius[v[:, 2] < 2.4].max(), 0.05, rtol=1e-6)  # shaft diameter 0.1 below the head
 
 
 def test_colours_are_linearised_and_per_point_alpha_multiplies() -> None:

@@ -113,12 +113,13 @@ def test_pairwise_runs_keep_array_order() -> None:
     markers = [make_marker(HUMBLE, i, n_points=i % 2 + 1) for i in range(10, 31)]  # alternating shapes
     raw = bytes(HUMBLE.serialize_cdr(HUMBLE.types["visualization_msgs/msg/MarkerArray"](markers=markers),
                                      "visualization_msgs/msg/MarkerArray"))
-    first, a = markers_cdr._parse_marker(raw, 8, True)
-    second, b = markers_cdr._parse_marker(raw, a.next_start, True)
+    _, a = markers_cdr._parse_marker(raw, 8, True)
+    _, b = markers_cdr._parse_marker(raw, a.next_start, True)
     assert (b.next_start - a.start) % 8 == 0
-    out = [first, second]
-    done, _, _ = markers_cdr._parse_run(raw, [a, b], 19, out, b.next_start, b.embedded + 1)
-    assert done >= 16
+    run, _, _ = markers_cdr._parse_run(raw, [a, b], 19, b.next_start, b.embedded + 1)
+    assert run is not None and len(run) >= 18  # the unit and at least 8 more pairs, ragged point counts
+    assert isinstance(run.points, list)
+    out = run.markers()
     want = [marker_from_message(m) for m in markers[: len(out)]]
     for got, expected in zip(out, want, strict=True):
         assert_same(got, expected)
