@@ -19,9 +19,13 @@ kind              geometry of one version
 ``mesh``          ``mesh_resource``; ``scale`` per axis (MESH_RESOURCE)
 ================  ==================================================================================
 
-Identical geometry is stored once per track: a marker republished unchanged at 30 Hz costs one geometry, and a
-version that is never alive at any frame costs nothing. The Blender layer turns each track into a handful of
-objects whose transform, scale, colour and "which geometry" are keyed only where they change.
+Planning is columnar: the session decoder hands over each MarkerArray as one :class:`MarkerBlock` of columns, and
+:class:`MarkerTimelineBuilder` turns it into a few numbers per marker with numpy, never a Python object per marker.
+A geometry or look (pose, scale, colour) equal to the marker's previous one is not stored again: a marker republished
+unchanged at 30 Hz costs one geometry, and a version never alive at a frame costs no Blender data. Each track's
+geometries come out as one :class:`MarkerGeometries` table (float32 points, as Blender stores them), which the
+Blender layer turns into a handful of objects whose transform, scale, colour and "which geometry" are keyed only
+where they change.
 """
 
 from __future__ import annotations
@@ -782,9 +786,10 @@ class MarkerTimelineBuilder:
                     continue
                 positions = np.array([e[0] for e in entries], np.int64)
                 at = np.array([e[1] for e in entries], np.int64)
-                k = np.searchsorted(positions, seq[rows], side="right")  # the first DELETEALL after the row
+                # the first DELETEALL after the row ends it (one after the identity's next message ends nothing
+                # new: a topic's messages come in time order, so the next message ended the version already)
+                k = np.searchsorted(positions, seq[rows], side="right")
                 hit = k < positions.size
-                hit[hit] &= positions[k[hit]] <= next_row[rows[hit]]  # ... before the identity's next message
                 end[rows[hit]] = np.minimum(end[rows[hit]], at[k[hit]])
         return end
 

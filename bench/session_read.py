@@ -31,7 +31,11 @@ from rosbags.typesys import Stores, get_typestore
 
 from apollo_blender_core.session import SessionWriter, read_session
 from apollo_blender_core.session.jointstate import decode_joint_states, merge_joint_states
-from apollo_blender_core.session.markers_cdr import decode_marker_messages, marker_from_message
+from apollo_blender_core.session.markers_cdr import (
+    decode_marker_blocks,
+    decode_marker_messages,
+    marker_from_message,
+)
 from apollo_blender_core.session.tf import decode_tf_messages
 
 STORE = get_typestore(Stores.ROS2_HUMBLE)
@@ -211,12 +215,16 @@ def bench_markers(n_arrays: int) -> list[tuple[str, str, float, float]]:
 
     ref, cpu_ref, wall_ref = timed(rosbags_decode)
     assert len(ref) == 100 * n_ref
-    rate_ours, rate_ref = len(events) / cpu_ours, len(ref) / cpu_ref
+    # what replay uses: each message as one block of columns, no object per marker
+    blocks, cpu_cols, wall_cols = timed(lambda: decode_marker_blocks("/m", datas, logs, is_array=True))
+    assert sum(len(block) for _, block in blocks) == 100 * n_arrays
+    rate_ours, rate_ref, rate_cols = len(events) / cpu_ours, len(ref) / cpu_ref, 100 * n_arrays / cpu_cols
     return [
         ("MarkerArray 100 LINE_STRIPs x 50 pts", "ours -> Marker", rate_ours, wall_ours),
         ("MarkerArray 100 LINE_STRIPs x 50 pts", "rosbags deserialize_cdr -> Marker", rate_ref, wall_ref),
         ("  1.8M markers (10 min at 30 Hz), projected", "ours", 1.8e6 / rate_ours, 0.0),
         ("  1.8M markers (10 min at 30 Hz), projected", "rosbags", 1.8e6 / rate_ref, 0.0),
+        ("MarkerArray 100 LINE_STRIPs x 50 pts", "ours -> columns (MarkerBlock, replay)", rate_cols, wall_cols),
     ]
 
 
@@ -234,8 +242,10 @@ def main() -> int:
         print(f"{what:<46} {how:<36} {value:>18} {wall:>8.2f}")
     js_ratio = rows[0][2] / rows[1][2]
     marker_ratio = rows[3][2] / rows[4][2]
-    tf_ratio = rows[7][2] / rows[8][2]
-    print(f"\nratio ours/rosbags: JointState {js_ratio:.1f}x   MarkerArray {marker_ratio:.1f}x   TF {tf_ratio:.1f}x")
+    columns_ratio = rows[7][2] / rows[4][2]
+    tf_ratio = rows[8][2] / rows[9][2]
+    print(f"\nratio ours/rosbags: JointState {js_ratio:.1f}x   MarkerArray {marker_ratio:.1f}x (as columns "
+          f"{columns_ratio:.0f}x)   TF {tf_ratio:.1f}x")
     return 0
 
 

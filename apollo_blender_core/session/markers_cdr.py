@@ -446,16 +446,15 @@ def _columns(data: bytes, block: NDArray[np.uint8], layout: _Layout, base: int) 
     head = block[:, r : r + 8].copy().view("<i4")
     stamps = head[:, 0].astype(np.int64) * 1_000_000_000 + head[:, 1].view("<u4").astype(np.int64)
     texts = []
-    for offset, n in layout.strings:
+    for i, (offset, n) in enumerate(layout.strings):
         a = offset - base
         column = block[:, a : a + n]
         if (column == np.frombuffer(data, np.uint8, n, offset)).all():
-            texts.append([data[offset : offset + n].decode()] * k)
+            text = data[offset : offset + n].decode()
+            texts.append([text.lstrip("/") if i == 0 else text] * k)
         else:
-            texts.append([bytes(row).decode() for row in column])
-    frames = texts[0]
-    if any(f[:1] == "/" for f in frames):
-        frames = [f.lstrip("/") for f in frames]
+            texts.append([bytes(row).decode().lstrip("/") if i == 0 else bytes(row).decode() for row in column])
+    frames = texts[0]  # frame ids without a leading slash (tf2 names)
     p = layout.pose - base
     ids_offset = _ids_offset(layout)
     ids = block[:, ids_offset - base : ids_offset - base + 12].copy().view("<i4").astype(np.int64)

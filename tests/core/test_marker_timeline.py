@@ -220,3 +220,72 @@ def test_non_finite_points_are_dropped_with_the_segments_that_use_them() -> None
     np.testing.assert_allclose(geometry.points[:, 0], [0, 2, 3])
     assert geometry.edges.tolist() == [[1, 2]]
     assert sum("non-finite points dropped" in p for p in tl.problems) == 1
+
+
+def test_order_inside_one_message_counts() -> None:
+    """A MarkerArray is applied in order: DELETEALL then ADD keeps the new marker, ADD then DELETEALL does not, and
+    an identity given twice ends up as its last entry says."""
+    tl = mk.build_marker_timeline(
+        [ev(1, ns="a", id=1), ev(2, ns="", id=0, action=mk.DELETEALL), ev(2, ns="a", id=1, scale=[3, 3, 3]),
+         ev(1, topic="/b", ns="b", id=1), ev(2, topic="/b", ns="b", id=1), ev(2, topic="/b", action=mk.DELETEALL),
+         ev(3, topic="/c", ns="c", id=1), ev(3, topic="/c", ns="c", id=1, action=mk.DELETE),
+         ev(3, topic="/d", ns="d", id=1, scale=[1, 1, 1]), ev(3, topic="/d", ns="d", id=1, scale=[2, 2, 2])],
+        FRAMES, fixed_frame="map")
+    assert alive(tl, "a", 1) == list(range(1, 11))
+    np.testing.assert_allclose(tl.track("a", 1).scale[2], [3, 3, 3])
+    assert alive(tl, "b", 1) == [1]
+    with pytest.raises(ReplayError):
+        tl.track("c", 1)  # added and deleted at the same instant: never shown
+    np.testing.assert_allclose(tl.track("d", 1).scale[3], [2, 2, 2])
+
+
+def _reference_alive(events: list[tuple[int, str, str, int, int, int]], stamps: np.ndarray
+                     ) -> dict[tuple[str, str, int], list[bool]]:
+    """RViz's semantics frame by frame: replay every event up to the frame, then apply lifetimes."""
+    out: dict[tuple[str, str, int], list[bool]] = {}
+    for f, stamp in enumerate(stamps.tolist()):
+        alive_now: dict[tuple[str, str, int], tuple[int, int]] = {}
+        for t, topic, ns, marker_id, action, life in events:
+            if t > stamp:
+                break
+            key = (topic, ns, marker_id)
+            if action == mk.ADD:
+                alive_now[key] = (t, life)
+            elif action == mk.DELETE:
+                alive_now.pop(key, None)
+            else:
+                for k in [k for k in alive_now if k[0] == topic and (not ns or k[1] == ns)]:
+                    del alive_now[k]
+        for key, (t, life) in alive_now.items():
+            if life == 0 or t + life > stamp:
+                out.setdefault(key, [False] * stamps.size)[f] = True
+    return out
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_random_add_delete_deleteall_lifetime_sequences_match_a_frame_by_frame_reference(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    times = np.sort(rng.integers(0, 25, 60))
+    events = []
+    for t in times.tolist():
+        action = int(rng.choice([mk.ADD, mk.ADD, mk.ADD, mk.DELETE, mk.DELETEALL]))
+        ns = str(rng.choice(["a", "b", ""] if action == mk.DELETEALL else ["a", "b"]))
+        life = int(rng.choice([0, 0, 1, 3, 7]))
+        events.append((t, str(rng.choice(["/m", "/n"])), ns, int(rng.integers(0, 3)), action, life))
+    stamps = np.arange(0, 30, 1)
+    tl = mk.build_marker_timeline(
+        [MarkerEvent(t, topic, marker(ns=ns, id=i, action=a, lifetime_ns=life))
+         for t, topic, ns, i, a, life in events], stamps, fixed_frame="map")
+    want = _reference_alive(events, stamps)
+    got = {(t.topic, t.ns, t.marker_id): t.alive.tolist() for t in tl.tracks}
+    assert {k: v for k, v in got.items() if any(v)} == {k: v for k, v in want.items() if any(v)}
+
+
+def test_a_geometry_shown_again_later_is_drawn_again_and_toggling_shapes_stay_distinct() -> None:
+    a, b = [[0, 0, 0], [1, 0, 0]], [[0, 0, 0], [0, 1, 0]]
+    tl = mk.build_marker_timeline([ev(t, ns="t", id=0, type=mk.LINE_STRIP, points=p)
+                                   for t, p in zip(range(1, 7), [a, b, a, b, a, b], strict=True)],
+                                  FRAMES, fixed_frame="map")
+    track = tl.track("t", 0)
+    shown = [track.geometries[i].points[1].tolist() for i in track.geometry_index[1:7]]
+    assert shown == [p[1] for p in [a, b, a, b, a, b]]
