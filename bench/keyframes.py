@@ -3,7 +3,9 @@
 A 7-DoF arm (revolute chain, no meshes) is keyed over 100k frames in bulk, and over 1k frames the way the
 original library does it (set the joints, ``keyframe_insert`` every joint, next frame), in the same process.
 Both are normalised per key; times are the best of 2 (loop) and 3 (bulk) runs. A third row shows
-``keyframe_points.insert(options={'FAST'})`` per key for reference.
+``keyframe_points.insert(options={'FAST'})`` per key for reference, and the last one Blender's own floor for bulk
+keys (``keyframe_points.add`` + ``foreach_set`` with ready arrays, none of our code): the highest ratio any
+keyframe-point writer can reach against the loop.
 Run: ``.venv/bin/python bench/keyframes.py [--quick]``.
 """
 
@@ -94,6 +96,27 @@ def paper_loop(robot: object, n_frames: int) -> tuple[float, int]:
     return time.perf_counter() - start, n_frames * N_DOFS
 
 
+def api_floor(robot: object, n_frames: int) -> tuple[float, int]:
+    """Blender's own cost of the same keys, none of ours: on fresh F-curves, ``keyframe_points.add`` and two
+    ``foreach_set`` calls (``co``, ``interpolation``) with the arrays ready. No bulk path through keyframe points
+    can be faster; ``keyframe_discrete_trajectory`` also checks, unwraps and builds those arrays."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    arm = ChainBlender.spawn(robot)
+    curves = [compat.fcurve_for(arm.motion_object(f"j{i}"), "rotation_euler", 2, None) for i in range(N_DOFS)]
+    q = states(n_frames)
+    co = [np.stack([np.arange(1, n_frames + 1), q[:, i]], axis=1).astype(np.float32).reshape(-1)
+          for i in range(N_DOFS)]
+    linear = np.full(n_frames, int(bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["LINEAR"].value),
+                     np.int32)
+    start = time.perf_counter()
+    for fcurve, values in zip(curves, co, strict=True):
+        points = fcurve.keyframe_points
+        points.add(n_frames)
+        points.foreach_set("co", values)
+        points.foreach_set("interpolation", linear)
+    return time.perf_counter() - start, n_frames * N_DOFS
+
+
 def check(robot: object, n_frames: int) -> float:
     """Largest link-pose error against robot.fk at a few keyed frames (the bulk result must be right too)."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -123,6 +146,7 @@ def main() -> None:
     fast_s, fast_keys = fast_insert_loop(robot, loop_frames)
     paper_s, paper_keys = paper_loop(robot, loop_frames)
     bulk_s, bulk_keys = min(bulk(robot, bulk_frames) for _ in range(3))
+    floor_s, floor_keys = min(api_floor(robot, bulk_frames) for _ in range(3))
     error = check(robot, min(bulk_frames, 2_000))
     loop_rate, bulk_rate = loop_keys / loop_s, bulk_keys / bulk_s
     print(f"bpy {bpy.app.version_string}, {N_DOFS}-DoF arm")
@@ -135,7 +159,10 @@ def main() -> None:
           f"{paper_keys / paper_s:>12,.0f}")
     print(f"{'keyframe_discrete_trajectory (bulk)':<42} {bulk_frames:>8} {bulk_keys:>9} {bulk_s:>9.3f} "
           f"{bulk_rate:>12,.0f}")
-    print(f"ratio (per key): {bulk_rate / loop_rate:,.0f}x   (aim >= 1000x)   max pose error vs fk: {error:.1e} m")
+    print(f"{'Blender floor: add + foreach_set co, interp.':<42} {bulk_frames:>8} {floor_keys:>9} {floor_s:>9.3f} "
+          f"{floor_keys / floor_s:>12,.0f}")
+    print(f"ratio (per key): {bulk_rate / loop_rate:,.0f}x   (aim >= 1000x; Blender's floor allows "
+          f"{floor_keys / floor_s / loop_rate:,.0f}x)   max pose error vs fk: {error:.1e} m")
 
 
 if __name__ == "__main__":
