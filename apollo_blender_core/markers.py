@@ -413,6 +413,7 @@ _KIND_CODE = np.array([_KINDS.index(KIND_OF_TYPE[t]) for t in range(_N_TYPES)], 
 _GIVEN = np.isin(np.arange(_N_TYPES), [LINE_STRIP, CUBE_LIST, SPHERE_LIST, POINTS])
 _AT_ORIGIN = np.isin(np.arange(_N_TYPES), [CUBE, SPHERE, CYLINDER])
 _FOREVER_NS = int(np.iinfo(np.int64).max)
+_BATCH_ROWS = 512  # markers of one topic taken together (a large MarkerArray goes on its own)
 _LOG_COLUMNS = ("i", "q", "q", "i", "q", "i", "q")  # array typecodes of the builder's log columns
 _LOG_DTYPES: dict[str, np.dtype[Any]] = {"i": np.dtype(np.int32), "q": np.dtype(np.int64)}
 _LOOK_WIDTH = 17  # position 3, orientation 4, scale 3, sRGB colour 4, frame code, frame_locked, per-point colours
@@ -438,8 +439,9 @@ class _RowStore:
         self.ids: list[NDArray[np.int64]] = []
         self.count = 0  # rows stored
         self._slot_of_track = np.full(0, -1, np.int64)
-        self._last = np.zeros((0, *shape), self.dtype)
+        self._last = np.zeros((0, *shape), self.dtype)  # each track's last row (by slot), and its id
         self._last_id = np.zeros(0, np.int64)
+        self._slots_used = 0
 
     def _slots(self, tracks: NDArray[np.int64]) -> NDArray[np.int64]:
         top = int(tracks.max()) + 1
@@ -448,34 +450,57 @@ class _RowStore:
             grown[: self._slot_of_track.size] = self._slot_of_track
             self._slot_of_track = grown
         slots = self._slot_of_track[tracks]
-        new = np.flatnonzero(slots < 0)
-        if new.size:
-            first = self._last_id.size
-            self._slot_of_track[tracks[new]] = first + np.arange(new.size)
-            self._last = np.concatenate([self._last, np.zeros((new.size, *self.shape), self.dtype)])
-            self._last_id = np.concatenate([self._last_id, np.full(new.size, -1, np.int64)])
-            slots = self._slot_of_track[tracks]
-        return slots
+        if (slots >= 0).all():
+            return slots
+        fresh = np.unique(tracks[slots < 0])
+        first, need = self._slots_used, self._slots_used + fresh.size
+        if need > self._last_id.size:  # grown by doubling: tracks may keep appearing all session long
+            capacity = max(need, 2 * self._last_id.size)
+            last = np.zeros((capacity, *self.shape), self.dtype)
+            last[: self._slots_used] = self._last[: self._slots_used]
+            last_id = np.full(capacity, -1, np.int64)
+            last_id[: self._slots_used] = self._last_id[: self._slots_used]
+            self._last, self._last_id = last, last_id
+        self._slot_of_track[fresh] = first + np.arange(fresh.size)
+        self._slots_used = need
+        return self._slot_of_track[tracks]
 
-    def add(self, tracks: NDArray[np.int64], rows: FloatArray, next_id: int) -> tuple[NDArray[np.int64], int]:
-        """Ids of ``rows`` (one per track, no track twice): the track's last id where the row repeats it, else new
-        ids from ``next_id`` on. Returns (ids, next free id)."""
-        slots = self._slots(tracks)
-        last_id = self._last_id[slots]
+    def add(self, tracks: NDArray[np.int64], rows: NDArray[Any], next_id: int) -> tuple[NDArray[np.int64], int]:
+        """Ids of ``rows`` (in order; a track may come several times): the id of the same track's previous row
+        where the row repeats it, else new ids from ``next_id`` on. Returns (ids, next free id)."""
+        m = tracks.size
+        order = np.argsort(tracks, kind="stable")  # each track's rows together, in their order
+        tracks_sorted = tracks[order]
+        slots = self._slots(tracks_sorted)
+        rows = np.ascontiguousarray(rows, self.dtype)[order]
         # bitwise equality (as a content hash would): NaN equals NaN, -0.0 differs from 0.0
-        rows = np.ascontiguousarray(rows, self.dtype)
         bits = np.dtype(f"i{self.dtype.itemsize}")
-        flat = rows.reshape(rows.shape[0], -1).view(bits)
-        repeat = (last_id >= 0) & (self._last[slots].reshape(flat.shape).view(bits) == flat).all(axis=1)
-        if repeat.all():
-            return last_id, next_id
+        flat = rows.reshape(m, -1).view(bits)
+        first = np.ones(m, bool)
+        first[1:] = tracks_sorted[1:] != tracks_sorted[:-1]
+        previous = np.empty_like(flat)
+        previous[1:] = flat[:-1]
+        previous[first] = self._last[slots[first]].reshape(-1, flat.shape[1]).view(bits)
+        known = np.ones(m, bool)
+        known[first] = self._last_id[slots[first]] >= 0
+        repeat = known & (previous == flat).all(axis=1)
         new = np.flatnonzero(~repeat)
-        ids = last_id.copy()
+        ids = np.full(m, -1, np.int64)
         ids[new] = np.arange(next_id, next_id + new.size)
-        self._last[slots[new]] = rows[new]
-        self._last_id[slots[new]] = ids[new]
-        self._append(rows[new], ids[new])
-        return ids, next_id + new.size
+        seeded = first & repeat
+        ids[seeded] = self._last_id[slots[seeded]]
+        # a repeat takes its predecessor's id (the first row of each track always has one, so no track leaks)
+        source = np.maximum.accumulate(np.where(ids >= 0, np.arange(m), 0))
+        ids = ids[source]
+        last = np.ones(m, bool)
+        last[:-1] = first[1:]
+        self._last[slots[last]] = rows[last]
+        self._last_id[slots[last]] = ids[last]
+        if new.size:
+            self._append(rows[new], ids[new])
+        out = np.empty(m, np.int64)
+        out[order] = ids
+        return out, next_id + new.size
 
     def _append(self, rows: FloatArray, ids: NDArray[np.int64]) -> None:
         done = 0
@@ -529,9 +554,11 @@ class MarkerTimelineBuilder:
         self.report = _Reporter()
         self.num_events = 0
         self.out_of_order = False
-        #: marker count per header frame (to choose a fixed frame when there is neither TF nor robot)
-        self.frame_counts: dict[str, int] = {}
+        self._frame_counts: dict[str, int] = {}
         self._last_ns: dict[str, int] = {}
+        # messages wait per topic until enough rows are together to be worth a numpy pass (topics are independent)
+        self._pending: dict[str, list[tuple[int, MarkerBlock]]] = {}
+        self._pending_rows: dict[str, int] = {}
         # identities (topic, ns, id) and tracks (identity, kind)
         self._identity_maps: dict[str, dict[tuple[str, int], int]] = {}
         self._identity_topic: list[str] = []
@@ -556,9 +583,14 @@ class MarkerTimelineBuilder:
 
     # -- feeding ---------------------------------------------------------------------------------------------------
 
+    @property
+    def frame_counts(self) -> dict[str, int]:
+        """Marker count per header frame (to choose a fixed frame when there is neither TF nor robot)."""
+        self._flush_all()
+        return self._frame_counts
+
     def add(self, events: Iterable[MarkerEventLike]) -> None:
-        """Apply ADD/DELETE/DELETEALL in the given order (log-time order within each topic); events of one topic at
-        one log time (a MarkerArray) are taken together."""
+        """Apply ADD/DELETE/DELETEALL in the given order (log-time order within each topic)."""
         with paused_gc():
             batch: list[Any] = []
             key: tuple[str, int] | None = None
@@ -581,6 +613,27 @@ class MarkerTimelineBuilder:
         if log_ns < self._last_ns.get(topic, log_ns):
             self.out_of_order = True
         self._last_ns[topic] = log_ns
+        self._pending.setdefault(topic, []).append((log_ns, block))
+        self._pending_rows[topic] = rows = self._pending_rows.get(topic, 0) + k
+        if rows >= _BATCH_ROWS:
+            self._flush(topic)
+
+    def _flush_all(self) -> None:
+        for topic in list(self._pending):
+            self._flush(topic)
+
+    def _flush(self, topic: str) -> None:
+        messages = self._pending.pop(topic, [])
+        self._pending_rows.pop(topic, None)
+        if not messages:
+            return
+        block = MarkerBlock.concatenate([b for _, b in messages])
+        log_ns = np.repeat(np.array([t for t, _ in messages], np.int64), [len(b) for _, b in messages])
+        with paused_gc():
+            self._apply(topic, log_ns, block)
+
+    def _apply(self, topic: str, log_ns: NDArray[np.int64], block: MarkerBlock) -> None:
+        """Apply the rows of ``block`` (row ``i`` arrived at ``log_ns[i]``), in order."""
         types, actions = block.types, block.actions
         known = (types >= 0) & (types < _N_TYPES)
         adds = (actions == ADD) | (actions == MODIFY_DEPRECATED)
@@ -591,16 +644,10 @@ class MarkerTimelineBuilder:
         if deletealls.any():
             before = np.cumsum(logged) - logged
             for i in np.flatnonzero(deletealls).tolist():
-                self._deleteall.append((self._rows + int(before[i]), log_ns, topic, block.ns[i]))
+                self._deleteall.append((self._rows + int(before[i]), int(log_ns[i]), topic, block.ns[i]))
         rows = np.flatnonzero(logged)
-        if not rows.size:
-            return
-        identity = self._identities(topic, block, rows)
-        if np.unique(identity).size < identity.size:  # one identity twice in a message: one marker at a time
-            for r, i in zip(rows.tolist(), identity.tolist(), strict=True):
-                self._log(topic, log_ns, block, np.array([r]), np.array([i]))
-        else:
-            self._log(topic, log_ns, block, rows, identity)
+        if rows.size:
+            self._log(topic, log_ns[rows], block, rows, self._identities(topic, block, rows))
 
     def _report_unknown(self, topic: str, block: MarkerBlock, known: NDArray[np.bool_],
                         valid_action: NDArray[np.bool_]) -> None:
@@ -649,9 +696,9 @@ class MarkerTimelineBuilder:
             tracks[j] = self._track_of[i, kd]
         return tracks
 
-    def _log(self, topic: str, log_ns: int, block: MarkerBlock, rows: NDArray[np.int64],
+    def _log(self, topic: str, log_ns: NDArray[np.int64], block: MarkerBlock, rows: NDArray[np.int64],
              identity: NDArray[np.int64]) -> None:
-        """Append the rows of ADDs (with their geometry and look) and DELETEs."""
+        """Append the rows of ADDs (with their geometry and look) and DELETEs (``log_ns`` per row)."""
         n = rows.size
         types = block.types[rows]
         add = (block.actions[rows] != DELETE)
@@ -670,9 +717,9 @@ class MarkerTimelineBuilder:
             look[a] = self._look_ids(block, add_rows, tracks, per_point_colors)
             frames = block.frame_ids if add_rows.size == len(block) else [block.frame_ids[r] for r in add_rows]
             for frame_id in set(frames):
-                self.frame_counts[frame_id] = self.frame_counts.get(frame_id, 0) + frames.count(frame_id)
+                self._frame_counts[frame_id] = self._frame_counts.get(frame_id, 0) + frames.count(frame_id)
         for column, code, values in zip(self._log_columns, _LOG_COLUMNS, (
-                identity, np.full(n, log_ns, np.int64), end, track, geometry, look, stamps), strict=True):
+                identity, log_ns, end, track, geometry, look, stamps), strict=True):
             column.frombytes(np.ascontiguousarray(values, _LOG_DTYPES[code]).tobytes())
         self._rows += n
 
@@ -758,6 +805,7 @@ class MarkerTimelineBuilder:
                ) -> MarkerTimeline:
         """The timeline on the given frames (as :func:`build_marker_timeline`); the builder is spent after."""
         stamps = _frame_stamps(frame_stamps_ns)
+        self._flush_all()
         with paused_gc():
             return self._finish(stamps, fixed_frame, lookup_many)
 

@@ -289,3 +289,14 @@ def test_a_geometry_shown_again_later_is_drawn_again_and_toggling_shapes_stay_di
     track = tl.track("t", 0)
     shown = [track.geometries[i].points[1].tolist() for i in track.geometry_index[1:7]]
     assert shown == [p[1] for p in [a, b, a, b, a, b]]
+
+
+def test_markers_with_ever_new_ids_each_get_their_track() -> None:
+    """Object trackers publish markers with ever-increasing ids: every identity is its own track, the points right."""
+    events = [ev(1 + k * 0.001, ns="obj", id=k, type=mk.LINE_STRIP, points=[[0, 0, 0], [k, 0, 0]], lifetime_ns=S)
+              for k in range(3000)]
+    tl = mk.build_marker_timeline(events, FRAMES, fixed_frame="map")
+    assert len(tl.tracks) == 3000  # each lives 1 s from 1 s + k ms, so each is alive at one whole second
+    for k, frame in ((0, 1), (500, 2), (2999, 4)):
+        track = tl.track("obj", k)
+        assert alive(tl, "obj", k) == [frame] and track.geometries[0].points[1].tolist() == [k, 0, 0]
