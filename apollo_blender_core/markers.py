@@ -545,8 +545,8 @@ class MarkerTimelineBuilder:
     replaces, DELETE, DELETEALL by namespace, lifetimes) in bulk.
 
     ``add_block(topic, log_ns, block)`` or ``add(events)`` any number of times, then ``finish(frame_stamps_ns,
-    fixed_frame=, lookup_many=)`` once. ``out_of_order`` tells whether some topic went back in time (the result
-    would then be wrong: sort the events and use :func:`build_marker_timeline`).
+    fixed_frame=, lookup_many=)`` once. A topic may go back in time (``out_of_order`` tells): its rows are then put
+    in log-time order at ``finish``, as :func:`build_marker_timeline` sorts events.
     """
 
     def __init__(self, *, max_points: int = DEFAULT_MAX_POINTS) -> None:
@@ -813,7 +813,8 @@ class MarkerTimelineBuilder:
         return tuple(np.frombuffer(column, _LOG_DTYPES[code]) if self._rows else np.zeros(0, _LOG_DTYPES[code])
                      for column, code in zip(self._log_columns, _LOG_COLUMNS, strict=True))
 
-    def _ends(self, identity: NDArray[np.int64], t: NDArray[np.int64], end: NDArray[np.int64]) -> NDArray[np.int64]:
+    def _ends(self, identity: NDArray[np.int64], t: NDArray[np.int64], end: NDArray[np.int64],
+              deletealls: list[tuple[int, int, str, str]]) -> NDArray[np.int64]:
         """Where every version ends: its lifetime, the next ADD/DELETE of its identity, or a DELETEALL between."""
         n = identity.size
         order = np.argsort(identity, kind="stable")
@@ -821,11 +822,11 @@ class MarkerTimelineBuilder:
         next_row = np.full(n, n, np.int64)
         next_row[order[:-1]] = np.where(same, order[1:], n)
         end = np.minimum(end, np.where(next_row < n, t[np.minimum(next_row, n - 1)], _FOREVER_NS))
-        if self._deleteall:
+        if deletealls:
             topics = np.array(self._identity_topic, dtype=object)[identity]
             namespaces = np.array(self._identity_ns, dtype=object)[identity]
             groups: dict[tuple[str, str], list[tuple[int, int]]] = {}
-            for before, log_ns, topic, ns in self._deleteall:
+            for before, log_ns, topic, ns in deletealls:
                 groups.setdefault((topic, ns), []).append((before, log_ns))
             seq = np.arange(n)
             for (topic, ns), entries in groups.items():
@@ -843,13 +844,16 @@ class MarkerTimelineBuilder:
 
     def _finish(self, stamps: NDArray[np.int64], fixed_frame: str, lookup_many: TransformLookup | None
                 ) -> MarkerTimeline:
-        identity, t, end, track, geometry, look, tf_stamps = self._columns()
+        columns, deletealls = self._columns(), self._deleteall
+        if self.out_of_order:
+            columns, deletealls = _in_time_order(columns, deletealls)
+        identity, t, end, track, geometry, look, tf_stamps = columns
         self._log_columns = tuple(array(code) for code in _LOG_COLUMNS)  # spent: freed with the views below
         self._identity_maps, self._track_of = {}, self._track_of[:0]
         timeline = MarkerTimeline(frame_stamps_ns=stamps, fixed_frame=fixed_frame, num_events=self.num_events)
         report = self.report
         if identity.size:
-            end = self._ends(identity, t, end)
+            end = self._ends(identity, t, end, deletealls)
             firsts = np.searchsorted(stamps, t, side="left")
             stops = np.searchsorted(stamps, end, side="left")
             # a version alive only between two frames, or with nothing to draw, is never shown
@@ -988,6 +992,23 @@ class MarkerTimelineBuilder:
         return MarkerGeometries(points, offsets, edges=edges, edge_offsets=edge_offsets, faces=faces,
                                 face_offsets=face_offsets, colors=colors, has_colors=has_colors, texts=texts,
                                 mesh_resources=resources, embedded=embedded)
+
+
+def _in_time_order(columns: tuple[NDArray[Any], ...], deletealls: list[tuple[int, int, str, str]]
+                   ) -> tuple[tuple[NDArray[Any], ...], list[tuple[int, int, str, str]]]:
+    """The log rows sorted by log time (arrival order among equal times), and every DELETEALL's position among
+    them: what a topic that went back in time would have given in order. Geometry and look ids are references to
+    content, so they stay valid."""
+    order = np.argsort(columns[1], kind="stable")
+    columns = tuple(column[order] for column in columns)
+    t = columns[1]
+    moved = []
+    for before, log_ns, topic, ns in deletealls:
+        lo, hi = np.searchsorted(t, log_ns, side="left"), np.searchsorted(t, log_ns, side="right")
+        # rows at the same time keep their arrival order: those that came before the DELETEALL stay before it
+        moved.append((int(lo + np.searchsorted(order[lo:hi], before, side="left")), log_ns, topic, ns))
+    moved.sort(key=lambda d: d[0])  # positions per topic must increase, as _ends searches them
+    return columns, moved
 
 
 _WHITE = np.ones(4, np.float32)

@@ -277,7 +277,7 @@ def replay_to_scene(
     # markers go straight into the planner while reading: the session never holds every marker message
     session, marker_stream = read_session_for_replay(source, progress=progress,
                                                      max_points=options.max_marker_points)
-    has_markers = bool(session.markers) or (marker_stream is not None and marker_stream.num_events > 0)
+    has_markers = marker_stream.num_events > 0
     begin("robot")
     problems: list[str] = []
     robot_sources = robots_for_replay(session, urdf=urdf, urdd=urdd, package_paths=package_paths, hulls=hulls,

@@ -23,18 +23,18 @@ from apollo_blender_core.session.markers_cdr import (
     decode_marker_blocks,
     textured_layout,
 )
-from apollo_blender_core.session.reader import Session, collect_session, open_session_source, read_session
+from apollo_blender_core.session.reader import Session, collect_session, open_session_source
 
 
 def read_session_for_replay(
     path: str | os.PathLike[str], *, progress: bool = False, max_points: int = DEFAULT_MAX_POINTS
-) -> tuple[Session, MarkerTimelineBuilder | None]:
+) -> tuple[Session, MarkerTimelineBuilder]:
     """Read a session or bag as :func:`read_session` does, with markers streamed into a planner.
 
     Returns:
         ``(session, builder)``: ``session.markers`` is empty and ``builder`` (pass it to
-        ``replay.plan_replay(..., markers=builder)``) holds them; or, when a marker topic went back in time (the
-        planner needs each topic in log-time order), the session read the usual way with its markers and None.
+        ``replay.plan_replay(..., markers=builder)``) holds them. A marker topic that goes back in time is put in
+        order by the planner.
 
     Raises:
         SessionError: as :func:`read_session`.
@@ -42,8 +42,6 @@ def read_session_for_replay(
     builder = MarkerTimelineBuilder(max_points=max_points)
     streaming = _MarkerStreamingSource(open_session_source(path), builder)
     session = collect_session(streaming, progress=progress)  # type: ignore[arg-type]
-    if builder.out_of_order:
-        return read_session(path, progress=progress), None
     streaming.restore_times(session)
     return session, builder
 

@@ -106,8 +106,16 @@ def test_streamed_markers_plan_like_the_full_read(tmp_path: Path) -> None:
     assert not path_track.alive[-1]  # deleted at k = 15
 
 
-def test_a_topic_going_back_in_time_falls_back_to_the_full_read(tmp_path: Path) -> None:
+def test_a_topic_going_back_in_time_is_put_in_order_by_the_planner(tmp_path: Path) -> None:
     path = _write(tmp_path / "back.mcap", backwards=True)
+    full = read_session(path)
     session, stream = read_session_for_replay(path)
-    assert stream is None
-    assert len(session.markers) == len(read_session(path).markers) > 0
+    assert stream.out_of_order and session.markers == []
+    options = ReplayOptions(fps=20)
+    expected = plan_replay(full, None, options)  # plans the full read's markers sorted by log time
+    planned = plan_replay(session, None, options, markers=stream)
+    assert [(t.collection_name, t.kind) for t in planned.markers.tracks] == [
+        (t.collection_name, t.kind) for t in expected.markers.tracks]
+    for got, want in zip(planned.markers.tracks, expected.markers.tracks, strict=True):
+        np.testing.assert_array_equal(got.alive, want.alive)
+        np.testing.assert_allclose(got.T_fixed_marker, want.T_fixed_marker, atol=1e-12)

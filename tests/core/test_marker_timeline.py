@@ -279,6 +279,22 @@ def test_random_add_delete_deleteall_lifetime_sequences_match_a_frame_by_frame_r
     want = _reference_alive(events, stamps)
     got = {(t.topic, t.ns, t.marker_id): t.alive.tolist() for t in tl.tracks}
     assert {k: v for k, v in got.items() if any(v)} == {k: v for k, v in want.items() if any(v)}
+    # fed out of time order (as a bag with unordered chunks would), the builder puts each topic back in order;
+    # events of one time stay together (among equal times, arrival order is the order)
+    chunks: list[list[tuple[int, str, str, int, int, int]]] = []
+    for event in events:
+        if chunks and (len(chunks[-1]) < 7 or chunks[-1][-1][0] == event[0]):
+            chunks[-1].append(event)
+        else:
+            chunks.append([event])
+    builder = mk.MarkerTimelineBuilder()
+    for chunk in [chunks[i] for i in rng.permutation(len(chunks))]:
+        builder.add(MarkerEvent(t, topic, marker(ns=ns, id=i, action=a, lifetime_ns=life))
+                    for t, topic, ns, i, a, life in chunk)
+    shuffled = builder.finish(stamps, fixed_frame="map")
+    assert builder.out_of_order
+    got = {(t.topic, t.ns, t.marker_id): t.alive.tolist() for t in shuffled.tracks}
+    assert {k: v for k, v in got.items() if any(v)} == {k: v for k, v in want.items() if any(v)}
 
 
 def test_a_geometry_shown_again_later_is_drawn_again_and_toggling_shapes_stay_distinct() -> None:
