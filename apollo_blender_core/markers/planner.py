@@ -1,373 +1,46 @@
-"""Marker timelines with RViz semantics, planned onto replay frames (pure: numpy only).
-
-A marker is identified by ``(topic, ns, id)``. ADD/MODIFY replaces the whole marker and restarts its lifetime,
-DELETE removes one, DELETEALL removes every marker of the topic (or only of ``ns`` when set). Lifetimes count from
-the message's log time. ``frame_locked`` markers follow their frame at every frame; the others are placed once with
-the transform at their stamp (stamp 0: the log time, RViz's "latest").
-
-Every marker version is expanded into one of a few primitive *kinds* expressed in the marker's own pose frame:
-
-================  ==================================================================================
-kind              geometry of one version
-================  ==================================================================================
-``cubes``         ``points`` are cube centres; per-frame ``scale`` = edge lengths (CUBE, CUBE_LIST, POINTS)
-``spheres``       ``points`` are centres; ``scale`` = diameters (SPHERE, SPHERE_LIST)
-``cylinders``     ``points`` are centres; ``scale`` = x/y diameters, z height (CYLINDER)
-``lines``         ``points`` + ``edges`` (m, 2); ``scale[0]`` = line width (LINE_STRIP, LINE_LIST)
-``triangles``     ``points`` (scaled) + ``faces`` (k, 3) (TRIANGLE_LIST, ARROW as a generated mesh)
-``text``          ``text``; ``scale[2]`` = text height (TEXT_VIEW_FACING)
-``mesh``          ``mesh_resource``; ``scale`` per axis (MESH_RESOURCE)
-================  ==================================================================================
-
-Planning is columnar: the session decoder hands over each MarkerArray as one :class:`MarkerBlock` of columns, and
-:class:`MarkerTimelineBuilder` turns it into a few numbers per marker with numpy, never a Python object per marker.
-A geometry or look (pose, scale, colour) equal to the marker's previous one is not stored again: a marker republished
-unchanged at 30 Hz costs one geometry, and a version never alive at a frame costs no Blender data. Each track's
-geometries come out as one :class:`MarkerGeometries` table (float32 points, as Blender stores them), which the
-Blender layer turns into a handful of objects whose transform, scale, colour and "which geometry" are keyed only
-where they change.
-"""
+"""Planning markers onto replay frames (pure): :class:`MarkerTimelineBuilder` reduces whole messages to columns
+with numpy and works out alive spans, poses and geometry tables at ``finish``."""
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 from array import array
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol, overload
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.markers.model import (
+    ADD,
+    CUBE,
+    CUBE_LIST,
+    CYLINDER,
+    DEFAULT_MAX_POINTS,
+    DELETE,
+    DELETEALL,
+    KIND_OF_TYPE,
+    LINE_STRIP,
+    MODIFY_DEPRECATED,
+    POINTS,
+    SPHERE,
+    SPHERE_LIST,
+    TYPE_NAMES,
+    FloatArray,
+    Kind,
+    MarkerEventLike,
+    MarkerGeometries,
+    MarkerGeometry,
+    MarkerTimeline,
+    MarkerTrack,
+    TransformLookup,
+    pose_matrices,
+    srgb_to_linear,
+)
+from apollo_blender_core.markers.shapes import Reporter, expand_marker, finite_geometries, geometry_key, strip_edges
 from apollo_blender_core.session.markers_cdr import MarkerBlock, paused_gc
-from apollo_blender_core.transforms import unit_quaternion_to_matrix
-
-# visualization_msgs/Marker type and action values
-ARROW, CUBE, SPHERE, CYLINDER, LINE_STRIP, LINE_LIST, CUBE_LIST, SPHERE_LIST, POINTS = range(9)
-TEXT_VIEW_FACING, MESH_RESOURCE, TRIANGLE_LIST = 9, 10, 11
-ADD, MODIFY_DEPRECATED, DELETE, DELETEALL = 0, 1, 2, 3
-
-TYPE_NAMES = {
-    ARROW: "ARROW", CUBE: "CUBE", SPHERE: "SPHERE", CYLINDER: "CYLINDER", LINE_STRIP: "LINE_STRIP",
-    LINE_LIST: "LINE_LIST", CUBE_LIST: "CUBE_LIST", SPHERE_LIST: "SPHERE_LIST", POINTS: "POINTS",
-    TEXT_VIEW_FACING: "TEXT_VIEW_FACING", MESH_RESOURCE: "MESH_RESOURCE", TRIANGLE_LIST: "TRIANGLE_LIST",
-}
-
-Kind = Literal["cubes", "spheres", "cylinders", "lines", "triangles", "text", "mesh"]
-KIND_OF_TYPE: dict[int, Kind] = {
-    ARROW: "triangles", CUBE: "cubes", SPHERE: "spheres", CYLINDER: "cylinders", LINE_STRIP: "lines",
-    LINE_LIST: "lines", CUBE_LIST: "cubes", SPHERE_LIST: "spheres", POINTS: "cubes", TEXT_VIEW_FACING: "text",
-    MESH_RESOURCE: "mesh", TRIANGLE_LIST: "triangles",
-}
-
-DEFAULT_MAX_POINTS = 200_000
-FloatArray = NDArray[np.float64]
-
-
-class MarkerLike(Protocol):
-    """What the planner reads from a marker (``apollo_blender_core.session.Marker`` has all of it)."""
-
-    frame_id: str
-    stamp_ns: int
-    ns: str
-    id: int
-    type: int
-    action: int
-    position: Any
-    orientation: Any
-    scale: Any
-    color: Any
-    lifetime_ns: int
-    frame_locked: bool
-    points: Any
-    colors: Any
-    text: str
-    mesh_resource: str
-
-
-class MarkerEventLike(Protocol):
-    """A marker with the log time and topic it arrived on (``apollo_blender_core.session.MarkerEvent``)."""
-
-    log_time_ns: int
-    topic: str
-    marker: Any
-
-
-# lookup_many(target_frame, source_frame, stamps_ns (T,)) -> (T, 4, 4) T_target_source, NaN or None where unknown
-TransformLookup = Callable[[str, str, NDArray[np.int64]], "FloatArray | None"]
-
-
-def srgb_to_linear(srgb: Any) -> NDArray[np.float32]:
-    """sRGB-encoded colours (..., 3 or 4) in [0, 1] to linear RGB; alpha (if any) is kept as is."""
-    rgba = np.clip(np.asarray(srgb, dtype=np.float64), 0.0, 1.0)
-    out = rgba.copy()
-    rgb = rgba[..., :3]
-    out[..., :3] = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
-    return out.astype(np.float32)
-
-
-def pose_matrix(position: Any, orientation_xyzw: Any) -> FloatArray:
-    """(4, 4) transform from a position (3,) and a quaternion (x, y, z, w); a zero quaternion means identity."""
-    x, y, z, w = (float(v) for v in np.asarray(orientation_xyzw, dtype=np.float64).reshape(4))
-    norm = np.sqrt(x * x + y * y + z * z + w * w)
-    T = np.eye(4)
-    if norm > 1e-12 and np.isfinite(norm):
-        x, y, z, w = x / norm, y / norm, z / norm, w / norm
-        T[:3, :3] = [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    T[:3, 3] = np.asarray(position, dtype=np.float64).reshape(3)
-    return T
-
-
-def pose_matrices(positions: Any, orientations_xyzw: Any) -> FloatArray:
-    """(K, 4, 4) transforms from positions (K, 3) and quaternions (K, 4) xyzw, as :func:`pose_matrix` row by row
-    (a zero or non-finite quaternion means identity)."""
-    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-    q = np.asarray(orientations_xyzw, dtype=np.float64).reshape(-1, 4)
-    norm = np.sqrt(np.sum(q * q, axis=1))
-    ok = (norm > 1e-12) & np.isfinite(norm)
-    q = np.where(ok[:, None], q / np.where(ok, norm, 1.0)[:, None], np.array([0.0, 0.0, 0.0, 1.0]))
-    T = np.zeros((p.shape[0], 4, 4))
-    T[:, :3, :3] = unit_quaternion_to_matrix(q)
-    T[:, :3, 3] = p
-    T[:, 3, 3] = 1.0
-    return T
-
-
-@dataclass(slots=True)
-class MarkerGeometry:
-    """One distinct geometry of a track, in the marker's pose frame (metres).
-
-    ``points`` (n, 3); ``edges`` (m, 2) int32 for lines; ``faces`` (k, 3) int32 for triangles; ``colors`` (n, 4)
-    float32 linear RGBA per point, or None when the whole version has the track's per-frame colour.
-    """
-
-    points: NDArray[np.floating[Any]]
-    edges: NDArray[np.int32] | None = None
-    faces: NDArray[np.int32] | None = None
-    colors: NDArray[np.float32] | None = None
-    text: str = ""
-    mesh_resource: str = ""
-    mesh_use_embedded_materials: bool = False
-
-
-
-class MarkerGeometries(Sequence[MarkerGeometry]):
-    """The distinct geometries of one track (G of them) as flat arrays, which the Blender layer turns into one mesh
-    without a Python object per geometry; indexing gives a :class:`MarkerGeometry` viewing them.
-
-    ``points`` (N, 3) float32 (what Blender stores; the marker pose stays float64) with ``point_offsets`` (G + 1,);
-    ``edges`` (E, 2) / ``faces`` (K, 3) int32 with indices local to their geometry and ``edge_offsets`` /
-    ``face_offsets`` (G + 1,); ``colors`` (N, 4) float32 linear RGBA or None when no geometry has per-point
-    colours, ``has_colors`` (G,) which do; ``texts``, ``mesh_resources`` and ``embedded`` per geometry (text and
-    mesh kinds).
-    """
-
-    def __init__(self, points: NDArray[np.float32], point_offsets: NDArray[np.int64], *,
-                 edges: NDArray[np.int32] | None = None, edge_offsets: NDArray[np.int64] | None = None,
-                 faces: NDArray[np.int32] | None = None, face_offsets: NDArray[np.int64] | None = None,
-                 colors: NDArray[np.float32] | None = None, has_colors: NDArray[np.bool_] | None = None,
-                 texts: list[str] | None = None, mesh_resources: list[str] | None = None,
-                 embedded: list[bool] | None = None) -> None:
-        g = len(point_offsets) - 1
-        none = np.zeros(g + 1, np.int64)
-        self.points = points
-        self.point_offsets = point_offsets
-        self.edges = edges if edges is not None else np.zeros((0, 2), np.int32)
-        self.edge_offsets = edge_offsets if edge_offsets is not None else none
-        self.faces = faces if faces is not None else np.zeros((0, 3), np.int32)
-        self.face_offsets = face_offsets if face_offsets is not None else none
-        self.colors = colors
-        self.has_colors = has_colors if has_colors is not None else np.zeros(g, bool)
-        self.texts = texts if texts is not None else [""] * g
-        self.mesh_resources = mesh_resources if mesh_resources is not None else [""] * g
-        self.embedded = embedded if embedded is not None else [False] * g
-
-    @classmethod
-    def from_list(cls, geometries: Sequence[MarkerGeometry]) -> MarkerGeometries:
-        """The table of a list of geometries."""
-        if isinstance(geometries, MarkerGeometries):
-            return geometries
-        def offsets(sizes: list[int]) -> NDArray[np.int64]:
-            return np.concatenate([[0], np.cumsum(sizes, dtype=np.int64)]).astype(np.int64)
-        points = [np.asarray(g.points, np.float32).reshape(-1, 3) for g in geometries]
-        edges = [np.zeros((0, 2), np.int32) if g.edges is None else np.asarray(g.edges, np.int32).reshape(-1, 2)
-                 for g in geometries]
-        faces = [np.zeros((0, 3), np.int32) if g.faces is None else np.asarray(g.faces, np.int32).reshape(-1, 3)
-                 for g in geometries]
-        has_colors = np.array([g.colors is not None for g in geometries], bool)
-        colors = None
-        if has_colors.any():
-            colors = np.concatenate([np.ones((len(p), 4), np.float32) if g.colors is None
-                                     else np.asarray(g.colors, np.float32).reshape(-1, 4)
-                                     for g, p in zip(geometries, points, strict=True)])
-        return cls(np.concatenate(points) if points else np.zeros((0, 3), np.float32),
-                   offsets([len(p) for p in points]),
-                   edges=np.concatenate(edges) if edges else None, edge_offsets=offsets([len(e) for e in edges]),
-                   faces=np.concatenate(faces) if faces else None, face_offsets=offsets([len(f) for f in faces]),
-                   colors=colors, has_colors=has_colors, texts=[g.text for g in geometries],
-                   mesh_resources=[g.mesh_resource for g in geometries],
-                   embedded=[g.mesh_use_embedded_materials for g in geometries])
-
-    def __len__(self) -> int:
-        return len(self.point_offsets) - 1
-
-    @overload
-    def __getitem__(self, index: int) -> MarkerGeometry: ...
-
-    @overload
-    def __getitem__(self, index: slice) -> list[MarkerGeometry]: ...
-
-    def __getitem__(self, index: int | slice) -> MarkerGeometry | list[MarkerGeometry]:
-        if isinstance(index, slice):
-            return [self[i] for i in range(*index.indices(len(self)))]
-        g = int(index) + len(self) if index < 0 else int(index)
-        if not 0 <= g < len(self):
-            raise IndexError(f"geometry {index} of {len(self)}")
-        a, b = int(self.point_offsets[g]), int(self.point_offsets[g + 1])
-        ea, eb = int(self.edge_offsets[g]), int(self.edge_offsets[g + 1])
-        fa, fb = int(self.face_offsets[g]), int(self.face_offsets[g + 1])
-        return MarkerGeometry(
-            points=self.points[a:b], edges=self.edges[ea:eb] if eb > ea else None,
-            faces=self.faces[fa:fb] if fb > fa else None,
-            colors=self.colors[a:b] if self.colors is not None and self.has_colors[g] else None,
-            text=self.texts[g], mesh_resource=self.mesh_resources[g], mesh_use_embedded_materials=self.embedded[g])
-
-    def vertex_geometry(self) -> NDArray[np.int32]:
-        """(N,) the geometry index of every point."""
-        return np.repeat(np.arange(len(self), dtype=np.int32), np.diff(self.point_offsets))
-
-    def mesh_edges(self) -> NDArray[np.int32]:
-        """(E, 2) edges indexing :attr:`points` (local indices shifted by their geometry's first point)."""
-        shift = np.repeat(self.point_offsets[:-1], np.diff(self.edge_offsets))
-        edges: NDArray[np.int32] = (self.edges + shift[:, None]).astype(np.int32)
-        return edges
-
-    def mesh_faces(self) -> NDArray[np.int32]:
-        """(K, 3) triangles indexing :attr:`points`."""
-        shift = np.repeat(self.point_offsets[:-1], np.diff(self.face_offsets))
-        faces: NDArray[np.int32] = (self.faces + shift[:, None]).astype(np.int32)
-        return faces
-
-
-@dataclass
-class MarkerTrack:
-    """One marker identity's primitives of one kind, sampled on the replay frames (F = number of frames).
-
-    ``geometries`` the distinct geometries (a list of :class:`MarkerGeometry` is turned into the table);
-    ``geometry_index`` (F,) int32 indexes them (-1: not alive at that frame). The pose, scale and colour are held
-    once per distinct value (L rows) and indexed per frame by ``look_index`` (F,) (-1: not alive): ``look_pose``
-    (L, 4, 4) the marker pose in the fixed frame, ``look_scale`` (L, 3) the marker scale, ``look_color`` (L, 4)
-    float32 linear RGBA (white where per-point colours hold the colour). :attr:`T_fixed_marker`, :attr:`scale`
-    and :attr:`color` give them per frame.
-    """
-
-    topic: str
-    ns: str
-    marker_id: int
-    kind: Kind
-    collection_name: str
-    geometries: MarkerGeometries
-    geometry_index: NDArray[np.int32]
-    look_index: NDArray[np.int32]
-    look_pose: FloatArray
-    look_scale: FloatArray
-    look_color: NDArray[np.float32]
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.geometries, MarkerGeometries):  # a list of MarkerGeometry
-            self.geometries = MarkerGeometries.from_list(self.geometries)
-
-    @property
-    def alive(self) -> NDArray[np.bool_]:
-        """(F,) True where the marker is alive."""
-        return self.geometry_index >= 0
-
-    def _per_frame(self, values: NDArray[Any], dead: NDArray[Any]) -> NDArray[Any]:
-        out: NDArray[Any] = np.empty((self.look_index.size, *values.shape[1:]), values.dtype)
-        out[:] = dead
-        alive = self.look_index >= 0
-        out[alive] = values[self.look_index[alive]]
-        return out
-
-    @property
-    def T_fixed_marker(self) -> FloatArray:
-        """(F, 4, 4) the marker pose in the fixed frame at every frame (identity where not alive)."""
-        return self._per_frame(self.look_pose, np.eye(4))
-
-    @property
-    def scale(self) -> FloatArray:
-        """(F, 3) the marker scale at every frame (zero where not alive)."""
-        return self._per_frame(self.look_scale, np.zeros(3))
-
-    @property
-    def color(self) -> NDArray[np.float32]:
-        """(F, 4) float32 linear RGBA at every frame (zero where not alive)."""
-        return self._per_frame(self.look_color, np.zeros(4, np.float32))
-
-    def visible_spans(self) -> NDArray[np.int64]:
-        """(k, 2) ``[first, last]`` frame indices (inclusive, 0-based) of every run of frames where it is alive."""
-        return runs_of_true(self.alive)
-
-
-@dataclass
-class MarkerTimeline:
-    """Every marker track of a replay, plus what went wrong (each problem reported once)."""
-
-    frame_stamps_ns: NDArray[np.int64]
-    fixed_frame: str
-    tracks: list[MarkerTrack] = field(default_factory=list)
-    problems: list[str] = field(default_factory=list)
-    num_events: int = 0
-
-    def identities(self) -> dict[str, list[MarkerTrack]]:
-        """Tracks grouped by collection name (one collection per marker identity)."""
-        grouped: dict[str, list[MarkerTrack]] = {}
-        for track in self.tracks:
-            grouped.setdefault(track.collection_name, []).append(track)
-        return grouped
-
-    def track(self, ns: str, marker_id: int, *, topic: str | None = None, kind: Kind | None = None) -> MarkerTrack:
-        """The track of one identity; raises ReplayError naming the ones that exist when there is none."""
-        for t in self.tracks:
-            same = t.ns == ns and t.marker_id == marker_id and (topic is None or t.topic == topic)
-            if same and (kind is None or t.kind == kind):
-                return t
-        known = ", ".join(sorted({f"{t.topic}:{t.ns}/{t.marker_id}" for t in self.tracks})) or "none"
-        raise ReplayError(f"no marker track {ns!r}/{marker_id} (topic {topic}); known: {known}")
-
-
-def runs_of_true(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
-    """(k, 2) inclusive ``[first, last]`` index pairs of the runs of True in a 1-D boolean array."""
-    m = np.asarray(mask, dtype=bool).astype(np.int8)
-    edges = np.diff(np.concatenate([[0], m, [0]]))
-    starts = np.flatnonzero(edges == 1)
-    ends = np.flatnonzero(edges == -1) - 1
-    spans: NDArray[np.int64] = np.stack([starts, ends], axis=1).astype(np.int64)
-    return spans
-
-
-
-# ----------------------------------------------------------------------------------------------------------------
-# building the timeline
-
-
-class _Reporter:
-    """Collects problems, each distinct message once."""
-
-    def __init__(self) -> None:
-        self.messages: list[str] = []
-        self._seen: set[str] = set()
-
-    def once(self, key: str, message: str) -> None:
-        if key not in self._seen:
-            self._seen.add(key)
-            self.messages.append(message)
 
 
 def build_marker_timeline(
@@ -551,7 +224,7 @@ class MarkerTimelineBuilder:
 
     def __init__(self, *, max_points: int = DEFAULT_MAX_POINTS) -> None:
         self.max_points = max_points
-        self.report = _Reporter()
+        self.report = Reporter()
         self.num_events = 0
         self.out_of_order = False
         self._frame_counts: dict[str, int] = {}
@@ -764,10 +437,10 @@ class MarkerTimelineBuilder:
         return ids
 
     def _object(self, topic: str, m: Any, track: int) -> tuple[int, bool]:
-        geometry = _expand(m, self.report, topic, self.max_points)
+        geometry = expand_marker(m, self.report, topic, self.max_points)
         if geometry is None:
             return -1, False
-        key = (track, _geometry_key(geometry, int(m.type)))
+        key = (track, geometry_key(geometry, int(m.type)))
         index = self._object_keys.get(key)
         if index is None:
             index = self._object_keys[key] = len(self._geometry_store)
@@ -874,7 +547,7 @@ class MarkerTimelineBuilder:
             for (tr, (index_f, look_f, T, scale, color), used), table in zip(planned, tables, strict=True):
                 info = self._tracks[tr]
                 index = np.where(index_f >= 0, np.searchsorted(used, index_f), -1).astype(np.int32)
-                table = _finite_geometries(table, report, info)
+                table = finite_geometries(table, report, info)
                 timeline.tracks.append(MarkerTrack(
                     topic=info.topic, ns=info.ns, marker_id=info.marker_id, kind=info.kind,
                     collection_name=names[(info.topic, info.ns, info.marker_id)], geometries=table,
@@ -972,7 +645,7 @@ class MarkerTimelineBuilder:
         run_starts = [*np.flatnonzero(np.concatenate([[True], stores[1:] != stores[:-1]])).tolist(), g_count]
         for j, k in itertools.pairwise(run_starts):
             if stores[j] >= 0 and n_edges[j]:
-                template = _strip_edges(int(n_edges[j]) + 1)
+                template = strip_edges(int(n_edges[j]) + 1)
                 edges[edge_offsets[j] : edge_offsets[k]] = np.broadcast_to(
                     template, (k - j, *template.shape)).reshape(-1, 2)
         has_colors = np.zeros(g_count, bool)
@@ -1104,7 +777,7 @@ def _fill_frames(spans: _Spans, topic: str, looks: _Looks, tf: _TFCache, frame_s
 class _TFCache:
     """Marker poses in the fixed frame; placed-once lookups and marker poses are cached."""
 
-    def __init__(self, fixed_frame: str, lookup_many: TransformLookup | None, report: _Reporter) -> None:
+    def __init__(self, fixed_frame: str, lookup_many: TransformLookup | None, report: Reporter) -> None:
         self.fixed_frame = fixed_frame
         self.lookup_many = lookup_many
         self.report = report
@@ -1156,44 +829,6 @@ class _TFCache:
 
 # types whose geometry is their points unchanged (when they have one colour and not too many points)
 
-_TYPE_BYTES = {t: t.to_bytes(2, "little") for t in TYPE_NAMES}
-
-
-def _geometry_key(g: MarkerGeometry, marker_type: int) -> bytes:
-    """Content hash of a geometry; edges and faces follow from the type and the point count."""
-    parts = [_TYPE_BYTES[marker_type], g.points.tobytes()]
-    if g.colors is not None:
-        parts += [b"c", g.colors.tobytes()]
-    if g.text or g.mesh_resource:
-        parts.append(g.text.encode() + b"\0" + g.mesh_resource.encode() + bytes([g.mesh_use_embedded_materials]))
-    return hashlib.blake2b(b"".join(parts), digest_size=16).digest()
-
-
-
-def _finite_geometries(table: MarkerGeometries, report: _Reporter, track: _Track) -> MarkerGeometries:
-    """Geometries with non-finite points fixed (checked once per track, in bulk): such points are dropped, and
-    lines/triangles that used them too."""
-    if np.isfinite(table.points).all():
-        return table
-    fixed: list[MarkerGeometry] = []
-    dropped = 0
-    for g in table:
-        finite = np.isfinite(g.points).all(axis=1)
-        if finite.all():
-            fixed.append(g)
-            continue
-        dropped += int((~finite).sum())
-        remap = np.cumsum(finite) - 1
-        edges = None if g.edges is None else remap[g.edges[finite[g.edges].all(axis=1)]].astype(np.int32)
-        faces = None if g.faces is None else remap[g.faces[finite[g.faces].all(axis=1)]].astype(np.int32)
-        fixed.append(MarkerGeometry(points=g.points[finite], edges=edges, faces=faces,
-                                    colors=None if g.colors is None else g.colors[finite], text=g.text,
-                                    mesh_resource=g.mesh_resource,
-                                    mesh_use_embedded_materials=g.mesh_use_embedded_materials))
-    report.once(f"nan:{track.topic}:{track.ns}:{track.marker_id}",
-                f"marker {track.ns!r}/{track.marker_id} on {track.topic}: {dropped} non-finite points dropped")
-    return MarkerGeometries.from_list(fixed)
-
 
 def _collection_names(builders: Iterable[_Track]) -> dict[tuple[str, str, int], str]:
     """``markers/<ns>/<id>``, or ``markers/<ns>/<id>@<topic>`` when two topics share an (ns, id)."""
@@ -1206,176 +841,3 @@ def _collection_names(builders: Iterable[_Track]) -> dict[tuple[str, str, int], 
             name = f"markers/{ns}/{marker_id}"
             names[(topic, ns, marker_id)] = name if len(on) == 1 else f"{name}@{topic}"
     return names
-
-
-# ----------------------------------------------------------------------------------------------------------------
-# expanding one marker into its primitive geometry
-
-
-def _points_and_colors(m: Any, report: _Reporter, topic: str, max_points: int
-                       ) -> tuple[FloatArray, NDArray[np.float32] | None]:
-    points = m.points
-    if not (isinstance(points, np.ndarray) and points.dtype == np.float64 and points.ndim == 2):
-        points = np.asarray(points if points is not None else _NO_POINTS, dtype=np.float64).reshape(-1, 3)
-    if m.colors is None or len(m.colors) == 0:  # the common case, cheaply; finiteness is checked per track
-        return points, None
-    colors_in = np.asarray(m.colors if m.colors is not None else np.zeros((0, 4)), dtype=np.float64).reshape(-1, 4)
-    finite = np.isfinite(points).all(axis=1)
-    if not finite.all():
-        report.once(f"nan:{topic}:{m.ns}:{m.id}",
-                    f"marker {m.ns!r}/{m.id} on {topic}: {int((~finite).sum())} non-finite points dropped")
-    colors: NDArray[np.float32] | None = None
-    if colors_in.shape[0] == points.shape[0] and points.shape[0] > 0:
-        base_alpha = float(np.asarray(m.color, dtype=np.float64).reshape(4)[3])
-        colors = srgb_to_linear(colors_in)
-        colors[:, 3] *= base_alpha  # RViz: alpha = color.a x colors[i].a
-        colors = colors[finite]
-    elif colors_in.shape[0] not in (0, points.shape[0]):
-        report.once(f"colors:{topic}:{m.ns}:{m.id}",
-                    f"marker {m.ns!r}/{m.id} on {topic}: {colors_in.shape[0]} colors for {points.shape[0]} points; "
-                    "using the marker colour")
-    points = points[finite]
-    return points, colors
-
-
-def _thin(m: Any, points: FloatArray, colors: NDArray[np.float32] | None, group: int, report: _Reporter,
-          topic: str, max_points: int) -> tuple[FloatArray, NDArray[np.float32] | None]:
-    """Keep at most ``max_points`` points (whole groups of ``group`` points: pairs, triangles)."""
-    if points.shape[0] <= max_points:
-        return points, colors
-    n_groups = points.shape[0] // group
-    stride = int(np.ceil(points.shape[0] / max_points))
-    keep = (np.arange(0, n_groups, stride)[:, None] * group + np.arange(group)[None, :]).reshape(-1)
-    report.once(f"big:{topic}:{m.ns}:{m.id}",
-                f"marker {m.ns!r}/{m.id} on {topic} ({TYPE_NAMES[int(m.type)]}) has {points.shape[0]} points, "
-                f"more than {max_points}: drawing every {stride}th {'point' if group == 1 else 'element'}")
-    return points[keep], None if colors is None else colors[keep]
-
-
-_STRIP_EDGES: dict[int, NDArray[np.int32]] = {}
-_NO_POINTS = np.zeros((0, 3))
-_ORIGIN = np.zeros((1, 3))
-_ORIGIN.setflags(write=False)
-
-
-def _strip_edges(n: int) -> NDArray[np.int32]:
-    """(n - 1, 2) edges of a polyline of n points (shared, read-only: strips of one length are common)."""
-    edges = _STRIP_EDGES.get(n)
-    if edges is None:
-        i = np.arange(max(n - 1, 0), dtype=np.int32)
-        edges = np.stack([i, i + 1], axis=1)
-        edges.setflags(write=False)
-        if len(_STRIP_EDGES) < 4096:
-            _STRIP_EDGES[n] = edges
-    return edges
-
-
-def _expand(m: Any, report: _Reporter, topic: str, max_points: int) -> MarkerGeometry | None:
-    """The geometry of one marker message, in its pose frame; None (reported) when nothing can be drawn."""
-    marker_type = int(m.type)
-    origin = _ORIGIN
-    if marker_type in (CUBE, SPHERE, CYLINDER):
-        return MarkerGeometry(points=origin)
-    if marker_type in (CUBE_LIST, SPHERE_LIST, POINTS):
-        points, colors = _points_and_colors(m, report, topic, max_points)
-        points, colors = _thin(m, points, colors, 1, report, topic, max_points)
-        return MarkerGeometry(points=points, colors=colors)
-    if marker_type == LINE_STRIP:
-        points, colors = _points_and_colors(m, report, topic, max_points)
-        points, colors = _thin(m, points, colors, 1, report, topic, max_points)
-        return MarkerGeometry(points=points, edges=_strip_edges(points.shape[0]), colors=colors)
-    if marker_type == LINE_LIST:
-        points, colors = _points_and_colors(m, report, topic, max_points)
-        if points.shape[0] % 2:
-            report.once(f"odd:{topic}:{m.ns}:{m.id}",
-                        f"LINE_LIST {m.ns!r}/{m.id} on {topic} has an odd number of points; the last is ignored")
-            points, colors = points[:-1], None if colors is None else colors[:-1]
-        points, colors = _thin(m, points, colors, 2, report, topic, max_points)
-        edges = np.arange(points.shape[0], dtype=np.int32).reshape(-1, 2)
-        return MarkerGeometry(points=points, edges=edges, colors=colors)
-    if marker_type == TRIANGLE_LIST:
-        points, colors = _points_and_colors(m, report, topic, max_points)
-        if points.shape[0] % 3:
-            report.once(f"tri:{topic}:{m.ns}:{m.id}",
-                        f"TRIANGLE_LIST {m.ns!r}/{m.id} on {topic} has {points.shape[0]} points, not a multiple of "
-                        "3; the incomplete triangle is ignored")
-            keep = points.shape[0] - points.shape[0] % 3
-            points, colors = points[:keep], None if colors is None else colors[:keep]
-        points, colors = _thin(m, points, colors, 3, report, topic, max_points)
-        faces = np.arange(points.shape[0], dtype=np.int32).reshape(-1, 3)
-        return MarkerGeometry(points=points * np.asarray(m.scale, dtype=np.float64).reshape(3), faces=faces,
-                              colors=colors)
-    if marker_type == ARROW:
-        return _arrow(m, np.asarray(m.scale, dtype=np.float64).reshape(3), report, topic)
-    if marker_type == TEXT_VIEW_FACING:
-        return MarkerGeometry(points=origin, text=str(m.text))
-    if marker_type == MESH_RESOURCE:
-        if not str(m.mesh_resource):
-            report.once(f"mesh:{topic}:{m.ns}:{m.id}",
-                        f"MESH_RESOURCE {m.ns!r}/{m.id} on {topic} has an empty mesh_resource; skipped")
-            return None
-        return MarkerGeometry(points=origin, mesh_resource=str(m.mesh_resource),
-                              mesh_use_embedded_materials=bool(getattr(m, "mesh_use_embedded_materials", False)))
-    return None
-
-
-ARROW_SEGMENTS = 16
-ARROW_HEAD_FRACTION = 0.23  # RViz: the head is 23 % of a pose arrow's length
-
-
-def arrow_mesh(start: Any, end: Any, shaft_diameter: float, head_diameter: float, head_length: float
-               ) -> tuple[FloatArray, NDArray[np.int32]]:
-    """A closed arrow mesh from ``start`` to ``end`` (3,): vertices (n, 3) metres, faces (k, 3)."""
-    p0 = np.asarray(start, dtype=np.float64).reshape(3)
-    p1 = np.asarray(end, dtype=np.float64).reshape(3)
-    axis = p1 - p0
-    length = float(np.linalg.norm(axis))
-    if length < 1e-12:
-        return np.zeros((0, 3)), np.zeros((0, 3), np.int32)
-    x = axis / length
-    helper = np.array([0.0, 0.0, 1.0]) if abs(x[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    y = np.cross(x, helper)
-    y /= np.linalg.norm(y)
-    z = np.cross(x, y)
-    head_length = min(max(head_length, 0.0), length)
-    shaft_length = length - head_length
-    angles = np.linspace(0.0, 2 * np.pi, ARROW_SEGMENTS, endpoint=False)
-    ring = np.cos(angles)[:, None] * y + np.sin(angles)[:, None] * z  # (s, 3) unit circle around the axis
-    r_shaft, r_head = shaft_diameter / 2.0, head_diameter / 2.0
-    s = ARROW_SEGMENTS
-    vertices = np.concatenate([
-        p0 + r_shaft * ring,                          # 0..s-1     shaft bottom ring
-        p0 + shaft_length * x + r_shaft * ring,       # s..2s-1    shaft top ring
-        p0 + shaft_length * x + r_head * ring,        # 2s..3s-1   head base ring
-        [p0, p0 + shaft_length * x, p1],              # 3s, 3s+1, 3s+2: bottom centre, head base centre, tip
-    ])
-    i = np.arange(s)
-    j = (i + 1) % s
-    bottom, head_centre, tip = 3 * s, 3 * s + 1, 3 * s + 2
-    faces = np.concatenate([
-        np.stack([np.full(s, bottom), j, i], axis=1),                 # bottom cap
-        np.stack([i, j, s + j], axis=1), np.stack([i, s + j, s + i], axis=1),  # shaft side
-        np.stack([np.full(s, head_centre), 2 * s + i, 2 * s + j], axis=1)[:, [0, 2, 1]],  # head base (facing back)
-        np.stack([2 * s + i, 2 * s + j, np.full(s, tip)], axis=1),    # cone
-    ]).astype(np.int32)
-    return vertices, faces
-
-
-def _arrow(m: Any, scale: FloatArray, report: _Reporter, topic: str) -> MarkerGeometry | None:
-    points = np.asarray(m.points if m.points is not None else np.zeros((0, 3)), dtype=np.float64).reshape(-1, 3)
-    if points.shape[0] == 2:
-        # two points: scale.x shaft diameter, scale.y head diameter, scale.z head length (0: RViz's default share)
-        length = float(np.linalg.norm(points[1] - points[0]))
-        head_length = float(scale[2]) if scale[2] > 0 else ARROW_HEAD_FRACTION * length
-        vertices, faces = arrow_mesh(points[0], points[1], float(scale[0]), float(scale[1]), head_length)
-    elif points.shape[0] == 0:
-        # from the pose: scale.x length, scale.y/z width/height of the head; the shaft is half as thick
-        unit_v, faces = arrow_mesh((0, 0, 0), (1, 0, 0), 0.5, 1.0, ARROW_HEAD_FRACTION)
-        vertices = unit_v * scale
-    else:
-        report.once(f"arrow:{topic}:{m.ns}:{m.id}",
-                    f"ARROW {m.ns!r}/{m.id} on {topic} has {points.shape[0]} points (needs 0 or 2); skipped")
-        return None
-    if vertices.shape[0] == 0 or not np.isfinite(vertices).all():
-        return None
-    return MarkerGeometry(points=vertices, faces=faces)
