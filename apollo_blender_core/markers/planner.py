@@ -181,7 +181,7 @@ class _RowStore:
             at = self.count % self.slab_rows
             if at == 0:
                 self.slabs.append(np.empty((self.slab_rows, *self.shape), self.dtype))
-                self.ids.append(np.full(self.slab_rows, -1, np.int64))
+                self.ids.append(np.empty(self.slab_rows, np.int64))  # like the slab: pages used when written
             take = min(rows.shape[0] - done, self.slab_rows - at)
             slab = self.slabs[-1]
             assert slab is not None
@@ -604,13 +604,12 @@ class MarkerTimelineBuilder:
             for s, slab in enumerate(store.slabs):
                 if slab is None:
                     continue
-                ids = store.ids[s]
-                valid = ids >= 0
-                dest = destination[ids[valid]]
+                filled = min(store.slab_rows, store.count - s * store.slab_rows)
+                dest = destination[store.ids[s][:filled]]
                 keep = dest >= 0
                 if keep.any():
                     rows = (dest[keep][:, None] + np.arange(n)[None, :]).reshape(-1)
-                    points[rows] = slab[: valid.sum()][keep].reshape(-1, 3)
+                    points[rows] = slab[:filled][keep].reshape(-1, 3)
                 store.slabs[s] = None  # freed as soon as copied out
         tables = []
         for ids, offsets, base in layout:

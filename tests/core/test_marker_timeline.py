@@ -316,3 +316,16 @@ def test_markers_with_ever_new_ids_each_get_their_track() -> None:
     for k, frame in ((0, 1), (500, 2), (2999, 4)):
         track = tl.track("obj", k)
         assert alive(tl, "obj", k) == [frame] and track.geometries[0].points[1].tolist() == [k, 0, 0]
+
+
+def test_a_growing_trail_shows_its_length_at_every_frame() -> None:
+    """A path drawn as a LINE_STRIP that gains a point per message: every length is its own geometry."""
+    events = [ev(0.5 + 0.05 * k, ns="trail", id=0, type=mk.LINE_STRIP, points=[[i, 0, 0] for i in range(k + 1)])
+              for k in range(200)]
+    track = mk.build_marker_timeline(events, FRAMES, fixed_frame="map").track("trail", 0)
+    for f in range(1, 11):
+        k = (f * S - S // 2) // (S // 20)  # the last message at or before frame f
+        geometry = track.geometries[track.geometry_index[f]]
+        assert geometry.points.shape == (k + 1, 3) and geometry.points[-1, 0] == k
+        assert geometry.edges.tolist() == [[i, i + 1] for i in range(k)]
+    assert track.geometry_index[0] == -1
