@@ -108,6 +108,21 @@ def pose_matrices(positions: Any, orientations_xyzw: Any) -> FloatArray:
     return T
 
 
+_STRIP_EDGES: dict[int, NDArray[np.int32]] = {}
+
+
+def strip_edges(n: int) -> NDArray[np.int32]:
+    """(n - 1, 2) edges of a polyline of n points (shared, read-only: strips of one length are common)."""
+    edges = _STRIP_EDGES.get(n)
+    if edges is None:
+        i = np.arange(max(n - 1, 0), dtype=np.int32)
+        edges = np.stack([i, i + 1], axis=1)
+        edges.setflags(write=False)
+        if len(_STRIP_EDGES) < 4096:
+            _STRIP_EDGES[n] = edges
+    return edges
+
+
 @dataclass(slots=True)
 class MarkerGeometry:
     """One distinct geometry of a track, in the marker's pose frame (metres).
@@ -131,10 +146,11 @@ class MarkerGeometries(Sequence[MarkerGeometry]):
     without a Python object per geometry; indexing gives a :class:`MarkerGeometry` viewing them.
 
     ``points`` (N, 3) float32 (what Blender stores; the marker pose stays float64) with ``point_offsets`` (G + 1,);
-    ``edges`` (E, 2) / ``faces`` (K, 3) int32 with indices local to their geometry and ``edge_offsets`` /
-    ``face_offsets`` (G + 1,); ``colors`` (N, 4) float32 linear RGBA or None when no geometry has per-point
-    colours, ``has_colors`` (G,) which do; ``texts``, ``mesh_resources`` and ``embedded`` per geometry (text and
-    mesh kinds).
+    ``strips`` (G,) marks line strips, whose edges follow from their point count and are not stored; the other
+    geometries' ``edges`` (E, 2) / ``faces`` (K, 3) int32 hold indices local to their geometry, with
+    ``edge_offsets`` / ``face_offsets`` (G + 1,); ``colors`` (N, 4) float32 linear RGBA or None when no geometry
+    has per-point colours, ``has_colors`` (G,) which do; ``texts``, ``mesh_resources`` and ``embedded`` per
+    geometry (text and mesh kinds).
     """
 
     def __init__(self, points: NDArray[np.float32], point_offsets: NDArray[np.int64], *,
@@ -142,7 +158,7 @@ class MarkerGeometries(Sequence[MarkerGeometry]):
                  faces: NDArray[np.int32] | None = None, face_offsets: NDArray[np.int64] | None = None,
                  colors: NDArray[np.float32] | None = None, has_colors: NDArray[np.bool_] | None = None,
                  texts: list[str] | None = None, mesh_resources: list[str] | None = None,
-                 embedded: list[bool] | None = None) -> None:
+                 embedded: list[bool] | None = None, strips: NDArray[np.bool_] | None = None) -> None:
         g = len(point_offsets) - 1
         none = np.zeros(g + 1, np.int64)
         self.points = points
@@ -153,6 +169,7 @@ class MarkerGeometries(Sequence[MarkerGeometry]):
         self.face_offsets = face_offsets if face_offsets is not None else none
         self.colors = colors
         self.has_colors = has_colors if has_colors is not None else np.zeros(g, bool)
+        self.strips = strips if strips is not None else np.zeros(g, bool)
         self.texts = texts if texts is not None else [""] * g
         self.mesh_resources = mesh_resources if mesh_resources is not None else [""] * g
         self.embedded = embedded if embedded is not None else [False] * g
@@ -201,8 +218,9 @@ class MarkerGeometries(Sequence[MarkerGeometry]):
         a, b = int(self.point_offsets[g]), int(self.point_offsets[g + 1])
         ea, eb = int(self.edge_offsets[g]), int(self.edge_offsets[g + 1])
         fa, fb = int(self.face_offsets[g]), int(self.face_offsets[g + 1])
+        edges = strip_edges(b - a) if self.strips[g] else self.edges[ea:eb]
         return MarkerGeometry(
-            points=self.points[a:b], edges=self.edges[ea:eb] if eb > ea else None,
+            points=self.points[a:b], edges=edges if len(edges) else None,
             faces=self.faces[fa:fb] if fb > fa else None,
             colors=self.colors[a:b] if self.colors is not None and self.has_colors[g] else None,
             text=self.texts[g], mesh_resource=self.mesh_resources[g], mesh_use_embedded_materials=self.embedded[g])
@@ -212,9 +230,15 @@ class MarkerGeometries(Sequence[MarkerGeometry]):
         return np.repeat(np.arange(len(self), dtype=np.int32), np.diff(self.point_offsets))
 
     def mesh_edges(self) -> NDArray[np.int32]:
-        """(E, 2) edges indexing :attr:`points` (local indices shifted by their geometry's first point)."""
+        """(E, 2) edges indexing :attr:`points`: every strip's polyline, then the stored edges shifted by their
+        geometry's first point."""
         shift = np.repeat(self.point_offsets[:-1], np.diff(self.edge_offsets))
-        edges: NDArray[np.int32] = (self.edges + shift[:, None]).astype(np.int32)
+        stored = self.edges + shift[:, None]
+        starts, counts = self.point_offsets[:-1][self.strips], np.diff(self.point_offsets)[self.strips]
+        lengths = np.maximum(counts - 1, 0)
+        first = np.cumsum(lengths) - lengths
+        i = np.arange(int(lengths.sum())) + np.repeat(starts - first, lengths)  # each strip's points but its last
+        edges: NDArray[np.int32] = np.concatenate([np.stack([i, i + 1], axis=1), stored]).astype(np.int32)
         return edges
 
     def mesh_faces(self) -> NDArray[np.int32]:

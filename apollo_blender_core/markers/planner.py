@@ -3,7 +3,7 @@ with numpy and works out alive spans, poses and geometry tables at ``finish``.""
 
 from __future__ import annotations
 
-import itertools
+import mmap
 from array import array
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -39,7 +39,7 @@ from apollo_blender_core.markers.model import (
     pose_matrices,
     srgb_to_linear,
 )
-from apollo_blender_core.markers.shapes import Reporter, expand_marker, finite_geometries, geometry_key, strip_edges
+from apollo_blender_core.markers.shapes import Reporter, expand_marker, finite_geometries, geometry_key
 from apollo_blender_core.session.markers_cdr import MarkerBlock, paused_gc
 
 
@@ -93,13 +93,17 @@ _LOOK_WIDTH = 17  # position 3, orientation 4, scale 3, sRGB colour 4, frame cod
 
 
 class _RowStore:
-    """Rows of one shape (a geometry's points, or a look's numbers) in fixed-size slabs, each row with an id.
+    """Rows of one shape (a geometry's points, or a look's numbers) in slabs, each row with an id.
 
     Each track's last row is kept beside, so that a row equal to its track's previous one is not stored again: a
-    marker republished unchanged costs one row. Slabs are large enough to be returned to the system when freed.
+    marker republished unchanged costs one row. Slabs grow from a few rows (a store per line-strip length stays
+    small) to 16 MB anonymous memory maps (:func:`_mapped_empty`), so copying the geometries out at ``finish``, slab
+    by slab, never holds them twice.
     """
 
     SLAB_BYTES = 16 << 20
+    FIRST_SLAB_ROWS = 64
+    MAPPED_BYTES = 1 << 20  # slabs this large are memory maps
 
     def __init__(self, shape: tuple[int, ...], dtype: Any = np.float64, index: int = 0, strip: bool = False
                  ) -> None:
@@ -110,6 +114,7 @@ class _RowStore:
         self.slab_rows = max(256, self.SLAB_BYTES // max(8, self.dtype.itemsize * int(np.prod(shape))))
         self.slabs: list[NDArray[Any] | None] = []
         self.ids: list[NDArray[np.int64]] = []
+        self.starts: list[int] = []  # first row of each slab
         self.count = 0  # rows stored
         self._slot_of_track = np.full(0, -1, np.int64)
         self._last = np.zeros((0, *shape), self.dtype)  # each track's last row (by slot), and its id
@@ -175,14 +180,13 @@ class _RowStore:
         out[order] = ids
         return out, next_id + new.size
 
-    def _append(self, rows: FloatArray, ids: NDArray[np.int64]) -> None:
+    def _append(self, rows: NDArray[Any], ids: NDArray[np.int64]) -> None:
         done = 0
         while done < rows.shape[0]:
-            at = self.count % self.slab_rows
-            if at == 0:
-                self.slabs.append(np.empty((self.slab_rows, *self.shape), self.dtype))
-                self.ids.append(np.empty(self.slab_rows, np.int64))  # like the slab: pages used when written
-            take = min(rows.shape[0] - done, self.slab_rows - at)
+            if not self.slabs or self.count == self.starts[-1] + len(self.ids[-1]):
+                self._new_slab()
+            at = self.count - self.starts[-1]
+            take = min(rows.shape[0] - done, len(self.ids[-1]) - at)
             slab = self.slabs[-1]
             assert slab is not None
             slab[at : at + take] = rows[done : done + take]
@@ -190,16 +194,40 @@ class _RowStore:
             self.count += take
             done += take
 
-    def gather(self, rows: NDArray[np.int64]) -> FloatArray:
+    def _new_slab(self) -> None:
+        rows = min(self.slab_rows, self.FIRST_SLAB_ROWS if not self.ids else 4 * len(self.ids[-1]))
+        size = rows * self.dtype.itemsize * int(np.prod(self.shape))
+        slab = _mapped_empty((rows, *self.shape), self.dtype) if size >= self.MAPPED_BYTES else np.empty(
+            (rows, *self.shape), self.dtype)
+        self.slabs.append(slab)
+        self.ids.append(np.empty(rows, np.int64))
+        self.starts.append(self.count)
+
+    def filled(self, s: int) -> int:
+        """How many rows slab ``s`` holds."""
+        return min(len(self.ids[s]), self.count - self.starts[s])
+
+    def gather(self, rows: NDArray[np.int64]) -> NDArray[Any]:
         """The stored rows at positions ``rows``."""
         out = np.empty((rows.size, *self.shape), self.dtype)
-        slab_of, at = np.divmod(rows, self.slab_rows)
+        starts = np.array(self.starts, np.int64)
+        slab_of = np.searchsorted(starts, rows, side="right") - 1
         for s in np.unique(slab_of).tolist():
             pick = slab_of == s
             slab = self.slabs[s]
             assert slab is not None
-            out[pick] = slab[at[pick]]
+            out[pick] = slab[rows[pick] - starts[s]]
         return out
+
+
+def _mapped_empty(shape: tuple[int, ...], dtype: Any) -> NDArray[Any]:
+    """An uninitialised array in an anonymous memory map: its pages are committed one by one as they are written
+    (numpy asks for 2 MB huge pages on large arrays, which scattered writes would commit whole) and go back to the
+    system as soon as the array is freed."""
+    size = int(np.prod(shape)) * np.dtype(dtype).itemsize
+    if size == 0:
+        return np.empty(shape, dtype)
+    return np.frombuffer(mmap.mmap(-1, size), dtype).reshape(shape)
 
 
 @dataclass
@@ -576,7 +604,7 @@ class MarkerTimelineBuilder:
         row_of = np.frombuffer(self._geometry_row, np.int64) if n_geometries else np.zeros(0, np.int64)
         stores = self._store_list
         sizes = np.array([s.shape[0] for s in stores], np.int64)
-        strip_sizes = np.array([max(s.shape[0] - 1, 0) if s.strip else 0 for s in stores], np.int64)
+        strip_stores = np.array([s.strip for s in stores], bool)
 
         def count(ids: NDArray[np.int64], of_store: Any, of_object: Any) -> NDArray[np.int64]:
             stores_ = store_of[ids]
@@ -594,7 +622,7 @@ class MarkerTimelineBuilder:
             offsets = np.concatenate([[0], np.cumsum(n_points)]).astype(np.int64)
             layout.append((ids, offsets, total))
             total += int(offsets[-1])
-        points = np.empty((total, 3), np.float32)
+        points = _mapped_empty((total, 3), np.float32)  # filled in slab order, i.e. scattered
         # where every geometry goes: the first point's row in ``points`` (-1: unused)
         destination = np.full(n_geometries, -1, np.int64)
         for ids, offsets, base in layout:
@@ -604,7 +632,7 @@ class MarkerTimelineBuilder:
             for s, slab in enumerate(store.slabs):
                 if slab is None:
                     continue
-                filled = min(store.slab_rows, store.count - s * store.slab_rows)
+                filled = store.filled(s)
                 dest = destination[store.ids[s][:filled]]
                 keep = dest >= 0
                 if keep.any():
@@ -617,22 +645,27 @@ class MarkerTimelineBuilder:
             for j in np.flatnonzero(~in_store).tolist():
                 g = self._objects[int(row_of[ids[j]])]
                 points[base + offsets[j] : base + offsets[j + 1]] = g.points
-            tables.append(self._table(ids, points[base : base + offsets[-1]], offsets, strip_sizes, store_of,
+            tables.append(self._table(ids, points[base : base + offsets[-1]], offsets, strip_stores, store_of,
                                       row_of))
         self._objects, self._object_keys, self._point_stores, self._store_list = [], {}, {}, []
         self._geometry_store, self._geometry_row = array("i"), array("q")
         return tables
 
     def _table(self, ids: NDArray[np.int64], points: NDArray[np.float32], offsets: NDArray[np.int64],
-               strip_sizes: NDArray[np.int64], store_of: NDArray[np.int32], row_of: NDArray[np.int64]
+               strip_stores: NDArray[np.bool_], store_of: NDArray[np.int32], row_of: NDArray[np.int64]
                ) -> MarkerGeometries:
+        """The table of a track's geometries ``ids`` whose points are already in place; line strips from the
+        stores keep their edges implicit, objects bring theirs."""
         g_count = ids.size
         stores = store_of[ids]
-        n_edges = np.zeros(g_count, np.int64)
         in_store = stores >= 0
-        n_edges[in_store] = strip_sizes[stores[in_store]]
-        n_faces = np.zeros(g_count, np.int64)
+        strips = np.zeros(g_count, bool)
+        strips[in_store] = strip_stores[stores[in_store]]
         objects = {j: self._objects[int(row_of[ids[j]])] for j in np.flatnonzero(~in_store).tolist()}
+        if not objects:
+            return MarkerGeometries(points, offsets, strips=strips)
+        n_edges = np.zeros(g_count, np.int64)
+        n_faces = np.zeros(g_count, np.int64)
         for j, g in objects.items():
             n_edges[j] = 0 if g.edges is None else len(g.edges)
             n_faces[j] = 0 if g.faces is None else len(g.faces)
@@ -640,13 +673,6 @@ class MarkerTimelineBuilder:
         face_offsets = np.concatenate([[0], np.cumsum(n_faces)]).astype(np.int64)
         edges = np.empty((int(edge_offsets[-1]), 2), np.int32)
         faces = np.empty((int(face_offsets[-1]), 3), np.int32)
-        # strips of one store share their edges: one broadcast per run of geometries from the same store
-        run_starts = [*np.flatnonzero(np.concatenate([[True], stores[1:] != stores[:-1]])).tolist(), g_count]
-        for j, k in itertools.pairwise(run_starts):
-            if stores[j] >= 0 and n_edges[j]:
-                template = strip_edges(int(n_edges[j]) + 1)
-                edges[edge_offsets[j] : edge_offsets[k]] = np.broadcast_to(
-                    template, (k - j, *template.shape)).reshape(-1, 2)
         has_colors = np.zeros(g_count, bool)
         colors = None
         texts, resources, embedded = [""] * g_count, [""] * g_count, [False] * g_count
@@ -663,7 +689,7 @@ class MarkerTimelineBuilder:
             texts[j], resources[j], embedded[j] = g.text, g.mesh_resource, g.mesh_use_embedded_materials
         return MarkerGeometries(points, offsets, edges=edges, edge_offsets=edge_offsets, faces=faces,
                                 face_offsets=face_offsets, colors=colors, has_colors=has_colors, texts=texts,
-                                mesh_resources=resources, embedded=embedded)
+                                mesh_resources=resources, embedded=embedded, strips=strips)
 
 
 def _in_time_order(columns: tuple[NDArray[Any], ...], deletealls: list[tuple[int, int, str, str]]

@@ -27,6 +27,7 @@ from apollo_blender_core.markers.model import (
     MarkerGeometries,
     MarkerGeometry,
     srgb_to_linear,
+    strip_edges,
 )
 
 
@@ -126,22 +127,9 @@ def _thin(m: Any, points: FloatArray, colors: NDArray[np.float32] | None, group:
     return points[keep], None if colors is None else colors[keep]
 
 
-_STRIP_EDGES: dict[int, NDArray[np.int32]] = {}
 _NO_POINTS = np.zeros((0, 3))
 _ORIGIN = np.zeros((1, 3))
 _ORIGIN.setflags(write=False)
-
-
-def strip_edges(n: int) -> NDArray[np.int32]:
-    """(n - 1, 2) edges of a polyline of n points (shared, read-only: strips of one length are common)."""
-    edges = _STRIP_EDGES.get(n)
-    if edges is None:
-        i = np.arange(max(n - 1, 0), dtype=np.int32)
-        edges = np.stack([i, i + 1], axis=1)
-        edges.setflags(write=False)
-        if len(_STRIP_EDGES) < 4096:
-            _STRIP_EDGES[n] = edges
-    return edges
 
 
 def expand_marker(m: Any, report: Reporter, topic: str, max_points: int) -> MarkerGeometry | None:
