@@ -239,9 +239,9 @@ class _Track:
 
 
 class MarkerTimelineBuilder:
-    """Builds a :class:`MarkerTimeline` from markers fed in log-time order (per topic), without keeping the
-    messages: every marker is reduced, a whole message at a time, to a few numbers in columns, and its geometry to
-    an id (a geometry or pose equal to the marker's previous one is not stored again). So a reader can stream a long
+    """Builds a :class:`MarkerTimeline` from markers fed as they were read, without keeping the messages: every
+    marker is reduced, a few hundred at a time, to a few numbers in columns, and its geometry to an id (a geometry or
+    pose equal to the marker's previous one is not stored again). So a reader can stream a long
     session through it and hold only the distinct geometries; ``finish`` works out the alive spans (ADD/MODIFY
     replaces, DELETE, DELETEALL by namespace, lifetimes) in bulk.
 
@@ -291,7 +291,7 @@ class MarkerTimelineBuilder:
         return self._frame_counts
 
     def add(self, events: Iterable[MarkerEventLike]) -> None:
-        """Apply ADD/DELETE/DELETEALL in the given order (log-time order within each topic)."""
+        """Feed marker events (any objects with ``log_time_ns``, ``topic`` and ``marker``), in arrival order."""
         with paused_gc():
             batch: list[Any] = []
             key: tuple[str, int] | None = None
@@ -306,7 +306,7 @@ class MarkerTimelineBuilder:
                 self.add_block(key[0], key[1], MarkerBlock.from_markers(batch))
 
     def add_block(self, topic: str, log_ns: int, block: MarkerBlock) -> None:
-        """Apply the markers of one message (all at log time ``log_ns``), in order."""
+        """Feed the markers of one message (all at log time ``log_ns``); they apply in their order."""
         k = len(block)
         self.num_events += k
         if not k:
@@ -606,19 +606,13 @@ class MarkerTimelineBuilder:
         sizes = np.array([s.shape[0] for s in stores], np.int64)
         strip_stores = np.array([s.strip for s in stores], bool)
 
-        def count(ids: NDArray[np.int64], of_store: Any, of_object: Any) -> NDArray[np.int64]:
-            stores_ = store_of[ids]
-            out = np.zeros(ids.size, np.int64)
-            in_store = stores_ >= 0
-            out[in_store] = of_store[stores_[in_store]]
-            for j in np.flatnonzero(~in_store).tolist():
-                out[j] = of_object(self._objects[int(row_of[ids[j]])])
-            return out
-
         layout = []
         total = 0
         for ids in used:
-            n_points = count(ids, sizes, lambda g: len(g.points))
+            of_store = store_of[ids]
+            n_points = np.where(of_store >= 0, sizes[np.maximum(of_store, 0)] if sizes.size else 0, 0)
+            for j in np.flatnonzero(of_store < 0).tolist():
+                n_points[j] = len(self._objects[int(row_of[ids[j]])].points)
             offsets = np.concatenate([[0], np.cumsum(n_points)]).astype(np.int64)
             layout.append((ids, offsets, total))
             total += int(offsets[-1])
