@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from line_strips import line_strip_array_cdr
 
 S = 1_000_000_000
 T0 = 1_700_000_000 * S
@@ -64,24 +65,7 @@ def write_session(path: Path, minutes: float, points: int, strips: int = 100) ->
     js_offsets = _sentinel_offsets(js_template, js_sentinels)
     # MarkerArray template: `strips` LINE_STRIPs of `points` points with sentinel coordinates
     sentinels = 2e9 + np.arange(strips * points * 3, dtype=np.float64).reshape(strips, points, 3) * 0.25
-    markers = []
-    for i in range(strips):
-        markers.append(T["visualization_msgs/msg/Marker"](
-            header=header("base_link"), ns="strips", id=i, type=4, action=0,
-            pose=T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
-                                             orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0,
-                                                                                           w=1.0)),
-            scale=T["geometry_msgs/msg/Vector3"](x=0.01, y=0.0, z=0.0),
-            color=T["std_msgs/msg/ColorRGBA"](r=0.1, g=0.4, b=0.9, a=1.0),
-            lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0), frame_locked=False,
-            points=[T["geometry_msgs/msg/Point"](x=p[0], y=p[1], z=p[2]) for p in sentinels[i]], colors=[],
-            texture_resource="", texture=T["sensor_msgs/msg/CompressedImage"](header=header(), format="",
-                                                                                data=np.zeros(0, np.uint8)),
-            uv_coordinates=[], text="", mesh_resource="",
-            mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
-            mesh_use_embedded_materials=False))
-    ma_template = bytes(store.serialize_cdr(T["visualization_msgs/msg/MarkerArray"](markers=markers),
-                                            "visualization_msgs/msg/MarkerArray"))
+    ma_template = line_strip_array_cdr(store, sentinels, frame_id="base_link", ns="strips", color=(0.1, 0.4, 0.9, 1.0))
     ma_offsets = _sentinel_offsets(ma_template, sentinels)
 
     duration_ns = int(minutes * 60 * S)

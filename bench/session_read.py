@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from line_strips import line_strip_array_cdr
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -88,27 +89,10 @@ def tf_message(ns: int, yaw: float) -> bytes:
 
 
 def line_strip_array(n_markers: int, n_points: int) -> bytes:
-    H = T["std_msgs/msg/Header"]
-    empty_image = T["sensor_msgs/msg/CompressedImage"](header=H(stamp=stamp(0), frame_id=""), format="",
-                                                       data=np.zeros(0, np.uint8))
-    markers = [
-        T["visualization_msgs/msg/Marker"](
-            header=H(stamp=stamp(10**9), frame_id="world"), ns="paths", id=i, type=4, action=0,
-            pose=T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
-                                             orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0,
-                                                                                           w=1.0)),
-            scale=T["geometry_msgs/msg/Vector3"](x=0.01, y=0.0, z=0.0),
-            color=T["std_msgs/msg/ColorRGBA"](r=1.0, g=0.2, b=0.1, a=1.0),
-            lifetime=T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0), frame_locked=False,
-            points=[T["geometry_msgs/msg/Point"](x=0.01 * k, y=0.1 * i, z=0.5) for k in range(n_points)],
-            colors=[], texture_resource="", texture=empty_image, uv_coordinates=[], text="", mesh_resource="",
-            mesh_file=T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, np.uint8)),
-            mesh_use_embedded_materials=False,
-        )
-        for i in range(n_markers)
-    ]
-    array = T["visualization_msgs/msg/MarkerArray"](markers=markers)
-    return bytes(STORE.serialize_cdr(array, "visualization_msgs/msg/MarkerArray"))
+    k, i = np.meshgrid(np.arange(n_points), np.arange(n_markers))
+    points = np.stack([0.01 * k, 0.1 * i, np.full(k.shape, 0.5)], axis=-1)
+    return line_strip_array_cdr(STORE, points, frame_id="world", ns="paths", color=(1.0, 0.2, 0.1, 1.0),
+                                stamp_ns=10**9)
 
 
 def bench_joint_states(n: int) -> list[tuple[str, str, float, float]]:

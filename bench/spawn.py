@@ -48,6 +48,15 @@ def spawn_into_fresh_file(robot: object) -> float:
     return time.perf_counter() - start
 
 
+def spawn_copies(cls: type[ChainBlender], robot: object, n: int) -> tuple[float, float]:
+    """Spawn ``n`` more copies into the current file: (seconds, MB of RSS added) per copy."""
+    rss_before = rss_mb()
+    start = time.perf_counter()
+    for _ in range(n):
+        cls.spawn(robot)
+    return (time.perf_counter() - start) / n, (rss_mb() - rss_before) / n
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="10 ghost copies instead of 50")
@@ -72,20 +81,9 @@ def main() -> int:
     fresh_s = spawn_into_fresh_file(robot)  # parsed meshes kept in this process
     n_files = len(blender_mesh._data_cache)
 
-    rss_before = rss_mb()
-    start = time.perf_counter()
-    for _ in range(n_copies):
-        ChainBlender.spawn(robot)
-    ghost_s = (time.perf_counter() - start) / n_copies
-    ghost_mb = (rss_mb() - rss_before) / n_copies
+    ghost_s, ghost_mb = spawn_copies(ChainBlender, robot, n_copies)
     n_meshes = len(bpy.data.meshes)
-
-    rss_before = rss_mb()
-    start = time.perf_counter()
-    for _ in range(n_baseline):
-        _Unshared.spawn(robot)
-    own_s = (time.perf_counter() - start) / n_baseline
-    own_mb = (rss_mb() - rss_before) / n_baseline
+    own_s, own_mb = spawn_copies(_Unshared, robot, n_baseline)
 
     print(f"bpy {bpy.app.version_string}; UR5 ({len(robot.links)} links, {n_files} meshes)")
     print(f"{'step':<48} {'time ms':>10} {'RSS MB':>8}")

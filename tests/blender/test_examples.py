@@ -12,6 +12,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 
+from blender_images import image_pixels  # noqa: E402
 from conftest import ROOT, shared_data  # noqa: E402
 
 EXAMPLES = ROOT / "examples"
@@ -44,17 +45,6 @@ def ur5_root(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
 _built: set[str] = set()  # mesh kinds the URDD build could make in this environment
 
 
-def _pixels(path: Path) -> np.ndarray:
-    image = bpy.data.images.load(str(path), check_existing=False)
-    try:
-        w, h = image.size
-        data = np.empty(w * h * 4, dtype=np.float32)
-        image.pixels.foreach_get(data)
-        return data.reshape(h, w, 4)
-    finally:
-        bpy.data.images.remove(image)
-
-
 def test_every_example_is_short_and_uses_the_two_preludes() -> None:
     assert len(SCRIPTS) >= 10
     for script in SCRIPTS:
@@ -75,7 +65,7 @@ def test_example_renders_a_non_blank_image(script: Path, ur5_root: Path, tmp_pat
     out = tmp_path / f"{script.stem}.png"
     monkeypatch.setattr(sys, "argv", [str(script), "--render", str(out), "--resolution", "160x100", "--samples", "1"])
     runpy.run_path(str(script), run_name="__main__")
-    pixels = _pixels(out)
+    pixels = image_pixels(out)
     assert pixels.shape[:2] == (100, 160)
     rgb = pixels[..., :3]
     background = np.all(rgb > 0.98, axis=-1)  # the white world

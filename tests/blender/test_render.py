@@ -9,6 +9,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 
+from blender_images import image_pixels  # noqa: E402
+
 from apollo_blender_core.blender import render  # noqa: E402
 from apollo_blender_core.blender.primitives import BlenderCubeSet, BlenderSphereSet  # noqa: E402
 from apollo_blender_core.blender.scene import add_ground_plane, frame_camera, set_world_color  # noqa: E402
@@ -29,18 +31,6 @@ def small_scene() -> None:
     frame_camera(frame_range=(1, 3), resolution=(160, 120))
     add_ground_plane()
     set_world_color((1, 1, 1))
-
-
-def image_pixels(path: Path) -> np.ndarray:
-    """(h, w, 4) float pixels of an image file, read by Blender."""
-    image = bpy.data.images.load(str(path), check_existing=False)
-    try:
-        w, h = image.size
-        pixels = np.empty(w * h * 4, dtype=np.float32)
-        image.pixels.foreach_get(pixels)
-        return pixels.reshape(h, w, 4)
-    finally:
-        bpy.data.images.remove(image)
 
 
 def assert_not_blank(path: Path, size: tuple[int, int]) -> None:

@@ -4,16 +4,13 @@ from __future__ import annotations
 
 import json
 import os
-import signal
-import subprocess
-import sys
 import textwrap
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import shared_data
+from killed_writer import write_then_kill
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 
@@ -50,16 +47,7 @@ RECORDER_LIKE = textwrap.dedent(
 
 def killed_session(tmp_path: Path) -> Path:
     """A session whose writer was SIGKILLed about 1.5 s into writing joint states at ~400 Hz."""
-    path = tmp_path / "killed.mcap"
-    proc = subprocess.Popen([sys.executable, "-c", RECORDER_LIKE, str(path)], stdout=subprocess.PIPE, text=True)
-    try:
-        assert proc.stdout is not None
-        assert proc.stdout.readline().strip() == "running"
-        time.sleep(1.0)
-    finally:
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-    return path
+    return write_then_kill(RECORDER_LIKE, tmp_path / "killed.mcap", ready="running", wait_s=1.0)
 
 
 def test_sigkilled_session_reads_and_repairs(tmp_path: Path) -> None:

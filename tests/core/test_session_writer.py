@@ -7,11 +7,11 @@ import os
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from killed_writer import write_then_kill
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
@@ -141,15 +141,8 @@ KILL_SCRIPT = textwrap.dedent(
 
 def test_sigkill_leaves_every_flushed_message_readable(tmp_path: Path) -> None:
     """No write for a while after the last message: the background timer must have flushed them."""
-    path = tmp_path / "killed.mcap"
-    proc = subprocess.Popen([sys.executable, "-c", KILL_SCRIPT, str(path)], stdout=subprocess.PIPE, text=True)
-    try:
-        assert proc.stdout is not None
-        assert proc.stdout.readline().strip() == "written"
-        time.sleep(0.8)  # > flush_period_s: the timer thread flushes the open chunk
-    finally:
-        proc.kill()
-        proc.wait()
+    # wait longer than flush_period_s: the timer thread flushes the open chunk
+    path = write_then_kill(KILL_SCRIPT, tmp_path / "killed.mcap", ready="written", wait_s=0.8)
     assert os.path.getsize(path) > 0
     from mcap.stream_reader import StreamReader
 
