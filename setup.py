@@ -50,7 +50,11 @@ setup(
             "apollo-blender-record = apollo_blender_ros.recorder:main",
             # ROS 2 executables (`ros2 run apollo_blender <name>`), installed to lib/apollo_blender by setup.cfg.
             "recorder = apollo_blender_ros.recorder:main",
-            "demo_publisher = apollo_blender_ros.demo_publisher:main",
+            "demo_publisher = apollo_blender_ros.demo.publisher:main",
+        ],
+        # Subcommands of `apollo-blender` that live outside the core (see apollo_blender_core/cli/__init__.py).
+        "apollo_blender.commands": [
+            "demo = apollo_blender_ros.demo.command:register",
         ],
     },
 )

@@ -24,22 +24,22 @@ from apollo_blender_core.errors import (
 
 # public name -> module that defines it
 _LAZY = {
-    "load_robot": "apollo_blender_core.robot",
-    "Robot": "apollo_blender_core.robot",
-    "IKResult": "apollo_blender_core.kinematics",
+    "load_robot": "apollo_blender_core.model.robot",
+    "Robot": "apollo_blender_core.model.robot",
+    "IKResult": "apollo_blender_core.model.kinematics",
     "build_urdd": "apollo_blender_core.urdd",
     "ResourcesRootDirectory": "apollo_blender_core.urdd",
     "robot_from_urdd": "apollo_blender_core.urdd",
-    "load_mesh": "apollo_blender_core.meshes",
-    "MeshData": "apollo_blender_core.meshes",
+    "load_mesh": "apollo_blender_core.model.meshes",
+    "MeshData": "apollo_blender_core.model.meshes",
     "read_session": "apollo_blender_core.session",
     "Session": "apollo_blender_core.session",
     "SessionWriter": "apollo_blender_core.session",
-    "plan_replay": "apollo_blender_core.replay",
-    "ReplayOptions": "apollo_blender_core.replay",
-    "ReplayPlan": "apollo_blender_core.replay",
-    "build_marker_timeline": "apollo_blender_core.markers",
-    "MarkerTimeline": "apollo_blender_core.markers",
+    "plan_replay": "apollo_blender_core.planning.replay",
+    "ReplayOptions": "apollo_blender_core.planning.replay",
+    "ReplayPlan": "apollo_blender_core.planning.replay",
+    "build_marker_timeline": "apollo_blender_core.planning.markers",
+    "MarkerTimeline": "apollo_blender_core.planning.markers",
 }
 
 __all__ = [

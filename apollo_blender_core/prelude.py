@@ -25,8 +25,8 @@ from apollo_blender_core.errors import (
     URDDError,
     URDFError,
 )
-from apollo_blender_core.meshes import MeshData, load_mesh
-from apollo_blender_core.robot import Robot, load_robot
+from apollo_blender_core.model.meshes import MeshData, load_mesh
+from apollo_blender_core.model.robot import Robot, load_robot
 from apollo_blender_core.urdd import (
     BuildReport,
     Chain,

@@ -17,7 +17,7 @@ from typing import Any, Protocol
 
 from apollo_blender_core.errors import ApolloBlenderError, SessionError
 from apollo_blender_core.session.assets import AssetCollector, description_uris
-from apollo_blender_core.session.string_msg import decode_string_cdr, robot_name_of
+from apollo_blender_core.session.decode.string_msg import decode_string_cdr, robot_name_of
 from apollo_blender_ros.status import RecordingStats, TopicCounter
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from apollo_blender_core.errors import SessionError
-from apollo_blender_core.session.string_msg import STRING_TYPE
+from apollo_blender_core.session.decode.string_msg import STRING_TYPE
 
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 MARKER_TYPE = "visualization_msgs/msg/Marker"

@@ -19,7 +19,7 @@ import numpy as np
 
 from apollo_blender_core.blender import compat
 from apollo_blender_core.blender.robot import ChainBlender
-from apollo_blender_core.robot import load_robot
+from apollo_blender_core.model.robot import load_robot
 
 N_DOFS = 7
 

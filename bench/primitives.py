@@ -17,7 +17,7 @@ import bpy
 import numpy as np
 
 from apollo_blender_core.blender.primitives import BlenderLineSet
-from apollo_blender_core.primitives_geometry import segment_poses
+from apollo_blender_core.planning.primitives import segment_poses
 
 
 def _baseline(starts: np.ndarray, ends: np.ndarray) -> float:

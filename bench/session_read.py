@@ -31,13 +31,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from rosbags.typesys import Stores, get_typestore
 
 from apollo_blender_core.session import SessionWriter, read_session
-from apollo_blender_core.session.jointstate import decode_joint_states, merge_joint_states
-from apollo_blender_core.session.markers_cdr import (
+from apollo_blender_core.session.decode.jointstate import decode_joint_states, merge_joint_states
+from apollo_blender_core.session.decode.markers_cdr import (
     decode_marker_blocks,
     decode_marker_messages,
     marker_from_message,
 )
-from apollo_blender_core.session.tf import decode_tf_messages
+from apollo_blender_core.session.decode.tf import decode_tf_messages
 
 STORE = get_typestore(Stores.ROS2_HUMBLE)
 T = STORE.types

@@ -18,7 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from apollo_blender_core.robot import load_robot
+from apollo_blender_core.model.robot import load_robot
 from apollo_blender_core.urdd import build_urdd
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -41,7 +41,7 @@ def _ur5_source() -> tuple[Path, dict[str, Path] | None]:
     shared = PROJECT.parent / "shared" / "data" / "urdf" / "ur5"
     if (shared / "ur_description" / "urdf" / "ur5.urdf").is_file():
         return shared / "ur_description" / "urdf" / "ur5.urdf", {"ur_description": shared / "ur_description"}
-    from apollo_blender_core.demo_robot import find_demo_urdf
+    from apollo_blender_ros.demo.robot import find_demo_urdf
 
     return find_demo_urdf("ur5e"), None
 

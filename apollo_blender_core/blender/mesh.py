@@ -34,7 +34,7 @@ _data_cache: OrderedDict[str, tuple[Any, int]] = OrderedDict()  # key -> (MeshDa
 
 
 class MeshLike(Protocol):
-    """What :func:`mesh_from_data` reads (``apollo_blender_core.meshes.MeshData`` has it)."""
+    """What :func:`mesh_from_data` reads (``apollo_blender_core.model.meshes.MeshData`` has it)."""
 
     vertices: np.ndarray
     faces: np.ndarray
@@ -215,7 +215,7 @@ def mesh_cache_dir() -> Path | None:
 
 def _loader_stamp() -> str:
     """Changes whenever the mesh loader's code does, so a fixed loader never meets data an older one parsed."""
-    import apollo_blender_core.meshes as loader
+    import apollo_blender_core.model.meshes as loader
 
     stat = Path(loader.__file__).stat()
     return f"{stat.st_mtime_ns}-{stat.st_size}"
@@ -244,7 +244,7 @@ def _load_from_disk(key: str) -> Any:
         os.utime(path)  # recently used: pruned last
     except (OSError, ValueError, KeyError):
         return None  # a damaged cache file is rebuilt
-    from apollo_blender_core.meshes import MeshData
+    from apollo_blender_core.model.meshes import MeshData
 
     return MeshData(**arrays)
 

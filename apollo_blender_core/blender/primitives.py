@@ -2,7 +2,7 @@
 
 A set of ``n`` primitives creates ``n`` objects (times the parts of one primitive: an arrow is a shaft and a head)
 once; showing them over ``F`` frames adds keys, never objects. Every object of a kind links one shared unit mesh
-(:mod:`apollo_blender_core.primitives_geometry`) and the shared material; its pose is location + quaternion +
+(:mod:`apollo_blender_core.planning.primitives`) and the shared material; its pose is location + quaternion +
 scale, its colour ``obj.color`` (linear RGBA, alpha included), and it is visible only where its ``hide_render`` /
 ``hide_viewport`` keys say so.
 
@@ -32,7 +32,7 @@ from apollo_blender_core.blender.animation import keyframe_channel, keyframe_vis
 from apollo_blender_core.blender.materials import MESH_COLORS_PROPERTY, assign_shared_material
 from apollo_blender_core.blender.mesh import cached_mesh
 from apollo_blender_core.errors import ReplayError
-from apollo_blender_core.primitives_geometry import (
+from apollo_blender_core.planning.primitives import (
     InstancePoses,
     arrow_poses,
     box_poses,
@@ -148,7 +148,7 @@ def unit_mesh(kind: str) -> Any:
     """The shared unit mesh of one primitive kind (built once per file, flat/smooth faces as designed)."""
 
     def build() -> Any:
-        from apollo_blender_core.meshes import MeshData
+        from apollo_blender_core.model.meshes import MeshData
 
         unit = unit_primitive(kind)
         return MeshData(vertices=unit.vertices, faces=unit.faces)

@@ -1,4 +1,4 @@
-"""Build a Blender scene from a :class:`apollo_blender_core.replay.ReplayPlan`.
+"""Build a Blender scene from a :class:`apollo_blender_core.planning.replay.ReplayPlan`.
 
 The scene gets: one collection ``replay`` holding a collection per robot (spawned through its URDD with
 :class:`ChainBlender`, joints keyed as bulk F-curves, the base keyed per frame when TF moves it) and
@@ -20,7 +20,7 @@ import numpy as np
 from apollo_blender_core.blender.animation import keyframe_channel
 from apollo_blender_core.blender.replay_markers import ResourceResolver, build_marker_objects
 from apollo_blender_core.errors import ReplayError
-from apollo_blender_core.replay import ReplayPlan
+from apollo_blender_core.planning.replay import ReplayPlan
 
 STAMP_PROPERTY = "apollo_stamp_s"
 FRAME_TIMES_PROPERTY = "apollo_frame_time_s"
@@ -80,7 +80,7 @@ def build_replay_scene(
     """Turn a plan into objects and keys in ``scene`` (default: the current scene).
 
     Args:
-        plan: from :func:`apollo_blender_core.replay.plan_replay`.
+        plan: from :func:`apollo_blender_core.planning.replay.plan_replay`.
         chains: one URDD ``Chain`` per ``plan.robots`` entry (``ResourcesSubDirectory.to_chain_numpy()``); where
             None, the robot is spawned from its model (meshes loaded from the URDF's files).
         resolve_resource: MESH_RESOURCE URI -> file.
@@ -197,7 +197,7 @@ class ReplayResult:
 
 def _session_resolver(session: Any, package_paths: dict[str, Path], cache_root: Path | None) -> ResourceResolver:
     """MESH_RESOURCE URIs: session attachments first, then --package-path, then file paths."""
-    from apollo_blender_core.replay_robots import _safe_relative, content_key, default_cache_root
+    from apollo_blender_core.planning.replay_robots import _safe_relative, content_key, default_cache_root
 
     assets = getattr(session, "assets", {}) or {}
     folder = (cache_root or default_cache_root()) / content_key("markers", assets, hulls=False,
@@ -244,9 +244,9 @@ def replay_to_scene(
 
     Args:
         source: a session, ROS 1 bag, ROS 2 bag folder or bare MCAP.
-        options: :class:`~apollo_blender_core.replay.ReplayOptions`.
+        options: :class:`~apollo_blender_core.planning.replay.ReplayOptions`.
         urdf, urdd, package_paths, hulls, decomposition, cache_dir: the robot (see
-            :func:`apollo_blender_core.replay_robots.robots_for_replay`).
+            :func:`apollo_blender_core.planning.replay_robots.robots_for_replay`).
         camera: ``"auto"`` (frame robots and markers over the whole replay), ``"none"``, or a camera object name.
         look: ``"studio"`` (lights + ground plane), another lighting preset of blender/scene.py, or ``"none"``.
         stage: optional callable ``stage(name)`` called as each stage starts (progress reporting).
@@ -254,9 +254,9 @@ def replay_to_scene(
     """
     import time
 
-    from apollo_blender_core.replay import ReplayOptions, plan_replay
-    from apollo_blender_core.replay_robots import robots_for_replay
-    from apollo_blender_core.session.marker_stream import read_session_for_replay
+    from apollo_blender_core.planning.replay import ReplayOptions, plan_replay
+    from apollo_blender_core.planning.replay_robots import robots_for_replay
+    from apollo_blender_core.planning.marker_stream import read_session_for_replay
 
     timings: dict[str, float] = {}
     current: dict[str, Any] = {"name": "", "t": time.perf_counter()}

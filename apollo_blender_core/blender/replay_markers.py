@@ -1,4 +1,4 @@
-"""Marker tracks (:class:`~apollo_blender_core.markers.MarkerTrack`) into Blender objects: O(identities).
+"""Marker tracks (:class:`~apollo_blender_core.planning.markers.MarkerTrack`) into Blender objects: O(identities).
 
 Each marker identity becomes one collection ``markers/<ns>/<id>``. Inside it:
 
@@ -28,8 +28,8 @@ from numpy.typing import NDArray
 from apollo_blender_core.blender.animation import keyframe_channel
 from apollo_blender_core.blender.compat import set_corner_vertices, set_edge_vertices, set_vertex_positions
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, shared_material
-from apollo_blender_core.markers import MarkerTimeline, MarkerTrack
-from apollo_blender_core.primitives_geometry import quaternion_wxyz_from_matrix
+from apollo_blender_core.planning.markers import MarkerTimeline, MarkerTrack
+from apollo_blender_core.planning.primitives import quaternion_wxyz_from_matrix
 
 VERSION_ATTRIBUTE = "apollo_version"
 MODIFIER_NAME = "apollo_marker"
@@ -334,7 +334,7 @@ def _text_object(track: MarkerTrack, geometry: Any, index: int) -> Any:
 def _mesh_resource_object(track: MarkerTrack, geometry: Any, index: int, resolve: ResourceResolver | None,
                           problems: list[str]) -> Any:
     from apollo_blender_core.blender.mesh import cached_mesh
-    from apollo_blender_core.meshes import load_mesh
+    from apollo_blender_core.model.meshes import load_mesh
 
     uri = geometry.mesh_resource
     path = resolve(uri) if resolve is not None else _default_resolve(uri)

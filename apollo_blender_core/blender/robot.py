@@ -12,7 +12,7 @@ Scene graph of one instance (all objects in the collection ``<instance>``)::
 
 Mimic joints are baked (their motion empty is keyed with ``multiplier * leader + offset``); continuous joints are
 unwrapped; floating joints key location + quaternion with hemisphere continuity. The layout maths is pure
-(:mod:`apollo_blender_core.joint_channels`). Meshes come from the URDD (``Chain``) or the robot model and are
+(:mod:`apollo_blender_core.planning.joint_channels`). Meshes come from the URDD (``Chain``) or the robot model and are
 shared by every copy of the robot; colour and alpha live on each object (:mod:`.materials`).
 """
 
@@ -30,7 +30,7 @@ import numpy as np
 from mathutils import Matrix
 from numpy.typing import ArrayLike
 
-from apollo_blender_core import joint_channels
+from apollo_blender_core.planning import joint_channels
 from apollo_blender_core.blender import animation, compat, materials
 from apollo_blender_core.blender.mesh import (
     MESH_RGBA_PROPERTY,
@@ -41,7 +41,7 @@ from apollo_blender_core.blender.mesh import (
 )
 from apollo_blender_core.blender.robot_style import StyleSetters
 from apollo_blender_core.errors import ApolloBlenderError, KinematicsError, ReplayError, URDDError
-from apollo_blender_core.transforms import matrix_to_quaternion
+from apollo_blender_core.model.transforms import matrix_to_quaternion
 
 ROBOT_PROPERTY = "apollo_robot"
 LINK_PROPERTY = "apollo_link"
@@ -203,7 +203,7 @@ class ChainBlender(StyleSetters):
 
     # -- meshes ------------------------------------------------------------------------------------------------
     def _mesh_sources(self, style: str, link_index: int) -> list[MeshSource]:
-        from apollo_blender_core import meshes
+        from apollo_blender_core.model import meshes
 
         robot = self.robot
         link_name = robot.link_names[link_index]
@@ -551,7 +551,7 @@ def _file_key(path: Path) -> str:
 
 def _loader(path: Path) -> Callable[[], Any]:
     def load() -> Any:
-        from apollo_blender_core.meshes import load_mesh
+        from apollo_blender_core.model.meshes import load_mesh
 
         return load_mesh(path)
 
@@ -593,7 +593,7 @@ def _robot_and_urdd(source: Any, package_paths: Any | None) -> tuple[Any, Any | 
     if hasattr(source, "link_names") and hasattr(source, "joint_values"):
         return source, None
     if isinstance(source, str | os.PathLike):
-        from apollo_blender_core.robot import load_robot
+        from apollo_blender_core.model.robot import load_robot
 
         return load_robot(source, package_paths=package_paths), None
     raise ReplayError(f"ChainBlender.spawn needs a URDD Chain, a Robot or a URDF path; got {type(source).__name__}")

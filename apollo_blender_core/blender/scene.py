@@ -1,7 +1,7 @@
 """Scene helpers: a camera that frames chosen objects over a frame range, lighting presets, a ground plane
 (a shadow catcher in Cycles), the world colour, and saving the ``.blend``.
 
-The placement maths lives in :mod:`apollo_blender_core.scene_geometry` (pure, tested without Blender).
+The placement maths lives in :mod:`apollo_blender_core.planning.scene_geometry` (pure, tested without Blender).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from apollo_blender_core.blender import compat
 from apollo_blender_core.blender.materials import MESH_COLORS_PROPERTY, assign_shared_material
 from apollo_blender_core.blender.primitives import flush_primitives
 from apollo_blender_core.errors import RenderError
-from apollo_blender_core.scene_geometry import (
+from apollo_blender_core.planning.scene_geometry import (
     frame_points,
     lens_tangents,
     light_placements,

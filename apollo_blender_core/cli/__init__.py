@@ -1,6 +1,8 @@
 """``apollo-blender``: one command, several subcommands, each registered by its own module.
 
 A subcommand module exposes ``register(subparsers)``, adding parsers whose ``func(args) -> int`` does the work.
+The core's own modules are listed here; other packages (the ROS side's ``demo``) add theirs through the
+``apollo_blender.commands`` entry-point group, so the core never imports them by name.
 Modules import their heavy dependencies inside ``func``, so ``--help`` stays fast. User mistakes surface as
 ``error: ...`` on stderr and a non-zero exit code, never as a traceback.
 """
@@ -11,6 +13,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from importlib.metadata import entry_points
 
 from apollo_blender_core.errors import ApolloBlenderError
 
@@ -20,8 +23,8 @@ SUBCOMMAND_MODULES = (
     "apollo_blender_core.cli.urdd",
     "apollo_blender_core.cli.session",
     "apollo_blender_core.cli.replay",
-    "apollo_blender_core.cli.demo",
 )
+COMMAND_ENTRY_POINTS = "apollo_blender.commands"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMAND_MODULES:
         importlib.import_module(name).register(subparsers)
+    for entry_point in sorted(entry_points(group=COMMAND_ENTRY_POINTS), key=lambda ep: ep.name):
+        entry_point.load()(subparsers)
     return parser
 
 

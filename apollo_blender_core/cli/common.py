@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 from apollo_blender_core.errors import URDFError
 
 if TYPE_CHECKING:
-    from apollo_blender_core.robot import Robot
+    from apollo_blender_core.model.robot import Robot
 
 #: What ``--package-path`` resolves, by default: mesh URIs and xacro's ``$(find PKG)``.
 PACKAGE_PATH_USES = "package:// URIs and $(find PKG)"
@@ -58,7 +58,7 @@ def package_paths_of(args: argparse.Namespace) -> dict[str, Path]:
     Raises:
         URDFError: an entry that is not ``PKG=DIR`` or names a folder that does not exist.
     """
-    from apollo_blender_core.urdf import parse_package_paths
+    from apollo_blender_core.model.urdf import parse_package_paths
 
     return parse_package_paths(args.package_path)
 
@@ -105,7 +105,7 @@ def load_robot_from_args(args: argparse.Namespace) -> Robot:
     Raises:
         URDFError: the source cannot be loaded, or a bad ``--package-path``/``--xacro-arg``.
     """
-    from apollo_blender_core.robot import load_robot
+    from apollo_blender_core.model.robot import load_robot
 
     return load_robot(args.urdf, package_paths=package_paths_of(args), xacro_args=parse_xacro_args(args.xacro_arg))
 

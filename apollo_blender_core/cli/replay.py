@@ -156,7 +156,7 @@ class _Stages:
 
 def run_replay(args: argparse.Namespace) -> int:
     """The ``replay`` command: returns the exit code."""
-    from apollo_blender_core.replay import ReplayOptions
+    from apollo_blender_core.planning.replay import ReplayOptions
 
     if not args.output and not args.render:
         raise ReplayError("nothing to write: give -o scene.blend and/or --render out.png|out.mp4")
@@ -205,7 +205,7 @@ def run_replay(args: argparse.Namespace) -> int:
 
 def run_addon_build(args: argparse.Namespace) -> int:
     """The ``addon build`` command: writes the extension zip, prints its path."""
-    from apollo_blender_core.addon_build import build_extension_zip
+    from apollo_blender_core.cli.addon_build import build_extension_zip
 
     path = build_extension_zip(Path(args.output))
     print(f"wrote {path}")

@@ -19,7 +19,7 @@ from apollo_blender_core.errors import KinematicsError
 if TYPE_CHECKING:
     import numpy.typing as npt
 
-    from apollo_blender_core.robot import Robot
+    from apollo_blender_core.model.robot import Robot
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -164,7 +164,7 @@ def _number(text: str, token: str) -> float:
 
 
 def run_fk(args: argparse.Namespace) -> int:
-    from apollo_blender_core.transforms import matrix_to_quaternion, matrix_to_rpy
+    from apollo_blender_core.model.transforms import matrix_to_quaternion, matrix_to_rpy
 
     robot = load_robot_from_args(args)
     q = parse_configuration(robot, args.q)

@@ -16,10 +16,10 @@ from apollo_blender_core.session.writer import SessionWriter
 _LAZY = {
     "read_session": "apollo_blender_core.session.reader",
     "Session": "apollo_blender_core.session.reader",
-    "JointTrajectory": "apollo_blender_core.session.jointstate",
-    "Marker": "apollo_blender_core.session.markers_cdr",
-    "MarkerEvent": "apollo_blender_core.session.markers_cdr",
-    "TFBuffer": "apollo_blender_core.session.tf",
+    "JointTrajectory": "apollo_blender_core.session.decode.jointstate",
+    "Marker": "apollo_blender_core.session.decode.markers_cdr",
+    "MarkerEvent": "apollo_blender_core.session.decode.markers_cdr",
+    "TFBuffer": "apollo_blender_core.session.decode.tf",
     "repair_session": "apollo_blender_core.session.repair",
 }
 

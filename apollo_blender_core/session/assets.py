@@ -148,7 +148,7 @@ class AssetCollector:
     Args:
         package_paths: ``{pkg: folder}`` (or its items) searched first for ``package://`` URIs.
         package_roots: folders that hold packages (``<root>/<pkg>``), searched next; then ``AMENT_PREFIX_PATH``
-            and ``ROS_PACKAGE_PATH`` (see :func:`apollo_blender_core.urdf.resolve_mesh_uri`).
+            and ``ROS_PACKAGE_PATH`` (see :func:`apollo_blender_core.model.urdf.resolve_mesh_uri`).
         base_dir: the folder relative mesh paths are relative to (the URDF's folder; None: they stay missing).
     """
 
@@ -170,7 +170,7 @@ class AssetCollector:
 
     def resolve(self, uri: str) -> Path | None:
         """The file ``uri`` names on this machine, or None."""
-        from apollo_blender_core.urdf import resolve_mesh_uri
+        from apollo_blender_core.model.urdf import resolve_mesh_uri
 
         paths = self.package_paths
         if uri.startswith("package://") and self.package_roots:
@@ -234,7 +234,7 @@ def collect_assets(
     Args:
         urdf_xml: the robot description.
         package_paths: ``{pkg: folder}`` searched first for ``package://`` URIs (then ``AMENT_PREFIX_PATH`` and
-            ``ROS_PACKAGE_PATH``, see :func:`apollo_blender_core.urdf.resolve_mesh_uri`).
+            ``ROS_PACKAGE_PATH``, see :func:`apollo_blender_core.model.urdf.resolve_mesh_uri`).
         base_dir: the folder relative mesh paths are relative to (the URDF's folder).
         skip: URIs already embedded (not read again, but their references are not followed either).
 

@@ -10,9 +10,9 @@ from typing import Any
 
 from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session.assets import collect_assets
-from apollo_blender_core.session.bags import BagSource, open_bag
+from apollo_blender_core.session.sources.bags import BagSource, open_bag
 from apollo_blender_core.session.reader import _decode_string, check_session_version
-from apollo_blender_core.session.string_msg import STRING_TYPE, encode_string_cdr, is_description_topic, robot_name_of
+from apollo_blender_core.session.decode.string_msg import STRING_TYPE, encode_string_cdr, is_description_topic, robot_name_of
 from apollo_blender_core.session.writer import SessionWriter
 
 ROBOT_DESCRIPTION_TOPIC = "/robot_description"
@@ -36,7 +36,7 @@ class ConvertReport:
 def _msgdef(source: BagSource, topic: str, sample: bytes, problems: list[str]) -> str | None:
     """The ros2msg definition to store for a topic: the bag's own (or its typestore's) when it decodes the topic's
     first message, else that of a standard distro store that does (some bags carry wrong definitions)."""
-    from apollo_blender_core.session.typestores import ros2_store
+    from apollo_blender_core.session.decode.typestores import ros2_store
 
     info = source.topics[topic]
     try:
@@ -94,7 +94,7 @@ def convert_bag(
     urdf_text: str | None = None
     urdf_dir: Path | None = None
     if urdf is not None:
-        from apollo_blender_core.urdf import read_urdf_source
+        from apollo_blender_core.model.urdf import read_urdf_source
 
         urdf_text, urdf_path = read_urdf_source(urdf, package_paths=package_paths)
         urdf_dir = Path(urdf_path).parent if urdf_path is not None else None

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import URDDError
-from apollo_blender_core.meshes import MeshData, link_visual_mesh
+from apollo_blender_core.model.meshes import MeshData, link_visual_mesh
 from apollo_blender_core.urdd import decompose as dec
 from apollo_blender_core.urdd.glb import write_mesh
 from apollo_blender_core.urdd.layout import bounds_layout, chain_layout, connections_layout, dof_layout
@@ -66,7 +66,7 @@ def build_urdd(
     Raises:
         URDFError: the source cannot be loaded. URDDError: the folder cannot be written.
     """
-    from apollo_blender_core.robot import Robot, load_robot
+    from apollo_blender_core.model.robot import Robot, load_robot
 
     started = time.perf_counter()
     robot = source if isinstance(source, Robot) else load_robot(source, package_paths=package_paths)
@@ -201,7 +201,7 @@ def _mean_rgba(mesh: MeshData) -> NDArray[np.float32] | None:
 def _piece_mesh(
     vertices: NDArray[np.float64], faces: NDArray[np.int64], rgba: NDArray[np.float32] | None
 ) -> MeshData:
-    from apollo_blender_core.meshes import crease_shaded
+    from apollo_blender_core.model.meshes import crease_shaded
 
     mesh = crease_shaded(vertices, faces)
     return mesh if rgba is None else mesh.with_uniform_color(rgba)

@@ -2,7 +2,7 @@
 
 The state vector is the URDD's (``dof_module``): in an ``apollo-resources`` URDD a mimic joint may own a DoF, which
 is then ignored (the joint follows its leader, as in the original tools). :meth:`Chain.robot_q` converts a URDD
-state to the :class:`~apollo_blender_core.robot.Robot` state vector and :meth:`Chain.urdd_q` back.
+state to the :class:`~apollo_blender_core.model.robot.Robot` state vector and :meth:`Chain.urdd_q` back.
 """
 
 from __future__ import annotations
@@ -15,10 +15,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.errors import KinematicsError, URDDError
-from apollo_blender_core.transforms import axis_angle_to_matrix, rpy_to_matrix, transform_from_xyz_rpy
+from apollo_blender_core.model.transforms import axis_angle_to_matrix, rpy_to_matrix, transform_from_xyz_rpy
 
 if TYPE_CHECKING:
-    from apollo_blender_core.robot import Robot
+    from apollo_blender_core.model.robot import Robot
     from apollo_blender_core.urdd.read import ResourcesSubDirectory
     from apollo_blender_core.urdd.schema import ChainModuleJSON, URDFModuleJSON
 
@@ -78,7 +78,7 @@ class Chain:
 
     @cached_property
     def robot(self) -> Robot:
-        """The :class:`~apollo_blender_core.robot.Robot` of the same URDD (built on first use)."""
+        """The :class:`~apollo_blender_core.model.robot.Robot` of the same URDD (built on first use)."""
         return self.urdd.robot
 
     def _prepare(self) -> None:
@@ -133,7 +133,7 @@ class Chain:
         Args:
             q: ``(..., num_dofs)`` state in the URDD's DoF layout (radians, metres). A planar joint takes
                 ``(x, y)`` in its joint frame; a floating joint ``(x, y, z, roll, pitch, yaw)`` as in
-                :class:`~apollo_blender_core.robot.Robot`; a spherical joint a rotation vector.
+                :class:`~apollo_blender_core.model.robot.Robot`; a spherical joint a rotation vector.
         """
         state = np.asarray(q, dtype=np.float64)
         if state.ndim == 0 or state.shape[-1] != self.num_dofs:

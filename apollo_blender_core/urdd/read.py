@@ -34,7 +34,7 @@ from apollo_blender_core.urdd.schema import (
 )
 
 if TYPE_CHECKING:
-    from apollo_blender_core.robot import Robot
+    from apollo_blender_core.model.robot import Robot
     from apollo_blender_core.urdd.chain import Chain
 
 DEFAULT_ROOT_ENV = "APOLLO_ROBOTS_DIR"
@@ -290,7 +290,7 @@ class ResourcesSubDirectory:
         them up unambiguously; other meshes (collision meshes, which a URDD does not copy) keep the URI written in
         the module, resolved with ``package_paths`` and the usual package search.
         """
-        from apollo_blender_core.robot import load_robot
+        from apollo_blender_core.model.robot import load_robot
         from apollo_blender_core.urdd.urdf_json import urdf_module_to_xml
 
         module = self.to_urdf_module()
@@ -335,7 +335,7 @@ def _as_list(entry: Any) -> list[str]:
 def robot_from_urdd(
     folder: str | os.PathLike[str], *, package_paths: Mapping[str, str | os.PathLike[str]] | None = None
 ) -> Robot:
-    """The :class:`~apollo_blender_core.robot.Robot` of a URDD robot folder (``<root>/<name>/``).
+    """The :class:`~apollo_blender_core.model.robot.Robot` of a URDD robot folder (``<root>/<name>/``).
 
     Raises:
         URDDError: the folder is not a readable URDD robot.

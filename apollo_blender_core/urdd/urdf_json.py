@@ -1,8 +1,8 @@
-"""The URDD ``urdf_module``: from a :class:`~apollo_blender_core.robot.Robot` to JSON, and from JSON back to URDF XML.
+"""The URDD ``urdf_module``: from a :class:`~apollo_blender_core.model.robot.Robot` to JSON, and from JSON back to URDF XML.
 
 The JSON follows the Rust ``urdf-rs`` serde layout the original tools write (``schema.URDFModuleJSON``). Reading
 goes through URDF XML so that a URDD robot is validated and assembled by the same code as any URDF
-(:func:`apollo_blender_core.robot.load_robot`).
+(:func:`apollo_blender_core.model.robot.load_robot`).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 from lxml import etree
 
 from apollo_blender_core.errors import URDDError
-from apollo_blender_core.transforms import matrix_to_rpy
+from apollo_blender_core.model.transforms import matrix_to_rpy
 from apollo_blender_core.urdd.schema import (
     JOINT_TYPES,
     CollisionJSON,
@@ -313,7 +313,7 @@ def _parse_extras(xml: str) -> Any:
     """The urdf_parser_py model of a robot's sanitised XML (inertials, dynamics, materials), or None."""
     if not xml:
         return None
-    from apollo_blender_core.urdf import parse_urdf_text
+    from apollo_blender_core.model.urdf import parse_urdf_text
 
     return parse_urdf_text(xml, "robot").model
 

@@ -141,7 +141,7 @@ def test_cycles_renders_object_alpha_and_mesh_colour(tmp_path: Path) -> None:
 
 def test_persistent_mesh_cache_skips_parsing_in_a_new_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path))
-    from apollo_blender_core.meshes import MeshData
+    from apollo_blender_core.model.meshes import MeshData
 
     calls = []
     colors = np.tile(np.array([[0.1, 0.2, 0.3, 1.0]], np.float32), (4, 1))
@@ -232,7 +232,7 @@ def test_mesh_geometry_reads_back_exactly_without_bad_triangles() -> None:
 def test_disk_cache_is_pruned_least_recently_used_first(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path))
     monkeypatch.setattr(mesh, "DISK_CACHE_BYTES", 1)  # every save drops all but the newest file
-    from apollo_blender_core.meshes import MeshData
+    from apollo_blender_core.model.meshes import MeshData
 
     def build() -> MeshData:
         quad = _quad()

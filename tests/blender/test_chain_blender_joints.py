@@ -13,8 +13,8 @@ bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 from apollo_blender_core.blender import compat  # noqa: E402
 from apollo_blender_core.blender.robot import ChainBlender  # noqa: E402
 from apollo_blender_core.errors import ReplayError  # noqa: E402
-from apollo_blender_core.robot import load_robot  # noqa: E402
-from apollo_blender_core.transforms import rpy_to_matrix  # noqa: E402
+from apollo_blender_core.model.robot import load_robot  # noqa: E402
+from apollo_blender_core.model.transforms import rpy_to_matrix  # noqa: E402
 
 URDF = """<robot name="every_joint">
   <link name="world"/>

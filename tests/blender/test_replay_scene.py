@@ -11,7 +11,7 @@ bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 
 from ros_messages import sliding_base  # noqa: E402
 
-from apollo_blender_core import markers as mk  # noqa: E402
+from apollo_blender_core.planning import markers as mk  # noqa: E402
 from apollo_blender_core.blender.replay_markers import build_marker_objects  # noqa: E402
 from apollo_blender_core.session import Marker, MarkerEvent  # noqa: E402
 
@@ -155,7 +155,7 @@ def test_pr2_bag_links_follow_fk_of_the_bag_joint_states(bag: tuple[str, ...], t
     from conftest import shared_data
 
     from apollo_blender_core.blender.replay import frame_stamp_ns, replay_to_scene
-    from apollo_blender_core.replay import ReplayOptions
+    from apollo_blender_core.planning.replay import ReplayOptions
     from apollo_blender_core.session import read_session
 
     path = shared_data("bags", *bag)
@@ -191,7 +191,7 @@ def test_turtlesim_tf_drives_the_base(tmp_path: Any) -> None:
     from conftest import shared_data
 
     from apollo_blender_core.blender.replay import frame_stamp_ns, replay_to_scene
-    from apollo_blender_core.replay import ReplayOptions
+    from apollo_blender_core.planning.replay import ReplayOptions
     from apollo_blender_core.session import read_session
 
     path = shared_data("bags", "ros1", "turtlesim_tf", "example.bag")

@@ -17,10 +17,10 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from apollo_blender_core import demo_robot  # noqa: E402
+from apollo_blender_ros.demo import robot as demo_robot  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-RUN_PUBLISHER = "import sys; from apollo_blender_ros.demo_publisher import main; sys.exit(main())"
+RUN_PUBLISHER = "import sys; from apollo_blender_ros.demo.publisher import main; sys.exit(main())"
 # the publisher as it runs where tf2_msgs is not installed (it is not on PyPI)
 RUN_PUBLISHER_WITHOUT_TF2 = "import sys; sys.modules['tf2_msgs'] = None; " + RUN_PUBLISHER
 

@@ -15,7 +15,7 @@ from mcap.reader import make_reader
 from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session import SessionWriter
 from apollo_blender_core.session.assets import AssetCollector, description_uris, file_references, resolve_reference
-from apollo_blender_core.session.string_msg import decode_string_cdr, encode_string_cdr, robot_name_of
+from apollo_blender_core.session.decode.string_msg import decode_string_cdr, encode_string_cdr, robot_name_of
 from apollo_blender_ros.parameters import PARAMETERS, config_from_parameters
 from apollo_blender_ros.qos import OfferedQos, adapt_qos, needs_new_subscription
 from apollo_blender_ros.sink import SessionSink

@@ -80,7 +80,7 @@ def _make_classes() -> tuple[Any, ...]:
         def execute(self, context: Any) -> set[str]:
             from apollo_blender_core.blender.replay import replay_to_scene
             from apollo_blender_core.errors import ApolloBlenderError
-            from apollo_blender_core.replay import ReplayOptions
+            from apollo_blender_core.planning.replay import ReplayOptions
 
             try:
                 options = ReplayOptions(fps=self.fps, speed=self.speed, start_s=self.start or None,

@@ -1,0 +1,224 @@
+"""How a robot's joints become animation channels (pure numpy; the Blender layer only writes the arrays).
+
+Every moving joint becomes two frames in the scene graph: a static *origin* frame ``T_parent_origin =
+joint.origin @ A`` where ``A`` rotates local +Z onto the joint axis, and a *motion* frame below it that moves
+along or about its local Z; the child link sits below the motion frame at ``T_motion_child = A^T``. So
+
+    T_parent_child = joint.origin @ A @ motion_z(value) @ A^T = joint.origin @ motion_axis(value),
+
+and each degree of freedom is one channel on one local axis, which Blender interpolates in joint space.
+
+Channels per joint type (``(data_path, index)`` on the motion object):
+
+- revolute, continuous (and their mimics): ``("rotation_euler", 2)``, radians; continuous joints are unwrapped
+  along time so that interpolation takes the short way.
+- prismatic: ``("location", 2)``, metres.
+- floating: ``("location", 0..2)`` and ``("rotation_quaternion", 0..3)`` (Blender's w, x, y, z), with hemisphere
+  continuity (consecutive quaternions have a non-negative dot product).
+- planar: ``("location", 0)``, ``("location", 1)``, ``("rotation_euler", 2)`` in a frame whose x/y span the plane,
+  when the robot's own planar motion matches that layout; otherwise the floating layout.
+- fixed: no motion frame; the child sits at ``joint.origin``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from apollo_blender_core.errors import KinematicsError
+from apollo_blender_core.model.transforms import matrix_to_quaternion, rpy_to_matrix
+
+FloatArray = NDArray[np.float64]
+Channel = tuple[str, int]
+
+ROTATION_Z: tuple[Channel, ...] = (("rotation_euler", 2),)
+LOCATION_Z: tuple[Channel, ...] = (("location", 2),)
+POSE_CHANNELS: tuple[Channel, ...] = tuple(("location", i) for i in range(3)) + tuple(
+    ("rotation_quaternion", i) for i in range(4)
+)
+PLANAR_CHANNELS: tuple[Channel, ...] = (("location", 0), ("location", 1), ("rotation_euler", 2))
+
+
+@dataclass(frozen=True)
+class JointLayout:
+    """Scene-graph layout of one joint.
+
+    Attributes:
+        joint_index: index in ``robot.joints``. name: joint name. type: URDF joint type.
+        mode: ``"rotation"``, ``"translation"``, ``"pose"`` (location + quaternion), ``"planar"`` or ``"fixed"``.
+        T_parent_origin: (4, 4) parent link -> origin frame (``joint.origin @ A``; for fixed joints the origin).
+        T_motion_child: (4, 4) motion frame -> child link (``A^T``; identity for fixed joints).
+        channels: the ``(data_path, index)`` channels of the motion frame.
+        continuous: whether its angle is unwrapped over time.
+    """
+
+    joint_index: int
+    name: str
+    type: str
+    mode: str
+    T_parent_origin: FloatArray
+    T_motion_child: FloatArray
+    channels: tuple[Channel, ...]
+    continuous: bool = False
+
+
+def axis_alignment(axis: ArrayLike) -> FloatArray:
+    """The smallest rotation ``A (3, 3)`` with ``A @ (0, 0, 1) = axis / |axis|``."""
+    a = np.asarray(axis, dtype=np.float64).reshape(3)
+    norm = float(np.linalg.norm(a))
+    if not np.isfinite(norm) or norm < 1e-12:
+        raise KinematicsError(f"joint axis {a.tolist()} has no direction; give a non-zero axis")
+    a = a / norm
+    z = np.array([0.0, 0.0, 1.0])
+    v = np.cross(z, a)
+    s = float(np.linalg.norm(v))
+    c = float(np.dot(z, a))
+    if s < 1e-15:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])  # parallel, or a half turn about x
+    k = v / s  # Rodrigues about k by atan2(s, c): stable near both parallel and antiparallel axes
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    A: FloatArray = np.eye(3) + s * K + (1.0 - c) * (K @ K)
+    return A
+
+
+def _homogeneous(R: FloatArray) -> FloatArray:
+    T = np.eye(4)
+    T[:3, :3] = R
+    return T
+
+
+def joint_layouts(robot: Any) -> list[JointLayout]:
+    """The layout of every joint of ``robot`` (an ``apollo_blender_core.model.robot.Robot``), in URDF joint order."""
+    layouts: list[JointLayout] = []
+    for j, joint in enumerate(robot.joints):
+        origin = np.asarray(joint.origin, dtype=np.float64)
+        if joint.type == "fixed":
+            layouts.append(JointLayout(j, joint.name, joint.type, "fixed", origin, np.eye(4), ()))
+            continue
+        if joint.type in ("revolute", "continuous", "prismatic"):
+            A = _homogeneous(axis_alignment(joint.axis))
+            rotation = joint.type != "prismatic"
+            layouts.append(JointLayout(
+                j, joint.name, joint.type, "rotation" if rotation else "translation", origin @ A, A.T,
+                ROTATION_Z if rotation else LOCATION_Z, continuous=joint.type == "continuous",
+            ))
+            continue
+        if joint.type == "planar":
+            layouts.append(_planar_layout(robot, j, joint, origin))
+            continue
+        if joint.type == "floating":
+            layouts.append(JointLayout(j, joint.name, joint.type, "pose", origin, np.eye(4), POSE_CHANNELS))
+            continue
+        raise KinematicsError(f"joint {joint.name!r} has unsupported type {joint.type!r}")
+    return layouts
+
+
+def _planar_layout(robot: Any, j: int, joint: Any, origin: FloatArray) -> JointLayout:
+    """Planar: x/y along the robot's own plane axes when its motion is ``Trans(x px + y py) Rot(axis, yaw)``."""
+    dofs = list(joint.dof_indices)
+    q = np.zeros((3, robot.num_dofs))
+    q[0, dofs[0]] = 1.0
+    q[1, dofs[1]] = 1.0
+    probe = np.array([0.3, -0.2, 0.7])
+    q[2, dofs] = probe
+    motion = robot.joint_motion(q)[:, j]
+    px, py = motion[0, :3, 3], motion[1, :3, 3]
+    axis = np.asarray(joint.axis, dtype=np.float64)
+    axis = axis / np.linalg.norm(axis)
+    A = _homogeneous(np.stack([px, py, axis], axis=1))
+    if abs(np.linalg.det(A[:3, :3]) - 1.0) < 1e-9:
+        expected = A @ _planar_motion(probe) @ A.T
+        if np.allclose(expected, motion[2], atol=1e-9):
+            return JointLayout(j, joint.name, joint.type, "planar", origin @ A, A.T, PLANAR_CHANNELS)
+    return JointLayout(j, joint.name, joint.type, "pose", origin, np.eye(4), POSE_CHANNELS)
+
+
+def _planar_motion(xy_yaw: FloatArray) -> FloatArray:
+    c, s = np.cos(xy_yaw[2]), np.sin(xy_yaw[2])
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[0, 3], T[1, 3] = xy_yaw[0], xy_yaw[1]
+    return T
+
+
+def _as_states(robot: Any, states: ArrayLike) -> FloatArray:
+    q = np.asarray(states, dtype=np.float64)
+    if q.ndim == 1:
+        q = q[None, :]
+    if q.ndim != 2 or q.shape[1] != robot.num_dofs:
+        raise KinematicsError(
+            f"robot {robot.name!r} state must be (num_dofs,) or (n, num_dofs) with num_dofs = {robot.num_dofs} "
+            f"({', '.join(robot.dof_names)}); got shape {np.shape(states)}"
+        )
+    if not np.all(np.isfinite(q)):
+        raise KinematicsError(f"robot {robot.name!r} state contains NaN or inf")
+    return q
+
+
+def channel_values(robot: Any, layouts: list[JointLayout], states: ArrayLike) -> dict[int, FloatArray]:
+    """Per moving joint (by joint index), the ``(n, len(channels))`` channel values for ``states (n, num_dofs)``.
+
+    Not yet unwrapped or made hemisphere-continuous (see :func:`make_continuous`).
+    """
+    q = _as_states(robot, states)
+    needs_motion = any(layout.mode == "pose" for layout in layouts)
+    values = robot.joint_values(q)
+    motion = robot.joint_motion(q) if needs_motion else None
+    out: dict[int, FloatArray] = {}
+    for layout in layouts:
+        joint = robot.joints[layout.joint_index]
+        if layout.mode in ("rotation", "translation"):
+            out[layout.joint_index] = values[:, layout.joint_index, None].copy()
+        elif layout.mode == "planar":
+            out[layout.joint_index] = q[:, list(joint.dof_indices)].copy()
+        elif layout.mode == "pose":
+            assert motion is not None
+            T = motion[:, layout.joint_index]
+            if joint.type == "floating" and len(joint.dof_indices) == 6:
+                xyz_rpy = q[:, list(joint.dof_indices)]
+                R = rpy_to_matrix(xyz_rpy[:, 3:])
+                location = xyz_rpy[:, :3]
+            else:
+                R, location = T[:, :3, :3], T[:, :3, 3]
+            xyzw = np.asarray(matrix_to_quaternion(R)).reshape(-1, 4)
+            wxyz = np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
+            out[layout.joint_index] = np.concatenate([location, wxyz], axis=1)
+    return out
+
+
+def unwrap_angles(angles: ArrayLike, previous: float | None = None) -> FloatArray:
+    """Unwrap ``angles (n,)`` (radians) along time; with ``previous`` (the key before them) start next to it."""
+    a = np.unwrap(np.asarray(angles, dtype=np.float64).reshape(-1))
+    if previous is not None and a.size:
+        a = a + 2.0 * np.pi * np.round((previous - a[0]) / (2.0 * np.pi))
+    return a
+
+
+def continuous_quaternions(wxyz: ArrayLike, previous: ArrayLike | None = None) -> FloatArray:
+    """Flip quaternion signs ``(n, 4)`` so consecutive ones (and the first against ``previous``) have a
+    non-negative dot product: the same rotations, interpolated the short way."""
+    quats = np.array(wxyz, dtype=np.float64).reshape(-1, 4)
+    if quats.shape[0] == 0:
+        return quats
+    dots = np.einsum("ij,ij->i", quats[1:], quats[:-1])
+    signs = np.concatenate([[1.0], np.cumprod(np.where(dots < 0.0, -1.0, 1.0))])
+    if previous is not None and float(np.dot(np.asarray(previous, dtype=np.float64), quats[0])) < 0.0:
+        signs = -signs
+    flipped: FloatArray = quats * signs[:, None]
+    return flipped
+
+
+def make_continuous(layout: JointLayout, values: FloatArray, previous: FloatArray | None = None) -> FloatArray:
+    """``values (n, len(channels))`` of one joint made continuous in time: continuous angles unwrapped, planar yaw
+    unwrapped, quaternions hemisphere-continuous; ``previous`` is the channel row keyed just before, if any."""
+    out = np.array(values, dtype=np.float64)
+    if layout.mode == "rotation" and layout.continuous:
+        out[:, 0] = unwrap_angles(out[:, 0], None if previous is None else float(previous[0]))
+    elif layout.mode == "planar":
+        out[:, 2] = unwrap_angles(out[:, 2], None if previous is None else float(previous[2]))
+    elif layout.mode == "pose":
+        out[:, 3:] = continuous_quaternions(out[:, 3:], None if previous is None else previous[3:])
+    return out

@@ -1,0 +1,112 @@
+"""Reading a session for replay with its markers streamed into a marker planner (pure: no ROS, no bpy).
+
+:func:`read_session` keeps every marker message as a :class:`Marker` (about 1.7 kB each: a 10-minute session with
+a 30 Hz MarkerArray of 100 markers holds 1.8 million of them, over 3 GB). Replay needs only what the markers
+become on the replay frames, so :func:`read_session_for_replay` reads the same session through the same reader
+(:mod:`apollo_blender_core.session.reader`) but hands every marker message, decoded by the same fast decoder
+(:mod:`apollo_blender_core.session.decode.markers_cdr`) into columns, to a
+:class:`~apollo_blender_core.planning.markers.MarkerTimelineBuilder` as it is read and drops it. Everything else in the
+returned :class:`Session` is as ``read_session`` makes it, except ``markers``, which stays empty.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Collection, Iterator
+from typing import Any
+
+from apollo_blender_core.planning.markers import DEFAULT_MAX_POINTS, MarkerTimelineBuilder
+from apollo_blender_core.session.sources.bags import BagSource
+from apollo_blender_core.session.decode.markers_cdr import (
+    MARKER_ARRAY_TYPE,
+    MARKER_TYPE,
+    decode_marker_blocks,
+    textured_layout,
+)
+from apollo_blender_core.session.reader import Session, collect_session, open_session_source
+
+
+def read_session_for_replay(
+    path: str | os.PathLike[str], *, progress: bool = False, max_points: int = DEFAULT_MAX_POINTS
+) -> tuple[Session, MarkerTimelineBuilder]:
+    """Read a session or bag as :func:`read_session` does, with markers streamed into a planner.
+
+    Returns:
+        ``(session, builder)``: ``session.markers`` is empty and ``builder`` (pass it to
+        ``replay.plan_replay(..., markers=builder)``) holds them. A marker topic that goes back in time is put in
+        order by the planner.
+
+    Raises:
+        SessionError: as :func:`read_session`.
+    """
+    builder = MarkerTimelineBuilder(max_points=max_points)
+    streaming = _MarkerStreamingSource(open_session_source(path), builder)
+    session = collect_session(streaming, progress=progress)  # type: ignore[arg-type]
+    streaming.restore_times(session)
+    return session, builder
+
+
+class _MarkerStreamingSource:
+    """A :class:`BagSource` whose marker messages go to a planner instead of the reader's message stream."""
+
+    def __init__(self, source: BagSource, builder: MarkerTimelineBuilder) -> None:
+        self._source = source
+        self._builder = builder
+        self._is_marker: dict[str, bool] = {}
+        self._textured: dict[str, bool] = {}
+        self.first: dict[str, int] = {}
+        self.last: dict[str, int] = {}
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._source, name)
+
+    def messages(self, topics: Collection[str] | None = None) -> Iterator[tuple[str, int, bytes]]:
+        feed = self._feed
+        is_marker = self._is_marker
+        for topic, log_ns, data in self._source.messages(topics):
+            marker = is_marker.get(topic)
+            if marker is None:
+                marker = is_marker[topic] = self._source.topics[topic].msgtype in (MARKER_TYPE, MARKER_ARRAY_TYPE)
+            if marker:
+                feed(topic, log_ns, data)
+            else:
+                yield topic, log_ns, data
+
+    def _typestore(self) -> Any:
+        try:
+            return self._source.typestore
+        except Exception as exc:  # the reader notes this too when it needs the typestore
+            note = f"the bag's message definitions cannot all be loaded ({exc}); standard definitions used"
+            if note not in self._source.problems:
+                self._source.problems.append(note)
+            return None
+
+    def _feed(self, topic: str, log_ns: int, data: bytes) -> None:
+        if topic not in self.first or log_ns < self.first[topic]:
+            self.first[topic] = log_ns
+        if log_ns > self.last.get(topic, log_ns - 1):
+            self.last[topic] = log_ns
+        info = self._source.topics[topic]
+        textured = self._textured.get(topic)
+        if textured is None:
+            textured = self._textured[topic] = (
+                "texture_resource" in info.msgdef if info.msgdef else textured_layout(self._typestore())
+            )
+        typestore: Callable[[], Any] = self._typestore
+        for log, block in decode_marker_blocks(topic, [data], [log_ns], is_array=info.msgtype == MARKER_ARRAY_TYPE,
+                                               typestore=typestore, textured=textured, problems=self._source.problems):
+            self._builder.add_block(topic, log, block)
+
+    def restore_times(self, session: Session) -> None:
+        """Put the marker topics' first/last log times (the reader did not see them) into ``session``."""
+        if not self.first:
+            return
+        seen_other = any(info.first_ns or info.last_ns for name, info in session.topics.items()
+                         if name not in self.first)
+        for name, first in self.first.items():
+            info = session.topics.get(name)
+            if info is not None:
+                info.first_ns, info.last_ns = first, self.last[name]
+        start, end = min(self.first.values()), max(self.last.values())
+        session.start_ns = min(session.start_ns, start) if seen_other else start
+        session.end_ns = max(session.end_ns, end) if seen_other else end

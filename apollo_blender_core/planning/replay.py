@@ -1,0 +1,391 @@
+"""Replay planning (pure): session time onto frames, joint states resampled per frame, bases from TF, markers.
+
+``plan_replay(session, robot, options)`` returns a :class:`ReplayPlan` of numpy arrays that the Blender layer
+(:mod:`apollo_blender_core.blender.replay`) keys as they are. Frame ``k`` (Blender frame ``frame_start + k``)
+shows the source log time ``stamps_ns[k] = t0 + k * speed / fps`` seconds, with ``t0`` the session start plus
+``start_s``.
+
+Joint states are resampled in joint space: continuous joints are unwrapped first (so a wheel turning past pi
+does not spin back), a gap longer than ``max_gap_s`` is held rather than interpolated, nothing is extrapolated
+(before the first sample the first is held, after the last the last), non-finite positions are dropped with a
+warning and non-monotonic stamps are sorted with a warning.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.planning.markers import (
+    DEFAULT_MAX_POINTS,
+    MarkerTimeline,
+    MarkerTimelineBuilder,
+    build_marker_timeline,
+)
+
+FloatArray = NDArray[np.float64]
+NS_PER_S = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class ReplayOptions:
+    """How session time becomes frames.
+
+    Attributes:
+        fps: frames per second of the scene.
+        start_s, end_s: the replayed window in seconds from the session start (None: from the start / to the end).
+        speed: source seconds per scene second (0.5 = slow motion, 2 = twice as fast).
+        fixed_frame: the TF frame the scene is expressed in (None: the TF root that reaches the robot).
+        max_gap_s: joint-state gaps longer than this are held, shorter ones interpolated.
+        frame_start: the Blender frame number of the first frame.
+        max_marker_points: markers with more points are thinned (with a warning).
+    """
+
+    fps: float = 30.0
+    start_s: float | None = None
+    end_s: float | None = None
+    speed: float = 1.0
+    fixed_frame: str | None = None
+    max_gap_s: float = 1.0
+    frame_start: int = 1
+    max_marker_points: int = DEFAULT_MAX_POINTS
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.fps) and self.fps > 0):
+            raise ReplayError(f"fps must be a positive number, got {self.fps}")
+        if not (np.isfinite(self.speed) and self.speed > 0):
+            raise ReplayError(f"speed must be a positive number (0.5 = slow motion), got {self.speed}")
+        for name in ("start_s", "end_s"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value >= 0):
+                raise ReplayError(f"{name.replace('_s', '')} must be seconds >= 0 from the session start, got {value}")
+        if self.start_s is not None and self.end_s is not None and self.end_s <= self.start_s:
+            raise ReplayError(f"end ({self.end_s} s) must be after start ({self.start_s} s)")
+        if self.max_gap_s <= 0:
+            raise ReplayError(f"max_gap_s must be positive, got {self.max_gap_s}")
+
+
+@dataclass
+class RobotMotion:
+    """One robot's motion on the replay frames (F frames).
+
+    ``q`` (F, robot.num_dofs) joint positions, radians/metres; ``T_fixed_root`` (F, 4, 4) the root link in the
+    fixed frame (identity when TF does not know the root link); ``base_from_tf`` whether TF drove it.
+    """
+
+    robot: Any
+    q: FloatArray
+    T_fixed_root: FloatArray
+    base_from_tf: bool
+    matched_names: list[str] = field(default_factory=list)
+    unmatched_dofs: list[str] = field(default_factory=list)
+
+
+@dataclass
+class ReplayPlan:
+    """Everything the Blender layer needs, as numpy arrays on F frames."""
+
+    options: ReplayOptions
+    fixed_frame: str
+    frame_numbers: NDArray[np.int64]
+    stamps_ns: NDArray[np.int64]
+    robots: list[RobotMotion]
+    markers: MarkerTimeline
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.stamps_ns.size)
+
+    @property
+    def frame_end(self) -> int:
+        return int(self.frame_numbers[-1])
+
+
+def frame_stamps(start_ns: int, end_ns: int, fps: float, speed: float = 1.0) -> NDArray[np.int64]:
+    """(F,) int64 source log times of frames ``1 / fps`` apart from ``start_ns`` until one reaches ``end_ns``."""
+    if end_ns < start_ns:
+        raise ReplayError(f"the replay window ends ({end_ns} ns) before it starts ({start_ns} ns)")
+    step_ns = speed * NS_PER_S / fps
+    # the last frame reaches the end of the window (so the final state is shown), nothing is extrapolated there
+    steps = int(np.floor((end_ns - start_ns) / step_ns + 1e-9))
+    if start_ns + round(steps * step_ns) < end_ns:
+        steps += 1
+    count = steps + 1
+    stamps: NDArray[np.int64] = start_ns + np.round(np.arange(count) * step_ns).astype(np.int64)
+    return stamps
+
+
+def resample_positions(
+    stamps_ns: Any,
+    positions: Any,
+    frame_stamps_ns: Any,
+    *,
+    continuous: Any = None,
+    max_gap_ns: int = NS_PER_S,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Resample joint positions onto frame stamps, per joint, never extrapolating.
+
+    Args:
+        stamps_ns: (N,) int64 sample times, sorted.
+        positions: (N, J) float; non-finite entries are treated as absent for that joint.
+        frame_stamps_ns: (F,) int64.
+        continuous: (J,) bool, joints to unwrap before interpolating (None: none).
+        max_gap_ns: a gap between two samples longer than this holds the earlier sample.
+
+    Returns:
+        ``(F, J)`` positions and ``(J,)`` whether each joint had any finite sample (others are 0).
+    """
+    t = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+    x = np.asarray(positions, dtype=np.float64).reshape(t.size, -1)
+    tf = np.asarray(frame_stamps_ns, dtype=np.int64).reshape(-1)
+    n_joints = x.shape[1]
+    wrap = np.zeros(n_joints, bool) if continuous is None else np.asarray(continuous, bool).reshape(n_joints)
+    out = np.zeros((tf.size, n_joints))
+    has = np.zeros(n_joints, bool)
+    # relative float seconds keep interpolation exact to well under a nanosecond-scale error
+    origin = int(t[0]) if t.size else 0
+    t_rel = (t - origin).astype(np.float64)
+    f_rel = (tf - origin).astype(np.float64)
+    for j in range(n_joints):
+        ok = np.isfinite(x[:, j])
+        if not ok.any():
+            continue
+        has[j] = True
+        tj, xj = t_rel[ok], x[ok, j]
+        if wrap[j]:
+            xj = np.unwrap(xj)
+        i = np.searchsorted(tj, f_rel, side="right") - 1  # last sample at or before each frame
+        lo = np.clip(i, 0, tj.size - 1)
+        hi = np.clip(i + 1, 0, tj.size - 1)
+        dt = tj[hi] - tj[lo]
+        alpha = np.where(dt > 0, (f_rel - tj[lo]) / np.where(dt > 0, dt, 1.0), 0.0)
+        alpha = np.where((i < 0) | (i >= tj.size - 1) | (dt > max_gap_ns), 0.0, np.clip(alpha, 0.0, 1.0))
+        value = xj[lo] + alpha * (xj[hi] - xj[lo])
+        out[:, j] = np.where(i < 0, xj[0], value)
+    return out, has
+
+
+def _clean_trajectory(traj: Any, problems: list[str]) -> tuple[NDArray[np.int64], list[str], FloatArray]:
+    """Sorted, de-duplicated stamps; non-finite values reported. Returns (stamps, names, positions (N, J))."""
+    stamps = np.asarray(traj.stamps_ns, dtype=np.int64).reshape(-1)
+    names = [str(n) for n in traj.names]
+    positions = np.asarray(traj.positions, dtype=np.float64).reshape(stamps.size, len(names))
+    if stamps.size > 1 and np.any(np.diff(stamps) < 0):
+        problems.append(f"joint state stamps are not monotonic ({int(np.sum(np.diff(stamps) < 0))} steps back); "
+                        "sorted them by time")
+        order = np.argsort(stamps, kind="stable")
+        stamps, positions = stamps[order], positions[order]
+    if stamps.size > 1:
+        # keep the last sample of equal stamps
+        keep = np.concatenate([stamps[1:] != stamps[:-1], [True]])
+        stamps, positions = stamps[keep], positions[keep]
+    # NaN before a joint's first value means "not published yet" (the reader's convention), not bad data
+    finite = np.isfinite(positions)
+    seen = np.maximum.accumulate(finite, axis=0) if positions.size else finite
+    bad = np.isinf(positions) | (np.isnan(positions) & seen)
+    if bad.any():
+        worst = [names[j] for j in np.flatnonzero(bad.any(axis=0))[:5]]
+        problems.append(f"dropped {int(bad.sum())} non-finite joint positions (NaN/inf) in {', '.join(worst)}"
+                        f"{' ...' if int(bad.any(axis=0).sum()) > 5 else ''}; those samples are interpolated over")
+        positions = np.where(np.isfinite(positions), positions, np.nan)
+    return stamps, names, positions
+
+
+def _robot_joint_types(robot: Any) -> dict[str, str]:
+    return {str(j.name): str(j.type) for j in robot.joints}
+
+
+def _dof_is_continuous(robot: Any) -> NDArray[np.bool_]:
+    types = _robot_joint_types(robot)
+    return np.array([types.get(name) == "continuous" for name in robot.dof_names], dtype=bool)
+
+
+def _robot_motion_q(robot: Any, stamps: NDArray[np.int64], names: list[str], positions: FloatArray,
+                    frame_ns: NDArray[np.int64], max_gap_ns: int, problems: list[str]
+                    ) -> tuple[FloatArray, list[str], list[str]]:
+    dof_names = [str(n) for n in robot.dof_names]
+    q = np.zeros((frame_ns.size, len(dof_names)))
+    q[:] = robot.zero_configuration()
+    column = {name: i for i, name in enumerate(names)}
+    matched = [n for n in dof_names if n in column]
+    if not names:
+        return q, [], dof_names
+    if not matched:
+        problems.append(
+            f"joint names in the session ({', '.join(names[:6])}{' ...' if len(names) > 6 else ''}) match no joint "
+            f"of robot {robot.name!r} ({', '.join(dof_names[:6])}{' ...' if len(dof_names) > 6 else ''}); it stays "
+            "at its zero pose. Replay with the URDF the session was recorded with (--urdf/--urdd)")
+        return q, [], dof_names
+    cols = [column[n] for n in matched]
+    dof_index = [dof_names.index(n) for n in matched]
+    continuous = _dof_is_continuous(robot)[dof_index]
+    if stamps.size:
+        values, has = resample_positions(stamps, positions[:, cols], frame_ns, continuous=continuous,
+                                         max_gap_ns=max_gap_ns)
+        q[:, dof_index] = values
+        never = [matched[k] for k in np.flatnonzero(~has)]
+        if never:
+            problems.append(f"joints {', '.join(never)} of {robot.name!r} have no finite position; held at 0")
+    unmatched = [n for n in dof_names if n not in column]
+    return q, matched, unmatched
+
+
+def lookup_many_or_nan(tf: Any, target: str, source: str, stamps_ns: NDArray[np.int64]) -> FloatArray | None:
+    """(T, 4, 4) ``T_target_source`` at the stamps with NaN rows where TF cannot say; None when never known."""
+    if tf is None or stamps_ns.size == 0:
+        return None
+    try:
+        result = tf.lookup_many(target, source, stamps_ns)
+    except Exception:  # frames unknown to this buffer
+        result = None
+    if result is None:
+        return None
+    T = np.array(result, dtype=np.float64).reshape(stamps_ns.size, 4, 4)
+    bad = ~np.isfinite(T).all(axis=(1, 2))
+    T[bad] = np.nan
+    return None if bad.all() else T
+
+
+def _tf_frames(tf: Any) -> list[str]:
+    if tf is None:
+        return []
+    try:
+        return [str(f) for f in tf.frames]
+    except Exception:
+        return []
+
+
+def _tf_roots(tf: Any) -> list[str]:
+    if tf is None:
+        return []
+    try:
+        return [str(f) for f in tf.roots()]
+    except Exception:
+        return []
+
+
+def _choose_fixed_frame(tf: Any, robots: Sequence[Any], requested: str | None,
+                        stamps: NDArray[np.int64], marker_frames: dict[str, int] | None = None) -> str:
+    frames = _tf_frames(tf)
+    if requested:
+        name = requested.lstrip("/")
+        if frames and name not in {f.lstrip("/") for f in frames} and not any(
+                name == str(r.root_link) for r in robots):
+            raise ReplayError(f"fixed frame {requested!r} is not in the session's TF (frames: "
+                              f"{', '.join(sorted(frames)[:12])}); pass one of those to --fixed-frame")
+        return name
+    roots = _tf_roots(tf)
+    for root in roots:  # the root from which the robot can be reached
+        for robot in robots:
+            if str(robot.root_link) in frames and lookup_many_or_nan(tf, root, str(robot.root_link),
+                                                                     stamps[:1]) is not None:
+                return root
+    if roots:
+        return roots[0]
+    if robots:
+        return str(robots[0].root_link)
+    # no TF and no robot: the frame most markers are in (RViz users would pick it as the fixed frame)
+    counts: dict[str, int] = {}
+    for frame, count in (marker_frames or {}).items():
+        name = frame.lstrip("/")
+        counts[name] = counts.get(name, 0) + count
+    return max(counts, key=lambda k: counts[k]) if counts else "world"
+
+
+def _hold_nan_rows(T: FloatArray) -> FloatArray:
+    """Fill NaN rows with the nearest earlier known row (the first known one before it)."""
+    ok = np.isfinite(T).all(axis=(1, 2))
+    idx = np.where(ok, np.arange(T.shape[0]), -1)
+    idx = np.maximum.accumulate(idx)
+    first = int(np.flatnonzero(ok)[0])
+    idx[idx < 0] = first
+    filled: FloatArray = T[idx]
+    return filled
+
+
+def plan_replay(session: Any, robot: Any = None, options: ReplayOptions | None = None, *,
+                markers: MarkerTimelineBuilder | None = None) -> ReplayPlan:
+    """Plan a replay of ``session`` for one robot, several robots (a sequence) or none (markers only).
+
+    Args:
+        session: a :class:`apollo_blender_core.session.Session` (or anything with its fields).
+        robot: a ``Robot``, a sequence of them, or None.
+        options: timing and frames; defaults to :class:`ReplayOptions()`.
+        markers: the session's markers already fed to a planner while reading
+            (``session.marker_stream.read_session_for_replay``); None: ``session.markers`` is planned.
+
+    Raises:
+        ReplayError: an impossible window or an unknown ``fixed_frame``. Everything else that cannot be replayed
+            is reported in ``plan.problems`` and skipped.
+    """
+    options = options or ReplayOptions()
+    robots: list[Any] = [] if robot is None else list(robot) if isinstance(robot, (list, tuple)) else [robot]
+    problems: list[str] = [str(p) for p in getattr(session, "problems", [])]
+    session_start, session_end = int(session.start_ns), int(session.end_ns)
+    t0 = session_start + round((options.start_s or 0.0) * NS_PER_S)
+    t1 = session_end if options.end_s is None else min(session_end, session_start + round(options.end_s * NS_PER_S))
+    if t0 > session_end:
+        raise ReplayError(f"start {options.start_s} s is past the end of the session "
+                          f"({(session_end - session_start) / NS_PER_S:.3f} s long)")
+    stamps = frame_stamps(t0, max(t0, t1), options.fps, options.speed)
+    frame_numbers = options.frame_start + np.arange(stamps.size, dtype=np.int64)
+    tf = getattr(session, "tf", None)
+    if markers is not None:
+        frame_counts = dict(markers.frame_counts)
+    else:
+        frame_counts = {}
+        for event in getattr(session, "markers", []) or []:
+            name = str(event.marker.frame_id)
+            frame_counts[name] = frame_counts.get(name, 0) + 1
+    fixed_frame = _choose_fixed_frame(tf, robots, options.fixed_frame, stamps, frame_counts)
+
+    traj = getattr(session, "joint_states", None)
+    if traj is None or np.asarray(traj.stamps_ns).size == 0:
+        if robots:
+            problems.append("the session has no joint states; the robot stays at its zero pose")
+        j_names: list[str] = []
+        j_stamps, j_positions = np.zeros(0, np.int64), np.zeros((0, 0))
+    else:
+        j_stamps, j_names, j_positions = _clean_trajectory(traj, problems)
+
+    motions: list[RobotMotion] = []
+    all_matched: set[str] = set()
+    for r in robots:
+        q, matched, unmatched = _robot_motion_q(r, j_stamps, j_names, j_positions, stamps,
+                                                round(options.max_gap_s * NS_PER_S), problems)
+        all_matched.update(str(n) for n in r.joint_names)
+        root = str(r.root_link)
+        T_base = None if root == fixed_frame else lookup_many_or_nan(tf, fixed_frame, root, stamps)
+        if T_base is not None:
+            if not np.isfinite(T_base).all():
+                problems.append(f"TF from {fixed_frame!r} to {root!r} is unknown at some frames (before the first "
+                                "transform or in gaps); the base holds its nearest known pose there")
+                T_base = _hold_nan_rows(T_base)
+            from_tf = True
+        else:
+            T_base = np.broadcast_to(np.eye(4), (stamps.size, 4, 4)).copy()
+            from_tf = False
+            if root != fixed_frame and root in _tf_frames(tf):
+                problems.append(f"TF has {root!r} but no path to the fixed frame {fixed_frame!r}; the base stays "
+                                "at the origin")
+        motions.append(RobotMotion(r, q, T_base, from_tf, matched, unmatched))
+    if robots and j_names:
+        strangers = [n for n in j_names if n not in all_matched]
+        if strangers and len(strangers) < len(j_names):
+            problems.append(f"{len(strangers)} joint names in the session are not in the robot model, ignored: "
+                            f"{', '.join(strangers[:8])}{' ...' if len(strangers) > 8 else ''}")
+
+    lookup = None if tf is None else (lambda target, source, s: lookup_many_or_nan(tf, target, source, s))
+    if markers is not None:
+        timeline = markers.finish(stamps, fixed_frame=fixed_frame, lookup_many=lookup)
+    else:
+        timeline = build_marker_timeline(getattr(session, "markers", []) or [], stamps, fixed_frame=fixed_frame,
+                                         lookup_many=lookup, max_points=options.max_marker_points)
+    problems.extend(timeline.problems)
+    return ReplayPlan(options, fixed_frame, frame_numbers, stamps, motions, timeline, problems)
