@@ -126,10 +126,10 @@ def main() -> int:
 
     from apollo_blender_core.blender.replay import build_replay_scene
     from apollo_blender_core.blender.scene import save_blend
+    from apollo_blender_core.planning.marker_stream import read_session_for_replay
     from apollo_blender_core.planning.replay import ReplayOptions, plan_replay
     from apollo_blender_core.planning.replay_robots import robots_for_replay
     from apollo_blender_core.session import read_session
-    from apollo_blender_core.planning.marker_stream import read_session_for_replay
 
     stages: dict[str, tuple[float, float]] = {}  # name -> (wall s, CPU s)
     peaks: dict[str, float] = {}  # name -> peak RSS (MB) at the end of the stage

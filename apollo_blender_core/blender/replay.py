@@ -254,9 +254,9 @@ def replay_to_scene(
     """
     import time
 
+    from apollo_blender_core.planning.marker_stream import read_session_for_replay
     from apollo_blender_core.planning.replay import ReplayOptions, plan_replay
     from apollo_blender_core.planning.replay_robots import robots_for_replay
-    from apollo_blender_core.planning.marker_stream import read_session_for_replay
 
     timings: dict[str, float] = {}
     current: dict[str, Any] = {"name": "", "t": time.perf_counter()}

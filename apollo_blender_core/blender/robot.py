@@ -30,7 +30,6 @@ import numpy as np
 from mathutils import Matrix
 from numpy.typing import ArrayLike
 
-from apollo_blender_core.planning import joint_channels
 from apollo_blender_core.blender import animation, compat, materials
 from apollo_blender_core.blender.mesh import (
     MESH_RGBA_PROPERTY,
@@ -42,6 +41,7 @@ from apollo_blender_core.blender.mesh import (
 from apollo_blender_core.blender.robot_style import StyleSetters
 from apollo_blender_core.errors import ApolloBlenderError, KinematicsError, ReplayError, URDDError
 from apollo_blender_core.model.transforms import matrix_to_quaternion
+from apollo_blender_core.planning import joint_channels
 
 ROBOT_PROPERTY = "apollo_robot"
 LINK_PROPERTY = "apollo_link"

@@ -16,7 +16,6 @@ from collections.abc import Callable, Collection, Iterator
 from typing import Any
 
 from apollo_blender_core.planning.markers import DEFAULT_MAX_POINTS, MarkerTimelineBuilder
-from apollo_blender_core.session.sources.bags import BagSource
 from apollo_blender_core.session.decode.markers_cdr import (
     MARKER_ARRAY_TYPE,
     MARKER_TYPE,
@@ -24,6 +23,7 @@ from apollo_blender_core.session.decode.markers_cdr import (
     textured_layout,
 )
 from apollo_blender_core.session.reader import Session, collect_session, open_session_source
+from apollo_blender_core.session.sources.bags import BagSource
 
 
 def read_session_for_replay(

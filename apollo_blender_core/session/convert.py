@@ -10,9 +10,14 @@ from typing import Any
 
 from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session.assets import collect_assets
-from apollo_blender_core.session.sources.bags import BagSource, open_bag
+from apollo_blender_core.session.decode.string_msg import (
+    STRING_TYPE,
+    encode_string_cdr,
+    is_description_topic,
+    robot_name_of,
+)
 from apollo_blender_core.session.reader import _decode_string, check_session_version
-from apollo_blender_core.session.decode.string_msg import STRING_TYPE, encode_string_cdr, is_description_topic, robot_name_of
+from apollo_blender_core.session.sources.bags import BagSource, open_bag
 from apollo_blender_core.session.writer import SessionWriter
 
 ROBOT_DESCRIPTION_TOPIC = "/robot_description"

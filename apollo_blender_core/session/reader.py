@@ -25,14 +25,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import SessionError
-from apollo_blender_core.session.sources.bags import BagSource, open_bag
-from apollo_blender_core.session.format import (
-    METADATA_NAME,
-    SESSION_FORMAT,
-    SESSION_VERSION,
-    SessionMetadata,
-    decode_metadata,
-)
 from apollo_blender_core.session.decode.jointstate import (
     JOINT_STATE_TYPE,
     JointStateBatch,
@@ -50,6 +42,14 @@ from apollo_blender_core.session.decode.markers_cdr import (
 )
 from apollo_blender_core.session.decode.string_msg import decode_string_cdr, is_description_topic, robot_name_of
 from apollo_blender_core.session.decode.tf import TF_TYPES, TFBuffer, TFSamples, decode_tf_messages
+from apollo_blender_core.session.format import (
+    METADATA_NAME,
+    SESSION_FORMAT,
+    SESSION_VERSION,
+    SessionMetadata,
+    decode_metadata,
+)
+from apollo_blender_core.session.sources.bags import BagSource, open_bag
 
 # Raw JointState/TF messages are decoded in batches of this many, so memory stays bounded on long bags.
 _BATCH = 200_000

@@ -1,4 +1,4 @@
-"""The URDD ``urdf_module``: from a :class:`~apollo_blender_core.model.robot.Robot` to JSON, and from JSON back to URDF XML.
+"""The URDD ``urdf_module``: from a :class:`~apollo_blender_core.model.robot.Robot` to JSON, and back to URDF XML.
 
 The JSON follows the Rust ``urdf-rs`` serde layout the original tools write (``schema.URDFModuleJSON``). Reading
 goes through URDF XML so that a URDD robot is validated and assembled by the same code as any URDF

@@ -11,8 +11,8 @@ bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 
 from ros_messages import sliding_base  # noqa: E402
 
-from apollo_blender_core.planning import markers as mk  # noqa: E402
 from apollo_blender_core.blender.replay_markers import build_marker_objects  # noqa: E402
+from apollo_blender_core.planning import markers as mk  # noqa: E402
 from apollo_blender_core.session import Marker, MarkerEvent  # noqa: E402
 
 S = 1_000_000_000

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from apollo_blender_core.planning import joint_channels
 from apollo_blender_core.errors import KinematicsError
 from apollo_blender_core.model.robot import load_robot
+from apollo_blender_core.planning import joint_channels
 
 URDF = """<robot name="probe">
   <link name="base"/><link name="a"/><link name="b"/><link name="c"/><link name="d"/><link name="e"/>

@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 from ros_messages import S, T, cdr, header, point
 
+from apollo_blender_core.planning.marker_stream import read_session_for_replay
 from apollo_blender_core.planning.replay import ReplayOptions, plan_replay
 from apollo_blender_core.session import SessionWriter, read_session
-from apollo_blender_core.planning.marker_stream import read_session_for_replay
 
 T0 = 1_700_000_000 * S
 

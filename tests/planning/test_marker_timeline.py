@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from ros_messages import sliding_base
 
-from apollo_blender_core.planning import markers as mk
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.planning import markers as mk
 from apollo_blender_core.session import Marker, MarkerEvent
 
 S = 1_000_000_000  # ns per second

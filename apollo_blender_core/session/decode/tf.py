@@ -27,9 +27,9 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
+from apollo_blender_core.model.transforms import invert_transform, make_transform, unit_quaternion_to_matrix
 from apollo_blender_core.session.decode.cdr_groups import layout_rounds, length_groups
 from apollo_blender_core.session.decode.typestores import StoreArg, default_store, resolve_store
-from apollo_blender_core.model.transforms import invert_transform, make_transform, unit_quaternion_to_matrix
 
 TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
 _HEAD = struct.Struct("<iiI")  # sec, nanosec, frame_id length

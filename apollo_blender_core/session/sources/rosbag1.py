@@ -13,6 +13,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from apollo_blender_core.errors import SessionError
+from apollo_blender_core.session.decode.typestores import build_typestore, ros2_store
+from apollo_blender_core.session.format import qos_profiles_yaml
 from apollo_blender_core.session.sources.bags import (
     DEFAULT_ROS2_DISTRO,
     RENAMED_TYPES,
@@ -21,8 +23,6 @@ from apollo_blender_core.session.sources.bags import (
     messages_until_damage,
     normalize_topic,
 )
-from apollo_blender_core.session.format import qos_profiles_yaml
-from apollo_blender_core.session.decode.typestores import build_typestore, ros2_store
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
