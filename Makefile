@@ -36,13 +36,13 @@ all: test
 
 setup: $(VENV)/.stamp $(CORE_VENV)/.stamp $(BPY45_VENV)/.stamp $(APOLLO_VENV)/.stamp
 
-$(VENV)/.stamp: requirements/core.txt requirements/ros.txt requirements/rosidl.txt requirements/blender.txt requirements/dev.txt setup.py tools/build_tf2_msgs.sh
+$(VENV)/.stamp: requirements/core.txt requirements/ros.txt requirements/rosidl.txt requirements/blender.txt requirements/render.txt requirements/dev.txt setup.py tools/build_tf2_msgs.sh
 	@$(PYTHON) -c "import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else 'error: bpy wheels need CPython 3.11; set PYTHON=python3.11')"
 	@echo "setup: $(VENV) (core + ROS 2 Kilted wheels + bpy + test tools)"
 	@test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
 	@$(VENV)/bin/pip install $(PIP_FLAGS) --upgrade pip setuptools wheel
 	@$(VENV)/bin/pip install $(PIP_FLAGS) -r requirements/core.txt -r requirements/ros.txt \
-		-r requirements/blender.txt -r requirements/dev.txt
+		-r requirements/blender.txt -r requirements/render.txt -r requirements/dev.txt
 	@$(VENV)/bin/pip install $(PIP_FLAGS) --no-deps --no-build-isolation -e .
 	@bash tools/build_tf2_msgs.sh $(VENV)
 	@touch $@

@@ -37,11 +37,13 @@ setup(
         "mcap>=1.1",
         "tqdm>=4.60",
         "scipy>=1.9",
+        "packaging>=22",  # `addon build` reads requirement markers
     ],
     extras_require={
         "ros": [line for line in open("requirements/ros.txt") if line.strip() and not line.startswith("#")],
         "blender": ["bpy>=4.2"],
         "decompose": ["vhacdx>=0.1"],
+        "render": ["dask[distributed]>=2024.1", "imageio-ffmpeg>=0.5"],
     },
     zip_safe=False,
     entry_points={
@@ -55,6 +57,11 @@ setup(
         # Subcommands of `apollo-blender` that live outside the core (see apollo_blender_core/cli/__init__.py).
         "apollo_blender.commands": [
             "demo = apollo_blender_ros.demo.command:register",
+            "live = apollo_blender_ros.live.command:register",
+        ],
+        # The live engine the Blender add-on's ROS 2 panel steps (found by this group: the core never names it).
+        "apollo_blender.live": [
+            "engine = apollo_blender_ros.live.engine",
         ],
     },
 )

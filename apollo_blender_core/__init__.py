@@ -24,13 +24,13 @@ from apollo_blender_core.errors import (
 
 # public name -> module that defines it
 _LAZY = {
-    "load_robot": "apollo_blender_core.model.robot",
+    "load_robot": "apollo_blender_core.urdd.robots",
     "Robot": "apollo_blender_core.model.robot",
-    "IKResult": "apollo_blender_core.model.kinematics",
+    "IKResult": "apollo_blender_core.model.ik",
     "build_urdd": "apollo_blender_core.urdd",
     "ResourcesRootDirectory": "apollo_blender_core.urdd",
     "robot_from_urdd": "apollo_blender_core.urdd",
-    "load_mesh": "apollo_blender_core.model.meshes",
+    "load_mesh": "apollo_blender_core.model.mesh_files",
     "MeshData": "apollo_blender_core.model.meshes",
     "read_session": "apollo_blender_core.session",
     "Session": "apollo_blender_core.session",

@@ -11,6 +11,11 @@ class URDFError(ApolloBlenderError):
     """A URDF (or xacro, or URDD) that cannot be turned into a robot model."""
 
 
+class GeometryError(ApolloBlenderError, ValueError):
+    """Arrays of the wrong shape or with unusable values given to the geometry maths (rotations, transforms,
+    primitive poses). Also a ``ValueError``, as numpy's own argument errors are."""
+
+
 class KinematicsError(ApolloBlenderError):
     """Bad arguments to forward/inverse kinematics (wrong shape, unknown link)."""
 

@@ -25,8 +25,9 @@ from apollo_blender_core.errors import (
     URDDError,
     URDFError,
 )
-from apollo_blender_core.model.meshes import MeshData, load_mesh
-from apollo_blender_core.model.robot import Robot, load_robot
+from apollo_blender_core.model.mesh_files import load_mesh
+from apollo_blender_core.model.meshes import MeshData
+from apollo_blender_core.model.robot import Robot
 from apollo_blender_core.urdd import (
     BuildReport,
     Chain,
@@ -35,6 +36,7 @@ from apollo_blender_core.urdd import (
     build_urdd,
     robot_from_urdd,
 )
+from apollo_blender_core.urdd.robots import load_robot
 
 __all__ = [
     "V3",

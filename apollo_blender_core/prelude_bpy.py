@@ -22,6 +22,8 @@ _OPTIONAL = {
     "apollo_blender_core.blender.render": ("render_still", "render_animation"),
     "apollo_blender_core.blender.animation": ("keyframe_channel", "keyframe_visibility_spans"),
     "apollo_blender_core.blender.materials": ("set_object_color", "set_object_alpha"),
+    "apollo_blender_core.blender.displays": ("add_points", "add_polyline", "add_polylines", "add_arrows",
+                                             "apply_displays"),
 }
 
 __all__ = ["ChainBlender"]

@@ -1,6 +1,7 @@
 """The recorder node: ``ros2 run apollo_blender recorder`` / ``apollo-blender-record --ros-args -p name:=value``.
 
 Records robot_description, joint states, markers, TF and extra topics into one session file (docs/recorder.md).
+``--help`` lists the parameters.
 This module only wires ROS: parameters, QoS, subscriptions, timers. The decisions live in plain modules that
 tests reach without rclpy: :mod:`.topics` (what to record), :mod:`.qos` (how), :mod:`.sink` (queue and writer
 threads), :mod:`.status` (status line and summary), and the core's ``session.assets.AssetCollector`` (meshes).
@@ -17,7 +18,6 @@ from collections.abc import Sequence
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -26,7 +26,15 @@ from rclpy.signals import SignalHandlerOptions
 from apollo_blender_core.errors import ApolloBlenderError, SessionError
 from apollo_blender_core.session.assets import AssetCollector
 from apollo_blender_ros.msgdefs import installed_msgdef
-from apollo_blender_ros.parameters import PARAMETERS, config_from_parameters, describe_config
+from apollo_blender_ros.node_parameters import declare_parameters
+from apollo_blender_ros.parameters import (
+    PARAMETERS,
+    check_no_user_arguments,
+    config_from_parameters,
+    describe_config,
+    help_requested,
+    usage_text,
+)
 from apollo_blender_ros.qos import (
     BEST_EFFORT,
     RELIABLE,
@@ -38,10 +46,13 @@ from apollo_blender_ros.qos import (
     needs_new_subscription,
 )
 from apollo_blender_ros.sink import SessionSink
-from apollo_blender_ros.status import RecordingStats, status_line, summary_lines
+from apollo_blender_ros.status import DurationLimit, RecordingStats, status_line, summary_lines
 from apollo_blender_ros.topics import TopicPlan, check_output_writable, explicit_topics, plan_topics
 
 EXIT_OK, EXIT_WRITE_FAILED, EXIT_BAD_CONFIG = 0, 1, 2
+PROGRAM = "apollo-blender-record"
+SUMMARY = ("Record robot_description, joint states, markers, TF and extra topics into one session file "
+           "(also 'ros2 run apollo_blender recorder'; docs/recorder.md).")
 #: How often the polling loop takes the waiting messages (the subscriptions' history holds 10 s at 1 kHz).
 POLL_PERIOD_S = 0.01
 
@@ -86,12 +97,9 @@ class Recorder(Node):
 
     def __init__(self) -> None:
         super().__init__("apollo_blender_recorder")
-        dynamic = ParameterDescriptor(dynamic_typing=True)
-        values: dict[str, Any] = {}
-        for name, (default, text) in PARAMETERS.items():
-            descriptor = ParameterDescriptor(description=text, dynamic_typing=True) if text else dynamic
-            values[name] = self.declare_parameter(name, default, descriptor).value
+        values = declare_parameters(self, PARAMETERS, PROGRAM)
         self.config = config_from_parameters(values)
+        self.duration = DurationLimit(int(self.config.max_duration_s * 1e9))
         self.executor_kind = str(values["executor"]).strip()
         # polling: every POLL_PERIOD_S the loop lets the executor run what is ready (timers, services, one
         # subscription), then takes every waiting message of every subscription in one batch (see run).
@@ -176,10 +184,11 @@ class Recorder(Node):
                 qos = [p.as_rosbag2_profile() for p in offered]
                 description = plan.role == "robot_description"
                 try:
-                    callback = self.sink.add_topic(plan.topic, plan.msgtype, qos=qos, robot_description=description)
+                    queue = self.sink.add_topic(plan.topic, plan.msgtype, qos=qos, robot_description=description)
                 except SessionError:  # a type rosbags does not know: take its definition from the installed .msg
-                    callback = self.sink.add_topic(plan.topic, plan.msgtype, qos=qos, robot_description=description,
-                                                   msgdef=installed_msgdef(plan.msgtype))
+                    queue = self.sink.add_topic(plan.topic, plan.msgtype, qos=qos, robot_description=description,
+                                                msgdef=installed_msgdef(plan.msgtype))
+                callback = self._within_duration(queue)
         except ApolloBlenderError as exc:
             key = f"subscribe:{plan.topic}"
             if key not in self._warned:
@@ -211,6 +220,19 @@ class Recorder(Node):
             self.get_logger().info(f"recording {plan.topic} [{plan.msgtype}] qos {choice.describe()}")
         self._recorded[plan.topic] = (subscription, choice, plan)
 
+    def _within_duration(self, queue: Any) -> Any:
+        """``queue`` itself, or with ``max_duration_s`` set, a callback that passes on only the messages received
+        within ``max_duration_s`` of the first one."""
+        if not self.duration.limit_ns:
+            return queue
+        admits, now_ns = self.duration.admits, time.time_ns
+
+        def within_duration(data: bytes) -> None:
+            if admits(now_ns()):
+                queue(data)
+
+        return within_duration
+
     # -- periodic ---------------------------------------------------------------------------------------------
 
     def _log_from_thread(self, text: str) -> None:
@@ -225,8 +247,7 @@ class Recorder(Node):
                 self.get_logger().info(text)
         if self.sink.failed is not None and self.stop_reason is None:
             self.stop_reason = self.sink.failed
-        limit = self.config.max_duration_s
-        if limit and self.stop_reason is None and time.monotonic() - self.started_s >= limit:
+        if self.stop_reason is None and self.duration.expired(time.time_ns()):
             self.stop_reason = "max_duration_s"
 
     def _file_bytes(self) -> int:
@@ -279,7 +300,7 @@ class Recorder(Node):
                         next_poll = time.monotonic()
                 else:
                     executor.spin_once(timeout_sec=0.1)
-            if self.sink.failed is None:
+            if self.sink.failed is None and self.stop_reason != "max_duration_s":  # later messages are refused
                 self._drain(executor)
         finally:
             executor.remove_node(self)
@@ -334,8 +355,17 @@ class Recorder(Node):
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Entry point of ``recorder`` / ``apollo-blender-record``; returns the exit code (0 ok, 1 write failed,
-    2 bad parameters or unwritable output)."""
+    """Entry point of ``recorder`` / ``apollo-blender-record``; returns the exit code (0 ok or ``--help``, 1 write
+    failed, 2 bad parameters or unwritable output). ``args`` excludes the program name (default: ``sys.argv``)."""
+    argv = list(args) if args is not None else sys.argv[1:]
+    if help_requested(argv):
+        print(usage_text(PROGRAM, SUMMARY, PARAMETERS, "-p output:=experiment.mcap -p max_duration_s:=60"))
+        return EXIT_OK
+    try:
+        check_no_user_arguments(argv, PROGRAM)
+    except ApolloBlenderError as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        return EXIT_BAD_CONFIG
     # Our own SIGINT/SIGTERM handlers: rclpy's would shut the context down at once, dropping what DDS has
     # delivered but the executor has not taken yet; ours stop the loop, drain, then close the file.
     rclpy.init(args=list(args) if args is not None else None, signal_handler_options=SignalHandlerOptions.NO)

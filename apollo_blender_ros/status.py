@@ -1,4 +1,5 @@
-"""Counting what the recorder received and wrote, and the one-line status and exit summary (pure Python).
+"""Counting what the recorder received and wrote, the ``max_duration_s`` window, and the one-line status and exit
+summary (pure Python).
 
 The executor thread only bumps integers (:meth:`RecordingStats.received`); rates are computed when a status line
 is formatted, from the counts at the previous line.
@@ -60,6 +61,25 @@ class RecordingStats:
     @property
     def dds_lost(self) -> int:
         return sum(c.dds_lost for c in self.topics.values())
+
+
+@dataclass
+class DurationLimit:
+    """``max_duration_s``, counted from the first message received: messages later than that are refused, so the
+    recorded span (first to last receive time) never exceeds the limit. ``limit_ns`` 0 admits everything."""
+
+    limit_ns: int
+    first_ns: int | None = None
+
+    def admits(self, now_ns: int) -> bool:
+        """Whether a message received at ``now_ns`` belongs to the recording (the first one starts the window)."""
+        if self.first_ns is None:
+            self.first_ns = now_ns
+        return not self.expired(now_ns)
+
+    def expired(self, now_ns: int) -> bool:
+        """Whether the window has closed by ``now_ns`` (never before the first message, never without a limit)."""
+        return bool(self.limit_ns) and self.first_ns is not None and now_ns - self.first_ns > self.limit_ns
 
 
 def format_rate(hz: float) -> str:

@@ -25,7 +25,7 @@ TF_STATIC_TOPIC = "/tf_static"
 #: In a topic list, matches every topic of the role's type.
 ANY_TOPIC = "*"
 
-#: KEEP_LAST depth per role. ~1000 keeps a 1 kHz topic lossless on a busy 2-core machine (PLATFORM.md); on an
+#: KEEP_LAST depth per role. ~1000 keeps a 1 kHz topic lossless on a busy 2-core machine; on an
 #: oversubscribed one the executor can be starved for seconds, and a sample overwritten in the reader's history
 #: is lost without any event, so 1 kHz roles get 10 s of history (JointState ~200 B: ~2 MB). Markers are often
 #: published in bursts of hundreds (one per object), so they get a deep history too.

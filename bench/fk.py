@@ -22,7 +22,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from apollo_blender_core.model.robot import Robot, load_robot  # noqa: E402
+from apollo_blender_core.model.robot import Robot  # noqa: E402
+from apollo_blender_core.urdd.robots import load_robot  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data" / "urdf"
 ROBOTS = {

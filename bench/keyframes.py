@@ -2,10 +2,11 @@
 
 A 7-DoF arm (revolute chain, no meshes) is keyed over 100k frames in bulk, and over 1k frames the way the
 original library does it (set the joints, ``keyframe_insert`` every joint, next frame), in the same process.
-Both are normalised per key; times are the best of 2 (loop) and 3 (bulk) runs. A third row shows
-``keyframe_points.insert(options={'FAST'})`` per key for reference, and the last one Blender's own floor for bulk
-keys (``keyframe_points.add`` + ``foreach_set`` with ready arrays, none of our code): the highest ratio any
-keyframe-point writer can reach against the loop.
+Both are normalised per key. Two more loop rows show ``keyframe_points.insert(options={'FAST'})`` per key and the
+paper's ``set_state`` + ``keyframe_state`` per frame. The bulk call is timed on a numpy array and on the paper's
+argument, a list of per-frame lists, each as a share of Blender's own floor for bulk keys
+(``keyframe_points.add`` + ``foreach_set`` with ready arrays, none of our code) measured in turns with them:
+the highest rate any keyframe-point writer can reach. Times are the best of 2 (loop) and ``--rounds`` (bulk) runs.
 Run: ``.venv/bin/python bench/keyframes.py [--quick]``.
 """
 
@@ -19,7 +20,7 @@ import numpy as np
 
 from apollo_blender_core.blender import compat
 from apollo_blender_core.blender.robot import ChainBlender
-from apollo_blender_core.model.robot import load_robot
+from apollo_blender_core.urdd.robots import load_robot
 
 N_DOFS = 7
 
@@ -41,10 +42,12 @@ def states(n_frames: int) -> np.ndarray:
     return np.sin(t * (1.0 + 0.1 * np.arange(N_DOFS))[None, :])
 
 
-def bulk(robot: object, n_frames: int) -> tuple[float, int]:
+def bulk(robot: object, n_frames: int, *, as_list: bool = False) -> tuple[float, int]:
+    """``keyframe_discrete_trajectory`` on a numpy array, or (``as_list``) on the paper's argument: a list of
+    per-frame lists of floats, as a script prints or builds it."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     arm = ChainBlender.spawn(robot)
-    q = states(n_frames)
+    q = states(n_frames).tolist() if as_list else states(n_frames)
     start = time.perf_counter()
     arm.keyframe_discrete_trajectory(q, frame_stride=1, start_frame=1)
     return time.perf_counter() - start, n_frames * N_DOFS
@@ -138,6 +141,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=None, help="bulk frames (default 100000)")
     parser.add_argument("--loop-frames", type=int, default=None,
                         help="frames of the per-frame loops (default 1000; their cost per key grows with length)")
+    parser.add_argument("--rounds", type=int, default=5, help="turns of floor, array and list bulk runs (default 5)")
     args = parser.parse_args()
     bulk_frames = args.frames or (10_000 if args.quick else 100_000)
     loop_frames = args.loop_frames or (200 if args.quick else 1_000)
@@ -145,25 +149,33 @@ def main() -> None:
     loop_s, loop_keys = min(per_frame_loop(robot, loop_frames) for _ in range(2))
     fast_s, fast_keys = fast_insert_loop(robot, loop_frames)
     paper_s, paper_keys = paper_loop(robot, loop_frames)
-    bulk_s, bulk_keys = min(bulk(robot, bulk_frames) for _ in range(3))
-    floor_s, floor_keys = min(api_floor(robot, bulk_frames) for _ in range(3))
+    # the floor and both bulk forms in turns, so a change in the machine's load reaches all three alike
+    bulk_runs: dict[str, list[float]] = {"floor": [], "array": [], "list": []}
+    for _ in range(args.rounds):
+        bulk_runs["floor"].append(api_floor(robot, bulk_frames)[0])
+        bulk_runs["array"].append(bulk(robot, bulk_frames)[0])
+        bulk_runs["list"].append(bulk(robot, bulk_frames, as_list=True)[0])
+    floor_s, array_s, list_s = (min(bulk_runs[name]) for name in ("floor", "array", "list"))
+    bulk_keys = bulk_frames * N_DOFS
     error = check(robot, min(bulk_frames, 2_000))
-    loop_rate, bulk_rate = loop_keys / loop_s, bulk_keys / bulk_s
-    print(f"bpy {bpy.app.version_string}, {N_DOFS}-DoF arm")
-    print(f"{'method':<42} {'frames':>8} {'keys':>9} {'time s':>9} {'keys/s':>12}")
-    print(f"{'per-frame keyframe_insert loop (baseline)':<42} {loop_frames:>8} {loop_keys:>9} {loop_s:>9.3f} "
-          f"{loop_rate:>12,.0f}")
-    print(f"{'keyframe_points.insert FAST loop':<42} {loop_frames:>8} {fast_keys:>9} {fast_s:>9.3f} "
-          f"{fast_keys / fast_s:>12,.0f}")
-    print(f"{'set_state + keyframe_state per frame':<42} {loop_frames:>8} {paper_keys:>9} {paper_s:>9.3f} "
-          f"{paper_keys / paper_s:>12,.0f}")
-    print(f"{'keyframe_discrete_trajectory (bulk)':<42} {bulk_frames:>8} {bulk_keys:>9} {bulk_s:>9.3f} "
-          f"{bulk_rate:>12,.0f}")
-    print(f"{'Blender floor: add + foreach_set co, interp.':<42} {bulk_frames:>8} {floor_keys:>9} {floor_s:>9.3f} "
-          f"{floor_keys / floor_s:>12,.0f}")
-    print(f"ratio (per key): {bulk_rate / loop_rate:,.0f}x   (aim >= 1000x; Blender's floor allows "
-          f"{floor_keys / floor_s / loop_rate:,.0f}x)   max pose error vs fk: {error:.1e} m")
-
+    loop_rate = loop_keys / loop_s
+    print(f"bpy {bpy.app.version_string}, {N_DOFS}-DoF arm; bulk rows: best of {args.rounds} rounds")
+    print(f"{'method':<46} {'frames':>8} {'keys':>9} {'time s':>9} {'keys/s':>12} {'of floor':>9}")
+    rows = [
+        ("per-frame keyframe_insert loop (baseline)", loop_frames, loop_keys, loop_s),
+        ("keyframe_points.insert FAST loop", loop_frames, fast_keys, fast_s),
+        ("set_state + keyframe_state per frame", loop_frames, paper_keys, paper_s),
+        ("keyframe_discrete_trajectory, numpy array", bulk_frames, bulk_keys, array_s),
+        ("keyframe_discrete_trajectory, list of lists", bulk_frames, bulk_keys, list_s),
+        ("Blender floor: add + foreach_set co, interp.", bulk_frames, bulk_keys, floor_s),
+    ]
+    for label, frames, keys, seconds in rows:
+        share = f"{floor_s / seconds:.0%}" if frames == bulk_frames else ""
+        print(f"{label:<46} {frames:>8} {keys:>9} {seconds:>9.3f} {keys / seconds:>12,.0f} {share:>9}")
+    print(f"ratio (per key): array {bulk_keys / array_s / loop_rate:,.0f}x, "
+          f"list {bulk_keys / list_s / loop_rate:,.0f}x (aim >= 1000x; Blender's floor allows "
+          f"{bulk_keys / floor_s / loop_rate:,.0f}x)   "
+          f"max pose error vs fk: {error:.1e} m")
 
 if __name__ == "__main__":
     main()

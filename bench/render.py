@@ -25,7 +25,7 @@ def build_scene() -> str:
     clear_scene()
     if (SHARED_UR5 / "urdf" / "ur5.urdf").is_file():
         from apollo_blender_core.blender.robot import ChainBlender
-        from apollo_blender_core.model.robot import load_robot
+        from apollo_blender_core.urdd.robots import load_robot
 
         robot = load_robot(SHARED_UR5 / "urdf" / "ur5.urdf", package_paths={"ur_description": SHARED_UR5})
         ChainBlender.spawn(robot).set_state(np.ones(robot.num_dofs))

@@ -1,14 +1,17 @@
 """Replay benchmark: a long synthetic session (1 kHz 7-DoF joint states + 30 Hz MarkerArray of 100 line strips)
-replayed at 30 fps. Prints wall time per stage (read, resample, markers, keyframe, save), peak RSS and object count.
+replayed at 30 fps. Prints wall time per stage (read, resample, markers, keyframe, framing, camera, save), peak RSS
+and object count.
 
-    .venv/bin/python bench/replay.py            # 10 minutes of session time (the issue's case)
+    .venv/bin/python bench/replay.py            # 10 minutes of session time (the target case)
     .venv/bin/python bench/replay.py --quick    # 1 minute
     .venv/bin/python bench/replay.py --minutes 3 --points 20
 
 Messages are written as CDR patched into templates serialised once by rosbags (per-message serialisation of
 MarkerArrays in Python would take longer than the replay). The session is cached in the temp folder.
-Baseline in the same process: keying the same robot frames one ``keyframe_insert`` per frame and channel on a
-slice of the frames, extrapolated (the naive way a Blender script would do it).
+Baselines in the same process: keying the same robot frames one ``keyframe_insert`` per frame and channel on a
+slice of the frames, extrapolated (the naive way a Blender script would do it); and fitting the camera, lights and
+ground to Blender's evaluated objects on the sampled frames (a frame change per sample) instead of to the planned
+framing points.
 """
 
 from __future__ import annotations
@@ -124,8 +127,9 @@ def main() -> int:
 
     import bpy
 
-    from apollo_blender_core.blender.replay import build_replay_scene
-    from apollo_blender_core.blender.scene import save_blend
+    from apollo_blender_core.blender import scene as scene_helpers
+    from apollo_blender_core.blender.replay import build_replay_scene, frame_and_light
+    from apollo_blender_core.planning.framing import FRAMING_SAMPLES, plan_framing
     from apollo_blender_core.planning.marker_stream import read_session_for_replay
     from apollo_blender_core.planning.replay import ReplayOptions, plan_replay
     from apollo_blender_core.planning.replay_robots import robots_for_replay
@@ -145,7 +149,7 @@ def main() -> int:
             stages[self.name] = (time.perf_counter() - self.wall, time.process_time() - self.cpu)
             peaks[self.name] = peak_rss_mb()
 
-    # streaming (what replay_to_scene does): "read" includes reducing each marker version to its geometry + pose
+    # streaming (what plan_scene does): "read" includes reducing each marker version to its geometry + pose
     # numbers as it ends; "markers" is the rest of the planning (frames, TF, per-frame arrays)
     stream = None
     with Stage("read"):
@@ -167,8 +171,12 @@ def main() -> int:
     bpy.ops.wm.read_factory_settings(use_empty=True)
     with Stage("keyframe"):
         built = build_replay_scene(plan)
+    with Stage("framing"):  # pure: the points the camera, lights and ground fit, on sampled frames
+        framing = plan_framing(plan, [s.chain for s in sources])
+    with Stage("camera"):
+        frame_and_light(built.scene, framing)
     with Stage("save"):
-        out = save_blend(folder / "bench_replay.blend")
+        out = scene_helpers.save_blend(folder / "bench_replay.blend")
     total = sum(w for w, _ in stages.values())
     total_cpu = sum(c for _, c in stages.values())
 
@@ -187,6 +195,15 @@ def main() -> int:
     robot.keyframe_trajectory(plan.frame_numbers.astype(float) + 200000, plan.robots[0].q)
     bulk_robot = time.perf_counter() - t
 
+    # baseline (same process): the camera, lights and ground fitted to the evaluated Blender objects
+    subject = [o for o in built.collection.all_objects if o.type in ("MESH", "FONT", "CURVE")]
+    t = time.perf_counter()
+    scene_helpers.frame_camera(subject, frame_range=(int(plan.frame_numbers[0]), plan.frame_end), scene=built.scene)
+    scene_helpers.add_lighting("studio", subject, scene=built.scene)
+    scene_helpers.add_ground_plane(subject, z=None, scene=built.scene)
+    evaluated_camera = time.perf_counter() - t
+    planned_camera = stages["framing"][0] + stages["camera"][0]
+
     keys = sum(len(fc.keyframe_points) for a in bpy.data.actions for fc in _fcurves(a))
     messages = plan.markers.num_events
     print(f"replay benchmark ({'read_session, every marker kept' if args.full_read else 'markers streamed'}): "
@@ -202,6 +219,9 @@ def main() -> int:
     print(f"robot keying, {n_frames} frames x 7 joints: bulk F-curves {bulk_robot:.3f} s vs keyframe_insert per "
           f"frame {naive_robot:.1f} s (baseline, {slice_frames} frames measured, extrapolated): "
           f"x{naive_robot / max(1e-9, bulk_robot):.0f} faster")
+    print(f"camera, lights and ground, {n_frames} frames ({FRAMING_SAMPLES} sampled): planned points (framing + "
+          f"camera) {planned_camera:.3f} s vs Blender's evaluated objects {evaluated_camera:.2f} s (baseline): "
+          f"x{evaluated_camera / max(1e-9, planned_camera):.0f} faster")
     return 0
 
 

@@ -9,8 +9,11 @@ inputs; CPU time (process_time) is the figure compared, since wall time on a sha
 3. MarkerArray of 100 LINE_STRIPs x 50 points: ``decode_marker_messages`` vs ``deserialize_cdr`` (+ conversion of
    the message objects to the same numpy ``Marker``), and the time 10 minutes at 30 Hz (1.8M markers) would take.
 4. TFMessage (one transform each): ``decode_tf_messages`` vs ``deserialize_cdr``.
-5. ``read_session`` over MarkerArrays end to end, and SessionWriter's write rate (what the recorder pays per
-   message).
+5. ``read_session`` over MarkerArrays end to end (also as MB/s of message bytes), and SessionWriter's write rate
+   (what the recorder pays per message).
+6. A rosbag2-style MCAP of JointStates only (uncompressed chunks, as ``ros2 bag record`` writes by default), stage
+   by stage: the MCAP scan (``BagSource.message_runs``), ``read_session`` end to end, and rosbags' own loop
+   (``AnyReader.messages`` + ``deserialize`` per message) as the baseline.
 """
 
 from __future__ import annotations
@@ -31,13 +34,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from rosbags.typesys import Stores, get_typestore
 
 from apollo_blender_core.session import SessionWriter, read_session
-from apollo_blender_core.session.decode.jointstate import decode_joint_states, merge_joint_states
-from apollo_blender_core.session.decode.markers_cdr import (
-    decode_marker_blocks,
-    decode_marker_messages,
-    marker_from_message,
-)
+from apollo_blender_core.session.decode.jointstate import JOINT_STATE_TYPE, decode_joint_states, merge_joint_states
+from apollo_blender_core.session.decode.markers import marker_from_message
+from apollo_blender_core.session.decode.markers_cdr import decode_marker_blocks, decode_marker_messages
 from apollo_blender_core.session.decode.tf import decode_tf_messages
+from apollo_blender_core.session.sources.bags import open_bag
 
 STORE = get_typestore(Stores.ROS2_HUMBLE)
 T = STORE.types
@@ -122,8 +123,49 @@ def bench_read_markers(n_arrays: int) -> list[tuple[str, str, float, float]]:
                 writer.write(cid, raw, k * 33_333_333)
         session, cpu, wall = timed(lambda: read_session(path))
         assert len(session.markers) == 100 * n_arrays
+        megabytes = len(raw) * n_arrays / 1e6
     return [("read_session (30 Hz MarkerArray, 100 x 50 pts)", f"{n_arrays} arrays -> markers", 100 * n_arrays / cpu,
-             wall)]
+             wall),
+            ("  the same, message bytes (MB/s)", "LZ4 session -> Marker objects", megabytes / cpu, wall)]
+
+
+def bench_rosbag2_joint_states(n: int) -> list[tuple[str, str, float, float]]:
+    from mcap.writer import CompressionType, Writer
+    from rosbags.highlevel import AnyReader
+
+    from apollo_blender_core.session.writer import msgdef_for
+
+    names = [f"joint_{i}" for i in range(7)]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "rosbag2.mcap"
+        with open(path, "wb") as f:
+            writer = Writer(f, compression=CompressionType.NONE, chunk_size=768 * 1024)
+            writer.start(profile="ros2", library="rosbag2")
+            schema = writer.register_schema(JOINT_STATE_TYPE, "ros2msg", msgdef_for(JOINT_STATE_TYPE).encode())
+            channel = writer.register_channel("/joint_states", "cdr", schema)
+            for k in range(n):
+                writer.add_message(channel, k * 10**6, joint_state(k * 10**6, names, np.full(7, k * 1e-3)), k * 10**6)
+            writer.finish()
+
+        def scan() -> int:
+            items = open_bag(path).message_runs(run_types=(JOINT_STATE_TYPE,))
+            return sum(len(item.log_ns) if hasattr(item, "rows") else 1 for item in items)
+
+        def rosbags_loop() -> int:
+            count = 0
+            with AnyReader([path], default_typestore=STORE) as reader:
+                for connection, _, raw in reader.messages():
+                    reader.deserialize(raw, connection.msgtype)
+                    count += 1
+            return count
+
+        scanned, cpu_scan, wall_scan = timed(scan)
+        session, cpu_read, wall_read = timed(lambda: read_session(path))
+        counted, cpu_ref, wall_ref = timed(rosbags_loop)
+        assert scanned == counted == len(session.joint_states) == n
+    what = f"rosbag2 MCAP, {n} JointStates"
+    return [(what, "scan (message_runs)", n / cpu_scan, wall_scan), (what, "read_session", n / cpu_read, wall_read),
+            (what, "rosbags AnyReader + deserialize", n / cpu_ref, wall_ref)]
 
 
 def bench_write(n: int, n_arrays: int) -> list[tuple[str, str, float, float]]:
@@ -219,10 +261,11 @@ def main() -> int:
     n_js, seconds, n_arrays = (20_000, 5, 200) if args.quick else (100_000, 30, 1000)
     rows = bench_joint_states(n_js) + bench_read_session(seconds) + bench_markers(n_arrays) + bench_tf(n_js // 5)
     rows += bench_read_markers(n_arrays // 2) + bench_write(n_js, n_arrays // 2)
+    rows += bench_rosbag2_joint_states(n_js)
     print(f"{'what':<46} {'how':<36} {'rate (per CPU s)':>18} {'wall s':>8}")
     for what, how, rate, wall in rows:
-        unit = "s" if what.startswith("  1.8M") else "/s"
-        value = f"{rate:,.1f} {unit}" if unit == "s" else f"{rate:,.0f} {unit}"
+        unit = "s" if what.startswith("  1.8M") else "MB/s" if "MB/s" in what else "/s"
+        value = f"{rate:,.0f} {unit}" if unit == "/s" else f"{rate:,.1f} {unit}"
         print(f"{what:<46} {how:<36} {value:>18} {wall:>8.2f}")
     js_ratio = rows[0][2] / rows[1][2]
     marker_ratio = rows[3][2] / rows[4][2]
@@ -230,6 +273,11 @@ def main() -> int:
     tf_ratio = rows[8][2] / rows[9][2]
     print(f"\nratio ours/rosbags: JointState {js_ratio:.1f}x   MarkerArray {marker_ratio:.1f}x (as columns "
           f"{columns_ratio:.0f}x)   TF {tf_ratio:.1f}x")
+    scan, read, loop = (row[2] for row in rows[-3:])
+    marker_bytes = 143_205 / 1e6  # one MarkerArray of 100 x 50 points
+    print(f"rosbag2 JointState MCAP vs rosbags' loop: scan {scan / loop:.1f}x, read_session {read / loop:.1f}x;   "
+          f"MarkerArray as columns {rows[7][2] / 100 * marker_bytes:,.0f} MB/s, read_session "
+          f"{rows[11][2]:,.0f} MB/s")
     return 0
 
 

@@ -20,7 +20,7 @@ import bpy
 
 from apollo_blender_core.blender import mesh as blender_mesh
 from apollo_blender_core.blender.robot import ChainBlender
-from apollo_blender_core.model.robot import load_robot
+from apollo_blender_core.urdd.robots import load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("APOLLO_SHARED_DATA", ROOT.parent / "shared" / "data"))

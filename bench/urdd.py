@@ -18,8 +18,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from apollo_blender_core.model.robot import load_robot
 from apollo_blender_core.urdd import build_urdd
+from apollo_blender_core.urdd.robots import load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("APOLLO_SHARED_DATA", ROOT.parent / "shared" / "data")) / "urdf"

@@ -25,7 +25,7 @@ ARGUMENTS = [
     ("record_tf", "true", "record /tf and /tf_static"),
     ("extra_topics", "", "more topics of any type, comma separated"),
     ("package_paths", "", "pkg=/dir entries, comma separated, searched before the ament index for meshes"),
-    ("max_duration_s", "0.0", "stop after this many seconds (0 = until Ctrl-C)"),
+    ("max_duration_s", "0.0", "stop this many seconds after the first message received (0 = until Ctrl-C)"),
     ("flush_period_s", "1.0", "longest time a message stays in memory before it is on disk"),
     ("embed_meshes", "true", "embed the robot's mesh and texture files in the session"),
     ("status_period_s", "5.0", "seconds between status lines (0 = none)"),

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -45,20 +44,3 @@ def _cleanup_ros_leftovers() -> Iterator[None]:
     # only segments this run created and no live process still uses (other runs may share the machine)
     remove_stale_fastdds_files(fastdds_shm_files() - _SHM_BEFORE)
     shutil.rmtree(ROS_ENV["ROS_HOME"], ignore_errors=True)
-
-
-_exit_status = 0
-
-
-def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
-    global _exit_status
-    _exit_status = int(exitstatus)
-
-
-def pytest_unconfigure(config: pytest.Config) -> None:
-    """bpy 4.x can hang in Blender's own teardown after Python finishes: leave at once once pytest is done."""
-    bpy = sys.modules.get("bpy")
-    if bpy is not None and bpy.app.version < (5, 0, 0):
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(_exit_status)

@@ -1,4 +1,5 @@
-"""The harness keeps DDS on loopback and the pure core free of bpy, mathutils and rclpy."""
+"""The harness keeps DDS on loopback; the source keeps its layers (pure core free of bpy, mathutils and rclpy, the
+core free of the ROS side, the Blender layer free of sessions) and has no import cycles."""
 
 from __future__ import annotations
 
@@ -6,20 +7,32 @@ import os
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+from support.import_graph import ImportGraph, import_cycles, layer_violations
 
 from apollo_blender_ros.isolation import FASTDDS_PROFILE
+
+ROOT = Path(__file__).resolve().parents[1]
 
 PURE_IMPORT_CHECK = r"""
 import importlib, pkgutil, sys
 import apollo_blender_core
-names = ["apollo_blender_core"]
-for info in pkgutil.walk_packages(apollo_blender_core.__path__, "apollo_blender_core."):
-    skip = ("apollo_blender_core.blender", "apollo_blender_core.prelude_bpy")
-    if info.name.startswith(skip) or info.name.endswith("__main__"):
-        continue
-    names.append(info.name)
-for name in names:
-    importlib.import_module(name)
+SKIP = ("apollo_blender_core.blender", "apollo_blender_core.prelude_bpy")
+names = []
+def visit(package):
+    # walk by hand: pkgutil.walk_packages would import the skipped Blender packages to look inside them
+    names.append(package.__name__)
+    for info in pkgutil.iter_modules(package.__path__, package.__name__ + "."):
+        if info.name.startswith(SKIP) or info.name.endswith("__main__"):
+            continue
+        module = importlib.import_module(info.name)
+        if info.ispkg:
+            visit(module)
+        else:
+            names.append(info.name)
+visit(apollo_blender_core)
 # resolve every lazy export too
 for name in apollo_blender_core.__all__:
     getattr(apollo_blender_core, name)
@@ -33,6 +46,33 @@ def test_pure_core_never_imports_bpy_mathutils_or_rclpy() -> None:
     result = subprocess.run([sys.executable, "-c", PURE_IMPORT_CHECK], capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "leaked: []" in result.stdout
+
+
+@pytest.fixture(scope="module")
+def source_graph() -> ImportGraph:
+    return ImportGraph(ROOT)
+
+
+def test_the_import_graph_reads_the_whole_source(source_graph: ImportGraph) -> None:
+    # guards the checks below against reading nothing: both packages, statement and lazy-table imports
+    on_disk = {p for package in ("apollo_blender_core", "apollo_blender_ros") for p in (ROOT / package).rglob("*.py")}
+    assert {ROOT / path for path in source_graph.modules.values()} == on_disk
+    edges = source_graph.edges()
+    assert "apollo_blender_core.session" in edges["apollo_blender_core"]  # through _LAZY
+    assert "apollo_blender_core.errors" in edges["apollo_blender_core.model.robot"]
+    assert any(imp.target == "bpy" for imp in source_graph.imports if imp.importer.startswith(
+        "apollo_blender_core.blender."))
+    assert any(imp.target == "rclpy" for imp in source_graph.imports if imp.importer.startswith("apollo_blender_ros"))
+
+
+def test_the_source_keeps_its_layers(source_graph: ImportGraph) -> None:
+    problems = layer_violations(source_graph)
+    assert not problems, "imports across the layers:\n" + "\n".join(problems)
+
+
+def test_the_source_has_no_import_cycles(source_graph: ImportGraph) -> None:
+    cycles = import_cycles(source_graph)
+    assert not cycles, "import cycles (lazy imports included):\n" + "\n".join(cycles)
 
 
 def test_ros_environment_is_loopback_only() -> None:

@@ -2,7 +2,7 @@
 
 It turns ready numpy arrays (joint channels per frame, primitive poses, visibility spans) into datablocks and
 F-curves. Public names are resolved lazily, so ``import apollo_blender_core.blender`` costs nothing until a name
-is used, and a module another engineer has not written yet only fails when its names are asked for.
+is used.
 """
 
 from __future__ import annotations
@@ -53,7 +53,8 @@ _LAZY = {
     "probe_engine": "render",
     # session replay (blender/replay.py)
     "build_replay_scene": "replay",
-    # primitives (blender/primitives.py)
+    "apply_scene_plan": "replay",
+    # primitives (blender/primitives/)
     "BlenderLineSet": "primitives",
     "BlenderCubeSet": "primitives",
     "BlenderSphereSet": "primitives",

@@ -25,7 +25,8 @@ _SMALL_APPEND = 16  # up to this many keys after the last one are appended key b
 _HANDLE_FREE = {int(_INTERPOLATION_ENUM[name].value) for name in ("LINEAR", "CONSTANT")}
 
 
-def _interpolation_code(interpolation: str) -> int:
+def interpolation_code(interpolation: str) -> int:
+    """Blender's enum value of a keyframe interpolation name (``"LINEAR"``, ``"CONSTANT"``, ...)."""
     item = _INTERPOLATION_ENUM.get(interpolation.upper())
     if item is None:
         raise ReplayError(f"unknown keyframe interpolation {interpolation!r}; use one of {list(INTERPOLATIONS)}")
@@ -85,7 +86,7 @@ def keyframe_channel(
     """
     what = f"keyframing {getattr(id_block, 'name', id_block)!s}.{data_path}[{index}]"
     frames_arr, values_arr = _as_frames_values(frames, values, what)
-    code = _interpolation_code(interpolation)
+    code = interpolation_code(interpolation)
     _check_path(id_block, data_path, index, what)
     fcurve = compat.fcurve_for(id_block, data_path, index, group)
     points = fcurve.keyframe_points

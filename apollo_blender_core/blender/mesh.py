@@ -215,10 +215,10 @@ def mesh_cache_dir() -> Path | None:
 
 def _loader_stamp() -> str:
     """Changes whenever the mesh loader's code does, so a fixed loader never meets data an older one parsed."""
-    import apollo_blender_core.model.meshes as loader
+    from apollo_blender_core.model import link_meshes, mesh_files, meshes
 
-    stat = Path(loader.__file__).stat()
-    return f"{stat.st_mtime_ns}-{stat.st_size}"
+    stats = [Path(str(module.__file__)).stat() for module in (meshes, mesh_files, link_meshes)]
+    return "-".join(f"{stat.st_mtime_ns}-{stat.st_size}" for stat in stats)
 
 
 def _disk_path(key: str) -> Path | None:

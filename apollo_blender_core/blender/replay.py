@@ -1,4 +1,7 @@
-"""Build a Blender scene from a :class:`apollo_blender_core.planning.replay.ReplayPlan`.
+"""Apply a planned replay to a Blender scene: :func:`apply_scene_plan` takes a
+:class:`~apollo_blender_core.planning.scene_plan.ScenePlan` (from ``plan_scene``, which reads the source) and
+:func:`build_replay_scene` the :class:`~apollo_blender_core.planning.replay.ReplayPlan` inside it. Nothing here
+reads a session.
 
 The scene gets: one collection ``replay`` holding a collection per robot (spawned through its URDD with
 :class:`ChainBlender`, joints keyed as bulk F-curves, the base keyed per frame when TF moves it) and
@@ -10,6 +13,7 @@ the session start), ``scene["apollo_frame_time_s"]`` (an array, one value per fr
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,6 +25,7 @@ from apollo_blender_core.blender.animation import keyframe_channel
 from apollo_blender_core.blender.replay_markers import ResourceResolver, build_marker_objects
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.replay import ReplayPlan
+from apollo_blender_core.planning.stages import StageClock
 
 STAMP_PROPERTY = "apollo_stamp_s"
 FRAME_TIMES_PROPERTY = "apollo_frame_time_s"
@@ -124,7 +129,7 @@ def spawn_robot_motion(motion: Any, chain: Any | None, frame_numbers: Any, colle
 
 
 # ----------------------------------------------------------------------------------------------------------------
-# the whole replay: session file -> scene (used by the CLI and the add-on)
+# a planned scene: apply a ScenePlan (used by the CLI and the add-on)
 
 
 @dataclass
@@ -195,122 +200,46 @@ class ReplayResult:
         return "\n".join(lines)
 
 
-def _session_resolver(session: Any, package_paths: dict[str, Path], cache_root: Path | None) -> ResourceResolver:
-    """MESH_RESOURCE URIs: session attachments first, then --package-path, then file paths."""
-    from apollo_blender_core.planning.replay_robots import _safe_relative, content_key, default_cache_root
-
-    assets = getattr(session, "assets", {}) or {}
-    folder = (cache_root or default_cache_root()) / content_key("markers", assets, hulls=False,
-                                                                decomposition=False) / "_marker_files"
-
-    def resolve(uri: str) -> Path | None:
-        if uri in assets:
-            relative = _safe_relative(uri)
-            if relative is not None:
-                target = folder / relative
-                if not target.exists():
-                    target.parent.mkdir(parents=True, exist_ok=True)
-                    target.write_bytes(assets[uri])
-                return target
-        if uri.startswith("package://"):
-            package, _, rest = uri[len("package://"):].partition("/")
-            if package in package_paths:
-                return package_paths[package] / rest
-            return None
-        if uri.startswith("file://"):
-            return Path(uri[len("file://"):])
-        return Path(uri) if "://" not in uri else None
-
-    return resolve
-
-
-def replay_to_scene(
-    source: str | Path,
-    options: Any = None,
-    *,
-    urdf: str | Path | None = None,
-    urdd: str | Path | None = None,
-    package_paths: dict[str, Path] | None = None,
-    hulls: bool = False,
-    decomposition: bool = False,
-    cache_dir: str | Path | None = None,
-    camera: str = "auto",
-    look: str = "studio",
-    new_file: bool = True,
-    stage: Any = None,
-    progress: bool = False,
-) -> ReplayResult:
-    """Read ``source``, plan the replay, build the scene (in a fresh empty file unless ``new_file=False``).
+def apply_scene_plan(plan: Any, *, new_file: bool = True, stage: Callable[[str], object] | None = None) -> ReplayResult:
+    """Build the scene of a planned replay (in a fresh empty file unless ``new_file=False``).
 
     Args:
-        source: a session, ROS 1 bag, ROS 2 bag folder or bare MCAP.
-        options: :class:`~apollo_blender_core.planning.replay.ReplayOptions`.
-        urdf, urdd, package_paths, hulls, decomposition, cache_dir: the robot (see
-            :func:`apollo_blender_core.planning.replay_robots.robots_for_replay`).
-        camera: ``"auto"`` (frame robots and markers over the whole replay), ``"none"``, or a camera object name.
-        look: ``"studio"`` (lights + ground plane), another lighting preset of blender/scene.py, or ``"none"``.
-        stage: optional callable ``stage(name)`` called as each stage starts (progress reporting).
-        progress: a progress bar over the messages while reading.
+        plan: a :class:`~apollo_blender_core.planning.scene_plan.ScenePlan` (from ``plan_scene``): its replay
+            plan, robot sources, marker mesh files, framing and camera/look settings are applied as they are.
+        stage: optional callable ``stage(name)`` called as each stage (scene, camera) starts.
+
+    Raises:
+        ReplayError: ``plan.camera`` names no camera object of the scene.
     """
-    import time
-
-    from apollo_blender_core.planning.marker_stream import read_session_for_replay
-    from apollo_blender_core.planning.replay import ReplayOptions, plan_replay
-    from apollo_blender_core.planning.replay_robots import robots_for_replay
-
-    timings: dict[str, float] = {}
-    current: dict[str, Any] = {"name": "", "t": time.perf_counter()}
-
-    def begin(name: str) -> None:
-        now = time.perf_counter()
-        if current["name"]:
-            timings[current["name"]] = now - current["t"]
-        current["name"], current["t"] = name, now
-        if stage is not None and name:
-            stage(name)
-
-    options = options or ReplayOptions()
-    source = Path(source)
-    package_paths = dict(package_paths or {})
-    cache_root = Path(cache_dir).expanduser() if cache_dir else None
-    begin("read")
-    # markers go straight into the planner while reading: the session never holds every marker message
-    session, marker_stream = read_session_for_replay(source, progress=progress,
-                                                     max_points=options.max_marker_points)
-    has_markers = marker_stream.num_events > 0
-    begin("robot")
-    problems: list[str] = []
-    robot_sources = robots_for_replay(session, urdf=urdf, urdd=urdd, package_paths=package_paths, hulls=hulls,
-                                      decomposition=decomposition, cache_root=cache_root, problems=problems)
-    if not robot_sources and not has_markers:
-        raise ReplayError(f"{source} has nothing to replay: no usable robot and no markers"
-                          + (f" ({'; '.join(problems)})" if problems else ""))
-    begin("plan")
-    plan = plan_replay(session, [s.robot for s in robot_sources], options, markers=marker_stream)
-    begin("scene")
+    clock = StageClock(stage)
+    clock.begin("scene")
     if new_file:
         bpy.ops.wm.read_factory_settings(use_empty=True)
-    built = build_replay_scene(plan, chains=[s.chain for s in robot_sources],
-                               resolve_resource=_session_resolver(session, package_paths, cache_root))
-    begin("camera")
-    _camera_and_look(built, plan, camera, look)
-    begin("")
-    all_problems = problems + [p for p in plan.problems if p not in problems] + built.problems
-    return ReplayResult(source, plan, built, robot_sources, all_problems, timings)
+    built = build_replay_scene(plan.replay, chains=plan.chains, resolve_resource=plan.resources.get)
+    clock.begin("camera")
+    frame_and_light(built.scene, plan.framing, camera=plan.camera, look=plan.look)
+    clock.end()
+    return ReplayResult(plan.source, plan.replay, built, plan.robot_sources, plan.problems + built.problems,
+                        {**plan.timings_s, **clock.timings_s})
 
 
 STUDIO_WORLD_RGB = (0.55, 0.58, 0.62)  # linear: a light blue-grey backdrop (sRGB ~0.77) behind the grey ground
 
 
-def _camera_and_look(built: ReplayScene, plan: ReplayPlan, camera: str, look: str) -> None:
+def frame_and_light(scene: Any, framing: Any, *, camera: str = "auto", look: str = "studio") -> None:
+    """Camera, lights and ground of a replayed scene, fitted to a planned
+    :class:`~apollo_blender_core.planning.framing.Framing`: the camera to ``framing.points`` (the whole replay), the
+    lights and ground to ``framing.start_points`` (the first frame). None or no points: a default camera, no look.
+
+    ``camera``: ``"auto"``, ``"none"`` or the name of a camera object; ``look``: a lighting preset (``"studio"``
+    adds a ground plane and a backdrop colour) or ``"none"``.
+    """
     from apollo_blender_core.blender import scene as scene_helpers
 
-    scene = built.scene
-    subject = [o for o in built.collection.all_objects if o.type in ("MESH", "FONT", "CURVE")]
+    points = None if framing is None or len(framing.points) == 0 else framing.points
     if camera == "auto":
-        if subject:
-            scene_helpers.frame_camera(subject, frame_range=(int(plan.frame_numbers[0]), int(plan.frame_numbers[-1])),
-                                       scene=scene)
+        if points is not None:
+            scene_helpers.frame_camera(points=points, scene=scene)
         else:
             cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
             scene.collection.objects.link(cam)
@@ -322,8 +251,8 @@ def _camera_and_look(built: ReplayScene, plan: ReplayPlan, camera: str, look: st
         if cam is None or cam.type != "CAMERA":
             raise ReplayError(f"--camera {camera!r}: no camera object of that name; use 'auto'")
         scene.camera = cam
-    if look != "none" and subject:
-        scene_helpers.add_lighting("studio" if look == "studio" else look, subject, scene=scene)
+    if look != "none" and points is not None:
+        scene_helpers.add_lighting(look, points=framing.start_points, scene=scene)
         if look == "studio":
-            scene_helpers.add_ground_plane(subject, z=None, scene=scene)
+            scene_helpers.add_ground_plane(points=framing.start_points, z=None, scene=scene)
             scene_helpers.set_world_color(STUDIO_WORLD_RGB, scene=scene)

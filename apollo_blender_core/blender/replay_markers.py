@@ -28,8 +28,8 @@ from numpy.typing import NDArray
 from apollo_blender_core.blender.animation import keyframe_channel
 from apollo_blender_core.blender.compat import set_corner_vertices, set_edge_vertices, set_vertex_positions
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, shared_material
+from apollo_blender_core.model.transforms import continuous_quaternions, matrix_to_quaternion_wxyz
 from apollo_blender_core.planning.markers import MarkerTimeline, MarkerTrack
-from apollo_blender_core.planning.primitives import quaternion_wxyz_from_matrix
 
 VERSION_ATTRIBUTE = "apollo_version"
 MODIFIER_NAME = "apollo_marker"
@@ -110,20 +110,10 @@ def _key_changes(id_block: Any, data_path: str, frames: NDArray[Any], values: ND
         keyframe_channel(id_block, data_path, c, frames[at], filled[at, c], interpolation="CONSTANT")
 
 
-def _continuous_quaternions(q: NDArray[Any]) -> NDArray[Any]:
-    """(F, 4) quaternions with signs flipped so neighbours lie in one hemisphere (vectorised)."""
-    if q.shape[0] < 2:
-        return q
-    dots = np.sum(q[1:] * q[:-1], axis=1)
-    sign = np.concatenate([[1.0], np.cumprod(np.where(dots < 0, -1.0, 1.0))])
-    flipped: NDArray[Any] = q * sign[:, None]
-    return flipped
-
-
 def _key_pose(obj: Any, frames: NDArray[Any], T: NDArray[Any], alive: NDArray[Any], scale: NDArray[Any] | None) -> None:
     obj.rotation_mode = "QUATERNION"
     T = _forward_fill(T, alive)
-    q = _continuous_quaternions(quaternion_wxyz_from_matrix(T[:, :3, :3]))
+    q = continuous_quaternions(matrix_to_quaternion_wxyz(T[:, :3, :3]))
     _key_changes(obj, "location", frames, T[:, :3, 3], alive)
     _key_changes(obj, "rotation_quaternion", frames, q, alive)
     if scale is not None:
@@ -334,7 +324,7 @@ def _text_object(track: MarkerTrack, geometry: Any, index: int) -> Any:
 def _mesh_resource_object(track: MarkerTrack, geometry: Any, index: int, resolve: ResourceResolver | None,
                           problems: list[str]) -> Any:
     from apollo_blender_core.blender.mesh import cached_mesh
-    from apollo_blender_core.model.meshes import load_mesh
+    from apollo_blender_core.model.mesh_files import load_mesh
 
     uri = geometry.mesh_resource
     path = resolve(uri) if resolve is not None else _default_resolve(uri)

@@ -14,6 +14,9 @@ Mimic joints are baked (their motion empty is keyed with ``multiplier * leader +
 unwrapped; floating joints key location + quaternion with hemisphere continuity. The layout maths is pure
 (:mod:`apollo_blender_core.planning.joint_channels`). Meshes come from the URDD (``Chain``) or the robot model and are
 shared by every copy of the robot; colour and alpha live on each object (:mod:`.materials`).
+
+This module spawns the scene graph, builds the meshes and selects them; posing and keyframing are in
+:mod:`.robot_motion`, the paper's per-style setters in :mod:`.robot_style`.
 """
 
 from __future__ import annotations
@@ -38,9 +41,9 @@ from apollo_blender_core.blender.mesh import (
     has_color_attribute,
     mean_color,
 )
+from apollo_blender_core.blender.robot_motion import MotionSetters
 from apollo_blender_core.blender.robot_style import StyleSetters
 from apollo_blender_core.errors import ApolloBlenderError, KinematicsError, ReplayError, URDDError
-from apollo_blender_core.model.transforms import matrix_to_quaternion
 from apollo_blender_core.planning import joint_channels
 
 ROBOT_PROPERTY = "apollo_robot"
@@ -53,7 +56,7 @@ _URDD_KIND = {"plain": "plain", "convex_hull": "convex_hull", "convex_decomposit
 DEFAULT_COLOR = (0.7, 0.7, 0.7, 1.0)
 EMPTY_SIZE_M = 0.05
 
-_URDD_FAILURES = (ApolloBlenderError, OSError, KeyError, ValueError)
+_URDD_FAILURES = (ApolloBlenderError, OSError)  # user-side problems: a missing or unreadable URDD, a full disk
 LinkRef = int | str
 MeshSource = tuple[str, Callable[[], Any], str]  # cache key, builder, datablock name
 
@@ -83,7 +86,7 @@ def urdd_cache_dir() -> Path:
     return (root if root is not None else Path(tempfile.gettempdir()) / "apollo_blender") / "urdd"
 
 
-class ChainBlender(StyleSetters):
+class ChainBlender(MotionSetters, StyleSetters):
     """One robot instance in the current Blender scene. Create it with :meth:`spawn`."""
 
     persistent_mesh_cache = True
@@ -203,13 +206,13 @@ class ChainBlender(StyleSetters):
 
     # -- meshes ------------------------------------------------------------------------------------------------
     def _mesh_sources(self, style: str, link_index: int) -> list[MeshSource]:
-        from apollo_blender_core.model import meshes
+        from apollo_blender_core.model import link_meshes
 
         robot = self.robot
         link_name = robot.link_names[link_index]
         if style == "collision":
             return [(f"collision:{self._digest}:{link_name}:{_files_stamp(robot, link_name, 'collisions')}",
-                     lambda: meshes.link_collision_mesh(robot, link_name), f"{robot.name}:{link_name}:collision")]
+                     lambda: link_meshes.link_collision_mesh(robot, link_name), f"{robot.name}:{link_name}:collision")]
         urdd = self.urdd
         wants_decomposition = style == "convex_decomposition"
         if style != "plain" and (urdd is None or (wants_decomposition and self._own_urdd == "hull")):
@@ -220,7 +223,7 @@ class ChainBlender(StyleSetters):
                 return [(_file_key(path), _loader(path), f"{robot.name}:{link_name}:{style}.{k}")
                         for k, path in enumerate(paths)]
         return [(f"visual:{self._digest}:{link_name}:{_files_stamp(robot, link_name, 'visuals')}",
-                 lambda: meshes.link_visual_mesh(robot, link_name),
+                 lambda: link_meshes.link_visual_mesh(robot, link_name),
                  f"{robot.name}:{link_name}:plain")]
 
     def _urdd_link_index(self, urdd: Any, link_name: str) -> int:
@@ -325,125 +328,6 @@ class ChainBlender(StyleSetters):
         objects = self._ensure_style(style, links=links)
         chosen = range(len(self.robot.links)) if links is None else links
         return [obj for i in chosen for obj in objects[i]]
-
-    @property
-    def state(self) -> np.ndarray:
-        """The state last set with :meth:`set_state`, in the robot model's DoFs ``(robot.num_dofs,)``."""
-        return self._q.copy()
-
-    # -- posing and keyframing ---------------------------------------------------------------------------------
-    def _robot_states(self, q: ArrayLike) -> np.ndarray:
-        """States in the robot model's DoFs; a URDD chain whose state vector is longer (mimic joints owning DoFs,
-        older URDDs) is converted with ``chain.robot_q``."""
-        states = np.asarray(q, dtype=np.float64)
-        chain = self._chain_state
-        if chain is not None and states.ndim >= 1 and states.shape[-1] == int(chain.num_dofs):
-            return np.asarray(chain.robot_q(states), dtype=np.float64)
-        return states
-
-    def set_state(self, q: ArrayLike) -> None:
-        """Pose the robot at ``q (num_dofs,)`` (not keyed; see :meth:`keyframe_state`)."""
-        q = self._robot_states(q)
-        values = joint_channels.channel_values(self.robot, self._layouts, q)
-        self._q = np.asarray(q, dtype=np.float64).reshape(-1).copy()
-        for layout in self._layouts:
-            if layout.mode == "fixed":
-                continue
-            motion = self._motion_objects[layout.joint_index]
-            row = values[layout.joint_index][0]
-            for (path, index), value in zip(layout.channels, row, strict=True):
-                getattr(motion, path)[index] = float(value)
-
-    def keyframe_state(self, frame: float, q: ArrayLike | None = None, *, interpolation: str = "LINEAR") -> None:
-        """Key the current state (or ``q``) at ``frame``."""
-        state = self._q if q is None else q
-        self.keyframe_trajectory([frame], np.asarray(state, dtype=np.float64).reshape(1, -1),
-                                 interpolation=interpolation)
-
-    def keyframe_discrete_trajectory(self, states: ArrayLike, frame_stride: float = 1, start_frame: float = 1, *,
-                                     interpolation: str = "LINEAR") -> np.ndarray:
-        """Key ``states (n, num_dofs)`` at ``start_frame, start_frame + frame_stride, ...``; returns the frames."""
-        q = np.asarray(states, dtype=np.float64)
-        if q.ndim != 2:
-            raise KinematicsError(f"states must be (n, num_dofs) for robot {self.name!r}, got shape {q.shape}")
-        if not frame_stride > 0:
-            raise ReplayError(f"frame_stride must be positive, got {frame_stride!r}")
-        frames = float(start_frame) + float(frame_stride) * np.arange(q.shape[0], dtype=np.float64)
-        self.keyframe_trajectory(frames, q, interpolation=interpolation)
-        return frames
-
-    def keyframe_trajectory(self, frames: ArrayLike, states: ArrayLike, *, interpolation: str = "LINEAR") -> None:
-        """Key ``states (n, num_dofs)`` at ``frames (n,)`` (any increasing frames, subframes allowed), in bulk.
-
-        Keys already in ``[min(frames), max(frames)]`` are replaced.
-        """
-        frames_arr = np.asarray(frames, dtype=np.float64).reshape(-1)
-        q = self._robot_states(states)
-        if q.ndim != 2 or q.shape[0] != frames_arr.size:
-            raise ReplayError(f"keyframing robot {self.name!r}: {frames_arr.size} frames need states of shape "
-                              f"({frames_arr.size}, {self.robot.num_dofs}), got {q.shape}")
-        if frames_arr.size > 1 and np.any(np.diff(frames_arr) <= 0):
-            raise ReplayError(f"keyframing robot {self.name!r}: frames must strictly increase")
-        values = joint_channels.channel_values(self.robot, self._layouts, q)
-        for layout in self._layouts:
-            if layout.mode == "fixed":
-                continue
-            motion = self._motion_objects[layout.joint_index]
-            previous = self._previous_row(motion, layout, frames_arr[0])
-            channel = joint_channels.make_continuous(layout, values[layout.joint_index], previous)
-            for c, (path, index) in enumerate(layout.channels):
-                animation.keyframe_channel(motion, path, index, frames_arr, channel[:, c],
-                                           interpolation=interpolation, group=layout.name)
-
-    def _previous_row(self, motion: Any, layout: joint_channels.JointLayout, frame: float) -> np.ndarray | None:
-        """Channel values of the last key before ``frame`` (for unwrapping and quaternion continuity)."""
-        if layout.mode == "translation" or (layout.mode == "rotation" and not layout.continuous):
-            return None
-        row = []
-        for path, index in layout.channels:
-            fcurve = compat.find_fcurve(motion, path, index)
-            if fcurve is None or len(fcurve.keyframe_points) == 0:
-                return None
-            last = fcurve.keyframe_points[len(fcurve.keyframe_points) - 1].co
-            if last[0] < frame:  # appending after the last key (frame-by-frame scripts): no need to read them all
-                row.append(last[1])
-                continue
-            key_frames, key_values = animation.fcurve_keys(fcurve)
-            before = np.nonzero(key_frames < frame)[0]
-            if before.size == 0:
-                return None
-            row.append(key_values[before[-1]])
-        return np.asarray(row)
-
-    # -- base pose ---------------------------------------------------------------------------------------------
-    def set_base_pose(self, T_world_base: ArrayLike, *, frame: float | None = None) -> None:
-        """Place the robot's root at ``T_world_base (4, 4)``; with ``frame`` also key it there."""
-        T = _as_poses(T_world_base, f"base pose of robot {self.name!r}")[0]
-        self.root_object.location = T[:3, 3].tolist()
-        self.root_object.rotation_quaternion = _wxyz(T[None, :3, :3])[0].tolist()
-        if frame is not None:
-            self.keyframe_base_poses([frame], T[None])
-
-    def keyframe_base_poses(self, frames: ArrayLike, T_world_base: ArrayLike, *,
-                            interpolation: str = "LINEAR") -> None:
-        """Key the root at ``T_world_base (n, 4, 4)`` for ``frames (n,)``: location + quaternion, quaternions
-        made hemisphere-continuous (also with the key before ``frames[0]``)."""
-        T = _as_poses(T_world_base, f"base poses of robot {self.name!r}")
-        frames_arr = np.asarray(frames, dtype=np.float64).reshape(-1)
-        if frames_arr.size != T.shape[0]:
-            raise ReplayError(f"base poses of robot {self.name!r}: {frames_arr.size} frames but {T.shape[0]} poses")
-        previous = None
-        quat_curves = [compat.find_fcurve(self.root_object, "rotation_quaternion", i) for i in range(4)]
-        if all(fc is not None and len(fc.keyframe_points) for fc in quat_curves):
-            rows = [animation.fcurve_keys(fc) for fc in quat_curves]
-            before = np.nonzero(rows[0][0] < frames_arr.min())[0]
-            if before.size:
-                previous = np.array([row[1][before[-1]] for row in rows])
-        wxyz = joint_channels.continuous_quaternions(_wxyz(T[:, :3, :3]), previous)
-        animation.keyframe_channels(self.root_object, "location", frames_arr, T[:, :3, 3],
-                                    interpolation=interpolation, group="base")
-        animation.keyframe_channels(self.root_object, "rotation_quaternion", frames_arr, wxyz,
-                                    interpolation=interpolation, group="base")
 
     # -- styling -----------------------------------------------------------------------------------------------
     def _select(self, style: str, links: LinkRef | Sequence[LinkRef] | None,
@@ -551,7 +435,7 @@ def _file_key(path: Path) -> str:
 
 def _loader(path: Path) -> Callable[[], Any]:
     def load() -> Any:
-        from apollo_blender_core.model.meshes import load_mesh
+        from apollo_blender_core.model.mesh_files import load_mesh
 
         return load_mesh(path)
 
@@ -572,20 +456,6 @@ def _apply_default_look(obj: Any, mesh: Any) -> None:
         obj[materials.MESH_COLORS_PROPERTY] = 0.0
 
 
-def _as_poses(T: ArrayLike, what: str) -> np.ndarray:
-    poses = np.asarray(T, dtype=np.float64)
-    if poses.shape == (4, 4):
-        poses = poses[None]
-    if poses.ndim != 3 or poses.shape[1:] != (4, 4) or not np.all(np.isfinite(poses)):
-        raise ReplayError(f"{what}: expected finite (4, 4) or (n, 4, 4) transforms, got shape {poses.shape}")
-    return poses
-
-
-def _wxyz(R: np.ndarray) -> np.ndarray:
-    xyzw = np.asarray(matrix_to_quaternion(R)).reshape(-1, 4)
-    return np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
-
-
 def _robot_and_urdd(source: Any, package_paths: Any | None) -> tuple[Any, Any | None]:
     """(robot, URDD subdirectory or None) from a Chain, a Robot or a path."""
     if hasattr(source, "robot") and hasattr(source, "urdd"):
@@ -593,7 +463,7 @@ def _robot_and_urdd(source: Any, package_paths: Any | None) -> tuple[Any, Any | 
     if hasattr(source, "link_names") and hasattr(source, "joint_values"):
         return source, None
     if isinstance(source, str | os.PathLike):
-        from apollo_blender_core.model.robot import load_robot
+        from apollo_blender_core.urdd.robots import load_robot
 
         return load_robot(source, package_paths=package_paths), None
     raise ReplayError(f"ChainBlender.spawn needs a URDD Chain, a Robot or a URDF path; got {type(source).__name__}")

@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.blender import compat
 from apollo_blender_core.blender.materials import MESH_COLORS_PROPERTY, assign_shared_material
-from apollo_blender_core.blender.primitives import flush_primitives
+from apollo_blender_core.blender.primitives import FACE_CAMERA_CONSTRAINT, flush_primitives
 from apollo_blender_core.errors import RenderError
 from apollo_blender_core.planning.scene_geometry import (
     frame_points,
@@ -27,7 +27,6 @@ from apollo_blender_core.planning.scene_geometry import (
 
 LIGHT_PROPERTY = "apollo_light"
 GROUND_NAME = "apollo_ground"
-FACE_CAMERA_CONSTRAINT = "apollo_face_camera"
 MAX_FRAMING_SAMPLES = 60
 
 
@@ -198,6 +197,7 @@ def frame_camera(
     resolution: Sequence[int] | None = None,
     camera: Any | None = None,
     scene: Any | None = None,
+    points: ArrayLike | None = None,
 ) -> Any:
     """Aim a camera so ``objects`` fill the picture on every frame of ``frame_range``; returns the camera object.
 
@@ -211,13 +211,16 @@ def frame_camera(
         margin: free border on the tightest side, as a fraction of the picture.
         resolution: ``(width, height)`` the picture will have (default: the scene's); sets the scene's.
         camera: reuse this camera object (default: the scene camera, created when missing).
+        points: world points ``(n, 3)`` to frame instead of the objects' geometry (e.g. a replay's planned
+            framing); ``objects`` and ``frame_range`` are then not used.
     """
     scene = scene or bpy.context.scene
     if resolution is not None:
         scene.render.resolution_x, scene.render.resolution_y = (int(v) for v in resolution)
     width = scene.render.resolution_x * scene.render.resolution_percentage // 100
     height = scene.render.resolution_y * scene.render.resolution_percentage // 100
-    points = world_bounding_points(objects, _sample_frames(frame_range), scene)
+    framed = (world_bounding_points(objects, _sample_frames(frame_range), scene) if points is None
+              else np.asarray(points, dtype=np.float64).reshape(-1, 3))
     d = view_direction(azimuth_deg, elevation_deg) if direction is None else np.asarray(direction, dtype=float)
     cam = camera or scene.camera
     if cam is None:
@@ -228,7 +231,7 @@ def frame_camera(
     data.sensor_width = 36.0
     data.lens = float(lens_mm)
     tx, ty = lens_tangents(data.lens, data.sensor_width, width, height)
-    placement = frame_points(points, d, tan_half_x=tx, tan_half_y=ty, margin=margin)
+    placement = frame_points(framed, d, tan_half_x=tx, tan_half_y=ty, margin=margin)
     cam.rotation_mode = "QUATERNION"
     cam.rotation_quaternion = [float(v) for v in placement.rotation_wxyz]
     cam.location = [float(v) for v in placement.location]
@@ -252,26 +255,34 @@ def _retarget_face_camera(camera: Any) -> None:
             constraint.target = camera
 
 
-def _subject_bounds(objects: Any, scene: Any) -> tuple[NDArray[np.float64], float, float]:
-    """Centre (3,), diagonal (m) and lowest z of ``objects`` (default: all meshes in the scene)."""
-    try:
-        points = world_bounding_points(objects, None, scene)
-    except RenderError:
+def _subject_bounds(objects: Any, scene: Any,
+                    points: ArrayLike | None = None) -> tuple[NDArray[np.float64], float, float]:
+    """Centre (3,), diagonal (m) and lowest z of ``points (n, 3)``, else of ``objects`` (default: all meshes in
+    the scene)."""
+    if points is not None:
+        chosen = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    else:
+        try:
+            chosen = world_bounding_points(objects, None, scene)
+        except RenderError:
+            chosen = np.zeros((0, 3))
+    if len(chosen) == 0:
         return np.zeros(3), 1.0, 0.0
-    lo, hi = points.min(axis=0), points.max(axis=0)
+    lo, hi = chosen.min(axis=0), chosen.max(axis=0)
     return 0.5 * (lo + hi), float(np.linalg.norm(hi - lo)), float(lo[2])
 
 
 def add_lighting(preset: str = "studio", objects: Any = None, *, scene: Any | None = None,
-                 replace: bool = True) -> list[Any]:
+                 replace: bool = True, points: ArrayLike | None = None) -> list[Any]:
     """Add a lighting preset sized and aimed to ``objects`` (default: every mesh); returns the light objects.
 
     Presets: ``studio`` (key, fill, rim area lights), ``soft`` (a large overhead area light + faint sun), ``sun``
     (one sun, crisp shadows), ``flat`` (no lights: world colour only). With ``replace`` earlier preset lights go.
-    Workbench ignores lights (it has its own studio lighting); EEVEE and Cycles use them.
+    Workbench ignores lights (it has its own studio lighting); EEVEE and Cycles use them. ``points (n, 3)``:
+    size and aim the rig to these world points instead of ``objects``.
     """
     scene = scene or bpy.context.scene
-    centre, size, _ = _subject_bounds(objects, scene)
+    centre, size, _ = _subject_bounds(objects, scene, points)
     placements = light_placements(preset, centre, size)
     if replace:
         for obj in [o for o in scene.objects if o.get(LIGHT_PROPERTY)]:
@@ -307,6 +318,7 @@ def add_ground_plane(
     color: ArrayLike = (1.0, 1.0, 1.0, 1.0),
     shadow_catcher: bool = True,
     scene: Any | None = None,
+    points: ArrayLike | None = None,
 ) -> Any:
     """A square ground plane under ``objects``; returns the plane object (replacing an earlier one).
 
@@ -315,9 +327,10 @@ def add_ground_plane(
         size: edge length in m (default: 6x the objects' extent, at least 4 m).
         color: linear RGBA shown by Workbench/EEVEE.
         shadow_catcher: in Cycles the plane then only shows the shadows cast on it.
+        points: world points ``(n, 3)`` to place the plane under instead of ``objects``.
     """
     scene = scene or bpy.context.scene
-    centre, extent, lowest = _subject_bounds(objects, scene)
+    centre, extent, lowest = _subject_bounds(objects, scene, points)
     height = lowest if z is None else float(z)
     edge = float(size) if size is not None else max(6.0 * extent, 4.0)
     if edge <= 0:

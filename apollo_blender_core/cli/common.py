@@ -105,7 +105,7 @@ def load_robot_from_args(args: argparse.Namespace) -> Robot:
     Raises:
         URDFError: the source cannot be loaded, or a bad ``--package-path``/``--xacro-arg``.
     """
-    from apollo_blender_core.model.robot import load_robot
+    from apollo_blender_core.urdd.robots import load_robot
 
     return load_robot(args.urdf, package_paths=package_paths_of(args), xacro_args=parse_xacro_args(args.xacro_arg))
 

@@ -1,4 +1,4 @@
-"""`apollo-blender replay` (session or rosbag -> .blend / PNG / MP4) and `apollo-blender addon build`.
+"""`apollo-blender replay` (session or rosbag -> .blend / PNG / MP4).
 
 The replay runs in a Python that has ``bpy`` as a module (the project's .venv); bpy is imported only inside the
 command, so ``--help`` stays fast and works without Blender.
@@ -13,13 +13,14 @@ import time
 from pathlib import Path
 from typing import Any
 
+from apollo_blender_core.cli.render import add_farm_arguments, farm_requested, render_replay_on_farm
 from apollo_blender_core.errors import ReplayError
 
 ENGINES = ("workbench", "eevee", "cycles")
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
-    """Add ``replay`` and ``addon`` to ``subparsers``."""
+    """Add ``replay`` to ``subparsers``."""
     p = subparsers.add_parser(
         "replay",
         help="replay a session or rosbag into a Blender scene (and render it)",
@@ -48,8 +49,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--look", default="studio", choices=("studio", "soft", "sun", "flat", "none"),
                    help="lighting preset; studio also adds a ground plane (default: studio)")
     p.add_argument("--fps", type=float, default=30.0, help="scene frames per second (default: 30)")
-    p.add_argument("--start", type=float, metavar="S", help="start at S seconds from the session start")
-    p.add_argument("--end", type=float, metavar="S", help="end at S seconds from the session start")
+    p.add_argument("--start", type=float, metavar="S", help="start S seconds after the first joint state, TF or marker")
+    p.add_argument("--end", type=float, metavar="S", help="end S seconds after the first joint state, TF or marker")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed (0.5 = slow motion; default: 1)")
     p.add_argument("--fixed-frame", metavar="FRAME", help="TF frame of the scene (default: the TF root)")
     source = p.add_mutually_exclusive_group()
@@ -61,20 +62,10 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--decomposition", action="store_true", help="also build convex decompositions in the URDD")
     p.add_argument("--cache-dir", metavar="DIR", help="URDD cache (default: ~/.cache/apollo_blender/urdd)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, only the summary")
+    add_farm_arguments(p)  # --render OUT.mp4 on a Dask cluster (docs/render.md)
     p.set_defaults(func=run_replay)
     # let "--frames -1:-1" through: argparse takes a leading "-" for an option unless it looks like a number
     p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?\d*:-?\d*$")
-
-    a = subparsers.add_parser("addon", help="the Blender add-on (extension) of apollo_blender",
-                              description="Build the Blender 4.2+ extension zip (File > Import > ROS session / "
-                                          "rosbag, URDF robot).")
-    sub = a.add_subparsers(dest="addon_command", metavar="ACTION")
-    b = sub.add_parser("build", help="write the extension zip",
-                       description="Write apollo_blender-<version>.zip, installable with Blender's "
-                                   "Preferences > Get Extensions > Install from Disk.")
-    b.add_argument("-o", "--output", default=".", metavar="DIR", help="folder for the zip (default: .)")
-    b.set_defaults(func=run_addon_build)
-    a.set_defaults(func=lambda args: (a.print_help(), 2)[1])
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
@@ -174,23 +165,29 @@ def run_replay(args: argparse.Namespace) -> int:
     if not source.exists():
         raise ReplayError(f"input {source} does not exist; give a session .mcap, a .bag or a ROS 2 bag folder")
 
-    from apollo_blender_core.blender.replay import replay_to_scene
+    from apollo_blender_core.blender.replay import apply_scene_plan
+    from apollo_blender_core.planning.scene_plan import plan_scene
 
     stages = _Stages(["read", "robot", "plan", "scene", "camera", "save", "render"], args.quiet)
     try:
-        result = replay_to_scene(
+        plan = plan_scene(
             source, options, urdf=args.urdf, urdd=args.urdd, package_paths=package_paths, hulls=args.hulls,
             decomposition=args.decomposition, cache_dir=args.cache_dir, camera=args.camera, look=args.look,
             stage=stages.start, progress=not args.quiet)
+        result = apply_scene_plan(plan, stage=stages.start)
         stages.start("save")
         if args.output:
             result.save(Path(args.output))
         rendered: list[Path] = []
+        farm_code = 0
         if args.render:
             stages.start("render")
             frames = parse_frames(args.frames, result.frame_start, result.frame_end)
-            rendered = result.render(Path(args.render), frames=frames, engine=args.engine, samples=args.samples,
-                                     resolution=resolution)
+            if farm_requested(args):
+                farm_code = render_replay_on_farm(args, result.save, frames)
+            else:
+                rendered = result.render(Path(args.render), frames=frames, engine=args.engine,
+                                         samples=args.samples, resolution=resolution)
     finally:
         stages.close()
     print(result.summary(), file=sys.stdout)
@@ -200,13 +197,4 @@ def run_replay(args: argparse.Namespace) -> int:
         print(f"rendered {path}")
     if len(rendered) > 3:
         print(f"rendered {len(rendered)} files in {rendered[0].parent}")
-    return 0
-
-
-def run_addon_build(args: argparse.Namespace) -> int:
-    """The ``addon build`` command: writes the extension zip, prints its path."""
-    from apollo_blender_core.cli.addon_build import build_extension_zip
-
-    path = build_extension_zip(Path(args.output))
-    print(f"wrote {path}")
-    return 0
+    return farm_code

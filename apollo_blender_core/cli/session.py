@@ -7,6 +7,8 @@ import argparse
 import datetime as dt
 import json
 import sys
+from collections.abc import Mapping
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from apollo_blender_core.cli.common import (
@@ -41,9 +43,11 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "info",
         help="summary of a session or bag: topics, rates, duration, robot, joints, attachments, problems",
         description="Read a session or any bag and print its topics (type, count, rate), duration, robot, "
-        "joints, TF frames, markers, attachments and the problems met while reading.",
+        "joints, TF frames, markers, attachments, the robot's meshes that are neither attached nor found, and the "
+        "problems met while reading.",
     )
     info.add_argument("path", metavar="PATH", help="a session, .mcap, .db3, .bag or ROS 2 bag folder")
+    add_package_path_argument(info, uses="package:// mesh URIs the session does not carry")
     add_json_argument(info)
     info.set_defaults(func=run_info)
 
@@ -87,10 +91,11 @@ def run_convert(args: argparse.Namespace) -> int:
         f"{report.assets} assets ({report.asset_bytes / 1e6:.1f} MB)"
         + (f", robot {report.robot_name!r}" if report.robot_name else "")
     )
-    if report.missing_meshes:
-        print(f"warning: {len(report.missing_meshes)} mesh/texture file(s) not found (pass --package-path):")
-        for uri in report.missing_meshes[:20]:
-            print(f"  {uri}")
+    for line in report.mesh_lines:
+        print(f"warning: {line}")
+    if report.missing_textures:
+        print(f"warning: {len(report.missing_textures)} texture/material files not found (first: "
+              f"{report.missing_textures[0]})")
     for problem in report.problems:
         print(f"warning: {problem}")
     return 0
@@ -100,9 +105,31 @@ def _iso(stamp_ns: int) -> str:
     return dt.datetime.fromtimestamp(stamp_ns / 1e9, tz=dt.timezone.utc).isoformat(timespec="milliseconds")
 
 
-def session_summary(session: Session) -> dict[str, Any]:
+def robot_meshes(session: Session, package_paths: Mapping[str, Path] | None = None) -> list[dict[str, Any]]:
+    """Per robot description (the latest of each robot name): its name, distinct mesh URIs (``total``) and those
+    neither attached to the session nor found through ``package_paths`` or the ROS environment (``missing``), as
+    a replay would find them. A description that is not a URDF gives ``error`` instead."""
+    from apollo_blender_core.errors import ApolloBlenderError
+    from apollo_blender_core.planning.replay_robots import latest_descriptions
+    from apollo_blender_core.urdd.report import mesh_uris
+    from apollo_blender_core.urdd.robots import load_robot
+
+    robots: list[dict[str, Any]] = []
+    for name, xml in latest_descriptions(session.robot_descriptions):
+        try:
+            robot = load_robot(xml, package_paths=package_paths)
+        except ApolloBlenderError as exc:
+            robots.append({"robot": name, "error": str(exc)})
+            continue
+        missing = [uri for uri in robot.missing_meshes if uri not in session.assets]
+        robots.append({"robot": robot.name, "total": len(mesh_uris(robot)), "missing": missing})
+    return robots
+
+
+def session_summary(session: Session, package_paths: Mapping[str, Path] | None = None) -> dict[str, Any]:
     """The facts ``info`` prints, as plain data."""
     traj = session.joint_states
+    meshes = robot_meshes(session, package_paths)
     return {
         "path": str(session.path),
         "kind": session.kind,
@@ -124,16 +151,18 @@ def session_summary(session: Session) -> dict[str, Any]:
         "markers": len(session.markers),
         "header_to_log_s": session.header_to_log_ns / 1e9,
         "attachments": {"count": len(session.assets), "bytes": sum(len(d) for d in session.assets.values())},
-        "missing_meshes": session.metadata.get("info", {}).get("missing_meshes", []),
+        "meshes": meshes,
+        "missing_meshes": [uri for robot in meshes for uri in robot.get("missing", [])],
         "problems": session.problems,
     }
 
 
 def run_info(args: argparse.Namespace) -> int:
     from apollo_blender_core.session.reader import read_session
+    from apollo_blender_core.urdd.report import missing_meshes_line
 
     session = read_session(args.path, progress=sys.stderr.isatty() and not args.json)
-    summary = session_summary(session)
+    summary = session_summary(session, package_paths_of(args))
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0
@@ -169,8 +198,14 @@ def run_info(args: argparse.Namespace) -> int:
               "(simulated time or an unsynchronised clock); the session timeline is log time")
     att = summary["attachments"]
     print(f"  attached  {att['count']} files, {att['bytes'] / 1e6:.2f} MB")
-    for uri in summary["missing_meshes"]:
-        print(f"  missing   {uri}")
+    for entry in summary["meshes"]:
+        if "error" in entry:
+            print(f"  warning: robot_description {entry['robot']!r} is not a usable URDF: "
+                  f"{entry['error']}")
+            continue
+        line = missing_meshes_line(entry["robot"], entry["missing"], entry["total"])
+        if line is not None:
+            print(f"  warning: {line}")
     for problem in summary["problems"]:
         print(f"  problem   {problem}")
     return 0

@@ -1,4 +1,4 @@
-"""Batched forward kinematics, geometric Jacobians and damped-least-squares inverse kinematics.
+"""Batched forward kinematics and geometric Jacobians (inverse kinematics: :mod:`apollo_blender_core.model.ik`).
 
 :class:`KinematicTree` precomputes, per joint, everything that does not depend on ``q``: the source DoF, the
 mimic multiplier and offset (mimic-of-mimic chains folded into one affine map), and the constant matrices of
@@ -11,21 +11,17 @@ with no per-joint matrix product. Poses are then composed in topological order, 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from apollo_blender_core.errors import KinematicsError
-from apollo_blender_core.model.transforms import rotation_error, rpy_to_matrix, skew
+from apollo_blender_core.model.elements import FloatArray, Joint
+from apollo_blender_core.model.transforms import rpy_to_matrix, skew
 
-if TYPE_CHECKING:
-    from apollo_blender_core.model.robot import Robot
-
-FloatArray = npt.NDArray[np.float64]
-
-__all__ = ["IKResult", "KinematicTree", "solve_ik"]
+__all__ = ["KinematicModel", "KinematicTree", "planar_basis"]
 
 _FIXED, _REVOLUTE, _PRISMATIC, _FLOATING, _PLANAR = range(5)
 _TYPE_CODES = {
@@ -51,33 +47,38 @@ def planar_basis(axis: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
     return u, np.cross(a, u)
 
 
-@dataclass(frozen=True)
-class IKResult:
-    """Outcome of inverse kinematics.
+class KinematicModel(Protocol):
+    """What :class:`KinematicTree` reads of a robot (:class:`~apollo_blender_core.model.robot.Robot` has it)."""
 
-    Attributes:
-        q: ``(num_dofs,)`` best configuration found (within the limits).
-        success: both errors within the tolerance.
-        iterations: iterations spent over all attempts.
-        position_error: metres, at ``q``. rotation_error: radians, at ``q`` (0 when position-only).
-    """
+    @property
+    def name(self) -> str: ...
+    @property
+    def joints(self) -> Sequence[Joint]: ...
+    @property
+    def link_names(self) -> Sequence[str]: ...
+    @property
+    def root_link(self) -> str: ...
+    @property
+    def dof_names(self) -> Sequence[str]: ...
+    @property
+    def num_dofs(self) -> int: ...
+    @property
+    def lower(self) -> FloatArray: ...
+    @property
+    def upper(self) -> FloatArray: ...
 
-    q: FloatArray
-    success: bool
-    iterations: int
-    position_error: float
-    rotation_error: float
+    def link_index(self, name: str) -> int: ...
 
 
 class KinematicTree:
-    """The kinematics of a :class:`~apollo_blender_core.model.robot.Robot`, precomputed for speed."""
+    """The kinematics of a :class:`KinematicModel` (a robot), precomputed for speed."""
 
-    def __init__(self, robot: Robot) -> None:
+    def __init__(self, robot: KinematicModel) -> None:
         self.robot = robot
         joints = robot.joints
         n_joints = len(joints)
         self.num_dofs = robot.num_dofs
-        self.n_links = len(robot.links)
+        self.n_links = len(robot.link_names)
         self.root_index = robot.link_names.index(robot.root_link)
         joint_by_name = {joint.name: joint for joint in joints}
         self.type_code = np.array([_TYPE_CODES[joint.type] for joint in joints], dtype=np.int64)
@@ -172,7 +173,8 @@ class KinematicTree:
             self.path.append(path[::-1])
 
     # -- input checking -------------------------------------------------------------------------------------
-    def _q(self, q: npt.ArrayLike) -> FloatArray:
+    def checked_q(self, q: npt.ArrayLike) -> FloatArray:
+        """``q`` as a float64 array of shape ``(..., num_dofs)``, or a :class:`KinematicsError` saying why not."""
         array = np.asarray(q, dtype=np.float64)
         if array.ndim == 0 or array.shape[-1] != self.num_dofs:
             raise KinematicsError(
@@ -181,7 +183,8 @@ class KinematicTree:
             )
         return array
 
-    def _link(self, link: str | int) -> int:
+    def resolve_link(self, link: str | int) -> int:
+        """The index of ``link`` (a name or an index, checked)."""
         if isinstance(link, (int, np.integer)):
             if not 0 <= int(link) < self.n_links:
                 raise KinematicsError(f"link index {link} out of range for {self.n_links} links")
@@ -196,11 +199,11 @@ class KinematicTree:
 
     def joint_values(self, q: npt.ArrayLike) -> FloatArray:
         """Scalar value of every joint ``(..., n_joints)`` (radians or metres)."""
-        return self._values(self._q(q))
+        return self._values(self.checked_q(q))
 
     def joint_motion(self, q: npt.ArrayLike) -> FloatArray:
         """Motion transform of every joint ``(..., n_joints, 4, 4)``; ``T_parent_child = origin @ motion``."""
-        array = self._q(q)
+        array = self.checked_q(q)
         values = self._values(array)[..., None, None]
         motion: FloatArray = np.eye(4) + np.sin(values) * self.motion_K + (1.0 - np.cos(values)) * self.motion_K2
         motion += values * self.motion_P
@@ -232,7 +235,7 @@ class KinematicTree:
         ``out``: optional C-contiguous float64 array of the result's shape to write into (saves the cost of
         fresh memory when FK runs repeatedly on large batches); it is returned.
         """
-        array = self._q(q)
+        array = self.checked_q(q)
         batch_shape = array.shape[:-1]
         flat = array.reshape(math.prod(batch_shape), self.num_dofs)
         result_shape = (*batch_shape, self.n_links, 4, 4)
@@ -317,14 +320,15 @@ class KinematicTree:
         Rows 0-2: linear velocity of the link origin (m/s per unit DoF velocity); rows 3-5: angular velocity
         (rad/s). Mimic joints add their multiplier times their column to their leader's DoF.
         """
-        array = self._q(q)
-        link_index = self._link(link)
+        array = self.checked_q(q)
+        link_index = self.resolve_link(link)
         batch_shape = array.shape[:-1]
         flat = array.reshape(math.prod(batch_shape), self.num_dofs)
         poses = self.fk(flat)
-        return self._jacobian_from_poses(flat, poses, link_index).reshape(*batch_shape, 6, self.num_dofs)
+        return self.jacobian_from_poses(flat, poses, link_index).reshape(*batch_shape, 6, self.num_dofs)
 
-    def _jacobian_from_poses(self, q: FloatArray, poses: FloatArray, link_index: int) -> FloatArray:
+    def jacobian_from_poses(self, q: FloatArray, poses: FloatArray, link_index: int) -> FloatArray:
+        """:meth:`jacobian` ``(N, 6, num_dofs)`` for ``q (N, num_dofs)`` and its :meth:`fk` poses ``poses``."""
         n = q.shape[0]
         jac = np.zeros((n, 6, self.num_dofs))
         p_link = poses[:, link_index, :3, 3]
@@ -364,144 +368,3 @@ class KinematicTree:
                 jac[:, :3, dof] = np.cross(axis_world, p_link - pivot)
                 jac[:, 3:, dof] = axis_world
         return jac
-
-
-# -- inverse kinematics -----------------------------------------------------------------------------------------
-
-
-def _sample_configuration(rng: np.random.Generator, lower: FloatArray, upper: FloatArray) -> FloatArray:
-    low = np.where(np.isfinite(lower), lower, np.where(np.isfinite(upper), upper - 2 * math.pi, -math.pi))
-    high = np.where(np.isfinite(upper), upper, np.where(np.isfinite(lower), lower + 2 * math.pi, math.pi))
-    return rng.uniform(low, high)
-
-
-def solve_ik(
-    robot: Robot,
-    link: str | int,
-    T_target: npt.ArrayLike,
-    *,
-    q0: npt.ArrayLike | None = None,
-    position_only: bool = False,
-    tol: float = 1e-6,
-    max_iterations: int = 200,
-    restarts: int = 20,
-    seed: int | None = 0,
-    parallel: int = 8,
-) -> IKResult:
-    """Damped least squares (Levenberg-Marquardt damping) with joint-limit clamping and random restarts.
-
-    Up to ``parallel`` attempts run side by side as one numpy batch (the first from ``q0``, the others from
-    random configurations within the limits); an attempt that stalls or spends ``max_iterations`` is replaced
-    by a fresh random one until ``restarts`` extra attempts are used. The first attempt to converge wins.
-
-    Args:
-        link: name or index of the link whose origin should reach ``T_target (4, 4)`` (root frame).
-        q0: first guess ``(num_dofs,)``; default: zeros clipped into the limits.
-        position_only: match only the position (3 equations instead of 6).
-        tol: success when the position error (m) and rotation error (rad) are both at most ``tol``.
-        max_iterations: per attempt. restarts: attempts beyond the first. seed: of the restarts' randomness.
-
-    Returns:
-        :class:`IKResult`; a miss is ``success=False`` with the best configuration found, never an exception.
-
-    Raises:
-        KinematicsError: bad arguments (unknown link, wrong shapes) only.
-    """
-    tree: KinematicTree = robot._tree
-    link_index = tree._link(link)
-    target = np.asarray(T_target, dtype=np.float64)
-    if target.shape != (4, 4) or not np.all(np.isfinite(target)):
-        raise KinematicsError(f"T_target must be a finite (4, 4) transform, got shape {target.shape}")
-    lower, upper = robot.lower, robot.upper
-    start = robot.zero_configuration() if q0 is None else tree._q(q0).reshape(robot.num_dofs).copy()
-    start = np.clip(start, lower, upper)
-    rng = np.random.default_rng(seed)
-    rows = 3 if position_only else 6
-    path = tree.path[link_index]
-    active = sorted({int(tree.source_dof[j]) for j in path if tree.has_source[j]}
-                    | {d for j in path for d in robot.joints[j].dof_indices})
-    target_p, target_R = target[:3, 3], target[:3, :3]
-    active_lower, active_upper = lower[active], upper[active]
-
-    def evaluate(q: FloatArray) -> tuple[FloatArray, FloatArray]:
-        poses = tree.fk(q)
-        error = np.empty((q.shape[0], rows))
-        error[:, :3] = target_p - poses[:, link_index, :3, 3]
-        if not position_only:
-            error[:, 3:] = rotation_error(target_R, poses[:, link_index, :3, :3])
-        return error, poses
-
-    def converged(error: FloatArray) -> npt.NDArray[np.bool_]:
-        ok: npt.NDArray[np.bool_] = np.linalg.norm(error[:, :3], axis=1) <= tol
-        if not position_only:
-            ok &= np.linalg.norm(error[:, 3:], axis=1) <= tol
-        return ok
-
-    total_attempts = restarts + 1
-    width = max(1, min(parallel, total_attempts))
-    q = np.empty((width, robot.num_dofs))
-    q[0] = start
-    for k in range(1, width):
-        q[k] = _sample_configuration(rng, lower, upper)
-    started = width
-    error, poses = evaluate(q)
-    cost = np.einsum("ij,ij->i", error, error)
-    damping = np.full(width, 1e-2)
-    steps = np.zeros(width, dtype=np.int64)
-    alive = np.ones(width, dtype=bool)
-    best_q, best_error, best_cost = start, error[0], float(cost[0])
-    iterations = 0
-    eye = np.eye(rows)
-    while True:
-        done = converged(error) & alive
-        if done.any():
-            k = int(np.flatnonzero(done)[np.argmin(cost[done])])
-            best_q, best_error = q[k].copy(), error[k]
-            break
-        finished = alive & ((damping > 1e4) | (steps >= max_iterations))
-        for k in np.flatnonzero(finished):
-            if cost[k] < best_cost:
-                best_q, best_error, best_cost = q[k].copy(), error[k], float(cost[k])
-            if started < total_attempts:
-                q[k] = _sample_configuration(rng, lower, upper)
-                started += 1
-                damping[k], steps[k] = 1e-2, 0
-            else:
-                alive[k] = False
-        if finished.any():
-            error, poses = evaluate(q)
-            cost = np.einsum("ij,ij->i", error, error)
-        if not alive.any():
-            break
-        iterations += int(alive.sum())
-        jac = tree._jacobian_from_poses(q, poses, link_index)[:, :rows][:, :, active]
-        step = _damped_step(jac, error, damping, eye)
-        # DoFs that the step would push through a limit they already sit on are frozen and the step solved again,
-        # so that the other DoFs make up for them instead of the clamp undoing part of the step.
-        q_active = q[:, active]
-        blocked = ((q_active <= active_lower) & (step < 0)) | ((q_active >= active_upper) & (step > 0))
-        if blocked.any():
-            step = _damped_step(np.where(blocked[:, None, :], 0.0, jac), error, damping, eye)
-        q_new = q.copy()
-        q_new[:, active] += step
-        np.clip(q_new, lower, upper, out=q_new)
-        error_new, poses_new = evaluate(q_new)
-        cost_new = np.einsum("ij,ij->i", error_new, error_new)
-        accept = (cost_new < cost) & alive
-        q[accept], error[accept], poses[accept], cost[accept] = (
-            q_new[accept], error_new[accept], poses_new[accept], cost_new[accept])
-        damping = np.where(accept, np.maximum(damping * 0.3, 1e-9), damping * 5.0)
-        steps += 1
-    position_error = float(np.linalg.norm(best_error[:3]))
-    rotation_error_rad = 0.0 if position_only else float(np.linalg.norm(best_error[3:]))
-    success = position_error <= tol and rotation_error_rad <= tol
-    return IKResult(q=best_q, success=success, iterations=iterations, position_error=position_error,
-                    rotation_error=rotation_error_rad)
-
-
-def _damped_step(jac: FloatArray, error: FloatArray, damping: FloatArray, eye: FloatArray) -> FloatArray:
-    """``J^T (J J^T + lambda I)^-1 e`` per batch entry: ``jac (N, rows, n)``, ``error (N, rows)`` -> ``(N, n)``."""
-    jac_t = np.swapaxes(jac, 1, 2)
-    lhs = jac @ jac_t + damping[:, None, None] * eye
-    step: FloatArray = (jac_t @ np.linalg.solve(lhs, error[:, :, None]))[:, :, 0]
-    return step

@@ -1,27 +1,15 @@
-"""Mesh loading into numpy: COLLADA (.dae), STL (binary and ASCII), OBJ (+MTL), glTF/GLB and URDF primitives.
+"""Triangle meshes as numpy arrays: :class:`MeshData`, its transforms, merging, crease shading and colour spaces.
 
-Everything comes back as a :class:`MeshData` in metres, with vertex normals and, where the file has any colour
-information (materials, vertex colours, textures), linear RGBA vertex colours. Every part of a file is merged into
-one mesh with the file's own node transforms applied.
-
-Colour spaces: glTF stores linear colours (its specification says so); COLLADA and OBJ/MTL colours, texture images
-and URDF ``<material>`` colours are display (sRGB) colours, as RViz shows them, and are converted to linear here.
-
-COLLADA: ``<unit meter>`` is applied (trimesh reports but does not apply it). ``<up_axis>`` is read and, by default,
-treated the way ROS tools treat it (RViz, Gazebo and most assimp-based robotics loaders set
-``AI_CONFIG_IMPORT_COLLADA_IGNORE_UP_DIRECTION``): as Z-up geometry whatever the tag says. Real descriptions depend on
-this: robotiq_2f_85's collision DAEs are tagged ``Y_UP`` yet their vertices coincide with the ``Z_UP``-tagged
-visuals; rotating them by the tag would put them 90 degrees off. ``load_mesh(..., collada_up_axis=True)`` rotates by
-the tag as the COLLADA specification reads.
+Colours are linear RGBA; :func:`srgb_to_linear` and :func:`linear_to_srgb` convert display (sRGB) colours. The files
+these meshes come from are read by :mod:`apollo_blender_core.model.mesh_files`; the meshes of URDF links and
+primitives are made by :mod:`apollo_blender_core.model.link_meshes`.
 """
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -29,75 +17,23 @@ from numpy.typing import ArrayLike, NDArray
 from apollo_blender_core.errors import MeshError
 
 __all__ = [
-    "MESH_SUFFIXES",
+    "CREASE_ANGLE_RAD",
+    "DEFAULT_LINEAR_RGBA",
     "MeshData",
+    "as_scale",
     "crease_shaded",
     "linear_to_srgb",
-    "link_collision_mesh",
-    "link_visual_mesh",
-    "load_mesh",
     "merge_meshes",
-    "primitive_mesh",
     "srgb_to_linear",
     "transform_mesh",
+    "uniform_rgba",
+    "unit_rows",
 ]
 
-MESH_SUFFIXES = (".dae", ".stl", ".obj", ".glb", ".gltf", ".ply", ".off")
-"""File suffixes :func:`load_mesh` reads (lower case)."""
-
-# Tessellation of URDF primitives: fine enough for a close-up render, small enough for hundreds of links.
-CYLINDER_SECTIONS = 48
-SPHERE_SUBDIVISIONS = 3
-CAPSULE_COUNT = (32, 32)
-# Faces meeting at more than this angle get split normals (hard edge) on primitives.
+# Faces meeting at more than this angle get split normals (hard edge).
 CREASE_ANGLE_RAD = float(np.radians(30.0))
 
-_LINEAR_SUFFIXES = (".glb", ".gltf")
 _FLOAT = np.float64
-
-
-class GeometryLike(Protocol):
-    """What :func:`primitive_mesh` needs of a URDF geometry (``apollo_blender_core.model.robot.Geometry``)."""
-
-    @property
-    def kind(self) -> str: ...
-    @property
-    def size(self) -> Any: ...
-    @property
-    def radius(self) -> float | None: ...
-    @property
-    def length(self) -> float | None: ...
-    @property
-    def uri(self) -> str | None: ...
-    @property
-    def path(self) -> Path | None: ...
-    @property
-    def scale(self) -> Any: ...
-
-
-class ElementLike(Protocol):
-    """A URDF ``<visual>`` or ``<collision>``: its origin (4x4 ``T_link_geometry``) and geometry."""
-
-    @property
-    def origin(self) -> Any: ...
-    @property
-    def geometry(self) -> GeometryLike: ...
-
-
-class LinkLike(Protocol):
-    @property
-    def name(self) -> str: ...
-    @property
-    def visuals(self) -> Sequence[Any]: ...
-    @property
-    def collisions(self) -> Sequence[Any]: ...
-
-
-class RobotLike(Protocol):
-    @property
-    def link_names(self) -> Sequence[str]: ...
-    @property
-    def links(self) -> Sequence[Any]: ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -189,7 +125,7 @@ def transform_mesh(mesh: MeshData, T: ArrayLike | None = None, scale: ArrayLike 
     A negative scale (a mirror) would turn the mesh inside out; faces are re-wound so that normals and winding
     still face outward.
     """
-    scale_xyz = _as_scale(scale)
+    scale_xyz = as_scale(scale)
     T_mat = np.eye(4) if T is None else np.asarray(T, dtype=_FLOAT)
     if T_mat.shape != (4, 4):
         raise MeshError(f"transform must be a (4, 4) matrix, got shape {T_mat.shape}")
@@ -201,7 +137,7 @@ def transform_mesh(mesh: MeshData, T: ArrayLike | None = None, scale: ArrayLike 
     if normals is not None:
         if abs(det) > 1e-300:
             normals = normals @ np.linalg.inv(linear)  # inverse transpose, applied to row vectors
-            normals = _unit_rows(normals)
+            normals = unit_rows(normals)
         else:
             normals = None
     if det < 0.0:
@@ -232,71 +168,11 @@ def merge_meshes(meshes: Sequence[MeshData], *, fill_rgba: ArrayLike | None = No
         ).astype(np.float32)
     if normals is None:
         normals = _vertex_normals(vertices, faces)
-    return MeshData(vertices, faces, normals, colors, _uniform_rgba(colors))
+    return MeshData(vertices, faces, normals, colors, uniform_rgba(colors))
 
 
-def load_mesh(path: str | Path, *, scale: ArrayLike = (1.0, 1.0, 1.0), collada_up_axis: bool = False) -> MeshData:
-    """Read a mesh file into one merged :class:`MeshData` (metres, Z up).
-
-    Args:
-        path: a .dae, .stl, .obj, .glb/.gltf (or .ply/.off) file.
-        scale: ``(3,)`` per-axis scale applied after the file's own units (URDF ``<mesh scale>``); negative values
-            mirror and are re-wound so normals face outward.
-        collada_up_axis: rotate COLLADA files by their ``<up_axis>`` tag (off by default, as in RViz; see the
-            module docstring).
-
-    Raises:
-        MeshError: the file is missing, of an unknown type or unreadable.
-    """
-    file_path = Path(path)
-    suffix = file_path.suffix.lower()
-    if suffix not in MESH_SUFFIXES:
-        raise MeshError(
-            f"unsupported mesh file type {suffix or '(none)'!r}: {file_path}; supported: {', '.join(MESH_SUFFIXES)}"
-        )
-    if not file_path.is_file():
-        raise MeshError(f"mesh file not found: {file_path}; check the URI and the package paths")
-    mesh = _load_file(file_path, suffix, collada_up_axis)
-    if not np.allclose(_as_scale(scale), 1.0):
-        mesh = transform_mesh(mesh, None, scale)
-    return mesh
-
-
-def primitive_mesh(geometry: GeometryLike) -> MeshData:
-    """The triangle mesh of a URDF geometry in its own frame (no ``<origin>`` applied).
-
-    Box: edge lengths ``size``; cylinder and capsule: ``radius`` and ``length`` along z, centred (a capsule's
-    ``length`` is that of its cylindrical part); sphere: ``radius``; mesh: the file at ``path``, with ``scale``.
-    """
-    import trimesh
-
-    kind = geometry.kind
-    if kind == "mesh":
-        if geometry.path is None:
-            raise MeshError(f"mesh {geometry.uri!r} was not resolved to a file; pass its package with package_paths")
-        return load_mesh(geometry.path, scale=geometry.scale)
-    if kind == "box":
-        size = np.asarray(geometry.size, dtype=_FLOAT).reshape(-1)
-        if size.shape != (3,) or np.any(size < 0):
-            raise MeshError(f"box size must be three non-negative lengths, got {geometry.size!r}")
-        tm = trimesh.creation.box(extents=size)
-    elif kind == "cylinder":
-        tm = trimesh.creation.cylinder(
-            radius=_positive(geometry.radius, "cylinder radius"),
-            height=_positive(geometry.length, "cylinder length"),
-            sections=CYLINDER_SECTIONS,
-        )
-    elif kind == "sphere":
-        tm = trimesh.creation.icosphere(subdivisions=SPHERE_SUBDIVISIONS, radius=_positive(geometry.radius, "radius"))
-    elif kind == "capsule":
-        tm = trimesh.creation.capsule(
-            height=_nonnegative(geometry.length, "capsule length"),
-            radius=_positive(geometry.radius, "capsule radius"),
-            count=list(CAPSULE_COUNT),
-        )
-    else:
-        raise MeshError(f"unknown geometry kind {kind!r}; expected mesh, box, cylinder, sphere or capsule")
-    return crease_shaded(np.asarray(tm.vertices, dtype=_FLOAT), np.asarray(tm.faces, dtype=np.int64))
+DEFAULT_LINEAR_RGBA = srgb_to_linear((0.8, 0.8, 0.8, 1.0))
+"""Colour given to uncoloured parts merged with coloured ones (RViz's default light grey), linear."""
 
 
 def crease_shaded(
@@ -321,7 +197,7 @@ def crease_shaded(
     f = np.asarray(faces, dtype=np.int64)
     rgba = None if colors is None else np.asarray(colors, dtype=np.float32)
     if len(f) == 0:
-        return MeshData(v, f, np.tile([0.0, 0.0, 1.0], (len(v), 1)), rgba, _uniform_rgba(rgba))
+        return MeshData(v, f, np.tile([0.0, 0.0, 1.0], (len(v), 1)), rgba, uniform_rgba(rgba))
     # weld: vertices at the same position (to ~1e-9 m) and of the same colour become one
     key = np.round(v / 1e-9).astype(np.int64)
     if rgba is not None:
@@ -331,7 +207,7 @@ def crease_shaded(
     fw = weld[f]
     tri = v[f]
     area_normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    unit_normals = _unit_rows(area_normals)
+    unit_normals = unit_rows(area_normals)
     # every (face, corner) incidence, grouped by welded vertex; pair it with every other face at that vertex
     inc_vertex = fw.reshape(-1)
     inc_face = np.repeat(np.arange(len(f)), 3)
@@ -348,7 +224,7 @@ def crease_shaded(
     corner_normals_sorted = np.zeros((len(order), 3))
     np.add.at(corner_normals_sorted, pair_i[smooth], area_normals[fj[smooth]])
     corner_normals = np.empty_like(corner_normals_sorted)
-    corner_normals[order] = _unit_rows(corner_normals_sorted)
+    corner_normals[order] = unit_rows(corner_normals_sorted)
     fallback = np.linalg.norm(corner_normals, axis=1) < 0.5  # degenerate faces: give them their vertex's normal
     corner_normals[fallback] = unit_normals[inc_face[fallback]]
     # one output vertex per distinct (welded vertex, normal)
@@ -359,172 +235,8 @@ def crease_shaded(
     out_colors = None if rgba is None else rgba[source_vertex]
     return MeshData(
         v[source_vertex], corner_index.reshape(-1, 3).astype(np.int64), corner_normals[corner_first], out_colors,
-        _uniform_rgba(out_colors),
+        uniform_rgba(out_colors),
     )
-
-
-DEFAULT_LINEAR_RGBA = srgb_to_linear((0.8, 0.8, 0.8, 1.0))
-"""Colour given to uncoloured parts merged with coloured ones (RViz's default light grey), linear."""
-
-
-def link_visual_mesh(robot: RobotLike, link: str | int | LinkLike) -> MeshData | None:
-    """All visuals of ``link`` merged in the link frame, or None when it has none that can be loaded.
-
-    A visual's colour is the mesh file's own (materials, vertex colours, textures) when it has one, as in RViz,
-    else the URDF ``<material>`` colour; visuals whose mesh file is missing are left out (``robot.missing_meshes``
-    lists them).
-    """
-    link_obj = _find_link(robot, link)
-    return _merge_elements(link_obj.visuals, use_material=True)
-
-
-def link_collision_mesh(robot: RobotLike, link: str | int | LinkLike) -> MeshData | None:
-    """All collision geometries of ``link`` merged in the link frame (no colours), or None."""
-    link_obj = _find_link(robot, link)
-    return _merge_elements(link_obj.collisions, use_material=False)
-
-
-# --- internals -------------------------------------------------------------------------------------------------
-
-
-def _merge_elements(elements: Sequence[Any], *, use_material: bool) -> MeshData | None:
-    parts: list[MeshData] = []
-    for element in elements:
-        geometry = element.geometry
-        if geometry.kind == "mesh" and (geometry.path is None or not Path(geometry.path).is_file()):
-            continue
-        mesh = primitive_mesh(geometry)
-        if use_material:
-            rgba = getattr(element, "rgba", None)
-            if mesh.colors is None and rgba is not None:
-                mesh = mesh.with_uniform_color(srgb_to_linear(np.asarray(rgba, dtype=_FLOAT).reshape(4)))
-        else:
-            mesh = MeshData(mesh.vertices, mesh.faces, mesh.normals)
-        parts.append(transform_mesh(mesh, element.origin))
-    if not parts:
-        return None
-    merged = merge_meshes(parts)
-    return None if merged.is_empty else merged
-
-
-def _find_link(robot: RobotLike, link: str | int | LinkLike) -> Any:
-    names = list(robot.link_names)
-    if isinstance(link, str):
-        if link not in names:
-            raise MeshError(f"robot has no link {link!r}; links are {names}")
-        return robot.links[names.index(link)]
-    if isinstance(link, int | np.integer):
-        if not 0 <= int(link) < len(names):
-            raise MeshError(f"link index {link} out of range for a robot with {len(names)} links")
-        return robot.links[int(link)]
-    return link
-
-
-def _load_file(path: Path, suffix: str, collada_up_axis: bool) -> MeshData:
-    import trimesh
-
-    unit_m, up_axis = _collada_asset(path) if suffix == ".dae" else (1.0, "Z_UP")
-    if not collada_up_axis:
-        up_axis = "Z_UP"
-    trimesh_log = logging.getLogger("trimesh")
-    level = trimesh_log.level
-    trimesh_log.setLevel(logging.CRITICAL)  # missing textures and bump maps are expected; they cost only colour
-    try:
-        loaded: Any = trimesh.load(str(path), force="scene", process=False)
-    except Exception as exc:  # trimesh raises many types for broken files
-        raise MeshError(f"cannot read mesh {path}: {exc}") from None
-    finally:
-        trimesh_log.setLevel(level)
-    linear_colors = suffix in _LINEAR_SUFFIXES
-    parts: list[MeshData] = []
-    for node in loaded.graph.nodes_geometry:
-        T_file_part, geometry_name = loaded.graph[node]
-        geometry = loaded.geometry.get(geometry_name)
-        if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0:
-            continue
-        parts.append(_part_mesh(geometry, np.asarray(T_file_part, dtype=_FLOAT), linear_colors))
-    mesh = merge_meshes(parts)
-    T_zup_file = _up_axis_transform(up_axis)
-    if unit_m != 1.0 or up_axis != "Z_UP":
-        mesh = transform_mesh(mesh, T_zup_file, (unit_m, unit_m, unit_m))
-    return mesh
-
-
-def _part_mesh(geometry: Any, T_file_part: NDArray[np.float64], linear_colors: bool) -> MeshData:
-    vertices = np.asarray(geometry.vertices, dtype=_FLOAT)
-    faces = np.asarray(geometry.faces, dtype=np.int64)
-    normals: NDArray[np.float64] | None = None
-    # trimesh keeps normals read from the file in its cache; never let it invent (and smooth) them here
-    if "vertex_normals" in getattr(getattr(geometry, "_cache", None), "cache", {}):
-        normals = np.asarray(geometry.vertex_normals, dtype=_FLOAT)
-    colors = _vertex_colors(geometry, linear_colors)
-    if normals is None or normals.shape != vertices.shape:
-        mesh = crease_shaded(vertices, faces, colors=colors)
-    else:
-        mesh = MeshData(vertices, faces, _unit_rows(normals), colors, _uniform_rgba(colors))
-    return transform_mesh(mesh, T_file_part)
-
-
-def _vertex_colors(geometry: Any, linear_colors: bool) -> NDArray[np.float32] | None:
-    visual = getattr(geometry, "visual", None)
-    if visual is None:
-        return None
-    try:
-        material = getattr(visual, "material", None)
-        if material is not None:  # TextureVisuals: sample the image where there is one, else the material colour
-            has_image = getattr(material, "image", None) is not None or getattr(material, "baseColorTexture", None)
-            if has_image and getattr(visual, "uv", None) is not None:
-                rgba8 = np.asarray(visual.to_color().vertex_colors)
-            else:
-                rgba8 = np.asarray(material.main_color)
-        elif visual.kind in ("vertex", "face"):
-            rgba8 = np.asarray(visual.vertex_colors)
-        else:
-            return None
-    except Exception:  # a missing or unreadable texture image costs the colour, never the mesh
-        logging.getLogger(__name__).debug("no colours for a part", exc_info=True)
-        return None
-    n = len(geometry.vertices)
-    if rgba8.ndim == 1 and rgba8.shape[0] in (3, 4):  # one colour for the whole part
-        rgba8 = np.broadcast_to(rgba8, (n, rgba8.shape[0]))
-    if rgba8.ndim != 2 or rgba8.shape[0] != n or rgba8.shape[1] not in (3, 4):
-        return None
-    if rgba8.shape[1] == 3:
-        rgba8 = np.concatenate([rgba8, np.full((n, 1), 255, dtype=rgba8.dtype)], axis=1)
-    rgba = rgba8.astype(np.float32) / 255.0
-    return rgba if linear_colors else srgb_to_linear(rgba)
-
-
-def _collada_asset(path: Path) -> tuple[float, str]:
-    """``(metres per file unit, up axis)`` from a COLLADA file's top-level ``<asset>``."""
-    from lxml import etree
-
-    unit_m = 1.0
-    up_axis = "Y_UP"  # the COLLADA default when <up_axis> is absent
-    try:
-        for _event, element in etree.iterparse(str(path), events=("end",), huge_tree=True):
-            tag = etree.QName(element).localname
-            if tag == "unit":
-                unit_m = float(element.get("meter", "1"))
-            elif tag == "up_axis" and element.text:
-                up_axis = element.text.strip().upper()
-            elif tag == "asset":
-                break
-    except (etree.XMLSyntaxError, ValueError) as exc:
-        raise MeshError(f"cannot read COLLADA header of {path}: {exc}") from None
-    if up_axis not in ("X_UP", "Y_UP", "Z_UP"):
-        raise MeshError(f"COLLADA file {path} has an unknown <up_axis> {up_axis!r}; expected X_UP, Y_UP or Z_UP")
-    return unit_m, up_axis
-
-
-def _up_axis_transform(up_axis: str) -> NDArray[np.float64]:
-    """``T_zup_file``: rotates a file's up axis onto +z (right-handed, as RViz/assimp do)."""
-    T = np.eye(4)
-    if up_axis == "Y_UP":  # (x, y, z) -> (x, -z, y)
-        T[:3, :3] = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]
-    elif up_axis == "X_UP":  # (x, y, z) -> (-z, y, x)
-        T[:3, :3] = [[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]
-    return T
 
 
 def _vertex_normals(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -535,16 +247,18 @@ def _vertex_normals(vertices: NDArray[np.float64], faces: NDArray[np.int64]) -> 
         face_normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # length = 2 * area
         for corner in range(3):
             np.add.at(normals, faces[:, corner], face_normals)
-    return _unit_rows(normals)
+    return unit_rows(normals)
 
 
-def _unit_rows(v: NDArray[np.float64]) -> NDArray[np.float64]:
+def unit_rows(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Each row of ``v (n, 3)`` scaled to unit length; rows of (near) zero length become +z."""
     norm = np.linalg.norm(v, axis=1, keepdims=True)
     out = np.where(norm > 1e-12, v / np.where(norm > 1e-12, norm, 1.0), np.array([0.0, 0.0, 1.0]))
     return np.asarray(out, dtype=_FLOAT)
 
 
-def _uniform_rgba(colors: NDArray[np.float32] | None) -> NDArray[np.float32] | None:
+def uniform_rgba(colors: NDArray[np.float32] | None) -> NDArray[np.float32] | None:
+    """The one colour ``(4,)`` of ``colors (n, 4)`` when every vertex has it, else None."""
     if colors is None or len(colors) == 0:
         return None
     first = colors[0]
@@ -557,7 +271,8 @@ def _to_uint8(colors: NDArray[np.float32]) -> NDArray[np.uint8]:
     return np.asarray(np.round(np.clip(colors, 0.0, 1.0) * 255.0), dtype=np.uint8)
 
 
-def _as_scale(scale: ArrayLike) -> NDArray[np.float64]:
+def as_scale(scale: ArrayLike) -> NDArray[np.float64]:
+    """A per-axis scale ``(3,)`` from one number or three, refused when not finite or zero on an axis."""
     s = np.asarray(scale, dtype=_FLOAT).reshape(-1)
     if s.shape == (1,):
         s = np.repeat(s, 3)
@@ -568,13 +283,3 @@ def _as_scale(scale: ArrayLike) -> NDArray[np.float64]:
     return s
 
 
-def _positive(value: float | None, what: str) -> float:
-    if value is None or not np.isfinite(value) or value <= 0:
-        raise MeshError(f"{what} must be a positive number of metres, got {value!r}")
-    return float(value)
-
-
-def _nonnegative(value: float | None, what: str) -> float:
-    if value is None or not np.isfinite(value) or value < 0:
-        raise MeshError(f"{what} must be a non-negative number of metres, got {value!r}")
-    return float(value)

@@ -1,9 +1,11 @@
 """Rotations and rigid transforms in numpy, batched over leading axes.
 
 Conventions: rotation matrices ``(..., 3, 3)``, homogeneous transforms ``(..., 4, 4)`` named ``T_<to>_<from>``,
-quaternions ``(..., 4)`` in ROS order ``(x, y, z, w)``, roll-pitch-yaw as in URDF (fixed axes x, then y, then z:
+quaternions ``(..., 4)`` in ROS order ``(x, y, z, w)`` (functions named ``_wxyz`` take or give Blender's order
+``(w, x, y, z)``), roll-pitch-yaw as in URDF (fixed axes x, then y, then z:
 ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``), axis-angle as a rotation vector ``(..., 3)`` (axis times angle, radians).
-Every function accepts array-likes and returns float64 arrays.
+Every function accepts array-likes and returns float64 arrays; arguments of the wrong shape raise
+:class:`~apollo_blender_core.errors.GeometryError` (a ``ValueError``).
 """
 
 from __future__ import annotations
@@ -11,17 +13,24 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from apollo_blender_core.errors import GeometryError
+
 FloatArray = npt.NDArray[np.float64]
 ArrayLike = npt.ArrayLike
 
 __all__ = [
     "axis_angle_to_matrix",
+    "continuous_quaternions",
     "invert_transform",
     "make_transform",
     "matrix_to_axis_angle",
     "matrix_to_quaternion",
+    "matrix_to_quaternion_wxyz",
     "matrix_to_rpy",
     "quaternion_to_matrix",
+    "quaternion_wxyz_to_matrix",
+    "quaternion_wxyz_to_xyzw",
+    "quaternion_xyzw_to_wxyz",
     "rotation_error",
     "rpy_to_matrix",
     "skew",
@@ -36,7 +45,14 @@ __all__ = [
 def _as_vectors(value: ArrayLike, length: int, name: str) -> FloatArray:
     array = np.asarray(value, dtype=np.float64)
     if array.ndim == 0 or array.shape[-1] != length:
-        raise ValueError(f"{name} must have shape (..., {length}), got {array.shape}")
+        raise GeometryError(f"{name} must have shape (..., {length}), got {array.shape}")
+    return array
+
+
+def _as_rotations(value: ArrayLike, name: str) -> FloatArray:
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape[-2:] != (3, 3):
+        raise GeometryError(f"{name} must have shape (..., 3, 3), got {array.shape}")
     return array
 
 
@@ -76,9 +92,7 @@ def matrix_to_rpy(R: ArrayLike) -> FloatArray:
 
     At gimbal lock (|pitch| = pi/2) roll is set to 0 and the whole rotation about z goes into yaw.
     """
-    mat = np.asarray(R, dtype=np.float64)
-    if mat.shape[-2:] != (3, 3):
-        raise ValueError(f"R must have shape (..., 3, 3), got {mat.shape}")
+    mat = _as_rotations(R, "R")
     sp = np.clip(-mat[..., 2, 0], -1.0, 1.0)
     pitch = np.arcsin(sp)
     cp = np.hypot(mat[..., 0, 0], mat[..., 1, 0])
@@ -92,13 +106,38 @@ def matrix_to_rpy(R: ArrayLike) -> FloatArray:
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
-def quaternion_to_matrix(quaternion_xyzw: ArrayLike) -> FloatArray:
-    """Quaternion ``(..., 4)`` as ``(x, y, z, w)`` -> rotation ``(..., 3, 3)``. Normalised first; zero -> error."""
-    quat = _as_vectors(quaternion_xyzw, 4, "quaternion_xyzw")
+def _unit_quaternions(value: ArrayLike, name: str, identity: str) -> FloatArray:
+    quat = _as_vectors(value, 4, name)
     norm = np.linalg.norm(quat, axis=-1, keepdims=True)
     if np.any(norm < 1e-12) or not np.all(np.isfinite(norm)):
-        raise ValueError("quaternion_xyzw contains a zero-length or non-finite quaternion; use (0, 0, 0, 1) for none")
-    return unit_quaternion_to_matrix(quat / norm)
+        raise GeometryError(f"{name} contains a zero-length or non-finite quaternion; use {identity} for none")
+    unit: FloatArray = quat / norm
+    return unit
+
+
+def _swap_order(quat: FloatArray, w_first: bool) -> FloatArray:
+    """``(x, y, z, w)`` -> ``(w, x, y, z)`` when ``w_first``, else the reverse."""
+    return np.concatenate([quat[..., 3:], quat[..., :3]] if w_first else [quat[..., 1:], quat[..., :1]], axis=-1)
+
+
+def quaternion_xyzw_to_wxyz(quaternion_xyzw: ArrayLike) -> FloatArray:
+    """ROS order ``(..., 4)`` ``(x, y, z, w)`` -> Blender order ``(w, x, y, z)``, normalised; zero -> error."""
+    return _swap_order(_unit_quaternions(quaternion_xyzw, "quaternion_xyzw", "(0, 0, 0, 1)"), w_first=True)
+
+
+def quaternion_wxyz_to_xyzw(quaternion_wxyz: ArrayLike) -> FloatArray:
+    """Blender order ``(..., 4)`` ``(w, x, y, z)`` -> ROS order ``(x, y, z, w)``, normalised; zero -> error."""
+    return _swap_order(_unit_quaternions(quaternion_wxyz, "quaternion_wxyz", "(1, 0, 0, 0)"), w_first=False)
+
+
+def quaternion_to_matrix(quaternion_xyzw: ArrayLike) -> FloatArray:
+    """Quaternion ``(..., 4)`` as ``(x, y, z, w)`` -> rotation ``(..., 3, 3)``. Normalised first; zero -> error."""
+    return unit_quaternion_to_matrix(_unit_quaternions(quaternion_xyzw, "quaternion_xyzw", "(0, 0, 0, 1)"))
+
+
+def quaternion_wxyz_to_matrix(quaternion_wxyz: ArrayLike) -> FloatArray:
+    """:func:`quaternion_to_matrix` for quaternions ``(..., 4)`` in Blender's order ``(w, x, y, z)``."""
+    return unit_quaternion_to_matrix(quaternion_wxyz_to_xyzw(quaternion_wxyz))
 
 
 def unit_quaternion_to_matrix(quaternion_xyzw: ArrayLike) -> FloatArray:
@@ -121,9 +160,7 @@ def unit_quaternion_to_matrix(quaternion_xyzw: ArrayLike) -> FloatArray:
 
 def matrix_to_quaternion(R: ArrayLike) -> FloatArray:
     """Rotation ``(..., 3, 3)`` -> unit quaternion ``(..., 4)`` ``(x, y, z, w)`` with ``w >= 0``."""
-    mat = np.asarray(R, dtype=np.float64)
-    if mat.shape[-2:] != (3, 3):
-        raise ValueError(f"R must have shape (..., 3, 3), got {mat.shape}")
+    mat = _as_rotations(R, "R")
     m00, m11, m22 = mat[..., 0, 0], mat[..., 1, 1], mat[..., 2, 2]
     # Four candidate formulas; each row is stable where its component is the largest (Shepperd's method).
     candidates = np.stack(
@@ -144,6 +181,36 @@ def matrix_to_quaternion(R: ArrayLike) -> FloatArray:
     quat = np.take_along_axis(candidates, best[..., None, None], axis=-2)[..., 0, :]
     quat = quat / np.linalg.norm(quat, axis=-1, keepdims=True)
     return np.where(quat[..., 3:4] < 0, -quat, quat)
+
+
+def matrix_to_quaternion_wxyz(R: ArrayLike) -> FloatArray:
+    """:func:`matrix_to_quaternion` in Blender's order: unit quaternion ``(..., 4)`` ``(w, x, y, z)``, ``w >= 0``."""
+    return _swap_order(matrix_to_quaternion(R), w_first=True)
+
+
+def continuous_quaternions(quaternions: ArrayLike, previous: ArrayLike | None = None, *, axis: int = 0
+                           ) -> FloatArray:
+    """Quaternions ``(..., 4)`` (either order) with signs flipped along the time ``axis`` so that each has a
+    non-negative dot product with the one before it, and the first with ``previous`` (the quaternion keyed just
+    before them, shape ``(..., 4)`` without the time axis) when given.
+
+    The same rotations; component-wise interpolation (Blender's) then takes the short way between keys instead of
+    swinging round from q to -q. Returns a new array.
+    """
+    quats = _as_vectors(quaternions, 4, "quaternions")
+    if quats.ndim < 2 or not -quats.ndim <= axis < quats.ndim or axis % quats.ndim == quats.ndim - 1:
+        raise GeometryError(f"quaternions of shape {quats.shape} have no time axis {axis} besides the last "
+                            "(components) axis; give (n, ..., 4) with axis=0")
+    q = np.moveaxis(quats, axis, 0)
+    if q.shape[0] == 0:
+        return quats.copy()
+    steps = np.where(np.sum(q[1:] * q[:-1], axis=-1) < 0.0, -1.0, 1.0)
+    first = np.ones(q.shape[1:-1])
+    if previous is not None:
+        before = np.asarray(previous, dtype=np.float64)
+        first = np.where(np.sum(before * q[0], axis=-1) < 0.0, -1.0, 1.0) * first
+    signs = np.cumprod(np.concatenate([first[None], steps]), axis=0)
+    return np.moveaxis(q * signs[..., None], 0, axis)
 
 
 def axis_angle_to_matrix(rotvec: ArrayLike) -> FloatArray:
@@ -209,7 +276,7 @@ def invert_transform(T: ArrayLike) -> FloatArray:
     """Inverse of rigid transforms ``(..., 4, 4)`` (uses the transpose of the rotation)."""
     mat = np.asarray(T, dtype=np.float64)
     if mat.shape[-2:] != (4, 4):
-        raise ValueError(f"T must have shape (..., 4, 4), got {mat.shape}")
+        raise GeometryError(f"T must have shape (..., 4, 4), got {mat.shape}")
     R_t = np.swapaxes(mat[..., :3, :3], -1, -2)
     return make_transform(R_t, -(R_t @ mat[..., :3, 3:4])[..., 0])
 

@@ -23,13 +23,16 @@ Channels per joint type (``(data_path, index)`` on the motion object):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.errors import KinematicsError
-from apollo_blender_core.model.transforms import matrix_to_quaternion, rpy_to_matrix
+from apollo_blender_core.model.transforms import continuous_quaternions, matrix_to_quaternion_wxyz, rpy_to_matrix
+
+if TYPE_CHECKING:
+    from apollo_blender_core.model.robot import Robot
 
 FloatArray = NDArray[np.float64]
 Channel = tuple[str, int]
@@ -90,8 +93,8 @@ def _homogeneous(R: FloatArray) -> FloatArray:
     return T
 
 
-def joint_layouts(robot: Any) -> list[JointLayout]:
-    """The layout of every joint of ``robot`` (an ``apollo_blender_core.model.robot.Robot``), in URDF joint order."""
+def joint_layouts(robot: Robot) -> list[JointLayout]:
+    """The layout of every joint of ``robot``, in URDF joint order."""
     layouts: list[JointLayout] = []
     for j, joint in enumerate(robot.joints):
         origin = np.asarray(joint.origin, dtype=np.float64)
@@ -107,7 +110,7 @@ def joint_layouts(robot: Any) -> list[JointLayout]:
             ))
             continue
         if joint.type == "planar":
-            layouts.append(_planar_layout(robot, j, joint, origin))
+            layouts.append(_planar_layout(robot, j, origin))
             continue
         if joint.type == "floating":
             layouts.append(JointLayout(j, joint.name, joint.type, "pose", origin, np.eye(4), POSE_CHANNELS))
@@ -116,8 +119,9 @@ def joint_layouts(robot: Any) -> list[JointLayout]:
     return layouts
 
 
-def _planar_layout(robot: Any, j: int, joint: Any, origin: FloatArray) -> JointLayout:
+def _planar_layout(robot: Robot, j: int, origin: FloatArray) -> JointLayout:
     """Planar: x/y along the robot's own plane axes when its motion is ``Trans(x px + y py) Rot(axis, yaw)``."""
+    joint = robot.joints[j]
     dofs = list(joint.dof_indices)
     q = np.zeros((3, robot.num_dofs))
     q[0, dofs[0]] = 1.0
@@ -144,7 +148,7 @@ def _planar_motion(xy_yaw: FloatArray) -> FloatArray:
     return T
 
 
-def _as_states(robot: Any, states: ArrayLike) -> FloatArray:
+def _as_states(robot: Robot, states: ArrayLike) -> FloatArray:
     q = np.asarray(states, dtype=np.float64)
     if q.ndim == 1:
         q = q[None, :]
@@ -158,7 +162,7 @@ def _as_states(robot: Any, states: ArrayLike) -> FloatArray:
     return q
 
 
-def channel_values(robot: Any, layouts: list[JointLayout], states: ArrayLike) -> dict[int, FloatArray]:
+def channel_values(robot: Robot, layouts: list[JointLayout], states: ArrayLike) -> dict[int, FloatArray]:
     """Per moving joint (by joint index), the ``(n, len(channels))`` channel values for ``states (n, num_dofs)``.
 
     Not yet unwrapped or made hemisphere-continuous (see :func:`make_continuous`).
@@ -183,8 +187,7 @@ def channel_values(robot: Any, layouts: list[JointLayout], states: ArrayLike) ->
                 location = xyz_rpy[:, :3]
             else:
                 R, location = T[:, :3, :3], T[:, :3, 3]
-            xyzw = np.asarray(matrix_to_quaternion(R)).reshape(-1, 4)
-            wxyz = np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
+            wxyz = matrix_to_quaternion_wxyz(R).reshape(-1, 4)
             out[layout.joint_index] = np.concatenate([location, wxyz], axis=1)
     return out
 
@@ -195,20 +198,6 @@ def unwrap_angles(angles: ArrayLike, previous: float | None = None) -> FloatArra
     if previous is not None and a.size:
         a = a + 2.0 * np.pi * np.round((previous - a[0]) / (2.0 * np.pi))
     return a
-
-
-def continuous_quaternions(wxyz: ArrayLike, previous: ArrayLike | None = None) -> FloatArray:
-    """Flip quaternion signs ``(n, 4)`` so consecutive ones (and the first against ``previous``) have a
-    non-negative dot product: the same rotations, interpolated the short way."""
-    quats = np.array(wxyz, dtype=np.float64).reshape(-1, 4)
-    if quats.shape[0] == 0:
-        return quats
-    dots = np.einsum("ij,ij->i", quats[1:], quats[:-1])
-    signs = np.concatenate([[1.0], np.cumprod(np.where(dots < 0.0, -1.0, 1.0))])
-    if previous is not None and float(np.dot(np.asarray(previous, dtype=np.float64), quats[0])) < 0.0:
-        signs = -signs
-    flipped: FloatArray = quats * signs[:, None]
-    return flipped
 
 
 def make_continuous(layout: JointLayout, values: FloatArray, previous: FloatArray | None = None) -> FloatArray:

@@ -1,10 +1,10 @@
 """Reading a session for replay with its markers streamed into a marker planner (pure: no ROS, no bpy).
 
-:func:`read_session` keeps every marker message as a :class:`Marker` (about 1.7 kB each: a 10-minute session with
-a 30 Hz MarkerArray of 100 markers holds 1.8 million of them, over 3 GB). Replay needs only what the markers
-become on the replay frames, so :func:`read_session_for_replay` reads the same session through the same reader
-(:mod:`apollo_blender_core.session.reader`) but hands every marker message, decoded by the same fast decoder
-(:mod:`apollo_blender_core.session.decode.markers_cdr`) into columns, to a
+:func:`read_session` keeps every marker message (as columns, :class:`Marker` objects made when they are used):
+a 10-minute session with a 30 Hz MarkerArray of 100 line strips holds gigabytes of them. Replay needs only what
+the markers become on the replay frames, so :func:`read_session_for_replay` reads the same session through the same
+reader (:mod:`apollo_blender_core.session.reader`, JointState and TF in runs) but hands every marker message,
+decoded by the same fast decoder (:mod:`apollo_blender_core.session.decode.markers_cdr`) into columns, to a
 :class:`~apollo_blender_core.planning.markers.MarkerTimelineBuilder` as it is read and drops it. Everything else in the
 returned :class:`Session` is as ``read_session`` makes it, except ``markers``, which stays empty.
 """
@@ -12,18 +12,14 @@ returned :class:`Session` is as ``read_session`` makes it, except ``markers``, w
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Collection, Iterator
+from collections.abc import Collection, Iterator
 from typing import Any
 
 from apollo_blender_core.planning.markers import DEFAULT_MAX_POINTS, MarkerTimelineBuilder
-from apollo_blender_core.session.decode.markers_cdr import (
-    MARKER_ARRAY_TYPE,
-    MARKER_TYPE,
-    decode_marker_blocks,
-    textured_layout,
-)
+from apollo_blender_core.session.decode.markers import MARKER_ARRAY_TYPE, MARKER_TYPE
+from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder
 from apollo_blender_core.session.reader import Session, collect_session, open_session_source
-from apollo_blender_core.session.sources.bags import BagSource
+from apollo_blender_core.session.sources.records import BagSource, MessageRun, SourceItem
 
 
 def read_session_for_replay(
@@ -41,36 +37,47 @@ def read_session_for_replay(
     """
     builder = MarkerTimelineBuilder(max_points=max_points)
     streaming = _MarkerStreamingSource(open_session_source(path), builder)
-    session = collect_session(streaming, progress=progress)  # type: ignore[arg-type]
+    session = collect_session(streaming, progress=progress)
     streaming.restore_times(session)
     return session, builder
 
 
 class _MarkerStreamingSource:
-    """A :class:`BagSource` whose marker messages go to a planner instead of the reader's message stream."""
+    """A :class:`BagSource` whose marker messages go to a planner instead of the reader's message stream (runs of
+    other kinds pass through as they are)."""
 
     def __init__(self, source: BagSource, builder: MarkerTimelineBuilder) -> None:
         self._source = source
         self._builder = builder
-        self._is_marker: dict[str, bool] = {}
-        self._textured: dict[str, bool] = {}
+        self._decoders: dict[str, MarkerDecoder | None] = {}  # None: not a marker topic
         self.first: dict[str, int] = {}
         self.last: dict[str, int] = {}
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._source, name)
 
-    def messages(self, topics: Collection[str] | None = None) -> Iterator[tuple[str, int, bytes]]:
-        feed = self._feed
-        is_marker = self._is_marker
-        for topic, log_ns, data in self._source.messages(topics):
-            marker = is_marker.get(topic)
-            if marker is None:
-                marker = is_marker[topic] = self._source.topics[topic].msgtype in (MARKER_TYPE, MARKER_ARRAY_TYPE)
-            if marker:
-                feed(topic, log_ns, data)
+    def message_runs(self, topics: Collection[str] | None = None, run_types: Collection[str] = ()
+                     ) -> Iterator[SourceItem]:
+        decoders = self._decoders
+        for item in self._source.message_runs(topics, run_types):
+            topic = item[0]
+            decoder = decoders[topic] if topic in decoders else self._decoder(topic)
+            if decoder is None:
+                yield item
+            elif isinstance(item, MessageRun):  # not asked for, but a source may group any kind
+                for _, log_ns, data in item.messages():
+                    self._feed(decoder, log_ns, data)
             else:
-                yield topic, log_ns, data
+                self._feed(decoder, item[1], item[2])
+
+    def _decoder(self, topic: str) -> MarkerDecoder | None:
+        info = self._source.topics[topic]
+        decoder = None
+        if info.msgtype in (MARKER_TYPE, MARKER_ARRAY_TYPE):
+            decoder = MarkerDecoder.for_topic(topic, info.msgtype, info.msgdef, typestore=self._typestore,
+                                              problems=self._source.problems)
+        self._decoders[topic] = decoder
+        return decoder
 
     def _typestore(self) -> Any:
         try:
@@ -81,20 +88,13 @@ class _MarkerStreamingSource:
                 self._source.problems.append(note)
             return None
 
-    def _feed(self, topic: str, log_ns: int, data: bytes) -> None:
+    def _feed(self, decoder: MarkerDecoder, log_ns: int, data: bytes) -> None:
+        topic = decoder.topic
         if topic not in self.first or log_ns < self.first[topic]:
             self.first[topic] = log_ns
         if log_ns > self.last.get(topic, log_ns - 1):
             self.last[topic] = log_ns
-        info = self._source.topics[topic]
-        textured = self._textured.get(topic)
-        if textured is None:
-            textured = self._textured[topic] = (
-                "texture_resource" in info.msgdef if info.msgdef else textured_layout(self._typestore())
-            )
-        typestore: Callable[[], Any] = self._typestore
-        for log, block in decode_marker_blocks(topic, [data], [log_ns], is_array=info.msgtype == MARKER_ARRAY_TYPE,
-                                               typestore=typestore, textured=textured, problems=self._source.problems):
+        for log, block in decoder.decode([data], [log_ns]):
             self._builder.add_block(topic, log, block)
 
     def restore_times(self, session: Session) -> None:

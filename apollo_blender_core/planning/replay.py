@@ -2,8 +2,10 @@
 
 ``plan_replay(session, robot, options)`` returns a :class:`ReplayPlan` of numpy arrays that the Blender layer
 (:mod:`apollo_blender_core.blender.replay`) keys as they are. Frame ``k`` (Blender frame ``frame_start + k``)
-shows the source log time ``stamps_ns[k] = t0 + k * speed / fps`` seconds, with ``t0`` the session start plus
-``start_s``.
+shows the source log time ``stamps_ns[k] = t0 + k * speed / fps`` seconds, with ``t0`` the start of the replay
+span plus ``start_s``. The span covers the topics that move something (joint states, TF, markers), never latched
+or one-off topics such as ``/robot_description``, whose log time may lie anywhere (:func:`replay_span`). A span
+that would need more than :data:`MAX_FRAMES` frames is refused before anything is allocated.
 
 Joint states are resampled in joint space: continuous joints are unwrapped first (so a wheel turning past pi
 does not spin back), a gap longer than ``max_gap_s`` is held rather than interpolated, nothing is extrapolated
@@ -30,6 +32,13 @@ from apollo_blender_core.planning.markers import (
 
 FloatArray = NDArray[np.float64]
 NS_PER_S = 1_000_000_000
+#: The most frames a replay plans (over 18 hours at 30 fps), and the most bytes its per-frame arrays may take.
+MAX_FRAMES = 2_000_000
+MAX_PLAN_BYTES = 2 << 30
+#: Message types whose topics move something in the scene (``/msg/`` left out, so ROS 1 names match too).
+MOVING_TYPES = frozenset({"sensor_msgs/JointState", "tf2_msgs/TFMessage", "tf/tfMessage",
+                          "visualization_msgs/Marker", "visualization_msgs/MarkerArray"})
+STATIC_TOPICS = frozenset({"/tf_static", "tf_static"})
 
 
 @dataclass(frozen=True)
@@ -38,7 +47,8 @@ class ReplayOptions:
 
     Attributes:
         fps: frames per second of the scene.
-        start_s, end_s: the replayed window in seconds from the session start (None: from the start / to the end).
+        start_s, end_s: the replayed window in seconds from the start of :func:`replay_span` (None: from its
+            start / to its end).
         speed: source seconds per scene second (0.5 = slow motion, 2 = twice as fast).
         fixed_frame: the TF frame the scene is expressed in (None: the TF root that reaches the robot).
         max_gap_s: joint-state gaps longer than this are held, shorter ones interpolated.
@@ -63,7 +73,7 @@ class ReplayOptions:
         for name in ("start_s", "end_s"):
             value = getattr(self, name)
             if value is not None and not (np.isfinite(value) and value >= 0):
-                raise ReplayError(f"{name.replace('_s', '')} must be seconds >= 0 from the session start, got {value}")
+                raise ReplayError(f"{name.replace('_s', '')} must be seconds >= 0 from the replay's start, got {value}")
         if self.start_s is not None and self.end_s is not None and self.end_s <= self.start_s:
             raise ReplayError(f"end ({self.end_s} s) must be after start ({self.start_s} s)")
         if self.max_gap_s <= 0:
@@ -107,8 +117,35 @@ class ReplayPlan:
         return int(self.frame_numbers[-1])
 
 
-def frame_stamps(start_ns: int, end_ns: int, fps: float, speed: float = 1.0) -> NDArray[np.int64]:
-    """(F,) int64 source log times of frames ``1 / fps`` apart from ``start_ns`` until one reaches ``end_ns``."""
+@dataclass(frozen=True)
+class TopicSpan:
+    """The log times ``first_ns..last_ns`` of one topic that moves something."""
+
+    topic: str
+    first_ns: int
+    last_ns: int
+
+
+def replay_span(session: Any) -> tuple[int, int, list[TopicSpan]]:
+    """``(start_ns, end_ns, topics)``: the log times a replay covers and the topics they come from.
+
+    Those are the topics of :data:`MOVING_TYPES` (not ``/tf_static``) with messages; latched ones (transient
+    local) and ones with a single message count only when nothing else moves. Without topic information (or
+    without any moving topic) it is the session's ``start_ns..end_ns``.
+    """
+    moving = [info for name, info in (getattr(session, "topics", None) or {}).items()
+              if str(info.type).replace("/msg/", "/") in MOVING_TYPES and name not in STATIC_TOPICS
+              and int(info.count) > 0]
+    steady = [info for info in moving if int(info.count) > 1 and "transient_local" not in str(info.qos)]
+    chosen = steady or moving
+    if not chosen:
+        return int(session.start_ns), int(session.end_ns), []
+    spans = [TopicSpan(str(info.name), int(info.first_ns), int(info.last_ns)) for info in chosen]
+    return min(t.first_ns for t in spans), max(t.last_ns for t in spans), spans
+
+
+def frame_count(start_ns: int, end_ns: int, fps: float, speed: float = 1.0) -> int:
+    """How many frames :func:`frame_stamps` returns for this window (computed, nothing allocated)."""
     if end_ns < start_ns:
         raise ReplayError(f"the replay window ends ({end_ns} ns) before it starts ({start_ns} ns)")
     step_ns = speed * NS_PER_S / fps
@@ -116,9 +153,42 @@ def frame_stamps(start_ns: int, end_ns: int, fps: float, speed: float = 1.0) -> 
     steps = int(np.floor((end_ns - start_ns) / step_ns + 1e-9))
     if start_ns + round(steps * step_ns) < end_ns:
         steps += 1
-    count = steps + 1
+    return steps + 1
+
+
+def frame_stamps(start_ns: int, end_ns: int, fps: float, speed: float = 1.0) -> NDArray[np.int64]:
+    """(F,) int64 source log times of frames ``1 / fps`` apart from ``start_ns`` until one reaches ``end_ns``.
+
+    Raises:
+        ReplayError: the window ends before it starts, or needs more than :data:`MAX_FRAMES` frames.
+    """
+    count = frame_count(start_ns, end_ns, fps, speed)
+    if count > MAX_FRAMES:
+        raise ReplayError(f"{(end_ns - start_ns) / NS_PER_S:.0f} s at {fps:g} fps (speed {speed:g}) would take "
+                          f"{count:,} frames, more than {MAX_FRAMES:,}; shorten the window or lower fps/raise speed")
+    step_ns = speed * NS_PER_S / fps
     stamps: NDArray[np.int64] = start_ns + np.round(np.arange(count) * step_ns).astype(np.int64)
     return stamps
+
+
+def _check_plan_size(t0: int, t1: int, span_start: int, topics: list[TopicSpan], robots: Sequence[Any],
+                     options: ReplayOptions) -> None:
+    """Refuse, before any allocation, a window whose frames would be too many or too large for memory."""
+    count = frame_count(t0, t1, options.fps, options.speed)
+    bytes_per_frame = 16 + sum(8 * len(r.dof_names) + 128 for r in robots)  # stamps, frame numbers, q, T_base
+    if count <= MAX_FRAMES and count * bytes_per_frame <= MAX_PLAN_BYTES:
+        return
+    def seconds(ns: int) -> str:
+        return f"{(ns - span_start) / NS_PER_S:.3f}"
+
+    spans = topics or [TopicSpan("the session", span_start, t1)]
+    ranges = "; ".join(f"{t.topic} {seconds(t.first_ns)}..{seconds(t.last_ns)} s" for t in spans[:8])
+    raise ReplayError(
+        f"replaying {(t1 - t0) / NS_PER_S:,.1f} s of log time at {options.fps:g} fps (speed {options.speed:g}) "
+        f"would take {count:,} frames (~{count * bytes_per_frame / 2**30:,.1f} GiB), more than the {MAX_FRAMES:,} "
+        f"frames / {MAX_PLAN_BYTES / 2**30:g} GiB allowed. The topics that move something span (seconds from the "
+        f"first of their messages): {ranges}. Topics whose times lie far apart usually mix clocks (sim time and "
+        "wall time); pick a window with --start/--end (those seconds), or fewer frames with --speed/--fps")
 
 
 def resample_positions(
@@ -321,18 +391,20 @@ def plan_replay(session: Any, robot: Any = None, options: ReplayOptions | None =
             (``session.marker_stream.read_session_for_replay``); None: ``session.markers`` is planned.
 
     Raises:
-        ReplayError: an impossible window or an unknown ``fixed_frame``. Everything else that cannot be replayed
-            is reported in ``plan.problems`` and skipped.
+        ReplayError: an impossible window, one that needs too many frames (the message names the moving topics
+            and their times) or an unknown ``fixed_frame``. Everything else that cannot be replayed is reported
+            in ``plan.problems`` and skipped.
     """
     options = options or ReplayOptions()
     robots: list[Any] = [] if robot is None else list(robot) if isinstance(robot, (list, tuple)) else [robot]
     problems: list[str] = [str(p) for p in getattr(session, "problems", [])]
-    session_start, session_end = int(session.start_ns), int(session.end_ns)
+    session_start, session_end, moving = replay_span(session)
     t0 = session_start + round((options.start_s or 0.0) * NS_PER_S)
     t1 = session_end if options.end_s is None else min(session_end, session_start + round(options.end_s * NS_PER_S))
     if t0 > session_end:
         raise ReplayError(f"start {options.start_s} s is past the end of the session "
                           f"({(session_end - session_start) / NS_PER_S:.3f} s long)")
+    _check_plan_size(t0, max(t0, t1), session_start, moving, robots, options)
     stamps = frame_stamps(t0, max(t0, t1), options.fps, options.speed)
     frame_numbers = options.frame_start + np.arange(stamps.size, dtype=np.int64)
     tf = getattr(session, "tf", None)

@@ -1,12 +1,16 @@
 """Which robots a replay spawns, and their URDDs (pure): from the session, ``--urdf`` or ``--urdd``.
 
-A session's ``robot_description`` and its attached mesh files are unpacked into a cache folder named by the
-content hash of the description, the attachments and the URDD options, and a URDD is built there once; a second
-replay of the same robot reuses it. Cache root: ``$APOLLO_BLENDER_CACHE/urdd`` or ``~/.cache/apollo_blender/urdd``.
+A session's ``robot_description`` and its attached mesh files are unpacked into a folder named by the content hash
+of the description and the attachments. Each robot's URDD is built once into a cache folder named by the hash of
+everything the build reads (:func:`~apollo_blender_core.urdd.stamp.input_key`: the URDF text, every mesh URI with
+the file it resolved to and that file's content, the URIs left unresolved, the options and versions), so a second
+replay of the same robot reuses it and a replay that finds more meshes (``--package-path``) builds anew.
+Cache root: ``$APOLLO_BLENDER_CACHE/urdd`` or ``~/.cache/apollo_blender/urdd``.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import re
@@ -37,7 +41,7 @@ def default_cache_root() -> Path:
     return Path(base) / "urdd"
 
 
-def _safe_relative(uri: str) -> Path | None:
+def safe_relative_path(uri: str) -> Path | None:
     """``package://pkg/a/b.stl`` -> ``pkg/a/b.stl``; ``file:///x/y.dae`` -> ``_file/x/y.dae``; never escapes."""
     if uri.startswith("package://"):
         rest = uri[len("package://"):]
@@ -57,7 +61,7 @@ def unpack_session_robot(xml: str, assets: Mapping[str, bytes], folder: Path) ->
     folder.mkdir(parents=True, exist_ok=True)
     package_paths: dict[str, Path] = {}
     for uri, data in assets.items():
-        relative = _safe_relative(uri)
+        relative = safe_relative_path(uri)
         if relative is None:
             continue
         target = folder / relative
@@ -71,16 +75,29 @@ def unpack_session_robot(xml: str, assets: Mapping[str, bytes], folder: Path) ->
     return xml, package_paths
 
 
-def content_key(xml: str, assets: Mapping[str, bytes], *, hulls: bool, decomposition: bool) -> str:
-    """Hex digest naming a robot's cache folder: description + attachments + URDD options."""
+SESSION_FILES = "_session_files"
+"""The cache root's folder holding the unpacked attachments of session robots, one folder per content hash."""
+
+
+def assets_key(xml: str, assets: Mapping[str, bytes]) -> str:
+    """Hex digest naming the folder a session robot's attachments are unpacked into: description + attachments."""
     h = hashlib.sha256(xml.encode("utf-8"))
     for uri in sorted(assets):
         h.update(b"\0" + uri.encode("utf-8") + b"\0" + hashlib.sha256(assets[uri]).digest())
-    h.update(f"hulls={hulls};decomposition={decomposition}".encode())
     return h.hexdigest()[:20]
 
 
-def _robot_names(descriptions: list[tuple[int, str]]) -> list[tuple[str, str]]:
+def urdd_key(robot: Any, *, hulls: bool, decomposition: bool) -> str:
+    """Hex digest naming a robot's URDD cache folder: the build's input hash (description, resolved and unresolved
+    mesh files with their contents, options, versions) and the replay's URDD options."""
+    from apollo_blender_core.urdd.read import folder_name
+    from apollo_blender_core.urdd.stamp import input_key
+
+    build_inputs = input_key(robot, folder_name(robot.name), decomposition, True)
+    return hashlib.sha256(f"{build_inputs};hulls={hulls}".encode()).hexdigest()[:20]
+
+
+def latest_descriptions(descriptions: list[tuple[int, str]]) -> list[tuple[str, str]]:
     """(name, xml) of the latest description of every distinct robot name, in order of first appearance."""
     latest: dict[str, str] = {}
     for _, xml in descriptions:
@@ -89,37 +106,41 @@ def _robot_names(descriptions: list[tuple[int, str]]) -> list[tuple[str, str]]:
     return list(latest.items())
 
 
-def build_cached_urdd(robot: Any, source: Any, key: str, *, package_paths: Mapping[str, Path] | None,
-                      hulls: bool, decomposition: bool, cache_root: Path | None) -> tuple[Any | None, Path | None,
-                                                                                              list[str]]:
-    """The robot's URDD chain, built once per content ``key``; returns (chain or None, folder, notes)."""
-    notes: list[str] = []
-    from apollo_blender_core import urdd as urdd_package
-    from apollo_blender_core.urdd import ResourcesRootDirectory
+def build_cached_urdd(robot: Any, *, hulls: bool, decomposition: bool,
+                      cache_root: Path | None) -> tuple[Any | None, Path | None, list[str]]:
+    """The robot's URDD chain, built once per :func:`urdd_key`; returns (chain or None, folder, notes)."""
+    from apollo_blender_core.urdd import ResourcesRootDirectory, build_urdd
 
-    build_urdd: Any = getattr(urdd_package, "build_urdd", None)
-    if build_urdd is None:
-        notes.append("URDD building is not available in this build; meshes come straight from the URDF")
-        return None, None, notes
+    key = urdd_key(robot, hulls=hulls, decomposition=decomposition)
     root = (cache_root or default_cache_root()) / key
     done = root / _COMPLETE
     if not done.is_file():
         root.mkdir(parents=True, exist_ok=True)
         try:
-            build_urdd(source, root, package_paths=dict(package_paths or {}), decomposition=decomposition,
-                       **({"hulls": True} if hulls else {}))
-        except TypeError:  # a build_urdd without a hulls switch always builds hulls
-            build_urdd(source, root, package_paths=dict(package_paths or {}), decomposition=decomposition)
+            build_urdd(robot, root, decomposition=decomposition)  # convex hulls are always built
         except ApolloBlenderError as exc:
-            notes.append(f"could not build a URDD for {robot.name!r} ({exc}); meshes come straight from the URDF")
-            return None, None, notes
+            return None, None, [f"could not build a URDD for {robot.name!r} ({exc}); meshes come straight from "
+                                "the URDF"]
         done.write_text(key)
     try:
         sub = ResourcesRootDirectory(root).get_subdirectory(robot.name)
-        return sub.to_chain_numpy(), root / robot.name, notes
+        return sub.to_chain_numpy(), sub.directory, []
     except ApolloBlenderError as exc:
-        notes.append(f"could not read the cached URDD at {root} ({exc}); meshes come straight from the URDF")
-        return None, None, notes
+        return None, None, [f"could not read the cached URDD at {root} ({exc}); meshes come straight from the URDF"]
+
+
+def _robot_source(robot: Any, origin: str, *, use_urdd: bool, hulls: bool, decomposition: bool,
+                  cache_root: Path | None, problems: list[str]) -> RobotSource:
+    """A loaded robot with its cached URDD; its missing meshes and URDD notes go to ``problems``."""
+    from apollo_blender_core.urdd.report import robot_missing_meshes_line
+
+    missing = robot_missing_meshes_line(robot)
+    if missing is not None:
+        problems.append(missing)
+    chain, where, notes = (None, None, []) if not use_urdd else build_cached_urdd(
+        robot, hulls=hulls, decomposition=decomposition, cache_root=cache_root)
+    problems.extend(notes)
+    return RobotSource(robot, chain, origin, where, notes)
 
 
 def robots_for_replay(
@@ -136,14 +157,17 @@ def robots_for_replay(
 ) -> list[RobotSource]:
     """The robots to spawn: ``--urdd`` > ``--urdf`` > every distinct robot_description in the session.
 
-    A description that is not a URDF is reported in ``problems`` and skipped (the markers still replay).
+    A description that is not a URDF is reported in ``problems`` and skipped (the markers still replay); so are
+    meshes found neither in the session nor through ``package_paths``, in one line per robot.
 
     Raises:
         ReplayError / URDFError: an explicit ``urdf``/``urdd`` that cannot be loaded.
     """
-    from apollo_blender_core.model.robot import load_robot
+    from apollo_blender_core.urdd.robots import load_robot
 
     problems = problems if problems is not None else []
+    spawn = functools.partial(_robot_source, use_urdd=use_urdd, hulls=hulls, decomposition=decomposition,
+                              cache_root=cache_root, problems=problems)
     if urdd is not None:
         from apollo_blender_core.urdd import ResourcesRootDirectory
 
@@ -154,39 +178,20 @@ def robots_for_replay(
         return [RobotSource(urdd_chain.robot, urdd_chain, f"URDD {folder}", folder)]
     if urdf is not None:
         path = Path(urdf).expanduser()
-        robot = load_robot(path, package_paths=package_paths)
-        chain: Any
-        chain, where, notes = (None, None, []) if not use_urdd else build_cached_urdd(
-            robot, path, content_key(robot.urdf_xml + str(path.resolve()), {}, hulls=hulls,
-                                     decomposition=decomposition),
-            package_paths=package_paths, hulls=hulls, decomposition=decomposition, cache_root=cache_root)
-        problems.extend(notes)
-        return [RobotSource(robot, chain, f"URDF {path}", where, notes)]
+        return [spawn(load_robot(path, package_paths=package_paths), f"URDF {path}")]
     descriptions = list(getattr(session, "robot_descriptions", []) or [])
     assets: Mapping[str, bytes] = getattr(session, "assets", {}) or {}
     sources: list[RobotSource] = []
-    for name, xml in _robot_names(descriptions):
-        key = content_key(xml, assets, hulls=hulls, decomposition=decomposition)
-        folder = (cache_root or default_cache_root()) / key / "_session_files"
+    for name, xml in latest_descriptions(descriptions):
+        folder = (cache_root or default_cache_root()) / SESSION_FILES / assets_key(xml, assets)
         xml_local, session_packages = unpack_session_robot(xml, assets, folder)
-        paths = {**session_packages, **dict(package_paths or {})}
         try:
-            robot = load_robot(xml_local, package_paths=paths)
+            robot = load_robot(xml_local, package_paths={**session_packages, **dict(package_paths or {})})
         except ApolloBlenderError as exc:
             problems.append(f"the session's robot_description {name!r} is not a usable URDF ({exc}); the robot is "
                             "not replayed. Pass --urdf FILE or --urdd DIR")
             continue
-        if robot.missing_meshes:
-            problems.append(f"robot {robot.name!r}: {len(robot.missing_meshes)} meshes are neither attached to the "
-                            f"session nor found (first {robot.missing_meshes[0]}); pass --package-path PKG=DIR")
-        urdf_file = folder / f"{robot.name or 'robot'}.urdf"
-        urdf_file.write_text(xml_local, encoding="utf-8")
-        session_chain: Any
-        session_chain, where, notes = (None, None, []) if not use_urdd else build_cached_urdd(
-            robot, urdf_file, key, package_paths=paths, hulls=hulls, decomposition=decomposition,
-            cache_root=cache_root)
-        problems.extend(notes)
-        sources.append(RobotSource(robot, session_chain, "session robot_description", where, notes))
+        sources.append(spawn(robot, "session robot_description"))
     if not descriptions:
         problems.append("the session has no robot_description: pass --urdf FILE (with --package-path PKG=DIR) or "
                         "--urdd DIR to replay the robot")

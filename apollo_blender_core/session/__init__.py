@@ -17,8 +17,8 @@ _LAZY = {
     "read_session": "apollo_blender_core.session.reader",
     "Session": "apollo_blender_core.session.reader",
     "JointTrajectory": "apollo_blender_core.session.decode.jointstate",
-    "Marker": "apollo_blender_core.session.decode.markers_cdr",
-    "MarkerEvent": "apollo_blender_core.session.decode.markers_cdr",
+    "Marker": "apollo_blender_core.session.decode.markers",
+    "MarkerEvent": "apollo_blender_core.session.decode.markers",
     "TFBuffer": "apollo_blender_core.session.decode.tf",
     "repair_session": "apollo_blender_core.session.repair",
 }

@@ -6,7 +6,7 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session.assets import collect_assets
@@ -17,8 +17,12 @@ from apollo_blender_core.session.decode.string_msg import (
     robot_name_of,
 )
 from apollo_blender_core.session.reader import _decode_string, check_session_version
-from apollo_blender_core.session.sources.bags import BagSource, open_bag
+from apollo_blender_core.session.sources.bags import open_bag
+from apollo_blender_core.session.sources.records import BagSource
 from apollo_blender_core.session.writer import SessionWriter
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
 ROBOT_DESCRIPTION_TOPIC = "/robot_description"
 _LATCHED = {"reliability": "reliable", "durability": "transient_local", "depth": 1}
@@ -26,7 +30,12 @@ _LATCHED = {"reliability": "reliable", "durability": "transient_local", "depth":
 
 @dataclass
 class ConvertReport:
-    """What :func:`convert_bag` wrote."""
+    """What :func:`convert_bag` wrote.
+
+    ``missing_meshes``: every mesh, texture or material URI not found (so not embedded); ``mesh_lines``: one
+    :func:`~apollo_blender_core.urdd.report.missing_meshes_line` per robot with meshes not found;
+    ``missing_textures``: the URIs of ``missing_meshes`` that are not meshes.
+    """
 
     output: Path
     messages: int = 0
@@ -36,11 +45,36 @@ class ConvertReport:
     missing_meshes: list[str] = field(default_factory=list)
     robot_name: str | None = None
     problems: list[str] = field(default_factory=list)
+    mesh_lines: list[str] = field(default_factory=list)
+    missing_textures: list[str] = field(default_factory=list)
+
+
+def _mesh_summary(descriptions: list[str], missing: list[str]) -> tuple[list[str], list[str]]:
+    """One :func:`~apollo_blender_core.urdd.report.missing_meshes_line` per robot whose meshes were not all
+    found, and the other files not found (textures, materials)."""
+    from apollo_blender_core.errors import ApolloBlenderError
+    from apollo_blender_core.model.loading import load_urdf_robot
+    from apollo_blender_core.urdd.report import mesh_uris, missing_meshes_line
+
+    lines: dict[str, str | None] = {}
+    meshes: set[str] = set()
+    not_found = set(missing)
+    for text in descriptions:
+        try:
+            robot = load_urdf_robot(text)
+        except ApolloBlenderError:  # not a URDF: replay says so
+            continue
+        uris = mesh_uris(robot)
+        meshes.update(uris)
+        lines[robot.name] = missing_meshes_line(robot.name, [uri for uri in uris if uri in not_found], len(uris))
+    return [line for line in lines.values() if line is not None], [uri for uri in missing if uri not in meshes]
 
 
 def _msgdef(source: BagSource, topic: str, sample: bytes, problems: list[str]) -> str | None:
     """The ros2msg definition to store for a topic: the bag's own (or its typestore's) when it decodes the topic's
     first message, else that of a standard distro store that does (some bags carry wrong definitions)."""
+    from rosbags.typesys import TypesysError
+
     from apollo_blender_core.session.decode.typestores import ros2_store
 
     info = source.topics[topic]
@@ -48,7 +82,7 @@ def _msgdef(source: BagSource, topic: str, sample: bytes, problems: list[str]) -
         own = source.typestore
         if not sample or _decodes(own, sample, info.msgtype):
             return info.msgdef if info.msgdef.strip() else str(own.generate_msgdef(info.msgtype, ros_version=2)[0])
-    except Exception:  # a bag whose definitions rosbags cannot load: try the standard ones
+    except TypesysError:  # a bag whose definitions rosbags cannot load: try the standard ones
         pass
     for distro in dict.fromkeys((source.distro, "humble", "foxy", "jazzy", "kilted")):
         store = ros2_store(distro)
@@ -61,10 +95,12 @@ def _msgdef(source: BagSource, topic: str, sample: bytes, problems: list[str]) -
     return info.msgdef or None  # nothing decodes it: keep what the bag says (add_topic generates when None)
 
 
-def _decodes(store: Any, data: bytes, msgtype: str) -> bool:
+def _decodes(store: Typestore, data: bytes, msgtype: str) -> bool:
+    from apollo_blender_core.session.decode.typestores import decode_errors
+
     try:
         store.deserialize_cdr(data, msgtype)
-    except Exception:  # rosbags raises SerdeError, struct.error, IndexError, KeyError
+    except decode_errors():
         return False
     return True
 
@@ -160,6 +196,7 @@ def convert_bag(
                         report.assets += 1
                         report.asset_bytes += len(data)
                 report.missing_meshes.extend(m for m in collected.missing if m not in report.missing_meshes)
+            report.mesh_lines, report.missing_textures = _mesh_summary(descriptions, report.missing_meshes)
         if descriptions:
             report.robot_name = robot_name_of(descriptions[-1])
         if not descriptions and embed_meshes:

@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,17 +29,19 @@ from apollo_blender_core.session.decode.jointstate import (
     JOINT_STATE_TYPE,
     JointStateBatch,
     JointTrajectory,
+    decode_joint_state_rows,
     decode_joint_states,
     merge_joint_states,
 )
-from apollo_blender_core.session.decode.markers_cdr import (
+from apollo_blender_core.session.decode.markers import (
     MARKER_ARRAY_TYPE,
     MARKER_TYPE,
+    MarkerBlock,
     MarkerEvent,
-    decode_marker_messages,
+    MarkerEvents,
     paused_gc,
-    textured_layout,
 )
+from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder
 from apollo_blender_core.session.decode.string_msg import decode_string_cdr, is_description_topic, robot_name_of
 from apollo_blender_core.session.decode.tf import TF_TYPES, TFBuffer, TFSamples, decode_tf_messages
 from apollo_blender_core.session.format import (
@@ -49,7 +51,14 @@ from apollo_blender_core.session.format import (
     SessionMetadata,
     decode_metadata,
 )
-from apollo_blender_core.session.sources.bags import BagSource, open_bag
+from apollo_blender_core.session.sources.bags import open_bag
+from apollo_blender_core.session.sources.records import BagSource, MessageRun, MessageSource
+
+if TYPE_CHECKING:
+    from collections.abc import MutableSequence
+
+    from rosbags.typesys.store import Typestore
+    from tqdm import tqdm
 
 # Raw JointState/TF messages are decoded in batches of this many, so memory stays bounded on long bags.
 _BATCH = 200_000
@@ -83,7 +92,9 @@ class Session:
     robot_descriptions: list[tuple[int, str]] = field(default_factory=list)
     assets: dict[str, bytes] = field(default_factory=dict)
     joint_states: JointTrajectory = field(default_factory=JointTrajectory.empty)
-    markers: list[MarkerEvent] = field(default_factory=list)
+    #: every marker as it arrived, in log-time order (list-like; the :class:`MarkerEvent` objects are made on
+    #: first use, so reading a marker-heavy bag costs columns only)
+    markers: MutableSequence[MarkerEvent] = field(default_factory=MarkerEvents)
     tf: TFBuffer = field(default_factory=TFBuffer)
     start_ns: int = 0
     end_ns: int = 0
@@ -160,24 +171,24 @@ def open_session_source(path: str | os.PathLike[str]) -> BagSource:
     return source
 
 
-def collect_session(source: BagSource, *, progress: bool = False) -> Session:
+def collect_session(source: MessageSource, *, progress: bool = False) -> Session:
     """Read every message of ``source`` once into a :class:`Session` (a wrapping source may divert some)."""
-    with paused_gc():  # millions of small marker objects, none in a cycle
+    with paused_gc():  # many small objects, none in a cycle
         return _collect(source, progress=progress)
 
 
 class _Collector:
     """Gathers raw messages by kind while the bag is read once; decodes in batches."""
 
-    def __init__(self, source: BagSource) -> None:
+    def __init__(self, source: MessageSource) -> None:
         self.source = source
         self.joint_raw: dict[str, tuple[list[bytes], list[int]]] = {}
         self.joint_batches: dict[str, list[JointStateBatch]] = {}
         self.tf_raw: dict[str, tuple[list[bytes], list[int]]] = {}
         self.tf_samples: dict[bool, list[TFSamples]] = {True: [], False: []}
-        self.markers: list[MarkerEvent] = []
+        self.marker_blocks: list[tuple[int, str, MarkerBlock]] = []
+        self.marker_decoders: dict[str, MarkerDecoder] = {}
         self.descriptions: list[tuple[int, str]] = []
-        self.textured: dict[str, bool] = {}
         self.first: dict[str, int] = {}
         self.last: dict[str, int] = {}
 
@@ -202,23 +213,12 @@ class _Collector:
             if len(datas) >= _BATCH:
                 flush(topic)
         elif kind == "marker":
-            info = self.source.topics[topic]
-            textured = self.textured.get(topic)
-            if textured is None:
-                textured = self.textured[topic] = (
-                    "texture_resource" in info.msgdef if info.msgdef else textured_layout(self.typestore())
-                )
-            self.markers.extend(
-                decode_marker_messages(
-                    topic,
-                    [data],
-                    [log_ns],
-                    is_array=info.msgtype == MARKER_ARRAY_TYPE,
-                    typestore=self.typestore,
-                    textured=textured,
-                    problems=self.source.problems,
-                )
-            )
+            decoder = self.marker_decoders.get(topic)
+            if decoder is None:
+                info = self.source.topics[topic]
+                decoder = self.marker_decoders[topic] = MarkerDecoder.for_topic(
+                    topic, info.msgtype, info.msgdef, typestore=self.typestore, problems=self.source.problems)
+            self.marker_blocks.extend((log, topic, block) for log, block in decoder.decode([data], [log_ns]))
         elif kind == "description":
             text = _decode_string(data)
             if text is None:
@@ -226,14 +226,33 @@ class _Collector:
             else:
                 self.descriptions.append((log_ns, text))
 
-    def typestore(self) -> Any:
+    def typestore(self) -> Typestore | None:
+        from rosbags.typesys import TypesysError
+
         try:
             return self.source.typestore
-        except Exception as exc:  # a bag whose own definitions rosbags cannot register: decoders use defaults
+        except TypesysError as exc:  # a bag whose own definitions rosbags cannot register: decoders use defaults
             note = f"the bag's message definitions cannot all be loaded ({exc}); standard definitions used"
             if note not in self.source.problems:
                 self.source.problems.append(note)
             return None
+
+    def add_run(self, run: MessageRun, kind: str | None) -> None:
+        """A run of JointState or TF messages (the kinds asked for in runs)."""
+        topic, log_ns = run.topic, run.log_ns
+        low, high = int(log_ns.min()), int(log_ns.max())
+        self.first[topic] = min(self.first.get(topic, low), low)
+        self.last[topic] = max(self.last.get(topic, high), high)
+        if kind == "joint":
+            batches = decode_joint_state_rows(run.rows, log_ns, typestore=self.typestore,
+                                              problems=self.source.problems, topic=topic)
+            self.joint_batches.setdefault(topic, []).extend(batches)
+        elif kind == "tf":  # TF batches keep message order: the run joins the raw messages
+            datas, logs = self.tf_raw.setdefault(topic, ([], []))
+            datas.extend(map(bytes, run.rows))
+            logs.extend(log_ns.tolist())
+            if len(datas) >= _BATCH:
+                self.flush_tf(topic)
 
     def flush_joint(self, topic: str) -> None:
         datas, logs = self.joint_raw.pop(topic, ([], []))
@@ -284,20 +303,27 @@ def _concat_samples(parts: list[TFSamples]) -> TFSamples:
     )
 
 
-def _collect(source: BagSource, *, progress: bool) -> Session:
+def _collect(source: MessageSource, *, progress: bool) -> Session:
     collector = _Collector(source)
     kinds: dict[str, str | None] = {}
     first, last = collector.first, collector.last
     # Only the kinds we decode need their bytes (ROS 1 messages are converted to CDR one by one).
     wanted = {t for t in source.topics if collector.kind_of(t) is not None} if source.kind == "rosbag1" else None
-    messages = source.messages(wanted)
-    bar: Any = None
+    # JointState and TF messages may come in runs: decoded without a Python step per message
+    messages = source.message_runs(wanted, run_types=(JOINT_STATE_TYPE, *TF_TYPES))
+    bar: tqdm[None] | None = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=source.expected_messages or None, unit="msg", desc=source.path.name, leave=False)
     try:
-        for topic, log_ns, data in messages:
+        for item in messages:
+            if isinstance(item, MessageRun):
+                collector.add_run(item, collector.kind_of(item.topic))  # a few per chunk at most
+                if bar is not None:
+                    bar.update(len(item.log_ns))
+                continue
+            topic, log_ns, data = item
             kind = kinds.get(topic, "?")
             if kind == "?":
                 kind = kinds[topic] = collector.kind_of(topic)
@@ -339,8 +365,8 @@ def _collect(source: BagSource, *, progress: bool) -> Session:
         [traj.stamps_ns, dynamic_tf.log_ns], [traj.header_stamps_ns, dynamic_tf.header_ns]
     )
     session.problems.extend(session.tf.problems)
-    collector.markers.sort(key=lambda event: event.log_time_ns)  # stable: array order kept within one message
-    session.markers = collector.markers
+    collector.marker_blocks.sort(key=lambda entry: entry[0])  # stable: arrival order kept at equal log times
+    session.markers = MarkerEvents.from_blocks(collector.marker_blocks)
     history: list[tuple[int, str]] = []
     for stamp, text in sorted(collector.descriptions, key=lambda item: item[0]):
         if not history or history[-1][1] != text:  # a latched description re-sent unchanged is not a new one

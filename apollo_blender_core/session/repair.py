@@ -1,7 +1,8 @@
 """``repair_session``: rewrite a truncated MCAP (writer killed, power cut) as a complete file.
 
-Every record before the damage is kept: schemas, channels, every message of every complete chunk, attachments
-and metadata. The session metadata record, when present, is brought up to date (message counts, start/end) and
+Every complete record before the damage is kept: schemas, channels, messages (those inside a chunk the file ends
+in included), attachments and metadata; a complete chunk whose content is corrupt is skipped and the records after
+it are kept. The session metadata record, when present, is brought up to date (message counts, start/end) and
 notes the repair. Works on any MCAP, not only ours (a killed ``ros2 bag record`` leaves the same damage).
 """
 
@@ -10,12 +11,24 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session.format import METADATA_NAME, SESSION_FORMAT, decode_metadata, encode_metadata
+from apollo_blender_core.session.sources.mcap_records import (
+    MAGIC,
+    AttachmentRecord,
+    ChannelRecord,
+    Handlers,
+    HeaderRecord,
+    MetadataRecord,
+    SchemaRecord,
+    TornFileError,
+)
 
-_MAX_RESYNCS = 100  # damaged records skipped before giving up on the rest of the file
+if TYPE_CHECKING:
+    from mcap.writer import Writer
+    from tqdm import tqdm
 
 
 @dataclass
@@ -38,8 +51,6 @@ def repair_session(
     Raises:
         SessionError: ``source`` is not an MCAP file, ``target`` is ``source`` or cannot be written.
     """
-    from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
     from mcap.writer import CompressionType, Writer
 
     src, dst = Path(source), Path(target)
@@ -50,13 +61,12 @@ def repair_session(
     with open(src, "rb") as f:
         head = f.read(8)
         size = f.seek(0, 2)
-    if head != b"\x89MCAP0\r\n":
+    if head != MAGIC:
         raise SessionError(
             f"{src} is not an MCAP file (repair works on .mcap sessions and bags; convert other bags with "
             "'apollo-blender convert')"
         )
-    report = RepairReport()
-    bar: Any = None
+    bar: tqdm[None] | None = None
     if progress:
         from tqdm import tqdm
 
@@ -66,109 +76,9 @@ def repair_session(
     except OSError as exc:
         raise SessionError(f"cannot write {dst}: {exc.strerror or exc}") from None
     try:
-        writer = Writer(out, compression=CompressionType.LZ4)
-        schema_ids: dict[int, int] = {}
-        channel_ids: dict[int, int] = {}
-        channel_of_schema: dict[int, Any] = {}
-        pending_channels: dict[int, Any] = {}
-        counts: dict[str, int] = {}
-        topics: dict[int, str] = {}
-        types: dict[str, str] = {}
-        start: int | None = None
-        end: int | None = None
-        session_meta: dict[str, str] | None = None
-        other_meta: list[Any] = []
-        started = False
-        with open(src, "rb") as f:
-            records = StreamReader(f, skip_magic=False, validate_crcs=True).records
-            resyncs = 0
-            while True:
-                before = f.tell()
-                try:
-                    record = next(records)
-                except StopIteration:
-                    break
-                except Exception as exc:  # the mcap library raises many kinds on a torn end or a bad chunk
-                    report.complete = False
-                    if f.tell() < size and f.tell() > before and resyncs < _MAX_RESYNCS:
-                        # a whole record was read but could not be decoded (a damaged chunk): go on after it
-                        resyncs += 1
-                        report.problems.append(
-                            f"skipped a damaged record at bytes {before}..{f.tell()} ({type(exc).__name__})"
-                        )
-                        records = StreamReader(f, skip_magic=True, validate_crcs=True).records
-                        continue
-                    report.problems.append(f"stopped at byte {f.tell()} of {size}: {type(exc).__name__}")
-                    break
-                if bar is not None:
-                    bar.n = f.tell()
-                    bar.refresh()
-                if isinstance(record, Header):
-                    writer.start(profile=record.profile, library=record.library or "apollo_blender repair")
-                    started = True
-                elif not started:
-                    raise SessionError(f"{src} has no MCAP header record; it cannot be repaired")
-                elif isinstance(record, Schema):
-                    if record.id not in schema_ids:
-                        schema_ids[record.id] = writer.register_schema(record.name, record.encoding, record.data)
-                        channel_of_schema[record.id] = record
-                elif isinstance(record, Channel):
-                    if record.id in channel_ids:
-                        continue
-                    if record.schema_id and record.schema_id not in schema_ids:
-                        pending_channels[record.id] = record
-                        continue
-                    channel_ids[record.id] = writer.register_channel(
-                        record.topic,
-                        record.message_encoding,
-                        schema_ids.get(record.schema_id, 0),
-                        dict(record.metadata),
-                    )
-                    topics[record.id] = record.topic
-                    schema = channel_of_schema.get(record.schema_id)
-                    types[record.topic] = schema.name if schema is not None else ""
-                elif isinstance(record, Message):
-                    channel = channel_ids.get(record.channel_id)
-                    if channel is None:
-                        continue
-                    writer.add_message(channel, record.log_time, record.data, record.publish_time, record.sequence)
-                    report.messages += 1
-                    topic = topics[record.channel_id]
-                    counts[topic] = counts.get(topic, 0) + 1
-                    start = record.log_time if start is None else min(start, record.log_time)
-                    end = record.log_time if end is None else max(end, record.log_time)
-                elif isinstance(record, Attachment):
-                    writer.add_attachment(record.create_time, record.log_time, record.name, record.media_type,
-                                          record.data)
-                    report.attachments += 1
-                elif isinstance(record, Metadata):
-                    if record.name == METADATA_NAME:
-                        session_meta = dict(record.metadata)
-                    else:
-                        other_meta.append(record)
-        if not started:
-            raise SessionError(f"{src} ends before its MCAP header; nothing to repair")
-        if pending_channels:
-            report.problems.append(f"{len(pending_channels)} channel(s) without their schema were dropped")
-        for record in other_meta:
-            writer.add_metadata(record.name, dict(record.metadata))
-            report.metadata += 1
-        if session_meta is not None and session_meta.get("format") == SESSION_FORMAT:
-            meta: Any = decode_metadata(session_meta)
-            meta["topics"] = {t: {"type": types.get(t, ""), "count": n} for t, n in sorted(counts.items())}
-            if start is not None and end is not None:
-                meta["start_ns"], meta["end_ns"] = start, end
-            info = dict(meta.get("info") or {})
-            if not report.complete:
-                info["repaired"] = f"rewritten from a damaged file ({src.name}); data after the damage is lost"
-            meta["info"] = info
-            writer.add_metadata(METADATA_NAME, encode_metadata(meta))
-            report.metadata += 1
-        elif session_meta is not None:
-            writer.add_metadata(METADATA_NAME, session_meta)
-            report.metadata += 1
-        report.channels = len(channel_ids)
-        writer.finish()  # type: ignore[no-untyped-call]
+        copy = _Copy(Writer(out, compression=CompressionType.LZ4), src)
+        copy.run(size, bar)
+        copy.finish()
     except BaseException:
         out.close()
         dst.unlink(missing_ok=True)
@@ -177,4 +87,126 @@ def repair_session(
         if bar is not None:
             bar.close()
     out.close()
-    return report
+    return copy.report
+
+
+class _Copy:
+    """The records of one damaged file, written to a new one as they are read."""
+
+    def __init__(self, writer: Writer, src: Path) -> None:
+        self.writer, self.src = writer, src
+        self.report = RepairReport()
+        self.started = False
+        self.schema_ids: dict[int, int] = {}
+        self.schemas: dict[int, SchemaRecord] = {}
+        self.channel_ids: dict[int, int] = {}
+        self.pending_channels: dict[int, ChannelRecord] = {}
+        self.topics: dict[int, str] = {}
+        self.types: dict[str, str] = {}
+        self.counts: dict[str, int] = {}
+        self.start: int | None = None
+        self.end: int | None = None
+        self.session_meta: dict[str, str] | None = None
+        self.other_meta: list[MetadataRecord] = []
+
+    def run(self, size: int, bar: tqdm[None] | None) -> None:
+        from apollo_blender_core.session.sources.mcap_scan import ChannelRun, scan_mcap
+
+        handlers = Handlers(self.on_schema, self.on_channel, self.on_attachment, self.on_metadata, self.on_header)
+        bad_chunks: list[str] = []
+        with open(self.src, "rb") as f:
+            try:
+                for record in scan_mcap(f, handlers, on_bad_chunk=bad_chunks):
+                    assert not isinstance(record, ChannelRun)  # no runs asked for
+                    self.on_message(*record)
+                    if bar is not None and self.report.messages % 4096 == 0:
+                        bar.n = f.tell()
+                        bar.refresh()
+            except TornFileError as exc:
+                if not self.started:
+                    raise SessionError(f"{self.src} ends before its MCAP header; nothing to repair") from None
+                self.report.complete = False
+                self.report.problems.append(f"stopped at byte {f.tell()} of {size}: {exc}")
+        if bad_chunks:
+            self.report.complete = False
+            self.report.problems.extend(bad_chunks)
+
+    def on_header(self, record: HeaderRecord) -> None:
+        self.writer.start(profile=record.profile, library=record.library or "apollo_blender repair")
+        self.started = True
+
+    def _check_started(self) -> None:
+        if not self.started:
+            raise SessionError(f"{self.src} has no MCAP header record; it cannot be repaired")
+
+    def on_schema(self, record: SchemaRecord) -> None:
+        self._check_started()
+        if record.id not in self.schema_ids:
+            self.schema_ids[record.id] = self.writer.register_schema(record.name, record.encoding, record.data)
+            self.schemas[record.id] = record
+            for channel in [c for c in self.pending_channels.values() if c.schema_id == record.id]:
+                del self.pending_channels[channel.id]
+                self.on_channel(channel)
+
+    def on_channel(self, record: ChannelRecord) -> None:
+        self._check_started()
+        if record.id in self.channel_ids:
+            return
+        if record.schema_id and record.schema_id not in self.schema_ids:
+            self.pending_channels[record.id] = record
+            return
+        self.channel_ids[record.id] = self.writer.register_channel(
+            record.topic, record.message_encoding, self.schema_ids.get(record.schema_id, 0), dict(record.metadata)
+        )
+        self.topics[record.id] = record.topic
+        schema = self.schemas.get(record.schema_id)
+        self.types[record.topic] = schema.name if schema is not None else ""
+
+    def on_message(self, channel_id: int, sequence: int, log_time: int, publish_time: int, data: bytes) -> None:
+        channel = self.channel_ids.get(channel_id)
+        if channel is None:
+            return
+        self.writer.add_message(channel, log_time, data, publish_time, sequence)
+        self.report.messages += 1
+        topic = self.topics[channel_id]
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+        self.start = log_time if self.start is None else min(self.start, log_time)
+        self.end = log_time if self.end is None else max(self.end, log_time)
+
+    def on_attachment(self, record: AttachmentRecord) -> None:
+        self._check_started()
+        self.writer.add_attachment(record.create_time, record.log_time, record.name, record.media_type, record.data)
+        self.report.attachments += 1
+
+    def on_metadata(self, record: MetadataRecord) -> None:
+        self._check_started()
+        if record.name == METADATA_NAME:
+            self.session_meta = dict(record.metadata)
+        else:
+            self.other_meta.append(record)
+
+    def finish(self) -> None:
+        report, writer = self.report, self.writer
+        if not self.started:
+            raise SessionError(f"{self.src} ends before its MCAP header; nothing to repair")
+        if self.pending_channels:
+            report.problems.append(f"{len(self.pending_channels)} channel(s) without their schema were dropped")
+        for record in self.other_meta:
+            writer.add_metadata(record.name, dict(record.metadata))
+            report.metadata += 1
+        meta = self.session_meta
+        if meta is not None and meta.get("format") == SESSION_FORMAT:
+            decoded = decode_metadata(meta)
+            decoded["topics"] = {t: {"type": self.types.get(t, ""), "count": n} for t, n in sorted(self.counts.items())}
+            if self.start is not None and self.end is not None:
+                decoded["start_ns"], decoded["end_ns"] = self.start, self.end
+            info = dict(decoded.get("info") or {})
+            if not report.complete:
+                info["repaired"] = f"rewritten from a damaged file ({self.src.name}); data after the damage is lost"
+            decoded["info"] = info
+            meta = encode_metadata(decoded)
+        if meta is not None:
+            writer.add_metadata(METADATA_NAME, meta)
+            report.metadata += 1
+        report.channels = len(self.channel_ids)
+        writer.finish()  # type: ignore[no-untyped-call]

@@ -16,10 +16,10 @@ import contextlib
 import os
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Any
+from typing import IO, Any, TypeVar
 
 from mcap.writer import CompressionType, Writer
 
@@ -37,6 +37,8 @@ from apollo_blender_core.session.format import (
     media_type_for,
     qos_profiles_yaml,
 )
+
+T = TypeVar("T")
 
 QosArg = str | Mapping[str, Any] | list[Mapping[str, Any]] | None
 
@@ -57,12 +59,12 @@ def msgdef_for(msgtype: str) -> str:
     Raises:
         SessionError: the type is unknown; pass ``msgdef=`` explicitly.
     """
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import Stores, TypesysError, get_typestore
 
     store = get_typestore(getattr(Stores, "ROS2_KILTED", Stores.LATEST))
     try:
         text, _ = store.generate_msgdef(msgtype, ros_version=2)
-    except Exception:  # rosbags raises KeyError or TypesysError depending on the type
+    except (KeyError, TypesysError):  # which one depends on the type
         raise SessionError(
             f"no message definition known for {msgtype!r}: pass msgdef= (the full .msg text with its "
             "dependencies, as rosbag2 stores it) to add_topic"
@@ -289,7 +291,7 @@ class SessionWriter:
         if self._failed is not None:
             raise SessionError(self._failed)
 
-    def _guard(self, action: Any) -> Any:
+    def _guard(self, action: Callable[[], T]) -> T:
         """Run a write; an OSError (disk full, file gone) becomes a SessionError and stops further writes."""
         try:
             return action()

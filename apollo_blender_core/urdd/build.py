@@ -22,20 +22,23 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from apollo_blender_core.errors import URDDError
-from apollo_blender_core.model.meshes import MeshData, link_visual_mesh
-from apollo_blender_core.urdd import decompose as dec
+import apollo_blender_core.urdd.decompose as dec
+from apollo_blender_core.errors import MeshError, URDDError
+from apollo_blender_core.model.link_meshes import link_visual_mesh
+from apollo_blender_core.model.loading import load_urdf_robot
+from apollo_blender_core.model.meshes import MeshData, crease_shaded
+from apollo_blender_core.model.robot import Robot
 from apollo_blender_core.urdd.glb import write_mesh
 from apollo_blender_core.urdd.layout import bounds_layout, chain_layout, connections_layout, dof_layout
 from apollo_blender_core.urdd.read import folder_name
-from apollo_blender_core.urdd.report import BuildReport, SkippedItem
+from apollo_blender_core.urdd.report import MESHES_NOT_FOUND, BuildReport, SkippedItem, mesh_uris
 from apollo_blender_core.urdd.schema import MESH_FORMATS, MESH_MODULE_FOLDERS, MODULE_VERSIONS
-from apollo_blender_core.urdd.stamp import BUILD_STAMP, input_key, read_stamp, write_stamp
+from apollo_blender_core.urdd.stamp import BUILD_STAMP, collada_images, input_key, read_stamp, write_stamp
 from apollo_blender_core.urdd.urdf_json import robot_to_urdf_module
 
 
 def build_urdd(
-    source: Any,
+    source: str | os.PathLike[str] | Robot,
     root: str | os.PathLike[str],
     *,
     package_paths: Mapping[str, str | os.PathLike[str]] | None = None,
@@ -66,14 +69,15 @@ def build_urdd(
     Raises:
         URDFError: the source cannot be loaded. URDDError: the folder cannot be written.
     """
-    from apollo_blender_core.model.robot import Robot, load_robot
-
     started = time.perf_counter()
-    robot = source if isinstance(source, Robot) else load_robot(source, package_paths=package_paths)
+    robot = source if isinstance(source, Robot) else load_urdf_robot(source, package_paths=package_paths)
     robot_name = folder_name(name or robot.name)
     root_path = Path(root).expanduser()
     folder = root_path / robot_name
-    report = BuildReport(name=robot_name, directory=folder, n_links=len(robot.links), num_dofs=0)
+    report = BuildReport(name=robot_name, directory=folder, n_links=len(robot.links), num_dofs=0,
+                         visual_links=sum(1 for link in robot.links if link.visuals),
+                         meshes_total=len(mesh_uris(robot)), missing_meshes=list(robot.missing_meshes),
+                         meshes_written=meshes)
     report.warnings.extend(robot.warnings)
     report.seconds["robot"] = time.perf_counter() - started
     decomposition = decomposition and meshes
@@ -127,7 +131,7 @@ def _clear_modules(folder: Path) -> None:
             shutil.rmtree(path)
 
 
-def _write_kinematic_modules(robot: Any, folder: Path, report: BuildReport) -> None:
+def _write_kinematic_modules(robot: Robot, folder: Path, report: BuildReport) -> None:
     dof = dof_layout(robot)
     chain = chain_layout(robot)
     report.num_dofs = dof["num_dofs"]
@@ -158,16 +162,11 @@ def _link_file_names(link_names: Iterable[str]) -> list[str]:
 
 def _copy_collada_images(source: Path, target_dir: Path) -> None:
     """Copy the images a COLLADA file names by a relative path beside it, so the copy keeps its textures."""
-    from lxml import etree
-
     try:
-        tree = etree.parse(str(source), etree.XMLParser(resolve_entities=False, no_network=True, huge_tree=True))
-    except (etree.XMLSyntaxError, OSError):
+        data = source.read_bytes()
+    except OSError:
         return
-    for element in tree.iter("{*}init_from"):
-        name = (element.text or "").strip()
-        if not name or "://" in name or name.startswith(("/", "..")) or "/.." in name:
-            continue
+    for name in collada_images(data):
         image = source.parent / name
         destination = target_dir / name
         if image.is_file() and not destination.exists():
@@ -201,14 +200,12 @@ def _mean_rgba(mesh: MeshData) -> NDArray[np.float32] | None:
 def _piece_mesh(
     vertices: NDArray[np.float64], faces: NDArray[np.int64], rgba: NDArray[np.float32] | None
 ) -> MeshData:
-    from apollo_blender_core.model.meshes import crease_shaded
-
     mesh = crease_shaded(vertices, faces)
     return mesh if rgba is None else mesh.with_uniform_color(rgba)
 
 
 def _write_mesh_modules(
-    robot: Any, root: Path, folder: Path, report: BuildReport, progress: bool, enabled: bool
+    robot: Robot, root: Path, folder: Path, report: BuildReport, progress: bool, enabled: bool
 ) -> list[MeshData | None]:
     """Original copies, plain meshes and hulls; returns each link's plain mesh (None where it has none)."""
     from tqdm import tqdm
@@ -250,11 +247,13 @@ def _write_mesh_modules(
         if link.visuals:
             try:
                 mesh = link_visual_mesh(robot, index)
-            except Exception as exc:  # a broken mesh file costs this link its meshes, not the build
+            except MeshError as exc:  # a broken mesh file costs this link its meshes, not the build
                 report.skipped.append(SkippedItem(link.name, "plain", f"{type(exc).__name__}: {exc}"))
             else:
                 if mesh is None:
-                    report.skipped.append(SkippedItem(link.name, "plain", "no visual mesh could be loaded"))
+                    lost = any(visual.geometry.uri in robot.missing_meshes for visual in link.visuals)
+                    why = MESHES_NOT_FOUND if lost else "no visual mesh could be loaded"
+                    report.skipped.append(SkippedItem(link.name, "plain", why))
         meshes.append(mesh)
         if mesh is None:
             for fmt in MESH_FORMATS:
@@ -276,7 +275,7 @@ def _write_mesh_modules(
                 if not hull_note_done:
                     report.warnings.append("convex hulls need scipy, which is not installed: hulls were skipped")
                     hull_note_done = True
-            except ValueError as exc:
+            except dec.NoVolumeError as exc:
                 reason = str(exc)
         if hull_mesh is None:
             report.skipped.append(SkippedItem(link.name, "convex_hull", str(reason)))
@@ -306,7 +305,7 @@ def _write_mesh_modules(
 
 
 def _write_decomposition_module(
-    robot: Any,
+    robot: Robot,
     root: Path,
     folder: Path,
     meshes: list[MeshData | None],

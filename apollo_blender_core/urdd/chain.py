@@ -9,20 +9,30 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.errors import KinematicsError, URDDError
+from apollo_blender_core.model.robot import Robot
 from apollo_blender_core.model.transforms import axis_angle_to_matrix, rpy_to_matrix, transform_from_xyz_rpy
-
-if TYPE_CHECKING:
-    from apollo_blender_core.model.robot import Robot
-    from apollo_blender_core.urdd.read import ResourcesSubDirectory
-    from apollo_blender_core.urdd.schema import ChainModuleJSON, URDFModuleJSON
+from apollo_blender_core.urdd.schema import ChainModuleJSON, DOFModuleJSON, URDFModuleJSON
 
 FloatArray = NDArray[np.float64]
+
+
+class URDDModules(Protocol):
+    """What a :class:`Chain` reads of a URDD robot (:class:`~apollo_blender_core.urdd.read.ResourcesSubDirectory`)."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def robot(self) -> Robot: ...
+
+    def to_urdf_module(self) -> URDFModuleJSON: ...
+    def to_chain_module(self) -> ChainModuleJSON: ...
+    def to_dof_module(self) -> DOFModuleJSON: ...
 
 # DoFs each joint type takes in a URDD state vector
 _DOF_COUNTS = {"Revolute": 1, "Continuous": 1, "Prismatic": 1, "Fixed": 0, "Floating": 6, "Planar": 2, "Spherical": 3}
@@ -47,7 +57,7 @@ class Chain:
         link_names, joint_names: in ``urdf_module`` order (the URDF's).
     """
 
-    def __init__(self, urdd: ResourcesSubDirectory) -> None:
+    def __init__(self, urdd: URDDModules) -> None:
         self.urdd = urdd
         self.urdf_module: URDFModuleJSON = urdd.to_urdf_module()
         self.chain_module: ChainModuleJSON = urdd.to_chain_module()

@@ -26,6 +26,11 @@ from apollo_blender_core.errors import URDDError
 
 DECOMPOSITION_LIBRARY = "vhacdx"
 
+
+class NoVolumeError(URDDError):
+    """A mesh (or a piece of one) spans no volume, so it has no convex hull or decomposition."""
+
+
 VHACD_PARAMETERS: dict[str, Any] = {
     "maxConvexHulls": 10,  # the original URDDs hold 6-9 pieces per UR5 link
     "resolution": 50_000,  # voxels; 8x below V-HACD's default: several times faster, the same at link scale
@@ -95,14 +100,14 @@ def convex_hull(vertices: NDArray[np.float64]) -> Piece:
     """Convex hull ``(vertices (k, 3), faces (f, 3))`` with outward winding (qhull through scipy).
 
     Raises:
-        ValueError: the points span no volume.
+        NoVolumeError: the points span no volume.
     """
     from scipy.spatial import ConvexHull, QhullError
 
     try:
         hull = ConvexHull(vertices)
     except QhullError as exc:
-        raise ValueError(f"qhull failed: {str(exc).splitlines()[0]}") from None
+        raise NoVolumeError(f"qhull failed: {str(exc).splitlines()[0]}") from None
     used = np.unique(hull.simplices)
     remap = np.full(len(vertices), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
@@ -122,7 +127,7 @@ def decompose(vertices: NDArray[np.float64], faces: NDArray[np.int64], parameter
 
     Raises:
         DecompositionUnavailableError: vhacdx is not installed.
-        ValueError: V-HACD produced nothing usable.
+        NoVolumeError: V-HACD produced nothing usable.
     """
     try:
         import vhacdx
@@ -144,10 +149,10 @@ def decompose(vertices: NDArray[np.float64], faces: NDArray[np.int64], parameter
             continue
         try:
             pieces.append(convex_hull(piece_vertices))
-        except ValueError:
+        except NoVolumeError:
             continue
     if not pieces:
-        raise ValueError("V-HACD returned no convex pieces")
+        raise NoVolumeError("V-HACD returned no convex pieces")
     return pieces
 
 

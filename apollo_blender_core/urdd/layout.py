@@ -6,10 +6,9 @@ Each function returns the ``module.json`` content (the TypedDicts of :mod:`apoll
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
+from apollo_blender_core.model.robot import Robot
 from apollo_blender_core.urdd.schema import (
     BoundsModuleJSON,
     ChainModuleJSON,
@@ -24,7 +23,7 @@ CONTINUOUS_BOUND_RAD = 2.0 * float(np.pi)
 UNBOUNDED_TRANSLATION_M = 100.0
 
 
-def dof_layout(robot: Any) -> DOFModuleJSON:
+def dof_layout(robot: Robot) -> DOFModuleJSON:
     """The URDD DoF layout: one DoF per revolute/continuous/prismatic joint, 2 planar, 6 floating; mimic joints
     and fixed joints none (the ``apollo-rust`` convention)."""
     counts = {"revolute": 1, "continuous": 1, "prismatic": 1, "planar": 2, "floating": 6}
@@ -41,7 +40,7 @@ def dof_layout(robot: Any) -> DOFModuleJSON:
     }
 
 
-def chain_layout(robot: Any) -> ChainModuleJSON:
+def chain_layout(robot: Robot) -> ChainModuleJSON:
     """``chain_module``: parents and children per link, joints with their link indices, BFS layers from the root."""
     link_index = {name: i for i, name in enumerate(robot.link_names)}
     parent_joint: dict[int, int] = {}
@@ -103,7 +102,7 @@ def connections_layout(chain: ChainModuleJSON) -> ConnectionsModuleJSON:
     return {"link_connection_paths": paths}
 
 
-def bounds_layout(robot: Any, dof: DOFModuleJSON) -> BoundsModuleJSON:
+def bounds_layout(robot: Robot, dof: DOFModuleJSON) -> BoundsModuleJSON:
     """``bounds_module``: ``[lower, upper]`` per DoF; infinite limits as +-2 pi (rotation) or +-100 m."""
     lower: list[float] = []
     upper: list[float] = []

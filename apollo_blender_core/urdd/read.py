@@ -19,9 +19,12 @@ import re
 from collections.abc import Mapping
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from apollo_blender_core.errors import URDDError
+from apollo_blender_core.model.loading import load_urdf_robot
+from apollo_blender_core.model.robot import Robot
+from apollo_blender_core.urdd.chain import Chain
 from apollo_blender_core.urdd.schema import (
     MESH_FORMATS,
     MESH_MODULE_FOLDERS,
@@ -32,10 +35,7 @@ from apollo_blender_core.urdd.schema import (
     DOFModuleJSON,
     URDFModuleJSON,
 )
-
-if TYPE_CHECKING:
-    from apollo_blender_core.model.robot import Robot
-    from apollo_blender_core.urdd.chain import Chain
+from apollo_blender_core.urdd.urdf_json import urdf_module_to_xml
 
 DEFAULT_ROOT_ENV = "APOLLO_ROBOTS_DIR"
 """Environment variable that overrides :meth:`ResourcesRootDirectory.new_from_default`."""
@@ -290,12 +290,9 @@ class ResourcesSubDirectory:
         them up unambiguously; other meshes (collision meshes, which a URDD does not copy) keep the URI written in
         the module, resolved with ``package_paths`` and the usual package search.
         """
-        from apollo_blender_core.model.robot import load_robot
-        from apollo_blender_core.urdd.urdf_json import urdf_module_to_xml
-
         module = self.to_urdf_module()
         xml = urdf_module_to_xml(module, mesh_files=self._original_mesh_files(module), source=str(self.directory))
-        return load_robot(xml, package_paths=package_paths)
+        return load_urdf_robot(xml, package_paths=package_paths)
 
     def _original_mesh_files(self, module: URDFModuleJSON) -> dict[tuple[int, int], Path]:
         folder = MESH_MODULE_FOLDERS["original"]
@@ -316,8 +313,6 @@ class ResourcesSubDirectory:
 
     def to_chain_numpy(self) -> Chain:
         """The robot as a kinematic :class:`~apollo_blender_core.urdd.chain.Chain` (numpy)."""
-        from apollo_blender_core.urdd.chain import Chain
-
         return Chain(self)
 
     # the original toolbox's other spelling

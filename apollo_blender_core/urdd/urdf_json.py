@@ -16,6 +16,8 @@ import numpy as np
 from lxml import etree
 
 from apollo_blender_core.errors import URDDError
+from apollo_blender_core.model.elements import FloatArray, Geometry, Visual
+from apollo_blender_core.model.robot import Robot
 from apollo_blender_core.model.transforms import matrix_to_rpy
 from apollo_blender_core.urdd.schema import (
     JOINT_TYPES,
@@ -34,7 +36,7 @@ from apollo_blender_core.urdd.schema import (
 _URDF_JOINT_TYPES = {tag: name for name, tag in JOINT_TYPES.items()}
 
 
-def _pose(T: Any) -> PoseJSON:
+def _pose(T: FloatArray) -> PoseJSON:
     mat = np.asarray(T, dtype=np.float64)
     return {"xyz": [float(x) for x in mat[:3, 3]], "rpy": [float(x) for x in matrix_to_rpy(mat[:3, :3])]}
 
@@ -43,7 +45,7 @@ def _zero_pose() -> PoseJSON:
     return {"xyz": [0.0, 0.0, 0.0], "rpy": [0.0, 0.0, 0.0]}
 
 
-def _geometry_json(geometry: Any) -> dict[str, dict[str, object]]:
+def _geometry_json(geometry: Geometry) -> dict[str, dict[str, object]]:
     kind = geometry.kind
     if kind == "mesh":
         scale = np.asarray(geometry.scale, dtype=np.float64)
@@ -52,11 +54,11 @@ def _geometry_json(geometry: Any) -> dict[str, dict[str, object]]:
     if kind == "box":
         return {"Box": {"size": [float(s) for s in np.asarray(geometry.size, dtype=np.float64)]}}
     if kind == "cylinder":
-        return {"Cylinder": {"radius": float(geometry.radius), "length": float(geometry.length)}}
+        return {"Cylinder": {"radius": _finite_or_zero(geometry.radius), "length": _finite_or_zero(geometry.length)}}
     if kind == "capsule":
-        return {"Capsule": {"radius": float(geometry.radius), "length": float(geometry.length)}}
+        return {"Capsule": {"radius": _finite_or_zero(geometry.radius), "length": _finite_or_zero(geometry.length)}}
     if kind == "sphere":
-        return {"Sphere": {"radius": float(geometry.radius)}}
+        return {"Sphere": {"radius": _finite_or_zero(geometry.radius)}}
     raise URDDError(f"geometry kind {kind!r} has no URDD form; expected mesh, box, cylinder, capsule or sphere")
 
 
@@ -82,15 +84,15 @@ def _inertial_json(link_model: Any) -> InertialJSON:
     }
 
 
-def _material_json(visual: Any) -> MaterialJSON:
+def _material_json(visual: Visual) -> MaterialJSON:
     rgba: ColorJSON | None = None if visual.rgba is None else {"rgba": [float(c) for c in visual.rgba]}
     texture: TextureJSON | None = None
-    if getattr(visual, "texture", None):
+    if visual.texture:
         texture = {"filename": str(visual.texture)}
     return {"name": visual.material_name or "", "color": rgba, "texture": texture}
 
 
-def robot_to_urdf_module(robot: Any) -> URDFModuleJSON:
+def robot_to_urdf_module(robot: Robot) -> URDFModuleJSON:
     """The ``urdf_module`` of ``robot``: links and joints in the robot's (URDF) order.
 
     Inertials, dynamics, safety controllers and robot-level materials, which the robot model does not keep, are

@@ -24,7 +24,7 @@ from apollo_blender_core.errors import ApolloBlenderError
 
 # Child processes are started through this interpreter, so the demo works from any venv without PATH changes.
 _RUN_MAIN = "import sys; from {module} import main; sys.exit(main())"
-_DISCOVERY_WAIT_S = 15.0  # the publisher starts its motion once the recorder listens (PLATFORM.md: up to ~3 s)
+_DISCOVERY_WAIT_S = 15.0  # the publisher starts its motion once the recorder listens (discovery: up to ~3 s)
 
 
 class DemoError(ApolloBlenderError):

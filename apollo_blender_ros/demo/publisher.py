@@ -12,7 +12,8 @@ Publishes, for a bounded time (``duration_s``):
   use the robot's root link as their frame.
 
 Run: ``ros2 run apollo_blender demo_publisher --ros-args -p duration_s:=20.0`` (or the ``demo_publisher``
-console script). Call :func:`apollo_blender_ros.isolation.isolate_ros_network` first outside a ROS workspace.
+console script; ``--help`` lists the parameters). Call :func:`apollo_blender_ros.isolation.isolate_ros_network`
+first outside a ROS workspace.
 """
 
 from __future__ import annotations
@@ -31,9 +32,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import Marker, MarkerArray
 
-from apollo_blender_ros.demo import robot as demo_robot
-from apollo_blender_core.model.robot import load_robot
 from apollo_blender_core.model.transforms import transform_to_xyz_quaternion
+from apollo_blender_core.urdd.robots import load_robot
+from apollo_blender_ros.demo import robot as demo_robot
+from apollo_blender_ros.node_parameters import declare_parameters
+from apollo_blender_ros.parameters import as_float, check_no_user_arguments, help_requested, usage_text
 
 try:  # tf2_msgs is not on PyPI: setup builds it locally (tools/build_tf2_msgs.sh); without it TF is skipped.
     from tf2_msgs.msg import TFMessage
@@ -41,6 +44,18 @@ except ImportError:  # pragma: no cover - depends on the environment
     TFMessage = None
 
 MAX_DURATION_S = 3600.0
+PROGRAM = "demo_publisher"
+SUMMARY = ("Publish a UR5e (or UR3e) from airo-models moving, with its markers and TF, for a bounded time "
+           "(also 'ros2 run apollo_blender demo_publisher').")
+#: Parameter name -> (default, description).
+PARAMETERS: dict[str, tuple[Any, str]] = {
+    "robot": ("ur5e", f"the robot: {' or '.join(demo_robot.DEMO_ROBOTS)}"),
+    "duration_s": (30.0, f"seconds of motion, then it exits (0.1 to {MAX_DURATION_S:g})"),
+    "rate_hz": (100.0, "/joint_states rate (1 to 1000 Hz)"),
+    "marker_rate_hz": (10.0, "/visualization_marker_array rate (0.5 to 100 Hz)"),
+    "wait_for_subscriber_s": (10.0, "the motion starts when /joint_states has a subscriber, or after this long"),
+    "fixed_frame": ("world", "TF frame the robot's root link is attached to; the markers' frame"),
+}
 MAX_PATH_POINTS = 20_000
 LATCHED = QoSProfile(
     depth=1,
@@ -71,15 +86,16 @@ class DemoPublisher(Node):  # type: ignore[misc]
 
     def __init__(self) -> None:
         super().__init__("apollo_demo_publisher")
-        robot_name = str(self.declare_parameter("robot", "ur5e").value)
-        requested_s = float(self.declare_parameter("duration_s", 30.0).value)
+        values = declare_parameters(self, PARAMETERS, PROGRAM)
+        robot_name = str(values["robot"])
+        requested_s = as_float("duration_s", values["duration_s"])
         self.duration_s = float(np.clip(requested_s, 0.1, MAX_DURATION_S))
         if self.duration_s != requested_s:
             self.get_logger().warning(f"duration_s={requested_s} out of range; using {self.duration_s} s")
-        rate_hz = float(np.clip(float(self.declare_parameter("rate_hz", 100.0).value), 1.0, 1000.0))
-        marker_rate_hz = float(np.clip(float(self.declare_parameter("marker_rate_hz", 10.0).value), 0.5, 100.0))
-        self.wait_for_subscriber_s = float(self.declare_parameter("wait_for_subscriber_s", 10.0).value)
-        self.fixed_frame = str(self.declare_parameter("fixed_frame", "world").value)
+        rate_hz = float(np.clip(as_float("rate_hz", values["rate_hz"]), 1.0, 1000.0))
+        marker_rate_hz = float(np.clip(as_float("marker_rate_hz", values["marker_rate_hz"]), 0.5, 100.0))
+        self.wait_for_subscriber_s = as_float("wait_for_subscriber_s", values["wait_for_subscriber_s"])
+        self.fixed_frame = str(values["fixed_frame"])
 
         self.description = demo_robot.demo_robot_description(robot_name)
         self.robot = load_robot(self.description)
@@ -223,11 +239,21 @@ class DemoPublisher(Node):  # type: ignore[misc]
 
 
 def main(args: Sequence[str] | None = None) -> int:
-    """Entry point of ``demo_publisher``: spin until ``duration_s`` of motion has been published or SIGINT."""
+    """Entry point of ``demo_publisher``: spin until ``duration_s`` of motion has been published or SIGINT.
+    ``args`` excludes the program name (default: ``sys.argv``); ``--help`` prints the parameters and exits 0."""
     from rclpy.executors import ExternalShutdownException
 
     from apollo_blender_core.errors import ApolloBlenderError
 
+    argv = list(args) if args is not None else sys.argv[1:]
+    if help_requested(argv):
+        print(usage_text(PROGRAM, SUMMARY, PARAMETERS, "-p duration_s:=20.0 -p rate_hz:=200.0"))
+        return 0
+    try:
+        check_no_user_arguments(argv, PROGRAM)
+    except ApolloBlenderError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     rclpy.init(args=list(args) if args is not None else None)
     node: Any = None
     try:

@@ -15,7 +15,7 @@ from conftest import shared_data  # noqa: E402
 from apollo_blender_core.blender import compat  # noqa: E402
 from apollo_blender_core.blender.robot import LINK_PROPERTY, ROBOT_PROPERTY, ChainBlender  # noqa: E402
 from apollo_blender_core.errors import KinematicsError, ReplayError  # noqa: E402
-from apollo_blender_core.model.robot import load_robot  # noqa: E402
+from apollo_blender_core.urdd.robots import load_robot  # noqa: E402
 
 ROBOTS = {
     "ur5": ("ur5", "ur_description", "urdf", "ur5.urdf"),

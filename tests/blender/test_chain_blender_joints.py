@@ -10,29 +10,14 @@ import pytest
 
 bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 
-from apollo_blender_core.blender import compat  # noqa: E402
-from apollo_blender_core.blender.robot import ChainBlender  # noqa: E402
-from apollo_blender_core.errors import ReplayError  # noqa: E402
-from apollo_blender_core.model.robot import load_robot  # noqa: E402
-from apollo_blender_core.model.transforms import rpy_to_matrix  # noqa: E402
+from support.robots import JOINT_ZOO_URDF  # noqa: E402
 
-URDF = """<robot name="every_joint">
-  <link name="world"/>
-  <link name="body"><visual><geometry><box size="0.4 0.2 0.1"/></geometry>
-    <material name="red"><color rgba="1 0 0 1"/></material></visual></link>
-  <link name="slider"><visual><geometry><sphere radius="0.05"/></geometry></visual></link>
-  <link name="wheel"><visual><geometry><cylinder radius="0.1" length="0.05"/></geometry></visual></link>
-  <link name="lift"/><link name="tool"/>
-  <joint name="float" type="floating"><parent link="world"/><child link="body"/>
-    <origin xyz="0.1 0 0.2" rpy="0.1 0.2 0.3"/></joint>
-  <joint name="plane" type="planar"><parent link="body"/><child link="slider"/><axis xyz="0 1 1"/>
-    <origin xyz="0 0.3 0"/></joint>
-  <joint name="spin" type="continuous"><parent link="slider"/><child link="wheel"/><axis xyz="1 0 0"/>
-    <origin xyz="0 0 0.5" rpy="0 1.0 0"/></joint>
-  <joint name="lift" type="prismatic"><parent link="wheel"/><child link="lift"/><axis xyz="0 0 -1"/>
-    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
-  <joint name="tool" type="fixed"><parent link="lift"/><child link="tool"/><origin xyz="0 0 0.1"/></joint>
-</robot>"""
+from apollo_blender_core.blender import compat  # noqa: E402
+from apollo_blender_core.blender.animation import fcurve_keys  # noqa: E402
+from apollo_blender_core.blender.robot import ChainBlender  # noqa: E402
+from apollo_blender_core.errors import KinematicsError, ReplayError  # noqa: E402
+from apollo_blender_core.model.transforms import rpy_to_matrix  # noqa: E402
+from apollo_blender_core.urdd.robots import load_robot  # noqa: E402
 
 
 @pytest.fixture(autouse=True)
@@ -47,7 +32,7 @@ def _pose_error(blender_robot: ChainBlender, T_expected: np.ndarray, T_base: np.
 
 
 def test_every_joint_type_follows_fk() -> None:
-    robot = load_robot(URDF)
+    robot = load_robot(JOINT_ZOO_URDF)
     blender_robot = ChainBlender.spawn(robot)
     rng = np.random.default_rng(5)
     states = rng.uniform(-1.2, 1.2, size=(4, robot.num_dofs))
@@ -65,7 +50,7 @@ def test_every_joint_type_follows_fk() -> None:
 
 
 def test_midpoints_of_one_dof_joints_are_joint_space_midpoints() -> None:
-    robot = load_robot(URDF)
+    robot = load_robot(JOINT_ZOO_URDF)
     blender_robot = ChainBlender.spawn(robot)
     q0, q1 = np.zeros(robot.num_dofs), np.zeros(robot.num_dofs)
     for name, a, b in (("plane/x", 0.1, 0.5), ("plane/yaw", -1.0, 1.0), ("spin", 0.2, 2.0), ("lift", 0.3, -0.4)):
@@ -76,7 +61,7 @@ def test_midpoints_of_one_dof_joints_are_joint_space_midpoints() -> None:
 
 
 def test_floating_quaternions_stay_in_one_hemisphere() -> None:
-    robot = load_robot(URDF)
+    robot = load_robot(JOINT_ZOO_URDF)
     blender_robot = ChainBlender.spawn(robot)
     yaw = robot.dof_index("float/yaw")
     states = np.zeros((5, robot.num_dofs))
@@ -93,7 +78,7 @@ def test_floating_quaternions_stay_in_one_hemisphere() -> None:
 
 
 def test_base_pose_keys_location_and_continuous_quaternion() -> None:
-    robot = load_robot(URDF)
+    robot = load_robot(JOINT_ZOO_URDF)
     blender_robot = ChainBlender.spawn(robot)
     T = np.tile(np.eye(4), (3, 1, 1))
     T[:, :3, :3] = rpy_to_matrix(np.array([[0, 0, 0.0], [0, 0, 3.0], [0, 0, -3.0]]))  # -3 rad ~ 3.28 rad
@@ -113,7 +98,7 @@ def test_base_pose_keys_location_and_continuous_quaternion() -> None:
 
 
 def test_default_look_uses_urdf_colours() -> None:
-    robot = load_robot(URDF)
+    robot = load_robot(JOINT_ZOO_URDF)
     blender_robot = ChainBlender.spawn(robot)
     body = blender_robot.mesh_objects("plain", "body")
     assert len(body) == 1
@@ -127,9 +112,37 @@ def test_spawn_into_a_collection_at_a_base_pose_from_urdf_text() -> None:
     T = np.eye(4)
     T[:3, :3] = rpy_to_matrix(np.array([0.0, 0.0, 0.5]))
     T[:3, 3] = [1.0, 2.0, 0.0]
-    blender_robot = ChainBlender.spawn(URDF, collection=parent, base_pose=T, name="probe")
+    blender_robot = ChainBlender.spawn(JOINT_ZOO_URDF, collection=parent, base_pose=T, name="probe")
     assert blender_robot.collection.name in parent.children
     assert blender_robot.root_object.name in blender_robot.collection.objects
     bpy.context.view_layer.update()
     robot = blender_robot.robot
     assert _pose_error(blender_robot, robot.fk(blender_robot.state), T) < 1e-5
+
+
+def _all_keys(blender_robot: ChainBlender) -> dict[str, np.ndarray]:
+    return {f"{fcurve.data_path}[{fcurve.array_index}] of {joint}": np.stack(fcurve_keys(fcurve))
+            for joint in ("float", "plane", "spin", "lift")
+            for fcurve in compat.iter_fcurves(blender_robot.motion_object(joint))}
+
+
+def test_a_trajectory_as_a_list_of_lists_keys_what_the_array_keys() -> None:
+    robot = load_robot(JOINT_ZOO_URDF)
+    states = np.random.default_rng(5).uniform(-0.8, 0.8, size=(30, robot.num_dofs))
+    from_array = ChainBlender.spawn(robot, name="array")
+    from_array.keyframe_discrete_trajectory(states, frame_stride=2)
+    from_list = ChainBlender.spawn(robot, name="list")
+    from_list.keyframe_discrete_trajectory(states.tolist(), frame_stride=2)
+    array_keys, list_keys = _all_keys(from_array), _all_keys(from_list)
+    assert array_keys.keys() == list_keys.keys() and len(array_keys) >= 4
+    for name, keys in array_keys.items():
+        assert keys.shape == (2, 30), name
+        np.testing.assert_array_equal(list_keys[name], keys, err_msg=name)
+
+
+@pytest.mark.parametrize("states", [[[0.1] * 3, [0.2] * 2], [["a", "b"]], [[0.1, [0.2]]]],
+                         ids=["ragged", "strings", "nested"])
+def test_a_trajectory_list_that_is_not_rows_of_numbers_is_reported(states: list) -> None:
+    blender_robot = ChainBlender.spawn(JOINT_ZOO_URDF)
+    with pytest.raises(KinematicsError, match="states of robot 'every_joint'"):
+        blender_robot.keyframe_discrete_trajectory(states)

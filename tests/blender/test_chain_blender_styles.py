@@ -15,7 +15,7 @@ from conftest import shared_data  # noqa: E402
 from apollo_blender_core.blender.materials import MESH_COLORS_PROPERTY, SHARED_MATERIAL_NAME  # noqa: E402
 from apollo_blender_core.blender.robot import PIECE_PROPERTY, ChainBlender  # noqa: E402
 from apollo_blender_core.errors import ReplayError, URDDError  # noqa: E402
-from apollo_blender_core.model.robot import load_robot  # noqa: E402
+from apollo_blender_core.urdd.robots import load_robot  # noqa: E402
 
 _cache: dict[str, object] = {}
 

@@ -9,7 +9,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 
-from ros_messages import sliding_base  # noqa: E402
+from support.ros_messages import sliding_base  # noqa: E402
 
 from apollo_blender_core.blender.replay_markers import build_marker_objects  # noqa: E402
 from apollo_blender_core.planning import markers as mk  # noqa: E402
@@ -154,8 +154,9 @@ def _expected_q(session: Any, robot: Any, stamps_ns: np.ndarray) -> np.ndarray:
 def test_pr2_bag_links_follow_fk_of_the_bag_joint_states(bag: tuple[str, ...], tmp_path: Any) -> None:
     from conftest import shared_data
 
-    from apollo_blender_core.blender.replay import frame_stamp_ns, replay_to_scene
+    from apollo_blender_core.blender.replay import apply_scene_plan, frame_stamp_ns
     from apollo_blender_core.planning.replay import ReplayOptions
+    from apollo_blender_core.planning.scene_plan import plan_scene
     from apollo_blender_core.session import read_session
 
     path = shared_data("bags", *bag)
@@ -163,11 +164,12 @@ def test_pr2_bag_links_follow_fk_of_the_bag_joint_states(bag: tuple[str, ...], t
     if bag[0] == "ros1":  # no description in the bag: the URDF and its meshes are given
         urdf = shared_data("bags", "ros1", "pr2_joint_states", "pr2.urdf")
         packages = {"pr2_description": shared_data(*PR2_PACKAGES)}
-        result = replay_to_scene(path, options, urdf=urdf, package_paths=packages, cache_dir=tmp_path,
-                                 camera="none", look="none")
+        plan = plan_scene(path, options, urdf=urdf, package_paths=packages, cache_dir=tmp_path, camera="none",
+                          look="none")
     else:  # the re-encodings carry the URDF on /robot_description (meshes absent: links are bare frames)
-        result = replay_to_scene(path, options, cache_dir=tmp_path, camera="none", look="none")
-        assert any("meshes are neither attached" in p for p in result.problems)
+        plan = plan_scene(path, options, cache_dir=tmp_path, camera="none", look="none")
+        assert any("meshes are neither attached" in p for p in plan.problems)
+    result = apply_scene_plan(plan)
     scene, robot = result.scene, result.plan.robots[0].robot
     chain_blender = result.built.robots[0]
     assert scene.frame_start == 1 and scene.frame_end == 41 and scene.render.fps == 10
@@ -190,14 +192,16 @@ TURTLE_URDF = """<robot name="turtle"><link name="turtle1"/><link name="shell"/>
 def test_turtlesim_tf_drives_the_base(tmp_path: Any) -> None:
     from conftest import shared_data
 
-    from apollo_blender_core.blender.replay import frame_stamp_ns, replay_to_scene
+    from apollo_blender_core.blender.replay import apply_scene_plan, frame_stamp_ns
     from apollo_blender_core.planning.replay import ReplayOptions
+    from apollo_blender_core.planning.scene_plan import plan_scene
     from apollo_blender_core.session import read_session
 
     path = shared_data("bags", "ros1", "turtlesim_tf", "example.bag")
     urdf = tmp_path / "turtle.urdf"
     urdf.write_text(TURTLE_URDF)
-    result = replay_to_scene(path, ReplayOptions(fps=5), urdf=urdf, cache_dir=tmp_path, camera="none", look="none")
+    result = apply_scene_plan(plan_scene(path, ReplayOptions(fps=5), urdf=urdf, cache_dir=tmp_path, camera="none",
+                                         look="none"))
     assert result.plan.fixed_frame == "world" and result.plan.robots[0].base_from_tf
     scene, turtle = result.scene, result.built.robots[0]
     tf = read_session(path).tf
@@ -214,11 +218,12 @@ def test_turtlesim_tf_drives_the_base(tmp_path: Any) -> None:
 def test_marker_cube_bag_shows_the_cube_in_its_frame(tmp_path: Any) -> None:
     from conftest import shared_data
 
-    from apollo_blender_core.blender.replay import replay_to_scene
+    from apollo_blender_core.blender.replay import apply_scene_plan
+    from apollo_blender_core.planning.scene_plan import plan_scene
     from apollo_blender_core.session import read_session
 
     path = shared_data("bags", "ros1", "markers", "only-a-cube.bag")
-    result = replay_to_scene(path, cache_dir=tmp_path, camera="none", look="none")
+    result = apply_scene_plan(plan_scene(path, cache_dir=tmp_path, camera="none", look="none"))
     session = read_session(path)
     collection = result.built.marker_collections["markers//0"]
     cube = collection.objects[0]

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from ros_messages import S, T, cdr, header, point
+from support.ros_messages import S, T, cdr, header, point
 
 from apollo_blender_core.cli import main
 from apollo_blender_core.cli.replay import parse_frames, parse_package_paths, parse_resolution
@@ -140,7 +140,7 @@ def test_user_mistakes_are_errors_not_tracebacks(tmp_path: Path, capsys: Any) ->
 
 def test_recorded_session_round_trips_into_a_blend(tmp_path: Path, capsys: Any, monkeypatch: Any) -> None:
     bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
-    from apollo_blender_core.model.robot import load_robot
+    from apollo_blender_core.urdd.robots import load_robot
 
     monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path / "cache"))
     session = write_session(tmp_path / "run.mcap")
@@ -254,3 +254,32 @@ def test_a_frame_range_renders_a_png_sequence(tmp_path: Path, monkeypatch: Any, 
                  "32x24", "--quiet"])
     assert code == 0, capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.glob("shot_*.png")) == ["shot_0002.png", "shot_0003.png"]
+
+
+def test_planned_camera_sees_every_object_on_every_frame(tmp_path: Path, monkeypatch: Any) -> None:
+    bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
+    from dataclasses import replace
+
+    from apollo_blender_core.blender.replay import apply_scene_plan
+    from apollo_blender_core.blender.scene import world_bounding_points
+    from apollo_blender_core.planning.scene_geometry import CameraPlacement, lens_tangents, project_points
+    from apollo_blender_core.planning.scene_plan import plan_scene
+
+    monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path / "cache"))
+    plan = plan_scene(write_session(tmp_path / "run.mcap"))
+    result = apply_scene_plan(plan)
+    assert list(result.timings_s) == ["read", "robot", "plan", "scene", "camera"]
+    scene, camera = result.scene, result.scene.camera
+    # what Blender shows, evaluated on every frame: the planned framing (boxes on sampled frames) encloses it
+    corners = world_bounding_points(result.built.collection, range(scene.frame_start, scene.frame_end + 1), scene)
+    M = np.array(camera.matrix_world)  # evaluated by the frame changes above
+    seen_from = CameraPlacement(M[:3, 3], M[:3, :3], np.zeros(4), 0.0, 0.0, 0.0, 0.0)
+    tx, ty = lens_tangents(camera.data.lens, camera.data.sensor_width, scene.render.resolution_x,
+                           scene.render.resolution_y)
+    image = np.abs(project_points(corners, seen_from, tx, ty))
+    assert image.max() <= 1.0 and image.max() > 0.7  # all in the picture, and not lost in the middle of it
+    first = world_bounding_points(result.built.collection, [scene.frame_start], scene)
+    assert bpy.data.objects["apollo_ground"].location.z == pytest.approx(first[:, 2].min(), abs=1e-6)  # as it opens
+    assert len([o for o in scene.objects if o.type == "LIGHT"]) == 3  # the studio rig
+    with pytest.raises(ReplayError, match="no camera object"):
+        apply_scene_plan(replace(plan, camera="nowhere"))

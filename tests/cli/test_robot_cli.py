@@ -12,7 +12,7 @@ import pytest
 from conftest import shared_data
 
 from apollo_blender_core.cli import main
-from apollo_blender_core.model.robot import load_robot
+from apollo_blender_core.urdd.robots import load_robot
 
 
 def ur5_path() -> Path:

@@ -10,7 +10,8 @@ import pytest
 from conftest import shared_data
 
 from apollo_blender_core.errors import KinematicsError
-from apollo_blender_core.model.robot import Robot, load_robot
+from apollo_blender_core.model.loading import load_urdf_robot
+from apollo_blender_core.model.robot import Robot
 from apollo_blender_core.model.transforms import (
     axis_angle_to_matrix,
     invert_transform,
@@ -40,7 +41,7 @@ _CACHE: dict[str, Robot] = {}
 def shared_robot(name: str) -> Robot:
     if name not in _CACHE:
         folder, file = ROBOT_FILES[name]
-        _CACHE[name] = load_robot(shared_data("urdf", name, folder, "urdf", file))
+        _CACHE[name] = load_urdf_robot(shared_data("urdf", name, folder, "urdf", file))
     return _CACHE[name]
 
 
@@ -179,7 +180,7 @@ def test_jacobian_matches_finite_differences(name: str, link: str) -> None:
 
 
 def test_jacobian_of_floating_planar_and_mimic_joints() -> None:
-    robot = load_robot(MIXED)
+    robot = load_urdf_robot(MIXED)
     rng = np.random.default_rng(11)
     q = rng.uniform(-1.2, 1.2, size=(6, robot.num_dofs))
     jac = robot.jacobian(q, "g")
@@ -193,7 +194,7 @@ def test_jacobian_of_floating_planar_and_mimic_joints() -> None:
 
 
 def test_jacobian_rejects_an_unknown_link() -> None:
-    robot = load_robot(MIXED)
+    robot = load_urdf_robot(MIXED)
     with pytest.raises(KinematicsError, match="no link 'hand'"):
         robot.jacobian(np.zeros(robot.num_dofs), "hand")
 
@@ -239,7 +240,7 @@ def test_ik_miss_is_a_result_not_an_exception() -> None:
 
 
 def test_ik_respects_joint_limits(tmp_path: Path) -> None:
-    robot = load_robot("""<robot name="r"><link name="a"/><link name="b"/><link name="c"/>
+    robot = load_urdf_robot("""<robot name="r"><link name="a"/><link name="b"/><link name="c"/>
       <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
       <limit lower="-0.5" upper="0.5" effort="1" velocity="1"/></joint>
       <joint name="t" type="fixed"><parent link="b"/><child link="c"/><origin xyz="1 0 0"/></joint></robot>""")

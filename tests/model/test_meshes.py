@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -11,26 +10,24 @@ import trimesh
 from conftest import shared_data
 
 from apollo_blender_core.errors import MeshError
+from apollo_blender_core.model.elements import Geometry, frozen_array
+from apollo_blender_core.model.link_meshes import primitive_mesh
+from apollo_blender_core.model.mesh_files import load_mesh
 from apollo_blender_core.model.meshes import (
     MeshData,
     linear_to_srgb,
-    load_mesh,
     merge_meshes,
-    primitive_mesh,
     srgb_to_linear,
     transform_mesh,
 )
 
 
-@dataclass(frozen=True)
-class _Geometry:
-    kind: str
-    size: tuple[float, float, float] | None = None
-    radius: float | None = None
-    length: float | None = None
-    uri: str | None = None
-    path: Path | None = None
-    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+def _geometry(
+    kind: str, *, size: tuple[float, float, float] | None = None, radius: float | None = None,
+    length: float | None = None, uri: str | None = None,
+) -> Geometry:
+    return Geometry(kind, size=None if size is None else frozen_array(size, (3,)), radius=radius, length=length,
+                    uri=uri)
 
 
 def _outward(mesh: MeshData) -> float:
@@ -191,7 +188,7 @@ def test_negative_scale_keeps_normals_outward(tmp_path: Path) -> None:
 
 
 def test_transform_mesh_applies_scale_then_pose() -> None:
-    mesh = primitive_mesh(_Geometry("box", size=(1.0, 1.0, 1.0)))
+    mesh = primitive_mesh(_geometry("box", size=(1.0, 1.0, 1.0)))
     T = np.eye(4)
     T[:3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]  # 90 deg about z
     T[:3, 3] = [1.0, 0.0, 0.0]
@@ -202,13 +199,13 @@ def test_transform_mesh_applies_scale_then_pose() -> None:
 @pytest.mark.parametrize(
     ("geometry", "bounds"),
     [
-        (_Geometry("box", size=(0.1, 0.2, 0.4)), [[-0.05, -0.1, -0.2], [0.05, 0.1, 0.2]]),
-        (_Geometry("cylinder", radius=0.1, length=0.5), [[-0.1, -0.1, -0.25], [0.1, 0.1, 0.25]]),
-        (_Geometry("sphere", radius=0.3), [[-0.3, -0.3, -0.3], [0.3, 0.3, 0.3]]),
-        (_Geometry("capsule", radius=0.1, length=0.4), [[-0.1, -0.1, -0.3], [0.1, 0.1, 0.3]]),
+        (_geometry("box", size=(0.1, 0.2, 0.4)), [[-0.05, -0.1, -0.2], [0.05, 0.1, 0.2]]),
+        (_geometry("cylinder", radius=0.1, length=0.5), [[-0.1, -0.1, -0.25], [0.1, 0.1, 0.25]]),
+        (_geometry("sphere", radius=0.3), [[-0.3, -0.3, -0.3], [0.3, 0.3, 0.3]]),
+        (_geometry("capsule", radius=0.1, length=0.4), [[-0.1, -0.1, -0.3], [0.1, 0.1, 0.3]]),
     ],
 )
-def test_primitives(geometry: _Geometry, bounds: list[list[float]]) -> None:
+def test_primitives(geometry: Geometry, bounds: list[list[float]]) -> None:
     mesh = primitive_mesh(geometry)
     np.testing.assert_allclose(mesh.bounds(), bounds, atol=2e-3)
     assert _outward(mesh) == 1.0 and _normals_agree(mesh) == 1.0
@@ -216,15 +213,15 @@ def test_primitives(geometry: _Geometry, bounds: list[list[float]]) -> None:
 
 
 def test_box_normals_are_flat_per_face() -> None:
-    mesh = primitive_mesh(_Geometry("box", size=(1.0, 1.0, 1.0)))
+    mesh = primitive_mesh(_geometry("box", size=(1.0, 1.0, 1.0)))
     assert mesh.normals is not None
     # every normal is an axis direction: edges are hard, not smoothed into diagonals
     np.testing.assert_allclose(np.abs(mesh.normals).max(axis=1), 1.0, atol=1e-9)
 
 
 def test_merge_fills_missing_colours() -> None:
-    a = primitive_mesh(_Geometry("box", size=(1, 1, 1))).with_uniform_color((1, 0, 0, 1))
-    b = primitive_mesh(_Geometry("sphere", radius=1.0))
+    a = primitive_mesh(_geometry("box", size=(1, 1, 1))).with_uniform_color((1, 0, 0, 1))
+    b = primitive_mesh(_geometry("sphere", radius=1.0))
     merged = merge_meshes([a, b], fill_rgba=(0, 0, 1, 1))
     assert merged.n_vertices == a.n_vertices + b.n_vertices
     assert merged.colors is not None and merged.rgba is None
@@ -250,21 +247,21 @@ def test_bad_input_errors(tmp_path: Path) -> None:
     with pytest.raises(MeshError, match="zero component"):
         load_mesh(_dae(tmp_path, 1.0, "Z_UP"), scale=(1, 0, 1))
     with pytest.raises(MeshError, match="cylinder radius"):
-        primitive_mesh(_Geometry("cylinder", radius=-1.0, length=1.0))
+        primitive_mesh(_geometry("cylinder", radius=-1.0, length=1.0))
     with pytest.raises(MeshError, match="unknown geometry kind 'torus'"):
-        primitive_mesh(_Geometry("torus"))
+        primitive_mesh(_geometry("torus"))
     with pytest.raises(MeshError, match="package_paths"):
-        primitive_mesh(_Geometry("mesh", uri="package://x/y.stl"))
+        primitive_mesh(_geometry("mesh", uri="package://x/y.stl"))
 
 
 def test_link_meshes_of_a_real_robot_line_up() -> None:
     """robotiq_2f_85: every visual loads (scale 0.001, mixed up-axis tags) and sits on its collision geometry."""
-    from apollo_blender_core.model.meshes import link_collision_mesh, link_visual_mesh
-    from apollo_blender_core.model.robot import load_robot
+    from apollo_blender_core.model.link_meshes import link_collision_mesh, link_visual_mesh
+    from apollo_blender_core.model.loading import load_urdf_robot
 
     urdf = shared_data("urdf", "robotiq_2f_85", "robotiq_2f_85_gripper_visualization", "urdf",
                        "robotiq_arg2f_85_model.urdf")
-    robot = load_robot(urdf)
+    robot = load_urdf_robot(urdf)
     checked = 0
     for link in robot.links:
         visual = link_visual_mesh(robot, link.name)

@@ -11,7 +11,9 @@ import pytest
 from conftest import shared_data
 
 from apollo_blender_core.errors import KinematicsError, URDFError
-from apollo_blender_core.model.robot import Joint, Link, Mimic, Robot, load_robot
+from apollo_blender_core.model.elements import Joint, Link, Mimic
+from apollo_blender_core.model.loading import load_urdf_robot
+from apollo_blender_core.model.robot import Robot
 from apollo_blender_core.model.transforms import make_transform, rpy_to_matrix
 
 MIXED = """<?xml version="1.0"?>
@@ -42,7 +44,7 @@ MIXED = """<?xml version="1.0"?>
 
 @pytest.fixture(scope="module")
 def mixed() -> Robot:
-    return load_robot(MIXED)
+    return load_urdf_robot(MIXED)
 
 
 def test_dof_layout_of_floating_planar_and_mimic_joints(mixed: Robot) -> None:
@@ -108,7 +110,7 @@ def test_floating_and_planar_motion_follow_the_documented_convention(mixed: Robo
 
 
 def test_planar_joint_about_a_tilted_axis_stays_in_its_plane() -> None:
-    robot = load_robot("""<robot name="p"><link name="a"/><link name="b"/>
+    robot = load_urdf_robot("""<robot name="p"><link name="a"/><link name="b"/>
       <joint name="pl" type="planar"><parent link="a"/><child link="b"/><axis xyz="1 1 0"/></joint></robot>""")
     axis = np.array([1.0, 1.0, 0.0]) / math.sqrt(2)
     np.testing.assert_allclose(robot.joint("pl").axis, axis)
@@ -139,7 +141,7 @@ def test_q_from_joint_positions(mixed: Robot, caplog: pytest.LogCaptureFixture) 
 
 
 def test_default_q_is_clipped_into_the_limits() -> None:
-    robot = load_robot("""<robot name="r"><link name="a"/><link name="b"/>
+    robot = load_urdf_robot("""<robot name="r"><link name="a"/><link name="b"/>
       <joint name="j" type="prismatic"><parent link="a"/><child link="b"/>
       <limit lower="0.1" upper="0.2" effort="1" velocity="1"/></joint></robot>""")
     assert robot.q_from_joint_positions([], np.zeros(0))[0] == pytest.approx(0.1)
@@ -169,7 +171,7 @@ def test_robot_can_be_built_from_elements() -> None:
 
 
 def test_mimic_robots_from_shared_data() -> None:
-    robot = load_robot(shared_data("urdf", "robotiq_2f_85", "robotiq_2f_85_gripper_visualization", "urdf",
+    robot = load_urdf_robot(shared_data("urdf", "robotiq_2f_85", "robotiq_2f_85_gripper_visualization", "urdf",
                                    "robotiq_arg2f_85_model.urdf"))
     assert robot.dof_names == ("finger_joint",)
     values = dict(zip(robot.joint_names, robot.joint_values([0.4]), strict=True))
@@ -180,7 +182,7 @@ def test_mimic_robots_from_shared_data() -> None:
 
 
 def test_panda_mimic_without_attributes_defaults_to_one_and_zero(tmp_path: Path) -> None:
-    robot = load_robot(shared_data("urdf", "panda", "moveit_resources_panda_description", "urdf", "panda.urdf"))
+    robot = load_urdf_robot(shared_data("urdf", "panda", "moveit_resources_panda_description", "urdf", "panda.urdf"))
     mimic = robot.joint("panda_finger_joint2").mimic
     assert mimic == Mimic("panda_finger_joint1", 1.0, 0.0)
 
@@ -197,10 +199,10 @@ def test_large_batches_match_single_configurations_with_floating_planar_and_mimi
 
 
 def test_robots_without_degrees_of_freedom() -> None:
-    single = load_robot('<robot name="one"><link name="a"/></robot>')
+    single = load_urdf_robot('<robot name="one"><link name="a"/></robot>')
     assert single.num_dofs == 0 and single.fk(np.zeros(0)).shape == (1, 4, 4)
     assert single.fk(np.zeros((40, 0))).shape == (40, 1, 4, 4)
-    fixed = load_robot('<robot name="two"><link name="a"/><link name="b"/><joint name="j" type="fixed">'
+    fixed = load_urdf_robot('<robot name="two"><link name="a"/><link name="b"/><joint name="j" type="fixed">'
                        '<parent link="a"/><child link="b"/><origin xyz="1 0 0"/></joint></robot>')
     np.testing.assert_allclose(fixed.fk([])[1, :3, 3], [1, 0, 0])
     assert fixed.joint_values(np.zeros((2, 0))).shape == (2, 1)

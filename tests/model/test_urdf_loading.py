@@ -10,7 +10,7 @@ import pytest
 from conftest import shared_data
 
 from apollo_blender_core.errors import URDFError
-from apollo_blender_core.model.robot import load_robot
+from apollo_blender_core.model.loading import load_urdf_robot
 from apollo_blender_core.model.urdf import parse_package_paths, resolve_mesh_uri
 
 SHARED_ROBOTS = {
@@ -48,7 +48,7 @@ TWO_LINKS = """
 @pytest.mark.parametrize("name", sorted(SHARED_ROBOTS))
 def test_every_shared_robot_loads_with_all_meshes(name: str) -> None:
     _, _, n_links, n_joints, n_dofs, n_mimic = SHARED_ROBOTS[name]
-    robot = load_robot(shared_urdf(name))
+    robot = load_urdf_robot(shared_urdf(name))
     assert (len(robot.links), len(robot.joints), robot.num_dofs) == (n_links, n_joints, n_dofs)
     assert sum(joint.mimic is not None for joint in robot.joints) == n_mimic
     assert robot.missing_meshes == ()
@@ -60,7 +60,7 @@ def test_every_shared_robot_loads_with_all_meshes(name: str) -> None:
 
 
 def test_pr2_old_style_transmissions_and_gazebo_are_dropped_with_a_warning() -> None:
-    robot = load_robot(shared_urdf("pr2"))
+    robot = load_urdf_robot(shared_urdf("pr2"))
     assert any("30 <transmission>" in w for w in robot.warnings)
     assert any("<gazebo>" in w for w in robot.warnings)
     assert "<transmission" not in robot.urdf_xml
@@ -68,7 +68,7 @@ def test_pr2_old_style_transmissions_and_gazebo_are_dropped_with_a_warning() -> 
 
 
 def test_mesh_scale_and_package_uri_are_kept() -> None:
-    robot = load_robot(shared_urdf("robotiq_2f_85"))
+    robot = load_urdf_robot(shared_urdf("robotiq_2f_85"))
     geometry = robot.link("robotiq_arg2f_base_link").visuals[0].geometry
     assert geometry.kind == "mesh"
     assert geometry.uri is not None and geometry.uri.startswith("package://robotiq_2f_85_gripper_visualization/")
@@ -77,11 +77,11 @@ def test_mesh_scale_and_package_uri_are_kept() -> None:
 
 
 def test_inline_and_named_material_colors() -> None:
-    visual = load_robot(shared_urdf("ur5")).link("base_link_inertia").visuals[0]
+    visual = load_urdf_robot(shared_urdf("ur5")).link("base_link_inertia").visuals[0]
     assert visual.material_name == "LightGrey"
     np.testing.assert_allclose(visual.rgba, [0.7, 0.7, 0.7, 1.0])
     # the PR2 names robot-level materials: <material name="Grey2"/> -> <color rgba="0.9 0.9 0.9 1.0"/>
-    visual = load_robot(shared_urdf("pr2")).link("torso_lift_link").visuals[0]
+    visual = load_urdf_robot(shared_urdf("pr2")).link("torso_lift_link").visuals[0]
     assert visual.material_name == "Grey2"
     np.testing.assert_allclose(visual.rgba, [0.9, 0.9, 0.9, 1.0])
 
@@ -91,7 +91,7 @@ def test_named_material_defined_at_robot_level_in_text(tmp_path: Path) -> None:
 <material name="orange"><color rgba="1 0.5 0 1"/></material>
 <link name="base"><visual><geometry><box size="1 2 3"/></geometry><material name="orange"/></visual>
 <visual><geometry><sphere radius="0.5"/></geometry><material name="nowhere"/></visual></link>""")
-    robot = load_robot(text)
+    robot = load_urdf_robot(text)
     first, second = robot.link("base").visuals
     np.testing.assert_allclose(first.rgba, [1, 0.5, 0, 1])
     np.testing.assert_allclose(first.geometry.size, [1, 2, 3])
@@ -100,21 +100,21 @@ def test_named_material_defined_at_robot_level_in_text(tmp_path: Path) -> None:
 
 
 def test_capsule_geometry_is_kept_as_capsule() -> None:
-    robot = load_robot(tiny_urdf(
+    robot = load_urdf_robot(tiny_urdf(
         '<link name="base"><collision><geometry><capsule radius="0.1" length="0.4"/></geometry></collision>'
         '<collision><geometry><cylinder radius="0.2" length="0.3"/></geometry></collision></link>'))
     capsule, cylinder = robot.link("base").collisions
     assert (capsule.geometry.kind, capsule.geometry.radius, capsule.geometry.length) == ("capsule", 0.1, 0.4)
     assert cylinder.geometry.kind == "cylinder"
     assert robot.urdf_xml.count("<capsule") == 1 and "apollo_capsule" not in robot.urdf_xml
-    again = load_robot(robot.urdf_xml)  # the sanitised text round-trips
+    again = load_urdf_robot(robot.urdf_xml)  # the sanitised text round-trips
     assert [c.geometry.kind for c in again.link("base").collisions] == ["capsule", "cylinder"]
 
 
 def test_undeclared_namespace_prefix_is_dropped_with_a_warning() -> None:
     text = tiny_urdf(TWO_LINKS.replace('<link name="arm"/>', '<link name="arm" drake:foo="1"><drake:thing/></link>')
                      + '<drake:collision_filter_group name="g"/>')
-    robot = load_robot(text)
+    robot = load_urdf_robot(text)
     assert robot.link_names == ("base", "arm")
     assert any("drake" in w and "xmlns" in w for w in robot.warnings)
     assert "drake" not in robot.urdf_xml
@@ -137,12 +137,12 @@ def test_xacro_is_expanded_with_package_paths(tmp_path: Path) -> None:
         '<joint name="j" type="prismatic"><parent link="base"/><child link="tip"/>'
         '<origin xyz="0 0 ${len}"/><axis xyz="1 0 0"/><limit lower="0" upper="${2*len}" effort="1" velocity="1"/>'
         '</joint></robot>')
-    robot = load_robot(main, package_paths={"my_pkg": pkg})
+    robot = load_urdf_robot(main, package_paths={"my_pkg": pkg})
     assert robot.name == "xbot" and robot.link_names == ("base", "tip")
     assert robot.upper[0] == pytest.approx(0.5)
     assert robot.link("base").visuals[0].geometry.path == (pkg / "meshes" / "m.stl").resolve()
     with pytest.raises(URDFError, match=r"\$\(find my_pkg\).*package_paths"):
-        load_robot(main, package_paths={"other": tmp_path})
+        load_urdf_robot(main, package_paths={"other": tmp_path})
 
 
 def test_resolve_mesh_uri_search_order(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -188,29 +188,29 @@ def test_parse_package_paths(tmp_path: Path) -> None:
         parse_package_paths([f"a={tmp_path / 'nope'}"])
 
 
-def test_a_directory_that_is_not_a_urdd_is_refused(tmp_path: Path) -> None:
-    with pytest.raises(URDFError, match=r"not a URDD robot folder.*\.urdf"):
-        load_robot(tmp_path)
+def test_a_directory_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(URDFError, match=r"is a directory; pass a \.urdf/\.xacro file"):
+        load_urdf_robot(tmp_path)
 
 
 def test_missing_file_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(URDFError, match="does not exist"):
-        load_robot(tmp_path / "nope.urdf")
+        load_urdf_robot(tmp_path / "nope.urdf")
 
 
-# -- bad input: each case from the issue ------------------------------------------------------------------------
+# -- bad input: one case per kind of mistake ------------------------------------------------------------------------
 
 
 def test_not_xml() -> None:
     with pytest.raises(URDFError, match="not well-formed XML"):
-        load_robot("<robot name='x'><link name='a'></robot")
+        load_urdf_robot("<robot name='x'><link name='a'></robot")
 
 
 def test_not_xml_file(tmp_path: Path) -> None:
     path = tmp_path / "robot.urdf"
     path.write_text("this is not xml")
     with pytest.raises(URDFError, match="not well-formed XML"):
-        load_robot(path)
+        load_urdf_robot(path)
 
 
 def test_external_entity_is_refused(tmp_path: Path) -> None:
@@ -219,7 +219,7 @@ def test_external_entity_is_refused(tmp_path: Path) -> None:
     text = (f'<?xml version="1.0"?><!DOCTYPE robot [<!ENTITY xxe SYSTEM "file://{secret}">]>'
             '<robot name="&xxe;"><link name="a"/></robot>')
     with pytest.raises(URDFError, match=r"declares XML entities.*remove"):
-        load_robot(text)
+        load_urdf_robot(text)
 
 
 def test_billion_laughs_is_refused() -> None:
@@ -227,7 +227,7 @@ def test_billion_laughs_is_refused() -> None:
         f'<!ENTITY lol{i} "{("&lol" + str(i - 1) + ";") * 10 if i > 1 else "&lol;" * 10}">' for i in range(1, 10))
     text = f'<?xml version="1.0"?><!DOCTYPE lolz [{entities}]><robot name="&lol9;"><link name="a"/></robot>'
     with pytest.raises(URDFError, match="billion-laughs"):
-        load_robot(text)
+        load_urdf_robot(text)
 
 
 def test_oversized_text_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -235,18 +235,18 @@ def test_oversized_text_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
 
     monkeypatch.setattr(urdf_module, "MAX_URDF_BYTES", 100)
     with pytest.raises(URDFError, match="limit"):
-        load_robot(tiny_urdf(TWO_LINKS))
+        load_urdf_robot(tiny_urdf(TWO_LINKS))
 
 
 def test_joint_naming_a_missing_link() -> None:
     text = tiny_urdf(TWO_LINKS.replace('<child link="arm"/>', '<child link="forearm"/>'))
     with pytest.raises(URDFError, match=r"joint 'j1' names child link 'forearm', which is not defined.*<link"):
-        load_robot(text)
+        load_urdf_robot(text)
 
 
 def test_two_roots() -> None:
     with pytest.raises(URDFError, match=r"2 root links \(base, other\).*fixed joints"):
-        load_robot(tiny_urdf(TWO_LINKS + '<link name="other"/>'))
+        load_urdf_robot(tiny_urdf(TWO_LINKS + '<link name="other"/>'))
 
 
 def test_cycle() -> None:
@@ -255,37 +255,37 @@ def test_cycle() -> None:
 <joint name="j2" type="fixed"><parent link="arm"/><child link="c"/></joint>
 <joint name="j3" type="fixed"><parent link="c"/><child link="base"/></joint>"""
     with pytest.raises(URDFError, match=r"joints j1, j2, j3 form a cycle.*remove one joint"):
-        load_robot(tiny_urdf(body))
+        load_urdf_robot(tiny_urdf(body))
 
 
 def test_link_with_two_parents() -> None:
     body = TWO_LINKS + '<link name="c"/><joint name="j2" type="fixed"><parent link="c"/><child link="arm"/></joint>'
     with pytest.raises(URDFError, match=r"link 'arm' is the child of two joints \('j1' and 'j2'\)"):
-        load_robot(tiny_urdf(body))
+        load_urdf_robot(tiny_urdf(body))
 
 
 def test_unknown_joint_type() -> None:
     with pytest.raises(URDFError, match=r"joint 'j1' has unknown type 'hinge'; use one of .*revolute"):
-        load_robot(tiny_urdf(TWO_LINKS.replace('type="revolute"', 'type="hinge"')))
+        load_urdf_robot(tiny_urdf(TWO_LINKS.replace('type="revolute"', 'type="hinge"')))
 
 
 def test_zero_length_axis() -> None:
     with pytest.raises(URDFError, match=r"joint 'j1' has a zero-length <axis.*non-zero"):
-        load_robot(tiny_urdf(TWO_LINKS.replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>')))
+        load_urdf_robot(tiny_urdf(TWO_LINKS.replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>')))
 
 
 @pytest.mark.parametrize("bad", ["nan", "inf", "-inf"])
 def test_non_finite_origin(bad: str) -> None:
     text = tiny_urdf(TWO_LINKS.replace('xyz="0 0 0.1"', f'xyz="0 {bad} 0.1"'))
     with pytest.raises(URDFError, match=r"joint 'j1' <origin xyz> contains NaN or inf.*finite"):
-        load_robot(text)
+        load_urdf_robot(text)
 
 
 def test_non_finite_visual_origin() -> None:
     text = tiny_urdf('<link name="a"><visual><origin rpy="nan 0 0"/><geometry><sphere radius="1"/></geometry>'
                      '</visual></link>')
     with pytest.raises(URDFError, match=r"link 'a' visual 0 <origin rpy> contains NaN"):
-        load_robot(text)
+        load_urdf_robot(text)
 
 
 def test_missing_mesh_is_a_warning_not_an_error(tmp_path: Path) -> None:
@@ -293,7 +293,7 @@ def test_missing_mesh_is_a_warning_not_an_error(tmp_path: Path) -> None:
     path.write_text(tiny_urdf(
         '<link name="a"><visual><geometry><mesh filename="package://nopkg/meshes/gone.dae"/></geometry></visual>'
         '<collision><geometry><mesh filename="meshes/gone.stl"/></geometry></collision></link>'))
-    robot = load_robot(path)
+    robot = load_urdf_robot(path)
     assert robot.missing_meshes == ("package://nopkg/meshes/gone.dae", "meshes/gone.stl")
     assert robot.link("a").visuals[0].geometry.path is None
     assert any("'package://nopkg/meshes/gone.dae'" in w and "--package-path" in w for w in robot.warnings)
@@ -301,25 +301,25 @@ def test_missing_mesh_is_a_warning_not_an_error(tmp_path: Path) -> None:
 
 def test_empty_robot() -> None:
     with pytest.raises(URDFError, match=r"robot 'tiny' has no <link>"):
-        load_robot(tiny_urdf(""))
+        load_urdf_robot(tiny_urdf(""))
 
 
 def test_empty_text() -> None:
     for text in ("", "   \n"):
         with pytest.raises(URDFError, match="empty"):
-            load_robot(text)
+            load_urdf_robot(text)
 
 
 def test_root_is_not_robot() -> None:
     with pytest.raises(URDFError, match=r"root element is <sdf>, expected <robot>"):
-        load_robot('<sdf version="1.6"><model name="m"/></sdf>')
+        load_urdf_robot('<sdf version="1.6"><model name="m"/></sdf>')
 
 
 def test_mimic_of_a_missing_joint() -> None:
     body = TWO_LINKS + ('<link name="c"/><joint name="j2" type="revolute"><parent link="arm"/><child link="c"/>'
                         '<limit lower="-1" upper="1" effort="1" velocity="1"/><mimic joint="ghost"/></joint>')
     with pytest.raises(URDFError, match=r"joint 'j2' mimics joint 'ghost', which is not defined"):
-        load_robot(tiny_urdf(body))
+        load_urdf_robot(tiny_urdf(body))
 
 
 def test_mimic_cycle() -> None:
@@ -327,30 +327,19 @@ def test_mimic_cycle() -> None:
 <joint name="j1" type="continuous"><parent link="a"/><child link="b"/><mimic joint="j2"/></joint>
 <joint name="j2" type="continuous"><parent link="b"/><child link="c"/><mimic joint="j1"/></joint>"""
     with pytest.raises(URDFError, match=r"mimic joints form a cycle \(j1 -> j2 -> j1\)"):
-        load_robot(tiny_urdf(body))
+        load_urdf_robot(tiny_urdf(body))
 
 
 def test_duplicate_link_name() -> None:
     with pytest.raises(URDFError, match=r"link 'base' is defined twice"):
-        load_robot(tiny_urdf(TWO_LINKS + '<link name="base"/>'))
+        load_urdf_robot(tiny_urdf(TWO_LINKS + '<link name="base"/>'))
 
 
 def test_revolute_without_limit_warns_and_is_unlimited() -> None:
-    robot = load_robot(tiny_urdf(TWO_LINKS.replace(
+    robot = load_urdf_robot(tiny_urdf(TWO_LINKS.replace(
         '<limit lower="-1" upper="1" effort="1" velocity="1"/>', "")))
     assert robot.lower[0] == -math.inf and robot.upper[0] == math.inf
     assert any("'j1' (revolute) has no <limit>" in w for w in robot.warnings)
-
-
-def test_a_urdd_robot_folder_is_delegated_to_the_urdd_reader() -> None:
-    folder = shared_data("urdd", "apollo-rust", "robots", "ur5")
-    urdd = pytest.importorskip("apollo_blender_core.urdd")
-    if not hasattr(urdd, "robot_from_urdd"):
-        pytest.skip("apollo_blender_core.urdd.robot_from_urdd is not there yet")
-    robot = load_robot(folder)
-    assert robot.num_dofs == 6 and len(robot.links) == 11
-    assert robot.dof_names == ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
-                               "wrist_2_joint", "wrist_3_joint")
 
 
 def test_xacro_args(tmp_path: Path) -> None:
@@ -362,15 +351,15 @@ def test_xacro_args(tmp_path: Path) -> None:
         '<joint name="$(arg prefix)j" type="prismatic"><parent link="$(arg prefix)base"/>'
         '<child link="$(arg prefix)tip"/><limit lower="0" upper="$(arg reach)" effort="1" velocity="1"/></joint>'
         "</robot>")
-    assert load_robot(path).link_names == ("left_base", "left_tip")
-    robot = load_robot(path, xacro_args={"prefix": "right_", "reach": "0.3"})
+    assert load_urdf_robot(path).link_names == ("left_base", "left_tip")
+    robot = load_urdf_robot(path, xacro_args={"prefix": "right_", "reach": "0.3"})
     assert robot.link_names == ("right_base", "right_tip") and robot.upper[0] == pytest.approx(0.3)
 
 
 def test_declared_namespaces_and_a_default_namespace() -> None:
     text = ('<robot xmlns="http://drake.mit.edu" xmlns:drake="http://drake.mit.edu/ext" name="d">'
             + TWO_LINKS.replace("</joint>", "<drake:acceleration>3</drake:acceleration></joint>") + "</robot>")
-    robot = load_robot(text)
+    robot = load_urdf_robot(text)
     assert robot.link_names == ("base", "arm") and robot.dof_names == ("j1",)
     assert any("default XML namespace 'http://drake.mit.edu'" in w for w in robot.warnings)
     assert any("dropped 1 <drake:acceleration>" in w for w in robot.warnings)
@@ -380,7 +369,7 @@ def test_xacro_content_under_a_urdf_name_is_expanded(tmp_path: Path) -> None:
     path = tmp_path / "robot.urdf"
     path.write_text('<robot name="x" xmlns:xacro="http://www.ros.org/wiki/xacro"><xacro:property name="n" value="b"/>'
                     '<link name="${n}ase"/></robot>')
-    assert load_robot(path).link_names == ("base",)
+    assert load_urdf_robot(path).link_names == ("base",)
 
 
 @pytest.mark.parametrize(
@@ -395,12 +384,14 @@ def test_xacro_content_under_a_urdf_name_is_expanded(tmp_path: Path) -> None:
 )
 def test_malformed_elements_are_named(body: str, message: str) -> None:
     with pytest.raises(URDFError, match=message):
-        load_robot(tiny_urdf('<link name="a"/><link name="b"/>' + body))
+        load_urdf_robot(tiny_urdf('<link name="a"/><link name="b"/>' + body))
 
 
 def test_an_external_dtd_is_not_fetched(tmp_path: Path) -> None:
     dtd = tmp_path / "evil.dtd"
     dtd.write_text('<!ATTLIST robot name CDATA "from-the-dtd">')
-    robot = load_robot(f'<?xml version="1.0"?><!DOCTYPE robot SYSTEM "file://{dtd}"><robot><link name="a"/></robot>')
+    robot = load_urdf_robot(
+        f'<?xml version="1.0"?><!DOCTYPE robot SYSTEM "file://{dtd}"><robot><link name="a"/></robot>'
+    )
     assert robot.name == "robot"  # the DTD's default name was not applied
     assert any("no name attribute" in w for w in robot.warnings)

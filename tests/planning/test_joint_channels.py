@@ -6,23 +6,12 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
+from support.robots import JOINT_ZOO_URDF
 
 from apollo_blender_core.errors import KinematicsError
-from apollo_blender_core.model.robot import load_robot
 from apollo_blender_core.planning import joint_channels
-
-URDF = """<robot name="probe">
-  <link name="base"/><link name="a"/><link name="b"/><link name="c"/><link name="d"/><link name="e"/>
-  <joint name="float" type="floating"><parent link="base"/><child link="a"/>
-    <origin xyz="0.1 0 0.2" rpy="0.1 0.2 0.3"/></joint>
-  <joint name="slide" type="planar"><parent link="a"/><child link="b"/><axis xyz="0 1 1"/>
-    <origin xyz="0 0.3 0"/></joint>
-  <joint name="wheel" type="continuous"><parent link="b"/><child link="c"/><axis xyz="1 0 0"/>
-    <origin xyz="0 0 0.5" rpy="0 1.0 0"/></joint>
-  <joint name="lift" type="prismatic"><parent link="c"/><child link="d"/><axis xyz="0 0 -1"/>
-    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
-  <joint name="tool" type="fixed"><parent link="d"/><child link="e"/><origin xyz="0 0 0.1"/></joint>
-</robot>"""
+from apollo_blender_core.urdd.robots import load_robot
 
 
 def _rz(angle: float) -> np.ndarray:
@@ -31,11 +20,9 @@ def _rz(angle: float) -> np.ndarray:
 
 
 def _quat_matrix(wxyz: np.ndarray) -> np.ndarray:
-    w, x, y, z = wxyz / np.linalg.norm(wxyz)
+    """(4, 4) rotation of a Blender-order quaternion, by scipy (an independent reference)."""
     T = np.eye(4)
-    T[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                 [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                 [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    T[:3, :3] = Rotation.from_quat(np.asarray(wxyz)[[1, 2, 3, 0]]).as_matrix()
     return T
 
 
@@ -69,7 +56,7 @@ def test_zero_axis_is_reported() -> None:
 
 
 def test_layout_composes_to_the_robot_kinematics() -> None:
-    robot = load_robot(URDF)
+    robot = load_robot(JOINT_ZOO_URDF)
     layouts = joint_channels.joint_layouts(robot)
     assert [layout.mode for layout in layouts] == ["pose", "planar", "rotation", "translation", "fixed"]
     assert layouts[2].continuous
@@ -98,6 +85,6 @@ def test_unwrap_and_quaternion_continuity() -> None:
 
 
 def test_state_shape_is_checked() -> None:
-    robot = load_robot(URDF)
+    robot = load_robot(JOINT_ZOO_URDF)
     with pytest.raises(KinematicsError, match=r"num_dofs = 11"):
         joint_channels.channel_values(robot, joint_channels.joint_layouts(robot), np.zeros(3))

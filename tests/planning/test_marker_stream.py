@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from ros_messages import S, T, cdr, header, point
+from support.ros_messages import S, T, cdr, header, point
 
 from apollo_blender_core.planning.marker_stream import read_session_for_replay
 from apollo_blender_core.planning.replay import ReplayOptions, plan_replay

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from ros_messages import sliding_base
+from support.ros_messages import sliding_base
 
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning import markers as mk

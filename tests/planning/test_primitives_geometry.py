@@ -1,4 +1,5 @@
-"""The pure maths behind the Blender primitives: unit meshes, instance poses, rotations and visibility keys."""
+"""The pure maths behind the Blender primitives: unit meshes, instance poses, rotations and visibility keys (the
+quaternion conversions themselves are tested in tests/model/test_transforms.py)."""
 
 from __future__ import annotations
 
@@ -6,18 +7,17 @@ import numpy as np
 import pytest
 import trimesh
 
-from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.errors import ApolloBlenderError, GeometryError
+from apollo_blender_core.model import transforms
+from apollo_blender_core.model.transforms import matrix_to_quaternion_wxyz, quaternion_wxyz_to_matrix
+from apollo_blender_core.planning import primitives
 from apollo_blender_core.planning.primitives import (
     UNIT_PRIMITIVES,
     arrow_poses,
     box_poses,
     exact_frame_visibility,
-    make_quaternions_continuous,
-    quaternion_wxyz_from_matrix,
     quaternion_wxyz_from_rpy,
-    quaternion_wxyz_from_xyzw,
     quaternion_wxyz_z_to,
-    rotation_matrix_from_quaternion_wxyz,
     segment_poses,
     sphere_poses,
     trail_reveal,
@@ -35,7 +35,7 @@ RNG = np.random.default_rng(7)
 
 def _place(points: np.ndarray, location: np.ndarray, q_wxyz: np.ndarray, scale: np.ndarray) -> np.ndarray:
     """What Blender does with an object's loc/rot/scale: p_world = t + R (s * p)."""
-    R = rotation_matrix_from_quaternion_wxyz(q_wxyz)
+    R = quaternion_wxyz_to_matrix(q_wxyz)
     return (np.asarray(points) * scale) @ R.T + location
 
 
@@ -76,9 +76,9 @@ def test_unit_mesh_sizes() -> None:
 
 
 def test_unknown_kind_names_the_choices() -> None:
-    with pytest.raises(ReplayError, match=r"unknown primitive kind 'torus'.*cube"):
+    with pytest.raises(GeometryError, match=r"unknown primitive kind 'torus'.*cube"):
         unit_primitive("torus")
-    with pytest.raises(ReplayError, match="at least 3 sections"):
+    with pytest.raises(GeometryError, match="at least 3 sections"):
         unit_cylinder(2)
 
 
@@ -87,31 +87,32 @@ def test_rpy_matches_urdf_convention_and_round_trips() -> None:
     q = quaternion_wxyz_from_rpy(rpy)
     np.testing.assert_allclose(np.linalg.norm(q, axis=-1), 1.0)
     for k in range(20):
-        np.testing.assert_allclose(rotation_matrix_from_quaternion_wxyz(q[k]), _rpy_matrix(*rpy[k]), atol=1e-12)
-    back = quaternion_wxyz_from_matrix(rotation_matrix_from_quaternion_wxyz(q))
+        np.testing.assert_allclose(quaternion_wxyz_to_matrix(q[k]), _rpy_matrix(*rpy[k]), atol=1e-12)
+    back = matrix_to_quaternion_wxyz(quaternion_wxyz_to_matrix(q))
     sign = np.sign(np.sum(back * q, axis=-1, keepdims=True))
     np.testing.assert_allclose(back, q * sign, atol=1e-12)
 
 
-def test_matrix_to_quaternion_near_half_turns() -> None:
-    # trace near -1: the branch choice matters
-    for axis in np.eye(3):
-        R = 2 * np.outer(axis, axis) - np.eye(3)
-        q = quaternion_wxyz_from_matrix(R)
-        np.testing.assert_allclose(rotation_matrix_from_quaternion_wxyz(q), R, atol=1e-12)
+def test_blender_order_names_are_the_rotation_library() -> None:
+    # one implementation: the primitives' names are the ones in model/transforms
+    assert primitives.quaternion_wxyz_from_matrix is transforms.matrix_to_quaternion_wxyz
+    assert primitives.rotation_matrix_from_quaternion_wxyz is transforms.quaternion_wxyz_to_matrix
+    assert primitives.quaternion_wxyz_from_xyzw is transforms.quaternion_xyzw_to_wxyz
+    assert primitives.make_quaternions_continuous is transforms.continuous_quaternions
 
 
-def test_xyzw_conversion_and_zero_quaternion() -> None:
-    np.testing.assert_allclose(quaternion_wxyz_from_xyzw([0, 0, 0, 2]), [1, 0, 0, 0])
-    np.testing.assert_allclose(quaternion_wxyz_from_xyzw([1, 0, 0, 0]), [0, 1, 0, 0])
-    with pytest.raises(ReplayError, match="zero length"):
-        quaternion_wxyz_from_xyzw([0, 0, 0, 0])
+def test_geometry_errors_are_apollo_errors_and_value_errors() -> None:
+    with pytest.raises(GeometryError, match=r"zero-length.*\(0, 0, 0, 1\)") as caught:
+        primitives.quaternion_wxyz_from_xyzw([0, 0, 0, 0])
+    assert isinstance(caught.value, ApolloBlenderError) and isinstance(caught.value, ValueError)
+    with pytest.raises(GeometryError, match=r"R must have shape \(\.\.\., 3, 3\), got \(4, 4\)"):
+        primitives.quaternion_wxyz_from_matrix(np.eye(4))
 
 
 def test_z_to_direction_covers_opposite_and_zero() -> None:
     directions = np.vstack([RNG.normal(size=(50, 3)), [[0, 0, -3], [0, 0, 2], [0, 0, 0]]])
     q = quaternion_wxyz_z_to(directions)
-    z_mapped = rotation_matrix_from_quaternion_wxyz(q)[..., :, 2]
+    z_mapped = quaternion_wxyz_to_matrix(q)[..., :, 2]
     unit = directions[:-1] / np.linalg.norm(directions[:-1], axis=1, keepdims=True)
     np.testing.assert_allclose(z_mapped[:-1], unit, atol=1e-12)
     np.testing.assert_allclose(q[-1], [1, 0, 0, 0])
@@ -132,13 +133,13 @@ def test_segment_poses_put_the_cylinder_ends_on_the_points() -> None:
 
 
 def test_segment_errors_name_the_argument() -> None:
-    with pytest.raises(ReplayError, match=r"starts must have shape \(\.\.\., 3\)"):
+    with pytest.raises(GeometryError, match=r"starts must have shape \(\.\.\., 3\)"):
         segment_poses([1, 2], [1, 2])
-    with pytest.raises(ReplayError, match="same shape"):
+    with pytest.raises(GeometryError, match="same shape"):
         segment_poses(np.zeros((2, 3)), np.zeros((3, 3)))
-    with pytest.raises(ReplayError, match="radius must be finite and >= 0"):
+    with pytest.raises(GeometryError, match="radius must be finite and >= 0"):
         segment_poses(np.zeros(3), np.ones(3), radius=-1)
-    with pytest.raises(ReplayError, match="NaN"):
+    with pytest.raises(GeometryError, match="NaN"):
         segment_poses([np.nan, 0, 0], np.ones(3))
 
 
@@ -147,7 +148,7 @@ def test_box_poses_place_corners() -> None:
     poses = box_poses(center, rpy, lwh)
     corner = _place([[0.5, 0.5, 0.5]], poses.location, poses.rotation_wxyz, poses.scale)[0]
     np.testing.assert_allclose(corner, center + _rpy_matrix(*rpy) @ (0.5 * lwh), atol=1e-12)
-    with pytest.raises(ReplayError, match="lwh"):
+    with pytest.raises(GeometryError, match="lwh"):
         box_poses(center, rpy, [-1, 1, 1])
 
 
@@ -181,19 +182,8 @@ def test_triad_axes_follow_the_frame() -> None:
     for axis in range(3):
         tip = _place([[0, 0, 1]], poses.location[0, axis], poses.rotation_wxyz[0, axis], poses.scale[0, axis])[0]
         np.testing.assert_allclose(tip, T[:3, 3] + 0.2 * T[:3, axis], atol=1e-12)
-    with pytest.raises(ReplayError, match="size must be > 0"):
+    with pytest.raises(GeometryError, match="size must be > 0"):
         triad_poses(T, size=0)
-
-
-def test_quaternion_continuity_removes_sign_flips() -> None:
-    q = quaternion_wxyz_from_rpy(np.column_stack([np.zeros(30), np.zeros(30), np.linspace(0, 6, 30)]))
-    flipped = q * np.where(RNG.random(30) < 0.5, -1.0, 1.0)[:, None]
-    fixed = make_quaternions_continuous(flipped)
-    assert np.all(np.sum(fixed[1:] * fixed[:-1], axis=-1) > 0)
-    np.testing.assert_allclose(np.abs(np.sum(fixed * q, axis=-1)), 1.0)
-    # per instance along axis 0 for (F, N, 4)
-    stacked = make_quaternions_continuous(np.stack([flipped, -flipped], axis=1))
-    assert np.all(np.sum(stacked[1:] * stacked[:-1], axis=-1) > 0)
 
 
 def _evaluate_constant(key_frames: np.ndarray, key_values: np.ndarray, frame: float) -> bool:
@@ -213,16 +203,16 @@ def test_exact_frame_visibility_shows_only_those_frames() -> None:
 def test_visibility_runs_keep_only_changes() -> None:
     frames, values = visibility_runs([1, 2, 3, 4, 5, 6], [True, True, False, False, True, True])
     assert frames.tolist() == [1, 3, 5] and values.tolist() == [True, False, True]
-    with pytest.raises(ReplayError, match="same length"):
+    with pytest.raises(GeometryError, match="same length"):
         visibility_runs([1, 2], [True])
 
 
 def test_trail_reveal() -> None:
     _, factors = trail_reveal([1, 2, 4, 8, 9], 5)
     assert factors.tolist() == [0, 0.25, 0.5, 0.75, 1.0]
-    with pytest.raises(ReplayError, match="strictly increasing"):
+    with pytest.raises(GeometryError, match="strictly increasing"):
         trail_reveal([1, 1, 2], 3)
-    with pytest.raises(ReplayError, match="one frame per point"):
+    with pytest.raises(GeometryError, match="one frame per point"):
         trail_reveal([1, 2], 3)
 
 

@@ -71,11 +71,14 @@ def test_demo_publisher_publishes_description_motion_markers_and_tf(
     # 2 s at 100 Hz from the moment the listener matched; a loaded 2-core box may delay some timer ticks
     assert 120 <= len(joints) <= 215, f"{len(joints)} joint states in 2 s at 100 Hz"
     assert list(joints[0].name) == list(demo_robot.DEMO_JOINT_NAMES)
-    stamps_s = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in joints])
-    assert np.all(np.diff(stamps_s) > 0)
+    stamps_ns = np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in joints])
+    assert np.all(np.diff(stamps_ns) > 0)
     positions = np.array([m.position for m in joints])
     np.testing.assert_allclose(positions[0], demo_robot.demo_joint_positions(0.0)[0], atol=1e-3)  # starts at rest
-    assert np.abs(np.diff(positions, axis=0)).max() < 0.05  # smooth: no jumps between 10 ms samples
+    # each sample is the smooth trajectory at its own stamp (the first one starts the motion), however late a
+    # timer tick came on a loaded machine
+    expected = demo_robot.demo_joint_positions((stamps_ns - stamps_ns[0]) * 1e-9)
+    np.testing.assert_allclose(positions, expected, atol=1e-6)
 
     arrays = received["markers"]
     assert len(arrays) >= 20

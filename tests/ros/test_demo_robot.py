@@ -65,7 +65,7 @@ def test_demo_description_is_self_contained_xml() -> None:
 
 def test_tool_path_stays_in_front_of_the_robot_above_the_table() -> None:
     pytest.importorskip("airo_models", reason="needs the demo robot package airo-models")
-    robot_module = pytest.importorskip("apollo_blender_core.model.robot", reason="needs the robot model")
+    robot_module = pytest.importorskip("apollo_blender_core.urdd.robots", reason="needs the robot model")
     robot = robot_module.load_robot(demo_robot.demo_robot_description())
     q = demo_robot.demo_state_vector(robot, np.linspace(0.0, 10.0, 101))
     tool = demo_robot.end_effector_positions(robot, q)

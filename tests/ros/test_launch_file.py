@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import ast
 import importlib.util
-import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -17,7 +18,7 @@ from apollo_blender_ros.parameters import PARAMETERS, config_from_parameters
 
 ROOT = Path(__file__).resolve().parents[2]
 LAUNCH_FILE = ROOT / "launch" / "record.launch.py"
-#: The parameters the issue names; the launch file must offer each one.
+#: The recorder's main parameters; the launch file must offer each one.
 MAIN_PARAMETERS = {"output", "robot_description_topic", "joint_states_topics", "marker_topics",
                    "marker_array_topics", "record_tf", "extra_topics", "package_paths", "max_duration_s",
                    "flush_period_s", "embed_meshes"}
@@ -75,14 +76,37 @@ def test_launch_defaults_mean_the_same_as_the_node_defaults() -> None:
     assert config_from_parameters(launch_values) == config_from_parameters(node_defaults)
 
 
-def test_setup_installs_the_launch_file() -> None:
-    setup_text = (ROOT / "setup.py").read_text()
-    assert 'f"share/{PACKAGE}/launch", glob("launch/*.launch.py")' in setup_text
+def test_setup_installs_the_launch_file(tmp_path: Path) -> None:
+    # setuptools' own install_data step, where `ros2 launch apollo_blender record.launch.py` looks for the file
+    result = subprocess.run([sys.executable, "setup.py", "-q", "install_data", "--install-dir", str(tmp_path)],
+                            cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    share = tmp_path / "share"
+    assert (share / "apollo_blender" / "launch" / LAUNCH_FILE.name).read_bytes() == LAUNCH_FILE.read_bytes()
+    assert (share / "ament_index" / "resource_index" / "packages" / "apollo_blender").is_file()
 
 
 def yaml_string(value: str) -> str:
     """A launch argument's string as a --ros-args value that stays a string (launch passes value_type=str)."""
     return "'" + value.replace("'", "''") + "'"
+
+
+def run_then_interrupt(command: list[str], env: dict[str, str], log: Path, cwd: Path | None = None) -> str:
+    """Run the recorder until its first status line, then SIGINT it (nothing publishes here, and max_duration_s
+    counts from the first message); returns what it printed."""
+    with log.open("wb") as out:
+        process = subprocess.Popen(command, env=env, stdout=out, stderr=subprocess.STDOUT, cwd=cwd)
+        try:
+            deadline = time.monotonic() + 60.0
+            while "| queue " not in log.read_text() and process.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.1)
+            process.send_signal(signal.SIGINT)
+            assert process.wait(30) == 0, log.read_text()[-3000:]
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.wait(10)
+    return log.read_text()
 
 
 def test_executable_runs_with_the_launch_files_parameters(tmp_path: Path, ros_env: dict[str, str]) -> None:
@@ -95,10 +119,8 @@ def test_executable_runs_with_the_launch_files_parameters(tmp_path: Path, ros_en
     args = ["--ros-args"]
     for name, value in values.items():
         args += ["-p", f"{name}:={yaml_string(value)}"]
-    result = subprocess.run([*command, *args], env=ros_env, capture_output=True, text=True, timeout=60)
-    assert result.returncode == 0, result.stderr[-3000:]
-    log = result.stderr
-    assert "stopped by max_duration_s" in log and "Traceback" not in log
+    log = run_then_interrupt([*command, *args], ros_env, tmp_path / "recorder.log")
+    assert "stopped by SIGINT" in log and "Traceback" not in log
     # the strings were understood as the node's types
     assert "record_tf=True" in log and "embed_meshes=True" in log and "max_duration_s=1.5" in log
     assert "joint_states_topics=['/joint_states']" in log and "marker_topics=['*']" in log
@@ -117,9 +139,6 @@ def test_real_launch_when_launch_ros_is_installed(tmp_path: Path, ros_env: dict[
         pytest.skip("launch_ros/ros2launch are not installed (not on PyPI); the static tests above cover the file")
     out = tmp_path / "via_launch.mcap"
     env = dict(ros_env)
-    result = subprocess.run(
-        ["ros2", "launch", str(LAUNCH_FILE), f"output:={out}", "max_duration_s:=1.5", "status_period_s:=0"],
-        env=env, capture_output=True, text=True, timeout=90, cwd=os.fspath(tmp_path),
-    )
-    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    run_then_interrupt(["ros2", "launch", str(LAUNCH_FILE), f"output:={out}", "status_period_s:=0.5"], env,
+                       tmp_path / "launch.log", cwd=tmp_path)
     assert out.stat().st_size > 0

@@ -16,10 +16,25 @@ from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session import SessionWriter
 from apollo_blender_core.session.assets import AssetCollector, description_uris, file_references, resolve_reference
 from apollo_blender_core.session.decode.string_msg import decode_string_cdr, encode_string_cdr, robot_name_of
-from apollo_blender_ros.parameters import PARAMETERS, config_from_parameters
+from apollo_blender_ros.parameters import (
+    PARAMETERS,
+    check_no_user_arguments,
+    config_from_parameters,
+    help_requested,
+    unknown_parameter_message,
+    usage_text,
+    user_arguments,
+)
 from apollo_blender_ros.qos import OfferedQos, adapt_qos, needs_new_subscription
 from apollo_blender_ros.sink import SessionSink
-from apollo_blender_ros.status import RecordingStats, format_bytes, format_rate, status_line, summary_lines
+from apollo_blender_ros.status import (
+    DurationLimit,
+    RecordingStats,
+    format_bytes,
+    format_rate,
+    status_line,
+    summary_lines,
+)
 from apollo_blender_ros.topics import (
     RecorderConfig,
     check_output_writable,
@@ -177,6 +192,44 @@ def test_parameters_accept_strings_lists_and_numbers() -> None:
 def test_parameters_bad_values_name_the_parameter(overrides: dict[str, object], message: str) -> None:
     with pytest.raises(SessionError, match=message):
         config_from_parameters(defaults(**overrides))
+
+
+def test_unknown_parameters_are_named_with_the_closest_valid_one() -> None:
+    valid = [*PARAMETERS, "use_sim_time"]
+    assert unknown_parameter_message(["max_duration_s", "use_sim_time"], valid, "rec") is None
+    message = unknown_parameter_message(["max_duraton_s", "outptu", "zzz"], valid, "rec")
+    assert message == ("unknown parameter 'max_duraton_s' (did you mean 'max_duration_s'?); "
+                       "unknown parameter 'outptu' (did you mean 'output'?); unknown parameter 'zzz'; "
+                       "'rec --help' lists the parameters")
+
+
+def test_help_and_stray_arguments_are_found_outside_ros_args() -> None:
+    ros = ["--ros-args", "-p", "output:=x.mcap", "--"]
+    assert user_arguments([*ros, "-h", "--ros-args", "-r", "__node:=n"]) == ["-h"]
+    assert help_requested(["--help"]) and help_requested([*ros, "-h"])
+    assert not help_requested(["--ros-args", "-p", "output:=--help"]) and not help_requested([])
+    check_no_user_arguments(["--ros-args", "-p", "a:=1"], "rec")
+    with pytest.raises(SessionError, match="unexpected argument '-p': parameters go after --ros-args"):
+        check_no_user_arguments(["-p", "max_duration_s:=1"], "rec")
+
+
+def test_usage_lists_each_parameter_with_default_and_description() -> None:
+    text = usage_text("rec", "Records.", {"output": ("", "the file"), "record_tf": (True, "record TF"),
+                                          "max_duration_s": (0.0, "stop")}, "-p output:=a.mcap")
+    assert text.splitlines()[0] == "usage: rec [--help] [--ros-args -p NAME:=VALUE [-p NAME:=VALUE ...]]"
+    assert "Example: rec --ros-args -p output:=a.mcap" in text
+    assert text.splitlines()[-3:] == ["  output          ''    the file", "  record_tf       true  record TF",
+                                      "  max_duration_s  0.0   stop"]
+
+
+def test_duration_limit_opens_at_the_first_message() -> None:
+    limit = DurationLimit(limit_ns=2_000)
+    assert not limit.expired(10**9)  # nothing received yet: however long discovery takes
+    assert limit.admits(5_000) and limit.first_ns == 5_000
+    assert limit.admits(7_000) and not limit.expired(7_000)
+    assert not limit.admits(7_001) and limit.expired(7_001)
+    unlimited = DurationLimit(limit_ns=0)
+    assert unlimited.admits(1) and unlimited.admits(10**18) and not unlimited.expired(10**18)
 
 
 # -- status ---------------------------------------------------------------------------------------------------

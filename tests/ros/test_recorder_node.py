@@ -21,6 +21,7 @@ from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 from conftest import shared_data
@@ -134,6 +135,28 @@ def record(
                 gen.kill()
             code = stop(recorder)
     return Recording(out, log, code, sent, log.read_text())
+
+
+def run_until_the_recorder_exits(
+    command: list[str], env: dict[str, str], traffic: list[str], log: Path, timeout_s: float, **popen: Any
+) -> tuple[int, str, bool]:
+    """Run the recorder ``command`` and the synthetic traffic until the recorder exits by itself; returns its
+    exit code, its log and whether the traffic was still publishing when it exited."""
+    traffic_log = log.with_suffix(".traffic.log")
+    with log.open("wb") as rec_out, traffic_log.open("wb") as traffic_out:
+        recorder = subprocess.Popen(command, env=env, stdout=rec_out, stderr=subprocess.STDOUT, **popen)
+        gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.synthetic_traffic", *traffic,
+                                "--match-timeout", str(DISCOVERY_TIMEOUT_S)],
+                               env=env, stdout=traffic_out, stderr=subprocess.STDOUT)
+        try:
+            code = recorder.wait(DISCOVERY_TIMEOUT_S + timeout_s)
+            still_publishing = gen.poll() is None
+        finally:
+            gen.kill()
+            gen.wait(10)
+            if recorder.poll() is None:
+                recorder.kill()
+    return code, log.read_text(), still_publishing
 
 
 def mcap_counts(path: Path) -> tuple[Counter[str], int]:
@@ -332,22 +355,11 @@ def test_disk_full_mid_run_stops_cleanly_and_keeps_what_was_written(tmp_path: Pa
     def small_disk() -> None:  # writes past `limit` bytes fail with EFBIG, as on a full disk
         resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
 
-    out, log, traffic_log = tmp_path / "full.mcap", tmp_path / "rec.log", tmp_path / "traffic.log"
-    with log.open("wb") as rec_out, traffic_log.open("wb") as traffic_out:
-        recorder = subprocess.Popen(recorder_command(out, "flush_period_s:=0.2"), env=own_domain, stdout=rec_out,
-                                    stderr=subprocess.STDOUT, preexec_fn=small_disk)
-        gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.synthetic_traffic", "--duration", "8",
-                                "--joint-rate", "0", "--marker-array-rate", "30",
-                                "--match-timeout", str(DISCOVERY_TIMEOUT_S)],
-                               env=own_domain, stdout=traffic_out, stderr=subprocess.STDOUT)
-        try:
-            code = recorder.wait(DISCOVERY_TIMEOUT_S + 20)
-        finally:
-            gen.kill()
-            gen.wait(10)
-            if recorder.poll() is None:
-                recorder.kill()
-    text = log.read_text()
+    out = tmp_path / "full.mcap"
+    code, text, _ = run_until_the_recorder_exits(
+        recorder_command(out, "flush_period_s:=0.2"), own_domain,
+        ["--duration", "8", "--joint-rate", "0", "--marker-array-rate", "30"], tmp_path / "rec.log", 20,
+        preexec_fn=small_disk)
     assert code == 1, text[-3000:]
     assert "recording FAILED" in text and "cannot write session file" in text and "Traceback" not in text
     assert 0 < out.stat().st_size <= limit
@@ -368,10 +380,12 @@ def test_without_tf2_msgs_tf_is_skipped_with_a_warning(tmp_path: Path, own_domai
     hide_tf2 = ("import sys; sys.modules['tf2_msgs'] = None; sys.modules['tf2_msgs.msg'] = None; "
                 "from apollo_blender_ros.recorder import main; sys.exit(main(sys.argv[1:]))")
     args = recorder_command(tmp_path / "notf.mcap", "max_duration_s:=1.0")[3:]  # drop `-m module`
-    result = subprocess.run([PY, "-c", hide_tf2, *args], env=own_domain, capture_output=True, text=True, timeout=60)
-    assert result.returncode == 0, result.stderr[-2000:]
-    assert "tf2_msgs is not importable: /tf and /tf_static are NOT recorded" in result.stderr
-    assert "stopped by max_duration_s" in result.stderr
+    code, text, _ = run_until_the_recorder_exits(  # max_duration_s counts from the first message: send some
+        [PY, "-c", hide_tf2, *args], own_domain, ["--duration", "4", "--joint-rate", "50", "--marker-array-rate", "0"],
+        tmp_path / "rec.log", 20)
+    assert code == 0, text[-2000:]
+    assert "tf2_msgs is not importable: /tf and /tf_static are NOT recorded" in text
+    assert "stopped by max_duration_s" in text
 
 
 def test_a_best_effort_publisher_appearing_later_is_resubscribed(tmp_path: Path, own_domain: dict[str, str]) -> None:
@@ -426,3 +440,23 @@ def test_sigterm_completes_the_file(tmp_path: Path, own_domain: dict[str, str]) 
     assert "stopped by SIGTERM" in log.read_text()
     with out.open("rb") as handle:
         assert make_reader(handle).get_summary() is not None
+
+
+def test_max_duration_counts_from_the_first_message_and_bounds_the_span(
+    tmp_path: Path, own_domain: dict[str, str]
+) -> None:
+    """The publisher keeps going past the limit: the recorder stops by itself, and the messages it kept span
+    max_duration_s (first to last log time), not max_duration_s plus the discovery time or the final drain."""
+    limit_s = 2.0
+    out = tmp_path / "bounded.mcap"
+    code, text, still_publishing = run_until_the_recorder_exits(
+        recorder_command(out, f"max_duration_s:={limit_s}", "marker_topics:=''", "marker_array_topics:=''"),
+        own_domain, ["--duration", str(limit_s + 4), "--joint-rate", "200", "--marker-array-rate", "0"],
+        tmp_path / "rec.log", limit_s + 15)
+    assert code == 0 and "stopped by max_duration_s" in text, text[-3000:]
+    assert still_publishing, "the recorder stopped by itself while messages kept coming"
+    with out.open("rb") as handle:
+        log_times = [message.log_time for _, _, message in make_reader(handle).iter_messages()]
+    assert len(log_times) >= 200 * limit_s * 0.5, text[-3000:]
+    span_s = (max(log_times) - min(log_times)) / 1e9
+    assert abs(span_s - limit_s) <= 0.2, f"recorded {span_s:.3f} s with max_duration_s:={limit_s}"

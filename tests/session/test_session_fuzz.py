@@ -142,3 +142,35 @@ def test_mutated_real_bags_read_or_fail_with_session_error(tmp_path: Path, parts
             assert str(exc)  # a message, not a bare error
             outcomes["refused"] += 1
     assert sum(outcomes.values()) == 10
+
+
+@pytest.mark.parametrize("compression", ["", "lz4", "zstd"])
+def test_cut_and_mutated_chunked_files_keep_a_prefix(tmp_path: Path, compression: str) -> None:
+    """Files cut at random offsets and their neighbours (and then mutated) inside chunked data: reading never
+    fails with anything but SessionError, what a cut file yields is a prefix of the intact file's messages, and a
+    longer cut never yields fewer."""
+    path = tmp_path / "base.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, compression=compression or "none", chunk_size=4000)  # type: ignore[arg-type]
+        w.start(profile="ros2", library="fuzz")
+        channel = w.register_channel("/joint_states", "cdr", w.register_schema(
+            "sensor_msgs/msg/JointState", "ros2msg", msgdef_for("sensor_msgs/msg/JointState").encode()))
+        for k in range(300):
+            w.add_message(channel, k, joint_state(k), k)
+        w.finish()
+    base = path.read_bytes()
+    full = read_session(path).joint_states.positions
+    rng = random.Random(5)
+    damaged = tmp_path / "damaged.mcap"
+    for _ in range(12):
+        middle = rng.randrange(9, len(base))
+        counts = []
+        for cut in range(middle - 2, middle + 3):
+            damaged.write_bytes(base[:cut])
+            positions = read_session(damaged).joint_states.positions
+            np.testing.assert_array_equal(positions, full[: len(positions)].reshape(positions.shape))
+            counts.append(len(positions))
+            damaged.write_bytes(mutate(rng, base[:cut]))
+            with contextlib.suppress(SessionError):
+                read_session(damaged)
+        assert counts == sorted(counts)

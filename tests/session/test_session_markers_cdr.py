@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from apollo_blender_core.session.decode.markers_cdr import Marker, decode_marker_messages, marker_from_message
+from apollo_blender_core.session.decode.markers import Marker, marker_from_message
+from apollo_blender_core.session.decode.markers_cdr import decode_marker_messages
 
 HUMBLE = get_typestore(Stores.ROS2_HUMBLE)
 FOXY = get_typestore(Stores.ROS2_FOXY)

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import shared_data
-from killed_writer import write_then_kill
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
+from support.killed_writer import write_then_kill
 
 from apollo_blender_core.cli import main
 from apollo_blender_core.errors import SessionError
@@ -210,5 +210,5 @@ def test_repair_skips_a_damaged_chunk_in_the_middle(tmp_path: Path) -> None:
     fixed = tmp_path / "fixed.mcap"
     report = repair_session(path, fixed)
     assert report.messages == 200 and not report.complete
-    assert any("skipped a damaged record" in p for p in report.problems)
+    assert any(f"chunk at byte {second.chunk_start_offset} cannot be read" in p for p in report.problems)
     assert read_session(fixed).topics["/chatter"].count == 200

@@ -133,7 +133,7 @@ def test_unknown_records_and_metadata_are_ignored(tmp_path: Path) -> None:
     assert s.metadata["new_key_from_future"] == [1, 2]
 
 
-def test_truncated_session_reads_every_complete_chunk(tmp_path: Path) -> None:
+def test_truncated_session_reads_every_complete_record(tmp_path: Path) -> None:
     path = tmp_path / "big.mcap"
     names = [f"joint_{i}" for i in range(7)]
     with SessionWriter(path) as w:
@@ -148,7 +148,8 @@ def test_truncated_session_reads_every_complete_chunk(tmp_path: Path) -> None:
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: int(len(data) * 0.75)])  # a crash mid-write: no summary, a torn chunk
     s = read_session(cut)
-    assert len(s.joint_states) in (1500, 2000)  # every complete 500-message chunk, nothing torn
+    # every complete 500-message chunk, and what the torn chunk's LZ4 blocks before the cut hold
+    assert 1500 <= len(s.joint_states) < 2500
     np.testing.assert_allclose(s.joint_states.positions, full.joint_states.positions[: len(s.joint_states)])
     assert any("ends early" in p and "session repair" in p for p in s.problems)
     assert read_session(cut).metadata["format"] == SESSION_FORMAT  # the start-of-file metadata survives

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from killed_writer import write_then_kill
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
+from support.killed_writer import write_then_kill
 
 from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session import SessionWriter

@@ -17,8 +17,8 @@ import pytest
 import trimesh
 from conftest import shared_data
 
-from apollo_blender_core.model.robot import load_robot
 from apollo_blender_core.urdd import ResourcesRootDirectory, build_urdd
+from apollo_blender_core.urdd.robots import load_robot
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "tests" / "tools" / "apollo_toolbox_fk.py"

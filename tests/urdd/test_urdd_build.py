@@ -12,10 +12,10 @@ from conftest import shared_data
 
 from apollo_blender_core.cli import main as cli_main
 from apollo_blender_core.errors import URDFError
-from apollo_blender_core.model.meshes import load_mesh
-from apollo_blender_core.model.robot import load_robot
+from apollo_blender_core.model.mesh_files import load_mesh
 from apollo_blender_core.urdd import MODULE_VERSIONS, ResourcesRootDirectory, build_urdd
 from apollo_blender_core.urdd import decompose as dec
+from apollo_blender_core.urdd.robots import load_robot
 
 ROBOTS = {
     "fanuc": "fanuc/moveit_resources_fanuc_description/urdf/fanuc.urdf",

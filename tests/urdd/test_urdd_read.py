@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from conftest import shared_data
 
-from apollo_blender_core.errors import KinematicsError, URDDError
-from apollo_blender_core.model.meshes import link_visual_mesh
-from apollo_blender_core.model.robot import load_robot
+from apollo_blender_core.errors import KinematicsError, URDDError, URDFError
+from apollo_blender_core.model.link_meshes import link_visual_mesh
 from apollo_blender_core.urdd import ResourcesRootDirectory, robot_from_urdd
+from apollo_blender_core.urdd.robots import load_robot
 
 FIXTURES = [
     ("apollo-rust", "ur5", "ur5.urdf", "apollo-rust"),
@@ -147,6 +147,25 @@ def test_bad_urdds_give_clear_errors(tmp_path: Path, monkeypatch: pytest.MonkeyP
     monkeypatch.delenv("APOLLO_ROBOTS_DIR")
     default = Path("~/Documents/apollo-resources/robots").expanduser()
     assert ResourcesRootDirectory.new_from_default().directory == default
+
+
+def test_load_robot_takes_urdd_folders_urdf_text_and_refuses_other_folders(tmp_path: Path) -> None:
+    import apollo_blender_core
+
+    assert apollo_blender_core.load_robot is load_robot
+    root = _minimal_copy(tmp_path)
+    from_folder = load_robot(root / "ur5")
+    assert from_folder.num_dofs == 6 and len(from_folder.links) == 11
+    assert from_folder.dof_names == ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
+                                     "wrist_2_joint", "wrist_3_joint")
+    from_text = load_robot(from_folder.urdf_xml)
+    assert from_text.link_names == from_folder.link_names
+    q = np.random.default_rng(3).uniform(-1.0, 1.0, (5, from_folder.num_dofs))
+    np.testing.assert_allclose(from_text.fk(q), from_folder.fk(q), atol=1e-12)
+    with pytest.raises(URDFError, match=r"not a URDD robot folder.*\.urdf"):
+        load_robot(root)
+    with pytest.raises(URDFError, match="empty string"):
+        load_robot("  ")
 
 
 def test_fk_rejects_wrong_state_shape() -> None:

@@ -1,21 +1,16 @@
 """apollo_blender as a Blender extension (4.2+): File > Import > "ROS session / rosbag" and "URDF robot".
 
-In the built zip (``apollo-blender addon build``) apollo_blender_core and its pure-Python dependencies sit in
-``vendor/`` next to this file; from a source checkout the installed package is used. The operators are thin:
-they call :func:`apollo_blender_core.blender.replay.replay_to_scene` and ``ChainBlender.spawn``. bpy is imported
-only by :func:`register`, so walking the package tree (as the purity check does) never loads Blender.
+In the built extension (``apollo-blender addon build``) apollo_blender_core and its dependencies come as wheels that
+Blender installs; from a source checkout the installed package is used. The operators are thin:
+they call :func:`apollo_blender_core.replay.replay_to_scene` (plan the scene from the file, then apply the plan)
+and ``ChainBlender.spawn``. bpy is imported only by :func:`register`, so walking the package tree (as the purity
+check does) never loads Blender.
 """
 
 # No ``from __future__ import annotations`` here: Blender reads operator properties from real (evaluated)
 # class annotations, and the property types are local to _make_classes.
-import os
-import sys
 from pathlib import Path
 from typing import Any, ClassVar
-
-_VENDOR = os.path.join(os.path.dirname(__file__), "vendor")
-if os.path.isdir(_VENDOR) and _VENDOR not in sys.path:
-    sys.path.insert(0, _VENDOR)
 
 
 def parse_package_paths(text: str) -> dict[str, Path]:
@@ -78,9 +73,9 @@ def _make_classes() -> tuple[Any, ...]:
                            default="studio")  # type: ignore
 
         def execute(self, context: Any) -> set[str]:
-            from apollo_blender_core.blender.replay import replay_to_scene
             from apollo_blender_core.errors import ApolloBlenderError
             from apollo_blender_core.planning.replay import ReplayOptions
+            from apollo_blender_core.replay import replay_to_scene
 
             try:
                 options = ReplayOptions(fps=self.fps, speed=self.speed, start_s=self.start or None,
@@ -137,11 +132,18 @@ def register() -> None:
     for cls in _classes:
         bpy.utils.register_class(cls)
     bpy.types.TOPBAR_MT_file_import.append(_menu)
+    # the ROS 2 sidebar panel (it registers without rclpy too); absolute: the built extension ships only this file
+    from apollo_blender_core.blender.addon import live_panel
+
+    live_panel.register()
 
 
 def unregister() -> None:
     import bpy
 
+    from apollo_blender_core.blender.addon import live_panel
+
+    live_panel.unregister()
     bpy.types.TOPBAR_MT_file_import.remove(_menu)
     for cls in reversed(_classes):
         bpy.utils.unregister_class(cls)

@@ -28,7 +28,9 @@ Blender layer turns into a handful of objects whose transform, scale, colour and
 where they change.
 
 Modules: :mod:`.model` (constants, the timeline's types, colour and pose helpers), :mod:`.shapes` (one marker into
-its geometry) and :mod:`.planner` (:class:`MarkerTimelineBuilder`, :func:`build_marker_timeline`).
+its geometry), :mod:`.planner` (:class:`MarkerTimelineBuilder`, :func:`build_marker_timeline`: reading markers into
+columns), :mod:`.row_store` (the builder's log columns and its slabs of distinct geometries and looks) and
+:mod:`.frame_stage` (at ``finish``: alive spans, poses from TF and geometry tables per track).
 """
 
 from apollo_blender_core.planning.markers.model import (

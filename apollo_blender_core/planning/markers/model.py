@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol, overload
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.transforms import unit_quaternion_to_matrix
@@ -68,7 +68,7 @@ class MarkerEventLike(Protocol):
 TransformLookup = Callable[[str, str, NDArray[np.int64]], "FloatArray | None"]
 
 
-def srgb_to_linear(srgb: Any) -> NDArray[np.float32]:
+def srgb_to_linear(srgb: ArrayLike) -> NDArray[np.float32]:
     """sRGB-encoded colours (..., 3 or 4) in [0, 1] to linear RGB; alpha (if any) is kept as is."""
     rgba = np.clip(np.asarray(srgb, dtype=np.float64), 0.0, 1.0)
     out = rgba.copy()
@@ -77,25 +77,15 @@ def srgb_to_linear(srgb: Any) -> NDArray[np.float32]:
     return out.astype(np.float32)
 
 
-def pose_matrix(position: Any, orientation_xyzw: Any) -> FloatArray:
+def pose_matrix(position: ArrayLike, orientation_xyzw: ArrayLike) -> FloatArray:
     """(4, 4) transform from a position (3,) and a quaternion (x, y, z, w); a zero quaternion means identity."""
-    x, y, z, w = (float(v) for v in np.asarray(orientation_xyzw, dtype=np.float64).reshape(4))
-    norm = np.sqrt(x * x + y * y + z * z + w * w)
-    T = np.eye(4)
-    if norm > 1e-12 and np.isfinite(norm):
-        x, y, z, w = x / norm, y / norm, z / norm, w / norm
-        T[:3, :3] = [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    T[:3, 3] = np.asarray(position, dtype=np.float64).reshape(3)
+    T: FloatArray = pose_matrices(np.reshape(position, 3), np.reshape(orientation_xyzw, 4))[0]
     return T
 
 
-def pose_matrices(positions: Any, orientations_xyzw: Any) -> FloatArray:
-    """(K, 4, 4) transforms from positions (K, 3) and quaternions (K, 4) xyzw, as :func:`pose_matrix` row by row
-    (a zero or non-finite quaternion means identity)."""
+def pose_matrices(positions: ArrayLike, orientations_xyzw: ArrayLike) -> FloatArray:
+    """(K, 4, 4) transforms from positions (K, 3) and quaternions (K, 4) xyzw (a zero or non-finite quaternion
+    means identity, as in RViz)."""
     p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     q = np.asarray(orientations_xyzw, dtype=np.float64).reshape(-1, 4)
     norm = np.sqrt(np.sum(q * q, axis=1))
@@ -246,6 +236,16 @@ class MarkerGeometries(Sequence[MarkerGeometry]):
         shift = np.repeat(self.point_offsets[:-1], np.diff(self.face_offsets))
         faces: NDArray[np.int32] = (self.faces + shift[:, None]).astype(np.int32)
         return faces
+
+
+@dataclass
+class TrackIdentity:
+    """Whose primitives a track holds: one marker identity (topic, ns, id) and one primitive kind."""
+
+    topic: str
+    ns: str
+    marker_id: int
+    kind: Kind
 
 
 @dataclass

@@ -4,10 +4,9 @@ the arrow mesh."""
 from __future__ import annotations
 
 import hashlib
-from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.planning.markers.model import (
     ARROW,
@@ -26,6 +25,8 @@ from apollo_blender_core.planning.markers.model import (
     FloatArray,
     MarkerGeometries,
     MarkerGeometry,
+    MarkerLike,
+    TrackIdentity,
     srgb_to_linear,
     strip_edges,
 )
@@ -58,7 +59,7 @@ def geometry_key(g: MarkerGeometry, marker_type: int) -> bytes:
 
 
 
-def finite_geometries(table: MarkerGeometries, report: Reporter, track: Any) -> MarkerGeometries:
+def finite_geometries(table: MarkerGeometries, report: Reporter, track: TrackIdentity) -> MarkerGeometries:
     """Geometries with non-finite points fixed (checked once per track, in bulk): such points are dropped, and
     lines/triangles that used them too."""
     if np.isfinite(table.points).all():
@@ -87,7 +88,7 @@ def finite_geometries(table: MarkerGeometries, report: Reporter, track: Any) -> 
 # expanding one marker into its primitive geometry
 
 
-def _points_and_colors(m: Any, report: Reporter, topic: str, max_points: int
+def _points_and_colors(m: MarkerLike, report: Reporter, topic: str, max_points: int
                        ) -> tuple[FloatArray, NDArray[np.float32] | None]:
     points = m.points
     if not (isinstance(points, np.ndarray) and points.dtype == np.float64 and points.ndim == 2):
@@ -113,7 +114,7 @@ def _points_and_colors(m: Any, report: Reporter, topic: str, max_points: int
     return points, colors
 
 
-def _thin(m: Any, points: FloatArray, colors: NDArray[np.float32] | None, group: int, report: Reporter,
+def _thin(m: MarkerLike, points: FloatArray, colors: NDArray[np.float32] | None, group: int, report: Reporter,
           topic: str, max_points: int) -> tuple[FloatArray, NDArray[np.float32] | None]:
     """Keep at most ``max_points`` points (whole groups of ``group`` points: pairs, triangles)."""
     if points.shape[0] <= max_points:
@@ -132,7 +133,7 @@ _ORIGIN = np.zeros((1, 3))
 _ORIGIN.setflags(write=False)
 
 
-def expand_marker(m: Any, report: Reporter, topic: str, max_points: int) -> MarkerGeometry | None:
+def expand_marker(m: MarkerLike, report: Reporter, topic: str, max_points: int) -> MarkerGeometry | None:
     """The geometry of one marker message, in its pose frame; None (reported) when nothing can be drawn."""
     marker_type = int(m.type)
     origin = _ORIGIN
@@ -185,7 +186,7 @@ ARROW_SEGMENTS = 16
 ARROW_HEAD_FRACTION = 0.23  # RViz: the head is 23 % of a pose arrow's length
 
 
-def arrow_mesh(start: Any, end: Any, shaft_diameter: float, head_diameter: float, head_length: float
+def arrow_mesh(start: ArrayLike, end: ArrayLike, shaft_diameter: float, head_diameter: float, head_length: float
                ) -> tuple[FloatArray, NDArray[np.int32]]:
     """A closed arrow mesh from ``start`` to ``end`` (3,): vertices (n, 3) metres, faces (k, 3)."""
     p0 = np.asarray(start, dtype=np.float64).reshape(3)
@@ -223,7 +224,7 @@ def arrow_mesh(start: Any, end: Any, shaft_diameter: float, head_diameter: float
     return vertices, faces
 
 
-def _arrow(m: Any, scale: FloatArray, report: Reporter, topic: str) -> MarkerGeometry | None:
+def _arrow(m: MarkerLike, scale: FloatArray, report: Reporter, topic: str) -> MarkerGeometry | None:
     points = np.asarray(m.points if m.points is not None else np.zeros((0, 3)), dtype=np.float64).reshape(-1, 3)
     if points.shape[0] == 2:
         # two points: scale.x shaft diameter, scale.y head diameter, scale.z head length (0: RViz's default share)

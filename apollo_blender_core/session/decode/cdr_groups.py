@@ -22,46 +22,59 @@ def length_groups(datas: Sequence[bytes]) -> list[NDArray[np.intp]]:
     return [group for group in np.split(order, np.flatnonzero(np.diff(lengths[order])) + 1) if group.size]
 
 
-def byte_rows(datas: Sequence[bytes], group: NDArray[np.intp]) -> tuple[list[bytes], NDArray[np.uint8]]:
-    """The messages ``group`` names (all of one length L) and their bytes as a read-only ``(len(group), L)`` uint8
+def byte_rows(datas: Sequence[bytes], group: NDArray[np.intp]) -> NDArray[np.uint8]:
+    """The bytes of the messages ``group`` names (all of one length L) as a read-only ``(len(group), L)`` uint8
     matrix, one message per row."""
     members = [datas[i] for i in group.tolist()]
-    block = np.frombuffer(b"".join(members), dtype=np.uint8).reshape(len(members), len(members[0]))
-    return members, block
+    return np.frombuffer(b"".join(members), dtype=np.uint8).reshape(len(members), len(members[0]))
 
 
-def layout_rounds(
+def message_layout_rounds(
     datas: Sequence[bytes],
     group: NDArray[np.intp],
     parse_layout: Callable[[bytes], LayoutT | None],
     same_layout: Callable[[LayoutT, NDArray[np.uint8], NDArray[np.uint8]], NDArray[np.bool_]],
     singles: list[int],
 ) -> Iterator[tuple[LayoutT, NDArray[np.uint8], NDArray[np.intp]]]:
-    """Split one length group (:func:`length_groups`) into runs of one byte layout each.
+    """:func:`layout_rounds` of one length group of ``datas``: indices (yielded and in ``singles``) into
+    ``datas``."""
+    local: list[int] = []
+    for layout, rows, chosen in layout_rounds(byte_rows(datas, group), parse_layout, same_layout, local):
+        yield layout, rows, group[chosen]
+    singles.extend(int(group[i]) for i in local)
+
+
+def layout_rounds(
+    block: NDArray[np.uint8],
+    parse_layout: Callable[[bytes], LayoutT | None],
+    same_layout: Callable[[LayoutT, NDArray[np.uint8], NDArray[np.uint8]], NDArray[np.bool_]],
+    singles: list[int],
+) -> Iterator[tuple[LayoutT, NDArray[np.uint8], NDArray[np.intp]]]:
+    """Split messages of one length (``block`` (k, L) uint8, one per row; see :func:`length_groups` and
+    :func:`byte_rows`) into runs of one byte layout each.
 
     Each round parses the first message left (``parse_layout(data)``, None when it cannot be read column-wise)
     and asks ``same_layout(layout, rows, first_row)`` which of the remaining ``rows (k, L)`` share its layout (the
     first row must be among them, so every round makes progress).
 
     Yields:
-        ``(layout, rows (m, L) uint8, indices (m,) into datas)`` per layout.
+        ``(layout, rows (m, L) uint8, row indices (m,) into block)`` per layout.
 
-    Messages to decode one by one (no layout, or past :data:`MAX_LAYOUTS_PER_LENGTH` rounds) go to ``singles``.
+    Rows to decode one by one (no layout, or past :data:`MAX_LAYOUTS_PER_LENGTH` rounds) go to ``singles``.
     """
-    members, block = byte_rows(datas, group)
-    remaining = np.arange(len(members))
+    remaining = np.arange(block.shape[0])
     for _ in range(MAX_LAYOUTS_PER_LENGTH):
         if remaining.size == 0:
             return
         first = int(remaining[0])
-        layout = parse_layout(members[first])
+        layout = parse_layout(block[first].tobytes())
         if layout is None:
-            singles.append(int(group[first]))
+            singles.append(first)
             remaining = remaining[1:]
             continue
         rows = block if remaining.size == block.shape[0] else block[remaining]
         keep = same_layout(layout, rows, block[first])
         keep[0] = True
-        yield layout, rows[keep], group[remaining[keep]]
+        yield layout, rows[keep], remaining[keep]
         remaining = remaining[~keep]
-    singles.extend(int(i) for i in group[remaining])
+    singles.extend(int(i) for i in remaining)

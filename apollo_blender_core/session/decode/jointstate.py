@@ -24,8 +24,8 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
-from apollo_blender_core.session.decode.cdr_groups import layout_rounds, length_groups
-from apollo_blender_core.session.decode.typestores import StoreArg, default_store, resolve_store
+from apollo_blender_core.session.decode.cdr_groups import byte_rows, layout_rounds, length_groups
+from apollo_blender_core.session.decode.typestores import StoreArg, decode_errors, default_store, resolve_store
 
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 _U32 = struct.Struct("<I")
@@ -160,30 +160,48 @@ def decode_joint_states(
     batches: list[JointStateBatch] = []
     fallback: list[int] = []
     for group in length_groups(datas):
-        _decode_length_group(datas, log_ns, group, batches, fallback)
+        fallback.extend(group[_decode_rows(byte_rows(datas, group), log_ns[group], batches)].tolist())
     if fallback:
-        batches.extend(_decode_fallback(datas, log_ns, fallback, resolve_store(typestore), problems, topic))
+        batches.extend(_decode_fallback([datas[i] for i in fallback], log_ns[fallback], resolve_store(typestore),
+                                        problems, topic))
     return batches
 
 
-def _decode_length_group(
-    datas: Sequence[bytes],
+def decode_joint_state_rows(
+    rows: NDArray[np.uint8],
     log_ns: NDArray[np.int64],
-    group: NDArray[np.intp],
-    batches: list[JointStateBatch],
-    fallback: list[int],
-) -> None:
-    for layout, rows, chosen in layout_rounds(datas, group, _parse_layout, _same_layout, fallback):
+    *,
+    typestore: StoreArg = None,
+    problems: list[str] | None = None,
+    topic: str = "",
+) -> list[JointStateBatch]:
+    """As :func:`decode_joint_states`, for k messages of one byte length given as ``rows`` (k, L) uint8."""
+    batches: list[JointStateBatch] = []
+    fallback = _decode_rows(rows, log_ns, batches)
+    if fallback.size:
+        datas = [rows[i].tobytes() for i in fallback.tolist()]
+        batches.extend(_decode_fallback(datas, log_ns[fallback], resolve_store(typestore), problems, topic))
+    return batches
+
+
+def _decode_rows(
+    rows: NDArray[np.uint8], log_ns: NDArray[np.int64], batches: list[JointStateBatch]
+) -> NDArray[np.intp]:
+    """Append the batches of the messages ``rows`` (all of one length) that decode as columns; returns the rows
+    left for the per-message fallback."""
+    fallback: list[int] = []
+    for layout, block, chosen in layout_rounds(rows, _parse_layout, _same_layout, fallback):
         n_pos = layout.counts[0]
         if n_pos == 0 or n_pos != len(layout.names):
             if n_pos:  # positions for only some names: ambiguous, let the fallback report it
-                fallback.extend(int(i) for i in chosen)
+                fallback.extend(chosen.tolist())
             continue
-        sec = rows[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64)
-        nsec = rows[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
+        sec = block[:, 4:8].copy().view("<i4")[:, 0].astype(np.int64)
+        nsec = block[:, 8:12].copy().view("<u4")[:, 0].astype(np.int64)
         start = layout.position_offset
-        positions = rows[:, start : start + 8 * n_pos].copy().view("<f8")
+        positions = block[:, start : start + 8 * n_pos].copy().view("<f8")
         batches.append(JointStateBatch(layout.names, log_ns[chosen], sec * 1_000_000_000 + nsec, positions))
+    return np.array(sorted(fallback), dtype=np.intp)
 
 
 def _same_layout(layout: _Layout, rows: NDArray[np.uint8], first: NDArray[np.uint8]) -> NDArray[np.bool_]:
@@ -204,7 +222,6 @@ def _same_layout(layout: _Layout, rows: NDArray[np.uint8], first: NDArray[np.uin
 def _decode_fallback(
     datas: Sequence[bytes],
     log_ns: NDArray[np.int64],
-    indices: list[int],
     typestore: Typestore | None,
     problems: list[str] | None,
     topic: str,
@@ -213,10 +230,10 @@ def _decode_fallback(
         typestore = default_store()
     batches = []
     bad = 0
-    for i in indices:
+    for i, data in enumerate(datas):
         try:
-            msg: Any = typestore.deserialize_cdr(datas[i], JOINT_STATE_TYPE)
-        except Exception:  # rosbags raises SerdeError, struct.error or IndexError on bad bytes
+            msg: Any = typestore.deserialize_cdr(data, JOINT_STATE_TYPE)
+        except decode_errors():
             bad += 1
             continue
         names = tuple(str(n) for n in msg.name)

@@ -11,12 +11,9 @@ The layout comes from the bag's definition; if it does not fit, the other one an
 
 from __future__ import annotations
 
-import contextlib
-import gc
-import itertools
 import struct
-from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -25,179 +22,23 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
-from apollo_blender_core.session.decode.typestores import StoreArg, default_store, resolve_store
-
-MARKER_TYPE = "visualization_msgs/msg/Marker"
-MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
-
-# Marker.type and Marker.action values
-ARROW, CUBE, SPHERE, CYLINDER, LINE_STRIP, LINE_LIST = 0, 1, 2, 3, 4, 5
-CUBE_LIST, SPHERE_LIST, POINTS, TEXT_VIEW_FACING, MESH_RESOURCE, TRIANGLE_LIST = 6, 7, 8, 9, 10, 11
-ADD, MODIFY, DELETE, DELETEALL = 0, 0, 2, 3
+from apollo_blender_core.session.decode.markers import (
+    MARKER_ARRAY_TYPE,
+    MARKER_TYPE,
+    NO_COLORS,
+    NO_POINTS,
+    Marker,
+    MarkerBlock,
+    MarkerEvent,
+    marker_events,
+    marker_from_message,
+)
+from apollo_blender_core.session.decode.typestores import StoreArg, decode_errors, default_store, resolve_store
 
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
 _IDS = struct.Struct("<iii")
 _LIFE = struct.Struct("<iIB")
-
-_NO_POINTS = np.zeros((0, 3))
-_NO_COLORS = np.zeros((0, 4), dtype=np.float32)
-_NO_POINTS.flags.writeable = False
-_NO_COLORS.flags.writeable = False
-
-
-@dataclass(slots=True)
-class Marker:
-    """``visualization_msgs/Marker`` with numpy arrays (ROS units: metres, sRGB colours in [0, 1]).
-
-    ``position`` (3,), ``orientation`` (4,) xyzw, ``scale`` (3,) float64; ``color`` (4,) float32 RGBA;
-    ``points`` (n, 3) float64; ``colors`` (n, 4) float32 (empty when the marker has one colour). Arrays decoded
-    from a bag are read-only views into the message bytes: copy before changing them.
-    """
-
-    frame_id: str = ""
-    stamp_ns: int = 0
-    ns: str = ""
-    id: int = 0
-    type: int = 0
-    action: int = 0
-    position: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
-    orientation: NDArray[np.float64] = field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
-    scale: NDArray[np.float64] = field(default_factory=lambda: np.ones(3))
-    color: NDArray[np.float32] = field(default_factory=lambda: np.ones(4, dtype=np.float32))
-    lifetime_ns: int = 0
-    frame_locked: bool = False
-    points: NDArray[np.float64] = field(default_factory=lambda: _NO_POINTS)
-    colors: NDArray[np.float32] = field(default_factory=lambda: _NO_COLORS)
-    text: str = ""
-    mesh_resource: str = ""
-    mesh_use_embedded_materials: bool = False
-
-
-@dataclass(slots=True)
-class MarkerEvent:
-    """One marker as it arrived: ``log_time_ns`` (the bag's timeline), the ``topic`` and the marker."""
-
-    log_time_ns: int
-    topic: str
-    marker: Marker
-
-
-@dataclass(slots=True)
-class MarkerBlock:
-    """``k`` markers of one message as columns, in message order: what the replay planner reads in bulk.
-
-    ``pose`` (k, 10) float64 is position, orientation xyzw and scale; ``color`` (k, 4) float32. ``points`` is
-    (k, n, 3) float64 when every row has ``n`` points, else a list of (n_i, 3) arrays; ``colors`` likewise (k, c, 4)
-    float32 or a list. The other columns are (k,) arrays or lists of str.
-    """
-
-    frame_ids: list[str]
-    stamps_ns: NDArray[np.int64]
-    ns: list[str]
-    ids: NDArray[np.int64]
-    types: NDArray[np.int64]
-    actions: NDArray[np.int64]
-    pose: NDArray[np.float64]
-    color: NDArray[np.float32]
-    lifetime_ns: NDArray[np.int64]
-    frame_locked: NDArray[np.bool_]
-    points: Any
-    colors: Any
-    texts: list[str]
-    mesh_resources: list[str]
-    embedded: NDArray[np.bool_]
-
-    def __len__(self) -> int:
-        return len(self.ns)
-
-    def point_counts(self) -> NDArray[np.int64]:
-        """(k,) number of points of each row."""
-        if isinstance(self.points, np.ndarray):
-            return np.full(len(self), self.points.shape[1], np.int64)
-        return np.array([len(p) for p in self.points], np.int64)
-
-    def color_counts(self) -> NDArray[np.int64]:
-        """(k,) number of per-point colours of each row."""
-        if isinstance(self.colors, np.ndarray):
-            return np.full(len(self), self.colors.shape[1], np.int64)
-        return np.array([len(c) for c in self.colors], np.int64)
-
-    def row(self, i: int) -> Marker:
-        """Row ``i`` as a :class:`Marker` (its arrays view the block's)."""
-        pose = self.pose[i]
-        return Marker(self.frame_ids[i], int(self.stamps_ns[i]), self.ns[i], int(self.ids[i]), int(self.types[i]),
-                      int(self.actions[i]), pose[0:3], pose[3:7], pose[7:10], self.color[i],
-                      int(self.lifetime_ns[i]), bool(self.frame_locked[i]), self.points[i], self.colors[i],
-                      self.texts[i], self.mesh_resources[i], bool(self.embedded[i]))
-
-    def markers(self) -> list[Marker]:
-        """Every row as a :class:`Marker`, in order."""
-        pose = self.pose
-        # zip over the arrays yields row views at C speed: cheaper than indexing each array per marker
-        return list(map(Marker, self.frame_ids, self.stamps_ns.tolist(), self.ns, self.ids.tolist(),
-                        self.types.tolist(), self.actions.tolist(), pose[:, 0:3], pose[:, 3:7], pose[:, 7:10],
-                        self.color, self.lifetime_ns.tolist(), self.frame_locked.tolist(), self.points,
-                        self.colors, self.texts, self.mesh_resources, self.embedded.tolist()))
-
-    @classmethod
-    def from_markers(cls, markers: Sequence[Any]) -> MarkerBlock:
-        """Columns of any marker objects with :class:`Marker`'s attributes (numpy arrays or sequences)."""
-        points = [_as_rows(m.points, 3, np.float64) for m in markers]
-        colors = [_as_rows(m.colors, 4, np.float32) for m in markers]
-        return cls(
-            [str(m.frame_id).lstrip("/") for m in markers],
-            np.array([int(m.stamp_ns) for m in markers], np.int64),
-            [str(m.ns) for m in markers],
-            np.array([int(m.id) for m in markers], np.int64),
-            np.array([int(m.type) for m in markers], np.int64),
-            np.array([int(m.action) for m in markers], np.int64),
-            np.array([np.concatenate([_as_rows(m.position, 3, np.float64)[0], _as_rows(m.orientation, 4,
-                      np.float64)[0], _as_rows(m.scale, 3, np.float64)[0]]) for m in markers],
-                     np.float64).reshape(-1, 10),
-            np.array([_as_rows(m.color, 4, np.float32)[0] for m in markers], np.float32).reshape(-1, 4),
-            np.array([int(m.lifetime_ns) for m in markers], np.int64),
-            np.array([bool(m.frame_locked) for m in markers], bool),
-            _stacked(points, 3, np.float64),
-            _stacked(colors, 4, np.float32),
-            [str(m.text) for m in markers],
-            [str(m.mesh_resource) for m in markers],
-            np.array([bool(getattr(m, "mesh_use_embedded_materials", False)) for m in markers], bool),
-        )
-
-    @classmethod
-    def concatenate(cls, blocks: Sequence[MarkerBlock]) -> MarkerBlock:
-        """One block of every row of ``blocks``, in order."""
-        if len(blocks) == 1:
-            return blocks[0]
-        points = [p for b in blocks for p in b.points]
-        colors = [c for b in blocks for c in b.colors]
-        return cls(
-            [f for b in blocks for f in b.frame_ids], np.concatenate([b.stamps_ns for b in blocks]),
-            [n for b in blocks for n in b.ns], np.concatenate([b.ids for b in blocks]),
-            np.concatenate([b.types for b in blocks]), np.concatenate([b.actions for b in blocks]),
-            np.concatenate([b.pose for b in blocks]), np.concatenate([b.color for b in blocks]),
-            np.concatenate([b.lifetime_ns for b in blocks]), np.concatenate([b.frame_locked for b in blocks]),
-            _stacked(points, 3, np.float64), _stacked(colors, 4, np.float32),
-            [t for b in blocks for t in b.texts], [m for b in blocks for m in b.mesh_resources],
-            np.concatenate([b.embedded for b in blocks]),
-        )
-
-
-def _as_rows(values: Any, width: int, dtype: Any) -> NDArray[Any]:
-    if type(values) is np.ndarray and values.dtype == dtype and values.ndim == 2:
-        return values
-    return np.asarray(values if values is not None else (), dtype=dtype).reshape(-1, width)
-
-
-def _stacked(rows: list[NDArray[Any]], width: int, dtype: Any) -> Any:
-    """(k, n, width) when every row has ``n`` entries, else the list itself."""
-    if not rows:
-        return np.zeros((0, 0, width), dtype)
-    n = len(rows[0])
-    if all(len(r) == n for r in rows):
-        return np.stack(rows) if n else np.zeros((len(rows), 0, width), dtype)
-    return rows
 
 
 def _string(data: bytes, pos: int, lengths: list[int] | None = None) -> tuple[str, int, int]:
@@ -275,8 +116,8 @@ def _parse_marker(data: bytes, pos: int, textured: bool) -> tuple[Marker, _Layou
     color = np.frombuffer(data, "<f4", 4, pos + 80)
     life_sec, life_nsec, frame_locked = _LIFE.unpack_from(data, pos + 96)
     pos += 105
-    points, points_at, pos = _rows(data, pos, lengths, "<f8", 3, "points", _NO_POINTS)
-    colors, colors_at, pos = _rows(data, pos, lengths, "<f4", 4, "colors", _NO_COLORS)
+    points, points_at, pos = _rows(data, pos, lengths, "<f8", 3, "points", NO_POINTS)
+    colors, colors_at, pos = _rows(data, pos, lengths, "<f4", 4, "colors", NO_COLORS)
     n_points, n_colors = len(points), len(colors)
     if textured:
         _, _, pos = _string(data, pos, lengths)  # texture_resource
@@ -329,14 +170,15 @@ def _parse_marker(data: bytes, pos: int, textured: bool) -> tuple[Marker, _Layou
     return marker, layout
 
 
-def _parse_message(data: bytes, is_array: bool, textured: bool) -> MarkerBlock:
-    """Every marker of one message as one block (runs of one layout are decoded vectorised)."""
+def _parse_message(data: bytes, is_array: bool, textured: bool) -> tuple[MarkerBlock, _Template | None]:
+    """Every marker of one message as one block (runs of one layout are decoded vectorised), and the message's
+    :class:`_Template` when one run of one layout covers all its markers."""
     if len(data) < 8 or data[1] != 1:
         raise ValueError("not little-endian CDR")
     if not is_array:
         marker, layout = _parse_marker(data, 4, textured)
         _check_end(data, layout.embedded + 1)
-        return MarkerBlock.from_markers([marker])
+        return MarkerBlock.from_markers([marker]), _template(data, textured, (layout,), 1, 4)
     (count,) = _U32.unpack_from(data, 4)
     if count > len(data):
         raise ValueError("marker count larger than the message")
@@ -345,6 +187,7 @@ def _parse_message(data: bytes, is_array: bool, textured: bool) -> MarkerBlock:
     singles: list[Marker] = []  # markers parsed one by one and not followed by a run of their layout
     parsed = 0
     end = pos
+    whole: tuple[list[_Layout], int] | None = None  # the unit and its instances when one run is the message
     while parsed < count:
         marker, layout = _parse_marker(data, pos, textured)
         unit_markers = [marker]
@@ -372,14 +215,17 @@ def _parse_message(data: bytes, is_array: bool, textured: bool) -> MarkerBlock:
         if singles:
             pieces.append(MarkerBlock.from_markers(singles))
             singles = []
+        if not pieces and parsed + len(run) - len(unit) == count:
+            whole = unit, len(run) // len(unit)
         pieces.append(run)
         parsed += len(run) - len(unit)
     _check_end(data, end)
     if singles:
         pieces.append(MarkerBlock.from_markers(singles))
     if not pieces:
-        return MarkerBlock.from_markers([])
-    return MarkerBlock.concatenate(pieces)
+        return MarkerBlock.from_markers([]), None
+    template = None if whole is None else _template(data, textured, tuple(whole[0]), whole[1], 8)
+    return MarkerBlock.concatenate(pieces), template
 
 
 def _check_end(data: bytes, end: int) -> None:
@@ -398,30 +244,36 @@ def _parse_run(data: bytes, unit: list[_Layout], left: int, pos: int, end: int
     last marker).
     """
     size = unit[-1].next_start - unit[0].start
-    first = unit[0].start + size  # the instance after the parsed one
-    used = unit[-1].embedded + 1 - unit[0].start  # the last instance of a message may lack the trailing padding
+    base = unit[0].start
+    first = base + size  # the instance after the parsed one
+    used = unit[-1].embedded + 1 - base  # the last instance of a message may lack the trailing padding
     m = min(left // len(unit), (len(data) - first - used) // size + 1)
     if m <= 0:
         return None, pos, end
-    if first + m * size > len(data):
-        data = data + bytes(first + m * size - len(data))
-    block = np.frombuffer(data, np.uint8, m * size, first).reshape(m, size)
-    base = unit[0].start
     # every length/count field equal to the parsed marker's -> the same layout, one comparison for all of them
-    offsets = np.array([offset for layout in unit for offset in layout.lengths], dtype=np.intp)
-    columns = ((offsets - base)[:, None] + np.arange(4)).ravel()
-    reference = np.frombuffer(data, np.uint8, size, base)[columns]
-    same = (block[:, columns] == reference).all(axis=1)
+    columns = _byte_columns([offset for layout in unit for offset in layout.lengths], 4)
+    instances: NDArray[np.uint8] = np.ndarray((m, used), np.uint8, data, first, (size, 1))
+    same = (instances[:, columns - base] == np.frombuffer(data, np.uint8)[columns]).all(axis=1)
     run = int(m if same.all() else np.argmin(same))
     if run == 0:
         return None, pos, end
-    rows = np.frombuffer(data, np.uint8, (run + 1) * size, base).reshape(run + 1, size)  # the unit included
-    if len(unit) == 1:
-        out = _columns(data, rows, unit[0], base)
-    else:  # row i holds the i-th pair: interleave the two layouts' markers back into array order
-        out = _interleave(_columns(data, rows, unit[0], base), _columns(data, rows, unit[1], base))
     last = unit[-1]
-    return out, last.next_start + run * size, last.embedded + 1 + run * size
+    return _unit_columns(data, unit, run + 1, size), last.next_start + run * size, last.embedded + 1 + run * size
+
+
+def _byte_columns(offsets: list[int], width: int) -> NDArray[np.intp]:
+    """Every byte of the ``width``-byte fields at ``offsets``."""
+    return (np.array(offsets, np.intp)[:, None] + np.arange(width)).ravel()
+
+
+def _unit_columns(data: bytes, unit: Sequence[_Layout], k: int, size: int,
+                  texts: Sequence[list[str]] | None = None) -> MarkerBlock:
+    """``k`` instances, ``size`` bytes apart, of ``unit`` (1 or 2 markers) as one block in message order."""
+    if len(unit) == 1:
+        return _columns(data, k, size, unit[0], None if texts is None else texts[0])
+    # row i holds the i-th pair: interleave the two layouts' markers back into array order
+    return _interleave(*(_columns(data, k, size, layout, None if texts is None else texts[i])
+                         for i, layout in enumerate(unit)))
 
 
 def _interleave(a: MarkerBlock, b: MarkerBlock) -> MarkerBlock:
@@ -439,49 +291,89 @@ def _interleave(a: MarkerBlock, b: MarkerBlock) -> MarkerBlock:
     return MarkerBlock(*(mix(getattr(a, name), getattr(b, name)) for name in MarkerBlock.__slots__))
 
 
-def _columns(data: bytes, block: NDArray[np.uint8], layout: _Layout, base: int) -> MarkerBlock:
-    """The markers of ``block`` (one per row, following ``layout``; offsets relative to ``base``) as columns."""
-    k = block.shape[0]
-    r = layout.start - base
-    head = block[:, r : r + 8].copy().view("<i4")
-    stamps = head[:, 0].astype(np.int64) * 1_000_000_000 + head[:, 1].view("<u4").astype(np.int64)
-    texts = []
+def _columns(data: bytes, k: int, stride: int, layout: _Layout, texts: list[str] | None = None) -> MarkerBlock:
+    """The ``k`` markers that follow ``layout`` every ``stride`` bytes from ``layout.start`` on, as columns
+    (copies, none viewing ``data``); ``texts``: their frame id, ns, text and mesh resource when known to be the
+    same in every row."""
+    def column(offset: int, dtype: str, width: int = 1) -> NDArray[Any]:
+        return np.ndarray((k, width), dtype, data, offset, (stride, np.dtype(dtype).itemsize))
+
+    strings = []
     for i, (offset, n) in enumerate(layout.strings):
-        a = offset - base
-        column = block[:, a : a + n]
-        if (column == np.frombuffer(data, np.uint8, n, offset)).all():
+        if texts is not None:
+            strings.append([texts[i]] * k)
+            continue
+        rows = column(offset, "u1", n)
+        if n == 0 or (rows == rows[0]).all():
             text = data[offset : offset + n].decode()
-            texts.append([text.lstrip("/") if i == 0 else text] * k)
+            strings.append([text.lstrip("/") if i == 0 else text] * k)
         else:
-            texts.append([bytes(row).decode().lstrip("/") if i == 0 else bytes(row).decode() for row in column])
-    frames = texts[0]  # frame ids without a leading slash (tf2 names)
-    p = layout.pose - base
-    ids_offset = _ids_offset(layout)
-    ids = block[:, ids_offset - base : ids_offset - base + 12].copy().view("<i4").astype(np.int64)
-    pose = block[:, p : p + 80].copy().view("<f8")
-    color = block[:, p + 80 : p + 96].copy().view("<f4")
-    life = block[:, p + 96 : p + 104].copy().view("<i4")
-    lifetime = life[:, 0].astype(np.int64) * 1_000_000_000 + life[:, 1].view("<u4").astype(np.int64)
-    locked = block[:, p + 104].astype(bool)
-    embedded = block[:, layout.embedded - base].astype(bool)
-    if layout.n_points:
-        a = layout.points - base
-        points = block[:, a : a + 24 * layout.n_points].copy().view("<f8").reshape(k, layout.n_points, 3)
-    else:
-        points = np.zeros((k, 0, 3))
-    if layout.n_colors:
-        a = layout.colors - base
-        colors = block[:, a : a + 16 * layout.n_colors].copy().view("<f4").reshape(k, layout.n_colors, 4)
-    else:
-        colors = np.zeros((k, 0, 4), np.float32)
-    return MarkerBlock(frames, stamps, texts[1], ids[:, 0], ids[:, 1], ids[:, 2], pose, color, lifetime, locked,
-                       points, colors, texts[2], texts[3], embedded)
+            strings.append([bytes(row).decode().lstrip("/") if i == 0 else bytes(row).decode() for row in rows])
+    p = layout.pose
+    stamps = column(layout.start, "<i4")[:, 0].astype(np.int64) * 1_000_000_000 + column(layout.start + 4, "<u4")[:, 0]
+    ids = column(_ids_offset(layout), "<i4", 3).astype(np.int64)
+    lifetime = column(p + 96, "<i4")[:, 0].astype(np.int64) * 1_000_000_000 + column(p + 100, "<u4")[:, 0]
+    points: NDArray[np.float64] = np.ndarray((k, layout.n_points, 3), "<f8", data, layout.points, (stride, 24, 8))
+    colors: NDArray[np.float32] = np.ndarray((k, layout.n_colors, 4), "<f4", data, layout.colors, (stride, 16, 4))
+    return MarkerBlock(strings[0], stamps, strings[1], ids[:, 0], ids[:, 1], ids[:, 2], column(p, "<f8", 10).copy(),
+                       column(p + 80, "<f4", 4).copy(), lifetime, column(p + 104, "u1")[:, 0].astype(bool),
+                       points.copy(), colors.copy(), strings[2], strings[3],
+                       column(layout.embedded, "u1")[:, 0].astype(bool))
 
 
 def _ids_offset(layout: _Layout) -> int:
     """id/type/action sit right after ns, aligned to 4."""
     ns_at, ns_n = layout.strings[1]
     return 4 + ((ns_at + ns_n + 1 - 1) & ~3)
+
+
+@dataclass(frozen=True)
+class _Template:
+    """The layout of a message whose markers are ``instances`` repeats of one unit (1 or 2 markers), ``size``
+    bytes apart. Another message of the same length and the same bytes in every length/count field has the same
+    layout, so it is decoded in one vectorised pass without parsing a marker."""
+
+    length: int
+    textured: bool
+    units: tuple[_Layout, ...]
+    instances: int
+    size: int
+    layout_bytes: NDArray[np.intp]  # every length/count byte (and the encapsulation and array count)
+    layout_reference: NDArray[np.uint8]
+    flag_bytes: NDArray[np.intp]  # the unit's frame_locked and mesh_use_embedded_materials bytes
+    text_bytes: NDArray[np.intp]  # every string byte
+    text_reference: NDArray[np.uint8]
+    texts: tuple[list[str], ...]  # per unit marker: frame id (no leading slash), ns, text, mesh resource
+
+
+def _template(data: bytes, textured: bool, units: tuple[_Layout, ...], instances: int, head: int) -> _Template:
+    """The template of ``data`` (``head``: bytes before the first marker, encapsulation and array count)."""
+    size = units[-1].next_start - units[0].start
+    repeats = size * np.arange(instances, dtype=np.intp)[:, None]
+    lengths = _byte_columns([offset for layout in units for offset in layout.lengths], 4)
+    layout_bytes = np.concatenate([np.arange(head, dtype=np.intp), (lengths + repeats).ravel()])
+    strings = [(offset, n) for layout in units for offset, n in layout.strings if n]
+    text_bytes = np.concatenate([np.zeros(0, np.intp)] + [np.arange(offset, offset + n) for offset, n in strings])
+    text_bytes = (text_bytes + repeats).ravel()
+    u8 = np.frombuffer(data, np.uint8)
+    texts = tuple([data[offset : offset + n].decode() for offset, n in layout.strings] for layout in units)
+    for strings_of_unit in texts:
+        strings_of_unit[0] = strings_of_unit[0].lstrip("/")
+    flags = [at for layout in units for at in (layout.pose + 104, layout.embedded)]
+    return _Template(len(data), textured, units, instances, size, layout_bytes, u8[layout_bytes],
+                     np.array(flags, np.intp), text_bytes, u8[text_bytes], texts)
+
+
+def _from_template(data: bytes, template: _Template) -> MarkerBlock | None:
+    """The markers of ``data`` when it has ``template``'s layout, else None."""
+    if len(data) != template.length:
+        return None
+    u8 = np.frombuffer(data, np.uint8)
+    if not np.array_equal(u8[template.layout_bytes], template.layout_reference) or u8[template.flag_bytes].max() > 1:
+        return None
+    same_texts = np.array_equal(u8[template.text_bytes], template.text_reference)
+    return _unit_columns(data, template.units, template.instances, template.size,
+                         template.texts if same_texts else None)
 
 
 def textured_layout(typestore: Typestore | None, msgtype: str = MARKER_TYPE) -> bool:
@@ -508,13 +400,9 @@ def decode_marker_messages(
         typestore: for the rosbags fallback (or a function returning it, called only when needed).
         textured: whether the bag's Marker has Humble's texture fields; None: ask ``typestore``.
     """
-    events: list[MarkerEvent] = []
-    with paused_gc():
-        for log, block in decode_marker_blocks(topic, datas, log_ns, is_array=is_array, typestore=typestore,
-                                               textured=textured, problems=problems):
-            markers = block.markers()
-            events.extend(map(MarkerEvent, itertools.repeat(log, len(markers)), itertools.repeat(topic), markers))
-    return events
+    blocks = decode_marker_blocks(topic, datas, log_ns, is_array=is_array, typestore=typestore, textured=textured,
+                                  problems=problems)
+    return marker_events((log, topic, block) for log, block in blocks)
 
 
 def decode_marker_blocks(
@@ -528,40 +416,69 @@ def decode_marker_blocks(
     problems: list[str] | None = None,
 ) -> list[tuple[int, MarkerBlock]]:
     """As :func:`decode_marker_messages`, but one ``(log_ns, MarkerBlock)`` per message: no object per marker."""
-    if textured is None:
-        textured = textured_layout(resolve_store(typestore))
-    out: list[tuple[int, MarkerBlock]] = []
-    bad = 0
-    for data, log in zip(datas, log_ns, strict=True):
-        try:
-            block = _parse_message(data, is_array, textured)
-        except (ValueError, struct.error, UnicodeDecodeError):
+    decoder = MarkerDecoder(topic, is_array=is_array, typestore=typestore, textured=textured, problems=problems)
+    return decoder.decode(datas, log_ns)
+
+
+class MarkerDecoder:
+    """Decodes the Marker (or MarkerArray) messages of one topic, call after call, into :class:`MarkerBlock` s.
+
+    It remembers the layout of the last message it decoded in one vectorised run: a publisher repeating the same
+    array (same strings and point counts, new numbers) gets each further message decoded without parsing a
+    marker. Arguments as :func:`decode_marker_messages`.
+    """
+
+    def __init__(self, topic: str, *, is_array: bool, typestore: StoreArg = None, textured: bool | None = None,
+                 problems: list[str] | None = None) -> None:
+        self.topic, self.is_array, self.problems = topic, is_array, problems
+        self._typestore = typestore
+        self._textured = textured
+        self._template: _Template | None = None
+
+    @classmethod
+    def for_topic(cls, topic: str, msgtype: str, msgdef: str, *, typestore: StoreArg = None,
+                  problems: list[str] | None = None) -> MarkerDecoder:
+        """The decoder of a bag topic of type ``msgtype`` whose definition is ``msgdef`` ("" when the bag has
+        none: ``typestore`` tells the layout)."""
+        return cls(topic, is_array=msgtype == MARKER_ARRAY_TYPE, typestore=typestore,
+                   textured="texture_resource" in msgdef if msgdef else None, problems=problems)
+
+    def decode(self, datas: Sequence[bytes], log_ns: Sequence[int]) -> list[tuple[int, MarkerBlock]]:
+        """One ``(log_ns, block)`` per message that decodes; the others are counted in ``problems`` (one line per
+        call)."""
+        out: list[tuple[int, MarkerBlock]] = []
+        bad = 0
+        for data, log in zip(datas, log_ns, strict=True):
+            block = self._decode(data)
+            if block is None:
+                bad += 1
+            else:
+                out.append((int(log), block))
+        if bad and self.problems is not None:
+            self.problems.append(f"{bad} marker message(s) on {self.topic} could not be decoded: skipped")
+        return out
+
+    def _decode(self, data: bytes) -> MarkerBlock | None:
+        if self._template is not None:
             try:
-                block = _parse_message(data, is_array, not textured)
-                textured = not textured  # the bag's definition was wrong about the layout: keep the one that fits
+                block = _from_template(data, self._template)
+            except UnicodeDecodeError:
+                block = None
+            if block is not None:
+                return block
+        if self._textured is None:
+            self._textured = textured_layout(resolve_store(self._typestore))
+        for textured in (self._textured, not self._textured):
+            try:
+                block, template = _parse_message(data, self.is_array, textured)
             except (ValueError, struct.error, UnicodeDecodeError):
-                fallback = _fallback(data, is_array, resolve_store(typestore))
-                if fallback is None:
-                    bad += 1
-                    continue
-                block = MarkerBlock.from_markers(fallback)
-        out.append((int(log), block))
-    if bad and problems is not None:
-        problems.append(f"{bad} marker message(s) on {topic} could not be decoded: skipped")
-    return out
-
-
-@contextlib.contextmanager
-def paused_gc() -> Iterator[None]:
-    """Pause the cyclic garbage collector: millions of small marker objects (none in a cycle) would make it
-    rescan the heap again and again."""
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was_enabled:
-            gc.enable()
+                continue
+            self._textured = textured  # the bag's definition was wrong about the layout: keep the one that fits
+            if template is not None:
+                self._template = template
+            return block
+        fallback = _fallback(data, self.is_array, resolve_store(self._typestore))
+        return None if fallback is None else MarkerBlock.from_markers(fallback)
 
 
 def _fallback(data: bytes, is_array: bool, typestore: Typestore | None) -> list[Marker] | None:
@@ -569,32 +486,6 @@ def _fallback(data: bytes, is_array: bool, typestore: Typestore | None) -> list[
         typestore = default_store()
     try:
         msg: Any = typestore.deserialize_cdr(data, MARKER_ARRAY_TYPE if is_array else MARKER_TYPE)
-    except Exception:  # rosbags raises SerdeError, struct.error or IndexError on bad bytes
+    except decode_errors():
         return None
     return [marker_from_message(m) for m in (msg.markers if is_array else [msg])]
-
-
-def marker_from_message(m: Any) -> Marker:
-    """A :class:`Marker` from a rosbags (or rclpy) Marker message object."""
-    p, o, s, c = m.pose.position, m.pose.orientation, m.scale, m.color
-    points = np.array([[q.x, q.y, q.z] for q in m.points], dtype=np.float64).reshape(-1, 3)
-    colors = np.array([[q.r, q.g, q.b, q.a] for q in m.colors], dtype=np.float32).reshape(-1, 4)
-    return Marker(
-        str(m.header.frame_id).lstrip("/"),
-        int(m.header.stamp.sec) * 1_000_000_000 + int(m.header.stamp.nanosec),
-        str(m.ns),
-        int(m.id),
-        int(m.type),
-        int(m.action),
-        np.array([p.x, p.y, p.z], dtype=np.float64),
-        np.array([o.x, o.y, o.z, o.w], dtype=np.float64),
-        np.array([s.x, s.y, s.z], dtype=np.float64),
-        np.array([c.r, c.g, c.b, c.a], dtype=np.float32),
-        int(m.lifetime.sec) * 1_000_000_000 + int(m.lifetime.nanosec),
-        bool(m.frame_locked),
-        points,
-        colors,
-        str(m.text),
-        str(m.mesh_resource),
-        bool(m.mesh_use_embedded_materials),
-    )

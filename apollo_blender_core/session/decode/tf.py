@@ -28,8 +28,8 @@ if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
 from apollo_blender_core.model.transforms import invert_transform, make_transform, unit_quaternion_to_matrix
-from apollo_blender_core.session.decode.cdr_groups import layout_rounds, length_groups
-from apollo_blender_core.session.decode.typestores import StoreArg, default_store, resolve_store
+from apollo_blender_core.session.decode.cdr_groups import length_groups, message_layout_rounds
+from apollo_blender_core.session.decode.typestores import StoreArg, decode_errors, default_store, resolve_store
 
 TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
 _HEAD = struct.Struct("<iiI")  # sec, nanosec, frame_id length
@@ -174,7 +174,7 @@ def _decode_tf_group(
     sources: list[NDArray[np.int64]],
     singles: list[int],
 ) -> None:
-    for layout, rows, chosen in layout_rounds(datas, group, _columnar_tf_layout, _same_tf_layout, singles):
+    for layout, rows, chosen in message_layout_rounds(datas, group, _columnar_tf_layout, _same_tf_layout, singles):
         n = len(layout.stamps)
         stamp_cols = (np.array(layout.stamps)[:, None] + np.arange(8)).ravel()
         stamp = rows[:, stamp_cols].copy().view("<i4").reshape(-1, n, 2)
@@ -234,7 +234,7 @@ def _fallback_tf(data: bytes, typestore: Typestore | None, msgtype: str) -> list
         msgtype = "tf2_msgs/msg/TFMessage"
     try:
         msg: Any = typestore.deserialize_cdr(data, msgtype)
-    except Exception:  # rosbags raises SerdeError, struct.error or IndexError on bad bytes
+    except decode_errors():
         return None
     found: list[_Transform] = []
     for tr in msg.transforms:

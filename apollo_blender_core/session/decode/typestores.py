@@ -14,6 +14,14 @@ if TYPE_CHECKING:
 StoreArg = Union["Typestore", Callable[[], "Typestore | None"], None]
 
 
+def decode_errors() -> tuple[type[Exception], ...]:
+    """What rosbags' ``deserialize_cdr`` raises on what it cannot decode: SerdeError for bad bytes, KeyError for
+    a type (or the type of a field) the store does not know."""
+    from rosbags.serde import SerdeError
+
+    return (SerdeError, KeyError)
+
+
 @lru_cache(maxsize=1)
 def default_store() -> Typestore:
     """rosbags' ROS 2 Humble store (the standard message definitions shared by Humble..Kilted)."""
@@ -46,7 +54,7 @@ def build_typestore(
 ) -> Typestore:
     """``base``'s types overridden by the bag's own definitions (format, text) and ``extra`` parse trees;
     restricted to ``roots`` and what they depend on when given (registering fewer types is much faster)."""
-    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+    from rosbags.typesys import Stores, TypesysError, get_types_from_idl, get_types_from_msg, get_typestore
 
     typs: dict[str, Any] = dict(base.fielddefs)
     for msgtype, (fmt, text) in definitions.items():
@@ -58,7 +66,7 @@ def build_typestore(
                 parts = text.split(sep)[1:] if text.startswith(f"{sep}IDL: ") else [text]
                 for part in parts:
                     typs.update(get_types_from_idl(part.split("\n", 1)[1] if part.startswith("IDL: ") else part))
-        except Exception:  # a definition rosbags cannot parse: keep the distro's (fallback decoding only)
+        except TypesysError:  # a definition rosbags cannot parse: keep the distro's (fallback decoding only)
             continue
     typs.update(extra or {})
     if roots is not None:

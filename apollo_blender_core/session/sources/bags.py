@@ -4,10 +4,10 @@
 iterator over ``(topic, log_time_ns, cdr_bytes)``, MCAP attachments and metadata records, a typestore that knows
 every type in the bag (for per-message fallback decoding) and the problems met on the way.
 
-Quirks handled (see ../shared/data/README.md):
+Quirks handled:
 
-- MCAP files are read record by record with the ``mcap`` stream reader, so a file whose writer was killed
-  (no summary, a torn last chunk) yields every complete chunk.
+- MCAP files are read in one linear pass (:mod:`.mcap_scan`), so a file whose writer was killed (no summary, a
+  torn last chunk) yields every complete record, those inside the torn chunk included.
 - ROS 2 folders are read file by file through rosbags' storage readers, not through ``metadata.yaml``: rosbags
   matches the QoS in ``metadata.yaml`` against the one stored in the files and iterates nothing when they differ
   (rosbag2_talker), and a folder whose recorder was SIGKILLed has no ``metadata.yaml`` at all.
@@ -19,79 +19,41 @@ Quirks handled (see ../shared/data/README.md):
 from __future__ import annotations
 
 import re
-from collections.abc import Callable, Collection, Iterator, Mapping
-from dataclasses import dataclass, field
+import sqlite3
+from collections.abc import Collection, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, TypeVar
 
 from apollo_blender_core.errors import SessionError
+from apollo_blender_core.session.sources.mcap_records import MAGIC as _MCAP_MAGIC
+from apollo_blender_core.session.sources.mcap_records import (
+    ChannelRecord,
+    Handlers,
+    MetadataRecord,
+    SchemaRecord,
+    TornFileError,
+    read_summary,
+)
+from apollo_blender_core.session.sources.records import (
+    DEFAULT_ROS2_DISTRO,
+    RENAMED_TYPES,
+    BagSource,
+    BagTopic,
+    Iterate,
+    MessageRun,
+    SourceItem,
+    messages_until_damage,
+    normalize_topic,
+)
 
 if TYPE_CHECKING:
-    from rosbags.typesys.store import Typestore
+    from tempfile import TemporaryDirectory
 
-#: ROS 1 type names that mean the same as a ROS 2 one and are renamed on reading.
-RENAMED_TYPES = {"tf/msg/tfMessage": "tf2_msgs/msg/TFMessage"}
-#: Typestore used for ROS 2 bags without embedded definitions when metadata.yaml names no known distro.
-DEFAULT_ROS2_DISTRO = "humble"
-_MCAP_MAGIC = b"\x89MCAP0\r\n"
+    from rosbags.interfaces import Qos
+
 _ROSBAG1_MAGIC = b"#ROSBAG V2.0"
-
-
-@dataclass
-class BagTopic:
-    """One topic of a bag. ``msgdef`` is the ros2msg text ("" when the bag has none), ``qos`` rosbag2's
-    ``offered_qos_profiles`` YAML ("" when unknown)."""
-
-    name: str
-    msgtype: str
-    msgdef: str = ""
-    qos: str = ""
-    count: int = 0
-
-
-@dataclass
-class BagSource:
-    """An opened bag. ``messages()`` may be iterated once."""
-
-    path: Path
-    kind: str  # "session", "mcap", "rosbag2" or "rosbag1"
-    topics: dict[str, BagTopic]
-    attachments: dict[str, bytes] = field(default_factory=dict)
-    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
-    problems: list[str] = field(default_factory=list)
-    distro: str = DEFAULT_ROS2_DISTRO
-    #: messages the summaries announce for readable topics (0 when unknown): for progress bars
-    expected_messages: int = 0
-    #: called with (name, record) for every MCAP metadata record, as soon as it is read
-    on_metadata: Callable[[str, dict[str, str]], None] | None = None
-    _iterate: Callable[[Collection[str] | None], Iterator[tuple[str, int, bytes]]] | None = None
-    _typestore: Typestore | None = None
-    _definitions: dict[str, tuple[str, str]] = field(default_factory=dict)  # msgtype -> (format, text)
-    _keep: list[Any] = field(default_factory=list)  # temporary folders that must live as long as the source
-    _base_store: Any = None
-
-    def messages(self, topics: Collection[str] | None = None) -> Iterator[tuple[str, int, bytes]]:
-        """``(topic, log_time_ns, cdr_bytes)`` in file order (log-time order within each file of a bag).
-
-        Args:
-            topics: decode (convert, copy) only these topics: the others are yielded with empty data (``b""``),
-                so their counts and times stay known at no cost; None for all. Topics of a file without summary
-                are added to :attr:`topics` as they are met.
-        """
-        if self._iterate is None:
-            raise SessionError(f"the messages of {self.path} were already read; open the bag again")
-        iterate, self._iterate = self._iterate, None
-        return iterate(None if topics is None else set(topics))
-
-    @property
-    def typestore(self) -> Typestore:
-        """A typestore knowing every type of this bag: the distro's standard types, overridden by the bag's own
-        definitions (built on first use)."""
-        if self._typestore is None:
-            from apollo_blender_core.session.decode.typestores import build_typestore, ros2_store
-
-            self._typestore = build_typestore(self._base_store or ros2_store(self.distro), self._definitions)
-        return self._typestore
+K = TypeVar("K")
+V = TypeVar("V")
 
 
 def open_bag(path: str | Path) -> BagSource:
@@ -125,11 +87,6 @@ def open_bag(path: str | Path) -> BagSource:
     )
 
 
-def normalize_topic(name: str) -> str:
-    """Topic names with a leading slash (ROS 1 bags often store ``joint_states``)."""
-    return name if name.startswith("/") else "/" + name
-
-
 # -- MCAP ---------------------------------------------------------------------------------------------------------
 
 
@@ -140,51 +97,57 @@ def _open_mcap_files(path: Path, files: list[Path], *, kind: str, distro: str = 
     indexed = [_read_mcap_summary(file, source) for file in files]
     if any(name.startswith("apollo_blender") for name in source.metadata):
         source.kind = "session"
-    source._iterate = lambda wanted: _iter_mcap_messages(files, indexed, source, wanted)
+
+    def iterate(wanted: Collection[str] | None, run_types: Collection[str]) -> Iterator[SourceItem]:
+        for file, has_summary in zip(files, indexed, strict=True):
+            yield from _iter_mcap_file(file, has_summary, source, wanted, run_types)
+
+    source._iterate = iterate
     return source
 
 
 def _read_mcap_summary(file: Path, source: BagSource) -> bool:
-    """Fill ``source`` from the file's summary section; False when the file has none (or a torn end)."""
-    from mcap.reader import make_reader
-
+    """Fill ``source`` from the file's summary section; False when the file has none (or a damaged one: its
+    records are then read in the linear pass)."""
+    schemas: dict[int, SchemaRecord] = {}
+    channels: list[ChannelRecord] = []
+    attachments: dict[str, bytes] = {}
+    metadata: list[MetadataRecord] = []
+    handlers = Handlers(
+        on_schema=lambda record: _keep_first(schemas, record.id, record),
+        on_channel=channels.append,
+        on_attachment=lambda record: _keep_first(attachments, record.name, record.data),
+        on_metadata=metadata.append,
+    )
     with open(file, "rb") as f:
-        if f.seek(0, 2) < 2 * len(_MCAP_MAGIC):
-            return False
-        f.seek(-len(_MCAP_MAGIC), 2)
-        if f.read() != _MCAP_MAGIC:
-            return False
-        f.seek(0)
         try:
-            reader = make_reader(f)
-            summary = reader.get_summary()
-            if summary is None:
-                return False
-            for channel in summary.channels.values():
-                _add_mcap_channel(channel, summary.schemas, source)
-            if summary.statistics is not None:
-                for channel_id, count in summary.statistics.channel_message_counts.items():
-                    counted = summary.channels.get(channel_id)
-                    if counted is not None and normalize_topic(counted.topic) in source.topics:
-                        source.expected_messages += count
-            for attachment in reader.iter_attachments():
-                source.attachments.setdefault(attachment.name, bytes(attachment.data))
-            for metadata in reader.iter_metadata():
-                _add_mcap_metadata(metadata, source)
-        except SessionError:
-            raise
-        except Exception:  # the mcap library raises many kinds on damaged summaries: read linearly instead
+            summary = read_summary(f, handlers)
+        except TornFileError:
             return False
+    if summary is None:
+        return False
+    for channel in channels:
+        topic = _add_mcap_channel(channel, schemas, source)
+        if topic is not None:
+            source.expected_messages += summary.channel_message_counts.get(channel.id, 0)
+    for name, data in attachments.items():
+        source.attachments.setdefault(name, data)
+    for record in metadata:
+        _add_mcap_metadata(record, source)
     return True
 
 
-def _add_mcap_metadata(record: Any, source: BagSource) -> None:
+def _keep_first(mapping: dict[K, V], key: K, value: V) -> None:
+    mapping.setdefault(key, value)
+
+
+def _add_mcap_metadata(record: MetadataRecord, source: BagSource) -> None:
     source.metadata[record.name] = dict(record.metadata)  # the last record of a name wins
     if source.on_metadata is not None:
         source.on_metadata(record.name, source.metadata[record.name])
 
 
-def _add_mcap_channel(channel: Any, schemas: Mapping[int, Any], source: BagSource) -> str | None:
+def _add_mcap_channel(channel: ChannelRecord, schemas: dict[int, SchemaRecord], source: BagSource) -> str | None:
     """Register a channel's topic; returns the topic when its messages are to be read."""
     schema = schemas.get(channel.schema_id)
     topic = normalize_topic(channel.topic)
@@ -192,11 +155,9 @@ def _add_mcap_channel(channel: Any, schemas: Mapping[int, Any], source: BagSourc
         return None  # a channel without schema: nothing we can decode
     msgtype = RENAMED_TYPES.get(schema.name, schema.name)
     if channel.message_encoding != "cdr":
-        note = f"topic {topic!r} is encoded as {channel.message_encoding!r}, not CDR: skipped"
-        if note not in source.problems:
-            source.problems.append(note)
+        _note(source, f"topic {topic!r} is encoded as {channel.message_encoding!r}, not CDR: skipped")
         return None
-    text = bytes(schema.data).decode("utf-8", errors="replace")
+    text = schema.data.decode("utf-8", errors="replace")
     if schema.encoding in ("ros2msg", "ros2idl") and text.strip():
         source._definitions.setdefault(msgtype, (schema.encoding, text))
     known = source.topics.get(topic)
@@ -204,60 +165,60 @@ def _add_mcap_channel(channel: Any, schemas: Mapping[int, Any], source: BagSourc
         msgdef = text if schema.encoding == "ros2msg" else ""
         source.topics[topic] = BagTopic(topic, msgtype, msgdef, channel.metadata.get("offered_qos_profiles", ""))
     elif known.msgtype != msgtype:
-        note = f"topic {topic!r} carries both {known.msgtype!r} and {msgtype!r}: only {known.msgtype!r} is read"
-        if note not in source.problems:
-            source.problems.append(note)
+        _note(source, f"topic {topic!r} carries both {known.msgtype!r} and {msgtype!r}: only {known.msgtype!r} is read")
         return None
     return topic
 
 
-def _iter_mcap_messages(
-    files: list[Path], indexed: list[bool], source: BagSource, wanted: Collection[str] | None
-) -> Iterator[tuple[str, int, bytes]]:
-    from apollo_blender_core.session.sources.mcap_scan import TornFileError, scan_mcap
+def _note(source: BagSource, note: str) -> None:
+    if note not in source.problems:
+        source.problems.append(note)
 
-    for file, has_summary in zip(files, indexed, strict=True):
-        schemas: dict[int, Any] = {}
-        channel_topics: dict[int, BagTopic | None] = {}
 
-        def on_channel(record: Any, schemas: dict[int, Any] = schemas, topics: Any = channel_topics) -> None:
-            if record.id not in topics:
-                topic = _add_mcap_channel(record, schemas, source)
-                topics[record.id] = None if topic is None else source.topics[topic]
+def _iter_mcap_file(
+    file: Path, has_summary: bool, source: BagSource, wanted: Collection[str] | None, run_types: Collection[str]
+) -> Iterator[SourceItem]:
+    from apollo_blender_core.session.sources.mcap_scan import ChannelRun, scan_mcap
 
-        def on_schema(record: Any, schemas: dict[int, Any] = schemas) -> None:
-            schemas.setdefault(record.id, record)
+    schemas: dict[int, SchemaRecord] = {}
+    channel_topics: dict[int, BagTopic | None] = {}
+    run_channels: set[int] = set()
 
-        def on_attachment(record: Any) -> None:
-            source.attachments.setdefault(record.name, record.data)
+    def on_channel(record: ChannelRecord) -> None:
+        if record.id not in channel_topics:
+            topic = _add_mcap_channel(record, schemas, source)
+            channel_topics[record.id] = None if topic is None else source.topics[topic]
+            if topic is not None and source.topics[topic].msgtype in run_types and (wanted is None or topic in wanted):
+                run_channels.add(record.id)
 
-        def on_bad_chunk(reason: str, name: str = file.name) -> None:
-            source.problems.append(f"{name}: {reason}")
-
-        with open(file, "rb") as f:
-            records = scan_mcap(
-                f,
-                on_schema=on_schema,
-                on_channel=on_channel,
-                on_attachment=on_attachment,
-                on_metadata=lambda record: _add_mcap_metadata(record, source),
-                read_attachments=not has_summary,
-                on_bad_chunk=on_bad_chunk,
-            )
-            try:
-                for channel_id, log_time, data in records:
-                    known = channel_topics.get(channel_id)
-                    if known is None:
-                        continue
-                    known.count += 1
-                    yield known.name, log_time, (data if wanted is None or known.name in wanted else b"")
-            except TornFileError as exc:
-                note = (
-                    f"{file.name} ends early or is damaged ({exc}): read every complete chunk before that; "
-                    f"'apollo-blender session repair {file} OUT' rewrites a complete file"
-                )
-                if note not in source.problems:
-                    source.problems.append(note)
+    handlers = Handlers(
+        on_schema=lambda record: _keep_first(schemas, record.id, record),
+        on_channel=on_channel,
+        on_attachment=lambda record: _keep_first(source.attachments, record.name, record.data),
+        on_metadata=lambda record: _add_mcap_metadata(record, source),
+    )
+    bad_chunks: list[str] = []
+    with open(file, "rb") as f:
+        records = scan_mcap(f, handlers, read_attachments=not has_summary, on_bad_chunk=bad_chunks, runs=run_channels)
+        try:
+            for record in records:
+                if isinstance(record, ChannelRun):
+                    known = channel_topics[record.channel_id]
+                    assert known is not None  # only channels with a topic are in run_channels
+                    known.count += len(record.log_ns)
+                    yield MessageRun(known.name, record.log_ns, record.rows)
+                    continue
+                channel_id, _, log_time, _, data = record
+                known = channel_topics.get(channel_id)
+                if known is None:
+                    continue
+                known.count += 1
+                yield known.name, log_time, (data if wanted is None or known.name in wanted else b"")
+        except TornFileError as exc:
+            _note(source, f"{file.name} ends early or is damaged ({exc}): read every complete record before that; "
+                  f"'apollo-blender session repair {file} OUT' rewrites a complete file")
+        finally:
+            source.problems.extend(f"{file.name}: {note}" for note in bad_chunks)
 
 
 # -- ROS 2 folders and sqlite3 ------------------------------------------------------------------------------------
@@ -303,7 +264,7 @@ def _open_rosbag2_folder(path: Path) -> BagSource:
         problems.append(
             f"{path} has no metadata.yaml (the recorder was probably killed): read its storage files directly"
         )
-    keep: list[Any] = []
+    keep: list[TemporaryDirectory[str]] = []
     compressed = sorted(p for p in path.iterdir() if p.suffixes[-2:] in ([".mcap", ".zstd"], [".db3", ".zstd"]))
     if compressed:  # rosbag2 "file" compression: each storage file zstd-compressed as a whole
         files = sorted(_decompress_files(compressed, keep), key=_split_index)
@@ -334,7 +295,7 @@ def _open_rosbag2_folder(path: Path) -> BagSource:
     return source
 
 
-def _decompress_files(files: list[Path], keep: list[Any]) -> list[Path]:
+def _decompress_files(files: list[Path], keep: list[TemporaryDirectory[str]]) -> list[Path]:
     """zstd-decompress ``x.mcap.zstd`` files into a temporary folder (kept alive in ``keep``)."""
     import tempfile
 
@@ -354,16 +315,17 @@ def _decompress_files(files: list[Path], keep: list[Any]) -> list[Path]:
     return out
 
 
-def _decompressing(
-    iterate: Callable[[Collection[str] | None], Iterator[tuple[str, int, bytes]]] | None,
-) -> Callable[[Collection[str] | None], Iterator[tuple[str, int, bytes]]]:
+def _decompressing(iterate: Iterate | None) -> Iterate:
+    """Messages compressed one by one: no runs (each message has its own compressed length)."""
     import zstandard
 
     assert iterate is not None
 
-    def wrapped(wanted: Collection[str] | None) -> Iterator[tuple[str, int, bytes]]:
+    def wrapped(wanted: Collection[str] | None, run_types: Collection[str]) -> Iterator[SourceItem]:
         decompressor = zstandard.ZstdDecompressor()
-        for topic, stamp, data in iterate(wanted):
+        for item in iterate(wanted, ()):  # no runs asked for: single messages only
+            assert not isinstance(item, MessageRun)
+            topic, stamp, data = item
             # decompressobj: frames written without their content size (rosbags, rosbag2) decode too
             yield topic, stamp, decompressor.decompressobj().decompress(data) if data else data
 
@@ -371,19 +333,19 @@ def _decompressing(
 
 
 def _open_sqlite_files(path: Path, files: list[Path], *, distro: str) -> BagSource:
-    from rosbags.interfaces import MessageDefinitionFormat
+    from rosbags.interfaces import ConnectionExtRosbag2, MessageDefinitionFormat
     from rosbags.rosbag2 import Reader
     from rosbags.rosbag2.errors import ReaderError
 
     source = BagSource(path=path, kind="rosbag2", topics={}, distro=distro)
     readers = []
-    scratch: list[Any] = []  # temporary folders holding WAL-merged copies, removed after reading
+    scratch: list[TemporaryDirectory[str]] = []  # temporary folders holding WAL-merged copies, removed after reading
     for file in files:
         file = _merge_write_ahead_log(file, scratch, source.problems)
         try:
             reader = Reader(file)
             reader.open()
-        except Exception as exc:  # ReaderError, or sqlite3.DatabaseError for a damaged file
+        except (ReaderError, sqlite3.Error) as exc:  # sqlite3.DatabaseError for a damaged file
             if isinstance(exc, ReaderError) and _is_empty_sqlite(file):
                 continue
             raise SessionError(f"cannot read {file}: {exc}; the file is damaged or not a rosbag2 database") from None
@@ -395,7 +357,8 @@ def _open_sqlite_files(path: Path, files: list[Path], *, distro: str) -> BagSour
                 source._definitions.setdefault(msgtype, ("ros2msg", conn.msgdef.data))
             elif conn.msgdef.format == MessageDefinitionFormat.IDL and conn.msgdef.data.strip():
                 source._definitions.setdefault(msgtype, ("ros2idl", conn.msgdef.data))
-            ext: Any = conn.ext
+            ext = conn.ext
+            assert isinstance(ext, ConnectionExtRosbag2)
             if ext.serialization_format != "cdr":
                 source.problems.append(f"topic {topic!r} is serialized as {ext.serialization_format!r}: skipped")
                 continue
@@ -403,13 +366,15 @@ def _open_sqlite_files(path: Path, files: list[Path], *, distro: str) -> BagSour
                 msgdef = conn.msgdef.data if conn.msgdef.format == MessageDefinitionFormat.MSG else ""
                 source.topics[topic] = BagTopic(topic, msgtype, msgdef, _dump_qos(ext.offered_qos_profiles))
 
-    def iterate(wanted: Collection[str] | None) -> Iterator[tuple[str, int, bytes]]:
+    def iterate(wanted: Collection[str] | None, run_types: Collection[str]) -> Iterator[SourceItem]:
         try:
             for reader in readers:
                 conns = [c for c in reader.connections if normalize_topic(c.topic) in source.topics]
                 if not conns:
                     continue
-                stream = messages_until_damage(reader.messages(conns), Path(str(reader.path)), source.problems)
+                stream = messages_until_damage(
+                    reader.messages(conns), Path(str(reader.path)), source.problems, (sqlite3.Error, ReaderError)
+                )
                 for conn, stamp, data in stream:
                     topic = normalize_topic(conn.topic)
                     if source.topics[topic].msgtype != conn.msgtype:
@@ -427,35 +392,10 @@ def _open_sqlite_files(path: Path, files: list[Path], *, distro: str) -> BagSour
     return source
 
 
-def messages_until_damage(
-    stream: Iterator[tuple[Any, int, bytes]], file: Path, problems: list[str]
-) -> Iterator[tuple[Any, int, bytes]]:
-    """The ``(connection, stamp_ns, data)`` items of a rosbags reader's ``messages()`` up to the first damaged part.
-
-    Readers raise assorted errors there (sqlite3.DatabaseError for a malformed database; RuntimeError from
-    lz4/bz2, AssertionError, struct.error or ReaderError for a ROS 1 chunk); one line naming ``file`` and how many
-    messages came before goes to ``problems`` and the stream ends, so what was readable is kept.
-    """
-    count = 0
-    while True:
-        try:
-            item = next(stream)
-        except StopIteration:
-            return
-        except Exception as exc:  # any error of a reader past this point means damage
-            problems.append(
-                f"{file.name} is damaged after {count} messages ({type(exc).__name__}: {exc}); the rest is not read"
-            )
-            return
-        count += 1
-        yield item
-
-
-def _merge_write_ahead_log(file: Path, scratch: list[Any], problems: list[str]) -> Path:
+def _merge_write_ahead_log(file: Path, scratch: list[TemporaryDirectory[str]], problems: list[str]) -> Path:
     """A database whose ``-wal`` file still holds data (the recorder was killed before a checkpoint): rosbags opens
     databases as immutable and would not see those messages, so merge them into a temporary copy first."""
     import shutil
-    import sqlite3
     import tempfile
 
     wal = file.with_name(file.name + "-wal")
@@ -478,8 +418,6 @@ def _merge_write_ahead_log(file: Path, scratch: list[Any], problems: list[str]) 
 
 
 def _is_empty_sqlite(file: Path) -> bool:
-    import sqlite3
-
     try:
         with sqlite3.connect(f"file:{file}?mode=ro", uri=True) as db:
             tables = {row[0] for row in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
@@ -488,10 +426,11 @@ def _is_empty_sqlite(file: Path) -> bool:
     return "messages" not in tables
 
 
-def _dump_qos(profiles: list[Any]) -> str:
+def _dump_qos(profiles: list[Qos]) -> str:
     from rosbags.rosbag2.metadata import dump_qos_v8
+    from ruamel.yaml.error import YAMLError
 
     try:
         return str(dump_qos_v8(profiles)) if profiles else ""
-    except Exception:  # exotic values: the QoS is informative only
+    except (AttributeError, YAMLError):  # values of unknown kinds: the QoS is informative only
         return ""

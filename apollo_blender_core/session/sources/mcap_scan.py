@@ -2,107 +2,146 @@
 
 The ``mcap`` library parses each record through a generic stream object (~15 us per message); reading a
 1 kHz, 10-minute session that way takes seconds. Here a chunk is decompressed once and its records are walked
-with ``struct.unpack_from``. Record layouts follow the MCAP specification (https://mcap.dev/spec): little-endian,
-``opcode u8, length u64, body``; strings are ``u32 length + UTF-8``, byte arrays ``u32``/``u64 length + bytes``,
-maps ``u32 byte length + key/value strings``. Unknown opcodes are skipped; the pass stops at ``DataEnd``
-(the summary only repeats what came before).
+with ``struct.unpack_from``; where many message records of one channel and one length follow each other (a
+joint-state stream), their headers are checked in bulk with numpy and the messages come out as one
+:class:`ChannelRun` of columns. Unknown opcodes are skipped; the pass stops at ``DataEnd`` (the summary only
+repeats what came before).
 
-Damage (a torn record, a chunk that does not decompress) raises :class:`TornFileError` after every complete record
-before it has been delivered.
+Damage: every complete record before it is delivered, then :class:`TornFileError` is raised. That includes the
+records of a chunk the file ends inside (a killed writer's last chunk): an uncompressed chunk's complete records
+are walked as they are, an LZ4 or zstd chunk is decompressed as far as its bytes go. A complete chunk whose
+content is corrupt (it does not decompress, or its CRC differs) is reported and skipped whole: nothing in it can
+be trusted.
 """
 
 from __future__ import annotations
 
 import struct
 import zlib
-from collections.abc import Callable, Iterator
+from collections.abc import Collection, Iterator
 from typing import IO, NamedTuple
 
-MAGIC = b"\x89MCAP0\r\n"
-OP_HEADER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x03, 0x04, 0x05, 0x06
-OP_ATTACHMENT, OP_METADATA, OP_DATA_END = 0x09, 0x0C, 0x0F
-_RECORD = struct.Struct("<BQ")
-_U16 = struct.Struct("<H")
-_U32 = struct.Struct("<I")
-_U64 = struct.Struct("<Q")
-_MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
-_CHUNK = struct.Struct("<QQQI")  # start, end, uncompressed size, uncompressed crc
-_MAX_RECORD = 4 << 30  # a length field beyond this is damage, not a record
+import numpy as np
+from numpy.typing import NDArray
+
+from apollo_blender_core.session.sources.mcap_records import (
+    CHUNK,
+    MAGIC,
+    MAX_RECORD,
+    MESSAGE,
+    MESSAGE_HEADER,
+    OP_ATTACHMENT,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_DATA_END,
+    OP_HEADER,
+    OP_MESSAGE,
+    OP_METADATA,
+    OP_SCHEMA,
+    RECORD,
+    Cursor,
+    Handlers,
+    MessageRecord,
+    TornFileError,
+    dispatch,
+)
+
 _MAX_TIME = (1 << 63) - 1
+_DISPATCHED = (OP_SCHEMA, OP_CHANNEL, OP_ATTACHMENT, OP_METADATA, OP_HEADER)
+_MIN_RUN = 16  # fewer equal records than this are cheaper one by one
+_PROBE_GAP = 64  # after a failed bulk probe, records walked one by one before the next
 
 
-class TornFileError(Exception):
-    """The file ends inside a record or holds a record that cannot be read."""
+class ChannelRun(NamedTuple):
+    """``k`` consecutive message records of one channel, all ``L`` data bytes long: ``log_ns`` (k,) int64 and
+    ``rows`` (k, L) uint8, one message's data per row."""
+
+    channel_id: int
+    log_ns: NDArray[np.int64]
+    rows: NDArray[np.uint8]
 
 
-class SchemaRecord(NamedTuple):
-    id: int
-    name: str
-    encoding: str
-    data: bytes
+def scan_mcap(
+    f: IO[bytes],
+    handlers: Handlers,
+    *,
+    read_attachments: bool = True,
+    on_bad_chunk: list[str] | None = None,
+    runs: Collection[int] = (),
+) -> Iterator[MessageRecord | ChannelRun]:
+    """Yield every message record in file order, calling ``handlers`` for the other records as they appear (a
+    channel always before its messages).
+
+    Args:
+        read_attachments: parse attachment records (False: skip their bytes, e.g. when the summary listed them).
+        on_bad_chunk: a list to append a note to for each complete chunk whose content cannot be read; the chunk
+            is skipped and the pass goes on. None: raise instead.
+        runs: channel ids whose messages may come as :class:`ChannelRun` items (the collection may grow while
+            the pass runs, e.g. from ``handlers.on_channel``).
+
+    Raises:
+        TornFileError: at the first damaged or missing byte (everything before it was delivered), or at the end
+            of a file without ``DataEnd`` (the writer never finished it).
+    """
+    if f.read(8) != MAGIC:
+        raise TornFileError("the file does not start with the MCAP magic")
+    here = f.tell()
+    file_size = f.seek(0, 2)
+    f.seek(here)
+    while True:
+        at = f.tell()
+        head = f.read(9)
+        if not head:
+            raise TornFileError("the file ends without a DataEnd record (its writer did not finish it)")
+        if len(head) < 9:
+            raise TornFileError("the file ends inside a record header")
+        op, length = RECORD.unpack(head)
+        if length > MAX_RECORD:
+            raise TornFileError(f"a record at byte {at} claims {length} bytes")
+        if op not in (OP_CHUNK, OP_MESSAGE, OP_DATA_END, *_DISPATCHED) or (
+            op == OP_ATTACHMENT and not read_attachments
+        ):
+            if f.seek(length, 1) > file_size:  # indexes, unknown opcodes: not needed
+                raise TornFileError("the file ends inside a record")
+            continue
+        body = f.read(length)
+        torn = len(body) < length
+        if op != OP_CHUNK:
+            if torn:
+                raise TornFileError("the file ends inside a record")
+            if op == OP_DATA_END:
+                return
+            yield from _walk(head + body, handlers, runs, torn=False)
+            continue
+        try:
+            records = _chunk_records(body, torn)
+        except TornFileError as exc:
+            if torn or on_bad_chunk is None:
+                raise TornFileError(f"a chunk at byte {at} cannot be read ({exc})") from None
+            on_bad_chunk.append(f"a chunk at byte {at} cannot be read ({exc}): skipped")
+            continue
+        yield from _walk(records, handlers, runs, torn=torn)
+        if torn:
+            raise TornFileError(f"the file ends inside the chunk at byte {at}: its complete records were read")
 
 
-class ChannelRecord(NamedTuple):
-    id: int
-    schema_id: int
-    topic: str
-    message_encoding: str
-    metadata: dict[str, str]
-
-
-class AttachmentRecord(NamedTuple):
-    log_time: int
-    create_time: int
-    name: str
-    media_type: str
-    data: bytes
-
-
-class MetadataRecord(NamedTuple):
-    name: str
-    metadata: dict[str, str]
-
-
-class _Cursor:
-    """Reads the fields of one record body."""
-
-    __slots__ = ("buf", "pos")
-
-    def __init__(self, buf: bytes, pos: int) -> None:
-        self.buf, self.pos = buf, pos
-
-    def u16(self) -> int:
-        (v,) = _U16.unpack_from(self.buf, self.pos)
-        self.pos += 2
-        return int(v)
-
-    def u32(self) -> int:
-        (v,) = _U32.unpack_from(self.buf, self.pos)
-        self.pos += 4
-        return int(v)
-
-    def u64(self) -> int:
-        (v,) = _U64.unpack_from(self.buf, self.pos)
-        self.pos += 8
-        return int(v)
-
-    def raw(self, n: int) -> bytes:
-        if self.pos + n > len(self.buf):
-            raise TornFileError("a field runs past its record")
-        out = self.buf[self.pos : self.pos + n]
-        self.pos += n
-        return bytes(out)
-
-    def string(self) -> str:
-        return self.raw(self.u32()).decode("utf-8", errors="replace")
-
-    def mapping(self) -> dict[str, str]:
-        end = self.pos + 4 + self.u32()
-        out: dict[str, str] = {}
-        while self.pos < end:
-            key = self.string()
-            out[key] = self.string()
-        return out
+def _chunk_records(body: bytes, torn: bool) -> bytes:
+    """The records a chunk body holds: all of them, checked against the chunk's size and CRC, or (``torn``: the
+    body was cut) as many bytes as its part decodes to."""
+    try:
+        _, _, size, crc = CHUNK.unpack_from(body, 0)
+        cur = Cursor(body, CHUNK.size)
+        compression = cur.string()
+        stored = cur.u64()
+        data = body[cur.pos : cur.pos + stored]
+    except struct.error:
+        raise TornFileError("the chunk is shorter than its fields") from None
+    if torn:
+        return _decompress_part(compression, data)
+    records = _decompress(compression, data, size)
+    if len(records) != size or (crc and zlib.crc32(records) != crc):
+        raise TornFileError("its size or CRC does not match")
+    return records
 
 
 def _decompress(compression: str, data: bytes, size: int) -> bytes:
@@ -111,122 +150,96 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     if compression == "lz4":
         import lz4.frame
 
-        return bytes(lz4.frame.decompress(data))
+        try:
+            return bytes(lz4.frame.decompress(data))
+        except RuntimeError as exc:  # lz4's only error kind
+            raise TornFileError(f"LZ4: {exc}") from None
     if compression == "zstd":
         import zstandard
 
-        return bytes(zstandard.ZstdDecompressor().decompress(data, max_output_size=size))
+        try:
+            return bytes(zstandard.ZstdDecompressor().decompress(data, max_output_size=size))
+        except zstandard.ZstdError as exc:
+            raise TornFileError(f"zstd: {exc}") from None
     raise TornFileError(f"chunk compression {compression!r} is not supported (only lz4 and zstd)")
 
 
-def scan_mcap(
-    f: IO[bytes],
-    *,
-    on_schema: Callable[[SchemaRecord], None],
-    on_channel: Callable[[ChannelRecord], None],
-    on_attachment: Callable[[AttachmentRecord], None] | None = None,
-    on_metadata: Callable[[MetadataRecord], None] | None = None,
-    read_attachments: bool = True,
-    on_bad_chunk: Callable[[str], None] | None = None,
-) -> Iterator[tuple[int, int, bytes]]:
-    """Yield ``(channel_id, log_time_ns, data)`` of every message, calling the callbacks for the other records
-    as they appear (a channel always before its messages).
+def _decompress_part(compression: str, data: bytes) -> bytes:
+    """What the first part of a compressed stream decodes to (streaming decompression up to the cut)."""
+    if compression == "lz4":
+        import lz4.frame
 
-    A complete chunk record whose content cannot be read (bit rot, a bad compressor) is passed to
-    ``on_bad_chunk`` with the reason and skipped, so the chunks after it are still read; without the callback it
-    raises.
+        try:
+            return bytes(lz4.frame.LZ4FrameDecompressor().decompress(data))
+        except RuntimeError as exc:
+            raise TornFileError(f"LZ4: {exc}") from None
+    if compression == "zstd":
+        import zstandard
 
-    Raises:
-        TornFileError: at the first damaged or missing byte (everything before it was delivered).
-    """
-    if f.read(8) != MAGIC:
-        raise TornFileError("the file does not start with the MCAP magic")
-    here = f.tell()
-    file_size = f.seek(0, 2)
-    f.seek(here)
-    while True:
-        head = f.read(9)
-        if not head:
-            return  # ended cleanly between records, without DataEnd: a killed writer's last flush
-        if len(head) < 9:
-            raise TornFileError("the file ends inside a record header")
-        op, length = _RECORD.unpack(head)
-        if length > _MAX_RECORD:
-            raise TornFileError(f"a record claims {length} bytes")
-        if (op == OP_ATTACHMENT and not read_attachments) or op not in (
-            OP_CHUNK, OP_MESSAGE, OP_SCHEMA, OP_CHANNEL, OP_ATTACHMENT, OP_METADATA, OP_DATA_END
-        ):
-            if f.seek(length, 1) > file_size:  # header, indexes, unknown opcodes: not needed
-                raise TornFileError("the file ends inside a record")
-            continue
-        body = f.read(length)
-        if len(body) < length:
-            raise TornFileError("the file ends inside a record")
-        if op == OP_DATA_END:
-            return
-        if op == OP_CHUNK:
-            try:
-                cur = _Cursor(body, _CHUNK.size)
-                _, _, size, crc = _CHUNK.unpack_from(body, 0)
-                compression = cur.string()
-                records = _decompress(compression, cur.raw(cur.u64()), size)
-                if len(records) != size or (crc and zlib.crc32(records) != crc):
-                    raise TornFileError("its size or CRC does not match")
-            except Exception as exc:  # lz4/zstd errors, struct.error on a short body
-                reason = str(exc) if isinstance(exc, TornFileError) else f"{type(exc).__name__}: {exc}"
-                if on_bad_chunk is None:
-                    raise TornFileError(f"a chunk cannot be read ({reason})") from None
-                on_bad_chunk(f"a chunk at byte {f.tell() - length - 9} cannot be read ({reason}): skipped")
-                continue
-            yield from _walk(records, on_schema, on_channel, on_attachment, on_metadata)
-        else:
-            yield from _walk(head + body, on_schema, on_channel, on_attachment, on_metadata)
+        try:
+            return bytes(zstandard.ZstdDecompressor().decompressobj().decompress(data))
+        except zstandard.ZstdError as exc:
+            raise TornFileError(f"zstd: {exc}") from None
+    return _decompress(compression, data, len(data))
 
 
-def _walk(
-    buf: bytes,
-    on_schema: Callable[[SchemaRecord], None],
-    on_channel: Callable[[ChannelRecord], None],
-    on_attachment: Callable[[AttachmentRecord], None] | None,
-    on_metadata: Callable[[MetadataRecord], None] | None,
-) -> Iterator[tuple[int, int, bytes]]:
+def _walk(buf: bytes, handlers: Handlers, runs: Collection[int], *, torn: bool) -> Iterator[MessageRecord | ChannelRun]:
+    """The records of ``buf`` (a chunk's records, or one record); ``torn``: ``buf`` was cut, so a last record
+    running past its end is the cut (skipped), not damage."""
     pos, n = 0, len(buf)
-    unpack_record, unpack_message = _RECORD.unpack_from, _MESSAGE.unpack_from
+    unpack_record, unpack_message = RECORD.unpack_from, MESSAGE.unpack_from
+    column: NDArray[np.uint8] | None = None
+    next_probe = 0
     while pos + 9 <= n:
         op, length = unpack_record(buf, pos)
         start = pos + 9
         end = start + length
         if end > n:
+            if torn:
+                return
             raise TornFileError("a record runs past the end of its chunk")
         if op == OP_MESSAGE:
-            if length < 22:
+            if length < MESSAGE.size:
                 raise TornFileError("a message record is shorter than its header")
-            channel_id, _, log_time, _ = unpack_message(buf, start)
+            channel_id, sequence, log_time, publish_time = unpack_message(buf, start)
+            if pos >= next_probe and channel_id in runs and (n - pos) // (end - pos) >= _MIN_RUN:
+                if column is None:
+                    column = np.frombuffer(buf, np.uint8)
+                count = _run_length(column, pos, end - pos)
+                if count >= _MIN_RUN:
+                    yield _channel_run(column, channel_id, pos, end - pos, count)
+                    pos += count * (end - pos)
+                    continue
+                next_probe = pos + _PROBE_GAP * (end - pos)
             if log_time <= _MAX_TIME:  # beyond int64 nanoseconds is damage, not a time
-                yield channel_id, log_time, buf[start + 22 : end]
-        elif op in (OP_SCHEMA, OP_CHANNEL, OP_ATTACHMENT, OP_METADATA):
-            try:
-                _dispatch(op, _Cursor(buf[start:end], 0), on_schema, on_channel, on_attachment, on_metadata)
-            except struct.error:
-                raise TornFileError("a record is shorter than its fields") from None
+                yield channel_id, sequence, log_time, publish_time, buf[start + MESSAGE.size : end]
+        elif op in _DISPATCHED:
+            dispatch(op, buf[start:end], handlers)
         pos = end
 
 
-def _dispatch(
-    op: int,
-    cur: _Cursor,
-    on_schema: Callable[[SchemaRecord], None],
-    on_channel: Callable[[ChannelRecord], None],
-    on_attachment: Callable[[AttachmentRecord], None] | None,
-    on_metadata: Callable[[MetadataRecord], None] | None,
-) -> None:
-    if op == OP_SCHEMA:
-        on_schema(SchemaRecord(cur.u16(), cur.string(), cur.string(), cur.raw(cur.u32())))
-    elif op == OP_CHANNEL:
-        on_channel(ChannelRecord(cur.u16(), cur.u16(), cur.string(), cur.string(), cur.mapping()))
-    elif op == OP_ATTACHMENT and on_attachment is not None:
-        log_time, create_time = cur.u64(), cur.u64()
-        name, media_type = cur.string(), cur.string()
-        on_attachment(AttachmentRecord(log_time, create_time, name, media_type, cur.raw(cur.u64())))
-    elif op == OP_METADATA and on_metadata is not None:
-        on_metadata(MetadataRecord(cur.string(), cur.mapping()))
+def _run_length(column: NDArray[np.uint8], pos: int, stride: int) -> int:
+    """How many records from ``pos`` on, ``stride`` bytes apart, repeat the opcode, length and channel id of the
+    one at ``pos`` (so each is a message of that channel and length, and the next starts right after it)."""
+    limit = (column.shape[0] - pos) // stride
+    head = column[pos : pos + 11]
+    count, probe = 1, 16
+    while count < limit:
+        m = min(probe, limit - count)
+        start = pos + count * stride
+        same = (column[start : start + m * stride].reshape(m, stride)[:, :11] == head).all(axis=1)
+        if not same.all():
+            return count + int(same.argmin())
+        count += m
+        probe *= 4
+    return count
+
+
+def _channel_run(column: NDArray[np.uint8], channel_id: int, pos: int, stride: int, count: int) -> ChannelRun:
+    block = column[pos : pos + count * stride].reshape(count, stride)
+    log_ns = block[:, 15:23].copy().view("<u8")[:, 0]  # after opcode, length, channel id and sequence
+    rows = block[:, MESSAGE_HEADER:].copy()
+    valid = log_ns <= _MAX_TIME
+    if not valid.all():
+        log_ns, rows = log_ns[valid], rows[valid]
+    return ChannelRun(channel_id, log_ns.astype(np.int64), rows)

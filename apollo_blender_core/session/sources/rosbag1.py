@@ -1,4 +1,5 @@
-"""ROS 1 bags (plain, bz2, lz4) as a :class:`~apollo_blender_core.session.sources.bags.BagSource` of ROS 2 CDR messages.
+"""ROS 1 bags (plain, bz2, lz4) as a :class:`~apollo_blender_core.session.sources.records.BagSource` of ROS 2 CDR
+messages.
 
 Read with rosbags' rosbag1 reader and the noetic typestore as the base: old bags embed a ``roslib/Header``
 definition that AnyReader refuses. Messages are deserialised as ROS 1 and serialised again as ROS 2 CDR through
@@ -8,24 +9,33 @@ the way, and the legacy ``tf/tfMessage`` becomes ``tf2_msgs/msg/TFMessage`` (ide
 
 from __future__ import annotations
 
-from collections.abc import Collection, Iterator
+import struct
+from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from apollo_blender_core.errors import SessionError
-from apollo_blender_core.session.decode.typestores import build_typestore, ros2_store
+from apollo_blender_core.session.decode.typestores import build_typestore, decode_errors, ros2_store
 from apollo_blender_core.session.format import qos_profiles_yaml
-from apollo_blender_core.session.sources.bags import (
+from apollo_blender_core.session.sources.records import (
     DEFAULT_ROS2_DISTRO,
     RENAMED_TYPES,
     BagSource,
     BagTopic,
+    SourceItem,
     messages_until_damage,
     normalize_topic,
 )
 
 if TYPE_CHECKING:
+    from rosbags.interfaces import Connection
+    from rosbags.rosbag1 import Reader
     from rosbags.typesys.store import Typestore
+
+# What rosbags' rosbag1 reader raises on damaged bytes (besides its ReaderError): bz2/lz4 decompression errors,
+# short reads, undecodable strings.
+_DAMAGE: tuple[type[Exception], ...] = (struct.error, UnicodeDecodeError, RuntimeError, OSError, EOFError,
+                                        AssertionError, IndexError, KeyError, ValueError)
 
 # a latched ROS 1 topic, as the ROS 2 QoS that replays it the same way
 _LATCHED = {"history": "keep_last", "depth": 1, "reliability": "reliable", "durability": "transient_local"}
@@ -41,15 +51,16 @@ def open_rosbag1(path: Path, files: list[Path] | None = None) -> BagSource:
 
     from rosbags.rosbag1 import Reader
     from rosbags.rosbag1.reader import ReaderError
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    from rosbags.typesys import Stores, TypesysError, get_types_from_msg, get_typestore
 
-    readers: list[Any] = []
+    damage: tuple[type[Exception], ...] = (ReaderError, *_DAMAGE)
+    readers: list[Reader] = []
     try:
         for file in files or [path]:
             reader = Reader(file)
             reader.open()
             readers.append(reader)
-    except Exception as exc:  # rosbags raises ReaderError, but also UnicodeDecodeError/struct.error on damage
+    except damage as exc:
         for reader in readers:
             reader.close()
         reason = str(exc) if isinstance(exc, ReaderError) else f"{type(exc).__name__}: {exc}"
@@ -71,7 +82,7 @@ def open_rosbag1(path: Path, files: list[Path] | None = None) -> BagSource:
                 )
             try:
                 parsed = get_types_from_msg(conn.msgdef.data, msgtype)
-            except Exception as exc:  # rosbags' parser errors have no common base
+            except TypesysError as exc:
                 raise SessionError(
                     f"ROS 1 bag {path}: the definition of {msgtype} on {conn.topic!r} cannot be parsed ({exc})"
                 ) from None
@@ -101,14 +112,15 @@ def open_rosbag1(path: Path, files: list[Path] | None = None) -> BagSource:
             reader.close()
         raise
 
-    def iterate(wanted: Collection[str] | None) -> Iterator[tuple[str, int, bytes]]:
+    def iterate(wanted: Collection[str] | None, run_types: Collection[str]) -> Iterator[SourceItem]:
         # rosbags 0.11.9's ros1_to_cdr misreads string arrays, so go through message objects.
-        converters: dict[str, Any] = {}
+        converters: dict[str, Callable[[object], object]] = {}
         failed: dict[str, int] = {}
         streams = [reader.messages() for reader in readers]
         try:
             for conn, stamp, data in messages_until_damage(
-                streams[0] if len(streams) == 1 else heapq.merge(*streams, key=_stamp), path, source.problems
+                streams[0] if len(streams) == 1 else heapq.merge(*streams, key=_stamp), path, source.problems,
+                damage,
             ):
                 topic = normalize_topic(conn.topic)
                 if source.topics[topic].msgtype != RENAMED_TYPES.get(conn.msgtype, conn.msgtype):
@@ -123,7 +135,7 @@ def open_rosbag1(path: Path, files: list[Path] | None = None) -> BagSource:
                     if convert is None:
                         convert = converters[conn.msgtype] = _object_converter(as_ros2, conn.msgtype)
                     cdr = as_ros2.serialize_cdr(convert(msg), conn.msgtype)
-                except Exception as exc:  # rosbags raises plain struct/index errors on truncated messages
+                except decode_errors() as exc:
                     failed[topic] = failed.get(topic, 0) + 1
                     if failed[topic] == 1:
                         source.problems.append(
@@ -144,17 +156,18 @@ def open_rosbag1(path: Path, files: list[Path] | None = None) -> BagSource:
     return source
 
 
-def _stamp(item: tuple[Any, int, bytes]) -> int:
+def _stamp(item: tuple[Connection, int, bytes]) -> int:
     return item[1]
 
 
-def _object_converter(store: Typestore, msgtype: str) -> Any:
+def _object_converter(store: Typestore, msgtype: str) -> Callable[[object], object]:
     """A function turning a message object of another store into ``store``'s class for ``msgtype`` (by field
     name; fields the target lacks, such as ROS 1's ``Header.seq``, are dropped)."""
     from rosbags.interfaces import Nodetype
 
     cls = store.types[msgtype]
-    plan: list[tuple[str, Any, bool]] = []  # field name, converter of a nested message or None, is a sequence
+    # field name, converter of a nested message or None, is a sequence
+    plan: list[tuple[str, Callable[[object], object] | None, bool]] = []
     fields: list[tuple[str, tuple[Any, Any]]] = list(store.fielddefs[msgtype][1])
     for name, (nodetype, desc) in fields:
         if nodetype == Nodetype.NAME:
@@ -164,7 +177,7 @@ def _object_converter(store: Typestore, msgtype: str) -> Any:
         else:
             plan.append((name, None, False))
 
-    def convert(obj: Any) -> Any:
+    def convert(obj: object) -> object:
         kwargs: dict[str, Any] = {}
         for name, sub, many in plan:
             value = getattr(obj, name)
@@ -176,5 +189,5 @@ def _object_converter(store: Typestore, msgtype: str) -> Any:
     return convert
 
 
-def _latched(conn: Any) -> bool:
+def _latched(conn: Connection) -> bool:
     return bool(getattr(conn.ext, "latching", 0))

@@ -1,0 +1,68 @@
+"""World displays in Blender: :func:`apply_displays` turns planned
+:class:`~apollo_blender_core.planning.displays.DisplayTrack` s into one collection ``displays/<topic>`` each, with
+one object per topic (never one per message), dispatching on the track's kind through :data:`DISPLAY_APPLIERS`.
+
+Script builders with the same machinery: :func:`add_points` (a point cloud), :func:`add_polyline` /
+:func:`add_polylines` (tubes), :func:`add_arrows` (arrows at poses). Every object shows only the elements whose
+frame span holds the scene's current frame (Geometry Nodes, see :mod:`.spans`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import bpy
+
+from apollo_blender_core.blender.displays.arrows import add_arrows, apply_arrows
+from apollo_blender_core.blender.displays.camera import apply_camera, apply_camera_images, use_camera
+from apollo_blender_core.blender.displays.lines import add_polyline, add_polylines, apply_lines
+from apollo_blender_core.blender.displays.maps import apply_maps
+from apollo_blender_core.blender.displays.points import add_points, apply_points
+from apollo_blender_core.blender.displays.trajectories import apply_trajectories
+from apollo_blender_core.planning.displays.arrows import ARROWS_KIND
+from apollo_blender_core.planning.displays.camera import CAMERA_KIND, IMAGE_KIND
+from apollo_blender_core.planning.displays.lines import LINES_KIND
+from apollo_blender_core.planning.displays.maps import MAP_KIND
+from apollo_blender_core.planning.displays.model import DisplayTrack
+from apollo_blender_core.planning.displays.points import POINTS_KIND
+from apollo_blender_core.planning.displays.trajectories import TRAJECTORY_KIND
+
+ApplyDisplay = Callable[[DisplayTrack, Any], list[Any]]
+"""An applier: a track and its (new, empty) collection -> the objects it created there."""
+
+DISPLAY_APPLIERS: dict[str, ApplyDisplay] = {
+    POINTS_KIND: apply_points,
+    LINES_KIND: apply_lines,
+    ARROWS_KIND: apply_arrows,
+    MAP_KIND: apply_maps,
+    CAMERA_KIND: apply_camera,
+    IMAGE_KIND: apply_camera_images,
+    TRAJECTORY_KIND: apply_trajectories,
+}
+"""Track kind -> applier. Kinds in other modules register by adding theirs here."""
+
+__all__ = ["DISPLAY_APPLIERS", "add_arrows", "add_points", "add_polyline", "add_polylines", "apply_displays",
+           "use_camera"]
+
+
+def apply_displays(tracks: Sequence[DisplayTrack], parent_collection: Any | None = None,
+                   problems: list[str] | None = None) -> dict[str, Any]:
+    """Create each track's collection ``displays/<topic>`` under ``parent_collection`` (the scene's when None) and
+    its objects; returns topic -> collection. A track of a kind without an applier is skipped and reported in
+    ``problems``; the tracks' own problems are appended there too."""
+    parent = parent_collection or bpy.context.scene.collection
+    out: dict[str, Any] = {}
+    for track in tracks:
+        if problems is not None:
+            problems.extend(p for p in track.problems if p not in problems)
+        apply = DISPLAY_APPLIERS.get(track.kind)
+        if apply is None:
+            if problems is not None:
+                problems.append(f"display {track.topic}: no Blender display for kind {track.kind!r}; skipped")
+            continue
+        collection = bpy.data.collections.new(track.collection_name)
+        parent.children.link(collection)
+        apply(track, collection)
+        out[track.topic] = collection
+    return out

@@ -1,0 +1,82 @@
+"""Arrow displays in Blender: one object per topic whose mesh holds one vertex per arrow (its base, with its
+rotation as the quaternion point attribute ``apollo_rotation``); Geometry Nodes put a shaft and head pointing along
+the arrow's x axis on the vertices shown on the current frame and realise them (see :mod:`.spans`)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from apollo_blender_core.blender.displays.spans import display_node_group, display_object, span_mesh
+from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.model.transforms import matrix_to_quaternion_wxyz
+from apollo_blender_core.planning.displays.model import DisplayTrack
+
+ROTATION_ATTRIBUTE = "apollo_rotation"
+ARROW_SECTIONS = 16
+"""Vertices around the shaft and the head; the head's tip is one vertex."""
+
+
+def _arrow_tree(shaft_length: float, shaft_radius: float, head_length: float, head_radius: float) -> Any:
+    """The node group of one arrow shape (one per distinct shape and file)."""
+    shape = (shaft_length, shaft_radius, head_length, head_radius)
+
+    def build(tree: Any, shown: Any, group_in: Any) -> Any:
+        nodes, links = tree.nodes, tree.links
+        join = nodes.new("GeometryNodeJoinGeometry")
+        for radius_bottom, radius_top, depth, bottom in ((shaft_radius, shaft_radius, shaft_length, 0.0),
+                                                         (head_radius, 0.0, head_length, shaft_length)):
+            part = nodes.new("GeometryNodeMeshCone")  # along z, from z = 0 to z = depth
+            part.inputs["Vertices"].default_value = ARROW_SECTIONS
+            part.inputs["Radius Bottom"].default_value = radius_bottom
+            part.inputs["Radius Top"].default_value = radius_top
+            part.inputs["Depth"].default_value = depth
+            move = nodes.new("GeometryNodeTransform")
+            move.inputs["Translation"].default_value = (0.0, 0.0, bottom)
+            links.new(part.outputs["Mesh"], move.inputs["Geometry"])
+            links.new(move.outputs["Geometry"], join.inputs["Geometry"])
+        along_x = nodes.new("GeometryNodeTransform")  # +90 degrees about y turns +z into +x
+        along_x.inputs["Rotation"].default_value = (0.0, math.pi / 2, 0.0)
+        links.new(join.outputs["Geometry"], along_x.inputs["Geometry"])
+        rotation = nodes.new("GeometryNodeInputNamedAttribute")
+        rotation.data_type = "QUATERNION"
+        rotation.inputs["Name"].default_value = ROTATION_ATTRIBUTE
+        instance = nodes.new("GeometryNodeInstanceOnPoints")
+        links.new(shown, instance.inputs["Points"])
+        links.new(along_x.outputs["Geometry"], instance.inputs["Instance"])
+        links.new(rotation.outputs["Attribute"], instance.inputs["Rotation"])
+        realize = nodes.new("GeometryNodeRealizeInstances")
+        links.new(instance.outputs["Instances"], realize.inputs["Geometry"])
+        return realize.outputs["Geometry"]
+
+    return display_node_group("apollo_display_arrow_" + "_".join(f"{v:.6g}" for v in shape), build)
+
+
+def add_arrows(T_world_arrow: ArrayLike, *, shaft_length: float = 1.0, shaft_radius: float = 0.05,
+               head_length: float = 0.3, head_radius: float = 0.1, colors: ArrayLike | None = None,
+               start_frames: ArrayLike | None = None, end_frames: ArrayLike | None = None, name: str = "arrows",
+               collection: Any | None = None) -> Any:
+    """One object drawing an arrow at each pose of ``T_world_arrow`` (n, 4, 4): a shaft from the pose's position
+    along its x axis, then a head whose tip lies ``shaft_length + head_length`` metres from the position (RViz's
+    Pose display proportions by default). ``colors`` and the frame spans: one value or one per arrow."""
+    T = np.asarray(T_world_arrow, dtype=np.float64)
+    if T.ndim != 3 or T.shape[1:] != (4, 4):
+        raise ReplayError(f"{name}: arrow poses must have shape (n, 4, 4), got {T.shape}")
+    mesh = span_mesh(name, T[:, :3, 3], start_frames, end_frames, colors)
+    rotations = np.ascontiguousarray(matrix_to_quaternion_wxyz(T[:, :3, :3]).reshape(-1, 4), dtype=np.float32)
+    mesh.attributes.new(ROTATION_ATTRIBUTE, "QUATERNION", "POINT").data.foreach_set("value", rotations.reshape(-1))
+    return display_object(name, mesh, _arrow_tree(shaft_length, shaft_radius, head_length, head_radius), collection)
+
+
+def apply_arrows(track: DisplayTrack, collection: Any) -> list[Any]:
+    """The object of an ``arrows`` track (:class:`~apollo_blender_core.planning.displays.ArrowSet`)."""
+    g = track.geometry
+    obj = add_arrows(g.T_world_arrow, shaft_length=g.shaft_length_m, shaft_radius=g.shaft_radius_m,
+                     head_length=g.head_length_m, head_radius=g.head_radius_m,
+                     colors=np.repeat(g.colors, g.counts, axis=0), start_frames=np.repeat(g.start_frame, g.counts),
+                     end_frames=np.repeat(g.end_frame, g.counts), name=f"{track.collection_name}/arrows",
+                     collection=collection)
+    return [obj]

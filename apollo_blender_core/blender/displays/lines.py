@@ -1,0 +1,67 @@
+"""Line displays in Blender: one object per topic whose mesh holds every kept polyline (vertices and edges),
+swept into tubes of the line width on the frames of its message (see :mod:`.spans`)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from apollo_blender_core.blender.displays.spans import display_node_group, display_object, span_mesh
+from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.planning.displays.lines import polyline_edges
+from apollo_blender_core.planning.displays.model import DisplayTrack
+
+LINES_GROUP = "apollo_display_lines"
+TUBE_SECTIONS = 8
+"""Vertices around each tube: the evaluated mesh holds this many per polyline point, centred on it."""
+
+
+def _lines_tree() -> Any:
+    def build(tree: Any, shown: Any, group_in: Any) -> Any:
+        nodes, links = tree.nodes, tree.links
+        to_curve = nodes.new("GeometryNodeMeshToCurve")
+        links.new(shown, to_curve.inputs["Mesh"])
+        circle = nodes.new("GeometryNodeCurvePrimitiveCircle")
+        circle.inputs["Resolution"].default_value = TUBE_SECTIONS
+        links.new(group_in.outputs["Radius"], circle.inputs["Radius"])
+        to_mesh = nodes.new("GeometryNodeCurveToMesh")
+        links.new(to_curve.outputs["Curve"], to_mesh.inputs["Curve"])
+        links.new(circle.outputs["Curve"], to_mesh.inputs["Profile Curve"])
+        smooth = nodes.new("GeometryNodeSetShadeSmooth")
+        links.new(to_mesh.outputs["Mesh"], smooth.inputs[0])
+        smooth.inputs["Shade Smooth"].default_value = True
+        return smooth.outputs[0]
+
+    return display_node_group(LINES_GROUP, build, radius_input=True)
+
+
+def add_polylines(points: ArrayLike, counts: ArrayLike | None = None, *, closed: bool = False,
+                  radius: float = 0.015, colors: ArrayLike | None = None, start_frames: ArrayLike | None = None,
+                  end_frames: ArrayLike | None = None, name: str = "polylines", collection: Any | None = None) -> Any:
+    """One object drawing polylines as tubes of ``radius`` metres: ``points`` (n, 3) world coordinates, polyline
+    after polyline, ``counts`` the points of each (None: one polyline of all), ``closed`` to join each end to its
+    start. ``colors`` and the frame spans are one value or one per point (see :func:`add_points`)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    sizes = np.array([p.shape[0]]) if counts is None else np.asarray(counts, dtype=np.int64).reshape(-1)
+    if int(sizes.sum()) != p.shape[0] or np.any(sizes < 0):
+        raise ReplayError(f"{name}: polyline counts {sizes.tolist()} do not add up to the {p.shape[0]} points")
+    mesh = span_mesh(name, p, start_frames, end_frames, colors, polyline_edges(sizes, closed))
+    return display_object(name, mesh, _lines_tree(), collection, radius)
+
+
+def add_polyline(points: ArrayLike, *, closed: bool = False, radius: float = 0.015,
+                 color: ArrayLike | None = None, name: str = "polyline", collection: Any | None = None) -> Any:
+    """One polyline through ``points`` (n, 3) as a tube of ``radius`` metres, in one linear RGB(A) ``color``."""
+    return add_polylines(points, None, closed=closed, radius=radius, colors=color, name=name, collection=collection)
+
+
+def apply_lines(track: DisplayTrack, collection: Any) -> list[Any]:
+    """The object of a ``lines`` track (:class:`~apollo_blender_core.planning.displays.PolylineSet`)."""
+    g = track.geometry
+    obj = add_polylines(g.points, g.counts, closed=g.closed, radius=g.radius_m,
+                        colors=np.repeat(g.colors, g.counts, axis=0), start_frames=np.repeat(g.start_frame, g.counts),
+                        end_frames=np.repeat(g.end_frame, g.counts), name=f"{track.collection_name}/lines",
+                        collection=collection)
+    return [obj]

@@ -1,0 +1,129 @@
+"""What every display object shares: a mesh of world-space vertices tagged with the frames they are shown on, and
+a Geometry Nodes modifier that keeps only the vertices shown on the scene's current frame.
+
+Each vertex carries the integer point attributes ``apollo_start`` and ``apollo_end`` (shown on
+``start <= frame < end``) and the colour ``apollo_color`` (linear RGBA, read by the shared material). The node
+group deletes the other vertices (Scene Time node), then a kind turns the rest into points, tubes or arrows. The
+scene needs no handler or driver: stills, videos and the viewport agree, and the ``.blend`` is self-contained.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import bpy
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from apollo_blender_core.blender.compat import set_edge_vertices, set_vertex_positions
+from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, shared_material
+from apollo_blender_core.errors import ReplayError
+
+START_ATTRIBUTE = "apollo_start"
+END_ATTRIBUTE = "apollo_end"
+MODIFIER_NAME = "apollo_display"
+ALWAYS = (-(2**31), 2**31 - 1)  # the frame span of an element shown on every frame
+DEFAULT_COLOR = (1.0, 1.0, 1.0, 1.0)
+
+
+def per_vertex(values: ArrayLike | None, n: int, default: Any, dtype: Any, width: int, what: str) -> NDArray[Any]:
+    """``values`` as (n, width) (one row for all, or one per vertex); ``default`` where None."""
+    array = np.asarray(default if values is None else values, dtype=dtype)
+    if width == 4 and array.shape[-1:] == (3,):
+        array = np.concatenate([array, np.ones((*array.shape[:-1], 1), dtype)], axis=-1)  # opaque
+    rows = array.reshape(-1, width) if array.size else array.reshape(0, width)
+    if rows.shape[0] == 1:
+        rows = np.repeat(rows, n, axis=0)
+    if rows.shape[0] != n:
+        raise ReplayError(f"{what}: expected one value or {n} (one per vertex), got shape {np.shape(values)}")
+    return np.ascontiguousarray(rows)
+
+
+def span_mesh(name: str, positions: ArrayLike, start_frames: ArrayLike | None, end_frames: ArrayLike | None,
+              colors: ArrayLike | None, edges: ArrayLike | None = None) -> Any:
+    """A mesh of ``positions`` (n, 3) metres with the span and colour attributes (and ``edges`` (e, 2)), written
+    with one bulk copy per attribute."""
+    points = np.asarray(positions, dtype=np.float32)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise ReplayError(f"{name}: points must have shape (n, 3), got {points.shape}")
+    n = points.shape[0]
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(n)
+    set_vertex_positions(mesh, np.ascontiguousarray(points).reshape(-1))
+    if edges is not None:
+        pairs = np.ascontiguousarray(edges, dtype=np.int32).reshape(-1, 2)
+        mesh.edges.add(pairs.shape[0])
+        set_edge_vertices(mesh, pairs.reshape(-1))
+    for attribute, frames, default in ((START_ATTRIBUTE, start_frames, ALWAYS[0]),
+                                       (END_ATTRIBUTE, end_frames, ALWAYS[1])):
+        values = per_vertex(frames, n, default, np.int32, 1, f"{name} {attribute}")
+        mesh.attributes.new(attribute, "INT", "POINT").data.foreach_set("value", values.reshape(-1))
+    rgba = per_vertex(colors, n, DEFAULT_COLOR, np.float32, 4, f"{name} colours")
+    mesh.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT").data.foreach_set("color", rgba.reshape(-1))
+    mesh.update()
+    mesh.materials.append(shared_material())
+    return mesh
+
+
+def _input(node: Any, identifier: str) -> Any:
+    """A node input by identifier (names repeat on multi-type nodes such as Compare)."""
+    return next(s for s in node.inputs if s.identifier == identifier)
+
+
+def display_node_group(name: str, build: Callable[[Any, Any, Any], Any], radius_input: bool = False) -> Any:
+    """The node group ``name`` (built once per file): Geometry (+ Radius) -> the shown vertices, made into
+    geometry by ``build(tree, shown_geometry_socket, group_input)`` (returns its output socket), with the shared
+    material."""
+    existing = bpy.data.node_groups.get(name)
+    if existing is not None:
+        return existing
+    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    if radius_input:
+        radius = tree.interface.new_socket("Radius", in_out="INPUT", socket_type="NodeSocketFloat")
+        radius.default_value = 0.005
+        radius.min_value = 0.0
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    nodes, links = tree.nodes, tree.links
+    group_in = nodes.new("NodeGroupInput")
+    time = nodes.new("GeometryNodeInputSceneTime")
+    hidden = nodes.new("FunctionNodeBooleanMath")
+    hidden.operation = "OR"
+    for attribute, operation, slot in ((START_ATTRIBUTE, "LESS_THAN", 0), (END_ATTRIBUTE, "GREATER_EQUAL", 1)):
+        span = nodes.new("GeometryNodeInputNamedAttribute")
+        span.data_type = "INT"
+        span.inputs["Name"].default_value = attribute
+        compare = nodes.new("FunctionNodeCompare")
+        compare.data_type = "FLOAT"
+        compare.operation = operation
+        links.new(time.outputs["Frame"], _input(compare, "A"))
+        links.new(span.outputs["Attribute"], _input(compare, "B"))
+        links.new(compare.outputs["Result"], hidden.inputs[slot])
+    delete = nodes.new("GeometryNodeDeleteGeometry")
+    delete.domain = "POINT"
+    links.new(group_in.outputs["Geometry"], delete.inputs["Geometry"])
+    links.new(hidden.outputs["Boolean"], delete.inputs["Selection"])
+    made = build(tree, delete.outputs["Geometry"], group_in)
+    material = nodes.new("GeometryNodeSetMaterial")
+    material.inputs["Material"].default_value = shared_material()
+    links.new(made, material.inputs["Geometry"])
+    links.new(material.outputs["Geometry"], nodes.new("NodeGroupOutput").inputs["Geometry"])
+    for x, node in enumerate(nodes):
+        node.location = (x * 200.0, 0.0)
+    return tree
+
+
+def display_object(name: str, mesh: Any, tree: Any, collection: Any | None, radius_m: float | None = None) -> Any:
+    """An object of ``mesh`` in ``collection`` (the scene's when None) with the display modifier of ``tree``."""
+    obj = bpy.data.objects.new(name, mesh)
+    (collection or bpy.context.scene.collection).objects.link(obj)
+    modifier = obj.modifiers.new(MODIFIER_NAME, "NODES")
+    modifier.node_group = tree
+    if radius_m is not None:
+        identifier = next(item.identifier for item in tree.interface.items_tree
+                          if getattr(item, "in_out", None) == "INPUT" and item.name == "Radius")
+        modifier[identifier] = float(radius_m)
+    obj[MESH_COLORS_PROPERTY] = 1.0  # colours come from the vertices
+    obj.color = (1.0, 1.0, 1.0, 1.0)
+    return obj

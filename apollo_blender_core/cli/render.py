@@ -1,0 +1,137 @@
+"""`apollo-blender render`: a .blend scene's frames rendered on a Dask cluster into PNGs and an MP4.
+
+Any Python with the ``render`` extra runs the client; the workers need bpy. Dask and the farm are imported inside
+the command, so ``--help`` stays fast and works without them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from apollo_blender_core.errors import RenderError
+from apollo_blender_core.render_farm.plan import DEVICES, ENGINES
+
+if TYPE_CHECKING:
+    from apollo_blender_core.render_farm import RenderSettings
+
+
+def register(subparsers: argparse._SubParsersAction[Any]) -> None:
+    """Add ``render`` to ``subparsers``."""
+    p = subparsers.add_parser(
+        "render",
+        help="render a .blend scene's frames on a Dask cluster (PNG sequence + MP4)",
+        description="Render the frames of a .blend scene in chunks on Dask workers (an embedded cluster on this "
+                    "machine, or one reached by address) into content-addressed PNGs, then an MP4 at the scene's "
+                    "fps. A rerun renders only the frames not there yet. See docs/render.md.",
+        epilog="examples:\n"
+               "  apollo-blender render scene.blend -o out.mp4 --workers 4\n"
+               "  apollo-blender render scene.blend -o frames/ --frames 1:240 --engine cycles --samples 32\n"
+               "  apollo-blender render scene.blend -o out.mp4 --scheduler tcp://10.0.0.5:8786 --ship",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("scene", metavar="SCENE.blend", help="the scene to render")
+    p.add_argument("-o", "--output", required=True, metavar="OUT",
+                   help="a folder for the PNG frames, or OUT.mp4 (frames go in OUT_frames/ beside it)")
+    p.add_argument("--frames", metavar="A:B", help="frames to render, inclusive; negatives count from the end "
+                                                   "(default: the scene's frame range)")
+    p.add_argument("--engine", choices=ENGINES, default="workbench", help="render engine (default: workbench)")
+    p.add_argument("--samples", type=int, metavar="N", help="render samples (engine default when omitted)")
+    p.add_argument("--resolution", default="1280x720", metavar="WxH", help="frame size (default: 1280x720)")
+    add_farm_arguments(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar, only the summary")
+    p.set_defaults(func=run_render)
+    # let "--frames -30:-1" through: argparse takes a leading "-" for an option unless it looks like a number
+    p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?\d*:-?\d*$")
+
+
+def add_farm_arguments(parser: argparse.ArgumentParser) -> None:
+    """Where and how the frames are rendered: ``--workers``/``--scheduler``, ``--chunk``, ``--device``,
+    ``--threads``, ``--ship`` (shared by ``render`` and ``replay --render``)."""
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N",
+                       help="worker processes of an embedded Dask cluster on this machine (default: one per core)")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="a running Dask scheduler, e.g. tcp://host:8786 (`dask scheduler` + `dask worker`)")
+    parser.add_argument("--chunk", type=int, metavar="K", help="frames per task (default: ~4 tasks per worker)")
+    parser.add_argument("--device", choices=DEVICES, default="cpu",
+                        help="Cycles device; auto takes a GPU where Blender finds one (default: cpu)")
+    parser.add_argument("--threads", type=int, metavar="N",
+                        help="Blender threads per worker (default: cores / workers on this machine; all on a "
+                             "remote cluster)")
+    parser.add_argument("--ship", action="store_true",
+                        help="workers have no shared disk: send them the scene and take the frames back via Dask")
+
+
+def settings_from_args(args: argparse.Namespace) -> RenderSettings:
+    """The :class:`RenderSettings` of parsed ``render`` arguments (checks them)."""
+    from apollo_blender_core.render_farm import RenderSettings, parse_resolution
+
+    if args.chunk is not None and args.chunk < 1:
+        raise RenderError(f"--chunk must be >= 1, got {args.chunk}")
+    if args.workers is not None and args.workers < 1:
+        raise RenderError(f"--workers must be >= 1, got {args.workers}")
+    threads = args.threads
+    if threads is None and args.scheduler is None:
+        threads = max(1, (os.cpu_count() or 1) // (args.workers or os.cpu_count() or 1))
+    return RenderSettings(engine=args.engine, samples=args.samples, resolution=parse_resolution(args.resolution),
+                          device=args.device, threads=threads)
+
+
+def run_render(args: argparse.Namespace) -> int:
+    """The ``render`` command: returns the exit code."""
+    from apollo_blender_core.render_farm import parse_frame_range
+    from apollo_blender_core.render_farm.job import check_scene_path
+    from apollo_blender_core.render_farm.plan import output_paths
+
+    settings = settings_from_args(args)
+    frames = parse_frame_range(args.frames)
+    scene = check_scene_path(Path(args.scene))
+    output_paths(Path(args.output))
+    return render_on_farm(args, scene, Path(args.output), settings, frames)
+
+
+def render_on_farm(args: argparse.Namespace, scene: Path, out: Path, settings: RenderSettings,
+                   frames: tuple[int | None, int | None]) -> int:
+    """Open the cluster ``args`` name, render, print the summary; exit code 1 when a frame failed."""
+    from apollo_blender_core.render_farm import dashboard_link, farm_client, render_scene
+
+    with farm_client(args.workers, args.scheduler, blender_threads=settings.threads) as client:
+        link = dashboard_link(client)
+        print(f"dask dashboard: {link}" if link else "dask dashboard: none (install bokeh for one)", file=sys.stderr)
+        result = render_scene(client, scene, out, settings=settings, frames=frames, chunk=args.chunk,
+                              ship=args.ship, progress=not args.quiet)
+    print(result.summary())
+    if result.failed:
+        print(f"error: {len(result.failed)} frame(s) failed to render twice (see above); the other frames are in "
+              f"{result.frames_dir}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def farm_requested(args: argparse.Namespace) -> bool:
+    """Whether ``--workers`` or ``--scheduler`` asks for the farm."""
+    return args.workers is not None or args.scheduler is not None
+
+
+def render_replay_on_farm(args: argparse.Namespace, save: Callable[[Path], object],
+                          frames: tuple[int, int] | None) -> int:
+    """``replay --render OUT.mp4 --workers N | --scheduler ADDRESS``: save the replayed scene (to ``-o``, else to a
+    hidden .blend beside OUT, removed afterwards) and render it on the farm; returns the exit code."""
+    out = Path(args.render)
+    if out.suffix.lower() != ".mp4":
+        raise RenderError(f"--workers/--scheduler render an .mp4 (frames beside it), got --render {out}")
+    settings = settings_from_args(args)
+    blend = Path(args.output) if args.output else out.with_name(f".{out.stem}.replay.blend")
+    if not args.output:
+        save(blend)
+    try:
+        return render_on_farm(args, blend, out, settings, frames or (None, None))
+    finally:
+        if not args.output:
+            blend.unlink(missing_ok=True)

@@ -1,0 +1,284 @@
+"""What every world display planner reads and gives (pure): :class:`DisplayMessages` in, :class:`DisplayTrack` out,
+with the shared :class:`DisplayOptions` and the :class:`DisplayContext` that poses messages and maps times to frames.
+
+Conventions, the same for every display kind:
+
+- A message is posed with TF at its header stamp put on the log-time axis (``stamp_ns + header_to_log_ns``; a
+  stamp of 0 means "latest", i.e. the log time), as RViz's message filter does. A message whose frame cannot be
+  resolved there is skipped and counted (``counts.skipped_unresolved``) and reported once in ``problems``.
+- Geometry is in WORLD (fixed-frame) coordinates. Each element (a message's points, a path, an arrow) is shown on
+  the Blender frames ``start_frame <= f < end_frame``; :data:`SHOWN_FOREVER` ends nothing.
+- A message arriving at log time ``t`` is shown from the first replay frame whose time is ``>= t``. Decay 0 keeps it
+  until the next kept message of its topic; a decay of ``d`` seconds keeps it while the frame's time is
+  ``< t + d``. An element shown on no frame is dropped before any geometry is computed for it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.planning.markers.model import TransformLookup
+
+ColorMode = Literal["auto", "rgb", "intensity", "axis", "flat"]
+COLOR_MODES = ("auto", "rgb", "intensity", "axis", "flat")
+SHOWN_FOREVER = 2**31 - 1
+"""``end_frame`` of an element that nothing replaces (the largest value Blender's int attributes hold)."""
+COLLECTION_PREFIX = "displays/"
+
+
+@dataclass(frozen=True)
+class DisplayMessages:
+    """The decoded messages of one topic (``session.decode.displays.decode_display`` output), in any order.
+
+    Attributes:
+        log_times_ns: (n,) int64 log time of each message.
+        messages: n decoded messages (``PointCloud``, ``LaserScan``, ``Path``, ...), matching ``log_times_ns``.
+    """
+
+    topic: str
+    msgtype: str
+    log_times_ns: NDArray[np.int64]
+    messages: Sequence[Any]
+
+    def __post_init__(self) -> None:
+        times = np.asarray(self.log_times_ns, dtype=np.int64).reshape(-1)
+        if times.size != len(self.messages):
+            raise ReplayError(f"display topic {self.topic}: {times.size} log times for {len(self.messages)} "
+                              "messages (expected one log time per message)")
+        object.__setattr__(self, "log_times_ns", times)
+
+
+@dataclass(frozen=True)
+class DisplayOptions:
+    """How displays look and how much of them is kept; ``topic_overrides`` changes fields for one topic
+    (``{"/scan": {"decay_s": 2.0}}``).
+
+    Attributes:
+        decay_s: seconds a message stays shown; 0 (default) = until the next message of its topic.
+        color_mode: ``"auto"`` (default: ``rgb`` when the cloud has colours, else ``intensity`` when it has
+            intensities, else ``flat``), ``"rgb"``, ``"intensity"``, ``"axis"`` or ``"flat"``.
+        flat_color: sRGB (r, g, b) in 0..1 for flat colouring, lines and arrows; None = RViz's default of the
+            display (clouds white, paths and polygons (25, 255, 0)/255, poses and odometry (255, 25, 0)/255).
+        alpha: opacity 0..1 multiplied into every colour.
+        intensity_range: (min, max) mapped onto the rainbow; None (default) = each message's own min and max.
+        axis: ``"x"``, ``"y"`` or ``"z"`` (default) for axis colouring, in the fixed frame.
+        axis_range: (min, max) of that coordinate; None (default) = each message's own range.
+        point_size_m: point diameter in metres (default 0.01, RViz's).
+        voxel_size_m: keep one point per cube of this edge (in the fixed frame) per message; 0 (default) = off.
+        max_points_per_message: at most this many points per message, picked evenly through it (default 20 000).
+        time_stride_s: keep at most one message per this many seconds of log time; 0 (default) = every message.
+        max_points_per_topic: total kept points of a topic (default 10 000 000, about 360 MB in Blender); beyond
+            it only every k-th message is kept (k grows as needed, reported in the track's problems). A 5-minute
+            10 Hz cloud of 30 000 points keeps 20 000 points of every 7th message (8.6 M points).
+        line_width_m: width of path and polygon lines (default 0.03, RViz's billboard width).
+        arrow_shaft_length_m, arrow_shaft_radius_m, arrow_head_length_m, arrow_head_radius_m: arrow proportions
+            (defaults 1, 0.05, 0.3, 0.1: RViz's Pose display); ``arrow_scale`` multiplies all four.
+        odometry_keep: odometry arrows kept on screen (default 100, RViz's); 0 = all.
+        odometry_position_tolerance_m, odometry_angle_tolerance_rad: an odometry message adds an arrow only when
+            it moved this far or turned this much since the last one added (defaults 0.1 and 0.1, RViz's).
+        map_color_scheme: ``"auto"`` (default: costmap for topics naming one), ``"map"``, ``"costmap"`` or ``"raw"``.
+        max_versions: maps, camera images and planned trajectories kept per topic (default 16), evenly picked.
+        image_distance_m: how far in front of its camera an image is shown (default 1).
+        camera_projection: ``"auto"`` (default: P for rectified image topics), ``"K"`` or ``"P"``.
+        trajectory_ghosts: robot copies drawn along each planned trajectory (default 8).
+        animate_trajectory: also play each plan with a translucent robot (default False).
+    """
+
+    decay_s: float = 0.0
+    color_mode: ColorMode = "auto"
+    flat_color: tuple[float, float, float] | None = None
+    alpha: float = 1.0
+    intensity_range: tuple[float, float] | None = None
+    axis: Literal["x", "y", "z"] = "z"
+    axis_range: tuple[float, float] | None = None
+    point_size_m: float = 0.01
+    voxel_size_m: float = 0.0
+    max_points_per_message: int = 20_000
+    time_stride_s: float = 0.0
+    max_points_per_topic: int = 10_000_000
+    line_width_m: float = 0.03
+    arrow_shaft_length_m: float = 1.0
+    arrow_shaft_radius_m: float = 0.05
+    arrow_head_length_m: float = 0.3
+    arrow_head_radius_m: float = 0.1
+    arrow_scale: float = 1.0
+    odometry_keep: int = 100
+    odometry_position_tolerance_m: float = 0.1
+    odometry_angle_tolerance_rad: float = 0.1
+    map_color_scheme: str = "auto"
+    max_versions: int = 16
+    image_distance_m: float = 1.0
+    camera_projection: str = "auto"
+    trajectory_ghosts: int = 8
+    animate_trajectory: bool = False
+    topic_overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.color_mode not in COLOR_MODES:
+            raise ReplayError(f"display color_mode {self.color_mode!r}: use one of {', '.join(COLOR_MODES)}")
+        if self.axis not in ("x", "y", "z"):
+            raise ReplayError(f"display axis {self.axis!r}: use 'x', 'y' or 'z'")
+        for name in ("decay_s", "point_size_m", "voxel_size_m", "time_stride_s", "line_width_m",
+                     "arrow_shaft_length_m", "arrow_shaft_radius_m", "arrow_head_length_m", "arrow_head_radius_m",
+                     "arrow_scale", "odometry_position_tolerance_m", "odometry_angle_tolerance_rad"):
+            value = getattr(self, name)
+            if not np.isfinite(value) or value < 0:
+                raise ReplayError(f"display option {name}={value!r}: must be a finite number >= 0")
+        if not 0.0 <= self.alpha <= 1.0:
+            raise ReplayError(f"display option alpha={self.alpha!r}: must be within 0..1")
+        for name in ("max_points_per_message", "max_points_per_topic"):
+            if int(getattr(self, name)) < 1:
+                raise ReplayError(f"display option {name}={getattr(self, name)!r}: must be >= 1")
+        if self.odometry_keep < 0:
+            raise ReplayError(f"display option odometry_keep={self.odometry_keep!r}: must be >= 0 (0 keeps all)")
+        known = {f.name for f in dataclasses.fields(self)} - {"topic_overrides"}
+        for topic, changes in self.topic_overrides.items():
+            unknown = sorted(set(changes) - known)
+            if unknown:
+                raise ReplayError(f"display options for {topic}: unknown option(s) {unknown}; known: {sorted(known)}")
+
+    def for_topic(self, topic: str) -> DisplayOptions:
+        """These options with ``topic``'s overrides applied."""
+        changes = self.topic_overrides.get(topic)
+        return dataclasses.replace(self, topic_overrides={}, **changes) if changes else self
+
+
+@dataclass
+class DisplayCounts:
+    """Messages of one topic: received, kept (shown on some frame), skipped for want of TF, and dropped otherwise
+    (``skipped_stride``: by the time stride, a points or versions budget, a tolerance, or because no frame shows
+    them before the next one replaces them); points (cells, poses) of the messages read and kept."""
+
+    messages: int = 0
+    kept: int = 0
+    skipped_unresolved: int = 0
+    skipped_stride: int = 0
+    points_in: int = 0
+    points_kept: int = 0
+
+
+@dataclass(frozen=True)
+class DisplayTrack:
+    """One topic's display: ``geometry`` is the frozen dataclass of the ``kind`` (see each kind's module)."""
+
+    topic: str
+    msgtype: str
+    kind: str
+    geometry: Any
+    counts: DisplayCounts
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def collection_name(self) -> str:
+        """``displays/<topic without its leading slash>`` (further slashes kept)."""
+        return COLLECTION_PREFIX + self.topic.lstrip("/")
+
+
+@dataclass(frozen=True)
+class DisplayContext:
+    """Everything a display planner needs besides its messages.
+
+    Attributes:
+        frame_stamps_ns: (F,) int64 log time each replay frame shows (sorted).
+        frame_numbers: (F,) int64 Blender frame numbers of those frames.
+        fixed_frame: the world frame.
+        lookup_many: TF ``(target, source, stamps_ns (T,)) -> (T, 4, 4)`` with NaN rows (or None) where unknown;
+            None when there is no TF (only messages in the fixed frame are shown).
+        header_to_log_ns: add to a header stamp to get log time (``Session.header_to_log_ns``).
+        topics: every display topic's messages by name (displays that pair topics: a camera and its images).
+        robot: the robot model (``Robot``) planned trajectories are drawn with; None when there is none.
+    """
+
+    frame_stamps_ns: NDArray[np.int64]
+    frame_numbers: NDArray[np.int64]
+    fixed_frame: str
+    lookup_many: TransformLookup | None
+    header_to_log_ns: int
+    options: DisplayOptions
+    topics: Mapping[str, DisplayMessages] = field(default_factory=dict)
+    robot: Any = None
+
+    def pose_stamps_ns(self, header_stamps_ns: NDArray[np.int64], log_times_ns: NDArray[np.int64]
+                       ) -> NDArray[np.int64]:
+        """(n,) log-time stamps to look TF up at: header stamp + offset, or the log time where the stamp is 0."""
+        header = np.asarray(header_stamps_ns, dtype=np.int64)
+        stamps: NDArray[np.int64] = np.where(header == 0, log_times_ns, header + np.int64(self.header_to_log_ns))
+        return stamps
+
+    def transforms(self, frame_ids: Sequence[str], stamps_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+        """(n, 4, 4) ``T_fixed_frame`` of each message (one lookup per distinct frame); NaN rows where unresolved.
+        An empty frame id or the fixed frame itself is the identity."""
+        stamps = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+        T = np.full((stamps.size, 4, 4), np.nan)
+        names = np.array([f.lstrip("/") for f in frame_ids], dtype=object)
+        for frame in set(names.tolist()):
+            rows = np.flatnonzero(names == frame)
+            if frame in ("", self.fixed_frame.lstrip("/")):
+                T[rows] = np.eye(4)
+            elif self.lookup_many is not None:
+                result = self.lookup_many(self.fixed_frame, frame, stamps[rows])
+                if result is not None:
+                    T[rows] = np.asarray(result, dtype=np.float64).reshape(rows.size, 4, 4)
+        T[~np.isfinite(T).all(axis=(1, 2))] = np.nan
+        return T
+
+    def spans(self, log_times_ns: NDArray[np.int64], decay_s: float = 0.0, keep: int = 1
+              ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """Frame indices ``(first, stop)`` (n,) each of the sorted ``log_times_ns`` is shown on: from the first frame
+        whose time is ``>= t``; with ``decay_s`` > 0 while the frame's time is ``< t + decay_s``, else until the
+        message ``keep`` places later arrives (``keep`` 0: never replaced). ``stop`` F: shown to the end."""
+        t = np.asarray(log_times_ns, dtype=np.int64).reshape(-1)
+        first = np.searchsorted(self.frame_stamps_ns, t, side="left").astype(np.int64)
+        n_frames = int(np.asarray(self.frame_stamps_ns).size)
+        if decay_s > 0:
+            ends = t + np.int64(round(decay_s * 1e9))
+            stop = np.searchsorted(self.frame_stamps_ns, ends, side="left").astype(np.int64)
+        elif keep == 0:
+            stop = np.full(t.size, n_frames, np.int64)
+        else:
+            stop = np.append(first[keep:], np.full(min(keep, t.size), n_frames, np.int64))
+        return first, stop
+
+    def shown_messages(self, log_times_ns: NDArray[np.int64], decay_s: float = 0.0, time_stride_s: float = 0.0,
+                       keep: int = 1) -> NDArray[np.int64]:
+        """Indices of the messages worth reading, in log-time order: at most one per ``time_stride_s`` seconds
+        (the first of each stride), and only those some frame shows (see :meth:`spans`)."""
+        t = np.asarray(log_times_ns, dtype=np.int64).reshape(-1)
+        order = np.argsort(t, kind="stable")
+        if time_stride_s > 0 and order.size:
+            bucket = (t[order] - t[order[0]]) // np.int64(max(round(time_stride_s * 1e9), 1))
+            order = order[np.flatnonzero(np.append(True, bucket[1:] != bucket[:-1]))]
+        first, stop = self.spans(t[order], decay_s, keep)
+        shown: NDArray[np.int64] = order[first < stop].astype(np.int64)
+        return shown
+
+    def message_transforms(self, messages: Sequence[Any], log_times_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+        """(n, 4, 4) ``T_fixed_frame`` of each message (with ``frame_id`` and ``stamp_ns``) at its header stamp."""
+        stamps = np.array([m.stamp_ns for m in messages], dtype=np.int64)
+        return self.transforms([m.frame_id for m in messages], self.pose_stamps_ns(stamps, log_times_ns))
+
+    def blender_frames(self, first: NDArray[np.int64], stop: NDArray[np.int64]
+                       ) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
+        """Frame indices (``first`` shown, ``stop`` the first not shown; F = never stops) as Blender
+        ``(start_frame, end_frame)`` int32 arrays."""
+        numbers = np.append(np.asarray(self.frame_numbers, dtype=np.int64), SHOWN_FOREVER)
+        return numbers[first].astype(np.int32), numbers[stop].astype(np.int32)
+
+
+PlanDisplay = Callable[[DisplayMessages, DisplayContext], DisplayTrack]
+"""A display planner: one topic's messages -> its track (registered per message type)."""
+
+
+def report_unresolved(problems: list[str], topic: str, frames: set[str], fixed_frame: str, skipped: int) -> None:
+    """Add the one line telling that ``skipped`` messages of ``topic`` had no transform to the fixed frame."""
+    if skipped:
+        problems.append(f"{topic}: {skipped} message(s) in frame(s) {sorted(frames)} have no transform to the "
+                        f"fixed frame {fixed_frame!r} at their header stamp; they are not shown. Record /tf and "
+                        "/tf_static, or pass --fixed-frame")

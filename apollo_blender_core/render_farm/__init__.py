@@ -1,0 +1,42 @@
+"""Distributed rendering of .blend scenes on a Dask cluster: chunks of frames, content-addressed PNGs, an MP4.
+
+Pure orchestration: this package never imports Blender. The workers run
+:mod:`apollo_blender_core.blender.frame_render`, which opens each scene once per worker process. Dask is needed
+only when a job runs (``pip install 'apollo_blender[render]'``).
+
+    from apollo_blender_core.render_farm import RenderSettings, farm_client, render_scene
+
+    with farm_client(workers=2) as client:
+        result = render_scene(client, Path("scene.blend"), Path("out.mp4"),
+                              settings=RenderSettings(engine="cycles", samples=16, resolution=(640, 360)))
+"""
+
+from __future__ import annotations
+
+from apollo_blender_core.render_farm.cluster import dashboard_link, farm_client
+from apollo_blender_core.render_farm.job import FarmResult, FrameReport, SceneInfo, render_scene
+from apollo_blender_core.render_farm.plan import (
+    RenderSettings,
+    chunk_frames,
+    frame_name,
+    parse_frame_range,
+    parse_resolution,
+    scene_digest,
+)
+from apollo_blender_core.render_farm.video import assemble_mp4
+
+__all__ = [
+    "FarmResult",
+    "FrameReport",
+    "RenderSettings",
+    "SceneInfo",
+    "assemble_mp4",
+    "chunk_frames",
+    "dashboard_link",
+    "farm_client",
+    "frame_name",
+    "parse_frame_range",
+    "parse_resolution",
+    "render_scene",
+    "scene_digest",
+]

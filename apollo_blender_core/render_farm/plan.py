@@ -1,0 +1,146 @@
+"""What a farm job renders: the settings, the frame range, the chunks and the content-addressed frame names.
+
+A frame's file name holds the scene's content hash, a hash of the settings that change its pixels and the frame
+number (``<scene>-<settings>-<frame>.png``), so a rerun finds the frames it already has and two scenes, or two
+sets of settings, never share a file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from apollo_blender_core.errors import RenderError
+
+ENGINES = ("workbench", "eevee", "cycles")
+DEVICES = ("cpu", "cuda", "optix", "hip", "metal", "oneapi", "auto")
+SCENE_DIGEST_CHARS = 16
+SETTINGS_DIGEST_CHARS = 8
+_READ_BYTES = 1 << 20
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """How each frame is rendered.
+
+    Args:
+        engine: one of :data:`ENGINES`.
+        samples: render samples (None: the engine's default, see ``blender.render.configure_render``).
+        resolution: ``(width, height)`` pixels.
+        device: Cycles' device, one of :data:`DEVICES`; ``auto`` takes a GPU where Blender finds one, else the CPU.
+        threads: Blender render threads per worker (None: Blender's choice, every core). Not part of the frame
+            names: the thread count does not change the pixels.
+    """
+
+    engine: str = "workbench"
+    samples: int | None = None
+    resolution: tuple[int, int] = (1280, 720)
+    device: str = "cpu"
+    threads: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.engine not in ENGINES:
+            raise RenderError(f"unknown engine {self.engine!r}; use one of {', '.join(ENGINES)}")
+        if self.device not in DEVICES:
+            raise RenderError(f"unknown device {self.device!r}; use one of {', '.join(DEVICES)}")
+        if self.samples is not None and self.samples < 1:
+            raise RenderError(f"samples must be >= 1, got {self.samples}")
+        width, height = self.resolution
+        if width < 1 or height < 1:
+            raise RenderError(f"the resolution must be positive, got {width}x{height}")
+        if self.threads is not None and self.threads < 1:
+            raise RenderError(f"threads must be >= 1, got {self.threads}")
+
+    def digest(self) -> str:
+        """A short hash of everything that changes a frame's pixels (the device only for Cycles)."""
+        key = asdict(self)
+        del key["threads"]
+        if self.engine != "cycles":
+            del key["device"]
+        text = json.dumps(key, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:SETTINGS_DIGEST_CHARS]
+
+
+def parse_resolution(text: str) -> tuple[int, int]:
+    """``"640x480"`` -> ``(640, 480)``."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise RenderError(f"the resolution must be WIDTHxHEIGHT, e.g. 1280x720; got {text!r}") from None
+    if width < 1 or height < 1:
+        raise RenderError(f"the resolution must be positive, got {text!r}")
+    return width, height
+
+
+def parse_frame_range(text: str | None) -> tuple[int | None, int | None]:
+    """``"A:B"`` -> ``(A, B)`` (inclusive; either may be empty = the scene's first / last frame; ``"A"`` = one
+    frame; negative numbers count from the end, -1 = the last). Checked before the scene is known; resolve it
+    against the scene with :func:`resolve_frame_range`."""
+    if text is None:
+        return None, None
+    parts = text.split(":")
+    if len(parts) == 1:
+        parts = parts * 2
+    if len(parts) != 2:
+        raise RenderError(f"the frame range must be A:B (e.g. 1:120, 10:, -30:-1), got {text!r}")
+    try:
+        a, b = (int(part) if part.strip() else None for part in parts)
+    except ValueError:
+        raise RenderError(f"the frame range must be integers A:B, got {text!r}") from None
+    if a is not None and b is not None and (a < 0) == (b < 0) and b < a:
+        raise RenderError(f"the frame range {text} ends before it starts")
+    return a, b
+
+
+def resolve_frame_range(wanted: tuple[int | None, int | None], first: int, last: int) -> list[int]:
+    """The frames of ``wanted`` (from :func:`parse_frame_range`) within the scene's ``first..last``."""
+    def absolute(value: int | None, default: int) -> int:
+        return default if value is None else last + 1 + value if value < 0 else value
+
+    a, b = absolute(wanted[0], first), absolute(wanted[1], last)
+    shown = f"{'' if wanted[0] is None else wanted[0]}:{'' if wanted[1] is None else wanted[1]}"
+    if b < a:
+        raise RenderError(f"the frame range {shown} ends before it starts in the scene's frames {first}..{last}")
+    if a < first or b > last:
+        raise RenderError(f"the frame range {shown} ({a}..{b}) is outside the scene's frames {first}..{last}")
+    return list(range(a, b + 1))
+
+
+def chunk_frames(frames: Sequence[int], size: int) -> list[list[int]]:
+    """``frames`` in consecutive chunks of ``size`` (the last may be shorter): one farm task each."""
+    if size < 1:
+        raise RenderError(f"the chunk size must be >= 1, got {size}")
+    return [list(frames[i:i + size]) for i in range(0, len(frames), size)]
+
+
+def default_chunk_size(num_frames: int, num_workers: int) -> int:
+    """About four chunks per worker (so a lost worker costs little and the load evens out), 1 to 16 frames."""
+    return max(1, min(16, num_frames // max(1, 4 * num_workers)))
+
+
+def scene_digest(path: Path) -> str:
+    """A short SHA-256 of the .blend file's bytes: what names its frames."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as stream:
+        while block := stream.read(_READ_BYTES):
+            digest.update(block)
+    return digest.hexdigest()[:SCENE_DIGEST_CHARS]
+
+
+def frame_name(scene: str, settings: RenderSettings, frame: int) -> str:
+    """The content-addressed file name of one frame: ``<scene digest>-<settings digest>-<frame>.png``."""
+    return f"{scene}-{settings.digest()}-{frame:06d}.png"
+
+
+def output_paths(out: Path) -> tuple[Path, Path | None]:
+    """``(frames folder, video or None)`` for an output: a folder, or an ``.mp4`` whose frames go in
+    ``<stem>_frames/`` beside it."""
+    out = out.expanduser().resolve()
+    if out.suffix.lower() == ".mp4":
+        return out.with_name(out.stem + "_frames"), out
+    if out.suffix and not out.is_dir():
+        raise RenderError(f"the output must be a folder for the frames or a .mp4 path, got {out}")
+    return out, None

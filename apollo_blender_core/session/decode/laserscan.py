@@ -1,0 +1,74 @@
+"""``sensor_msgs/msg/LaserScan`` CDR -> :class:`LaserScan`: the valid rays as points in the scan's frame.
+
+Ray ``i`` points at ``angle_min + i * angle_increment`` in the frame's xy plane. A range that is not finite or lies
+outside ``[range_min, range_max]`` means no return and is dropped (with its intensity), as RViz's LaserScan display
+does. Each ray is placed from the one header pose: the per-ray time ``i * time_increment`` is kept as ``rays`` and
+``time_increment_s`` for a caller that wants to move rays with a moving frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from apollo_blender_core.session.decode.cdr_cursor import CdrCursor
+
+LASER_SCAN_TYPE = "sensor_msgs/msg/LaserScan"
+
+
+@dataclass(frozen=True)
+class LaserScan:
+    """The valid returns of one scan.
+
+    Attributes:
+        points: (n, 3) float64 metres in ``frame_id`` (z = 0).
+        intensity: (n,) float32 per kept ray, or None when the scan has no intensities.
+        rays: (n,) int64, the index of each kept ray in the scan.
+        ranges: (n,) float64 metres of each kept ray.
+        time_increment_s: seconds between two rays; ``scan_time_s``: seconds between two scans.
+    """
+
+    frame_id: str
+    stamp_ns: int
+    points: NDArray[np.float64]
+    intensity: NDArray[np.float32] | None
+    rays: NDArray[np.int64]
+    ranges: NDArray[np.float64]
+    angle_min: float
+    angle_increment: float
+    range_min: float
+    range_max: float
+    time_increment_s: float
+    scan_time_s: float
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+
+def decode_laser_scan(data: bytes) -> LaserScan:
+    """Decode one LaserScan CDR message.
+
+    Raises:
+        MalformedMessageError: truncated bytes, or intensities present but not one per range.
+    """
+    cur = CdrCursor(data, LASER_SCAN_TYPE)
+    frame_id, stamp_ns = cur.header()
+    angle_min, _, increment, time_increment, scan_time, range_min, range_max = cur.values("7f")
+    ranges = cur.sequence("f4").astype(np.float64)
+    intensities = cur.sequence("f4")
+    if intensities.size and intensities.size != ranges.size:
+        cur.fail(f"{ranges.size} ranges but {intensities.size} intensities (expected one per range, or none)")
+    with np.errstate(invalid="ignore"):
+        keep = np.isfinite(ranges) & (ranges >= range_min) & (ranges <= range_max)
+    rays = np.flatnonzero(keep).astype(np.int64)
+    kept = ranges[rays]
+    angles = angle_min + rays * float(increment)
+    points = np.stack([kept * np.cos(angles), kept * np.sin(angles), np.zeros_like(kept)], axis=-1)
+    return LaserScan(frame_id, stamp_ns, points, intensities[rays] if intensities.size else None, rays, kept,
+                     float(angle_min), float(increment), float(range_min), float(range_max),
+                     float(time_increment), float(scan_time))
+
+
+DECODERS = {LASER_SCAN_TYPE: decode_laser_scan}

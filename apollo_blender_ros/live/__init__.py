@@ -1,0 +1,10 @@
+"""Live: Blender as a view of a running robot (docs/live.md).
+
+:mod:`.mirror` turns raw messages into a ready frame (pure: numpy, no rclpy), :mod:`.engine` subscribes and steps
+(rclpy), :mod:`.command` is ``apollo-blender live`` (imports rclpy only when run) and :mod:`.traffic` a bounded
+publisher for the tests and the benchmark. The Blender side that applies a frame is
+:mod:`apollo_blender_core.blender.live`.
+"""
+
+#: How far DDS discovery reaches (``ROS_AUTOMATIC_DISCOVERY_RANGE``).
+DISCOVERY_RANGES = ("localhost", "subnet", "system_default", "off")
