@@ -26,6 +26,10 @@ PARAMETERS: dict[str, tuple[Any, str]] = {
     "marker_topics": (["*"], "visualization_msgs/Marker topics ('*' = all of that type, '' = none)"),
     "marker_array_topics": (["*"], "visualization_msgs/MarkerArray topics ('*' = all of that type, '' = none)"),
     "record_tf": (True, "record /tf and /tf_static (needs tf2_msgs)"),
+    "display_topics": (["*"], "map, path, pose, odometry, scan, camera info and planned trajectory topics "
+                       "('*' = all of those types, '' = none)"),
+    "heavy_topics": ("", "point cloud and image topics to record too ('*' = all of those types); several MB/s "
+                     "each, dropped and counted past queue_mb"),
     "extra_topics": ("", "more topics of any type, comma separated or a string array"),
     "package_paths": ("", "'pkg=/dir' entries (or folders holding packages) to find meshes, before the ament index"),
     "max_duration_s": (0.0, "stop by itself this many seconds after the first message received (0 = until Ctrl-C)"),
@@ -170,6 +174,8 @@ def config_from_parameters(values: dict[str, Any]) -> RecorderConfig:
         marker_topics=topics("marker_topics"),
         marker_array_topics=topics("marker_array_topics"),
         record_tf=as_bool("record_tf", values["record_tf"]),
+        display_topics=topics("display_topics"),
+        heavy_topics=topics("heavy_topics"),
         extra_topics=topics("extra_topics"),
         package_paths=mappings,
         package_roots=roots,
@@ -193,11 +199,14 @@ def describe_config(config: RecorderConfig) -> str:
         "marker_topics": list(config.marker_topics),
         "marker_array_topics": list(config.marker_array_topics),
         "record_tf": config.record_tf,
+        "display_topics": list(config.display_topics),
+        "heavy_topics": list(config.heavy_topics),
         "extra_topics": list(config.extra_topics),
         "package_paths": packages,
         "max_duration_s": config.max_duration_s,
         "flush_period_s": config.flush_period_s,
         "embed_meshes": config.embed_meshes,
         "status_period_s": config.status_period_s,
+        "queue_mb": config.queue_bytes / 1e6,
     }
     return ", ".join(f"{name}={value!r}" for name, value in fields.items())

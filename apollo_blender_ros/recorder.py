@@ -1,6 +1,8 @@
 """The recorder node: ``ros2 run apollo_blender recorder`` / ``apollo-blender-record --ros-args -p name:=value``.
 
-Records robot_description, joint states, markers, TF and extra topics into one session file (docs/recorder.md).
+Records robot_description, joint states, markers, TF, world displays (maps, paths, poses, odometry, scans, camera
+info, planned trajectories; point clouds and images when named) and extra topics into one session file
+(docs/recorder.md).
 ``--help`` lists the parameters.
 This module only wires ROS: parameters, QoS, subscriptions, timers. The decisions live in plain modules that
 tests reach without rclpy: :mod:`.topics` (what to record), :mod:`.qos` (how), :mod:`.sink` (queue and writer
@@ -51,8 +53,9 @@ from apollo_blender_ros.topics import TopicPlan, check_output_writable, explicit
 
 EXIT_OK, EXIT_WRITE_FAILED, EXIT_BAD_CONFIG = 0, 1, 2
 PROGRAM = "apollo-blender-record"
-SUMMARY = ("Record robot_description, joint states, markers, TF and extra topics into one session file "
-           "(also 'ros2 run apollo_blender recorder'; docs/recorder.md).")
+SUMMARY = ("Record robot_description, joint states, markers, TF, world displays (point clouds and images when "
+           "named in heavy_topics) and extra topics into one session file (also 'ros2 run apollo_blender recorder'; "
+           "docs/recorder.md).")
 #: How often the polling loop takes the waiting messages (the subscriptions' history holds 10 s at 1 kHz).
 POLL_PERIOD_S = 0.01
 

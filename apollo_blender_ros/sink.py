@@ -38,7 +38,8 @@ class SessionSink:
         writer: the open session writer (closed by :meth:`close`).
         stats: counters shared with the status line.
         queue_size: most messages waiting for the disk before new ones are dropped (and counted).
-        queue_bytes: most bytes waiting for the disk (the bound that matters for large MarkerArrays).
+        queue_bytes: most bytes waiting for the disk (the bound that matters for large MarkerArrays, point
+            clouds and images); a message that would pass it is dropped.
         assets: resolves and embeds meshes; None to embed nothing (``embed_meshes:=false``).
         log: called with warnings and info lines (the node's logger).
     """
@@ -105,7 +106,7 @@ class SessionSink:
 
         def on_message(data: bytes) -> None:
             counter.received += 1
-            if len(queue) >= limit or enqueued[0] - written[0] > byte_limit:
+            if len(queue) >= limit or enqueued[0] - written[0] + len(data) > byte_limit:
                 counter.dropped += 1
                 return
             enqueued[0] += len(data)

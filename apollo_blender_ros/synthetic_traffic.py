@@ -25,8 +25,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-UR5_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
-              "wrist_3_joint")
+from apollo_blender_ros.synthetic_displays import DISPLAY_STREAMS, UR5_JOINTS, DisplaySizes, display_message
 
 
 def _qos(*, reliable: bool = True, latched: bool = False, depth: int = 1000) -> QoSProfile:
@@ -76,6 +75,16 @@ def marker_array_bytes(n_markers: int, n_points: int) -> bytes:
     return bytes(serialize_message(array))
 
 
+def _display_kind_rate(text: str) -> tuple[str, float]:
+    kind, _, rate = text.partition("=")
+    if kind not in DISPLAY_STREAMS:
+        raise argparse.ArgumentTypeError(f"unknown display kind {kind!r}; known: {', '.join(DISPLAY_STREAMS)}")
+    try:
+        return kind, float(rate or 0.0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--display {text!r}: the rate after '=' must be a number") from None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="synthetic_traffic", description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=5.0, help="seconds of publishing after matching")
@@ -91,6 +100,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--late-topic", help="a Marker topic whose publisher appears only after --late-after s")
     parser.add_argument("--late-after", type=float, default=1.0)
     parser.add_argument("--late-rate", type=float, default=20.0)
+    parser.add_argument("--display", action="append", default=[], type=_display_kind_rate, metavar="KIND=HZ",
+                        help=f"a display stream ({', '.join(DISPLAY_STREAMS)}); map is published once, latched")
+    parser.add_argument("--scan-rays", type=int, default=DisplaySizes.scan_rays)
+    parser.add_argument("--cloud-points", type=int, default=DisplaySizes.cloud_points)
+    parser.add_argument("--unawaited", action="append", default=[], metavar="TOPIC",
+                        help="publish on TOPIC without waiting for a subscriber (a topic the recorder should skip)")
     parser.add_argument("--match-timeout", type=float, default=20.0, help="most seconds to wait for subscribers")
     parser.add_argument("--linger-file", help="after the report, keep the publishers alive until this file exists "
                         "(max --match-timeout s): with shared-memory transport a sample the subscriber has not "
@@ -172,8 +187,22 @@ def main(argv: Sequence[str] | None = None) -> int:
 
                 streams.append(Stream("/tf", pub, args.tf_rate, make_tf))
 
+        sizes = DisplaySizes(scan_rays=args.scan_rays, cloud_points=args.cloud_points)
+        for kind, rate in args.display:
+            topic = DISPLAY_STREAMS[kind][0]
+            first = display_message(kind, 0, sizes)
+            if kind == "map":
+                pub = node.create_publisher(type(first), topic, _qos(latched=True, depth=1))
+                pub.publish(first)
+                latched.append((topic, pub))
+                continue
+            pub = node.create_publisher(type(first), topic, _qos(depth=100))
+            streams.append(Stream(topic, pub, rate, lambda i, k=kind: display_message(k, i, sizes)))
+        if latched:
+            print(json.dumps({"latched": [topic for topic, _ in latched]}), flush=True)
+
         def go(topic: str) -> bool:
-            if args.go_dir is None:
+            if args.go_dir is None or topic in args.unawaited:
                 return True
             return os.path.exists(os.path.join(args.go_dir, topic.split("#")[0].replace("/", "_") + ".go"))
 
@@ -182,10 +211,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         # wait until every publisher present now has matched a subscriber (and the subscriber said so)
         deadline = time.monotonic() + args.match_timeout
-        everything = [s.publisher for s in streams] + [p for _, p in latched]
+        everything = [s.publisher for s in streams if s.topic not in args.unawaited] + [p for _, p in latched]
         while any(p.get_subscription_count() < 1 for p in everything) or not all(go(s.topic) for s in streams):
             if time.monotonic() > deadline:
-                missing = [s.topic for s in streams if not ready(s)]
+                missing = [s.topic for s in streams if not ready(s) and s.topic not in args.unawaited]
                 missing += [t for t, p in latched if p.get_subscription_count() < 1]
                 print(json.dumps({"error": f"no subscriber matched {missing} within {args.match_timeout} s"}),
                       flush=True)

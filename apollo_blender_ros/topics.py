@@ -14,6 +14,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from apollo_blender_core.errors import SessionError
+from apollo_blender_core.session.decode.camera import COMPRESSED_IMAGE_TYPE, IMAGE_TYPE
+from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS
+from apollo_blender_core.session.decode.occupancy import OCCUPANCY_GRID_TYPE
+from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE
 from apollo_blender_core.session.decode.string_msg import STRING_TYPE
 
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
@@ -22,6 +26,13 @@ MARKER_ARRAY_TYPE = "visualization_msgs/msg/MarkerArray"
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 TF_TOPIC = "/tf"
 TF_STATIC_TOPIC = "/tf_static"
+#: Display types recorded only when named in ``heavy_topics``: megabytes per second at sensor rates.
+HEAVY_DISPLAY_TYPES = frozenset({POINT_CLOUD2_TYPE, IMAGE_TYPE, COMPRESSED_IMAGE_TYPE})
+#: The other types the session reader shows (maps, paths, poses, odometry, scans, camera info, planned
+#: trajectories): recorded by default.
+DISPLAY_TYPES = frozenset(DISPLAY_DECODERS) - HEAVY_DISPLAY_TYPES
+#: Types whose publishers latch (transient-local, as RViz subscribes to maps), besides the latched roles.
+LATCHED_TYPES = frozenset({OCCUPANCY_GRID_TYPE})
 #: In a topic list, matches every topic of the role's type.
 ANY_TOPIC = "*"
 
@@ -36,6 +47,8 @@ ROLE_DEPTHS = {
     "marker_arrays": 100,
     "tf": 10_000,
     "tf_static": 100,
+    "displays": 1000,  # scans and odometry reach 100 Hz; a few kB each
+    "heavy_displays": 100,  # 10 s of a 10 Hz point cloud (~16 MB/s for 100k points) if the loop is starved
     "extra": 100,
 }
 #: Roles whose publishers latch (transient-local): subscribe transient-local until a publisher says otherwise.
@@ -52,6 +65,8 @@ class RecorderConfig:
     marker_topics: tuple[str, ...] = (ANY_TOPIC,)
     marker_array_topics: tuple[str, ...] = (ANY_TOPIC,)
     record_tf: bool = True
+    display_topics: tuple[str, ...] = (ANY_TOPIC,)
+    heavy_topics: tuple[str, ...] = ()
     extra_topics: tuple[str, ...] = ()
     package_paths: tuple[tuple[str, Path], ...] = ()
     package_roots: tuple[Path, ...] = ()
@@ -101,11 +116,16 @@ def qualify_topic(name: str, namespace: str = "/") -> str:
 
 
 def split_list(value: str | Sequence[str] | None) -> tuple[str, ...]:
-    """A list parameter as a tuple: accepts a string array, or one string with comma/space separated items."""
+    """A list parameter as a tuple: accepts a string array, or one string with comma/space separated items, also
+    written as a YAML list (``[/a, '/b']``, what a launch argument passes on as text)."""
     if value is None:
         return ()
-    items: Iterable[str] = value.replace(",", " ").split() if isinstance(value, str) else value
-    return tuple(item.strip() for item in items if isinstance(item, str) and item.strip())
+    if isinstance(value, str):
+        text = value.strip()
+        if text.startswith("[") and text.endswith("]"):
+            text = text[1:-1]
+        value = [item.strip("'\"") for item in text.replace(",", " ").split()]
+    return tuple(item.strip() for item in value if isinstance(item, str) and item.strip())
 
 
 def parse_package_paths(entries: Iterable[str]) -> tuple[tuple[tuple[str, Path], ...], tuple[Path, ...]]:
@@ -182,7 +202,8 @@ def plan_topics(
         tf_available: whether ``tf2_msgs`` can be imported (else /tf is skipped, with a warning once).
 
     Returns:
-        the new subscriptions, in a stable order (description, joint states, markers, TF, extras).
+        the new subscriptions, in a stable order (description, joint states, markers, TF, displays, heavy
+        displays, extras).
     """
     done = set(subscribed)
     seen_warnings = warned if warned is not None else set()
@@ -196,42 +217,45 @@ def plan_topics(
     def names(topics: Iterable[str]) -> tuple[str, ...]:
         return tuple(qualify_topic(t, namespace) for t in topics)
 
-    roles: list[tuple[str, tuple[str, ...], str | None]] = []
+    roles: list[tuple[str, tuple[str, ...], frozenset[str] | None]] = []
     if config.robot_description_topic:
-        roles.append(("robot_description", names([config.robot_description_topic]), STRING_TYPE))
-    roles.append(("joint_states", names(config.joint_states_topics), JOINT_STATE_TYPE))
-    roles.append(("markers", names(config.marker_topics), MARKER_TYPE))
-    roles.append(("marker_arrays", names(config.marker_array_topics), MARKER_ARRAY_TYPE))
+        roles.append(("robot_description", names([config.robot_description_topic]), frozenset({STRING_TYPE})))
+    roles.append(("joint_states", names(config.joint_states_topics), frozenset({JOINT_STATE_TYPE})))
+    roles.append(("markers", names(config.marker_topics), frozenset({MARKER_TYPE})))
+    roles.append(("marker_arrays", names(config.marker_array_topics), frozenset({MARKER_ARRAY_TYPE})))
     if config.record_tf:
         if tf_available:
-            roles.append(("tf", (TF_TOPIC,), TF_TYPE))
-            roles.append(("tf_static", (TF_STATIC_TOPIC,), TF_TYPE))
+            roles.append(("tf", (TF_TOPIC,), frozenset({TF_TYPE})))
+            roles.append(("tf_static", (TF_STATIC_TOPIC,), frozenset({TF_TYPE})))
         else:
             warn_once(
                 "tf2_msgs",
                 "tf2_msgs is not importable: /tf and /tf_static are NOT recorded "
                 "(build it with 'bash tools/build_tf2_msgs.sh .venv', or source a ROS 2 install)",
             )
+    roles.append(("displays", names(config.display_topics), DISPLAY_TYPES))
+    roles.append(("heavy_displays", names(config.heavy_topics), HEAVY_DISPLAY_TYPES))
     roles.append(("extra", names(config.extra_topics), None))
 
-    for role, patterns, expected_type in roles:
+    for role, patterns, expected_types in roles:
         for topic in sorted(graph):
             if topic in done or not _wanted(topic, patterns):
                 continue
             types = list(graph[topic])
             if not types:
                 continue
-            if expected_type is None:
+            if expected_types is None:
                 if len(types) > 1:
                     warn_once(f"types:{topic}", f"topic {topic} has several types {types}: recording {types[0]}")
                 msgtype = types[0]
-            elif expected_type in types:
-                msgtype = expected_type
+            elif expected_types.intersection(types):
+                msgtype = next(t for t in types if t in expected_types)
             else:
                 if ANY_TOPIC not in patterns:  # an explicitly named topic of the wrong type deserves a word
+                    expected = " or ".join(sorted(expected_types))
                     warn_once(
                         f"type:{topic}",
-                        f"topic {topic} has type {types[0]}, not {expected_type}: not recorded as {role} "
+                        f"topic {topic} has type {types[0]}, not {expected}: not recorded as {role} "
                         "(add it to extra_topics to record it anyway)",
                     )
                 continue
@@ -239,14 +263,13 @@ def plan_topics(
                 warn_once(f"tf2_msgs:{topic}", f"topic {topic} needs tf2_msgs, which is not importable: not recorded")
                 continue
             done.add(topic)
-            selection.plans.append(
-                TopicPlan(topic, msgtype, role, depth=ROLE_DEPTHS[role], latched=role in LATCHED_ROLES)
-            )
+            latched = role in LATCHED_ROLES or msgtype in LATCHED_TYPES
+            selection.plans.append(TopicPlan(topic, msgtype, role, depth=ROLE_DEPTHS[role], latched=latched))
     return selection
 
 
 def explicit_topics(config: RecorderConfig, namespace: str = "/") -> list[str]:
     """The topics named explicitly (not ``*``), to report those that never showed up."""
     names = [config.robot_description_topic, *config.joint_states_topics, *config.marker_topics,
-             *config.marker_array_topics, *config.extra_topics]
+             *config.marker_array_topics, *config.display_topics, *config.heavy_topics, *config.extra_topics]
     return [qualify_topic(n, namespace) for n in names if n and n != ANY_TOPIC]

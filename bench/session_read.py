@@ -9,8 +9,10 @@ inputs; CPU time (process_time) is the figure compared, since wall time on a sha
 3. MarkerArray of 100 LINE_STRIPs x 50 points: ``decode_marker_messages`` vs ``deserialize_cdr`` (+ conversion of
    the message objects to the same numpy ``Marker``), and the time 10 minutes at 30 Hz (1.8M markers) would take.
 4. TFMessage (one transform each): ``decode_tf_messages`` vs ``deserialize_cdr``.
-5. ``read_session`` over MarkerArrays end to end (also as MB/s of message bytes), and SessionWriter's write rate
-   (what the recorder pays per message).
+5. ``read_session`` over MarkerArrays end to end, as MB/s of message bytes stage by stage: the scan alone,
+   ``read_session`` (markers kept as columns), the same with every ``Marker`` object made, and
+   ``read_session_for_replay`` (markers streamed into the planner); then SessionWriter's write rate (what the
+   recorder pays per message).
 6. A rosbag2-style MCAP of JointStates only (uncompressed chunks, as ``ros2 bag record`` writes by default), stage
    by stage: the MCAP scan (``BagSource.message_runs``), ``read_session`` end to end, and rosbags' own loop
    (``AnyReader.messages`` + ``deserialize`` per message) as the baseline.
@@ -114,6 +116,8 @@ def bench_joint_states(n: int) -> list[tuple[str, str, float, float]]:
 
 
 def bench_read_markers(n_arrays: int) -> list[tuple[str, str, float, float]]:
+    from apollo_blender_core.planning.marker_stream import read_session_for_replay
+
     raw = line_strip_array(100, 50)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "markers.mcap"
@@ -121,12 +125,21 @@ def bench_read_markers(n_arrays: int) -> list[tuple[str, str, float, float]]:
             cid = writer.add_topic("/paths", "visualization_msgs/msg/MarkerArray")
             for k in range(n_arrays):
                 writer.write(cid, raw, k * 33_333_333)
+        _, cpu_scan, wall_scan = timed(lambda: sum(1 for _ in open_bag(path).message_runs()))
         session, cpu, wall = timed(lambda: read_session(path))
         assert len(session.markers) == 100 * n_arrays
+        events, cpu_events, wall_events = timed(lambda: read_session(path).markers[:])
+        assert len(events) == 100 * n_arrays
+        (_, builder), cpu_replay, wall_replay = timed(lambda: read_session_for_replay(path))
+        assert builder.num_events == 100 * n_arrays
         megabytes = len(raw) * n_arrays / 1e6
+    what = "  the same, message bytes (MB/s)"
     return [("read_session (30 Hz MarkerArray, 100 x 50 pts)", f"{n_arrays} arrays -> markers", 100 * n_arrays / cpu,
              wall),
-            ("  the same, message bytes (MB/s)", "LZ4 session -> Marker objects", megabytes / cpu, wall)]
+            (what, "scan only (LZ4, CRC, records)", megabytes / cpu_scan, wall_scan),
+            (what, "read_session (markers as columns)", megabytes / cpu, wall),
+            (what, "read_session + every Marker made", megabytes / cpu_events, wall_events),
+            (what, "read_session_for_replay (+ planner)", megabytes / cpu_replay, wall_replay)]
 
 
 def bench_rosbag2_joint_states(n: int) -> list[tuple[str, str, float, float]]:
@@ -277,7 +290,7 @@ def main() -> int:
     marker_bytes = 143_205 / 1e6  # one MarkerArray of 100 x 50 points
     print(f"rosbag2 JointState MCAP vs rosbags' loop: scan {scan / loop:.1f}x, read_session {read / loop:.1f}x;   "
           f"MarkerArray as columns {rows[7][2] / 100 * marker_bytes:,.0f} MB/s, read_session "
-          f"{rows[11][2]:,.0f} MB/s")
+          f"{rows[12][2]:,.0f} MB/s (aim >= 300), replay read {rows[14][2]:,.0f} MB/s (aim >= 300)")
     return 0
 
 

@@ -9,9 +9,9 @@
    from the ``airo-models`` wheel (``pip install airo-models``).
 
 ``finish(__file__, ...)`` ends an example: ``python examples/X.py`` saves ``X.blend`` in the current folder;
-``--render out.png`` frames the camera, adds studio lights and a white world, and renders (Workbench by default,
-``--engine cycles`` for the path-traced look: a transparent PNG with the floor's shadow); ``--resolution 640x400``;
-``--blend path`` saves elsewhere.
+``--render out.png`` frames the camera, adds a ground at z = 0, studio lights and a white world, and renders with
+the paper look (Workbench by default, ``--engine cycles`` for the path-traced look: a transparent PNG with the
+floor's shadow); ``--resolution 640x400``; ``--quality draft|preview|final``; ``--blend path`` saves elsewhere.
 """
 
 from __future__ import annotations
@@ -61,18 +61,22 @@ def resources_root() -> ResourcesRootDirectory:
 
 
 def finish(script: str, *, objects: Any = None, frame: int | None = None, frame_range: tuple[int, int] | None = None,
-           azimuth_deg: float = -55.0, elevation_deg: float = 18.0, ground: bool | None = None) -> None:
+           azimuth_deg: float = -55.0, elevation_deg: float = 18.0, ground: bool = True) -> None:
     """Save or render the scene an example built (command line: see the module docstring).
 
-    ``ground`` defaults to a shadow-catching ground plane for Cycles/EEVEE only: Workbench's studio light leaves
-    a floor seen at a grazing angle mid-grey, so its previews float on white instead.
+    The picture has the paper look (:func:`~apollo_blender_core.blender.scene.apply_look`): the camera fits
+    ``objects``, a light ground at z = 0 (unless ``ground`` is False) catches their soft shadow, the background is
+    white (Cycles/EEVEE: a transparent film, the shadow kept in its alpha).
     """
     import bpy
 
-    from apollo_blender_core.blender.render import render_still
+    from apollo_blender_core.blender import compat
+    from apollo_blender_core.blender.render import configure_render
     from apollo_blender_core.blender.scene import (
+        PAPER_BACKGROUND_RGB,
         add_ground_plane,
         add_lighting,
+        apply_look,
         frame_camera,
         save_blend,
         set_world_color,
@@ -84,6 +88,7 @@ def finish(script: str, *, objects: Any = None, frame: int | None = None, frame_
     parser.add_argument("--resolution", default="1280x800", help="WIDTHxHEIGHT of the render (default 1280x800)")
     parser.add_argument("--engine", default="workbench", help="workbench (default), eevee or cycles")
     parser.add_argument("--samples", type=int, default=None, help="render samples (engine default if omitted)")
+    parser.add_argument("--quality", default="preview", help="draft, preview (default) or final")
     parser.add_argument("--blend", metavar="FILE", help="save the .blend here (default ./<example>.blend)")
     args = parser.parse_args(sys.argv[1:])
     width, height = (int(v) for v in args.resolution.lower().split("x"))
@@ -92,16 +97,25 @@ def finish(script: str, *, objects: Any = None, frame: int | None = None, frame_
         scene.frame_set(frame)
     frame_camera(objects, frame_range=frame_range, azimuth_deg=azimuth_deg, elevation_deg=elevation_deg,
                  resolution=(width, height))
-    if ground or (ground is None and args.engine.lower() != "workbench"):
-        add_ground_plane(objects, z=None)
+    if ground:
+        add_ground_plane(objects)
     add_lighting("studio", objects)
     workbench = args.engine.lower() == "workbench"
-    # Workbench shows the world as a white background; Cycles/EEVEE are lit by it, so a dim world lights them and
-    # the film is transparent instead (paste the PNG on any background; the floor's shadow stays in its alpha)
-    set_world_color((1.0, 1.0, 1.0), strength=1.0 if workbench else 0.35)
+    # Workbench shows the world as the background; Cycles/EEVEE are lit by it, so a dim world lights them and the
+    # film is transparent instead (paste the PNG on any background; the floor's shadow stays in its alpha)
+    set_world_color(PAPER_BACKGROUND_RGB, strength=1.0 if workbench else 0.35)
     if args.render:
-        out = render_still(args.render, frame=frame, engine=args.engine, resolution=(width, height),
-                           samples=args.samples, transparent=not workbench)
+        configure_render(scene, engine=args.engine, resolution=(width, height), samples=args.samples,
+                         transparent=not workbench)
+        apply_look(scene, args.quality)
+        if args.samples is not None and workbench:  # the look's anti-aliasing unless samples were asked for
+            scene.display.render_aa = next((v for v in ("32", "16", "11", "8", "5") if int(v) <= args.samples),
+                                           "FXAA")
+        out = Path(args.render).resolve()
+        out.parent.mkdir(parents=True, exist_ok=True)
+        compat.set_image_output(scene, "PNG", color_mode="RGB" if workbench else "RGBA")
+        scene.render.filepath = str(out)
+        bpy.ops.render.render(write_still=True)
         print(f"rendered {out}")
     if args.blend or not args.render:
         print(f"saved {save_blend(args.blend or Path.cwd() / f'{name}.blend')}")

@@ -23,12 +23,16 @@ ARGUMENTS = [
     ("marker_topics", "*", "visualization_msgs/Marker topics, comma separated ('*' = all, '' = none)"),
     ("marker_array_topics", "*", "visualization_msgs/MarkerArray topics, comma separated ('*' = all, '' = none)"),
     ("record_tf", "true", "record /tf and /tf_static"),
+    ("display_topics", "*", "map, path, pose, odometry, scan, camera info and planned trajectory topics, comma "
+     "separated ('*' = all, '' = none)"),
+    ("heavy_topics", "", "point cloud and image topics, comma separated ('*' = all, '' = none)"),
     ("extra_topics", "", "more topics of any type, comma separated"),
     ("package_paths", "", "pkg=/dir entries, comma separated, searched before the ament index for meshes"),
     ("max_duration_s", "0.0", "stop this many seconds after the first message received (0 = until Ctrl-C)"),
     ("flush_period_s", "1.0", "longest time a message stays in memory before it is on disk"),
     ("embed_meshes", "true", "embed the robot's mesh and texture files in the session"),
     ("status_period_s", "5.0", "seconds between status lines (0 = none)"),
+    ("queue_mb", "512.0", "most megabytes waiting for the disk before new messages are dropped (and counted)"),
 ]
 
 

@@ -1,21 +1,46 @@
-"""The README and docs/ say only true things: commands parse, links and images exist, the CLI page is current."""
+"""The README and docs/ say only true things: every python block runs, every shell block's commands parse, every
+option named exists, links and images exist, the generated pages are current.
+
+Python blocks run against real inputs (tests/support/doc_blocks.py): the pure ones together in one subprocess of
+this interpreter, those needing bpy together in another. A block that cannot run here carries a
+``<!-- not run: REASON -->`` marker right before its fence; the census test lists what ran and what did not.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import json
+import os
 import re
 import shlex
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
+from conftest import SHARED_DATA, shared_data
+from support.doc_blocks import Block, block_job, fenced_blocks, write_inputs
 
 from apollo_blender_core.cli import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = sorted((ROOT / "docs").glob("**/*.md"))
 PAGES = [ROOT / "README.md", *DOCS]
+BLOCKS = [block for page in PAGES for block in fenced_blocks(page)]
+SHELL = ("bash", "sh", "shell", "console")
+# pages written by a generator from sources that other tests check: their blocks are those sources
+GENERATED = {
+    "docs/cookbook.md": "generated from examples/ (test_cookbook_matches_the_examples); "
+                        "tests/blender/test_examples.py runs every example",
+    "docs/cli.md": "the parser's own --help output (test_cli_reference_matches_help)",
+}
+PYTHON_BLOCKS = [b for b in BLOCKS if b.language == "python" and str(b.page.relative_to(ROOT)) not in GENERATED]
+SHELL_BLOCKS = [b for b in BLOCKS if b.language in SHELL and str(b.page.relative_to(ROOT)) not in GENERATED]
+HAS_BPY = importlib.util.find_spec("bpy") is not None
+# options that belong to other tools the docs show: ROS 2's command line
+OTHER_TOOLS_OPTIONS = {"--ros-args", "--params-file"}
 FENCE = re.compile(r"```[a-z]*\n(.*?)```", re.DOTALL)
 INLINE = re.compile(r"`([^`\n]+)`")
 LINK = re.compile(r"(!?)\[[^\]]*\]\(([^)\s]+)\)")
@@ -175,3 +200,141 @@ def test_cookbook_matches_the_examples() -> None:
     result = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_cookbook.py"), "--check"],
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
+
+
+def _block_id(block: Block) -> str:
+    return block.name(ROOT)
+
+
+def _shell_commands(block: Block) -> list[str]:
+    """The command lines of a shell block: continuations joined, comments and a ``$ `` prompt removed."""
+    lines = [line.split("  #")[0].strip().removeprefix("$ ") for line in block.code.replace("\\\n", " ").splitlines()]
+    return [line for line in lines if line and not line.startswith("#")]
+
+
+@pytest.fixture(scope="session")
+def block_results(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str | None]:
+    """Run every python block that is marked runnable: the pure ones in one subprocess, the bpy ones in another.
+
+    Returns each block's error text (None: it ran). Skips every block when the shared data set is absent.
+    """
+    shared_data("urdf", "ur5")
+    shared_data("urdd", "apollo-resources", "robots", "ur5")
+    base = tmp_path_factory.mktemp("doc_blocks")
+    inputs = write_inputs(base / "inputs", SHARED_DATA)
+    env = dict(os.environ, APOLLO_ROBOTS_DIR=str(inputs.robots), APOLLO_BLENDER_CACHE=str(base / "cache"),
+               PYTHONPATH=os.pathsep.join([str(ROOT / "tests"), os.environ.get("PYTHONPATH", "")]))
+    results: dict[str, str | None] = {}
+    runnable = [b for b in PYTHON_BLOCKS if b.not_run is None and (HAS_BPY or not b.needs_bpy)]
+    for group, blocks in (("pure", [b for b in runnable if not b.needs_bpy]),
+                          ("bpy", [b for b in runnable if b.needs_bpy])):
+        if not blocks:
+            continue
+        jobs = base / f"{group}_jobs.json"
+        jobs.write_text(json.dumps([block_job(b, ROOT, inputs, base / group) for b in blocks]), encoding="utf-8")
+        out = base / f"{group}_results.json"
+        done = subprocess.run([sys.executable, str(ROOT / "tests" / "support" / "doc_blocks.py"), str(jobs), str(out)],
+                              env=env, capture_output=True, text=True, timeout=600, check=False)
+        assert done.returncode == 0 and out.is_file(), f"the {group} block runner died:\n{done.stderr[-3000:]}"
+        results.update(json.loads(out.read_text(encoding="utf-8")))
+    return results
+
+
+@pytest.mark.parametrize("block", PYTHON_BLOCKS, ids=_block_id)
+def test_python_block_runs(block: Block, block_results: dict[str, str | None]) -> None:
+    if block.not_run is not None:
+        pytest.skip(f"marked not run: {block.not_run}")
+    if block.needs_bpy and not HAS_BPY:
+        pytest.skip("needs bpy, which this environment does not have")
+    error = block_results[block.name(ROOT)]
+    assert error is None, f"{block.name(ROOT)} fails:\n{error}"
+
+
+@pytest.mark.parametrize("block", SHELL_BLOCKS, ids=_block_id)
+def test_shell_block_commands_parse(block: Block) -> None:
+    commands = _shell_commands(block)
+    for command in commands:
+        if command.startswith("apollo-blender "):
+            complaint = _parses(build_parser(), command)
+            assert complaint is None, f"{block.name(ROOT)}: {command!r}: {complaint}"
+    if block.not_run is not None:
+        pytest.skip(f"marked not run: {block.not_run}")
+    others = [c for c in commands if not c.startswith("apollo-blender ")]
+    assert not others, (f"{block.name(ROOT)} runs commands this test cannot check: {others}; show only "
+                        "apollo-blender command lines or put <!-- not run: REASON --> right before the fence")
+    assert commands, f"{block.name(ROOT)} holds no command"
+
+
+def test_markers_name_known_givens_and_sit_on_code() -> None:
+    from support.doc_blocks import GIVEN
+
+    for block in BLOCKS:
+        unknown = [name for name in block.given if name not in GIVEN]
+        assert not unknown, f"{block.name(ROOT)}: no given named {unknown} (tests/support/doc_blocks.py GIVEN)"
+    for page in PAGES:
+        markers = len(re.findall(r"<!--\s*(?:not run|given):", page.read_text(encoding="utf-8")))
+        used = sum(1 for block in BLOCKS if block.page == page and block.marker is not None)
+        assert markers == used, f"{page.name}: a marker that is not right before a fence"
+
+
+def _option_names(parser: argparse.ArgumentParser) -> set[str]:
+    names = set()
+    for action in parser._actions:
+        names.update(action.option_strings)
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                names |= _option_names(child)
+    return names
+
+
+def _script_option_names() -> set[str]:
+    """Options that the project's own scripts (bench/, examples/, tools/, the ROS side) define."""
+    defined = re.compile(r"add_argument\(\s*\"(--[a-z0-9-]+)\"")
+    folders = ("bench", "examples", "tools", "apollo_blender_ros")
+    return {name for folder in folders for path in (ROOT / folder).glob("**/*.py")
+            for name in defined.findall(path.read_text(encoding="utf-8"))}
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_every_option_named_in_the_text_exists(page: Path) -> None:
+    if str(page.relative_to(ROOT)) in GENERATED:
+        return
+    known = _option_names(build_parser()) | _script_option_names() | OTHER_TOOLS_OPTIONS
+    prose = re.sub(r"```.*?```", "", page.read_text(encoding="utf-8"), flags=re.DOTALL)
+    named = {span.split()[0].split("=")[0] for span in INLINE.findall(prose) if re.match(r"--[a-z]", span)}
+    unknown = sorted(named - known)
+    assert not unknown, f"{page.name} names options that nothing defines: {unknown}"
+
+
+def test_addon_zip_name_in_the_docs_is_the_one_the_build_writes() -> None:
+    from apollo_blender_core.cli.addon_build import extension_zip_name
+
+    written = extension_zip_name("0.1.0", "linux-x64")
+    pattern = re.compile(r"apollo_blender[-_][\w.<>-]*\.zip")
+    for page in PAGES:
+        for name in pattern.findall(page.read_text(encoding="utf-8")):
+            if "<" in name:
+                assert name == "apollo_blender-<version>-<platform>.zip", f"{page.name}: {name}"
+            else:
+                assert name == written, f"{page.name} names the add-on zip {name}; the build writes {written}"
+
+
+def test_block_census(request: pytest.FixtureRequest) -> None:
+    """Lists how many blocks run, how many are skipped and why; fails if the extractor finds nothing to run."""
+    skipped: dict[str, int] = {}
+    for block in PYTHON_BLOCKS + SHELL_BLOCKS:
+        if block.not_run is not None:
+            skipped[block.not_run] = skipped.get(block.not_run, 0) + 1
+        elif block.needs_bpy and not HAS_BPY:
+            skipped["needs bpy"] = skipped.get("needs bpy", 0) + 1
+    generated = sum(1 for b in BLOCKS if b.language in ("python", *SHELL)
+                    and str(b.page.relative_to(ROOT)) in GENERATED)
+    run = len(PYTHON_BLOCKS) + len(SHELL_BLOCKS) - sum(skipped.values())
+    lines = [f"docs code blocks: {run} run ({sum(1 for b in PYTHON_BLOCKS if b.not_run is None)} python, "
+             f"{sum(1 for b in SHELL_BLOCKS if b.not_run is None)} shell), {sum(skipped.values())} skipped, "
+             f"{generated} in generated pages checked against their sources"]
+    lines += [f"  skipped {count}: {reason}" for reason, count in sorted(skipped.items())]
+    reporter: Any = request.config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is not None:
+        reporter.write_line("\n" + "\n".join(lines))
+    assert run >= 10 and any(b.needs_bpy for b in PYTHON_BLOCKS) and len(SHELL_BLOCKS) >= 5

@@ -20,44 +20,58 @@ from apollo_blender_core.errors import ReplayError
 _INTERPOLATION_ENUM = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items
 _HANDLE_ENUM = bpy.types.Keyframe.bl_rna.properties["handle_left_type"].enum_items
 INTERPOLATIONS: tuple[str, ...] = tuple(item.identifier for item in _INTERPOLATION_ENUM)
-_BEZIER = int(_INTERPOLATION_ENUM["BEZIER"].value)
+_INTERPOLATION_CODES = {item.identifier: int(item.value) for item in _INTERPOLATION_ENUM}
+_INTERPOLATION_NAMES = {code: name for name, code in _INTERPOLATION_CODES.items()}
+_BEZIER = _INTERPOLATION_CODES["BEZIER"]
+_AUTO_CLAMPED = int(_HANDLE_ENUM["AUTO_CLAMPED"].value)
 _SMALL_APPEND = 16  # up to this many keys after the last one are appended key by key
-_HANDLE_FREE = {int(_INTERPOLATION_ENUM[name].value) for name in ("LINEAR", "CONSTANT")}
+_HANDLE_FREE = {_INTERPOLATION_CODES["LINEAR"], _INTERPOLATION_CODES["CONSTANT"]}
+# Keyframe enums (interpolation, handle types, easing) are bytes in Blender: a uint8 buffer is copied straight in
+# or out by foreach_set/foreach_get, while an int32 one is converted item by item (about ten times slower)
+KEY_ENUM_DTYPE = np.uint8
+
+Channel = tuple[Any, str, int, str | None]
+"""One keyed property entry: ``(id_block, data_path, index, group)``."""
 
 
 def interpolation_code(interpolation: str) -> int:
     """Blender's enum value of a keyframe interpolation name (``"LINEAR"``, ``"CONSTANT"``, ...)."""
-    item = _INTERPOLATION_ENUM.get(interpolation.upper())
-    if item is None:
+    code = _INTERPOLATION_CODES.get(interpolation.upper())
+    if code is None:
         raise ReplayError(f"unknown keyframe interpolation {interpolation!r}; use one of {list(INTERPOLATIONS)}")
-    return int(item.value)
+    return code
 
 
-def _as_frames_values(frames: ArrayLike, values: ArrayLike, what: str) -> tuple[np.ndarray, np.ndarray]:
+def _describe(channels: Sequence[Channel]) -> str:
+    return "keyframing " + ", ".join(f"{getattr(id_block, 'name', id_block)!s}.{data_path}[{index}]"
+                                     for id_block, data_path, index, _ in channels)
+
+
+def _checked_keys(frames: ArrayLike, values: ArrayLike, channels: Sequence[Channel]) -> tuple[np.ndarray,
+                                                                                                np.ndarray]:
+    """``frames (n,)`` and ``values (n, len(channels))`` as float64, finite and sorted by frame, each frame once."""
     frames_arr = np.asarray(frames, dtype=np.float64).reshape(-1)
     values_arr = np.asarray(values, dtype=np.float64)
-    if values_arr.ndim == 0:
-        values_arr = np.full(frames_arr.shape, float(values_arr))
-    values_arr = values_arr.reshape(-1)
-    if frames_arr.shape != values_arr.shape:
-        raise ReplayError(
-            f"{what}: got {frames_arr.size} frames but {values_arr.size} values; pass one value per frame"
-        )
+    if values_arr.shape != (frames_arr.size, len(channels)):
+        count = values_arr.shape[0] if values_arr.ndim == 2 else values_arr.size
+        raise ReplayError(f"{_describe(channels)}: got {frames_arr.size} frames but {count} values; "
+                          "pass one value per frame")
     if frames_arr.size == 0:
-        raise ReplayError(f"{what}: no frames given; pass at least one frame")
+        raise ReplayError(f"{_describe(channels)}: no frames given; pass at least one frame")
     if frames_arr.size == 1:  # frame-by-frame scripts: skip the array machinery
-        if not (math.isfinite(frames_arr[0]) and math.isfinite(values_arr[0])):
-            raise ReplayError(f"{what}: frames and values must be finite (found NaN or inf)")
+        if not (math.isfinite(frames_arr[0]) and all(map(math.isfinite, values_arr[0].tolist()))):
+            raise ReplayError(f"{_describe(channels)}: frames and values must be finite (found NaN or inf)")
         return frames_arr, values_arr
-    if not np.all(np.isfinite(frames_arr)) or not np.all(np.isfinite(values_arr)):
-        raise ReplayError(f"{what}: frames and values must be finite (found NaN or inf)")
+    if not np.isfinite(frames_arr).all() or not np.isfinite(values_arr).all():
+        raise ReplayError(f"{_describe(channels)}: frames and values must be finite (found NaN or inf)")
     steps = np.diff(frames_arr)
-    if np.any(steps <= 0):  # not already increasing (the usual case skips the sort)
+    if (steps <= 0).any():  # not already increasing (the usual case skips the sort)
         order = np.argsort(frames_arr, kind="stable")
         frames_arr, values_arr = frames_arr[order], values_arr[order]
         steps = np.diff(frames_arr)
-        if np.any(steps == 0):
-            raise ReplayError(f"{what}: frame {frames_arr[1:][steps == 0][0]:g} is given twice; pass each frame once")
+        if (steps == 0).any():
+            raise ReplayError(f"{_describe(channels)}: frame {frames_arr[1:][steps == 0][0]:g} is given twice; "
+                              "pass each frame once")
     return frames_arr, values_arr
 
 
@@ -84,41 +98,67 @@ def keyframe_channel(
 
     Existing keys in ``[min(frames), max(frames)]`` are replaced; others stay.
     """
-    what = f"keyframing {getattr(id_block, 'name', id_block)!s}.{data_path}[{index}]"
-    frames_arr, values_arr = _as_frames_values(frames, values, what)
+    values_arr = np.asarray(values, dtype=np.float64)
+    if values_arr.ndim == 0:
+        values_arr = np.full(np.shape(np.asarray(frames).reshape(-1)), float(values_arr))
+    return keyframe_block([(id_block, data_path, index, group)], frames, values_arr.reshape(-1, 1),
+                          interpolation=interpolation)[0]
+
+
+def keyframe_block(channels: Sequence[Channel], frames: ArrayLike, values: ArrayLike, *,
+                   interpolation: str = "LINEAR") -> list[Any]:
+    """Key several channels on the same frames: column ``i`` of ``values (n, len(channels))`` goes to
+    ``channels[i] = (id_block, data_path, index, group)``; returns the F-curves.
+
+    Frames and values are checked once for the whole block and the ``co`` arrays of all F-curves are cut from one
+    float32 array; each channel is otherwise keyed as by :func:`keyframe_channel`.
+    """
+    frames_arr, values_arr = _checked_keys(frames, values, channels)
     code = interpolation_code(interpolation)
-    _check_path(id_block, data_path, index, what)
-    fcurve = compat.fcurve_for(id_block, data_path, index, group)
+    for id_block, data_path, index, _ in channels:
+        _check_path(id_block, data_path, index)
+    curves = [compat.fcurve_for(*channel) for channel in channels]
+    co = np.empty((len(channels), frames_arr.size, 2), dtype=np.float32)
+    co[:, :, 0] = frames_arr
+    co[:, :, 1] = values_arr.T
+    for fcurve, row, row_co in zip(curves, values_arr.T, co, strict=True):
+        _replace_keys(fcurve, frames_arr, row, row_co, code)
+    return curves
+
+
+def _replace_keys(fcurve: Any, frames: np.ndarray, values: np.ndarray, co: np.ndarray, code: int) -> None:
+    """Write the keys ``co (n, 2)`` (float32 ``frames``, ``values``) over those of ``fcurve`` in their range."""
     points = fcurve.keyframe_points
     n_old = len(points)
-    # keys store float32 frames: compare the range in float32 too, so a key on the same frame is always replaced
-    first, last = np.float32(frames_arr[0]), np.float32(frames_arr[-1])
-    if n_old and frames_arr.size <= _SMALL_APPEND and first > np.float32(points[n_old - 1].co[0]):
-        _append_small(fcurve, frames_arr, values_arr, interpolation.upper(), code)
-        return fcurve
+    # keys store float32 frames: the range is compared in float32 too, so a key on the same frame is always replaced
+    first, last = co[0, 0], co[-1, 0]
+    if n_old and frames.size <= _SMALL_APPEND and first > np.float32(points[n_old - 1].co[0]):
+        _append_small(fcurve, frames, values, code)
+        return
     if n_old:
         old = _read_keys(fcurve)
         keep = (old["co"][:, 0] < first) | (old["co"][:, 0] > last)
         compat.clear_keyframe_points(fcurve)
         if np.any(keep):
             kept = {name: array[keep] for name, array in old.items()}
-            _write_merged(fcurve, kept, frames_arr, values_arr, code)
-            return fcurve
-    _write_new(fcurve, frames_arr, values_arr, code)
-    return fcurve
+            _write_merged(fcurve, kept, co, code)
+            return
+    _write_new(fcurve, co, code)
 
 
-def _check_path(id_block: Any, data_path: str, index: int, what: str) -> None:
+def _check_path(id_block: Any, data_path: str, index: int) -> None:
     try:
         target = id_block.path_resolve(data_path)
     except (ValueError, AttributeError):
-        raise ReplayError(f"{what}: {type(id_block).__name__} has no property {data_path!r}; check the path") from None
+        raise ReplayError(f"{_describe([(id_block, data_path, index, None)])}: {type(id_block).__name__} has no "
+                          f"property {data_path!r}; check the path") from None
     try:
         length = len(target)
     except TypeError:
         length = 1
     if isinstance(target, str) or not 0 <= index < length:
-        raise ReplayError(f"{what}: index {index} is outside 0..{length - 1} or the property is not animatable")
+        raise ReplayError(f"{_describe([(id_block, data_path, index, None)])}: index {index} is outside "
+                          f"0..{length - 1} or the property is not animatable")
 
 
 def keyframe_channels(
@@ -141,11 +181,8 @@ def keyframe_channels(
         raise ReplayError(
             f"keyframing {data_path}: {values_arr.shape[1]} value columns but {len(chosen)} indices {chosen}"
         )
-    return [
-        keyframe_channel(id_block, data_path, idx, frames, values_arr[:, col], interpolation=interpolation,
-                         group=group)
-        for col, idx in enumerate(chosen)
-    ]
+    return keyframe_block([(id_block, data_path, index, group) for index in chosen], frames, values_arr,
+                          interpolation=interpolation)
 
 
 def keyframe_visibility(obj: Any, frames: ArrayLike, visible: ArrayLike, *, render: bool = True,
@@ -215,21 +252,22 @@ def _read_keys(fcurve: Any) -> dict[str, np.ndarray]:
     n = len(points)
     keys: dict[str, np.ndarray] = {}
     for name, width, dtype in (("co", 2, np.float32), ("handle_left", 2, np.float32),
-                               ("handle_right", 2, np.float32), ("interpolation", 1, np.int32),
-                               ("handle_left_type", 1, np.int32), ("handle_right_type", 1, np.int32),
-                               ("easing", 1, np.int32)):
+                               ("handle_right", 2, np.float32), ("interpolation", 1, KEY_ENUM_DTYPE),
+                               ("handle_left_type", 1, KEY_ENUM_DTYPE), ("handle_right_type", 1, KEY_ENUM_DTYPE),
+                               ("easing", 1, KEY_ENUM_DTYPE)):
         buffer = np.empty(n * width, dtype=dtype)
         points.foreach_get(name, buffer)
         keys[name] = buffer.reshape(n, width) if width > 1 else buffer
     return keys
 
 
-def _append_small(fcurve: Any, frames: np.ndarray, values: np.ndarray, interpolation: str, code: int) -> None:
+def _append_small(fcurve: Any, frames: np.ndarray, values: np.ndarray, code: int) -> None:
     """A few keys after the last one (a frame-by-frame script): set them one by one instead of rewriting the
     whole curve, so such loops stay linear in the number of frames."""
     points = fcurve.keyframe_points
     n_old = len(points)
     points.add(frames.size)
+    interpolation = _INTERPOLATION_NAMES[code]
     for i, (frame, value) in enumerate(zip(frames.tolist(), values.tolist(), strict=True)):
         key = points[n_old + i]
         key.co = key.handle_left = key.handle_right = (frame, value)
@@ -238,16 +276,13 @@ def _append_small(fcurve: Any, frames: np.ndarray, values: np.ndarray, interpola
         fcurve.update()
 
 
-def _write_new(fcurve: Any, frames: np.ndarray, values: np.ndarray, code: int) -> None:
+def _write_new(fcurve: Any, co: np.ndarray, code: int) -> None:
     points = fcurve.keyframe_points
-    n = frames.size
+    n = co.shape[0]
     points.add(n)
-    co = np.empty((n, 2), dtype=np.float32)
-    co[:, 0] = frames
-    co[:, 1] = values
     points.foreach_set("co", co.reshape(-1))
     if code != _BEZIER:  # new keys are BEZIER already
-        points.foreach_set("interpolation", np.full(n, code, dtype=np.int32))
+        points.foreach_set("interpolation", np.full(n, code, dtype=KEY_ENUM_DTYPE))
     if code in _HANDLE_FREE:
         # keys are written sorted, and LINEAR/CONSTANT segments never read handles, so the costly sort and handle
         # pass of fcurve.update() (half the time of a bulk write) is skipped; Blender recomputes handles itself
@@ -256,19 +291,18 @@ def _write_new(fcurve: Any, frames: np.ndarray, values: np.ndarray, code: int) -
     fcurve.update()
 
 
-def _write_merged(fcurve: Any, kept: dict[str, np.ndarray], frames: np.ndarray, values: np.ndarray,
-                  code: int) -> None:
-    n_new, n_kept = frames.size, kept["co"].shape[0]
-    auto = int(_HANDLE_ENUM["AUTO_CLAMPED"].value)
-    co_new = np.stack([frames, values], axis=1).astype(np.float32)
+def _write_merged(fcurve: Any, kept: dict[str, np.ndarray], co_new: np.ndarray, code: int) -> None:
+    n_new, n_kept = co_new.shape[0], kept["co"].shape[0]
     merged = {
         "co": np.concatenate([kept["co"], co_new]),
         "handle_left": np.concatenate([kept["handle_left"], co_new]),
         "handle_right": np.concatenate([kept["handle_right"], co_new]),
-        "interpolation": np.concatenate([kept["interpolation"], np.full(n_new, code, dtype=np.int32)]),
-        "handle_left_type": np.concatenate([kept["handle_left_type"], np.full(n_new, auto, dtype=np.int32)]),
-        "handle_right_type": np.concatenate([kept["handle_right_type"], np.full(n_new, auto, dtype=np.int32)]),
-        "easing": np.concatenate([kept["easing"], np.zeros(n_new, dtype=np.int32)]),
+        "interpolation": np.concatenate([kept["interpolation"], np.full(n_new, code, dtype=KEY_ENUM_DTYPE)]),
+        "handle_left_type": np.concatenate([kept["handle_left_type"],
+                                            np.full(n_new, _AUTO_CLAMPED, dtype=KEY_ENUM_DTYPE)]),
+        "handle_right_type": np.concatenate([kept["handle_right_type"],
+                                             np.full(n_new, _AUTO_CLAMPED, dtype=KEY_ENUM_DTYPE)]),
+        "easing": np.concatenate([kept["easing"], np.zeros(n_new, dtype=KEY_ENUM_DTYPE)]),
     }
     order = np.argsort(merged["co"][:, 0], kind="stable")
     points = fcurve.keyframe_points

@@ -1,18 +1,26 @@
-"""Apply a live frame to the scene: :class:`LiveView` poses a robot and draws markers from ready arrays.
+"""Apply a live frame to the scene: :class:`LiveView` poses a robot and shows markers and world displays from ready
+arrays, with replay's own builders, so a live scene looks like the replay of its recording.
 
 The frame comes from the ROS side (``apollo_blender_ros.live``); this module reads only its arrays (see
 :class:`LiveFrameLike`) and never touches ROS or a session. The robot is spawned with
 :class:`~apollo_blender_core.blender.robot.ChainBlender` and posed through the same joint channels a replay keys
-(``set_state``), its base pose on the root empty; a new ``robot_version`` respawns it. Each marker is one object
-in the collection ``<collection>/markers``: cubes, spheres and cylinders share one unit mesh per shape placed by
-the object's matrix; lines, points, triangles and arrows get a mesh of their own, rewritten only when its points
-change; text and mesh resources show as empties at their pose. Nothing is keyed.
+(``set_state``), its base pose on the root empty; a new ``robot_version`` respawns it.
+
+Each marker identity is one object in the collection ``<collection>/markers``, built once by
+:func:`~apollo_blender_core.blender.replay_markers.marker_object` (replay's mesh, Geometry Nodes modifier, text or
+mesh-resource object for its kind); its mesh is rewritten only when its geometry changes (in place when the
+topology stays), its matrix, scale and colour set when they change, and a deleted or expired marker is hidden, its
+object kept for the identity's next version. Each display topic shows in a collection ``displays/<topic>`` with
+replay's applier (:func:`~apollo_blender_core.blender.displays.apply_display`); a point display keeps its object
+and modifier and gets the newer message's mesh. Nothing is keyed.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Protocol
 
 import bpy
@@ -20,25 +28,43 @@ import numpy as np
 from mathutils import Matrix
 
 from apollo_blender_core.blender import compat
-from apollo_blender_core.blender.mesh import mesh_from_data
-from apollo_blender_core.model.meshes import MeshData
-from apollo_blender_core.planning.unit_meshes import unit_primitive
+from apollo_blender_core.blender.displays import apply_display, points_mesh
+from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY
+from apollo_blender_core.blender.replay_markers import (
+    GN_KINDS,
+    MODIFIER_NAME,
+    geometries_mesh,
+    marker_input,
+    marker_object,
+    object_scale,
+)
+from apollo_blender_core.planning.displays.points import POINTS_KIND
+from apollo_blender_core.planning.markers.model import MarkerGeometries
 
 LIVE_COLLECTION = "live"
 MARKER_PROPERTY = "apollo_live_marker"
+MarkerKey = tuple[str, str, int]
 
 
 class LiveMarkerLike(Protocol):
+    """What :meth:`LiveView.apply` reads of a marker (``apollo_blender_ros.live.markers.LiveMarker``)."""
+
     @property
-    def key(self) -> tuple[str, str, int]: ...
+    def key(self) -> MarkerKey: ...
     @property
-    def shape(self) -> str | None: ...
+    def type(self) -> int: ...
     @property
-    def geometry(self) -> Any: ...  # points (n, 3), edges (m, 2) or None, faces (k, 3) or None, text, mesh_resource
+    def kind(self) -> str: ...  # replay's primitive kind
+    @property
+    def geometry(self) -> Any: ...  # a MarkerGeometry in the marker's pose frame
+    @property
+    def geometry_key(self) -> bytes: ...
     @property
     def color(self) -> Any: ...  # linear RGBA (4,)
     @property
-    def matrix(self) -> Any: ...  # (4, 4) in the fixed frame
+    def scale(self) -> Any: ...  # (3,)
+    @property
+    def matrix(self) -> Any: ...  # (4, 4) T_fixed_marker, no scale
     @property
     def placed(self) -> bool: ...
 
@@ -55,17 +81,37 @@ class LiveFrameLike(Protocol):
     @property
     def T_fixed_root(self) -> Any: ...  # (4, 4)
     @property
-    def markers(self) -> Mapping[tuple[str, str, int], LiveMarkerLike]: ...
+    def markers(self) -> Mapping[MarkerKey, LiveMarkerLike]: ...
     @property
-    def changed_markers(self) -> Sequence[tuple[str, str, int]]: ...
+    def changed_markers(self) -> Sequence[MarkerKey]: ...
     @property
-    def removed_markers(self) -> Sequence[tuple[str, str, int]]: ...
+    def removed_markers(self) -> Sequence[MarkerKey]: ...
+    @property
+    def displays(self) -> Mapping[str, Any]: ...  # topic -> replay's DisplayTrack
+    @property
+    def changed_displays(self) -> Sequence[str]: ...
+    @property
+    def removed_displays(self) -> Sequence[str]: ...
+
+
+@dataclass
+class _ShownMarker:
+    obj: Any
+    kind: str
+    type: int
+    geometry_key: bytes
+    look: bytes = b""  # matrix, scale and colour last set
 
 
 class LiveView:
-    """The live objects of one scene, in the collection ``name`` (created, or emptied if it exists)."""
+    """The live objects of one scene, in the collection ``name`` (created, or emptied if it exists).
 
-    def __init__(self, name: str = LIVE_COLLECTION, *, scene: Any = None) -> None:
+    Args:
+        resolve_resource: MESH_RESOURCE URI -> local file (default: ``file://`` URIs and plain paths).
+    """
+
+    def __init__(self, name: str = LIVE_COLLECTION, *, scene: Any = None,
+                 resolve_resource: Callable[[str], Path | None] | None = None) -> None:
         self.scene = scene or bpy.context.scene
         old = bpy.data.collections.get(name)
         if old is not None:
@@ -76,8 +122,10 @@ class LiveView:
         self.collection.children.link(self.marker_collection)
         self.robot: Any = None  # ChainBlender
         self.robot_version = 0
-        self._markers: dict[tuple[str, str, int], tuple[Any, Any]] = {}  # key -> (object, points shown)
-        self._unit_meshes: dict[str, Any] = {}
+        self.resolve_resource = resolve_resource
+        self.problems: list[str] = []
+        self._markers: dict[MarkerKey, _ShownMarker] = {}
+        self._displays: dict[str, tuple[Any, list[Any]]] = {}  # topic -> (collection, objects)
 
     def apply(self, frame: LiveFrameLike, *, evaluate: bool = True) -> int:
         """Show ``frame``; returns the wall time (ns) when every matrix was set (and, with ``evaluate``, the
@@ -89,9 +137,13 @@ class LiveView:
             self.robot.set_state(frame.q)
             self.robot.set_base_pose(frame.T_fixed_root)
         for key in frame.removed_markers:
-            self._remove_marker(key)
+            self._hide_marker(key)
         for key in frame.changed_markers:
             self._show_marker(frame.markers[key])
+        for topic in frame.removed_displays:
+            self._clear_display(topic)
+        for topic in frame.changed_displays:
+            self._show_display(frame.displays[topic])
         if evaluate:
             bpy.context.view_layer.update()
         return time.time_ns()
@@ -107,78 +159,105 @@ class LiveView:
             self.robot = ChainBlender.spawn(spawn_from, collection=self.collection)
 
     # -- markers ----------------------------------------------------------------------------------------------
-    def marker_object(self, key: tuple[str, str, int]) -> Any:
-        """The object showing marker ``key`` (None when it is not shown)."""
-        found = self._markers.get(key)
-        return None if found is None else found[0]
+    def marker_object(self, key: MarkerKey) -> Any:
+        """The object showing marker ``key`` (None when it was never shown)."""
+        shown = self._markers.get(key)
+        return None if shown is None else shown.obj
 
     def _show_marker(self, marker: LiveMarkerLike) -> None:
         shown = self._markers.get(marker.key)
-        obj = None if shown is None else shown[0]
-        if obj is not None and (obj.get("apollo_shape", "") != (marker.shape or "") or obj.type != self._type(marker)):
-            self._remove_marker(marker.key)
-            obj = None
-        if obj is None:
-            obj = bpy.data.objects.new(f"marker:{marker.key[0]}:{marker.key[1]}:{marker.key[2]}", self._data(marker))
+        if shown is not None and (shown.kind != marker.kind or (
+                marker.kind not in GN_KINDS and shown.geometry_key != marker.geometry_key)):
+            self._remove_marker(marker.key)  # another kind, text or mesh file: replay's object of it
+            shown = None
+        if shown is None:
+            name = f"marker:{marker.key[0]}:{marker.key[1]}:{marker.key[2]}"
+            obj = marker_object(marker.kind, marker.geometry, name, resolve_resource=self.resolve_resource,
+                                problems=self.problems)
+            if obj is None:
+                return
             obj[MARKER_PROPERTY] = f"{marker.key[0]} {marker.key[1]} {marker.key[2]}"
-            obj["apollo_shape"] = marker.shape or ""
-            if obj.data is None:
-                obj.empty_display_size = 0.05
+            if marker.kind in GN_KINDS:
+                obj.modifiers[MODIFIER_NAME][marker_input(obj, "Version")] = 0
             self.marker_collection.objects.link(obj)
-            points = None if marker.shape is not None else np.asarray(marker.geometry.points)
-        else:
-            points = shown[1] if shown is not None else None
-            if marker.shape is None and obj.data is not None:
-                points = self._update_points(obj, marker, points)
-        obj.matrix_world = Matrix(np.asarray(marker.matrix, dtype=np.float64).tolist())
-        obj.color = [float(c) for c in np.asarray(marker.color).reshape(4)]
-        obj.hide_viewport = obj.hide_render = not marker.placed
-        self._markers[marker.key] = (obj, points)
+            shown = self._markers[marker.key] = _ShownMarker(obj, marker.kind, marker.type, marker.geometry_key)
+        elif shown.geometry_key != marker.geometry_key:
+            self._remesh(shown, marker)
+        self._set_look(shown, marker)
 
-    @staticmethod
-    def _type(marker: LiveMarkerLike) -> str:
-        if marker.shape is None and (marker.geometry.text or marker.geometry.mesh_resource):
-            return "EMPTY"
-        return "MESH"
-
-    def _data(self, marker: LiveMarkerLike) -> Any:
-        if marker.shape is not None:
-            mesh = self._unit_meshes.get(marker.shape)
-            if mesh is None:
-                unit = unit_primitive(marker.shape)
-                data: Any = MeshData(unit.vertices, unit.faces)
-                mesh = mesh_from_data(data, f"live:{marker.shape}")
-                self._unit_meshes[marker.shape] = mesh
-            return mesh
-        if self._type(marker) == "EMPTY":
-            return None
-        return _marker_mesh(marker.geometry, f"live:{marker.key[1]}:{marker.key[2]}")
-
-    def _update_points(self, obj: Any, marker: LiveMarkerLike, shown: Any) -> Any:
-        geometry = marker.geometry
-        points = np.asarray(geometry.points)
-        if shown is not None and shown.shape == points.shape and np.array_equal(shown, points):
-            return shown
-        mesh = obj.data
-        same_topology = len(mesh.vertices) == len(points) and geometry.faces is None
-        if same_topology and geometry.edges is not None and len(mesh.edges) == len(geometry.edges):
-            compat.set_vertex_positions(mesh, np.ascontiguousarray(points, dtype=np.float32).reshape(-1))
+    def _remesh(self, shown: _ShownMarker, marker: LiveMarkerLike) -> None:
+        """The marker's new geometry: its points written in place when only they moved, else a new mesh."""
+        mesh, geometry = shown.obj.data, marker.geometry
+        points = np.ascontiguousarray(geometry.points, dtype=np.float32).reshape(-1, 3)
+        if (marker.type == shown.type and geometry.colors is None and len(mesh.vertices) == len(points)
+                and mesh.color_attributes.get(COLOR_ATTRIBUTE) is None):
+            compat.set_vertex_positions(mesh, points.reshape(-1))
             mesh.update()
         else:
-            obj.data = _marker_mesh(geometry, mesh.name)
+            shown.obj.data = geometries_mesh(marker.kind, MarkerGeometries.from_list([geometry]), mesh.name)
+            shown.obj[MESH_COLORS_PROPERTY] = 0.0 if geometry.colors is None else 1.0
             if mesh.users == 0:
                 bpy.data.meshes.remove(mesh)
-        return points
+        shown.type, shown.geometry_key = marker.type, marker.geometry_key
 
-    def _remove_marker(self, key: tuple[str, str, int]) -> None:
+    def _set_look(self, shown: _ShownMarker, marker: LiveMarkerLike) -> None:
+        obj = shown.obj
+        matrix = np.asarray(marker.matrix, dtype=np.float64)
+        scale = np.asarray(marker.scale, dtype=np.float64).reshape(3)
+        color = np.asarray(marker.color, dtype=np.float32).reshape(4)
+        look = matrix.tobytes() + scale.tobytes() + color.tobytes()
+        if look != shown.look:
+            obj.matrix_world = Matrix(matrix.tolist())
+            if shown.kind in ("text", "mesh"):
+                obj.scale = object_scale(shown.kind, scale).tolist()
+            elif shown.kind != "triangles":
+                obj.modifiers[MODIFIER_NAME][marker_input(obj, "Scale")] = scale.tolist()
+                obj.update_tag()
+            obj.color = color.tolist()
+            shown.look = look
+        hidden = not marker.placed
+        if obj.hide_viewport != hidden or obj.hide_render != hidden:
+            obj.hide_viewport = obj.hide_render = hidden
+
+    def _hide_marker(self, key: MarkerKey) -> None:
+        shown = self._markers.get(key)
+        if shown is not None:
+            shown.obj.hide_viewport = shown.obj.hide_render = True
+
+    def _remove_marker(self, key: MarkerKey) -> None:
         shown = self._markers.pop(key, None)
-        if shown is None:
-            return
-        obj = shown[0]
-        mesh = obj.data if obj.type == "MESH" and obj.get("apollo_shape", "") == "" else None
-        bpy.data.objects.remove(obj, do_unlink=True)
-        if mesh is not None and mesh.users == 0:
-            bpy.data.meshes.remove(mesh)
+        if shown is not None:
+            _remove_object(shown.obj)
+
+    # -- displays ---------------------------------------------------------------------------------------------
+    def display_objects(self, topic: str) -> list[Any]:
+        """The objects showing display ``topic`` now (empty when it shows nothing)."""
+        found = self._displays.get(topic)
+        return [] if found is None else list(found[1])
+
+    def _show_display(self, track: Any) -> None:
+        collection, objects = self._displays.get(track.topic, (None, []))
+        if collection is None:
+            collection = bpy.data.collections.new(track.collection_name)
+            self.collection.children.link(collection)
+        if track.kind == POINTS_KIND and len(objects) == 1:  # the same object and modifier, the newer points
+            obj = objects[0]
+            old = obj.data
+            obj.data = points_mesh(track, old.name)
+            if old.users == 0:
+                bpy.data.meshes.remove(old)
+        else:
+            for obj in objects:
+                _remove_object(obj)
+            objects = apply_display(track, collection)
+        self._displays[track.topic] = (collection, objects)
+
+    def _clear_display(self, topic: str) -> None:
+        collection, objects = self._displays.get(topic, (None, []))
+        for obj in objects:
+            _remove_object(obj)
+        if collection is not None:
+            self._displays[topic] = (collection, [])
 
     def remove(self) -> None:
         """Delete every live object, the collection and the meshes only they used."""
@@ -187,28 +266,21 @@ class LiveView:
             self.robot = None
         for key in list(self._markers):
             self._remove_marker(key)
+        for topic in list(self._displays):
+            self._clear_display(topic)
+        self._displays.clear()
         _remove_collection(self.collection)
-        for mesh in self._unit_meshes.values():
-            if mesh.users == 0:
-                bpy.data.meshes.remove(mesh)
-        self._unit_meshes.clear()
 
 
-def _marker_mesh(geometry: Any, name: str) -> Any:
-    """A mesh of a marker's points with its edges (lines) or faces (triangles, arrows); points alone otherwise."""
-    points = np.ascontiguousarray(np.asarray(geometry.points, dtype=np.float32).reshape(-1, 3))
-    if geometry.faces is not None:
-        data: Any = MeshData(points.astype(np.float64), np.asarray(geometry.faces, dtype=np.int64))
-        return mesh_from_data(data, name)
-    mesh = bpy.data.meshes.new(name)
-    mesh.vertices.add(len(points))
-    compat.set_vertex_positions(mesh, points.reshape(-1))
-    if geometry.edges is not None and len(geometry.edges):
-        edges = np.ascontiguousarray(geometry.edges, dtype=np.int32).reshape(-1)
-        mesh.edges.add(len(edges) // 2)
-        mesh.edges.foreach_set("vertices", edges)
-    mesh.update()
-    return mesh
+def _remove_object(obj: Any) -> None:
+    """Delete ``obj`` and its mesh or curve when nothing else uses it."""
+    data = obj.data
+    bpy.data.objects.remove(obj, do_unlink=True)
+    if data is not None and data.users == 0:
+        if isinstance(data, bpy.types.Mesh):
+            bpy.data.meshes.remove(data)
+        elif isinstance(data, bpy.types.Curve):
+            bpy.data.curves.remove(data)
 
 
 def _remove_collection(collection: Any) -> None:

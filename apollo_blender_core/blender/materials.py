@@ -3,12 +3,20 @@
 The material reads the object's colour and alpha (``obj.color`` through an Object Info node) and, where the
 object's custom property ``apollo_mesh_colors`` is 1, multiplies them by the mesh's colour attribute
 ``apollo_color`` (per-vertex RGBA from the mesh file) divided by the mesh's mean colour (mesh property
-``apollo_color_mean_offset``, when set). Objects showing mesh colours carry that mean as ``obj.color``, so
-Workbench (which reads only ``obj.color``) shows their mean colour. Copies, linked duplicates and primitives need
-no material of their own, and colour/alpha animation is plain keys on ``obj.color``.
+``apollo_color_mean_offset``, when set). Objects showing mesh colours carry that mean as ``obj.color``. Copies,
+linked duplicates and primitives need no material of their own, and colour/alpha animation is plain keys on
+``obj.color``.
 
-Transparency works in Cycles (Principled alpha), EEVEE (blended, front faces only) and Workbench (set the
-viewport shading's colour type to ``'OBJECT'``: it reads ``obj.color`` including alpha).
+What each engine shows:
+
+- Cycles and EEVEE: the material above (mesh colours or the object's colour, Principled alpha; EEVEE blends front
+  faces only).
+- Workbench: it has no per-object choice between a colour attribute and ``obj.color``. Its colour type is per
+  scene: ``'OBJECT'`` shows ``obj.color`` with alpha (mesh-coloured objects: their mean colour); ``'VERTEX'`` (the
+  UI's *Attribute*) shows each mesh's colour attribute, opaque, and plain grey on meshes without one (measured on
+  5.0: no fallback to ``obj.color``). :func:`~apollo_blender_core.blender.scene.apply_look` picks ``'VERTEX'``
+  when every visible object shows mesh colours (the ground plane carries its colour as an attribute too), else
+  ``'OBJECT'``.
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@ reads a session.
 
 The scene gets: one collection ``replay`` holding a collection per robot (spawned through its URDD with
 :class:`ChainBlender`, joints keyed as bulk F-curves, the base keyed per frame when TF moves it) and
-``markers`` with one collection per marker identity (see :mod:`.replay_markers`); the frame range and fps of the
+``markers`` with one collection per marker identity (see :mod:`.replay_markers`); a scene plan's world displays
+add one collection ``displays/<topic>`` each there too (see :mod:`.displays`); the frame range and fps of the
 plan; and the source time of every frame as custom properties: ``scene["apollo_stamp_s"]`` (keyed, seconds from
 the session start), ``scene["apollo_frame_time_s"]`` (an array, one value per frame) and
 ``scene["apollo_session_start_ns"]`` (a string: ns do not fit Blender's 32-bit integer properties).
@@ -22,6 +23,7 @@ import bpy
 import numpy as np
 
 from apollo_blender_core.blender.animation import keyframe_channel
+from apollo_blender_core.blender.displays import apply_displays
 from apollo_blender_core.blender.replay_markers import ResourceResolver, build_marker_objects
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.replay import ReplayPlan
@@ -41,6 +43,7 @@ class ReplayScene:
     robots: list[Any] = field(default_factory=list)  # ChainBlender per robot (None where it could not spawn)
     robot_collections: list[Any] = field(default_factory=list)
     marker_collections: dict[str, Any] = field(default_factory=dict)
+    display_collections: dict[str, Any] = field(default_factory=dict)  # topic -> its displays/<topic> collection
     problems: list[str] = field(default_factory=list)
 
     @property
@@ -142,6 +145,7 @@ class ReplayResult:
     robot_sources: list[Any]
     problems: list[str]
     timings_s: dict[str, float] = field(default_factory=dict)
+    displays: list[Any] = field(default_factory=list)  # the DisplayTrack of each display topic
 
     @property
     def scene(self) -> Any:
@@ -193,6 +197,10 @@ class ReplayResult:
         identities = len(plan.markers.identities())
         lines.append(f"  markers: {plan.markers.num_events} messages -> {identities} identities, "
                      f"{len(plan.markers.tracks)} tracks; {self.built.num_objects} objects in the scene")
+        for track in self.displays:
+            c = track.counts
+            lines.append(f"  display {track.topic} ({track.kind}): {c.kept} of {c.messages} messages shown"
+                         + (f", {c.points_kept} points" if c.points_kept else ""))
         if self.timings_s:
             lines.append("  time: " + ", ".join(f"{k} {v:.2f} s" for k, v in self.timings_s.items()))
         for problem in self.problems:
@@ -206,7 +214,7 @@ def apply_scene_plan(plan: Any, *, new_file: bool = True, stage: Callable[[str],
     Args:
         plan: a :class:`~apollo_blender_core.planning.scene_plan.ScenePlan` (from ``plan_scene``): its replay
             plan, robot sources, marker mesh files, framing and camera/look settings are applied as they are.
-        stage: optional callable ``stage(name)`` called as each stage (scene, camera) starts.
+        stage: optional callable ``stage(name)`` called as each stage (scene, display objects, camera) starts.
 
     Raises:
         ReplayError: ``plan.camera`` names no camera object of the scene.
@@ -216,23 +224,29 @@ def apply_scene_plan(plan: Any, *, new_file: bool = True, stage: Callable[[str],
     if new_file:
         bpy.ops.wm.read_factory_settings(use_empty=True)
     built = build_replay_scene(plan.replay, chains=plan.chains, resolve_resource=plan.resources.get)
+    tracks = getattr(plan, "displays", [])
+    if tracks:
+        clock.begin("display objects")
+        found: list[str] = []
+        built.display_collections = apply_displays(tracks, built.collection, problems=found)
+        built.problems.extend(p for p in found if p not in plan.problems)
+        built.scene.frame_set(built.scene.frame_start)
     clock.begin("camera")
-    frame_and_light(built.scene, plan.framing, camera=plan.camera, look=plan.look)
+    frame_and_light(built.scene, plan.framing, camera=plan.camera, look=plan.look, ground_z=plan.ground_z)
     clock.end()
     return ReplayResult(plan.source, plan.replay, built, plan.robot_sources, plan.problems + built.problems,
-                        {**plan.timings_s, **clock.timings_s})
+                        {**plan.timings_s, **clock.timings_s}, list(tracks))
 
 
-STUDIO_WORLD_RGB = (0.55, 0.58, 0.62)  # linear: a light blue-grey backdrop (sRGB ~0.77) behind the grey ground
-
-
-def frame_and_light(scene: Any, framing: Any, *, camera: str = "auto", look: str = "studio") -> None:
+def frame_and_light(scene: Any, framing: Any, *, camera: str = "auto", look: str = "studio",
+                    ground_z: float | None = 0.0) -> None:
     """Camera, lights and ground of a replayed scene, fitted to a planned
     :class:`~apollo_blender_core.planning.framing.Framing`: the camera to ``framing.points`` (the whole replay), the
     lights and ground to ``framing.start_points`` (the first frame). None or no points: a default camera, no look.
 
     ``camera``: ``"auto"``, ``"none"`` or the name of a camera object; ``look``: a lighting preset (``"studio"``
-    adds a ground plane and a backdrop colour) or ``"none"``.
+    adds a ground plane and a backdrop colour) or ``"none"``; ``ground_z``: the studio ground's height in the
+    fixed frame (default 0, where RViz draws its grid), None for no ground.
     """
     from apollo_blender_core.blender import scene as scene_helpers
 
@@ -254,5 +268,6 @@ def frame_and_light(scene: Any, framing: Any, *, camera: str = "auto", look: str
     if look != "none" and points is not None:
         scene_helpers.add_lighting(look, points=framing.start_points, scene=scene)
         if look == "studio":
-            scene_helpers.add_ground_plane(points=framing.start_points, z=None, scene=scene)
-            scene_helpers.set_world_color(STUDIO_WORLD_RGB, scene=scene)
+            if ground_z is not None:
+                scene_helpers.add_ground_plane(points=framing.start_points, z=ground_z, scene=scene)
+            scene_helpers.set_world_color(scene_helpers.PAPER_BACKGROUND_RGB, scene=scene)

@@ -29,7 +29,7 @@ from apollo_blender_core.blender.animation import keyframe_channel
 from apollo_blender_core.blender.compat import set_corner_vertices, set_edge_vertices, set_vertex_positions
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, shared_material
 from apollo_blender_core.model.transforms import continuous_quaternions, matrix_to_quaternion_wxyz
-from apollo_blender_core.planning.markers import MarkerTimeline, MarkerTrack
+from apollo_blender_core.planning.markers import MarkerGeometries, MarkerGeometry, MarkerTimeline, MarkerTrack
 
 VERSION_ATTRIBUTE = "apollo_version"
 MODIFIER_NAME = "apollo_marker"
@@ -238,22 +238,27 @@ def _socket_identifier(tree: Any, name: str) -> str:
 
 def track_mesh(track: MarkerTrack, name: str) -> Any:
     """All geometries of a track in one mesh, each vertex tagged with its geometry index (``apollo_version``)."""
-    table = track.geometries
+    return geometries_mesh(track.kind, track.geometries, name)
+
+
+def geometries_mesh(kind: str, table: MarkerGeometries, name: str) -> Any:
+    """The mesh of a Geometry Nodes kind holding every geometry of ``table`` (points, and the edges of ``lines``
+    or the faces of ``triangles``), each vertex tagged with its geometry index (``apollo_version``)."""
     n = table.points.shape[0]
     mesh = bpy.data.meshes.new(name)
     mesh.vertices.add(n)
     set_vertex_positions(mesh, np.ascontiguousarray(table.points, dtype=np.float32).reshape(-1))
-    if track.kind == "lines":
+    if kind == "lines":
         edges = table.mesh_edges()
         mesh.edges.add(len(edges))
         set_edge_vertices(mesh, np.ascontiguousarray(edges, dtype=np.int32).reshape(-1))
-    elif track.kind == "triangles":
+    elif kind == "triangles":
         faces = table.mesh_faces()
         mesh.loops.add(3 * len(faces))
         set_corner_vertices(mesh, np.ascontiguousarray(faces, dtype=np.int32).reshape(-1))
         mesh.polygons.add(len(faces))
         mesh.polygons.foreach_set("loop_start", np.arange(0, 3 * len(faces), 3, dtype=np.int32))
-    mesh.update(calc_edges=track.kind == "triangles")
+    mesh.update(calc_edges=kind == "triangles")
     attribute = mesh.attributes.new(VERSION_ATTRIBUTE, "INT", "POINT")
     attribute.data.foreach_set("value", table.vertex_geometry())
     if table.colors is not None:
@@ -263,22 +268,53 @@ def track_mesh(track: MarkerTrack, name: str) -> Any:
     return mesh
 
 
+def gn_marker_object(kind: str, mesh: Any, name: str) -> Any:
+    """An object of ``mesh`` (from :func:`geometries_mesh`) with the marker modifier of its kind."""
+    obj = bpy.data.objects.new(name, mesh)
+    modifier = obj.modifiers.new(MODIFIER_NAME, "NODES")
+    modifier.node_group = marker_node_group(kind)
+    obj[MESH_COLORS_PROPERTY] = 1.0 if mesh.color_attributes.get(COLOR_ATTRIBUTE) is not None else 0.0
+    return obj
+
+
+def marker_input(obj: Any, name: str) -> str:
+    """The identifier of the marker modifier's input ``name`` (``Version``, ``Scale``) on ``obj``."""
+    return _socket_identifier(obj.modifiers[MODIFIER_NAME].node_group, name)
+
+
+def object_scale(kind: str, scale: NDArray[Any]) -> NDArray[Any]:
+    """(..., 3) the object scale of a ``text`` (its height ``scale.z`` on every axis) or ``mesh`` marker."""
+    return np.repeat(scale[..., 2:3], 3, axis=-1) if kind == "text" else scale
+
+
+def marker_object(kind: str, geometry: MarkerGeometry, name: str, *, resolve_resource: ResourceResolver | None = None,
+                  problems: list[str] | None = None) -> Any:
+    """ONE marker geometry as the object replay builds for its kind (not linked, not keyed; None when a mesh
+    resource cannot be loaded, reported in ``problems``): Geometry Nodes kinds show it as version 0."""
+    if kind in GN_KINDS:
+        return gn_marker_object(kind, geometries_mesh(kind, MarkerGeometries.from_list([geometry]), name), name)
+    if kind == "text":
+        obj = text_object(name, geometry.text)
+    else:
+        obj = mesh_resource_object(name, geometry.mesh_resource, resolve_resource,
+                                   problems if problems is not None else [], name)
+    if obj is not None:
+        obj[MESH_COLORS_PROPERTY] = 0.0
+    return obj
+
+
 def _build_gn_track(track: MarkerTrack, frames: NDArray[Any], collection: Any) -> Any:
     name = f"{track.collection_name}/{track.kind}"
-    obj = bpy.data.objects.new(name, track_mesh(track, name))
+    obj = gn_marker_object(track.kind, track_mesh(track, name), name)
     collection.objects.link(obj)
-    tree = marker_node_group(track.kind)
-    modifier = obj.modifiers.new(MODIFIER_NAME, "NODES")
-    modifier.node_group = tree
     alive = track.alive
-    version_path = f'modifiers["{MODIFIER_NAME}"]["{_socket_identifier(tree, "Version")}"]'
-    scale_path = f'modifiers["{MODIFIER_NAME}"]["{_socket_identifier(tree, "Scale")}"]'
+    version_path = f'modifiers["{MODIFIER_NAME}"]["{marker_input(obj, "Version")}"]'
+    scale_path = f'modifiers["{MODIFIER_NAME}"]["{marker_input(obj, "Scale")}"]'
     version = np.where(alive, track.geometry_index, -1).astype(np.float64)
     at = np.flatnonzero(np.concatenate([[True], version[1:] != version[:-1]]))
     keyframe_channel(obj, version_path, 0, frames[at], version[at], interpolation="CONSTANT")
     if track.kind != "triangles":
         _key_changes(obj, scale_path, frames, track.scale, alive)
-    obj[MESH_COLORS_PROPERTY] = 1.0 if obj.data.color_attributes.get(COLOR_ATTRIBUTE) is not None else 0.0
     _key_color(obj, frames, track.color, alive)
     _key_pose(obj, frames, track.T_fixed_marker, alive, None)
     _key_visibility(obj, frames, alive)
@@ -298,22 +334,26 @@ def _build_per_geometry(track: MarkerTrack, frames: NDArray[Any], collection: An
             continue
         collection.objects.link(obj)
         alive = track.geometry_index == index
-        scale = track.scale if track.kind == "mesh" else np.repeat(track.scale[:, 2:3], 3, axis=1)
         obj[MESH_COLORS_PROPERTY] = 0.0
         _key_color(obj, frames, track.color, alive)
-        _key_pose(obj, frames, track.T_fixed_marker, alive, scale)
+        _key_pose(obj, frames, track.T_fixed_marker, alive, object_scale(track.kind, track.scale))
         _key_visibility(obj, frames, alive)
         obj["apollo_marker"] = f"{track.topic} {track.ns}/{track.marker_id} {track.kind}"
 
 
 def _text_object(track: MarkerTrack, geometry: Any, index: int) -> Any:
-    curve = bpy.data.curves.new(f"{track.collection_name}/text.{index}", "FONT")
-    curve.body = geometry.text or " "
+    return text_object(f"{track.collection_name}/text.{index}", geometry.text)
+
+
+def text_object(name: str, text: str) -> Any:
+    """A view-facing text object of height 1 (the object scale gives the marker's height)."""
+    curve = bpy.data.curves.new(name, "FONT")
+    curve.body = text or " "
     curve.size = 1.0  # the keyed object scale is scale.z, the text height
     curve.align_x = "CENTER"
     curve.align_y = "CENTER"
     curve.materials.append(shared_material())
-    obj = bpy.data.objects.new(f"{track.collection_name}/text.{index}", curve)
+    obj = bpy.data.objects.new(name, curve)
     # view facing: copy the camera's rotation; scene.frame_camera retargets this constraint to the scene camera
     constraint = obj.constraints.new("COPY_ROTATION")
     constraint.name = FACE_CAMERA_CONSTRAINT
@@ -323,13 +363,20 @@ def _text_object(track: MarkerTrack, geometry: Any, index: int) -> Any:
 
 def _mesh_resource_object(track: MarkerTrack, geometry: Any, index: int, resolve: ResourceResolver | None,
                           problems: list[str]) -> Any:
+    return mesh_resource_object(f"{track.collection_name}/mesh.{index}", geometry.mesh_resource, resolve, problems,
+                                track.collection_name)
+
+
+def mesh_resource_object(name: str, uri: str, resolve: ResourceResolver | None, problems: list[str],
+                         what: str) -> Any:
+    """An object of the mesh file ``uri`` names (loaded once per file); None, reported in ``problems`` (``what``
+    names the marker), when it cannot be found or read."""
     from apollo_blender_core.blender.mesh import cached_mesh
     from apollo_blender_core.model.mesh_files import load_mesh
 
-    uri = geometry.mesh_resource
     path = resolve(uri) if resolve is not None else _default_resolve(uri)
     if path is None or not Path(path).is_file():
-        message = (f"MESH_RESOURCE {uri!r} ({track.collection_name}) cannot be found; pass --package-path "
+        message = (f"MESH_RESOURCE {uri!r} ({what}) cannot be found; pass --package-path "
                    "pkg=dir or record the mesh as a session asset. Skipped")
         if message not in problems:
             problems.append(message)
@@ -339,8 +386,7 @@ def _mesh_resource_object(track: MarkerTrack, geometry: Any, index: int, resolve
     except Exception as exc:  # a mesh file we cannot read is reported, not fatal
         problems.append(f"MESH_RESOURCE {uri!r} could not be loaded: {exc}")
         return None
-    obj = bpy.data.objects.new(f"{track.collection_name}/mesh.{index}", mesh)
-    return obj
+    return bpy.data.objects.new(name, mesh)
 
 
 def _default_resolve(uri: str) -> Path | None:

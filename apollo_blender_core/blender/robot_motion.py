@@ -69,15 +69,12 @@ class MotionSetters:
     def set_state(self, q: ArrayLike) -> None:
         """Pose the robot at ``q (num_dofs,)`` (not keyed; see :meth:`keyframe_state`)."""
         q = self._robot_states(q)
-        values = joint_channels.channel_values(self.robot, self._layouts, q)
+        table = joint_channels.channel_table(self.robot, self._layouts, q)
         self._q = np.asarray(q, dtype=np.float64).reshape(-1).copy()
-        for layout in self._layouts:
-            if layout.mode == "fixed":
-                continue
+        for layout, block in joint_channels.channel_blocks(self._layouts):
             motion = self._motion_objects[layout.joint_index]
-            row = values[layout.joint_index][0]
-            for (path, index), value in zip(layout.channels, row, strict=True):
-                getattr(motion, path)[index] = float(value)
+            for (path, index), value in zip(layout.channels, table[0, block].tolist(), strict=True):
+                getattr(motion, path)[index] = value
 
     def keyframe_state(self, frame: float, q: ArrayLike | None = None, *, interpolation: str = "LINEAR") -> None:
         """Key the current state (or ``q``) at ``frame``."""
@@ -109,16 +106,13 @@ class MotionSetters:
                               f"({frames_arr.size}, {self.robot.num_dofs}), got {q.shape}")
         if frames_arr.size > 1 and np.any(np.diff(frames_arr) <= 0):
             raise ReplayError(f"keyframing robot {self.name!r}: frames must strictly increase")
-        values = joint_channels.channel_values(self.robot, self._layouts, q)
-        for layout in self._layouts:
-            if layout.mode == "fixed":
-                continue
+        table = joint_channels.channel_table(self.robot, self._layouts, q)
+        channels: list[animation.Channel] = []
+        for layout, block in joint_channels.channel_blocks(self._layouts):
             motion = self._motion_objects[layout.joint_index]
-            previous = self._previous_row(motion, layout, frames_arr[0])
-            channel = joint_channels.make_continuous(layout, values[layout.joint_index], previous)
-            for c, (path, index) in enumerate(layout.channels):
-                animation.keyframe_channel(motion, path, index, frames_arr, channel[:, c],
-                                           interpolation=interpolation, group=layout.name)
+            joint_channels.make_continuous(layout, table[:, block], self._previous_row(motion, layout, frames_arr[0]))
+            channels += [(motion, path, index, layout.name) for path, index in layout.channels]
+        animation.keyframe_block(channels, frames_arr, table, interpolation=interpolation)
 
     def _previous_row(self, motion: Any, layout: joint_channels.JointLayout, frame: float) -> np.ndarray | None:
         """Channel values of the last key before ``frame`` (for unwrapping and quaternion continuity)."""

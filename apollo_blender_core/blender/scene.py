@@ -1,5 +1,6 @@
 """Scene helpers: a camera that frames chosen objects over a frame range, lighting presets, a ground plane
-(a shadow catcher in Cycles), the world colour, and saving the ``.blend``.
+(a shadow catcher in Cycles), the world colour, the look of each engine (:func:`apply_look`) and saving the
+``.blend``.
 
 The placement maths lives in :mod:`apollo_blender_core.planning.scene_geometry` (pure, tested without Blender).
 """
@@ -15,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.blender import compat
-from apollo_blender_core.blender.materials import MESH_COLORS_PROPERTY, assign_shared_material
+from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, assign_shared_material
 from apollo_blender_core.blender.primitives import FACE_CAMERA_CONSTRAINT, flush_primitives
 from apollo_blender_core.errors import RenderError
 from apollo_blender_core.planning.scene_geometry import (
@@ -28,6 +29,15 @@ from apollo_blender_core.planning.scene_geometry import (
 LIGHT_PROPERTY = "apollo_light"
 GROUND_NAME = "apollo_ground"
 MAX_FRAMING_SAMPLES = 60
+QUALITIES = ("draft", "preview", "final")
+PAPER_BACKGROUND_RGB = (1.0, 1.0, 1.0)
+"""Linear RGB of the paper look's background (the world colour)."""
+GROUND_RGBA = (0.92, 0.92, 0.92, 1.0)
+"""Linear RGBA of the ground plane: a shade off the white background, so that it is there without dominating."""
+TRANSLUCENT_ALPHA = 0.999
+WORKBENCH_STUDIO_EXPOSURE = 0.7
+GROUND_SIZE_FACTOR = 1.5
+_GROUND_RGBA_PROPERTY = "apollo_ground_rgba"
 
 
 def clear_scene(scene: Any | None = None) -> Any:
@@ -315,7 +325,7 @@ def add_ground_plane(
     *,
     z: float | None = 0.0,
     size: float | None = None,
-    color: ArrayLike = (1.0, 1.0, 1.0, 1.0),
+    color: ArrayLike = GROUND_RGBA,
     shadow_catcher: bool = True,
     scene: Any | None = None,
     points: ArrayLike | None = None,
@@ -323,16 +333,18 @@ def add_ground_plane(
     """A square ground plane under ``objects``; returns the plane object (replacing an earlier one).
 
     Args:
-        z: height of the plane (default 0, the floor robots stand on); None puts it under the lowest point.
-        size: edge length in m (default: 6x the objects' extent, at least 4 m).
-        color: linear RGBA shown by Workbench/EEVEE.
+        z: height of the plane (default 0: where RViz draws its grid, the plane an arm is mounted on or a mobile
+            robot drives on); None puts it under the lowest point.
+        size: edge length in m (default: :data:`GROUND_SIZE_FACTOR` x the objects' extent, at least 0.5 m: a
+            stage under the subject that catches its shadow, not a floor to the horizon).
+        color: linear RGBA shown by Workbench/EEVEE (default :data:`GROUND_RGBA`, a light grey).
         shadow_catcher: in Cycles the plane then only shows the shadows cast on it.
         points: world points ``(n, 3)`` to place the plane under instead of ``objects``.
     """
     scene = scene or bpy.context.scene
     centre, extent, lowest = _subject_bounds(objects, scene, points)
     height = lowest if z is None else float(z)
-    edge = float(size) if size is not None else max(6.0 * extent, 4.0)
+    edge = float(size) if size is not None else max(GROUND_SIZE_FACTOR * extent, 0.5)
     if edge <= 0:
         raise RenderError(f"ground plane size must be > 0 metres, got {size}")
     old = bpy.data.objects.get(GROUND_NAME)
@@ -348,10 +360,90 @@ def add_ground_plane(
     plane.location = (float(centre[0]), float(centre[1]), height)
     rgba = np.asarray(color, dtype=np.float64).reshape(-1)
     plane.color = [*[float(c) for c in rgba[:3]], float(rgba[3]) if rgba.size > 3 else 1.0]
+    plane[_GROUND_RGBA_PROPERTY] = list(plane.color)  # as asked: apply_look adapts it to the engine
+    # Workbench's Attribute colour mode shows only colour attributes: the ground carries its colour as one too
+    attribute = mesh.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
+    attribute.data.foreach_set("color", list(plane.color) * 4)
     plane[MESH_COLORS_PROPERTY] = 0.0
     plane.is_shadow_catcher = bool(shadow_catcher)
     scene.collection.objects.link(plane)
     return plane
+
+
+def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
+    """Give ``scene``'s render engine the paper look; returns the scene. Call it after choosing the engine.
+
+    Every engine: the scene's own colours in the picture. Workbench: studio light with soft shadows (received by
+    the ground plane) and cavity, each mesh's colour attribute where it has one and ``obj.color`` (with alpha)
+    elsewhere (see :mod:`apollo_blender_core.blender.materials`); flat light when some visible object is
+    translucent, because Workbench's studio light greys out colours seen through alpha. EEVEE: soft shadows.
+    Cycles: the AgX (else Filmic) view. ``quality`` (``draft``, ``preview``, ``final``) picks the Workbench
+    anti-aliasing: ``draft`` one pass with the post-process filter (FXAA), so text edges stay smooth at 1 sample.
+    """
+    scene = scene or bpy.context.scene
+    if quality not in QUALITIES:
+        raise RenderError(f"unknown quality {quality!r}; choose one of {', '.join(QUALITIES)}")
+    engine = compat.engine_name(scene.render.engine)
+    if engine == "WORKBENCH":
+        _workbench_look(scene, quality)
+        scene.view_settings.view_transform = "Standard"
+    else:
+        items = scene.view_settings.bl_rna.properties["view_transform"].enum_items.keys()
+        scene.view_settings.view_transform = next(v for v in ("AgX", "Filmic", "Standard") if v in items)
+    # Workbench's studio light leaves light colours (the ground seen at a grazing angle) mid-grey
+    studio = engine == "WORKBENCH" and scene.display.shading.light == "STUDIO"
+    scene.view_settings.exposure = WORKBENCH_STUDIO_EXPOSURE if studio else 0.0
+    scene.view_settings.look = "None"
+    if engine == "EEVEE":
+        scene.eevee.use_shadows = True
+        scene.eevee.shadow_ray_count = 2 if quality == "final" else 1
+    ground = scene.objects.get(GROUND_NAME)
+    if ground is not None and _GROUND_RGBA_PROPERTY in ground:
+        ground.color = list(ground[_GROUND_RGBA_PROPERTY])
+        ground.data.color_attributes[COLOR_ATTRIBUTE].data.foreach_set("color", list(ground.color) * 4)
+    return scene
+
+
+def _workbench_look(scene: Any, quality: str) -> None:
+    shading = scene.display.shading
+    shading.light = "FLAT" if _has_translucent_objects(scene) else "STUDIO"
+    shading.color_type = "VERTEX" if _all_show_mesh_colors(scene) else "OBJECT"
+    shading.studio_light = "Default"
+    shading.use_world_space_lighting = False
+    shading.show_shadows = True
+    shading.shadow_intensity = 0.3
+    shading.show_cavity = True
+    shading.cavity_type = "WORLD"
+    shading.cavity_ridge_factor = 0.6
+    shading.cavity_valley_factor = 0.8
+    shading.show_object_outline = False
+    shading.show_specular_highlight = False
+    shading.show_backface_culling = False
+    scene.display.shadow_focus = 0.6  # soft edges
+    scene.display.shadow_shift = 0.05
+    scene.display.light_direction = (0.35, -0.45, 0.82)
+    scene.display.render_aa = {"draft": "FXAA", "preview": "8", "final": "16"}[quality]
+
+
+def _visible_mesh_like(scene: Any) -> list[Any]:
+    return [obj for obj in scene.objects if _mesh_like(obj) and not obj.hide_render]
+
+
+def _all_show_mesh_colors(scene: Any) -> bool:
+    """Whether every visible object shows the colour attribute of its mesh (the ground carries one)."""
+    return all(obj.type == "MESH" and COLOR_ATTRIBUTE in obj.data.color_attributes
+               and (obj.get(MESH_COLORS_PROPERTY, 0.0) > 0.5 or obj.name == GROUND_NAME)
+               for obj in _visible_mesh_like(scene))
+
+
+def _has_translucent_objects(scene: Any) -> bool:
+    """Whether a visible mesh-like object of ``scene`` has (or is keyed to) an alpha below 1."""
+    for obj in _visible_mesh_like(scene):
+        fcurve = compat.find_fcurve(obj, "color", 3)
+        if obj.color[3] < TRANSLUCENT_ALPHA or (
+                fcurve is not None and any(k.co[1] < TRANSLUCENT_ALPHA for k in fcurve.keyframe_points)):
+            return True
+    return False
 
 
 def save_blend(path: str | Path, *, compress: bool = False) -> Path:

@@ -15,6 +15,7 @@ from typing import Any
 
 from apollo_blender_core.cli.render import add_farm_arguments, farm_requested, render_replay_on_farm
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.planning.displays.model import COLOR_MODES, DisplayOptions
 
 ENGINES = ("workbench", "eevee", "cycles")
 
@@ -26,7 +27,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="replay a session or rosbag into a Blender scene (and render it)",
         description="Replay what the robot did (our .mcap session, a ROS 1 bag, a ROS 2 bag folder or a bare .mcap) "
                     "into a Blender scene: the robot spawned through a URDD and keyed per frame, the mobile base "
-                    "from TF, every RViz marker. Save it as .blend (-o) and/or render it (--render).",
+                    "from TF, every RViz marker, and the world displays RViz would show (point clouds, laser scans, "
+                    "maps, paths, poses, odometry, cameras, planned trajectories; docs/displays.md). Save it as .blend "
+                    "(-o) and/or render it (--render).",
         epilog="examples:\n"
                "  apollo-blender replay session.mcap -o scene.blend\n"
                "  apollo-blender replay run.bag --urdf robot.urdf --package-path my_description=./desc -o s.blend\n"
@@ -48,6 +51,11 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                    help="'auto' frames the robots and markers over the replay (default); 'none' adds no camera")
     p.add_argument("--look", default="studio", choices=("studio", "soft", "sun", "flat", "none"),
                    help="lighting preset; studio also adds a ground plane (default: studio)")
+    ground = p.add_mutually_exclusive_group()
+    ground.add_argument("--ground-z", type=float, default=0.0, metavar="Z",
+                        help="height of the studio ground in the fixed frame, m (default 0: RViz's grid)")
+    ground.add_argument("--no-ground", dest="ground_z", action="store_const", const=None,
+                        help="no ground plane under the studio look")
     p.add_argument("--fps", type=float, default=30.0, help="scene frames per second (default: 30)")
     p.add_argument("--start", type=float, metavar="S", help="start S seconds after the first joint state, TF or marker")
     p.add_argument("--end", type=float, metavar="S", help="end S seconds after the first joint state, TF or marker")
@@ -62,10 +70,47 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--decomposition", action="store_true", help="also build convex decompositions in the URDD")
     p.add_argument("--cache-dir", metavar="DIR", help="URDD cache (default: ~/.cache/apollo_blender/urdd)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, only the summary")
+    add_display_arguments(p)
     add_farm_arguments(p)  # --render OUT.mp4 on a Dask cluster (docs/render.md)
     p.set_defaults(func=run_replay)
     # let "--frames -1:-1" through: argparse takes a leading "-" for an option unless it looks like a number
     p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?\d*:-?\d*$")
+
+
+def add_display_arguments(p: argparse.ArgumentParser) -> None:
+    """The world display options (defaults: those of ``DisplayOptions``)."""
+    d = DisplayOptions()
+    g = p.add_argument_group("world displays (docs/displays.md)")
+    g.add_argument("--displays", default="all", metavar="all|none|TOPIC[,TOPIC...]",
+                   help="display topics to show (default: all)")
+    g.add_argument("--decay", type=float, default=d.decay_s, metavar="S",
+                   help="seconds a display message stays shown; 0 = until the next one (default: 0)")
+    g.add_argument("--color-by", choices=COLOR_MODES, default=d.color_mode,
+                   help="point colours: auto = rgb, else intensity, else flat (default: auto)")
+    g.add_argument("--point-size", type=float, default=d.point_size_m, metavar="M",
+                   help=f"point diameter in metres (default: {d.point_size_m:g})")
+    g.add_argument("--voxel", type=float, default=d.voxel_size_m, metavar="M",
+                   help="keep one point per voxel of this edge per message; 0 = off (default: 0)")
+    g.add_argument("--max-points-per-message", type=int, default=d.max_points_per_message, metavar="N",
+                   help=f"points kept of each cloud or scan, evenly spaced (default: {d.max_points_per_message})")
+    g.add_argument("--time-stride", type=float, default=d.time_stride_s, metavar="S",
+                   help="keep at most one display message per S seconds of each topic; 0 = all (default: 0)")
+
+
+def display_choice(args: argparse.Namespace) -> tuple[DisplayOptions, list[str] | None]:
+    """The display options and topics (None: all) the arguments ask for."""
+    options = DisplayOptions(decay_s=args.decay, color_mode=args.color_by, point_size_m=args.point_size,
+                             voxel_size_m=args.voxel, max_points_per_message=args.max_points_per_message,
+                             time_stride_s=args.time_stride)
+    text = args.displays.strip()
+    if text == "all":
+        return options, None
+    if text == "none":
+        return options, []
+    topics = [t.strip() for t in text.split(",") if t.strip()]
+    if not topics:
+        raise ReplayError(f"--displays must be all, none or topic names separated by commas, got {args.displays!r}")
+    return options, ["/" + t.lstrip("/") for t in topics]
 
 
 def parse_resolution(text: str) -> tuple[int, int]:
@@ -161,6 +206,7 @@ def run_replay(args: argparse.Namespace) -> int:
     options = ReplayOptions(fps=args.fps, start_s=args.start, end_s=args.end, speed=args.speed,
                             fixed_frame=args.fixed_frame)
     package_paths = parse_package_paths(args.package_path)
+    display_options, display_topics = display_choice(args)
     source = Path(args.input)
     if not source.exists():
         raise ReplayError(f"input {source} does not exist; give a session .mcap, a .bag or a ROS 2 bag folder")
@@ -168,12 +214,15 @@ def run_replay(args: argparse.Namespace) -> int:
     from apollo_blender_core.blender.replay import apply_scene_plan
     from apollo_blender_core.planning.scene_plan import plan_scene
 
-    stages = _Stages(["read", "robot", "plan", "scene", "camera", "save", "render"], args.quiet)
+    stages = _Stages(["read", "robot", "plan", "displays", "scene", "display objects", "camera", "save", "render"],
+                     args.quiet)
     try:
         plan = plan_scene(
             source, options, urdf=args.urdf, urdd=args.urdd, package_paths=package_paths, hulls=args.hulls,
             decomposition=args.decomposition, cache_dir=args.cache_dir, camera=args.camera, look=args.look,
-            stage=stages.start, progress=not args.quiet)
+            ground_z=args.ground_z,
+            stage=stages.start, progress=not args.quiet, display_options=display_options,
+            display_topics=display_topics)
         result = apply_scene_plan(plan, stage=stages.start)
         stages.start("save")
         if args.output:

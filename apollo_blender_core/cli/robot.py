@@ -46,16 +46,16 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "fk",
         parents=[common],
         help="forward kinematics: link poses for a configuration",
-        description="Print the pose of every link (or of --link) in the root link's frame: position in metres "
-        "and orientation as a quaternion (x, y, z, w) and roll-pitch-yaw in radians.",
+        description="Print the pose of every link (or of --link) in the root link's frame: position in metres, "
+        "orientation as a quaternion (x, y, z, w) and as roll-pitch-yaw in radians (as in URDF).",
     )
     fk.add_argument(
         "--q",
         nargs="+",
         default=[],
         metavar="VALUE",
-        help="joint values: either num_dofs numbers in DoF order, or NAME=VALUE pairs (others stay 0); "
-        "radians / metres",
+        help="joint values: either num_dofs numbers in DoF order, or NAME=VALUE pairs (the other DoFs at 0, "
+        "or at their nearest limit when 0 is outside it); radians / metres",
     )
     fk.add_argument("--link", action="append", default=[], metavar="LINK", help="only this link; repeatable")
     fk.set_defaults(func=run_fk)
@@ -187,9 +187,11 @@ def run_fk(args: argparse.Namespace) -> int:
         return 0
     print(f"robot {robot.name}, q = [{', '.join(f'{v:.6g}' for v in q)}]")
     width = max(len(row["link"]) for row in rows)
-    print(f"{'link':<{width}}  {'x':>10} {'y':>10} {'z':>10}   {'qx':>9} {'qy':>9} {'qz':>9} {'qw':>9}")
+    print(f"{'link':<{width}}  {'x':>10} {'y':>10} {'z':>10}   {'qx':>9} {'qy':>9} {'qz':>9} {'qw':>9}   "
+          f"{'roll':>9} {'pitch':>9} {'yaw':>9}")
     for row in rows:
         xyz = " ".join(f"{v:10.6f}" for v in row["xyz"])
         quat = " ".join(f"{v:9.6f}" for v in row["quaternion_xyzw"])
-        print(f"{row['link']:<{width}}  {xyz}   {quat}")
+        rpy = " ".join(f"{v:9.6f}" for v in row["rpy"])
+        print(f"{row['link']:<{width}}  {xyz}   {quat}   {rpy}")
     return 0

@@ -128,6 +128,8 @@ def robot_meshes(session: Session, package_paths: Mapping[str, Path] | None = No
 
 def session_summary(session: Session, package_paths: Mapping[str, Path] | None = None) -> dict[str, Any]:
     """The facts ``info`` prints, as plain data."""
+    from apollo_blender_core.planning.scene_plan import display_topics_summary
+
     traj = session.joint_states
     meshes = robot_meshes(session, package_paths)
     return {
@@ -149,6 +151,7 @@ def session_summary(session: Session, package_paths: Mapping[str, Path] | None =
         "tf_frames": session.tf.frames,
         "tf_roots": session.tf.roots(),
         "markers": len(session.markers),
+        "displays": display_topics_summary(session),
         "header_to_log_s": session.header_to_log_ns / 1e9,
         "attachments": {"count": len(session.assets), "bytes": sum(len(d) for d in session.assets.values())},
         "meshes": meshes,
@@ -158,10 +161,12 @@ def session_summary(session: Session, package_paths: Mapping[str, Path] | None =
 
 
 def run_info(args: argparse.Namespace) -> int:
+    from apollo_blender_core.session.displays import DisplayReading
     from apollo_blender_core.session.reader import read_session
     from apollo_blender_core.urdd.report import missing_meshes_line
 
-    session = read_session(args.path, progress=sys.stderr.isatty() and not args.json)
+    session = read_session(args.path, progress=sys.stderr.isatty() and not args.json,
+                           displays=DisplayReading(first_only=True))
     summary = session_summary(session, package_paths_of(args))
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -192,6 +197,9 @@ def run_info(args: argparse.Namespace) -> int:
         print(f"  tf        {len(summary['tf_frames'])} frames, roots: {', '.join(summary['tf_roots'])}")
     if summary["markers"]:
         print(f"  markers   {summary['markers']}")
+    for name, d in summary["displays"].items():
+        print(f"  display   {name}  {d['count']} messages, {d['bytes'] / 1e6:.2f} MB -> {d['kind']}"
+              + (f" (first: {d['first']})" if d["first"] else ""))
     if abs(session.header_to_log_ns) > 1e9:
         side = "before" if session.header_to_log_ns > 0 else "after"
         print(f"  clock     header stamps lie {abs(session.header_to_log_ns) / 1e9:.3f} s {side} log time "

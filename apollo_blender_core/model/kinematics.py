@@ -100,6 +100,8 @@ class KinematicTree:
                 self.source_dof[j] = current.dof_indices[0]
             self.multiplier[j], self.offset[j] = m, o
         self.has_source = self.multiplier != 0.0
+        # joints whose value is not just their DoF (mimics, fixed joints' zero): the only ones _values scales
+        self.scaled_joints = np.flatnonzero((self.multiplier != 1.0) | (self.offset != 0.0))
 
         self.origin = np.stack([joint.origin for joint in joints]) if joints else np.zeros((0, 4, 4))
         self.axis = np.stack([joint.axis for joint in joints]) if joints else np.zeros((0, 3))
@@ -195,7 +197,11 @@ class KinematicTree:
     def _values(self, q: FloatArray) -> FloatArray:
         if self.num_dofs == 0:
             return np.broadcast_to(self.offset, (*q.shape[:-1], len(self.offset))).copy()
-        return q[..., self.source_dof] * self.multiplier + self.offset
+        values = q[..., self.source_dof]
+        scaled = self.scaled_joints
+        if scaled.size:
+            values[..., scaled] = values[..., scaled] * self.multiplier[scaled] + self.offset[scaled]
+        return values
 
     def joint_values(self, q: npt.ArrayLike) -> FloatArray:
         """Scalar value of every joint ``(..., n_joints)`` (radians or metres)."""

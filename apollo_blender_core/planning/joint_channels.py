@@ -162,34 +162,60 @@ def _as_states(robot: Robot, states: ArrayLike) -> FloatArray:
     return q
 
 
-def channel_values(robot: Robot, layouts: list[JointLayout], states: ArrayLike) -> dict[int, FloatArray]:
-    """Per moving joint (by joint index), the ``(n, len(channels))`` channel values for ``states (n, num_dofs)``.
+def channel_blocks(layouts: list[JointLayout]) -> list[tuple[JointLayout, slice]]:
+    """Each moving joint's layout with the slice of its columns in :func:`channel_table` (its channels in turn)."""
+    blocks: list[tuple[JointLayout, slice]] = []
+    start = 0
+    for layout in layouts:
+        if layout.mode != "fixed":
+            blocks.append((layout, slice(start, start + len(layout.channels))))
+            start += len(layout.channels)
+    return blocks
+
+
+def channel_table(robot: Robot, layouts: list[JointLayout], states: ArrayLike) -> FloatArray:
+    """The channel values of every moving joint for ``states (n, num_dofs)`` as one table ``(n, n_channels)``:
+    a column per channel, joints in layout order (see :func:`channel_blocks`), the columns of all single-DoF joints
+    taken from one pass over the joint values.
 
     Not yet unwrapped or made hemisphere-continuous (see :func:`make_continuous`).
     """
     q = _as_states(robot, states)
-    needs_motion = any(layout.mode == "pose" for layout in layouts)
-    values = robot.joint_values(q)
-    motion = robot.joint_motion(q) if needs_motion else None
-    out: dict[int, FloatArray] = {}
-    for layout in layouts:
+    blocks = channel_blocks(layouts)
+    single = [(block.start, layout.joint_index) for layout, block in blocks
+              if layout.mode in ("rotation", "translation")]
+    values = robot.joint_values(q) if single else None
+    if values is not None and len(single) == len(blocks):  # one column per joint: no other kind to fit in
+        joints = [joint for _, joint in single]
+        return values if joints == list(range(values.shape[1])) else values[:, joints]
+    table = np.empty((q.shape[0], blocks[-1][1].stop if blocks else 0))
+    if values is not None:
+        columns, joints = (list(indices) for indices in zip(*single, strict=True))
+        table[:, columns] = values[:, joints]
+    motion = robot.joint_motion(q) if any(layout.mode == "pose" for layout, _ in blocks) else None
+    for layout, block in blocks:
         joint = robot.joints[layout.joint_index]
-        if layout.mode in ("rotation", "translation"):
-            out[layout.joint_index] = values[:, layout.joint_index, None].copy()
-        elif layout.mode == "planar":
-            out[layout.joint_index] = q[:, list(joint.dof_indices)].copy()
+        if layout.mode == "planar":
+            table[:, block] = q[:, list(joint.dof_indices)]
         elif layout.mode == "pose":
             assert motion is not None
-            T = motion[:, layout.joint_index]
             if joint.type == "floating" and len(joint.dof_indices) == 6:
                 xyz_rpy = q[:, list(joint.dof_indices)]
                 R = rpy_to_matrix(xyz_rpy[:, 3:])
                 location = xyz_rpy[:, :3]
             else:
+                T = motion[:, layout.joint_index]
                 R, location = T[:, :3, :3], T[:, :3, 3]
-            wxyz = matrix_to_quaternion_wxyz(R).reshape(-1, 4)
-            out[layout.joint_index] = np.concatenate([location, wxyz], axis=1)
-    return out
+            table[:, block.start:block.start + 3] = location
+            table[:, block.start + 3:block.stop] = matrix_to_quaternion_wxyz(R).reshape(-1, 4)
+    return table
+
+
+def channel_values(robot: Robot, layouts: list[JointLayout], states: ArrayLike) -> dict[int, FloatArray]:
+    """Per moving joint (by joint index), the ``(n, len(channels))`` channel values for ``states (n, num_dofs)``:
+    :func:`channel_table` by joint."""
+    table = channel_table(robot, layouts, states)
+    return {layout.joint_index: table[:, block] for layout, block in channel_blocks(layouts)}
 
 
 def unwrap_angles(angles: ArrayLike, previous: float | None = None) -> FloatArray:
@@ -200,14 +226,13 @@ def unwrap_angles(angles: ArrayLike, previous: float | None = None) -> FloatArra
     return a
 
 
-def make_continuous(layout: JointLayout, values: FloatArray, previous: FloatArray | None = None) -> FloatArray:
-    """``values (n, len(channels))`` of one joint made continuous in time: continuous angles unwrapped, planar yaw
-    unwrapped, quaternions hemisphere-continuous; ``previous`` is the channel row keyed just before, if any."""
-    out = np.array(values, dtype=np.float64)
+def make_continuous(layout: JointLayout, values: FloatArray, previous: FloatArray | None = None) -> None:
+    """Make one joint's ``values (n, len(channels))`` (its columns of :func:`channel_table`) continuous in time, in
+    place: continuous angles unwrapped, planar yaw unwrapped, quaternions hemisphere-continuous; ``previous`` is
+    the channel row keyed just before, if any."""
     if layout.mode == "rotation" and layout.continuous:
-        out[:, 0] = unwrap_angles(out[:, 0], None if previous is None else float(previous[0]))
+        values[:, 0] = unwrap_angles(values[:, 0], None if previous is None else float(previous[0]))
     elif layout.mode == "planar":
-        out[:, 2] = unwrap_angles(out[:, 2], None if previous is None else float(previous[2]))
+        values[:, 2] = unwrap_angles(values[:, 2], None if previous is None else float(previous[2]))
     elif layout.mode == "pose":
-        out[:, 3:] = continuous_quaternions(out[:, 3:], None if previous is None else previous[3:])
-    return out
+        values[:, 3:] = continuous_quaternions(values[:, 3:], None if previous is None else previous[3:])

@@ -18,14 +18,17 @@ from typing import Any
 from apollo_blender_core.planning.markers import DEFAULT_MAX_POINTS, MarkerTimelineBuilder
 from apollo_blender_core.session.decode.markers import MARKER_ARRAY_TYPE, MARKER_TYPE
 from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder
+from apollo_blender_core.session.displays import DisplayReading
 from apollo_blender_core.session.reader import Session, collect_session, open_session_source
 from apollo_blender_core.session.sources.records import BagSource, MessageRun, SourceItem
 
 
 def read_session_for_replay(
-    path: str | os.PathLike[str], *, progress: bool = False, max_points: int = DEFAULT_MAX_POINTS
+    path: str | os.PathLike[str], *, progress: bool = False, max_points: int = DEFAULT_MAX_POINTS,
+    displays: DisplayReading | None = None,
 ) -> tuple[Session, MarkerTimelineBuilder]:
-    """Read a session or bag as :func:`read_session` does, with markers streamed into a planner.
+    """Read a session or bag as :func:`read_session` does, with markers streamed into a planner (and the display
+    topics of ``displays`` in ``session.displays``).
 
     Returns:
         ``(session, builder)``: ``session.markers`` is empty and ``builder`` (pass it to
@@ -37,7 +40,7 @@ def read_session_for_replay(
     """
     builder = MarkerTimelineBuilder(max_points=max_points)
     streaming = _MarkerStreamingSource(open_session_source(path), builder)
-    session = collect_session(streaming, progress=progress)
+    session = collect_session(streaming, progress=progress, displays=displays)
     streaming.restore_times(session)
     return session, builder
 

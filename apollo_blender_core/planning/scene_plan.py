@@ -4,23 +4,36 @@
 :mod:`.marker_stream`), chooses the robots and builds their URDDs (:mod:`.replay_robots`, cached), plans the frames,
 joints, bases and marker timeline (:func:`~apollo_blender_core.planning.replay.plan_replay`), finds the files of
 the meshes that markers name, and samples what the automatic camera, lights and ground should fit
-(:mod:`.framing`). The :class:`ScenePlan` it returns is applied to a Blender scene by
-:func:`apollo_blender_core.blender.replay.apply_scene_plan`.
+(:mod:`.framing`), and plans the world displays (point clouds, scans, maps, poses, cameras, planned trajectories:
+:mod:`.displays`), read in the same pass with the thinning of their options. The :class:`ScenePlan` it returns
+is applied to a Blender scene by :func:`apollo_blender_core.blender.replay.apply_scene_plan`.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.planning.displays import (
+    DISPLAY_PLANNERS,
+    DisplayOptions,
+    DisplayTrack,
+    arrows,
+    camera,
+    lines,
+    maps,
+    plan_displays,
+    points,
+    trajectories,
+)
 from apollo_blender_core.planning.framing import Framing, plan_framing
 from apollo_blender_core.planning.marker_stream import read_session_for_replay
 from apollo_blender_core.planning.markers import MarkerTimeline
-from apollo_blender_core.planning.replay import ReplayOptions, ReplayPlan, plan_replay
+from apollo_blender_core.planning.replay import ReplayOptions, ReplayPlan, lookup_many_or_nan, plan_replay
 from apollo_blender_core.planning.replay_robots import (
     RobotSource,
     assets_key,
@@ -30,8 +43,15 @@ from apollo_blender_core.planning.replay_robots import (
 )
 from apollo_blender_core.planning.scene_geometry import LIGHTING_PRESETS
 from apollo_blender_core.planning.stages import StageClock
+from apollo_blender_core.session.displays import DisplayLimits, DisplayReading, describe
 
 LOOKS = ("none", *LIGHTING_PRESETS)
+#: message type -> the kind of display track it becomes (``DisplayTrack.kind``)
+DISPLAY_KINDS = {msgtype: kind for kind, table in (
+    (points.POINTS_KIND, points.PLANNERS), (lines.LINES_KIND, lines.PLANNERS), (arrows.ARROWS_KIND, arrows.PLANNERS),
+    (maps.MAP_KIND, maps.PLANNERS), (trajectories.TRAJECTORY_KIND, trajectories.PLANNERS),
+    (camera.CAMERA_KIND, {camera.CAMERA_INFO_TYPE: None}), (camera.IMAGE_KIND, dict.fromkeys(camera.IMAGE_TYPES)),
+) for msgtype in table}
 
 
 @dataclass
@@ -45,11 +65,13 @@ class ScenePlan:
             where it came from.
         resources: MESH_RESOURCE URI -> local file, for every marker mesh that could be found.
         framing: what the automatic camera, lights and ground fit (None when ``camera`` and ``look`` need none).
+        displays: one track per display topic read (``displays/<topic>`` collections in Blender).
         camera: ``"auto"``, ``"none"`` or the name of a camera object of the scene.
         look: a lighting preset of :data:`~apollo_blender_core.planning.scene_geometry.LIGHTING_PRESETS`
             (``"studio"`` also adds a ground plane) or ``"none"``.
+        ground_z: height of the studio ground in the fixed frame (m; default 0), None for no ground.
         problems: warnings from reading, the robots and planning, each once.
-        timings_s: wall time per stage (read, robot, plan).
+        timings_s: wall time per stage (read, robot, plan, displays).
     """
 
     source: Path
@@ -57,8 +79,10 @@ class ScenePlan:
     robot_sources: list[RobotSource]
     resources: dict[str, Path] = field(default_factory=dict)
     framing: Framing | None = None
+    displays: list[DisplayTrack] = field(default_factory=list)
     camera: str = "auto"
     look: str = "studio"
+    ground_z: float | None = 0.0
     problems: list[str] = field(default_factory=list)
     timings_s: dict[str, float] = field(default_factory=dict)
 
@@ -80,8 +104,11 @@ def plan_scene(
     cache_dir: str | os.PathLike[str] | None = None,
     camera: str = "auto",
     look: str = "studio",
+    ground_z: float | None = 0.0,
     stage: Callable[[str], object] | None = None,
     progress: bool = False,
+    display_options: DisplayOptions | None = None,
+    display_topics: Collection[str] | None = None,
 ) -> ScenePlan:
     """Read ``source`` and prepare everything its scene needs.
 
@@ -93,11 +120,16 @@ def plan_scene(
             marker meshes attached to the session.
         camera: ``"auto"`` (frame robots and markers over the whole replay), ``"none"``, or a camera object name.
         look: ``"studio"`` (lights + ground plane), another lighting preset, or ``"none"``.
-        stage: optional callable ``stage(name)`` called as each stage (read, robot, plan) starts.
+        ground_z: the studio ground's height in the fixed frame (m; default 0, where RViz draws its grid), None for
+            no ground.
+        stage: optional callable ``stage(name)`` called as each stage (read, robot, plan, displays) starts.
         progress: a progress bar over the messages while reading.
+        display_options: how displays look and how much of them is kept (default :class:`DisplayOptions`).
+        display_topics: the display topics shown (None: every topic of a displayed type; empty: none).
 
     Raises:
-        ReplayError: an unknown ``look``, or a source with neither a usable robot nor markers.
+        ReplayError: an unknown ``look``, a display topic the source does not have, or a source with neither a
+            usable robot nor markers nor displays.
         SessionError: a source that cannot be read.
     """
     if look not in LOOKS:
@@ -108,13 +140,16 @@ def plan_scene(
     cache_root = Path(cache_dir).expanduser() if cache_dir else None
     clock = StageClock(stage)
     clock.begin("read")
-    session, marker_stream = read_session_for_replay(path, progress=progress, max_points=options.max_marker_points)
+    display_options = display_options or DisplayOptions()
+    session, marker_stream = read_session_for_replay(path, progress=progress, max_points=options.max_marker_points,
+                                                     displays=display_reading(display_options, display_topics))
+    check_display_topics(session, display_topics)
     clock.begin("robot")
     problems: list[str] = []
     robot_sources = robots_for_replay(session, urdf=urdf, urdd=urdd, package_paths=package_paths, hulls=hulls,
                                       decomposition=decomposition, cache_root=cache_root, problems=problems)
-    if not robot_sources and marker_stream.num_events == 0:
-        raise ReplayError(f"{path} has nothing to replay: no usable robot and no markers"
+    if not robot_sources and marker_stream.num_events == 0 and not session.displays:
+        raise ReplayError(f"{path} has nothing to replay: no usable robot, no markers and no displays"
                           + (f" ({'; '.join(problems)})" if problems else ""))
     clock.begin("plan")
     replay = plan_replay(session, [s.robot for s in robot_sources], options, markers=marker_stream)
@@ -122,10 +157,43 @@ def plan_scene(
     framing = None
     if camera == "auto" or look != "none":
         framing = plan_framing(replay, [s.chain for s in robot_sources], resources)
+    tracks = []
+    if session.displays:
+        clock.begin("displays")
+        tf = session.tf
+        tracks = plan_displays(list(session.displays.values()), replay.stamps_ns, replay.frame_numbers,
+                               replay.fixed_frame, lambda target, frame, at: lookup_many_or_nan(tf, target, frame, at),
+                               session.header_to_log_ns, display_options,
+                               robot=robot_sources[0].robot if robot_sources else None)
     clock.end()
+    problems += [p for p in replay.problems if p not in problems]
+    problems += [p for track in tracks for p in track.problems if p not in problems]
     return ScenePlan(source=path, replay=replay, robot_sources=robot_sources, resources=resources, framing=framing,
-                     camera=camera, look=look, problems=problems + [p for p in replay.problems if p not in problems],
+                     displays=tracks, camera=camera, look=look, ground_z=ground_z, problems=problems,
                      timings_s=clock.timings_s)
+
+
+def display_reading(options: DisplayOptions, topics: Collection[str] | None) -> DisplayReading | None:
+    """What the read keeps of the display topics for these options (None when no topic is shown)."""
+    if topics is not None and not topics:
+        return None
+
+    def limits(o: DisplayOptions) -> DisplayLimits:
+        return DisplayLimits(o.time_stride_s, o.max_points_per_message, o.max_points_per_topic, o.max_versions,
+                             voxels=o.voxel_size_m > 0)
+
+    return DisplayReading(topics=None if topics is None else frozenset(topics), types=frozenset(DISPLAY_PLANNERS),
+                          limits=limits(options),
+                          topic_limits={t: limits(options.for_topic(t)) for t in options.topic_overrides})
+
+
+def check_display_topics(session: Any, topics: Collection[str] | None) -> None:
+    """Raise ReplayError when ``topics`` names a topic that is not a displayed topic of ``session``."""
+    shown = {name for name, info in session.topics.items() if info.type in DISPLAY_PLANNERS}
+    unknown = sorted(set(topics or ()) - shown)
+    if unknown:
+        raise ReplayError(f"--displays {','.join(unknown)}: not a display topic of {session.path.name}; its display "
+                          f"topics: {', '.join(sorted(shown)) or '(none)'}")
 
 
 def marker_resource_files(timeline: MarkerTimeline, assets: Mapping[str, bytes], package_paths: Mapping[str, Path],
@@ -160,3 +228,11 @@ def marker_resource_files(timeline: MarkerTimeline, assets: Mapping[str, bytes],
         elif "://" not in uri:
             files[uri] = Path(uri)
     return files
+
+
+def display_topics_summary(session: Any) -> dict[str, dict[str, Any]]:
+    """Per display topic of ``session`` (read with display topics, e.g. ``DisplayReading(first_only=True)``): its
+    type, message count, CDR bytes, the display kind replay makes of it and the size of its first message."""
+    return {name: {"type": m.msgtype, "count": m.received, "bytes": m.size_bytes,
+                   "kind": DISPLAY_KINDS.get(m.msgtype, "not shown"), "first": describe(m)}
+            for name, m in session.displays.items()}

@@ -20,6 +20,8 @@ _LAZY = {
     "Marker": "apollo_blender_core.session.decode.markers",
     "MarkerEvent": "apollo_blender_core.session.decode.markers",
     "TFBuffer": "apollo_blender_core.session.decode.tf",
+    "DisplayMessages": "apollo_blender_core.session.displays",
+    "DisplayReading": "apollo_blender_core.session.displays",
     "repair_session": "apollo_blender_core.session.repair",
 }
 

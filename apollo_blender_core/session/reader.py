@@ -44,6 +44,7 @@ from apollo_blender_core.session.decode.markers import (
 from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder
 from apollo_blender_core.session.decode.string_msg import decode_string_cdr, is_description_topic, robot_name_of
 from apollo_blender_core.session.decode.tf import TF_TYPES, TFBuffer, TFSamples, decode_tf_messages
+from apollo_blender_core.session.displays import DisplayCollector, DisplayMessages, DisplayReading
 from apollo_blender_core.session.format import (
     METADATA_NAME,
     SESSION_FORMAT,
@@ -105,6 +106,8 @@ class Session:
     #: stamp (e.g. ``Marker.stamp_ns``) to place it on the log-time axis; 0 when nothing is stamped. Large for
     #: bags recorded with simulated time.
     header_to_log_ns: int = 0
+    #: display topics (point clouds, scans, maps, ...) decoded when the read asked for them, by topic
+    displays: dict[str, DisplayMessages] = field(default_factory=dict)
 
     @property
     def robot_description(self) -> str | None:
@@ -147,18 +150,20 @@ def check_session_version(record: dict[str, str], path: Path) -> None:
         )
 
 
-def read_session(path: str | os.PathLike[str], *, progress: bool = False) -> Session:
+def read_session(path: str | os.PathLike[str], *, progress: bool = False,
+                 displays: DisplayReading | None = None) -> Session:
     """Read a session file or any rosbag into a :class:`Session`.
 
     Args:
         path: a session / bare ``.mcap`` file, a ROS 2 bag folder (sqlite3 or mcap, split or not, with or without
             ``metadata.yaml``), a ``.db3`` file or a ROS 1 ``.bag`` (plain, bz2, lz4).
         progress: show a tqdm progress bar over the messages.
+        displays: also decode these display topics into :attr:`Session.displays` (None: none).
 
     Raises:
         SessionError: the path is not a readable bag, is broken, or is a session from a newer version.
     """
-    return collect_session(open_session_source(path), progress=progress)
+    return collect_session(open_session_source(path), progress=progress, displays=displays)
 
 
 def open_session_source(path: str | os.PathLike[str]) -> BagSource:
@@ -171,10 +176,16 @@ def open_session_source(path: str | os.PathLike[str]) -> BagSource:
     return source
 
 
-def collect_session(source: MessageSource, *, progress: bool = False) -> Session:
-    """Read every message of ``source`` once into a :class:`Session` (a wrapping source may divert some)."""
+def collect_session(source: MessageSource, *, progress: bool = False,
+                    displays: DisplayReading | None = None) -> Session:
+    """Read every message of ``source`` once into a :class:`Session` (a wrapping source may divert some), with
+    the display topics of ``displays`` in :attr:`Session.displays`."""
+    collector = None if displays is None else DisplayCollector(displays)
     with paused_gc():  # many small objects, none in a cycle
-        return _collect(source, progress=progress)
+        session = _collect(source if collector is None else collector.tap(source), progress=progress)
+    if collector is not None:
+        collector.store(session)
+    return session
 
 
 class _Collector:

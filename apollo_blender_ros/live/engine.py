@@ -24,6 +24,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from apollo_blender_core.errors import ApolloBlenderError, SessionError
+from apollo_blender_core.planning.displays import DisplayOptions
 from apollo_blender_core.session.assets import AssetCollector
 from apollo_blender_ros.isolation import FASTDDS_PROFILE
 from apollo_blender_ros.live import DISCOVERY_RANGES
@@ -43,13 +44,18 @@ from apollo_blender_ros.recorder import message_class, tf2_msgs_available, to_rc
 from apollo_blender_ros.sink import SessionSink
 from apollo_blender_ros.status import RecordingStats, summary_lines
 from apollo_blender_ros.topics import (
+    ANY_TOPIC,
+    DISPLAY_TYPES,
+    HEAVY_DISPLAY_TYPES,
     JOINT_STATE_TYPE,
     MARKER_ARRAY_TYPE,
     MARKER_TYPE,
     RecorderConfig,
     TopicPlan,
     check_output_writable,
+    parse_package_paths,
     plan_topics,
+    split_list,
 )
 
 #: Most messages one step takes from one subscription (the history holds 10 s at 1 kHz; the rest waits a step).
@@ -65,9 +71,10 @@ class LiveSettings:
     Attributes:
         domain_id: ROS domain (None: ``ROS_DOMAIN_ID``, else 0).
         discovery_range: one of :data:`DISCOVERY_RANGES` (``localhost``: nothing leaves this machine).
-        topics: topics to mirror (empty: ``/robot_description``, ``/joint_states``, every Marker and MarkerArray
-            topic, and TF).
+        topics: topics to mirror (empty: ``/robot_description``, ``/joint_states``, every Marker, MarkerArray and
+            display topic, and TF).
         package_paths: ``{pkg: folder}`` for the robot's ``package://`` meshes (then the ament index).
+        display_options: how the world displays look, decay and are thinned (as for replay).
         fixed_frame: the scene's frame (None: the TF root holding the robot).
         discovery_period_s: how often the ROS graph is asked for new topics.
         cache_root: the URDD cache (None: the replay's default).
@@ -77,6 +84,7 @@ class LiveSettings:
     discovery_range: str = "localhost"
     topics: tuple[str, ...] = ()
     package_paths: Mapping[str, Path] = field(default_factory=dict)
+    display_options: DisplayOptions = field(default_factory=DisplayOptions)
     fixed_frame: str | None = None
     discovery_period_s: float = 0.5
     cache_root: Path | None = None
@@ -136,20 +144,33 @@ def apply_discovery_range(discovery_range: str, env: Any = os.environ) -> None:
         env.setdefault("FASTDDS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))
 
 
+def package_paths_from_text(text: str) -> dict[str, Path]:
+    """``"pkg=/dir; other=/dir2"`` (``;``, commas, spaces or newlines between entries) -> ``{pkg: Path}``.
+
+    Raises:
+        SessionError: an entry that is not ``pkg=/dir``.
+    """
+    mappings, roots = parse_package_paths(split_list(text.replace(";", " ")))
+    if roots:
+        raise SessionError(f"package path {str(roots[0])!r} must look like pkg=/path/to/folder")
+    return dict(mappings)
+
+
 def topic_config(topics: Sequence[str], graph: Mapping[str, Sequence[str]]) -> RecorderConfig:
     """The recorder's topic selection for ``topics`` (empty: its defaults), each named topic under the role of
     its type in ``graph`` (topics not in the graph yet are picked up once they are)."""
-    if not topics:
-        return RecorderConfig(output=Path("live"))
+    if not topics:  # a view shows point clouds and images too, which a recorder takes only when named
+        return RecorderConfig(output=Path("live"), heavy_topics=(ANY_TOPIC,))
     named = [t if t.startswith("/") else f"/{t}" for t in topics]
 
-    def of_type(msgtype: str) -> tuple[str, ...]:
-        return tuple(t for t in named if msgtype in graph.get(t, ()))
+    def of_type(*msgtypes: str) -> tuple[str, ...]:
+        return tuple(t for t in named if set(msgtypes).intersection(graph.get(t, ())))
 
     return RecorderConfig(output=Path("live"),
                           robot_description_topic="/robot_description" if "/robot_description" in named else "",
                           joint_states_topics=of_type(JOINT_STATE_TYPE), marker_topics=of_type(MARKER_TYPE),
-                          marker_array_topics=of_type(MARKER_ARRAY_TYPE),
+                          marker_array_topics=of_type(MARKER_ARRAY_TYPE), display_topics=of_type(*DISPLAY_TYPES),
+                          heavy_topics=of_type(*HEAVY_DISPLAY_TYPES),
                           record_tf="/tf" in named or "/tf_static" in named)
 
 
@@ -166,7 +187,7 @@ class LiveEngine:
         self.settings = settings or LiveSettings()
         self.log = log
         self.mirror = Mirror(RobotBuilder(self.settings.package_paths, cache_root=self.settings.cache_root, log=log),
-                             fixed_frame=self.settings.fixed_frame)
+                             fixed_frame=self.settings.fixed_frame, display_options=self.settings.display_options)
         self._context: Any = None
         self._node: Any = None
         self._executor: Any = None
@@ -233,7 +254,7 @@ class LiveEngine:
         for topic, sub in self._subscriptions.items():
             self._take(sub)
             if sub.pending:
-                self.mirror.feed(sub.plan.role, topic, sub.pending, now_ns=now_ns)
+                self.mirror.feed(sub.plan.role, topic, sub.pending, now_ns=now_ns, msgtype=sub.plan.msgtype)
                 sub.pending = []
         frame = self.mirror.frame()
         self._count(frame)

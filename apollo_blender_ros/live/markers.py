@@ -4,6 +4,10 @@ RViz's rules, applied as messages arrive: ADD/MODIFY replaces the marker ``(topi
 lifetime, DELETE removes it, DELETEALL removes the topic's markers (only those of ``ns`` when it is set). A marker
 is placed in the fixed frame with the newest transform when it arrives; a ``frame_locked`` one follows its frame
 at every step, and one whose frame TF does not know yet is placed as soon as it does.
+
+Each marker's geometry and look are what replay plans for it (:mod:`apollo_blender_core.planning.markers`: the
+same :func:`~apollo_blender_core.planning.markers.shapes.expand_marker`, kinds, scale and colour rules), so the
+Blender side builds it with replay's builders and a live scene looks like the replay of its recording.
 """
 
 from __future__ import annotations
@@ -16,48 +20,49 @@ from numpy.typing import NDArray
 
 from apollo_blender_core.planning.markers.model import (
     ADD,
-    CUBE,
-    CYLINDER,
     DEFAULT_MAX_POINTS,
     DELETE,
     DELETEALL,
+    KIND_OF_TYPE,
     MODIFY_DEPRECATED,
-    SPHERE,
+    Kind,
+    MarkerGeometries,
     MarkerGeometry,
+    TrackIdentity,
     pose_matrices,
     srgb_to_linear,
 )
-from apollo_blender_core.planning.markers.shapes import Reporter, expand_marker
+from apollo_blender_core.planning.markers.shapes import Reporter, expand_marker, finite_geometries, geometry_key
 from apollo_blender_core.session.decode.markers import Marker
 from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder
 
 FloatArray = NDArray[np.float64]
 MarkerKey = tuple[str, str, int]  # topic, ns, id
-#: Marker types drawn as one unit mesh of the Blender side, and the per-axis scale that maps it to RViz's size
-#: (cube edge 1; sphere and cylinder radius 1, cylinder height 1).
-UNIT_SHAPES = {CUBE: ("cube", (1.0, 1.0, 1.0)), SPHERE: ("sphere", (0.5, 0.5, 0.5)),
-               CYLINDER: ("cylinder", (0.5, 0.5, 1.0))}
 #: ``lookup(target, source)`` -> ``T_target_source`` (4, 4) with the newest transforms, or None when unknown.
 Lookup = Callable[[str, str], "FloatArray | None"]
+_WHITE = np.ones(4, np.float32)
 
 
 @dataclass
 class LiveMarker:
-    """One marker as the Blender side draws it.
+    """The newest version of one marker, as replay plans a version of it.
 
-    ``shape`` names a unit mesh (``cube``, ``sphere``, ``cylinder``) or is None: then ``geometry`` holds the mesh
-    (points with edges or faces, in the marker's pose frame; text and mesh resources only a point). ``matrix`` is
-    ``T_fixed_marker`` (4, 4), with the unit shape's per-axis scale; ``color`` linear RGBA (4,) float32.
+    ``kind`` is replay's primitive kind (``cubes``, ``spheres``, ``cylinders``, ``lines``, ``triangles``, ``text``,
+    ``mesh``) and ``geometry`` its :class:`MarkerGeometry` in the marker's pose frame; ``geometry_key`` a content
+    hash of it (the view re-meshes only when it changes). ``matrix`` is ``T_fixed_marker`` (4, 4) without scale,
+    ``scale`` (3,) the marker's scale, ``color`` linear RGBA (4,) float32 (white where per-point colours hold it).
     """
 
     key: MarkerKey
     type: int
-    shape: str | None
-    geometry: MarkerGeometry | None
+    kind: Kind
+    geometry: MarkerGeometry
+    geometry_key: bytes
     color: NDArray[np.float32]
+    scale: FloatArray
     frame_id: str
     frame_locked: bool
-    pose: FloatArray  # in frame_id, scale included
+    pose: FloatArray  # in frame_id
     matrix: FloatArray
     placed: bool  # whether TF knew frame_id when matrix was computed
     expires_ns: int = 0  # 0: never
@@ -69,6 +74,15 @@ def _source_key(m: Marker, pose_row: FloatArray, color: NDArray[np.float32]) -> 
     head = f"{m.type}|{m.frame_id}|{m.frame_locked}|{m.text}|{m.mesh_resource}|".encode()
     return b"".join((head, pose_row.tobytes(), color.tobytes(), np.asarray(m.points).tobytes(),
                      np.asarray(m.colors).tobytes()))
+
+
+def marker_geometry(m: Marker, topic: str, report: Reporter, max_points: int) -> MarkerGeometry | None:
+    """The geometry replay plans for marker ``m`` (non-finite points dropped, as replay does per track)."""
+    geometry = expand_marker(m, report, topic, max_points)
+    if geometry is None or np.isfinite(geometry.points).all():
+        return geometry
+    identity = TrackIdentity(topic, str(m.ns), int(m.id), KIND_OF_TYPE[int(m.type)])
+    return finite_geometries(MarkerGeometries.from_list([geometry]), report, identity)[0]
 
 
 class MarkerMirror:
@@ -130,16 +144,17 @@ class MarkerMirror:
         if known is not None and known.source == source:
             known.expires_ns = expires  # re-sent as it was: only its lifetime restarts
             return
-        geometry = expand_marker(m, self.report, topic, self.max_points)
-        if geometry is None:
+        kind = KIND_OF_TYPE.get(marker_type)
+        geometry = None if kind is None else marker_geometry(m, topic, self.report, self.max_points)
+        if kind is None or geometry is None:
+            if kind is None:
+                self.report.once(f"type:{topic}:{marker_type}", f"marker type {marker_type} on {topic} is unknown; "
+                                 "skipped")
             self._remove(key)
             return
-        shape, unit = UNIT_SHAPES.get(marker_type, (None, (1.0, 1.0, 1.0)))
-        if shape is not None:
-            pose = pose.copy()
-            pose[:3, :3] *= pose_row[7:10] * np.asarray(unit)
         self.markers[key] = LiveMarker(
-            key, marker_type, shape, None if shape is not None else geometry, color, frame_id,
+            key, marker_type, kind, geometry, geometry_key(geometry, marker_type),
+            _WHITE if geometry.colors is not None else color, np.array(pose_row[7:10], dtype=np.float64), frame_id,
             bool(m.frame_locked), pose, pose, False, expires, source)
         self._removed.discard(key)
         self._changed.add(key)

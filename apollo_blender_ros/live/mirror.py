@@ -2,7 +2,8 @@
 
 :class:`Mirror` is fed the raw CDR messages the engine took in one step, topic by topic and in arrival order, and
 returns a :class:`LiveFrame`: the newest position of every joint in the robot's DoF order, the robot's base from
-the newest transforms, and the current markers (:mod:`.markers`). Everything older in the step is superseded
+the newest transforms, the current markers (:mod:`.markers`) and world displays (:mod:`.displays`), each planned
+as replay plans it. Everything older in the step is superseded
 (latest wins), so a 1 kHz topic never builds a backlog at the viewport's rate. A new ``robot_description`` is
 built in a background thread (meshes embedded as a recording would, URDD from the replay cache) and shows up in
 a later frame with a new ``robot_version``.
@@ -22,12 +23,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ApolloBlenderError
+from apollo_blender_core.planning.displays import DisplayOptions, DisplayTrack
 from apollo_blender_core.planning.markers.model import pose_matrices
 from apollo_blender_core.planning.replay_robots import RobotSource, robots_for_replay
 from apollo_blender_core.session.assets import AssetCollector
 from apollo_blender_core.session.decode.jointstate import decode_joint_states
 from apollo_blender_core.session.decode.string_msg import decode_string_cdr
 from apollo_blender_core.session.decode.tf import decode_tf_messages
+from apollo_blender_ros.live.displays import DisplayMirror
 from apollo_blender_ros.live.markers import LiveMarker, MarkerKey, MarkerMirror
 
 FloatArray = NDArray[np.float64]
@@ -49,6 +52,9 @@ class LiveFrame:
         markers: every marker shown now; ``changed_markers`` / ``removed_markers`` what differs from the frame
             before.
         marker_stamp_ns: newest ``header.stamp`` among the markers received.
+        displays: the planned display of every display topic shown now (replay's ``DisplayTrack``, its elements
+            shown on every frame); ``changed_displays`` / ``removed_displays`` the topics that differ from the
+            frame before.
         taken: messages taken in this step; ``ready_ns`` wall time the frame was ready.
     """
 
@@ -63,6 +69,9 @@ class LiveFrame:
     changed_markers: list[MarkerKey] = field(default_factory=list)
     removed_markers: list[MarkerKey] = field(default_factory=list)
     marker_stamp_ns: int = 0
+    displays: dict[str, DisplayTrack] = field(default_factory=dict)
+    changed_displays: list[str] = field(default_factory=list)
+    removed_displays: list[str] = field(default_factory=list)
     taken: int = 0
     ready_ns: int = 0
 
@@ -211,18 +220,21 @@ class Mirror:
     Args:
         builder: builds the robots of the descriptions received.
         fixed_frame: the scene's frame (None: the root of the TF tree holding the robot, else its root link).
+        display_options: how displays look, decay and are thinned (as for replay).
     """
 
-    def __init__(self, builder: RobotBuilder, *, fixed_frame: str | None = None) -> None:
+    def __init__(self, builder: RobotBuilder, *, fixed_frame: str | None = None,
+                 display_options: DisplayOptions | None = None) -> None:
         self.builder = builder
         self.requested_fixed_frame = fixed_frame.lstrip("/") if fixed_frame else None
         self.joints = JointMirror()
         self.tf = TFMirror()
         self.markers = MarkerMirror()
+        self.displays = DisplayMirror(display_options, report=builder.log)
         self._taken = 0
 
-    def feed(self, role: str, topic: str, datas: Sequence[bytes], *, now_ns: int) -> None:
-        """Apply the messages of one topic taken in this step, oldest first."""
+    def feed(self, role: str, topic: str, datas: Sequence[bytes], *, now_ns: int, msgtype: str = "") -> None:
+        """Apply the messages of one topic (of type ``msgtype``) taken in this step, oldest first."""
         if not datas:
             return
         self._taken += len(datas)
@@ -233,6 +245,8 @@ class Mirror:
         elif role in ("markers", "marker_arrays"):
             self.markers.feed(topic, datas, is_array=role == "marker_arrays", now_ns=now_ns, lookup=self.tf.lookup,
                               fixed_frame=self.fixed_frame)
+        elif role in ("displays", "heavy_displays"):
+            self.displays.feed(topic, msgtype, datas, now_ns=now_ns)
         elif role == "robot_description":
             try:
                 self.builder.submit(decode_string_cdr(datas[-1]))
@@ -256,6 +270,8 @@ class Mirror:
         fixed = self.fixed_frame
         self.markers.update(now, self.tf.lookup, fixed)
         changed, removed = self.markers.take_changes()
+        self.displays.update(now, self.tf.lookup, fixed, None if source is None else source.robot)
+        changed_displays, removed_displays = self.displays.take_changes()
         q = None if source is None else self.joints.q(source.robot)
         T_root = np.eye(4)
         if source is not None:
@@ -263,4 +279,5 @@ class Mirror:
             T_root = np.eye(4) if found is None else found
         taken, self._taken = self._taken, 0
         return LiveFrame(source, self.builder.version, q, T_root, fixed, self.joints.stamp_ns, self.joints.messages,
-                         self.markers.markers, changed, removed, self.markers.newest_stamp_ns, taken, time.time_ns())
+                         self.markers.markers, changed, removed, self.markers.newest_stamp_ns, self.displays.tracks,
+                         changed_displays, removed_displays, taken, time.time_ns())

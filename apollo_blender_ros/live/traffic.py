@@ -3,9 +3,11 @@
 Publishes a latched ``/robot_description`` (at the start, or only after ``--description-after`` seconds), joint
 states whose header stamp is the publish time and whose positions are a known function of their index
 (:func:`joint_positions`), ``/tf`` moving the robot's base, and MarkerArrays whose first marker carries the
-publish time. It waits until every publisher has matched a subscriber (and, with ``--go-file``, until that file
-exists), publishes for ``--duration`` seconds and prints one JSON line: what it sent per topic. Run it in an
-isolated ROS environment (:func:`apollo_blender_ros.isolation.isolate_ros_network`).
+publish time, and, with ``--showcase-rate``, a MarkerArray of one marker of every type
+(:func:`showcase_markers`), a point cloud and a laser scan (in ``map`` unless ``--showcase-frame``). It waits
+until every publisher has matched a subscriber (and, with ``--go-file``, until that file exists), publishes for
+``--duration`` seconds and prints one JSON line: what it sent per topic. Run it in an isolated ROS environment
+(:func:`apollo_blender_ros.isolation.isolate_ros_network`).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from apollo_blender_ros.synthetic_traffic import UR5_JOINTS
+from apollo_blender_ros.synthetic_displays import UR5_JOINTS
 
 _STAMP = struct.Struct("<iI")
 #: Offset of the first marker's header stamp in a serialised MarkerArray (4 bytes encapsulation, 4 the length).
@@ -44,6 +46,50 @@ def stamped(data: bytes, now_ns: int) -> bytes:
     """A serialised MarkerArray with its first marker's header stamp set to ``now_ns``."""
     sec, nanosec = divmod(now_ns, 1_000_000_000)
     return data[:MARKER_ARRAY_STAMP_OFFSET] + _STAMP.pack(sec, nanosec) + data[MARKER_ARRAY_STAMP_OFFSET + 8:]
+
+
+#: The showcase topics: every marker type, a point cloud, a laser scan.
+SHOWCASE_MARKERS, SHOWCASE_POINTS, SHOWCASE_SCAN = "/showcase/markers", "/showcase/points", "/showcase/scan"
+
+
+def showcase_markers(variant: int, mesh_uri: str, frame: str = "map") -> Any:
+    """A MarkerArray with one marker of every type (ids 0..11 = the type) in ``frame``; poses, sizes, points and text
+    depend on ``variant``; per-point colours on the CUBE_LIST, the MESH_RESOURCE showing ``mesh_uri``."""
+    from geometry_msgs.msg import Point
+    from std_msgs.msg import ColorRGBA
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    v = 0.1 * variant
+    markers = []
+    for kind in range(12):
+        m = Marker(ns="showcase", id=kind, type=kind, action=Marker.ADD)
+        m.header.frame_id = frame
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = 0.6 * kind, v, 0.2
+        yaw = 0.3 + v
+        m.pose.orientation.z, m.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+        m.scale.x, m.scale.y, m.scale.z = 0.1 + v, 0.2, 0.3
+        m.color.r, m.color.g, m.color.b, m.color.a = 0.2, 0.5, 0.8, 1.0
+        if kind in (Marker.LINE_STRIP, Marker.LINE_LIST, Marker.CUBE_LIST, Marker.SPHERE_LIST, Marker.POINTS,
+                    Marker.TRIANGLE_LIST):
+            m.scale.x = 0.03
+            m.points = [Point(x=0.1 * k, y=0.05 * (k % 2) + v, z=0.02 * k * k) for k in range(6)]
+        if kind == Marker.CUBE_LIST:
+            m.colors = [ColorRGBA(r=k / 6, g=1.0 - k / 6, b=0.5, a=1.0) for k in range(6)]
+        if kind == Marker.TRIANGLE_LIST:
+            m.scale.x, m.scale.y, m.scale.z = 2.0, 1.0, 1.5
+        m.text = f"live {variant}" if kind == Marker.TEXT_VIEW_FACING else ""
+        m.mesh_resource = mesh_uri if kind == Marker.MESH_RESOURCE else ""
+        markers.append(m)
+    return MarkerArray(markers=markers)
+
+
+def showcase_display(kind: str, variant: int, frame: str = "map") -> Any:
+    """The ``variant``-th cloud (``kind`` ``cloud``) or scan (``scan``) of the synthetic displays, in ``frame``."""
+    from apollo_blender_ros.synthetic_displays import DisplaySizes, display_message
+
+    message = display_message(kind, variant, DisplaySizes(scan_rays=90, cloud_points=300))
+    message.header.frame_id = frame
+    return message
 
 
 def write_robot(folder: Path) -> tuple[Path, str, Path]:
@@ -83,6 +129,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--tf-rate", type=float, default=0.0, help="/tf Hz (world -> base_link)")
     parser.add_argument("--marker-array-rate", type=float, default=0.0, help="MarkerArray Hz")
     parser.add_argument("--marker-array-size", type=int, nargs=2, default=(20, 20), metavar=("MARKERS", "POINTS"))
+    parser.add_argument("--showcase-rate", type=float, default=0.0, metavar="HZ",
+                        help=f"every marker type on {SHOWCASE_MARKERS}, a cloud and a scan, at HZ")
+    parser.add_argument("--showcase-variants", type=int, default=5, metavar="N",
+                        help="the showcase changes for its first N messages, then repeats the last (default: 5)")
+    parser.add_argument("--showcase-mesh", default="", metavar="URI", help="the showcase MESH_RESOURCE's mesh")
+    parser.add_argument("--showcase-frame", default="map", help="the showcase's frame (default: map)")
     parser.add_argument("--go-file", help="also wait until this file exists before publishing")
     parser.add_argument("--match-timeout", type=float, default=30.0)
     args = parser.parse_args(argv)
@@ -135,6 +187,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             pub = node.create_publisher(MarkerArray, "/visualization_marker_array", _qos(depth=100))
             streams.append(("/visualization_marker_array", pub, args.marker_array_rate,
                             lambda i, now_ns, d=data: stamped(d, now_ns)))
+        if args.showcase_rate > 0:
+            from sensor_msgs.msg import LaserScan, PointCloud2
+
+            def variant(i: int) -> int:
+                return min(i, int(args.showcase_variants) - 1)
+
+            mesh, frame = args.showcase_mesh, args.showcase_frame
+            for topic, msg_class, make in (
+                    (SHOWCASE_MARKERS, MarkerArray, lambda i, now_ns: showcase_markers(variant(i), mesh, frame)),
+                    (SHOWCASE_POINTS, PointCloud2, lambda i, now_ns: showcase_display("cloud", variant(i), frame)),
+                    (SHOWCASE_SCAN, LaserScan, lambda i, now_ns: showcase_display("scan", variant(i), frame))):
+                streams.append((topic, node.create_publisher(msg_class, topic, _qos(depth=100)), args.showcase_rate,
+                                make))
         if description is not None and args.description_after <= 0:
             description_pub.publish(description)
             description = None

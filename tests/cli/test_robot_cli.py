@@ -72,10 +72,32 @@ def test_fk_prints_poses_that_match_the_library(capsys: pytest.CaptureFixture[st
     expected = robot.fk(q)[robot.link_index("tool0")]
     (pose,) = result["poses"]
     np.testing.assert_allclose(pose["xyz"], expected[:3, 3], atol=1e-12)
+    assert main(["robot", "fk", str(ur5_path()), "--q", *map(str, q), "--link", "tool0"]) == 0
+    header, row = capsys.readouterr().out.splitlines()[1:]
+    assert header.split() == ["link", "x", "y", "z", "qx", "qy", "qz", "qw", "roll", "pitch", "yaw"]
+    assert row.split()[0] == "tool0"
+    text_values = [float(v) for v in row.split()[1:]]
+    np.testing.assert_allclose(text_values, [*pose["xyz"], *pose["quaternion_xyzw"], *pose["rpy"]], atol=1e-6)
     assert main(["robot", "fk", str(ur5_path()), "--q", "elbow_joint=0.7"]) == 0
     out = capsys.readouterr().out
     assert "q = [0, 0, 0.7, 0, 0, 0]" in out
     assert len([line for line in out.splitlines() if line.startswith(("base", "shoulder", "tool0"))]) >= 4
+
+
+def test_fk_puts_unnamed_dofs_at_0_or_their_nearest_limit(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "lifts.urdf"
+    path.write_text("""<robot name="lifts"><link name="a"/><link name="b"/><link name="c"/>
+      <joint name="low" type="prismatic"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
+        <limit lower="0.2" upper="0.5" effort="1" velocity="1"/></joint>
+      <joint name="free" type="prismatic"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/>
+        <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>""")
+    assert main(["robot", "fk", str(path), "--q", "free=0.3", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["q"] == {"low": 0.2, "free": 0.3}
+    assert main(["robot", "fk", str(path), "--q", "low=0.4", "--link", "c", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["q"] == {"low": 0.4, "free": 0.0}
+    np.testing.assert_allclose(result["poses"][0]["xyz"], [0, 0, 0.4], atol=1e-12)
 
 
 @pytest.mark.parametrize(

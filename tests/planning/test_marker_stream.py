@@ -119,3 +119,37 @@ def test_a_topic_going_back_in_time_is_put_in_order_by_the_planner(tmp_path: Pat
     for got, want in zip(planned.markers.tracks, expected.markers.tracks, strict=True):
         np.testing.assert_array_equal(got.alive, want.alive)
         np.testing.assert_allclose(got.T_fixed_marker, want.T_fixed_marker, atol=1e-12)
+
+
+def test_joint_state_and_tf_runs_are_read_while_markers_stream(tmp_path: Path) -> None:
+    """Back-to-back JointState and TF messages come from the bag in runs: the replay read decodes them as
+    read_session does, and the markers between them still go to the planner."""
+    path = tmp_path / "runs.mcap"
+    with SessionWriter(path) as writer:
+        js = writer.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+        tf = writer.add_topic("/tf", "tf2_msgs/msg/TFMessage")
+        mk = writer.add_topic("/marker", "visualization_msgs/msg/Marker")
+        for k in range(600):
+            t = T0 + k * S // 1000
+            topic, message = (js, cdr(T["sensor_msgs/msg/JointState"](
+                header=header(t), name=["a", "b"], position=np.array([k / 600.0, -k / 600.0]),
+                velocity=np.zeros(0), effort=np.zeros(0)), "sensor_msgs/msg/JointState")) if k < 300 else (
+                tf, cdr(T["tf2_msgs/msg/TFMessage"](transforms=[T["geometry_msgs/msg/TransformStamped"](
+                    header=header(t, "odom"), child_frame_id="base_link",
+                    transform=T["geometry_msgs/msg/Transform"](
+                        translation=T["geometry_msgs/msg/Vector3"](x=0.001 * k, y=0.0, z=0.0),
+                        rotation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))]),
+                    "tf2_msgs/msg/TFMessage"))
+            writer.write(topic, message, t)
+            if k % 100 == 50:
+                writer.write(mk, cdr(_marker(t, "dot", k, 2, "odom"), "visualization_msgs/msg/Marker"), t)
+    full = read_session(path)
+    session, stream = read_session_for_replay(path)
+    assert len(full.joint_states) == len(session.joint_states) == 300 and len(full.markers) == 6
+    np.testing.assert_array_equal(session.joint_states.positions, full.joint_states.positions)
+    np.testing.assert_array_equal(session.joint_states.stamps_ns, full.joint_states.stamps_ns)
+    assert session.tf.lookup("odom", "base_link", T0 + 450 * S // 1000) is not None
+    np.testing.assert_allclose(session.tf.lookup("odom", "base_link", T0 + 450 * S // 1000),
+                               full.tf.lookup("odom", "base_link", T0 + 450 * S // 1000))
+    assert stream.num_events == 6 and session.markers == []
+    assert (session.start_ns, session.end_ns) == (full.start_ns, full.end_ns) == (T0, T0 + 599 * S // 1000)

@@ -1,6 +1,8 @@
 """The live engine in this process with real rclpy and a real Blender scene, fed by a publisher process on the
 isolated loopback domain: the view shows the newest joint state (FK exact, no backlog at 1 kHz), follows TF,
-draws the markers, and picks up a description published late. Every wait is for an event, with a timeout."""
+draws the markers, and picks up a description published late; markers of every type, a point cloud and a laser
+scan look exactly as in the replay of the session recorded meanwhile. Every wait is for an event, with a
+timeout."""
 
 from __future__ import annotations
 
@@ -207,7 +209,8 @@ def test_marker_actions_follow_rviz() -> None:
     feed(array(marker("a", 1), marker("a", 2), marker("b", 1, kind=Marker.CUBE)))
     assert sorted(mirror.markers) == [("/m", "a", 1), ("/m", "a", 2), ("/m", "b", 1)]
     cube = mirror.markers[("/m", "b", 1)]
-    assert cube.shape == "cube" and np.allclose(np.diag(cube.matrix)[:3], 0.2) and cube.matrix[2, 3] == 1.0
+    assert cube.kind == "cubes" and np.allclose(cube.scale, 0.2) and np.allclose(cube.matrix[:3, :3], np.eye(3))
+    assert cube.matrix[2, 3] == 1.0
     assert mirror.markers[("/m", "a", 1)].geometry.edges.shape == (2, 2)
     changed, removed = mirror.take_changes()
     assert len(changed) == 3 and removed == []
@@ -232,3 +235,89 @@ def test_the_command_imports_without_rclpy() -> None:
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip().endswith("1")
     assert "error: live needs ROS 2's rclpy" in result.stderr and "Traceback" not in result.stderr
+
+
+def world_points(obj: Any) -> np.ndarray:
+    """(n, 3) the evaluated object's vertices (mesh) or points (point cloud) in world space, in their order."""
+    evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    M = np.array(evaluated.matrix_world)
+    parts = []
+    if obj.type == "MESH":
+        geometry = evaluated.evaluated_geometry()
+        if geometry.mesh is not None:
+            parts.append((geometry.mesh.vertices, "co"))
+        if geometry.pointcloud is not None:
+            parts.append((geometry.pointcloud.attributes["position"].data, "vector"))
+    else:
+        parts.append((evaluated.to_mesh().vertices, "co"))
+    found = []
+    for data, name in parts:
+        values = np.empty(3 * len(data), np.float32)
+        data.foreach_get(name, values)
+        found.append(values.reshape(-1, 3).astype(np.float64))
+    if obj.type != "MESH":
+        evaluated.to_mesh_clear()
+    local = np.concatenate(found) if found else np.zeros((0, 3))
+    world: np.ndarray = local @ M[:3, :3].T + M[:3, 3]
+    return world
+
+
+def test_markers_and_displays_look_as_in_the_replay_of_their_recording(
+        tmp_path: Path, ros_env: dict[str, str], live_robot: dict[str, Any]) -> None:
+    from apollo_blender_core.blender.live import LiveView
+    from apollo_blender_core.planning.markers import TYPE_NAMES
+    from apollo_blender_core.planning.replay import ReplayOptions
+    from apollo_blender_core.replay import replay_to_scene
+    from apollo_blender_ros.live.traffic import SHOWCASE_MARKERS, SHOWCASE_POINTS, SHOWCASE_SCAN
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    topics = (SHOWCASE_MARKERS, SHOWCASE_POINTS, SHOWCASE_SCAN)
+    engine = LiveEngine(LiveSettings(topics=topics, fixed_frame="map"), log=lambda line: None)
+    mesh = live_robot["package_dir"] / "meshes" / "tool.stl"
+    traffic = Traffic(tmp_path, traffic_env(ros_env, live_robot), "--duration", "1.5", "--joint-rate", "0",
+                      "--showcase-rate", "10", "--showcase-mesh", f"file://{mesh}")
+    engine.connect()
+    view = LiveView()
+    try:
+        step_until(engine, lambda f: matched(engine, set(topics)), "the showcase publishers")
+        session = engine.start_recording(tmp_path / "showcase.mcap")
+        traffic.go.touch()
+
+        def all_in(frame: LiveFrame) -> bool:
+            report = traffic.report()
+            received = {t.topic: t.received for t in engine.topics()}
+            return report is not None and all(received[t] == report["sent"][t] for t in topics)
+
+        frame = step_until(engine, all_in, "every showcase message", view=view)
+        engine.stop_recording()
+    finally:
+        traffic.close()
+        engine.close()
+    assert {int(m.type) for m in frame.markers.values()} == set(TYPE_NAMES)
+    assert sorted(frame.displays) == sorted(topics[1:])
+    live: dict[str, np.ndarray] = {}
+    for key in frame.markers:
+        obj = view.marker_object(key)
+        assert obj is not None and not obj.hide_viewport, key
+        live[f"marker {TYPE_NAMES[key[2]]}"] = world_points(obj)
+        live[f"color {TYPE_NAMES[key[2]]}"] = np.array(obj.color)
+    assert view.marker_object((SHOWCASE_MARKERS, "showcase", 9)).data.body == "live 4"
+    for topic in topics[1:]:
+        (obj,) = view.display_objects(topic)
+        live[f"display {topic}"] = world_points(obj)
+
+    result = replay_to_scene(session, ReplayOptions(fixed_frame="map"), camera="none", look="none")
+    scene = result.scene
+    scene.frame_set(scene.frame_end)
+    for ident, name in TYPE_NAMES.items():
+        shown = [o for o in bpy.data.collections[f"markers/showcase/{ident}"].objects if not o.hide_viewport]
+        assert len(shown) == 1, (name, shown)
+        replayed = world_points(shown[0])
+        assert replayed.shape == live[f"marker {name}"].shape and len(replayed) > 0, name
+        assert np.abs(replayed - live[f"marker {name}"]).max() < 1e-5, name
+        assert np.allclose(np.array(shown[0].color), live[f"color {name}"], atol=1e-6), name
+    for topic in topics[1:]:
+        (obj,) = result.built.display_collections[topic].objects
+        replayed = world_points(obj)
+        assert replayed.shape == live[f"display {topic}"].shape and len(replayed) > 50, topic
+        assert np.abs(replayed - live[f"display {topic}"]).max() < 1e-5, topic

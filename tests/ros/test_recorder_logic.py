@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import struct
 import threading
 import time
@@ -36,7 +37,10 @@ from apollo_blender_ros.status import (
     summary_lines,
 )
 from apollo_blender_ros.topics import (
+    DISPLAY_TYPES,
+    HEAVY_DISPLAY_TYPES,
     RecorderConfig,
+    TopicPlan,
     check_output_writable,
     default_output_name,
     parse_package_paths,
@@ -136,6 +140,80 @@ def test_plan_topics_extra_relative_and_late_topics() -> None:
     assert plan_topics(config, {}, namespace="/camera").plans == []
 
 
+DISPLAY_GRAPH = {
+    **GRAPH,
+    "/map": ["nav_msgs/msg/OccupancyGrid"],
+    "/scan": ["sensor_msgs/msg/LaserScan"],
+    "/plan": ["nav_msgs/msg/Path"],
+    "/odom": ["nav_msgs/msg/Odometry"],
+    "/goal_pose": ["geometry_msgs/msg/PoseStamped"],
+    "/particle_cloud": ["geometry_msgs/msg/PoseArray"],
+    "/footprint": ["geometry_msgs/msg/PolygonStamped"],
+    "/camera/camera_info": ["sensor_msgs/msg/CameraInfo"],
+    "/joint_trajectory": ["trajectory_msgs/msg/JointTrajectory"],
+    "/display_planned_path": ["moveit_msgs/msg/DisplayTrajectory"],
+    "/camera/image/compressed": ["sensor_msgs/msg/CompressedImage"],
+    "/points": ["sensor_msgs/msg/PointCloud2"],
+}
+LIGHT = {"/map", "/scan", "/plan", "/odom", "/goal_pose", "/particle_cloud", "/footprint", "/camera/camera_info",
+         "/joint_trajectory", "/display_planned_path"}
+HEAVY = {"/camera/image", "/camera/image/compressed", "/points"}
+
+
+def planned(config: RecorderConfig, graph: dict[str, list[str]] = DISPLAY_GRAPH) -> dict[str, TopicPlan]:
+    return {p.topic: p for p in plan_topics(config, graph, tf_available=False).plans}
+
+
+def test_every_display_type_is_light_or_heavy() -> None:
+    """A display type added to the decoders must be classed here: light ones are recorded by default."""
+    from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS
+
+    assert DISPLAY_TYPES | HEAVY_DISPLAY_TYPES == set(DISPLAY_DECODERS)
+    assert {t.rsplit("/", 1)[1] for t in DISPLAY_TYPES} == {
+        "OccupancyGrid", "Path", "Odometry", "PoseStamped", "PoseWithCovarianceStamped", "PoseArray", "PolygonStamped",
+        "LaserScan", "CameraInfo", "JointTrajectory", "MultiDOFJointTrajectory", "DisplayTrajectory",
+        "DisplayRobotState"}
+    assert {t.rsplit("/", 1)[1] for t in HEAVY_DISPLAY_TYPES} == {"PointCloud2", "Image", "CompressedImage"}
+
+
+def test_light_displays_are_recorded_by_default_and_maps_latched() -> None:
+    plans = planned(RecorderConfig(output=Path("x.mcap")))
+    displays = {t for t, p in plans.items() if p.role == "displays"}
+    assert displays == LIGHT and not HEAVY & set(plans)
+    assert plans["/map"].latched and not plans["/scan"].latched and plans["/scan"].depth == 1000
+    assert plans["/display_planned_path"].msgtype == "moveit_msgs/msg/DisplayTrajectory"
+    assert not {t for t, p in planned(RecorderConfig(output=Path("x.mcap"), display_topics=())).items()
+                if p.role == "displays"}
+
+
+def test_heavy_displays_only_when_named() -> None:
+    named = planned(RecorderConfig(output=Path("x.mcap"), heavy_topics=("/points",)))
+    assert named["/points"].role == "heavy_displays" and named["/points"].depth == 100
+    assert "/camera/image" not in named and set(named) >= LIGHT
+    every = planned(RecorderConfig(output=Path("x.mcap"), heavy_topics=("*",)))
+    assert {t for t, p in every.items() if p.role == "heavy_displays"} == HEAVY
+
+
+def test_a_named_display_of_another_type_is_refused_with_a_word() -> None:
+    config = RecorderConfig(output=Path("x.mcap"), display_topics=("/points",), heavy_topics=("/scan",))
+    selection = plan_topics(config, DISPLAY_GRAPH, tf_available=False)
+    assert not {"/points", "/scan"} & {p.topic for p in selection.plans}
+    assert any(w.startswith("topic /scan has type sensor_msgs/msg/LaserScan, not sensor_msgs/msg/CompressedImage "
+                            "or sensor_msgs/msg/Image or sensor_msgs/msg/PointCloud2") for w in selection.warnings)
+    assert any("topic /points has type sensor_msgs/msg/PointCloud2" in w for w in selection.warnings)
+
+
+def test_display_parameters_and_help() -> None:
+    config = config_from_parameters(defaults(display_topics="/map,/odom", heavy_topics="['/points']"))
+    assert config.display_topics == ("/map", "/odom") and config.heavy_topics == ("/points",)
+    config = config_from_parameters(defaults(heavy_topics=["/points", "/camera/image"], display_topics=""))
+    assert config.heavy_topics == ("/points", "/camera/image") and config.display_topics == ()
+    assert config_from_parameters(defaults()) == RecorderConfig(output=config_from_parameters(defaults()).output)
+    text = usage_text("rec", "Records.", PARAMETERS, "")
+    assert re.search(r"^  display_topics +\['\*'\] +map, path, pose", text, re.M)
+    assert re.search(r"^  heavy_topics +'' +point cloud and image topics", text, re.M)
+
+
 def test_topic_names_and_lists() -> None:
     assert qualify_topic("joint_states", "/robot1") == "/robot1/joint_states"
     assert qualify_topic("/tf", "/robot1") == "/tf"
@@ -143,7 +221,8 @@ def test_topic_names_and_lists() -> None:
         qualify_topic("~/x")
     assert split_list("/a, /b /c") == ("/a", "/b", "/c")
     assert split_list(["/a", " ", "/b"]) == ("/a", "/b")
-    assert split_list("") == ()
+    assert split_list("") == () and split_list("[]") == ()
+    assert split_list("[/a, '/b' \"/c\"]") == ("/a", "/b", "/c")
     assert default_output_name(0).startswith("apollo_session_") and default_output_name(0).endswith(".mcap")
 
 
@@ -382,11 +461,12 @@ def test_sink_bounds_the_queue_in_bytes_too(tmp_path: Path) -> None:
     big = encode_string_cdr("x" * 10_000)
     for _ in range(100):
         on_message(big)
-    assert 9 <= sink.queued <= 12 and sink.queued_bytes <= 100_000 + len(big)
+    assert 8 <= sink.queued <= 10 and sink.queued_bytes <= 100_000  # a message that would pass it is dropped
+    on_message(encode_string_cdr("x" * 200_000))  # bigger than the whole bound: dropped and counted
     SlowWriter.gate.set()
     sink.close()
     counter = stats.topics["/big"]
-    assert counter.dropped >= 88 and counter.written + counter.dropped == 100 and sink.queued_bytes == 0
+    assert counter.dropped >= 89 and counter.written + counter.dropped == 101 and sink.queued_bytes == 0
 
 
 def test_sink_stops_on_a_failed_write_and_keeps_what_was_written(tmp_path: Path) -> None:

@@ -18,7 +18,7 @@ import sys
 import threading
 import time
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -97,22 +97,34 @@ def give_go_signals(log: Path, go_dir: Path, publishers: dict[str, int], done: t
 
 
 def record(
-    tmp_path: Path, env: dict[str, str], traffic: list[str], *params: str, publishers: dict[str, int] | None = None
+    tmp_path: Path, env: dict[str, str], traffic: list[str], *params: str, publishers: dict[str, int] | None = None,
+    traffic_first: bool = False, unrecorded: Collection[str] = (),
 ) -> Recording:
     """Run the recorder and the synthetic traffic together; after the traffic ends and the recorder has logged
-    every message, SIGINT the recorder."""
+    every message, SIGINT the recorder.
+
+    ``traffic_first``: start the traffic first and the recorder only once it has published its latched topics.
+    ``unrecorded``: topics the traffic sends that the recorder must not record (not waited for).
+    """
     out, log = tmp_path / "session.mcap", tmp_path / "recorder.log"
     traffic_log, go_dir = tmp_path / "traffic.log", tmp_path / "go"
     go_dir.mkdir()
     done = threading.Event()
     with log.open("wb") as rec_out, traffic_log.open("wb") as traffic_out:
-        recorder = subprocess.Popen(recorder_command(out, *params), env=env, stdout=rec_out, stderr=subprocess.STDOUT)
-        watcher = threading.Thread(target=give_go_signals, args=(log, go_dir, publishers or {}, done), daemon=True)
-        watcher.start()
         linger = tmp_path / "traffic.done"
         gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.synthetic_traffic", "--go-dir", str(go_dir),
                                 "--linger-file", str(linger), "--match-timeout", str(DISCOVERY_TIMEOUT_S), *traffic],
                                env=env, stdout=traffic_out, stderr=subprocess.STDOUT)
+        if traffic_first:
+            try:
+                wait_for(lambda: '"latched"' in traffic_log.read_text() or gen.poll() is not None, 60.0,
+                         "the latched messages")
+            except AssertionError:
+                gen.kill()
+                raise
+        recorder = subprocess.Popen(recorder_command(out, *params), env=env, stdout=rec_out, stderr=subprocess.STDOUT)
+        watcher = threading.Thread(target=give_go_signals, args=(log, go_dir, publishers or {}, done), daemon=True)
+        watcher.start()
         try:
             wait_for(lambda: '"sent"' in traffic_log.read_text() or gen.poll() is not None, 90.0, "the traffic")
             done.set()
@@ -120,7 +132,7 @@ def record(
             assert "sent" in report, report
             sent = {str(k): int(v) for k, v in report["sent"].items()}  # type: ignore[attr-defined]
             # the recorder's status line shows per-topic counts: wait until it shows what was sent
-            expected = [f"{topic} {count} @" for topic, count in sent.items()]
+            expected = [f"{topic} {count} @" for topic, count in sent.items() if topic not in unrecorded]
             try:
                 wait_for(lambda: all(e in log.read_text().rsplit("rec ", 1)[-1] for e in expected), 15.0,
                          f"the recorder to count {sent}")

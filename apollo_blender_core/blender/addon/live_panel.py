@@ -85,12 +85,6 @@ def _disconnect() -> None:
     session.engine = None
 
 
-def _package_paths(text: str) -> dict[str, Path]:
-    from apollo_blender_core.blender.addon import parse_package_paths
-
-    return parse_package_paths(text)
-
-
 def draw_panel(layout: Any, settings: Any) -> None:
     """The panel's contents (also what docs/live.md lists, through :func:`layout_listing`)."""
     engine = session.engine
@@ -184,7 +178,8 @@ def _make_classes() -> tuple[Any, ...]:
                 module = load_engine_module(settings.ros_python_path)
                 engine = module.LiveEngine(module.LiveSettings(
                     domain_id=settings.domain_id, discovery_range=settings.discovery_range,
-                    topics=tuple(settings.topics.split()), package_paths=_package_paths(settings.package_paths)),
+                    topics=tuple(settings.topics.split()),
+                    package_paths=module.package_paths_from_text(settings.package_paths)),
                     log=session.log)
                 engine.connect()
             except ImportError as exc:
@@ -248,8 +243,7 @@ def _make_classes() -> tuple[Any, ...]:
 
             try:
                 path = session.engine.stop_recording()
-                result = replay_to_scene(path, new_file=False,
-                                         package_paths=_package_paths(context.scene.apollo_live.package_paths))
+                result = replay_to_scene(path, new_file=False, package_paths=session.engine.settings.package_paths)
             except ApolloBlenderError as exc:
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}

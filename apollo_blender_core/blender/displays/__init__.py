@@ -18,7 +18,7 @@ from apollo_blender_core.blender.displays.arrows import add_arrows, apply_arrows
 from apollo_blender_core.blender.displays.camera import apply_camera, apply_camera_images, use_camera
 from apollo_blender_core.blender.displays.lines import add_polyline, add_polylines, apply_lines
 from apollo_blender_core.blender.displays.maps import apply_maps
-from apollo_blender_core.blender.displays.points import add_points, apply_points
+from apollo_blender_core.blender.displays.points import add_points, apply_points, points_mesh
 from apollo_blender_core.blender.displays.trajectories import apply_trajectories
 from apollo_blender_core.planning.displays.arrows import ARROWS_KIND
 from apollo_blender_core.planning.displays.camera import CAMERA_KIND, IMAGE_KIND
@@ -42,8 +42,8 @@ DISPLAY_APPLIERS: dict[str, ApplyDisplay] = {
 }
 """Track kind -> applier. Kinds in other modules register by adding theirs here."""
 
-__all__ = ["DISPLAY_APPLIERS", "add_arrows", "add_points", "add_polyline", "add_polylines", "apply_displays",
-           "use_camera"]
+__all__ = ["DISPLAY_APPLIERS", "add_arrows", "add_points", "add_polyline", "add_polylines", "apply_display",
+           "apply_displays", "points_mesh", "use_camera"]
 
 
 def apply_displays(tracks: Sequence[DisplayTrack], parent_collection: Any | None = None,
@@ -56,13 +56,18 @@ def apply_displays(tracks: Sequence[DisplayTrack], parent_collection: Any | None
     for track in tracks:
         if problems is not None:
             problems.extend(p for p in track.problems if p not in problems)
-        apply = DISPLAY_APPLIERS.get(track.kind)
-        if apply is None:
+        if track.kind not in DISPLAY_APPLIERS:
             if problems is not None:
                 problems.append(f"display {track.topic}: no Blender display for kind {track.kind!r}; skipped")
             continue
         collection = bpy.data.collections.new(track.collection_name)
         parent.children.link(collection)
-        apply(track, collection)
+        apply_display(track, collection)
         out[track.topic] = collection
     return out
+
+
+def apply_display(track: DisplayTrack, collection: Any) -> list[Any]:
+    """The objects of one track, created in ``collection`` by its kind's applier (none for an unknown kind)."""
+    apply = DISPLAY_APPLIERS.get(track.kind)
+    return [] if apply is None else apply(track, collection)

@@ -36,8 +36,13 @@ def add_points(points: ArrayLike, colors: ArrayLike | None = None, radius: float
 
 def apply_points(track: DisplayTrack, collection: Any) -> list[Any]:
     """The object of a ``points`` track (:class:`~apollo_blender_core.planning.displays.PointSet`)."""
+    name = f"{track.collection_name}/points"
+    return [display_object(name, points_mesh(track, name), _points_tree(), collection, track.geometry.radius_m)]
+
+
+def points_mesh(track: DisplayTrack, name: str) -> Any:
+    """The mesh of a ``points`` track: every kept point tagged with its message's frames (what
+    :func:`apply_points` shows; a live view swaps it in for the newer message)."""
     g = track.geometry
     start, end = g.point_frames()
-    obj = add_points(g.points, g.colors, g.radius_m, start_frames=start, end_frames=end,
-                     name=f"{track.collection_name}/points", collection=collection)
-    return [obj]
+    return span_mesh(name, g.points, start, end, g.colors)

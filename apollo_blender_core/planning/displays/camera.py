@@ -42,12 +42,12 @@ from apollo_blender_core.planning.displays.maps import MAX_TEXTURE_PIXELS, Textu
 from apollo_blender_core.planning.displays.model import (
     DisplayContext,
     DisplayCounts,
-    DisplayMessages,
     DisplayTrack,
     PlanDisplay,
     report_unresolved,
 )
 from apollo_blender_core.session.decode.camera import CompressedImage, compressed_pixels
+from apollo_blender_core.session.displays import DisplayMessages
 
 CAMERA_KIND = "camera"
 IMAGE_KIND = "camera_image"

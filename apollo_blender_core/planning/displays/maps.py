@@ -37,11 +37,11 @@ from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.displays.model import (
     DisplayContext,
     DisplayCounts,
-    DisplayMessages,
     DisplayTrack,
     PlanDisplay,
     report_unresolved,
 )
+from apollo_blender_core.session.displays import DisplayMessages
 
 MAP_KIND = "map"
 OCCUPANCY_GRID_TYPE = "nav_msgs/msg/OccupancyGrid"

@@ -25,34 +25,13 @@ from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.markers.model import TransformLookup
+from apollo_blender_core.session.displays import DisplayMessages as DisplayMessages  # re-exported
 
 ColorMode = Literal["auto", "rgb", "intensity", "axis", "flat"]
 COLOR_MODES = ("auto", "rgb", "intensity", "axis", "flat")
 SHOWN_FOREVER = 2**31 - 1
 """``end_frame`` of an element that nothing replaces (the largest value Blender's int attributes hold)."""
 COLLECTION_PREFIX = "displays/"
-
-
-@dataclass(frozen=True)
-class DisplayMessages:
-    """The decoded messages of one topic (``session.decode.displays.decode_display`` output), in any order.
-
-    Attributes:
-        log_times_ns: (n,) int64 log time of each message.
-        messages: n decoded messages (``PointCloud``, ``LaserScan``, ``Path``, ...), matching ``log_times_ns``.
-    """
-
-    topic: str
-    msgtype: str
-    log_times_ns: NDArray[np.int64]
-    messages: Sequence[Any]
-
-    def __post_init__(self) -> None:
-        times = np.asarray(self.log_times_ns, dtype=np.int64).reshape(-1)
-        if times.size != len(self.messages):
-            raise ReplayError(f"display topic {self.topic}: {times.size} log times for {len(self.messages)} "
-                              "messages (expected one log time per message)")
-        object.__setattr__(self, "log_times_ns", times)
 
 
 @dataclass(frozen=True)

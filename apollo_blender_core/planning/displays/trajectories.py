@@ -31,7 +31,6 @@ from apollo_blender_core.planning.displays.maps import evenly_picked, keep_versi
 from apollo_blender_core.planning.displays.model import (
     DisplayContext,
     DisplayCounts,
-    DisplayMessages,
     DisplayTrack,
     PlanDisplay,
     report_unresolved,
@@ -42,6 +41,7 @@ from apollo_blender_core.session.decode.trajectory import (
     JointTrajectoryMsg,
     MultiDOFTrajectory,
 )
+from apollo_blender_core.session.displays import DisplayMessages
 
 TRAJECTORY_KIND = "trajectory"
 EARLY_COLOR = (0.1, 0.35, 0.95, 1.0)

@@ -317,7 +317,7 @@ def _columns(data: bytes, k: int, stride: int, layout: _Layout, texts: list[str]
     colors: NDArray[np.float32] = np.ndarray((k, layout.n_colors, 4), "<f4", data, layout.colors, (stride, 16, 4))
     return MarkerBlock(strings[0], stamps, strings[1], ids[:, 0], ids[:, 1], ids[:, 2], column(p, "<f8", 10).copy(),
                        column(p + 80, "<f4", 4).copy(), lifetime, column(p + 104, "u1")[:, 0].astype(bool),
-                       points.copy(), colors.copy(), strings[2], strings[3],
+                       points, colors, strings[2], strings[3],
                        column(layout.embedded, "u1")[:, 0].astype(bool))
 
 

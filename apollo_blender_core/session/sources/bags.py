@@ -129,7 +129,9 @@ def _read_mcap_summary(file: Path, source: BagSource) -> bool:
     for channel in channels:
         topic = _add_mcap_channel(channel, schemas, source)
         if topic is not None:
-            source.expected_messages += summary.channel_message_counts.get(channel.id, 0)
+            announced = summary.channel_message_counts.get(channel.id, 0)
+            source.topics[topic].expected += announced
+            source.expected_messages += announced
     for name, data in attachments.items():
         source.attachments.setdefault(name, data)
     for record in metadata:
@@ -389,6 +391,8 @@ def _open_sqlite_files(path: Path, files: list[Path], *, distro: str) -> BagSour
 
     source._iterate = iterate
     source.expected_messages = sum(c.msgcount for r in readers for c in r.connections)
+    for conn in (c for r in readers for c in r.connections if normalize_topic(c.topic) in source.topics):
+        source.topics[normalize_topic(conn.topic)].expected += conn.msgcount
     return source
 
 

@@ -64,6 +64,7 @@ class BagTopic:
     msgdef: str = ""
     qos: str = ""
     count: int = 0
+    expected: int = 0  # messages the file's summary announces (0 when it has none)
 
 
 class MessageSource(Protocol):

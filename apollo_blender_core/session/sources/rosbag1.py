@@ -153,6 +153,8 @@ def open_rosbag1(path: Path, files: list[Path] | None = None) -> BagSource:
 
     source._iterate = iterate
     source.expected_messages = sum(c.msgcount for c in connections)
+    for conn in (c for c in connections if normalize_topic(c.topic) in source.topics):
+        source.topics[normalize_topic(conn.topic)].expected += conn.msgcount
     return source
 
 

@@ -1,0 +1,127 @@
+"""The world displays a live view shows now (point clouds, scans, maps, paths, poses, odometry, cameras), from raw
+messages (pure: numpy, no rclpy).
+
+Each display topic keeps its newest message (latest wins), or, with a decay (``DisplayOptions.decay_s``), the
+messages of the last ``decay_s`` seconds (at most :data:`MAX_HISTORY`), and odometry the last ``odometry_keep``
+messages, as RViz's trail. When a topic's kept messages change they are planned with replay's own display planner
+(:data:`~apollo_blender_core.planning.displays.DISPLAY_PLANNERS`) on a single frame, "now", numbered
+:data:`SHOWN_FROM`: so the planned elements are the ones replay would show at that moment, each with a frame span
+that covers every Blender frame, and the Blender side shows them with replay's appliers. Messages are placed with
+the newest transforms when they arrive, as live markers are.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from apollo_blender_core.errors import ApolloBlenderError
+from apollo_blender_core.planning.displays import DISPLAY_PLANNERS, DisplayMessages, DisplayOptions, DisplayTrack
+from apollo_blender_core.planning.displays.model import DisplayContext
+from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
+from apollo_blender_core.session.decode.displays import decode_display
+from apollo_blender_core.session.decode.poses import ODOMETRY_TYPE
+
+#: The Blender frame number of "now": the smallest int attribute value, so spans start before any frame.
+SHOWN_FROM = -(2**31)
+#: Most messages one topic keeps for a decay or an odometry trail.
+MAX_HISTORY = 100
+#: ``lookup(target, source)`` -> ``T_target_source`` (4, 4) with the newest transforms, or None when unknown.
+Lookup = Callable[[str, str], "NDArray[np.float64] | None"]
+
+
+class DisplayMirror:
+    """The current display of every display topic: :meth:`feed` decodes what will be kept, :meth:`update` expires
+    decayed messages and plans the topics that changed.
+
+    Args:
+        options: looks, decimation and decay, as for replay (default :class:`DisplayOptions`).
+        report: called once with each distinct problem.
+    """
+
+    def __init__(self, options: DisplayOptions | None = None, *, report: Callable[[str], None] | None = None
+                 ) -> None:
+        self.options = options or DisplayOptions()
+        self.tracks: dict[str, DisplayTrack] = {}
+        self._report = report
+        self._reported: set[str] = set()
+        self._kept: dict[str, tuple[str, deque[tuple[int, Any]]]] = {}  # topic -> (msgtype, (log_ns, message))
+        self._dirty: set[str] = set()
+        self._changed: set[str] = set()
+        self._removed: set[str] = set()
+
+    def _history(self, topic: str, msgtype: str) -> int:
+        options = self.options.for_topic(topic)
+        if msgtype == ODOMETRY_TYPE:
+            return min(options.odometry_keep or MAX_HISTORY, MAX_HISTORY)
+        return MAX_HISTORY if options.decay_s > 0 else 1
+
+    def feed(self, topic: str, msgtype: str, datas: Sequence[bytes], *, now_ns: int) -> None:
+        """Take the raw messages of ``topic`` received in this step, oldest first (only those kept are decoded)."""
+        if msgtype not in DISPLAY_PLANNERS:
+            self._once(f"type:{topic}", f"display {topic}: no live display for {msgtype}")
+            return
+        kept = self._kept.get(topic)
+        if kept is None:
+            kept = self._kept[topic] = (msgtype, deque(maxlen=self._history(topic, msgtype)))
+        history = kept[1]
+        for data in datas[-(history.maxlen or 1):]:
+            try:
+                history.append((now_ns, decode_display(msgtype, data)))
+            except MalformedMessageError as exc:
+                self._once(f"malformed:{topic}", f"display {topic}: a message could not be decoded ({exc}); skipped")
+        self._dirty.add(topic)
+
+    def update(self, now_ns: int, lookup: Lookup, fixed_frame: str, robot: Any = None) -> None:
+        """Drop decayed messages and plan every topic whose kept messages changed, at ``now_ns``."""
+        for topic, (_, history) in self._kept.items():
+            decay_ns = round(self.options.for_topic(topic).decay_s * 1e9)
+            while decay_ns > 0 and history and history[0][0] + decay_ns <= now_ns:
+                history.popleft()
+                self._dirty.add(topic)
+        if not self._dirty:
+            return
+        topics = {topic: DisplayMessages(topic, msgtype, np.array([t for t, _ in history], np.int64),
+                                         [m for _, m in history])
+                  for topic, (msgtype, history) in self._kept.items()}
+
+        def lookup_many(target: str, source: str, stamps_ns: NDArray[np.int64]) -> NDArray[np.float64] | None:
+            T = lookup(target, source)
+            return None if T is None else np.repeat(T[None], len(stamps_ns), axis=0)
+
+        context = DisplayContext(np.array([now_ns], np.int64), np.array([SHOWN_FROM], np.int64), fixed_frame,
+                                 lookup_many, 0, self.options, topics, robot)
+        for topic in sorted(self._dirty):
+            messages = topics[topic]
+            if not len(messages.messages):
+                if self.tracks.pop(topic, None) is not None:
+                    self._removed.add(topic)
+                    self._changed.discard(topic)
+                continue
+            try:
+                track = DISPLAY_PLANNERS[messages.msgtype](messages, context)
+            except ApolloBlenderError as exc:
+                self._once(f"plan:{topic}", f"display {topic} cannot be shown: {exc}")
+                continue
+            for problem in track.problems:
+                self._once(problem, problem)
+            self.tracks[topic] = track
+            self._changed.add(topic)
+            self._removed.discard(topic)
+        self._dirty.clear()
+
+    def take_changes(self) -> tuple[list[str], list[str]]:
+        """(topics planned anew, topics no longer shown) since the last call."""
+        changed, removed = sorted(self._changed), sorted(self._removed)
+        self._changed, self._removed = set(), set()
+        return changed, removed
+
+    def _once(self, key: str, message: str) -> None:
+        if key not in self._reported:
+            self._reported.add(key)
+            if self._report is not None:
+                self._report(f"warning: {message}")
