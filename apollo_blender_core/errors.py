@@ -38,3 +38,7 @@ class ReplayError(ApolloBlenderError):
 
 class RenderError(ApolloBlenderError):
     """A render that cannot run (missing engine, EGL, bad settings)."""
+
+
+class OutputPathError(ApolloBlenderError):
+    """An output path that cannot be written (found before any work starts)."""

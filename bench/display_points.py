@@ -51,10 +51,42 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+def evaluate_frames(track: Any, points_per_block: int, label: str) -> float:
+    """Apply ``track`` in an empty scene split into blocks of ``points_per_block`` points; print and return the
+    mean seconds of ``frame_set`` plus reading the evaluated points of the visible objects, over frames spread
+    through the replay."""
+    import bpy
+
+    from apollo_blender_core.blender.displays.points import apply_points
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    collection = bpy.data.collections.new(track.collection_name)
+    scene.collection.children.link(collection)
+    before = rss_mb()
+    start = time.perf_counter()
+    objects = apply_points(track, collection, points_per_block)
+    apply_s = time.perf_counter() - start
+    scene.frame_set(1)  # the first evaluation builds the depsgraph
+    frames = np.linspace(100, int(track.geometry.end_frame.max(initial=100)) - 100, 12).astype(int)
+    shown = []
+    start = time.perf_counter()
+    for frame in frames.tolist():
+        scene.frame_set(frame)
+        depsgraph = bpy.context.evaluated_depsgraph_get()
+        geometries = [obj.evaluated_get(depsgraph).evaluated_geometry() for obj in objects if not obj.hide_viewport]
+        shown.append(sum(len(g.pointcloud.points) for g in geometries if g.pointcloud is not None))
+    per_frame = (time.perf_counter() - start) / frames.size
+    print(f"{label}: {len(objects)} objects, apply {apply_s:.2f} s (peak RSS {before:.0f} -> {rss_mb():.0f} MB); "
+          f"frame_set + evaluation {per_frame * 1000:.1f} ms per frame; points shown {shown}")
+    return per_frame
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--messages", type=int, default=3000)
     parser.add_argument("--points", type=int, default=20_000)
+    parser.add_argument("--points-per-block", type=int, default=None, help="default: the applier's")
     args = parser.parse_args()
     clouds = LazyClouds(args.messages, args.points)
     start = time.perf_counter()
@@ -72,26 +104,13 @@ def main() -> None:
           f"{track.counts.points_kept} points; {track.problems}")
     print(f"plan: {plan_s:.2f} s ({plan_s / baseline:.2f} x the numpy-only baseline {baseline:.2f} s); "
           f"peak RSS {before:.0f} -> {rss_mb():.0f} MB")
-    import bpy
+    from apollo_blender_core.blender.displays.points import POINTS_PER_BLOCK
 
-    from apollo_blender_core.blender.displays import apply_displays
-
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    before = rss_mb()
-    start = time.perf_counter()
-    apply_displays([track])
-    apply_s = time.perf_counter() - start
-    print(f"apply: {apply_s:.2f} s; peak RSS {before:.0f} -> {rss_mb():.0f} MB")
-    scene = bpy.context.scene
-    start = time.perf_counter()
-    shown = []
-    for frame in (100, 2000, 5000, 8000):
-        scene.frame_set(frame)
-        obj = bpy.data.objects["displays/points/points"]
-        geometry = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).evaluated_geometry()
-        shown.append(len(geometry.pointcloud.points))
-    print(f"frame_set + evaluation: {(time.perf_counter() - start) / 4 * 1000:.0f} ms per frame; points shown "
-          f"{shown}; peak RSS {rss_mb():.0f} MB")
+    per_block = args.points_per_block or POINTS_PER_BLOCK
+    one_block = evaluate_frames(track, track.counts.points_kept + 1, "one object (baseline)")
+    blocks = evaluate_frames(track, per_block, f"blocks of {per_block} points")
+    print(f"per-frame evaluation: blocks {blocks * 1000:.1f} ms vs one object {one_block * 1000:.1f} ms "
+          f"({one_block / blocks:.1f} x faster)")
 
 
 if __name__ == "__main__":

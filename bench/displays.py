@@ -1,8 +1,8 @@
 """World displays benchmark: a synthetic session (1 kHz 7-DoF joint states, a 10 Hz PointCloud2 of 30 000 points
 and a 40 Hz LaserScan of 720 rays, sensors fixed on the robot by /tf_static) replayed at 30 fps with the default
-display options, as ``apollo-blender replay session.mcap -o scene.blend`` does. Prints wall time per stage, the
-points kept per display topic, peak RSS and the .blend size; the baseline in the same process is the same replay
-with ``--displays none``.
+display options, as ``apollo-blender replay session.mcap -o scene.blend`` does. Prints wall and CPU time per stage
+(CPU time is the fair figure on a loaded machine), the points kept per display topic, peak RSS and the .blend size;
+the baseline in the same process is the same replay with ``--displays none``.
 
     .venv/bin/python bench/displays.py            # 5 minutes of session time (the target: < 60 s, < 2 GB)
     .venv/bin/python bench/displays.py --quick    # 1 minute
@@ -111,8 +111,26 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def replay(session: Path, out: Path, displays: str) -> tuple[dict[str, float], Any]:
-    """Replay as the CLI does (plan, apply, save); returns the stage times and the result."""
+class CpuStages:
+    """CPU seconds (``time.process_time``: fair on a loaded machine) per stage, from the ``stage`` callbacks of
+    ``plan_scene`` and ``apply_scene_plan``; :meth:`begin` starts a stage, :meth:`end` ends the running one."""
+
+    def __init__(self) -> None:
+        self.cpu_s: dict[str, float] = {}
+        self._name, self._started = "", 0.0
+
+    def begin(self, name: str) -> None:
+        self.end()
+        self._name, self._started = name, time.process_time()
+
+    def end(self) -> None:
+        if self._name:
+            self.cpu_s[self._name] = self.cpu_s.get(self._name, 0.0) + time.process_time() - self._started
+        self._name = ""
+
+
+def replay(session: Path, out: Path, displays: str) -> tuple[dict[str, float], dict[str, float], Any]:
+    """Replay as the CLI does (plan, apply, save); returns the wall and CPU seconds per stage and the result."""
     from apollo_blender_core.blender.replay import apply_scene_plan
     from apollo_blender_core.cli.replay import display_choice
     from apollo_blender_core.planning.scene_plan import plan_scene
@@ -120,14 +138,18 @@ def replay(session: Path, out: Path, displays: str) -> tuple[dict[str, float], A
     args = argparse.Namespace(displays=displays, decay=0.0, color_by="auto", point_size=0.01, voxel=0.0,
                               max_points_per_message=20_000, time_stride=0.0)
     options, topics = display_choice(args)
-    t = time.perf_counter()
-    plan = plan_scene(session, display_options=options, display_topics=topics)
-    result = apply_scene_plan(plan)
+    cpu = CpuStages()
+    t, c = time.perf_counter(), time.process_time()
+    plan = plan_scene(session, display_options=options, display_topics=topics, stage=cpu.begin)
+    result = apply_scene_plan(plan, stage=cpu.begin)
     saved = time.perf_counter()
+    cpu.begin("save")
     result.save(out)
+    cpu.end()
     times = {**result.timings_s, "save": time.perf_counter() - saved}
     times["total"] = time.perf_counter() - t
-    return times, result
+    cpu.cpu_s["total"] = time.process_time() - c
+    return times, cpu.cpu_s, result
 
 
 def main() -> int:
@@ -150,10 +172,10 @@ def main() -> int:
     rows = []
     for label, displays in (("--displays none (baseline)", "none"), ("default displays", "all")):
         out = folder / f"scene_{displays}.blend"
-        times, result = replay(session, out, displays)
+        times, cpu_s, result = replay(session, out, displays)
         rows.append((label, times, peak_rss_mb()))
-        print(f"{label}: {times['total']:.1f} s  (" + ", ".join(f"{k} {v:.2f} s" for k, v in times.items()
-                                                            if k != "total") + ")")
+        print(f"{label}: {times['total']:.1f} s, CPU {cpu_s['total']:.1f} s  (wall / CPU: " + ", ".join(
+            f"{k} {v:.2f} / {cpu_s.get(k, float('nan')):.2f} s" for k, v in times.items() if k != "total") + ")")
         print(f"  peak RSS so far {rows[-1][2]:.0f} MB, .blend {out.stat().st_size / 1e6:.0f} MB")
         for track in result.displays:
             c = track.counts

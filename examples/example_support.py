@@ -70,13 +70,11 @@ def finish(script: str, *, objects: Any = None, frame: int | None = None, frame_
     """
     import bpy
 
-    from apollo_blender_core.blender import compat
-    from apollo_blender_core.blender.render import configure_render
+    from apollo_blender_core.blender.render import render_still
     from apollo_blender_core.blender.scene import (
         PAPER_BACKGROUND_RGB,
         add_ground_plane,
         add_lighting,
-        apply_look,
         frame_camera,
         save_blend,
         set_world_color,
@@ -105,17 +103,8 @@ def finish(script: str, *, objects: Any = None, frame: int | None = None, frame_
     # film is transparent instead (paste the PNG on any background; the floor's shadow stays in its alpha)
     set_world_color(PAPER_BACKGROUND_RGB, strength=1.0 if workbench else 0.35)
     if args.render:
-        configure_render(scene, engine=args.engine, resolution=(width, height), samples=args.samples,
-                         transparent=not workbench)
-        apply_look(scene, args.quality)
-        if args.samples is not None and workbench:  # the look's anti-aliasing unless samples were asked for
-            scene.display.render_aa = next((v for v in ("32", "16", "11", "8", "5") if int(v) <= args.samples),
-                                           "FXAA")
-        out = Path(args.render).resolve()
-        out.parent.mkdir(parents=True, exist_ok=True)
-        compat.set_image_output(scene, "PNG", color_mode="RGB" if workbench else "RGBA")
-        scene.render.filepath = str(out)
-        bpy.ops.render.render(write_still=True)
+        out = render_still(args.render, frame=frame, engine=args.engine, resolution=(width, height),
+                           samples=args.samples, transparent=not workbench, quality=args.quality)
         print(f"rendered {out}")
     if args.blend or not args.render:
         print(f"saved {save_blend(args.blend or Path.cwd() / f'{name}.blend')}")

@@ -9,7 +9,6 @@ this interpreter, those needing bpy together in another. A block that cannot run
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import re
@@ -38,7 +37,7 @@ GENERATED = {
 }
 PYTHON_BLOCKS = [b for b in BLOCKS if b.language == "python" and str(b.page.relative_to(ROOT)) not in GENERATED]
 SHELL_BLOCKS = [b for b in BLOCKS if b.language in SHELL and str(b.page.relative_to(ROOT)) not in GENERATED]
-HAS_BPY = importlib.util.find_spec("bpy") is not None
+RUNNER_TIMEOUT_S = 400
 # options that belong to other tools the docs show: ROS 2's command line
 OTHER_TOOLS_OPTIONS = {"--ros-args", "--params-file"}
 FENCE = re.compile(r"```[a-z]*\n(.*?)```", re.DOTALL)
@@ -214,29 +213,36 @@ def _shell_commands(block: Block) -> list[str]:
 
 @pytest.fixture(scope="session")
 def block_results(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str | None]:
-    """Run every python block that is marked runnable: the pure ones in one subprocess, the bpy ones in another.
-
-    Returns each block's error text (None: it ran). Skips every block when the shared data set is absent.
-    """
+    """Run every python block that can run here: the pure ones in one subprocess and the bpy ones in another, both
+    at once. Returns each block's error text (None: it ran). Skips every block when the shared data is absent."""
     shared_data("urdf", "ur5")
     shared_data("urdd", "apollo-resources", "robots", "ur5")
     base = tmp_path_factory.mktemp("doc_blocks")
     inputs = write_inputs(base / "inputs", SHARED_DATA)
-    env = dict(os.environ, APOLLO_ROBOTS_DIR=str(inputs.robots), APOLLO_BLENDER_CACHE=str(base / "cache"),
+    env = dict(os.environ, APOLLO_ROBOTS_DIR=str(inputs.robots),
                PYTHONPATH=os.pathsep.join([str(ROOT / "tests"), os.environ.get("PYTHONPATH", "")]))
-    results: dict[str, str | None] = {}
-    runnable = [b for b in PYTHON_BLOCKS if b.not_run is None and (HAS_BPY or not b.needs_bpy)]
-    for group, blocks in (("pure", [b for b in runnable if not b.needs_bpy]),
-                          ("bpy", [b for b in runnable if b.needs_bpy])):
-        if not blocks:
-            continue
+    runnable = [b for b in PYTHON_BLOCKS if b.not_run is None and not b.absent_modules()]
+    groups = {"pure": [b for b in runnable if not b.needs_bpy], "bpy": [b for b in runnable if b.needs_bpy]}
+    running = {}
+    for group, blocks in groups.items():
         jobs = base / f"{group}_jobs.json"
         jobs.write_text(json.dumps([block_job(b, ROOT, inputs, base / group) for b in blocks]), encoding="utf-8")
+        command = [sys.executable, str(ROOT / "tests" / "support" / "doc_blocks.py"), str(jobs),
+                   str(base / f"{group}_results.json")]
+        running[group] = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                          text=True)
+    results: dict[str, str | None] = {}
+    for group, process in running.items():
+        try:
+            _, stderr = process.communicate(timeout=RUNNER_TIMEOUT_S)
+            complaint = f"the {group} block runner exited with {process.returncode}:\n{stderr[-3000:]}"
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.communicate()
+            complaint = f"the {group} block runner was stopped after {RUNNER_TIMEOUT_S} s, during this block"
         out = base / f"{group}_results.json"
-        done = subprocess.run([sys.executable, str(ROOT / "tests" / "support" / "doc_blocks.py"), str(jobs), str(out)],
-                              env=env, capture_output=True, text=True, timeout=600, check=False)
-        assert done.returncode == 0 and out.is_file(), f"the {group} block runner died:\n{done.stderr[-3000:]}"
-        results.update(json.loads(out.read_text(encoding="utf-8")))
+        finished = json.loads(out.read_text(encoding="utf-8")) if out.is_file() else {}
+        results.update({b.name(ROOT): finished.get(b.name(ROOT), complaint) for b in groups[group]})
     return results
 
 
@@ -244,8 +250,8 @@ def block_results(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str | N
 def test_python_block_runs(block: Block, block_results: dict[str, str | None]) -> None:
     if block.not_run is not None:
         pytest.skip(f"marked not run: {block.not_run}")
-    if block.needs_bpy and not HAS_BPY:
-        pytest.skip("needs bpy, which this environment does not have")
+    if absent := block.absent_modules():
+        pytest.skip(f"needs {', '.join(absent)}, which this environment does not have")
     error = block_results[block.name(ROOT)]
     assert error is None, f"{block.name(ROOT)} fails:\n{error}"
 
@@ -325,8 +331,9 @@ def test_block_census(request: pytest.FixtureRequest) -> None:
     for block in PYTHON_BLOCKS + SHELL_BLOCKS:
         if block.not_run is not None:
             skipped[block.not_run] = skipped.get(block.not_run, 0) + 1
-        elif block.needs_bpy and not HAS_BPY:
-            skipped["needs bpy"] = skipped.get("needs bpy", 0) + 1
+        elif block.language == "python" and (absent := block.absent_modules()):
+            reason = f"needs {', '.join(absent)} (not installed here)"
+            skipped[reason] = skipped.get(reason, 0) + 1
     generated = sum(1 for b in BLOCKS if b.language in ("python", *SHELL)
                     and str(b.page.relative_to(ROOT)) in GENERATED)
     run = len(PYTHON_BLOCKS) + len(SHELL_BLOCKS) - sum(skipped.values())

@@ -100,7 +100,7 @@ def keyframe_channel(
     """
     values_arr = np.asarray(values, dtype=np.float64)
     if values_arr.ndim == 0:
-        values_arr = np.full(np.shape(np.asarray(frames).reshape(-1)), float(values_arr))
+        values_arr = np.full(np.asarray(frames).size, float(values_arr))
     return keyframe_block([(id_block, data_path, index, group)], frames, values_arr.reshape(-1, 1),
                           interpolation=interpolation)[0]
 

@@ -173,7 +173,8 @@ def _file_digest(path: Path, chars: int) -> str:
 
 def _configure(scene: Any, job: dict[str, Any]) -> str:
     """Apply the job's render settings to ``scene`` once per chunk; returns the device used."""
-    configure_render(scene, engine=job["engine"], resolution=job["resolution"], samples=job["samples"])
+    configure_render(scene, engine=job["engine"], resolution=job["resolution"], samples=job["samples"],
+                     quality=job.get("quality", "preview"))
     _require_camera(scene)
     compat.set_image_output(scene, "PNG", color_mode="RGB")
     scene.render.use_file_extension = True

@@ -3,14 +3,25 @@
 EEVEE and Workbench need an OpenGL context (EGL when headless). Where none exists Blender aborts the whole process
 (SIGABRT, which Python cannot catch), so before the first render with those engines a tiny render runs in a
 subprocess; if it dies, :class:`RenderError` says so and suggests Cycles, which renders on the CPU without GL.
+
+Frames are rendered one at a time from Python, so Ctrl-C stops between two frames, each frame can report its time
+(``progress=True``: ``frame 12/300 (0.8 s)``) and the first frame's time gives an estimate of the whole render.
+An MP4 is encoded from those frames with imageio-ffmpeg's FFmpeg where it is installed, else by Blender itself in
+one uninterruptible pass.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import os
+import re
+import shutil
 import subprocess
 import sys
-from collections.abc import Sequence
+import tempfile
+import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +33,12 @@ from apollo_blender_core.errors import RenderError
 ENGINES = ("WORKBENCH", "EEVEE", "CYCLES")
 NEEDS_GL = ("WORKBENCH", "EEVEE")
 PROBE_TIMEOUT_S = 120.0
-WORKBENCH_EXPOSURE = 0.7
+DEFAULT_SAMPLES = {"WORKBENCH": 8, "EEVEE": 32, "CYCLES": 64}
+#: Printed by Blender each time it asks EGL for an OpenGL version the driver lacks (4.6 on Mesa's llvmpipe) before
+#: it settles on one that works: once per GL context, so three times on the first render of a process.
+EGL_VERSION_RETRY = re.compile(r"^EGL Error \(0x3009\): EGL_BAD_MATCH")
+#: Blender's own per-frame log line, which the progress lines replace.
+SAVED_LINE = re.compile(r"\|\s+Saved: '")
 
 _probed: dict[str, str | None] = {}  # engine -> None (works) or the reason it does not
 
@@ -107,6 +123,7 @@ def configure_render(
     samples: int | None = None,
     transparent: bool = False,
     denoise: bool = True,
+    quality: str = "preview",
 ) -> Any:
     """Select and set up an engine on ``scene`` (default: the current scene); returns the scene.
 
@@ -114,11 +131,15 @@ def configure_render(
         engine: ``"WORKBENCH"`` (fast, flat studio look), ``"EEVEE"`` or ``"CYCLES"`` (path traced; shadow
             catcher ground planes).
         resolution: ``(width, height)`` pixels.
-        samples: anti-aliasing / path-tracing samples (defaults: Workbench 8, EEVEE 32, Cycles 64; Workbench
-            below 5 uses FXAA, one pass).
+        samples: anti-aliasing / path-tracing samples (defaults: :data:`DEFAULT_SAMPLES`; Workbench below 5 uses
+            FXAA, one pass).
         transparent: transparent background (film) instead of the world colour.
         denoise: Cycles denoising (OpenImageDenoise) when the build has it.
+        quality: the look (``draft``, ``preview``, ``final``) given to :func:`blender.scene.apply_look`; explicit
+            ``samples`` win over the anti-aliasing it picks.
     """
+    from apollo_blender_core.blender.scene import apply_look
+
     scene = scene or bpy.context.scene
     width, height = (int(v) for v in resolution)
     if width < 1 or height < 1:
@@ -132,27 +153,24 @@ def configure_render(
     render.resolution_x, render.resolution_y = width, height
     render.resolution_percentage = 100
     render.film_transparent = transparent
+    apply_look(scene, quality)
     if short == "WORKBENCH":
-        _configure_workbench(scene, samples or 8)
+        if samples is not None:  # each Workbench sample is a whole extra pass: on software GL that is the cost
+            levels = [item for item in ("32", "16", "11", "8", "5") if int(item) <= samples]
+            scene.display.render_aa = levels[0] if levels else "FXAA"
     elif short == "EEVEE":
-        scene.eevee.taa_render_samples = samples or 32
+        scene.eevee.taa_render_samples = samples or DEFAULT_SAMPLES["EEVEE"]
     else:
         cycles = scene.cycles
         cycles.device = "CPU"
-        cycles.samples = samples or 64
+        cycles.samples = samples or DEFAULT_SAMPLES["CYCLES"]
         cycles.use_denoising = bool(denoise) and _has_oidn()
         if cycles.use_denoising:
             cycles.denoiser = "OPENIMAGEDENOISE"
         cycles.use_adaptive_sampling = True
-    scene.view_settings.view_transform = "Standard" if short == "WORKBENCH" else _filmic_or_agx(scene)
-    # Workbench's studio light leaves light colours (a white ground seen at a grazing angle) mid-grey
-    scene.view_settings.exposure = WORKBENCH_EXPOSURE if short == "WORKBENCH" else 0.0
+    if short in NEEDS_GL:
+        open_gl_quietly()
     return scene
-
-
-def _filmic_or_agx(scene: Any) -> str:
-    items = scene.view_settings.bl_rna.properties["view_transform"].enum_items.keys()
-    return "AgX" if "AgX" in items else "Filmic" if "Filmic" in items else "Standard"
 
 
 def _has_oidn() -> bool:
@@ -164,38 +182,77 @@ def _has_oidn() -> bool:
     return bool(getattr(_cycles, "with_openimagedenoise", False))
 
 
-def _configure_workbench(scene: Any, samples: int) -> None:
-    """A clean publication look: studio light, per-object colour (alpha included), soft shadows and cavity."""
-    shading = scene.display.shading
-    shading.light = "STUDIO"
-    shading.color_type = "OBJECT"
-    shading.show_shadows = True
-    shading.shadow_intensity = 0.35
-    shading.show_cavity = True
-    shading.cavity_type = "WORLD"
-    shading.cavity_ridge_factor = 0.6
-    shading.cavity_valley_factor = 0.8
-    shading.show_object_outline = False
-    shading.show_specular_highlight = False
-    if hasattr(scene.display, "shadow_focus"):
-        scene.display.shadow_focus = 0.4
-    scene.display.light_direction = (0.35, -0.45, 0.82)
-    # Workbench re-renders the scene once per AA sample; on software GL that is the whole cost (8 is ~5x FXAA)
-    levels = [item for item in ("32", "16", "11", "8", "5") if int(item) <= samples]
-    scene.display.render_aa = levels[0] if levels else "FXAA"
+def render_samples(scene: Any) -> int:
+    """The samples ``scene``'s engine renders with (Workbench FXAA: 1)."""
+    short = compat.engine_name(scene.render.engine)
+    if short == "WORKBENCH":
+        return 1 if scene.display.render_aa in ("FXAA", "OFF") else int(scene.display.render_aa)
+    return int(scene.eevee.taa_render_samples if short == "EEVEE" else scene.cycles.samples)
+
+
+_gl_open = False
+
+
+def open_gl_quietly() -> None:
+    """Create this process's OpenGL context with an 8x8 Workbench render of a scratch scene, keeping Blender's
+    :data:`EGL_VERSION_RETRY` lines off stderr (everything else it prints is passed on). Done once per process."""
+    global _gl_open
+    if _gl_open:
+        return
+    scratch = bpy.data.scenes.new("apollo_gl_init")
+    camera = bpy.data.objects.new("apollo_gl_init", bpy.data.cameras.new("apollo_gl_init"))
+    try:
+        scratch.collection.objects.link(camera)
+        scratch.camera = camera
+        compat.set_engine(scratch, "WORKBENCH")
+        scratch.render.resolution_x = scratch.render.resolution_y = 8
+        with filtered_output(2, EGL_VERSION_RETRY), filtered_output(1, SAVED_LINE):
+            _render(scratch, animation=False, write=False)
+        _gl_open = True
+    finally:
+        camera_data = camera.data
+        bpy.data.objects.remove(camera, do_unlink=True)
+        bpy.data.cameras.remove(camera_data)
+        bpy.data.scenes.remove(scratch)
+
+
+@contextlib.contextmanager
+def filtered_output(fd: int, unwanted: re.Pattern[str]) -> Iterator[None]:
+    """Hold what is written to file descriptor ``fd`` (1 or 2: Blender's C code writes there directly, past
+    ``sys.stdout``) in a temporary file during the block, then pass on every line ``unwanted`` does not match."""
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+    saved = os.dup(fd)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), fd)
+        try:
+            yield
+        finally:
+            for stream in (sys.stdout, sys.stderr):
+                stream.flush()
+            ctypes.CDLL(None).fflush(None)  # C stdio buffers, so nothing held leaks out after the restore
+            os.dup2(saved, fd)
+            os.close(saved)
+            held.seek(0)
+            lines = held.read().decode(errors="replace").splitlines(keepends=True)
+            kept = "".join(line for line in lines if not unwanted.search(line))
+            if kept:
+                os.write(fd, kept.encode())
 
 
 def _prepare_path(path: str | Path, suffix: str) -> Path:
     out = Path(path).expanduser().resolve()
     if out.suffix.lower() != suffix:
         out = out.with_suffix(suffix) if out.suffix else out.with_name(out.name + suffix)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise RenderError(
-            f"cannot create the output folder {out.parent}: {exc.strerror}; choose a writable path"
-        ) from None
+    _make_folder(out.parent)
     return out
+
+
+def _make_folder(folder: Path) -> None:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RenderError(f"cannot create the output folder {folder}: {exc.strerror}; choose a writable path") from None
 
 
 def _require_camera(scene: Any) -> None:
@@ -213,28 +270,23 @@ def render_still(
     resolution: Sequence[int] = (1280, 800),
     samples: int | None = None,
     transparent: bool = False,
+    quality: str = "preview",
+    progress: bool = False,
     scene: Any | None = None,
 ) -> Path:
     """Render one frame to a PNG at ``path`` (``.png`` appended when missing); returns the file written.
 
     Args:
         frame: frame to render (default: the scene's current frame).
-        engine, resolution, samples, transparent: see :func:`configure_render`.
+        engine, resolution, samples, transparent, quality: see :func:`configure_render`.
+        progress: print ``frame 1/1 (T s)`` on stderr when done.
     """
-    scene = configure_render(scene, engine=engine, resolution=resolution, samples=samples, transparent=transparent)
+    scene = configure_render(scene, engine=engine, resolution=resolution, samples=samples, transparent=transparent,
+                             quality=quality)
     _require_camera(scene)
     out = _prepare_path(path, ".png")
     compat.set_image_output(scene, "PNG", color_mode="RGBA" if transparent else "RGB")
-    if frame is not None:
-        scene.frame_set(int(frame))
-    previous = scene.render.filepath
-    scene.render.filepath = str(out)
-    try:
-        _render(scene, animation=False)
-    finally:
-        scene.render.filepath = previous
-    if not out.exists():
-        raise RenderError(f"the render finished but wrote no file at {out}; check the path is writable")
+    _render_frames(scene, [scene.frame_current if frame is None else int(frame)], [out], progress)
     return out
 
 
@@ -249,6 +301,8 @@ def render_animation(
     resolution: Sequence[int] = (1280, 800),
     samples: int | None = None,
     transparent: bool = False,
+    quality: str = "preview",
+    progress: bool = False,
     scene: Any | None = None,
 ) -> list[Path]:
     """Render frames ``frame_start..frame_end`` (default: the scene's range) as an MP4 or a PNG sequence.
@@ -258,6 +312,8 @@ def render_animation(
             ``frames/shot_`` -> ``frames/shot_0001.png``).
         video: force MP4 (True) or PNG (False); default: MP4 when ``path`` ends in ``.mp4``.
         fps: frames per second (default: the scene's).
+        progress: print, on stderr, one line per frame (``frame 12/300 (0.8 s)``) and after the first frame an
+            estimate of the whole render.
 
     Returns:
         the files written: ``[video]`` or one PNG per frame.
@@ -266,7 +322,8 @@ def render_animation(
     as_video = str(path).lower().endswith(".mp4") if video is None else video
     if as_video and transparent:
         raise RenderError("an MP4 cannot hold transparency; render a PNG sequence (video=False) for transparent=True")
-    scene = configure_render(scene, engine=engine, resolution=resolution, samples=samples, transparent=transparent)
+    scene = configure_render(scene, engine=engine, resolution=resolution, samples=samples, transparent=transparent,
+                             quality=quality)
     _require_camera(scene)
     start = scene.frame_start if frame_start is None else int(frame_start)
     end = scene.frame_end if frame_end is None else int(frame_end)
@@ -277,52 +334,116 @@ def render_animation(
             raise RenderError(f"fps must be >= 1, got {fps}")
         scene.render.fps = int(fps)
         scene.render.fps_base = 1.0
-    saved = (scene.frame_start, scene.frame_end, scene.render.filepath, scene.render.use_file_extension)
-    scene.frame_start, scene.frame_end = start, end
-    if as_video:
-        if scene.render.resolution_x % 2 or scene.render.resolution_y % 2:
-            raise RenderError(f"H.264 needs an even width and height, got {tuple(resolution)!r}")
-        out = _prepare_path(path, ".mp4")
-        compat.set_video_output(scene)
-        scene.render.filepath = str(out)
-        scene.render.use_file_extension = False
-    else:
-        scene.render.filepath = _sequence_prefix(path)
+    frames = list(range(start, end + 1))
+    if not as_video:
         compat.set_image_output(scene, "PNG", color_mode="RGBA" if transparent else "RGB")
-        scene.render.use_file_extension = True
+        return _render_frames(scene, frames, _sequence_paths(scene, path, frames), progress)
+    if scene.render.resolution_x % 2 or scene.render.resolution_y % 2:
+        raise RenderError(f"H.264 needs an even width and height, got {tuple(resolution)!r}")
+    out = _prepare_path(path, ".mp4")
+    if not _has_imageio_ffmpeg():
+        _render_video_in_blender(scene, out, start, end, progress)
+    else:
+        from apollo_blender_core.render_farm.video import assemble_mp4
+
+        folder = Path(tempfile.mkdtemp(prefix=f".{out.stem}_frames_", dir=out.parent))
+        try:
+            compat.set_image_output(scene, "PNG", color_mode="RGB")
+            pngs = _render_frames(scene, frames, [folder / f"{f:06d}.png" for f in frames], progress)
+            assemble_mp4(pngs, out, scene.render.fps / scene.render.fps_base)
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+    if not out.is_file():
+        raise RenderError(f"the render finished but wrote no file at {out}; check the path is writable")
+    return [out]
+
+
+def _has_imageio_ffmpeg() -> bool:
     try:
-        _render(scene, animation=True)
-        if as_video:
-            written = [out]
-        else:
-            written = [Path(scene.render.frame_path(frame=f)) for f in range(start, end + 1)]
-    finally:
-        scene.frame_start, scene.frame_end, scene.render.filepath, scene.render.use_file_extension = saved
-    missing = [p for p in written if not p.exists()]
-    if missing:
-        raise RenderError(f"the render finished but {len(missing)} file(s) are missing, first {missing[0]}")
-    return written
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
-def _sequence_prefix(path: str | Path) -> str:
-    """Blender's output prefix for a PNG sequence: a folder (``frames/``) or a file prefix (``frames/shot_``)."""
+def _sequence_paths(scene: Any, path: str | Path, frames: Sequence[int]) -> list[Path]:
+    """The PNG paths of ``frames`` in a sequence at a folder (``frames/``) or a file prefix (``frames/shot_``)."""
     raw = str(path)
     target = Path(raw).expanduser().resolve()
     is_folder = raw.endswith(("/", os.sep)) or target.is_dir()
-    folder = target if is_folder else target.parent
+    _make_folder(target if is_folder else target.parent)
+    saved = scene.render.filepath, scene.render.use_file_extension
+    scene.render.filepath = str(target) + os.sep if is_folder else str(target)
+    scene.render.use_file_extension = True
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise RenderError(f"cannot create the output folder {folder}: {exc.strerror}; choose a writable path") from None
-    return str(target) + os.sep if is_folder else str(target)
+        return [Path(scene.render.frame_path(frame=f)) for f in frames]
+    finally:
+        scene.render.filepath, scene.render.use_file_extension = saved
 
 
-def _render(scene: Any, *, animation: bool) -> None:
+def _render_frames(scene: Any, frames: Sequence[int], paths: Sequence[Path], progress: bool) -> list[Path]:
+    """Render each of ``frames`` to its PNG of ``paths``, one Blender call each (so Ctrl-C stops in between)."""
+    saved = scene.render.filepath, scene.render.use_file_extension
+    scene.render.use_file_extension = True
+    total = len(frames)
+    try:
+        for index, (frame, out) in enumerate(zip(frames, paths, strict=True), 1):
+            scene.frame_set(frame)
+            scene.render.filepath = str(out)
+            started = time.perf_counter()
+            with filtered_output(1, SAVED_LINE):
+                _render(scene, animation=False)
+            seconds = time.perf_counter() - started
+            if not out.is_file():
+                raise RenderError(f"the render of frame {frame} finished but wrote no file at {out}; check the "
+                                  "path is writable")
+            if progress:
+                _report(f"frame {index}/{total} ({seconds:.1f} s)")
+                if index == 1 and total > 1:
+                    _report(estimate_line(scene, seconds, total))
+    finally:
+        scene.render.filepath, scene.render.use_file_extension = saved
+    return list(paths)
+
+
+def estimate_line(scene: Any, first_frame_s: float, frames: int, *, stoppable: bool = True) -> str:
+    """``estimate: ~N min for K frames at WxH (ENGINE, S samples); Ctrl-C to stop`` from the first frame's time."""
+    total = first_frame_s * frames
+    shown = f"~{total / 60:.0f} min" if total >= 90 else f"~{max(total, 1):.0f} s"
+    engine = compat.engine_name(scene.render.engine)
+    line = (f"estimate: {shown} for {frames} frames at {scene.render.resolution_x}x{scene.render.resolution_y} "
+            f"({engine}, {render_samples(scene)} samples)")
+    return line + ("; Ctrl-C to stop" if stoppable else "")
+
+
+def _report(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def _render_video_in_blender(scene: Any, out: Path, start: int, end: int, progress: bool) -> None:
+    """Blender's own FFmpeg writer: one call for every frame (no per-frame progress; Ctrl-C waits for the end)."""
+    if progress:
+        _report(f"rendering {end - start + 1} frames at {scene.render.resolution_x}x{scene.render.resolution_y} "
+                f"into {out.name} in one pass (install imageio-ffmpeg for per-frame progress)")
+    saved = (scene.frame_start, scene.frame_end, scene.render.filepath, scene.render.use_file_extension)
+    scene.frame_start, scene.frame_end = start, end
+    compat.set_video_output(scene)
+    scene.render.filepath = str(out)
+    scene.render.use_file_extension = False
+    try:
+        _render(scene, animation=True)
+    finally:
+        scene.frame_start, scene.frame_end, scene.render.filepath, scene.render.use_file_extension = saved
+
+
+def _render(scene: Any, *, animation: bool, write: bool = True) -> None:
+    """One Blender render call: every frame of the scene's range (``animation``) or its current frame, written to
+    ``scene.render.filepath`` unless ``write`` is False."""
     try:
         with bpy.context.temp_override(scene=scene):
             if animation:
                 bpy.ops.render.render(animation=True, scene=scene.name)
             else:
-                bpy.ops.render.render(write_still=True, scene=scene.name)
+                bpy.ops.render.render(write_still=write, scene=scene.name)
     except RuntimeError as exc:
         raise RenderError(f"Blender could not render scene {scene.name!r}: {exc}") from None

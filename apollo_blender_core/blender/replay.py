@@ -165,21 +165,21 @@ class ReplayResult:
         return save_blend(path)
 
     def render(self, path: Path, *, frames: tuple[int, int] | None = None, engine: str = "workbench",
-               samples: int | None = None, resolution: tuple[int, int] = (1280, 720)) -> list[Path]:
-        """Render to ``.png`` (one frame, default the last; a range gives ``<stem>_####.png``) or ``.mp4``."""
+               samples: int | None = None, resolution: tuple[int, int] = (1280, 720), quality: str = "preview",
+               progress: bool = False) -> list[Path]:
+        """Render to ``.png`` (one frame, default the last; a range gives ``<stem>_####.png``) or ``.mp4``;
+        ``quality`` and ``progress`` as in :func:`~apollo_blender_core.blender.render.render_animation`."""
         from apollo_blender_core.blender.render import render_animation, render_still
 
+        how = {"engine": engine, "resolution": resolution, "samples": samples, "quality": quality,
+               "progress": progress, "scene": self.scene}
         if path.suffix.lower() == ".mp4":
             start, end = frames or (self.frame_start, self.frame_end)
-            return render_animation(path, frame_start=start, frame_end=end, engine=engine, resolution=resolution,
-                                    samples=samples, scene=self.scene)
+            return render_animation(path, frame_start=start, frame_end=end, **how)
         if frames is None or frames[0] == frames[1]:
-            frame = self.frame_end if frames is None else frames[0]
-            return [render_still(path, frame=frame, engine=engine, resolution=resolution, samples=samples,
-                                 scene=self.scene)]
+            return [render_still(path, frame=self.frame_end if frames is None else frames[0], **how)]
         prefix = path.with_name(path.stem + "_")
-        return render_animation(prefix, frame_start=frames[0], frame_end=frames[1], video=False, engine=engine,
-                                resolution=resolution, samples=samples, scene=self.scene)
+        return render_animation(prefix, frame_start=frames[0], frame_end=frames[1], video=False, **how)
 
     def summary(self) -> str:
         plan = self.plan

@@ -388,8 +388,12 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
         _workbench_look(scene, quality)
         scene.view_settings.view_transform = "Standard"
     else:
-        items = scene.view_settings.bl_rna.properties["view_transform"].enum_items.keys()
-        scene.view_settings.view_transform = next(v for v in ("AgX", "Filmic", "Standard") if v in items)
+        for view in ("AgX", "Filmic", "Standard"):  # the static enum lists none: the colour configuration decides
+            try:
+                scene.view_settings.view_transform = view
+                break
+            except TypeError:
+                continue
     # Workbench's studio light leaves light colours (the ground seen at a grazing angle) mid-grey
     studio = engine == "WORKBENCH" and scene.display.shading.light == "STUDIO"
     scene.view_settings.exposure = WORKBENCH_STUDIO_EXPOSURE if studio else 0.0

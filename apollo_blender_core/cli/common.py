@@ -8,10 +8,21 @@ Heavy imports (the robot model, URDF parsing) happen inside the functions that n
 from __future__ import annotations
 
 import argparse
+import os
+import tempfile
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
-from apollo_blender_core.errors import URDFError
+from apollo_blender_core.errors import OutputPathError, URDFError
+from apollo_blender_core.quality import (
+    DEFAULT_QUALITY,
+    ENGINES,
+    QUALITIES,
+    QUALITY_PRESETS,
+    RenderQuality,
+    resolve_quality,
+)
 
 if TYPE_CHECKING:
     from apollo_blender_core.model.robot import Robot
@@ -113,3 +124,74 @@ def load_robot_from_args(args: argparse.Namespace) -> Robot:
 def add_json_argument(parser: argparse.ArgumentParser, *, help: str = "print JSON instead of text") -> None:
     """``--json`` (a flag) into ``args.json``."""
     parser.add_argument("--json", action="store_true", help=help)
+
+
+def check_output_path(path: str | os.PathLike[str], *, kind: Literal["file", "folder"] = "file",
+                      suffixes: Sequence[str] = (), option: str = "-o") -> Path:
+    """``path`` as an absolute path, once it is sure a command can write it there; call it before any work.
+
+    A ``file`` must not be a folder, a ``folder`` not a file; an existing one must be writable; otherwise the
+    nearest existing folder above it must be a folder where a file can be created (tried with a scratch file that
+    is removed at once: that also catches read-only and virtual file systems such as /proc). Nothing else is
+    created. ``suffixes`` (lower case, with the dot): the file name must end in one of them.
+
+    Raises:
+        OutputPathError: naming ``option``, the path and the reason.
+    """
+    out = Path(os.path.abspath(Path(path).expanduser()))
+
+    def fail(reason: str) -> OutputPathError:
+        return OutputPathError(f"{option} {path}: {reason}")
+
+    if suffixes and out.suffix.lower() not in suffixes:
+        raise fail(f"must end in {' or '.join(suffixes)}")
+    if out.exists():
+        if kind == "file" and out.is_dir():
+            raise fail("is a folder; give a file name")
+        if kind == "folder" and not out.is_dir():
+            raise fail("is a file; give a folder")
+        if not os.access(out, os.W_OK):
+            raise fail("is not writable (no permission)")
+        if kind == "file":
+            return out
+    parent = out if out.is_dir() else out.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise fail(f"{parent} is a file, so no folder can be made under it")
+    try:
+        handle, scratch = tempfile.mkstemp(prefix=".apollo_write_check_", dir=parent)
+    except OSError as exc:
+        raise fail(f"cannot create files in {parent} ({exc.strerror or exc})") from None
+    os.close(handle)
+    os.unlink(scratch)
+    return out
+
+
+def add_quality_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--quality`` (a preset of engine, samples, resolution and look) with ``--engine``, ``--samples`` and
+    ``--resolution`` over it; read them with :func:`quality_of`."""
+    presets = "; ".join(f"{name} {preset.describe()}" for name, preset in QUALITY_PRESETS.items())
+    group = parser.add_argument_group("render quality")
+    group.add_argument("--quality", choices=QUALITIES, default=DEFAULT_QUALITY,
+                       help=f"render preset: {presets} (default: {DEFAULT_QUALITY})")
+    group.add_argument("--engine", choices=ENGINES, help="render engine (default: the quality's)")
+    group.add_argument("--samples", type=int, metavar="N",
+                       help="render samples (default: the quality's; with another --engine, that engine's own)")
+    group.add_argument("--resolution", metavar="WxH", help="render size (default: the quality's)")
+
+
+def quality_of(args: argparse.Namespace, parse_resolution: Callable[[str], tuple[int, int]]) -> RenderQuality:
+    """The render settings :func:`add_quality_arguments` describes; ``parse_resolution`` reads ``WxH``.
+
+    Raises:
+        RenderError: samples below 1 (and whatever ``parse_resolution`` raises).
+    """
+    resolution = None if args.resolution is None else parse_resolution(args.resolution)
+    return resolve_quality(args.quality, engine=args.engine, samples=args.samples, resolution=resolution)
+
+
+def add_verbose_argument(parser: argparse.ArgumentParser) -> None:
+    """``-v/--verbose`` into ``args.verbose``: every note of the robot loader, one per line."""
+    parser.add_argument("-v", "--verbose", action="store_true",
+                        help="list every robot loading note (by default similar notes are counted in one line)")

@@ -14,8 +14,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from apollo_blender_core.cli.common import add_quality_arguments, check_output_path, quality_of
 from apollo_blender_core.errors import RenderError
-from apollo_blender_core.render_farm.plan import DEVICES, ENGINES
+from apollo_blender_core.render_farm.plan import DEVICES
 
 if TYPE_CHECKING:
     from apollo_blender_core.render_farm import RenderSettings
@@ -31,7 +32,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                     "fps. A rerun renders only the frames not there yet. See docs/render.md.",
         epilog="examples:\n"
                "  apollo-blender render scene.blend -o out.mp4 --workers 4\n"
-               "  apollo-blender render scene.blend -o frames/ --frames 1:240 --engine cycles --samples 32\n"
+               "  apollo-blender render scene.blend -o frames/ --frames 1:240 --quality final --samples 32\n"
                "  apollo-blender render scene.blend -o out.mp4 --scheduler tcp://10.0.0.5:8786 --ship",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -40,9 +41,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                    help="a folder for the PNG frames, or OUT.mp4 (frames go in OUT_frames/ beside it)")
     p.add_argument("--frames", metavar="A:B", help="frames to render, inclusive; negatives count from the end "
                                                    "(default: the scene's frame range)")
-    p.add_argument("--engine", choices=ENGINES, default="workbench", help="render engine (default: workbench)")
-    p.add_argument("--samples", type=int, metavar="N", help="render samples (engine default when omitted)")
-    p.add_argument("--resolution", default="1280x720", metavar="WxH", help="frame size (default: 1280x720)")
+    add_quality_arguments(p)  # --quality draft|preview|final, --engine, --samples, --resolution
     add_farm_arguments(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar, only the summary")
     p.set_defaults(func=run_render)
@@ -79,8 +78,9 @@ def settings_from_args(args: argparse.Namespace) -> RenderSettings:
     threads = args.threads
     if threads is None and args.scheduler is None:
         threads = max(1, (os.cpu_count() or 1) // (args.workers or os.cpu_count() or 1))
-    return RenderSettings(engine=args.engine, samples=args.samples, resolution=parse_resolution(args.resolution),
-                          device=args.device, threads=threads)
+    quality = quality_of(args, parse_resolution)
+    return RenderSettings(engine=quality.engine, samples=quality.samples, resolution=quality.resolution,
+                          device=args.device, threads=threads, quality=quality.look)
 
 
 def run_render(args: argparse.Namespace) -> int:
@@ -89,6 +89,7 @@ def run_render(args: argparse.Namespace) -> int:
     from apollo_blender_core.render_farm.job import check_scene_path
     from apollo_blender_core.render_farm.plan import output_paths
 
+    check_output_path(args.output, kind="file" if Path(args.output).suffix.lower() == ".mp4" else "folder")
     settings = settings_from_args(args)
     frames = parse_frame_range(args.frames)
     scene = check_scene_path(Path(args.scene))

@@ -13,11 +13,15 @@ import time
 from pathlib import Path
 from typing import Any
 
+from apollo_blender_core.cli.common import (
+    add_quality_arguments,
+    add_verbose_argument,
+    check_output_path,
+    quality_of,
+)
 from apollo_blender_core.cli.render import add_farm_arguments, farm_requested, render_replay_on_farm
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.displays.model import COLOR_MODES, DisplayOptions
-
-ENGINES = ("workbench", "eevee", "cycles")
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -33,7 +37,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         epilog="examples:\n"
                "  apollo-blender replay session.mcap -o scene.blend\n"
                "  apollo-blender replay run.bag --urdf robot.urdf --package-path my_description=./desc -o s.blend\n"
-               "  apollo-blender replay session.mcap --render still.png --frames -1:-1 --engine cycles\n"
+               "  apollo-blender replay session.mcap --render still.png --frames -1:-1 --quality final\n"
                "  apollo-blender replay session.mcap --render slow.mp4 --speed 0.5 --frames 1:300",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -41,9 +45,6 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("-o", "--output", metavar="SCENE.blend", help="write the scene to this .blend file")
     p.add_argument("--render", metavar="OUT", help="render to OUT.png (one frame; a range gives OUT_####.png) or "
                                                    "OUT.mp4; without -o no .blend is kept")
-    p.add_argument("--engine", choices=ENGINES, default="workbench", help="render engine (default: workbench)")
-    p.add_argument("--samples", type=int, metavar="N", help="render samples (engine default when omitted)")
-    p.add_argument("--resolution", default="1280x720", metavar="WxH", help="render size (default: 1280x720)")
     p.add_argument("--frames", metavar="A:B", help="frames to render, inclusive, Blender numbering from 1; negative "
                                                    "counts from the end (-1:-1 = the last frame). A still renders A "
                                                    "(default: the last frame)")
@@ -70,6 +71,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--decomposition", action="store_true", help="also build convex decompositions in the URDD")
     p.add_argument("--cache-dir", metavar="DIR", help="URDD cache (default: ~/.cache/apollo_blender/urdd)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, only the summary")
+    add_verbose_argument(p)
+    add_quality_arguments(p)  # --quality draft|preview|final, --engine, --samples, --resolution
     add_display_arguments(p)
     add_farm_arguments(p)  # --render OUT.mp4 on a Dask cluster (docs/render.md)
     p.set_defaults(func=run_replay)
@@ -162,6 +165,19 @@ def parse_package_paths(items: list[str]) -> dict[str, Path]:
     return out
 
 
+def robot_notes(robot_sources: list[Any], *, verbose: bool) -> list[str]:
+    """``  note (ROBOT): ...`` lines of the robots' loading warnings, similar parser notes counted in one line
+    unless ``verbose``; the missing meshes are left out (the summary has them in one line)."""
+    from apollo_blender_core.model.urdf import condense_warnings
+
+    lines = []
+    for source in robot_sources:
+        robot = source.robot
+        own = [w for w in robot.warnings if not any(f"mesh {uri!r}" in w for uri in robot.missing_meshes)]
+        lines.extend(f"  note ({robot.name}): {w}" for w in condense_warnings(own, verbose=verbose))
+    return lines
+
+
 class _Stages:
     """A progress bar over the replay's stages, plus wall time per stage."""
 
@@ -196,13 +212,11 @@ def run_replay(args: argparse.Namespace) -> int:
 
     if not args.output and not args.render:
         raise ReplayError("nothing to write: give -o scene.blend and/or --render out.png|out.mp4")
-    if args.output and not str(args.output).endswith(".blend"):
-        raise ReplayError(f"-o must name a .blend file, got {args.output!r}")
-    if args.render and Path(args.render).suffix.lower() not in (".png", ".mp4"):
-        raise ReplayError(f"--render must end in .png or .mp4, got {args.render!r}")
-    resolution = parse_resolution(args.resolution)
-    if args.samples is not None and args.samples < 1:
-        raise ReplayError(f"--samples must be >= 1, got {args.samples}")
+    if args.output:
+        check_output_path(args.output, suffixes=(".blend",))
+    if args.render:
+        check_output_path(args.render, suffixes=(".png", ".mp4"), option="--render")
+    quality = quality_of(args, parse_resolution)
     options = ReplayOptions(fps=args.fps, start_s=args.start, end_s=args.end, speed=args.speed,
                             fixed_frame=args.fixed_frame)
     package_paths = parse_package_paths(args.package_path)
@@ -235,11 +249,15 @@ def run_replay(args: argparse.Namespace) -> int:
             if farm_requested(args):
                 farm_code = render_replay_on_farm(args, result.save, frames)
             else:
-                rendered = result.render(Path(args.render), frames=frames, engine=args.engine,
-                                         samples=args.samples, resolution=resolution)
+                stages.close()  # the per-frame progress lines take over from the bar
+                rendered = result.render(Path(args.render), frames=frames, engine=quality.engine,
+                                         samples=quality.samples, resolution=quality.resolution,
+                                         quality=quality.look, progress=not args.quiet)
     finally:
         stages.close()
     print(result.summary(), file=sys.stdout)
+    for line in robot_notes(result.robot_sources, verbose=args.verbose):
+        print(line)
     if args.output:
         print(f"wrote {args.output}")
     for path in rendered[:3]:

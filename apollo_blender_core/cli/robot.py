@@ -12,6 +12,7 @@ from apollo_blender_core.cli.common import (
     add_command_group,
     add_json_argument,
     add_robot_source_arguments,
+    add_verbose_argument,
     load_robot_from_args,
 )
 from apollo_blender_core.errors import KinematicsError
@@ -40,6 +41,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "limits, the meshes that could not be found and the loader's warnings.",
     )
     info.add_argument("--tree", action="store_true", help="also print the kinematic tree, root first")
+    add_verbose_argument(info)
     info.set_defaults(func=run_info)
 
     fk = robot_commands.add_parser(
@@ -93,6 +95,8 @@ def robot_summary(robot: Robot) -> dict[str, Any]:
 
 
 def run_info(args: argparse.Namespace) -> int:
+    from apollo_blender_core.model.urdf import condense_warnings
+
     robot = load_robot_from_args(args)
     summary = robot_summary(robot)
     if args.json:
@@ -118,7 +122,7 @@ def run_info(args: argparse.Namespace) -> int:
     lines.append(f"missing meshes: {len(robot.missing_meshes)}")
     lines.extend(f"  {uri}" for uri in robot.missing_meshes)
     lines.append(f"warnings: {len(robot.warnings)}")
-    lines.extend(f"  {warning}" for warning in robot.warnings)
+    lines.extend(f"  {warning}" for warning in condense_warnings(robot.warnings, verbose=args.verbose))
     print("\n".join(lines))
     return 0
 

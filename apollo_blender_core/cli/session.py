@@ -15,6 +15,7 @@ from apollo_blender_core.cli.common import (
     add_command_group,
     add_json_argument,
     add_package_path_argument,
+    check_output_path,
     package_paths_of,
 )
 
@@ -78,6 +79,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
 def run_convert(args: argparse.Namespace) -> int:
     from apollo_blender_core.session.convert import convert_bag
 
+    check_output_path(args.output, suffixes=(".mcap",))
     report = convert_bag(
         args.bag,
         args.output,

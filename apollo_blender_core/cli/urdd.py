@@ -11,6 +11,8 @@ from apollo_blender_core.cli.common import (
     add_command_group,
     add_json_argument,
     add_package_path_argument,
+    add_verbose_argument,
+    check_output_path,
     package_paths_of,
 )
 
@@ -40,6 +42,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     build.add_argument("--no-cache", action="store_true", help="do not read or write the decomposition cache")
     build.add_argument("--force", action="store_true", help="rebuild even if the folder is up to date")
     build.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_verbose_argument(build)
     add_json_argument(build, help="print the build report as JSON")
     build.set_defaults(func=run_build)
 
@@ -61,6 +64,7 @@ def run_build(args: argparse.Namespace) -> int:
     from apollo_blender_core.urdd import build_urdd
     if args.jobs is not None and args.jobs < 1:
         raise URDDError(f"--jobs must be at least 1, got {args.jobs}")
+    check_output_path(args.output, kind="folder")
     cache: str | bool = False if args.no_cache else (args.cache_dir or True)
     report = build_urdd(
         args.source,
@@ -79,7 +83,7 @@ def run_build(args: argparse.Namespace) -> int:
         data["directory"] = str(report.directory)
         print(json.dumps(data, indent=2))
     else:
-        print(report.summary())
+        print(report.summary(verbose=args.verbose))
     return 0
 
 

@@ -197,7 +197,7 @@ class KinematicTree:
     def _values(self, q: FloatArray) -> FloatArray:
         if self.num_dofs == 0:
             return np.broadcast_to(self.offset, (*q.shape[:-1], len(self.offset))).copy()
-        values = q[..., self.source_dof]
+        values = np.take(q, self.source_dof, axis=-1)  # faster than fancy indexing along the last axis
         scaled = self.scaled_joints
         if scaled.size:
             values[..., scaled] = values[..., scaled] * self.multiplier[scaled] + self.offset[scaled]

@@ -28,6 +28,7 @@ __all__ = [
     "JOINT_TYPES",
     "MAX_URDF_BYTES",
     "ParsedURDF",
+    "condense_warnings",
     "expand_xacro",
     "find_package",
     "parse_package_paths",
@@ -321,6 +322,29 @@ def parse_urdf_text(xml_text: str, source_name: str = "URDF") -> ParsedURDF:
     for message in parser_messages:
         warnings.append(f"{source_name}: {message.strip()}")
     return ParsedURDF(model=model, xml=sanitized, warnings=warnings, capsules=capsules)
+
+
+#: urdf_parser_py's note on one attribute or tag it does not read, repeated for every element that has it (a Panda
+#: whose seven joints carry four friction parameters each gives 28)
+_UNKNOWN_NOTE = re.compile(r'Unknown (attribute|tag) "([^"]+)" in ')
+
+
+def condense_warnings(warnings: Iterable[str], *, verbose: bool = False) -> list[str]:
+    """``warnings`` as shown to a person: each once, in order, with the parser's notes on unknown attributes and
+    tags folded into one line where they stand (``28 URDF notes (unknown attributes D, K); --verbose lists them``),
+    unless ``verbose``."""
+    unique = list(dict.fromkeys(warnings))
+    notes = {w: match.groups() for w in unique if (match := _UNKNOWN_NOTE.search(w))}
+    if verbose or len(notes) < 2:
+        return unique
+    names: dict[str, dict[str, None]] = {"attribute": {}, "tag": {}}
+    for kind, name in notes.values():
+        names[kind][name] = None
+    kinds = "; ".join(f"unknown {kind}s {', '.join(found)}" for kind, found in names.items() if found)
+    line = f"{len(notes)} URDF notes ({kinds}); --verbose lists them"
+    first = unique.index(next(iter(notes)))
+    kept = [w for w in unique if w not in notes]
+    return [*kept[:first], line, *kept[first:]]
 
 
 def _describe(exc: BaseException) -> str:

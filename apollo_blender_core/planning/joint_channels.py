@@ -187,7 +187,7 @@ def channel_table(robot: Robot, layouts: list[JointLayout], states: ArrayLike) -
     values = robot.joint_values(q) if single else None
     if values is not None and len(single) == len(blocks):  # one column per joint: no other kind to fit in
         joints = [joint for _, joint in single]
-        return values if joints == list(range(values.shape[1])) else values[:, joints]
+        return values if joints == list(range(values.shape[1])) else np.take(values, joints, axis=1)
     table = np.empty((q.shape[0], blocks[-1][1].stop if blocks else 0))
     if values is not None:
         columns, joints = (list(indices) for indices in zip(*single, strict=True))

@@ -174,7 +174,7 @@ def render_scene(
     job_id = uuid.uuid4().hex[:12]
     job = {"scene": None if ship else str(scene), "digest": digest, "engine": settings.engine,
            "samples": settings.samples, "resolution": list(settings.resolution), "device": settings.device,
-           "threads": settings.threads, "frames_dir": None if ship else str(frames_dir),
+           "quality": settings.quality, "threads": settings.threads, "frames_dir": None if ship else str(frames_dir),
            "queue": f"apollo-frames-{job_id}", "done": f"apollo-done-{job_id}"}
     scene_bytes = client.scatter(scene.read_bytes(), broadcast=True) if ship else None
     describe = client.submit(WorkerFunction("describe_scene"), job, scene_bytes, key=f"describe-{job_id}")

@@ -14,8 +14,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from apollo_blender_core.errors import RenderError
+from apollo_blender_core.quality import ENGINES, QUALITIES
 
-ENGINES = ("workbench", "eevee", "cycles")
 DEVICES = ("cpu", "cuda", "optix", "hip", "metal", "oneapi", "auto")
 SCENE_DIGEST_CHARS = 16
 SETTINGS_DIGEST_CHARS = 8
@@ -33,6 +33,7 @@ class RenderSettings:
         device: Cycles' device, one of :data:`DEVICES`; ``auto`` takes a GPU where Blender finds one, else the CPU.
         threads: Blender render threads per worker (None: Blender's choice, every core). Not part of the frame
             names: the thread count does not change the pixels.
+        quality: the look of a quality preset (``apollo_blender_core.quality``) the frames get.
     """
 
     engine: str = "workbench"
@@ -40,10 +41,13 @@ class RenderSettings:
     resolution: tuple[int, int] = (1280, 720)
     device: str = "cpu"
     threads: int | None = None
+    quality: str = "preview"
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:
             raise RenderError(f"unknown engine {self.engine!r}; use one of {', '.join(ENGINES)}")
+        if self.quality not in QUALITIES:
+            raise RenderError(f"unknown quality {self.quality!r}; use one of {', '.join(QUALITIES)}")
         if self.device not in DEVICES:
             raise RenderError(f"unknown device {self.device!r}; use one of {', '.join(DEVICES)}")
         if self.samples is not None and self.samples < 1:

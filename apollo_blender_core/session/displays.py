@@ -36,7 +36,7 @@ from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
 from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS, decode_display
 from apollo_blender_core.session.decode.laserscan import LASER_SCAN_TYPE
 from apollo_blender_core.session.decode.occupancy import OCCUPANCY_GRID_TYPE
-from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE
+from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE, decode_point_cloud2, evenly_spaced
 from apollo_blender_core.session.sources.records import MessageRun, MessageSource, SourceItem
 
 POINT_TYPES = frozenset({POINT_CLOUD2_TYPE, LASER_SCAN_TYPE})
@@ -107,13 +107,6 @@ class DisplayReading:
         return msgtype in self.types and (self.topics is None or topic in self.topics)
 
 
-def evenly_spaced(n: int, limit: int) -> NDArray[np.int64]:
-    """Indices of at most ``limit`` of ``n`` items, spaced evenly from the first (all ``n`` when they fit)."""
-    if n <= limit:
-        return np.arange(n, dtype=np.int64)
-    return (np.arange(limit, dtype=np.int64) * n) // limit
-
-
 def take_points(message: Any, keep: NDArray[np.int64]) -> Any:
     """``message`` (a decoded cloud or scan) with only the points ``keep``: every array field with one row per
     point is indexed (positions, colours, intensities, rays, ranges)."""
@@ -158,13 +151,11 @@ class _TopicCollector:
         if position % self.every:
             return
         try:
-            message: Any = decode_display(self.msgtype, data)
+            message: Any = self._decode(data)
         except MalformedMessageError as error:
             self.malformed += 1
             self.first_error = self.first_error or str(error)
             return
-        if self.msgtype in POINT_TYPES:
-            message = self._capped(message)
         self.log_times.append(log_ns)
         self.messages.append(message)
         self.positions.append(position)
@@ -174,11 +165,16 @@ class _TopicCollector:
         elif self.msgtype in VERSIONED_TYPES and len(self.messages) > 2 * self.limits.max_versions:
             self._keep_every(self.every * 2)
 
-    def _capped(self, message: Any) -> Any:
-        n, cap = len(message.points), self.limits.max_points_per_message
-        if self.limits.voxels or n <= cap:
-            return message
-        return take_points(message, evenly_spaced(n, cap))
+    def _decode(self, data: bytes) -> Any:
+        """The message, with at most ``max_points_per_message`` points unless the planner voxelizes (a cloud
+        converts only the points it keeps)."""
+        cap = 0 if self.limits.voxels or self.msgtype not in POINT_TYPES else self.limits.max_points_per_message
+        if self.msgtype == POINT_CLOUD2_TYPE:
+            return decode_point_cloud2(data, cap)
+        message = decode_display(self.msgtype, data)
+        if cap and len(message.points) > cap:
+            return take_points(message, evenly_spaced(len(message.points), cap))
+        return message
 
     def _fit_points_budget(self) -> None:
         budget = _BUDGET_FILL * self.limits.max_points_per_topic

@@ -112,8 +112,11 @@ class BuildReport:
         return (f"{verb} {self.name}: {self.plain_links} of {self.n_links} links have geometry"
                 + (f" ({', '.join(reasons)})" if reasons else ""))
 
-    def summary(self) -> str:
-        """A few human-readable lines; the missing meshes in one line, the links with geometry last."""
+    def summary(self, *, verbose: bool = False) -> str:
+        """A few human-readable lines; the missing meshes in one line, the links with geometry last; the URDF
+        parser's notes counted in one line unless ``verbose`` (see ``model.urdf.condense_warnings``)."""
+        from apollo_blender_core.model.urdf import condense_warnings
+
         lines = [
             f"URDD {self.name!r} {'up to date in' if self.reused else 'written to'} {self.directory}",
             f"  {self.n_links} links, {self.num_dofs} DoFs; plain meshes {self.plain_links}, hulls {self.hull_links}, "
@@ -125,7 +128,7 @@ class BuildReport:
         # what the missing-meshes line and the geometry count already say is not repeated per mesh or per link
         lines.extend(f"  skipped {s.what} of link {s.link!r}: {s.reason}" for s in self.skipped
                      if s.reason != MESHES_NOT_FOUND)
-        lines.extend(f"  note: {w}" for w in self.warnings
+        lines.extend(f"  note: {w}" for w in condense_warnings(self.warnings, verbose=verbose)
                      if not any(f"mesh {uri!r}" in w for uri in self.missing_meshes))
         missing = missing_meshes_line(self.name, self.missing_meshes, self.meshes_total)
         if missing is not None:

@@ -90,7 +90,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                         help="preview image size (default: 960x540); the MP4 is half of it")
     parser.add_argument("--fps", type=int, default=8, help="frames per second of the MP4 (default: 8)")
     parser.add_argument("--samples", type=int, default=None, metavar="N",
-                        help="anti-aliasing samples of the preview (default: the renderer's; 1 = fastest)")
+                        help="anti-aliasing samples of the preview (default: the preview quality's, 1 = fastest)")
     parser.set_defaults(func=run_demo_command)
 
 
@@ -366,7 +366,7 @@ def render_preview(paths: DemoPaths, resolution: tuple[int, int], samples: int |
     extra = ["--samples", str(samples)] if samples is not None else []
     _run_logged(
         "preview",
-        _cli_command("replay", str(paths.session), "--render", str(paths.preview), "--engine", "workbench",
+        _cli_command("replay", str(paths.session), "--render", str(paths.preview), "--quality", "preview",
                      "--resolution", f"{width}x{height}", "--frames=-1:-1", *extra),
         paths.logs / "preview.log", timeout_s=600.0,
     )
@@ -379,10 +379,8 @@ def start_video(paths: DemoPaths, resolution: tuple[int, int], fps: int) -> _Log
     paths.video.unlink(missing_ok=True)
     width, height = resolution
     command = _cli_command(
-        "replay", str(paths.session), "--render", str(paths.video), "--engine", "workbench",
+        "replay", str(paths.session), "--render", str(paths.video), "--quality", "draft",
         "--resolution", f"{width}x{height}", "--fps", str(fps),
-        # FXAA instead of 8x AA: on software GL every AA sample costs a full frame (~8x the time)
-        "--samples", "1",
     )
     return _LoggedJob("video", command, paths.logs / "video.log")
 

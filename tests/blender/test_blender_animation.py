@@ -153,3 +153,32 @@ def test_other_id_types_key_too() -> None:
     scene.frame_set(6)
     assert scene["apollo_probe"] == pytest.approx(5.0)
     assert bsdf.inputs["Roughness"].default_value == pytest.approx(0.5, abs=1e-6)
+
+
+def test_keyframe_block_keys_every_channel_like_keyframe_channel() -> None:
+    block, single = _empty("block"), _empty("single")
+    frames = np.array([4.0, 1.0, 3.0, 2.0])  # unsorted: every column follows the frames' order
+    values = np.array([[40, -4], [10, -1], [30, -3], [20, -2]], dtype=np.float64)
+    animation.keyframe_channel(block, "location", 1, [0, 2.5, 9], [7, 8, 9])  # a key inside the range goes
+    curves = animation.keyframe_block([(block, "location", 0, "g"), (block, "location", 1, "g")], frames, values,
+                                      interpolation="CONSTANT")
+    animation.keyframe_channel(single, "location", 0, frames, values[:, 0], interpolation="CONSTANT")
+    np.testing.assert_allclose(animation.fcurve_keys(curves[0])[0], [1, 2, 3, 4])
+    np.testing.assert_allclose(animation.fcurve_keys(curves[0])[1],
+                               animation.fcurve_keys(compat.find_fcurve(single, "location", 0))[1])
+    frames_1, values_1 = animation.fcurve_keys(curves[1])
+    np.testing.assert_allclose(frames_1, [0, 1, 2, 3, 4, 9])
+    np.testing.assert_allclose(values_1, [7, -1, -2, -3, -4, 9])
+    kinds = [(k.interpolation, k.handle_left_type, k.easing) for k in curves[1].keyframe_points]
+    assert kinds[0] == kinds[-1] == ("LINEAR", "AUTO_CLAMPED", "AUTO")  # kept keys keep their kind
+    assert {kind[0] for kind in kinds[1:-1]} == {"CONSTANT"}
+
+
+def test_keyframe_block_checks_every_path_before_writing() -> None:
+    obj = _empty("checked")
+    with pytest.raises(ReplayError, match=r"checked\.location\[7\]: index 7 is outside"):
+        animation.keyframe_block([(obj, "location", 0, None), (obj, "location", 7, None)], [1, 2],
+                                 np.zeros((2, 2)))
+    assert compat.find_fcurve(obj, "location", 0) is None
+    with pytest.raises(ReplayError, match="2 frames but 3 values"):
+        animation.keyframe_block([(obj, "location", 0, None)], [1, 2], np.zeros((3, 1)))

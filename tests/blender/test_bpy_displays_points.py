@@ -13,6 +13,7 @@ bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 from support.display_scenes import S, T_world, frames, moving_lookup, sorted_rows, transform_points  # noqa: E402
 
 from apollo_blender_core.blender.displays import add_points, apply_displays  # noqa: E402
+from apollo_blender_core.blender.displays.points import apply_points, message_blocks  # noqa: E402
 from apollo_blender_core.planning.displays import DisplayMessages, DisplayOptions, plan_displays  # noqa: E402
 from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE, PointCloud  # noqa: E402
 
@@ -108,3 +109,40 @@ def test_add_points_paper_builder_with_spans_and_colours() -> None:
     np.testing.assert_allclose(evaluated_points(obj, 6, "apollo_color"), [[1, 0, 0, 1]] * 3, atol=1e-7)
     always = add_points(points[:2], name="always")
     assert evaluated_points(always, -100).shape == (2, 3) and evaluated_points(always, 10**6).shape == (2, 3)
+
+
+def scene_collection(name: str) -> Any:
+    collection = bpy.data.collections.new(name)
+    bpy.context.scene.collection.children.link(collection)
+    return collection
+
+
+def visible_points(objects: list[Any], frame: int) -> np.ndarray:
+    """The evaluated world points at ``frame`` of the ``objects`` not hidden there (the union a render shows)."""
+    bpy.context.scene.frame_set(frame)
+    parts = [evaluated_points(obj, frame) for obj in objects if not (obj.hide_viewport or obj.hide_render)]
+    return np.concatenate(parts) if parts else np.zeros((0, 3))
+
+
+@pytest.mark.parametrize("decay_s", [0.0, 0.35])
+def test_blocks_show_the_same_points_as_one_object_and_hide_outside_their_span(decay_s: float) -> None:
+    log_times = [0.25, 0.5, 0.8, 0.95, 1.6, 2.2, 3.0]
+    topic, _ = clouds_topic(log_times, n=30)
+    stamps, numbers = frames(FPS, 4.0)
+    (track,) = plan_displays([topic], stamps, numbers, "world", moving_lookup, 0, DisplayOptions(decay_s=decay_s))
+    whole, blocks = (apply_points(track, scene_collection(name), **kw)
+                     for name, kw in (("one", {}), ("blocks", {"points_per_block": 70})))
+    assert len(whole) == 1 and len(blocks) == 3  # 7 messages of 30 points, about 70 per block
+    assert [obj.name for obj in blocks] == [f"displays/lidar/points/points/{k}" for k in range(3)]
+    assert sum(len(obj.data.vertices) for obj in blocks) == len(whole[0].data.vertices) == 210
+    g = track.geometry
+    bounds = message_blocks(g.counts, 70)
+    hidden_somewhere = False
+    for frame in range(-2, 44):
+        expected = sorted_rows(visible_points(whole, frame))
+        np.testing.assert_array_equal(sorted_rows(visible_points(blocks, frame)), expected, err_msg=f"frame {frame}")
+        for obj, first, stop in zip(blocks, bounds[:-1], bounds[1:], strict=True):
+            shown = bool(g.start_frame[first:stop].min() <= frame < g.end_frame[first:stop].max())
+            assert obj.hide_viewport == obj.hide_render == (not shown), (obj.name, frame)
+            hidden_somewhere |= not shown
+    assert hidden_somewhere

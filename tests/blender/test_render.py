@@ -1,8 +1,12 @@
-"""Rendering on real bpy: Workbench/Cycles stills, PNG sequences and MP4, the subprocess engine probe, errors."""
+"""Rendering on real bpy: Workbench/Cycles stills, PNG sequences and MP4, the subprocess engine probe, errors,
+quality looks, per-frame progress with an estimate, and Blender's output filtered line by line."""
 
 from __future__ import annotations
 
+import os
+import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -106,3 +110,48 @@ def test_render_errors_are_clear(tmp_path: Path) -> None:
     bpy.context.scene.camera = None
     with pytest.raises(RenderError, match="has no camera"):
         render.render_still(tmp_path / "x.png", engine="cycles")
+
+
+def test_progress_lines_and_an_estimate_after_the_first_frame(tmp_path: Path, capfd: Any) -> None:
+    capfd.readouterr()
+    frames = render.render_animation(f"{tmp_path / 'seq'}/", engine="cycles", samples=2, resolution=(32, 24),
+                                     progress=True)
+    out, err = capfd.readouterr()
+    assert len(frames) == 3 and all(p.is_file() for p in frames)
+    lines = err.splitlines()
+    progress = [line for line in lines if line.startswith("frame ")]
+    assert [re.sub(r"\(.*\)", "", line).strip() for line in progress] == ["frame 1/3", "frame 2/3", "frame 3/3"]
+    assert all(re.fullmatch(r"frame \d/3 \(\d+\.\d s\)", line) for line in progress)
+    estimate = [line for line in lines if line.startswith("estimate: ")]
+    assert len(estimate) == 1
+    assert re.fullmatch(r"estimate: ~\d+ (s|min) for 3 frames at 32x24 \(CYCLES, 2 samples\); Ctrl-C to stop",
+                        estimate[0])
+    assert lines.index(estimate[0]) == lines.index(progress[0]) + 1  # told once the first frame is timed
+    assert "Saved:" not in out  # Blender's own per-frame line gives way to the progress line
+    render.render_still(tmp_path / "one.png", engine="cycles", samples=1, resolution=(16, 16), frame=1)
+    assert "frame " not in capfd.readouterr().err  # progress is asked for, never printed unasked
+
+
+def test_filtered_output_drops_only_the_matching_lines(capfd: Any) -> None:
+    capfd.readouterr()
+    with render.filtered_output(2, render.EGL_VERSION_RETRY):
+        os.write(2, b"EGL Error (0x3009): EGL_BAD_MATCH: Arguments are inconsistent\n")
+        os.write(2, b"EGL Error (0x3003): EGL_BAD_ALLOC: a real problem\n")
+        os.write(2, b"something else\n")
+    err = capfd.readouterr().err
+    assert err == "EGL Error (0x3003): EGL_BAD_ALLOC: a real problem\nsomething else\n"
+
+
+def test_quality_looks_and_explicit_samples(tmp_path: Path) -> None:
+    _workbench_or_skip()
+    scene = render.configure_render(engine="workbench", resolution=(32, 24), quality="draft")
+    assert scene.display.render_aa == "FXAA" and render.render_samples(scene) == 1
+    render.configure_render(engine="workbench", resolution=(32, 24), quality="final")
+    assert scene.display.render_aa == "16"
+    render.configure_render(engine="workbench", resolution=(32, 24), quality="final", samples=5)
+    assert scene.display.render_aa == "5"  # explicit samples win over the look's anti-aliasing
+    render.configure_render(engine="cycles", resolution=(32, 24), quality="final")
+    assert render.render_samples(scene) == render.DEFAULT_SAMPLES["CYCLES"]
+    assert scene.view_settings.view_transform in ("AgX", "Filmic")
+    with pytest.raises(RenderError, match="unknown quality 'best'"):
+        render.configure_render(engine="cycles", quality="best")

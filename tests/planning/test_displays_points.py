@@ -20,12 +20,14 @@ from apollo_blender_core.planning.displays import (
     plan_displays,
     rainbow,
 )
+from apollo_blender_core.planning.displays.points import linear_rainbow
 from apollo_blender_core.planning.markers.model import srgb_to_linear
 from apollo_blender_core.session.decode.displays import decode_display
 from apollo_blender_core.session.decode.laserscan import LASER_SCAN_TYPE, LaserScan
 from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE, PointCloud
 
 RNG = np.random.default_rng(11)
+RAMP_ATOL = 3e-4  # the rainbow's linear colours come from a table (an 8-bit step is 1/255)
 
 
 def cloud(points: Any, *, frame: str = "sensor", stamp_ns: int = 0, rgb: Any = None, alpha: Any = None,
@@ -120,6 +122,14 @@ def test_the_rainbow_is_rviz_s_intensity_ramp() -> None:
     np.testing.assert_allclose(rainbow(values), [rviz_rainbow(v) for v in values], atol=1e-12)
 
 
+def test_the_tabulated_linear_rainbow_is_within_its_bound_of_the_exact_one() -> None:
+    values = np.concatenate([RNG.uniform(-0.1, 1.1, 100_000), [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]])
+    exact = srgb_to_linear(rainbow(values))
+    error = np.abs(linear_rainbow(values) - exact)
+    assert error.max() <= RAMP_ATOL and error[-6:].max() < 1e-6  # the ramp's corners exactly
+    np.testing.assert_array_equal(linear_rainbow(np.array([np.nan])), [[1.0, 0.0, 0.0]])
+
+
 def test_colour_modes_rgb_intensity_axis_and_flat() -> None:
     points = RNG.uniform(-1, 1, (30, 3))
     rgb = RNG.uniform(0, 1, (30, 3))
@@ -130,13 +140,13 @@ def test_colour_modes_rgb_intensity_axis_and_flat() -> None:
     np.testing.assert_allclose(auto[:, 3], 0.4, atol=1e-6)
     by_intensity = plan_one(topic(messages, [0.0]), color_mode="intensity").geometry.colors
     v = (intensity - intensity.min()) / (intensity.max() - intensity.min())
-    np.testing.assert_allclose(by_intensity[:, :3], srgb_to_linear([rviz_rainbow(x) for x in v]), atol=1e-6)
+    np.testing.assert_allclose(by_intensity[:, :3], srgb_to_linear([rviz_rainbow(x) for x in v]), atol=RAMP_ATOL)
     given = plan_one(topic(messages, [0.0]), color_mode="intensity", intensity_range=(0.0, 100.0)).geometry.colors
-    np.testing.assert_allclose(given[:, :3], srgb_to_linear([rviz_rainbow(x / 100) for x in intensity]), atol=1e-6)
+    np.testing.assert_allclose(given[:, :3], srgb_to_linear([rviz_rainbow(x / 100) for x in intensity]), atol=RAMP_ATOL)
     z = points[:, 2]
     by_z = plan_one(topic(messages, [0.0]), color_mode="axis").geometry.colors
     np.testing.assert_allclose(by_z[:, :3], srgb_to_linear([rviz_rainbow(x) for x in (z - z.min()) / np.ptp(z)]),
-                               atol=1e-6)
+                               atol=RAMP_ATOL)
     flat = plan_one(topic(messages, [0.0]), color_mode="flat", flat_color=(1.0, 0.5, 0.0)).geometry.colors
     np.testing.assert_allclose(flat, np.tile(np.append(srgb_to_linear([1.0, 0.5, 0.0]), 1.0), (30, 1)), atol=1e-6)
     plain = plan_one(topic([cloud(points, frame="world")], [0.0]), color_mode="intensity")
@@ -149,7 +159,7 @@ def test_axis_colouring_uses_fixed_frame_coordinates() -> None:
     world_z = transform_points(T_world("sensor", S), points)[:, 2]
     assert np.ptp(world_z - points[:, 2]) > 0.1  # the sensor frame is turned: local z differs from world z
     np.testing.assert_allclose(track.geometry.colors[:, :3], srgb_to_linear([rviz_rainbow(x) for x in world_z]),
-                               atol=1e-6)
+                               atol=RAMP_ATOL)
 
 
 def test_voxel_and_per_message_caps() -> None:
@@ -194,7 +204,7 @@ def test_laser_scans_from_cdr_bytes_colour_by_intensity() -> None:
     at = [transform_points(T_world("sensor", s.stamp_ns), s.points) for s in scans]  # header stamp 3 s + 5 ns
     np.testing.assert_allclose(track.geometry.points, np.concatenate(at), atol=1e-5)
     expected = srgb_to_linear([rviz_rainbow(x) for x in (0.0, 1 / 3, 1.0)])
-    np.testing.assert_allclose(track.geometry.colors[:3, :3], expected, atol=1e-6)
+    np.testing.assert_allclose(track.geometry.colors[:3, :3], expected, atol=RAMP_ATOL)
 
 
 def test_a_point_cloud2_from_cdr_bytes() -> None:

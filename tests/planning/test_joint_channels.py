@@ -88,3 +88,48 @@ def test_state_shape_is_checked() -> None:
     robot = load_robot(JOINT_ZOO_URDF)
     with pytest.raises(KinematicsError, match=r"num_dofs = 11"):
         joint_channels.channel_values(robot, joint_channels.joint_layouts(robot), np.zeros(3))
+
+
+MIMIC_URDF = """<robot name="mimic">
+  <link name="base"/><link name="a"/><link name="f"/><link name="b"/><link name="c"/>
+  <joint name="ja" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="jf" type="fixed"><parent link="a"/><child link="f"/><origin xyz="0 0 0.1"/></joint>
+  <joint name="jb" type="revolute"><parent link="f"/><child link="b"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/><mimic joint="ja" multiplier="-2" offset="0.5"/></joint>
+  <joint name="jc" type="prismatic"><parent link="b"/><child link="c"/><axis xyz="1 0 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+</robot>"""
+
+
+def test_channel_table_holds_every_single_dof_joint_value_in_layout_order() -> None:
+    robot = load_robot(MIMIC_URDF)
+    layouts = joint_channels.joint_layouts(robot)
+    blocks = joint_channels.channel_blocks(layouts)
+    assert [(layout.name, block) for layout, block in blocks] == [("ja", slice(0, 1)), ("jb", slice(1, 2)),
+                                                                   ("jc", slice(2, 3))]
+    q = np.random.default_rng(5).uniform(-1, 1, size=(6, robot.num_dofs))
+    states = q.copy()
+    table = joint_channels.channel_table(robot, layouts, states)
+    np.testing.assert_allclose(table, np.stack([q[:, 0], -2 * q[:, 0] + 0.5, q[:, 1]], axis=1), atol=1e-15)
+    table[:] = 0.0  # a fresh array: the states stay as they were
+    np.testing.assert_array_equal(states, q)
+
+
+def test_make_continuous_unwraps_and_flips_in_place() -> None:
+    robot = load_robot(JOINT_ZOO_URDF)
+    layouts = joint_channels.joint_layouts(robot)
+    spin = robot.dof_index("spin")
+    q = np.zeros((3, robot.num_dofs))
+    q[:, spin] = [3.0, -3.0, -2.9]
+    table = joint_channels.channel_table(robot, layouts, q)
+    blocks = {layout.name: (layout, block) for layout, block in joint_channels.channel_blocks(layouts)}
+    layout, block = blocks["spin"]
+    joint_channels.make_continuous(layout, table[:, block], previous=np.array([3.0 + 4 * math.pi]))
+    np.testing.assert_allclose(table[:, block.start], np.array([3.0, 2 * math.pi - 3.0, 2 * math.pi - 2.9])
+                               + 4 * math.pi)
+    layout, block = blocks["float"]
+    table[1, block.start + 3:block.stop] *= -1  # the same rotation, the other hemisphere
+    joint_channels.make_continuous(layout, table[:, block])
+    quats = table[:, block.start + 3:block.stop]
+    assert np.all(np.einsum("ij,ij->i", quats[1:], quats[:-1]) >= 0)

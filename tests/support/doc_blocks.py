@@ -66,6 +66,20 @@ class Block:
     def needs_bpy(self) -> bool:
         return self.language == "python" and BPY_CODE.search(self.code) is not None
 
+    def absent_modules(self) -> list[str]:
+        """The outside packages this python block imports that this environment lacks (ours never count)."""
+        import ast
+        import importlib.util
+
+        names = set()
+        for node in ast.walk(ast.parse(self.code)):
+            if isinstance(node, ast.Import):
+                names.update(alias.name.split(".")[0] for alias in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names.add(node.module.split(".")[0])
+        return sorted(name for name in names if not name.startswith("apollo_blender")
+                      and importlib.util.find_spec(name) is None)
+
 
 def fenced_blocks(page: Path) -> list[Block]:
     """Every fenced block of a Markdown page, in page order."""
@@ -185,8 +199,8 @@ def run_jobs(jobs_path: str, results_path: str) -> int:
             results[job["name"]] = None
         except BaseException:  # noqa: BLE001 - every failure is reported, the next block still runs
             results[job["name"]] = "".join(traceback.format_exc().splitlines(keepends=True)[-12:])
-        print(f"doc block {job['name']}: {'ok' if results[job['name']] is None else 'FAILED'}", flush=True)
-    Path(results_path).write_text(json.dumps(results), encoding="utf-8")
+        # after every block, so that a runner stopped by a timeout still tells which blocks finished
+        Path(results_path).write_text(json.dumps(results), encoding="utf-8")
     return 0
 
 

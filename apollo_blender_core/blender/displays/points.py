@@ -1,16 +1,29 @@
-"""Point displays in Blender: one object per topic whose mesh holds every kept point, shown as a point cloud of
-the given radius on the frames of its message (see :mod:`.spans`)."""
+"""Point displays in Blender: a topic's kept points, shown as a point cloud of the given radius on the frames of
+their message (see :mod:`.spans`).
+
+A large topic is split by time into a few blocks of consecutive messages, one object each, keyed visible only on
+the frames its messages can show (from its first start frame to its last end frame): a frame evaluates only the
+blocks that can show something there, and the union of the visible blocks is the same point set as one object
+holding every point."""
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
-from numpy.typing import ArrayLike
+import bpy
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
-from apollo_blender_core.blender.displays.spans import display_node_group, display_object, span_mesh
+from apollo_blender_core.blender.animation import keyframe_visibility
+from apollo_blender_core.blender.displays.spans import ALWAYS, display_node_group, display_object, span_mesh
 from apollo_blender_core.planning.displays.model import DisplayTrack
 
 POINTS_GROUP = "apollo_display_points"
+POINTS_PER_BLOCK = 400_000
+"""Points an object of a topic holds at most (whole messages; more when :data:`MAX_BLOCKS` would be passed)."""
+MAX_BLOCKS = 32
+"""Objects a topic is split into at most."""
 
 
 def _points_tree() -> Any:
@@ -34,15 +47,60 @@ def add_points(points: ArrayLike, colors: ArrayLike | None = None, radius: float
     return display_object(name, mesh, _points_tree(), collection, radius)
 
 
-def apply_points(track: DisplayTrack, collection: Any) -> list[Any]:
-    """The object of a ``points`` track (:class:`~apollo_blender_core.planning.displays.PointSet`)."""
+def message_blocks(counts: ArrayLike, points_per_block: int = POINTS_PER_BLOCK) -> NDArray[np.int64]:
+    """Message boundaries ``[0, ..., M]`` cutting messages of ``counts`` points into at most :data:`MAX_BLOCKS`
+    blocks of about equal points (``points_per_block`` at most, unless a message alone holds more)."""
+    sizes = np.asarray(counts, dtype=np.int64)
+    total = int(sizes.sum())
+    blocks = min(MAX_BLOCKS, max(1, math.ceil(total / max(1, points_per_block))))
+    ends = np.cumsum(sizes)
+    cuts = np.searchsorted(ends, (np.arange(1, blocks, dtype=np.int64) * total) // blocks, side="right")
+    return np.unique(np.concatenate([[0], cuts, [sizes.size]])).astype(np.int64)
+
+
+def apply_points(track: DisplayTrack, collection: Any, points_per_block: int = POINTS_PER_BLOCK) -> list[Any]:
+    """The objects of a ``points`` track (:class:`~apollo_blender_core.planning.displays.PointSet`): one when it
+    holds at most ``points_per_block`` points, else one per block of messages (:func:`message_blocks`), named
+    ``<collection>/points/<k>`` and keyed visible on its block's frames only."""
     name = f"{track.collection_name}/points"
-    return [display_object(name, points_mesh(track, name), _points_tree(), collection, track.geometry.radius_m)]
+    bounds = message_blocks(track.geometry.counts, points_per_block)
+    if bounds.size <= 2:
+        return [_points_object(track, name, collection)]
+    return [_points_object(track, f"{name}/{k}", collection, slice(first, stop))
+            for k, (first, stop) in enumerate(zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True))]
 
 
-def points_mesh(track: DisplayTrack, name: str) -> Any:
-    """The mesh of a ``points`` track: every kept point tagged with its message's frames (what
-    :func:`apply_points` shows; a live view swaps it in for the newer message)."""
+def _points_object(track: DisplayTrack, name: str, collection: Any, messages: slice | None = None) -> Any:
+    obj = display_object(name, points_mesh(track, name, messages), _points_tree(), collection,
+                         track.geometry.radius_m)
+    if messages is not None:
+        _key_block_span(obj, track.geometry.start_frame[messages], track.geometry.end_frame[messages])
+    return obj
+
+
+def _key_block_span(obj: Any, start_frames: NDArray[Any], end_frames: NDArray[Any]) -> None:
+    """Key ``obj`` visible on ``min(start) <= frame < max(end)`` only (hidden throughout when that is empty)."""
+    first, stop = int(start_frames.min()), int(end_frames.max())
+    if first >= stop:
+        frames, visible = [0], [False]
+    else:
+        frames, visible = [first - 1, first], [False, True]
+        if first == ALWAYS[0]:
+            frames, visible = [first], [True]
+        if stop != ALWAYS[1]:
+            frames, visible = [*frames, stop], [*visible, False]
+    keyframe_visibility(obj, frames, visible)
+    now = bpy.context.scene.frame_current
+    obj.hide_viewport = obj.hide_render = not first <= now < stop
+
+
+def points_mesh(track: DisplayTrack, name: str, messages: slice | None = None) -> Any:
+    """The mesh of a ``points`` track: every kept point (of the ``messages`` range, all when None) tagged with its
+    message's frames (what :func:`apply_points` shows; a live view swaps it in for the newer message)."""
     g = track.geometry
-    start, end = g.point_frames()
-    return span_mesh(name, g.points, start, end, g.colors)
+    selected = slice(0, g.counts.size) if messages is None else messages
+    offsets = np.concatenate([[0], np.cumsum(g.counts)])
+    points = slice(int(offsets[selected.start]), int(offsets[selected.stop]))
+    counts = g.counts[selected]
+    start, end = np.repeat(g.start_frame[selected], counts), np.repeat(g.end_frame[selected], counts)
+    return span_mesh(name, g.points[points], start, end, g.colors[points])

@@ -36,7 +36,7 @@ def per_vertex(values: ArrayLike | None, n: int, default: Any, dtype: Any, width
     if rows.shape[0] == 1:
         rows = np.repeat(rows, n, axis=0)
     if rows.shape[0] != n:
-        raise ReplayError(f"{what}: expected one value or {n} (one per vertex), got shape {np.shape(values)}")
+        raise ReplayError(f"{what}: expected one value or {n} (one per vertex), got shape {array.shape}")
     return np.ascontiguousarray(rows)
 
 

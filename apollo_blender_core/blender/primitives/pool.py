@@ -15,11 +15,11 @@ import bpy
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+import apollo_blender_core.blender.primitives.pending as pending
 from apollo_blender_core.blender import compat
 from apollo_blender_core.blender.animation import keyframe_channel, keyframe_visibility
 from apollo_blender_core.blender.materials import MESH_COLORS_PROPERTY, assign_shared_material
 from apollo_blender_core.blender.mesh import cached_mesh
-import apollo_blender_core.blender.primitives.pending as pending
 from apollo_blender_core.blender.primitives.keys import merge_keys
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.primitives import (

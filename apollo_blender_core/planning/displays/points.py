@@ -40,6 +40,7 @@ from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE
 POINTS_KIND = "points"
 _RAINBOW = np.array([[1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 1, 1], [0, 0, 1], [1, 0, 1]], dtype=np.float64)
 _RAINBOW_AT = np.linspace(0.0, 1.0, len(_RAINBOW))
+_RAMP_STEPS = 5 * 4096 + 1  # the tabulated linear rainbow: its corners (every 0.2) on steps, within 3e-4 between
 _CHUNK = 64  # messages posed with one TF lookup per frame
 _BUDGET_FILL = 0.9  # a thinning aims at this share of the points budget, leaving room for larger messages
 WHITE = (1.0, 1.0, 1.0)
@@ -76,6 +77,20 @@ def rainbow(values: Any) -> NDArray[np.float64]:
     green (0.4), cyan (0.6), blue (0.8) and magenta (1)."""
     v = np.clip(np.asarray(values, dtype=np.float64).reshape(-1), 0.0, 1.0)
     return np.stack([np.interp(v, _RAINBOW_AT, _RAINBOW[:, c]) for c in range(3)], axis=-1)
+
+
+def _tabulated_rainbow() -> NDArray[np.float32]:
+    return srgb_to_linear(rainbow(np.linspace(0.0, 1.0, _RAMP_STEPS)))
+
+
+_RAINBOW_LINEAR = _tabulated_rainbow()
+
+
+def linear_rainbow(values: NDArray[np.float64]) -> NDArray[np.float32]:
+    """(n,) values in 0..1 (clipped) -> (n, 3) linear colours of :func:`rainbow`, read from a table of
+    ``_RAMP_STEPS`` steps (within 3e-4 of converting the exact ramp, far below one 8-bit step); NaN gives red."""
+    steps = np.fmin(np.fmax(values * (_RAMP_STEPS - 1) + 0.5, 0), _RAMP_STEPS - 1).astype(np.intp)  # NaN: red
+    return _RAINBOW_LINEAR[steps]
 
 
 def normalise(values: NDArray[Any], value_range: tuple[float, float] | None) -> NDArray[np.float64]:
@@ -119,10 +134,10 @@ def point_colors(message: Any, world: NDArray[np.float64], keep: NDArray[np.int6
         if alpha is not None:
             out[:, 3] *= np.asarray(alpha)[keep]
     elif mode == "intensity":
-        out[:, :3] = srgb_to_linear(rainbow(normalise(np.asarray(intensity)[keep], options.intensity_range)))
+        out[:, :3] = linear_rainbow(normalise(np.asarray(intensity)[keep], options.intensity_range))
     elif mode == "axis":
         column = world[:, "xyz".index(options.axis)]
-        out[:, :3] = srgb_to_linear(rainbow(normalise(column, options.axis_range)))
+        out[:, :3] = linear_rainbow(normalise(column, options.axis_range))
     else:
         out[:, :3] = srgb_to_linear(options.flat_color or WHITE)
     return out

@@ -97,51 +97,63 @@ class RowStore:
 
     def add(self, tracks: NDArray[np.int64], rows: NDArray[Any], next_id: int) -> tuple[NDArray[np.int64], int]:
         """Ids of ``rows`` (in order; a track may come several times): the id of the same track's previous row
-        where the row repeats it, else new ids from ``next_id`` on. Returns (ids, next free id)."""
+        where the row repeats it, else new ids from ``next_id`` on (numbered track by track). Returns (ids, next
+        free id)."""
         m = tracks.size
+        staged = np.ascontiguousarray(rows, self.dtype).reshape(m, -1)  # the only copy of every row
+        flat = _bits(staged)
         order = np.argsort(tracks, kind="stable")  # each track's rows together, in their order
-        tracks_sorted = tracks[order]
-        slots = self._slots(tracks_sorted)
-        rows = np.ascontiguousarray(rows, self.dtype)[order]
-        # bitwise equality (as a content hash would): NaN equals NaN, -0.0 differs from 0.0
-        bits = np.dtype(f"i{self.dtype.itemsize}")
-        flat = rows.reshape(m, -1).view(bits)
-        first = np.ones(m, bool)
-        first[1:] = tracks_sorted[1:] != tracks_sorted[:-1]
-        previous = np.empty_like(flat)
-        previous[1:] = flat[:-1]
-        previous[first] = self._last[slots[first]].reshape(-1, flat.shape[1]).view(bits)
-        known = np.ones(m, bool)
-        known[first] = self._last_id[slots[first]] >= 0
-        repeat = known & (previous == flat).all(axis=1)
-        new = np.flatnonzero(~repeat)
-        ids = np.full(m, -1, np.int64)
+        follows = np.ones(m, bool)  # in sorted order: the row follows one of its track
+        follows[0] = False
+        follows[1:] = tracks[order[1:]] == tracks[order[:-1]]
+        previous = np.full(m, -1, np.int64)  # each row's predecessor of its track in this batch (-1: none)
+        later = np.flatnonzero(follows)
+        previous[order[later]] = order[later - 1]
+        slots = self._slots(tracks)
+        repeat = np.zeros(m, bool)
+        firsts = np.flatnonzero(previous < 0)
+        k = firsts.size
+        if k < m:
+            if firsts[-1] == k - 1 and (previous[k:] == np.arange(m - k)).all():  # each message the same tracks
+                repeat[k:] = _equal_rows(flat[k:], flat[:-k])
+            else:
+                others = np.flatnonzero(previous >= 0)
+                repeat[others] = _equal_rows(flat[others], flat[previous[others]])
+        seen = self._last_id[slots[firsts]] >= 0
+        if seen.any():
+            last = self._last[slots[firsts]].reshape(k, -1)
+            repeat[firsts] = seen & _equal_rows(flat[firsts], _bits(last))
+        repeat_sorted = repeat[order]
+        new = np.flatnonzero(~repeat_sorted)
+        ids = np.full(m, -1, np.int64)  # in sorted order
         ids[new] = np.arange(next_id, next_id + new.size)
-        seeded = first & repeat
-        ids[seeded] = self._last_id[slots[seeded]]
+        seeded = ~follows & repeat_sorted
+        ids[seeded] = self._last_id[slots[order[seeded]]]
         # a repeat takes its predecessor's id (the first row of each track always has one, so no track leaks)
-        source = np.maximum.accumulate(np.where(ids >= 0, np.arange(m), 0))
-        ids = ids[source]
-        last = np.ones(m, bool)
-        last[:-1] = first[1:]
-        self._last[slots[last]] = rows[last]
-        self._last_id[slots[last]] = ids[last]
+        ids = ids[np.maximum.accumulate(np.where(ids >= 0, np.arange(m), 0))]
+        ends = np.ones(m, bool)
+        ends[:-1] = ~follows[1:]
+        tail = order[ends]  # each track's last row
+        self._last[slots[tail]] = staged[tail].reshape(-1, *self.shape)
+        self._last_id[slots[tail]] = ids[ends]
         if new.size:
-            self._append(rows[new], ids[new])
+            self._append(staged, order[new], ids[new])
         out = np.empty(m, np.int64)
         out[order] = ids
         return out, next_id + new.size
 
-    def _append(self, rows: NDArray[Any], ids: NDArray[np.int64]) -> None:
+    def _append(self, staged: NDArray[Any], pick: NDArray[np.int64], ids: NDArray[np.int64]) -> None:
+        """Store the rows ``pick`` of ``staged`` (rows flattened) with their ``ids``, copied once into the slabs."""
         done = 0
-        while done < rows.shape[0]:
+        while done < pick.size:
             if not self.slabs or self.count == self.starts[-1] + len(self.ids[-1]):
                 self._new_slab()
             at = self.count - self.starts[-1]
-            take = min(rows.shape[0] - done, len(self.ids[-1]) - at)
+            take = min(pick.size - done, len(self.ids[-1]) - at)
             slab = self.slabs[-1]
             assert slab is not None
-            slab[at : at + take] = rows[done : done + take]
+            np.take(staged, pick[done : done + take], axis=0, out=slab.reshape(slab.shape[0], -1)[at : at + take],
+                    mode="clip")  # (indices in range; "raise" would buffer the output)
             self.ids[-1][at : at + take] = ids[done : done + take]
             self.count += take
             done += take
@@ -170,6 +182,28 @@ class RowStore:
             assert slab is not None
             out[pick] = slab[rows[pick] - starts[s]]
         return out
+
+
+
+def _bits(rows: NDArray[Any]) -> NDArray[Any]:
+    """``rows`` (m, w) viewed as the widest integers that tile a row: equal views are bitwise equal rows (as a
+    content hash would compare: NaN equals NaN, -0.0 differs from 0.0)."""
+    size = rows.shape[1] * rows.dtype.itemsize
+    return rows.view(f"i{next(w for w in (8, 4, 2, 1) if size % w == 0)}")
+
+
+def _equal_rows(a: NDArray[Any], b: NDArray[Any]) -> NDArray[np.bool_]:
+    """(m,) whether row i of ``a`` equals row i of ``b``; two columns are compared first, so that rows that
+    differ there (the usual case for new geometry) are not compared in full."""
+    width = a.shape[1]
+    if width > 8:
+        probe = [width // 2, width - 1]
+        equal = (a[:, probe] == b[:, probe]).all(axis=1)
+        maybe = np.flatnonzero(equal)
+        if maybe.size < equal.size:
+            equal[maybe] = (a[maybe] == b[maybe]).all(axis=1)
+            return equal
+    return (a == b).all(axis=1)
 
 
 def mapped_empty(shape: tuple[int, ...], dtype: DTypeLike) -> NDArray[Any]:

@@ -103,18 +103,20 @@ class CdrCursor:
         n = self.count(1)
         return self.take(n, 1), n
 
-    def array(self, dtype: str, n: int) -> NDArray[Any]:
-        """``n`` primitives of numpy type ``dtype`` (``"f8"``, ``"f4"``, ...), as a native-order copy."""
+    def array(self, dtype: str, n: int, as_type: str | None = None) -> NDArray[Any]:
+        """``n`` primitives of numpy type ``dtype`` (``"f8"``, ``"f4"``, ...), as one native-order copy (of type
+        ``as_type`` when given)."""
         item = np.dtype(dtype)
         if n == 0:  # an empty sequence has no elements to align
-            return np.zeros(0, item)
+            return np.zeros(0, as_type or item)
         start = self.take(item.itemsize * n, item.itemsize)
-        return np.frombuffer(self.data, item.newbyteorder(self.order), n, start).astype(item)
+        return np.frombuffer(self.data, item.newbyteorder(self.order), n, start).astype(as_type or item)
 
-    def sequence(self, dtype: str, width: int = 1) -> NDArray[Any]:
-        """A sequence of ``width``-wide rows of ``dtype``: ``(n,)`` when ``width`` is 1, else ``(n, width)``."""
+    def sequence(self, dtype: str, width: int = 1, as_type: str | None = None) -> NDArray[Any]:
+        """A sequence of ``width``-wide rows of ``dtype``: ``(n,)`` when ``width`` is 1, else ``(n, width)``
+        (converted to ``as_type`` when given)."""
         n = self.count(np.dtype(dtype).itemsize * width)
-        values = self.array(dtype, n * width)
+        values = self.array(dtype, n * width, as_type)
         return values if width == 1 else values.reshape(n, width)
 
     def skip(self, item_size: int, align: int = 8) -> None:

@@ -8,7 +8,9 @@ does. Each ray is placed from the one header pose: the per-ray time ``i * time_i
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -56,19 +58,34 @@ def decode_laser_scan(data: bytes) -> LaserScan:
     cur = CdrCursor(data, LASER_SCAN_TYPE)
     frame_id, stamp_ns = cur.header()
     angle_min, _, increment, time_increment, scan_time, range_min, range_max = cur.values("7f")
-    ranges = cur.sequence("f4").astype(np.float64)
+    ranges = cur.sequence("f4", as_type="f8")
     intensities = cur.sequence("f4")
     if intensities.size and intensities.size != ranges.size:
         cur.fail(f"{ranges.size} ranges but {intensities.size} intensities (expected one per range, or none)")
-    with np.errstate(invalid="ignore"):
-        keep = np.isfinite(ranges) & (ranges >= range_min) & (ranges <= range_max)
-    rays = np.flatnonzero(keep).astype(np.int64)
-    kept = ranges[rays]
+    directions, every_ray = _ray_directions(angle_min, increment, ranges.size)
+    keep = (ranges >= range_min) & (ranges <= range_max)  # false for NaN
+    if not math.isfinite(range_min) or not math.isfinite(range_max):
+        keep &= np.isfinite(ranges)
+    if keep.all():
+        rays, kept, intensity = every_ray, ranges, intensities if intensities.size else None
+        points = directions * ranges[:, None]
+    else:
+        rays = np.flatnonzero(keep)
+        kept, intensity = ranges.take(rays), intensities.take(rays) if intensities.size else None
+        points = directions.take(rays, axis=0) * kept[:, None]
+    return LaserScan(frame_id, stamp_ns, points, intensity, rays, kept, float(angle_min), float(increment),
+                     float(range_min), float(range_max), float(time_increment), float(scan_time))
+
+
+@lru_cache(maxsize=32)
+def _ray_directions(angle_min: float, increment: float, n: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """The unit vector of each of ``n`` rays, (n, 3) with z = 0, and the ray indices (read-only: shared by every
+    scan of this geometry)."""
+    rays = np.arange(n, dtype=np.int64)
     angles = angle_min + rays * float(increment)
-    points = np.stack([kept * np.cos(angles), kept * np.sin(angles), np.zeros_like(kept)], axis=-1)
-    return LaserScan(frame_id, stamp_ns, points, intensities[rays] if intensities.size else None, rays, kept,
-                     float(angle_min), float(increment), float(range_min), float(range_max),
-                     float(time_increment), float(scan_time))
+    directions = np.stack([np.cos(angles), np.sin(angles), np.zeros(n)], axis=-1)
+    directions.flags.writeable = rays.flags.writeable = False
+    return directions, rays
 
 
 DECODERS = {LASER_SCAN_TYPE: decode_laser_scan}

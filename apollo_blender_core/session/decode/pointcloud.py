@@ -69,8 +69,19 @@ class PointCloud:
         return int(self.points.shape[0])
 
 
-def decode_point_cloud2(data: bytes) -> PointCloud:
+def evenly_spaced(n: int, limit: int) -> NDArray[np.int64]:
+    """Indices of at most ``limit`` of ``n`` items, spaced evenly from the first (all ``n`` when they fit)."""
+    if n <= limit:
+        return np.arange(n, dtype=np.int64)
+    return (np.arange(limit, dtype=np.int64) * n) // limit
+
+
+def decode_point_cloud2(data: bytes, max_points: int = 0) -> PointCloud:
     """Decode one PointCloud2 CDR message.
+
+    Args:
+        max_points: keep at most this many of the finite points, :func:`evenly_spaced` through them (only those
+            are converted); 0: all.
 
     Raises:
         MalformedMessageError: truncated bytes, no x/y/z fields, a field past ``point_step`` or of an unknown
@@ -113,17 +124,23 @@ def decode_point_cloud2(data: bytes) -> PointCloud:
         cloud = np.ndarray((height, width), dtype, buffer=data, offset=start, strides=(row_step, point_step)).ravel()
     columns = [cloud[axis] for axis in "xyz"]
     finite = np.isfinite(columns[0]) & np.isfinite(columns[1]) & np.isfinite(columns[2])
-    rows = slice(None) if finite.all() else np.flatnonzero(finite)
-    xyz = np.empty((int(np.count_nonzero(finite)), 3))
+    rows: slice | NDArray[np.int64] = slice(None) if finite.all() else np.flatnonzero(finite)
+    count = finite.size if isinstance(rows, slice) else rows.size
+    if 0 < max_points < count:
+        picked = evenly_spaced(count, max_points)
+        rows, count = (picked if isinstance(rows, slice) else rows[picked]), max_points
+    xyz = np.empty((count, 3))
     for axis, column in enumerate(columns):
         xyz[:, axis] = column[rows]
     rgb = alpha = intensity = None
+    viewed = isinstance(rows, slice)  # the columns below are views of ``data`` (else already copies)
     if colour is not None:
-        channels = cloud["colour"][rows].astype("<u4").view(np.uint8).reshape(-1, 4)  # B, G, R, A of 0xAARRGGBB
+        packed = cloud["colour"][rows].astype("<u4", copy=viewed)
+        channels = packed.view(np.uint8).reshape(-1, 4)  # B, G, R, A of 0xAARRGGBB
         rgb = _UNIT[channels[:, 2::-1]]
         alpha = _UNIT[channels[:, 3]] if colour.name == "rgba" else None
     if "intensity" in wanted:
-        intensity = cloud["intensity"][rows].astype(np.float32)
+        intensity = cloud["intensity"][rows].astype(np.float32, copy=viewed)
     return PointCloud(frame_id, stamp_ns, xyz, rgb, alpha, intensity, height, width, tuple(fields))
 
 

@@ -3,8 +3,9 @@
 The ``mcap`` library parses each record through a generic stream object (~15 us per message); reading a
 1 kHz, 10-minute session that way takes seconds. Here a chunk is decompressed once and its records are walked
 with ``struct.unpack_from``; where many message records of one channel and one length follow each other (a
-joint-state stream), their headers are checked in bulk with numpy and the messages come out as one
-:class:`ChannelRun` of columns. Unknown opcodes are skipped; the pass stops at ``DataEnd`` (the summary only
+joint-state stream), their headers are checked in bulk with numpy, and the runs of a channel in one chunk (split
+by other topics' messages, e.g. a point cloud every hundred joint states) come out as one :class:`ChannelRun` of
+columns. Unknown opcodes are skipped; the pass stops at ``DataEnd`` (the summary only
 repeats what came before).
 
 Damage: every complete record before it is delivered, then :class:`TornFileError` is raised. That includes the
@@ -53,8 +54,9 @@ _PROBE_GAP = 64  # after a failed bulk probe, records walked one by one before t
 
 
 class ChannelRun(NamedTuple):
-    """``k`` consecutive message records of one channel, all ``L`` data bytes long: ``log_ns`` (k,) int64 and
-    ``rows`` (k, L) uint8, one message's data per row."""
+    """``k`` message records of one channel, in file order, all ``L`` data bytes long: ``log_ns`` (k,) int64 and
+    ``rows`` (k, L) uint8, one message's data per row. Messages of other channels stored between them may come
+    before the run."""
 
     channel_id: int
     log_ns: NDArray[np.int64]
@@ -185,37 +187,57 @@ def _decompress_part(compression: str, data: bytes) -> bytes:
 
 def _walk(buf: bytes, handlers: Handlers, runs: Collection[int], *, torn: bool) -> Iterator[MessageRecord | ChannelRun]:
     """The records of ``buf`` (a chunk's records, or one record); ``torn``: ``buf`` was cut, so a last record
-    running past its end is the cut (skipped), not damage."""
+    running past its end is the cut (skipped), not damage.
+
+    The runs of a channel in ``buf`` (of one length) are gathered into one :class:`ChannelRun`, yielded at the end
+    or just before a single message of that channel, so each channel's messages keep their order."""
     pos, n = 0, len(buf)
     unpack_record, unpack_message = RECORD.unpack_from, MESSAGE.unpack_from
     column: NDArray[np.uint8] | None = None
+    pending: dict[int, list[tuple[int, int, int]]] = {}  # channel id -> its runs (pos, stride, count) not yielded
     next_probe = 0
     while pos + 9 <= n:
         op, length = unpack_record(buf, pos)
         start = pos + 9
         end = start + length
-        if end > n:
+        if end > n or (op == OP_MESSAGE and length < MESSAGE.size):
+            yield from _gathered(column, pending, list(pending))
+            if end <= n:
+                raise TornFileError("a message record is shorter than its header")
             if torn:
                 return
             raise TornFileError("a record runs past the end of its chunk")
         if op == OP_MESSAGE:
-            if length < MESSAGE.size:
-                raise TornFileError("a message record is shorter than its header")
             channel_id, sequence, log_time, publish_time = unpack_message(buf, start)
-            if pos >= next_probe and channel_id in runs and (n - pos) // (end - pos) >= _MIN_RUN:
+            stride = end - pos
+            if pos >= next_probe and channel_id in runs and (n - pos) // stride >= _MIN_RUN:
                 if column is None:
                     column = np.frombuffer(buf, np.uint8)
-                count = _run_length(column, pos, end - pos)
+                count = _run_length(column, pos, stride)
                 if count >= _MIN_RUN:
-                    yield _channel_run(column, channel_id, pos, end - pos, count)
-                    pos += count * (end - pos)
+                    if channel_id in pending and pending[channel_id][0][1] != stride:  # runs of one length only
+                        yield from _gathered(column, pending, [channel_id])
+                    pending.setdefault(channel_id, []).append((pos, stride, count))
+                    pos += count * stride
                     continue
-                next_probe = pos + _PROBE_GAP * (end - pos)
+                next_probe = pos + _PROBE_GAP * stride
+            if channel_id in pending:
+                yield from _gathered(column, pending, [channel_id])
             if log_time <= _MAX_TIME:  # beyond int64 nanoseconds is damage, not a time
                 yield channel_id, sequence, log_time, publish_time, buf[start + MESSAGE.size : end]
         elif op in _DISPATCHED:
             dispatch(op, buf[start:end], handlers)
         pos = end
+    yield from _gathered(column, pending, list(pending))
+
+
+def _gathered(column: NDArray[np.uint8] | None, pending: dict[int, list[tuple[int, int, int]]],
+              channels: list[int]) -> Iterator[ChannelRun]:
+    """The pending runs of ``channels`` as one :class:`ChannelRun` each (removed from ``pending``)."""
+    for channel_id in channels:
+        segments = pending.pop(channel_id)
+        assert column is not None  # runs are found in it
+        yield _channel_run(column, channel_id, segments)
 
 
 def _run_length(column: NDArray[np.uint8], pos: int, stride: int) -> int:
@@ -235,10 +257,11 @@ def _run_length(column: NDArray[np.uint8], pos: int, stride: int) -> int:
     return count
 
 
-def _channel_run(column: NDArray[np.uint8], channel_id: int, pos: int, stride: int, count: int) -> ChannelRun:
-    block = column[pos : pos + count * stride].reshape(count, stride)
-    log_ns = block[:, 15:23].copy().view("<u8")[:, 0]  # after opcode, length, channel id and sequence
-    rows = block[:, MESSAGE_HEADER:].copy()
+def _channel_run(column: NDArray[np.uint8], channel_id: int, segments: list[tuple[int, int, int]]) -> ChannelRun:
+    """One run of the records at ``segments`` ((pos, stride, count) each, all of one stride), copied once."""
+    blocks = [column[pos : pos + count * stride].reshape(count, stride) for pos, stride, count in segments]
+    log_ns = np.concatenate([b[:, 15:23] for b in blocks]).view("<u8")[:, 0]  # after opcode, length, channel, sequence
+    rows = np.concatenate([b[:, MESSAGE_HEADER:] for b in blocks])
     valid = log_ns <= _MAX_TIME
     if not valid.all():
         log_ns, rows = log_ns[valid], rows[valid]

@@ -1,0 +1,69 @@
+"""Render quality presets: ``draft``, ``preview`` (the default) and ``final``, each an engine, a sample count, a
+resolution and a look (``blender.scene.apply_look``). Pure data, shared by ``replay``, ``render`` and the farm.
+
+The defaults suit a machine without a GPU, where Workbench and EEVEE run on Mesa's software OpenGL and every
+anti-aliasing sample of Workbench costs a whole extra pass: ``draft`` and ``preview`` render one Workbench pass
+(smoothed by FXAA), ``final`` path-traces with Cycles on the CPU, which needs no OpenGL at all.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from apollo_blender_core.errors import RenderError
+
+ENGINES = ("workbench", "eevee", "cycles")
+
+
+@dataclass(frozen=True)
+class RenderQuality:
+    """What a render uses: ``look`` is the preset name handed to ``apply_look``; ``samples`` None means the
+    engine's own default (see ``blender.render.configure_render``)."""
+
+    look: str
+    engine: str
+    samples: int | None
+    resolution: tuple[int, int]
+
+    def describe(self) -> str:
+        """``960x540 (workbench, 1 samples)``."""
+        samples = "engine default samples" if self.samples is None else f"{self.samples} samples"
+        return f"{self.resolution[0]}x{self.resolution[1]} ({self.engine}, {samples})"
+
+
+QUALITY_PRESETS: dict[str, RenderQuality] = {
+    "draft": RenderQuality("draft", "workbench", 1, (640, 360)),
+    "preview": RenderQuality("preview", "workbench", 1, (960, 540)),
+    "final": RenderQuality("final", "cycles", 64, (1920, 1080)),
+}
+QUALITIES = tuple(QUALITY_PRESETS)
+DEFAULT_QUALITY = "preview"
+
+
+def resolve_quality(
+    quality: str | None = None,
+    *,
+    engine: str | None = None,
+    samples: int | None = None,
+    resolution: tuple[int, int] | None = None,
+) -> RenderQuality:
+    """The preset ``quality`` (default :data:`DEFAULT_QUALITY`) with each explicit setting put over it.
+
+    An ``engine`` other than the preset's, given without ``samples``, takes that engine's default sample count
+    (one Workbench pass is not one Cycles sample).
+
+    Raises:
+        RenderError: an unknown quality, or samples below 1.
+    """
+    name = DEFAULT_QUALITY if quality is None else quality.lower()
+    preset = QUALITY_PRESETS.get(name)
+    if preset is None:
+        raise RenderError(f"unknown quality {quality!r}; choose one of {', '.join(QUALITIES)}")
+    if samples is not None and samples < 1:
+        raise RenderError(f"samples must be >= 1, got {samples}")
+    chosen_engine = preset.engine if engine is None else engine.lower()
+    if chosen_engine not in ENGINES:
+        raise RenderError(f"unknown engine {engine!r}; use one of {', '.join(ENGINES)}")
+    if samples is None:
+        samples = preset.samples if chosen_engine == preset.engine else None
+    return RenderQuality(preset.look, chosen_engine, samples, resolution or preset.resolution)
