@@ -1,10 +1,11 @@
 """Point-cloud display cost: planning and applying a 5-minute 10 Hz stream of 20k-point clouds at the default
 decimation, then evaluating frames in Blender.
 
-Run by hand: ``.venv/bin/python bench/display_points.py [--messages 3000] [--points 20000]``. The clouds are made on
-access (as a lazily decoding reader would hand them over), so the input never sits in memory whole. Baseline: the
-same number of clouds moved into the fixed frame with plain numpy and nothing else, in this process.
-"""
+Run by hand: ``.venv/bin/python bench/display_points.py [--messages 3000] [--points 20000] [--points-per-block N]``.
+The clouds are made on access (as a lazily decoding reader would hand them over), so the input never sits in memory
+whole. Baselines, in this process: for planning, the same number of clouds moved into the fixed frame with plain
+numpy and nothing else; for a frame's evaluation, the topic applied as one object holding every point (against the
+applier's time blocks)."""
 
 from __future__ import annotations
 

@@ -15,7 +15,7 @@ from apollo_blender_core.prelude_bpy import *
 looks = DisplayOptions(topic_overrides={
     "/scan": {"point_size_m": 0.06},
     "/plan": {"line_width_m": 0.04},
-    "/odom": {"arrow_scale": 0.22, "odometry_position_tolerance_m": 0.3, "flat_color": (0.95, 0.45, 0.05)},
+    "/odom": {"arrow_scale": 0.3, "odometry_position_tolerance_m": 0.35, "flat_color": (0.95, 0.45, 0.05)},
     "/goal_pose": {"arrow_scale": 0.4, "flat_color": (0.85, 0.1, 0.1)},
 })
 with tempfile.TemporaryDirectory() as folder:

@@ -14,15 +14,13 @@ rosbags' serializer, as a recorder would store them.
 
 from __future__ import annotations
 
-import argparse
-import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from example_support import PROJECT
+from example_support import PROJECT, figure_arguments
 
 from apollo_blender_core.session import SessionWriter
 from apollo_blender_core.session.decode.moveit_types import moveit_types
@@ -57,14 +55,15 @@ def yaw_matrix(yaw: float) -> np.ndarray:
 
 def pose(xyz: Any, R: np.ndarray) -> Any:
     x, y, z, w = quaternion(R)
-    return T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](**dict(zip("xyz", map(float, xyz)))),
+    position = T["geometry_msgs/msg/Point"](**dict(zip("xyz", map(float, xyz), strict=True)))
+    return T["geometry_msgs/msg/Pose"](position=position,
                                        orientation=T["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w))
 
 
-def tf_message(ns: int, parent: str, child: str, xyz: Any, R: np.ndarray = np.eye(3)) -> Any:
-    x, y, z, w = quaternion(R)
+def tf_message(ns: int, parent: str, child: str, xyz: Any, R: np.ndarray | None = None) -> Any:
+    x, y, z, w = quaternion(np.eye(3) if R is None else R)
     transform = T["geometry_msgs/msg/Transform"](
-        translation=T["geometry_msgs/msg/Vector3"](**dict(zip("xyz", map(float, xyz)))),
+        translation=T["geometry_msgs/msg/Vector3"](**dict(zip("xyz", map(float, xyz), strict=True))),
         rotation=T["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w))
     return T["tf2_msgs/msg/TFMessage"](transforms=[T["geometry_msgs/msg/TransformStamped"](
         header=header(ns, parent), child_frame_id=child, transform=transform)])
@@ -197,7 +196,7 @@ def write_navigation_session(path: Path) -> NavigationRun:
         rec.put("/tf_static", tf_message(T0, "base_link", "base_scan", (-0.032, 0, 0.172)), T0, latched=True)
         info = T["nav_msgs/msg/MapMetaData"](map_load_time=header(T0, "").stamp, resolution=MAP_RESOLUTION,
                                              width=cells.shape[1], height=cells.shape[0],
-                                             origin=pose((0, 0, 0), np.eye(3)))
+                                             origin=pose((0, 0, -0.02), np.eye(3)))  # under the arrows
         rec.put("/map", T["nav_msgs/msg/OccupancyGrid"](header=header(T0, "map"), info=info, data=cells.ravel()),
                 T0, latched=True)
         plan = [T["geometry_msgs/msg/PoseStamped"](header=header(T0, "map"), pose=pose((x, y, 0.0), yaw_matrix(a)))
@@ -209,8 +208,9 @@ def write_navigation_session(path: Path) -> NavigationRun:
         for step in range(int(duration * 30) + 1):
             t, ns = step / 30, T0 + step * S // 30
             s = t * SPEED / 0.05
-            xy = np.array([np.interp(s, np.arange(len(route)), route[:, k]) for k in range(2)])
             yaw = float(np.interp(s, np.arange(len(route)), np.unwrap(heading)))
+            drift = 0.12 * np.sin(np.pi * t / 3) * np.array([-np.sin(yaw), np.cos(yaw)])  # off the plan, sideways
+            xy = np.array([np.interp(s, np.arange(len(route)), route[:, k]) for k in range(2)]) + drift
             rec.put("/tf", tf_message(ns, "odom", "base_footprint", (*xy, 0.0), yaw_matrix(yaw)), ns)
             roll = t * SPEED / WHEEL_RADIUS
             rec.put("/joint_states", joint_state(ns, ["wheel_left_joint", "wheel_right_joint"], [roll, roll]), ns)
@@ -385,3 +385,70 @@ def replay(session: Path, **planning: Any) -> Any:
     from apollo_blender_core.planning.scene_plan import plan_scene
 
     return apply_scene_plan(plan_scene(session, camera="none", look="none", ground_z=None, **planning))
+
+
+def _png_pixels(path: Path) -> np.ndarray:
+    """(rows, columns, 4) float sRGB pixels of a PNG, bottom row first (Blender's order)."""
+    import bpy
+
+    image = bpy.data.images.load(str(path), check_existing=False)
+    width, height = image.size
+    pixels = np.empty(width * height * 4, np.float32)
+    image.pixels.foreach_get(pixels)
+    bpy.data.images.remove(image)
+    return pixels.reshape(height, width, 4)
+
+
+def _fit(pixels: np.ndarray, rows: int, columns: int) -> np.ndarray:
+    """``pixels`` resampled to (rows, columns) by the nearest pixel."""
+    r = (np.arange(rows) + 0.5) * pixels.shape[0] / rows
+    c = (np.arange(columns) + 0.5) * pixels.shape[1] / columns
+    return pixels[r.astype(int)][:, c.astype(int)]
+
+
+def finish_beside(script: str, camera: Any, recorded_rgba: np.ndarray, *, hide: Any = None,
+                  frame: int | None = None) -> None:
+    """Render the scene through ``camera`` (a camera made from a CameraInfo) and put the picture beside
+    ``recorded_rgba`` (rows, columns, 4 sRGB bytes, bottom row first) on a white figure: the command line of
+    :func:`example_support.finish`; ``hide``: a collection left out of the render (the image's own plane)."""
+    import bpy
+
+    from apollo_blender_core.blender.displays import use_camera
+    from apollo_blender_core.blender.render import render_still
+    from apollo_blender_core.blender.scene import PAPER_BACKGROUND_RGB, add_lighting, save_blend, set_world_color
+
+    args = figure_arguments(script)
+    scene = bpy.context.scene
+    workbench = args.engine.lower() == "workbench"
+    add_lighting("studio")
+    set_world_color(PAPER_BACKGROUND_RGB, strength=1.0 if workbench else 0.35)
+    if hide is not None:
+        hide.hide_render = True
+    use_camera(scene, camera)
+    if args.blend or not args.render:
+        print(f"saved {save_blend(args.blend or Path.cwd() / f'{Path(script).stem}.blend')}")
+    if not args.render:
+        return
+    width, height = (int(v) for v in args.resolution.lower().split("x"))
+    margin = max(2, width // 40)
+    columns = (width - 3 * margin) // 2
+    rows = min(height - 2 * margin, round(columns * scene.render.resolution_y / scene.render.resolution_x))
+    columns = round(rows * scene.render.resolution_x / scene.render.resolution_y)
+    with tempfile.TemporaryDirectory() as folder:
+        view = render_still(Path(folder) / "view.png", frame=frame, engine=args.engine, resolution=(columns, rows),
+                            samples=args.samples, transparent=not workbench, quality=args.quality)
+        rendered = _png_pixels(view)
+    figure = np.ones((height, width, 4), np.float32)
+    top, gap = (height - rows) // 2, (width - 2 * columns) // 3
+    recorded = _fit(np.asarray(recorded_rgba, np.float32) / 255.0, rows, columns)
+    for k, panel in enumerate((rendered, recorded)):
+        left = gap + k * (columns + gap)
+        alpha = panel[..., 3:4]
+        figure[top - 1:top + rows + 1, left - 1:left + columns + 1, :3] = 0.6  # a thin grey frame
+        figure[top:top + rows, left:left + columns, :3] = panel[..., :3] * alpha + (1 - alpha)
+    image = bpy.data.images.new("figure", width=width, height=height)
+    image.pixels.foreach_set(figure.ravel())
+    image.filepath_raw = str(Path(args.render).resolve())
+    image.file_format = "PNG"
+    image.save()
+    print(f"rendered {image.filepath_raw}")

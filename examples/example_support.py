@@ -60,13 +60,28 @@ def resources_root() -> ResourcesRootDirectory:
     return ResourcesRootDirectory(root)
 
 
+
+def figure_arguments(script: str) -> argparse.Namespace:
+    """The command line every figure script takes (``--render``, ``--resolution``, ``--engine``, ...)."""
+    name = Path(script).stem
+    parser = argparse.ArgumentParser(prog=f"{name}.py", description=f"Build the '{name}' figure in Blender.")
+    parser.add_argument("--render", metavar="PNG", help="render the figure to this PNG")
+    parser.add_argument("--resolution", default="1280x800", help="WIDTHxHEIGHT of the render (default 1280x800)")
+    parser.add_argument("--engine", default="workbench", help="workbench (default), eevee or cycles")
+    parser.add_argument("--samples", type=int, default=None, help="render samples (engine default if omitted)")
+    parser.add_argument("--quality", default="preview", help="draft, preview (default) or final")
+    parser.add_argument("--blend", metavar="FILE", help="save the .blend here (default ./<example>.blend)")
+    return parser.parse_args(sys.argv[1:])
+
 def finish(script: str, *, objects: Any = None, frame: int | None = None, frame_range: tuple[int, int] | None = None,
-           azimuth_deg: float = -55.0, elevation_deg: float = 18.0, ground: bool = True) -> None:
+           azimuth_deg: float = -55.0, elevation_deg: float = 18.0, ground: bool | None = None) -> None:
     """Save or render the scene an example built (command line: see the module docstring).
 
     The picture has the paper look (:func:`~apollo_blender_core.blender.scene.apply_look`): the camera fits
-    ``objects``, a light ground at z = 0 (unless ``ground`` is False) catches their soft shadow, the background is
-    white (Cycles/EEVEE: a transparent film, the shadow kept in its alpha).
+    ``objects`` and the background is white. ``ground`` (default: Cycles/EEVEE only) adds a light ground at z = 0
+    that catches their soft shadow (Cycles/EEVEE: a transparent film, the shadow kept in its alpha). Workbench
+    figures float on white by default: its studio light shows a floor seen at a grazing angle mid-grey, and some
+    figures (joints at one radian) reach below z = 0.
     """
     import bpy
 
@@ -80,22 +95,14 @@ def finish(script: str, *, objects: Any = None, frame: int | None = None, frame_
         set_world_color,
     )
 
-    name = Path(script).stem
-    parser = argparse.ArgumentParser(prog=f"{name}.py", description=f"Build the '{name}' figure in Blender.")
-    parser.add_argument("--render", metavar="PNG", help="render the figure to this PNG")
-    parser.add_argument("--resolution", default="1280x800", help="WIDTHxHEIGHT of the render (default 1280x800)")
-    parser.add_argument("--engine", default="workbench", help="workbench (default), eevee or cycles")
-    parser.add_argument("--samples", type=int, default=None, help="render samples (engine default if omitted)")
-    parser.add_argument("--quality", default="preview", help="draft, preview (default) or final")
-    parser.add_argument("--blend", metavar="FILE", help="save the .blend here (default ./<example>.blend)")
-    args = parser.parse_args(sys.argv[1:])
+    args = figure_arguments(script)
     width, height = (int(v) for v in args.resolution.lower().split("x"))
     scene = bpy.context.scene
     if frame is not None:
         scene.frame_set(frame)
     frame_camera(objects, frame_range=frame_range, azimuth_deg=azimuth_deg, elevation_deg=elevation_deg,
                  resolution=(width, height))
-    if ground:
+    if ground or (ground is None and args.engine.lower() != "workbench"):
         add_ground_plane(objects)
     add_lighting("studio", objects)
     workbench = args.engine.lower() == "workbench"
@@ -107,4 +114,4 @@ def finish(script: str, *, objects: Any = None, frame: int | None = None, frame_
                            samples=args.samples, transparent=not workbench, quality=args.quality)
         print(f"rendered {out}")
     if args.blend or not args.render:
-        print(f"saved {save_blend(args.blend or Path.cwd() / f'{name}.blend')}")
+        print(f"saved {save_blend(args.blend or Path.cwd() / f'{Path(script).stem}.blend')}")

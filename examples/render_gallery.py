@@ -16,6 +16,9 @@ from pathlib import Path
 
 EXAMPLES = Path(__file__).resolve().parent
 GALLERY = EXAMPLES.parent / "docs" / "gallery"
+#: figures of world displays, path-traced (16 samples) when Workbench is asked for: Workbench shows one colour
+#: source per scene, so a textured map or a cloud's colours beside a robot's colours come out grey there
+PATH_TRACED = ("11_navigation_displays", "12_manipulation_displays", "13_robot_camera_view")
 
 
 def example_scripts() -> list[Path]:
@@ -46,7 +49,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             result = subprocess.run(
                 [sys.executable, str(script), "--render", str(out), "--resolution", args.resolution,
-                 "--engine", args.engine],
+                 *(["--engine", "cycles", "--samples", "16"] if script.stem in PATH_TRACED and
+                   args.engine == "workbench" else ["--engine", args.engine])],
                 capture_output=True, text=True, timeout=args.timeout, check=False,
             )
             ok = result.returncode == 0 and out.exists()

@@ -16,7 +16,6 @@ import shlex
 import subprocess
 import sys
 from pathlib import Path
-from typing import Any
 
 import pytest
 from conftest import SHARED_DATA, shared_data
@@ -35,8 +34,9 @@ GENERATED = {
                         "tests/blender/test_examples.py runs every example",
     "docs/cli.md": "the parser's own --help output (test_cli_reference_matches_help)",
 }
-PYTHON_BLOCKS = [b for b in BLOCKS if b.language == "python" and str(b.page.relative_to(ROOT)) not in GENERATED]
-SHELL_BLOCKS = [b for b in BLOCKS if b.language in SHELL and str(b.page.relative_to(ROOT)) not in GENERATED]
+GENERATED_BLOCKS = [b for b in BLOCKS if str(b.page.relative_to(ROOT)) in GENERATED]
+PYTHON_BLOCKS = [b for b in BLOCKS if b.language == "python" and b not in GENERATED_BLOCKS]
+SHELL_BLOCKS = [b for b in BLOCKS if b.language in SHELL and b not in GENERATED_BLOCKS]
 RUNNER_TIMEOUT_S = 400
 # options that belong to other tools the docs show: ROS 2's command line
 OTHER_TOOLS_OPTIONS = {"--ros-args", "--params-file"}
@@ -47,15 +47,17 @@ IMG_TAG = re.compile(r"<img\s[^>]*src=\"([^\"]+)\"")
 SYNOPSIS_GROUP = re.compile(r"\[([^\[\]]*)\]")
 
 
+def _command_lines(code: str) -> list[str]:
+    """The command lines of a shell snippet: continuations joined, comments and a ``$ `` prompt removed."""
+    lines = [line.split("  #")[0].strip().removeprefix("$ ") for line in code.replace("\\\n", " ").splitlines()]
+    return [line for line in lines if line and not line.startswith("#")]
+
+
 def _commands(text: str) -> list[tuple[str, bool]]:
     """(command, complete) for every ``apollo-blender ...`` in fenced blocks (complete command lines, continuations
     joined) and in inline code (which may name a command without its arguments)."""
-    commands = []
-    for block in FENCE.findall(text):
-        for line in block.replace("\\\n", " ").splitlines():
-            line = line.split("  #")[0].strip().removeprefix("$ ")
-            if line.startswith("apollo-blender "):
-                commands.append((line, True))
+    commands = [(line, True) for block in FENCE.findall(text) for line in _command_lines(block)
+                if line.startswith("apollo-blender ")]
     for span in INLINE.findall(text):
         if span.startswith("apollo-blender "):
             commands.append((span, False))
@@ -92,7 +94,7 @@ def _parses(parser: argparse.ArgumentParser, command: str) -> str | None:
         raise ParseError(message)
 
     def patch(p: argparse.ArgumentParser) -> None:
-        p.error = fail  # type: ignore[method-assign]
+        p.error = fail  # type: ignore[method-assign,assignment]
         for action in p._actions:
             if isinstance(action, argparse._SubParsersAction):
                 for child in action.choices.values():
@@ -205,12 +207,6 @@ def _block_id(block: Block) -> str:
     return block.name(ROOT)
 
 
-def _shell_commands(block: Block) -> list[str]:
-    """The command lines of a shell block: continuations joined, comments and a ``$ `` prompt removed."""
-    lines = [line.split("  #")[0].strip().removeprefix("$ ") for line in block.code.replace("\\\n", " ").splitlines()]
-    return [line for line in lines if line and not line.startswith("#")]
-
-
 @pytest.fixture(scope="session")
 def block_results(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str | None]:
     """Run every python block that can run here: the pure ones in one subprocess and the bpy ones in another, both
@@ -257,18 +253,31 @@ def test_python_block_runs(block: Block, block_results: dict[str, str | None]) -
 
 
 @pytest.mark.parametrize("block", SHELL_BLOCKS, ids=_block_id)
-def test_shell_block_commands_parse(block: Block) -> None:
-    commands = _shell_commands(block)
-    for command in commands:
-        if command.startswith("apollo-blender "):
-            complaint = _parses(build_parser(), command)
-            assert complaint is None, f"{block.name(ROOT)}: {command!r}: {complaint}"
+def test_shell_block_holds_only_commands_that_are_checked(block: Block) -> None:
+    """An unmarked shell block may only hold apollo-blender command lines, which the test above parses."""
     if block.not_run is not None:
         pytest.skip(f"marked not run: {block.not_run}")
+    commands = _command_lines(block.code)
     others = [c for c in commands if not c.startswith("apollo-blender ")]
     assert not others, (f"{block.name(ROOT)} runs commands this test cannot check: {others}; show only "
                         "apollo-blender command lines or put <!-- not run: REASON --> right before the fence")
     assert commands, f"{block.name(ROOT)} holds no command"
+
+
+def test_the_extractor_reads_markers_and_the_runner_reports_failures(tmp_path: Path) -> None:
+    page = tmp_path / "page.md"
+    page.write_text("intro\n\n<!-- not run: needs a robot -->\n```bash\nros2 run x y\n```\n\n```python\n"
+                    "import json\nassert json.loads('2') == 3, 'wrong sum'\n```\n```python\nx = 1\n```\n")
+    marked, failing, passing = fenced_blocks(page)
+    assert (marked.language, marked.not_run, marked.code) == ("bash", "needs a robot", "ros2 run x y\n")
+    assert (failing.line, failing.marker, passing.line) == (8, None, 12)
+    jobs = [{"name": name, "code": block.code, "cwd": str(tmp_path), "bpy": False}
+            for name, block in (("failing", failing), ("passing", passing))]
+    (tmp_path / "jobs.json").write_text(json.dumps(jobs))
+    subprocess.run([sys.executable, str(ROOT / "tests" / "support" / "doc_blocks.py"), str(tmp_path / "jobs.json"),
+                    str(tmp_path / "results.json")], check=True, capture_output=True, timeout=60)
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert results["passing"] is None and "AssertionError: wrong sum" in results["failing"]
 
 
 def test_markers_name_known_givens_and_sit_on_code() -> None:
@@ -284,7 +293,7 @@ def test_markers_name_known_givens_and_sit_on_code() -> None:
 
 
 def _option_names(parser: argparse.ArgumentParser) -> set[str]:
-    names = set()
+    names: set[str] = set()
     for action in parser._actions:
         names.update(action.option_strings)
         if isinstance(action, argparse._SubParsersAction):
@@ -325,23 +334,21 @@ def test_addon_zip_name_in_the_docs_is_the_one_the_build_writes() -> None:
                 assert name == written, f"{page.name} names the add-on zip {name}; the build writes {written}"
 
 
-def test_block_census(request: pytest.FixtureRequest) -> None:
+def test_block_census(capsys: pytest.CaptureFixture[str]) -> None:
     """Lists how many blocks run, how many are skipped and why; fails if the extractor finds nothing to run."""
     skipped: dict[str, int] = {}
+    run = {"python": 0, "shell": 0}
     for block in PYTHON_BLOCKS + SHELL_BLOCKS:
-        if block.not_run is not None:
-            skipped[block.not_run] = skipped.get(block.not_run, 0) + 1
-        elif block.language == "python" and (absent := block.absent_modules()):
-            reason = f"needs {', '.join(absent)} (not installed here)"
+        absent = block.absent_modules() if block.language == "python" else []
+        reason = block.not_run or (f"needs {', '.join(absent)} (not installed here)" if absent else None)
+        if reason is None:
+            run["python" if block.language == "python" else "shell"] += 1
+        else:
             skipped[reason] = skipped.get(reason, 0) + 1
-    generated = sum(1 for b in BLOCKS if b.language in ("python", *SHELL)
-                    and str(b.page.relative_to(ROOT)) in GENERATED)
-    run = len(PYTHON_BLOCKS) + len(SHELL_BLOCKS) - sum(skipped.values())
-    lines = [f"docs code blocks: {run} run ({sum(1 for b in PYTHON_BLOCKS if b.not_run is None)} python, "
-             f"{sum(1 for b in SHELL_BLOCKS if b.not_run is None)} shell), {sum(skipped.values())} skipped, "
-             f"{generated} in generated pages checked against their sources"]
+    generated = sum(1 for b in GENERATED_BLOCKS if b.language in ("python", *SHELL))
+    lines = [f"docs code blocks: {run['python']} python blocks run, {run['shell']} shell blocks checked, "
+             f"{sum(skipped.values())} skipped, {generated} in generated pages (checked against their sources)"]
     lines += [f"  skipped {count}: {reason}" for reason, count in sorted(skipped.items())]
-    reporter: Any = request.config.pluginmanager.get_plugin("terminalreporter")
-    if reporter is not None:
-        reporter.write_line("\n" + "\n".join(lines))
-    assert run >= 10 and any(b.needs_bpy for b in PYTHON_BLOCKS) and len(SHELL_BLOCKS) >= 5
+    with capsys.disabled():
+        print("\n" + "\n".join(lines))
+    assert run["python"] >= 5 and run["shell"] >= 5

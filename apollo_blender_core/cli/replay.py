@@ -170,7 +170,7 @@ def robot_notes(robot_sources: list[Any], *, verbose: bool) -> list[str]:
     unless ``verbose``; the missing meshes are left out (the summary has them in one line)."""
     from apollo_blender_core.model.urdf import condense_warnings
 
-    lines = []
+    lines: list[str] = []
     for source in robot_sources:
         robot = source.robot
         own = [w for w in robot.warnings if not any(f"mesh {uri!r}" in w for uri in robot.missing_meshes)]

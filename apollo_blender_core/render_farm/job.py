@@ -8,8 +8,9 @@ so this package never imports Blender.
 Where the scene and the frames travel:
 
 - shared disk (default): workers open the scene at its path and write frames straight into the output folder;
-- ``ship=True`` (no shared disk): the scene's bytes are scattered to every worker once, and each frame's PNG comes
-  back as bytes, written by the client.
+- ``ship=True`` (no shared disk): the scene's bytes travel once to the scheduler as the input of a small task
+  whose result every render task depends on (unlike scattered data, Dask recomputes it when the worker holding
+  it dies), and each frame's PNG comes back as bytes, written by the client.
 
 Each frame is reported to the client through a Dask queue as soon as it is done. When a worker dies, Dask reruns
 its chunk elsewhere; the rerun skips the frames the client already has (a Dask variable lists them) or that are
@@ -176,7 +177,7 @@ def render_scene(
            "samples": settings.samples, "resolution": list(settings.resolution), "device": settings.device,
            "quality": settings.quality, "threads": settings.threads, "frames_dir": None if ship else str(frames_dir),
            "queue": f"apollo-frames-{job_id}", "done": f"apollo-done-{job_id}"}
-    scene_bytes = client.scatter(scene.read_bytes(), broadcast=True) if ship else None
+    scene_bytes = client.submit(held_bytes, scene.read_bytes(), key=f"scene-{job_id}") if ship else None
     describe = client.submit(WorkerFunction("describe_scene"), job, scene_bytes, key=f"describe-{job_id}")
     info = SceneInfo(**describe.result())
     if info.camera is None:
@@ -200,6 +201,11 @@ def render_scene(
         result.video = None
     result.elapsed_s = time.perf_counter() - started
     return result
+
+
+def held_bytes(data: bytes) -> bytes:
+    """The scene's bytes as a task result, so a worker that dies holding them costs a recompute, not the job."""
+    return data
 
 
 def _run_tasks(client: DaskClient, job: dict[str, Any], scene_bytes: Any, tasks: list[list[tuple[int, str]]],
@@ -264,8 +270,11 @@ def _write_atomically(path: Path, data: bytes) -> None:
 
 def _raise_task_error(future: Any) -> None:
     """Re-raise a task's own error (RenderError from the worker as it is; a lost worker as a RenderError)."""
-    if future.status != "error":
+    if future.status in ("pending", "finished"):
         return
+    if future.status != "error":  # cancelled or lost: Dask gave up on it without a result
+        raise RenderError(f"render task {future.key} ended {future.status} without a result; rerun the job "
+                          "(frames already rendered are kept)")
     exc = future.exception()
     if isinstance(exc, RenderError):
         raise exc

@@ -171,7 +171,7 @@ class _TopicCollector:
         cap = 0 if self.limits.voxels or self.msgtype not in POINT_TYPES else self.limits.max_points_per_message
         if self.msgtype == POINT_CLOUD2_TYPE:
             return decode_point_cloud2(data, cap)
-        message = decode_display(self.msgtype, data)
+        message: Any = decode_display(self.msgtype, data)
         if cap and len(message.points) > cap:
             return take_points(message, evenly_spaced(len(message.points), cap))
         return message

@@ -168,7 +168,7 @@ def test_pr2_bag_links_follow_fk_of_the_bag_joint_states(bag: tuple[str, ...], t
                           look="none")
     else:  # the re-encodings carry the URDF on /robot_description (meshes absent: links are bare frames)
         plan = plan_scene(path, options, cache_dir=tmp_path, camera="none", look="none")
-        assert any("meshes are neither attached" in p for p in plan.problems)
+        assert any("of 37 meshes not found" in p for p in plan.problems)
     result = apply_scene_plan(plan)
     scene, robot = result.scene, result.plan.robots[0].robot
     chain_blender = result.built.robots[0]

@@ -100,7 +100,7 @@ def test_a_folder_without_write_permission_is_refused(tmp_path: Path) -> None:
     locked.mkdir()
     locked.chmod(0o555)
     try:
-        with pytest.raises(OutputPathError, match="cannot create files in .*locked"):
+        with pytest.raises(OutputPathError, match=r"cannot create files in .*locked"):
             check_output_path(locked / "new" / "x.png", suffixes=(".png",))
     finally:
         locked.chmod(0o755)

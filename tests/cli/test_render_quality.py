@@ -25,11 +25,11 @@ from apollo_blender_core.render_farm import RenderSettings
 
 def test_presets_are_the_documented_settings() -> None:
     assert DEFAULT_QUALITY == "preview"
-    assert QUALITY_PRESETS == {
+    assert {
         "draft": RenderQuality("draft", "workbench", 1, (640, 360)),
         "preview": RenderQuality("preview", "workbench", 1, (960, 540)),
         "final": RenderQuality("final", "cycles", 64, (1920, 1080)),
-    }
+    } == QUALITY_PRESETS
     assert resolve_quality() == QUALITY_PRESETS["preview"]
     assert resolve_quality("FINAL").describe() == "1920x1080 (cycles, 64 samples)"
 

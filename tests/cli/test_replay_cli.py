@@ -278,8 +278,8 @@ def test_planned_camera_sees_every_object_on_every_frame(tmp_path: Path, monkeyp
                            scene.render.resolution_y)
     image = np.abs(project_points(corners, seen_from, tx, ty))
     assert image.max() <= 1.0 and image.max() > 0.7  # all in the picture, and not lost in the middle of it
-    first = world_bounding_points(result.built.collection, [scene.frame_start], scene)
-    assert bpy.data.objects["apollo_ground"].location.z == pytest.approx(first[:, 2].min(), abs=1e-6)  # as it opens
+    assert plan.ground_z == 0.0  # where RViz draws its grid: z = 0 of the fixed frame, not the lowest vertex
+    assert bpy.data.objects["apollo_ground"].location.z == pytest.approx(0.0, abs=1e-9)
     assert len([o for o in scene.objects if o.type == "LIGHT"]) == 3  # the studio rig
     with pytest.raises(ReplayError, match="no camera object"):
         apply_scene_plan(replace(plan, camera="nowhere"))

@@ -38,7 +38,7 @@ from apollo_blender_core.render_farm import (  # noqa: E402
 )
 
 pytestmark = pytest.mark.slow
-SETTINGS = RenderSettings(resolution=(64, 48), threads=1)
+SETTINGS = RenderSettings(resolution=(64, 48), samples=1, threads=1)  # the CLI's default preview quality, 64x48
 FRAMES = 12
 
 

@@ -168,7 +168,7 @@ def test_every_display_type_is_light_or_heavy() -> None:
     """A display type added to the decoders must be classed here: light ones are recorded by default."""
     from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS
 
-    assert DISPLAY_TYPES | HEAVY_DISPLAY_TYPES == set(DISPLAY_DECODERS)
+    assert set(DISPLAY_DECODERS) == DISPLAY_TYPES | HEAVY_DISPLAY_TYPES
     assert {t.rsplit("/", 1)[1] for t in DISPLAY_TYPES} == {
         "OccupancyGrid", "Path", "Odometry", "PoseStamped", "PoseWithCovarianceStamped", "PoseArray", "PolygonStamped",
         "LaserScan", "CameraInfo", "JointTrajectory", "MultiDOFJointTrajectory", "DisplayTrajectory",

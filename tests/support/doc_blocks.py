@@ -71,7 +71,7 @@ class Block:
         import ast
         import importlib.util
 
-        names = set()
+        names = {"bpy"} if self.needs_bpy else set()  # our Blender modules import it
         for node in ast.walk(ast.parse(self.code)):
             if isinstance(node, ast.Import):
                 names.update(alias.name.split(".")[0] for alias in node.names)
@@ -195,9 +195,9 @@ def run_jobs(jobs_path: str, results_path: str) -> int:
                 import bpy
 
                 bpy.ops.wm.read_factory_settings(use_empty=True)
-            exec(compile(job["code"], job["name"], "exec"), {"__name__": "__doc_block__"})  # noqa: S102
+            exec(compile(job["code"], job["name"], "exec"), {"__name__": "__doc_block__"})
             results[job["name"]] = None
-        except BaseException:  # noqa: BLE001 - every failure is reported, the next block still runs
+        except BaseException:  # every failure is reported; the next block still runs
             results[job["name"]] = "".join(traceback.format_exc().splitlines(keepends=True)[-12:])
         # after every block, so that a runner stopped by a timeout still tells which blocks finished
         Path(results_path).write_text(json.dumps(results), encoding="utf-8")

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.lib.stride_tricks import as_strided
 from numpy.typing import NDArray
 
 from apollo_blender_core.planning.markers.model import (
@@ -260,15 +261,18 @@ def geometry_tables(geometries: GeometryStore, used: list[NDArray[np.int64]]) ->
         destination[ids] = base + offsets[:-1]
     for store in stores:
         n = store.shape[0]
+        # every run of n points of ``points``, by its first point: a geometry goes to one such window
+        windows = as_strided(points, (max(total - n + 1, 0), n, 3), (points.strides[0], *points.strides))
         for s, slab in enumerate(store.slabs):
             if slab is None:
                 continue
             filled = store.filled(s)
             dest = destination[store.ids[s][:filled]]
             keep = dest >= 0
-            if keep.any():
-                rows = (dest[keep][:, None] + np.arange(n)[None, :]).reshape(-1)
-                points[rows] = slab[:filled][keep].reshape(-1, 3)
+            if n and keep.all():
+                windows[dest] = slab[:filled]
+            elif n and keep.any():
+                windows[dest[keep]] = slab[:filled][keep]
             store.slabs[s] = None  # freed as soon as copied out
     tables = []
     for ids, offsets, base in layout:

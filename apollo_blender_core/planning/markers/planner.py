@@ -119,6 +119,7 @@ class MarkerTimelineBuilder:
         self._pending_rows: dict[str, int] = {}
         # identities (topic, ns, id) and tracks (identity, kind)
         self._identity_maps: dict[str, dict[tuple[str, int], int]] = {}
+        self._last_identities: dict[str, tuple[list[str], NDArray[np.int64], NDArray[np.int64]]] = {}
         self._identity_topic: list[str] = []
         self._identity_ns: list[str] = []
         self._track_of = np.full((0, len(_KINDS)), -1, np.int64)
@@ -214,6 +215,9 @@ class MarkerTimelineBuilder:
     def _identities(self, topic: str, block: MarkerBlock, rows: NDArray[np.int64]) -> NDArray[np.int64]:
         known = self._identity_maps.setdefault(topic, {})
         all_rows = rows.size == len(block)
+        last = self._last_identities.get(topic)
+        if all_rows and last is not None and last[0] == block.ns and np.array_equal(last[1], block.ids):
+            return last[2]  # the same markers as the topic's previous batch
         ns = block.ns if all_rows else [block.ns[r] for r in rows.tolist()]
         keys = list(zip(ns, (block.ids if all_rows else block.ids[rows]).tolist(), strict=True))
         found = list(map(known.get, keys))
@@ -226,7 +230,11 @@ class MarkerTimelineBuilder:
                         self._identity_topic.append(topic)
                         self._identity_ns.append(key[0])
                     found[j] = index
-        return np.array(found, np.int64)
+        identities = np.array(found, np.int64)
+        if all_rows:
+            identities.setflags(write=False)
+            self._last_identities[topic] = (block.ns, block.ids, identities)
+        return identities
 
     def _track_ids(self, topic: str, block: MarkerBlock, rows: NDArray[np.int64], identity: NDArray[np.int64],
                    kind: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -287,7 +295,9 @@ class MarkerTimelineBuilder:
             pick = np.flatnonzero(given & ((types == LINE_STRIP) == strip))
             for n in np.unique(n_points[pick]).tolist():
                 part = pick[n_points[pick] == n]
-                if uniform:
+                if isinstance(block.points, np.ndarray) and part.size == len(block):
+                    points = block.points  # every row of the block (the usual case): no gather
+                elif uniform:
                     points = block.points[rows[part]]
                 else:
                     points = np.stack([block.points[r] for r in rows[part].tolist()]).reshape(-1, n, 3)
@@ -342,7 +352,7 @@ class MarkerTimelineBuilder:
             columns, deletealls = in_time_order(columns, deletealls)
         identity, t, end, track, geometry, look, tf_stamps = columns
         self._log.release()  # spent: freed with the views below
-        self._identity_maps, self._track_of = {}, self._track_of[:0]
+        self._identity_maps, self._last_identities, self._track_of = {}, {}, self._track_of[:0]
         timeline = MarkerTimeline(frame_stamps_ns=stamps, fixed_frame=fixed_frame, num_events=self.num_events)
         report = self.report
         if identity.size:

@@ -101,7 +101,7 @@ class RowStore:
         free id)."""
         m = tracks.size
         staged = np.ascontiguousarray(rows, self.dtype).reshape(m, -1)  # the only copy of every row
-        flat = _bits(staged)
+        flat = _row_bytes(staged)
         order = np.argsort(tracks, kind="stable")  # each track's rows together, in their order
         follows = np.ones(m, bool)  # in sorted order: the row follows one of its track
         follows[0] = False
@@ -115,14 +115,14 @@ class RowStore:
         k = firsts.size
         if k < m:
             if firsts[-1] == k - 1 and (previous[k:] == np.arange(m - k)).all():  # each message the same tracks
-                repeat[k:] = _equal_rows(flat[k:], flat[:-k])
+                repeat[k:] = flat[k:] == flat[:-k]
             else:
                 others = np.flatnonzero(previous >= 0)
-                repeat[others] = _equal_rows(flat[others], flat[previous[others]])
+                repeat[others] = flat[others] == flat[previous[others]]
         seen = self._last_id[slots[firsts]] >= 0
         if seen.any():
             last = self._last[slots[firsts]].reshape(k, -1)
-            repeat[firsts] = seen & _equal_rows(flat[firsts], _bits(last))
+            repeat[firsts] = seen & (flat[firsts] == _row_bytes(last))
         repeat_sorted = repeat[order]
         new = np.flatnonzero(~repeat_sorted)
         ids = np.full(m, -1, np.int64)  # in sorted order
@@ -161,7 +161,7 @@ class RowStore:
     def _new_slab(self) -> None:
         rows = min(self.slab_rows, self.FIRST_SLAB_ROWS if not self.ids else 4 * len(self.ids[-1]))
         size = rows * self.dtype.itemsize * int(np.prod(self.shape))
-        slab = mapped_empty((rows, *self.shape), self.dtype) if size >= self.MAPPED_BYTES else np.empty(
+        slab = mapped_empty((rows, *self.shape), self.dtype, populate=True) if size >= self.MAPPED_BYTES else np.empty(
             (rows, *self.shape), self.dtype)
         self.slabs.append(slab)
         self.ids.append(np.empty(rows, np.int64))
@@ -185,35 +185,23 @@ class RowStore:
 
 
 
-def _bits(rows: NDArray[Any]) -> NDArray[Any]:
-    """``rows`` (m, w) viewed as the widest integers that tile a row: equal views are bitwise equal rows (as a
-    content hash would compare: NaN equals NaN, -0.0 differs from 0.0)."""
+def _row_bytes(rows: NDArray[Any]) -> NDArray[Any]:
+    """(m,) each row of the contiguous ``rows`` (m, w) as one opaque value: equal values are bitwise equal rows,
+    as a content hash would compare them (NaN equals NaN, -0.0 differs from 0.0), found by memcmp."""
     size = rows.shape[1] * rows.dtype.itemsize
-    return rows.view(f"i{next(w for w in (8, 4, 2, 1) if size % w == 0)}")
+    return rows.view(f"V{size}")[:, 0] if size else np.zeros(rows.shape[0], np.int8)
 
 
-def _equal_rows(a: NDArray[Any], b: NDArray[Any]) -> NDArray[np.bool_]:
-    """(m,) whether row i of ``a`` equals row i of ``b``; two columns are compared first, so that rows that
-    differ there (the usual case for new geometry) are not compared in full."""
-    width = a.shape[1]
-    if width > 8:
-        probe = [width // 2, width - 1]
-        equal = (a[:, probe] == b[:, probe]).all(axis=1)
-        maybe = np.flatnonzero(equal)
-        if maybe.size < equal.size:
-            equal[maybe] = (a[maybe] == b[maybe]).all(axis=1)
-            return equal
-    return (a == b).all(axis=1)
-
-
-def mapped_empty(shape: tuple[int, ...], dtype: DTypeLike) -> NDArray[Any]:
+def mapped_empty(shape: tuple[int, ...], dtype: DTypeLike, *, populate: bool = False) -> NDArray[Any]:
     """An uninitialised array in an anonymous memory map: its pages are committed one by one as they are written
-    (numpy asks for 2 MB huge pages on large arrays, which scattered writes would commit whole) and go back to the
-    system as soon as the array is freed."""
+    (numpy asks for 2 MB huge pages on large arrays, which scattered writes would commit whole), or all at once
+    when ``populate`` (for an array that is written in full: a fault per page costs more than the copy into it),
+    and go back to the system as soon as the array is freed."""
     size = int(np.prod(shape)) * np.dtype(dtype).itemsize
     if size == 0:
         return np.empty(shape, dtype)
-    return np.frombuffer(mmap.mmap(-1, size), dtype).reshape(shape)
+    flags = mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS | (getattr(mmap, "MAP_POPULATE", 0) if populate else 0)
+    return np.frombuffer(mmap.mmap(-1, size, flags=flags), dtype).reshape(shape)
 
 
 
