@@ -344,7 +344,7 @@ def render_animation(
     if not _has_imageio_ffmpeg():
         _render_video_in_blender(scene, out, start, end, progress)
     else:
-        from apollo_blender_core.render_farm.video import assemble_mp4
+        from apollo_blender_core.blender.video import assemble_mp4
 
         folder = Path(tempfile.mkdtemp(prefix=f".{out.stem}_frames_", dir=out.parent))
         try:

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from apollo_blender_core.errors import OutputPathError, URDFError
-from apollo_blender_core.quality import (
+from apollo_blender_core.planning.quality import (
     DEFAULT_QUALITY,
     ENGINES,
     QUALITIES,

@@ -23,14 +23,12 @@ from apollo_blender_core.render_farm.plan import (
     parse_resolution,
     scene_digest,
 )
-from apollo_blender_core.render_farm.video import assemble_mp4
 
 __all__ = [
     "FarmResult",
     "FrameReport",
     "RenderSettings",
     "SceneInfo",
-    "assemble_mp4",
     "chunk_frames",
     "dashboard_link",
     "farm_client",

@@ -41,7 +41,6 @@ from apollo_blender_core.render_farm.plan import (
     scene_digest,
 )
 from apollo_blender_core.render_farm.progress import FrameProgress
-from apollo_blender_core.render_farm.video import assemble_mp4
 
 WORKER_MODULE = "apollo_blender_core.blender.frame_render"
 POLL_S = 0.05
@@ -196,6 +195,8 @@ def render_scene(
         raise RenderError(f"{len(missing)} frame(s) were reported done but are not in {frames_dir}, first {missing[0]}")
     result.frames = [frames_dir / names[n] for n in numbers if n not in result.failed]
     if video is not None and not result.failed:
+        from apollo_blender_core.blender.video import assemble_mp4  # no bpy: FFmpeg from imageio-ffmpeg
+
         assemble_mp4(result.frames, video, info.fps)
     elif video is not None:
         result.video = None

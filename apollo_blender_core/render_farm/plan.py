@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from apollo_blender_core.errors import RenderError
-from apollo_blender_core.quality import ENGINES, QUALITIES
+from apollo_blender_core.planning.quality import ENGINES, QUALITIES
 
 DEVICES = ("cpu", "cuda", "optix", "hip", "metal", "oneapi", "auto")
 SCENE_DIGEST_CHARS = 16
@@ -33,7 +33,7 @@ class RenderSettings:
         device: Cycles' device, one of :data:`DEVICES`; ``auto`` takes a GPU where Blender finds one, else the CPU.
         threads: Blender render threads per worker (None: Blender's choice, every core). Not part of the frame
             names: the thread count does not change the pixels.
-        quality: the look of a quality preset (``apollo_blender_core.quality``) the frames get.
+        quality: the look of a quality preset (``apollo_blender_core.planning.quality``) the frames get.
     """
 
     engine: str = "workbench"

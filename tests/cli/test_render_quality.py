@@ -19,7 +19,7 @@ from apollo_blender_core.cli.render import settings_from_args
 from apollo_blender_core.cli.replay import parse_resolution
 from apollo_blender_core.errors import RenderError
 from apollo_blender_core.model.urdf import condense_warnings
-from apollo_blender_core.quality import DEFAULT_QUALITY, QUALITY_PRESETS, RenderQuality, resolve_quality
+from apollo_blender_core.planning.quality import DEFAULT_QUALITY, QUALITY_PRESETS, RenderQuality, resolve_quality
 from apollo_blender_core.render_farm import RenderSettings
 
 

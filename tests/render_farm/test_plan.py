@@ -90,7 +90,7 @@ def test_outputs_and_settings_are_checked(tmp_path: Path) -> None:
 
 def test_the_mp4_holds_every_frame_at_the_fps(tmp_path: Path) -> None:
     imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg", reason="needs the render extra (imageio-ffmpeg)")
-    from apollo_blender_core.render_farm.video import assemble_mp4
+    from apollo_blender_core.blender.video import assemble_mp4
 
     exe = imageio_ffmpeg.get_ffmpeg_exe()
     subprocess.run([exe, "-loglevel", "error", "-f", "lavfi", "-i", "testsrc=size=63x47:rate=1", "-frames:v", "9",

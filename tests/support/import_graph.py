@@ -22,7 +22,8 @@ BLENDER = f"{CORE}.blender"
 SESSION = f"{CORE}.session"
 BPY_ONLY = (BLENDER, f"{CORE}.prelude_bpy")  # the only core modules that may import these:
 OUTSIDE_PURE = ("bpy", "mathutils", "rclpy")
-LAYERS = ("errors", "model", "urdd", "session", "planning", "blender", "cli")  # each imports only those before it
+# each layer imports only those before it
+LAYERS = ("errors", "model", "urdd", "session", "planning", "blender", "render_farm", "cli")
 IMPORT_CALLS = ("import_module", "__import__")
 
 

@@ -1,4 +1,6 @@
-"""An H.264 MP4 from a PNG sequence, with the FFmpeg that the imageio-ffmpeg wheel ships.
+"""An H.264 MP4 from a PNG sequence, with the FFmpeg that the imageio-ffmpeg wheel ships (no bpy needed).
+
+Shared by the in-process renderer (:mod:`.render`) and the render farm, which sits above this layer.
 
 The PNG files are piped to FFmpeg as they are (no decoding in Python), in the order given, so the frames' file
 names need not follow a numeric pattern.
