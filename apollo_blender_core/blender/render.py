@@ -38,7 +38,7 @@ DEFAULT_SAMPLES = {"WORKBENCH": 8, "EEVEE": 32, "CYCLES": 64}
 #: it settles on one that works: once per GL context, so three times on the first render of a process.
 EGL_VERSION_RETRY = re.compile(r"^EGL Error \(0x3009\): EGL_BAD_MATCH")
 #: Blender's own per-frame log line, which the progress lines replace.
-SAVED_LINE = re.compile(r"\|\s+Saved: '")
+SAVED_LINE = re.compile(r"(^|\|)\s*Saved: '")  # 5.0: "Fra:1 ... | Saved: '...'"; 4.5: "Saved: '...'" on its own line
 
 _probed: dict[str, str | None] = {}  # engine -> None (works) or the reason it does not
 
