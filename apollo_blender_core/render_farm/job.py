@@ -271,9 +271,9 @@ def _write_atomically(path: Path, data: bytes) -> None:
 
 def _raise_task_error(future: Any) -> None:
     """Re-raise a task's own error (RenderError from the worker as it is; a lost worker as a RenderError)."""
-    if future.status in ("pending", "finished"):
+    if future.status in ("pending", "finished", "lost"):  # lost: its worker died; Dask computes it again
         return
-    if future.status != "error":  # cancelled or lost: Dask gave up on it without a result
+    if future.status != "error":  # cancelled: Dask gave up on it without a result
         raise RenderError(f"render task {future.key} ended {future.status} without a result; rerun the job "
                           "(frames already rendered are kept)")
     exc = future.exception()
