@@ -43,6 +43,7 @@ setup(
         "ros": [line for line in open("requirements/ros.txt") if line.strip() and not line.startswith("#")],
         "blender": ["bpy>=4.2"],
         "decompose": ["vhacdx>=0.1"],
+        "fast": ["zlib-ng>=1.0"],  # MCAP chunk CRCs checked several times faster
         "render": ["dask[distributed]>=2024.1", "imageio-ffmpeg>=0.5"],
     },
     zip_safe=False,

@@ -46,11 +46,12 @@ def mirror(engine: Any, view: Any, seconds: float) -> dict[str, Any]:
     marker_ms: list[float] = []
     update_ms: list[float] = []
     update_cpu = 0.0
-    last_joint = last_marker = 0
+    last_joint = last_marker = steps = 0
     cpu0, wall0 = cpu_seconds(), time.monotonic()
     next_step = wall0
     while time.monotonic() - wall0 < seconds:
         frame = engine.step()
+        steps += 1
         if view is not None:
             view.apply(frame, evaluate=False)
             cpu_before, before = cpu_seconds(), time.perf_counter()
@@ -68,7 +69,7 @@ def mirror(engine: Any, view: Any, seconds: float) -> dict[str, Any]:
         time.sleep(max(0.0, next_step - time.monotonic()))
     wall = time.monotonic() - wall0
     return {"cpu_percent": 100.0 * (cpu_seconds() - cpu0) / wall, "update_percent": 100.0 * update_cpu / wall,
-            "update_ms": update_ms, "joint_ms": joint_ms, "marker_ms": marker_ms, "steps": int(wall * STEP_HZ)}
+            "update_ms": update_ms, "joint_ms": joint_ms, "marker_ms": marker_ms, "steps_per_s": steps / wall}
 
 
 def percentiles(values: list[float]) -> str:
@@ -128,7 +129,7 @@ def main() -> int:
     print(f"live view: 1 kHz JointState + 30 Hz MarkerArray ({args.markers[0]} x {args.markers[1]} points)"
           f"{showcase}, {STEP_HZ:g} steps/s, {args.duration:g} s per run; sent {sent}")
     for label, run in (("engine only (baseline)", baseline), ("engine + Blender view", live)):
-        print(f"  {label:<24} CPU {run['cpu_percent']:5.1f} % of one core")
+        print(f"  {label:<24} CPU {run['cpu_percent']:5.1f} % of one core, {run['steps_per_s']:5.1f} steps/s")
         print(f"    joint state -> applied  {percentiles(run['joint_ms'])}")
         print(f"    markers     -> applied  {percentiles(run['marker_ms'])}")
     mirror_cpu = live["cpu_percent"] - live["update_percent"]

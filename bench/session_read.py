@@ -11,8 +11,9 @@ inputs; CPU time (process_time) is the figure compared, since wall time on a sha
 4. TFMessage (one transform each): ``decode_tf_messages`` vs ``deserialize_cdr``.
 5. ``read_session`` over MarkerArrays end to end, as MB/s of message bytes stage by stage: the scan alone,
    ``read_session`` (markers kept as columns), the same with every ``Marker`` object made, and
-   ``read_session_for_replay`` (markers streamed into the planner); then SessionWriter's write rate (what the
-   recorder pays per message).
+   ``read_session_for_replay`` (markers streamed into the planner), the last two also per wall second (the scan
+   reads ahead in a thread, so on a free second core wall time is below CPU time); then SessionWriter's write
+   rate (what the recorder pays per message).
 6. A rosbag2-style MCAP of JointStates only (uncompressed chunks, as ``ros2 bag record`` writes by default), stage
    by stage: the MCAP scan (``BagSource.message_runs``), ``read_session`` end to end, and rosbags' own loop
    (``AnyReader.messages`` + ``deserialize`` per message) as the baseline.
@@ -139,7 +140,9 @@ def bench_read_markers(n_arrays: int) -> list[tuple[str, str, float, float]]:
             (what, "scan only (LZ4, CRC, records)", megabytes / cpu_scan, wall_scan),
             (what, "read_session (markers as columns)", megabytes / cpu, wall),
             (what, "read_session + every Marker made", megabytes / cpu_events, wall_events),
-            (what, "read_session_for_replay (+ planner)", megabytes / cpu_replay, wall_replay)]
+            (what, "read_session_for_replay (+ planner)", megabytes / cpu_replay, wall_replay),
+            (what, "read_session, per wall s", megabytes / wall, wall),  # the scan reads ahead on a second core
+            (what, "read_session_for_replay, per wall s", megabytes / wall_replay, wall_replay)]
 
 
 def bench_rosbag2_joint_states(n: int) -> list[tuple[str, str, float, float]]:
@@ -290,7 +293,8 @@ def main() -> int:
     marker_bytes = 143_205 / 1e6  # one MarkerArray of 100 x 50 points
     print(f"rosbag2 JointState MCAP vs rosbags' loop: scan {scan / loop:.1f}x, read_session {read / loop:.1f}x;   "
           f"MarkerArray as columns {rows[7][2] / 100 * marker_bytes:,.0f} MB/s, read_session "
-          f"{rows[12][2]:,.0f} MB/s (aim >= 300), replay read {rows[14][2]:,.0f} MB/s (aim >= 300)")
+          f"{rows[12][2]:,.0f} MB/s (aim >= 300), replay read {rows[14][2]:,.0f} MB/s (aim >= 300) per CPU s "
+          f"({rows[15][2]:,.0f} and {rows[16][2]:,.0f} MB/s per wall s)")
     return 0
 
 

@@ -25,6 +25,8 @@ from typing import Any
 from apollo_blender_core.urdd import DEFAULT_ROOT_ENV, ResourcesRootDirectory, build_urdd
 
 ROBOT = "ur5"
+GROUND_DIP_LIMIT_M = 0.1
+"""How far below z = 0 a figure may reach and still get the default ground (lowered to its lowest point)."""
 PROJECT = Path(__file__).resolve().parents[1]
 
 
@@ -78,10 +80,10 @@ def finish(script: str, *, objects: Any = None, frame: int | None = None, frame_
     """Save or render the scene an example built (command line: see the module docstring).
 
     The picture has the paper look (:func:`~apollo_blender_core.blender.scene.apply_look`): the camera fits
-    ``objects`` and the background is white. ``ground`` (default: Cycles/EEVEE only) adds a light ground at z = 0
-    that catches their soft shadow (Cycles/EEVEE: a transparent film, the shadow kept in its alpha). Workbench
-    figures float on white by default: its studio light shows a floor seen at a grazing angle mid-grey, and some
-    figures (joints at one radian) reach below z = 0.
+    ``objects`` and the background is white. ``ground`` adds a light ground that catches their soft shadow
+    (Cycles/EEVEE: a transparent film, the shadow kept in its alpha), at z = 0 or just under a part that dips below
+    it (the UR5's wrist at zero joint angles); by default there is one unless the figure reaches further down than
+    :data:`GROUND_DIP_LIMIT_M` (joints at one radian), where a floor would leave the robot's base in the air.
     """
     import bpy
 
@@ -93,6 +95,7 @@ def finish(script: str, *, objects: Any = None, frame: int | None = None, frame_
         frame_camera,
         save_blend,
         set_world_color,
+        world_bounding_points,
     )
 
     args = figure_arguments(script)
@@ -102,8 +105,9 @@ def finish(script: str, *, objects: Any = None, frame: int | None = None, frame_
         scene.frame_set(frame)
     frame_camera(objects, frame_range=frame_range, azimuth_deg=azimuth_deg, elevation_deg=elevation_deg,
                  resolution=(width, height))
-    if ground or (ground is None and args.engine.lower() != "workbench"):
-        add_ground_plane(objects)
+    lowest = float(world_bounding_points(objects)[:, 2].min())
+    if ground or (ground is None and lowest > -GROUND_DIP_LIMIT_M):
+        add_ground_plane(objects, z=min(0.0, lowest))
     add_lighting("studio", objects)
     workbench = args.engine.lower() == "workbench"
     # Workbench shows the world as the background; Cycles/EEVEE are lit by it, so a dim world lights them and the

@@ -110,24 +110,34 @@ def keyframe_block(channels: Sequence[Channel], frames: ArrayLike, values: Array
     """Key several channels on the same frames: column ``i`` of ``values (n, len(channels))`` goes to
     ``channels[i] = (id_block, data_path, index, group)``; returns the F-curves.
 
-    Frames and values are checked once for the whole block and the ``co`` arrays of all F-curves are cut from one
-    float32 array; each channel is otherwise keyed as by :func:`keyframe_channel`.
+    Frames and values are checked once for the whole block and the ``co`` arrays of all F-curves are written
+    through one float32 buffer; each channel is otherwise keyed as by :func:`keyframe_channel`.
     """
     frames_arr, values_arr = _checked_keys(frames, values, channels)
     code = interpolation_code(interpolation)
+    lengths: dict[tuple[int, str], int] = {}  # each property resolved once, however many of its indices are keyed
     for id_block, data_path, index, _ in channels:
-        _check_path(id_block, data_path, index)
+        length = lengths.get((id(id_block), data_path))
+        if length is None:
+            length = lengths[(id(id_block), data_path)] = _keyable_length(id_block, data_path, index)
+        if not 0 <= index < length:
+            raise ReplayError(f"{_describe([(id_block, data_path, index, None)])}: index {index} is outside "
+                              f"0..{length - 1}")
     curves = [compat.fcurve_for(*channel) for channel in channels]
-    co = np.empty((len(channels), frames_arr.size, 2), dtype=np.float32)
-    co[:, :, 0] = frames_arr
-    co[:, :, 1] = values_arr.T
-    for fcurve, row, row_co in zip(curves, values_arr.T, co, strict=True):
-        _replace_keys(fcurve, frames_arr, row, row_co, code)
+    # one co buffer, its frames written once and its values per channel: Blender copies it in each time
+    co = np.empty((frames_arr.size, 2), dtype=np.float32)
+    co[:, 0] = frames_arr
+    codes = np.full(frames_arr.size, code, dtype=KEY_ENUM_DTYPE)
+    for fcurve, row in zip(curves, values_arr.T, strict=True):
+        co[:, 1] = row
+        _replace_keys(fcurve, frames_arr, row, co, codes)
     return curves
 
 
-def _replace_keys(fcurve: Any, frames: np.ndarray, values: np.ndarray, co: np.ndarray, code: int) -> None:
-    """Write the keys ``co (n, 2)`` (float32 ``frames``, ``values``) over those of ``fcurve`` in their range."""
+def _replace_keys(fcurve: Any, frames: np.ndarray, values: np.ndarray, co: np.ndarray, codes: np.ndarray) -> None:
+    """Write the keys ``co (n, 2)`` (float32 ``frames``, ``values``; interpolation ``codes (n,)``) over those of
+    ``fcurve`` in their range."""
+    code = int(codes[0])
     points = fcurve.keyframe_points
     n_old = len(points)
     # keys store float32 frames: the range is compared in float32 too, so a key on the same frame is always replaced
@@ -143,22 +153,22 @@ def _replace_keys(fcurve: Any, frames: np.ndarray, values: np.ndarray, co: np.nd
             kept = {name: array[keep] for name, array in old.items()}
             _write_merged(fcurve, kept, co, code)
             return
-    _write_new(fcurve, co, code)
+    _write_new(fcurve, co, codes)
 
 
-def _check_path(id_block: Any, data_path: str, index: int) -> None:
+def _keyable_length(id_block: Any, data_path: str, index: int) -> int:
+    """How many entries ``id_block.<data_path>`` has (1 for a scalar); a clear error when it cannot be keyed."""
     try:
         target = id_block.path_resolve(data_path)
     except (ValueError, AttributeError):
         raise ReplayError(f"{_describe([(id_block, data_path, index, None)])}: {type(id_block).__name__} has no "
                           f"property {data_path!r}; check the path") from None
+    if isinstance(target, str):
+        raise ReplayError(f"{_describe([(id_block, data_path, index, None)])}: a text property is not animatable")
     try:
-        length = len(target)
+        return len(target)
     except TypeError:
-        length = 1
-    if isinstance(target, str) or not 0 <= index < length:
-        raise ReplayError(f"{_describe([(id_block, data_path, index, None)])}: index {index} is outside "
-                          f"0..{length - 1} or the property is not animatable")
+        return 1
 
 
 def keyframe_channels(
@@ -276,13 +286,13 @@ def _append_small(fcurve: Any, frames: np.ndarray, values: np.ndarray, code: int
         fcurve.update()
 
 
-def _write_new(fcurve: Any, co: np.ndarray, code: int) -> None:
+def _write_new(fcurve: Any, co: np.ndarray, codes: np.ndarray) -> None:
     points = fcurve.keyframe_points
-    n = co.shape[0]
-    points.add(n)
+    points.add(co.shape[0])
     points.foreach_set("co", co.reshape(-1))
+    code = int(codes[0])
     if code != _BEZIER:  # new keys are BEZIER already
-        points.foreach_set("interpolation", np.full(n, code, dtype=KEY_ENUM_DTYPE))
+        points.foreach_set("interpolation", codes)
     if code in _HANDLE_FREE:
         # keys are written sorted, and LINEAR/CONSTANT segments never read handles, so the costly sort and handle
         # pass of fcurve.update() (half the time of a bulk write) is skipped; Blender recomputes handles itself

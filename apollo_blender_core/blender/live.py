@@ -122,6 +122,7 @@ class LiveView:
         self.collection.children.link(self.marker_collection)
         self.robot: Any = None  # ChainBlender
         self.robot_version = 0
+        self._pose: tuple[Any, Any] | None = None  # (q, T_fixed_root) the robot was last posed with
         self.resolve_resource = resolve_resource
         self.problems: list[str] = []
         self._markers: dict[MarkerKey, _ShownMarker] = {}
@@ -134,8 +135,13 @@ class LiveView:
             self._respawn(frame.robot)
             self.robot_version = frame.robot_version
         if self.robot is not None and frame.q is not None:
-            self.robot.set_state(frame.q)
-            self.robot.set_base_pose(frame.T_fixed_root)
+            q = np.asarray(frame.q, dtype=np.float64)
+            base = np.asarray(frame.T_fixed_root, dtype=np.float64)
+            if self._pose is None or not np.array_equal(q, self._pose[0]):
+                self.robot.set_state(q)
+            if self._pose is None or not np.array_equal(base, self._pose[1]):
+                self.robot.set_base_pose(base)
+            self._pose = (q.copy(), base.copy())
         for key in frame.removed_markers:
             self._hide_marker(key)
         for key in frame.changed_markers:
@@ -154,6 +160,7 @@ class LiveView:
         if self.robot is not None:
             self.robot.remove()
             self.robot = None
+        self._pose = None
         if source is not None:
             spawn_from = source.chain if source.chain is not None else source.robot
             self.robot = ChainBlender.spawn(spawn_from, collection=self.collection)
@@ -167,8 +174,8 @@ class LiveView:
     def _show_marker(self, marker: LiveMarkerLike) -> None:
         shown = self._markers.get(marker.key)
         if shown is not None and (shown.kind != marker.kind or (
-                marker.kind not in GN_KINDS and shown.geometry_key != marker.geometry_key)):
-            self._remove_marker(marker.key)  # another kind, text or mesh file: replay's object of it
+                marker.kind == "mesh" and shown.geometry_key != marker.geometry_key)):
+            self._remove_marker(marker.key)  # another kind or mesh file: replay's object of it
             shown = None
         if shown is None:
             name = f"marker:{marker.key[0]}:{marker.key[1]}:{marker.key[2]}"
@@ -186,12 +193,19 @@ class LiveView:
         self._set_look(shown, marker)
 
     def _remesh(self, shown: _ShownMarker, marker: LiveMarkerLike) -> None:
-        """The marker's new geometry: its points written in place when only they moved, else a new mesh."""
+        """The marker's new geometry on the data shown (a new data-block makes Blender rebuild the scene's
+        relations): a text's new body; the points (and per-point colours) written in place when only they
+        changed; else replay's mesh of the geometry."""
         mesh, geometry = shown.obj.data, marker.geometry
         points = np.ascontiguousarray(geometry.points, dtype=np.float32).reshape(-1, 3)
-        if (marker.type == shown.type and geometry.colors is None and len(mesh.vertices) == len(points)
-                and mesh.color_attributes.get(COLOR_ATTRIBUTE) is None):
+        colors = mesh.color_attributes.get(COLOR_ATTRIBUTE) if shown.kind != "text" else None
+        if shown.kind == "text":
+            mesh.body = geometry.text or " "  # as replay's text object
+        elif (marker.type == shown.type and len(mesh.vertices) == len(points)
+                and (geometry.colors is None) == (colors is None)):
             compat.set_vertex_positions(mesh, points.reshape(-1))
+            if colors is not None:
+                colors.data.foreach_set("color", np.ascontiguousarray(geometry.colors, dtype=np.float32).reshape(-1))
             mesh.update()
         else:
             shown.obj.data = geometries_mesh(marker.kind, MarkerGeometries.from_list([geometry]), mesh.name)
@@ -240,12 +254,8 @@ class LiveView:
         if collection is None:
             collection = bpy.data.collections.new(track.collection_name)
             self.collection.children.link(collection)
-        if track.kind == POINTS_KIND and len(objects) == 1:  # the same object and modifier, the newer points
-            obj = objects[0]
-            old = obj.data
-            obj.data = points_mesh(track, old.name)
-            if old.users == 0:
-                bpy.data.meshes.remove(old)
+        if track.kind == POINTS_KIND and len(objects) == 1:  # the same object, modifier and mesh, the newer points
+            points_mesh(track, objects[0].data.name, into=objects[0].data)
         else:
             for obj in objects:
                 _remove_object(obj)

@@ -244,14 +244,15 @@ def frame_and_light(scene: Any, framing: Any, *, camera: str = "auto", look: str
     :class:`~apollo_blender_core.planning.framing.Framing`: the camera to ``framing.points`` (the whole replay), the
     lights and ground to ``framing.start_points`` (the first frame). None or no points: a default camera, no look.
 
-    ``camera``: ``"auto"``, ``"none"`` or the name of a camera object; ``look``: a lighting preset (``"studio"``
-    adds a ground plane and a backdrop colour) or ``"none"``; ``ground_z``: the studio ground's height in the
-    fixed frame (default 0, where RViz draws its grid), None for no ground.
+    ``camera``: ``"auto"`` or ``"robot"`` (a camera fitted to the framing), ``"none"`` or the name of a camera
+    object; ``look``: a lighting preset (``"studio"`` adds a ground plane and a backdrop colour) or ``"none"``;
+    ``ground_z``: the studio ground's height in the fixed frame (default 0, where RViz draws its grid), None for no
+    ground.
     """
     from apollo_blender_core.blender import scene as scene_helpers
 
     points = None if framing is None or len(framing.points) == 0 else framing.points
-    if camera == "auto":
+    if camera in ("auto", "robot"):
         if points is not None:
             scene_helpers.frame_camera(points=points, scene=scene)
         else:

@@ -25,7 +25,7 @@ import bpy
 import numpy as np
 from numpy.typing import NDArray
 
-from apollo_blender_core.blender.animation import keyframe_channel
+from apollo_blender_core.blender.animation import keyframe_block, keyframe_channel
 from apollo_blender_core.blender.compat import set_corner_vertices, set_edge_vertices, set_vertex_positions
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, shared_material
 from apollo_blender_core.model.transforms import continuous_quaternions, matrix_to_quaternion_wxyz
@@ -78,15 +78,12 @@ def build_marker_objects(
 
 
 # ----------------------------------------------------------------------------------------------------------------
-# keys only where values change
+# keys only where values change: worked out on the track's distinct looks (pose, scale, colour rows), not per frame
 
-
-def _change_frames(values: NDArray[Any], alive: NDArray[Any]) -> NDArray[Any]:
-    """Indices (K,) where ``values`` (F, c) changes, considering alive frames only (dead frames repeat the last)."""
-    filled = _forward_fill(values, alive)
-    changed = np.ones(filled.shape[0], bool)
-    changed[1:] = np.any(filled[1:] != filled[:-1], axis=tuple(range(1, filled.ndim)))
-    return np.flatnonzero(changed)
+# what a track holds on frames where it is not alive (as MarkerTrack gives them): seen only by never-alive objects
+_DEAD_POSE = np.eye(4)
+_DEAD_SCALE = np.zeros(3)
+_DEAD_COLOR = np.zeros(4, np.float32)
 
 
 def _forward_fill(values: NDArray[Any], alive: NDArray[Any]) -> NDArray[Any]:
@@ -100,37 +97,51 @@ def _forward_fill(values: NDArray[Any], alive: NDArray[Any]) -> NDArray[Any]:
     return filled
 
 
-def _key_changes(id_block: Any, data_path: str, frames: NDArray[Any], values: NDArray[Any],
-                 alive: NDArray[Any]) -> None:
-    """CONSTANT keys of ``values`` (F, c) at the frames where they change."""
+def _look_changes(track: MarkerTrack, alive: NDArray[Any]) -> tuple[NDArray[Any], NDArray[Any]]:
+    """``(at, rows)``: the frame indices (K,) where the look shown changes, considering alive frames only (dead
+    frames hold the last alive look), and the look row (K,) from each (-1: the not-alive values)."""
+    filled = _forward_fill(track.look_index, alive)
+    at = np.flatnonzero(np.concatenate([[True], filled[1:] != filled[:-1]]))
+    return at, filled[at]
+
+
+def _look_values(table: NDArray[Any], dead: NDArray[Any], rows: NDArray[Any]) -> NDArray[Any]:
+    """``table[rows]``, with the ``dead`` values for rows -1."""
+    values: NDArray[Any] = np.concatenate([table, dead[None]])[rows]
+    return values
+
+
+def _key_rows(id_block: Any, data_path: str, frames: NDArray[Any], values: NDArray[Any]) -> None:
+    """CONSTANT keys of ``values (K, c)`` at ``frames (K,)``, only where a row differs from the one before."""
     values = values.reshape(values.shape[0], -1)
-    at = _change_frames(values, alive)
-    filled = _forward_fill(values, alive)
-    for c in range(values.shape[1]):
-        keyframe_channel(id_block, data_path, c, frames[at], filled[at, c], interpolation="CONSTANT")
+    changed = np.ones(values.shape[0], bool)
+    changed[1:] = np.any(values[1:] != values[:-1], axis=1)
+    keyframe_block([(id_block, data_path, c, None) for c in range(values.shape[1])], frames[changed],
+                   values[changed], interpolation="CONSTANT")
 
 
-def _key_pose(obj: Any, frames: NDArray[Any], T: NDArray[Any], alive: NDArray[Any], scale: NDArray[Any] | None) -> None:
+def _key_pose(obj: Any, frames: NDArray[Any], track: MarkerTrack, rows: NDArray[Any], scale: bool) -> None:
+    """Location + quaternion (and, with ``scale``, the object scale) of the looks ``rows`` at ``frames``."""
     obj.rotation_mode = "QUATERNION"
-    T = _forward_fill(T, alive)
+    T = _look_values(track.look_pose, _DEAD_POSE, rows)
     q = continuous_quaternions(matrix_to_quaternion_wxyz(T[:, :3, :3]))
-    _key_changes(obj, "location", frames, T[:, :3, 3], alive)
-    _key_changes(obj, "rotation_quaternion", frames, q, alive)
-    if scale is not None:
-        _key_changes(obj, "scale", frames, scale, alive)
+    _key_rows(obj, "location", frames, T[:, :3, 3])
+    _key_rows(obj, "rotation_quaternion", frames, q)
+    if scale:
+        _key_rows(obj, "scale", frames, object_scale(track.kind, _look_values(track.look_scale, _DEAD_SCALE, rows)))
 
 
 def _key_visibility(obj: Any, frames: NDArray[Any], alive: NDArray[Any]) -> None:
     hidden = (~alive).astype(np.float64)
     at = np.flatnonzero(np.concatenate([[True], hidden[1:] != hidden[:-1]]))
-    keyframe_channel(obj, "hide_render", 0, frames[at], hidden[at], interpolation="CONSTANT")
-    keyframe_channel(obj, "hide_viewport", 0, frames[at], hidden[at], interpolation="CONSTANT")
+    keyframe_block([(obj, "hide_render", 0, None), (obj, "hide_viewport", 0, None)], frames[at],
+                   np.repeat(hidden[at, None], 2, axis=1), interpolation="CONSTANT")
     obj.hide_render = bool(hidden[0])
     obj.hide_viewport = bool(hidden[0])
 
 
-def _key_color(obj: Any, frames: NDArray[Any], color: NDArray[Any], alive: NDArray[Any]) -> None:
-    _key_changes(obj, "color", frames, color.astype(np.float64), alive)
+def _key_color(obj: Any, frames: NDArray[Any], track: MarkerTrack, rows: NDArray[Any]) -> None:
+    _key_rows(obj, "color", frames, _look_values(track.look_color, _DEAD_COLOR, rows).astype(np.float64))
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -313,10 +324,11 @@ def _build_gn_track(track: MarkerTrack, frames: NDArray[Any], collection: Any) -
     version = np.where(alive, track.geometry_index, -1).astype(np.float64)
     at = np.flatnonzero(np.concatenate([[True], version[1:] != version[:-1]]))
     keyframe_channel(obj, version_path, 0, frames[at], version[at], interpolation="CONSTANT")
+    at, rows = _look_changes(track, alive)
     if track.kind != "triangles":
-        _key_changes(obj, scale_path, frames, track.scale, alive)
-    _key_color(obj, frames, track.color, alive)
-    _key_pose(obj, frames, track.T_fixed_marker, alive, None)
+        _key_rows(obj, scale_path, frames[at], _look_values(track.look_scale, _DEAD_SCALE, rows))
+    _key_color(obj, frames[at], track, rows)
+    _key_pose(obj, frames[at], track, rows, False)
     _key_visibility(obj, frames, alive)
     obj["apollo_marker"] = f"{track.topic} {track.ns}/{track.marker_id} {track.kind}"
     return obj
@@ -335,8 +347,9 @@ def _build_per_geometry(track: MarkerTrack, frames: NDArray[Any], collection: An
         collection.objects.link(obj)
         alive = track.geometry_index == index
         obj[MESH_COLORS_PROPERTY] = 0.0
-        _key_color(obj, frames, track.color, alive)
-        _key_pose(obj, frames, track.T_fixed_marker, alive, object_scale(track.kind, track.scale))
+        at, rows = _look_changes(track, alive)
+        _key_color(obj, frames[at], track, rows)
+        _key_pose(obj, frames[at], track, rows, True)
         _key_visibility(obj, frames, alive)
         obj["apollo_marker"] = f"{track.topic} {track.ns}/{track.marker_id} {track.kind}"
 
@@ -354,6 +367,8 @@ def text_object(name: str, text: str) -> Any:
     curve.align_y = "CENTER"
     curve.materials.append(shared_material())
     obj = bpy.data.objects.new(name, curve)
+    obj.display.show_shadows = False  # a label casts no shadow on the ground (Workbench; then EEVEE and Cycles)
+    obj.visible_shadow = False
     # view facing: copy the camera's rotation; scene.frame_camera retargets this constraint to the scene camera
     constraint = obj.constraints.new("COPY_ROTATION")
     constraint.name = FACE_CAMERA_CONSTRAINT

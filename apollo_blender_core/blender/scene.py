@@ -36,6 +36,12 @@ GROUND_RGBA = (0.92, 0.92, 0.92, 1.0)
 """Linear RGBA of the ground plane: a shade off the white background, so that it is there without dominating."""
 TRANSLUCENT_ALPHA = 0.999
 WORKBENCH_STUDIO_EXPOSURE = 0.7
+WORKBENCH_GROUND_GAIN = 1.4
+"""Factor on the ground's colour under Workbench's studio light, which lights an upward face seen from the default
+camera height at about a third of its colour: with it (and the exposure) the ground shows light, not mid-grey."""
+WORKBENCH_SHADOW_TRAVEL = (-0.2, 0.25, -1.0)
+"""World direction Workbench's shadow light travels: from high above, away from the default camera, so the
+subject's shadow falls on the ground beside it."""
 GROUND_SIZE_FACTOR = 1.5
 _GROUND_RGBA_PROPERTY = "apollo_ground_rgba"
 
@@ -373,10 +379,11 @@ def add_ground_plane(
 def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     """Give ``scene``'s render engine the paper look; returns the scene. Call it after choosing the engine.
 
-    Every engine: the scene's own colours in the picture. Workbench: studio light with soft shadows (received by
-    the ground plane) and cavity, each mesh's colour attribute where it has one and ``obj.color`` (with alpha)
-    elsewhere (see :mod:`apollo_blender_core.blender.materials`); flat light when some visible object is
-    translucent, because Workbench's studio light greys out colours seen through alpha. EEVEE: soft shadows.
+    Every engine: the scene's own colours in the picture. Workbench: studio light with soft shadows cast from
+    above onto the ground plane (its colour raised by :data:`WORKBENCH_GROUND_GAIN`) and cavity, each mesh's colour
+    attribute where it has one and ``obj.color`` (with alpha) elsewhere (see
+    :mod:`apollo_blender_core.blender.materials`); flat light when some visible object is translucent, because
+    Workbench's studio light greys out colours seen through alpha. EEVEE: soft shadows.
     Cycles: the AgX (else Filmic) view. ``quality`` (``draft``, ``preview``, ``final``) picks the Workbench
     anti-aliasing: ``draft`` one pass with the post-process filter (FXAA), so text edges stay smooth at 1 sample.
     """
@@ -403,7 +410,9 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
         scene.eevee.shadow_ray_count = 2 if quality == "final" else 1
     ground = scene.objects.get(GROUND_NAME)
     if ground is not None and _GROUND_RGBA_PROPERTY in ground:
-        ground.color = list(ground[_GROUND_RGBA_PROPERTY])
+        *rgb, alpha = ground[_GROUND_RGBA_PROPERTY]
+        gain = WORKBENCH_GROUND_GAIN if studio else 1.0
+        ground.color = [*(gain * c for c in rgb), alpha]
         ground.data.color_attributes[COLOR_ATTRIBUTE].data.foreach_set("color", list(ground.color) * 4)
     return scene
 
@@ -415,7 +424,7 @@ def _workbench_look(scene: Any, quality: str) -> None:
     shading.studio_light = "Default"
     shading.use_world_space_lighting = False
     shading.show_shadows = True
-    shading.shadow_intensity = 0.3
+    shading.shadow_intensity = 0.4
     shading.show_cavity = True
     shading.cavity_type = "WORLD"
     shading.cavity_ridge_factor = 0.6
@@ -425,7 +434,9 @@ def _workbench_look(scene: Any, quality: str) -> None:
     shading.show_backface_culling = False
     scene.display.shadow_focus = 0.6  # soft edges
     scene.display.shadow_shift = 0.05
-    scene.display.light_direction = (0.35, -0.45, 0.82)
+    # Workbench reads the light's direction (x, y, z) as the world direction (-x, z, -y) it travels
+    travel = np.asarray(WORKBENCH_SHADOW_TRAVEL) / np.linalg.norm(WORKBENCH_SHADOW_TRAVEL)
+    scene.display.light_direction = (float(-travel[0]), float(-travel[2]), float(travel[1]))
     scene.display.render_aa = {"draft": "FXAA", "preview": "8", "final": "16"}[quality]
 
 

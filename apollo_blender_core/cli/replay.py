@@ -48,8 +48,10 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--frames", metavar="A:B", help="frames to render, inclusive, Blender numbering from 1; negative "
                                                    "counts from the end (-1:-1 = the last frame). A still renders A "
                                                    "(default: the last frame)")
-    p.add_argument("--camera", default="auto", metavar="auto|none|NAME",
-                   help="'auto' frames the robots and markers over the replay (default); 'none' adds no camera")
+    p.add_argument("--camera", default="auto", metavar="auto|robot|none|NAME",
+                   help="'auto' frames everything shown over the replay: robots, markers and displays (default); "
+                        "'robot' frames the robots and markers only; 'none' adds no camera; NAME uses that camera "
+                        "object of the scene")
     p.add_argument("--look", default="studio", choices=("studio", "soft", "sun", "flat", "none"),
                    help="lighting preset; studio also adds a ground plane (default: studio)")
     ground = p.add_mutually_exclusive_group()

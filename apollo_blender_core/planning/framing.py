@@ -1,10 +1,13 @@
 """What a replay's automatic camera, lights and ground plane are fitted to (pure numpy).
 
-:func:`plan_framing` returns world-space points that enclose everything the replay shows (robot links and alive
-markers) on a subsample of its frames (:data:`FRAMING_SAMPLES` at most, evenly spread, first and last included):
-the corners of each link's or marker's bounding box, moved by its planned pose. Nothing is loaded into Blender or
-evaluated there, so the cost grows with the number of links and markers, not with the session length. Mesh bounds
-come from the file's header where it has one (glTF accessors), else from loading the file once.
+:func:`plan_framing` returns world-space points that enclose everything the replay shows (robot links, alive
+markers and world displays) on a subsample of its frames (:data:`FRAMING_SAMPLES` at most, evenly spread, first and
+last included): the corners of each link's or marker's bounding box, moved by its planned pose, and (for the
+camera, not the lights and ground) per display topic and sampled frame the corners of the box around what it shows
+there (:func:`display_points`). Nothing is
+loaded into Blender or evaluated there, so the cost grows with the number of links, markers and display topics, not
+with the session length. Mesh bounds come from the file's header where it has one (glTF accessors), else from
+loading the file once.
 """
 
 from __future__ import annotations
@@ -20,6 +23,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ApolloBlenderError
+from apollo_blender_core.planning.displays.arrows import ArrowSet
+from apollo_blender_core.planning.displays.camera import CameraGeometry, CameraImageGeometry
+from apollo_blender_core.planning.displays.lines import PolylineSet
+from apollo_blender_core.planning.displays.maps import MapGeometry
+from apollo_blender_core.planning.displays.model import SHOWN_FOREVER
+from apollo_blender_core.planning.displays.points import PointSet
+from apollo_blender_core.planning.displays.trajectories import TrajectoryGeometry
 
 FloatArray = NDArray[np.float64]
 FRAMING_SAMPLES = 60
@@ -33,7 +43,8 @@ _STL_RECORD = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("att
 @dataclass(frozen=True)
 class Framing:
     """World corners of what the replay shows: ``points (n, 3)`` on the sampled ``frame_numbers`` (what the camera
-    fits) and ``start_points (m, 3)`` on the first frame (what the lights and ground fit, as the scene opens)."""
+    fits: robots, markers and displays) and ``start_points (m, 3)`` of the robots and markers on the first frame
+    (what the lights and ground fit, as the scene opens)."""
 
     points: FloatArray
     start_points: FloatArray
@@ -206,8 +217,10 @@ def _track_boxes(track: Any, geometry: NDArray[np.int64], scale: FloatArray,
         found = np.ones(len(geometry), bool)
         for row, g in enumerate(geometry):
             if track.kind == "text":
-                half = max(0.5, 0.5 * TEXT_WIDTH_PER_CHARACTER * len(table.texts[g])) * abs(float(scale[row, 2]))
-                boxes[row] = [[-half] * 3, [half] * 3]  # whatever way it turns, it faces the camera
+                height = abs(float(scale[row, 2]))
+                half = max(0.5, 0.5 * TEXT_WIDTH_PER_CHARACTER * len(table.texts[g])) * height
+                # it turns about the vertical to face the camera: its width is horizontal, its height vertical
+                boxes[row] = [[-half, -half, -height], [half, half, height]]
                 continue
             path = resources.get(table.mesh_resources[g])
             bounds = bounds_of_file(Path(path)) if path is not None else None
@@ -249,11 +262,158 @@ def marker_points(timeline: Any, indices: NDArray[np.int64], resources: Mapping[
     return np.concatenate(out) if out else np.zeros((0, 3))
 
 
+# ----------------------------------------------------------------------------------------------------------------
+# world displays
+
+CLOUD_PERCENTILE = 1.0
+"""A cloud message frames its ``CLOUD_PERCENTILE`` .. ``100 - CLOUD_PERCENTILE`` percentile box per axis ..."""
+CLOUD_WIDENING = 0.1
+"""... widened by this share of its size on each side (never beyond the message's points): a dense cloud is framed
+whole, a few stray points far outside it are not."""
+CLOUD_POINTS_PER_TOPIC = 100_000
+"""Points of one cloud topic that its percentiles are taken over (evenly picked in each message)."""
+
+ElementBoxes = tuple[FloatArray, NDArray[np.int64], NDArray[np.int64]]
+"""World boxes ``(M, 2, 3)`` of a display's elements and the Blender frames each is shown on (``start <= f < end``)."""
+
+
+def shown_on(start: Any, end: Any, frames: NDArray[np.int64]) -> NDArray[np.bool_]:
+    """(M,) whether each element shown on ``start <= f < end`` is shown on one of the sorted Blender ``frames``."""
+    start, end = np.asarray(start, np.int64).reshape(-1), np.asarray(end, np.int64).reshape(-1)
+    if len(frames) == 0:
+        return np.zeros(start.size, bool)
+    at = np.searchsorted(frames, start, side="left")
+    shown: NDArray[np.bool_] = (at < len(frames)) & (frames[np.minimum(at, len(frames) - 1)] < end)
+    return shown
+
+
+def robust_bounds(points: FloatArray) -> FloatArray:
+    """``(2, 3)`` box of a cloud's ``points (n, 3)`` that leaves out far strays (see :data:`CLOUD_PERCENTILE`)."""
+    low, high = np.percentile(points, [CLOUD_PERCENTILE, 100 - CLOUD_PERCENTILE], axis=0, method="nearest")
+    widening = CLOUD_WIDENING * (high - low)
+    return np.stack([np.maximum(low - widening, points.min(axis=0)), np.minimum(high + widening, points.max(axis=0))])
+
+
+def _grouped_bounds(points: FloatArray, counts: NDArray[np.int64], pad: float) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Boxes ``(M, 2, 3)`` of consecutive groups of ``counts (M,)`` points each, grown by ``pad``, and which groups
+    have points."""
+    having = counts > 0
+    boxes = np.zeros((counts.size, 2, 3))
+    if having.any():
+        first = (np.cumsum(counts) - counts)[having]
+        boxes[having, 0] = np.minimum.reduceat(points, first, axis=0) - pad
+        boxes[having, 1] = np.maximum.reduceat(points, first, axis=0) + pad
+    return boxes, having
+
+
+def _cloud_boxes(cloud: Any, frames: NDArray[np.int64]) -> ElementBoxes:
+    counts = np.asarray(cloud.counts, np.int64)
+    shown = np.flatnonzero(shown_on(cloud.start_frame, cloud.end_frame, frames) & (counts > 0))
+    offsets = np.cumsum(counts) - counts
+    per_message = max(CLOUD_POINTS_PER_TOPIC // max(shown.size, 1), 16)
+    boxes = np.zeros((shown.size, 2, 3))
+    for row, message in enumerate(shown):
+        step = -(-int(counts[message]) // per_message)
+        boxes[row] = robust_bounds(np.asarray(cloud.points[offsets[message]:offsets[message] + counts[message]:step],
+                                              np.float64))
+    boxes += np.array([[-1.0], [1.0]]) * cloud.radius_m
+    return boxes, np.asarray(cloud.start_frame, np.int64)[shown], np.asarray(cloud.end_frame, np.int64)[shown]
+
+
+def _polyline_boxes(lines: Any, frames: NDArray[np.int64]) -> ElementBoxes:
+    boxes, having = _grouped_bounds(np.asarray(lines.points, np.float64), np.asarray(lines.counts, np.int64),
+                                    lines.radius_m)
+    return boxes[having], np.asarray(lines.start_frame, np.int64)[having], np.asarray(lines.end_frame, np.int64)[having]
+
+
+def _arrow_boxes(arrows: Any, frames: NDArray[np.int64]) -> ElementBoxes:
+    start, end = (np.repeat(np.asarray(f, np.int64), arrows.counts) for f in (arrows.start_frame, arrows.end_frame))
+    shown = shown_on(start, end, frames)
+    ends = np.stack([np.asarray(arrows.T_world_arrow, np.float64)[shown, :3, 3], arrows.tips()[shown]], axis=1)
+    boxes, _ = _grouped_bounds(ends.reshape(-1, 3), np.full(int(shown.sum()), 2, np.int64), arrows.head_radius_m)
+    return boxes, start[shown], end[shown]
+
+
+def _plane_boxes(planes: Any, frames: NDArray[np.int64]) -> ElementBoxes:
+    versions = planes.versions
+    corners = np.asarray([v.corners_world for v in versions], np.float64).reshape(-1, 4, 3)
+    return (np.stack([corners.min(axis=1), corners.max(axis=1)], axis=1),
+            np.array([v.start_frame for v in versions], np.int64), np.array([v.end_frame for v in versions], np.int64))
+
+
+def _camera_boxes(camera: Any, frames: NDArray[np.int64]) -> ElementBoxes:
+    keys = np.asarray(camera.frames, np.int64).reshape(-1)
+    centres = np.asarray(camera.T_world_camera, np.float64).reshape(-1, 4, 4)[:, None, :3, 3]
+    start = np.append(np.iinfo(np.int32).min, keys[1:])  # the first pose holds before its key too
+    return np.repeat(centres, 2, axis=1), start, np.append(keys[1:], SHOWN_FOREVER)
+
+
+def display_points(tracks: Sequence[Any], frames: Any,
+                   bounds_of_robot: Callable[[Any], Sequence[FloatArray | None]] = link_bounds) -> FloatArray:
+    """World corners ``(n, 3)`` of what the display ``tracks`` (:class:`~.displays.DisplayTrack`) show on the Blender
+    ``frames``: per topic and frame, the 8 corners of the box around its elements shown there (distinct corners
+    only, so a flat map that never changes gives its 4 corners however long the replay). What frames an element:
+
+    - point clouds and scans: each message's robust box (:func:`robust_bounds`), grown by the point radius;
+    - paths and polygons: each polyline's points, grown by the line radius;
+    - poses and odometry: each arrow's base and tip, grown by the head radius;
+    - maps and camera images: the four corners of each version's plane;
+    - cameras: the optical centre (its images frame the rest of the frustum);
+    - planned trajectories: every link box of every ghost (``bounds_of_robot(robot)``: per link, see
+      :func:`link_bounds`).
+    """
+    sampled = np.unique(np.asarray(frames, np.int64))
+    out = []
+    for track in tracks:
+        geometry = track.geometry
+        if geometry is None:
+            continue
+        if isinstance(geometry, TrajectoryGeometry):
+            boxes, start, end = _ghost_boxes(geometry, sampled, bounds_of_robot(geometry.robot))
+        else:
+            boxes, start, end = _ELEMENT_BOXES[type(geometry)](geometry, sampled)
+        corners = [box_corners(np.stack([boxes[on, 0].min(axis=0), boxes[on, 1].max(axis=0)]))
+                   for on in ((start <= f) & (f < end) for f in sampled) if on.any()]
+        if corners:
+            out.append(np.unique(np.concatenate(corners), axis=0))
+    return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+def _ghost_boxes(trajectory: Any, frames: NDArray[np.int64], bounds: Sequence[FloatArray | None]) -> ElementBoxes:
+    motions = [m for m in trajectory.motions if shown_on(m.start_frame, m.end_frame, frames)[0]]
+    boxes = []
+    for m in motions:
+        ghost = _Posed(trajectory.robot, m.states, m.T_world_base)
+        corners = robot_points(ghost, bounds, np.asarray(m.ghost_points, np.int64))
+        boxes.append(_min_max(corners) if len(corners) else np.full((2, 3), np.nan))
+    found = [i for i, box in enumerate(boxes) if np.isfinite(box).all()]
+    return (np.asarray([boxes[i] for i in found]).reshape(-1, 2, 3),
+            np.array([motions[i].start_frame for i in found], np.int64),
+            np.array([motions[i].end_frame for i in found], np.int64))
+
+
+@dataclass(frozen=True)
+class _Posed:
+    """A robot's states and root poses, as :func:`robot_points` reads a planned motion."""
+
+    robot: Any
+    q: FloatArray
+    T_fixed_root: FloatArray
+
+
+_ELEMENT_BOXES: dict[type, Callable[[Any, NDArray[np.int64]], ElementBoxes]] = {
+    PointSet: _cloud_boxes, PolylineSet: _polyline_boxes, ArrowSet: _arrow_boxes, MapGeometry: _plane_boxes,
+    CameraImageGeometry: _plane_boxes, CameraGeometry: _camera_boxes,
+}
+
+
 def plan_framing(plan: Any, chains: Sequence[Any | None] = (), resources: Mapping[str, Path] | None = None, *,
-                 samples: int = FRAMING_SAMPLES) -> Framing:
+                 displays: Sequence[Any] = (), samples: int = FRAMING_SAMPLES) -> Framing:
     """What to frame over ``plan`` (a :class:`~apollo_blender_core.planning.replay.ReplayPlan`): its robots (with
-    the URDD ``chains`` they are spawned from, one per robot or None) and markers, on ``samples`` frames."""
+    the URDD ``chains`` they are spawned from, one per robot or None), markers and, for the camera only, the world
+    ``displays`` (:class:`~.displays.DisplayTrack`, see :func:`display_points`), on ``samples`` frames."""
     indices = sample_frame_indices(plan.num_frames, samples)
+    frame_numbers = np.asarray(plan.frame_numbers, np.int64)
     cache: dict[Path, FloatArray | None] = {}
 
     def bounds_of_file(path: Path) -> FloatArray | None:
@@ -264,12 +424,18 @@ def plan_framing(plan: Any, chains: Sequence[Any | None] = (), resources: Mappin
     links = [link_bounds(motion.robot, chains[index] if index < len(chains) else None, bounds_of_file)
              for index, motion in enumerate(plan.robots)]
 
-    def corners(at: NDArray[np.int64]) -> FloatArray:
+    def bounds_of_robot(robot: Any) -> Sequence[FloatArray | None]:
+        same = [bounds for motion, bounds in zip(plan.robots, links, strict=True) if motion.robot is robot]
+        return same[0] if same else link_bounds(robot, None, bounds_of_file)
+
+    def corners(at: NDArray[np.int64], shown: Sequence[Any]) -> FloatArray:
         parts = [robot_points(motion, bounds, at) for motion, bounds in zip(plan.robots, links, strict=True)]
         parts.append(marker_points(plan.markers, at, resources, bounds_of_file))
+        parts.append(display_points(shown, frame_numbers[at], bounds_of_robot))
         points = np.concatenate(parts)
         finite: FloatArray = points[np.all(np.isfinite(points), axis=1)]
         return finite
 
-    return Framing(points=corners(indices), start_points=corners(indices[:1]),
-                   frame_numbers=np.asarray(plan.frame_numbers, np.int64)[indices])
+    # the lights and the ground stay with the robots and markers: a ground grown to a map would hide it
+    return Framing(points=corners(indices, displays), start_points=corners(indices[:1], ()),
+                   frame_numbers=frame_numbers[indices])

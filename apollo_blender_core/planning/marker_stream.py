@@ -3,10 +3,11 @@
 :func:`read_session` keeps every marker message (as columns, :class:`Marker` objects made when they are used):
 a 10-minute session with a 30 Hz MarkerArray of 100 line strips holds gigabytes of them. Replay needs only what
 the markers become on the replay frames, so :func:`read_session_for_replay` reads the same session through the same
-reader (:mod:`apollo_blender_core.session.reader`, JointState and TF in runs) but hands every marker message,
-decoded by the same fast decoder (:mod:`apollo_blender_core.session.decode.markers_cdr`) into columns, to a
-:class:`~apollo_blender_core.planning.markers.MarkerTimelineBuilder` as it is read and drops it. Everything else in the
-returned :class:`Session` is as ``read_session`` makes it, except ``markers``, which stays empty.
+reader (:mod:`apollo_blender_core.session.reader`, JointState and TF in runs) but hands the marker messages, a few
+dozen of a topic at a time, decoded by the same fast decoder (:mod:`apollo_blender_core.session.decode.markers_cdr`;
+a run of one layout in one vectorised pass) into columns, to a
+:class:`~apollo_blender_core.planning.markers.MarkerTimelineBuilder` and drops them. Everything else in the returned
+:class:`Session` is as ``read_session`` makes it, except ``markers``, which stays empty.
 """
 
 from __future__ import annotations
@@ -45,6 +46,10 @@ def read_session_for_replay(
     return session, builder
 
 
+_DECODE_MESSAGES = 64  # marker messages of a topic decoded together, up to this many bytes (a block of about
+_DECODE_BYTES = 8 << 20  # the planner's batch size, taken as it is)
+
+
 class _MarkerStreamingSource:
     """A :class:`BagSource` whose marker messages go to a planner instead of the reader's message stream (runs of
     other kinds pass through as they are)."""
@@ -53,6 +58,8 @@ class _MarkerStreamingSource:
         self._source = source
         self._builder = builder
         self._decoders: dict[str, MarkerDecoder | None] = {}  # None: not a marker topic
+        self._waiting: dict[str, tuple[list[int], list[bytes]]] = {}  # topic -> messages not decoded yet
+        self._waiting_bytes: dict[str, int] = {}
         self.first: dict[str, int] = {}
         self.last: dict[str, int] = {}
 
@@ -72,6 +79,9 @@ class _MarkerStreamingSource:
                     self._feed(decoder, log_ns, data)
             else:
                 self._feed(decoder, item[1], item[2])
+        for decoder in decoders.values():
+            if decoder is not None:
+                self._flush(decoder)
 
     def _decoder(self, topic: str) -> MarkerDecoder | None:
         info = self._source.topics[topic]
@@ -97,8 +107,20 @@ class _MarkerStreamingSource:
             self.first[topic] = log_ns
         if log_ns > self.last.get(topic, log_ns - 1):
             self.last[topic] = log_ns
-        for log, block in decoder.decode([data], [log_ns]):
-            self._builder.add_block(topic, log, block)
+        waiting = self._waiting.setdefault(topic, ([], []))
+        waiting[0].append(log_ns)
+        waiting[1].append(data)
+        self._waiting_bytes[topic] = size = self._waiting_bytes.get(topic, 0) + len(data)
+        if len(waiting[0]) >= _DECODE_MESSAGES or size >= _DECODE_BYTES:
+            self._flush(decoder)
+
+    def _flush(self, decoder: MarkerDecoder) -> None:
+        """Decode the messages waiting on ``decoder``'s topic (together: a run of one layout is one vectorised
+        pass) into the planner."""
+        log_ns, datas = self._waiting.pop(decoder.topic, ([], []))
+        self._waiting_bytes.pop(decoder.topic, None)
+        for logs, block in decoder.decode_rows(datas, log_ns):
+            self._builder.add_rows(decoder.topic, logs, block)
 
     def restore_times(self, session: Session) -> None:
         """Put the marker topics' first/last log times (the reader did not see them) into ``session``."""

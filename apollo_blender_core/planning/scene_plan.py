@@ -3,10 +3,11 @@
 :func:`plan_scene` reads a session or bag (markers streamed into the planner while reading, see
 :mod:`.marker_stream`), chooses the robots and builds their URDDs (:mod:`.replay_robots`, cached), plans the frames,
 joints, bases and marker timeline (:func:`~apollo_blender_core.planning.replay.plan_replay`), finds the files of
-the meshes that markers name, and samples what the automatic camera, lights and ground should fit
-(:mod:`.framing`), and plans the world displays (point clouds, scans, maps, poses, cameras, planned trajectories:
-:mod:`.displays`), read in the same pass with the thinning of their options. The :class:`ScenePlan` it returns
-is applied to a Blender scene by :func:`apollo_blender_core.blender.replay.apply_scene_plan`.
+the meshes that markers name, plans the world displays (point clouds, scans, maps, poses, cameras, planned
+trajectories: :mod:`.displays`), read in the same pass with the thinning of their options, and samples what the
+automatic camera, lights and ground should fit (:mod:`.framing`: robots, markers and displays). The
+:class:`ScenePlan` it returns is applied to a Blender scene by
+:func:`apollo_blender_core.blender.replay.apply_scene_plan`.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from apollo_blender_core.planning.displays import (
 from apollo_blender_core.planning.framing import Framing, plan_framing
 from apollo_blender_core.planning.marker_stream import read_session_for_replay
 from apollo_blender_core.planning.markers import MarkerTimeline
+from apollo_blender_core.planning.markers.model import mesh_resource_file
 from apollo_blender_core.planning.replay import ReplayOptions, ReplayPlan, lookup_many_or_nan, plan_replay
 from apollo_blender_core.planning.replay_robots import (
     RobotSource,
@@ -46,6 +48,8 @@ from apollo_blender_core.planning.stages import StageClock
 from apollo_blender_core.session.displays import DisplayLimits, DisplayReading, describe
 
 LOOKS = ("none", *LIGHTING_PRESETS)
+#: ``camera`` values that fit a new camera: ``auto`` to everything shown, ``robot`` to the robots and markers only
+FRAMING_CAMERAS = ("auto", "robot")
 #: message type -> the kind of display track it becomes (``DisplayTrack.kind``)
 DISPLAY_KINDS = {msgtype: kind for kind, table in (
     (points.POINTS_KIND, points.PLANNERS), (lines.LINES_KIND, lines.PLANNERS), (arrows.ARROWS_KIND, arrows.PLANNERS),
@@ -64,9 +68,11 @@ class ScenePlan:
         robot_sources: one per ``replay.robots`` entry: the model, its URDD chain (None: meshes from the model),
             where it came from.
         resources: MESH_RESOURCE URI -> local file, for every marker mesh that could be found.
-        framing: what the automatic camera, lights and ground fit (None when ``camera`` and ``look`` need none).
+        framing: what the automatic camera, lights and ground fit (None when ``camera`` and ``look`` need none):
+            the camera everything shown (with ``camera="robot"``: the robots and markers only), the lights and
+            ground the robots and markers.
         displays: one track per display topic read (``displays/<topic>`` collections in Blender).
-        camera: ``"auto"``, ``"none"`` or the name of a camera object of the scene.
+        camera: ``"auto"``, ``"robot"``, ``"none"`` or the name of a camera object of the scene.
         look: a lighting preset of :data:`~apollo_blender_core.planning.scene_geometry.LIGHTING_PRESETS`
             (``"studio"`` also adds a ground plane) or ``"none"``.
         ground_z: height of the studio ground in the fixed frame (m; default 0), None for no ground.
@@ -118,7 +124,9 @@ def plan_scene(
         urdf, urdd, package_paths, hulls, decomposition, cache_dir: the robot (see
             :func:`~apollo_blender_core.planning.replay_robots.robots_for_replay`); ``cache_dir`` also holds the
             marker meshes attached to the session.
-        camera: ``"auto"`` (frame robots and markers over the whole replay), ``"none"``, or a camera object name.
+        camera: ``"auto"`` (frame everything shown over the whole replay: robots, markers and displays, see
+            :func:`~apollo_blender_core.planning.framing.display_points`), ``"robot"`` (robots and markers only: a
+            large map or cloud does not shrink the robot), ``"none"``, or a camera object name.
         look: ``"studio"`` (lights + ground plane), another lighting preset, or ``"none"``.
         ground_z: the studio ground's height in the fixed frame (m; default 0, where RViz draws its grid), None for
             no ground.
@@ -154,9 +162,6 @@ def plan_scene(
     clock.begin("plan")
     replay = plan_replay(session, [s.robot for s in robot_sources], options, markers=marker_stream)
     resources = marker_resource_files(replay.markers, getattr(session, "assets", {}) or {}, package_paths, cache_root)
-    framing = None
-    if camera == "auto" or look != "none":
-        framing = plan_framing(replay, [s.chain for s in robot_sources], resources)
     tracks = []
     if session.displays:
         clock.begin("displays")
@@ -165,6 +170,10 @@ def plan_scene(
                                replay.fixed_frame, lambda target, frame, at: lookup_many_or_nan(tf, target, frame, at),
                                session.header_to_log_ns, display_options,
                                robot=robot_sources[0].robot if robot_sources else None)
+    framing = None
+    if camera in FRAMING_CAMERAS or look != "none":
+        framing = plan_framing(replay, [s.chain for s in robot_sources], resources,
+                               displays=() if camera == "robot" else tracks)
     clock.end()
     problems += [p for p in replay.problems if p not in problems]
     problems += [p for track in tracks for p in track.problems if p not in problems]
@@ -199,8 +208,9 @@ def check_display_topics(session: Any, topics: Collection[str] | None) -> None:
 def marker_resource_files(timeline: MarkerTimeline, assets: Mapping[str, bytes], package_paths: Mapping[str, Path],
                           cache_root: Path | None) -> dict[str, Path]:
     """The local file of every MESH_RESOURCE URI the markers of ``timeline`` use: a session attachment (written
-    once into the cache), else ``package://`` through ``package_paths``, else a ``file://`` URI or a plain path.
-    URIs none of these resolve are left out (the Blender layer reports them)."""
+    once into the cache), else :func:`~apollo_blender_core.planning.markers.model.mesh_resource_file`
+    (``package://`` through ``package_paths`` then the ament index, a ``file://`` URI or a plain path). URIs none
+    of these resolve are left out (the Blender layer reports them)."""
     uris = {uri for track in timeline.tracks if track.kind == "mesh"
             for uri in track.geometries.mesh_resources if uri}
     if not uris:
@@ -219,14 +229,8 @@ def marker_resource_files(timeline: MarkerTimeline, assets: Mapping[str, bytes],
                 target.parent.mkdir(parents=True, exist_ok=True)
                 target.write_bytes(assets[uri])
             files[uri] = target
-        elif uri.startswith("package://"):
-            package, _, rest = uri[len("package://"):].partition("/")
-            if package in package_paths:
-                files[uri] = Path(package_paths[package]) / rest
-        elif uri.startswith("file://"):
-            files[uri] = Path(uri[len("file://"):])
-        elif "://" not in uri:
-            files[uri] = Path(uri)
+        elif (path := mesh_resource_file(uri, package_paths)) is not None:
+            files[uri] = path
     return files
 
 

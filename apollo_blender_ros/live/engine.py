@@ -3,10 +3,10 @@
 Topics are chosen and subscribed as the recorder does (:mod:`apollo_blender_ros.topics`, QoS adapted to the
 publishers by :mod:`apollo_blender_ros.qos`, raw CDR, ``/robot_description`` transient-local). Nothing runs in
 the background: the caller steps the engine (a ``bpy.app.timers`` callback at the viewport's rate in Blender, a
-loop headless). A step runs the executor once without blocking, then takes every message waiting in every
-subscription (one take per message, no wait-set per message), so nothing is left behind: the view uses the
-newest message of each topic (:mod:`.mirror`) and a recording gets every one of them, through the recorder's
-queue and writer thread (:class:`~apollo_blender_ros.sink.SessionSink`).
+loop headless). A step takes every message waiting in every subscription (one take per message, no wait set:
+the executor runs, without blocking, only when the graph is asked for new topics), so nothing is left behind: the
+view uses the newest message of each topic (:mod:`.mirror`) and a recording gets every one of them, through the
+recorder's queue and writer thread (:class:`~apollo_blender_ros.sink.SessionSink`).
 """
 
 from __future__ import annotations
@@ -249,7 +249,9 @@ class LiveEngine:
         if now >= self._next_discovery:
             self._discover()
             self._next_discovery = now + self.settings.discovery_period_s
-        self._executor.spin_once(timeout_sec=0.0)  # graph events; subscription callbacks land in `pending` too
+            # events (a QoS mismatch's warning) as often as discovery: an executor's wait set costs more than
+            # every take of a step; a subscription callback it runs lands in `pending` like a take
+            self._executor.spin_once(timeout_sec=0.0)
         now_ns = time.time_ns()
         for topic, sub in self._subscriptions.items():
             self._take(sub)

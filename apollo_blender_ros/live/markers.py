@@ -12,8 +12,10 @@ Blender side builds it with replay's builders and a live scene looks like the re
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,18 +31,22 @@ from apollo_blender_core.planning.markers.model import (
     MarkerGeometries,
     MarkerGeometry,
     TrackIdentity,
+    mesh_resource_file,
     pose_matrices,
     srgb_to_linear,
 )
 from apollo_blender_core.planning.markers.shapes import Reporter, expand_marker, finite_geometries, geometry_key
-from apollo_blender_core.session.decode.markers import Marker
+from apollo_blender_core.session.decode.markers import Marker, MarkerBlock
 from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder
 
 FloatArray = NDArray[np.float64]
 MarkerKey = tuple[str, str, int]  # topic, ns, id
+#: A marker's drawn fields: (its numbers as bytes, frame id, text, mesh resource).
+Source = tuple[bytes, str, str, str] | tuple[()]
 #: ``lookup(target, source)`` -> ``T_target_source`` (4, 4) with the newest transforms, or None when unknown.
 Lookup = Callable[[str, str], "FloatArray | None"]
 _WHITE = np.ones(4, np.float32)
+_NEVER = 2**63 - 1
 
 
 @dataclass
@@ -66,14 +72,42 @@ class LiveMarker:
     matrix: FloatArray
     placed: bool  # whether TF knew frame_id when matrix was computed
     expires_ns: int = 0  # 0: never
-    source: bytes = b""  # what the message said (see :func:`_source_key`), to spot a marker re-sent unchanged
+    source: Source = ()  # what the message said (see :func:`row_sources`), to spot a marker re-sent unchanged
 
 
-def _source_key(m: Marker, pose_row: FloatArray, color: NDArray[np.float32]) -> bytes:
-    """Every field of a marker message that shapes what is drawn, as one byte string."""
-    head = f"{m.type}|{m.frame_id}|{m.frame_locked}|{m.text}|{m.mesh_resource}|".encode()
-    return b"".join((head, pose_row.tobytes(), color.tobytes(), np.asarray(m.points).tobytes(),
-                     np.asarray(m.colors).tobytes()))
+def row_sources(block: MarkerBlock) -> list[Source]:
+    """Every field of each marker of ``block`` that shapes what is drawn, one tuple per row (built for the whole
+    block at once: comparing them is how an unchanged marker is told apart without decoding it)."""
+    k = len(block)
+    if not k:
+        return []
+    columns: list[NDArray[Any]] = [block.types, block.frame_locked, block.embedded, block.pose, block.color,
+                                   block.point_counts(), block.color_counts()]
+    listed = [rows for rows in (block.points, block.colors) if not isinstance(rows, np.ndarray)]
+    columns += [rows for rows in (block.points, block.colors) if isinstance(rows, np.ndarray)]
+    table = np.concatenate([np.ascontiguousarray(c).reshape(k, -1).view(np.uint8) for c in columns], axis=1)
+    width, data = table.shape[1], table.tobytes()
+    fixed = [data[i * width:(i + 1) * width] for i in range(k)]
+    if listed:  # points or colours of varying counts: their bytes row by row
+        fixed = [b"".join((row, *(np.asarray(rows[i]).tobytes() for rows in listed))) for i, row in enumerate(fixed)]
+    return list(zip(fixed, block.frame_ids, block.texts, block.mesh_resources, strict=True))
+
+
+def newest_rows(blocks: Sequence[MarkerBlock]) -> list[tuple[MarkerBlock, Sequence[int]]]:
+    """The rows of ``blocks`` (one step's messages of a topic, oldest first) that decide what is shown: all of
+    them in order, or, when every marker is an ADD, only the newest version of each marker (latest wins)."""
+    if len(blocks) < 2 or any(np.isin(b.actions, (ADD, MODIFY_DEPRECATED), invert=True).any() for b in blocks):
+        return [(block, range(len(block))) for block in blocks]
+    seen: set[tuple[str, int]] = set()
+    chosen: list[tuple[MarkerBlock, Sequence[int]]] = []
+    for block in reversed(blocks):
+        rows: list[int] = []
+        for i, key in reversed(list(enumerate(zip(block.ns, block.ids.tolist(), strict=True)))):
+            if key not in seen:
+                seen.add(key)
+                rows.append(i)
+        chosen.append((block, rows[::-1]))
+    return chosen[::-1]
 
 
 def marker_geometry(m: Marker, topic: str, report: Reporter, max_points: int) -> MarkerGeometry | None:
@@ -90,15 +124,25 @@ class MarkerMirror:
 
     Args:
         max_points: markers with more points are thinned (as in replay).
+        package_paths: ``{pkg: folder}`` for MESH_RESOURCE ``package://`` URIs (then the ament index), resolved as
+            replay resolves them; a mesh marker's geometry then names the local file.
+        log: called once with a ``warning: ...`` line per MESH_RESOURCE URI that names no file here (such a
+            marker is not drawn, as in RViz).
     """
 
-    def __init__(self, *, max_points: int = DEFAULT_MAX_POINTS) -> None:
+    def __init__(self, *, max_points: int = DEFAULT_MAX_POINTS, package_paths: Mapping[str, Path] | None = None,
+                 log: Callable[[str], None] | None = None) -> None:
         self.markers: dict[MarkerKey, LiveMarker] = {}
+        self.package_paths = dict(package_paths or {})
+        self.log = log
+        self._resource_files: dict[str, Path | None] = {}  # MESH_RESOURCE URI -> local file (None: found nowhere)
         self.max_points = max_points
         self.report = Reporter()
         self.newest_stamp_ns = 0
         self._changed: set[MarkerKey] = set()
         self._removed: set[MarkerKey] = set()
+        self._unsettled: set[MarkerKey] = set()  # to place at every update: not placed yet, or frame-locked
+        self._next_expiry_ns = _NEVER  # no lifetime ends before this
         self._decoders: dict[str, MarkerDecoder] = {}
 
     def feed(self, topic: str, datas: Sequence[bytes], *, is_array: bool, now_ns: int, lookup: Lookup,
@@ -109,21 +153,32 @@ class MarkerMirror:
         if decoder is None:  # one per topic: it remembers the layout of the array its publisher repeats
             decoder = self._decoders[topic] = MarkerDecoder(topic, is_array=is_array, problems=problems)
         decoder.problems = problems
-        for _, block in decoder.decode(datas, range(len(datas))):
-            if not len(block):
-                continue
-            # poses, scales and colours of the whole message at once; the rest marker by marker
-            poses = pose_matrices(block.pose[:, :3], block.pose[:, 3:7])
-            colors = srgb_to_linear(block.color)
-            for i in range(len(block)):
-                self._apply(topic, block.row(i), now_ns, block.pose[i], poses[i], colors[i])
-            self.newest_stamp_ns = max(self.newest_stamp_ns, int(block.stamps_ns.max()))
+        blocks = [block for _, block in decoder.decode(datas, range(len(datas))) if len(block)]
+        for block, rows in newest_rows(blocks):
+            self._apply_rows(topic, block, rows, now_ns)
+        if blocks:
+            self.newest_stamp_ns = max(self.newest_stamp_ns, *(int(block.stamps_ns.max()) for block in blocks))
         for problem in problems:
             self.report.once(problem, problem)
         self.update(now_ns, lookup, fixed_frame, only=self._changed)
 
+    def _apply_rows(self, topic: str, block: MarkerBlock, rows: Sequence[int], now_ns: int) -> None:
+        """Apply ``rows`` of ``block`` in order; a marker re-sent as it was only restarts its lifetime."""
+        sources = row_sources(block)
+        ns, ids, actions, lifetimes = block.ns, block.ids.tolist(), block.actions.tolist(), block.lifetime_ns.tolist()
+        placed: tuple[FloatArray, NDArray[np.float32]] | None = None
+        for i in rows:
+            if actions[i] in (ADD, MODIFY_DEPRECATED):
+                known = self.markers.get((topic, ns[i], ids[i]))
+                if known is not None and known.source == sources[i]:
+                    known.expires_ns = self._expires(now_ns + lifetimes[i] if lifetimes[i] > 0 else 0)
+                    continue
+            if placed is None:  # poses and colours of the whole message at once, once one marker needs them
+                placed = pose_matrices(block.pose[:, :3], block.pose[:, 3:7]), srgb_to_linear(block.color)
+            self._apply(topic, block.row(i), now_ns, block.pose[i], placed[0][i], placed[1][i], sources[i])
+
     def _apply(self, topic: str, m: Marker, now_ns: int, pose_row: FloatArray, pose: FloatArray,
-               color: NDArray[np.float32]) -> None:
+               color: NDArray[np.float32], source: Source) -> None:
         action = int(m.action)
         ns, ident = str(m.ns), int(m.id)
         if action == DELETEALL:
@@ -138,14 +193,11 @@ class MarkerMirror:
             self.report.once(f"action:{topic}:{action}", f"marker action {action} on {topic} is unknown; ignored")
             return
         marker_type, frame_id, lifetime = int(m.type), str(m.frame_id).lstrip("/"), int(m.lifetime_ns)
-        expires = now_ns + lifetime if lifetime > 0 else 0
-        known = self.markers.get(key)
-        source = _source_key(m, pose_row, color)
-        if known is not None and known.source == source:
-            known.expires_ns = expires  # re-sent as it was: only its lifetime restarts
-            return
+        expires = self._expires(now_ns + lifetime if lifetime > 0 else 0)
         kind = KIND_OF_TYPE.get(marker_type)
         geometry = None if kind is None else marker_geometry(m, topic, self.report, self.max_points)
+        if geometry is not None and geometry.mesh_resource:
+            geometry = self._with_local_file(geometry, topic)
         if kind is None or geometry is None:
             if kind is None:
                 self.report.once(f"type:{topic}:{marker_type}", f"marker type {marker_type} on {topic} is unknown; "
@@ -158,20 +210,43 @@ class MarkerMirror:
             bool(m.frame_locked), pose, pose, False, expires, source)
         self._removed.discard(key)
         self._changed.add(key)
+        self._unsettled.add(key)
+
+    def _with_local_file(self, geometry: MarkerGeometry, topic: str) -> MarkerGeometry | None:
+        """``geometry`` naming the local file of its MESH_RESOURCE URI; None (warned once) when there is none."""
+        uri = geometry.mesh_resource
+        if uri not in self._resource_files:
+            path = mesh_resource_file(uri, self.package_paths)
+            self._resource_files[uri] = path if path is not None and path.is_file() else None
+            if self._resource_files[uri] is None:
+                message = (f"MESH_RESOURCE {uri!r} on {topic} names no file here; pass --package-path pkg=dir (the "
+                           "panel's Package paths) or install the package. Not drawn")
+                self.report.once(f"resource:{uri}", message)
+                if self.log is not None:
+                    self.log(f"warning: {message}")
+        path = self._resource_files[uri]
+        return None if path is None else replace(geometry, mesh_resource=str(path))
 
     def _remove(self, key: MarkerKey) -> None:
         if self.markers.pop(key, None) is not None:
             self._removed.add(key)
         self._changed.discard(key)
+        self._unsettled.discard(key)
+
+    def _expires(self, expires_ns: int) -> int:
+        if expires_ns:
+            self._next_expiry_ns = min(self._next_expiry_ns, expires_ns)
+        return expires_ns
 
     def update(self, now_ns: int, lookup: Lookup, fixed_frame: str, *, only: set[MarkerKey] | None = None) -> None:
         """Expire markers past their lifetime and place those that need it (``only``: just these, new ones)."""
-        for key in [k for k, m in self.markers.items() if m.expires_ns and m.expires_ns <= now_ns]:
-            self._remove(key)
-        keys = self.markers if only is None else [k for k in only if k in self.markers]
-        for key in list(keys):
-            marker = self.markers[key]
-            if only is None and marker.placed and not marker.frame_locked:
+        if now_ns >= self._next_expiry_ns:  # only when the earliest lifetime may have ended
+            for key in [k for k, m in self.markers.items() if m.expires_ns and m.expires_ns <= now_ns]:
+                self._remove(key)
+            self._next_expiry_ns = min((m.expires_ns for m in self.markers.values() if m.expires_ns), default=_NEVER)
+        for key in list(self._unsettled if only is None else only):
+            marker = self.markers.get(key)
+            if marker is None:
                 continue
             T = np.eye(4) if marker.frame_id in ("", fixed_frame) else lookup(fixed_frame, marker.frame_id)
             if T is None:
@@ -181,6 +256,8 @@ class MarkerMirror:
             if not marker.placed or not np.array_equal(matrix, marker.matrix):
                 self._changed.add(key)
             marker.matrix, marker.placed = matrix, True
+            if not marker.frame_locked:
+                self._unsettled.discard(key)
 
     def take_changes(self) -> tuple[list[MarkerKey], list[MarkerKey]]:
         """(markers added, changed or moved; markers removed) since the last call."""

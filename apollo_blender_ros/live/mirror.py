@@ -27,7 +27,7 @@ from apollo_blender_core.planning.displays import DisplayOptions, DisplayTrack
 from apollo_blender_core.planning.markers.model import pose_matrices
 from apollo_blender_core.planning.replay_robots import RobotSource, robots_for_replay
 from apollo_blender_core.session.assets import AssetCollector
-from apollo_blender_core.session.decode.jointstate import decode_joint_states
+from apollo_blender_core.session.decode.jointstate import JointStateLayouts, decode_joint_states
 from apollo_blender_core.session.decode.string_msg import decode_string_cdr
 from apollo_blender_core.session.decode.tf import decode_tf_messages
 from apollo_blender_ros.live.displays import DisplayMirror
@@ -77,25 +77,35 @@ class LiveFrame:
 
 
 class JointMirror:
-    """The newest finite position of every joint name, from JointState messages of any topics."""
+    """The newest finite position of every joint name, from JointState messages of any topics: of the messages
+    of one step only the newest of each layout (frame id and names) is read (latest wins)."""
 
     def __init__(self) -> None:
         self.values: dict[str, float] = {}
         self.stamp_ns = 0
         self.messages = 0
+        self._layouts = JointStateLayouts()
 
     def feed(self, datas: Sequence[bytes]) -> None:
-        # the message index stands in for the log time: batches (one per layout) then sort back to arrival order
-        batches = decode_joint_states(datas, np.arange(len(datas), dtype=np.int64))
         self.messages += len(datas)
-        rows = sorted(((int(b.log_ns[-1]), b, len(b.log_ns) - 1) for b in batches), key=lambda item: item[0])
-        for _, batch, last in rows:
-            for name, value in zip(batch.names, batch.positions[last].tolist(), strict=True):
+        newest: dict[int, tuple[Any, int]] = {}  # id of a remembered layout -> (it, index of its newest message)
+        others: list[int] = []  # messages read by the batch decoder
+        for i in reversed(range(len(datas))):
+            layout = self._layouts.of(datas[i])
+            if layout is None:
+                others.append(i)
+            elif id(layout) not in newest:
+                newest[id(layout)] = layout, i
+        # (arrival index, names, stamp, positions): applied in arrival order, so the newest message wins
+        rows = [(i, layout.names, *self._layouts.read(layout, datas[i])) for layout, i in newest.values()]
+        if others:  # the message index stands in for the log time
+            batches = decode_joint_states([datas[i] for i in reversed(others)], np.array(others[::-1], np.int64))
+            rows += [(int(b.log_ns[-1]), b.names, int(b.header_ns[-1]), b.positions[-1]) for b in batches]
+        for _, names, stamp_ns, positions in sorted(rows, key=lambda row: row[0]):
+            for name, value in zip(names, positions.tolist(), strict=True):
                 if np.isfinite(value):
                     self.values[name] = value
-        if rows:
-            _, newest, last = rows[-1]
-            self.stamp_ns = int(newest.header_ns[last])
+            self.stamp_ns = stamp_ns
 
     def q(self, robot: Any) -> FloatArray:
         """``(robot.num_dofs,)``: the robot's zero configuration with every joint known here filled in."""
@@ -229,7 +239,7 @@ class Mirror:
         self.requested_fixed_frame = fixed_frame.lstrip("/") if fixed_frame else None
         self.joints = JointMirror()
         self.tf = TFMirror()
-        self.markers = MarkerMirror()
+        self.markers = MarkerMirror(package_paths=builder.package_paths, log=builder.log)
         self.displays = DisplayMirror(display_options, report=builder.log)
         self._taken = 0
 

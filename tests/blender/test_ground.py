@@ -92,3 +92,49 @@ def test_workbench_look_shows_mesh_colours_only_when_every_object_has_them() -> 
     assert scene.display.render_aa == "16"
     with pytest.raises(RenderError, match="unknown quality"):
         scene_helpers.apply_look(scene, "best")
+
+
+def _ground_pixel(pixels: np.ndarray, scene: Any, point: tuple[float, float, float]) -> np.ndarray:
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+
+    co = world_to_camera_view(scene, scene.camera, Vector(point))
+    h, w = pixels.shape[:2]
+    return pixels[int(co.y * h), int(co.x * w), :3]
+
+
+def test_workbench_ground_is_light_and_shows_the_shadow_of_what_stands_on_it(tmp_path: Any) -> None:
+    """A red box on the ground seen from above at the preview quality: the open ground is light (not the mid-grey of
+    an upward face under the studio light), a ring of ground around the box holds a clearly darker (shadowed) grey,
+    and the box's red stays red."""
+    from blender_images import image_pixels
+
+    from apollo_blender_core.blender import render
+
+    try:
+        render.probe_engine("WORKBENCH")
+    except RenderError as exc:
+        pytest.skip(f"Workbench cannot render on this machine: {exc}")
+    scene = bpy.context.scene
+    mesh = bpy.data.meshes.new("box")
+    corners = [(x, y, z) for x in (-0.2, 0.2) for y in (-0.2, 0.2) for z in (0.0, 0.4)]
+    mesh.from_pydata(corners, [], [(0, 1, 3, 2), (4, 6, 7, 5), (0, 2, 6, 4), (1, 5, 7, 3), (0, 4, 5, 1),
+                                   (2, 3, 7, 6)])
+    box = bpy.data.objects.new("box", mesh)
+    box.color = (0.8, 0.05, 0.05, 1.0)
+    scene.collection.objects.link(box)
+    scene_helpers.add_ground_plane(box, size=2.0)
+    scene_helpers.set_world_color(scene_helpers.PAPER_BACKGROUND_RGB)
+    scene_helpers.frame_camera(points=[(-0.7, -0.7, 0.0), (0.7, 0.7, 0.4)], elevation_deg=80.0, resolution=(96, 64))
+    out = render.render_still(tmp_path / "box", resolution=(96, 64), samples=1, quality="preview")
+    pixels = image_pixels(out)
+    open_ground = _ground_pixel(pixels, scene, (0.6, -0.55, 0.0))
+    assert open_ground.min() > 0.75, f"the open ground is {open_ground}, not light"
+    ring = [_ground_pixel(pixels, scene, (0.3 * np.cos(a), 0.3 * np.sin(a), 0.0))
+            for a in np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False)]
+    grey_ring = [p for p in ring if np.ptp(p) < 0.06]  # ground pixels, not the box's red
+    assert grey_ring, "the box covers the whole ring around it"
+    darkest = min(float(p.mean()) for p in grey_ring)
+    assert darkest < open_ground.mean() - 0.12, f"no shadow beside the box: darkest ring grey {darkest:.2f}"
+    top = _ground_pixel(pixels, scene, (0.0, 0.0, 0.4))
+    assert top[0] > top[1] + 0.3, f"the box's top lost its red: {top}"

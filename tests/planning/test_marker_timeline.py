@@ -329,3 +329,26 @@ def test_a_growing_trail_shows_its_length_at_every_frame() -> None:
         assert geometry.points.shape == (k + 1, 3) and geometry.points[-1, 0] == k
         assert geometry.edges.tolist() == [[i, i + 1] for i in range(k)]
     assert track.geometry_index[0] == -1
+
+
+def test_rows_of_several_messages_plan_like_one_block_per_message() -> None:
+    from apollo_blender_core.session.decode.markers import MarkerBlock
+
+    times = [0.5, 1.5, 2.5, 2.0, 4.5, 6.5]  # the fourth goes back in time
+    messages = [[marker(ns="a", id=i, position=[k, i, 0], lifetime_ns=2 * S if i else 0) for i in range(3)]
+                for k in range(len(times))]
+    by_message = mk.MarkerTimelineBuilder()
+    for t, markers in zip(times, messages, strict=True):
+        by_message.add_block("/m", round(t * S), MarkerBlock.from_markers(markers))
+    by_rows = mk.MarkerTimelineBuilder()
+    for part in (slice(0, 2), slice(2, 6)):  # the step back lies inside the second part
+        log_ns = np.repeat(np.round(np.array(times[part]) * S).astype(np.int64), 3)
+        by_rows.add_rows("/m", log_ns, MarkerBlock.from_markers([m for ms in messages[part] for m in ms]))
+    assert by_message.out_of_order and by_rows.out_of_order
+    assert by_rows.num_events == by_message.num_events == 18
+    want, got = (b.finish(FRAMES, fixed_frame="map") for b in (by_message, by_rows))
+    assert [t.marker_id for t in got.tracks] == [t.marker_id for t in want.tracks] == [0, 1, 2]
+    for g, w in zip(got.tracks, want.tracks, strict=True):
+        np.testing.assert_array_equal(g.alive, w.alive)
+        np.testing.assert_array_equal(g.T_fixed_marker, w.T_fixed_marker)
+    assert alive(got, "a", 1) == [1, 2, 3, 4, 5, 6, 7, 8]

@@ -84,3 +84,23 @@ def test_session_markers_are_made_on_first_use(tmp_path: Path) -> None:
     markers.append(MarkerEvent(11, "/x", events[0].marker))
     assert len(markers) == 37 and markers[36].topic == "/x" and markers[:2] == events[:2]
     assert MarkerEvents() == [] and len(MarkerEvents.from_blocks([])) == 0
+
+
+def test_decode_rows_gives_each_messages_rows_with_its_log_time() -> None:
+    same = [_array([make_marker(HUMBLE, 6 + i + k, n_points=6) for i in range(12)]) for k in range(4)]
+    pairs = [_array([make_marker(HUMBLE, 6 + i + k, n_points=1) for i in range(12)]) for k in range(3)]
+    datas = _messages() + pairs + same
+    logs = [1000 + 7 * k for k in range(len(datas))]
+    problems: list[str] = []
+    items = MarkerDecoder("/m", is_array=True, problems=problems).decode_rows(datas, logs)
+    want = [(log, m) for data, log in zip(datas, logs, strict=True)
+            for log_m, m in ((e.log_time_ns, e.marker) for e in decode_marker_messages("/m", [data], [log],
+                                                                                      is_array=True))]
+    got = [(int(log), m) for row_logs, block in items for log, m in zip(row_logs, block.markers(), strict=True)]
+    assert [log for log, _ in got] == [log for log, _ in want]
+    for (_, marker), (_, expected) in zip(got, want, strict=True):
+        assert_same(marker, expected)
+    assert problems == ["1 marker message(s) on /m could not be decoded: skipped"]
+    # after the first of a run of one layout and texts, the rest come as one block (of markers, or of pairs)
+    runs = [sorted(set(row_logs.tolist())) for row_logs, _ in items]
+    assert [logs[1], logs[2]] in runs and [logs[11], logs[12]] in runs and [logs[14], logs[15], logs[16]] in runs

@@ -205,3 +205,22 @@ def test_tf_past_the_layout_limit_is_parsed_one_by_one_like_rosbags() -> None:
     assert got.log_ns.tolist() == list(range(n)) and set(got.header_ns.tolist()) == {1_000_000_002}
     np.testing.assert_array_equal(got.translation[:, 0], np.arange(n))
     np.testing.assert_array_equal(got.rotation, np.tile([0.0, 0.0, 0.6, 0.8], (n, 1)))
+
+
+def test_remembered_layouts_read_single_messages_like_rosbags() -> None:
+    from apollo_blender_core.session.decode.jointstate import JointStateLayouts
+
+    layouts = JointStateLayouts(keep=2)
+    first = layouts.of(js(1, 2, ["a", "b", "c"], [0.5, 1.5, 2.5]))
+    again = js(3, 4, ["a", "b", "c"], [7.0, 8.0, 9.0])
+    assert first is not None and layouts.of(again) is first  # one layout, remembered
+    stamp, positions = layouts.read(first, again)
+    assert stamp == 3_000_000_004 and positions.tolist() == [7.0, 8.0, 9.0]
+    other = js(5, 0, ["x", "y", "z"], [1.0, 2.0, 3.0])  # same byte length, other names
+    found = layouts.of(other)
+    assert found is not None and found is not first and found.names == ("x", "y", "z")
+    assert layouts.read(found, other)[1].tolist() == reference([other])[0][1].tolist()
+    # read another way: big endian, no positions, positions that do not match the names
+    assert layouts.of(js(1, 0, ["a"], [1.0], big_endian=True)) is None
+    assert layouts.of(js(1, 0, ["a"], [], vel=[1.0])) is None
+    assert layouts.of(js(1, 0, ["a", "b"], [1.0])) is None

@@ -94,13 +94,14 @@ def _key_block_span(obj: Any, start_frames: NDArray[Any], end_frames: NDArray[An
     obj.hide_viewport = obj.hide_render = not first <= now < stop
 
 
-def points_mesh(track: DisplayTrack, name: str, messages: slice | None = None) -> Any:
+def points_mesh(track: DisplayTrack, name: str, messages: slice | None = None, *, into: Any = None) -> Any:
     """The mesh of a ``points`` track: every kept point (of the ``messages`` range, all when None) tagged with its
-    message's frames (what :func:`apply_points` shows; a live view swaps it in for the newer message)."""
+    message's frames (what :func:`apply_points` shows; a live view rewrites its shown mesh, ``into``, with the
+    newer message)."""
     g = track.geometry
     selected = slice(0, g.counts.size) if messages is None else messages
     offsets = np.concatenate([[0], np.cumsum(g.counts)])
     points = slice(int(offsets[selected.start]), int(offsets[selected.stop]))
     counts = g.counts[selected]
     start, end = np.repeat(g.start_frame[selected], counts), np.repeat(g.end_frame[selected], counts)
-    return span_mesh(name, g.points[points], start, end, g.colors[points])
+    return span_mesh(name, g.points[points], start, end, g.colors[points], into=into)

@@ -41,15 +41,18 @@ def per_vertex(values: ArrayLike | None, n: int, default: Any, dtype: Any, width
 
 
 def span_mesh(name: str, positions: ArrayLike, start_frames: ArrayLike | None, end_frames: ArrayLike | None,
-              colors: ArrayLike | None, edges: ArrayLike | None = None) -> Any:
+              colors: ArrayLike | None, edges: ArrayLike | None = None, *, into: Any = None) -> Any:
     """A mesh of ``positions`` (n, 3) metres with the span and colour attributes (and ``edges`` (e, 2)), written
-    with one bulk copy per attribute."""
+    with one bulk copy per attribute; ``into``: an existing mesh of this layout to rewrite instead (it keeps its
+    data-block, so Blender does not rebuild the scene's relations)."""
     points = np.asarray(positions, dtype=np.float32)
     if points.ndim != 2 or points.shape[1] != 3:
         raise ReplayError(f"{name}: points must have shape (n, 3), got {points.shape}")
     n = points.shape[0]
-    mesh = bpy.data.meshes.new(name)
-    mesh.vertices.add(n)
+    mesh = bpy.data.meshes.new(name) if into is None else into
+    if len(mesh.vertices) != n or len(mesh.edges) or edges is not None:
+        mesh.clear_geometry()
+        mesh.vertices.add(n)
     set_vertex_positions(mesh, np.ascontiguousarray(points).reshape(-1))
     if edges is not None:
         pairs = np.ascontiguousarray(edges, dtype=np.int32).reshape(-1, 2)
@@ -58,11 +61,15 @@ def span_mesh(name: str, positions: ArrayLike, start_frames: ArrayLike | None, e
     for attribute, frames, default in ((START_ATTRIBUTE, start_frames, ALWAYS[0]),
                                        (END_ATTRIBUTE, end_frames, ALWAYS[1])):
         values = per_vertex(frames, n, default, np.int32, 1, f"{name} {attribute}")
-        mesh.attributes.new(attribute, "INT", "POINT").data.foreach_set("value", values.reshape(-1))
+        layer = mesh.attributes.get(attribute) or mesh.attributes.new(attribute, "INT", "POINT")
+        layer.data.foreach_set("value", values.reshape(-1))
     rgba = per_vertex(colors, n, DEFAULT_COLOR, np.float32, 4, f"{name} colours")
-    mesh.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT").data.foreach_set("color", rgba.reshape(-1))
+    layer = mesh.color_attributes.get(COLOR_ATTRIBUTE) or mesh.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR",
+                                                                                     "POINT")
+    layer.data.foreach_set("color", rgba.reshape(-1))
     mesh.update()
-    mesh.materials.append(shared_material())
+    if not mesh.materials:
+        mesh.materials.append(shared_material())
     return mesh
 
 

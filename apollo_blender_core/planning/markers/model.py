@@ -3,8 +3,9 @@ Blender layer (:class:`MarkerTrack` with its :class:`MarkerGeometries` table), a
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal, Protocol, overload
 
 import numpy as np
@@ -12,6 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.transforms import unit_quaternion_to_matrix
+from apollo_blender_core.model.urdf import resolve_mesh_uri
 
 # visualization_msgs/Marker type and action values
 ARROW, CUBE, SPHERE, CYLINDER, LINE_STRIP, LINE_LIST, CUBE_LIST, SPHERE_LIST, POINTS = range(9)
@@ -66,6 +68,23 @@ class MarkerEventLike(Protocol):
 
 # lookup_many(target_frame, source_frame, stamps_ns (T,)) -> (T, 4, 4) T_target_source, NaN or None where unknown
 TransformLookup = Callable[[str, str, NDArray[np.int64]], "FloatArray | None"]
+
+
+def mesh_resource_file(uri: str, package_paths: Mapping[str, Path]) -> Path | None:
+    """The local file a MESH_RESOURCE ``uri`` names (replay and the live view both resolve with it).
+
+    ``package://pkg/rest``: ``package_paths[pkg] / rest``, else the package found through the ament index
+    (``AMENT_PREFIX_PATH``, ``ROS_PACKAGE_PATH``); a ``file://`` URI or a plain path as written. None for other
+    schemes and packages found nowhere. The file may not exist (the Blender layer reports it).
+    """
+    if uri.startswith("package://"):
+        package, _, rest = uri[len("package://"):].lstrip("/").partition("/")
+        if package in package_paths:
+            return Path(package_paths[package]) / rest
+        return resolve_mesh_uri(uri)
+    if uri.startswith("file://"):
+        return Path(uri[len("file://"):])
+    return Path(uri) if "://" not in uri else None
 
 
 def srgb_to_linear(srgb: ArrayLike) -> NDArray[np.float32]:
@@ -223,12 +242,14 @@ class MarkerGeometries(Sequence[MarkerGeometry]):
         """(E, 2) edges indexing :attr:`points`: every strip's polyline, then the stored edges shifted by their
         geometry's first point."""
         shift = np.repeat(self.point_offsets[:-1], np.diff(self.edge_offsets))
-        stored = self.edges + shift[:, None]
-        starts, counts = self.point_offsets[:-1][self.strips], np.diff(self.point_offsets)[self.strips]
-        lengths = np.maximum(counts - 1, 0)
-        first = np.cumsum(lengths) - lengths
-        i = np.arange(int(lengths.sum())) + np.repeat(starts - first, lengths)  # each strip's points but its last
-        edges: NDArray[np.int32] = np.concatenate([np.stack([i, i + 1], axis=1), stored]).astype(np.int32)
+        lengths = np.maximum(np.diff(self.point_offsets)[self.strips] - 1, 0)
+        n = int(lengths.sum())
+        edges: NDArray[np.int32] = np.empty((n + len(self.edges), 2), np.int32)
+        # strip edge k starts at point k + (its strip's first point - the strip's first edge), written in place
+        first = (self.point_offsets[:-1][self.strips] - (np.cumsum(lengths) - lengths)).astype(np.int32)
+        np.add(np.repeat(first, lengths), np.arange(n, dtype=np.int32), out=edges[:n, 0])
+        np.add(edges[:n, 0], 1, out=edges[:n, 1])
+        edges[n:] = self.edges + shift[:, None]
         return edges
 
     def mesh_faces(self) -> NDArray[np.int32]:

@@ -92,7 +92,7 @@ _KIND_CODE = np.array([_KINDS.index(KIND_OF_TYPE[t]) for t in range(_N_TYPES)], 
 # whose geometry is the origin (their size is the keyed scale)
 _GIVEN = np.isin(np.arange(_N_TYPES), [LINE_STRIP, CUBE_LIST, SPHERE_LIST, POINTS])
 _AT_ORIGIN = np.isin(np.arange(_N_TYPES), [CUBE, SPHERE, CYLINDER])
-_BATCH_ROWS = 512  # markers of one topic taken together (a large MarkerArray goes on its own)
+_BATCH_ROWS = 4096  # markers of one topic taken together (a large MarkerArray goes on its own)
 
 
 class MarkerTimelineBuilder:
@@ -115,7 +115,7 @@ class MarkerTimelineBuilder:
         self._frame_counts: dict[str, int] = {}
         self._last_ns: dict[str, int] = {}
         # messages wait per topic until enough rows are together to be worth a numpy pass (topics are independent)
-        self._pending: dict[str, list[tuple[int, MarkerBlock]]] = {}
+        self._pending: dict[str, list[tuple[NDArray[np.int64], MarkerBlock]]] = {}
         self._pending_rows: dict[str, int] = {}
         # identities (topic, ns, id) and tracks (identity, kind)
         self._identity_maps: dict[str, dict[tuple[str, int], int]] = {}
@@ -156,13 +156,19 @@ class MarkerTimelineBuilder:
 
     def add_block(self, topic: str, log_ns: int, block: MarkerBlock) -> None:
         """Feed the markers of one message (all at log time ``log_ns``); they apply in their order."""
+        self.add_rows(topic, np.full(len(block), log_ns, np.int64), block)
+
+    def add_rows(self, topic: str, log_ns: NDArray[np.int64], block: MarkerBlock) -> None:
+        """Feed the markers of one or more messages of ``topic``, in arrival order: row ``i`` of ``block`` was
+        logged at ``log_ns[i]``."""
         k = len(block)
         self.num_events += k
         if not k:
             return
-        if log_ns < self._last_ns.get(topic, log_ns):
+        first, last = int(log_ns[0]), int(log_ns[-1])
+        if first < self._last_ns.get(topic, first) or (k > 1 and bool((log_ns[1:] < log_ns[:-1]).any())):
             self.out_of_order = True
-        self._last_ns[topic] = log_ns
+        self._last_ns[topic] = last
         self._pending.setdefault(topic, []).append((log_ns, block))
         self._pending_rows[topic] = rows = self._pending_rows.get(topic, 0) + k
         if rows >= _BATCH_ROWS:
@@ -178,7 +184,7 @@ class MarkerTimelineBuilder:
         if not messages:
             return
         block = MarkerBlock.concatenate([b for _, b in messages])
-        log_ns = np.repeat(np.array([t for t, _ in messages], np.int64), [len(b) for _, b in messages])
+        log_ns = np.concatenate([t for t, _ in messages])
         with paused_gc():
             self._apply(topic, log_ns, block)
 

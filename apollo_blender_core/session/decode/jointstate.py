@@ -219,6 +219,36 @@ def _same_layout(layout: _Layout, rows: NDArray[np.uint8], first: NDArray[np.uin
     return keep
 
 
+class JointStateLayouts:
+    """The layouts of single JointState messages, remembered (a publisher repeats one): :meth:`of` finds the
+    layout of a message without parsing it when a known one fits, :meth:`read` its stamp and positions."""
+
+    def __init__(self, keep: int = 8) -> None:
+        # (encapsulation, frame id and names bytes, the sequence counts' bytes by offset, layout), newest first
+        self._known: list[tuple[bytes, bytes, tuple[tuple[int, bytes], ...], _Layout]] = []
+        self._keep = keep
+
+    def of(self, data: bytes) -> _Layout | None:
+        """The layout of ``data``, or None when it is not read this way (big-endian, no positions, or positions
+        that do not match the names: :func:`decode_joint_states` handles those)."""
+        for head, key, counts, layout in self._known:
+            if data[:2] == head and data[12:layout.key_end] == key and all(data[o:o + 4] == n for o, n in counts):
+                return layout
+        found = _parse_layout(data)
+        if found is None or found.counts[0] == 0 or found.counts[0] != len(found.names):
+            return None
+        counts = tuple((o, _U32.pack(n)) for o, n in zip(found.count_offsets, found.counts, strict=True))
+        self._known = [(data[:2], data[12:found.key_end], counts, found), *self._known][:self._keep]
+        return found
+
+    @staticmethod
+    def read(layout: _Layout, data: bytes) -> tuple[int, NDArray[np.float64]]:
+        """(``header.stamp`` ns, positions (n,)) of ``data``, a message of ``layout``."""
+        sec, nanosec = struct.unpack_from("<iI", data, 4)
+        positions = np.frombuffer(data, "<f8", count=layout.counts[0], offset=layout.position_offset)
+        return sec * 1_000_000_000 + nanosec, positions.astype(np.float64)
+
+
 def _decode_fallback(
     datas: Sequence[bytes],
     log_ns: NDArray[np.int64],

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -22,6 +21,15 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
+from apollo_blender_core.session.decode.marker_columns import (
+    Layout,
+    Template,
+    byte_columns,
+    from_template,
+    make_template,
+    template_run,
+    unit_columns,
+)
 from apollo_blender_core.session.decode.markers import (
     MARKER_ARRAY_TYPE,
     MARKER_TYPE,
@@ -83,23 +91,8 @@ def _skip_bytes(data: bytes, pos: int, lengths: list[int]) -> int:
     return pos + 4 + int(n)
 
 
-@dataclass(frozen=True)
-class _Layout:
-    """Where one marker's fields lie in the message (absolute byte offsets)."""
 
-    start: int
-    next_start: int  # where the following marker would start (end aligned to 4)
-    lengths: tuple[int, ...]  # offsets of every length/count field: equal values mean an equal layout
-    strings: tuple[tuple[int, int], ...]  # (offset, byte count without NUL) of frame_id, ns, text, mesh_resource
-    pose: int  # 10 float64: position, orientation, scale; then color 4 float32, lifetime, frame_locked
-    points: int
-    n_points: int
-    colors: int
-    n_colors: int
-    embedded: int
-
-
-def _parse_marker(data: bytes, pos: int, textured: bool) -> tuple[Marker, _Layout]:
+def _parse_marker(data: bytes, pos: int, textured: bool) -> tuple[Marker, Layout]:
     """Decode one Marker starting at ``pos`` (before alignment); returns it and its layout."""
     pos = 4 + ((pos - 1) & ~3)
     start = pos
@@ -164,21 +157,21 @@ def _parse_marker(data: bytes, pos: int, textured: bool) -> tuple[Marker, _Layou
         (text_at, len(text.encode())),
         (mesh_at, len(mesh_resource.encode())),
     )
-    layout = _Layout(
+    layout = Layout(
         start, 4 + ((pos + 1 - 1) & ~3), tuple(lengths), strings, pose_at, points_at, n_points, colors_at, n_colors, pos
     )
     return marker, layout
 
 
-def _parse_message(data: bytes, is_array: bool, textured: bool) -> tuple[MarkerBlock, _Template | None]:
+def _parse_message(data: bytes, is_array: bool, textured: bool) -> tuple[MarkerBlock, Template | None]:
     """Every marker of one message as one block (runs of one layout are decoded vectorised), and the message's
-    :class:`_Template` when one run of one layout covers all its markers."""
+    :class:`Template` when one run of one layout covers all its markers."""
     if len(data) < 8 or data[1] != 1:
         raise ValueError("not little-endian CDR")
     if not is_array:
         marker, layout = _parse_marker(data, 4, textured)
         _check_end(data, layout.embedded + 1)
-        return MarkerBlock.from_markers([marker]), _template(data, textured, (layout,), 1, 4)
+        return MarkerBlock.from_markers([marker]), make_template(data, textured, (layout,), 1, 4)
     (count,) = _U32.unpack_from(data, 4)
     if count > len(data):
         raise ValueError("marker count larger than the message")
@@ -187,7 +180,7 @@ def _parse_message(data: bytes, is_array: bool, textured: bool) -> tuple[MarkerB
     singles: list[Marker] = []  # markers parsed one by one and not followed by a run of their layout
     parsed = 0
     end = pos
-    whole: tuple[list[_Layout], int] | None = None  # the unit and its instances when one run is the message
+    whole: tuple[list[Layout], int] | None = None  # the unit and its instances when one run is the message
     while parsed < count:
         marker, layout = _parse_marker(data, pos, textured)
         unit_markers = [marker]
@@ -224,7 +217,7 @@ def _parse_message(data: bytes, is_array: bool, textured: bool) -> tuple[MarkerB
         pieces.append(MarkerBlock.from_markers(singles))
     if not pieces:
         return MarkerBlock.from_markers([]), None
-    template = None if whole is None else _template(data, textured, tuple(whole[0]), whole[1], 8)
+    template = None if whole is None else make_template(data, textured, tuple(whole[0]), whole[1], 8)
     return MarkerBlock.concatenate(pieces), template
 
 
@@ -234,7 +227,7 @@ def _check_end(data: bytes, end: int) -> None:
         raise ValueError("bytes left after the last marker: another layout")
 
 
-def _parse_run(data: bytes, unit: list[_Layout], left: int, pos: int, end: int
+def _parse_run(data: bytes, unit: list[Layout], left: int, pos: int, end: int
                ) -> tuple[MarkerBlock | None, int, int]:
     """The just-parsed ``unit`` and the markers after it that repeat its layout with a constant stride, as one
     block decoded vectorised.
@@ -251,129 +244,15 @@ def _parse_run(data: bytes, unit: list[_Layout], left: int, pos: int, end: int
     if m <= 0:
         return None, pos, end
     # every length/count field equal to the parsed marker's -> the same layout, one comparison for all of them
-    columns = _byte_columns([offset for layout in unit for offset in layout.lengths], 4)
+    columns = byte_columns([offset for layout in unit for offset in layout.lengths], 4)
     instances: NDArray[np.uint8] = np.ndarray((m, used), np.uint8, data, first, (size, 1))
     same = (instances[:, columns - base] == np.frombuffer(data, np.uint8)[columns]).all(axis=1)
     run = int(m if same.all() else np.argmin(same))
     if run == 0:
         return None, pos, end
     last = unit[-1]
-    return _unit_columns(data, unit, run + 1, size), last.next_start + run * size, last.embedded + 1 + run * size
+    return unit_columns(data, unit, run + 1, size), last.next_start + run * size, last.embedded + 1 + run * size
 
-
-def _byte_columns(offsets: list[int], width: int) -> NDArray[np.intp]:
-    """Every byte of the ``width``-byte fields at ``offsets``."""
-    return (np.array(offsets, np.intp)[:, None] + np.arange(width)).ravel()
-
-
-def _unit_columns(data: bytes, unit: Sequence[_Layout], k: int, size: int,
-                  texts: Sequence[list[str]] | None = None) -> MarkerBlock:
-    """``k`` instances, ``size`` bytes apart, of ``unit`` (1 or 2 markers) as one block in message order."""
-    if len(unit) == 1:
-        return _columns(data, k, size, unit[0], None if texts is None else texts[0])
-    # row i holds the i-th pair: interleave the two layouts' markers back into array order
-    return _interleave(*(_columns(data, k, size, layout, None if texts is None else texts[i])
-                         for i, layout in enumerate(unit)))
-
-
-def _interleave(a: MarkerBlock, b: MarkerBlock) -> MarkerBlock:
-    """Rows a0, b0, a1, b1, ... (two blocks of equal length)."""
-    def mix(x: Any, y: Any) -> Any:
-        if isinstance(x, list):
-            out_list = [None] * (len(x) + len(y))
-            out_list[0::2], out_list[1::2] = x, y
-            return out_list
-        if x.shape[1:] != y.shape[1:]:  # different point counts: ragged rows
-            return mix(list(x), list(y))
-        out = np.empty((x.shape[0] + y.shape[0], *x.shape[1:]), x.dtype)
-        out[0::2], out[1::2] = x, y
-        return out
-    return MarkerBlock(*(mix(getattr(a, name), getattr(b, name)) for name in MarkerBlock.__slots__))
-
-
-def _columns(data: bytes, k: int, stride: int, layout: _Layout, texts: list[str] | None = None) -> MarkerBlock:
-    """The ``k`` markers that follow ``layout`` every ``stride`` bytes from ``layout.start`` on, as columns
-    (copies, none viewing ``data``); ``texts``: their frame id, ns, text and mesh resource when known to be the
-    same in every row."""
-    def column(offset: int, dtype: str, width: int = 1) -> NDArray[Any]:
-        return np.ndarray((k, width), dtype, data, offset, (stride, np.dtype(dtype).itemsize))
-
-    strings = []
-    for i, (offset, n) in enumerate(layout.strings):
-        if texts is not None:
-            strings.append([texts[i]] * k)
-            continue
-        rows = column(offset, "u1", n)
-        if n == 0 or (rows == rows[0]).all():
-            text = data[offset : offset + n].decode()
-            strings.append([text.lstrip("/") if i == 0 else text] * k)
-        else:
-            strings.append([bytes(row).decode().lstrip("/") if i == 0 else bytes(row).decode() for row in rows])
-    p = layout.pose
-    stamps = column(layout.start, "<i4")[:, 0].astype(np.int64) * 1_000_000_000 + column(layout.start + 4, "<u4")[:, 0]
-    ids = column(_ids_offset(layout), "<i4", 3).astype(np.int64)
-    lifetime = column(p + 96, "<i4")[:, 0].astype(np.int64) * 1_000_000_000 + column(p + 100, "<u4")[:, 0]
-    points: NDArray[np.float64] = np.ndarray((k, layout.n_points, 3), "<f8", data, layout.points, (stride, 24, 8))
-    colors: NDArray[np.float32] = np.ndarray((k, layout.n_colors, 4), "<f4", data, layout.colors, (stride, 16, 4))
-    return MarkerBlock(strings[0], stamps, strings[1], ids[:, 0], ids[:, 1], ids[:, 2], column(p, "<f8", 10).copy(),
-                       column(p + 80, "<f4", 4).copy(), lifetime, column(p + 104, "u1")[:, 0].astype(bool),
-                       points, colors, strings[2], strings[3],
-                       column(layout.embedded, "u1")[:, 0].astype(bool))
-
-
-def _ids_offset(layout: _Layout) -> int:
-    """id/type/action sit right after ns, aligned to 4."""
-    ns_at, ns_n = layout.strings[1]
-    return 4 + ((ns_at + ns_n + 1 - 1) & ~3)
-
-
-@dataclass(frozen=True)
-class _Template:
-    """The layout of a message whose markers are ``instances`` repeats of one unit (1 or 2 markers), ``size``
-    bytes apart. Another message of the same length and the same bytes in every length/count field has the same
-    layout, so it is decoded in one vectorised pass without parsing a marker."""
-
-    length: int
-    textured: bool
-    units: tuple[_Layout, ...]
-    instances: int
-    size: int
-    layout_bytes: NDArray[np.intp]  # every length/count byte (and the encapsulation and array count)
-    layout_reference: NDArray[np.uint8]
-    flag_bytes: NDArray[np.intp]  # the unit's frame_locked and mesh_use_embedded_materials bytes
-    text_bytes: NDArray[np.intp]  # every string byte
-    text_reference: NDArray[np.uint8]
-    texts: tuple[list[str], ...]  # per unit marker: frame id (no leading slash), ns, text, mesh resource
-
-
-def _template(data: bytes, textured: bool, units: tuple[_Layout, ...], instances: int, head: int) -> _Template:
-    """The template of ``data`` (``head``: bytes before the first marker, encapsulation and array count)."""
-    size = units[-1].next_start - units[0].start
-    repeats = size * np.arange(instances, dtype=np.intp)[:, None]
-    lengths = _byte_columns([offset for layout in units for offset in layout.lengths], 4)
-    layout_bytes = np.concatenate([np.arange(head, dtype=np.intp), (lengths + repeats).ravel()])
-    strings = [(offset, n) for layout in units for offset, n in layout.strings if n]
-    text_bytes = np.concatenate([np.zeros(0, np.intp)] + [np.arange(offset, offset + n) for offset, n in strings])
-    text_bytes = (text_bytes + repeats).ravel()
-    u8 = np.frombuffer(data, np.uint8)
-    texts = tuple([data[offset : offset + n].decode() for offset, n in layout.strings] for layout in units)
-    for strings_of_unit in texts:
-        strings_of_unit[0] = strings_of_unit[0].lstrip("/")
-    flags = [at for layout in units for at in (layout.pose + 104, layout.embedded)]
-    return _Template(len(data), textured, units, instances, size, layout_bytes, u8[layout_bytes],
-                     np.array(flags, np.intp), text_bytes, u8[text_bytes], texts)
-
-
-def _from_template(data: bytes, template: _Template) -> MarkerBlock | None:
-    """The markers of ``data`` when it has ``template``'s layout, else None."""
-    if len(data) != template.length:
-        return None
-    u8 = np.frombuffer(data, np.uint8)
-    if not np.array_equal(u8[template.layout_bytes], template.layout_reference) or u8[template.flag_bytes].max() > 1:
-        return None
-    same_texts = np.array_equal(u8[template.text_bytes], template.text_reference)
-    return _unit_columns(data, template.units, template.instances, template.size,
-                         template.texts if same_texts else None)
 
 
 def textured_layout(typestore: Typestore | None, msgtype: str = MARKER_TYPE) -> bool:
@@ -433,7 +312,7 @@ class MarkerDecoder:
         self.topic, self.is_array, self.problems = topic, is_array, problems
         self._typestore = typestore
         self._textured = textured
-        self._template: _Template | None = None
+        self._template: Template | None = None
 
     @classmethod
     def for_topic(cls, topic: str, msgtype: str, msgdef: str, *, typestore: StoreArg = None,
@@ -458,10 +337,34 @@ class MarkerDecoder:
             self.problems.append(f"{bad} marker message(s) on {self.topic} could not be decoded: skipped")
         return out
 
+    def decode_rows(self, datas: Sequence[bytes], log_ns: Sequence[int]) -> list[tuple[NDArray[np.int64], MarkerBlock]]:
+        """As :meth:`decode`, but as ``(log_ns per row, block)`` items: a run of messages in the layout (and with
+        the texts) of the last one decoded is decoded in one vectorised pass, into one block."""
+        out: list[tuple[NDArray[np.int64], MarkerBlock]] = []
+        bad, i = 0, 0
+        while i < len(datas):
+            template = self._template
+            run, stride, joined = (0, 0, b"") if template is None else template_run(datas, i, template)
+            if template is not None and run > 1:
+                block = unit_columns(joined, template.units, template.instances, template.size, template.texts,
+                                     (run, stride))
+                out.append((np.repeat(np.asarray(log_ns[i : i + run], np.int64), len(block) // run), block))
+                i += run
+                continue
+            single = self._decode(datas[i])
+            if single is None:
+                bad += 1
+            else:
+                out.append((np.full(len(single), int(log_ns[i]), np.int64), single))
+            i += 1
+        if bad and self.problems is not None:
+            self.problems.append(f"{bad} marker message(s) on {self.topic} could not be decoded: skipped")
+        return out
+
     def _decode(self, data: bytes) -> MarkerBlock | None:
         if self._template is not None:
             try:
-                block = _from_template(data, self._template)
+                block = from_template(data, self._template)
             except UnicodeDecodeError:
                 block = None
             if block is not None:

@@ -6,7 +6,9 @@ with ``struct.unpack_from``; where many message records of one channel and one l
 joint-state stream), their headers are checked in bulk with numpy, and the runs of a channel in one chunk (split
 by other topics' messages, e.g. a point cloud every hundred joint states) come out as one :class:`ChannelRun` of
 columns. Unknown opcodes are skipped; the pass stops at ``DataEnd`` (the summary only
-repeats what came before).
+repeats what came before). The file is read, and its chunks decompressed and CRC-checked, in a thread a few records
+ahead of the walk (those calls release the GIL, so on a second core they overlap the decoding); what goes wrong
+there comes out in file order, as it would without the thread.
 
 Damage: every complete record before it is delivered, then :class:`TornFileError` is raised. That includes the
 records of a chunk the file ends inside (a killed writer's last chunk): an uncompressed chunk's complete records
@@ -17,13 +19,20 @@ be trusted.
 
 from __future__ import annotations
 
+import contextlib
+import queue
 import struct
-import zlib
+import threading
 from collections.abc import Collection, Iterator
 from typing import IO, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+
+try:  # the ``fast`` extra: the same CRC-32, several times faster
+    from zlib_ng.zlib_ng import crc32
+except ImportError:
+    from zlib import crc32
 
 from apollo_blender_core.session.sources.mcap_records import (
     CHUNK,
@@ -87,6 +96,32 @@ def scan_mcap(
     """
     if f.read(8) != MAGIC:
         raise TornFileError("the file does not start with the MCAP magic")
+    with _ReadAhead(_data_section(f, read_attachments)) as blocks:
+        for block in blocks:
+            if block.problem is not None:
+                if block.torn or on_bad_chunk is None:
+                    raise TornFileError(f"a chunk at byte {block.at} cannot be read ({block.problem})")
+                on_bad_chunk.append(f"a chunk at byte {block.at} cannot be read ({block.problem}): skipped")
+                continue
+            yield from _walk(block.records, handlers, runs, torn=block.torn)
+            if block.torn:
+                raise TornFileError(f"the file ends inside the chunk at byte {block.at}: its complete records were "
+                                    "read")
+
+
+class _Block(NamedTuple):
+    """Records read from the data section: a chunk's (decompressed; ``problem`` says why it cannot be read) or one
+    record outside chunks (``torn``: the file ends inside the chunk)."""
+
+    at: int
+    records: bytes
+    torn: bool = False
+    problem: str | None = None
+
+
+def _data_section(f: IO[bytes], read_attachments: bool) -> Iterator[_Block]:
+    """The data section's records as :class:`_Block` items, up to ``DataEnd`` (the file's bytes are read,
+    chunks decompressed and checked here: the part of the work that can run beside the decoding)."""
     here = f.tell()
     file_size = f.seek(0, 2)
     f.seek(here)
@@ -113,18 +148,57 @@ def scan_mcap(
                 raise TornFileError("the file ends inside a record")
             if op == OP_DATA_END:
                 return
-            yield from _walk(head + body, handlers, runs, torn=False)
+            yield _Block(at, head + body)
             continue
         try:
-            records = _chunk_records(body, torn)
+            yield _Block(at, _chunk_records(body, torn), torn)
         except TornFileError as exc:
-            if torn or on_bad_chunk is None:
-                raise TornFileError(f"a chunk at byte {at} cannot be read ({exc})") from None
-            on_bad_chunk.append(f"a chunk at byte {at} cannot be read ({exc}): skipped")
-            continue
-        yield from _walk(records, handlers, runs, torn=torn)
-        if torn:
-            raise TornFileError(f"the file ends inside the chunk at byte {at}: its complete records were read")
+            yield _Block(at, b"", torn, str(exc))
+
+
+class _ReadAhead:
+    """Runs an iterator in a thread, at most ``depth`` items ahead of its consumer (file reads, LZ4, zstd and CRC
+    release the GIL, so on a second core they overlap the decoding). The items come out in order; an exception
+    the iterator raises comes out where it was raised, after the items before it. Use as a context manager: on
+    leaving, the thread is stopped and joined."""
+
+    _END = object()
+
+    def __init__(self, items: Iterator[_Block], depth: int = 3) -> None:
+        self._items = items
+        self._queue: queue.Queue[object] = queue.Queue(depth)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._produce, name="mcap-read-ahead", daemon=True)
+
+    def __enter__(self) -> Iterator[_Block]:
+        self._thread.start()
+        return self._consume()
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        while self._thread.is_alive():  # free a slot for a producer waiting to put, until it sees the stop
+            with contextlib.suppress(queue.Empty):
+                self._queue.get(timeout=0.01)
+        self._thread.join()
+
+    def _produce(self) -> None:
+        try:
+            for item in self._items:
+                self._queue.put(item)
+                if self._stop.is_set():
+                    return
+            self._queue.put(self._END)
+        except BaseException as exc:  # handed to the consumer, raised there
+            self._queue.put(exc)
+
+    def _consume(self) -> Iterator[_Block]:
+        while True:
+            item = self._queue.get()
+            if item is self._END:
+                return
+            if isinstance(item, BaseException):
+                raise item
+            yield item  # type: ignore[misc]
 
 
 def _chunk_records(body: bytes, torn: bool) -> bytes:
@@ -141,7 +215,7 @@ def _chunk_records(body: bytes, torn: bool) -> bytes:
     if torn:
         return _decompress_part(compression, data)
     records = _decompress(compression, data, size)
-    if len(records) != size or (crc and zlib.crc32(records) != crc):
+    if len(records) != size or (crc and crc32(records) != crc):
         raise TornFileError("its size or CRC does not match")
     return records
 
