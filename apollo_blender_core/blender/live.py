@@ -11,8 +11,10 @@ Each marker identity is one object in the collection ``<collection>/markers``, b
 mesh-resource object for its kind); its mesh is rewritten only when its geometry changes (in place when the
 topology stays), its matrix, scale and colour set when they change, and a deleted or expired marker is hidden, its
 object kept for the identity's next version. Each display topic shows in a collection ``displays/<topic>`` with
-replay's applier (:func:`~apollo_blender_core.blender.displays.apply_display`); a point display keeps its object
-and modifier and gets the newer message's mesh. Nothing is keyed.
+replay's applier (:func:`~apollo_blender_core.blender.displays.apply_display`); a newer track of the topic is
+shown on the same objects, meshes and images, rewritten in place by its kind's updater
+(:data:`~apollo_blender_core.blender.displays.DISPLAY_UPDATERS`: points, lines, arrows, maps), and applied anew
+only when that cannot be done. Nothing is keyed.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import numpy as np
 from mathutils import Matrix
 
 from apollo_blender_core.blender import compat
-from apollo_blender_core.blender.displays import apply_display, points_mesh
+from apollo_blender_core.blender.displays import DISPLAY_UPDATERS, apply_display
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY
 from apollo_blender_core.blender.replay_markers import (
     GN_KINDS,
@@ -38,7 +40,6 @@ from apollo_blender_core.blender.replay_markers import (
     marker_object,
     object_scale,
 )
-from apollo_blender_core.planning.displays.points import POINTS_KIND
 from apollo_blender_core.planning.markers.model import MarkerGeometries
 
 LIVE_COLLECTION = "live"
@@ -126,7 +127,7 @@ class LiveView:
         self.resolve_resource = resolve_resource
         self.problems: list[str] = []
         self._markers: dict[MarkerKey, _ShownMarker] = {}
-        self._displays: dict[str, tuple[Any, list[Any]]] = {}  # topic -> (collection, objects)
+        self._displays: dict[str, tuple[Any, Any, list[Any]]] = {}  # topic -> (collection, track shown, objects)
 
     def apply(self, frame: LiveFrameLike, *, evaluate: bool = True) -> int:
         """Show ``frame``; returns the wall time (ns) when every matrix was set (and, with ``evaluate``, the
@@ -247,27 +248,26 @@ class LiveView:
     def display_objects(self, topic: str) -> list[Any]:
         """The objects showing display ``topic`` now (empty when it shows nothing)."""
         found = self._displays.get(topic)
-        return [] if found is None else list(found[1])
+        return [] if found is None else list(found[2])
 
     def _show_display(self, track: Any) -> None:
-        collection, objects = self._displays.get(track.topic, (None, []))
+        collection, shown, objects = self._displays.get(track.topic, (None, None, []))
         if collection is None:
             collection = bpy.data.collections.new(track.collection_name)
             self.collection.children.link(collection)
-        if track.kind == POINTS_KIND and len(objects) == 1:  # the same object, modifier and mesh, the newer points
-            points_mesh(track, objects[0].data.name, into=objects[0].data)
-        else:
+        update = DISPLAY_UPDATERS.get(track.kind)
+        if not (objects and shown.kind == track.kind and update is not None and update(shown, track, objects)):
             for obj in objects:
                 _remove_object(obj)
             objects = apply_display(track, collection)
-        self._displays[track.topic] = (collection, objects)
+        self._displays[track.topic] = (collection, track, objects)
 
     def _clear_display(self, topic: str) -> None:
-        collection, objects = self._displays.get(topic, (None, []))
+        collection, _, objects = self._displays.get(topic, (None, None, []))
         for obj in objects:
             _remove_object(obj)
         if collection is not None:
-            self._displays[topic] = (collection, [])
+            self._displays[topic] = (collection, None, [])
 
     def remove(self) -> None:
         """Delete every live object, the collection and the meshes only they used."""

@@ -91,8 +91,9 @@ def test_marker_points_enclose_each_kind_where_it_is_alive() -> None:
     points = marker_points(timeline, np.arange(5))
     cube = points[np.all(np.abs(points - [1, 0, 0]) < [0.11, 0.21, 0.31], axis=1)]
     np.testing.assert_allclose([cube.min(axis=0), cube.max(axis=0)], [[0.9, -0.2, -0.3], [1.1, 0.2, 0.3]])
-    text = points[points[:, 1] > 4]  # half the text width, 0.5 * 0.6 * 4 characters, times its height
-    np.testing.assert_allclose(text.max(axis=0) - text.min(axis=0), [0.48, 0.48, 0.48])
+    # across: half the text width (0.5 * 0.6 * 4 characters, times its height) either way; up: its height either way
+    text = points[points[:, 1] > 4]
+    np.testing.assert_allclose(text.max(axis=0) - text.min(axis=0), [0.48, 0.48, 0.4])
     assert points[:, 0].min() == pytest.approx(-0.5) and points[:, 0].max() == pytest.approx(4.5)  # sphere at 4 s
     assert points[:, 0].max() < 50  # the brief cube is on no sampled frame
     only_first = marker_points(timeline, np.array([0]))

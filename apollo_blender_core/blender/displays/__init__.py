@@ -5,6 +5,9 @@ one object per topic (never one per message), dispatching on the track's kind th
 Script builders with the same machinery: :func:`add_points` (a point cloud), :func:`add_polyline` /
 :func:`add_polylines` (tubes), :func:`add_arrows` (arrows at poses). Every object shows only the elements whose
 frame span holds the scene's current frame (Geometry Nodes, see :mod:`.spans`).
+
+A live view shows each newer track of a topic on the objects it shows with :data:`DISPLAY_UPDATERS`: their meshes
+and images rewritten in place (creating or deleting a data-block makes Blender rebuild the scene's relations).
 """
 
 from __future__ import annotations
@@ -14,11 +17,11 @@ from typing import Any
 
 import bpy
 
-from apollo_blender_core.blender.displays.arrows import add_arrows, apply_arrows
+from apollo_blender_core.blender.displays.arrows import add_arrows, apply_arrows, update_arrows
 from apollo_blender_core.blender.displays.camera import apply_camera, apply_camera_images, use_camera
-from apollo_blender_core.blender.displays.lines import add_polyline, add_polylines, apply_lines
-from apollo_blender_core.blender.displays.maps import apply_maps
-from apollo_blender_core.blender.displays.points import add_points, apply_points, points_mesh
+from apollo_blender_core.blender.displays.lines import add_polyline, add_polylines, apply_lines, update_lines
+from apollo_blender_core.blender.displays.maps import apply_maps, update_textured_planes
+from apollo_blender_core.blender.displays.points import add_points, apply_points, update_points
 from apollo_blender_core.blender.displays.trajectories import apply_trajectories
 from apollo_blender_core.planning.displays.arrows import ARROWS_KIND
 from apollo_blender_core.planning.displays.camera import CAMERA_KIND, IMAGE_KIND
@@ -42,8 +45,20 @@ DISPLAY_APPLIERS: dict[str, ApplyDisplay] = {
 }
 """Track kind -> applier. Kinds in other modules register by adding theirs here."""
 
-__all__ = ["DISPLAY_APPLIERS", "add_arrows", "add_points", "add_polyline", "add_polylines", "apply_display",
-           "apply_displays", "points_mesh", "use_camera"]
+UpdateDisplay = Callable[[DisplayTrack, DisplayTrack, list[Any]], bool]
+"""An updater: (the track shown, a newer track of its topic, the objects its applier made) -> whether it showed the
+newer track on those objects, in place (False: nothing changed, apply it anew)."""
+
+DISPLAY_UPDATERS: dict[str, UpdateDisplay] = {
+    POINTS_KIND: update_points,
+    LINES_KIND: update_lines,
+    ARROWS_KIND: update_arrows,
+    MAP_KIND: update_textured_planes,
+}
+"""Track kind -> updater, for the kinds a live view rewrites in place."""
+
+__all__ = ["DISPLAY_APPLIERS", "DISPLAY_UPDATERS", "add_arrows", "add_points", "add_polyline", "add_polylines",
+           "apply_display", "apply_displays", "use_camera"]
 
 
 def apply_displays(tracks: Sequence[DisplayTrack], parent_collection: Any | None = None,

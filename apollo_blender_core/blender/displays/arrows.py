@@ -1,6 +1,7 @@
 """Arrow displays in Blender: one object per topic whose mesh holds one vertex per arrow (its base, with its
 rotation as the quaternion point attribute ``apollo_rotation``); Geometry Nodes put a shaft and head pointing along
-the arrow's x axis on the vertices shown on the current frame and realise them (see :mod:`.spans`)."""
+the arrow's x axis on the vertices shown on the current frame and realise them (see :mod:`.spans`). A live view
+shows a newer track on the same object and mesh (:func:`update_arrows`)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from apollo_blender_core.blender.displays.spans import display_node_group, display_object, span_mesh
+from apollo_blender_core.blender.displays.spans import display_node_group, display_object, set_display_look, span_mesh
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.transforms import matrix_to_quaternion_wxyz
 from apollo_blender_core.planning.displays.model import DisplayTrack
@@ -66,17 +67,42 @@ def add_arrows(T_world_arrow: ArrayLike, *, shaft_length: float = 1.0, shaft_rad
     if T.ndim != 3 or T.shape[1:] != (4, 4):
         raise ReplayError(f"{name}: arrow poses must have shape (n, 4, 4), got {T.shape}")
     mesh = span_mesh(name, T[:, :3, 3], start_frames, end_frames, colors)
-    rotations = np.ascontiguousarray(matrix_to_quaternion_wxyz(T[:, :3, :3]).reshape(-1, 4), dtype=np.float32)
-    mesh.attributes.new(ROTATION_ATTRIBUTE, "QUATERNION", "POINT").data.foreach_set("value", rotations.reshape(-1))
+    _write_rotations(mesh, T)
     return display_object(name, mesh, _arrow_tree(shaft_length, shaft_radius, head_length, head_radius), collection)
+
+
+def _write_rotations(mesh: Any, T_world_arrow: np.ndarray) -> None:
+    rotations = matrix_to_quaternion_wxyz(T_world_arrow[:, :3, :3]).reshape(-1, 4)
+    layer = mesh.attributes.get(ROTATION_ATTRIBUTE) or mesh.attributes.new(ROTATION_ATTRIBUTE, "QUATERNION", "POINT")
+    layer.data.foreach_set("value", np.ascontiguousarray(rotations, dtype=np.float32).reshape(-1))
+
+
+def _track_tree(track: DisplayTrack) -> Any:
+    g = track.geometry
+    return _arrow_tree(g.shaft_length_m, g.shaft_radius_m, g.head_length_m, g.head_radius_m)
+
+
+def arrows_mesh(track: DisplayTrack, name: str, *, into: Any = None) -> Any:
+    """The mesh of an ``arrows`` track: one vertex per arrow (its base, its rotation as ``apollo_rotation``)
+    tagged with its message's frames (``into``: an existing display mesh to rewrite instead)."""
+    g = track.geometry
+    mesh = span_mesh(name, g.T_world_arrow[:, :3, 3], np.repeat(g.start_frame, g.counts),
+                     np.repeat(g.end_frame, g.counts), np.repeat(g.colors, g.counts, axis=0), into=into)
+    _write_rotations(mesh, np.asarray(g.T_world_arrow, dtype=np.float64).reshape(-1, 4, 4))
+    return mesh
 
 
 def apply_arrows(track: DisplayTrack, collection: Any) -> list[Any]:
     """The object of an ``arrows`` track (:class:`~apollo_blender_core.planning.displays.ArrowSet`)."""
-    g = track.geometry
-    obj = add_arrows(g.T_world_arrow, shaft_length=g.shaft_length_m, shaft_radius=g.shaft_radius_m,
-                     head_length=g.head_length_m, head_radius=g.head_radius_m,
-                     colors=np.repeat(g.colors, g.counts, axis=0), start_frames=np.repeat(g.start_frame, g.counts),
-                     end_frames=np.repeat(g.end_frame, g.counts), name=f"{track.collection_name}/arrows",
-                     collection=collection)
-    return [obj]
+    name = f"{track.collection_name}/arrows"
+    return [display_object(name, arrows_mesh(track, name), _track_tree(track), collection)]
+
+
+def update_arrows(shown: DisplayTrack, track: DisplayTrack, objects: list[Any]) -> bool:
+    """Show ``track`` on the ``objects`` that :func:`apply_arrows` made for ``shown``, its mesh rewritten in place
+    (any number of arrows; a new arrow shape changes the modifier's node group)."""
+    if len(objects) != 1:
+        return False
+    arrows_mesh(track, objects[0].data.name, into=objects[0].data)
+    set_display_look(objects[0], _track_tree(track))
+    return True

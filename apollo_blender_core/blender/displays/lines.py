@@ -1,5 +1,6 @@
 """Line displays in Blender: one object per topic whose mesh holds every kept polyline (vertices and edges),
-swept into tubes of the line width on the frames of its message (see :mod:`.spans`)."""
+swept into tubes of the line width on the frames of its message (see :mod:`.spans`). A live view shows a newer
+track on the same object and mesh (:func:`update_lines`)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from apollo_blender_core.blender.displays.spans import display_node_group, display_object, span_mesh
+from apollo_blender_core.blender.displays.spans import display_node_group, display_object, set_display_look, span_mesh
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.displays.lines import polyline_edges
 from apollo_blender_core.planning.displays.model import DisplayTrack
@@ -57,11 +58,25 @@ def add_polyline(points: ArrayLike, *, closed: bool = False, radius: float = 0.0
     return add_polylines(points, None, closed=closed, radius=radius, colors=color, name=name, collection=collection)
 
 
+def lines_mesh(track: DisplayTrack, name: str, *, into: Any = None) -> Any:
+    """The mesh of a ``lines`` track: every kept polyline, its points tagged with its message's frames (``into``:
+    an existing display mesh to rewrite instead)."""
+    g = track.geometry
+    return span_mesh(name, g.points, np.repeat(g.start_frame, g.counts), np.repeat(g.end_frame, g.counts),
+                     np.repeat(g.colors, g.counts, axis=0), polyline_edges(g.counts, g.closed), into=into)
+
+
 def apply_lines(track: DisplayTrack, collection: Any) -> list[Any]:
     """The object of a ``lines`` track (:class:`~apollo_blender_core.planning.displays.PolylineSet`)."""
-    g = track.geometry
-    obj = add_polylines(g.points, g.counts, closed=g.closed, radius=g.radius_m,
-                        colors=np.repeat(g.colors, g.counts, axis=0), start_frames=np.repeat(g.start_frame, g.counts),
-                        end_frames=np.repeat(g.end_frame, g.counts), name=f"{track.collection_name}/lines",
-                        collection=collection)
-    return [obj]
+    name = f"{track.collection_name}/lines"
+    return [display_object(name, lines_mesh(track, name), _lines_tree(), collection, track.geometry.radius_m)]
+
+
+def update_lines(shown: DisplayTrack, track: DisplayTrack, objects: list[Any]) -> bool:
+    """Show ``track`` on the ``objects`` that :func:`apply_lines` made for ``shown``, its mesh rewritten in place
+    (any number of polylines and points)."""
+    if len(objects) != 1:
+        return False
+    lines_mesh(track, objects[0].data.name, into=objects[0].data)
+    set_display_look(objects[0], _lines_tree(), track.geometry.radius_m)
+    return True

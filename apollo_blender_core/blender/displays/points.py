@@ -4,7 +4,7 @@ their message (see :mod:`.spans`).
 A large topic is split by time into a few blocks of consecutive messages, one object each, keyed visible only on
 the frames its messages can show (from its first start frame to its last end frame): a frame evaluates only the
 blocks that can show something there, and the union of the visible blocks is the same point set as one object
-holding every point."""
+holding every point. A live view shows a newer track on the same object and mesh (:func:`update_points`)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.blender.animation import keyframe_visibility
-from apollo_blender_core.blender.displays.spans import ALWAYS, display_node_group, display_object, span_mesh
+from apollo_blender_core.blender.displays.spans import (
+    ALWAYS,
+    display_node_group,
+    display_object,
+    set_display_look,
+    span_mesh,
+)
 from apollo_blender_core.planning.displays.model import DisplayTrack
 
 POINTS_GROUP = "apollo_display_points"
@@ -105,3 +111,13 @@ def points_mesh(track: DisplayTrack, name: str, messages: slice | None = None, *
     counts = g.counts[selected]
     start, end = np.repeat(g.start_frame[selected], counts), np.repeat(g.end_frame[selected], counts)
     return span_mesh(name, g.points[points], start, end, g.colors[points], into=into)
+
+
+def update_points(shown: DisplayTrack, track: DisplayTrack, objects: list[Any]) -> bool:
+    """Show ``track`` on the ``objects`` that :func:`apply_points` made for ``shown``, its mesh rewritten in place,
+    when both are one object (not split into blocks)."""
+    if len(objects) != 1 or message_blocks(track.geometry.counts).size > 2:
+        return False
+    points_mesh(track, objects[0].data.name, into=objects[0].data)
+    set_display_look(objects[0], _points_tree(), track.geometry.radius_m)
+    return True

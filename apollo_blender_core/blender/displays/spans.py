@@ -49,14 +49,14 @@ def span_mesh(name: str, positions: ArrayLike, start_frames: ArrayLike | None, e
     if points.ndim != 2 or points.shape[1] != 3:
         raise ReplayError(f"{name}: points must have shape (n, 3), got {points.shape}")
     n = points.shape[0]
+    pairs = np.ascontiguousarray(np.zeros((0, 2)) if edges is None else edges, dtype=np.int32).reshape(-1, 2)
     mesh = bpy.data.meshes.new(name) if into is None else into
-    if len(mesh.vertices) != n or len(mesh.edges) or edges is not None:
+    if len(mesh.vertices) != n or len(mesh.edges) != len(pairs) or len(mesh.polygons):
         mesh.clear_geometry()
         mesh.vertices.add(n)
+        mesh.edges.add(len(pairs))
     set_vertex_positions(mesh, np.ascontiguousarray(points).reshape(-1))
-    if edges is not None:
-        pairs = np.ascontiguousarray(edges, dtype=np.int32).reshape(-1, 2)
-        mesh.edges.add(pairs.shape[0])
+    if len(pairs):
         set_edge_vertices(mesh, pairs.reshape(-1))
     for attribute, frames, default in ((START_ATTRIBUTE, start_frames, ALWAYS[0]),
                                        (END_ATTRIBUTE, end_frames, ALWAYS[1])):
@@ -125,12 +125,22 @@ def display_object(name: str, mesh: Any, tree: Any, collection: Any | None, radi
     """An object of ``mesh`` in ``collection`` (the scene's when None) with the display modifier of ``tree``."""
     obj = bpy.data.objects.new(name, mesh)
     (collection or bpy.context.scene.collection).objects.link(obj)
-    modifier = obj.modifiers.new(MODIFIER_NAME, "NODES")
-    modifier.node_group = tree
-    if radius_m is not None:
-        identifier = next(item.identifier for item in tree.interface.items_tree
-                          if getattr(item, "in_out", None) == "INPUT" and item.name == "Radius")
-        modifier[identifier] = float(radius_m)
+    obj.modifiers.new(MODIFIER_NAME, "NODES")
+    set_display_look(obj, tree, radius_m)
     obj[MESH_COLORS_PROPERTY] = 1.0  # colours come from the vertices
     obj.color = (1.0, 1.0, 1.0, 1.0)
     return obj
+
+
+def set_display_look(obj: Any, tree: Any, radius_m: float | None = None) -> None:
+    """Give the display modifier of ``obj`` the node group ``tree`` and its Radius input ``radius_m`` (when
+    given), setting only what differs (a live view calls this on every update)."""
+    modifier = obj.modifiers[MODIFIER_NAME]
+    if modifier.node_group != tree:
+        modifier.node_group = tree
+    if radius_m is not None:
+        identifier = next(item.identifier for item in tree.interface.items_tree
+                          if getattr(item, "in_out", None) == "INPUT" and item.name == "Radius")
+        if modifier.get(identifier) != float(radius_m):
+            modifier[identifier] = float(radius_m)
+            obj.update_tag()  # a modifier input set from Python does not tag the object

@@ -39,13 +39,12 @@ def byte_columns(offsets: list[int], width: int) -> NDArray[np.intp]:
 
 
 def unit_columns(data: bytes, unit: Sequence[Layout], k: int, size: int,
-                  texts: Sequence[list[str]] | None = None, messages: tuple[int, int] = (1, 0)) -> MarkerBlock:
-    """``k`` instances, ``size`` bytes apart, of ``unit`` (1 or 2 markers) as one block in message order;
-    ``messages``: (count, length) of the messages of this one layout that ``data`` holds one after another."""
+                 texts: Sequence[list[str]] | None = None) -> MarkerBlock:
+    """``k`` instances, ``size`` bytes apart, of ``unit`` (1 or 2 markers) as one block in message order."""
     if len(unit) == 1:
-        return _columns(data, k, size, unit[0], None if texts is None else texts[0], messages)
+        return _columns(data, k, size, unit[0], None if texts is None else texts[0])
     # row i holds the i-th pair: interleave the two layouts' markers back into array order
-    return _interleave(*(_columns(data, k, size, layout, None if texts is None else texts[i], messages)
+    return _interleave(*(_columns(data, k, size, layout, None if texts is None else texts[i])
                          for i, layout in enumerate(unit)))
 
 
@@ -64,18 +63,14 @@ def _interleave(a: MarkerBlock, b: MarkerBlock) -> MarkerBlock:
     return MarkerBlock(*(mix(getattr(a, name), getattr(b, name)) for name in MarkerBlock.__slots__))
 
 
-def _columns(data: bytes, k: int, stride: int, layout: Layout, texts: list[str] | None = None,
-             messages: tuple[int, int] = (1, 0)) -> MarkerBlock:
+def _columns(data: bytes, k: int, stride: int, layout: Layout, texts: list[str] | None = None) -> MarkerBlock:
     """The ``k`` markers that follow ``layout`` every ``stride`` bytes from ``layout.start`` on, as columns
-    (points and colours view ``data`` when it holds one message); ``texts``: their frame id, ns, text and mesh
-    resource when known to be the same in every row; ``messages``: as :func:`unit_columns`."""
-    count, length = messages
-    per_message, k = k, count * k
-
+    (points and colours view ``data``, the rest are copies); ``texts``: their frame id, ns, text and mesh resource
+    when known to be the same in every row."""
     def column(offset: int, dtype: str, *shape: int) -> NDArray[Any]:
         item = np.dtype(dtype).itemsize
-        steps = (length, stride, *(item * math.prod(shape[i + 1 :]) for i in range(len(shape))))
-        return np.ndarray((count, per_message, *shape), dtype, data, offset, steps).reshape(k, *shape)
+        steps = (stride, *(item * math.prod(shape[i + 1 :]) for i in range(len(shape))))
+        return np.ndarray((k, *shape), dtype, data, offset, steps)
 
     strings = []
     for i, (offset, n) in enumerate(layout.strings):
@@ -110,28 +105,36 @@ def _ids_offset(layout: Layout) -> int:
 @dataclass(frozen=True)
 class Template:
     """The layout of a message whose markers are ``instances`` repeats of one unit (1 or 2 markers), ``size``
-    bytes apart. Another message of the same length and the same bytes in every length/count field has the same
-    layout, so it is decoded in one vectorised pass without parsing a marker."""
+    bytes apart from ``units[0].start`` on. Another message of the same length, the same ``head`` and the same
+    bytes in every length/count field has the same layout, so it is decoded in one vectorised pass without parsing
+    a marker; so is a run of such messages, their markers joined."""
 
     length: int
     textured: bool
     units: tuple[Layout, ...]
     instances: int
     size: int
-    length_words: NDArray[np.intp]  # every length/count field (and the encapsulation and array count), in words
+    head: bytes  # the bytes before the first marker: encapsulation (and array count)
+    length_words: NDArray[np.intp]  # every length/count field of the markers, in 4-byte words
     length_reference: NDArray[np.uint32]
     flag_bytes: NDArray[np.intp]  # the unit's frame_locked and mesh_use_embedded_materials bytes
     text_bytes: NDArray[np.intp]  # every string byte
     text_reference: NDArray[np.uint8]
     texts: tuple[list[str], ...]  # per unit marker: frame id (no leading slash), ns, text, mesh resource
 
+    @property
+    def markers_end(self) -> int:
+        """Where a marker after the last would start (the markers are ``units[0].start`` to here, and the message
+        may end up to 3 bytes before)."""
+        return self.units[0].start + self.instances * self.size
 
-def make_template(data: bytes, textured: bool, units: tuple[Layout, ...], instances: int, head: int) -> Template:
-    """The template of ``data`` (``head``: bytes before the first marker, encapsulation and array count)."""
+
+def make_template(data: bytes, textured: bool, units: tuple[Layout, ...], instances: int) -> Template:
+    """The template of ``data``."""
     size = units[-1].next_start - units[0].start
     repeats = size * np.arange(instances, dtype=np.intp)[:, None]
     lengths = np.array([offset for layout in units for offset in layout.lengths], np.intp)  # CDR: 4-aligned
-    length_words = np.concatenate([np.arange(head // 4, dtype=np.intp), ((lengths + repeats) // 4).ravel()])
+    length_words = ((lengths + repeats) // 4).ravel()
     strings = [(offset, n) for layout in units for offset, n in layout.strings if n]
     text_bytes = np.concatenate([np.zeros(0, np.intp)] + [np.arange(offset, offset + n) for offset, n in strings])
     text_bytes = (text_bytes + repeats).ravel()
@@ -139,21 +142,21 @@ def make_template(data: bytes, textured: bool, units: tuple[Layout, ...], instan
     for strings_of_unit in texts:
         strings_of_unit[0] = strings_of_unit[0].lstrip("/")
     flags = [at for layout in units for at in (layout.pose + 104, layout.embedded)]
-    words, u8 = _views(data, 1, len(data), len(data))
-    return Template(len(data), textured, units, instances, size, length_words, words[0, length_words],
-                    np.array(flags, np.intp), text_bytes, u8[0, text_bytes], texts)
+    start = units[0].start
+    words, u8 = _views(data, 1, min(start + instances * size, len(data)), len(data))
+    return Template(len(data), textured, units, instances, size, data[:start], length_words,
+                    words[0, length_words], np.array(flags, np.intp), text_bytes, u8[0, text_bytes], texts)
 
 
 def _views(buf: bytes, messages: int, length: int, stride: int) -> tuple[NDArray[np.uint32], NDArray[np.uint8]]:
-    """The ``messages`` of ``length`` bytes that ``buf`` holds ``stride`` bytes apart, as rows of 4-byte words and
-    of bytes."""
+    """``messages`` rows of ``length`` bytes, ``stride`` bytes apart in ``buf``, as 4-byte words and as bytes."""
     words: NDArray[np.uint32] = np.ndarray((messages, length // 4), "<u4", buf, 0, (stride, 4))
     return words, np.ndarray((messages, length), np.uint8, buf, 0, (stride, 1))
 
 
 def from_template(data: bytes, template: Template) -> MarkerBlock | None:
     """The markers of ``data`` when it has ``template``'s layout, else None."""
-    if len(data) != template.length:
+    if len(data) != template.length or not data.startswith(template.head):
         return None
     fits, same_texts = fitting(data, 1, len(data), template)
     if not fits[0]:
@@ -163,24 +166,24 @@ def from_template(data: bytes, template: Template) -> MarkerBlock | None:
 
 
 def fitting(buf: bytes, messages: int, stride: int, template: Template) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
-    """For the ``messages`` that ``buf`` holds ``stride`` bytes apart (each ``template.length`` bytes): which have
-    ``template``'s layout, and which its texts too."""
-    words, u8 = _views(buf, messages, template.length, stride)
+    """For ``messages`` rows ``stride`` bytes apart in ``buf``, each laid out as a message of ``template`` up to its
+    last marker (the head is not looked at): which have the template's layout, and which its texts too."""
+    words, u8 = _views(buf, messages, min(template.markers_end, template.length), stride)
     fits = (words[:, template.length_words] == template.length_reference).all(axis=1)
     fits &= u8[:, template.flag_bytes].max(axis=1, initial=0) <= 1
     return fits, fits & (u8[:, template.text_bytes] == template.text_reference).all(axis=1)
 
 
-def template_run(datas: Sequence[bytes], start: int, template: Template) -> tuple[int, int, bytes]:
+def template_run(datas: Sequence[bytes], start: int, template: Template) -> tuple[int, bytes]:
     """How many messages from ``datas[start]`` on have ``template``'s layout and texts, and (when more than one)
-    their bytes copied into one buffer, each at a multiple of the returned stride (8-aligned)."""
+    the markers of those messages joined, as the markers of one message of that many instances would lie."""
     end = start
-    while end < len(datas) and len(datas[end]) == template.length:
+    while end < len(datas) and len(datas[end]) == template.length and datas[end].startswith(template.head):
         end += 1
     if end - start < 2 or not fitting(datas[start], 1, template.length, template)[1][0]:
-        return 0, 0, b""  # (the first one alone is checked first: changing texts are not copied again)
-    stride = (template.length + 7) & ~7
-    padding = bytes(stride - template.length)
-    buf = padding.join(datas[start:end])
-    _, same = fitting(buf, end - start, stride, template)
-    return (end - start if same.all() else int(same.argmin())), stride, buf
+        return 0, b""  # (the first one alone is checked first: changing texts are not copied again)
+    first, last = template.units[0].start, min(template.markers_end, template.length)
+    padding = bytes(template.markers_end - last)  # each message's markers take a whole number of units
+    joined = template.head + padding.join(memoryview(data)[first:last] for data in datas[start:end]) + padding
+    _, same = fitting(joined, end - start, template.markers_end - first, template)
+    return (end - start if same.all() else int(same.argmin())), joined

@@ -171,7 +171,7 @@ def _parse_message(data: bytes, is_array: bool, textured: bool) -> tuple[MarkerB
     if not is_array:
         marker, layout = _parse_marker(data, 4, textured)
         _check_end(data, layout.embedded + 1)
-        return MarkerBlock.from_markers([marker]), make_template(data, textured, (layout,), 1, 4)
+        return MarkerBlock.from_markers([marker]), make_template(data, textured, (layout,), 1)
     (count,) = _U32.unpack_from(data, 4)
     if count > len(data):
         raise ValueError("marker count larger than the message")
@@ -217,7 +217,7 @@ def _parse_message(data: bytes, is_array: bool, textured: bool) -> tuple[MarkerB
         pieces.append(MarkerBlock.from_markers(singles))
     if not pieces:
         return MarkerBlock.from_markers([]), None
-    template = None if whole is None else make_template(data, textured, tuple(whole[0]), whole[1], 8)
+    template = None if whole is None else make_template(data, textured, tuple(whole[0]), whole[1])
     return MarkerBlock.concatenate(pieces), template
 
 
@@ -344,10 +344,10 @@ class MarkerDecoder:
         bad, i = 0, 0
         while i < len(datas):
             template = self._template
-            run, stride, joined = (0, 0, b"") if template is None else template_run(datas, i, template)
+            run, joined = (0, b"") if template is None else template_run(datas, i, template)
             if template is not None and run > 1:
-                block = unit_columns(joined, template.units, template.instances, template.size, template.texts,
-                                     (run, stride))
+                block = unit_columns(joined, template.units, run * template.instances, template.size,
+                                     template.texts)
                 out.append((np.repeat(np.asarray(log_ns[i : i + run], np.int64), len(block) // run), block))
                 i += run
                 continue
