@@ -18,7 +18,7 @@ from typing import Any
 
 from apollo_blender_core.planning.markers import DEFAULT_MAX_POINTS, MarkerTimelineBuilder
 from apollo_blender_core.session.decode.markers import MARKER_ARRAY_TYPE, MARKER_TYPE
-from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder
+from apollo_blender_core.session.decode.markers_cdr import DECODE_BYTES, DECODE_MESSAGES, MarkerDecoder
 from apollo_blender_core.session.displays import DisplayReading
 from apollo_blender_core.session.reader import Session, collect_session, open_session_source
 from apollo_blender_core.session.sources.records import BagSource, MessageRun, SourceItem
@@ -44,10 +44,6 @@ def read_session_for_replay(
     session = collect_session(streaming, progress=progress, displays=displays)
     streaming.restore_times(session)
     return session, builder
-
-
-_DECODE_MESSAGES = 64  # marker messages of a topic decoded together, up to this many bytes (a block of about
-_DECODE_BYTES = 8 << 20  # the planner's batch size, taken as it is)
 
 
 class _MarkerStreamingSource:
@@ -111,7 +107,7 @@ class _MarkerStreamingSource:
         waiting[0].append(log_ns)
         waiting[1].append(data)
         self._waiting_bytes[topic] = size = self._waiting_bytes.get(topic, 0) + len(data)
-        if len(waiting[0]) >= _DECODE_MESSAGES or size >= _DECODE_BYTES:
+        if len(waiting[0]) >= DECODE_MESSAGES or size >= DECODE_BYTES:
             self._flush(decoder)
 
     def _flush(self, decoder: MarkerDecoder) -> None:

@@ -41,7 +41,7 @@ from apollo_blender_core.session.decode.markers import (
     MarkerEvents,
     paused_gc,
 )
-from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder
+from apollo_blender_core.session.decode.markers_cdr import DECODE_BYTES, DECODE_MESSAGES, MarkerDecoder
 from apollo_blender_core.session.decode.string_msg import decode_string_cdr, is_description_topic, robot_name_of
 from apollo_blender_core.session.decode.tf import TF_TYPES, TFBuffer, TFSamples, decode_tf_messages
 from apollo_blender_core.session.displays import DisplayCollector, DisplayMessages, DisplayReading
@@ -199,6 +199,9 @@ class _Collector:
         self.tf_samples: dict[bool, list[TFSamples]] = {True: [], False: []}
         self.marker_blocks: list[tuple[int, str, MarkerBlock]] = []
         self.marker_decoders: dict[str, MarkerDecoder] = {}
+        # marker messages of one topic not decoded yet (decoded together; another topic's first: in arrival order)
+        self.marker_raw: tuple[str, list[bytes], list[int]] = ("", [], [])
+        self.marker_raw_bytes = 0
         self.descriptions: list[tuple[int, str]] = []
         self.first: dict[str, int] = {}
         self.last: dict[str, int] = {}
@@ -224,12 +227,14 @@ class _Collector:
             if len(datas) >= _BATCH:
                 flush(topic)
         elif kind == "marker":
-            decoder = self.marker_decoders.get(topic)
-            if decoder is None:
-                info = self.source.topics[topic]
-                decoder = self.marker_decoders[topic] = MarkerDecoder.for_topic(
-                    topic, info.msgtype, info.msgdef, typestore=self.typestore, problems=self.source.problems)
-            self.marker_blocks.extend((log, topic, block) for log, block in decoder.decode([data], [log_ns]))
+            if self.marker_raw[0] != topic:
+                self.flush_markers()
+                self.marker_raw = (topic, [], [])
+            self.marker_raw[1].append(data)
+            self.marker_raw[2].append(log_ns)
+            self.marker_raw_bytes += len(data)
+            if len(self.marker_raw[1]) >= DECODE_MESSAGES or self.marker_raw_bytes >= DECODE_BYTES:
+                self.flush_markers()
         elif kind == "description":
             text = _decode_string(data)
             if text is None:
@@ -264,6 +269,18 @@ class _Collector:
             logs.extend(log_ns.tolist())
             if len(datas) >= _BATCH:
                 self.flush_tf(topic)
+
+    def flush_markers(self) -> None:
+        topic, datas, logs = self.marker_raw
+        self.marker_raw, self.marker_raw_bytes = (topic, [], []), 0
+        if not datas:
+            return
+        decoder = self.marker_decoders.get(topic)
+        if decoder is None:
+            info = self.source.topics[topic]
+            decoder = self.marker_decoders[topic] = MarkerDecoder.for_topic(
+                topic, info.msgtype, info.msgdef, typestore=self.typestore, problems=self.source.problems)
+        self.marker_blocks.extend((log, topic, block) for log, block in decoder.decode(datas, logs))
 
     def flush_joint(self, topic: str) -> None:
         datas, logs = self.joint_raw.pop(topic, ([], []))
@@ -356,6 +373,7 @@ def _collect(source: MessageSource, *, progress: bool) -> Session:
         collector.flush_joint(topic)
     for topic in list(collector.tf_raw):
         collector.flush_tf(topic)
+    collector.flush_markers()
 
     session = Session(path=source.path, kind=source.kind, problems=source.problems, assets=source.attachments)
     session.topics = {

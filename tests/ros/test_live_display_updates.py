@@ -123,7 +123,7 @@ def test_a_path_pose_array_or_map_of_another_size_is_rewritten_in_place(kind: st
 
 def test_a_rewritten_map_is_saved_with_its_new_cells(tmp_path: Any) -> None:
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    view, mirror = shown("map", message("map", 0), message("map", 5, 12), name="saved")
+    view, _ = shown("map", message("map", 0), message("map", 5, 12), name="saved")
     (plane,) = view.display_objects("/map")
     image_name, pixels = image_of(plane).name, np.array(image_of(plane).pixels[:])
     path = tmp_path / "live.blend"

@@ -15,6 +15,8 @@ from numpy.typing import NDArray
 
 from apollo_blender_core.session.decode.markers import MarkerBlock
 
+Buffer = bytes | NDArray[np.uint8]  # message bytes: as read, or several messages' markers joined
+
 
 @dataclass(frozen=True)
 class Layout:
@@ -38,7 +40,7 @@ def byte_columns(offsets: list[int], width: int) -> NDArray[np.intp]:
     return (np.array(offsets, np.intp)[:, None] + np.arange(width)).ravel()
 
 
-def unit_columns(data: bytes, unit: Sequence[Layout], k: int, size: int,
+def unit_columns(data: Buffer, unit: Sequence[Layout], k: int, size: int,
                  texts: Sequence[list[str]] | None = None) -> MarkerBlock:
     """``k`` instances, ``size`` bytes apart, of ``unit`` (1 or 2 markers) as one block in message order."""
     if len(unit) == 1:
@@ -63,7 +65,7 @@ def _interleave(a: MarkerBlock, b: MarkerBlock) -> MarkerBlock:
     return MarkerBlock(*(mix(getattr(a, name), getattr(b, name)) for name in MarkerBlock.__slots__))
 
 
-def _columns(data: bytes, k: int, stride: int, layout: Layout, texts: list[str] | None = None) -> MarkerBlock:
+def _columns(data: Buffer, k: int, stride: int, layout: Layout, texts: list[str] | None = None) -> MarkerBlock:
     """The ``k`` markers that follow ``layout`` every ``stride`` bytes from ``layout.start`` on, as columns
     (points and colours view ``data``, the rest are copies); ``texts``: their frame id, ns, text and mesh resource
     when known to be the same in every row."""
@@ -79,7 +81,7 @@ def _columns(data: bytes, k: int, stride: int, layout: Layout, texts: list[str] 
             continue
         rows = column(offset, "u1", n)
         if n == 0 or (rows == rows[0]).all():
-            text = data[offset : offset + n].decode()
+            text = bytes(data[offset : offset + n]).decode()
             strings.append([text.lstrip("/") if i == 0 else text] * k)
         else:
             strings.append([bytes(row).decode().lstrip("/") if i == 0 else bytes(row).decode() for row in rows])
@@ -148,7 +150,7 @@ def make_template(data: bytes, textured: bool, units: tuple[Layout, ...], instan
                     words[0, length_words], np.array(flags, np.intp), text_bytes, u8[0, text_bytes], texts)
 
 
-def _views(buf: bytes, messages: int, length: int, stride: int) -> tuple[NDArray[np.uint32], NDArray[np.uint8]]:
+def _views(buf: Buffer, messages: int, length: int, stride: int) -> tuple[NDArray[np.uint32], NDArray[np.uint8]]:
     """``messages`` rows of ``length`` bytes, ``stride`` bytes apart in ``buf``, as 4-byte words and as bytes."""
     words: NDArray[np.uint32] = np.ndarray((messages, length // 4), "<u4", buf, 0, (stride, 4))
     return words, np.ndarray((messages, length), np.uint8, buf, 0, (stride, 1))
@@ -165,7 +167,7 @@ def from_template(data: bytes, template: Template) -> MarkerBlock | None:
                         template.texts if same_texts[0] else None)
 
 
-def fitting(buf: bytes, messages: int, stride: int, template: Template) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+def fitting(buf: Buffer, messages: int, stride: int, template: Template) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
     """For ``messages`` rows ``stride`` bytes apart in ``buf``, each laid out as a message of ``template`` up to its
     last marker (the head is not looked at): which have the template's layout, and which its texts too."""
     words, u8 = _views(buf, messages, min(template.markers_end, template.length), stride)
@@ -174,16 +176,23 @@ def fitting(buf: bytes, messages: int, stride: int, template: Template) -> tuple
     return fits, fits & (u8[:, template.text_bytes] == template.text_reference).all(axis=1)
 
 
-def template_run(datas: Sequence[bytes], start: int, template: Template) -> tuple[int, bytes]:
+def template_run(datas: Sequence[bytes], start: int, template: Template) -> tuple[int, Buffer]:
     """How many messages from ``datas[start]`` on have ``template``'s layout and texts, and (when more than one)
-    the markers of those messages joined, as the markers of one message of that many instances would lie."""
+    the markers of those messages joined, as the markers of one message of that many instances would lie (copied
+    once, into one buffer)."""
     end = start
     while end < len(datas) and len(datas[end]) == template.length and datas[end].startswith(template.head):
         end += 1
     if end - start < 2 or not fitting(datas[start], 1, template.length, template)[1][0]:
         return 0, b""  # (the first one alone is checked first: changing texts are not copied again)
     first, last = template.units[0].start, min(template.markers_end, template.length)
-    padding = bytes(template.markers_end - last)  # each message's markers take a whole number of units
-    joined = template.head + padding.join(memoryview(data)[first:last] for data in datas[start:end]) + padding
-    _, same = fitting(joined, end - start, template.markers_end - first, template)
+    stride = template.markers_end - first  # each message's markers take a whole number of units
+    joined = np.empty(first + (end - start) * stride, np.uint8)
+    joined[:first] = np.frombuffer(template.head, np.uint8)
+    joined[first:].reshape(end - start, stride)[:, last - first :] = 0
+    out = joined.data
+    for at, data in zip(range(first, joined.size, stride), datas[start:end], strict=True):
+        out[at : at + last - first] = memoryview(data)[first:last]
+    joined.setflags(write=False)  # (as message bytes are)
+    _, same = fitting(joined, end - start, stride, template)
     return (end - start if same.all() else int(same.argmin())), joined

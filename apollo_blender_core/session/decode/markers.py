@@ -170,6 +170,12 @@ class MarkerBlock:
                         self.color, self.lifetime_ns.tolist(), self.frame_locked.tolist(), self.points,
                         self.colors, self.texts, self.mesh_resources, self.embedded.tolist()))
 
+    def split(self, parts: int) -> list[MarkerBlock]:
+        """The rows as ``parts`` blocks of equal length, in order (their columns view this block's)."""
+        n = len(self) // parts
+        return [MarkerBlock(*(getattr(self, name)[i * n : (i + 1) * n] for name in MarkerBlock.__slots__))
+                for i in range(parts)]
+
     @classmethod
     def from_markers(cls, markers: Sequence[MarkerLike]) -> MarkerBlock:
         """Columns of any marker objects with :class:`Marker`'s attributes (numpy arrays or sequences)."""

@@ -12,7 +12,7 @@ The layout comes from the bag's definition; if it does not fit, the other one an
 from __future__ import annotations
 
 import struct
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -47,6 +47,10 @@ _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
 _IDS = struct.Struct("<iii")
 _LIFE = struct.Struct("<iIB")
+# marker messages of a topic worth decoding together (a run of one layout is one vectorised pass), up to this
+# many bytes (a block of about the replay planner's batch size)
+DECODE_MESSAGES = 64
+DECODE_BYTES = 8 << 20
 
 
 def _string(data: bytes, pos: int, lengths: list[int] | None = None) -> tuple[str, int, int]:
@@ -324,42 +328,42 @@ class MarkerDecoder:
 
     def decode(self, datas: Sequence[bytes], log_ns: Sequence[int]) -> list[tuple[int, MarkerBlock]]:
         """One ``(log_ns, block)`` per message that decodes; the others are counted in ``problems`` (one line per
-        call)."""
+        call). A run of messages in the layout (and with the texts) of the last one decoded is decoded in one
+        vectorised pass, its blocks viewing one buffer."""
         out: list[tuple[int, MarkerBlock]] = []
-        bad = 0
-        for data, log in zip(datas, log_ns, strict=True):
-            block = self._decode(data)
-            if block is None:
-                bad += 1
+        for i, messages, block in self._runs(datas):
+            if messages == 1:
+                out.append((int(log_ns[i]), block))
             else:
-                out.append((int(log), block))
-        if bad and self.problems is not None:
-            self.problems.append(f"{bad} marker message(s) on {self.topic} could not be decoded: skipped")
+                out.extend(zip(map(int, log_ns[i : i + messages]), block.split(messages), strict=True))
         return out
 
     def decode_rows(self, datas: Sequence[bytes], log_ns: Sequence[int]) -> list[tuple[NDArray[np.int64], MarkerBlock]]:
-        """As :meth:`decode`, but as ``(log_ns per row, block)`` items: a run of messages in the layout (and with
-        the texts) of the last one decoded is decoded in one vectorised pass, into one block."""
-        out: list[tuple[NDArray[np.int64], MarkerBlock]] = []
+        """As :meth:`decode`, but as ``(log_ns per row, block)`` items, a run of messages in one block."""
+        return [(np.repeat(np.asarray(log_ns[i : i + messages], np.int64), len(block) // messages), block)
+                for i, messages, block in self._runs(datas)]
+
+    def _runs(self, datas: Sequence[bytes]) -> Iterator[tuple[int, int, MarkerBlock]]:
+        """``(first message, message count, block)`` for the messages that decode, in order: a run in the last
+        template's layout and texts as one block, any other message alone (one that does not decode is counted
+        in ``problems``)."""
         bad, i = 0, 0
         while i < len(datas):
             template = self._template
             run, joined = (0, b"") if template is None else template_run(datas, i, template)
             if template is not None and run > 1:
-                block = unit_columns(joined, template.units, run * template.instances, template.size,
-                                     template.texts)
-                out.append((np.repeat(np.asarray(log_ns[i : i + run], np.int64), len(block) // run), block))
+                yield i, run, unit_columns(joined, template.units, run * template.instances, template.size,
+                                           template.texts)
                 i += run
                 continue
             single = self._decode(datas[i])
             if single is None:
                 bad += 1
             else:
-                out.append((np.full(len(single), int(log_ns[i]), np.int64), single))
+                yield i, 1, single
             i += 1
         if bad and self.problems is not None:
             self.problems.append(f"{bad} marker message(s) on {self.topic} could not be decoded: skipped")
-        return out
 
     def _decode(self, data: bytes) -> MarkerBlock | None:
         if self._template is not None:
