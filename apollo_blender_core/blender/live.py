@@ -13,8 +13,8 @@ topology stays), its matrix, scale and colour set when they change, and a delete
 object kept for the identity's next version. Each display topic shows in a collection ``displays/<topic>`` with
 replay's applier (:func:`~apollo_blender_core.blender.displays.apply_display`); a newer track of the topic is
 shown on the same objects, meshes and images, rewritten in place by its kind's updater
-(:data:`~apollo_blender_core.blender.displays.DISPLAY_UPDATERS`: points, lines, arrows, maps), and applied anew
-only when that cannot be done. Nothing is keyed.
+(:data:`~apollo_blender_core.blender.displays.DISPLAY_UPDATERS`: points, lines, arrows, maps, cameras), and applied
+anew only when that cannot be done. Nothing is keyed.
 """
 
 from __future__ import annotations
@@ -257,16 +257,14 @@ class LiveView:
             self.collection.children.link(collection)
         update = DISPLAY_UPDATERS.get(track.kind)
         if not (objects and shown.kind == track.kind and update is not None and update(shown, track, objects)):
-            for obj in objects:
-                _remove_object(obj)
+            _empty_collection(collection)  # a ghost robot's links and collections, a camera's data, too
             objects = apply_display(track, collection)
         self._displays[track.topic] = (collection, track, objects)
 
     def _clear_display(self, topic: str) -> None:
-        collection, _, objects = self._displays.get(topic, (None, None, []))
-        for obj in objects:
-            _remove_object(obj)
+        collection = self._displays.get(topic, (None, None, []))[0]
         if collection is not None:
+            _empty_collection(collection)
             self._displays[topic] = (collection, None, [])
 
     def remove(self) -> None:
@@ -283,19 +281,31 @@ class LiveView:
 
 
 def _remove_object(obj: Any) -> None:
-    """Delete ``obj`` and its mesh or curve when nothing else uses it."""
+    """Delete ``obj`` and what only it used: its data (mesh, curve, camera, ...), their materials and images."""
     data = obj.data
+    materials = {slot.material for slot in obj.material_slots if slot.material is not None}
     bpy.data.objects.remove(obj, do_unlink=True)
+    unused = []
     if data is not None and data.users == 0:
-        if isinstance(data, bpy.types.Mesh):
-            bpy.data.meshes.remove(data)
-        elif isinstance(data, bpy.types.Curve):
-            bpy.data.curves.remove(data)
+        materials.update(m for m in getattr(data, "materials", ()) if m is not None)
+        unused.append(data)
+    bpy.data.batch_remove(unused)
+    for material in materials:
+        if material.users == 0:
+            tree = material.node_tree
+            images = {node.image for node in tree.nodes if getattr(node, "image", None) is not None} if tree else set()
+            bpy.data.materials.remove(material)
+            bpy.data.batch_remove([image for image in images if image.users == 0])
 
 
-def _remove_collection(collection: Any) -> None:
+def _empty_collection(collection: Any) -> None:
+    """Delete every object and child collection in ``collection`` (and what only they used); keep it."""
     for child in list(collection.children):
         _remove_collection(child)
     for obj in list(collection.objects):
-        bpy.data.objects.remove(obj, do_unlink=True)
+        _remove_object(obj)
+
+
+def _remove_collection(collection: Any) -> None:
+    _empty_collection(collection)
     bpy.data.collections.remove(collection)

@@ -18,7 +18,13 @@ from typing import Any
 import bpy
 
 from apollo_blender_core.blender.displays.arrows import add_arrows, apply_arrows, update_arrows
-from apollo_blender_core.blender.displays.camera import apply_camera, apply_camera_images, use_camera
+from apollo_blender_core.blender.displays.camera import (
+    apply_camera,
+    apply_camera_images,
+    update_camera,
+    update_camera_images,
+    use_camera,
+)
 from apollo_blender_core.blender.displays.lines import add_polyline, add_polylines, apply_lines, update_lines
 from apollo_blender_core.blender.displays.maps import apply_maps, update_textured_planes
 from apollo_blender_core.blender.displays.points import add_points, apply_points, update_points
@@ -54,6 +60,8 @@ DISPLAY_UPDATERS: dict[str, UpdateDisplay] = {
     LINES_KIND: update_lines,
     ARROWS_KIND: update_arrows,
     MAP_KIND: update_textured_planes,
+    CAMERA_KIND: update_camera,
+    IMAGE_KIND: update_camera_images,
 }
 """Track kind -> updater, for the kinds a live view rewrites in place."""
 

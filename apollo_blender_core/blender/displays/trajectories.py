@@ -61,6 +61,9 @@ def add_animation(name: str, geometry: TrajectoryGeometry, collection: Any, chai
     return robot
 
 
+# No live updater: a live view applies each new plan anew. Its ghosts are whole robot copies (a collection and
+# objects per link each) posed through ChainBlender handles the view does not keep, and plans arrive at a planning
+# rate (seconds apart), not a sensor's, so rebuilding them costs little next to the display topics updated in place.
 def apply_trajectories(track: DisplayTrack, collection: Any, chain: Any | None = None) -> list[Any]:
     """A ``trajectory`` track: the ghosts of every kept plan, and the animated copy when asked for. Returns the
     robots' root objects."""

@@ -236,7 +236,9 @@ def look_table(spans: Spans, looks: RowStore, frame_names: list[str]) -> Looks:
 
 def geometry_tables(geometries: GeometryStore, used: list[NDArray[np.int64]]) -> list[MarkerGeometries]:
     """One table per track of its used geometry ids (sorted), copied out of ``geometries``, whose stores are
-    emptied slab by slab so that the geometries are never held twice; ``geometries`` is empty after."""
+    emptied slab by slab as they are copied; ``geometries`` is empty after. The tables' memory is committed at once
+    (all of it is written, and one commit costs less than a fault per page), so the geometries are held twice while
+    the slabs are copied: below Blender's own peak, which holds them as meshes."""
     n_geometries = len(geometries)
     store_of = np.frombuffer(geometries.store_of, np.int32) if n_geometries else np.zeros(0, np.int32)
     row_of = np.frombuffer(geometries.row_of, np.int64) if n_geometries else np.zeros(0, np.int64)
@@ -254,7 +256,7 @@ def geometry_tables(geometries: GeometryStore, used: list[NDArray[np.int64]]) ->
         offsets = np.concatenate([[0], np.cumsum(n_points)]).astype(np.int64)
         layout.append((ids, offsets, total))
         total += int(offsets[-1])
-    points = mapped_empty((total, 3), np.float32)  # filled in slab order, i.e. scattered
+    points = mapped_empty((total, 3), np.float32, populate=True)  # all written, in slab order (scattered)
     # where every geometry goes: the first point's row in ``points`` (-1: unused)
     destination = np.full(n_geometries, -1, np.int64)
     for ids, offsets, base in layout:

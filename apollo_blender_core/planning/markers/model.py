@@ -241,6 +241,14 @@ class MarkerGeometries(Sequence[MarkerGeometry]):
     def mesh_edges(self) -> NDArray[np.int32]:
         """(E, 2) edges indexing :attr:`points`: every strip's polyline, then the stored edges shifted by their
         geometry's first point."""
+        counts = np.diff(self.point_offsets)
+        if counts.size and not len(self.edges) and self.strips.all() and (counts == counts[0]).all() and counts[0]:
+            # strips of one length (the usual line strips): edge k of each strip from a broadcast, no repeat
+            grid: NDArray[np.int32] = np.empty((counts.size, int(counts[0]) - 1, 2), np.int32)
+            np.add(self.point_offsets[:-1, None].astype(np.int32), np.arange(grid.shape[1], dtype=np.int32),
+                   out=grid[:, :, 0])
+            np.add(grid[:, :, 0], 1, out=grid[:, :, 1])
+            return grid.reshape(-1, 2)
         shift = np.repeat(self.point_offsets[:-1], np.diff(self.edge_offsets))
         lengths = np.maximum(np.diff(self.point_offsets)[self.strips] - 1, 0)
         n = int(lengths.sum())
