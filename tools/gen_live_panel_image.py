@@ -264,6 +264,13 @@ class PanelDrawing:
     def __init__(self, painter: Painter, theme: Any) -> None:
         self.p, self.ui = painter, theme.user_interface
         self.radius = self.ui.wcol_tool.roundness * UNIT / 2
+        if hasattr(self.ui, "panel_back"):  # Blender 5.0: one panel theme for every editor
+            self.panel_colours = {name: getattr(self.ui, f"panel_{name}")
+                                  for name in ("back", "outline", "header", "title")}
+        else:  # Blender 4.x: each editor's own panel colours
+            space = theme.view_3d.space
+            self.panel_colours = {"back": space.panelcolors.back, "outline": (1.0, 1.0, 1.0, 0.07),
+                                  "header": space.panelcolors.header, "title": space.title}
 
     def widget(self, item: Item, x: float, y: float, w: float) -> None:
         ui, p, r = self.ui, self.p, self.radius
@@ -324,18 +331,18 @@ class PanelDrawing:
         return UNIT
 
     def panel(self, panel: Group, title: str, category: str) -> None:
-        ui, p = self.ui, self.p
+        ui, p, colours = self.ui, self.p, self.panel_colours
         width, total = panel_size(panel)
         p.polygon([(WIDTH, 0), (width, 0), (width, total), (WIDTH, total)], ui.wcol_tab.inner)
         p.rounded(WIDTH + 2, 4, TAB - 4, 60, 3, ui.wcol_tab.inner_sel, ui.wcol_tab.outline)
         p.text_down(WIDTH + TAB / 2, 34, category, ui.wcol_tab.text_sel)
-        p.rounded(2, 2, WIDTH - 4, total - 4, ui.panel_roundness * 8, ui.panel_back, ui.panel_outline)
-        p.rounded(2, 2, WIDTH - 4, HEADER, ui.panel_roundness * 8, ui.panel_header)
+        p.rounded(2, 2, WIDTH - 4, total - 4, ui.panel_roundness * 8, colours["back"], colours["outline"])
+        p.rounded(2, 2, WIDTH - 4, HEADER, ui.panel_roundness * 8, colours["header"])
         p.polygon([(2, HEADER - 8), (WIDTH - 2, HEADER - 8), (WIDTH - 2, HEADER + 2), (2, HEADER + 2)],
-                  ui.panel_header)  # square lower corners: the body follows
-        p.icon("DOWN", 8, (HEADER - 16) / 2 + 2, ui.panel_title)
-        p.text(28, HEADER / 2 + 2, title, ui.panel_title)
-        p.icon("GRIP", WIDTH - 26, (HEADER - 16) / 2 + 2, (*tuple(ui.panel_title)[:3], 0.4))
+                  colours["header"])  # square lower corners: the body follows
+        p.icon("DOWN", 8, (HEADER - 16) / 2 + 2, colours["title"])
+        p.text(28, HEADER / 2 + 2, title, colours["title"])
+        p.icon("GRIP", WIDTH - 26, (HEADER - 16) / 2 + 2, (*tuple(colours["title"])[:3], 0.4))
         self.group(panel, PANEL_PAD, HEADER + PANEL_PAD, WIDTH - 2 * PANEL_PAD)
 
 
