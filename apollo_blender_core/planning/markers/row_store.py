@@ -231,7 +231,7 @@ class GeometryStore:
         first_row, next_id = store.count, len(self.store_of)
         ids, end_id = store.add(tracks, points, next_id)
         if end_id > next_id:
-            self.store_of.extend([store.index] * (end_id - next_id))
+            self.store_of.frombytes(np.full(end_id - next_id, store.index, np.int32).tobytes())
             self.row_of.frombytes(np.arange(first_row, first_row + end_id - next_id, dtype=np.int64).tobytes())
         return ids
 
