@@ -13,6 +13,7 @@ import pytest
 bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 
 from support.display_scenes import S, frames, moving_lookup  # noqa: E402
+from support.textures import assert_same_textures  # noqa: E402
 from test_bpy_displays_updates import assert_same_on_every_frame, updated_and_fresh  # noqa: E402
 
 from apollo_blender_core.blender.displays import DISPLAY_UPDATERS, apply_displays  # noqa: E402
@@ -79,10 +80,6 @@ def test_images_of_another_size_on_the_same_spans_update_in_place() -> None:
     newer = camera_tracks(9, 5, 520.0, [0.2], [0.25, 1.0])["images"]
     objects, fresh = updated_and_fresh(first, newer)
     assert_same_on_every_frame(objects, fresh)
-    for obj, built in zip(objects, fresh, strict=True):
-        image, fresh_image = (next(n.image for n in o.data.materials[0].node_tree.nodes if n.type == "TEX_IMAGE")
-                              for o in (obj, built))
-        assert tuple(image.size) == tuple(fresh_image.size) == (9, 5)
-        np.testing.assert_array_equal(np.array(image.pixels[:]), np.array(fresh_image.pixels[:]))
+    assert_same_textures(objects, fresh, (9, 5))
     without_info = camera_tracks(9, 5, 520.0, [0.2], [0.25, 1.0], with_info=False)["images"]
     assert without_info.geometry is None and not DISPLAY_UPDATERS["camera_image"](newer, without_info, objects)

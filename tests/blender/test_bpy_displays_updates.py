@@ -13,6 +13,7 @@ import pytest
 bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 
 from support.display_scenes import S, frames, moving_lookup  # noqa: E402
+from support.textures import assert_same_textures  # noqa: E402
 
 from apollo_blender_core.blender.displays import DISPLAY_UPDATERS, apply_displays  # noqa: E402
 from apollo_blender_core.planning.displays import DisplayMessages, DisplayOptions, plan_displays  # noqa: E402
@@ -112,11 +113,7 @@ def test_maps_of_another_size_on_the_same_spans_update_in_place_and_others_are_r
     first, newer = maps((5, 8), [0.25, 1.0]), maps((7, 3), [0.25, 1.0])
     objects, fresh = updated_and_fresh(first, newer)
     assert_same_on_every_frame(objects, fresh)
-    for obj, built in zip(objects, fresh, strict=True):
-        image, fresh_image = (next(n.image for n in o.data.materials[0].node_tree.nodes if n.type == "TEX_IMAGE")
-                              for o in (obj, built))
-        assert tuple(image.size) == tuple(fresh_image.size) == (3, 7)
-        np.testing.assert_array_equal(np.array(image.pixels[:]), np.array(fresh_image.pixels[:]))
+    assert_same_textures(objects, fresh, (3, 7))
     update = DISPLAY_UPDATERS[first.kind]
     assert not update(newer, maps((7, 3), [0.25, 1.6]), objects)  # another span: the keys would be wrong
     assert not update(newer, maps((7, 3), [0.25, 1.0, 2.0]), objects)  # another number of versions

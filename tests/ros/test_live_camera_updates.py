@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from test_live_display_updates import image_of
+from support.textures import assert_saved_with_its_pixels, image_of
 from test_live_engine import world_points
 
 pytest.importorskip("rclpy", reason="needs rclpy (the ROS 2 Kilted wheels in .venv)")
@@ -104,10 +104,4 @@ def test_a_rewritten_picture_is_saved_with_its_new_pixels(tmp_path: Any) -> None
     view, mirror = new_view("saved")
     show(view, mirror, messages(0))
     _, (plane,) = show(view, mirror, messages(5, (24, 16)))
-    image_name, pixels = image_of(plane).name, np.array(image_of(plane).pixels[:])
-    path = tmp_path / "live.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path))
-    bpy.ops.wm.open_mainfile(filepath=str(path))
-    reopened = bpy.data.images[image_name]
-    assert tuple(reopened.size) == (24, 16)
-    assert np.allclose(np.array(reopened.pixels[:]), pixels, atol=0.5 / 255)
+    assert_saved_with_its_pixels(plane, tmp_path / "live.blend", (24, 16))

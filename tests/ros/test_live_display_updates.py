@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from support.textures import assert_saved_with_its_pixels, image_of
 from test_live_engine import world_points
 
 pytest.importorskip("rclpy", reason="needs rclpy (the ROS 2 Kilted wheels in .venv)")
@@ -66,10 +67,6 @@ def built_afresh(kind: str, *messages: bytes, name: str) -> list[Any]:
     return view.display_objects(f"/{kind}")
 
 
-def image_of(obj: Any) -> Any:
-    return next(node.image for node in obj.data.materials[0].node_tree.nodes if node.type == "TEX_IMAGE")
-
-
 def assert_looks_alike(objects: list[Any], built: list[Any]) -> None:
     """The same evaluated world geometry (and texture, for a textured plane) as objects built afresh."""
     assert len(objects) == len(built)
@@ -125,10 +122,4 @@ def test_a_rewritten_map_is_saved_with_its_new_cells(tmp_path: Any) -> None:
     bpy.ops.wm.read_factory_settings(use_empty=True)
     view, _ = shown("map", message("map", 0), message("map", 5, 12), name="saved")
     (plane,) = view.display_objects("/map")
-    image_name, pixels = image_of(plane).name, np.array(image_of(plane).pixels[:])
-    path = tmp_path / "live.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(path))
-    bpy.ops.wm.open_mainfile(filepath=str(path))
-    reopened = bpy.data.images[image_name]
-    assert tuple(reopened.size) == (12, 9)
-    assert np.allclose(np.array(reopened.pixels[:]), pixels, atol=0.5 / 255)
+    assert_saved_with_its_pixels(plane, tmp_path / "live.blend", (12, 9))
