@@ -26,7 +26,7 @@ from apollo_blender_core.errors import ApolloBlenderError
 from apollo_blender_core.planning.displays.arrows import ArrowSet
 from apollo_blender_core.planning.displays.camera import CameraGeometry, CameraImageGeometry
 from apollo_blender_core.planning.displays.lines import PolylineSet
-from apollo_blender_core.planning.displays.maps import MapGeometry
+from apollo_blender_core.planning.displays.maps import MAP_KIND, MapGeometry
 from apollo_blender_core.planning.displays.model import SHOWN_FOREVER
 from apollo_blender_core.planning.displays.points import PointSet
 from apollo_blender_core.planning.displays.trajectories import TrajectoryGeometry
@@ -260,6 +260,20 @@ def marker_points(timeline: Any, indices: NDArray[np.int64], resources: Mapping[
         poses = np.asarray(track.look_pose, np.float64)[pairs[found, 1]]
         out.append(_moved(box_corners(boxes[found]), poses).reshape(-1, 3))
     return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+MAP_GROUND_GAP_M = 0.01
+"""How far under the lowest map shown the studio ground goes when that map lies at or below the ground's height."""
+
+
+def ground_under_maps(ground_z: float | None, tracks: Sequence[Any]) -> float | None:
+    """The studio ground's height: ``ground_z``, or :data:`MAP_GROUND_GAP_M` under the lowest map shown when a map
+    lies at or below it (an opaque ground at a map's height would hide the map or flicker with it)."""
+    lows = [float(np.min(version.corners_world[:, 2])) for track in tracks if isinstance(track.geometry, MapGeometry)
+            and track.kind == MAP_KIND for version in track.geometry.versions]
+    if ground_z is None or not lows:
+        return ground_z
+    return min(ground_z, min(lows) - MAP_GROUND_GAP_M)
 
 
 # ----------------------------------------------------------------------------------------------------------------

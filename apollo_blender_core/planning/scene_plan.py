@@ -31,7 +31,7 @@ from apollo_blender_core.planning.displays import (
     points,
     trajectories,
 )
-from apollo_blender_core.planning.framing import Framing, plan_framing
+from apollo_blender_core.planning.framing import Framing, ground_under_maps, plan_framing
 from apollo_blender_core.planning.marker_stream import read_session_for_replay
 from apollo_blender_core.planning.markers import MarkerTimeline
 from apollo_blender_core.planning.markers.model import mesh_resource_file
@@ -129,7 +129,7 @@ def plan_scene(
             large map or cloud does not shrink the robot), ``"none"``, or a camera object name.
         look: ``"studio"`` (lights + ground plane), another lighting preset, or ``"none"``.
         ground_z: the studio ground's height in the fixed frame (m; default 0, where RViz draws its grid), None for
-            no ground.
+            no ground; with a map shown at or below it, the ground goes just under the lowest map.
         stage: optional callable ``stage(name)`` called as each stage (read, robot, plan, displays) starts.
         progress: a progress bar over the messages while reading.
         display_options: how displays look and how much of them is kept (default :class:`DisplayOptions`).
@@ -178,8 +178,8 @@ def plan_scene(
     problems += [p for p in replay.problems if p not in problems]
     problems += [p for track in tracks for p in track.problems if p not in problems]
     return ScenePlan(source=path, replay=replay, robot_sources=robot_sources, resources=resources, framing=framing,
-                     displays=tracks, camera=camera, look=look, ground_z=ground_z, problems=problems,
-                     timings_s=clock.timings_s)
+                     displays=tracks, camera=camera, look=look, ground_z=ground_under_maps(ground_z, tracks),
+                     problems=problems, timings_s=clock.timings_s)
 
 
 def display_reading(options: DisplayOptions, topics: Collection[str] | None) -> DisplayReading | None:

@@ -11,7 +11,14 @@ from support.display_session import write_display_session
 
 from apollo_blender_core.planning.displays import ArrowSet, DisplayCounts, DisplayTrack, PointSet
 from apollo_blender_core.planning.displays.maps import MapGeometry, TexturedPlane, grid_corners
-from apollo_blender_core.planning.framing import FRAMING_SAMPLES, display_points, plan_framing, sample_frame_indices
+from apollo_blender_core.planning.framing import (
+    FRAMING_SAMPLES,
+    MAP_GROUND_GAP_M,
+    display_points,
+    ground_under_maps,
+    plan_framing,
+    sample_frame_indices,
+)
 from apollo_blender_core.planning.scene_plan import plan_scene
 
 
@@ -129,3 +136,24 @@ def test_no_displays_and_no_frames_frame_nothing() -> None:
     assert display_points([], [1, 2]).shape == (0, 3)
     assert display_points([track(clouds([np.zeros((3, 3))]))], []).shape == (0, 3)
     assert display_points([track(None)], [1]).shape == (0, 3)
+
+
+def test_the_ground_goes_under_a_map_at_or_below_it_and_stays_above_it_otherwise() -> None:
+    def map_at(z: float) -> DisplayTrack:
+        T = np.eye(4)
+        T[2, 3] = z
+        return track(MapGeometry((TexturedPlane(grid_corners(T, (4.0, 3.0)), np.zeros((2, 2, 4), np.uint8), 1, 9),),
+                                 "map"), "map")
+
+    assert ground_under_maps(0.0, [map_at(0.0)]) == pytest.approx(-MAP_GROUND_GAP_M)
+    assert ground_under_maps(0.0, [map_at(0.3), map_at(-0.02)]) == pytest.approx(-0.02 - MAP_GROUND_GAP_M)
+    assert ground_under_maps(0.0, [map_at(0.5)]) == 0.0  # a map above the ground leaves it where it is
+    assert ground_under_maps(None, [map_at(0.0)]) is None  # no ground asked for, none made
+    assert ground_under_maps(0.2, [track(clouds([np.zeros((3, 3))]))]) == 0.2  # only maps move it
+
+
+def test_a_replayed_map_is_never_under_the_ground(scene_plans: dict[str, Any]) -> None:
+    plan = scene_plans["auto"]
+    lowest = min(float(v.corners_world[:, 2].min()) for t in plan.displays if t.kind == "map"
+                 for v in t.geometry.versions)
+    assert plan.ground_z is not None and plan.ground_z < lowest
