@@ -385,7 +385,8 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     :mod:`apollo_blender_core.blender.materials`); flat light when some visible object is translucent, because
     Workbench's studio light greys out colours seen through alpha. EEVEE: soft shadows.
     Cycles: the AgX (else Filmic) view. ``quality`` (``draft``, ``preview``, ``final``) picks the Workbench
-    anti-aliasing: ``draft`` one pass with the post-process filter (FXAA), so text edges stay smooth at 1 sample.
+    anti-aliasing: ``draft`` one pass with the post-process filter (FXAA), so text edges stay smooth at 1 sample,
+    and no cast shadows (on software OpenGL they cost about eight times the rest of a Workbench frame).
     """
     scene = scene or bpy.context.scene
     if quality not in QUALITIES:
@@ -423,7 +424,7 @@ def _workbench_look(scene: Any, quality: str) -> None:
     shading.color_type = "VERTEX" if _all_show_mesh_colors(scene) else "OBJECT"
     shading.studio_light = "Default"
     shading.use_world_space_lighting = False
-    shading.show_shadows = True
+    shading.show_shadows = quality != "draft"  # cast shadows cost ~8 passes on software OpenGL: drafts go without
     shading.shadow_intensity = 0.4
     shading.show_cavity = True
     shading.cavity_type = "WORLD"

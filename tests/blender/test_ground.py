@@ -138,3 +138,13 @@ def test_workbench_ground_is_light_and_shows_the_shadow_of_what_stands_on_it(tmp
     assert darkest < open_ground.mean() - 0.12, f"no shadow beside the box: darkest ring grey {darkest:.2f}"
     top = _ground_pixel(pixels, scene, (0.0, 0.0, 0.4))
     assert top[0] > top[1] + 0.3, f"the box's top lost its red: {top}"
+
+
+def test_a_draft_leaves_out_workbench_shadows_and_a_preview_keeps_them() -> None:
+    scene = bpy.context.scene
+    scene.render.engine = "BLENDER_WORKBENCH"
+    shadows = {}
+    for quality in ("draft", "preview", "final"):
+        scene_helpers.apply_look(scene, quality)
+        shadows[quality] = scene.display.shading.show_shadows
+    assert shadows == {"draft": False, "preview": True, "final": True}
