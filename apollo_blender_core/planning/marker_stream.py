@@ -18,7 +18,7 @@ from typing import Any
 
 from apollo_blender_core.planning.markers import DEFAULT_MAX_POINTS, MarkerTimelineBuilder
 from apollo_blender_core.session.decode.markers import MARKER_ARRAY_TYPE, MARKER_TYPE
-from apollo_blender_core.session.decode.markers_cdr import DECODE_BYTES, DECODE_MESSAGES, MarkerDecoder
+from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder, PendingMarkers
 from apollo_blender_core.session.displays import DisplayReading
 from apollo_blender_core.session.reader import Session, collect_session, open_session_source
 from apollo_blender_core.session.sources.records import BagSource, MessageRun, SourceItem
@@ -54,8 +54,7 @@ class _MarkerStreamingSource:
         self._source = source
         self._builder = builder
         self._decoders: dict[str, MarkerDecoder | None] = {}  # None: not a marker topic
-        self._waiting: dict[str, tuple[list[int], list[bytes]]] = {}  # topic -> messages not decoded yet
-        self._waiting_bytes: dict[str, int] = {}
+        self._waiting: dict[str, PendingMarkers] = {}  # topic -> messages not decoded yet
         self.first: dict[str, int] = {}
         self.last: dict[str, int] = {}
 
@@ -103,19 +102,19 @@ class _MarkerStreamingSource:
             self.first[topic] = log_ns
         if log_ns > self.last.get(topic, log_ns - 1):
             self.last[topic] = log_ns
-        waiting = self._waiting.setdefault(topic, ([], []))
-        waiting[0].append(log_ns)
-        waiting[1].append(data)
-        self._waiting_bytes[topic] = size = self._waiting_bytes.get(topic, 0) + len(data)
-        if len(waiting[0]) >= DECODE_MESSAGES or size >= DECODE_BYTES:
+        waiting = self._waiting.get(topic)
+        if waiting is None:
+            waiting = self._waiting[topic] = PendingMarkers(topic)
+        if waiting.add(data, log_ns):
             self._flush(decoder)
 
     def _flush(self, decoder: MarkerDecoder) -> None:
         """Decode the messages waiting on ``decoder``'s topic (together: a run of one layout is one vectorised
         pass) into the planner."""
-        log_ns, datas = self._waiting.pop(decoder.topic, ([], []))
-        self._waiting_bytes.pop(decoder.topic, None)
-        for logs, block in decoder.decode_rows(datas, log_ns):
+        waiting = self._waiting.pop(decoder.topic, None)
+        if waiting is None:
+            return
+        for logs, block in decoder.decode_rows(waiting.datas, waiting.log_ns):
             self._builder.add_rows(decoder.topic, logs, block)
 
     def restore_times(self, session: Session) -> None:

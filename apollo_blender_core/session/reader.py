@@ -41,7 +41,7 @@ from apollo_blender_core.session.decode.markers import (
     MarkerEvents,
     paused_gc,
 )
-from apollo_blender_core.session.decode.markers_cdr import DECODE_BYTES, DECODE_MESSAGES, MarkerDecoder
+from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder, PendingMarkers
 from apollo_blender_core.session.decode.string_msg import decode_string_cdr, is_description_topic, robot_name_of
 from apollo_blender_core.session.decode.tf import TF_TYPES, TFBuffer, TFSamples, decode_tf_messages
 from apollo_blender_core.session.displays import DisplayCollector, DisplayMessages, DisplayReading
@@ -200,8 +200,7 @@ class _Collector:
         self.marker_blocks: list[tuple[int, str, MarkerBlock]] = []
         self.marker_decoders: dict[str, MarkerDecoder] = {}
         # marker messages of one topic not decoded yet (decoded together; another topic's first: in arrival order)
-        self.marker_raw: tuple[str, list[bytes], list[int]] = ("", [], [])
-        self.marker_raw_bytes = 0
+        self.marker_raw = PendingMarkers()
         self.descriptions: list[tuple[int, str]] = []
         self.first: dict[str, int] = {}
         self.last: dict[str, int] = {}
@@ -227,13 +226,10 @@ class _Collector:
             if len(datas) >= _BATCH:
                 flush(topic)
         elif kind == "marker":
-            if self.marker_raw[0] != topic:
+            if self.marker_raw.topic != topic:
                 self.flush_markers()
-                self.marker_raw = (topic, [], [])
-            self.marker_raw[1].append(data)
-            self.marker_raw[2].append(log_ns)
-            self.marker_raw_bytes += len(data)
-            if len(self.marker_raw[1]) >= DECODE_MESSAGES or self.marker_raw_bytes >= DECODE_BYTES:
+                self.marker_raw = PendingMarkers(topic)
+            if self.marker_raw.add(data, log_ns):
                 self.flush_markers()
         elif kind == "description":
             text = _decode_string(data)
@@ -271,8 +267,9 @@ class _Collector:
                 self.flush_tf(topic)
 
     def flush_markers(self) -> None:
-        topic, datas, logs = self.marker_raw
-        self.marker_raw, self.marker_raw_bytes = (topic, [], []), 0
+        pending = self.marker_raw
+        topic, datas, logs = pending.topic, pending.datas, pending.log_ns
+        self.marker_raw = PendingMarkers(topic)
         if not datas:
             return
         decoder = self.marker_decoders.get(topic)

@@ -53,6 +53,23 @@ DECODE_MESSAGES = 64
 DECODE_BYTES = 8 << 20
 
 
+class PendingMarkers:
+    """Marker messages of one topic waiting to be decoded together (see :meth:`MarkerDecoder.decode`)."""
+
+    def __init__(self, topic: str = "") -> None:
+        self.topic = topic
+        self.datas: list[bytes] = []
+        self.log_ns: list[int] = []
+        self._bytes = 0
+
+    def add(self, data: bytes, log_ns: int) -> bool:
+        """Queue one message; True when :data:`DECODE_MESSAGES` or :data:`DECODE_BYTES` are reached."""
+        self.datas.append(data)
+        self.log_ns.append(log_ns)
+        self._bytes += len(data)
+        return len(self.datas) >= DECODE_MESSAGES or self._bytes >= DECODE_BYTES
+
+
 def _string(data: bytes, pos: int, lengths: list[int] | None = None) -> tuple[str, int, int]:
     """Read a CDR string at ``pos`` (aligned to 4 first): (text, offset of its first byte, position after it);
     the offset of its length field is appended to ``lengths``."""
