@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from support.import_graph import ImportGraph, import_cycles, layer_violations
+from support.import_graph import ImportGraph, import_cycles, layer_violations, package_cycles
 
 # a tree that keeps every rule: lazy tables, relative imports, bpy only in the Blender layer, rclpy on the ROS side
 CLEAN_TREE = {
@@ -40,6 +40,7 @@ def test_the_clean_tree_passes(tmp_path: Path) -> None:
     graph = _graph(tmp_path)
     assert layer_violations(graph) == []
     assert import_cycles(graph) == []
+    assert package_cycles(graph) == []
     edges = graph.edges()
     # the tables count as imports, relative names included; a package above the importer does not
     assert "apollo_blender_core.model.robot" in edges["apollo_blender_core"]
@@ -129,3 +130,17 @@ def test_a_cycle_through_a_lazy_table_and_a_package_fails(tmp_path: Path) -> Non
     assert len(cycles) == 1
     for module in ("model.robot", "session'", "session.reader"):
         assert f"apollo_blender_core.{module}" in cycles[0]
+
+
+def test_a_package_cycle_without_a_module_cycle_fails(tmp_path: Path) -> None:
+    # blender.other -> a facade module -> blender.robot: no module imports itself back, but the packages circle
+    _graph(tmp_path)
+    (tmp_path / "apollo_blender_core/facade.py").write_text("from apollo_blender_core.blender import robot\n")
+    lazy = "\n\ndef f():\n    import apollo_blender_core.facade\n"
+    (tmp_path / "apollo_blender_core/blender/other.py").write_text(lazy)
+    graph = ImportGraph(tmp_path)
+    assert import_cycles(graph) == []
+    (cycle,) = package_cycles(graph)
+    assert cycle.startswith("2 packages in a cycle ['apollo_blender_core.blender', 'apollo_blender_core.facade']")
+    assert "other.py:4: apollo_blender_core.blender.other imports apollo_blender_core.facade" in cycle
+    assert "facade.py:1: apollo_blender_core.facade imports apollo_blender_core.blender" in cycle

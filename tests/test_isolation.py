@@ -1,5 +1,6 @@
 """The harness keeps DDS on loopback; the source keeps its layers (pure core free of bpy, mathutils and rclpy, the
-core free of the ROS side, the Blender layer free of sessions) and has no import cycles."""
+core free of the ROS side, the Blender layer free of sessions) and has no import cycles, between modules or
+packages."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
-from support.import_graph import ImportGraph, import_cycles, layer_violations
+from support.import_graph import ImportGraph, import_cycles, layer_violations, package_cycles
 
 from apollo_blender_ros.isolation import FASTDDS_PROFILE
 
@@ -73,6 +74,11 @@ def test_the_source_keeps_its_layers(source_graph: ImportGraph) -> None:
 def test_the_source_has_no_import_cycles(source_graph: ImportGraph) -> None:
     cycles = import_cycles(source_graph)
     assert not cycles, "import cycles (lazy imports included):\n" + "\n".join(cycles)
+
+
+def test_the_source_has_no_package_cycles(source_graph: ImportGraph) -> None:
+    cycles = package_cycles(source_graph)
+    assert not cycles, "package cycles (lazy imports included):\n" + "\n".join(cycles)
 
 
 def test_ros_environment_is_loopback_only() -> None:

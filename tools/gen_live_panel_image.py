@@ -98,7 +98,7 @@ class Group:
 
 def record_panel(settings: Any) -> Group:
     """The panel's layout for ``settings`` (a scene's ``apollo_live``), filled by the real ``draw_panel``."""
-    from apollo_blender_core.blender.addon.live_panel import draw_panel
+    from apollo_blender_core.addon.live_panel import draw_panel
 
     panel = Group("column")
     draw_panel(panel, settings)
@@ -417,8 +417,8 @@ def main(argv: list[str] | None = None) -> int:
 
     import bpy
 
-    from apollo_blender_core.blender import addon
-    from apollo_blender_core.blender.addon import live_panel
+    from apollo_blender_core import addon
+    from apollo_blender_core.addon import live_panel
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     addon.register()

@@ -1,7 +1,7 @@
 """``apollo-blender addon build``: the Blender extension zips, one per platform, without Blender.
 
 Each zip follows Blender's extension layout (the ``--split-platforms`` model of ``blender_ext.py build``): the
-add-on (``blender/addon/__init__.py``) and ``blender_manifest.toml`` at the root, and in ``wheels/`` the wheels
+add-on (``addon/__init__.py``) and ``blender_manifest.toml`` at the root, and in ``wheels/`` the wheels
 that the manifest lists, which Blender installs when the extension is enabled:
 
 - ``apollo_blender_core`` as a pure wheel written here from this package's files;
@@ -32,7 +32,7 @@ from typing import Any
 from apollo_blender_core.errors import ApolloBlenderError
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
-ADDON_DIR = PACKAGE_DIR / "blender" / "addon"
+ADDON_DIR = PACKAGE_DIR / "addon"
 CORE_DISTRIBUTION = "apollo_blender"
 BLENDER_PYTHON = "3.11"
 # Blender's platform names -> pip's platform tags (Blender 4.2 needs glibc 2.28 and macOS 11.2) and the values

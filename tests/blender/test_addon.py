@@ -26,7 +26,7 @@ CUBE_BAG = ("bags", "ros1", "markers", "only-a-cube.bag")
 
 @pytest.fixture
 def addon(monkeypatch: Any, tmp_path: Path) -> Any:
-    from apollo_blender_core.blender import addon as module
+    from apollo_blender_core import addon as module
 
     monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path / "cache"))
     bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -152,7 +152,9 @@ def test_addon_build_writes_an_extension_that_blender_validates_installs_and_run
     assert (repo / "apollo_blender" / "blender_manifest.toml").is_file()
 
     session = _write_session(tmp_path / "arm.mcap")
-    env = {**os.environ, "BLENDER_USER_RESOURCES": str(user), "APOLLO_BLENDER_CACHE": str(tmp_path / "cache")}
+    # without PYTHONPATH, which could name a source checkout: Blender must find only what the extension brought
+    env = {**{k: v for k, v in os.environ.items() if k != "PYTHONPATH"}, "BLENDER_USER_RESOURCES": str(user),
+           "APOLLO_BLENDER_CACHE": str(tmp_path / "cache")}
     run = subprocess.run([sys.executable, "-c", INSTALLED_CHECK, str(session)], capture_output=True, text=True,
                          timeout=300, cwd=tmp_path, env=env, stdin=subprocess.DEVNULL)
     assert run.returncode == 0, run.stdout + run.stderr

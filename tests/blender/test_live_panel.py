@@ -17,8 +17,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy", reason="needs Blender as a Python module")
 
-from apollo_blender_core.blender import addon  # noqa: E402
-from apollo_blender_core.blender.addon import live_panel  # noqa: E402
+from apollo_blender_core import addon  # noqa: E402
+from apollo_blender_core.addon import live_panel  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable
@@ -50,8 +50,8 @@ def test_without_rclpy_the_add_on_registers_and_the_panel_says_how_to_install(tm
 import sys
 sys.modules["rclpy"] = None
 import bpy
-from apollo_blender_core.blender import addon
-from apollo_blender_core.blender.addon import live_panel
+from apollo_blender_core import addon
+from apollo_blender_core.addon import live_panel
 addon.register()
 bpy.context.scene.apollo_live.ros_python_path = {str(tmp_path)!r}
 try:

@@ -18,7 +18,7 @@ bpy = pytest.importorskip("bpy", reason="needs Blender as a Python module")
 
 import test_live_panel  # noqa: E402
 
-from apollo_blender_core.blender.addon import live_panel  # noqa: E402
+from apollo_blender_core.addon import live_panel  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 TOOL = ROOT / "tools" / "gen_live_panel_image.py"

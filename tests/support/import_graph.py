@@ -12,7 +12,7 @@ Importing ``a.b.c`` imports the packages ``a`` and ``a.b`` too, unless the impor
 from __future__ import annotations
 
 import ast
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,10 +20,11 @@ CORE = "apollo_blender_core"
 ROS = "apollo_blender_ros"
 BLENDER = f"{CORE}.blender"
 SESSION = f"{CORE}.session"
-BPY_ONLY = (BLENDER, f"{CORE}.prelude_bpy")  # the only core modules that may import these:
+ADDON = f"{CORE}.addon"
+BPY_ONLY = (BLENDER, ADDON, f"{CORE}.prelude_bpy")  # the only core modules that may import these:
 OUTSIDE_PURE = ("bpy", "mathutils", "rclpy")
 # each layer imports only those before it
-LAYERS = ("errors", "model", "urdd", "session", "planning", "blender", "render_farm", "cli")
+LAYERS = ("errors", "model", "urdd", "session", "planning", "blender", "render_farm", "cli", "addon")
 IMPORT_CALLS = ("import_module", "__import__")
 
 
@@ -182,15 +183,39 @@ def layer_violations(graph: ImportGraph) -> list[str]:
 def import_cycles(graph: ImportGraph) -> list[str]:
     """One line per group of modules that import each other in a circle: the group, and one such circle with
     the place of each import in it."""
-    edges = graph.edges()
+    return _cycles(graph.edges(), "modules", lambda imp: f"{imp.path}:{imp.line}")
+
+
+def package_of(module: str) -> str:
+    """The unit that package cycles are counted between: a top-level subpackage or module of a package
+    (``apollo_blender_core.blender``, ``apollo_blender_core.replay``), or the package itself."""
+    return ".".join(module.split(".")[:2])
+
+
+def package_cycles(graph: ImportGraph) -> list[str]:
+    """One line per group of packages (see :func:`package_of`) that import each other in a circle (even
+    where no module cycle exists): the group, and one circle with the module import behind each step."""
+    module_edges = graph.edges()
+    edges: dict[str, dict[str, Import]] = {package_of(module): {} for module in module_edges}
+    for importer, targets in module_edges.items():
+        for target, imp in sorted(targets.items()):
+            if package_of(target) != package_of(importer):
+                edges[package_of(importer)].setdefault(package_of(target), imp)
+    return _cycles(edges, "packages", str)
+
+
+def _cycles(edges: dict[str, dict[str, Import]], kind: str, place: Callable[[Import], str]) -> list[str]:
+    """One line per group of ``edges``' nodes (``kind``) in a circle, with one circle and the ``place`` of each
+    import in it."""
     lines = []
     for group in _strongly_connected(edges):
         if len(group) < 2:
             continue
-        circle = _shortest_circle(min(group), edges, set(group))
-        steps = " -> ".join([*(imp.importer for imp in circle), circle[0].importer])
-        places = ", ".join(f"{imp.path}:{imp.line}" for imp in circle)
-        lines.append(f"{len(group)} modules in a cycle {sorted(group)}; e.g. {steps} ({places})")
+        start = min(group)
+        circle = _shortest_circle(start, edges, set(group))
+        steps = " -> ".join([*(node for node, _ in circle), start])
+        places = ", ".join(place(imp) for _, imp in circle)
+        lines.append(f"{len(group)} {kind} in a cycle {sorted(group)}; e.g. {steps} ({places})")
     return lines
 
 
@@ -232,9 +257,10 @@ def _strongly_connected(edges: dict[str, dict[str, Import]]) -> list[list[str]]:
     return groups
 
 
-def _shortest_circle(start: str, edges: dict[str, dict[str, Import]], group: set[str]) -> list[Import]:
-    """The imports of a shortest path from ``start`` back to itself inside ``group`` (breadth first)."""
-    came_by: dict[str, Import] = {}
+def _shortest_circle(start: str, edges: dict[str, dict[str, Import]], group: set[str]) -> list[tuple[str, Import]]:
+    """The steps (node, the import that leaves it) of a shortest path from ``start`` back to itself inside
+    ``group`` (breadth first)."""
+    came_by: dict[str, tuple[str, Import]] = {}
     frontier = [start]
     while frontier:
         following = []
@@ -242,11 +268,11 @@ def _shortest_circle(start: str, edges: dict[str, dict[str, Import]], group: set
             for target, imp in sorted(edges[node].items()):
                 if target not in group or target in came_by:
                     continue
-                came_by[target] = imp
+                came_by[target] = (node, imp)
                 if target == start:
-                    path = [imp]
-                    while path[0].importer != start:
-                        path.insert(0, came_by[path[0].importer])
+                    path = [came_by[start]]
+                    while path[0][0] != start:
+                        path.insert(0, came_by[path[0][0]])
                     return path
                 following.append(target)
         frontier = following

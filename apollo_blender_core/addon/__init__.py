@@ -133,7 +133,7 @@ def register() -> None:
         bpy.utils.register_class(cls)
     bpy.types.TOPBAR_MT_file_import.append(_menu)
     # the ROS 2 sidebar panel (it registers without rclpy too); absolute: the built extension ships only this file
-    from apollo_blender_core.blender.addon import live_panel
+    from apollo_blender_core.addon import live_panel
 
     live_panel.register()
 
@@ -141,7 +141,7 @@ def register() -> None:
 def unregister() -> None:
     import bpy
 
-    from apollo_blender_core.blender.addon import live_panel
+    from apollo_blender_core.addon import live_panel
 
     live_panel.unregister()
     bpy.types.TOPBAR_MT_file_import.remove(_menu)
