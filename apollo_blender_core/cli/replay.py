@@ -21,7 +21,7 @@ from apollo_blender_core.cli.common import (
 )
 from apollo_blender_core.cli.render import add_farm_arguments, farm_requested, render_replay_on_farm
 from apollo_blender_core.errors import ReplayError
-from apollo_blender_core.planning.displays.model import COLOR_MODES, DisplayOptions
+from apollo_blender_core.planning.displays.model import COLOR_MODES, DisplayOptions, parse_decay
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -88,8 +88,9 @@ def add_display_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("world displays (docs/displays.md)")
     g.add_argument("--displays", default="all", metavar="all|none|TOPIC[,TOPIC...]",
                    help="display topics to show (default: all)")
-    g.add_argument("--decay", type=float, default=d.decay_s, metavar="S",
-                   help="seconds a display message stays shown; 0 = until the next one (default: 0)")
+    g.add_argument("--decay", default=f"{d.decay_s:g}", metavar="S|all",
+                   help="seconds a display message stays shown; 0 = until the next one; all = every message up to "
+                        "the frame, the floor plan of a run (default: 0)")
     g.add_argument("--color-by", choices=COLOR_MODES, default=d.color_mode,
                    help="point colours: auto = rgb, else intensity, else flat (default: auto)")
     g.add_argument("--point-size", type=float, default=d.point_size_m, metavar="M",
@@ -104,7 +105,7 @@ def add_display_arguments(p: argparse.ArgumentParser) -> None:
 
 def display_choice(args: argparse.Namespace) -> tuple[DisplayOptions, list[str] | None]:
     """The display options and topics (None: all) the arguments ask for."""
-    options = DisplayOptions(decay_s=args.decay, color_mode=args.color_by, point_size_m=args.point_size,
+    options = DisplayOptions(decay_s=parse_decay(args.decay), color_mode=args.color_by, point_size_m=args.point_size,
                              voxel_size_m=args.voxel, max_points_per_message=args.max_points_per_message,
                              time_stride_s=args.time_stride)
     text = args.displays.strip()

@@ -12,6 +12,7 @@ the newest transforms when they arrive, as live markers are.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -79,7 +80,8 @@ class DisplayMirror:
     def update(self, now_ns: int, lookup: Lookup, fixed_frame: str, robot: Any = None) -> None:
         """Drop decayed messages and plan every topic whose kept messages changed, at ``now_ns``."""
         for topic, (_, history) in self._kept.items():
-            decay_ns = round(self.options.for_topic(topic).decay_s * 1e9)
+            decay_s = self.options.for_topic(topic).decay_s
+            decay_ns = 0 if math.isinf(decay_s) else round(decay_s * 1e9)  # decay "all": the last MAX_HISTORY stay
             while decay_ns > 0 and history and history[0][0] + decay_ns <= now_ns:
                 history.popleft()
                 self._dirty.add(topic)

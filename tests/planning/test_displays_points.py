@@ -20,6 +20,7 @@ from apollo_blender_core.planning.displays import (
     plan_displays,
     rainbow,
 )
+from apollo_blender_core.planning.displays.model import DECAY_ALL, parse_decay
 from apollo_blender_core.planning.displays.points import linear_rainbow
 from apollo_blender_core.planning.markers.model import srgb_to_linear
 from apollo_blender_core.session.decode.displays import decode_display
@@ -86,17 +87,43 @@ def test_header_to_log_offset_and_stamp_zero_meaning_latest() -> None:
 
 def test_decay_zero_replaces_at_the_next_message_and_decay_keeps_for_seconds() -> None:
     clouds = [cloud([[k, 0, 0]], frame="world") for k in range(4)]
-    logs = [0.05, 0.51, 0.52, 1.0]  # frames at 0.1 s steps, numbered from 1 (frame 1 = 0.0 s)
+    logs = [0.15, 0.51, 0.52, 1.0]  # frames at 0.1 s steps, numbered from 1 (frame 1 = 0.0 s)
     g = plan_one(topic(clouds, logs)).geometry
     # message 2 (0.52 s) replaces message 1 (0.51 s) before any frame shows message 1: it is never shown
-    assert g.log_times_ns.tolist() == [round(0.05 * S), round(0.52 * S), S]
-    assert g.start_frame.tolist() == [2, 7, 11] and g.end_frame.tolist() == [7, 11, SHOWN_FOREVER]
-    for frame, x in ((1, None), (2, 0), (6, 0), (7, 2), (10, 2), (11, 3), (31, 3)):
+    assert g.log_times_ns.tolist() == [round(0.15 * S), round(0.52 * S), S]
+    assert g.start_frame.tolist() == [3, 7, 11] and g.end_frame.tolist() == [7, 11, SHOWN_FOREVER]
+    for frame, x in ((1, None), (2, None), (3, 0), (6, 0), (7, 2), (10, 2), (11, 3), (31, 3)):
         shown = shown_at(g, frame)
         assert (shown[:, 0].tolist() == [x]) if x is not None else shown.size == 0, frame
     g = plan_one(topic(clouds, logs), decay_s=0.25).geometry
-    assert g.start_frame.tolist() == [2, 7, 7, 11] and g.end_frame.tolist() == [4, 9, 9, 14]
+    assert g.start_frame.tolist() == [3, 7, 7, 11] and g.end_frame.tolist() == [5, 9, 9, 14]
     assert sorted(shown_at(g, 8)[:, 0].tolist()) == [1, 2]  # decaying clouds accumulate
+
+
+def test_what_arrives_before_the_second_frame_shows_on_the_first() -> None:
+    # a log's topics start microseconds apart: the first frame must not miss the scan that came just after it
+    clouds = [cloud([[k, 0, 0]], frame="world") for k in range(3)]
+    g = plan_one(topic(clouds, [0.000003, 0.099, 0.1])).geometry  # frames 0.1 s apart: frame 2 is at 0.1 s
+    # message 1 replaces message 0 within the first frame; message 2 arrives on the second frame's time
+    assert g.start_frame.tolist() == [1, 2] and g.end_frame.tolist() == [2, SHOWN_FOREVER]
+    assert shown_at(g, 1)[:, 0].tolist() == [1] and shown_at(g, 2)[:, 0].tolist() == [2]
+    g = plan_one(topic(clouds, [0.000003, 0.05, 0.25]), decay_s=0.12).geometry
+    assert sorted(shown_at(g, 1)[:, 0].tolist()) == [0, 1]  # both arrived within the first frame
+    assert sorted(shown_at(g, 2)[:, 0].tolist()) == [0, 1]
+    assert shown_at(g, 3).size == 0 and shown_at(g, 4)[:, 0].tolist() == [2]
+
+
+def test_decay_all_keeps_every_message_up_to_the_frame() -> None:
+    clouds = [cloud([[k, 0, 0]], frame="world") for k in range(4)]
+    logs = [0.15, 0.51, 0.52, 1.0]
+    g = plan_one(topic(clouds, logs), decay_s=parse_decay("all")).geometry
+    assert g.end_frame.tolist() == [SHOWN_FOREVER] * 4 and g.start_frame.tolist() == [3, 7, 7, 11]
+    for frame, xs in ((2, []), (3, [0]), (7, [0, 1, 2]), (31, [0, 1, 2, 3])):
+        assert sorted(shown_at(g, frame)[:, 0].tolist()) == xs, frame
+    assert parse_decay(" ALL ") == DECAY_ALL and parse_decay("2.5") == 2.5 and parse_decay(0) == 0.0
+    for bad in ("-1", "soon", "nan", "inf"):
+        with pytest.raises(ReplayError, match=r"decay .*seconds >= 0"):
+            parse_decay(bad)
 
 
 def test_a_frame_without_tf_is_skipped_counted_and_reported() -> None:

@@ -328,7 +328,16 @@ def test_a_growing_trail_shows_its_length_at_every_frame() -> None:
         geometry = track.geometries[track.geometry_index[f]]
         assert geometry.points.shape == (k + 1, 3) and geometry.points[-1, 0] == k
         assert geometry.edges.tolist() == [[i, i + 1] for i in range(k)]
-    assert track.geometry_index[0] == -1
+    # the first frame (0 s) shows what arrived before the second (1 s): the strip of the message at 0.95 s
+    assert track.geometries[track.geometry_index[0]].points.shape == (10, 3)
+
+
+def test_markers_arriving_within_the_first_frame_show_on_it() -> None:
+    events = [ev(0.000002, ns="map", id=0), ev(0.4, ns="goal", id=0), ev(0.6, ns="goal", id=0, action=mk.DELETE),
+              ev(1.0, ns="late", id=0)]
+    tl = mk.build_marker_timeline(events, FRAMES, fixed_frame="map")
+    assert alive(tl, "map", 0) == list(range(11)) and alive(tl, "late", 0) == list(range(1, 11))
+    assert "goal" not in {t.ns for t in tl.tracks}  # added and deleted before the second frame: never shown
 
 
 def test_rows_of_several_messages_plan_like_one_block_per_message() -> None:
@@ -351,4 +360,4 @@ def test_rows_of_several_messages_plan_like_one_block_per_message() -> None:
     for g, w in zip(got.tracks, want.tracks, strict=True):
         np.testing.assert_array_equal(g.alive, w.alive)
         np.testing.assert_array_equal(g.T_fixed_marker, w.T_fixed_marker)
-    assert alive(got, "a", 1) == [1, 2, 3, 4, 5, 6, 7, 8]
+    assert alive(got, "a", 1) == [0, 1, 2, 3, 4, 5, 6, 7, 8]  # from the first frame: it arrived before the second

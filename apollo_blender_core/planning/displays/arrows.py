@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.planning.displays.model import (
+    DECAY_ALL,
     DisplayContext,
     DisplayCounts,
     DisplayMessages,
@@ -118,6 +119,8 @@ def plan_arrows(topic: DisplayMessages, context: DisplayContext) -> DisplayTrack
         rows = rows[_moved_enough([messages[i] for i in rows], options)]
     log_times = topic.log_times_ns[shown[rows]]
     keep = options.odometry_keep if odometry else 1
+    if odometry and options.decay_s == DECAY_ALL:
+        keep = 0  # the whole trail up to the frame
     first, stop = context.spans(log_times, 0.0 if odometry else options.decay_s, keep)
     on_screen = first < stop
     rows, first, stop, log_times = rows[on_screen], first[on_screen], stop[on_screen], log_times[on_screen]

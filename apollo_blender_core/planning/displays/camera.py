@@ -46,6 +46,7 @@ from apollo_blender_core.planning.displays.model import (
     PlanDisplay,
     report_unresolved,
 )
+from apollo_blender_core.planning.frame_time import arrival_stamps
 from apollo_blender_core.session.decode.camera import CompressedImage, compressed_pixels
 from apollo_blender_core.session.displays import DisplayMessages
 
@@ -204,7 +205,7 @@ def plan_camera(messages: DisplayMessages, context: DisplayContext, *, image_top
         problems.append(f"{messages.topic}: the calibration changes during the session; the camera keeps the "
                         "first one")
     T_world_camera = T[ok] @ model.T_optical_camera
-    latest = np.searchsorted(times[ok], context.frame_stamps_ns, side="right") - 1
+    latest = np.searchsorted(times[ok], arrival_stamps(context.frame_stamps_ns), side="right") - 1
     poses = T_world_camera[np.maximum(latest, 0)]
     changed = np.append(True, ~np.isclose(poses[1:], poses[:-1], rtol=0.0, atol=1e-12).all(axis=(1, 2)))
     counts.kept = int(np.unique(latest[latest >= 0]).size)

@@ -8,14 +8,17 @@ Conventions, the same for every display kind:
   resolved there is skipped and counted (``counts.skipped_unresolved``) and reported once in ``problems``.
 - Geometry is in WORLD (fixed-frame) coordinates. Each element (a message's points, a path, an arrow) is shown on
   the Blender frames ``start_frame <= f < end_frame``; :data:`SHOWN_FOREVER` ends nothing.
-- A message arriving at log time ``t`` is shown from the first replay frame whose time is ``>= t``. Decay 0 keeps it
+- A message arriving at log time ``t`` is shown from the first replay frame whose time is ``>= t``; the first frame
+  also shows what arrives before the second (:mod:`~apollo_blender_core.planning.frame_time`). Decay 0 keeps it
   until the next kept message of its topic; a decay of ``d`` seconds keeps it while the frame's time is
-  ``< t + d``. An element shown on no frame is dropped before any geometry is computed for it.
+  ``< t + d``; :data:`DECAY_ALL` (``--decay all``) keeps every message to the end. An element shown on no frame is
+  dropped before any geometry is computed for it.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -24,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.planning.frame_time import arrival_stamps
 from apollo_blender_core.planning.markers.model import TransformLookup
 from apollo_blender_core.session.displays import DisplayMessages as DisplayMessages  # re-exported
 
@@ -32,6 +36,25 @@ COLOR_MODES = ("auto", "rgb", "intensity", "axis", "flat")
 SHOWN_FOREVER = 2**31 - 1
 """``end_frame`` of an element that nothing replaces (the largest value Blender's int attributes hold)."""
 COLLECTION_PREFIX = "displays/"
+DECAY_ALL = math.inf
+"""``decay_s`` of ``--decay all``: every message stays shown from its arrival to the end (the floor plan of a run)."""
+
+
+def parse_decay(text: str | float) -> float:
+    """``decay_s`` from ``--decay`` (or a style file): seconds >= 0, or ``"all"`` (:data:`DECAY_ALL`).
+
+    Raises:
+        ReplayError: anything else, naming the value.
+    """
+    if isinstance(text, str) and text.strip().lower() == "all":
+        return DECAY_ALL
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise ReplayError(f"decay {text!r}: give seconds >= 0 (0 = until the next message) or 'all'") from None
+    if not (math.isfinite(value) and value >= 0):
+        raise ReplayError(f"decay {text!r}: give seconds >= 0 (0 = until the next message) or 'all'")
+    return value
 
 
 @dataclass(frozen=True)
@@ -40,7 +63,8 @@ class DisplayOptions:
     (``{"/scan": {"decay_s": 2.0}}``).
 
     Attributes:
-        decay_s: seconds a message stays shown; 0 (default) = until the next message of its topic.
+        decay_s: seconds a message stays shown; 0 (default) = until the next message of its topic;
+            :data:`DECAY_ALL` (infinity) = to the end, every message (odometry keeps every arrow then).
         color_mode: ``"auto"`` (default: ``rgb`` when the cloud has colours, else ``intensity`` when it has
             intensities, else ``flat``), ``"rgb"``, ``"intensity"``, ``"axis"`` or ``"flat"``.
         flat_color: sRGB (r, g, b) in 0..1 for flat colouring, lines and arrows; None = RViz's default of the
@@ -108,6 +132,8 @@ class DisplayOptions:
                      "arrow_shaft_length_m", "arrow_shaft_radius_m", "arrow_head_length_m", "arrow_head_radius_m",
                      "arrow_scale", "odometry_position_tolerance_m", "odometry_angle_tolerance_rad"):
             value = getattr(self, name)
+            if name == "decay_s" and value == DECAY_ALL:
+                continue
             if not np.isfinite(value) or value < 0:
                 raise ReplayError(f"display option {name}={value!r}: must be a finite number >= 0")
         if not 0.0 <= self.alpha <= 1.0:
@@ -211,16 +237,19 @@ class DisplayContext:
     def spans(self, log_times_ns: NDArray[np.int64], decay_s: float = 0.0, keep: int = 1
               ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """Frame indices ``(first, stop)`` (n,) each of the sorted ``log_times_ns`` is shown on: from the first frame
-        whose time is ``>= t``; with ``decay_s`` > 0 while the frame's time is ``< t + decay_s``, else until the
-        message ``keep`` places later arrives (``keep`` 0: never replaced). ``stop`` F: shown to the end."""
+        whose time is ``>= t`` (the first frame also takes what arrives before the second:
+        :func:`~apollo_blender_core.planning.frame_time.arrival_stamps`); with ``decay_s`` > 0 while the frame's
+        time is ``< t + decay_s`` (:data:`DECAY_ALL`: to the end), else until the message ``keep`` places later
+        arrives (``keep`` 0: never replaced). ``stop`` F: shown to the end."""
         t = np.asarray(log_times_ns, dtype=np.int64).reshape(-1)
-        first = np.searchsorted(self.frame_stamps_ns, t, side="left").astype(np.int64)
-        n_frames = int(np.asarray(self.frame_stamps_ns).size)
-        if decay_s > 0:
-            ends = t + np.int64(round(decay_s * 1e9))
-            stop = np.searchsorted(self.frame_stamps_ns, ends, side="left").astype(np.int64)
-        elif keep == 0:
+        arrivals = arrival_stamps(self.frame_stamps_ns)
+        first = np.searchsorted(arrivals, t, side="left").astype(np.int64)
+        n_frames = int(arrivals.size)
+        if decay_s == DECAY_ALL or (decay_s <= 0 and keep == 0):
             stop = np.full(t.size, n_frames, np.int64)
+        elif decay_s > 0:
+            ends = t + np.int64(round(decay_s * 1e9))
+            stop = np.searchsorted(arrivals, ends, side="left").astype(np.int64)
         else:
             stop = np.append(first[keep:], np.full(min(keep, t.size), n_frames, np.int64))
         return first, stop

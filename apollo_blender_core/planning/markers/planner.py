@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.planning.frame_time import arrival_stamps
 from apollo_blender_core.planning.markers.frame_stage import (
     LOOK_WIDTH,
     DeleteAll,
@@ -363,8 +364,9 @@ class MarkerTimelineBuilder:
         report = self.report
         if identity.size:
             end = version_ends(identity, t, end, deletealls, self._identity_topic, self._identity_ns)
-            firsts = np.searchsorted(stamps, t, side="left")
-            stops = np.searchsorted(stamps, end, side="left")
+            arrivals = arrival_stamps(stamps)  # the first frame also shows what arrives before the second
+            firsts = np.searchsorted(arrivals, t, side="left")
+            stops = np.searchsorted(arrivals, end, side="left")
             # a version alive only between two frames, or with nothing to draw, is never shown
             shown = np.flatnonzero((track >= 0) & (geometry >= 0) & (stops > firsts) & (end > t))
             order = shown[np.argsort(track[shown], kind="stable")]
