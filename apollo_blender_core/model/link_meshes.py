@@ -10,9 +10,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from apollo_blender_core.errors import MeshError
+from apollo_blender_core.model.colors import srgb_to_linear
 from apollo_blender_core.model.elements import Collision, Geometry, Link, Visual
 from apollo_blender_core.model.mesh_files import load_mesh
-from apollo_blender_core.model.meshes import MeshData, crease_shaded, merge_meshes, srgb_to_linear, transform_mesh
+from apollo_blender_core.model.meshes import MeshData, crease_shaded, merge_meshes, transform_mesh
 from apollo_blender_core.model.robot import Robot
 
 __all__ = ["link_collision_mesh", "link_visual_mesh", "primitive_mesh"]

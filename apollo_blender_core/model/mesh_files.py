@@ -25,12 +25,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.errors import MeshError
+from apollo_blender_core.model.colors import srgb_to_linear
 from apollo_blender_core.model.meshes import (
     MeshData,
     as_scale,
     crease_shaded,
     merge_meshes,
-    srgb_to_linear,
     transform_mesh,
     uniform_rgba,
     unit_rows,

@@ -1,6 +1,6 @@
-"""Triangle meshes as numpy arrays: :class:`MeshData`, its transforms, merging, crease shading and colour spaces.
+"""Triangle meshes as numpy arrays: :class:`MeshData`, its transforms, merging and crease shading.
 
-Colours are linear RGBA; :func:`srgb_to_linear` and :func:`linear_to_srgb` convert display (sRGB) colours. The files
+Colours are linear RGBA (:mod:`apollo_blender_core.model.colors` converts display colours). The files
 these meshes come from are read by :mod:`apollo_blender_core.model.mesh_files`; the meshes of URDF links and
 primitives are made by :mod:`apollo_blender_core.model.link_meshes`.
 """
@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.errors import MeshError
+from apollo_blender_core.model.colors import srgb_to_linear
 
 __all__ = [
     "CREASE_ANGLE_RAD",
@@ -22,9 +23,7 @@ __all__ = [
     "MeshData",
     "as_scale",
     "crease_shaded",
-    "linear_to_srgb",
     "merge_meshes",
-    "srgb_to_linear",
     "transform_mesh",
     "uniform_rgba",
     "unit_rows",
@@ -99,24 +98,6 @@ class MeshData:
         if self.colors is not None:
             kwargs["vertex_colors"] = _to_uint8(self.colors)
         return trimesh.Trimesh(self.vertices, self.faces, process=False, **kwargs)
-
-
-def srgb_to_linear(rgba: ArrayLike) -> NDArray[np.float32]:
-    """sRGB display colours ``(..., 3 or 4)`` in [0, 1] to linear; alpha (4th channel) is left as is."""
-    c = np.asarray(rgba, dtype=np.float64)
-    out = c.copy()
-    rgb = np.clip(c[..., :3], 0.0, 1.0)
-    out[..., :3] = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
-    return out.astype(np.float32)
-
-
-def linear_to_srgb(rgba: ArrayLike) -> NDArray[np.float32]:
-    """Inverse of :func:`srgb_to_linear`."""
-    c = np.asarray(rgba, dtype=np.float64)
-    out = c.copy()
-    rgb = np.clip(c[..., :3], 0.0, 1.0)
-    out[..., :3] = np.where(rgb <= 0.0031308, rgb * 12.92, 1.055 * rgb ** (1.0 / 2.4) - 0.055)
-    return out.astype(np.float32)
 
 
 def transform_mesh(mesh: MeshData, T: ArrayLike | None = None, scale: ArrayLike = (1.0, 1.0, 1.0)) -> MeshData:

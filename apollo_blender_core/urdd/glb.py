@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 
 from apollo_blender_core.errors import URDDError
-from apollo_blender_core.model.meshes import MeshData, linear_to_srgb
+from apollo_blender_core.model.colors import linear_to_srgb
+from apollo_blender_core.model.meshes import MeshData
 
 
 def write_mesh(mesh: MeshData, path: Path) -> None:

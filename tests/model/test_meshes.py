@@ -10,14 +10,13 @@ import trimesh
 from conftest import shared_data
 
 from apollo_blender_core.errors import MeshError
+from apollo_blender_core.model.colors import linear_to_srgb, srgb_to_linear
 from apollo_blender_core.model.elements import Geometry, frozen_array
 from apollo_blender_core.model.link_meshes import primitive_mesh
 from apollo_blender_core.model.mesh_files import load_mesh
 from apollo_blender_core.model.meshes import (
     MeshData,
-    linear_to_srgb,
     merge_meshes,
-    srgb_to_linear,
     transform_mesh,
 )
 

@@ -93,7 +93,7 @@ def test_hull_and_plain_mesh_colours_follow_the_urdf(tmp_path: Path) -> None:
     index = source.link_index("robotiq_arg2f_base_link")
     rgba = source.links[index].visuals[0].rgba
     assert rgba is not None
-    from apollo_blender_core.model.meshes import srgb_to_linear
+    from apollo_blender_core.model.colors import srgb_to_linear
 
     plain = load_mesh(sub.mesh_paths("plain", index)[0])
     hull = load_mesh(sub.mesh_paths("convex_hull", index)[0])

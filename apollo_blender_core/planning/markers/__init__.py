@@ -64,7 +64,6 @@ from apollo_blender_core.planning.markers.model import (
     pose_matrices,
     pose_matrix,
     runs_of_true,
-    srgb_to_linear,
 )
 from apollo_blender_core.planning.markers.planner import MarkerTimelineBuilder, build_marker_timeline
 from apollo_blender_core.planning.markers.shapes import ARROW_HEAD_FRACTION, ARROW_SEGMENTS, arrow_mesh
@@ -75,5 +74,4 @@ __all__ = [
     "SPHERE", "SPHERE_LIST", "TEXT_VIEW_FACING", "TRIANGLE_LIST", "TYPE_NAMES", "Kind", "MarkerEventLike",
     "MarkerGeometries", "MarkerGeometry", "MarkerLike", "MarkerTimeline", "MarkerTimelineBuilder", "MarkerTrack",
     "TransformLookup", "arrow_mesh", "build_marker_timeline", "pose_matrices", "pose_matrix", "runs_of_true",
-    "srgb_to_linear",
 ]

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.lib.stride_tricks import as_strided
 from numpy.typing import NDArray
 
+from apollo_blender_core.model.colors import srgb_to_linear
 from apollo_blender_core.planning.markers.model import (
     FloatArray,
     MarkerGeometries,
@@ -19,7 +20,6 @@ from apollo_blender_core.planning.markers.model import (
     TrackIdentity,
     TransformLookup,
     pose_matrices,
-    srgb_to_linear,
 )
 from apollo_blender_core.planning.markers.row_store import FOREVER_NS, GeometryStore, RowStore, mapped_empty
 from apollo_blender_core.planning.markers.shapes import Reporter

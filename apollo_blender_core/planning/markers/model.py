@@ -87,15 +87,6 @@ def mesh_resource_file(uri: str, package_paths: Mapping[str, Path]) -> Path | No
     return Path(uri) if "://" not in uri else None
 
 
-def srgb_to_linear(srgb: ArrayLike) -> NDArray[np.float32]:
-    """sRGB-encoded colours (..., 3 or 4) in [0, 1] to linear RGB; alpha (if any) is kept as is."""
-    rgba = np.clip(np.asarray(srgb, dtype=np.float64), 0.0, 1.0)
-    out = rgba.copy()
-    rgb = rgba[..., :3]
-    out[..., :3] = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
-    return out.astype(np.float32)
-
-
 def pose_matrix(position: ArrayLike, orientation_xyzw: ArrayLike) -> FloatArray:
     """(4, 4) transform from a position (3,) and a quaternion (x, y, z, w); a zero quaternion means identity."""
     T: FloatArray = pose_matrices(np.reshape(position, 3), np.reshape(orientation_xyzw, 4))[0]

@@ -8,6 +8,7 @@ import hashlib
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from apollo_blender_core.model.colors import srgb_to_linear
 from apollo_blender_core.planning.markers.model import (
     ARROW,
     CUBE,
@@ -27,7 +28,6 @@ from apollo_blender_core.planning.markers.model import (
     MarkerGeometry,
     MarkerLike,
     TrackIdentity,
-    srgb_to_linear,
     strip_edges,
 )
 
