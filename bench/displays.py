@@ -135,8 +135,8 @@ def replay(session: Path, out: Path, displays: str) -> tuple[dict[str, float], d
     from apollo_blender_core.cli.replay import display_choice
     from apollo_blender_core.planning.scene_plan import plan_scene
 
-    args = argparse.Namespace(displays=displays, decay=0.0, color_by="auto", point_size=0.01, voxel=0.0,
-                              max_points_per_message=20_000, time_stride=0.0)
+    args = argparse.Namespace(displays=displays, decay=0.0, color_by="auto", color_map="turbo", color_range=None,
+                              point_size=0.01, voxel=0.0, max_points_per_message=20_000, time_stride=0.0)
     options, topics = display_choice(args)
     cpu = CpuStages()
     t, c = time.perf_counter(), time.process_time()

@@ -7,6 +7,7 @@ command, so ``--help`` stays fast and works without Blender.
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import sys
 import time
@@ -21,6 +22,7 @@ from apollo_blender_core.cli.common import (
 )
 from apollo_blender_core.cli.render import add_farm_arguments, farm_requested, render_replay_on_farm
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.model.colors import COLOR_MAPS
 from apollo_blender_core.planning.displays.model import COLOR_MODES, DisplayOptions, parse_decay
 
 
@@ -78,8 +80,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     add_display_arguments(p)
     add_farm_arguments(p)  # --render OUT.mp4 on a Dask cluster (docs/render.md)
     p.set_defaults(func=run_replay)
-    # let "--frames -1:-1" through: argparse takes a leading "-" for an option unless it looks like a number
-    p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?\d*:-?\d*$")
+    # let "--frames -1:-1" and "--color-range -0.5:2" through: argparse takes a leading "-" for an option unless
+    # it looks like a number
+    p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?[\d.]*:-?[\d.]*$")
 
 
 def add_display_arguments(p: argparse.ArgumentParser) -> None:
@@ -92,7 +95,13 @@ def add_display_arguments(p: argparse.ArgumentParser) -> None:
                    help="seconds a display message stays shown; 0 = until the next one; all = every message up to "
                         "the frame, the floor plan of a run (default: 0)")
     g.add_argument("--color-by", choices=COLOR_MODES, default=d.color_mode,
-                   help="point colours: auto = rgb, else intensity, else flat (default: auto)")
+                   help="point colours: auto = rgb, else intensity, else range (scans) or height (clouds); "
+                        "axis = height; range = distance from the sensor (default: auto)")
+    g.add_argument("--color-map", choices=COLOR_MAPS, default=d.color_map,
+                   help=f"colour map of intensity, height and range (default: {d.color_map})")
+    g.add_argument("--color-range", type=parse_color_range, metavar="MIN:MAX",
+                   help="values at the two ends of the colour map (default: the 2nd and 98th percentiles of each "
+                        "topic)")
     g.add_argument("--point-size", type=float, default=d.point_size_m, metavar="M",
                    help=f"point diameter in metres (default: {d.point_size_m:g})")
     g.add_argument("--voxel", type=float, default=d.voxel_size_m, metavar="M",
@@ -105,7 +114,8 @@ def add_display_arguments(p: argparse.ArgumentParser) -> None:
 
 def display_choice(args: argparse.Namespace) -> tuple[DisplayOptions, list[str] | None]:
     """The display options and topics (None: all) the arguments ask for."""
-    options = DisplayOptions(decay_s=parse_decay(args.decay), color_mode=args.color_by, point_size_m=args.point_size,
+    options = DisplayOptions(decay_s=parse_decay(args.decay), color_mode=args.color_by, color_map=args.color_map,
+                             color_range=args.color_range, point_size_m=args.point_size,
                              voxel_size_m=args.voxel, max_points_per_message=args.max_points_per_message,
                              time_stride_s=args.time_stride)
     text = args.displays.strip()
@@ -117,6 +127,18 @@ def display_choice(args: argparse.Namespace) -> tuple[DisplayOptions, list[str] 
     if not topics:
         raise ReplayError(f"--displays must be all, none or topic names separated by commas, got {args.displays!r}")
     return options, ["/" + t.lstrip("/") for t in topics]
+
+
+def parse_color_range(text: str) -> tuple[float, float]:
+    """``"MIN:MAX"`` -> (min, max), two finite numbers with min < max."""
+    low, sep, high = text.partition(":")
+    try:
+        values = (float(low), float(high)) if sep else None
+    except ValueError:
+        values = None
+    if values is None or not all(math.isfinite(v) for v in values) or values[0] >= values[1]:
+        raise argparse.ArgumentTypeError(f"give MIN:MAX with MIN < MAX, e.g. 0:2.5; got {text!r}")
+    return values
 
 
 def parse_resolution(text: str) -> tuple[int, int]:

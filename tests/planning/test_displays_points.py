@@ -3,32 +3,29 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 import pytest
 from support.display_messages import cdr, laser_scan, point_cloud2
-from support.display_scenes import S, T_world, frames, moving_lookup, sorted_rows, transform_points
+from support.display_scenes import S, T_world, frames, moving_lookup, rviz_rainbow, sorted_rows, transform_points
 
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.model.colors import srgb_to_linear
 from apollo_blender_core.planning.displays import (
     SHOWN_FOREVER,
     DisplayMessages,
     DisplayOptions,
     PointSet,
     plan_displays,
-    rainbow,
 )
 from apollo_blender_core.planning.displays.model import DECAY_ALL, parse_decay
-from apollo_blender_core.planning.displays.points import linear_rainbow
-from apollo_blender_core.planning.markers.model import srgb_to_linear
 from apollo_blender_core.session.decode.displays import decode_display
 from apollo_blender_core.session.decode.laserscan import LASER_SCAN_TYPE, LaserScan
 from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE, PointCloud
 
 RNG = np.random.default_rng(11)
-RAMP_ATOL = 3e-4  # the rainbow's linear colours come from a table (an 8-bit step is 1/255)
+RAMP_ATOL = 3e-4  # the colour maps' linear colours come from a table (an 8-bit step is 1/255)
 
 
 def cloud(points: Any, *, frame: str = "sensor", stamp_ns: int = 0, rgb: Any = None, alpha: Any = None,
@@ -134,29 +131,6 @@ def test_a_frame_without_tf_is_skipped_counted_and_reported() -> None:
     assert track.geometry.end_frame[0] == track.geometry.start_frame[1]  # the skipped one replaces nothing
 
 
-def rviz_rainbow(v: float) -> tuple[float, float, float]:
-    """RViz's rainbow as its intensity transformer applies it (value 1 - v through six hue segments)."""
-    h = (1.0 - min(max(v, 0.0), 1.0)) * 5.0 + 1.0
-    i = math.floor(h)
-    f = h - i if i % 2 else 1.0 - (h - i)
-    n = 1.0 - f
-    return ((n, 0.0, 1.0), (n, 0.0, 1.0), (0.0, n, 1.0), (0.0, 1.0, n), (n, 1.0, 0.0), (1.0, n, 0.0),
-            (1.0, n, 0.0))[i]
-
-
-def test_the_rainbow_is_rviz_s_intensity_ramp() -> None:
-    values = np.linspace(-0.1, 1.1, 241)
-    np.testing.assert_allclose(rainbow(values), [rviz_rainbow(v) for v in values], atol=1e-12)
-
-
-def test_the_tabulated_linear_rainbow_is_within_its_bound_of_the_exact_one() -> None:
-    values = np.concatenate([RNG.uniform(-0.1, 1.1, 100_000), [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]])
-    exact = srgb_to_linear(rainbow(values))
-    error = np.abs(linear_rainbow(values) - exact)
-    assert error.max() <= RAMP_ATOL and error[-6:].max() < 1e-6  # the ramp's corners exactly
-    np.testing.assert_array_equal(linear_rainbow(np.array([np.nan])), [[1.0, 0.0, 0.0]])
-
-
 def test_colour_modes_rgb_intensity_axis_and_flat() -> None:
     points = RNG.uniform(-1, 1, (30, 3))
     rgb = RNG.uniform(0, 1, (30, 3))
@@ -165,24 +139,25 @@ def test_colour_modes_rgb_intensity_axis_and_flat() -> None:
     auto = plan_one(topic(messages, [0.0]), alpha=0.8).geometry.colors
     np.testing.assert_allclose(auto[:, :3], srgb_to_linear(rgb), atol=1e-6)
     np.testing.assert_allclose(auto[:, 3], 0.4, atol=1e-6)
-    by_intensity = plan_one(topic(messages, [0.0]), color_mode="intensity").geometry.colors
+    whole = {"color_map": "rainbow", "color_percentiles": (0.0, 100.0)}  # min..max onto RViz's ramp
+    by_intensity = plan_one(topic(messages, [0.0]), color_mode="intensity", **whole).geometry.colors
     v = (intensity - intensity.min()) / (intensity.max() - intensity.min())
     np.testing.assert_allclose(by_intensity[:, :3], srgb_to_linear([rviz_rainbow(x) for x in v]), atol=RAMP_ATOL)
-    given = plan_one(topic(messages, [0.0]), color_mode="intensity", intensity_range=(0.0, 100.0)).geometry.colors
+    given = plan_one(topic(messages, [0.0]), color_mode="intensity", color_map="rainbow",
+                     color_range=(0.0, 100.0)).geometry.colors
     np.testing.assert_allclose(given[:, :3], srgb_to_linear([rviz_rainbow(x / 100) for x in intensity]), atol=RAMP_ATOL)
     z = points[:, 2]
-    by_z = plan_one(topic(messages, [0.0]), color_mode="axis").geometry.colors
+    by_z = plan_one(topic(messages, [0.0]), color_mode="axis", **whole).geometry.colors
     np.testing.assert_allclose(by_z[:, :3], srgb_to_linear([rviz_rainbow(x) for x in (z - z.min()) / np.ptp(z)]),
                                atol=RAMP_ATOL)
     flat = plan_one(topic(messages, [0.0]), color_mode="flat", flat_color=(1.0, 0.5, 0.0)).geometry.colors
     np.testing.assert_allclose(flat, np.tile(np.append(srgb_to_linear([1.0, 0.5, 0.0]), 1.0), (30, 1)), atol=1e-6)
-    plain = plan_one(topic([cloud(points, frame="world")], [0.0]), color_mode="intensity")
-    assert np.allclose(plain.geometry.colors, 1.0) and "no intensity field" in plain.problems[0]
 
 
 def test_axis_colouring_uses_fixed_frame_coordinates() -> None:
     points = RNG.uniform(-1, 1, (20, 3))
-    track = plan_one(topic([cloud(points, stamp_ns=S)], [1.0]), color_mode="axis", axis="z", axis_range=(0, 1))
+    track = plan_one(topic([cloud(points, stamp_ns=S)], [1.0]), color_mode="axis", axis="z", color_range=(0, 1),
+                     color_map="rainbow")
     world_z = transform_points(T_world("sensor", S), points)[:, 2]
     assert np.ptp(world_z - points[:, 2]) > 0.1  # the sensor frame is turned: local z differs from world z
     np.testing.assert_allclose(track.geometry.colors[:, :3], srgb_to_linear([rviz_rainbow(x) for x in world_z]),
@@ -227,7 +202,8 @@ def test_laser_scans_from_cdr_bytes_colour_by_intensity() -> None:
                                                  LASER_SCAN_TYPE)) for _ in range(2)]
     assert isinstance(scans[0], LaserScan) and len(scans[0]) == 3
     scans = [LaserScan(**{**vars(s), "frame_id": "sensor"}) for s in scans]
-    track = plan_one(topic(scans, [1.0, 1.5], "/scan", LASER_SCAN_TYPE))
+    track = plan_one(topic(scans, [1.0, 1.5], "/scan", LASER_SCAN_TYPE), color_map="rainbow",
+                     color_percentiles=(0.0, 100.0))
     at = [transform_points(T_world("sensor", s.stamp_ns), s.points) for s in scans]  # header stamp 3 s + 5 ns
     np.testing.assert_allclose(track.geometry.points, np.concatenate(at), atol=1e-5)
     expected = srgb_to_linear([rviz_rainbow(x) for x in (0.0, 1 / 3, 1.0)])

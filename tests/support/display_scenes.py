@@ -53,3 +53,13 @@ def sorted_rows(points: Any) -> np.ndarray:
     coordinates differ by float noise)."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     return p[np.lexsort(np.round(p, 6).T[::-1])]
+
+
+def rviz_rainbow(v: float) -> tuple[float, float, float]:
+    """RViz's rainbow as its intensity transformer applies it (value 1 - v through six hue segments)."""
+    h = (1.0 - min(max(v, 0.0), 1.0)) * 5.0 + 1.0
+    i = math.floor(h)
+    f = h - i if i % 2 else 1.0 - (h - i)
+    n = 1.0 - f
+    return ((n, 0.0, 1.0), (n, 0.0, 1.0), (0.0, n, 1.0), (0.0, 1.0, n), (n, 1.0, 0.0), (1.0, n, 0.0),
+            (1.0, n, 0.0))[i]

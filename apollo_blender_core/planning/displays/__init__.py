@@ -44,7 +44,7 @@ from apollo_blender_core.planning.displays.model import (
     DisplayTrack,
     PlanDisplay,
 )
-from apollo_blender_core.planning.displays.points import POINTS_KIND, PointSet, rainbow
+from apollo_blender_core.planning.displays.points import POINTS_KIND, ColorScale, PointSet
 from apollo_blender_core.planning.markers.model import TransformLookup
 
 DISPLAY_PLANNERS: dict[str, PlanDisplay] = {
@@ -58,9 +58,9 @@ DISPLAY_PLANNERS: dict[str, PlanDisplay] = {
 """Message type -> planner. Kinds in other modules register by adding their ``PLANNERS`` table here."""
 
 __all__ = [
-    "ARROWS_KIND", "DISPLAY_PLANNERS", "LINES_KIND", "POINTS_KIND", "SHOWN_FOREVER", "ArrowSet", "DisplayContext",
-    "DisplayCounts", "DisplayMessages", "DisplayOptions", "DisplayTrack", "PlanDisplay", "PointSet",
-    "PolylineSet", "plan_displays", "rainbow",
+    "ARROWS_KIND", "DISPLAY_PLANNERS", "LINES_KIND", "POINTS_KIND", "SHOWN_FOREVER", "ArrowSet", "ColorScale",
+    "DisplayContext", "DisplayCounts", "DisplayMessages", "DisplayOptions", "DisplayTrack", "PlanDisplay", "PointSet",
+    "PolylineSet", "plan_displays",
 ]
 
 

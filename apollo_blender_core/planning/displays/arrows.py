@@ -4,7 +4,8 @@
 An arrow points along its pose's x axis: a shaft (cylinder) from the pose's position, then a head (cone) whose tip
 lies at ``position + (shaft_length + head_length) * x_axis``. The proportions default to RViz's Pose display
 (shaft length 1, shaft radius 0.05, head length 0.3, head radius 0.1, times ``arrow_scale``), coloured
-``flat_color`` (RViz's (255, 25, 0) by default).
+``flat_color`` (by default RViz's (255, 25, 0), made to stand out against the background where it does not:
+``DisplayOptions.flat_rgba``).
 
 Poses and pose arrays replace the previous message (or decay after ``decay_s``). Odometry keeps a trail, as RViz
 does: a message adds an arrow only when its pose moved at least ``odometry_position_tolerance_m`` or turned at
@@ -30,7 +31,7 @@ from apollo_blender_core.planning.displays.model import (
     DisplayTrack,
     report_unresolved,
 )
-from apollo_blender_core.planning.markers.model import pose_matrices, srgb_to_linear
+from apollo_blender_core.planning.markers.model import pose_matrices
 from apollo_blender_core.session.decode.poses import (
     ODOMETRY_TYPE,
     POSE_ARRAY_TYPE,
@@ -127,7 +128,7 @@ def plan_arrows(topic: DisplayMessages, context: DisplayContext) -> DisplayTrack
     poses = [T[i] @ _local_poses(messages[i]) for i in rows]
     counts.points_in = sum(len(getattr(m, "positions", [0])) for m in messages)
     start_frame, end_frame = context.blender_frames(first, stop)
-    color = np.append(srgb_to_linear(options.flat_color or POSE_RED), np.float32(options.alpha)).astype(np.float32)
+    color = options.flat_rgba(POSE_RED)
     s = options.arrow_scale
     geometry = ArrowSet(
         T_world_arrow=np.concatenate(poses) if poses else np.zeros((0, 4, 4)),

@@ -3,8 +3,9 @@
 
 As in RViz, a Path's poses are drawn in the Path's header frame (each pose's own frame id is ignored), posed with TF
 at the Path's header stamp, and each message replaces the previous one (or decays after ``decay_s``). An empty
-message replaces the previous one with nothing. Lines are ``line_width_m`` wide, coloured ``flat_color`` (RViz's
-(25, 255, 0) by default) with ``alpha``.
+message replaces the previous one with nothing. Lines are ``line_width_m`` wide, coloured ``flat_color`` (by
+default RViz's (25, 255, 0), darkened to stand out on a light background: ``DisplayOptions.flat_rgba``) with
+``alpha``.
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ from apollo_blender_core.planning.displays.model import (
     DisplayTrack,
     report_unresolved,
 )
-from apollo_blender_core.planning.markers.model import srgb_to_linear
 from apollo_blender_core.session.decode.poses import PATH_TYPE, POLYGON_STAMPED_TYPE
 
 LINES_KIND = "lines"
@@ -90,7 +90,7 @@ def plan_lines(topic: DisplayMessages, context: DisplayContext) -> DisplayTrack:
     log_times = topic.log_times_ns[shown[resolved]]
     first, stop = context.spans(log_times, options.decay_s)
     start_frame, end_frame = context.blender_frames(first, stop)
-    color = np.append(srgb_to_linear(options.flat_color or PATH_GREEN), np.float32(options.alpha))
+    color = options.flat_rgba(PATH_GREEN)
     geometry = PolylineSet(
         points=np.concatenate(polylines) if polylines else np.zeros((0, 3), np.float32),
         counts=np.array([p.shape[0] for p in polylines], dtype=np.int64),

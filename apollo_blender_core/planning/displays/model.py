@@ -27,12 +27,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.model.colors import COLOR_MAPS, contrasting, srgb_to_linear
 from apollo_blender_core.planning.frame_time import arrival_stamps
 from apollo_blender_core.planning.markers.model import TransformLookup
 from apollo_blender_core.session.displays import DisplayMessages as DisplayMessages  # re-exported
 
-ColorMode = Literal["auto", "rgb", "intensity", "axis", "flat"]
-COLOR_MODES = ("auto", "rgb", "intensity", "axis", "flat")
+ColorMode = Literal["auto", "rgb", "intensity", "axis", "range", "flat"]
+COLOR_MODES = ("auto", "rgb", "intensity", "axis", "range", "flat")
 SHOWN_FOREVER = 2**31 - 1
 """``end_frame`` of an element that nothing replaces (the largest value Blender's int attributes hold)."""
 COLLECTION_PREFIX = "displays/"
@@ -66,13 +67,19 @@ class DisplayOptions:
         decay_s: seconds a message stays shown; 0 (default) = until the next message of its topic;
             :data:`DECAY_ALL` (infinity) = to the end, every message (odometry keeps every arrow then).
         color_mode: ``"auto"`` (default: ``rgb`` when the cloud has colours, else ``intensity`` when it has
-            intensities, else ``flat``), ``"rgb"``, ``"intensity"``, ``"axis"`` or ``"flat"``.
-        flat_color: sRGB (r, g, b) in 0..1 for flat colouring, lines and arrows; None = RViz's default of the
-            display (clouds white, paths and polygons (25, 255, 0)/255, poses and odometry (255, 25, 0)/255).
+            intensities that vary, else ``range`` for scans and ``axis`` for clouds), ``"rgb"``, ``"intensity"``,
+            ``"axis"``, ``"range"`` (distance from the sensor) or ``"flat"``.
+        color_map: the colour map of intensity, axis and range colouring: ``"turbo"`` (default), ``"viridis"``,
+            ``"gray"`` or ``"rainbow"`` (RViz's).
+        color_range: (low, high) of the value mapped onto the colour map; None (default) = the
+            ``color_percentiles`` of the value over the topic's kept points.
+        color_percentiles: (low, high) percentiles taken as the range (default (2, 98)).
+        flat_color: sRGB (r, g, b) in 0..1 for flat colouring, lines and arrows; None = the display's default
+            (flat points grey, paths and polygons RViz's (25, 255, 0)/255, poses and odometry its (255, 25, 0)/255),
+            darkened or lightened where needed to stand out against ``background_srgb`` (a contrast ratio of 3).
+        background_srgb: the colour of the picture's background, sRGB (default white, the paper look's).
         alpha: opacity 0..1 multiplied into every colour.
-        intensity_range: (min, max) mapped onto the rainbow; None (default) = each message's own min and max.
-        axis: ``"x"``, ``"y"`` or ``"z"`` (default) for axis colouring, in the fixed frame.
-        axis_range: (min, max) of that coordinate; None (default) = each message's own range.
+        axis: ``"x"``, ``"y"`` or ``"z"`` (default: height) for axis colouring, in the fixed frame.
         point_size_m: point diameter in metres (default 0.01, RViz's).
         voxel_size_m: keep one point per cube of this edge (in the fixed frame) per message; 0 (default) = off.
         max_points_per_message: at most this many points per message, picked evenly through it (default 20 000).
@@ -96,11 +103,13 @@ class DisplayOptions:
 
     decay_s: float = 0.0
     color_mode: ColorMode = "auto"
+    color_map: str = "turbo"
+    color_range: tuple[float, float] | None = None
+    color_percentiles: tuple[float, float] = (2.0, 98.0)
     flat_color: tuple[float, float, float] | None = None
+    background_srgb: tuple[float, float, float] = (1.0, 1.0, 1.0)
     alpha: float = 1.0
-    intensity_range: tuple[float, float] | None = None
     axis: Literal["x", "y", "z"] = "z"
-    axis_range: tuple[float, float] | None = None
     point_size_m: float = 0.01
     voxel_size_m: float = 0.0
     max_points_per_message: int = 20_000
@@ -128,6 +137,20 @@ class DisplayOptions:
             raise ReplayError(f"display color_mode {self.color_mode!r}: use one of {', '.join(COLOR_MODES)}")
         if self.axis not in ("x", "y", "z"):
             raise ReplayError(f"display axis {self.axis!r}: use 'x', 'y' or 'z'")
+        if self.color_map not in COLOR_MAPS:
+            raise ReplayError(f"display color_map {self.color_map!r}: use one of {', '.join(COLOR_MAPS)}")
+        if self.color_range is not None:
+            low, high = (float(v) for v in self.color_range)
+            if not (np.isfinite(low) and np.isfinite(high) and low < high):
+                raise ReplayError(f"display color_range {self.color_range!r}: give two finite numbers, low < high")
+        low_pct, high_pct = (float(v) for v in self.color_percentiles)
+        if not 0.0 <= low_pct < high_pct <= 100.0:
+            raise ReplayError(f"display color_percentiles {self.color_percentiles!r}: give two percentiles, "
+                              "0 <= low < high <= 100")
+        for name in ("flat_color", "background_srgb"):
+            color = getattr(self, name)
+            if color is not None and (len(color) != 3 or not all(0.0 <= float(c) <= 1.0 for c in color)):
+                raise ReplayError(f"display option {name}={color!r}: give sRGB (r, g, b), each within 0..1")
         for name in ("decay_s", "point_size_m", "voxel_size_m", "time_stride_s", "line_width_m",
                      "arrow_shaft_length_m", "arrow_shaft_radius_m", "arrow_head_length_m", "arrow_head_radius_m",
                      "arrow_scale", "odometry_position_tolerance_m", "odometry_angle_tolerance_rad"):
@@ -148,6 +171,13 @@ class DisplayOptions:
             unknown = sorted(set(changes) - known)
             if unknown:
                 raise ReplayError(f"display options for {topic}: unknown option(s) {unknown}; known: {sorted(known)}")
+
+    def flat_rgba(self, default_srgb: tuple[float, float, float]) -> NDArray[np.float32]:
+        """(4,) linear RGBA of a flat display: ``flat_color`` as given, else ``default_srgb`` made to stand out
+        against the background (:func:`~apollo_blender_core.model.colors.contrasting`); alpha ``alpha``."""
+        srgb = self.flat_color if self.flat_color is not None else contrasting(default_srgb, self.background_srgb)
+        rgba: NDArray[np.float32] = np.append(srgb_to_linear(srgb), np.float32(self.alpha)).astype(np.float32)
+        return rgba
 
     def for_topic(self, topic: str) -> DisplayOptions:
         """These options with ``topic``'s overrides applied."""

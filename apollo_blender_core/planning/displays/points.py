@@ -1,14 +1,23 @@
 """Point displays (pure): ``sensor_msgs/PointCloud2`` and ``sensor_msgs/LaserScan`` into one :class:`PointSet` per
 topic, every kept point in world coordinates with its colour and the frames its message is shown on.
 
-Colouring follows RViz's colour transformers:
+Colours (``DisplayOptions.color_mode``), picked as RViz's colour transformers and Foxglove do, so that nothing is
+flat by default:
 
+- ``auto`` (default), per message: ``rgb`` when the cloud has an ``rgb``/``rgba`` field, else ``intensity`` when
+  it has intensities that vary, else ``range`` for a laser scan and ``axis`` (height) for a cloud.
 - ``rgb``: the cloud's packed ``rgb``/``rgba`` bytes (sRGB, converted to linear for Blender), alpha from ``rgba``.
-- ``intensity`` / ``axis``: the value (the ``intensity`` field, or the fixed-frame x, y or z) is normalised with
-  ``v = (value - min) / (max - min)`` (clipped to 0..1; min and max given, or each message's own over its kept
-  points) and mapped through :func:`rainbow`, RViz's default ramp: red at the minimum through yellow, green, cyan
-  and blue to magenta at the maximum.
-- ``flat``: one colour (``DisplayOptions.flat_color``, white by default).
+- ``intensity``, ``axis`` (the fixed-frame x, y or z: ``DisplayOptions.axis``, z by default), ``range`` (each
+  point's distance from its message's frame origin, the sensor): the value is normalised with
+  ``v = (value - low) / (high - low)`` (clipped to 0..1) and mapped through ``DisplayOptions.color_map`` (turbo by
+  default; :mod:`apollo_blender_core.model.colors`). ``low``/``high`` are ``color_range`` when given, else the
+  ``color_percentiles`` (2nd and 98th) of that value over every kept point of the topic, so that colours stay the
+  same from message to message and a few outliers do not squeeze the rest into one colour. A value that is the
+  same everywhere gets the map's middle colour.
+- ``flat``: one colour, ``flat_color``, or by default a grey that stands out against the background.
+
+A mode whose field a message lacks (``rgb`` or ``intensity``) falls back to the ``auto`` choice, with a warning.
+Each colour-mapped field of a topic gives a :class:`ColorScale` (what ``--legend`` draws).
 
 Decimation, in order: ``time_stride_s`` (messages), ``voxel_size_m`` (one point per voxel of the fixed frame, the
 first in the message), ``max_points_per_message`` (evenly spaced through the message), then
@@ -25,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from apollo_blender_core.model.colors import color_map_linear, srgb_to_linear
 from apollo_blender_core.planning.displays.model import (
     DisplayContext,
     DisplayCounts,
@@ -33,17 +43,33 @@ from apollo_blender_core.planning.displays.model import (
     DisplayTrack,
     report_unresolved,
 )
-from apollo_blender_core.planning.markers.model import srgb_to_linear
-from apollo_blender_core.session.decode.laserscan import LASER_SCAN_TYPE
+from apollo_blender_core.session.decode.laserscan import LASER_SCAN_TYPE, LaserScan
 from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE
 
 POINTS_KIND = "points"
-_RAINBOW = np.array([[1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 1, 1], [0, 0, 1], [1, 0, 1]], dtype=np.float64)
-_RAINBOW_AT = np.linspace(0.0, 1.0, len(_RAINBOW))
-_RAMP_STEPS = 5 * 4096 + 1  # the tabulated linear rainbow: its corners (every 0.2) on steps, within 3e-4 between
 _CHUNK = 64  # messages posed with one TF lookup per frame
 _BUDGET_FILL = 0.9  # a thinning aims at this share of the points budget, leaving room for larger messages
-WHITE = (1.0, 1.0, 1.0)
+_PERCENTILE_SAMPLE = 1_000_000  # values a topic's colour range is taken from, evenly picked
+FLAT_GREY = (0.35, 0.35, 0.35)
+"""sRGB of flat points when no colour is given (stands out on light and dark backgrounds once contrasted)."""
+
+
+@dataclass(frozen=True)
+class ColorScale:
+    """How one value of a topic's points maps to colours: what a legend shows.
+
+    Attributes:
+        field: ``"intensity"``, ``"height"`` (fixed-frame z), ``"x"``, ``"y"`` or ``"range"``.
+        unit: ``"m"`` for positions and ranges, ``""`` for intensities.
+        low, high: the values at the two ends of the colour map.
+        color_map: one of :data:`~apollo_blender_core.model.colors.COLOR_MAPS`.
+    """
+
+    field: str
+    unit: str
+    low: float
+    high: float
+    color_map: str
 
 
 @dataclass(frozen=True)
@@ -57,6 +83,7 @@ class PointSet:
         start_frame, end_frame: (M,) int32 Blender frames each message is shown on (``start <= f < end``).
         log_times_ns: (M,) int64 log time of each kept message.
         radius_m: point radius (half the point size).
+        color_scales: one :class:`ColorScale` per colour-mapped value of the topic (none for rgb or flat points).
     """
 
     points: NDArray[np.float32]
@@ -66,40 +93,34 @@ class PointSet:
     end_frame: NDArray[np.int32]
     log_times_ns: NDArray[np.int64]
     radius_m: float
+    color_scales: tuple[ColorScale, ...] = ()
 
     def point_frames(self) -> tuple[NDArray[np.int32], NDArray[np.int32]]:
         """(N,) start and end frame of every point (its message's)."""
         return np.repeat(self.start_frame, self.counts), np.repeat(self.end_frame, self.counts)
 
 
-def rainbow(values: Any) -> NDArray[np.float64]:
-    """(n,) values in 0..1 (clipped) -> (n, 3) sRGB colours: piecewise linear through red (0), yellow (0.2),
-    green (0.4), cyan (0.6), blue (0.8) and magenta (1)."""
-    v = np.clip(np.asarray(values, dtype=np.float64).reshape(-1), 0.0, 1.0)
-    return np.stack([np.interp(v, _RAINBOW_AT, _RAINBOW[:, c]) for c in range(3)], axis=-1)
-
-
-def _tabulated_rainbow() -> NDArray[np.float32]:
-    return srgb_to_linear(rainbow(np.linspace(0.0, 1.0, _RAMP_STEPS)))
-
-
-_RAINBOW_LINEAR = _tabulated_rainbow()
-
-
-def linear_rainbow(values: NDArray[np.float64]) -> NDArray[np.float32]:
-    """(n,) values in 0..1 (clipped) -> (n, 3) linear colours of :func:`rainbow`, read from a table of
-    ``_RAMP_STEPS`` steps (within 3e-4 of converting the exact ramp, far below one 8-bit step); NaN gives red."""
-    steps = np.fmin(np.fmax(values * (_RAMP_STEPS - 1) + 0.5, 0), _RAMP_STEPS - 1).astype(np.intp)  # NaN: red
-    return _RAINBOW_LINEAR[steps]
-
-
-def normalise(values: NDArray[Any], value_range: tuple[float, float] | None) -> NDArray[np.float64]:
-    """``(values - min) / (max - min)``; min/max given or the values' own; 0 where the range is empty."""
+def normalise(values: NDArray[Any], low: float, high: float) -> NDArray[np.float64]:
+    """``(values - low) / (high - low)`` (not clipped); 0.5 (the middle of a map) where the range is empty."""
     v = np.asarray(values, dtype=np.float64)
-    lo, hi = value_range if value_range is not None else ((float(v.min()), float(v.max())) if v.size else (0, 0))
-    span = float(hi) - float(lo)
-    out: NDArray[np.float64] = (v - lo) / span if span > 0 else np.zeros_like(v)
+    span = float(high) - float(low)
+    out: NDArray[np.float64] = (v - low) / span if span > 0 else np.full_like(v, 0.5)
     return out
+
+
+def value_range(values: NDArray[Any], percentiles: tuple[float, float]) -> tuple[float, float]:
+    """The ``percentiles`` (e.g. 2nd and 98th) of the finite ``values`` (at most a million, evenly picked), or
+    their min and max when the percentiles are equal; (0, 0) when there are none."""
+    v = np.asarray(values).reshape(-1)
+    if v.size > _PERCENTILE_SAMPLE:
+        v = v[(np.arange(_PERCENTILE_SAMPLE, dtype=np.int64) * v.size) // _PERCENTILE_SAMPLE]
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return 0.0, 0.0
+    low, high = np.percentile(v.astype(np.float64), percentiles)
+    if low == high:
+        low, high = v.min(), v.max()
+    return float(low), float(high)
 
 
 def decimate(points: NDArray[np.float64], voxel_size_m: float, max_points: int) -> NDArray[np.int64]:
@@ -117,30 +138,80 @@ def decimate(points: NDArray[np.float64], voxel_size_m: float, max_points: int) 
     return keep
 
 
-def point_colors(message: Any, world: NDArray[np.float64], keep: NDArray[np.int64], options: DisplayOptions,
-                 warn: set[str]) -> NDArray[np.float32]:
-    """(k, 4) linear RGBA of the kept points of ``message`` (``world``: those points in the fixed frame)."""
-    rgb, alpha, intensity = (getattr(message, name, None) for name in ("rgb", "alpha", "intensity"))
+def color_field(message: Any, keep: NDArray[np.int64], options: DisplayOptions, warn: set[str]) -> str:
+    """The colouring of one message: ``"rgb"``, ``"intensity"``, ``"axis"``, ``"range"`` or ``"flat"`` (see the
+    module docstring)."""
     mode = options.color_mode
-    if mode == "auto":
-        mode = "rgb" if rgb is not None else "intensity" if intensity is not None else "flat"
-    elif (mode == "rgb" and rgb is None) or (mode == "intensity" and intensity is None):
-        warn.add(f"color_mode {mode!r} but the messages have no {mode} field: drawn flat")
-        mode = "flat"
-    out = np.empty((keep.size, 4), np.float32)
-    out[:, 3] = options.alpha
-    if mode == "rgb":
-        out[:, :3] = srgb_to_linear(np.asarray(rgb)[keep])
-        if alpha is not None:
-            out[:, 3] *= np.asarray(alpha)[keep]
-    elif mode == "intensity":
-        out[:, :3] = linear_rainbow(normalise(np.asarray(intensity)[keep], options.intensity_range))
-    elif mode == "axis":
-        column = world[:, "xyz".index(options.axis)]
-        out[:, :3] = linear_rainbow(normalise(column, options.axis_range))
+    has_rgb = getattr(message, "rgb", None) is not None
+    intensity = getattr(message, "intensity", None)
+    if (mode == "rgb" and not has_rgb) or (mode == "intensity" and intensity is None):
+        warn.add(f"color_mode {mode!r} but the messages have no {mode} field: coloured as auto would")
+        mode = "auto"
+    if mode != "auto":
+        return mode
+    if has_rgb:
+        return "rgb"
+    if intensity is not None and keep.size and np.ptp(np.asarray(intensity)[keep]) > 0:
+        return "intensity"
+    return "range" if isinstance(message, LaserScan) else "axis"
+
+
+def field_values(message: Any, mode: str, local: NDArray[np.float64], world: NDArray[np.float64],
+                 keep: NDArray[np.int64], options: DisplayOptions) -> NDArray[np.float32]:
+    """(k,) the values a colour map colours, for the kept points (``local``: in the message's frame, ``world``:
+    in the fixed frame, both of the kept points)."""
+    if mode == "intensity":
+        values: NDArray[np.float32] = np.asarray(message.intensity, dtype=np.float32)[keep]
+    elif mode == "range":
+        values = np.sqrt(np.sum(local * local, axis=1)).astype(np.float32)
     else:
-        out[:, :3] = srgb_to_linear(options.flat_color or WHITE)
+        values = world[:, "xyz".index(options.axis)].astype(np.float32)
+    return values
+
+
+def direct_colors(message: Any, mode: str, keep: NDArray[np.int64], options: DisplayOptions) -> NDArray[np.float32]:
+    """(k, 4) linear RGBA of the kept points coloured ``"rgb"`` or ``"flat"``."""
+    out = np.empty((keep.size, 4), np.float32)
+    if mode == "rgb":
+        out[:, 3] = options.alpha
+        out[:, :3] = srgb_to_linear(np.asarray(message.rgb)[keep])
+        if message.alpha is not None:
+            out[:, 3] *= np.asarray(message.alpha)[keep]
+    else:
+        out[:] = options.flat_rgba(FLAT_GREY)
     return out
+
+
+def scale_name(mode: str, options: DisplayOptions) -> tuple[str, str]:
+    """(field, unit) of a colour-mapped mode, as a legend names it."""
+    if mode == "intensity":
+        return "intensity", ""
+    if mode == "range":
+        return "range", "m"
+    return ("height" if options.axis == "z" else options.axis), "m"
+
+
+def map_colors(values: dict[int, tuple[str, NDArray[np.float32]]], options: DisplayOptions
+               ) -> tuple[dict[int, NDArray[np.float32]], tuple[ColorScale, ...]]:
+    """Colour the kept messages' values (position -> (mode, values)) with one range per mode over the topic;
+    returns position -> (k, 4) linear RGBA, and the scale of each mode (in the order first met)."""
+    modes = list(dict.fromkeys(mode for mode, _ in values.values()))
+    colors: dict[int, NDArray[np.float32]] = {}
+    scales = []
+    for mode in modes:
+        mine = {p: v for p, (m, v) in values.items() if m == mode}
+        if options.color_range is not None:
+            low, high = options.color_range
+        else:
+            low, high = value_range(np.concatenate(list(mine.values())), options.color_percentiles)
+        field, unit = scale_name(mode, options)
+        scales.append(ColorScale(field, unit, float(low), float(high), options.color_map))
+        for position, v in mine.items():
+            out = np.empty((v.size, 4), np.float32)
+            out[:, :3] = color_map_linear(options.color_map, normalise(v, low, high))
+            out[:, 3] = options.alpha
+            colors[position] = out
+    return colors, tuple(scales)
 
 
 def plan_points(topic: DisplayMessages, context: DisplayContext) -> DisplayTrack:
@@ -149,7 +220,9 @@ def plan_points(topic: DisplayMessages, context: DisplayContext) -> DisplayTrack
     counts = DisplayCounts(messages=len(topic.messages))
     shown = context.shown_messages(topic.log_times_ns, options.decay_s, options.time_stride_s)
     stride = 1
-    kept: dict[int, tuple[NDArray[np.float32], NDArray[np.float32]]] = {}  # position in ``shown`` -> arrays
+    kept: dict[int, NDArray[np.float32]] = {}  # position in ``shown`` -> points
+    direct: dict[int, NDArray[np.float32]] = {}  # position -> colours of rgb or flat points
+    mapped: dict[int, tuple[str, NDArray[np.float32]]] = {}  # position -> (mode, values) of colour-mapped points
     total = 0
     unresolved: set[str] = set()
     warn: set[str] = set()
@@ -169,23 +242,32 @@ def plan_points(topic: DisplayMessages, context: DisplayContext) -> DisplayTrack
             world = local @ T_world[:3, :3].T + T_world[:3, 3]
             keep = decimate(world, options.voxel_size_m, options.max_points_per_message)
             world = world[keep]
-            kept[position] = (world.astype(np.float32), point_colors(message, world, keep, options, warn))
+            kept[position] = world.astype(np.float32)
+            mode = color_field(message, keep, options, warn)
+            if mode in ("rgb", "flat"):
+                direct[position] = direct_colors(message, mode, keep, options)
+            else:
+                mapped[position] = (mode, field_values(message, mode, local[keep], world, keep, options))
             total += keep.size
             while total > options.max_points_per_topic and len(kept) > 1:
                 projected = total * shown.size / (position + 1)
                 stride *= max(2, math.ceil(projected / (_BUDGET_FILL * options.max_points_per_topic)))
-                kept = {p: arrays for p, arrays in kept.items() if p % stride == 0}
-                total = sum(a[0].shape[0] for a in kept.values())
+                kept = {p: a for p, a in kept.items() if p % stride == 0}
+                direct = {p: a for p, a in direct.items() if p % stride == 0}
+                mapped = {p: a for p, a in mapped.items() if p % stride == 0}
+                total = sum(a.shape[0] for a in kept.values())
+    colored, scales = map_colors(mapped, options)
+    colored.update(direct)
     order = sorted(kept)
     log_times = topic.log_times_ns[shown[order]] if order else np.zeros(0, np.int64)
     first, stop = context.spans(log_times, options.decay_s)
     start_frame, end_frame = context.blender_frames(first, stop)
-    arrays = [kept[p] for p in order]
     geometry = PointSet(
-        points=np.concatenate([a[0] for a in arrays]) if arrays else np.zeros((0, 3), np.float32),
-        colors=np.concatenate([a[1] for a in arrays]) if arrays else np.zeros((0, 4), np.float32),
-        counts=np.array([a[0].shape[0] for a in arrays], dtype=np.int64),
-        start_frame=start_frame, end_frame=end_frame, log_times_ns=log_times, radius_m=options.point_size_m / 2)
+        points=np.concatenate([kept[p] for p in order]) if order else np.zeros((0, 3), np.float32),
+        colors=np.concatenate([colored[p] for p in order]) if order else np.zeros((0, 4), np.float32),
+        counts=np.array([kept[p].shape[0] for p in order], dtype=np.int64),
+        start_frame=start_frame, end_frame=end_frame, log_times_ns=log_times, radius_m=options.point_size_m / 2,
+        color_scales=scales)
     counts.kept = len(order)
     counts.points_kept = int(geometry.counts.sum())
     counts.skipped_stride = counts.messages - counts.kept - counts.skipped_unresolved
