@@ -199,7 +199,8 @@ class ReplayResult:
                      f"{len(plan.markers.tracks)} tracks; {self.built.num_objects} objects in the scene")
         for track in self.displays:
             c = track.counts
-            lines.append(f"  display {track.topic} ({track.kind}): {c.kept} of {c.messages} messages shown"
+            lines.append(f"  display {track.topic} ({track.kind}): {c.received} messages received, {c.kept} shown"
+                         + (f", {c.skipped_invalid} skipped" if c.skipped_invalid else "")
                          + (f", {c.points_kept} points" if c.points_kept else ""))
         if self.timings_s:
             lines.append("  time: " + ", ".join(f"{k} {v:.2f} s" for k, v in self.timings_s.items()))

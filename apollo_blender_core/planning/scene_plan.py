@@ -236,7 +236,9 @@ def marker_resource_files(timeline: MarkerTimeline, assets: Mapping[str, bytes],
 
 def display_topics_summary(session: Any) -> dict[str, dict[str, Any]]:
     """Per display topic of ``session`` (read with display topics, e.g. ``DisplayReading(first_only=True)``): its
-    type, message count, CDR bytes, the display kind replay makes of it and the size of its first message."""
+    type, message count, CDR bytes, the display kind replay makes of it, the size of its first message shown, how
+    many messages were checked with the display rule, how many of them are skipped and the first reason."""
     return {name: {"type": m.msgtype, "count": m.received, "bytes": m.size_bytes,
-                   "kind": DISPLAY_KINDS.get(m.msgtype, "not shown"), "first": describe(m)}
+                   "kind": DISPLAY_KINDS.get(m.msgtype, "not shown"), "first": describe(m), "checked": m.checked,
+                   "skipped": m.skipped, "skip_reason": m.skip_reason}
             for name, m in session.displays.items()}

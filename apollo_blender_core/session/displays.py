@@ -15,13 +15,15 @@ thinning the display planners would do anyway happens here, before a message is 
 3. Images and maps: at most ``2 * max_versions`` messages, evenly spread over the topic (every k-th, k doubling),
    from which the planner picks its versions.
 
-A message that does not decode (:class:`~.decode.cdr_cursor.MalformedMessageError`) is skipped and counted; one
-line per topic says how many in the problems.
+Every message decoded is checked with the display rule (:func:`~.decode.displays.decode_shown`, see
+:mod:`.decode.checks`). A message that does not decode (:class:`~.decode.cdr_cursor.MalformedMessageError`) or
+cannot be shown (:class:`~.decode.checks.NotShownError`) is skipped and counted; one line per topic in the problems
+says how many and the first reason, and one more the first change the rule made (a quaternion normalised, a cloud's
+points dropped).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Collection, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -33,10 +35,10 @@ from numpy.typing import NDArray
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.session.decode.camera import COMPRESSED_IMAGE_TYPE, IMAGE_TYPE
 from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
-from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS, decode_display
+from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS, decode_shown
 from apollo_blender_core.session.decode.laserscan import LASER_SCAN_TYPE
 from apollo_blender_core.session.decode.occupancy import OCCUPANCY_GRID_TYPE
-from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE, decode_point_cloud2, evenly_spaced
+from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE
 from apollo_blender_core.session.sources.records import MessageRun, MessageSource, SourceItem
 
 POINT_TYPES = frozenset({POINT_CLOUD2_TYPE, LASER_SCAN_TYPE})
@@ -53,6 +55,8 @@ class DisplayMessages:
         messages: n decoded messages (``PointCloud``, ``LaserScan``, ``Path``, ...), matching ``log_times_ns``.
         received: messages the topic had in the source (before any thinning); 0 when not known.
         size_bytes: CDR bytes of all of them; 0 when not known.
+        checked: messages decoded and checked with the display rule (the others were thinned out unread).
+        skipped: of those, messages that do not decode or cannot be shown; ``skip_reason`` the first one's reason.
     """
 
     topic: str
@@ -61,6 +65,9 @@ class DisplayMessages:
     messages: Sequence[Any]
     received: int = 0
     size_bytes: int = 0
+    checked: int = 0
+    skipped: int = 0
+    skip_reason: str = ""
 
     def __post_init__(self) -> None:
         times = np.asarray(self.log_times_ns, dtype=np.int64).reshape(-1)
@@ -93,8 +100,9 @@ class DisplayReading:
         topics: only these topics (None: every topic of ``types``).
         types: the message types read (default: every type with a decoder).
         limits: the limits of every topic, except those in ``topic_limits``.
-        first_only: decode only each topic's first message (still counting all of them and their bytes): enough
-            to describe a topic (``apollo-blender info``).
+        first_only: keep only each topic's first message that can be shown, but decode and check every message
+            (without thinning): enough to describe a topic and count what replay would skip (``apollo-blender
+            info``).
     """
 
     topics: frozenset[str] | None = None
@@ -107,23 +115,15 @@ class DisplayReading:
         return msgtype in self.types and (self.topics is None or topic in self.topics)
 
 
-def take_points(message: Any, keep: NDArray[np.int64]) -> Any:
-    """``message`` (a decoded cloud or scan) with only the points ``keep``: every array field with one row per
-    point is indexed (positions, colours, intensities, rays, ranges)."""
-    n = len(message.points)
-    changes = {f.name: value[keep] for f in dataclasses.fields(message)
-               if isinstance(value := getattr(message, f.name), np.ndarray) and value.shape[:1] == (n,)}
-    return dataclasses.replace(message, **changes)
-
-
 class _TopicCollector:
     """One topic's kept messages, thinned as they arrive (see the module docstring)."""
 
     def __init__(self, topic: str, msgtype: str, expected: int, limits: DisplayLimits, first_only: bool) -> None:
         self.topic, self.msgtype, self.expected, self.limits = topic, msgtype, expected, limits
         self.first_only = first_only
-        self.received = self.size_bytes = self.malformed = 0
-        self.first_error = ""
+        self.received = self.size_bytes = self.skipped = self.checked = 0
+        self.first_error = self.first_note = ""
+        self.notes = 0
         self.strided = 0  # messages left by the time stride
         self.every = 1  # of those, every k-th is decoded
         self.last_bucket: int | None = None
@@ -136,7 +136,11 @@ class _TopicCollector:
     def add(self, log_ns: int, data: bytes) -> None:
         self.received += 1
         self.size_bytes += len(data)
-        if self.first_only and (self.messages or self.malformed):
+        if self.first_only:
+            message = self._check(data)
+            if message is not None and not self.messages:
+                self.log_times.append(log_ns)
+                self.messages.append(message)
             return
         stride_ns = round(self.limits.time_stride_s * 1e9)
         if stride_ns > 0:
@@ -150,11 +154,8 @@ class _TopicCollector:
         self.strided += 1
         if position % self.every:
             return
-        try:
-            message: Any = self._decode(data)
-        except MalformedMessageError as error:
-            self.malformed += 1
-            self.first_error = self.first_error or str(error)
+        message = self._check(data)
+        if message is None:
             return
         self.log_times.append(log_ns)
         self.messages.append(message)
@@ -165,16 +166,21 @@ class _TopicCollector:
         elif self.msgtype in VERSIONED_TYPES and len(self.messages) > 2 * self.limits.max_versions:
             self._keep_every(self.every * 2)
 
-    def _decode(self, data: bytes) -> Any:
-        """The message, with at most ``max_points_per_message`` points unless the planner voxelizes (a cloud
-        converts only the points it keeps)."""
+    def _check(self, data: bytes) -> Any:
+        """The message as shown (with at most ``max_points_per_message`` points unless the planner voxelizes),
+        or None when it does not decode or cannot be shown (counted)."""
         cap = 0 if self.limits.voxels or self.msgtype not in POINT_TYPES else self.limits.max_points_per_message
-        if self.msgtype == POINT_CLOUD2_TYPE:
-            return decode_point_cloud2(data, cap)
-        message: Any = decode_display(self.msgtype, data)
-        if cap and len(message.points) > cap:
-            return take_points(message, evenly_spaced(len(message.points), cap))
-        return message
+        self.checked += 1
+        try:
+            checked = decode_shown(self.msgtype, data, cap)
+        except MalformedMessageError as error:
+            self.skipped += 1
+            self.first_error = self.first_error or str(error)
+            return None
+        if checked.note:
+            self.notes += 1
+            self.first_note = self.first_note or checked.note
+        return checked.message
 
     def _fit_points_budget(self) -> None:
         budget = _BUDGET_FILL * self.limits.max_points_per_topic
@@ -197,18 +203,27 @@ class _TopicCollector:
 
     def result(self) -> DisplayMessages:
         return DisplayMessages(self.topic, self.msgtype, np.array(self.log_times, dtype=np.int64), self.messages,
-                               self.received, self.size_bytes)
+                               self.received, self.size_bytes, self.checked, self.skipped, self.first_error)
 
     def problems(self) -> list[str]:
         out = []
-        if self.malformed:
-            out.append(f"{self.topic}: {self.malformed} {self.msgtype} message(s) do not decode and are skipped "
-                       f"(first: {self.first_error})")
+        line = skipped_line(self.topic, self.msgtype, self.skipped, self.checked, self.first_error)
+        if line:
+            out.append(line)
+        if self.notes:
+            out.append(f"{self.topic}: {self.first_note}; {self.notes} of {self.checked} message(s) read needed it")
         if self.every > 1 and self.msgtype in POINT_TYPES:
             out.append(f"{self.topic}: 1 message in {self.every} is kept while reading ({len(self.messages)} of "
                        f"{self.received}) to stay within max_points_per_topic={self.limits.max_points_per_topic}; "
                        "lower max_points_per_message, set a voxel size or a time stride to keep more messages")
         return out
+
+
+def skipped_line(topic: str, msgtype: str, skipped: int, checked: int, reason: str) -> str:
+    """The one line that tells how many messages of a topic are skipped and why the first was ("" when none)."""
+    if not skipped:
+        return ""
+    return (f"{topic}: {skipped} of {checked} {msgtype} message(s) read are skipped, not shown (first: {reason})")
 
 
 class DisplayCollector:

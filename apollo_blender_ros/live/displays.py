@@ -8,6 +8,10 @@ messages, as RViz's trail. When a topic's kept messages change they are planned 
 :data:`SHOWN_FROM`: so the planned elements are the ones replay would show at that moment, each with a frame span
 that covers every Blender frame, and the Blender side shows them with replay's appliers. Messages are placed with
 the newest transforms when they arrive, as live markers are.
+
+Every message kept is decoded and checked with replay's display rule
+(:func:`~apollo_blender_core.session.decode.displays.decode_shown`): one that does not decode or cannot be shown is
+skipped and counted (:attr:`DisplayMirror.skipped`), and one warning per topic names it with the first reason.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ from apollo_blender_core.errors import ApolloBlenderError
 from apollo_blender_core.planning.displays import DISPLAY_PLANNERS, DisplayMessages, DisplayOptions, DisplayTrack
 from apollo_blender_core.planning.displays.model import DisplayContext
 from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
-from apollo_blender_core.session.decode.displays import decode_display
+from apollo_blender_core.session.decode.displays import decode_shown
 from apollo_blender_core.session.decode.poses import ODOMETRY_TYPE
 
 #: The Blender frame number of "now": the smallest int attribute value, so spans start before any frame.
@@ -48,6 +52,8 @@ class DisplayMirror:
                  ) -> None:
         self.options = options or DisplayOptions()
         self.tracks: dict[str, DisplayTrack] = {}
+        self.skipped: dict[str, int] = {}
+        """Topic -> messages skipped so far (they do not decode or cannot be shown)."""
         self._report = report
         self._reported: set[str] = set()
         self._kept: dict[str, tuple[str, deque[tuple[int, Any]]]] = {}  # topic -> (msgtype, (log_ns, message))
@@ -72,9 +78,15 @@ class DisplayMirror:
         history = kept[1]
         for data in datas[-(history.maxlen or 1):]:
             try:
-                history.append((now_ns, decode_display(msgtype, data)))
+                checked = decode_shown(msgtype, data)
             except MalformedMessageError as exc:
-                self._once(f"malformed:{topic}", f"display {topic}: a message could not be decoded ({exc}); skipped")
+                self.skipped[topic] = self.skipped.get(topic, 0) + 1
+                self._once(f"skipped:{topic}", f"display {topic}: a {msgtype} message is skipped, not shown ({exc}); "
+                           "later ones that cannot be shown are skipped and counted without a word")
+                continue
+            if checked.note:
+                self._once(f"note:{topic}", f"display {topic}: {checked.note}")
+            history.append((now_ns, checked.message))
         self._dirty.add(topic)
 
     def update(self, now_ns: int, lookup: Lookup, fixed_frame: str, robot: Any = None) -> None:

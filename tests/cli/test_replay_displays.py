@@ -17,6 +17,7 @@ from support.display_session import (
     SCAN_RAYS,
     write_display_session,
 )
+from support.evaluated import evaluated_point_count, evaluated_points
 
 from apollo_blender_core.cli import main
 from apollo_blender_core.session import read_session
@@ -37,23 +38,6 @@ def shown_message(frame: int) -> int | None:
     return shown[-1] if shown else None
 
 
-def evaluated_points(bpy: Any, obj: Any, frame: int) -> np.ndarray:
-    """(n, 3) world positions of the evaluated point cloud of ``obj`` at ``frame``."""
-    bpy.context.scene.frame_set(frame)
-    geometry = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).evaluated_geometry()
-    cloud = geometry.pointcloud
-    if cloud is None or len(cloud.points) == 0:
-        return np.zeros((0, 3))
-    positions = np.empty(len(cloud.points) * 3, np.float32)
-    cloud.attributes["position"].data.foreach_get("vector", positions)
-    M = np.array(obj.matrix_world)
-    return positions.reshape(-1, 3).astype(np.float64) @ M[:3, :3].T + M[:3, 3]
-
-
-def evaluated_point_count(bpy: Any, obj: Any, frame: int) -> int:
-    return len(evaluated_points(bpy, obj, frame))
-
-
 def replay(tmp_path: Path, session: Path, *extra: str) -> Path:
     """Replay ``session`` into ``tmp_path/scene.blend`` through the CLI."""
     out = tmp_path / "scene.blend"
@@ -72,8 +56,8 @@ def test_every_display_type_becomes_its_collection_with_the_points_of_each_frame
     bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
     out = replay(tmp_path, session)
     summary = capsys.readouterr().out
-    assert "display /points (points): 3 of 3 messages shown, 180 points" in summary
-    assert "2 sensor_msgs/msg/PointCloud2 message(s) do not decode" in summary  # the garbage ones, skipped
+    assert "display /points (points): 5 messages received, 3 shown, 2 skipped, 180 points" in summary
+    assert "2 of 5 sensor_msgs/msg/PointCloud2 message(s) read are skipped" in summary  # the garbage ones
 
     bpy.ops.wm.open_mainfile(filepath=str(out))
     collections = display_collections(bpy)
@@ -117,7 +101,7 @@ def test_decay_and_time_stride_reach_the_planner(tmp_path: Path, session: Path, 
     bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
     out = replay(tmp_path, session, "--displays", "/points", "--decay", "0.1", "--time-stride", "0.6")
     summary = capsys.readouterr().out
-    assert "display /points (points): 2 of 2 messages shown, 120 points" in summary  # 0.21 and 1.21 s
+    assert "display /points (points): 5 messages received, 2 shown, 120 points" in summary  # 0.21 and 1.21 s
     bpy.ops.wm.open_mainfile(filepath=str(out))
     cloud = display_collections(bpy)["displays/points"].all_objects[0]
     assert evaluated_point_count(bpy, cloud, 8) == CLOUD_POINTS[0]  # 0.233 s: within 0.1 s of 0.21 s
@@ -128,15 +112,19 @@ def test_decay_and_time_stride_reach_the_planner(tmp_path: Path, session: Path, 
 def test_info_lists_the_display_topics_with_counts_sizes_and_kinds(session: Path, capsys: Any) -> None:
     assert main(["info", str(session)]) == 0
     out = capsys.readouterr().out
-    assert "  display   /points  5 messages" in out and "-> points (first: 50 points)" in out
-    assert "/map  3 messages" in out and "-> map (first: 10 x 8 cells of 0.1 m)" in out
-    assert "/camera/image_raw  3 messages" in out and "-> camera_image (first: 8 x 6 pixels (rgb8))" in out
+    assert "  display   /points  5 messages (all checked, 2 skipped), " in out
+    assert "-> points (first shown: 50 points)" in out
+    assert "/map  3 messages (all checked)" in out and "-> map (first shown: 10 x 8 cells of 0.1 m)" in out
+    assert "/camera/image_raw  3 messages (all checked)" in out
+    assert "-> camera_image (first shown: 8 x 6 pixels (rgb8))" in out
     assert main(["info", str(session), "--json"]) == 0
     displays = json.loads(capsys.readouterr().out)["displays"]
     assert set(displays) == set(DISPLAY_TOPICS)
     assert displays["/scan"]["kind"] == "points" and displays["/scan"]["count"] == 3
     assert displays["/display_planned_path"]["kind"] == "trajectory"
     assert displays["/points"]["bytes"] > sum(12 * n for n in CLOUD_POINTS)
+    assert (displays["/points"]["checked"], displays["/points"]["skipped"]) == (5, 2)
+    assert displays["/points"]["skip_reason"].startswith("malformed sensor_msgs/msg/PointCloud2")
 
 
 def test_convert_keeps_every_display_topic(tmp_path: Path, session: Path) -> None:

@@ -194,7 +194,7 @@ def test_decoded_camera_info_and_bad_calibration() -> None:
     model = camera_model(decoded, "P")
     assert (model.width, model.height) == (200, 50) and model.fx == 490.0 and model.fy == 491.0 / 2
     np.testing.assert_allclose(model.T_optical_camera[:3, 3], [10.5 / 490.0, 0, 0])
-    with pytest.raises(ReplayError, match=r"fx=0\.0"):
+    with pytest.raises(ReplayError, match=r"CameraInfo K has focal lengths fx=0, fy=0"):
         camera_model(info(np.zeros((3, 3))))
     with pytest.raises(ReplayError, match="projection 'Q'"):
         plan([topic("/c/camera_info", CAMERA_INFO_TYPE, [info(K_OFF)], [0.1])], camera_projection="Q")

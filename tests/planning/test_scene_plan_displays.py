@@ -75,7 +75,10 @@ def test_plan_scene_has_one_track_per_display_topic(tmp_path: Path) -> None:
     assert {t.topic: t.kind for t in plan.displays} == {t: DISPLAY_KINDS[m] for t, m in DISPLAY_TOPICS.items()}
     assert all(t.counts.kept == 3 and t.counts.skipped_unresolved == 0 for t in plan.displays)
     assert "displays" in plan.timings_s
-    assert sum("3 sensor_msgs/msg/PointCloud2 message(s) do not decode" in p for p in plan.problems) == 1
+    assert sum("/points: 3 of 6 sensor_msgs/msg/PointCloud2 message(s) read are skipped, not shown (first: "
+               "malformed" in p for p in plan.problems) == 1
+    points = next(t for t in plan.displays if t.topic == "/points")
+    assert (points.counts.received, points.counts.skipped_invalid, points.counts.kept) == (6, 3, 3)
     plan = plan_scene(session, cache_dir=tmp_path / "cache", camera="none", look="none", display_topics=["/scan"])
     assert [t.topic for t in plan.displays] == ["/scan"]
     assert plan_scene(session, cache_dir=tmp_path / "cache", camera="none", look="none",

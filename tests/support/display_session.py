@@ -8,6 +8,7 @@ TF: ``base_link`` slides along x of ``odom`` at 0.5 m/s (50 Hz ``/tf``); ``lidar
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -150,30 +151,47 @@ def display_trajectory(ns: int, k: int) -> Any:
     return T["moveit_msgs/msg/DisplayTrajectory"](model_id="tiny", trajectory=[trajectory], trajectory_start=start)
 
 
+def write_robot_session(path: Path, topics: Mapping[str, tuple[str, Callable[[int, int], Any]]],
+                        times_ns: Sequence[int]) -> Path:
+    """Write the robot, its joint states and TF (see the module docstring) over :data:`SECONDS`, and for each of
+    ``times_ns`` (the k-th) one message ``build(ns, k)`` of every topic ``{topic: (msgtype, build)}``."""
+    with SessionWriter(path) as writer:
+        _write_robot_session(writer, topics, times_ns)
+    return path
+
+
+def _write_robot_session(writer: SessionWriter, topics: Mapping[str, tuple[str, Callable[[int, int], Any]]],
+                         times_ns: Sequence[int]) -> dict[str, int]:
+    rd = writer.add_topic("/robot_description", "std_msgs/msg/String", qos={"durability": "transient_local"})
+    writer.write(rd, cdr(T["std_msgs/msg/String"](data=URDF), "std_msgs/msg/String"), T0)
+    static = writer.add_topic("/tf_static", "tf2_msgs/msg/TFMessage", qos={"durability": "transient_local"})
+    writer.write(static, tf_message(T0, "base_link", "lidar", (0.0, 0.0, 0.5)), T0)
+    writer.write(static, tf_message(T0, "base_link", "camera_optical", (0.0, 0.0, 0.3)), T0)
+    js = writer.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+    tf = writer.add_topic("/tf", "tf2_msgs/msg/TFMessage")
+    channels = {topic: writer.add_topic(topic, msgtype, msgdef=STORE.generate_msgdef(msgtype, ros_version=2)[0])
+                for topic, (msgtype, _) in topics.items()}
+    due = list(enumerate(times_ns))
+    for step in range(int(SECONDS * 50) + 1):
+        t = T0 + step * S // 50
+        state = T["sensor_msgs/msg/JointState"](header=header(t, ""), name=["shoulder"],
+                                                position=np.array([step / 100.0]), velocity=np.zeros(0),
+                                                effort=np.zeros(0))
+        writer.write(js, cdr(state, "sensor_msgs/msg/JointState"), t)
+        writer.write(tf, tf_message(t, "odom", "base_link", (0.5 * (t - T0) / S, 0.0, 0.0)), t)
+        while due and due[0][1] <= t:
+            k, ns = due.pop(0)
+            for topic, (msgtype, build) in topics.items():
+                writer.write(channels[topic], cdr(build(ns, k), msgtype), ns)
+    return channels
+
+
 def write_display_session(path: Path, *, malformed: int = 0) -> Path:
     """Write the session (see the module docstring); ``malformed`` extra /points messages of garbage bytes."""
+    topics = {topic: (msgtype, lambda ns, k, topic=topic: display_message(topic, ns, k))
+              for topic, msgtype in DISPLAY_TOPICS.items()}
     with SessionWriter(path) as writer:
-        rd = writer.add_topic("/robot_description", "std_msgs/msg/String", qos={"durability": "transient_local"})
-        writer.write(rd, cdr(T["std_msgs/msg/String"](data=URDF), "std_msgs/msg/String"), T0)
-        static = writer.add_topic("/tf_static", "tf2_msgs/msg/TFMessage", qos={"durability": "transient_local"})
-        writer.write(static, tf_message(T0, "base_link", "lidar", (0.0, 0.0, 0.5)), T0)
-        writer.write(static, tf_message(T0, "base_link", "camera_optical", (0.0, 0.0, 0.3)), T0)
-        js = writer.add_topic("/joint_states", "sensor_msgs/msg/JointState")
-        tf = writer.add_topic("/tf", "tf2_msgs/msg/TFMessage")
-        channels = {topic: writer.add_topic(topic, msgtype, msgdef=STORE.generate_msgdef(msgtype, ros_version=2)[0])
-                    for topic, msgtype in DISPLAY_TOPICS.items()}
-        due = [(round(t * S), k) for k, t in enumerate(MESSAGE_TIMES_S)]
-        for step in range(int(SECONDS * 50) + 1):
-            t = T0 + step * S // 50
-            state = T["sensor_msgs/msg/JointState"](header=header(t, ""), name=["shoulder"],
-                                                    position=np.array([step / 100.0]), velocity=np.zeros(0),
-                                                    effort=np.zeros(0))
-            writer.write(js, cdr(state, "sensor_msgs/msg/JointState"), t)
-            writer.write(tf, tf_message(t, "odom", "base_link", (0.5 * (t - T0) / S, 0.0, 0.0)), t)
-            while due and T0 + due[0][0] <= t:
-                offset, k = due.pop(0)
-                for topic, msgtype in DISPLAY_TOPICS.items():
-                    writer.write(channels[topic], cdr(display_message(topic, T0 + offset, k), msgtype), T0 + offset)
+        channels = _write_robot_session(writer, topics, [T0 + round(t * S) for t in MESSAGE_TIMES_S])
         for i in range(malformed):
             writer.write(channels["/points"], b"\x00\x01\x00\x00garbage", T0 + S + i)
     return path

@@ -105,5 +105,8 @@ def plan_displays(
         if planner is None:
             raise ReplayError(f"display topic {topic.topic}: no display for message type {topic.msgtype!r}; "
                               f"displayed types: {sorted(DISPLAY_PLANNERS)}")
-        tracks.append(planner(topic, context))
+        track = planner(topic, context)
+        track.counts.received = max(topic.received, len(topic.messages) + topic.skipped)
+        track.counts.skipped_invalid = topic.skipped
+        tracks.append(track)
     return tracks

@@ -48,6 +48,7 @@ from apollo_blender_core.planning.displays.model import (
 )
 from apollo_blender_core.planning.frame_time import arrival_stamps
 from apollo_blender_core.session.decode.camera import CompressedImage, compressed_pixels
+from apollo_blender_core.session.decode.checks import usable_projections
 from apollo_blender_core.session.displays import DisplayMessages
 
 CAMERA_KIND = "camera"
@@ -110,9 +111,10 @@ def camera_model(info: Any, projection: str = "K") -> CameraModel:
     matrix = np.asarray(info.P if projection == "P" else info.K, dtype=np.float64)
     fx, fy, cx, cy = matrix[0, 0], matrix[1, 1], matrix[0, 2], matrix[1, 2]
     tx, ty = (matrix[0, 3], matrix[1, 3]) if projection == "P" else (0.0, 0.0)
-    if not (np.isfinite([fx, fy, cx, cy]).all() and fx > 0 and fy > 0):
-        raise ReplayError(f"camera {info.frame_id!r}: {projection} has focal lengths fx={fx}, fy={fy}; a camera "
-                          "needs both positive (is the CameraInfo calibrated?)")
+    if not (np.isfinite(matrix).all() and fx > 0 and fy > 0):
+        raise ReplayError(f"CameraInfo {projection} has focal lengths fx={fx:g}, fy={fy:g} (entries "
+                          f"{np.round(matrix.reshape(-1), 6).tolist()}); a camera needs both positive and every entry "
+                          "finite (is the camera calibrated?)")
     offset = np.array([-tx / fx, -ty / fy, 0.0])
     x_offset, y_offset, roi_height, roi_width = info.roi
     width, height = (roi_width or info.width), (roi_height or info.height)
@@ -121,7 +123,7 @@ def camera_model(info: Any, projection: str = "K") -> CameraModel:
     width, height = width // bx, height // by
     fx, fy, cx, cy = fx / bx, fy / by, (cx + 0.5) / bx - 0.5, (cy + 0.5) / by - 0.5
     if width < 1 or height < 1:
-        raise ReplayError(f"camera {info.frame_id!r}: an image of {width} x {height} pixels; nothing to show")
+        raise ReplayError(f"CameraInfo of an image of {width} x {height} pixels; nothing to show")
     T = np.eye(4)
     T[:3, 3] = offset
     ratio = fx / fy  # Blender's ycor = pixel_aspect_y / pixel_aspect_x
@@ -174,13 +176,17 @@ def _is_rectified(image_topic: str) -> bool:
 
 
 def resolve_projection(projection: str, info: Any, image_topics: list[str]) -> str:
-    """``K`` or ``P`` for ``projection`` (``auto``: P for rectified image topics when P is set)."""
+    """``K`` or ``P`` for ``projection`` (``auto``: P for rectified image topics when P is set). Where the matrix
+    asked for cannot project and the other can (:func:`~apollo_blender_core.session.decode.checks.usable_projections`),
+    the other is used."""
     if projection not in PROJECTIONS:
         raise ReplayError(f"camera projection {projection!r}: use one of {', '.join(PROJECTIONS)}")
-    if projection != "auto":
-        return projection
-    has_p = float(np.asarray(info.P)[0, 0]) > 0
-    return "P" if has_p and any(_is_rectified(t) for t in image_topics) else "K"
+    usable = usable_projections(info)
+    if projection == "auto":
+        projection = "P" if "P" in usable and any(_is_rectified(t) for t in image_topics) else "K"
+    if projection not in usable and usable:
+        return usable[0]
+    return projection
 
 
 def plan_camera(messages: DisplayMessages, context: DisplayContext, *, image_topics: list[str] | None = None,
@@ -200,7 +206,12 @@ def plan_camera(messages: DisplayMessages, context: DisplayContext, *, image_top
     if not ok.any():
         return DisplayTrack(messages.topic, messages.msgtype, CAMERA_KIND, None, counts, problems)
     first_info = infos[int(np.flatnonzero(ok)[0])]
-    model = camera_model(first_info, resolve_projection(projection, first_info, images))
+    chosen = resolve_projection(projection, first_info, images)
+    try:
+        model = camera_model(first_info, chosen)
+    except ReplayError as error:
+        problems.append(f"{messages.topic}: {error}; the camera is not shown")
+        return DisplayTrack(messages.topic, messages.msgtype, CAMERA_KIND, None, counts, problems)
     if any(not np.array_equal(i.K, first_info.K) or not np.array_equal(i.P, first_info.P) for i in infos):
         problems.append(f"{messages.topic}: the calibration changes during the session; the camera keeps the "
                         "first one")
@@ -260,11 +271,21 @@ def plan_camera_images(messages: DisplayMessages, context: DisplayContext, info:
         raise ReplayError(f"camera image max_versions={max_versions!r}: must be >= 1")
     counts = DisplayCounts(messages=len(messages.messages))
     problems: list[str] = []
-    if info is None or not len(info.messages):
+    if info is None:
         problems.append(f"{messages.topic}: no CameraInfo topic in its namespace or frame; its images are not "
                         "shown (record the camera's camera_info)")
         return DisplayTrack(messages.topic, messages.msgtype, IMAGE_KIND, None, counts, problems)
-    model = camera_model(info.messages[0], resolve_projection(projection, info.messages[0], [messages.topic]))
+    if not len(info.messages):
+        problems.append(f"{messages.topic}: its CameraInfo topic {info.topic} has no message that can be shown; its "
+                        "images are not shown")
+        return DisplayTrack(messages.topic, messages.msgtype, IMAGE_KIND, None, counts, problems)
+    chosen = resolve_projection(projection, info.messages[0], [messages.topic])
+    try:
+        model = camera_model(info.messages[0], chosen)
+    except ReplayError as error:
+        problems.append(f"{messages.topic}: its camera {info.topic} cannot project ({error}); its images are not "
+                        "shown")
+        return DisplayTrack(messages.topic, messages.msgtype, IMAGE_KIND, None, counts, problems)
     shown = context.shown_messages(messages.log_times_ns)
     images = [messages.messages[i] for i in shown]
     T = context.message_transforms(images, messages.log_times_ns[shown]) if images else np.zeros((0, 4, 4))

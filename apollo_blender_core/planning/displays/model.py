@@ -187,10 +187,14 @@ class DisplayOptions:
 
 @dataclass
 class DisplayCounts:
-    """Messages of one topic: received, kept (shown on some frame), skipped for want of TF, and dropped otherwise
-    (``skipped_stride``: by the time stride, a points or versions budget, a tolerance, or because no frame shows
-    them before the next one replaces them); points (cells, poses) of the messages read and kept."""
+    """Messages of one topic: ``received`` (in the source), ``skipped_invalid`` (they do not decode or cannot be
+    shown: the display rule of ``session.decode.checks``), ``messages`` (decoded, checked and planned), kept (shown
+    on some frame), skipped for want of TF, and dropped otherwise (``skipped_stride``: by the time stride, a points
+    or versions budget, a tolerance, or because no frame shows them before the next one replaces them); points
+    (cells, poses) of the messages read and kept."""
 
+    received: int = 0
+    skipped_invalid: int = 0
     messages: int = 0
     kept: int = 0
     skipped_unresolved: int = 0

@@ -1,6 +1,7 @@
 """Every display decoder by message type: :data:`DISPLAY_DECODERS` maps a ROS 2 type name to the function that
 turns one CDR message of it into its numpy dataclass (point clouds, scans, maps, poses, camera messages, planned
-trajectories)."""
+trajectories); :func:`decode_shown` also applies the display rule of :mod:`.checks` (replay, ``info`` and live
+decode through it)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from collections.abc import Callable
 
 from apollo_blender_core.session.decode import camera, laserscan, occupancy, pointcloud, poses, trajectory
 from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
+from apollo_blender_core.session.decode.checks import Checked, check_display, take_points
 
 DISPLAY_DECODERS: dict[str, Callable[[bytes], object]] = {
     **pointcloud.DECODERS,
@@ -29,3 +31,24 @@ def decode_display(msgtype: str, data: bytes) -> object:
     if decoder is None:
         raise MalformedMessageError(f"no display decoder for {msgtype!r}; known: {sorted(DISPLAY_DECODERS)}")
     return decoder(data)
+
+
+def decode_shown(msgtype: str, data: bytes, max_points: int = 0) -> Checked:
+    """Decode one CDR message of a display type and check it with :func:`~.checks.check_display`: the message as
+    it will be shown and the note of what the check changed.
+
+    Args:
+        max_points: keep at most this many points of a cloud or scan, evenly spaced through it (0: all).
+
+    Raises:
+        MalformedMessageError: the bytes do not decode (see :func:`decode_display`), or, as its subclass
+            :class:`~.checks.NotShownError`, the message cannot be shown.
+    """
+    if msgtype == pointcloud.POINT_CLOUD2_TYPE:
+        message: object = pointcloud.decode_point_cloud2(data, max_points)
+    else:
+        message = decode_display(msgtype, data)
+        count = len(getattr(message, "points", ()))
+        if max_points and msgtype == laserscan.LASER_SCAN_TYPE and count > max_points:
+            message = take_points(message, pointcloud.evenly_spaced(count, max_points))
+    return check_display(message)

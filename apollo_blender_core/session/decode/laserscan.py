@@ -30,6 +30,7 @@ class LaserScan:
         rays: (n,) int64, the index of each kept ray in the scan.
         ranges: (n,) float64 metres of each kept ray.
         time_increment_s: seconds between two rays; ``scan_time_s``: seconds between two scans.
+        angle_max: the last ray's angle as sent; ``num_rays``: rays in the scan, kept or not.
     """
 
     frame_id: str
@@ -44,6 +45,8 @@ class LaserScan:
     range_max: float
     time_increment_s: float
     scan_time_s: float
+    angle_max: float = 0.0
+    num_rays: int = 0
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
@@ -57,7 +60,7 @@ def decode_laser_scan(data: bytes) -> LaserScan:
     """
     cur = CdrCursor(data, LASER_SCAN_TYPE)
     frame_id, stamp_ns = cur.header()
-    angle_min, _, increment, time_increment, scan_time, range_min, range_max = cur.values("7f")
+    angle_min, angle_max, increment, time_increment, scan_time, range_min, range_max = cur.values("7f")
     ranges = cur.sequence("f4", as_type="f8")
     intensities = cur.sequence("f4")
     if intensities.size and intensities.size != ranges.size:
@@ -74,7 +77,8 @@ def decode_laser_scan(data: bytes) -> LaserScan:
         kept, intensity = ranges.take(rays), intensities.take(rays) if intensities.size else None
         points = directions.take(rays, axis=0) * kept[:, None]
     return LaserScan(frame_id, stamp_ns, points, intensity, rays, kept, float(angle_min), float(increment),
-                     float(range_min), float(range_max), float(time_increment), float(scan_time))
+                     float(range_min), float(range_max), float(time_increment), float(scan_time),
+                     float(angle_max), int(ranges.size))
 
 
 @lru_cache(maxsize=32)

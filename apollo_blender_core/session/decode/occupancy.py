@@ -29,6 +29,7 @@ class OccupancyGrid:
         T_frame_origin: (4, 4) the pose of cell (0, 0)'s corner in ``frame_id``.
         data: (height, width) int8, 0..100 or -1 (:data:`UNKNOWN`); row 0 is the origin's row.
         map_load_time_ns: ``info.map_load_time``.
+        origin: (7,) ``info.origin`` as sent (position, xyzw), or None.
     """
 
     frame_id: str
@@ -39,6 +40,7 @@ class OccupancyGrid:
     T_frame_origin: NDArray[np.float64]
     data: NDArray[np.int8]
     map_load_time_ns: int
+    origin: NDArray[np.float64] | None = None
 
 
 def decode_occupancy_grid(data: bytes) -> OccupancyGrid:
@@ -57,7 +59,7 @@ def decode_occupancy_grid(data: bytes) -> OccupancyGrid:
     if cells.size != width * height:
         cur.fail(f"{cells.size} cells for a {width} x {height} map (expected width * height = {width * height})")
     return OccupancyGrid(frame_id, stamp_ns, float(resolution), width, height,
-                         pose_matrices(origin[:3], origin[3:]), cells.reshape(height, width), load_ns)
+                         pose_matrices(origin[:3], origin[3:]), cells.reshape(height, width), load_ns, origin)
 
 
 DECODERS = {OCCUPANCY_GRID_TYPE: decode_occupancy_grid}
