@@ -67,6 +67,9 @@ def _make_classes() -> tuple[Any, ...]:
                                       description="pkg=folder; other=folder2 for package:// URIs")  # type: ignore
         hulls: BoolProperty(name="Convex hulls", default=False)  # type: ignore
         decomposition: BoolProperty(name="Convex decompositions", default=False)  # type: ignore
+        style: StringProperty(name="Style file", default="", subtype="FILE_PATH",
+                              description="YAML of per-topic display colours, colour maps, sizes, decay and "
+                                          "visibility (as replay --style)")  # type: ignore
         camera: BoolProperty(name="Frame a camera", default=True)  # type: ignore
         look: EnumProperty(name="Look", items=[("studio", "Studio", "Lights and a ground plane"),
                                                ("none", "None", "Leave lights and world alone")],
@@ -74,16 +77,19 @@ def _make_classes() -> tuple[Any, ...]:
 
         def execute(self, context: Any) -> set[str]:
             from apollo_blender_core.errors import ApolloBlenderError
+            from apollo_blender_core.planning.displays import DisplayOptions
+            from apollo_blender_core.planning.displays.style import with_style
             from apollo_blender_core.planning.replay import ReplayOptions
             from apollo_blender_core.replay import replay_to_scene
 
             try:
                 options = ReplayOptions(fps=self.fps, speed=self.speed, start_s=self.start or None,
                                         end_s=self.end or None, fixed_frame=self.fixed_frame or None)
+                display_options = with_style(DisplayOptions(), bpy.path.abspath(self.style) if self.style else None)
                 result = replay_to_scene(_bag_path(self.filepath), options, urdf=self.urdf or None,
                                          package_paths=parse_package_paths(self.package_paths), hulls=self.hulls,
                                          decomposition=self.decomposition, camera="auto" if self.camera else "none",
-                                         look=self.look, new_file=False)
+                                         look=self.look, display_options=display_options, new_file=False)
             except (ApolloBlenderError, OSError) as exc:
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}

@@ -24,6 +24,7 @@ from apollo_blender_core.cli.render import add_farm_arguments, farm_requested, r
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.colors import COLOR_MAPS
 from apollo_blender_core.planning.displays.model import COLOR_MODES, DisplayOptions, parse_decay
+from apollo_blender_core.planning.displays.style import with_style
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -102,6 +103,9 @@ def add_display_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--color-range", type=parse_color_range, metavar="MIN:MAX",
                    help="values at the two ends of the colour map (default: the 2nd and 98th percentiles of each "
                         "topic)")
+    g.add_argument("--style", metavar="FILE.yaml",
+                   help="per-topic colour, colour map, size, decay and visibility from a YAML file, e.g. "
+                        "'/scan: {color: \"#ff8800\", size: 0.02m, decay: all}' (docs/displays.md#style-files)")
     g.add_argument("--point-size", type=float, default=d.point_size_m, metavar="M",
                    help=f"point diameter in metres (default: {d.point_size_m:g})")
     g.add_argument("--voxel", type=float, default=d.voxel_size_m, metavar="M",
@@ -118,6 +122,7 @@ def display_choice(args: argparse.Namespace) -> tuple[DisplayOptions, list[str] 
                              color_range=args.color_range, point_size_m=args.point_size,
                              voxel_size_m=args.voxel, max_points_per_message=args.max_points_per_message,
                              time_stride_s=args.time_stride)
+    options = with_style(options, getattr(args, "style", None))
     text = args.displays.strip()
     if text == "all":
         return options, None

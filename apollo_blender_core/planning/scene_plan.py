@@ -183,15 +183,18 @@ def plan_scene(
 
 
 def display_reading(options: DisplayOptions, topics: Collection[str] | None) -> DisplayReading | None:
-    """What the read keeps of the display topics for these options (None when no topic is shown)."""
-    if topics is not None and not topics:
+    """What the read keeps of the display topics for these options (None when no topic is shown); topics whose
+    options say ``visible=False`` are not read."""
+    if (topics is not None and not topics) or not options.visible:
         return None
 
     def limits(o: DisplayOptions) -> DisplayLimits:
         return DisplayLimits(o.time_stride_s, o.max_points_per_message, o.max_points_per_topic, o.max_versions,
                              voxels=o.voxel_size_m > 0)
 
-    return DisplayReading(topics=None if topics is None else frozenset(topics), types=frozenset(DISPLAY_PLANNERS),
+    hidden = frozenset(t for t in options.topic_overrides if not options.for_topic(t).visible)
+    return DisplayReading(topics=None if topics is None else frozenset(topics), hidden=hidden,
+                          types=frozenset(DISPLAY_PLANNERS),
                           limits=limits(options),
                           topic_limits={t: limits(options.for_topic(t)) for t in options.topic_overrides})
 

@@ -98,6 +98,7 @@ class DisplayReading:
 
     Attributes:
         topics: only these topics (None: every topic of ``types``).
+        hidden: never these topics.
         types: the message types read (default: every type with a decoder).
         limits: the limits of every topic, except those in ``topic_limits``.
         first_only: keep only each topic's first message that can be shown, but decode and check every message
@@ -106,13 +107,14 @@ class DisplayReading:
     """
 
     topics: frozenset[str] | None = None
+    hidden: frozenset[str] = frozenset()
     types: frozenset[str] = frozenset(DISPLAY_DECODERS)
     limits: DisplayLimits = DisplayLimits()
     topic_limits: Mapping[str, DisplayLimits] = field(default_factory=dict)
     first_only: bool = False
 
     def wants(self, topic: str, msgtype: str) -> bool:
-        return msgtype in self.types and (self.topics is None or topic in self.topics)
+        return msgtype in self.types and (self.topics is None or topic in self.topics) and topic not in self.hidden
 
 
 class _TopicCollector:

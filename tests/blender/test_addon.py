@@ -58,6 +58,16 @@ def test_import_ros_session_replays_markers_with_options(addon: Any) -> None:
     assert scene.camera is not None
 
 
+def test_import_ros_session_reads_the_style_file(addon: Any, tmp_path: Path) -> None:
+    bag = shared_data(*CUBE_BAG)
+    style = tmp_path / "style.yaml"
+    style.write_text("/scan: {colour: red}\n", encoding="utf-8")
+    with pytest.raises(RuntimeError, match=r"style file .*style.yaml: /scan: unknown key 'colour'"):
+        bpy.ops.import_scene.apollo_ros_session(filepath=str(bag), look="none", style=str(style))
+    style.write_text("/scan: {color: '#ff8800', decay: all}\n", encoding="utf-8")
+    assert bpy.ops.import_scene.apollo_ros_session(filepath=str(bag), look="none", style=str(style)) == {"FINISHED"}
+
+
 def test_bad_input_is_reported_not_raised_as_a_traceback(addon: Any, tmp_path: Path) -> None:
     broken = tmp_path / "broken.bag"
     broken.write_bytes(b"#ROSBAG V2.0\n" + b"\x00" * 64)

@@ -99,6 +99,8 @@ class DisplayOptions:
         camera_projection: ``"auto"`` (default: P for rectified image topics), ``"K"`` or ``"P"``.
         trajectory_ghosts: robot copies drawn along each planned trajectory (default 8).
         animate_trajectory: also play each plan with a translucent robot (default False).
+        visible: False hides the topic (as a topic override: what a style file's ``visible: false`` gives; the
+            topic is then not even read).
     """
 
     decay_s: float = 0.0
@@ -130,6 +132,7 @@ class DisplayOptions:
     camera_projection: str = "auto"
     trajectory_ghosts: int = 8
     animate_trajectory: bool = False
+    visible: bool = True
     topic_overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
