@@ -7,7 +7,8 @@ camera, not the lights and ground) per display topic and sampled frame the corne
 there (:func:`display_points`). Nothing is
 loaded into Blender or evaluated there, so the cost grows with the number of links, markers and display topics, not
 with the session length. Mesh bounds come from the file's header where it has one (glTF accessors), else from
-loading the file once.
+loading the file once. Only finite points are returned, and no strays (:func:`stray_mask`): one wild value cannot
+move the camera, the lights or the ground.
 """
 
 from __future__ import annotations
@@ -268,12 +269,52 @@ MAP_GROUND_GAP_M = 0.01
 
 def ground_under_maps(ground_z: float | None, tracks: Sequence[Any]) -> float | None:
     """The studio ground's height: ``ground_z``, or :data:`MAP_GROUND_GAP_M` under the lowest map shown when a map
-    lies at or below it (an opaque ground at a map's height would hide the map or flicker with it)."""
+    lies at or below it (an opaque ground at a map's height would hide the map or flicker with it). A map more than
+    :data:`STRAY_GAP_M` below ``ground_z`` (or not finite) is a stray and moves nothing."""
     lows = [float(np.min(version.corners_world[:, 2])) for track in tracks if isinstance(track.geometry, MapGeometry)
             and track.kind == MAP_KIND for version in track.geometry.versions]
-    if ground_z is None or not lows:
+    if ground_z is None:
+        return ground_z
+    lows = [low for low in lows if np.isfinite(low) and low >= ground_z - STRAY_GAP_M]
+    if not lows:
         return ground_z
     return min(ground_z, min(lows) - MAP_GROUND_GAP_M)
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# strays
+
+STRAY_GAP_M = 1000.0
+"""What is framed leaves out strays: the few values (at most :data:`STRAY_SHARE` of them) past a gap wider than
+this (metres) ..."""
+STRAY_SPREAD_GAPS = 20.0
+"""... and wider than this many times the values' median absolute deviation, on any axis. A robot that drives off
+leaves a trail without such gaps; one wild pose among many sits alone past one."""
+STRAY_SHARE = 0.01
+
+
+def stray_mask(points: FloatArray, least: int = 1) -> NDArray[np.bool_]:
+    """(n,) which of ``points (n, 3)`` to frame: all but the strays at either end of an axis (see
+    :data:`STRAY_GAP_M`), at most ``max(least, STRAY_SHARE * n)`` at each end. Non-finite points are strays."""
+    p = np.asarray(points, np.float64).reshape(-1, 3)
+    keep: NDArray[np.bool_] = np.isfinite(p).all(axis=1)
+    n = int(keep.sum())
+    if n < 2:
+        return keep
+    rows = np.flatnonzero(keep)
+    tail = min(max(least, int(STRAY_SHARE * n)), n - 1)
+    for axis in range(3):
+        order = rows[np.argsort(p[rows, axis], kind="stable")]
+        values = p[order, axis]
+        spread = float(np.median(np.abs(values - np.median(values))))
+        gaps = np.diff(values) > max(STRAY_GAP_M, STRAY_SPREAD_GAPS * spread)
+        top = np.flatnonzero(gaps[n - 1 - tail:])
+        if top.size:
+            keep[order[n - tail + int(top[0]):]] = False
+        bottom = np.flatnonzero(gaps[:tail])
+        if bottom.size:
+            keep[order[:int(bottom[-1]) + 1]] = False
+    return keep if keep.any() else np.isfinite(p).all(axis=1)
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -375,6 +416,8 @@ def display_points(tracks: Sequence[Any], frames: Any,
     - cameras: the optical centre (its images frame the rest of the frustum);
     - planned trajectories: every link box of every ghost (``bounds_of_robot(robot)``: per link, see
       :func:`link_bounds`).
+
+    Elements of a topic that are strays among its others (:func:`stray_mask` of their centres) frame nothing.
     """
     sampled = np.unique(np.asarray(frames, np.int64))
     out = []
@@ -386,6 +429,8 @@ def display_points(tracks: Sequence[Any], frames: Any,
             boxes, start, end = _ghost_boxes(geometry, sampled, bounds_of_robot(geometry.robot))
         else:
             boxes, start, end = _ELEMENT_BOXES[type(geometry)](geometry, sampled)
+        framed = stray_mask(boxes.mean(axis=1)) & np.isfinite(boxes).all(axis=(1, 2))
+        boxes, start, end = boxes[framed], start[framed], end[framed]
         corners = [box_corners(np.stack([boxes[on, 0].min(axis=0), boxes[on, 1].max(axis=0)]))
                    for on in ((start <= f) & (f < end) for f in sampled) if on.any()]
         if corners:
@@ -447,8 +492,8 @@ def plan_framing(plan: Any, chains: Sequence[Any | None] = (), resources: Mappin
         parts.append(marker_points(plan.markers, at, resources, bounds_of_file))
         parts.append(display_points(shown, frame_numbers[at], bounds_of_robot))
         points = np.concatenate(parts)
-        finite: FloatArray = points[np.all(np.isfinite(points), axis=1)]
-        return finite
+        framed: FloatArray = points[stray_mask(points, least=8)]
+        return framed
 
     # the lights and the ground stay with the robots and markers: a ground grown to a map would hide it
     return Framing(points=corners(indices, displays), start_points=corners(indices[:1], ()),

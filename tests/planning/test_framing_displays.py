@@ -14,10 +14,12 @@ from apollo_blender_core.planning.displays.maps import MapGeometry, TexturedPlan
 from apollo_blender_core.planning.framing import (
     FRAMING_SAMPLES,
     MAP_GROUND_GAP_M,
+    STRAY_GAP_M,
     display_points,
     ground_under_maps,
     plan_framing,
     sample_frame_indices,
+    stray_mask,
 )
 from apollo_blender_core.planning.scene_plan import plan_scene
 
@@ -150,6 +152,7 @@ def test_the_ground_goes_under_a_map_at_or_below_it_and_stays_above_it_otherwise
     assert ground_under_maps(0.0, [map_at(0.5)]) == 0.0  # a map above the ground leaves it where it is
     assert ground_under_maps(None, [map_at(0.0)]) is None  # no ground asked for, none made
     assert ground_under_maps(0.2, [track(clouds([np.zeros((3, 3))]))]) == 0.2  # only maps move it
+    assert ground_under_maps(0.0, [map_at(-0.02), map_at(-1e6)]) == pytest.approx(-0.02 - MAP_GROUND_GAP_M)
 
 
 def test_a_replayed_map_is_never_under_the_ground(scene_plans: dict[str, Any]) -> None:
@@ -157,3 +160,48 @@ def test_a_replayed_map_is_never_under_the_ground(scene_plans: dict[str, Any]) -
     lowest = min(float(v.corners_world[:, 2].min()) for t in plan.displays if t.kind == "map"
                  for v in t.geometry.versions)
     assert plan.ground_z is not None and plan.ground_z < lowest
+
+
+def arrow_trail(x: np.ndarray) -> ArrowSet:
+    """One arrow per x, all shown on frame 1."""
+    n = len(x)
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, 0, 3] = x
+    return ArrowSet(T, np.ones(n, np.int64), np.ones((n, 4), np.float32), np.ones(n, np.int32),
+                    np.full(n, 2, np.int32), np.zeros(n, np.int64), 1.0, 0.05, 0.3, 0.1)
+
+
+def test_one_wild_pose_among_many_does_not_move_the_framing() -> None:
+    x = np.r_[np.linspace(0.0, 5.0, 200), 3e6]
+    framed = box(display_points([track(arrow_trail(x), "arrows")], [1]))
+    assert framed[1, 0] < 10.0 and framed[0, 0] < 0.0  # the 200 poses, not the one 3000 km away
+    whole = box(display_points([track(arrow_trail(x[:-1]), "arrows")], [1]))
+    np.testing.assert_allclose(framed, whole)
+
+
+def test_a_trail_that_drives_far_after_waiting_is_framed_whole() -> None:
+    x = np.r_[np.zeros(5000), np.linspace(0.0, 2500.0, 40)]  # waits, then drives 2.5 km: no gap wider than 1 km
+    framed = box(display_points([track(arrow_trail(x), "arrows")], [1]))
+    assert framed[1, 0] > 2500.0
+
+
+def test_one_wild_point_among_millions_does_not_move_a_cloud() -> None:
+    rng = np.random.default_rng(9)
+    dense = rng.uniform(-2.0, 2.0, (1_000_000, 3))
+    dense[123_456] = [5e7, -5e7, 5e7]
+    framed = box(display_points([track(clouds([dense]))], [1]))
+    assert np.all(np.abs(framed) < 3.0)
+
+
+def test_stray_mask_leaves_out_the_few_past_a_wide_gap_only() -> None:
+    near = np.random.default_rng(2).normal(0.0, 1.0, (300, 3))
+    wild = np.vstack([near, [[0.0, 2e5, 0.0]], [[np.nan, 0.0, 0.0]]])
+    keep = stray_mask(wild)
+    assert keep[:300].all() and not keep[300] and not keep[301]
+    two_sites = np.vstack([near, near + np.array([STRAY_GAP_M * 5, 0.0, 0.0])])  # half and half: neither is a stray
+    assert stray_mask(two_sites).all()
+    few = np.array([[0.0, 0, 0], [0.1, 0, 0], [3e5, 0, 0]])
+    assert stray_mask(few).tolist() == [True, True, False]
+    corners = np.vstack([near, np.full((8, 3), 4e5)])  # a far box's 8 corners among the rest
+    assert stray_mask(corners, least=8)[:300].all() and not stray_mask(corners, least=8)[300:].any()
+    assert stray_mask(corners, least=1).all()  # 8 corners are more than 1 % of 308 points
