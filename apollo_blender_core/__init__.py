@@ -3,13 +3,13 @@
 Robot models from URDF/xacro/URDD, kinematics, URDDs, session files and rosbags, and the planning of replays.
 The Blender layer lives in :mod:`apollo_blender_core.blender`, the only subpackage that imports bpy.
 
-Names are imported lazily so that ``import apollo_blender_core`` stays fast.
+The names below the errors are imported on first use (:mod:`apollo_blender_core.lazy_exports`), so that
+``import apollo_blender_core`` stays fast; type checkers see them through the ``TYPE_CHECKING`` imports.
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from typing import TYPE_CHECKING
 
 from apollo_blender_core.errors import (
     ApolloBlenderError,
@@ -22,41 +22,68 @@ from apollo_blender_core.errors import (
     URDFError,
 )
 
-# public name -> module that defines it
+if TYPE_CHECKING:
+    from apollo_blender_core.model.ik import IKResult
+    from apollo_blender_core.model.mesh_files import load_mesh
+    from apollo_blender_core.model.meshes import MeshData
+    from apollo_blender_core.model.robot import Robot
+    from apollo_blender_core.planning.inputs import SessionLike
+    from apollo_blender_core.planning.markers import MarkerTimeline, build_marker_timeline
+    from apollo_blender_core.planning.replay import ReplayOptions, ReplayPlan, plan_replay
+    from apollo_blender_core.session import Session, SessionWriter, read_session
+    from apollo_blender_core.urdd import ResourcesRootDirectory, build_urdd, robot_from_urdd
+    from apollo_blender_core.urdd.robots import load_robot
+
+# public name -> module that defines it (the TYPE_CHECKING imports above, as the interpreter runs them)
 _LAZY = {
-    "load_robot": "apollo_blender_core.urdd.robots",
-    "Robot": "apollo_blender_core.model.robot",
     "IKResult": "apollo_blender_core.model.ik",
-    "build_urdd": "apollo_blender_core.urdd",
-    "ResourcesRootDirectory": "apollo_blender_core.urdd",
-    "robot_from_urdd": "apollo_blender_core.urdd",
     "load_mesh": "apollo_blender_core.model.mesh_files",
     "MeshData": "apollo_blender_core.model.meshes",
-    "read_session": "apollo_blender_core.session",
-    "Session": "apollo_blender_core.session",
-    "SessionWriter": "apollo_blender_core.session",
-    "plan_replay": "apollo_blender_core.planning.replay",
+    "Robot": "apollo_blender_core.model.robot",
+    "MarkerTimeline": "apollo_blender_core.planning.markers",
+    "build_marker_timeline": "apollo_blender_core.planning.markers",
+    "SessionLike": "apollo_blender_core.planning.inputs",
     "ReplayOptions": "apollo_blender_core.planning.replay",
     "ReplayPlan": "apollo_blender_core.planning.replay",
-    "build_marker_timeline": "apollo_blender_core.planning.markers",
-    "MarkerTimeline": "apollo_blender_core.planning.markers",
+    "plan_replay": "apollo_blender_core.planning.replay",
+    "Session": "apollo_blender_core.session",
+    "SessionWriter": "apollo_blender_core.session",
+    "read_session": "apollo_blender_core.session",
+    "ResourcesRootDirectory": "apollo_blender_core.urdd",
+    "build_urdd": "apollo_blender_core.urdd",
+    "robot_from_urdd": "apollo_blender_core.urdd",
+    "load_robot": "apollo_blender_core.urdd.robots",
 }
 
 __all__ = [
     "ApolloBlenderError",
+    "IKResult",
     "KinematicsError",
+    "MarkerTimeline",
+    "MeshData",
     "MeshError",
     "RenderError",
     "ReplayError",
+    "ReplayOptions",
+    "ReplayPlan",
+    "ResourcesRootDirectory",
+    "Robot",
+    "Session",
     "SessionError",
+    "SessionLike",
+    "SessionWriter",
     "URDDError",
     "URDFError",
-    *_LAZY,
+    "build_marker_timeline",
+    "build_urdd",
+    "load_mesh",
+    "load_robot",
+    "plan_replay",
+    "read_session",
+    "robot_from_urdd",
 ]
 
+if not TYPE_CHECKING:
+    from apollo_blender_core.lazy_exports import lazy_getattr
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'apollo_blender_core' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+    __getattr__, __dir__ = lazy_getattr(__name__, _LAZY)

@@ -9,8 +9,9 @@ Gives the listings of the APOLLO Blender paper what they use outside Blender: ``
 from __future__ import annotations
 
 import os
-from pathlib import Path
-from typing import Any
+import sys
+from pathlib import Path, PosixPath, WindowsPath
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -89,7 +90,14 @@ def V6(values: ArrayLike) -> NDArray[np.float64]:
     return array
 
 
-class PathBuf(type(Path())):  # type: ignore[misc]  # the concrete Path class of this platform
+# the concrete Path class of this platform (Path itself cannot be subclassed before Python 3.12)
+if sys.platform == "win32":
+    _PlatformPath = WindowsPath
+else:
+    _PlatformPath = PosixPath
+
+
+class PathBuf(_PlatformPath):
     """A ``pathlib.Path`` with the original toolbox's constructors, so ``ResourcesRootDirectory(PathBuf(root))``
     reads as in the paper."""
 
@@ -110,8 +118,12 @@ class PathBuf(type(Path())):  # type: ignore[misc]  # the concrete Path class of
         return str(self)
 
 
-def read_session(path: str | os.PathLike[str], **kwargs: Any) -> Any:
-    """:func:`apollo_blender_core.session.read_session` (imported on first use)."""
-    from apollo_blender_core.session import read_session as _read_session
+if TYPE_CHECKING:
+    from apollo_blender_core.session.reader import read_session
+else:
 
-    return _read_session(path, **kwargs)
+    def read_session(*args, **kwargs):
+        """:func:`apollo_blender_core.session.read_session`, imported on first use (it loads rosbags' typestores)."""
+        from apollo_blender_core.session.reader import read_session
+
+        return read_session(*args, **kwargs)

@@ -9,10 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    import trimesh
 
 from apollo_blender_core.errors import MeshError
 from apollo_blender_core.model.colors import srgb_to_linear
@@ -88,7 +91,7 @@ class MeshData:
         colors = np.broadcast_to(color, (self.n_vertices, 4)).astype(np.float32)
         return MeshData(self.vertices, self.faces, self.normals, colors, color.copy())
 
-    def to_trimesh(self) -> Any:
+    def to_trimesh(self) -> trimesh.Trimesh:
         """This mesh as a ``trimesh.Trimesh`` (no processing; colours as uint8 linear)."""
         import trimesh
 

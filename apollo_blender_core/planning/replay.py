@@ -17,18 +17,22 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.planning.inputs import JointStatesLike, SessionLike, TransformTree
 from apollo_blender_core.planning.markers import (
     DEFAULT_MAX_POINTS,
     MarkerTimeline,
     MarkerTimelineBuilder,
     build_marker_timeline,
 )
+
+if TYPE_CHECKING:
+    from apollo_blender_core.model.robot import Robot
 
 FloatArray = NDArray[np.float64]
 NS_PER_S = 1_000_000_000
@@ -88,7 +92,7 @@ class RobotMotion:
     fixed frame (identity when TF does not know the root link); ``base_from_tf`` whether TF drove it.
     """
 
-    robot: Any
+    robot: Robot
     q: FloatArray
     T_fixed_root: FloatArray
     base_from_tf: bool
@@ -126,14 +130,14 @@ class TopicSpan:
     last_ns: int
 
 
-def replay_span(session: Any) -> tuple[int, int, list[TopicSpan]]:
+def replay_span(session: SessionLike) -> tuple[int, int, list[TopicSpan]]:
     """``(start_ns, end_ns, topics)``: the log times a replay covers and the topics they come from.
 
     Those are the topics of :data:`MOVING_TYPES` (not ``/tf_static``) with messages; latched ones (transient
     local) and ones with a single message count only when nothing else moves. Without topic information (or
     without any moving topic) it is the session's ``start_ns..end_ns``.
     """
-    moving = [info for name, info in (getattr(session, "topics", None) or {}).items()
+    moving = [info for name, info in session.topics.items()
               if str(info.type).replace("/msg/", "/") in MOVING_TYPES and name not in STATIC_TOPICS
               and int(info.count) > 0]
     steady = [info for info in moving if int(info.count) > 1 and "transient_local" not in str(info.qos)]
@@ -171,7 +175,7 @@ def frame_stamps(start_ns: int, end_ns: int, fps: float, speed: float = 1.0) -> 
     return stamps
 
 
-def _check_plan_size(t0: int, t1: int, span_start: int, topics: list[TopicSpan], robots: Sequence[Any],
+def _check_plan_size(t0: int, t1: int, span_start: int, topics: list[TopicSpan], robots: Sequence[Robot],
                      options: ReplayOptions) -> None:
     """Refuse, before any allocation, a window whose frames would be too many or too large for memory."""
     count = frame_count(t0, t1, options.fps, options.speed)
@@ -192,11 +196,11 @@ def _check_plan_size(t0: int, t1: int, span_start: int, topics: list[TopicSpan],
 
 
 def resample_positions(
-    stamps_ns: Any,
-    positions: Any,
-    frame_stamps_ns: Any,
+    stamps_ns: ArrayLike,
+    positions: ArrayLike,
+    frame_stamps_ns: ArrayLike,
     *,
-    continuous: Any = None,
+    continuous: ArrayLike | None = None,
     max_gap_ns: int = NS_PER_S,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Resample joint positions onto frame stamps, per joint, never extrapolating.
@@ -241,7 +245,7 @@ def resample_positions(
     return out, has
 
 
-def _clean_trajectory(traj: Any, problems: list[str]) -> tuple[NDArray[np.int64], list[str], FloatArray]:
+def _clean_trajectory(traj: JointStatesLike, problems: list[str]) -> tuple[NDArray[np.int64], list[str], FloatArray]:
     """Sorted, de-duplicated stamps; non-finite values reported. Returns (stamps, names, positions (N, J))."""
     stamps = np.asarray(traj.stamps_ns, dtype=np.int64).reshape(-1)
     names = [str(n) for n in traj.names]
@@ -267,16 +271,16 @@ def _clean_trajectory(traj: Any, problems: list[str]) -> tuple[NDArray[np.int64]
     return stamps, names, positions
 
 
-def _robot_joint_types(robot: Any) -> dict[str, str]:
+def _robot_joint_types(robot: Robot) -> dict[str, str]:
     return {str(j.name): str(j.type) for j in robot.joints}
 
 
-def _dof_is_continuous(robot: Any) -> NDArray[np.bool_]:
+def _dof_is_continuous(robot: Robot) -> NDArray[np.bool_]:
     types = _robot_joint_types(robot)
     return np.array([types.get(name) == "continuous" for name in robot.dof_names], dtype=bool)
 
 
-def _robot_motion_q(robot: Any, stamps: NDArray[np.int64], names: list[str], positions: FloatArray,
+def _robot_motion_q(robot: Robot, stamps: NDArray[np.int64], names: list[str], positions: FloatArray,
                     frame_ns: NDArray[np.int64], max_gap_ns: int, problems: list[str]
                     ) -> tuple[FloatArray, list[str], list[str]]:
     dof_names = [str(n) for n in robot.dof_names]
@@ -306,14 +310,12 @@ def _robot_motion_q(robot: Any, stamps: NDArray[np.int64], names: list[str], pos
     return q, matched, unmatched
 
 
-def lookup_many_or_nan(tf: Any, target: str, source: str, stamps_ns: NDArray[np.int64]) -> FloatArray | None:
+def lookup_many_or_nan(tf: TransformTree | None, target: str, source: str, stamps_ns: NDArray[np.int64]
+                       ) -> FloatArray | None:
     """(T, 4, 4) ``T_target_source`` at the stamps with NaN rows where TF cannot say; None when never known."""
     if tf is None or stamps_ns.size == 0:
         return None
-    try:
-        result = tf.lookup_many(target, source, stamps_ns)
-    except Exception:  # frames unknown to this buffer
-        result = None
+    result = tf.lookup_many(target, source, stamps_ns)  # None: frames unknown to the tree or not connected
     if result is None:
         return None
     T = np.array(result, dtype=np.float64).reshape(stamps_ns.size, 4, 4)
@@ -322,25 +324,15 @@ def lookup_many_or_nan(tf: Any, target: str, source: str, stamps_ns: NDArray[np.
     return None if bad.all() else T
 
 
-def _tf_frames(tf: Any) -> list[str]:
-    if tf is None:
-        return []
-    try:
-        return [str(f) for f in tf.frames]
-    except Exception:
-        return []
+def _tf_frames(tf: TransformTree | None) -> list[str]:
+    return [] if tf is None else [str(f) for f in tf.frames]
 
 
-def _tf_roots(tf: Any) -> list[str]:
-    if tf is None:
-        return []
-    try:
-        return [str(f) for f in tf.roots()]
-    except Exception:
-        return []
+def _tf_roots(tf: TransformTree | None) -> list[str]:
+    return [] if tf is None else [str(f) for f in tf.roots()]
 
 
-def _choose_fixed_frame(tf: Any, robots: Sequence[Any], requested: str | None,
+def _choose_fixed_frame(tf: TransformTree | None, robots: Sequence[Robot], requested: str | None,
                         stamps: NDArray[np.int64], marker_frames: dict[str, int] | None = None) -> str:
     frames = _tf_frames(tf)
     if requested:
@@ -379,12 +371,14 @@ def _hold_nan_rows(T: FloatArray) -> FloatArray:
     return filled
 
 
-def plan_replay(session: Any, robot: Any = None, options: ReplayOptions | None = None, *,
+def plan_replay(session: SessionLike, robot: Robot | Sequence[Robot] | None = None,
+                options: ReplayOptions | None = None, *,
                 markers: MarkerTimelineBuilder | None = None) -> ReplayPlan:
     """Plan a replay of ``session`` for one robot, several robots (a sequence) or none (markers only).
 
     Args:
-        session: a :class:`apollo_blender_core.session.Session` (or anything with its fields).
+        session: a :class:`apollo_blender_core.session.Session`, or anything with the fields planning reads
+            (:class:`~apollo_blender_core.planning.inputs.SessionLike`).
         robot: a ``Robot``, a sequence of them, or None.
         options: timing and frames; defaults to :class:`ReplayOptions()`.
         markers: the session's markers already fed to a planner while reading
@@ -396,8 +390,8 @@ def plan_replay(session: Any, robot: Any = None, options: ReplayOptions | None =
             in ``plan.problems`` and skipped.
     """
     options = options or ReplayOptions()
-    robots: list[Any] = [] if robot is None else list(robot) if isinstance(robot, (list, tuple)) else [robot]
-    problems: list[str] = [str(p) for p in getattr(session, "problems", [])]
+    robots: list[Robot] = [] if robot is None else list(robot) if isinstance(robot, Sequence) else [robot]
+    problems: list[str] = [str(p) for p in session.problems]
     session_start, session_end, moving = replay_span(session)
     t0 = session_start + round((options.start_s or 0.0) * NS_PER_S)
     t1 = session_end if options.end_s is None else min(session_end, session_start + round(options.end_s * NS_PER_S))
@@ -407,17 +401,17 @@ def plan_replay(session: Any, robot: Any = None, options: ReplayOptions | None =
     _check_plan_size(t0, max(t0, t1), session_start, moving, robots, options)
     stamps = frame_stamps(t0, max(t0, t1), options.fps, options.speed)
     frame_numbers = options.frame_start + np.arange(stamps.size, dtype=np.int64)
-    tf = getattr(session, "tf", None)
+    tf = session.tf
     if markers is not None:
         frame_counts = dict(markers.frame_counts)
     else:
         frame_counts = {}
-        for event in getattr(session, "markers", []) or []:
+        for event in session.markers:
             name = str(event.marker.frame_id)
             frame_counts[name] = frame_counts.get(name, 0) + 1
     fixed_frame = _choose_fixed_frame(tf, robots, options.fixed_frame, stamps, frame_counts)
 
-    traj = getattr(session, "joint_states", None)
+    traj = session.joint_states
     if traj is None or np.asarray(traj.stamps_ns).size == 0:
         if robots:
             problems.append("the session has no joint states; the robot stays at its zero pose")
@@ -457,7 +451,7 @@ def plan_replay(session: Any, robot: Any = None, options: ReplayOptions | None =
     if markers is not None:
         timeline = markers.finish(stamps, fixed_frame=fixed_frame, lookup_many=lookup)
     else:
-        timeline = build_marker_timeline(getattr(session, "markers", []) or [], stamps, fixed_frame=fixed_frame,
+        timeline = build_marker_timeline(session.markers, stamps, fixed_frame=fixed_frame,
                                          lookup_many=lookup, max_points=options.max_marker_points)
     problems.extend(timeline.problems)
     return ReplayPlan(options, fixed_frame, frame_numbers, stamps, motions, timeline, problems)

@@ -17,9 +17,14 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from apollo_blender_core.errors import ApolloBlenderError, ReplayError
+from apollo_blender_core.planning.inputs import RobotDescriptionsLike
+
+if TYPE_CHECKING:
+    from apollo_blender_core.model.robot import Robot
+    from apollo_blender_core.urdd.chain import Chain
 
 CACHE_ENV = "APOLLO_BLENDER_CACHE"
 _COMPLETE = ".complete"
@@ -29,8 +34,8 @@ _COMPLETE = ".complete"
 class RobotSource:
     """One robot to replay: the model, its URDD chain (None: meshes straight from the model), where it came from."""
 
-    robot: Any
-    chain: Any | None
+    robot: Robot
+    chain: Chain | None
     origin: str
     urdd_path: Path | None = None
     notes: list[str] = field(default_factory=list)
@@ -87,7 +92,7 @@ def assets_key(xml: str, assets: Mapping[str, bytes]) -> str:
     return h.hexdigest()[:20]
 
 
-def urdd_key(robot: Any, *, hulls: bool, decomposition: bool) -> str:
+def urdd_key(robot: Robot, *, hulls: bool, decomposition: bool) -> str:
     """Hex digest naming a robot's URDD cache folder: the build's input hash (description, resolved and unresolved
     mesh files with their contents, options, versions) and the replay's URDD options."""
     from apollo_blender_core.urdd.read import folder_name
@@ -106,8 +111,8 @@ def latest_descriptions(descriptions: list[tuple[int, str]]) -> list[tuple[str, 
     return list(latest.items())
 
 
-def build_cached_urdd(robot: Any, *, hulls: bool, decomposition: bool,
-                      cache_root: Path | None) -> tuple[Any | None, Path | None, list[str]]:
+def build_cached_urdd(robot: Robot, *, hulls: bool, decomposition: bool,
+                      cache_root: Path | None) -> tuple[Chain | None, Path | None, list[str]]:
     """The robot's URDD chain, built once per :func:`urdd_key`; returns (chain or None, folder, notes)."""
     from apollo_blender_core.urdd import ResourcesRootDirectory, build_urdd
 
@@ -129,7 +134,7 @@ def build_cached_urdd(robot: Any, *, hulls: bool, decomposition: bool,
         return None, None, [f"could not read the cached URDD at {root} ({exc}); meshes come straight from the URDF"]
 
 
-def _robot_source(robot: Any, origin: str, *, use_urdd: bool, hulls: bool, decomposition: bool,
+def _robot_source(robot: Robot, origin: str, *, use_urdd: bool, hulls: bool, decomposition: bool,
                   cache_root: Path | None, problems: list[str]) -> RobotSource:
     """A loaded robot with its cached URDD; its missing meshes and URDD notes go to ``problems``."""
     from apollo_blender_core.urdd.report import robot_missing_meshes_line
@@ -144,7 +149,7 @@ def _robot_source(robot: Any, origin: str, *, use_urdd: bool, hulls: bool, decom
 
 
 def robots_for_replay(
-    session: Any,
+    session: RobotDescriptionsLike | None,
     *,
     urdf: str | os.PathLike[str] | None = None,
     urdd: str | os.PathLike[str] | None = None,
@@ -179,8 +184,8 @@ def robots_for_replay(
     if urdf is not None:
         path = Path(urdf).expanduser()
         return [spawn(load_robot(path, package_paths=package_paths), f"URDF {path}")]
-    descriptions = list(getattr(session, "robot_descriptions", []) or [])
-    assets: Mapping[str, bytes] = getattr(session, "assets", {}) or {}
+    descriptions = [] if session is None else list(session.robot_descriptions)
+    assets = {} if session is None else session.assets
     sources: list[RobotSource] = []
     for name, xml in latest_descriptions(descriptions):
         folder = (cache_root or default_cache_root()) / SESSION_FILES / assets_key(xml, assets)

@@ -16,7 +16,7 @@ import os
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, TypedDict
 
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.displays import (
@@ -47,6 +47,10 @@ from apollo_blender_core.planning.scene_geometry import LIGHTING_PRESETS
 from apollo_blender_core.planning.stages import StageClock
 from apollo_blender_core.session.displays import DisplayLimits, DisplayReading, describe
 
+if TYPE_CHECKING:
+    from apollo_blender_core.session.reader import Session
+    from apollo_blender_core.urdd.chain import Chain
+
 LOOKS = ("none", *LIGHTING_PRESETS)
 #: ``camera`` values that fit a new camera: ``auto`` to everything shown, ``robot`` to the robots and markers only
 FRAMING_CAMERAS = ("auto", "robot")
@@ -56,6 +60,24 @@ DISPLAY_KINDS = {msgtype: kind for kind, table in (
     (maps.MAP_KIND, maps.PLANNERS), (trajectories.TRAJECTORY_KIND, trajectories.PLANNERS),
     (camera.CAMERA_KIND, {camera.CAMERA_INFO_TYPE: None}), (camera.IMAGE_KIND, dict.fromkeys(camera.IMAGE_TYPES)),
 ) for msgtype in table}
+
+
+class ScenePlanning(TypedDict, total=False):
+    """The keyword arguments of :func:`plan_scene` besides ``stage``, for callers that pass them on
+    (:func:`apollo_blender_core.replay.replay_to_scene`)."""
+
+    urdf: str | os.PathLike[str] | None
+    urdd: str | os.PathLike[str] | None
+    package_paths: Mapping[str, Path] | None
+    hulls: bool
+    decomposition: bool
+    cache_dir: str | os.PathLike[str] | None
+    camera: str
+    look: str
+    ground_z: float | None
+    progress: bool
+    display_options: DisplayOptions | None
+    display_topics: Collection[str] | None
 
 
 @dataclass
@@ -93,7 +115,7 @@ class ScenePlan:
     timings_s: dict[str, float] = field(default_factory=dict)
 
     @property
-    def chains(self) -> list[Any | None]:
+    def chains(self) -> list[Chain | None]:
         """The URDD chain of every robot (None where it spawns from its model)."""
         return [source.chain for source in self.robot_sources]
 
@@ -199,7 +221,7 @@ def display_reading(options: DisplayOptions, topics: Collection[str] | None) -> 
                           topic_limits={t: limits(options.for_topic(t)) for t in options.topic_overrides})
 
 
-def check_display_topics(session: Any, topics: Collection[str] | None) -> None:
+def check_display_topics(session: Session, topics: Collection[str] | None) -> None:
     """Raise ReplayError when ``topics`` names a topic that is not a displayed topic of ``session``."""
     shown = {name for name, info in session.topics.items() if info.type in DISPLAY_PLANNERS}
     unknown = sorted(set(topics or ()) - shown)
@@ -237,7 +259,7 @@ def marker_resource_files(timeline: MarkerTimeline, assets: Mapping[str, bytes],
     return files
 
 
-def display_topics_summary(session: Any) -> dict[str, dict[str, Any]]:
+def display_topics_summary(session: Session) -> dict[str, dict[str, object]]:
     """Per display topic of ``session`` (read with display topics, e.g. ``DisplayReading(first_only=True)``): its
     type, message count, CDR bytes, the display kind replay makes of it, the size of its first message shown, how
     many messages were checked with the display rule, how many of them are skipped and the first reason."""

@@ -6,30 +6,48 @@ a session or any ROS 1 / ROS 2 bag into a :class:`Session` of numpy arrays. Spec
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from typing import TYPE_CHECKING
 
 from apollo_blender_core.session.format import SESSION_FORMAT, SESSION_VERSION
 from apollo_blender_core.session.writer import SessionWriter
 
+if TYPE_CHECKING:
+    from apollo_blender_core.session.decode.jointstate import JointTrajectory
+    from apollo_blender_core.session.decode.markers import Marker, MarkerEvent
+    from apollo_blender_core.session.decode.tf import TFBuffer
+    from apollo_blender_core.session.displays import DisplayMessages, DisplayReading
+    from apollo_blender_core.session.reader import Session, read_session
+    from apollo_blender_core.session.repair import repair_session
+
 # public name -> module that defines it (imported on first use: reading pulls in rosbags' typestores)
 _LAZY = {
-    "read_session": "apollo_blender_core.session.reader",
-    "Session": "apollo_blender_core.session.reader",
     "JointTrajectory": "apollo_blender_core.session.decode.jointstate",
     "Marker": "apollo_blender_core.session.decode.markers",
     "MarkerEvent": "apollo_blender_core.session.decode.markers",
     "TFBuffer": "apollo_blender_core.session.decode.tf",
     "DisplayMessages": "apollo_blender_core.session.displays",
     "DisplayReading": "apollo_blender_core.session.displays",
+    "Session": "apollo_blender_core.session.reader",
+    "read_session": "apollo_blender_core.session.reader",
     "repair_session": "apollo_blender_core.session.repair",
 }
 
-__all__ = ["SESSION_FORMAT", "SESSION_VERSION", "SessionWriter", *_LAZY]
+__all__ = [
+    "SESSION_FORMAT",
+    "SESSION_VERSION",
+    "DisplayMessages",
+    "DisplayReading",
+    "JointTrajectory",
+    "Marker",
+    "MarkerEvent",
+    "Session",
+    "SessionWriter",
+    "TFBuffer",
+    "read_session",
+    "repair_session",
+]
 
+if not TYPE_CHECKING:
+    from apollo_blender_core.lazy_exports import lazy_getattr
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'apollo_blender_core.session' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+    __getattr__, __dir__ = lazy_getattr(__name__, _LAZY)

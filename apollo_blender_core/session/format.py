@@ -71,7 +71,7 @@ class SessionMetadata(TypedDict, total=False):
     topics: dict[str, TopicSummary]
     start_ns: int
     end_ns: int
-    info: dict[str, Any]
+    info: dict[str, object]
 
 
 def media_type_for(uri: str) -> str:

@@ -40,7 +40,7 @@ from apollo_blender_core.session.format import (
 
 T = TypeVar("T")
 
-QosArg = str | Mapping[str, Any] | list[Mapping[str, Any]] | None
+QosArg = str | Mapping[str, object] | list[Mapping[str, object]] | None
 
 
 def library_identifier() -> str:
@@ -231,7 +231,7 @@ class SessionWriter:
         with self._lock:
             return uri in self._assets
 
-    def update_info(self, **fields: Any) -> None:
+    def update_info(self, **fields: object) -> None:
         """Merge free-form JSON-serialisable fields into the metadata (``robot_name``, ``missing_meshes``,
         ``dropped``, ...) and write the updated metadata record at once (so it survives a crash)."""
         with self._lock:

@@ -19,7 +19,7 @@ import re
 from collections.abc import Mapping
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from apollo_blender_core.errors import URDDError
 from apollo_blender_core.model.loading import load_urdf_robot
@@ -54,11 +54,17 @@ def folder_name(robot_name: str) -> str:
     return cleaned
 
 
-def _as_path(path: Any) -> Path:
+class StringPath(Protocol):
+    """A path object of the original toolbox (its ``PathBuf``): ``to_string()`` gives the path."""
+
+    def to_string(self) -> str: ...
+
+
+def _as_path(path: str | os.PathLike[str] | StringPath) -> Path:
     """A ``Path`` from a str, an ``os.PathLike`` or the original toolbox's ``PathBuf`` (``.to_string()``)."""
     if isinstance(path, str | os.PathLike):
         return Path(path).expanduser()
-    to_string = getattr(path, "to_string", None)
+    to_string = getattr(path, "to_string", None)  # typed as a StringPath, but called with anything at run time
     if callable(to_string):
         return Path(str(to_string())).expanduser()
     raise URDDError(f"expected a folder path, got {type(path).__name__} {path!r}")
@@ -74,7 +80,7 @@ def _version_tuple(text: str) -> tuple[int, ...]:
 class ResourcesRootDirectory:
     """A folder of URDD robots (``.../robots/``), one subfolder per robot."""
 
-    def __init__(self, path: str | os.PathLike[str] | Any) -> None:
+    def __init__(self, path: str | os.PathLike[str] | StringPath) -> None:
         self.directory = _as_path(path)
 
     def __repr__(self) -> str:
@@ -146,20 +152,27 @@ class ResourcesSubDirectory:
             return None
         return version_file.read_text(encoding="utf-8").strip()
 
-    def read_module(self, module: str) -> Any:
+    def read_module(self, module: str) -> dict[str, object]:
         """The parsed ``module.json`` of ``module`` (a folder relative to the robot folder).
 
         Raises:
-            URDDError: the file is missing, is not JSON, or has a newer major/minor version than we know.
+            URDDError: the file is missing, is not a JSON object, or has a newer major/minor version than we know.
         """
+        data: dict[str, object] = self._module_json(module)
+        return data
+
+    def _module_json(self, module: str) -> Any:  # a JSON object, read into the TypedDicts of urdd.schema
         path = self.directory / module / "module.json"
         if not path.is_file():
             raise URDDError(f"URDD {self.name!r} has no {module} ({path} is missing)")
         self._check_version(module)
         try:
-            return json.loads(path.read_text(encoding="utf-8"))
+            data = json.loads(path.read_text(encoding="utf-8"))
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise URDDError(f"{path} is not valid JSON ({exc}); rebuild the URDD") from None
+        if not isinstance(data, dict):
+            raise URDDError(f"{path} holds a JSON {type(data).__name__}, not an object; rebuild the URDD")
+        return data
 
     def _check_version(self, module: str) -> None:
         version = self.module_version(module)
@@ -180,27 +193,27 @@ class ResourcesSubDirectory:
                 self.warnings.append(message)
 
     def to_urdf_module(self) -> URDFModuleJSON:
-        module: URDFModuleJSON = self.read_module("urdf_module")
+        module: URDFModuleJSON = self._module_json("urdf_module")
         return module
 
     def to_dof_module(self) -> DOFModuleJSON:
-        module: DOFModuleJSON = self.read_module("dof_module")
+        module: DOFModuleJSON = self._module_json("dof_module")
         return module
 
     def to_chain_module(self) -> ChainModuleJSON:
-        module: ChainModuleJSON = self.read_module("chain_module")
+        module: ChainModuleJSON = self._module_json("chain_module")
         return module
 
     def to_connections_module(self) -> ConnectionsModuleJSON | None:
         if not self.has_module("connections_module"):
             return None
-        module: ConnectionsModuleJSON = self.read_module("connections_module")
+        module: ConnectionsModuleJSON = self._module_json("connections_module")
         return module
 
     def to_bounds_module(self) -> BoundsModuleJSON | None:
         if not self.has_module("bounds_module"):
             return None
-        module: BoundsModuleJSON = self.read_module("bounds_module")
+        module: BoundsModuleJSON = self._module_json("bounds_module")
         return module
 
     @property
@@ -208,7 +221,7 @@ class ResourcesSubDirectory:
         """``"apollo-rust"`` (lists of original meshes per link) or ``"apollo-resources"`` (one per link)."""
         module = MESH_MODULE_FOLDERS["original"]
         if self.has_module(module):
-            paths = self.read_module(module).get("link_mesh_relative_paths") or []
+            paths = self._module_json(module).get("link_mesh_relative_paths") or []
             if any(isinstance(entry, str) for entry in paths):
                 return "apollo-resources"
             if any(isinstance(entry, list) for entry in paths):
@@ -223,7 +236,7 @@ class ResourcesSubDirectory:
         modules: dict[str, Any] = {}
         for kind, folder in MESH_MODULE_FOLDERS.items():
             if self.has_module(folder):
-                modules[kind] = self.read_module(folder)
+                modules[kind] = self._module_json(folder)
         return modules
 
     def mesh_paths(self, kind: str, link_index: int, *, file_format: str | None = None) -> list[Path]:
@@ -298,7 +311,7 @@ class ResourcesSubDirectory:
         folder = MESH_MODULE_FOLDERS["original"]
         if not self.has_module(folder):
             return {}
-        entries = self.read_module(folder).get("link_mesh_relative_paths") or []
+        entries = self._module_json(folder).get("link_mesh_relative_paths") or []
         files: dict[tuple[int, int], Path] = {}
         for link_index, link in enumerate(module.get("links", [])):
             if link_index >= len(entries):

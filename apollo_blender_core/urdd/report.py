@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Container, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from apollo_blender_core.model.elements import Collision, Geometry, Visual
@@ -88,7 +88,7 @@ class BuildReport:
     decomposition_pieces: int = 0
     cache_hits: int = 0
     cache_misses: int = 0
-    decomposition: dict[str, Any] | None = None
+    decomposition: dict[str, object] | None = None
     meshes_total: int = 0
     missing_meshes: list[str] = field(default_factory=list)
     meshes_written: bool = True

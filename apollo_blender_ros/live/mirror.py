@@ -16,7 +16,6 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -24,6 +23,7 @@ from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ApolloBlenderError
 from apollo_blender_core.planning.displays import DisplayOptions, DisplayTrack
+from apollo_blender_core.planning.inputs import RobotDescriptions
 from apollo_blender_core.planning.markers.model import pose_matrices
 from apollo_blender_core.planning.replay_robots import RobotSource, robots_for_replay
 from apollo_blender_core.session.assets import AssetCollector
@@ -193,7 +193,7 @@ class RobotBuilder:
         problems: list[str] = []
         try:
             AssetCollector(self.package_paths).collect(xml, assets.__setitem__)
-            found = robots_for_replay(SimpleNamespace(robot_descriptions=[(0, xml)], assets=assets),
+            found = robots_for_replay(RobotDescriptions([(0, xml)], assets),
                                       package_paths=self.package_paths, cache_root=self.cache_root,
                                       problems=problems)
         except ApolloBlenderError as exc:

@@ -38,9 +38,10 @@ class SessionData:
     start_ns: int
     end_ns: int
     joint_states: Trajectory | None
-    tf: Any = None
+    tf: TFBuffer | None = None
     markers: list[Any] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
+    topics: dict[str, Any] = field(default_factory=dict)
 
 
 def sliding_tf() -> TFBuffer:

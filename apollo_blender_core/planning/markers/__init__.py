@@ -57,7 +57,6 @@ from apollo_blender_core.planning.markers.model import (
     MarkerEventLike,
     MarkerGeometries,
     MarkerGeometry,
-    MarkerLike,
     MarkerTimeline,
     MarkerTrack,
     TransformLookup,
@@ -67,6 +66,7 @@ from apollo_blender_core.planning.markers.model import (
 )
 from apollo_blender_core.planning.markers.planner import MarkerTimelineBuilder, build_marker_timeline
 from apollo_blender_core.planning.markers.shapes import ARROW_HEAD_FRACTION, ARROW_SEGMENTS, arrow_mesh
+from apollo_blender_core.session.decode.markers import MarkerLike
 
 __all__ = [
     "ADD", "ARROW", "ARROW_HEAD_FRACTION", "ARROW_SEGMENTS", "CUBE", "CUBE_LIST", "CYLINDER", "DEFAULT_MAX_POINTS",

@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.transforms import unit_quaternion_to_matrix
 from apollo_blender_core.model.urdf import resolve_mesh_uri
+from apollo_blender_core.session.decode.markers import MarkerLike
 
 # visualization_msgs/Marker type and action values
 ARROW, CUBE, SPHERE, CYLINDER, LINE_STRIP, LINE_LIST, CUBE_LIST, SPHERE_LIST, POINTS = range(9)
@@ -37,33 +38,15 @@ DEFAULT_MAX_POINTS = 200_000
 FloatArray = NDArray[np.float64]
 
 
-class MarkerLike(Protocol):
-    """What the planner reads from a marker (``apollo_blender_core.session.Marker`` has all of it)."""
-
-    frame_id: str
-    stamp_ns: int
-    ns: str
-    id: int
-    type: int
-    action: int
-    position: Any
-    orientation: Any
-    scale: Any
-    color: Any
-    lifetime_ns: int
-    frame_locked: bool
-    points: Any
-    colors: Any
-    text: str
-    mesh_resource: str
-
-
 class MarkerEventLike(Protocol):
     """A marker with the log time and topic it arrived on (``apollo_blender_core.session.MarkerEvent``)."""
 
-    log_time_ns: int
-    topic: str
-    marker: Any
+    @property
+    def log_time_ns(self) -> int: ...
+    @property
+    def topic(self) -> str: ...
+    @property
+    def marker(self) -> MarkerLike: ...
 
 
 # lookup_many(target_frame, source_frame, stamps_ns (T,)) -> (T, 4, 4) T_target_source, NaN or None where unknown

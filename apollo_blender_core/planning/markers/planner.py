@@ -40,7 +40,6 @@ from apollo_blender_core.planning.markers.model import (
     TYPE_NAMES,
     Kind,
     MarkerEventLike,
-    MarkerLike,
     MarkerTimeline,
     MarkerTrack,
     TrackIdentity,
@@ -48,7 +47,7 @@ from apollo_blender_core.planning.markers.model import (
 )
 from apollo_blender_core.planning.markers.row_store import FOREVER_NS, GeometryStore, LogColumns, RowStore
 from apollo_blender_core.planning.markers.shapes import Reporter, expand_marker, finite_geometries, geometry_key
-from apollo_blender_core.session.decode.markers import MarkerBlock, paused_gc
+from apollo_blender_core.session.decode.markers import MarkerBlock, MarkerLike, paused_gc
 
 
 def build_marker_timeline(

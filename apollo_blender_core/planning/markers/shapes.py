@@ -26,10 +26,10 @@ from apollo_blender_core.planning.markers.model import (
     FloatArray,
     MarkerGeometries,
     MarkerGeometry,
-    MarkerLike,
     TrackIdentity,
     strip_edges,
 )
+from apollo_blender_core.session.decode.markers import MarkerLike
 
 
 class Reporter:
@@ -93,7 +93,7 @@ def _points_and_colors(m: MarkerLike, report: Reporter, topic: str, max_points: 
     points = m.points
     if not (isinstance(points, np.ndarray) and points.dtype == np.float64 and points.ndim == 2):
         points = np.asarray(points if points is not None else _NO_POINTS, dtype=np.float64).reshape(-1, 3)
-    if m.colors is None or len(m.colors) == 0:  # the common case, cheaply; finiteness is checked per track
+    if m.colors is None or np.size(m.colors) == 0:  # the common case, cheaply; finiteness is checked per track
         return points, None
     colors_in = np.asarray(m.colors if m.colors is not None else np.zeros((0, 4)), dtype=np.float64).reshape(-1, 4)
     finite = np.isfinite(points).all(axis=1)

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
@@ -402,7 +402,7 @@ class TFBuffer:
             T = self._edge_at(child, stamps) @ T
         return T
 
-    def lookup_many(self, target_frame: str, source_frame: str, stamps_ns: Any) -> NDArray[np.float64] | None:
+    def lookup_many(self, target_frame: str, source_frame: str, stamps_ns: ArrayLike) -> NDArray[np.float64] | None:
         """(T, 4, 4) ``T_target_source`` at the log times ``stamps_ns`` (T,) int64; None when not connected."""
         stamps = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
         target, source = _frame(target_frame), _frame(source_frame)
