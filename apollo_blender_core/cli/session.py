@@ -44,7 +44,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "info",
         help="summary of a session or bag: topics, rates, duration, robot, joints, attachments, problems",
         description="Read a session or any bag and print its topics (type, count, rate), duration, robot, "
-        "joints, TF frames, markers, attachments, the robot's meshes that are neither attached nor found, and the "
+        "joints, TF frames, markers, display topics (every message checked as replay checks it: how many cannot "
+        "be shown, and why the first), attachments, the robot's meshes that are neither attached nor found, and the "
         "problems met while reading.",
     )
     info.add_argument("path", metavar="PATH", help="a session, .mcap, .db3, .bag or ROS 2 bag folder")
