@@ -51,6 +51,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--frames", metavar="A:B", help="frames to render, inclusive, Blender numbering from 1; negative "
                                                    "counts from the end (-1:-1 = the last frame). A still renders A "
                                                    "(default: the last frame)")
+    p.add_argument("--legend", action="store_true",
+                   help="draw a colour bar of each colour-mapped display (field, range, units) onto the rendered "
+                        "PNG stills (needs Pillow)")
     p.add_argument("--camera", default="auto", metavar="auto|robot|none|NAME",
                    help="'auto' frames everything shown over the replay: robots, markers and displays (default); "
                         "'robot' frames the robots and markers only; 'none' adds no camera; NAME uses that camera "
@@ -246,6 +249,8 @@ def run_replay(args: argparse.Namespace) -> int:
         check_output_path(args.output, suffixes=(".blend",))
     if args.render:
         check_output_path(args.render, suffixes=(".png", ".mp4"), option="--render")
+    if args.legend and not (args.render and Path(args.render).suffix.lower() == ".png"):
+        raise ReplayError("--legend draws on rendered stills: give --render OUT.png")
     quality = quality_of(args, parse_resolution)
     options = ReplayOptions(fps=args.fps, start_s=args.start, end_s=args.end, speed=args.speed,
                             fixed_frame=args.fixed_frame)
@@ -285,6 +290,7 @@ def run_replay(args: argparse.Namespace) -> int:
                                          quality=quality.look, progress=not args.quiet)
     finally:
         stages.close()
+    legend = draw_legends(plan.displays, rendered) if args.legend else None
     print(result.summary(), file=sys.stdout)
     for line in robot_notes(result.robot_sources, verbose=args.verbose):
         print(line)
@@ -294,4 +300,20 @@ def run_replay(args: argparse.Namespace) -> int:
         print(f"rendered {path}")
     if len(rendered) > 3:
         print(f"rendered {len(rendered)} files in {rendered[0].parent}")
+    if legend is not None:
+        print(legend)
     return farm_code
+
+
+def draw_legends(tracks: list[Any], rendered: list[Path]) -> str:
+    """Draw the colour bars of ``tracks`` onto each rendered PNG; returns the line that says what was drawn."""
+    from apollo_blender_core.planning.legend import composite_legend, legend_entries
+
+    entries = legend_entries(tracks)
+    if not entries:
+        return "legend: no display is coloured by a colour map (rgb and flat colours have no scale); none drawn"
+    pngs = [path for path in rendered if path.suffix.lower() == ".png"]
+    for path in pngs:
+        composite_legend(path, entries)
+    bars = ", ".join(f"{e.topic} {e.title(False)} {e.scale.low:.3g}..{e.scale.high:.3g}" for e in entries)
+    return f"legend on {len(pngs)} picture(s): {bars}"

@@ -138,3 +138,23 @@ def test_convert_keeps_every_display_topic(tmp_path: Path, session: Path) -> Non
         assert (again.msgtype, again.received, again.size_bytes) == (messages.msgtype, messages.received,
                                                                       messages.size_bytes)
         np.testing.assert_array_equal(again.log_times_ns, messages.log_times_ns)
+
+
+def test_legend_draws_the_colour_bar_of_the_cloud_on_the_still(tmp_path: Path, session: Path, capsys: Any) -> None:
+    pytest.importorskip("bpy", reason="needs Blender's bpy module")
+    image = pytest.importorskip("PIL.Image", reason="the legend is drawn with Pillow")
+    from apollo_blender_core.model.colors import color_map_srgb
+
+    still = tmp_path / "still.png"
+    code = main(["replay", str(session), "--render", str(still), "--quiet", "--cache-dir", str(tmp_path / "cache"),
+                 "--displays", "/points", "--legend", "--quality", "draft", "--resolution", "320x180"])
+    out = capsys.readouterr().out
+    assert code == 0 and "legend on 1 picture(s): /points height (m)" in out
+    pixels = np.asarray(image.open(still).convert("RGB")).astype(float)
+    corner = pixels[:90, 240:].reshape(-1, 3)  # the legend's corner: the map's ends are there
+    for end in (0.0, 1.0):
+        colour = np.round(color_map_srgb("turbo", [end])[0] * 255)
+        assert np.any(np.all(np.abs(corner - colour) <= 3, axis=1)), end
+    capsys.readouterr()
+    assert main(["replay", str(session), "--render", str(tmp_path / "v.mp4"), "--legend"]) == 1
+    assert "error: --legend draws on rendered stills: give --render OUT.png" in capsys.readouterr().err
