@@ -93,6 +93,16 @@ def test_non_finite_scan_angles_ranges_and_times_are_rejected() -> None:
         assert rejected("/scan", change) == f"{field} nan is not finite"
 
 
+def test_scan_rays_with_a_non_finite_intensity_are_dropped() -> None:
+    def intensities(m: Any) -> None:
+        m.intensities = np.ones(20, np.float32)
+        m.intensities[[3, 7]] = np.nan
+
+    checked = shown("/scan", intensities)
+    assert len(checked.message.points) == 18 and 3 not in checked.message.rays and 7 not in checked.message.rays
+    assert checked.note.startswith("2 point(s) with a non-finite intensity")
+
+
 def test_inf_ranges_are_no_return_not_a_fault() -> None:
     def some_inf(m: Any) -> None:
         m.ranges[:5] = np.inf

@@ -13,7 +13,8 @@ rule, after RViz's displays (which reject a message that "contains invalid float
 - resolutions, angle increments (of a scan of more than one ray) and sizes are positive;
 - an empty message (a scan without rays or returns, a cloud without finite points, a path or pose array without
   poses, a polygon without points, a map or image without cells, a trajectory without points) is not shown;
-- a cloud's points with a non-finite intensity, or beyond :data:`MAX_COORDINATE_M`, are dropped as holes are;
+- the points of a cloud or scan with a non-finite intensity, or beyond :data:`MAX_COORDINATE_M`, are dropped as
+  holes are (the note says how many);
 - a CameraInfo needs a usable ``K`` or ``P`` (both focal lengths positive, every entry finite); with ``K`` unusable
   and ``P`` usable it is shown through ``P`` (the note says so).
 
@@ -126,17 +127,23 @@ def _pose(prefix: str, position: ArrayLike, orientation: ArrayLike) -> tuple[NDA
     return check_quaternions(f"{prefix}orientation", orientation)
 
 
-def _cloud(m: pointcloud.PointCloud) -> Checked:
-    if m.height * m.width == 0:
-        _fail(f"empty: a cloud of {m.height} x {m.width} points")
+def _drop_points(m: Any) -> tuple[Any, str]:
+    """A cloud or scan without its points whose intensity is not finite or that lie beyond
+    :data:`MAX_COORDINATE_M`, and the note that says how many were dropped ("" when none)."""
     keep = (np.abs(m.points) <= MAX_COORDINATE_M).all(axis=1)
     if m.intensity is not None:
         keep &= np.isfinite(m.intensity)
-    note = ""
-    if not keep.all():
-        dropped = int(keep.size - keep.sum())
-        note = f"{dropped} point(s) with a non-finite intensity or a coordinate beyond {MAX_COORDINATE_M:g} m dropped"
-        m = take_points(m, np.flatnonzero(keep))
+    if keep.all():
+        return m, ""
+    dropped = int(keep.size - keep.sum())
+    return (take_points(m, np.flatnonzero(keep)),
+            f"{dropped} point(s) with a non-finite intensity or a coordinate beyond {MAX_COORDINATE_M:g} m dropped")
+
+
+def _cloud(m: pointcloud.PointCloud) -> Checked:
+    if m.height * m.width == 0:
+        _fail(f"empty: a cloud of {m.height} x {m.width} points")
+    m, note = _drop_points(m)
     if not len(m.points):
         _fail(f"no finite points among its {m.height * m.width}")
     return Checked(m, note)
@@ -167,9 +174,10 @@ def _scan(m: laserscan.LaserScan) -> Checked:
     _positive("range_max", m.range_max, " m")
     if m.range_min > m.range_max:
         _fail(f"range_min {m.range_min:g} m exceeds range_max {m.range_max:g} m")
+    m, note = _drop_points(m)
     if not len(m.points):
         _fail(f"no valid returns among its {m.num_rays} rays (range {m.range_min:g} .. {m.range_max:g} m)")
-    return Checked(m)
+    return Checked(m, note)
 
 
 def _grid(m: occupancy.OccupancyGrid) -> Checked:
