@@ -27,6 +27,9 @@ this page and `--help` disagree. Regenerate it with `.venv/bin/python tools/gen_
 Besides `apollo-blender`, the package installs the ROS 2 executables `apollo-blender-record` (also
 `ros2 run apollo_blender recorder`) and `demo_publisher` (`ros2 run apollo_blender demo_publisher`); they take
 `--ros-args -p name:=value` like any ROS node (see [the recorder](recorder.md)).
+
+Progress goes to stderr: a live bar on a terminal, and a few plain lines (no carriage returns or escape codes)
+when stderr is a file, a pipe or a CI log; `--quiet` turns it off.
 """
 
 

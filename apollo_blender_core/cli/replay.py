@@ -215,9 +215,9 @@ class _Stages:
     """A progress bar over the replay's stages, plus wall time per stage."""
 
     def __init__(self, names: list[str], quiet: bool) -> None:
-        from tqdm import tqdm
+        from apollo_blender_core.progress import Progress
 
-        self.bar = tqdm(total=len(names), disable=quiet, unit="stage", file=sys.stderr, leave=False)
+        self.bar = Progress(len(names), desc="replay", unit="stage", enabled=not quiet)
         self.times: dict[str, float] = {}
         self._name: str | None = None
         self._t = time.perf_counter()

@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
-import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -87,7 +86,7 @@ def run_convert(args: argparse.Namespace) -> int:
         urdf=args.urdf,
         package_paths=package_paths_of(args),
         embed_meshes=not args.no_meshes,
-        progress=not args.quiet and sys.stderr.isatty(),
+        progress=not args.quiet,
     )
     print(
         f"wrote {report.output}: {report.messages} messages on {len(report.topics)} topics, "
@@ -168,7 +167,7 @@ def run_info(args: argparse.Namespace) -> int:
     from apollo_blender_core.session.reader import read_session
     from apollo_blender_core.urdd.report import missing_meshes_line
 
-    session = read_session(args.path, progress=sys.stderr.isatty() and not args.json,
+    session = read_session(args.path, progress=not args.json,
                            displays=DisplayReading(first_only=True))
     summary = session_summary(session, package_paths_of(args))
     if args.json:
@@ -227,7 +226,7 @@ def run_info(args: argparse.Namespace) -> int:
 def run_repair(args: argparse.Namespace) -> int:
     from apollo_blender_core.session.repair import repair_session
 
-    report = repair_session(args.input, args.output, progress=sys.stderr.isatty())
+    report = repair_session(args.input, args.output, progress=True)
     state = "was already complete" if report.complete else "was damaged"
     print(f"{args.input} {state}; wrote {args.output}: {report.messages} messages on {report.channels} channels, "
           f"{report.attachments} attachments, {report.metadata} metadata records")

@@ -1,20 +1,19 @@
-"""One progress bar over all frames of a farm job, with each worker's throughput; tqdm gives the ETA."""
+"""One progress bar over all frames of a farm job, with each worker's throughput (a live bar with an ETA on a
+terminal, plain lines elsewhere: :class:`apollo_blender_core.progress.Progress`)."""
 
 from __future__ import annotations
 
-import sys
 import time
 from collections import Counter
+
+from apollo_blender_core.progress import Progress
 
 
 class FrameProgress:
     """Counts frames as they arrive; the bar's postfix shows frames per second per worker (``w1 2.1/s``)."""
 
     def __init__(self, total: int, *, done: int = 0, enabled: bool = True) -> None:
-        from tqdm import tqdm
-
-        self.bar = tqdm(total=total, initial=done, unit="frame", file=sys.stderr, disable=not enabled,
-                        dynamic_ncols=True)
+        self.bar = Progress(total, initial=done, desc="render", unit="frame", enabled=enabled, leave=True)
         self.per_worker: Counter[str] = Counter()
         self._labels: dict[str, str] = {}
         self._started = time.perf_counter()
@@ -25,7 +24,7 @@ class FrameProgress:
         self.per_worker[label] += 1
         elapsed = max(time.perf_counter() - self._started, 1e-9)
         rates = " ".join(f"{name} {count / elapsed:.2f}/s" for name, count in sorted(self.per_worker.items()))
-        self.bar.set_postfix_str(rates, refresh=False)
+        self.bar.set_postfix(rates)
         self.bar.update(1)
 
     def close(self) -> None:

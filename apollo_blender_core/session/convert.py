@@ -6,9 +6,10 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from apollo_blender_core.errors import SessionError
+from apollo_blender_core.progress import Progress
 from apollo_blender_core.session.assets import collect_assets
 from apollo_blender_core.session.decode.string_msg import (
     STRING_TYPE,
@@ -123,7 +124,7 @@ def convert_bag(
             none there, and used for the meshes); by default the bag's latest ``/robot_description``.
         package_paths: ``{pkg: folder}`` for ``package://`` mesh URIs (then ``AMENT_PREFIX_PATH``).
         embed_meshes: attach every mesh/texture file the description(s) need.
-        progress: show a tqdm bar.
+        progress: show the progress on stderr (:class:`~apollo_blender_core.progress.Progress`).
 
     Raises:
         SessionError: unreadable bag, output equal to the input, or an unwritable output.
@@ -144,11 +145,7 @@ def convert_bag(
     report = ConvertReport(output=output, problems=source.problems)
     descriptions: list[str] = []
     channels: dict[str, int] = {}
-    bar: Any = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=source.expected_messages or None, unit="msg", desc=f"convert {bag.name}", leave=False)
+    bar = Progress(source.expected_messages or None, unit="msg", desc=f"convert {bag.name}") if progress else None
     with SessionWriter(output) as writer:
         first_ns: int | None = None
         for topic, log_ns, data in source.messages():

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import SessionError
+from apollo_blender_core.progress import Progress
 from apollo_blender_core.session.decode.jointstate import (
     JOINT_STATE_TYPE,
     JointStateBatch,
@@ -59,7 +60,6 @@ if TYPE_CHECKING:
     from collections.abc import MutableSequence
 
     from rosbags.typesys.store import Typestore
-    from tqdm import tqdm
 
 # Raw JointState/TF messages are decoded in batches of this many, so memory stays bounded on long bags.
 _BATCH = 200_000
@@ -157,7 +157,7 @@ def read_session(path: str | os.PathLike[str], *, progress: bool = False,
     Args:
         path: a session / bare ``.mcap`` file, a ROS 2 bag folder (sqlite3 or mcap, split or not, with or without
             ``metadata.yaml``), a ``.db3`` file or a ROS 1 ``.bag`` (plain, bz2, lz4).
-        progress: show a tqdm progress bar over the messages.
+        progress: show the progress over the messages on stderr (:class:`~apollo_blender_core.progress.Progress`).
         displays: also decode these display topics into :attr:`Session.displays` (None: none).
 
     Raises:
@@ -336,11 +336,7 @@ def _collect(source: MessageSource, *, progress: bool) -> Session:
     wanted = {t for t in source.topics if collector.kind_of(t) is not None} if source.kind == "rosbag1" else None
     # JointState and TF messages may come in runs: decoded without a Python step per message
     messages = source.message_runs(wanted, run_types=(JOINT_STATE_TYPE, *TF_TYPES))
-    bar: tqdm[None] | None = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=source.expected_messages or None, unit="msg", desc=source.path.name, leave=False)
+    bar = Progress(source.expected_messages or None, unit="msg", desc=source.path.name) if progress else None
     try:
         for item in messages:
             if isinstance(item, MessageRun):

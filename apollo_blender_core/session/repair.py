@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from apollo_blender_core.errors import SessionError
+from apollo_blender_core.progress import Progress
 from apollo_blender_core.session.format import METADATA_NAME, SESSION_FORMAT, decode_metadata, encode_metadata
 from apollo_blender_core.session.sources.mcap_records import (
     MAGIC,
@@ -28,7 +29,6 @@ from apollo_blender_core.session.sources.mcap_records import (
 
 if TYPE_CHECKING:
     from mcap.writer import Writer
-    from tqdm import tqdm
 
 
 @dataclass
@@ -66,11 +66,7 @@ def repair_session(
             f"{src} is not an MCAP file (repair works on .mcap sessions and bags; convert other bags with "
             "'apollo-blender convert')"
         )
-    bar: tqdm[None] | None = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=size, unit="B", unit_scale=True, desc=f"repair {src.name}", leave=False)
+    bar = Progress(size, unit="B", unit_scale=True, desc=f"repair {src.name}") if progress else None
     try:
         out = open(dst, "wb")
     except OSError as exc:
@@ -109,7 +105,7 @@ class _Copy:
         self.session_meta: dict[str, str] | None = None
         self.other_meta: list[MetadataRecord] = []
 
-    def run(self, size: int, bar: tqdm[None] | None) -> None:
+    def run(self, size: int, bar: Progress | None) -> None:
         from apollo_blender_core.session.sources.mcap_scan import ChannelRun, scan_mcap
 
         handlers = Handlers(self.on_schema, self.on_channel, self.on_attachment, self.on_metadata, self.on_header)
@@ -120,8 +116,7 @@ class _Copy:
                     assert not isinstance(record, ChannelRun)  # no runs asked for
                     self.on_message(*record)
                     if bar is not None and self.report.messages % 4096 == 0:
-                        bar.n = f.tell()
-                        bar.refresh()
+                        bar.set_count(f.tell())
             except TornFileError as exc:
                 if not self.started:
                     raise SessionError(f"{self.src} ends before its MCAP header; nothing to repair") from None

@@ -28,6 +28,7 @@ from apollo_blender_core.model.link_meshes import link_visual_mesh
 from apollo_blender_core.model.loading import load_urdf_robot
 from apollo_blender_core.model.meshes import MeshData, crease_shaded
 from apollo_blender_core.model.robot import Robot
+from apollo_blender_core.progress import Progress
 from apollo_blender_core.urdd.glb import write_mesh
 from apollo_blender_core.urdd.layout import bounds_layout, chain_layout, connections_layout, dof_layout
 from apollo_blender_core.urdd.read import folder_name
@@ -59,7 +60,8 @@ def build_urdd(
         name: the robot folder's name; default the URDF ``<robot name>``.
         decomposition: also make convex decompositions (the slow step).
         jobs: worker processes for decompositions; default one per CPU core.
-        progress: show tqdm progress bars.
+        progress: show the progress of the mesh and decomposition stages on stderr
+            (:class:`~apollo_blender_core.progress.Progress`).
         cache_dir: decomposition cache folder; True for :func:`decompose.default_cache_dir`, None/False for none.
         meshes: write mesh files (plain, hulls, originals); False writes the kinematic modules and empty mesh
             modules only (fast; decompositions are then skipped too).
@@ -208,8 +210,6 @@ def _write_mesh_modules(
     robot: Robot, root: Path, folder: Path, report: BuildReport, progress: bool, enabled: bool
 ) -> list[MeshData | None]:
     """Original copies, plain meshes and hulls; returns each link's plain mesh (None where it has none)."""
-    from tqdm import tqdm
-
     stems = _link_file_names(robot.link_names)
     original_dir = folder / MESH_MODULE_FOLDERS["original"] / "meshes"
     copied: dict[Path, Path] = {}
@@ -221,7 +221,8 @@ def _write_mesh_modules(
     if not enabled:
         report.warnings.append("mesh files were not written (meshes disabled)")
     links = robot.links if enabled else ()
-    for index, link in enumerate(tqdm(links, desc=f"{report.name}: meshes", unit="link", disable=not progress)):
+    bar = Progress(len(links), desc=f"{report.name}: meshes", unit="link", enabled=progress)
+    for index, link in enumerate(bar.iterate(links)):
         # originals: the visual mesh files as they are, one copy per distinct source file
         link_originals: list[str] = []
         for visual in link.visuals:
@@ -315,8 +316,6 @@ def _write_decomposition_module(
     progress: bool,
     cache_dir: Path | None,
 ) -> None:
-    from tqdm import tqdm
-
     n = len(robot.links)
     paths: dict[str, list[list[str]]] = {fmt: [[] for _ in range(n)] for fmt in MESH_FORMATS}
     parameters = dict(dec.VHACD_PARAMETERS)
@@ -355,7 +354,7 @@ def _write_decomposition_module(
                 results.append((index, cached, True, None))
                 continue
             work.append((index, mesh.vertices, mesh.faces, parameters, None if cache_dir is None else str(cache_dir)))
-        results.extend(_run_jobs(work, jobs, progress, f"{report.name}: decomposition", tqdm))
+        results.extend(_run_jobs(work, jobs, progress, f"{report.name}: decomposition"))
         by_index = {int(result[0]): result for result in results}
         for index, original in copies:
             _, pieces, _, error = by_index[original]
@@ -397,12 +396,12 @@ def _worker_context() -> Any:
     return context
 
 
-def _run_jobs(work: list[Any], jobs: int | None, progress: bool, desc: str, tqdm: Any) -> list[Any]:
+def _run_jobs(work: list[Any], jobs: int | None, progress: bool, desc: str) -> list[Any]:
     """Decompose in worker processes (see :func:`_worker_context`); in-process for one job."""
     if not work:
         return []
     workers = max(1, min(jobs or os.cpu_count() or 1, len(work)))
-    bar = tqdm(total=len(work), desc=desc, unit="link", disable=not progress)
+    bar = Progress(len(work), desc=desc, unit="link", enabled=progress)
     results: list[Any] = []
     try:
         if workers == 1:
