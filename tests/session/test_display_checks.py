@@ -356,3 +356,23 @@ def test_types_match_the_session_builder() -> None:
 
     assert DISPLAY_TOPICS == TYPES
     assert T["geometry_msgs/msg/PoseStamped"] is not None
+
+
+def test_wild_values_are_judged_without_numpy_warnings() -> None:
+    import warnings
+
+    def infinite_angle(m: Any) -> None:
+        m.angle_min = float("inf")
+
+    def huge_quaternion(m: Any) -> None:
+        m.pose.orientation.x = 1e300
+
+    def huge_joint(m: Any) -> None:
+        m.trajectory[0].joint_trajectory.points[0].positions = np.array([1e30])
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert rejected("/scan", infinite_angle) == "angle_min inf is not finite"
+        assert rejected("/goal", huge_quaternion) == "orientation (1e+300, 0, 0, 1) has norm inf, far from 1"
+        assert rejected("/display_planned_path", huge_joint) == (
+            f"trajectory[0] points positions[0] (1e+30) lies beyond {MAX_COORDINATE_M:g} m")

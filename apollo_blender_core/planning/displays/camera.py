@@ -212,7 +212,8 @@ def plan_camera(messages: DisplayMessages, context: DisplayContext, *, image_top
     except ReplayError as error:
         problems.append(f"{messages.topic}: {error}; the camera is not shown")
         return DisplayTrack(messages.topic, messages.msgtype, CAMERA_KIND, None, counts, problems)
-    if any(not np.array_equal(i.K, first_info.K) or not np.array_equal(i.P, first_info.P) for i in infos):
+    if any(not (np.array_equal(i.K, first_info.K, equal_nan=True) and np.array_equal(i.P, first_info.P, equal_nan=True))
+           for i in infos):
         problems.append(f"{messages.topic}: the calibration changes during the session; the camera keeps the "
                         "first one")
     T_world_camera = T[ok] @ model.T_optical_camera

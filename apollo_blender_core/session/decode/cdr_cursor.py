@@ -110,7 +110,8 @@ class CdrCursor:
         if n == 0:  # an empty sequence has no elements to align
             return np.zeros(0, as_type or item)
         start = self.take(item.itemsize * n, item.itemsize)
-        return np.frombuffer(self.data, item.newbyteorder(self.order), n, start).astype(as_type or item)
+        with np.errstate(invalid="ignore"):  # signalling NaNs convert quietly; the display rule judges the values
+            return np.frombuffer(self.data, item.newbyteorder(self.order), n, start).astype(as_type or item)
 
     def sequence(self, dtype: str, width: int = 1, as_type: str | None = None) -> NDArray[Any]:
         """A sequence of ``width``-wide rows of ``dtype``: ``(n,)`` when ``width`` is 1, else ``(n, width)``

@@ -104,7 +104,8 @@ def check_quaternions(name: str, quaternions: ArrayLike) -> tuple[NDArray[np.flo
     q = np.asarray(quaternions, dtype=np.float64)
     flat = q.reshape(-1, 4)
     _finite(name, flat if q.ndim > 1 else q)
-    norms = np.linalg.norm(flat, axis=1)
+    with np.errstate(over="ignore"):
+        norms = np.linalg.norm(flat, axis=1)
     far = np.abs(norms - 1.0) > NORMALISE_TOLERANCE
     if far.any():
         row = int(np.flatnonzero(far)[0])
@@ -261,7 +262,7 @@ def _compressed(m: camera.CompressedImage) -> Checked:
 
 def _joint_trajectory(m: trajectory.JointTrajectoryMsg, name: str = "points") -> None:
     if m.positions is not None:
-        _finite(f"{name} positions", m.positions)
+        _bounded(f"{name} positions", m.positions)
     if m.velocities is not None:
         _finite(f"{name} velocities", m.velocities)
     if len(m) and (np.diff(m.times_from_start_ns) < 0).any():
@@ -276,7 +277,7 @@ def _multi_dof(m: trajectory.MultiDOFTrajectory, name: str = "multi-DOF points")
 
 
 def _robot_state(m: trajectory.RobotStateMsg) -> tuple[Any, str]:
-    _finite("start state positions", m.positions)
+    _bounded("start state positions", m.positions)
     _bounded("start state translations", m.translations)
     rotations, note = check_quaternions("start state rotations", m.rotations)
     return (dataclasses.replace(m, rotations=rotations) if note else m), note

@@ -86,8 +86,9 @@ def _ray_directions(angle_min: float, increment: float, n: int) -> tuple[NDArray
     """The unit vector of each of ``n`` rays, (n, 3) with z = 0, and the ray indices (read-only: shared by every
     scan of this geometry)."""
     rays = np.arange(n, dtype=np.int64)
-    angles = angle_min + rays * float(increment)
-    directions = np.stack([np.cos(angles), np.sin(angles), np.zeros(n)], axis=-1)
+    with np.errstate(invalid="ignore", over="ignore"):  # non-finite angles: the display rule rejects the scan
+        angles = angle_min + rays * float(increment)
+        directions = np.stack([np.cos(angles), np.sin(angles), np.zeros(n)], axis=-1)
     directions.flags.writeable = rays.flags.writeable = False
     return directions, rays
 
