@@ -27,6 +27,7 @@ from apollo_blender_core.blender.displays import apply_displays
 from apollo_blender_core.blender.replay_markers import ResourceResolver, build_marker_objects
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.replay import ReplayPlan
+from apollo_blender_core.planning.scene_camera import FRAMING_CAMERAS
 from apollo_blender_core.planning.stages import StageClock
 
 STAMP_PROPERTY = "apollo_stamp_s"
@@ -233,28 +234,33 @@ def apply_scene_plan(plan: Any, *, new_file: bool = True, stage: Callable[[str],
         built.problems.extend(p for p in found if p not in plan.problems)
         built.scene.frame_set(built.scene.frame_start)
     clock.begin("camera")
-    frame_and_light(built.scene, plan.framing, camera=plan.camera, look=plan.look, ground_z=plan.ground_z)
+    frame_and_light(built.scene, plan.framing, camera=plan.camera, look=plan.look, ground_z=plan.ground_z,
+                    picture=getattr(plan, "picture", None))
     clock.end()
     return ReplayResult(plan.source, plan.replay, built, plan.robot_sources, plan.problems + built.problems,
                         {**plan.timings_s, **clock.timings_s}, list(tracks))
 
 
 def frame_and_light(scene: Any, framing: Any, *, camera: str = "auto", look: str = "studio",
-                    ground_z: float | None = 0.0) -> None:
+                    ground_z: float | None = 0.0, picture: Any = None) -> None:
     """Camera, lights and ground of a replayed scene, fitted to a planned
     :class:`~apollo_blender_core.planning.framing.Framing`: the camera to ``framing.points`` (the whole replay), the
     lights and ground to ``framing.start_points`` (the first frame). None or no points: a default camera, no look.
 
-    ``camera``: ``"auto"`` or ``"robot"`` (a camera fitted to the framing), ``"none"`` or the name of a camera
-    object; ``look``: a lighting preset (``"studio"`` adds a ground plane and a backdrop colour) or ``"none"``;
+    ``camera``: a mode that fits a camera (``"auto"``, ``"all"``, ``"frame"``, ``"instant"``, ``"robot"``: the
+    planned ``picture``, a :class:`~apollo_blender_core.planning.picture.PictureCamera`, when given, else a camera
+    fitted here to the framing), ``"none"`` or the name of a camera object; ``look``: a lighting preset
+    (``"studio"`` adds a ground plane and a backdrop colour) or ``"none"``;
     ``ground_z``: the studio ground's height in the fixed frame (default 0, where RViz draws its grid), None for no
     ground.
     """
     from apollo_blender_core.blender import scene as scene_helpers
 
     points = None if framing is None or len(framing.points) == 0 else framing.points
-    if camera in ("auto", "robot"):
-        if points is not None:
+    if camera in FRAMING_CAMERAS:
+        if picture is not None:
+            scene_helpers.apply_picture_camera(picture, scene)
+        elif points is not None:
             scene_helpers.frame_camera(points=points, scene=scene)
         else:
             cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))

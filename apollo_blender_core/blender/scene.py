@@ -248,6 +248,15 @@ def frame_camera(
     data.lens = float(lens_mm)
     tx, ty = lens_tangents(data.lens, data.sensor_width, width, height)
     placement = frame_points(framed, d, tan_half_x=tx, tan_half_y=ty, margin=margin)
+    _place_camera(cam, placement, orthographic=orthographic)
+    scene.camera = cam
+    _retarget_face_camera(cam)
+    return cam
+
+
+def _place_camera(cam: Any, placement: Any, *, orthographic: bool = False) -> None:
+    """Put ``cam`` where a planned :class:`~apollo_blender_core.planning.scene_geometry.CameraPlacement` says."""
+    data = cam.data
     cam.rotation_mode = "QUATERNION"
     cam.rotation_quaternion = [float(v) for v in placement.rotation_wxyz]
     cam.location = [float(v) for v in placement.location]
@@ -259,6 +268,23 @@ def frame_camera(
         data.type = "PERSP"
     data.clip_start = placement.clip_start
     data.clip_end = placement.clip_end + (placement.distance if orthographic else 0.0)
+
+
+def apply_picture_camera(picture: Any, scene: Any | None = None) -> Any:
+    """The scene camera (created when missing) as a planned
+    :class:`~apollo_blender_core.planning.picture.PictureCamera` says: placement, lens, sensor, and the scene's
+    resolution set to the picture's; returns the camera object."""
+    scene = scene or bpy.context.scene
+    cam = scene.camera
+    if cam is None:
+        cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+        scene.collection.objects.link(cam)
+    scene.render.resolution_x, scene.render.resolution_y = (int(v) for v in picture.resolution)
+    scene.render.resolution_percentage = 100
+    cam.data.sensor_fit = "AUTO"
+    cam.data.sensor_width = float(picture.sensor_mm)
+    cam.data.lens = float(picture.lens_mm)
+    _place_camera(cam, picture.placement)
     scene.camera = cam
     _retarget_face_camera(cam)
     return cam

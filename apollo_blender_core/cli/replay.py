@@ -54,10 +54,12 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--legend", action="store_true",
                    help="draw a colour bar of each colour-mapped display (field, range, units) onto the rendered "
                         "PNG stills (needs Pillow)")
-    p.add_argument("--camera", default="auto", metavar="auto|robot|none|NAME",
-                   help="'auto' frames everything shown over the replay: robots, markers and displays (default); "
-                        "'robot' frames the robots and markers only; 'none' adds no camera; NAME uses that camera "
-                        "object of the scene")
+    p.add_argument("--camera", default="auto", metavar="auto|all|frame|robot|none|NAME",
+                   help="'auto' frames everything shown over the replay: robots, markers and displays, but a still "
+                        "whose robot would be a speck frames the robot's neighbourhood (default); 'all' frames "
+                        "everything however small the robot; 'frame' (or 'instant') what the rendered frame shows; "
+                        "'robot' the robots and markers only; 'none' adds no camera; NAME uses that camera object "
+                        "of the scene")
     p.add_argument("--look", default="studio", choices=("studio", "soft", "sun", "flat", "none"),
                    help="lighting preset; studio also adds a ground plane (default: studio)")
     ground = p.add_mutually_exclusive_group()
@@ -109,8 +111,9 @@ def add_display_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--style", metavar="FILE.yaml",
                    help="per-topic colour, colour map, size, decay and visibility from a YAML file, e.g. "
                         "'/scan: {color: \"#ff8800\", size: 0.02m, decay: all}' (docs/displays.md#style-files)")
-    g.add_argument("--point-size", type=float, default=d.point_size_m, metavar="M",
-                   help=f"point diameter in metres (default: {d.point_size_m:g})")
+    g.add_argument("--point-size", default=f"{d.point_size_px:g}px", metavar="SIZE",
+                   help="point diameter: pixels of the picture (3px) or metres (0.02m; a bare number is metres) "
+                        f"(default: {d.point_size_px:g}px)")
     g.add_argument("--voxel", type=float, default=d.voxel_size_m, metavar="M",
                    help="keep one point per voxel of this edge per message; 0 = off (default: 0)")
     g.add_argument("--max-points-per-message", type=int, default=d.max_points_per_message, metavar="N",
@@ -121,8 +124,10 @@ def add_display_arguments(p: argparse.ArgumentParser) -> None:
 
 def display_choice(args: argparse.Namespace) -> tuple[DisplayOptions, list[str] | None]:
     """The display options and topics (None: all) the arguments ask for."""
+    point_size_px, point_size_m = point_sizes(args.point_size)
     options = DisplayOptions(decay_s=parse_decay(args.decay), color_mode=args.color_by, color_map=args.color_map,
-                             color_range=args.color_range, point_size_m=args.point_size,
+                             color_range=args.color_range, point_size_px=point_size_px,
+                             point_size_m=point_size_m,
                              voxel_size_m=args.voxel, max_points_per_message=args.max_points_per_message,
                              time_stride_s=args.time_stride)
     options = with_style(options, getattr(args, "style", None))
@@ -149,6 +154,15 @@ def parse_color_range(text: str) -> tuple[float, float]:
     return values
 
 
+def point_sizes(text: str) -> tuple[float, float | None]:
+    """``--point-size`` as ``DisplayOptions``' ``(point_size_px, point_size_m)``: ``3px`` -> (3, None), ``0.02m``
+    or ``0.02`` -> (the default pixels, 0.02), metres then winning."""
+    from apollo_blender_core.planning.picture import parse_size
+
+    size = parse_size(text, "--point-size")
+    return (size.value, None) if size.unit == "px" else (DisplayOptions().point_size_px, size.value)
+
+
 def parse_resolution(text: str) -> tuple[int, int]:
     """``"1280x720"`` -> (1280, 720)."""
     try:
@@ -161,31 +175,11 @@ def parse_resolution(text: str) -> tuple[int, int]:
 
 
 def parse_frames(text: str | None, first: int, last: int) -> tuple[int, int] | None:
-    """``"A:B"`` (inclusive; negatives count from the end, -1 = last) -> absolute frames clipped to the range."""
-    if text is None:
-        return None
-    parts = text.split(":")
-    if len(parts) == 1:
-        parts = [parts[0], parts[0]]
-    if len(parts) != 2:
-        raise ReplayError(f"--frames must be A:B (e.g. 1:120 or -1:-1), got {text!r}")
-    count = last - first + 1
+    """``"A:B"`` (inclusive; negatives count from the end, -1 = last) -> absolute frames clipped to the range
+    (:func:`~apollo_blender_core.planning.replay.frame_range`)."""
+    from apollo_blender_core.planning.replay import frame_range
 
-    def absolute(part: str, default: int) -> int:
-        if part.strip() == "":
-            return default
-        try:
-            value = int(part)
-        except ValueError:
-            raise ReplayError(f"--frames must be integers A:B, got {text!r}") from None
-        return last + 1 + value if value < 0 else value
-
-    a, b = absolute(parts[0], first), absolute(parts[1], last)
-    if b < a:
-        raise ReplayError(f"--frames {text}: the end is before the start")
-    if b < first or a > last:
-        raise ReplayError(f"--frames {text} is outside the replayed frames {first}..{last} ({count} frames)")
-    return max(a, first), min(b, last)
+    return frame_range(text, first, last)
 
 
 def parse_package_paths(items: list[str]) -> dict[str, Path]:
@@ -256,6 +250,8 @@ def run_replay(args: argparse.Namespace) -> int:
                             fixed_frame=args.fixed_frame)
     package_paths = parse_package_paths(args.package_path)
     display_options, display_topics = display_choice(args)
+    still = bool(args.render) and args.render.lower().endswith(".png")
+    video = bool(args.render) and args.render.lower().endswith(".mp4")
     source = Path(args.input)
     if not source.exists():
         raise ReplayError(f"input {source} does not exist; give a session .mcap, a .bag or a ROS 2 bag folder")
@@ -271,7 +267,8 @@ def run_replay(args: argparse.Namespace) -> int:
             decomposition=args.decomposition, cache_dir=args.cache_dir, camera=args.camera, look=args.look,
             ground_z=args.ground_z,
             stage=stages.start, progress=not args.quiet, display_options=display_options,
-            display_topics=display_topics)
+            display_topics=display_topics, frames=args.frames, still=still, video=video,
+            resolution=None if args.resolution is None else quality.resolution)
         result = apply_scene_plan(plan, stage=stages.start)
         stages.start("save")
         if args.output:
@@ -292,6 +289,8 @@ def run_replay(args: argparse.Namespace) -> int:
         stages.close()
     legend = draw_legends(plan.displays, rendered) if args.legend else None
     print(result.summary(), file=sys.stdout)
+    for note in plan.notes:
+        print(f"note: {note}")
     for line in robot_notes(result.robot_sources, verbose=args.verbose):
         print(line)
     if args.output:

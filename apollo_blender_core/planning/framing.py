@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 import struct
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -45,11 +45,13 @@ _STL_RECORD = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("att
 class Framing:
     """World corners of what the replay shows: ``points (n, 3)`` on the sampled ``frame_numbers`` (what the camera
     fits: robots, markers and displays) and ``start_points (m, 3)`` of the robots and markers on the first frame
-    (what the lights and ground fit, as the scene opens)."""
+    (what the lights and ground fit, as the scene opens); ``robot_points (k, 3)``: the robots' link box corners on
+    the frame ``plan_framing`` was asked to focus on (empty without one, or without a robot)."""
 
     points: FloatArray
     start_points: FloatArray
     frame_numbers: NDArray[np.int64]
+    robot_points: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
 
 
 def sample_frame_indices(num_frames: int, count: int = FRAMING_SAMPLES) -> NDArray[np.int64]:
@@ -422,20 +424,41 @@ def display_points(tracks: Sequence[Any], frames: Any,
     sampled = np.unique(np.asarray(frames, np.int64))
     out = []
     for track in tracks:
-        geometry = track.geometry
-        if geometry is None:
-            continue
-        if isinstance(geometry, TrajectoryGeometry):
-            boxes, start, end = _ghost_boxes(geometry, sampled, bounds_of_robot(geometry.robot))
-        else:
-            boxes, start, end = _ELEMENT_BOXES[type(geometry)](geometry, sampled)
-        framed = stray_mask(boxes.mean(axis=1)) & np.isfinite(boxes).all(axis=(1, 2))
-        boxes, start, end = boxes[framed], start[framed], end[framed]
-        corners = [box_corners(np.stack([boxes[on, 0].min(axis=0), boxes[on, 1].max(axis=0)]))
-                   for on in ((start <= f) & (f < end) for f in sampled) if on.any()]
-        if corners:
-            out.append(np.unique(np.concatenate(corners), axis=0))
+        boxes = topic_frame_boxes(track, sampled, bounds_of_robot)
+        if len(boxes):
+            out.append(np.unique(box_corners(boxes).reshape(-1, 3), axis=0))
     return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+def topic_frame_boxes(track: Any, frames: NDArray[np.int64],
+                      bounds_of_robot: Callable[[Any], Sequence[FloatArray | None]] = link_bounds) -> FloatArray:
+    """World boxes ``(k, 2, 3)`` around what one display track shows on each of the sorted Blender ``frames`` that
+    show something of it (see :func:`display_points` for what frames an element)."""
+    geometry = track.geometry
+    if geometry is None:
+        return np.zeros((0, 2, 3))
+    if isinstance(geometry, TrajectoryGeometry):
+        boxes, start, end = _ghost_boxes(geometry, frames, bounds_of_robot(geometry.robot))
+    else:
+        boxes, start, end = _ELEMENT_BOXES[type(geometry)](geometry, frames)
+    framed = stray_mask(boxes.mean(axis=1)) & np.isfinite(boxes).all(axis=(1, 2))
+    boxes, start, end = boxes[framed], start[framed], end[framed]
+    out = [np.stack([boxes[on, 0].min(axis=0), boxes[on, 1].max(axis=0)])
+           for on in ((start <= f) & (f < end) for f in frames) if on.any()]
+    return np.asarray(out, np.float64).reshape(-1, 2, 3)
+
+
+def display_boxes(tracks: Sequence[Any], frames: Any,
+                  bounds_of_robot: Callable[[Any], Sequence[FloatArray | None]] = link_bounds) -> dict[str, FloatArray]:
+    """Per display topic: the world box ``(2, 3)`` around everything it shows on the Blender ``frames`` (topics
+    shown on none of them are left out)."""
+    sampled = np.unique(np.asarray(frames, np.int64))
+    out = {}
+    for track in tracks:
+        boxes = topic_frame_boxes(track, sampled, bounds_of_robot)
+        if len(boxes):
+            out[track.topic] = np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
+    return out
 
 
 def _ghost_boxes(trajectory: Any, frames: NDArray[np.int64], bounds: Sequence[FloatArray | None]) -> ElementBoxes:
@@ -467,11 +490,18 @@ _ELEMENT_BOXES: dict[type, Callable[[Any, NDArray[np.int64]], ElementBoxes]] = {
 
 
 def plan_framing(plan: Any, chains: Sequence[Any | None] = (), resources: Mapping[str, Path] | None = None, *,
-                 displays: Sequence[Any] = (), samples: int = FRAMING_SAMPLES) -> Framing:
+                 displays: Sequence[Any] = (), samples: int = FRAMING_SAMPLES, frame_indices: Any = None,
+                 focus_index: int | None = None) -> Framing:
     """What to frame over ``plan`` (a :class:`~apollo_blender_core.planning.replay.ReplayPlan`): its robots (with
     the URDD ``chains`` they are spawned from, one per robot or None), markers and, for the camera only, the world
-    ``displays`` (:class:`~.displays.DisplayTrack`, see :func:`display_points`), on ``samples`` frames."""
-    indices = sample_frame_indices(plan.num_frames, samples)
+    ``displays`` (:class:`~.displays.DisplayTrack`, see :func:`display_points`), on ``samples`` frames spread over
+    the replay, or on the frame indices ``frame_indices`` (0 = the first frame). ``focus_index``: the frame index
+    whose robot corners go into ``Framing.robot_points``."""
+    if frame_indices is None:
+        indices = sample_frame_indices(plan.num_frames, samples)
+    else:
+        chosen = np.unique(np.asarray(frame_indices, np.int64).reshape(-1))
+        indices = chosen[(chosen >= 0) & (chosen < plan.num_frames)]
     frame_numbers = np.asarray(plan.frame_numbers, np.int64)
     cache: dict[Path, FloatArray | None] = {}
 
@@ -495,6 +525,13 @@ def plan_framing(plan: Any, chains: Sequence[Any | None] = (), resources: Mappin
         framed: FloatArray = points[stray_mask(points, least=8)]
         return framed
 
+    focus = np.zeros((0, 3))
+    if focus_index is not None and 0 <= focus_index < plan.num_frames and plan.robots:
+        at = np.array([focus_index], np.int64)
+        focus = np.concatenate([robot_points(motion, bounds, at) for motion, bounds in zip(plan.robots, links,
+                                                                                            strict=True)])
+        focus = focus[np.all(np.isfinite(focus), axis=1)]
     # the lights and the ground stay with the robots and markers: a ground grown to a map would hide it
-    return Framing(points=corners(indices, displays), start_points=corners(indices[:1], ()),
-                   frame_numbers=frame_numbers[indices])
+    first = sample_frame_indices(plan.num_frames, samples)[:1]
+    return Framing(points=corners(indices, displays), start_points=corners(first, ()),
+                   frame_numbers=frame_numbers[indices], robot_points=focus)

@@ -175,6 +175,39 @@ def frame_stamps(start_ns: int, end_ns: int, fps: float, speed: float = 1.0) -> 
     return stamps
 
 
+def frame_range(text: str | None, first: int, last: int) -> tuple[int, int] | None:
+    """``"A:B"`` (inclusive Blender frames; negatives count from the end, -1 = the last; ``"A"`` = ``"A:A"``; an
+    empty side = that end) -> absolute frames clipped to ``first..last``; None for None.
+
+    Raises:
+        ReplayError: text that is not ``A:B`` of integers, an end before the start, or a range outside the frames.
+    """
+    if text is None:
+        return None
+    parts = text.split(":")
+    if len(parts) == 1:
+        parts = [parts[0], parts[0]]
+    if len(parts) != 2:
+        raise ReplayError(f"--frames must be A:B (e.g. 1:120 or -1:-1), got {text!r}")
+    count = last - first + 1
+
+    def absolute(part: str, default: int) -> int:
+        if part.strip() == "":
+            return default
+        try:
+            value = int(part)
+        except ValueError:
+            raise ReplayError(f"--frames must be integers A:B, got {text!r}") from None
+        return last + 1 + value if value < 0 else value
+
+    a, b = absolute(parts[0], first), absolute(parts[1], last)
+    if b < a:
+        raise ReplayError(f"--frames {text}: the end is before the start")
+    if b < first or a > last:
+        raise ReplayError(f"--frames {text} is outside the replayed frames {first}..{last} ({count} frames)")
+    return max(a, first), min(b, last)
+
+
 def _check_plan_size(t0: int, t1: int, span_start: int, topics: list[TopicSpan], robots: Sequence[Robot],
                      options: ReplayOptions) -> None:
     """Refuse, before any allocation, a window whose frames would be too many or too large for memory."""

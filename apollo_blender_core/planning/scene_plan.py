@@ -31,11 +31,18 @@ from apollo_blender_core.planning.displays import (
     points,
     trajectories,
 )
-from apollo_blender_core.planning.framing import Framing, ground_under_maps, plan_framing
+from apollo_blender_core.planning.framing import Framing, ground_under_maps
 from apollo_blender_core.planning.marker_stream import read_session_for_replay
 from apollo_blender_core.planning.markers import MarkerTimeline
 from apollo_blender_core.planning.markers.model import mesh_resource_file
-from apollo_blender_core.planning.replay import ReplayOptions, ReplayPlan, lookup_many_or_nan, plan_replay
+from apollo_blender_core.planning.picture import PictureCamera
+from apollo_blender_core.planning.replay import (
+    ReplayOptions,
+    ReplayPlan,
+    frame_range,
+    lookup_many_or_nan,
+    plan_replay,
+)
 from apollo_blender_core.planning.replay_robots import (
     RobotSource,
     assets_key,
@@ -43,6 +50,7 @@ from apollo_blender_core.planning.replay_robots import (
     robots_for_replay,
     safe_relative_path,
 )
+from apollo_blender_core.planning.scene_camera import FRAMING_CAMERAS, plan_scene_camera
 from apollo_blender_core.planning.scene_geometry import LIGHTING_PRESETS
 from apollo_blender_core.planning.stages import StageClock
 from apollo_blender_core.session.displays import DisplayLimits, DisplayReading, describe
@@ -52,8 +60,6 @@ if TYPE_CHECKING:
     from apollo_blender_core.urdd.chain import Chain
 
 LOOKS = ("none", *LIGHTING_PRESETS)
-#: ``camera`` values that fit a new camera: ``auto`` to everything shown, ``robot`` to the robots and markers only
-FRAMING_CAMERAS = ("auto", "robot")
 #: message type -> the kind of display track it becomes (``DisplayTrack.kind``)
 DISPLAY_KINDS = {msgtype: kind for kind, table in (
     (points.POINTS_KIND, points.PLANNERS), (lines.LINES_KIND, lines.PLANNERS), (arrows.ARROWS_KIND, arrows.PLANNERS),
@@ -93,13 +99,17 @@ class ScenePlan:
         framing: what the automatic camera, lights and ground fit (None when ``camera`` and ``look`` need none):
             the camera everything shown (with ``camera="robot"``: the robots and markers only), the lights and
             ground the robots and markers.
-        displays: one track per display topic read (``displays/<topic>`` collections in Blender).
-        camera: ``"auto"``, ``"robot"``, ``"none"`` or the name of a camera object of the scene.
+        displays: one track per display topic read (``displays/<topic>`` collections in Blender), their sizes in
+            pixels measured from ``picture``.
+        camera: a mode of :data:`~apollo_blender_core.planning.scene_camera.FRAMING_CAMERAS`, ``"none"`` or the
+            name of a camera object of the scene.
+        picture: the camera fitted to the framing, for the figure's resolution (None: no camera is fitted).
         look: a lighting preset of :data:`~apollo_blender_core.planning.scene_geometry.LIGHTING_PRESETS`
             (``"studio"`` also adds a ground plane) or ``"none"``.
         ground_z: height of the studio ground in the fixed frame (m; default 0), None for no ground.
         problems: warnings from reading, the robots and planning, each once.
         timings_s: wall time per stage (read, robot, plan, displays).
+        notes: lines to tell the user about choices made for them (a robot's neighbourhood framed in a still).
     """
 
     source: Path
@@ -113,6 +123,8 @@ class ScenePlan:
     ground_z: float | None = 0.0
     problems: list[str] = field(default_factory=list)
     timings_s: dict[str, float] = field(default_factory=dict)
+    picture: PictureCamera | None = None
+    notes: list[str] = field(default_factory=list)
 
     @property
     def chains(self) -> list[Chain | None]:
@@ -137,6 +149,10 @@ def plan_scene(
     progress: bool = False,
     display_options: DisplayOptions | None = None,
     display_topics: Collection[str] | None = None,
+    frames: str | None = None,
+    still: bool = False,
+    video: bool = False,
+    resolution: tuple[int, int] | None = None,
 ) -> ScenePlan:
     """Read ``source`` and prepare everything its scene needs.
 
@@ -147,8 +163,10 @@ def plan_scene(
             :func:`~apollo_blender_core.planning.replay_robots.robots_for_replay`); ``cache_dir`` also holds the
             marker meshes attached to the session.
         camera: ``"auto"`` (frame everything shown over the whole replay: robots, markers and displays, see
-            :func:`~apollo_blender_core.planning.framing.display_points`), ``"robot"`` (robots and markers only: a
-            large map or cloud does not shrink the robot), ``"none"``, or a camera object name.
+            :func:`~apollo_blender_core.planning.framing.display_points`; a still never shows its robot as a
+            speck), ``"all"`` (everything, however small the robot), ``"frame"`` or ``"instant"`` (what the
+            rendered frames show), ``"robot"`` (robots and markers only: a large map or cloud does not shrink the
+            robot), ``"none"``, or a camera object name (:mod:`~apollo_blender_core.planning.scene_camera`).
         look: ``"studio"`` (lights + ground plane), another lighting preset, or ``"none"``.
         ground_z: the studio ground's height in the fixed frame (m; default 0, where RViz draws its grid), None for
             no ground; with a map shown at or below it, the ground goes just under the lowest map.
@@ -156,6 +174,11 @@ def plan_scene(
         progress: a progress bar over the messages while reading.
         display_options: how displays look and how much of them is kept (default :class:`DisplayOptions`).
         display_topics: the display topics shown (None: every topic of a displayed type; empty: none).
+        frames: the frames rendered, as ``--frames`` takes them (``"A:B"``, ``"A"``; negatives count from the
+            end); None: a still's last frame, a video's every frame.
+        still, video: the render is pictures (PNG) or a video; neither: only the scene is made.
+        resolution: ``(width, height)`` of the figure, the pixels display sizes are counted in (default
+            :data:`~apollo_blender_core.planning.picture.FIGURE_RESOLUTION`).
 
     Raises:
         ReplayError: an unknown ``look``, a display topic the source does not have, or a source with neither a
@@ -192,16 +215,28 @@ def plan_scene(
                                replay.fixed_frame, lambda target, frame, at: lookup_many_or_nan(tf, target, frame, at),
                                session.header_to_log_ns, display_options,
                                robot=robot_sources[0].robot if robot_sources else None)
-    framing = None
-    if camera in FRAMING_CAMERAS or look != "none":
-        framing = plan_framing(replay, [s.chain for s in robot_sources], resources,
-                               displays=() if camera == "robot" else tracks)
+    shot = frame_range(frames, int(replay.frame_numbers[0]), replay.frame_end)
+
+    def replan(topics: Collection[str], sized: DisplayOptions) -> list[DisplayTrack]:
+        tf = session.tf
+        return plan_displays([session.displays[t] for t in topics], replay.stamps_ns, replay.frame_numbers,
+                             replay.fixed_frame, lambda target, frame, at: lookup_many_or_nan(tf, target, frame, at),
+                             session.header_to_log_ns, sized, robot=robot_sources[0].robot if robot_sources else None)
+
+    chains = [s.chain for s in robot_sources]
+    scene_camera = plan_scene_camera(replay, chains, resources, tracks, display_options, replan,
+                                     camera=camera if camera in FRAMING_CAMERAS else "auto", shot=shot, still=still,
+                                     video=video, resolution=resolution)
+    tracks = scene_camera.displays
+    framing = scene_camera.framing if camera in FRAMING_CAMERAS or look != "none" else None
+    picture = scene_camera.picture if camera in FRAMING_CAMERAS else None
+    notes = scene_camera.notes if camera in FRAMING_CAMERAS else []
     clock.end()
     problems += [p for p in replay.problems if p not in problems]
     problems += [p for track in tracks for p in track.problems if p not in problems]
     return ScenePlan(source=path, replay=replay, robot_sources=robot_sources, resources=resources, framing=framing,
                      displays=tracks, camera=camera, look=look, ground_z=ground_under_maps(ground_z, tracks),
-                     problems=problems, timings_s=clock.timings_s)
+                     problems=problems, timings_s=clock.timings_s, picture=picture, notes=notes)
 
 
 def display_reading(options: DisplayOptions, topics: Collection[str] | None) -> DisplayReading | None:

@@ -146,7 +146,7 @@ def test_odometry_shows_the_last_keep_arrows() -> None:
     messages = [Odometry("world", round(t * S), "base", np.array([0.2 * k, 0.1 * k, 0.0]),
                          np.array([0.0, 0.0, math.sin(0.1 * k), math.cos(0.1 * k)]), zeros, np.zeros(3), np.zeros(3),
                          zeros) for k, t in enumerate(log_times)]
-    obj = apply(ODOMETRY_TYPE, messages, log_times, odometry_keep=4, arrow_scale=0.5)
+    obj = apply(ODOMETRY_TYPE, messages, log_times, odometry_keep=4, arrow_scale=0.5, odometry_spacing=0.0)
     for frame in (1, 2, 4, 6, 9, 12, 20):
         newest = latest(log_times, frame)
         assert newest is not None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import re
 import subprocess
 import sys
@@ -13,8 +14,15 @@ import pytest
 from support.ros_messages import S, T, cdr, header, point
 
 from apollo_blender_core.cli import main
-from apollo_blender_core.cli.replay import parse_frames, parse_package_paths, parse_resolution
+from apollo_blender_core.cli.replay import (
+    add_display_arguments,
+    display_choice,
+    parse_frames,
+    parse_package_paths,
+    parse_resolution,
+)
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.planning.displays import DisplayOptions
 from apollo_blender_core.session import SessionWriter
 
 T0 = 1_700_000_000 * S
@@ -133,6 +141,23 @@ def test_user_mistakes_are_errors_not_tracebacks(tmp_path: Path, capsys: Any) ->
     assert ".png or .mp4" in capsys.readouterr().err
     assert main(["replay", str(tmp_path), "-o", str(tmp_path / "x.blend"), "--speed", "0"]) == 1
     assert "speed" in capsys.readouterr().err
+    assert main(["replay", str(tmp_path), "-o", str(tmp_path / "x.blend"), "--point-size", "3 furlongs"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: --point-size '3 furlongs': unknown unit 'furlongs'") and "Traceback" not in err
+    assert main(["replay", str(tmp_path), "-o", str(tmp_path / "x.blend"), "--point-size=-2px"]) == 1
+    assert "positive" in capsys.readouterr().err
+
+
+def test_point_sizes_take_pixels_or_metres_and_a_bare_number_keeps_metres() -> None:
+    def options(*extra: str) -> DisplayOptions:
+        parser = argparse.ArgumentParser()
+        add_display_arguments(parser)
+        return display_choice(parser.parse_args(list(extra)))[0]
+
+    assert (options().point_size_px, options().point_size_m) == (3.0, None)  # pixels of the picture by default
+    assert (options("--point-size", "5px").point_size_px, options("--point-size", "5px").point_size_m) == (5.0, None)
+    assert options("--point-size", "0.02m").point_size_m == 0.02
+    assert options("--point-size", "0.02").point_size_m == 0.02  # as before: metres
 
 
 # -- end to end (bpy) ----------------------------------------------------------------------------------------------

@@ -108,7 +108,7 @@ def test_odometry_keeps_a_trail_of_arrows_with_rviz_tolerances() -> None:
     xs = [0.0, 0.06, 0.12, 0.18, 0.24, 0.24, 0.30, 0.36, 0.42, 0.48]
     yaws = [0.0] * 5 + [0.2] * 5
     messages = [odometry(0.1 * k, x, yaw) for k, (x, yaw) in enumerate(zip(xs, yaws, strict=True))]
-    track = plan(ODOMETRY_TYPE, messages, [0.1 * k for k in range(10)], odometry_keep=3)
+    track = plan(ODOMETRY_TYPE, messages, [0.1 * k for k in range(10)], odometry_keep=3, odometry_spacing=0.0)
     g = track.geometry
     added = [0, 2, 4, 5, 7, 9]
     assert g.log_times_ns.tolist() == [round(0.1 * k * S) for k in added]
@@ -118,5 +118,22 @@ def test_odometry_keeps_a_trail_of_arrows_with_rviz_tolerances() -> None:
     assert g.end_frame[:3].tolist() == [added[3] + 1, added[4] + 1, added[5] + 1]
     assert track.counts.kept == 6 and track.counts.skipped_stride == 4
     all_kept = plan(ODOMETRY_TYPE, messages, [0.1 * k for k in range(10)], odometry_keep=0,
-                    odometry_position_tolerance_m=0.0).geometry
+                    odometry_position_tolerance_m=0.0, odometry_spacing=0.0).geometry
     assert all_kept.counts.size == 10 and set(all_kept.end_frame.tolist()) == {2**31 - 1}
+
+
+def test_odometry_arrows_lie_at_least_one_arrow_length_apart() -> None:
+    """30 messages 0.11 m apart along x: arrows of 0.65 m keep one message in six (RViz's rule alone: every one),
+    and a turn in place adds no arrow on top of the last."""
+    xs = [0.11 * k for k in range(30)] + [0.11 * 29]
+    yaws = [0.0] * 30 + [1.0]
+    messages = [odometry(0.1 * k, x, yaw) for k, (x, yaw) in enumerate(zip(xs, yaws, strict=True))]
+    times = [0.1 * k for k in range(31)]
+    spaced = plan(ODOMETRY_TYPE, messages, times, odometry_keep=0, arrow_scale=0.5).geometry
+    positions = spaced.T_world_arrow[:, 0, 3]
+    assert np.all(np.diff(positions) >= spaced.length_m - 1e-9)
+    np.testing.assert_allclose(positions, [0.0, 0.66, 1.32, 1.98, 2.64], atol=1e-9)
+    rviz = plan(ODOMETRY_TYPE, messages, times, odometry_keep=0, arrow_scale=0.5, odometry_spacing=0.0).geometry
+    assert rviz.counts.size == 31
+    wider = plan(ODOMETRY_TYPE, messages, times, odometry_keep=0, arrow_scale=0.5, odometry_spacing=2.0).geometry
+    assert np.all(np.diff(wider.T_world_arrow[:, 0, 3]) >= 2 * wider.length_m - 1e-9)

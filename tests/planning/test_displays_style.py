@@ -30,9 +30,10 @@ points: {color_map: viridis, color_range: [0, 2.5], color_by: axis, alpha: 0.5}
 /plan: {color: [0.1, 0.2, 0.3], size: 0.05, decay: 2}
 /camera/image_raw: {visible: false}
 /odom:
+/goal: {size: 5px}
 """)
     overrides = read_style(path)
-    assert set(overrides) == {"/scan", "/points", "/plan", "/camera/image_raw"}  # names get their slash
+    assert set(overrides) == {"/scan", "/points", "/plan", "/camera/image_raw", "/goal"}  # names get their slash
     scan = DisplayOptions(topic_overrides=overrides).for_topic("/scan")
     assert scan.flat_color == pytest.approx((1.0, 136 / 255, 0.0)) and scan.color_mode == "flat"
     assert scan.point_size_m == 0.02 and scan.decay_s == DECAY_ALL
@@ -43,6 +44,10 @@ points: {color_map: viridis, color_range: [0, 2.5], color_by: axis, alpha: 0.5}
     assert plan.line_width_m == 0.05 and plan.decay_s == 2.0 and plan.flat_color == (0.1, 0.2, 0.3)
     assert plan.arrow_scale * (plan.arrow_shaft_length_m + plan.arrow_head_length_m) == pytest.approx(0.05)
     assert DisplayOptions(topic_overrides=overrides).for_topic("/camera/image_raw").visible is False
+    # pixels of the picture, winning over metres given for every topic
+    goal = DisplayOptions(point_size_m=0.3, topic_overrides=overrides).for_topic("/goal")
+    assert (goal.point_size_px, goal.line_width_px, goal.arrow_length_px) == (5.0, 5.0, 5.0)
+    assert (goal.point_size_m, goal.line_width_m, goal.arrow_scale) == (None, None, None)
 
 
 def test_a_style_wins_over_the_command_line_for_its_topics_only(tmp_path: Path) -> None:
@@ -63,8 +68,8 @@ def test_a_style_wins_over_the_command_line_for_its_topics_only(tmp_path: Path) 
     ("/scan: {color_by: hue}\n", r"/scan: color_by: 'hue' is not a colouring: use one of auto, rgb"),
     ("/scan: {color_range: [3, 1]}\n", r"/scan: color_range: \[3, 1\]: give two finite numbers, min < max"),
     ("/scan: {color_range: wide}\n", r"/scan: color_range: 'wide': give \[min, max\]"),
-    ("/scan: {size: 3 furlongs}\n", r"/scan: size: '3 furlongs': give metres, e.g. 0.02m"),
-    ("/scan: {size: -1}\n", r"/scan: size: -1: give a size > 0"),
+    ("/scan: {size: 3 furlongs}\n", r"/scan: size: '3 furlongs': unknown unit 'furlongs'; use px \(pixels"),
+    ("/scan: {size: -1}\n", r"/scan: size: -1: the size must be a positive"),
     ("/scan: {decay: soon}\n", r"/scan: decay: decay 'soon': give seconds >= 0"),
     ("/scan: {visible: maybe}\n", r"/scan: visible: 'maybe': give true or false"),
     ("/scan: {alpha: 2}\n", r"/scan: alpha: 2: give an opacity within 0..1"),

@@ -10,7 +10,12 @@ lies at ``position + (shaft_length + head_length) * x_axis``. The proportions de
 Poses and pose arrays replace the previous message (or decay after ``decay_s``). Odometry keeps a trail, as RViz
 does: a message adds an arrow only when its pose moved at least ``odometry_position_tolerance_m`` or turned at
 least ``odometry_angle_tolerance_rad`` (the rotation angle between the two orientations) from the last arrow's
-pose in the message frame, and an arrow disappears when ``odometry_keep`` newer ones have been added.
+pose in the message frame, and lies at least ``odometry_spacing`` arrow lengths from it (1 by default: RViz's
+trail of 1.3 m arrows 0.1 m apart is a ribbon that hides the path), and an arrow disappears when ``odometry_keep``
+newer ones have been added.
+
+Arrow sizes default to pixels of the picture (``arrow_length_px``); until they are measured
+(:mod:`apollo_blender_core.planning.displays.sizes`) the arrows have RViz's proportions.
 """
 
 from __future__ import annotations
@@ -86,7 +91,9 @@ def _local_poses(message: Any) -> NDArray[np.float64]:
 
 
 def _moved_enough(messages: Sequence[Any], options: DisplayOptions) -> NDArray[np.int64]:
-    """Indices of the odometry messages that add an arrow (RViz's position and angle tolerances)."""
+    """Indices of the odometry messages that add an arrow: RViz's position and angle tolerances, and at least
+    ``odometry_spacing`` arrow lengths from the last arrow added (so that the trail stays readable)."""
+    spacing = options.odometry_spacing * options.arrow_length_m
     added: list[int] = []
     for i, message in enumerate(messages):
         if added:
@@ -96,6 +103,8 @@ def _moved_enough(messages: Sequence[Any], options: DisplayOptions) -> NDArray[n
             cosine = abs(float(q @ q_last)) / max(float(np.linalg.norm(q) * np.linalg.norm(q_last)), 1e-12)
             turned = 2.0 * float(np.arccos(min(cosine, 1.0)))
             if moved < options.odometry_position_tolerance_m and turned < options.odometry_angle_tolerance_rad:
+                continue
+            if moved < spacing:
                 continue
         added.append(i)
     return np.array(added, dtype=np.int64)
@@ -129,7 +138,7 @@ def plan_arrows(topic: DisplayMessages, context: DisplayContext) -> DisplayTrack
     counts.points_in = sum(len(getattr(m, "positions", [0])) for m in messages)
     start_frame, end_frame = context.blender_frames(first, stop)
     color = options.flat_rgba(POSE_RED)
-    s = options.arrow_scale
+    s = options.arrow_factor
     geometry = ArrowSet(
         T_world_arrow=np.concatenate(poses) if poses else np.zeros((0, 4, 4)),
         counts=np.array([p.shape[0] for p in poses], dtype=np.int64),

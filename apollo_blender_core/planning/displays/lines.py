@@ -96,7 +96,7 @@ def plan_lines(topic: DisplayMessages, context: DisplayContext) -> DisplayTrack:
         counts=np.array([p.shape[0] for p in polylines], dtype=np.int64),
         closed=topic.msgtype == POLYGON_STAMPED_TYPE,
         colors=np.repeat(color[None].astype(np.float32), len(polylines), axis=0),
-        start_frame=start_frame, end_frame=end_frame, log_times_ns=log_times, radius_m=options.line_width_m / 2)
+        start_frame=start_frame, end_frame=end_frame, log_times_ns=log_times, radius_m=options.line_diameter_m / 2)
     counts.kept = len(polylines)
     counts.skipped_unresolved = int((~resolved).sum())
     counts.points_kept = int(geometry.counts.sum())

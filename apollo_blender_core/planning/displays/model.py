@@ -56,6 +56,10 @@ def parse_decay(text: str | float) -> float:
     if not (math.isfinite(value) and value >= 0):
         raise ReplayError(f"decay {text!r}: give seconds >= 0 (0 = until the next message) or 'all'")
     return value
+RVIZ_POINT_SIZE_M = 0.01
+RVIZ_LINE_WIDTH_M = 0.03
+_PIXEL_SIZED = ("point_size_m", "line_width_m", "arrow_scale")
+"""Metre sizes that may be None: the size in pixels then applies."""
 
 
 @dataclass(frozen=True)
@@ -80,19 +84,31 @@ class DisplayOptions:
         background_srgb: the colour of the picture's background, sRGB (default white, the paper look's).
         alpha: opacity 0..1 multiplied into every colour.
         axis: ``"x"``, ``"y"`` or ``"z"`` (default: height) for axis colouring, in the fixed frame.
-        point_size_m: point diameter in metres (default 0.01, RViz's).
+        point_size_px: point diameter in pixels of the picture (default 3: a fine dot at 300 dpi, 0.25 mm, twice
+            Foxglove's 1.5 screen pixels), turned into metres at each display's distance from the camera
+            (:mod:`apollo_blender_core.planning.picture`).
+        point_size_m: point diameter in metres; None (default) = ``point_size_px``. Without a camera to measure
+            pixels with, a pixel size stands for RViz's 0.01 m.
         voxel_size_m: keep one point per cube of this edge (in the fixed frame) per message; 0 (default) = off.
         max_points_per_message: at most this many points per message, picked evenly through it (default 20 000).
         time_stride_s: keep at most one message per this many seconds of log time; 0 (default) = every message.
         max_points_per_topic: total kept points of a topic (default 10 000 000, about 360 MB in Blender); beyond
             it only every k-th message is kept (k grows as needed, reported in the track's problems). A 5-minute
             10 Hz cloud of 30 000 points keeps 20 000 points of every 7th message (8.6 M points).
-        line_width_m: width of path and polygon lines (default 0.03, RViz's billboard width).
+        line_width_px: width of path and polygon lines in pixels of the picture (default 4: a 1 pt line, 0.35 mm,
+            at 300 dpi).
+        line_width_m: that width in metres; None (default) = ``line_width_px`` (RViz's 0.03 m without a camera).
         arrow_shaft_length_m, arrow_shaft_radius_m, arrow_head_length_m, arrow_head_radius_m: arrow proportions
             (defaults 1, 0.05, 0.3, 0.1: RViz's Pose display); ``arrow_scale`` multiplies all four.
+        arrow_length_px: base to tip of an arrow in pixels of the picture (default 60: about 5 mm at 300 dpi, a
+            thirty-second of the figure's width), the proportions kept.
+        arrow_scale: the factor on the proportions instead; None (default) = ``arrow_length_px`` (1 without a
+            camera: RViz's 1.3 m arrow).
         odometry_keep: odometry arrows kept on screen (default 100, RViz's); 0 = all.
         odometry_position_tolerance_m, odometry_angle_tolerance_rad: an odometry message adds an arrow only when
             it moved this far or turned this much since the last one added (defaults 0.1 and 0.1, RViz's).
+        odometry_spacing: and only when it lies at least this many arrow lengths from the last arrow added
+            (default 1: trail arrows never overlap into a ribbon); 0 = RViz's tolerances alone.
         map_color_scheme: ``"auto"`` (default: costmap for topics naming one), ``"map"``, ``"costmap"`` or ``"raw"``.
         max_versions: maps, camera images and planned trajectories kept per topic (default 16), evenly picked.
         image_distance_m: how far in front of its camera an image is shown (default 1).
@@ -112,20 +128,24 @@ class DisplayOptions:
     background_srgb: tuple[float, float, float] = (1.0, 1.0, 1.0)
     alpha: float = 1.0
     axis: Literal["x", "y", "z"] = "z"
-    point_size_m: float = 0.01
+    point_size_px: float = 3.0
+    point_size_m: float | None = None
     voxel_size_m: float = 0.0
     max_points_per_message: int = 20_000
     time_stride_s: float = 0.0
     max_points_per_topic: int = 10_000_000
-    line_width_m: float = 0.03
+    line_width_px: float = 4.0
+    line_width_m: float | None = None
     arrow_shaft_length_m: float = 1.0
     arrow_shaft_radius_m: float = 0.05
     arrow_head_length_m: float = 0.3
     arrow_head_radius_m: float = 0.1
-    arrow_scale: float = 1.0
+    arrow_length_px: float = 60.0
+    arrow_scale: float | None = None
     odometry_keep: int = 100
     odometry_position_tolerance_m: float = 0.1
     odometry_angle_tolerance_rad: float = 0.1
+    odometry_spacing: float = 1.0
     map_color_scheme: str = "auto"
     max_versions: int = 16
     image_distance_m: float = 1.0
@@ -156,9 +176,10 @@ class DisplayOptions:
                 raise ReplayError(f"display option {name}={color!r}: give sRGB (r, g, b), each within 0..1")
         for name in ("decay_s", "point_size_m", "voxel_size_m", "time_stride_s", "line_width_m",
                      "arrow_shaft_length_m", "arrow_shaft_radius_m", "arrow_head_length_m", "arrow_head_radius_m",
-                     "arrow_scale", "odometry_position_tolerance_m", "odometry_angle_tolerance_rad"):
+                     "arrow_scale", "odometry_position_tolerance_m", "odometry_angle_tolerance_rad",
+                     "point_size_px", "line_width_px", "arrow_length_px", "odometry_spacing"):
             value = getattr(self, name)
-            if name == "decay_s" and value == DECAY_ALL:
+            if (name == "decay_s" and value == DECAY_ALL) or (value is None and name in _PIXEL_SIZED):
                 continue
             if not np.isfinite(value) or value < 0:
                 raise ReplayError(f"display option {name}={value!r}: must be a finite number >= 0")
@@ -186,6 +207,26 @@ class DisplayOptions:
         """These options with ``topic``'s overrides applied."""
         changes = self.topic_overrides.get(topic)
         return dataclasses.replace(self, topic_overrides={}, **changes) if changes else self
+
+    @property
+    def point_diameter_m(self) -> float:
+        """The point size in metres: ``point_size_m``, else RViz's 0.01 m (a pixel size not yet measured)."""
+        return RVIZ_POINT_SIZE_M if self.point_size_m is None else self.point_size_m
+
+    @property
+    def line_diameter_m(self) -> float:
+        """The line width in metres: ``line_width_m``, else RViz's 0.03 m (a pixel size not yet measured)."""
+        return RVIZ_LINE_WIDTH_M if self.line_width_m is None else self.line_width_m
+
+    @property
+    def arrow_factor(self) -> float:
+        """The factor on the arrow proportions: ``arrow_scale``, else 1 (a pixel size not yet measured)."""
+        return 1.0 if self.arrow_scale is None else self.arrow_scale
+
+    @property
+    def arrow_length_m(self) -> float:
+        """Base to tip of an arrow, in metres, at :attr:`arrow_factor`."""
+        return (self.arrow_shaft_length_m + self.arrow_head_length_m) * self.arrow_factor
 
 
 @dataclass

@@ -266,7 +266,7 @@ def plan_points(topic: DisplayMessages, context: DisplayContext) -> DisplayTrack
         points=np.concatenate([kept[p] for p in order]) if order else np.zeros((0, 3), np.float32),
         colors=np.concatenate([colored[p] for p in order]) if order else np.zeros((0, 4), np.float32),
         counts=np.array([kept[p].shape[0] for p in order], dtype=np.int64),
-        start_frame=start_frame, end_frame=end_frame, log_times_ns=log_times, radius_m=options.point_size_m / 2,
+        start_frame=start_frame, end_frame=end_frame, log_times_ns=log_times, radius_m=options.point_diameter_m / 2,
         color_scales=scales)
     counts.kept = len(order)
     counts.points_kept = int(geometry.counts.sum())

@@ -16,7 +16,8 @@ key             value
 ``color_by``    ``auto``, ``rgb``, ``intensity``, ``axis``, ``range`` or ``flat`` (as ``--color-by``)
 ``color_map``   ``turbo``, ``viridis``, ``gray`` or ``rainbow`` (as ``--color-map``)
 ``color_range`` ``[min, max]`` or ``"min:max"`` (as ``--color-range``)
-``size``        a point's diameter, a line's width or an arrow's length: metres, as ``0.02m`` or a bare number
+``size``        a point's diameter, a line's width or an arrow's length: pixels of the picture (``3px``) or
+                metres (``0.02m`` or a bare number)
 ``decay``       seconds, or ``all`` (as ``--decay``)
 ``visible``     ``false`` hides the topic (as leaving it out of ``--displays``)
 ``alpha``       opacity, 0..1
@@ -41,9 +42,9 @@ from typing import Any
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.colors import COLOR_MAPS, parse_color
 from apollo_blender_core.planning.displays.model import COLOR_MODES, DisplayOptions, parse_decay
+from apollo_blender_core.planning.picture import parse_size
 
 _BARE_HASH = re.compile(r":\s+#[0-9a-fA-F]{3,6}\b")
-_METRES = re.compile(r"\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(m)?\s*")
 
 
 def _color(value: Any) -> dict[str, Any]:
@@ -70,18 +71,18 @@ def _color_range(value: Any) -> dict[str, Any]:
 
 
 def _size(value: Any) -> dict[str, Any]:
-    match = _METRES.fullmatch(value) if isinstance(value, str) else None
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        metres = float(value)
-    elif match is not None:
-        metres = float(match.group(1))
-    else:
-        raise ValueError(f"{value!r}: give metres, e.g. 0.02m or 0.02")
-    if not (math.isfinite(metres) and metres > 0):
-        raise ValueError(f"{value!r}: give a size > 0")
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise ValueError(f"{value!r}: give pixels or metres, e.g. 3px, 0.02m or 0.02")
+    try:
+        size = parse_size(value, "")
+    except ReplayError as exc:
+        raise ValueError(str(exc)) from None
+    if size.unit == "px":
+        return {"point_size_px": size.value, "line_width_px": size.value, "arrow_length_px": size.value,
+                "point_size_m": None, "line_width_m": None, "arrow_scale": None}
     d = DisplayOptions()
-    return {"point_size_m": metres, "line_width_m": metres,
-            "arrow_scale": metres / (d.arrow_shaft_length_m + d.arrow_head_length_m)}
+    return {"point_size_m": size.value, "line_width_m": size.value,
+            "arrow_scale": size.value / (d.arrow_shaft_length_m + d.arrow_head_length_m)}
 
 
 def _decay(value: Any) -> dict[str, Any]:
