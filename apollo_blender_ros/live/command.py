@@ -107,6 +107,8 @@ def run_live(args: argparse.Namespace) -> int:
             engine.mirror.builder.wait(60.0)
             view.apply(engine.step())
         engine.close()
+        for line in engine.mirror.displays.skipped_lines():
+            print(f"warning: {line}", file=sys.stderr)
     if view is not None:
         from apollo_blender_core.blender.scene import save_blend
 

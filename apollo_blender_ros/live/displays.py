@@ -30,6 +30,7 @@ from apollo_blender_core.planning.displays.model import DisplayContext
 from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
 from apollo_blender_core.session.decode.displays import decode_shown
 from apollo_blender_core.session.decode.poses import ODOMETRY_TYPE
+from apollo_blender_core.session.displays import skipped_line
 
 #: The Blender frame number of "now": the smallest int attribute value, so spans start before any frame.
 SHOWN_FROM = -(2**31)
@@ -54,6 +55,8 @@ class DisplayMirror:
         self.tracks: dict[str, DisplayTrack] = {}
         self.skipped: dict[str, int] = {}
         """Topic -> messages skipped so far (they do not decode or cannot be shown)."""
+        self._checked: dict[str, int] = {}
+        self._first_reason: dict[str, tuple[str, str]] = {}  # topic -> (msgtype, reason)
         self._report = report
         self._reported: set[str] = set()
         self._kept: dict[str, tuple[str, deque[tuple[int, Any]]]] = {}  # topic -> (msgtype, (log_ns, message))
@@ -77,10 +80,12 @@ class DisplayMirror:
             kept = self._kept[topic] = (msgtype, deque(maxlen=self._history(topic, msgtype)))
         history = kept[1]
         for data in datas[-(history.maxlen or 1):]:
+            self._checked[topic] = self._checked.get(topic, 0) + 1
             try:
                 checked = decode_shown(msgtype, data)
             except MalformedMessageError as exc:
                 self.skipped[topic] = self.skipped.get(topic, 0) + 1
+                self._first_reason.setdefault(topic, (msgtype, str(exc)))
                 self._once(f"skipped:{topic}", f"display {topic}: a {msgtype} message is skipped, not shown ({exc}); "
                            "later ones that cannot be shown are skipped and counted without a word")
                 continue
@@ -127,6 +132,12 @@ class DisplayMirror:
             self._changed.add(topic)
             self._removed.discard(topic)
         self._dirty.clear()
+
+    def skipped_lines(self) -> list[str]:
+        """One line per topic that skipped messages: how many of those checked, and the first reason (what
+        replay's summary says of a topic)."""
+        return [skipped_line(topic, msgtype, self.skipped[topic], self._checked[topic], reason)
+                for topic, (msgtype, reason) in sorted(self._first_reason.items())]
 
     def take_changes(self) -> tuple[list[str], list[str]]:
         """(topics planned anew, topics no longer shown) since the last call."""

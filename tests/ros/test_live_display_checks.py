@@ -40,6 +40,8 @@ def test_a_message_that_cannot_be_shown_is_skipped_and_the_rest_is_shown() -> No
     assert len(mirror.tracks["/scan"].geometry.points) == 20
     assert reports == [f"warning: display /goal: a {GOAL} message is skipped, not shown (position (nan, 0.2, 0) is "
                        "not finite); later ones that cannot be shown are skipped and counted without a word"]
+    assert mirror.skipped_lines() == [f"/goal: 2 of 3 {GOAL} message(s) read are skipped, not shown (first: position "
+                                      "(nan, 0.2, 0) is not finite)"]
 
 
 def test_a_near_unit_quaternion_is_normalised_and_said_once() -> None:
