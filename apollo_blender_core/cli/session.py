@@ -203,7 +203,8 @@ def run_info(args: argparse.Namespace) -> int:
         checked = "all checked" if d["checked"] == d["count"] else f"{d['checked']} checked"
         skipped = f", {d['skipped']} skipped" if d["skipped"] else ""  # the reason is in the problems
         print(f"  display   {name}  {d['count']} messages ({checked}{skipped}), {d['bytes'] / 1e6:.2f} MB -> "
-              f"{d['kind']}" + (f" (first shown: {d['first']})" if d["first"] else ""))
+              f"{d['kind']}" + (f" (first shown: {d['first']}" + (f", coloured by {d['color']}" if d["color"] else "")
+                                + ")" if d["first"] else ""))
     if abs(session.header_to_log_ns) > 1e9:
         side = "before" if session.header_to_log_ns > 0 else "after"
         print(f"  clock     header stamps lie {abs(session.header_to_log_ns) / 1e9:.3f} s {side} log time "

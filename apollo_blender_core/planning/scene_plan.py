@@ -31,6 +31,8 @@ from apollo_blender_core.planning.displays import (
     points,
     trajectories,
 )
+from apollo_blender_core.planning.displays.points import PLANNERS as POINTS_PLANNERS
+from apollo_blender_core.planning.displays.points import auto_color_name
 from apollo_blender_core.planning.framing import Framing, ground_under_maps
 from apollo_blender_core.planning.marker_stream import read_session_for_replay
 from apollo_blender_core.planning.markers import MarkerTimeline
@@ -297,8 +299,10 @@ def marker_resource_files(timeline: MarkerTimeline, assets: Mapping[str, bytes],
 def display_topics_summary(session: Session) -> dict[str, dict[str, object]]:
     """Per display topic of ``session`` (read with display topics, e.g. ``DisplayReading(first_only=True)``): its
     type, message count, CDR bytes, the display kind replay makes of it, the size of its first message shown, how
-    many messages were checked with the display rule, how many of them are skipped and the first reason."""
+    many messages were checked with the display rule, how many of them are skipped and the first reason, and what
+    the default colours of a cloud or scan show (``color``: rgb, intensity, height or range; "" for other kinds)."""
     return {name: {"type": m.msgtype, "count": m.received, "bytes": m.size_bytes,
-                   "kind": DISPLAY_KINDS.get(m.msgtype, "not shown"), "first": describe(m), "checked": m.checked,
-                   "skipped": m.skipped, "skip_reason": m.skip_reason}
+                   "kind": DISPLAY_KINDS.get(m.msgtype, "not shown"), "first": describe(m),
+                   "color": auto_color_name(m.messages[0]) if m.messages and POINTS_PLANNERS.get(m.msgtype) else "",
+                   "checked": m.checked, "skipped": m.skipped, "skip_reason": m.skip_reason}
             for name, m in session.displays.items()}

@@ -166,3 +166,10 @@ def test_add_arrows_paper_builder() -> None:
     got = evaluated_vertices(obj, 1)
     assert_arrows(got, T, 0.7, 0.08)
     np.testing.assert_allclose(arrow_tips(T, 0.7)[2], [0, 2.7, 0], atol=1e-12)
+
+
+def test_flat_colours_are_contrasted_against_the_background_the_scene_shows() -> None:
+    from apollo_blender_core.blender.scene import PAPER_BACKGROUND_RGB
+    from apollo_blender_core.model.colors import linear_to_srgb
+
+    np.testing.assert_allclose(linear_to_srgb(PAPER_BACKGROUND_RGB), DisplayOptions().background_srgb, atol=1e-6)

@@ -113,7 +113,8 @@ def test_info_lists_the_display_topics_with_counts_sizes_and_kinds(session: Path
     assert main(["info", str(session)]) == 0
     out = capsys.readouterr().out
     assert "  display   /points  5 messages (all checked, 2 skipped), " in out
-    assert "-> points (first shown: 50 points)" in out
+    assert "-> points (first shown: 50 points, coloured by height)" in out
+    assert "/scan  3 messages (all checked), 0.00 MB -> points (first shown: 20 points, coloured by range)" in out
     assert "/map  3 messages (all checked)" in out and "-> map (first shown: 10 x 8 cells of 0.1 m)" in out
     assert "/camera/image_raw  3 messages (all checked)" in out
     assert "-> camera_image (first shown: 8 x 6 pixels (rgb8))" in out
@@ -121,6 +122,7 @@ def test_info_lists_the_display_topics_with_counts_sizes_and_kinds(session: Path
     displays = json.loads(capsys.readouterr().out)["displays"]
     assert set(displays) == set(DISPLAY_TOPICS)
     assert displays["/scan"]["kind"] == "points" and displays["/scan"]["count"] == 3
+    assert (displays["/scan"]["color"], displays["/map"]["color"]) == ("range", "")
     assert displays["/display_planned_path"]["kind"] == "trajectory"
     assert displays["/points"]["bytes"] > sum(12 * n for n in CLOUD_POINTS)
     assert (displays["/points"]["checked"], displays["/points"]["skipped"]) == (5, 2)

@@ -156,6 +156,13 @@ def color_field(message: Any, keep: NDArray[np.int64], options: DisplayOptions, 
     return "range" if isinstance(message, LaserScan) else "axis"
 
 
+def auto_color_name(message: Any) -> str:
+    """What ``auto`` colours a cloud or scan message by, in a legend's words: ``"rgb"``, ``"intensity"``,
+    ``"height"`` or ``"range"``."""
+    mode = color_field(message, np.arange(len(message.points), dtype=np.int64), DisplayOptions(), set())
+    return mode if mode == "rgb" else scale_name(mode, DisplayOptions())[0]
+
+
 def field_values(message: Any, mode: str, local: NDArray[np.float64], world: NDArray[np.float64],
                  keep: NDArray[np.int64], options: DisplayOptions) -> NDArray[np.float32]:
     """(k,) the values a colour map colours, for the kept points (``local``: in the message's frame, ``world``:
