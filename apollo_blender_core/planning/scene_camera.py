@@ -5,7 +5,9 @@ Modes (``--camera``):
 
 - ``auto`` (default): everything shown over the whole replay (robots, markers, displays); but in a still where the
   robot would be a speck (its box under :data:`ROBOT_MIN_SHARE` of the picture's height) the robot's neighbourhood
-  (:data:`NEIGHBOURHOOD_DIAGONALS` robot diagonals wide) instead, with a note saying how to see everything;
+  (:data:`NEIGHBOURHOOD_DIAGONALS` robot diagonals wide) instead, and in a still without a robot whose frame would
+  show in a corner of the whole replay (under :data:`CONTENT_MIN_SHARE` of the picture) what that frame shows, each
+  with a note saying how to see everything;
 - ``all``: everything shown over the whole replay, however small the robot;
 - ``frame`` (alias ``instant``): what the rendered frames show (a still: its frame), with the same speck rule;
 - ``robot``: the robots and markers over the whole replay.
@@ -40,6 +42,9 @@ ROBOT_MIN_SHARE = 0.2
 """A still's robot spans at least this share of the picture's height (its box's larger projected side)."""
 NEIGHBOURHOOD_DIAGONALS = 4.0
 """A speck robot's still frames a cube this many robot diagonals wide around it."""
+CONTENT_MIN_SHARE = 0.5
+"""Without a robot, an ``auto`` still frames its own frame when what it shows would span less than this share of
+the picture framed for the whole replay (the last scan of a long run in a corner of the run)."""
 
 Replan = Callable[[Sequence[str], DisplayOptions], list[DisplayTrack]]
 """Plan these display topics anew with these options."""
@@ -82,6 +87,13 @@ def still_index(shot: tuple[int, int] | None, num_frames: int, frame_start: int,
     if shot is None:
         return num_frames - 1
     return shot[0] - frame_start if shot[0] == shot[1] else None
+
+
+def picture_share(picture: PictureCamera, points: FloatArray) -> float:
+    """The larger share of the picture's width or height that ``points (n, 3)`` span in it (0 without points)."""
+    if len(points) == 0:
+        return 0.0
+    return float(np.max(np.ptp(picture.pixels(points), axis=0) / np.asarray(picture.resolution, np.float64)))
 
 
 def robot_neighbourhood(points: FloatArray, robot: FloatArray,
@@ -152,15 +164,24 @@ def plan_scene_camera(replay: ReplayPlan, chains: Sequence[Any | None], resource
     framing = frame(framed_tracks)
     sampled = np.asarray(replay.frame_numbers, np.int64)[sample_frame_indices(replay.num_frames)]
     notes: list[str] = []
+    kept_notes: list[str] = []
     picture = _fit(framing, size, notes)
+    if camera == "auto" and focus is not None and not replay.robots and picture is not None:
+        shown = plan_framing(replay, chains, resources, displays=framed_tracks, frame_indices=[focus])
+        share = picture_share(picture, shown.points)
+        if 0 < share < CONTENT_MIN_SHARE:  # a robotless still whose frame is a corner of the whole replay
+            indices, framing = shown.frame_numbers - frame_start, shown
+            picture = _fit(framing, size, notes)
+            kept_notes.append(f"what the still shows would fill {100 * share:.0f} % of the picture framed for the "
+                              "whole replay: the still frames its own frame; --camera all frames everything")
     if picture is None or not tracks:
-        return SceneCamera(framing, picture, list(tracks), notes)
+        return SceneCamera(framing, picture, list(tracks), kept_notes + notes)
     sized = _measured(tracks, options, picture, framing, replan, sampled)
     framing = frame(() if camera == "robot" else sized)  # framed again with the sizes measured
     notes.clear()
     picture = _fit(framing, size, notes) or picture
     sized = _measured(tracks, options, picture, framing, replan, sampled)  # and measured from the camera now fitted
-    return SceneCamera(framing, picture, sized, notes)
+    return SceneCamera(framing, picture, sized, kept_notes + notes)
 
 
 def _fit(framing: Framing, resolution: tuple[int, int], notes: list[str]) -> PictureCamera | None:

@@ -3,6 +3,7 @@ whole replay, everything framed lies inside the picture's margin, and a still ne
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -16,6 +17,7 @@ from apollo_blender_core.planning.scene_camera import (
     NEIGHBOURHOOD_DIAGONALS,
     ROBOT_MIN_SHARE,
     framed_indices,
+    picture_share,
     plan_scene_camera,
 )
 from apollo_blender_core.planning.scene_plan import plan_scene
@@ -116,3 +118,29 @@ def test_a_video_and_a_robot_that_fills_the_picture_keep_the_whole_view(plans: d
     assert speck_camera(plan, "auto", still=False, video=True).notes == []
     # the session's own displays do not dwarf the robot: no neighbourhood
     assert plans["auto"].notes == [] and robot_share(plan, plans["auto"].picture) >= ROBOT_MIN_SHARE
+
+
+def test_a_robotless_still_frames_its_own_frame_when_the_replay_dwarfs_it(plans: dict[str, Any]) -> None:
+    """A scan near the origin for most of the replay, then one 50 m away on the last frame: the still of the last
+    frame shows that scan, not a corner of the whole run."""
+    replay = dataclasses.replace(plans["auto"].replay, robots=[])
+    last = replay.frame_end
+    rng = np.random.default_rng(9)
+    points = np.concatenate([rng.uniform([0, 0, 0], [1, 1, 0.2], (200, 3)),
+                             rng.uniform([50, 0, 0], [51, 1, 0.2], (200, 3))]).astype(np.float32)
+    geometry = PointSet(points, np.ones((400, 4), np.float32), np.array([200, 200]), np.array([1, last], np.int32),
+                        np.array([last, last + 1], np.int32), np.zeros(2, np.int64), 0.005)
+    tracks = [DisplayTrack("/scan", "sensor_msgs/msg/LaserScan", "points", geometry, DisplayCounts(2, 2))]
+
+    def camera(mode: str, still: bool = True) -> Any:
+        return plan_scene_camera(replay, [], {}, tracks, DisplayOptions(), lambda topics, options: [], camera=mode,
+                                 still=still)
+
+    close = camera("auto")
+    assert close.framing.frame_numbers.tolist() == [last]
+    (note,) = close.notes
+    assert "--camera all" in note
+    assert picture_share(close.picture, points[200:].astype(np.float64)) > 0.5
+    for everything in (camera("all"), camera("auto", still=False)):
+        assert everything.notes == [] and len(everything.framing.frame_numbers) > 1
+        assert picture_share(everything.picture, points[200:].astype(np.float64)) < 0.1
