@@ -376,3 +376,17 @@ def test_wild_values_are_judged_without_numpy_warnings() -> None:
         assert rejected("/goal", huge_quaternion) == "orientation (1e+300, 0, 0, 1) has norm inf, far from 1"
         assert rejected("/display_planned_path", huge_joint) == (
             f"trajectory[0] points positions[0] (1e+30) lies beyond {MAX_COORDINATE_M:g} m")
+
+
+def test_images_of_encodings_no_display_shows_are_rejected() -> None:
+    def yuv(m: Any) -> None:
+        m.encoding, m.step = "yuv422", 16
+        m.data = np.zeros(6 * 16, np.uint8)
+
+    def depth(m: Any) -> None:
+        m.encoding, m.step = "32FC1", 32
+        m.data = np.frombuffer(np.full(48, np.nan, "<f4").tobytes(), np.uint8).copy()  # all holes: still an image
+
+    assert rejected("/camera/image_raw", yuv) == ("encoding 'yuv422' cannot be shown (use rgb8, bgr8, mono8, mono16 "
+                                                  "or a single-channel depth image)")
+    assert shown("/camera/image_raw", depth).message.encoding == "32FC1"

@@ -47,7 +47,7 @@ from apollo_blender_core.planning.displays.model import (
     report_unresolved,
 )
 from apollo_blender_core.planning.frame_time import arrival_stamps
-from apollo_blender_core.session.decode.camera import CompressedImage, compressed_pixels
+from apollo_blender_core.session.decode.camera import SHOWN_ENCODINGS, CompressedImage, compressed_pixels, shown_as
 from apollo_blender_core.session.decode.checks import usable_projections
 from apollo_blender_core.session.displays import DisplayMessages
 
@@ -242,18 +242,17 @@ def image_rgba(image: Any) -> NDArray[np.uint8]:
     channels = pixels.shape[2]
     if encoding in ("bgr8", "bgra8", "bgr16", "bgra16", "8uc3", "8uc4"):
         pixels = pixels[..., [2, 1, 0, 3][:channels]]
-    colour = encoding.startswith(("rgb", "bgr", "mono", "8uc")) or (channels > 1 and encoding == "rgb8")
-    if colour and pixels.dtype in (np.uint8, np.uint16) and channels in (1, 3, 4):
+    shown = shown_as(encoding, pixels.dtype, channels)
+    if shown == "colour":
         values = pixels.astype(np.uint8) if pixels.dtype == np.uint8 else (pixels >> 8).astype(np.uint8)
-    elif channels == 1:
+    elif shown == "stretched":
         data = pixels.astype(np.float64)
         finite = np.isfinite(data)
         low, high = (data[finite].min(), data[finite].max()) if finite.any() else (0.0, 1.0)
         scaled = np.where(finite, (data - low) / max(high - low, 1e-12), 0.0)
         values = np.round(255 * scaled).astype(np.uint8)
     else:
-        raise ReplayError(f"image encoding {image.encoding!r} cannot be shown (use rgb8, bgr8, mono8, mono16 or a "
-                          "single-channel depth image)")
+        raise ReplayError(f"image encoding {image.encoding!r} cannot be shown (use {SHOWN_ENCODINGS})")
     rgba = np.full((*values.shape[:2], 4), 255, np.uint8)
     rgba[..., :3] = values[..., :3] if values.shape[2] >= 3 else values[..., :1]
     if values.shape[2] == 4:

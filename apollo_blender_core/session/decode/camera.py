@@ -109,6 +109,21 @@ def pixel_layout(encoding: str) -> tuple[np.dtype[Any], int]:
     )
 
 
+SHOWN_ENCODINGS = "rgb8, bgr8, mono8, mono16 or a single-channel depth image"
+"""The image encodings a display can show, in words (what :func:`shown_as` accepts)."""
+
+
+def shown_as(encoding: str, dtype: np.dtype[Any], channels: int) -> str | None:
+    """How pixels of ``encoding`` (numpy ``dtype``, ``channels`` per pixel) are shown: ``"colour"`` (8- and 16-bit
+    rgb, bgr, mono and 8UC encodings, as they are), ``"stretched"`` (any other single-channel image, from its finite
+    minimum to maximum, as RViz does), or None (Bayer, YUV, multi-channel non-colour: not shown)."""
+    name = encoding.lower()
+    colour = name.startswith(("rgb", "bgr", "mono", "8uc"))
+    if colour and dtype in (np.uint8, np.uint16) and channels in (1, 3, 4):
+        return "colour"
+    return "stretched" if channels == 1 else None
+
+
 def decode_camera_info(data: bytes) -> CameraInfo:
     """Decode one CameraInfo CDR message (raises MalformedMessageError on bad bytes)."""
     cur = CdrCursor(data, CAMERA_INFO_TYPE)

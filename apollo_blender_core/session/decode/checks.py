@@ -15,6 +15,8 @@ rule, after RViz's displays (which reject a message that "contains invalid float
   poses, a polygon without points, a map or image without cells, a trajectory without points) is not shown;
 - the points of a cloud or scan with a non-finite intensity, or beyond :data:`MAX_COORDINATE_M`, are dropped as
   holes are (the note says how many);
+- an Image's encoding is one a display can show (:func:`.camera.shown_as`: not Bayer, YUV or multi-channel
+  non-colour);
 - a CameraInfo needs a usable ``K`` or ``P`` (both focal lengths positive, every entry finite); with ``K`` unusable
   and ``P`` usable it is shown through ``P`` (the note says so).
 
@@ -251,6 +253,8 @@ def _camera_info(m: camera.CameraInfo) -> Checked:
 def _image(m: camera.Image) -> Checked:
     if m.width * m.height == 0:
         _fail(f"empty: an image of {m.width} x {m.height} pixels")
+    if camera.shown_as(m.encoding, m.pixels.dtype, m.pixels.shape[2]) is None:
+        _fail(f"encoding {m.encoding!r} cannot be shown (use {camera.SHOWN_ENCODINGS})")
     return Checked(m)
 
 
