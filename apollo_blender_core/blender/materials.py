@@ -13,10 +13,10 @@ What each engine shows:
   faces only).
 - Workbench: it has no per-object choice between a colour attribute and ``obj.color``. Its colour type is per
   scene: ``'OBJECT'`` shows ``obj.color`` with alpha (mesh-coloured objects: their mean colour); ``'VERTEX'`` (the
-  UI's *Attribute*) shows each mesh's colour attribute, opaque, and plain grey on meshes without one (measured on
-  5.0: no fallback to ``obj.color``). :func:`~apollo_blender_core.blender.scene.apply_look` picks ``'VERTEX'``
-  when every visible object shows mesh colours (the ground plane carries its colour as an attribute too), else
-  ``'OBJECT'``.
+  UI's *Attribute*) shows each mesh's active colour attribute, opaque, and the material's viewport colour on meshes
+  without one. :func:`~apollo_blender_core.blender.scene.apply_look` picks ``'VERTEX'`` and gives every object
+  coloured through ``obj.color`` a modifier that writes it into the attribute
+  (:mod:`apollo_blender_core.blender.attribute_colors`), unless a visible object is translucent.
 """
 
 from __future__ import annotations
@@ -32,6 +32,9 @@ from apollo_blender_core.blender.animation import keyframe_channel
 from apollo_blender_core.errors import ReplayError
 
 SHARED_MATERIAL_NAME = "apollo_shared"
+DISPLAY_MATERIAL_NAME = "apollo_display"
+"""The shared material's matte twin, for world displays (points, lines, arrows): a specular highlight on a sphere a
+few pixels wide shows as a white centre in a coloured ring, so data shows its colour alone."""
 COLOR_ATTRIBUTE = "apollo_color"
 """Name of the per-vertex colour attribute (``FLOAT_COLOR`` on points) the shared material multiplies in."""
 MESH_COLORS_PROPERTY = "apollo_mesh_colors"
@@ -40,23 +43,36 @@ MEAN_OFFSET_PROPERTY = "apollo_color_mean_offset"
 """Mesh custom property: the mean RGB of its colour attribute minus 1 (absent = 0: no normalisation). The material
 divides the attribute by this mean, so an object coloured with the mean shows the exact mesh colours in Cycles and
 EEVEE and the mean colour in Workbench (which only reads ``obj.color``)."""
-_MARKER = "apollo_shared_material_version"
-_VERSION = 2
+WORKBENCH_FALLBACK_RGBA = (0.05, 0.05, 0.05, 1.0)
+"""The materials' viewport colour: what Workbench's *Attribute* mode shows for objects that carry no colour attribute
+(text and curves), the default colour of text labels."""
+MATERIAL_MARKER = "apollo_shared_material_version"
+"""Custom property of the shared and display materials: the version of their node tree."""
+_VERSION = 3
 
 
 def shared_material() -> Any:
     """The shared material of the current file, created on first use (one per ``.blend``)."""
-    material = bpy.data.materials.get(SHARED_MATERIAL_NAME)
-    if material is not None and material.get(_MARKER) == _VERSION:
+    return _material(SHARED_MATERIAL_NAME, matte=False)
+
+
+def display_material() -> Any:
+    """The matte material of world displays (see :data:`DISPLAY_MATERIAL_NAME`), created on first use."""
+    return _material(DISPLAY_MATERIAL_NAME, matte=True)
+
+
+def _material(name: str, *, matte: bool) -> Any:
+    material = bpy.data.materials.get(name)
+    if material is not None and material.get(MATERIAL_MARKER) == _VERSION:
         return material
     if material is None:
-        material = bpy.data.materials.new(SHARED_MATERIAL_NAME)
-    _build_nodes(material)
-    material[_MARKER] = _VERSION
+        material = bpy.data.materials.new(name)
+    _build_nodes(material, matte)
+    material[MATERIAL_MARKER] = _VERSION
     return material
 
 
-def _build_nodes(material: Any) -> None:
+def _build_nodes(material: Any, matte: bool) -> None:
     tree = compat.ensure_node_tree(material)
     nodes, links = tree.nodes, tree.links
     nodes.clear()
@@ -99,14 +115,16 @@ def _build_nodes(material: Any) -> None:
     links.new(_socket(info, "Alpha", outputs=True), alpha.inputs[1])
     links.new(_socket(color_mix, "Result_Color", outputs=True), bsdf.inputs["Base Color"])
     links.new(alpha.outputs["Value"], bsdf.inputs["Alpha"])
-    bsdf.inputs["Roughness"].default_value = 0.5
+    bsdf.inputs["Roughness"].default_value = 1.0 if matte else 0.5
+    if matte:
+        bsdf.inputs["Specular IOR Level"].default_value = 0.0
     links.new(bsdf.outputs["BSDF"], output.inputs["Surface"])
     for x, column in enumerate(((use_mesh, mesh_color, mean_offset), (info, mean), (normalised,),
                                  (color_mix, alpha_mix), (alpha,), (bsdf,), (output,))):
         for y, node in enumerate(column):
             node.location = (x * 220.0 - 800.0, -y * 220.0)
     compat.configure_material_transparency(material)
-    material.diffuse_color = (0.8, 0.8, 0.8, 1.0)
+    material.diffuse_color = WORKBENCH_FALLBACK_RGBA
 
 
 def _socket(node: Any, identifier: str, outputs: bool = False) -> Any:

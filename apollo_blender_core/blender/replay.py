@@ -278,4 +278,4 @@ def frame_and_light(scene: Any, framing: Any, *, camera: str = "auto", look: str
         if look == "studio":
             if ground_z is not None:
                 scene_helpers.add_ground_plane(points=framing.start_points, z=ground_z, scene=scene)
-            scene_helpers.set_world_color(scene_helpers.PAPER_BACKGROUND_RGB, scene=scene)
+            scene_helpers.set_world_color(scene_helpers.PAPER_BACKGROUND_RGB, scene_helpers.PAPER_AMBIENT, scene=scene)

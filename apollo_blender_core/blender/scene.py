@@ -16,6 +16,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.blender import compat
+from apollo_blender_core.blender.attribute_colors import show_object_colors
+from apollo_blender_core.blender.displays.points import MESH_POINTS_INPUT
+from apollo_blender_core.blender.displays.spans import set_display_input
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, assign_shared_material
 from apollo_blender_core.blender.primitives import FACE_CAMERA_CONSTRAINT, flush_primitives
 from apollo_blender_core.errors import RenderError
@@ -32,6 +35,9 @@ MAX_FRAMING_SAMPLES = 60
 QUALITIES = ("draft", "preview", "final")
 PAPER_BACKGROUND_RGB = (1.0, 1.0, 1.0)
 """Linear RGB of the paper look's background (the world colour)."""
+PAPER_AMBIENT = 0.4
+"""Strength at which the paper look's white world lights the scene in EEVEE and Cycles (camera rays see it at 1:
+white); with the lighting presets' powers an upward face shows about its own colour."""
 GROUND_RGBA = (0.92, 0.92, 0.92, 1.0)
 """Linear RGBA of the ground plane: a shade off the white background, so that it is there without dominating."""
 TRANSLUCENT_ALPHA = 0.999
@@ -63,9 +69,12 @@ def clear_scene(scene: Any | None = None) -> Any:
 
 
 def set_world_color(color: ArrayLike = (1.0, 1.0, 1.0), strength: float = 1.0, scene: Any | None = None) -> Any:
-    """Background / ambient colour (linear RGB) for every engine; returns the world.
+    """Background colour (linear RGB) for every engine, and ambient light of that colour times ``strength`` for
+    EEVEE and Cycles; returns the world.
 
-    Workbench draws ``world.color``; EEVEE and Cycles light the scene with the world's Background node.
+    Workbench draws ``world.color``. EEVEE and Cycles show the colour itself to camera rays (with the Standard view,
+    :func:`apply_look`, white is white in the picture) and light the scene with it at ``strength`` (a Light Path
+    node mixes the two Background shaders), so a light background need not flood the subject with light.
     """
     scene = scene or bpy.context.scene
     rgb = np.asarray(color, dtype=np.float64).reshape(-1)[:3]
@@ -75,15 +84,21 @@ def set_world_color(color: ArrayLike = (1.0, 1.0, 1.0), strength: float = 1.0, s
     scene.world = world
     world.color = [float(c) for c in rgb]
     tree = compat.ensure_node_tree(world)
-    background = next((n for n in tree.nodes if n.type == "BACKGROUND"), None)
-    if background is None:
-        background = tree.nodes.new("ShaderNodeBackground")
-        output = next((n for n in tree.nodes if n.type == "OUTPUT_WORLD"), None) or tree.nodes.new(
-            "ShaderNodeOutputWorld"
-        )
-        tree.links.new(background.outputs["Background"], output.inputs["Surface"])
-    background.inputs["Color"].default_value = (*[float(c) for c in rgb], 1.0)
-    background.inputs["Strength"].default_value = float(strength)
+    nodes, links = tree.nodes, tree.links
+    nodes.clear()
+    path = nodes.new("ShaderNodeLightPath")
+    lighting, seen = nodes.new("ShaderNodeBackground"), nodes.new("ShaderNodeBackground")
+    for background, value in ((lighting, strength), (seen, 1.0)):
+        background.inputs["Color"].default_value = (*[float(c) for c in rgb], 1.0)
+        background.inputs["Strength"].default_value = float(value)
+    mix = nodes.new("ShaderNodeMixShader")
+    links.new(path.outputs["Is Camera Ray"], mix.inputs["Fac"])
+    links.new(lighting.outputs["Background"], mix.inputs[1])
+    links.new(seen.outputs["Background"], mix.inputs[2])
+    links.new(mix.outputs["Shader"], nodes.new("ShaderNodeOutputWorld").inputs["Surface"])
+    for x, node in enumerate((path, lighting, mix)):
+        node.location = (x * 250.0 - 500.0, 0.0)
+    seen.location = (-250.0, -200.0)
     return world
 
 
@@ -405,12 +420,14 @@ def add_ground_plane(
 def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     """Give ``scene``'s render engine the paper look; returns the scene. Call it after choosing the engine.
 
-    Every engine: the scene's own colours in the picture. Workbench: studio light with soft shadows cast from
-    above onto the ground plane (its colour raised by :data:`WORKBENCH_GROUND_GAIN`) and cavity, each mesh's colour
-    attribute where it has one and ``obj.color`` (with alpha) elsewhere (see
-    :mod:`apollo_blender_core.blender.materials`); flat light when some visible object is translucent, because
-    Workbench's studio light greys out colours seen through alpha. EEVEE: soft shadows.
-    Cycles: the AgX (else Filmic) view. ``quality`` (``draft``, ``preview``, ``final``) picks the Workbench
+    Every engine: the Standard view transform, so a colour in the scene is that colour in the picture (the film
+    views AgX and Filmic wash light colours out) and the white world is a white background. Workbench: studio
+    light with soft shadows cast from above onto the ground plane (its colour raised by
+    :data:`WORKBENCH_GROUND_GAIN`) and cavity; its *Attribute* colour mode, which shows per-point colours, with
+    every object's colour brought there (:mod:`apollo_blender_core.blender.attribute_colors`), and points drawn as
+    mesh spheres (it draws point clouds grey). When some visible object is translucent it shows ``obj.color`` with
+    alpha instead (the *Attribute* mode is opaque), in flat light, because its studio light greys out colours seen
+    through alpha. EEVEE: soft shadows. ``quality`` (``draft``, ``preview``, ``final``) picks the Workbench
     anti-aliasing: ``draft`` one pass with the post-process filter (FXAA), so text edges stay smooth at 1 sample,
     and no cast shadows (on software OpenGL they cost about eight times the rest of a Workbench frame).
     """
@@ -420,14 +437,7 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     engine = compat.engine_name(scene.render.engine)
     if engine == "WORKBENCH":
         _workbench_look(scene, quality)
-        scene.view_settings.view_transform = "Standard"
-    else:
-        for view in ("AgX", "Filmic", "Standard"):  # the static enum lists none: the colour configuration decides
-            try:
-                scene.view_settings.view_transform = view
-                break
-            except TypeError:
-                continue
+    scene.view_settings.view_transform = "Standard"
     # Workbench's studio light leaves light colours (the ground seen at a grazing angle) mid-grey
     studio = engine == "WORKBENCH" and scene.display.shading.light == "STUDIO"
     scene.view_settings.exposure = WORKBENCH_STUDIO_EXPOSURE if studio else 0.0
@@ -435,6 +445,8 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     if engine == "EEVEE":
         scene.eevee.use_shadows = True
         scene.eevee.shadow_ray_count = 2 if quality == "final" else 1
+    for obj in scene.objects:
+        set_display_input(obj, MESH_POINTS_INPUT, engine != "CYCLES")
     ground = scene.objects.get(GROUND_NAME)
     if ground is not None and _GROUND_RGBA_PROPERTY in ground:
         *rgb, alpha = ground[_GROUND_RGBA_PROPERTY]
@@ -446,8 +458,11 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
 
 def _workbench_look(scene: Any, quality: str) -> None:
     shading = scene.display.shading
-    shading.light = "FLAT" if _has_translucent_objects(scene) else "STUDIO"
-    shading.color_type = "VERTEX" if _all_show_mesh_colors(scene) else "OBJECT"
+    translucent = _has_translucent_objects(scene)
+    shading.light = "FLAT" if translucent else "STUDIO"
+    shading.color_type = "OBJECT" if translucent else "VERTEX"
+    if not translucent:
+        show_object_colors(scene)
     shading.studio_light = "Default"
     shading.use_world_space_lighting = False
     shading.show_shadows = quality != "draft"  # cast shadows cost ~8 passes on software OpenGL: drafts go without
@@ -469,13 +484,6 @@ def _workbench_look(scene: Any, quality: str) -> None:
 
 def _visible_mesh_like(scene: Any) -> list[Any]:
     return [obj for obj in scene.objects if _mesh_like(obj) and not obj.hide_render]
-
-
-def _all_show_mesh_colors(scene: Any) -> bool:
-    """Whether every visible object shows the colour attribute of its mesh (the ground carries one)."""
-    return all(obj.type == "MESH" and COLOR_ATTRIBUTE in obj.data.color_attributes
-               and (obj.get(MESH_COLORS_PROPERTY, 0.0) > 0.5 or obj.name == GROUND_NAME)
-               for obj in _visible_mesh_like(scene))
 
 
 def _has_translucent_objects(scene: Any) -> bool:

@@ -147,19 +147,21 @@ class LightSpec:
 
 
 LIGHTING_PRESETS: dict[str, tuple[LightSpec, ...]] = {
+    # Powers suit the Standard view and a world that lights at 0.4 (``blender.scene.PAPER_AMBIENT``): an upward
+    # face under the studio rig shows about its own colour, as Workbench shows it.
     # key, fill and rim: the classic product-shot rig
     "studio": (
-        LightSpec("key", "AREA", (1.0, -1.2, 1.4), 3.0, 20.0, 1.2, (1.0, 0.97, 0.92)),
-        LightSpec("fill", "AREA", (-1.4, -0.6, 0.6), 3.0, 6.0, 2.0, (0.9, 0.95, 1.0)),
-        LightSpec("rim", "AREA", (-0.4, 1.5, 1.2), 3.0, 12.0, 1.0),
+        LightSpec("key", "AREA", (1.0, -1.2, 1.4), 3.0, 5.0, 1.2, (1.0, 0.97, 0.92)),
+        LightSpec("fill", "AREA", (-1.4, -0.6, 0.6), 3.0, 1.5, 2.0, (0.9, 0.95, 1.0)),
+        LightSpec("rim", "AREA", (-0.4, 1.5, 1.2), 3.0, 3.0, 1.0),
     ),
     # one large soft source from above plus a faint sun for direction
     "soft": (
-        LightSpec("top", "AREA", (0.2, -0.3, 1.0), 3.0, 25.0, 4.0),
-        LightSpec("sun", "SUN", (0.6, -0.8, 1.0), 0.0, 1.0, 0.02),
+        LightSpec("top", "AREA", (0.2, -0.3, 1.0), 3.0, 6.0, 4.0),
+        LightSpec("sun", "SUN", (0.6, -0.8, 1.0), 0.0, 0.25, 0.02),
     ),
     # a single sun: crisp shadows on a ground plane
-    "sun": (LightSpec("sun", "SUN", (0.5, -0.7, 1.0), 0.0, 3.0, 0.01),),
+    "sun": (LightSpec("sun", "SUN", (0.5, -0.7, 1.0), 0.0, 0.75, 0.01),),
     # nothing but the world colour
     "flat": (),
 }

@@ -92,8 +92,8 @@ def test_images_replace_each_other_in_the_frustum() -> None:
     evaluated = plane.evaluated_get(bpy.context.evaluated_depsgraph_get())
     corners = [np.array(evaluated.matrix_world) @ np.append(v.co, 1.0) for v in evaluated.data.vertices]
     T_world_optical = T_world("sensor", round(1.1 * S))
-    np.testing.assert_allclose(pinhole(K_OFF, T_world_optical, np.array(corners)[:, :3]),
-                               [[-0.5, 479.5], [639.5, 479.5], [639.5, -0.5], [-0.5, -0.5]], atol=1e-3)
+    pixels = pinhole(K_OFF, T_world_optical, np.array(corners)[:, :3])  # the quads of the image fill its frustum
+    np.testing.assert_allclose([pixels.min(axis=0), pixels.max(axis=0)], [[-0.5, -0.5], [639.5, 479.5]], atol=1e-3)
     depth = (np.linalg.inv(T_world_optical) @ corners[0])[2]
     assert depth == pytest.approx(1.5, abs=1e-5)
     image = plane.data.materials[0].node_tree.nodes["Image Texture"].image

@@ -1,6 +1,7 @@
 """Map displays on real bpy: at frames around each message, exactly the version that replaced the one before is
-visible, its evaluated world corners and texture coordinates are the plan's, its packed texture holds the cells'
-colours (crisp, closest pixel) and survives saving and reopening the .blend."""
+visible, its quads lie between the plan's world corners at their texture coordinates and carry their cells' colours
+(what Workbench shows), its packed texture holds the cells' colours (crisp, closest pixel) and survives saving and
+reopening the .blend."""
 
 from __future__ import annotations
 
@@ -36,6 +37,23 @@ def world_corners(obj: Any, frame: int) -> np.ndarray:
     return co.reshape(-1, 3).astype(np.float64) @ M[:3, :3].T + M[:3, 3]
 
 
+def texture_coordinates(obj: Any) -> np.ndarray:
+    """(n, 2) texture coordinates of the mesh's vertices (each vertex is one face corner of one quad)."""
+    mesh = obj.data
+    uv = np.empty(2 * len(mesh.loops), np.float32)
+    mesh.uv_layers[0].data.foreach_get("uv", uv)
+    corners = np.empty(len(mesh.loops), np.int32)
+    mesh.loops.foreach_get("vertex_index", corners)
+    out = np.empty((len(mesh.vertices), 2))
+    out[corners] = uv.reshape(-1, 2)
+    return out
+
+
+def bilinear(corners: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    u, v = uv[:, :1], uv[:, 1:]
+    return (1 - u) * (1 - v) * corners[0] + u * (1 - v) * corners[1] + u * v * corners[2] + (1 - u) * v * corners[3]
+
+
 def visible(objects: list[Any], frame: int) -> list[str]:
     bpy.context.scene.frame_set(frame)
     return [o.name for o in objects if not o.hide_render and not o.hide_viewport]
@@ -63,7 +81,10 @@ def test_each_map_replaces_the_one_before_at_its_frame() -> None:
         assert names == ([] if shown is None else [objects[shown].name]), frame
         if shown is not None:
             version = track.geometry.versions[shown]
-            np.testing.assert_allclose(world_corners(objects[shown], frame), version.corners_world, atol=1e-5)
+            uv = texture_coordinates(objects[shown])
+            assert uv.min() == 0.0 and uv.max() == 1.0
+            np.testing.assert_allclose(world_corners(objects[shown], frame), bilinear(version.corners_world, uv),
+                                       atol=1e-5)
             stamp = round(([0.25, 1.0, 2.02][shown] - 0.1) * S)
             origin = (T_world("base", stamp) @ np.array([-1.0, 0.5, 0.02, 1.0]))[:3]
             np.testing.assert_allclose(version.corners_world[0], origin, atol=1e-9)
@@ -76,9 +97,17 @@ def test_the_packed_texture_holds_the_cell_colours_crisp_and_survives_reopening(
     material = obj.data.materials[0]
     texture = next(n for n in material.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage")
     assert texture.interpolation == "Closest" and texture.image.packed_file is not None
-    uv = np.empty(8, np.float32)
-    obj.data.uv_layers[0].data.foreach_get("uv", uv)
-    assert uv.reshape(4, 2).tolist() == [[0, 0], [1, 0], [1, 1], [0, 1]]
+    expected = cell_colors(cells.astype(np.int8), "costmap")  # row 0 of the grid = bottom row of the image
+    # each quad's colour attribute is the colour of the cells it covers; transparent cells have no quad
+    uv = texture_coordinates(obj).reshape(-1, 4, 2)
+    centre = uv.mean(axis=1)
+    column, row = (centre[:, 0] * 9).astype(int), (centre[:, 1] * 6).astype(int)
+    attribute = obj.data.color_attributes.active_color
+    assert attribute.name == "apollo_color"
+    shown = np.empty(4 * len(obj.data.vertices), np.float32)
+    attribute.data.foreach_get("color_srgb", shown)
+    np.testing.assert_allclose(shown.reshape(-1, 4, 4)[:, 0] * 255.0, expected[row, column], atol=0.51)
+    assert (expected[..., 3] > 0).sum() == round(sum((q[:, 0].ptp() * 9) for q in uv))
     names = (obj.name, texture.name)
     path = tmp_path / "map.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
@@ -88,6 +117,5 @@ def test_the_packed_texture_holds_the_cell_colours_crisp_and_survives_reopening(
     assert tuple(image.size) == (9, 6) and image.packed_file is not None
     pixels = np.empty(9 * 6 * 4, np.float32)
     image.pixels.foreach_get(pixels)
-    expected = cell_colors(cells.astype(np.int8), "costmap")  # row 0 of the grid = bottom row of the image
     np.testing.assert_allclose(pixels.reshape(6, 9, 4) * 255.0, expected, atol=0.51)
     assert expected[0, 0, 3] == 0 and expected[5, 8].tolist() == [0, 255, 255, 255]

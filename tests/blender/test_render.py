@@ -152,6 +152,6 @@ def test_quality_looks_and_explicit_samples(tmp_path: Path) -> None:
     assert scene.display.render_aa == "5"  # explicit samples win over the look's anti-aliasing
     render.configure_render(engine="cycles", resolution=(32, 24), quality="final")
     assert render.render_samples(scene) == render.DEFAULT_SAMPLES["CYCLES"]
-    assert scene.view_settings.view_transform in ("AgX", "Filmic")
+    assert scene.view_settings.view_transform == "Standard"  # colours as given, in every engine
     with pytest.raises(RenderError, match="unknown quality 'best'"):
         render.configure_render(engine="cycles", quality="best")

@@ -11,7 +11,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from apollo_blender_core.blender.displays.spans import display_node_group, display_object, set_display_look, span_mesh
+from apollo_blender_core.blender.displays.spans import (
+    display_node_group,
+    display_object,
+    keep_colour_names,
+    set_display_look,
+    span_mesh,
+)
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.transforms import matrix_to_quaternion_wxyz
 from apollo_blender_core.planning.displays.model import DisplayTrack
@@ -51,7 +57,7 @@ def _arrow_tree(shaft_length: float, shaft_radius: float, head_length: float, he
         links.new(rotation.outputs["Attribute"], instance.inputs["Rotation"])
         realize = nodes.new("GeometryNodeRealizeInstances")
         links.new(instance.outputs["Instances"], realize.inputs["Geometry"])
-        return realize.outputs["Geometry"]
+        return keep_colour_names(tree, group_in, realize.outputs["Geometry"])
 
     return display_node_group("apollo_display_arrow_" + "_".join(f"{v:.6g}" for v in shape), build)
 

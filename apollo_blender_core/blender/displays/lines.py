@@ -9,7 +9,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from apollo_blender_core.blender.displays.spans import display_node_group, display_object, set_display_look, span_mesh
+from apollo_blender_core.blender.displays.spans import (
+    display_node_group,
+    display_object,
+    keep_colour_names,
+    set_display_look,
+    span_mesh,
+)
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.displays.lines import polyline_edges
 from apollo_blender_core.planning.displays.model import DisplayTrack
@@ -33,7 +39,7 @@ def _lines_tree() -> Any:
         smooth = nodes.new("GeometryNodeSetShadeSmooth")
         links.new(to_mesh.outputs["Mesh"], smooth.inputs[0])
         smooth.inputs["Shade Smooth"].default_value = True
-        return smooth.outputs[0]
+        return keep_colour_names(tree, group_in, smooth.outputs[0])
 
     return display_node_group(LINES_GROUP, build, radius_input=True)
 

@@ -1,13 +1,16 @@
 """Textured planes in Blender: map versions (OccupancyGrid) and camera images, one quad object per version whose
 visibility is keyed to its frame span (hidden before ``start_frame`` and from ``end_frame``).
 
-Each quad has world-space corners, texture coordinates (0,0), (1,0), (1,1), (0,1) on them, and a material of its
-own: an Image Texture with closest-pixel interpolation (cells and pixels stay crisp), drawn unlit (Emission) and
-mixed with Transparent by the texture's alpha. The images are sRGB bytes packed into the ``.blend``, which needs no
-file beside it.
+Each plane's mesh is its picture cut into quads, one per run of equal cells in a row
+(:mod:`apollo_blender_core.planning.displays.cell_quads`), between the plane's world-space corners (texture
+coordinates (0,0), (1,0), (1,1), (0,1)). The quads carry their cells' colour as the active colour attribute
+``apollo_color`` (what Workbench shows) and texture coordinates into the picture; the material of each plane is an
+Image Texture with closest-pixel interpolation (cells and pixels stay crisp), drawn unlit (Emission) and mixed with
+Transparent by the texture's alpha (what Cycles and EEVEE show). The images are sRGB bytes packed into the
+``.blend``, which needs no file beside it.
 
-A live view shows newer planes on the same objects (:func:`update_textured_planes`): the corners written into the
-quad, the texture's pixels into its image (resized when the picture's size changed), which is packed again.
+A live view shows newer planes on the same objects (:func:`update_textured_planes`): the quads rebuilt in the same
+mesh, the texture's pixels written into its image (resized when the picture's size changed), which is packed again.
 """
 
 from __future__ import annotations
@@ -19,10 +22,10 @@ import bpy
 import numpy as np
 
 from apollo_blender_core.blender import animation, compat
+from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE
+from apollo_blender_core.planning.displays.cell_quads import cell_quads
 from apollo_blender_core.planning.displays.maps import TexturedPlane
 from apollo_blender_core.planning.displays.model import DisplayTrack
-
-UV_CORNERS = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]], np.float32)
 
 
 def texture_image(name: str, rgba: np.ndarray) -> Any:
@@ -68,12 +71,39 @@ def texture_material(name: str, image: Any) -> Any:
     return material
 
 
+def write_cell_quads(mesh: Any, plane: TexturedPlane) -> None:
+    """Make ``mesh`` (new, or one this function wrote) the quads of ``plane``'s picture between its corners: texture
+    coordinates into the picture and the cells' colour as the active colour attribute ``apollo_color``."""
+    quads = cell_quads(plane.rgba)
+    n = len(quads)
+    # each quad's corners in texture space, counter-clockwise from (u0, v0)
+    u = quads.u[:, [0, 1, 1, 0]].reshape(-1)
+    v = quads.v[:, [0, 0, 1, 1]].reshape(-1)
+    c = np.asarray(plane.corners_world, dtype=np.float64).reshape(4, 3)
+    positions = (((1 - u) * (1 - v))[:, None] * c[0] + (u * (1 - v))[:, None] * c[1] + (u * v)[:, None] * c[2]
+                 + ((1 - u) * v)[:, None] * c[3])
+    mesh.clear_geometry()
+    mesh.vertices.add(4 * n)
+    compat.set_vertex_positions(mesh, np.ascontiguousarray(positions, dtype=np.float32).reshape(-1))
+    mesh.loops.add(4 * n)
+    compat.set_corner_vertices(mesh, np.arange(4 * n, dtype=np.int32))
+    mesh.polygons.add(n)
+    mesh.polygons.foreach_set("loop_start", np.arange(0, 4 * n, 4, dtype=np.int32))
+    mesh.update(calc_edges=True)
+    uv_layer = mesh.uv_layers.get("UVMap") or mesh.uv_layers.new(name="UVMap")
+    uv_layer.data.foreach_set("uv", np.ascontiguousarray(np.stack([u, v], axis=1), dtype=np.float32).reshape(-1))
+    colors = mesh.color_attributes.get(COLOR_ATTRIBUTE) or mesh.color_attributes.new(COLOR_ATTRIBUTE, "BYTE_COLOR",
+                                                                                     "POINT")
+    colors.data.foreach_set("color_srgb", (np.repeat(quads.rgba, 4, axis=0) / 255.0).astype(np.float32).reshape(-1))
+    mesh.color_attributes.active_color = colors
+    mesh.color_attributes.render_color_index = mesh.color_attributes.find(COLOR_ATTRIBUTE)
+    mesh.update()
+
+
 def add_textured_plane(name: str, plane: TexturedPlane, collection: Any) -> Any:
-    """One quad object showing ``plane`` on its frame span."""
+    """One object showing ``plane`` on its frame span."""
     mesh = bpy.data.meshes.new(name)
-    mesh.from_pydata(np.asarray(plane.corners_world, dtype=np.float64).tolist(), [], [(0, 1, 2, 3)])
-    uv = mesh.uv_layers.new(name="UVMap")
-    uv.data.foreach_set("uv", UV_CORNERS.ravel())
+    write_cell_quads(mesh, plane)
     mesh.materials.append(texture_material(name, texture_image(name, plane.rgba)))
     obj = bpy.data.objects.new(name, mesh)
     collection.objects.link(obj)
@@ -87,11 +117,10 @@ def add_textured_planes(name: str, planes: Sequence[TexturedPlane], collection: 
 
 
 def update_textured_plane(obj: Any, plane: TexturedPlane) -> None:
-    """Show ``plane`` on ``obj``, a quad of :func:`add_textured_plane`: its corners and texture, in place (its
+    """Show ``plane`` on ``obj``, an object of :func:`add_textured_plane`: its quads and texture, in place (its
     visibility keys are kept)."""
     mesh = obj.data
-    compat.set_vertex_positions(mesh, np.ascontiguousarray(plane.corners_world, dtype=np.float32).reshape(-1))
-    mesh.update()
+    write_cell_quads(mesh, plane)
     texture = next(node for node in mesh.materials[0].node_tree.nodes if node.type == "TEX_IMAGE")
     write_texture(texture.image, plane.rgba)
 

@@ -1,5 +1,8 @@
-"""Point displays in Blender: a topic's kept points, shown as a point cloud of the given radius on the frames of
-their message (see :mod:`.spans`).
+"""Point displays in Blender: a topic's kept points, shown as spheres of the given radius on the frames of their
+message (see :mod:`.spans`): a point cloud (Cycles renders each point as a true sphere) or, with the modifier's
+``Mesh Points`` input on, a mesh of small smooth icospheres, which Workbench shows in each point's colour (it draws
+point clouds grey) and EEVEE shades like any mesh. :func:`~apollo_blender_core.blender.scene.apply_look` sets that
+input for the engine.
 
 A large topic is split by time into a few blocks of consecutive messages, one object each, keyed visible only on
 the frames its messages can show (from its first start frame to its last end frame): a frame evaluates only the
@@ -20,12 +23,17 @@ from apollo_blender_core.blender.displays.spans import (
     ALWAYS,
     display_node_group,
     display_object,
+    keep_colour_names,
     set_display_look,
     span_mesh,
 )
 from apollo_blender_core.planning.displays.model import DisplayTrack
 
 POINTS_GROUP = "apollo_display_points"
+MESH_POINTS_INPUT = "Mesh Points"
+"""Boolean input of the points modifier: spheres as mesh geometry (on) or a point cloud (off, the default)."""
+SPHERE_SUBDIVISIONS = 1
+"""Icosphere subdivisions of a mesh point: 42 vertices and 80 faces, round at the few pixels a point covers."""
 POINTS_PER_BLOCK = 400_000
 """Points an object of a topic holds at most (whole messages; more when :data:`MAX_BLOCKS` would be passed)."""
 MAX_BLOCKS = 32
@@ -34,12 +42,29 @@ MAX_BLOCKS = 32
 
 def _points_tree() -> Any:
     def build(tree: Any, shown: Any, group_in: Any) -> Any:
-        to_points = tree.nodes.new("GeometryNodeMeshToPoints")
-        tree.links.new(shown, to_points.inputs["Mesh"])
-        tree.links.new(group_in.outputs["Radius"], to_points.inputs["Radius"])
-        return to_points.outputs["Points"]
+        nodes, links = tree.nodes, tree.links
+        to_points = nodes.new("GeometryNodeMeshToPoints")
+        links.new(shown, to_points.inputs["Mesh"])
+        links.new(group_in.outputs["Radius"], to_points.inputs["Radius"])
+        sphere = nodes.new("GeometryNodeMeshIcoSphere")
+        sphere.inputs["Radius"].default_value = 1.0
+        sphere.inputs["Subdivisions"].default_value = SPHERE_SUBDIVISIONS
+        smooth = nodes.new("GeometryNodeSetShadeSmooth")
+        links.new(sphere.outputs["Mesh"], smooth.inputs[0])
+        instance = nodes.new("GeometryNodeInstanceOnPoints")
+        links.new(shown, instance.inputs["Points"])
+        links.new(smooth.outputs[0], instance.inputs["Instance"])
+        links.new(group_in.outputs["Radius"], instance.inputs["Scale"])
+        realize = nodes.new("GeometryNodeRealizeInstances")
+        links.new(instance.outputs["Instances"], realize.inputs["Geometry"])
+        switch = nodes.new("GeometryNodeSwitch")
+        switch.input_type = "GEOMETRY"
+        links.new(group_in.outputs[MESH_POINTS_INPUT], switch.inputs["Switch"])
+        links.new(to_points.outputs["Points"], switch.inputs["False"])
+        links.new(keep_colour_names(tree, group_in, realize.outputs["Geometry"]), switch.inputs["True"])
+        return switch.outputs[0]
 
-    return display_node_group(POINTS_GROUP, build, radius_input=True)
+    return display_node_group(POINTS_GROUP, build, radius_input=True, switches=(MESH_POINTS_INPUT,))
 
 
 def add_points(points: ArrayLike, colors: ArrayLike | None = None, radius: float = 0.005, *,

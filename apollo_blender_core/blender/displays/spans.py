@@ -5,11 +5,17 @@ Each vertex carries the integer point attributes ``apollo_start`` and ``apollo_e
 ``start <= frame < end``) and the colour ``apollo_color`` (linear RGBA, read by the shared material). The node
 group deletes the other vertices (Scene Time node), then a kind turns the rest into points, tubes or arrows. The
 scene needs no handler or driver: stills, videos and the viewport agree, and the ``.blend`` is self-contained.
+
+Workbench's *Attribute* colour mode shows a mesh's active colour attribute, and geometry that Geometry Nodes build
+anew (tubes, arrows, spheres) has none: :func:`keep_colour_names` realises the built mesh after one vertex of the
+input mesh
+(whose active colour attribute is ``apollo_color``), because realising keeps the first mesh's active colour, and
+then deletes that vertex again (deleting keeps it too).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import bpy
@@ -17,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.blender.compat import set_edge_vertices, set_vertex_positions
-from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, shared_material
+from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, display_material
 from apollo_blender_core.errors import ReplayError
 
 START_ATTRIBUTE = "apollo_start"
@@ -67,9 +73,11 @@ def span_mesh(name: str, positions: ArrayLike, start_frames: ArrayLike | None, e
     layer = mesh.color_attributes.get(COLOR_ATTRIBUTE) or mesh.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR",
                                                                                      "POINT")
     layer.data.foreach_set("color", rgba.reshape(-1))
+    mesh.color_attributes.active_color = layer
+    mesh.color_attributes.render_color_index = mesh.color_attributes.find(COLOR_ATTRIBUTE)
     mesh.update()
     if not mesh.materials:
-        mesh.materials.append(shared_material())
+        mesh.materials.append(display_material())
     return mesh
 
 
@@ -78,10 +86,11 @@ def _input(node: Any, identifier: str) -> Any:
     return next(s for s in node.inputs if s.identifier == identifier)
 
 
-def display_node_group(name: str, build: Callable[[Any, Any, Any], Any], radius_input: bool = False) -> Any:
-    """The node group ``name`` (built once per file): Geometry (+ Radius) -> the shown vertices, made into
-    geometry by ``build(tree, shown_geometry_socket, group_input)`` (returns its output socket), with the shared
-    material."""
+def display_node_group(name: str, build: Callable[[Any, Any, Any], Any], radius_input: bool = False,
+                       switches: Sequence[str] = ()) -> Any:
+    """The node group ``name`` (built once per file): Geometry (+ Radius, + a boolean input per name of
+    ``switches``, off by default) -> the shown vertices, made into geometry by
+    ``build(tree, shown_geometry_socket, group_input)`` (returns its output socket), with the display material."""
     existing = bpy.data.node_groups.get(name)
     if existing is not None:
         return existing
@@ -91,6 +100,8 @@ def display_node_group(name: str, build: Callable[[Any, Any, Any], Any], radius_
         radius = tree.interface.new_socket("Radius", in_out="INPUT", socket_type="NodeSocketFloat")
         radius.default_value = 0.005
         radius.min_value = 0.0
+    for switch in switches:
+        tree.interface.new_socket(switch, in_out="INPUT", socket_type="NodeSocketBool").default_value = False
     tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
     nodes, links = tree.nodes, tree.links
     group_in = nodes.new("NodeGroupInput")
@@ -113,12 +124,42 @@ def display_node_group(name: str, build: Callable[[Any, Any, Any], Any], radius_
     links.new(hidden.outputs["Boolean"], delete.inputs["Selection"])
     made = build(tree, delete.outputs["Geometry"], group_in)
     material = nodes.new("GeometryNodeSetMaterial")
-    material.inputs["Material"].default_value = shared_material()
+    material.inputs["Material"].default_value = display_material()
     links.new(made, material.inputs["Geometry"])
     links.new(material.outputs["Geometry"], nodes.new("NodeGroupOutput").inputs["Geometry"])
     for x, node in enumerate(nodes):
         node.location = (x * 200.0, 0.0)
     return tree
+
+
+def keep_colour_names(tree: Any, group_in: Any, made: Any) -> Any:
+    """The mesh ``made`` (a socket of ``tree``) realised after the first vertex of the group's input mesh, so that
+    it keeps the input's active colour attribute, then without that vertex (see the module's docstring)."""
+    original = group_in.outputs["Geometry"]
+    nodes, links = tree.nodes, tree.links
+    index = nodes.new("GeometryNodeInputIndex")
+    rest = nodes.new("FunctionNodeCompare")
+    rest.data_type = "INT"
+    rest.operation = "GREATER_THAN"
+    links.new(index.outputs["Index"], _input(rest, "A_INT"))
+    carrier = nodes.new("GeometryNodeDeleteGeometry")
+    carrier.domain = "POINT"
+    links.new(original, carrier.inputs["Geometry"])
+    links.new(rest.outputs["Result"], carrier.inputs["Selection"])
+    instances = nodes.new("GeometryNodeGeometryToInstance")
+    links.new(made, instances.inputs["Geometry"])  # a multi-input socket lists its last link first
+    links.new(carrier.outputs["Geometry"], instances.inputs["Geometry"])
+    realize = nodes.new("GeometryNodeRealizeInstances")
+    links.new(instances.outputs["Instances"], realize.inputs["Geometry"])
+    first = nodes.new("FunctionNodeCompare")  # the carrier's vertex: deleting keeps the active colour's name
+    first.data_type = "INT"
+    first.operation = "EQUAL"
+    links.new(index.outputs["Index"], _input(first, "A_INT"))
+    without = nodes.new("GeometryNodeDeleteGeometry")
+    without.domain = "POINT"
+    links.new(realize.outputs["Geometry"], without.inputs["Geometry"])
+    links.new(first.outputs["Result"], without.inputs["Selection"])
+    return without.outputs["Geometry"]
 
 
 def display_object(name: str, mesh: Any, tree: Any, collection: Any | None, radius_m: float | None = None) -> Any:
@@ -139,8 +180,21 @@ def set_display_look(obj: Any, tree: Any, radius_m: float | None = None) -> None
     if modifier.node_group != tree:
         modifier.node_group = tree
     if radius_m is not None:
-        identifier = next(item.identifier for item in tree.interface.items_tree
-                          if getattr(item, "in_out", None) == "INPUT" and item.name == "Radius")
-        if modifier.get(identifier) != float(radius_m):
-            modifier[identifier] = float(radius_m)
-            obj.update_tag()  # a modifier input set from Python does not tag the object
+        set_display_input(obj, "Radius", float(radius_m))
+
+
+def set_display_input(obj: Any, name: str, value: float | bool) -> bool:
+    """Set the input ``name`` of ``obj``'s display modifier to ``value`` when it has one and it differs; returns
+    whether the modifier has that input."""
+    modifier = obj.modifiers.get(MODIFIER_NAME)
+    tree = None if modifier is None else modifier.node_group
+    if tree is None:
+        return False
+    identifier = next((item.identifier for item in tree.interface.items_tree
+                       if getattr(item, "in_out", None) == "INPUT" and item.name == name), None)
+    if identifier is None:
+        return False
+    if modifier.get(identifier) != value:
+        modifier[identifier] = value
+        obj.update_tag()  # a modifier input set from Python does not tag the object
+    return True

@@ -1,0 +1,168 @@
+"""Every object's colour as a colour attribute, for Workbench's *Attribute* colour mode.
+
+Workbench picks one colour source per scene (``scene.display.shading.color_type``). Its *Attribute* mode
+(``'VERTEX'``) shows the active colour attribute of each evaluated mesh, and it is the only mode that shows
+per-point colours (clouds, scans, meshes coloured per vertex), so the paper look uses it and brings every other
+colour there too:
+
+- world displays write their per-vertex colours into ``apollo_color`` (:mod:`.displays.spans`);
+- maps and images are meshes of cells coloured per face corner (:mod:`.displays.maps`);
+- an object coloured through ``obj.color`` (robot links, markers, primitives, the ground) gets the modifier
+  :data:`OBJECT_COLOR_MODIFIER`, whose ``Color`` input is driven by ``obj.color`` (keys on ``obj.color`` still
+  animate it, and copies sharing one mesh keep their own colours) and written into ``apollo_color``; its
+  ``Use Object Color`` input is driven by ``1 - obj["apollo_mesh_colors"]``, so an object showing its mesh's own
+  colours keeps them.
+
+Geometry that Geometry Nodes build anew has no active colour attribute, and Workbench then draws it black. The
+modifier realises the object's geometry after the one vertex of the mesh ``apollo_color_names`` (read through an
+Object Info node), whose active colour attribute is ``apollo_color``, because realising keeps the first mesh's
+active colour, and then deletes that vertex again (deleting keeps it too). Cycles and EEVEE read ``apollo_color``
+only where the shared material is told to (``apollo_mesh_colors``), so the modifier changes nothing they show.
+
+Workbench's *Attribute* mode is opaque: alpha comes from the material, not from the attribute or the object.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import bpy
+
+from apollo_blender_core.blender import compat
+from apollo_blender_core.blender.displays.spans import MODIFIER_NAME as DISPLAY_MODIFIER
+from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MATERIAL_MARKER, MESH_COLORS_PROPERTY
+
+OBJECT_COLOR_MODIFIER = "apollo_object_color"
+"""Name of the modifier (and its node group) that writes ``obj.color`` into the colour attribute."""
+COLOR_NAMES = "apollo_color_names"
+"""Name of the one-vertex mesh and object whose active colour attribute the modifier's output keeps."""
+COLOR_INPUT = "Color"
+USE_OBJECT_COLOR_INPUT = "Use Object Color"
+
+
+def color_names_object() -> Any:
+    """The object holding the one-vertex mesh whose active colour attribute is ``apollo_color`` (not linked to
+    any scene), created on first use."""
+    obj = bpy.data.objects.get(COLOR_NAMES)
+    if obj is not None and obj.type == "MESH" and COLOR_ATTRIBUTE in obj.data.color_attributes:
+        return obj
+    mesh = bpy.data.meshes.new(COLOR_NAMES)
+    mesh.vertices.add(1)
+    attribute = mesh.color_attributes.new(COLOR_ATTRIBUTE, "FLOAT_COLOR", "POINT")
+    mesh.color_attributes.active_color = attribute
+    mesh.color_attributes.render_color_index = mesh.color_attributes.find(COLOR_ATTRIBUTE)
+    return bpy.data.objects.new(COLOR_NAMES, mesh)
+
+
+def object_color_group() -> Any:
+    """The node group of :data:`OBJECT_COLOR_MODIFIER` (built once per file)."""
+    existing = bpy.data.node_groups.get(OBJECT_COLOR_MODIFIER)
+    if existing is not None:
+        return existing
+    tree = bpy.data.node_groups.new(OBJECT_COLOR_MODIFIER, "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    color = tree.interface.new_socket(COLOR_INPUT, in_out="INPUT", socket_type="NodeSocketColor")
+    color.default_value = (1.0, 1.0, 1.0, 1.0)
+    use = tree.interface.new_socket(USE_OBJECT_COLOR_INPUT, in_out="INPUT", socket_type="NodeSocketFloat")
+    use.default_value = 1.0
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    nodes, links = tree.nodes, tree.links
+    group_in = nodes.new("NodeGroupInput")
+    # the object's colour where Use Object Color is on, else the geometry's own colour attribute
+    own = nodes.new("GeometryNodeInputNamedAttribute")
+    own.data_type = "FLOAT_COLOR"
+    own.inputs["Name"].default_value = COLOR_ATTRIBUTE
+    mix = nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    links.new(group_in.outputs[USE_OBJECT_COLOR_INPUT], _socket(mix.inputs, "Factor_Float"))
+    links.new(own.outputs["Attribute"], _socket(mix.inputs, "A_Color"))
+    links.new(group_in.outputs[COLOR_INPUT], _socket(mix.inputs, "B_Color"))
+    store = nodes.new("GeometryNodeStoreNamedAttribute")
+    store.data_type = "FLOAT_COLOR"
+    store.domain = "POINT"
+    store.inputs["Name"].default_value = COLOR_ATTRIBUTE
+    links.new(group_in.outputs["Geometry"], store.inputs["Geometry"])
+    links.new(_socket(mix.outputs, "Result_Color"), store.inputs["Value"])
+    names = nodes.new("GeometryNodeObjectInfo")
+    names.inputs["Object"].default_value = color_names_object()
+    instances = nodes.new("GeometryNodeGeometryToInstance")
+    links.new(store.outputs["Geometry"], instances.inputs["Geometry"])  # a multi-input socket lists its last link first
+    links.new(names.outputs["Geometry"], instances.inputs["Geometry"])
+    realize = nodes.new("GeometryNodeRealizeInstances")
+    links.new(instances.outputs["Instances"], realize.inputs["Geometry"])
+    first = nodes.new("FunctionNodeCompare")  # the names' vertex: deleting it keeps the active colour's name
+    first.data_type = "INT"
+    first.operation = "EQUAL"
+    links.new(nodes.new("GeometryNodeInputIndex").outputs["Index"], _socket(first.inputs, "A_INT"))
+    without = nodes.new("GeometryNodeDeleteGeometry")
+    without.domain = "POINT"
+    links.new(realize.outputs["Geometry"], without.inputs["Geometry"])
+    links.new(first.outputs["Result"], without.inputs["Selection"])
+    links.new(without.outputs["Geometry"], nodes.new("NodeGroupOutput").inputs["Geometry"])
+    for x, node in enumerate(nodes):
+        node.location = (x * 200.0, 0.0)
+    return tree
+
+
+def _socket(sockets: Any, identifier: str) -> Any:
+    return next(s for s in sockets if s.identifier == identifier)
+
+
+def _input_identifier(tree: Any, name: str) -> str:
+    return str(next(item.identifier for item in tree.interface.items_tree
+                    if getattr(item, "in_out", None) == "INPUT" and item.name == name))
+
+
+def shows_object_color(obj: Any) -> bool:
+    """Whether ``obj`` is a mesh object coloured by the shared materials (or by no material) that Workbench's
+    *Attribute* mode needs the modifier for: one showing ``obj.color`` (now or at some key), or one whose geometry
+    modifiers build anew (world displays carry their colours through already)."""
+    if obj.type != "MESH" or any(obj.modifiers.get(name) is not None
+                                 for name in (OBJECT_COLOR_MODIFIER, DISPLAY_MODIFIER)):
+        return False
+    own = [m for m in obj.data.materials if m is not None]
+    if own and not any(m.get(MATERIAL_MARKER) for m in own):  # the user's material: Workbench shows its colour
+        return False
+    keyed = compat.find_fcurve(obj, f'["{MESH_COLORS_PROPERTY}"]', 0) is not None
+    return keyed or obj.get(MESH_COLORS_PROPERTY, 0.0) < 0.5 or len(obj.modifiers) > 0
+
+
+def add_object_color_modifier(obj: Any) -> Any:
+    """Give ``obj`` the modifier :data:`OBJECT_COLOR_MODIFIER` (last in its stack) with its inputs driven by
+    ``obj.color`` and ``obj["apollo_mesh_colors"]``; returns the modifier."""
+    tree = object_color_group()
+    modifier = obj.modifiers.new(OBJECT_COLOR_MODIFIER, "NODES")
+    modifier.node_group = tree
+    color = _input_identifier(tree, COLOR_INPUT)
+    for index in range(4):
+        _drive(obj, f'modifiers["{OBJECT_COLOR_MODIFIER}"]["{color}"]', index, f"color[{index}]", "AVERAGE")
+    if MESH_COLORS_PROPERTY not in obj:
+        obj[MESH_COLORS_PROPERTY] = 0.0
+    use = _input_identifier(tree, USE_OBJECT_COLOR_INPUT)
+    _drive(obj, f'modifiers["{OBJECT_COLOR_MODIFIER}"]["{use}"]', -1, f'["{MESH_COLORS_PROPERTY}"]', "SCRIPTED",
+           expression="1 - mesh_colors")
+    return modifier
+
+
+def _drive(obj: Any, path: str, index: int, source: str, kind: str, expression: str = "") -> None:
+    """A driver on ``obj``'s ``path[index]`` reading ``obj``'s own ``source`` (a simple expression: no Python)."""
+    fcurve = obj.driver_add(path, index) if index >= 0 else obj.driver_add(path)
+    driver = fcurve.driver
+    driver.type = kind
+    variable = driver.variables.new()
+    variable.name = "mesh_colors" if expression else "value"
+    variable.type = "SINGLE_PROP"
+    variable.targets[0].id_type = "OBJECT"
+    variable.targets[0].id = obj
+    variable.targets[0].data_path = source
+    if expression:
+        driver.expression = expression
+
+
+def show_object_colors(scene: Any) -> int:
+    """Give every mesh object of ``scene`` that needs it the object-colour modifier (see the module's docstring);
+    returns how many got one."""
+    chosen = [obj for obj in scene.objects if shows_object_color(obj)]
+    for obj in chosen:
+        add_object_color_modifier(obj)
+    return len(chosen)

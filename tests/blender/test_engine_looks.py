@@ -1,0 +1,156 @@
+"""What each engine shows, read back from rendered pixels: one Workbench picture shows every colour source (an
+object's colour, per-point colours, a path's colour, an arrow's colour, a map's cells), Workbench, EEVEE and Cycles
+agree on the background and the colours of one scene, and points are solid spheres (the centre as coloured as the
+rim)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
+
+from blender_images import image_pixels  # noqa: E402
+from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
+from mathutils import Vector  # noqa: E402
+
+from apollo_blender_core.blender import render  # noqa: E402
+from apollo_blender_core.blender import scene as scene_helpers  # noqa: E402
+from apollo_blender_core.blender.displays import add_arrows, add_points, add_polyline  # noqa: E402
+from apollo_blender_core.blender.displays.maps import add_textured_plane  # noqa: E402
+from apollo_blender_core.blender.primitives import BlenderCubeSet, flush_primitives  # noqa: E402
+from apollo_blender_core.errors import RenderError  # noqa: E402
+from apollo_blender_core.planning.displays.maps import TexturedPlane  # noqa: E402
+
+ALWAYS = (-(2**31), 2**31 - 1)
+BLUE, RED, GREEN, YELLOW = (0.1, 0.3, 0.9), (0.9, 0.1, 0.1), (0.1, 0.75, 0.1), (0.9, 0.7, 0.0)
+UNKNOWN_SRGB = (0x70, 0x89, 0x86)
+#: where each source shows, in world coordinates
+PLACES = {"cube": (0.0, 0.0, 0.5), "points": (0.75, 0.0, 0.34), "path": (-0.8, 0.0, 0.15),
+          "arrow": (0.05, -0.75, 0.14), "map_black": (-0.1, 1.1, 0.01), "map_unknown": (-0.1, 0.72, 0.01),
+          "background": None}
+
+
+def _engine_or_skip(engine: str) -> None:
+    try:
+        render.probe_engine(engine)
+    except RenderError as exc:
+        pytest.skip(f"{engine} cannot render on this machine: {exc}")
+
+
+def build_scene() -> Any:
+    """A blue cube (an object colour), a grid of red points, a green path, a yellow arrow and a 4 x 4 map (white,
+    a black centre, a row of unknown cells) on the paper look's ground and white world."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    cubes = BlenderCubeSet(1)
+    cubes.set_cube_at_frame([0, 0, 0.25], [0, 0, 0], [0.5, 0.5, 0.5], 1, color=BLUE)
+    flush_primitives()
+    grid = np.mgrid[0:5, 0:5].reshape(2, -1).T * 0.1
+    add_points(np.c_[grid + np.array([0.55, -0.2]), np.full(len(grid), 0.3)], colors=RED, radius=0.045)
+    add_polyline([[-0.8, -0.5, 0.1], [-0.8, 0.5, 0.1]], radius=0.05, color=GREEN)
+    T = np.eye(4)[None]
+    T[0, :3, 3] = (0.0, -0.75, 0.1)
+    add_arrows(T, shaft_length=0.4, shaft_radius=0.04, head_length=0.15, head_radius=0.08, colors=YELLOW)
+    cells = np.full((4, 4, 4), 255, np.uint8)
+    cells[1:3, 1:3, :3] = 20
+    cells[0, :, :3] = UNKNOWN_SRGB
+    corners = np.array([[-0.6, 0.6, 0.01], [0.4, 0.6, 0.01], [0.4, 1.6, 0.01], [-0.6, 1.6, 0.01]])
+    add_textured_plane("map", TexturedPlane(corners, cells, *ALWAYS), scene.collection)
+    framed = np.r_[corners, [[0.9, -0.9, 0.0], [0.0, 0.0, 0.5], [-0.9, 0.0, 0.0]]]
+    scene_helpers.frame_camera(points=framed, resolution=(160, 120), elevation_deg=55.0)
+    scene_helpers.add_lighting("studio", points=framed)
+    scene_helpers.add_ground_plane(points=framed)
+    scene_helpers.set_world_color(scene_helpers.PAPER_BACKGROUND_RGB, scene_helpers.PAPER_AMBIENT)
+    return scene
+
+
+def colours_at_places(scene: Any, path: Path) -> dict[str, np.ndarray]:
+    """The sRGB colour (0..1) the picture shows at each of :data:`PLACES` (a 3 x 3 median), the top-left corner for
+    the background."""
+    pixels = image_pixels(path)[..., :3]
+    h, w = pixels.shape[:2]
+    out = {}
+    for name, point in PLACES.items():
+        if point is None:
+            y, x = h - 3, 2  # image rows start at the bottom
+        else:
+            co = world_to_camera_view(scene, scene.camera, Vector(point))
+            y, x = int(co.y * h), int(co.x * w)
+        out[name] = np.median(pixels[y - 1:y + 2, x - 1:x + 2].reshape(-1, 3), axis=0)
+    return out
+
+
+def render_scene(engine: str, tmp_path: Path) -> dict[str, np.ndarray]:
+    scene = build_scene()
+    out = render.render_still(tmp_path / f"{engine.lower()}.png", engine=engine, resolution=(160, 120),
+                              samples={"WORKBENCH": 1, "EEVEE": 2, "CYCLES": 8}[engine], quality="draft")
+    return colours_at_places(scene, out)
+
+
+def assert_every_source_shows(seen: dict[str, np.ndarray], engine: str) -> None:
+    r, g, b = seen["cube"]
+    assert b > r + 0.3 and b > g + 0.15, f"{engine}: the cube's blue object colour shows as {seen['cube']}"
+    r, g, b = seen["points"]
+    assert r > g + 0.3 and r > b + 0.3, f"{engine}: the points' red shows as {seen['points']}"
+    r, g, b = seen["path"]
+    assert g > r + 0.3 and g > b + 0.3, f"{engine}: the path's green shows as {seen['path']}"
+    r, g, b = seen["arrow"]
+    assert min(r, g) > b + 0.4, f"{engine}: the arrow's yellow shows as {seen['arrow']}"
+    assert seen["map_black"].max() < 0.2, f"{engine}: the map's black cells show as {seen['map_black']}"
+    r, g, b = seen["map_unknown"]
+    assert g > r + 0.04 and 0.25 < g < 0.7, f"{engine}: the map's unknown cells show as {seen['map_unknown']}"
+    assert seen["background"].min() > 0.97, f"{engine}: the background is {seen['background']}, not white"
+
+
+def test_workbench_shows_every_colour_source_in_one_picture(tmp_path: Path) -> None:
+    _engine_or_skip("WORKBENCH")
+    seen = render_scene("WORKBENCH", tmp_path)
+    assert bpy.context.scene.display.shading.color_type == "VERTEX"
+    assert_every_source_shows(seen, "WORKBENCH")
+
+
+def test_workbench_eevee_and_cycles_agree_on_one_scene(tmp_path: Path) -> None:
+    engines = ["WORKBENCH", "CYCLES"]
+    try:
+        render.probe_engine("EEVEE")
+        engines.append("EEVEE")
+    except RenderError:
+        pass  # the other two still have to agree
+    _engine_or_skip("WORKBENCH")
+    seen = {engine: render_scene(engine, tmp_path) for engine in engines}
+    for engine, colours in seen.items():
+        assert_every_source_shows(colours, engine)
+        assert bpy.context.scene.view_settings.view_transform == "Standard"
+    for place in ("cube", "path", "arrow", "map_black", "background"):
+        values = np.array([colours[place] for colours in seen.values()])
+        spread = values.max(axis=0) - values.min(axis=0)
+        assert spread.max() < 0.2, f"{place} differs between engines: {dict(zip(seen, values.round(2).tolist()))}"
+
+
+@pytest.mark.parametrize("engine", ["CYCLES", "EEVEE"])
+def test_a_large_point_is_solid_from_centre_to_rim(engine: str, tmp_path: Path) -> None:
+    if engine == "EEVEE":
+        _engine_or_skip("EEVEE")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    add_points([[0.0, 0.0, 0.5]], colors=GREEN, radius=0.2)
+    framed = [[-0.5, -0.5, 0.0], [0.5, 0.5, 0.8]]
+    scene_helpers.frame_camera(points=framed, resolution=(96, 96), elevation_deg=30.0)
+    scene_helpers.add_lighting("studio", points=framed)
+    scene_helpers.add_ground_plane(points=framed)
+    scene_helpers.set_world_color(scene_helpers.PAPER_BACKGROUND_RGB, scene_helpers.PAPER_AMBIENT)
+    out = render.render_still(tmp_path / "point.png", engine=engine, resolution=(96, 96), samples=8, quality="draft")
+    pixels = image_pixels(out)[..., :3]
+    centre = world_to_camera_view(scene, scene.camera, Vector((0.0, 0.0, 0.5)))
+    cy, cx = int(centre.y * 96), int(centre.x * 96)
+    rim = world_to_camera_view(scene, scene.camera, Vector((0.0, 0.0, 0.5 + 0.8 * 0.2)))  # 0.8 radii above
+    ry, rx = int(rim.y * 96), int(rim.x * 96)
+    for where, (y, x) in (("centre", (cy, cx)), ("rim", (ry, rx))):
+        r, g, b = pixels[y, x]
+        assert g > r + 0.25 and g > b + 0.25, f"{engine}: the point's {where} is {pixels[y, x]}, not green"
+    saturation = [float(pixels[y, x, 1] - pixels[y, x, [0, 2]].max()) for y, x in ((cy, cx), (ry, rx))]
+    assert saturation[0] > 0.6 * saturation[1], f"{engine}: the centre is paler than the rim: {saturation}"
