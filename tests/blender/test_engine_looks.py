@@ -128,7 +128,8 @@ def test_workbench_eevee_and_cycles_agree_on_one_scene(tmp_path: Path) -> None:
     for place in ("cube", "path", "arrow", "map_black", "background"):
         values = np.array([colours[place] for colours in seen.values()])
         spread = values.max(axis=0) - values.min(axis=0)
-        assert spread.max() < 0.2, f"{place} differs between engines: {dict(zip(seen, values.round(2).tolist()))}"
+        shown = dict(zip(seen, values.round(2).tolist(), strict=True))
+        assert spread.max() < 0.2, f"{place} differs between engines: {shown}"
 
 
 @pytest.mark.parametrize("engine", ["CYCLES", "EEVEE"])
