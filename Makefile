@@ -3,6 +3,7 @@
 #   .venv         everything: core + ROS 2 Kilted wheels + bpy 5.0.1 + test tools (+ tf2_msgs built locally)
 #   .venv-core    the core's own dependencies only: proves `pytest` runs the core without ROS or Blender
 #   .venv-bpy45   core + bpy 4.5 LTS: the Blender layer's tests on a 4.x wheel
+#   .venv-bpy42   core + bpy 4.2 LTS, the oldest Blender supported: the paper's listings, a replay and the add-on
 #   .venv-apollo  the original apollo-toolbox-py (numpy 2): URDD compatibility tests talk to it through files
 #
 # Each environment is rebuilt only when its requirement files change (stamp files), so a second run spends
@@ -12,6 +13,7 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 CORE_VENV := .venv-core
 BPY45_VENV := .venv-bpy45
+BPY42_VENV := .venv-bpy42
 APOLLO_VENV := .venv-apollo
 PIP_FLAGS := --quiet --disable-pip-version-check --no-input
 
@@ -30,11 +32,11 @@ export ROS_HOME := $(shell mktemp -d -t apollo_ros_home_XXXXXX)
 endif
 export APOLLO_TOOLBOX_PYTHON := $(CURDIR)/$(APOLLO_VENV)/bin/python
 
-.PHONY: all setup demo test lint typecheck pytest pytest-core pytest-bpy45 bench gallery addon clean
+.PHONY: all setup demo test lint typecheck pytest pytest-core pytest-bpy45 pytest-bpy42 bench gallery addon clean
 
 all: test
 
-setup: $(VENV)/.stamp $(CORE_VENV)/.stamp $(BPY45_VENV)/.stamp $(APOLLO_VENV)/.stamp
+setup: $(VENV)/.stamp $(CORE_VENV)/.stamp $(BPY45_VENV)/.stamp $(BPY42_VENV)/.stamp $(APOLLO_VENV)/.stamp
 
 $(VENV)/.stamp: requirements/core.txt requirements/ros.txt requirements/rosidl.txt requirements/blender.txt requirements/render.txt requirements/dev.txt setup.py tools/build_tf2_msgs.sh
 	@$(PYTHON) -c "import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else 'error: bpy wheels need CPython 3.11; set PYTHON=python3.11')"
@@ -64,6 +66,15 @@ $(BPY45_VENV)/.stamp: requirements/core.txt requirements/bpy45.txt requirements/
 	@$(BPY45_VENV)/bin/pip install $(PIP_FLAGS) --no-deps --no-build-isolation -e .
 	@touch $@
 
+$(BPY42_VENV)/.stamp: requirements/core.txt requirements/bpy42.txt requirements/dev.txt setup.py
+	@echo "setup: $(BPY42_VENV) (core + bpy 4.2 LTS)"
+	@test -x $(BPY42_VENV)/bin/python || $(PYTHON) -m venv $(BPY42_VENV)
+	@$(BPY42_VENV)/bin/pip install $(PIP_FLAGS) --upgrade pip setuptools wheel
+	@$(BPY42_VENV)/bin/pip install $(PIP_FLAGS) -r requirements/core.txt -r requirements/bpy42.txt \
+		$$(grep -E '^(pytest)==' requirements/dev.txt)
+	@$(BPY42_VENV)/bin/pip install $(PIP_FLAGS) --no-deps --no-build-isolation -e .
+	@touch $@
+
 $(APOLLO_VENV)/.stamp: requirements/apollo.txt
 	@echo "setup: $(APOLLO_VENV) (original apollo-toolbox-py, for URDD compatibility tests)"
 	@test -x $(APOLLO_VENV)/bin/python || $(PYTHON) -m venv $(APOLLO_VENV)
@@ -88,8 +99,14 @@ pytest-core: $(CORE_VENV)/.stamp
 pytest-bpy45: $(BPY45_VENV)/.stamp
 	$(BPY45_VENV)/bin/python -m pytest tests/blender -p no:cacheprovider
 
+# Blender 4.2 LTS: the paper's listings, replays and the add-on (the whole Blender layer runs on 5.0 and 4.5)
+BPY42_TESTS := tests/blender/test_examples.py tests/blender/test_replay_scene.py tests/blender/test_addon.py \
+	tests/blender/test_live_panel.py tests/blender/test_blender_compat.py
+pytest-bpy42: $(BPY42_VENV)/.stamp
+	$(BPY42_VENV)/bin/python -m pytest $(BPY42_TESTS) -p no:cacheprovider
+
 test: setup
-	$(MAKE) --no-print-directory lint typecheck pytest pytest-core pytest-bpy45
+	$(MAKE) --no-print-directory lint typecheck pytest pytest-core pytest-bpy45 pytest-bpy42
 
 bench: $(VENV)/.stamp
 	@for b in bench/*.py; do echo "== $$b"; $(VENV)/bin/python $$b || exit 1; done
@@ -101,4 +118,4 @@ addon: $(VENV)/.stamp
 	$(VENV)/bin/apollo-blender addon build
 
 clean:
-	rm -rf $(VENV) $(CORE_VENV) $(BPY45_VENV) $(APOLLO_VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(CORE_VENV) $(BPY45_VENV) $(BPY42_VENV) $(APOLLO_VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -218,15 +218,20 @@ def marker_node_group(kind: str) -> Any:
     elif kind == "lines":
         to_curve = nodes.new("GeometryNodeMeshToCurve")
         _link(tree, current, to_curve.inputs["Mesh"])
-        circle = nodes.new("GeometryNodeCurvePrimitiveCircle")
-        circle.inputs["Radius"].default_value = 0.5  # x the keyed width: a tube of diameter scale.x
-        circle.inputs["Resolution"].default_value = TUBE_SECTIONS
+        # a tube of diameter scale.x: the profile circle's radius is half the keyed width (Curve to Mesh has no
+        # Scale input before Blender 4.5)
         split = nodes.new("ShaderNodeSeparateXYZ")
         _link(tree, group_in.outputs["Scale"], split.inputs["Vector"])
+        half = nodes.new("ShaderNodeMath")
+        half.operation = "MULTIPLY"
+        _link(tree, split.outputs["X"], half.inputs[0])
+        half.inputs[1].default_value = 0.5
+        circle = nodes.new("GeometryNodeCurvePrimitiveCircle")
+        circle.inputs["Resolution"].default_value = TUBE_SECTIONS
+        _link(tree, half.outputs["Value"], circle.inputs["Radius"])
         to_mesh = nodes.new("GeometryNodeCurveToMesh")
         _link(tree, to_curve.outputs["Curve"], to_mesh.inputs["Curve"])
         _link(tree, circle.outputs["Curve"], to_mesh.inputs["Profile Curve"])
-        _link(tree, split.outputs["X"], to_mesh.inputs["Scale"])
         smooth = nodes.new("GeometryNodeSetShadeSmooth")
         _link(tree, to_mesh.outputs["Mesh"], smooth.inputs[0])
         smooth.inputs["Shade Smooth"].default_value = True

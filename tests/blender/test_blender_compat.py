@@ -1,4 +1,4 @@
-"""The version-compatibility module on the installed bpy (5.0 in .venv, 4.5 in .venv-bpy45)."""
+"""The version-compatibility module on the installed bpy (5.0 in .venv, 4.5 in .venv-bpy45, 4.2 in .venv-bpy42)."""
 
 from __future__ import annotations
 
