@@ -101,7 +101,7 @@ pytest-bpy45: $(BPY45_VENV)/.stamp
 
 # Blender 4.2 LTS: the paper's listings, replays and the add-on (the whole Blender layer runs on 5.0 and 4.5)
 BPY42_TESTS := tests/blender/test_examples.py tests/blender/test_replay_scene.py tests/blender/test_addon.py \
-	tests/blender/test_live_panel.py tests/blender/test_blender_compat.py
+	tests/blender/test_live_panel.py tests/blender/test_blender_compat.py tests/blender/test_readme_figure.py
 pytest-bpy42: $(BPY42_VENV)/.stamp
 	$(BPY42_VENV)/bin/python -m pytest $(BPY42_TESTS) -p no:cacheprovider
 
