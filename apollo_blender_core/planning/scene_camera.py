@@ -30,7 +30,14 @@ from numpy.typing import NDArray
 from apollo_blender_core.errors import RenderError
 from apollo_blender_core.planning.displays import DisplayOptions, DisplayTrack
 from apollo_blender_core.planning.displays.sizes import measured_options, needs_replanning, resized_track
-from apollo_blender_core.planning.framing import Framing, display_boxes, plan_framing, sample_frame_indices
+from apollo_blender_core.planning.framing import (
+    Framing,
+    box_corners,
+    display_boxes,
+    plan_framing,
+    sample_frame_indices,
+    topic_frame_boxes,
+)
 from apollo_blender_core.planning.picture import FIGURE_RESOLUTION, PictureCamera, plan_picture_camera
 from apollo_blender_core.planning.replay import ReplayPlan
 
@@ -96,13 +103,13 @@ def picture_share(picture: PictureCamera, points: FloatArray) -> float:
     return float(np.max(np.ptp(picture.pixels(points), axis=0) / np.asarray(picture.resolution, np.float64)))
 
 
-def robot_neighbourhood(points: FloatArray, robot: FloatArray,
+def robot_neighbourhood(boxes: FloatArray, robot: FloatArray,
                         picture: PictureCamera) -> tuple[PictureCamera, str] | None:
     """When the robot (its box corners ``robot (k, 3)``) spans less than :data:`ROBOT_MIN_SHARE` of the height of
-    ``picture`` (fitted to ``points``): the camera fitted to the robot and ``points`` clipped to a cube around it
-    (:data:`NEIGHBOURHOOD_DIAGONALS` robot diagonals wide, narrowed until the robot spans that share), and the note
-    saying so; else None."""
-    if len(robot) == 0 or len(points) == 0:
+    ``picture``: the camera fitted to the robot and to what the world boxes ``boxes (m, 2, 3)`` (what the still
+    shows) hold within a cube around it (:data:`NEIGHBOURHOOD_DIAGONALS` robot diagonals wide, narrowed until the
+    robot spans that share), and the note saying so; else None."""
+    if len(robot) == 0:
         return None
     height = picture.resolution[1]
 
@@ -115,11 +122,13 @@ def robot_neighbourhood(points: FloatArray, robot: FloatArray,
     low, high = robot.min(axis=0), robot.max(axis=0)
     centre = 0.5 * (low + high)
     half = 0.5 * NEIGHBOURHOOD_DIAGONALS * max(float(np.linalg.norm(high - low)), 0.1)
+    boxes = np.asarray(boxes, np.float64).reshape(-1, 2, 3)
     closer = picture
     for _ in range(6):  # each try narrows the cube by what the robot still lacks
-        clipped = np.clip(points, centre - half, centre + half)
-        closer = plan_picture_camera(np.concatenate([robot, clipped]), picture.resolution, lens_mm=picture.lens_mm,
-                                     sensor_mm=picture.sensor_mm)
+        inner = np.stack([np.maximum(boxes[:, 0], centre - half), np.minimum(boxes[:, 1], centre + half)], axis=1)
+        inner = inner[np.all(inner[:, 0] <= inner[:, 1], axis=1)]  # the parts of the boxes inside the cube
+        closer = plan_picture_camera(np.concatenate([robot, box_corners(inner).reshape(-1, 3)]), picture.resolution,
+                                     lens_mm=picture.lens_mm, sensor_mm=picture.sensor_mm)
         now = share(closer)
         if now >= ROBOT_MIN_SHARE:
             break
@@ -161,11 +170,19 @@ def plan_scene_camera(replay: ReplayPlan, chains: Sequence[Any | None], resource
     def frame(shown: Sequence[DisplayTrack]) -> Framing:
         return plan_framing(replay, chains, resources, displays=shown, frame_indices=indices, focus_index=focus)
 
+    def still_boxes(shown: Sequence[DisplayTrack]) -> FloatArray | None:
+        """What the still's frame shows: the box of each display topic there (a speck robot's neighbourhood)."""
+        if focus is None:
+            return None
+        at = np.asarray(replay.frame_numbers, np.int64)[[focus]]
+        boxes: FloatArray = np.concatenate([np.zeros((0, 2, 3)), *(topic_frame_boxes(t, at) for t in shown)])
+        return boxes
+
     framing = frame(framed_tracks)
     sampled = np.asarray(replay.frame_numbers, np.int64)[sample_frame_indices(replay.num_frames)]
     notes: list[str] = []
     kept_notes: list[str] = []
-    picture = _fit(framing, size, notes)
+    picture = _fit(framing, size, notes, still_boxes(framed_tracks))
     if camera == "auto" and focus is not None and not replay.robots and picture is not None:
         shown = plan_framing(replay, chains, resources, displays=framed_tracks, frame_indices=[focus])
         share = picture_share(picture, shown.points)
@@ -177,22 +194,25 @@ def plan_scene_camera(replay: ReplayPlan, chains: Sequence[Any | None], resource
     if picture is None or not tracks:
         return SceneCamera(framing, picture, list(tracks), kept_notes + notes)
     sized = _measured(tracks, options, picture, framing, replan, sampled)
-    framing = frame(() if camera == "robot" else sized)  # framed again with the sizes measured
+    framed_tracks = () if camera == "robot" else sized
+    framing = frame(framed_tracks)  # framed again with the sizes measured
     notes.clear()
-    picture = _fit(framing, size, notes) or picture
+    picture = _fit(framing, size, notes, still_boxes(framed_tracks)) or picture
     sized = _measured(tracks, options, picture, framing, replan, sampled)  # and measured from the camera now fitted
     return SceneCamera(framing, picture, sized, kept_notes + notes)
 
 
-def _fit(framing: Framing, resolution: tuple[int, int], notes: list[str]) -> PictureCamera | None:
-    """The camera fitted to ``framing`` (to a speck robot's neighbourhood, with its note), None with no points."""
+def _fit(framing: Framing, resolution: tuple[int, int], notes: list[str],
+         nearby: FloatArray | None = None) -> PictureCamera | None:
+    """The camera fitted to ``framing`` (to a speck robot's neighbourhood among the boxes ``nearby``, with its
+    note), None with no points."""
     if len(framing.points) == 0:
         return None
     try:
         picture = plan_picture_camera(framing.points, resolution)
     except RenderError:
         return None
-    closer = robot_neighbourhood(framing.points, framing.robot_points, picture)
+    closer = robot_neighbourhood(np.zeros((0, 2, 3)) if nearby is None else nearby, framing.robot_points, picture)
     if closer is not None:
         picture, note = closer
         notes.append(note)
