@@ -53,7 +53,7 @@ $(CORE_VENV)/.stamp: requirements/core.txt requirements/dev.txt setup.py
 	@echo "setup: $(CORE_VENV) (core dependencies only, no rclpy, no bpy)"
 	@test -x $(CORE_VENV)/bin/python || $(PYTHON) -m venv $(CORE_VENV)
 	@$(CORE_VENV)/bin/pip install $(PIP_FLAGS) --upgrade pip setuptools wheel
-	@$(CORE_VENV)/bin/pip install $(PIP_FLAGS) -r requirements/core.txt $$(grep -E '^(pytest)==' requirements/dev.txt)
+	@$(CORE_VENV)/bin/pip install $(PIP_FLAGS) -r requirements/core.txt $$(grep -E '^(pytest|hypothesis)==' requirements/dev.txt)
 	@$(CORE_VENV)/bin/pip install $(PIP_FLAGS) --no-build-isolation -e .
 	@touch $@
 
@@ -62,7 +62,7 @@ $(BPY45_VENV)/.stamp: requirements/core.txt requirements/bpy45.txt requirements/
 	@test -x $(BPY45_VENV)/bin/python || $(PYTHON) -m venv $(BPY45_VENV)
 	@$(BPY45_VENV)/bin/pip install $(PIP_FLAGS) --upgrade pip setuptools wheel
 	@$(BPY45_VENV)/bin/pip install $(PIP_FLAGS) -r requirements/core.txt -r requirements/bpy45.txt \
-		$$(grep -E '^(pytest)==' requirements/dev.txt)
+		$$(grep -E '^(pytest|hypothesis)==' requirements/dev.txt)
 	@$(BPY45_VENV)/bin/pip install $(PIP_FLAGS) --no-deps --no-build-isolation -e .
 	@touch $@
 
