@@ -10,7 +10,8 @@ rule, after RViz's displays (which reject a message that "contains invalid float
 - a quaternion of norm within :data:`UNIT_TOLERANCE` of 1 is taken as it is; one within
   :data:`NORMALISE_TOLERANCE` is normalised (as RViz does) and :attr:`Checked.note` says so; a zero quaternion, or
   one farther from unit norm, rejects the message;
-- resolutions, angle increments (of a scan of more than one ray) and sizes are positive;
+- resolutions, angle increments (of a scan of more than one ray) and sizes are positive, and a camera's image (and
+  region of interest) is at most :data:`MAX_IMAGE_SIDE_PX` on a side;
 - an empty message (a scan without rays or returns, a cloud without finite points, a path or pose array without
   poses, a polygon without points, a map or image without cells, a trajectory without points) is not shown;
 - the points of a cloud or scan with a non-finite intensity, or beyond :data:`MAX_COORDINATE_M`, are dropped as
@@ -40,6 +41,8 @@ from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
 MAX_COORDINATE_M = 1e8
 """The largest coordinate (metres) a shown message may hold: farther than anything on Earth (UTM northings stay
 below 1e7 m), well inside float32."""
+MAX_IMAGE_SIDE_PX = 65_536
+"""The widest and tallest camera image shown (Blender's largest render resolution)."""
 UNIT_TOLERANCE = 1e-3
 """A quaternion whose norm is within this of 1 is a unit quaternion (float32 round-off included)."""
 NORMALISE_TOLERANCE = 0.1
@@ -106,7 +109,7 @@ def check_quaternions(name: str, quaternions: ArrayLike) -> tuple[NDArray[np.flo
     q = np.asarray(quaternions, dtype=np.float64)
     flat = q.reshape(-1, 4)
     _finite(name, flat if q.ndim > 1 else q)
-    with np.errstate(over="ignore"):
+    with np.errstate(over="ignore"):  # a component past 1e154 has an infinite norm: far from unit
         norms = np.linalg.norm(flat, axis=1)
     far = np.abs(norms - 1.0) > NORMALISE_TOLERANCE
     if far.any():
@@ -241,6 +244,10 @@ def usable_projections(info: camera.CameraInfo) -> tuple[str, ...]:
 def _camera_info(m: camera.CameraInfo) -> Checked:
     if m.width * m.height == 0:
         _fail(f"empty: an image of {m.width} x {m.height} pixels")
+    _, _, roi_height, roi_width = m.roi
+    for what, width, height in (("an image", m.width, m.height), ("a region of interest", roi_width, roi_height)):
+        if max(width, height) > MAX_IMAGE_SIDE_PX:
+            _fail(f"{what} of {width} x {height} pixels: larger than {MAX_IMAGE_SIDE_PX} on a side")
     k_problem, p_problem = (_camera_matrix(np.asarray(getattr(m, name), np.float64)) for name in ("K", "P"))
     if k_problem and p_problem:
         _fail(f"K {k_problem} and P {p_problem}; a camera needs one of them with both focal lengths positive "
