@@ -1,119 +1,97 @@
-"""The worker side of the render farm: open a .blend once per process and render frames of it to PNG.
+"""The render process of a farm worker: Blender in the main thread of a process of its own, rendering frames on request.
 
-A farm worker is a process with one task thread: Blender holds one open file per process, so the scene stays
-open across the chunks that process renders, and reopens only when a task names another scene (by its content
-digest). Tasks receive plain values (a job dict, the scene's bytes or None, ``(frame, name)`` pairs) and send one
-message per frame to the client through a Dask queue: the frame's PNG bytes when the job ships them, else just the
-news that the frame was written to the shared folder. Only this module of the farm imports bpy.
+``python -m apollo_blender_core.blender.frame_render`` reads requests on stdin and answers each on stdout
+(:class:`multiprocessing.connection.Connection` framing: pickled tuples); what Blender prints goes to stderr.
+The Dask worker that started it (``apollo_blender_core.render_farm.worker``) sends one request at a time:
+
+- ``("describe", job)``: open the job's scene, set its engine up (for Workbench and EEVEE that is a tiny render,
+  so a machine without OpenGL fails here, before any frame) and answer what it holds;
+- ``("render", job, frame, path)``: render one frame to the PNG ``path`` (written as ``.<name>.part.png`` and
+  moved into place, so no reader sees half a file); answers ``{"seconds", "device"}``.
+
+Each answer is ``("ok", value)`` or ``("error", message)``. The scene stays open across requests and is reopened
+only for another scene (by content digest); the render settings are applied again only when the job's change.
+End of input ends the process. Blender is imported here, in the main thread, and no other Python thread runs in
+this process: bpy is not made to share its interpreter with the threads of a Dask worker.
 """
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import os
-import tempfile
+import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
 
-import bpy
+_IMPORT_STARTED = time.perf_counter()
 
-from apollo_blender_core.blender import compat
-from apollo_blender_core.blender.render import _render, _require_camera, configure_render, probe_engine
-from apollo_blender_core.errors import RenderError
+import bpy  # noqa: E402
+
+from apollo_blender_core.blender import compat  # noqa: E402
+from apollo_blender_core.blender.render import _render, _require_camera, configure_render  # noqa: E402
+from apollo_blender_core.errors import RenderError  # noqa: E402
+
+IMPORT_S = time.perf_counter() - _IMPORT_STARTED  # what loading Blender cost this process
 
 GPU_BACKENDS = ("OPTIX", "CUDA", "HIP", "METAL", "ONEAPI")  # the order --device auto tries them in
-ATTEMPTS = 2  # a frame that fails this many times is reported and skipped
-SHIPPED_SCENES = Path(tempfile.gettempdir()) / "apollo_render_farm"
-DONE_WAIT_S = 5.0
+#: The job keys that change how a frame is rendered (the scene is keyed by its digest).
+SETTINGS_KEYS = ("engine", "samples", "resolution", "quality", "threads", "device")
 
 _open_digest: str | None = None
+_configured: tuple[Any, ...] | None = None
 _devices: dict[str, str] = {}  # requested device -> what this process renders with
 
 
-def describe_scene(job: dict[str, Any], scene_bytes: bytes | None) -> dict[str, Any]:
+def describe_scene(job: dict[str, Any]) -> dict[str, Any]:
     """Open the job's scene and say what it holds: ``name``, ``frame_start``, ``frame_end``, ``fps``, ``camera``
-    (a name or None), ``device`` (what this worker would render with) and ``blender`` (the version).
+    (a name or None), ``device`` (what this process would render with), ``blender`` (the version),
+    ``import_s`` (what importing bpy took this process) and ``setup_s`` (opening and setting up the scene).
 
     Raises:
         RenderError: the file cannot be opened, differs from the client's, or the engine or device is missing.
     """
-    scene = _open_scene(job, scene_bytes)
-    probe_engine(job["engine"])
+    started = time.perf_counter()
+    scene = _open_scene(job)
+    camera = scene.camera.name if scene.camera is not None else None
+    device = _configure(scene, job) if camera is not None else _select_device(scene, job["engine"], job["device"])
     return {
         "name": scene.name,
         "frame_start": scene.frame_start,
         "frame_end": scene.frame_end,
         "fps": scene.render.fps / scene.render.fps_base,
-        "camera": scene.camera.name if scene.camera is not None else None,
-        "device": _select_device(scene, job["engine"], job["device"]),
+        "camera": camera,
+        "device": device,
         "blender": bpy.app.version_string,
+        "import_s": IMPORT_S,
+        "setup_s": time.perf_counter() - started,
     }
 
 
-def render_chunk(job: dict[str, Any], scene_bytes: bytes | None, frames: list[tuple[int, str]]) -> int:
-    """Render ``frames`` (``(number, file name)`` pairs) of the job's scene; returns how many were rendered.
+def render_to(job: dict[str, Any], frame: int, path: str) -> dict[str, Any]:
+    """Render ``frame`` of the job's scene to the PNG ``path``; ``{"seconds": render time, "device": ...}``.
 
-    Frames the client already holds (the job's ``done`` variable) or that exist in the shared folder are skipped,
-    so a chunk that Dask reruns after its worker died renders only what that worker had not finished. Each frame
-    gets :data:`ATTEMPTS` tries; a frame that fails them all is reported with Blender's error.
+    Raises:
+        RenderError: Blender could not render or write the frame.
     """
-    from distributed import Queue, Variable, get_worker
-
-    scene = _open_scene(job, scene_bytes)
+    scene = _open_scene(job)
     device = _configure(scene, job)
-    queue = Queue(job["queue"])
+    started = time.perf_counter()
+    final = Path(path)
+    part = partial_path(final)
     try:
-        done = set(Variable(job["done"]).get(timeout=DONE_WAIT_S))
-    except TimeoutError:
-        done = set()
-    shared = Path(job["frames_dir"]) if job["frames_dir"] else None
-    worker = get_worker().address
-    rendered = 0
-    for frame, name in frames:
-        message: dict[str, Any] = {"frame": frame, "name": name, "worker": worker, "pid": os.getpid(),
-                                   "device": device}
-        if frame in done or (shared is not None and (shared / name).is_file()):
-            queue.put({**message, "skipped": True})
-            continue
-        started = time.perf_counter()
-        if shared is not None:
-            message["error"] = _render_with_retries(scene, frame, shared / name)
-        else:
-            message["error"], message["png"] = _render_to_bytes(scene, frame, name)
-        message["seconds"] = time.perf_counter() - started
-        rendered += message["error"] is None
-        queue.put(message)
-    return rendered
+        render_frame(scene, frame, part)
+        os.replace(part, final)
+    except OSError as exc:
+        raise RenderError(f"cannot write frame {frame} to {final}: {exc.strerror or exc}") from None
+    return {"seconds": time.perf_counter() - started, "device": device}
 
 
 def partial_path(final: Path) -> Path:
     """Where a frame is written before it is moved to ``final`` in one step (so no reader sees half a PNG)."""
     return final.with_name(f".{final.stem}.part.png")
-
-
-def _render_with_retries(scene: Any, frame: int, final: Path) -> str | None:
-    """Render ``frame`` to ``final``; None, or Blender's error when every attempt failed."""
-    error = None
-    for _ in range(ATTEMPTS):
-        part = partial_path(final)
-        try:
-            render_frame(scene, frame, part)
-            os.replace(part, final)
-            return None
-        except (RenderError, RuntimeError, OSError) as exc:
-            error = str(exc).strip()
-    return error
-
-
-def _render_to_bytes(scene: Any, frame: int, name: str) -> tuple[str | None, bytes | None]:
-    """Render ``frame`` in a private folder; ``(None, png bytes)`` or ``(error, None)``."""
-    with tempfile.TemporaryDirectory(prefix="apollo_frame_") as folder:
-        path = Path(folder) / name
-        error = _render_with_retries(scene, frame, path)
-        return (error, None) if error is not None else (None, path.read_bytes())
 
 
 def render_frame(scene: Any, frame: int, path: Path) -> None:
@@ -122,45 +100,35 @@ def render_frame(scene: Any, frame: int, path: Path) -> None:
     previous = scene.render.filepath
     scene.render.filepath = str(path)
     try:
-        with _quiet_stdout():
-            _render(scene, animation=False)
+        _render(scene, animation=False)
+    except RuntimeError as exc:
+        raise RenderError(f"Blender could not render frame {frame}: {str(exc).strip()}") from None
     finally:
         scene.render.filepath = previous
     if not path.is_file():
         raise RenderError(f"the render of frame {frame} finished but wrote no file at {path}")
 
 
-def _open_scene(job: dict[str, Any], scene_bytes: bytes | None) -> Any:
+def _open_scene(job: dict[str, Any]) -> Any:
     """The job's scene, opened unless this process has it open already."""
-    global _open_digest
+    global _open_digest, _configured
     digest = job["digest"]
     if _open_digest != digest:
-        path = _local_copy(digest, scene_bytes) if scene_bytes is not None else Path(job["scene"])
+        path = Path(job["scene"])
+        where = job.get("worker") or f"pid {os.getpid()}"
         if not path.is_file():
-            raise RenderError(f"the scene {path} does not exist on worker {_worker_name()}; put it on a disk the "
-                              f"workers share, or ship it (--ship)")
+            raise RenderError(f"the scene {path} does not exist on worker {where}; put it on a disk the workers "
+                              f"share, or ship it (--ship)")
         if _file_digest(path, len(digest)) != digest:
-            raise RenderError(f"the scene {path} on worker {_worker_name()} differs from the client's copy; "
-                              f"make the shared disk agree, or ship the scene (--ship)")
-        _open_digest = None
+            raise RenderError(f"the scene {path} on worker {where} differs from the client's copy; make the shared "
+                              f"disk agree, or ship the scene (--ship)")
+        _open_digest = _configured = None
         try:
-            with _quiet_stdout():
-                bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+            bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
         except RuntimeError as exc:
             raise RenderError(f"Blender cannot open {path}: {str(exc).strip()}") from None
         _open_digest = digest
     return bpy.context.scene
-
-
-def _local_copy(digest: str, scene_bytes: bytes) -> Path:
-    """The shipped scene written once per machine, named by its digest."""
-    path = SHIPPED_SCENES / f"{digest}.blend"
-    if not path.is_file():
-        SHIPPED_SCENES.mkdir(parents=True, exist_ok=True)
-        part = path.with_name(f".{digest}.{os.getpid()}.part")
-        part.write_bytes(scene_bytes)
-        os.replace(part, path)
-    return path
 
 
 def _file_digest(path: Path, chars: int) -> str:
@@ -172,16 +140,20 @@ def _file_digest(path: Path, chars: int) -> str:
 
 
 def _configure(scene: Any, job: dict[str, Any]) -> str:
-    """Apply the job's render settings to ``scene`` once per chunk; returns the device used."""
-    configure_render(scene, engine=job["engine"], resolution=job["resolution"], samples=job["samples"],
-                     quality=job.get("quality", "preview"))
-    _require_camera(scene)
-    compat.set_image_output(scene, "PNG", color_mode="RGB")
-    scene.render.use_file_extension = True
-    threads = job["threads"]
-    scene.render.threads_mode = "AUTO" if threads is None else "FIXED"
-    if threads is not None:
-        scene.render.threads = threads
+    """Apply the job's render settings to ``scene`` unless they are applied already; returns the device used."""
+    global _configured
+    wanted = tuple(str(job.get(key)) for key in SETTINGS_KEYS)
+    if _configured != wanted:
+        configure_render(scene, engine=job["engine"], resolution=job["resolution"], samples=job["samples"],
+                         quality=job.get("quality", "preview"))
+        _require_camera(scene)
+        compat.set_image_output(scene, "PNG", color_mode="RGB")
+        scene.render.use_file_extension = True
+        threads = job["threads"]
+        scene.render.threads_mode = "AUTO" if threads is None else "FIXED"
+        if threads is not None:
+            scene.render.threads = threads
+        _configured = wanted
     return _select_device(scene, job["engine"], job["device"])
 
 
@@ -221,27 +193,36 @@ def _find_device(requested: str) -> str:
             return f"{backend} ({', '.join(names)})"
     if requested == "auto":
         return "CPU"
-    raise RenderError(f"Blender finds no {requested.upper()} device on worker {_worker_name()} (this build offers "
+    raise RenderError(f"Blender finds no {requested.upper()} device here (this build offers "
                       f"{', '.join(b for b in offered if b != 'NONE') or 'no GPU backend'}); use --device auto or cpu")
 
 
-def _worker_name() -> str:
-    try:
-        from distributed import get_worker
-
-        return str(get_worker().address)
-    except ValueError:  # not inside a Dask worker
-        return f"pid {os.getpid()}"
+REQUESTS: dict[str, Callable[..., dict[str, Any]]] = {"describe": describe_scene, "render": render_to}
 
 
-@contextlib.contextmanager
-def _quiet_stdout() -> Iterator[None]:
-    """Keep Blender's per-frame log lines ("Saved: ...") off the worker's stdout; errors still raise."""
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "wb") as devnull:
-            os.dup2(devnull.fileno(), 1)
-        yield
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+def serve(requests: Connection, answers: Connection) -> None:
+    """Answer requests until the input ends."""
+    while True:
+        try:
+            name, *args = requests.recv()
+        except EOFError:
+            return
+        try:
+            answer: tuple[str, Any] = ("ok", REQUESTS[name](*args))
+        except RenderError as exc:
+            answer = ("error", str(exc))
+        except Exception as exc:  # Blender's own errors (RuntimeError, ...) travel as text, the process lives on
+            answer = ("error", f"{type(exc).__name__}: {str(exc).strip()}")
+        answers.send(answer)
+
+
+def main() -> None:
+    """Serve on stdin/stdout, with fd 1 handed to stderr so that Blender's prints never mix with the answers."""
+    answers = Connection(os.dup(1), readable=False)
+    os.dup2(2, 1)
+    sys.stdout = sys.stderr
+    serve(Connection(os.dup(0), writable=False), answers)
+
+
+if __name__ == "__main__":
+    main()

@@ -7,7 +7,6 @@ the command, so ``--help`` stays fast and works without them.
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import sys
 from collections.abc import Callable
@@ -61,8 +60,8 @@ def add_farm_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--device", choices=DEVICES, default="cpu",
                         help="Cycles device; auto takes a GPU where Blender finds one (default: cpu)")
     parser.add_argument("--threads", type=int, metavar="N",
-                        help="Blender threads per worker (default: cores / workers on this machine; all on a "
-                             "remote cluster)")
+                        help="Blender threads per worker (default: this machine's cores shared by the workers "
+                             "running; all of a node's on a remote cluster)")
     parser.add_argument("--ship", action="store_true",
                         help="workers have no shared disk: send them the scene and take the frames back via Dask")
 
@@ -76,8 +75,6 @@ def settings_from_args(args: argparse.Namespace) -> RenderSettings:
     if args.workers is not None and args.workers < 1:
         raise RenderError(f"--workers must be >= 1, got {args.workers}")
     threads = args.threads
-    if threads is None and args.scheduler is None:
-        threads = max(1, (os.cpu_count() or 1) // (args.workers or os.cpu_count() or 1))
     quality = quality_of(args, parse_resolution)
     return RenderSettings(engine=quality.engine, samples=quality.samples, resolution=quality.resolution,
                           device=args.device, threads=threads, quality=quality.look)
@@ -99,14 +96,22 @@ def run_render(args: argparse.Namespace) -> int:
 
 def render_on_farm(args: argparse.Namespace, scene: Path, out: Path, settings: RenderSettings,
                    frames: tuple[int | None, int | None]) -> int:
-    """Open the cluster ``args`` name, render, print the summary; exit code 1 when a frame failed."""
-    from apollo_blender_core.render_farm import dashboard_link, farm_client, render_scene
+    """Open the cluster ``args`` name, render, print the summary; exit code 1 when a frame failed.
 
-    with farm_client(args.workers, args.scheduler, blender_threads=settings.threads) as client:
+    Dask's own log lines stay off the terminal; a worker lost during the job is one ``warning:`` line."""
+    from tqdm import tqdm
+
+    from apollo_blender_core.render_farm import dashboard_link, farm_client, render_scene
+    from apollo_blender_core.render_farm.cluster import quiet_dask_logs
+
+    def warn(text: str) -> None:
+        tqdm.write(f"warning: {text}", file=sys.stderr)
+
+    with quiet_dask_logs(), farm_client(args.workers, args.scheduler, blender_threads=settings.threads) as client:
         link = dashboard_link(client)
         print(f"dask dashboard: {link}" if link else "dask dashboard: none (install bokeh for one)", file=sys.stderr)
         result = render_scene(client, scene, out, settings=settings, frames=frames, chunk=args.chunk,
-                              ship=args.ship, progress=not args.quiet)
+                              ship=args.ship, progress=not args.quiet, notice=warn)
     print(result.summary())
     if result.failed:
         print(f"error: {len(result.failed)} frame(s) failed to render twice (see above); the other frames are in "

@@ -1,25 +1,28 @@
 """The Dask side of the farm: an embedded cluster on loopback, or a client of a scheduler started elsewhere.
 
-Workers are processes with one task thread each, because Blender keeps one open scene per process. The embedded
-cluster (``distributed.LocalCluster``) listens on 127.0.0.1 only, its dashboard too. ``distributed`` is imported
-inside the functions, so the package imports (and ``--help`` runs) where Dask is not installed.
+Workers have one task thread each and render through a Blender process each (``render_farm.worker``). The
+embedded cluster (``render_farm.local.FarmCluster``) runs its workers in this process and serves only its
+dashboard, on 127.0.0.1. ``distributed`` is imported inside the functions, so the package imports (and ``--help``
+runs) where Dask is not installed.
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import re
 from collections.abc import Iterator
 from typing import Any
 
 from apollo_blender_core.errors import RenderError
+from apollo_blender_core.render_farm.plan import LOOPBACK
 
 DaskClient = Any  # a distributed.Client; typed loosely because most of its methods carry no annotations
 
-LOOPBACK = "127.0.0.1"
 CONNECT_TIMEOUT_S = 10.0
 DEFAULT_SCHEDULER_PORT = 8786
+DASK_LOGGERS = ("distributed", "tornado", "bokeh")
 _ADDRESS = re.compile(r"^(tcp|tls|ucx|inproc)://[^\s/:]+(:\d+)?$")
 
 
@@ -44,11 +47,15 @@ def check_scheduler_address(address: str) -> str:
 
 @contextlib.contextmanager
 def farm_client(workers: int | None = None, scheduler: str | None = None, *,
-                blender_threads: int | None = None) -> Iterator[DaskClient]:
-    """A client of an embedded loopback cluster of ``workers`` processes, or of the cluster at ``scheduler``.
+                blender_threads: int | None = None, lazy: bool = True) -> Iterator[DaskClient]:
+    """A client of an embedded loopback cluster of up to ``workers`` workers, or of the cluster at ``scheduler``.
+
+    The embedded cluster (a :class:`FarmCluster`) runs its Dask workers as threads of this process; each worker
+    renders through a Blender process of its own (``render_farm.worker``). It starts one worker, and a job adds
+    the others only when they pay for their start-up (``lazy``; ``lazy=False`` starts them all now).
 
     Args:
-        workers: worker processes of an embedded ``LocalCluster`` (default: one per core).
+        workers: the most workers of the embedded cluster (default: one per core).
         scheduler: address of a running ``dask scheduler`` (``tcp://host:8786``); excludes ``workers``.
         blender_threads: threads each embedded worker's Blender (and Mesa's software GL) may use.
 
@@ -60,10 +67,10 @@ def farm_client(workers: int | None = None, scheduler: str | None = None, *,
     if workers is not None and workers < 1:
         raise RenderError(f"the number of workers must be >= 1, got {workers}")
     address = None if scheduler is None else check_scheduler_address(scheduler)
-    require_distributed()
-    from distributed import Client, LocalCluster
-
     if address is not None:
+        require_distributed()
+        from distributed import Client
+
         try:
             client = Client(address, timeout=CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError) as exc:
@@ -72,18 +79,54 @@ def farm_client(workers: int | None = None, scheduler: str | None = None, *,
         with client:
             yield client
         return
-    count = workers or os.cpu_count() or 1
-    env = {} if blender_threads is None else {"LP_NUM_THREADS": str(blender_threads)}
-    with LocalCluster(n_workers=count, threads_per_worker=1, processes=True, host=LOOPBACK,
-                      dashboard_address=f"{LOOPBACK}:0", env=env) as cluster, Client(cluster) as client:
-        yield client
+    from apollo_blender_core.render_farm.blender_process import discard_spare, start_spare
 
+    spare = start_spare(blender_threads)  # Blender loads while Dask is imported and the cluster starts
+    try:
+        require_distributed()
+        from distributed import Client
+
+        from apollo_blender_core.render_farm.local import FarmCluster
+        from apollo_blender_core.render_farm.worker import BlenderWorker
+
+        maximum = workers or os.cpu_count() or 1
+        with FarmCluster(maximum, start=1 if lazy else maximum) as cluster, \
+                Client(cluster) as client:
+            client.register_plugin(BlenderWorker(blender_threads))
+            yield client
+    finally:
+        discard_spare(spare)
+
+
+@contextlib.contextmanager
+def quiet_dask_logs() -> Iterator[None]:
+    """Keep Dask's own log lines (scheduler, workers, client) off stderr while the block runs: the farm reports
+    what matters to the user itself (failed frames, a worker lost)."""
+    def drop(record: logging.LogRecord) -> bool:
+        return False
+
+    with contextlib.suppress(ImportError):
+        import distributed  # noqa: F401  # sets its log handlers up
+
+    handlers = [handler for name in DASK_LOGGERS for handler in logging.getLogger(name).handlers]
+    for handler in handlers:
+        handler.addFilter(drop)
+    try:
+        yield
+    finally:
+        for handler in handlers:
+            handler.removeFilter(drop)
 
 
 def dashboard_link(client: DaskClient) -> str | None:
     """The scheduler's dashboard address, or None when it serves none (no bokeh installed)."""
     info: dict[str, Any] = client.scheduler_info()
-    return client.dashboard_link if "dashboard" in info.get("services", {}) else None
+    port = info.get("services", {}).get("dashboard")
+    if port is None:
+        return None
+    if str(client.scheduler.address).startswith("inproc://"):  # the embedded cluster: served on loopback only
+        return f"http://{LOOPBACK}:{port}/status"
+    return str(client.dashboard_link)
 
 
 def worker_count(client: DaskClient) -> int:

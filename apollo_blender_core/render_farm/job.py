@@ -2,8 +2,8 @@
 
 The client hashes the scene, asks one worker to describe it (frame range, fps, camera), names every frame by
 content (:func:`~apollo_blender_core.render_farm.plan.frame_name`), skips the frames the output folder already
-has, and submits the rest in chunks, one task each. Workers call the functions of :data:`WORKER_MODULE` by name,
-so this package never imports Blender.
+has, and submits the rest in chunks, one task each. The tasks (``render_farm.worker``) render through a Blender
+process per worker, so this package never imports Blender.
 
 Where the scene and the frames travel:
 
@@ -14,14 +14,13 @@ Where the scene and the frames travel:
 
 Each frame is reported to the client through a Dask queue as soon as it is done. When a worker dies, Dask reruns
 its chunk elsewhere; the rerun skips the frames the client already has (a Dask variable lists them) or that are
-already on the shared disk, so only the unfinished frames are rendered again.
+already on the shared disk, so only the unfinished frames are rendered again. On the embedded cluster
+(``render_farm.local``) the job starts further workers only when its frames show that they pay.
 """
 
 from __future__ import annotations
 
-import importlib
 import os
-import sys
 import time
 import uuid
 from collections.abc import Callable
@@ -42,29 +41,7 @@ from apollo_blender_core.render_farm.plan import (
 )
 from apollo_blender_core.render_farm.progress import FrameProgress
 
-WORKER_MODULE = "apollo_blender_core.blender.frame_render"
 POLL_S = 0.05
-
-
-@dataclass(frozen=True)
-class WorkerFunction:
-    """A function of :data:`WORKER_MODULE`, imported by name where it runs (in a worker process)."""
-
-    name: str
-
-    def __call__(self, *args: Any) -> Any:
-        if "bpy" not in sys.modules:
-            _hide_blender_script_folders()
-        return getattr(importlib.import_module(WORKER_MODULE), self.name)(*args)
-
-
-def _hide_blender_script_folders() -> None:
-    """Drop ``sys.path`` entries holding Blender's Python-side ``bpy`` package (``scripts/modules``).
-
-    A worker spawned by a client that had Blender loaded inherits its ``sys.path``, where that package would
-    shadow the compiled module and fail (``No module named '_bpy'``); Blender adds the folder back on import.
-    """
-    sys.path[:] = [entry for entry in sys.path if not Path(entry, "bpy", "__init__.py").is_file()]
 
 
 @dataclass(frozen=True)
@@ -86,8 +63,8 @@ class FrameReport:
 
     frame: int
     worker: str
-    pid: int
-    device: str
+    pid: int | None  # the Blender process that rendered it
+    device: str | None  # None for a frame found already written
     seconds: float | None = None  # render time, None for a frame found already written
     error: str | None = None
 
@@ -104,14 +81,17 @@ class FarmResult:
     failed: dict[int, str] = field(default_factory=dict)  # frame -> Blender's error
     video: Path | None = None
     elapsed_s: float = 0.0
+    lost_workers: list[str] = field(default_factory=list)  # workers that left the cluster during the job
 
     @property
     def devices(self) -> set[str]:
-        return {report.device for report in self.rendered.values()} or {self.scene.device}
+        return {report.device for report in self.rendered.values() if report.device} or {self.scene.device}
 
     def summary(self) -> str:
         done = len(self.rendered)
         rate = f", {done / self.elapsed_s:.2f} frames/s" if done and self.elapsed_s > 0 else ""
+        workers = len({report.worker for report in self.rendered.values() if report.seconds is not None})
+        rate += f" on {workers} worker{'s' if workers != 1 else ''}" if workers else ""
         lines = [f"scene {self.scene.name!r} (Blender {self.scene.blender}): {done} frames rendered, "
                  f"{len(self.reused)} already there, {len(self.failed)} failed in {self.elapsed_s:.1f} s{rate}",
                  f"  device: {', '.join(sorted(self.devices))}", f"  frames: {self.frames_dir}"]
@@ -142,6 +122,7 @@ def render_scene(
     ship: bool = False,
     progress: bool = True,
     on_frame: Callable[[FrameReport], None] | None = None,
+    notice: Callable[[str], None] | None = None,
 ) -> FarmResult:
     """Render ``frames`` of the .blend ``scene`` on the workers of ``client`` into ``out``.
 
@@ -154,6 +135,8 @@ def render_scene(
         ship: send the scene to the workers and the frames back through Dask (workers without a shared disk).
         progress: show a progress bar on stderr.
         on_frame: called on the client with each frame's report as it arrives.
+        notice: called with one line when a worker leaves the cluster during the job (its unfinished frames
+            are rendered elsewhere); a Blender process that dies and starts again is not news.
 
     Returns:
         the :class:`FarmResult`; frames that failed twice are in ``failed`` and leave out the MP4.
@@ -162,6 +145,9 @@ def render_scene(
         RenderError: a bad scene path, output or frame range, a scene without a camera, a missing engine or
             device; all checked before any frame is rendered.
     """
+    from apollo_blender_core.render_farm import worker as tasks
+    from apollo_blender_core.render_farm.local import FarmCluster
+
     started = time.perf_counter()
     settings = settings or RenderSettings()
     scene = check_scene_path(scene)
@@ -172,13 +158,22 @@ def render_scene(
         raise RenderError(f"cannot create the frames folder {frames_dir}: {exc.strerror}") from None
     digest = scene_digest(scene)
     job_id = uuid.uuid4().hex[:12]
-    job = {"scene": None if ship else str(scene), "digest": digest, "engine": settings.engine,
+    job = {"scene": str(scene), "digest": digest, "engine": settings.engine,
            "samples": settings.samples, "resolution": list(settings.resolution), "device": settings.device,
            "quality": settings.quality, "threads": settings.threads, "frames_dir": None if ship else str(frames_dir),
-           "queue": f"apollo-frames-{job_id}", "done": f"apollo-done-{job_id}"}
-    scene_bytes = client.submit(held_bytes, scene.read_bytes(), key=f"scene-{job_id}") if ship else None
-    describe = client.submit(WorkerFunction("describe_scene"), job, scene_bytes, key=f"describe-{job_id}")
-    info = SceneInfo(**describe.result())
+           "queue": f"apollo-frames-{job_id}", "done": f"apollo-done-{job_id}", "share_cores": None}
+    cluster = getattr(client, "cluster", None)
+    embedded = cluster if isinstance(cluster, FarmCluster) else None
+    if embedded is not None and settings.threads is None:
+        job["share_cores"] = os.cpu_count() or 1  # each chunk: this machine's cores over the workers running
+    client.register_plugin(tasks.BlenderWorker(settings.threads))  # kept where a cluster has it already
+    scene_bytes = client.submit(tasks.held_bytes, scene.read_bytes(), key=f"scene-{job_id}") if ship else None
+    describe = client.submit(tasks.describe_scene, job, scene_bytes, key=f"describe-{job_id}")
+    described = describe.result()
+    start_s = described.pop("start_s", None)
+    info = SceneInfo(**described)
+    if embedded is not None:
+        embedded.worker_ready(start_s)
     if info.camera is None:
         raise RenderError(f"scene {info.name!r} in {scene} has no camera; add one and make it the scene camera")
     numbers = resolve_frame_range(frames, info.frame_start, info.frame_end)
@@ -187,9 +182,11 @@ def render_scene(
     result.reused = [n for n in numbers if (frames_dir / names[n]).is_file()]
     todo = [n for n in numbers if n not in set(result.reused)]
     if todo:
-        size = chunk or default_chunk_size(len(todo), worker_count(client))
-        tasks = [[(n, names[n]) for n in part] for part in chunk_frames(todo, size)]
-        _run_tasks(client, job, scene_bytes, tasks, result, progress, on_frame)
+        workers = embedded.maximum if embedded is not None else worker_count(client)
+        size = chunk or default_chunk_size(len(todo), workers)
+        chunks = [[(n, names[n]) for n in part] for part in chunk_frames(todo, size)]
+        run = _Run(client, job, scene_bytes, chunks, result, embedded, notice)
+        run.wait(FrameProgress(len(numbers), done=len(result.reused), enabled=progress), on_frame)
     missing = [n for n in numbers if n not in result.failed and not (frames_dir / names[n]).is_file()]
     if missing:
         raise RenderError(f"{len(missing)} frame(s) were reported done but are not in {frames_dir}, first {missing[0]}")
@@ -204,45 +201,83 @@ def render_scene(
     return result
 
 
-def held_bytes(data: bytes) -> bytes:
-    """The scene's bytes as a task result, so a worker that dies holding them costs a recompute, not the job."""
-    return data
+class _Run:
+    """The chunks of one job on the cluster: submitted at once, their frames taken in as they come."""
 
+    def __init__(self, client: DaskClient, job: dict[str, Any], scene_bytes: Any, chunks: list[list[tuple[int, str]]],
+                 result: FarmResult, embedded: Any, notice: Callable[[str], None] | None) -> None:
+        from distributed import Queue, Variable
 
-def _run_tasks(client: DaskClient, job: dict[str, Any], scene_bytes: Any, tasks: list[list[tuple[int, str]]],
-               result: FarmResult, progress: bool, on_frame: Callable[[FrameReport], None] | None) -> None:
-    """Submit one task per chunk and take in the frame messages until every task has finished."""
-    from distributed import Queue, Variable
+        from apollo_blender_core.render_farm.worker import render_chunk
 
-    queue, done = Queue(job["queue"], client=client), Variable(job["done"], client=client)
-    done.set([])
-    bar = FrameProgress(len(result.reused) + sum(map(len, tasks)), done=len(result.reused), enabled=progress)
-    finished: set[int] = set()
-    futures = [client.submit(WorkerFunction("render_chunk"), job, scene_bytes, task, key=f"render-{job['queue']}-{i}")
-               for i, task in enumerate(tasks)]
-    try:
-        while True:
-            all_done = all(future.done() for future in futures)  # before the drain: their messages are queued
-            for future in futures:
-                _raise_task_error(future)
-            messages = queue.get(batch=True)
-            for message in messages:
-                report = _take_message(message, result, finished)
-                if report is not None:
-                    bar.frame_done(report.worker)
-                    if on_frame is not None:
-                        on_frame(report)
-            if messages:
-                done.set(sorted(finished))
-            if all_done and not messages:
-                break
-            if not messages:
-                time.sleep(POLL_S)
-    finally:
-        bar.close()
-        client.cancel(futures)
-        done.delete()
-        queue.close()
+        self.client, self.result, self.embedded, self.notice = client, result, embedded, notice
+        self.queue, self.done = Queue(job["queue"], client=client), Variable(job["done"], client=client)
+        self.done.set([])
+        self.chunk_of = {frame: i for i, chunk in enumerate(chunks) for frame, _ in chunk}
+        self.frames_left = len(self.chunk_of)
+        self.started_chunks: set[int] = set()
+        self.finished: set[int] = set()
+        self.lost: list[str] = []  # workers that left the cluster during the job (scheduler events)
+        self.futures = [client.submit(render_chunk, job, scene_bytes, chunk, key=f"render-{job['queue']}-{i}")
+                        for i, chunk in enumerate(chunks)]
+        self.keys = {future.key for future in self.futures}
+
+    def wait(self, bar: FrameProgress, on_frame: Callable[[FrameReport], None] | None) -> None:
+        """Take in the frame messages until every task has finished."""
+        self.client.subscribe_topic("all", self._event)
+        try:
+            while True:
+                all_done = all(future.done() for future in self.futures)  # before the drain: their messages are queued
+                for future in self.futures:
+                    _raise_task_error(future)
+                self._report_lost()
+                messages = self.queue.get(batch=True)
+                for message in messages:
+                    report = _take_message(message, self.result, self.finished)
+                    if report is not None:
+                        self.started_chunks.add(self.chunk_of[report.frame])
+                        bar.frame_done(report.worker)
+                        if on_frame is not None:
+                            on_frame(report)
+                if messages:
+                    self.done.set(sorted(self.finished))
+                    self._grow()
+                if all_done and not messages:
+                    break
+                if not messages:
+                    time.sleep(POLL_S)
+        finally:
+            bar.close()
+            self._report_lost()
+            self.client.unsubscribe_topic("all")
+            self.client.cancel(self.futures)
+            self.done.delete()
+            self.queue.close()
+
+    def _grow(self) -> None:
+        """Ask the embedded cluster for the workers that would finish the job sooner."""
+        if self.embedded is None or self.embedded.planned >= self.embedded.maximum:
+            return
+        seconds = [report.seconds for report in self.result.rendered.values() if report.seconds]
+        if not seconds:
+            return
+        frames_left = self.frames_left - len(self.finished)
+        waiting = len(self.futures) - len(self.started_chunks) - self.embedded.planned
+        self.embedded.grow(frames_left, sum(seconds) / len(seconds), waiting)
+
+    def _event(self, event: tuple[float, dict[str, Any]]) -> None:
+        """A scheduler event (on the client's event loop): note workers removed without being asked to leave."""
+        message = event[1]
+        if isinstance(message, dict) and message.get("action") == "remove-worker" and not message.get("expected"):
+            self.lost.append(str(message.get("worker")))
+
+    def _report_lost(self) -> None:
+        while self.lost:
+            address = self.lost.pop(0)
+            self.result.lost_workers.append(address)
+            if self.notice is not None:
+                self.notice(f"render worker {address} left the cluster (its process ended or its machine went "
+                            f"away); its unfinished frames are rendered on the other workers")
 
 
 def _take_message(message: dict[str, Any], result: FarmResult, finished: set[int]) -> FrameReport | None:
@@ -251,7 +286,7 @@ def _take_message(message: dict[str, Any], result: FarmResult, finished: set[int
     if frame in finished:
         return None  # a rerun chunk reporting a frame that its dead worker had sent already
     finished.add(frame)
-    report = FrameReport(frame, message["worker"], message["pid"], message["device"], message.get("seconds"),
+    report = FrameReport(frame, message["worker"], message.get("pid"), message.get("device"), message.get("seconds"),
                          message.get("error"))
     if report.error is not None:
         result.failed[frame] = report.error

@@ -16,6 +16,7 @@ from pathlib import Path
 from apollo_blender_core.errors import RenderError
 from apollo_blender_core.planning.quality import ENGINES, QUALITIES
 
+LOOPBACK = "127.0.0.1"  # the only address the embedded cluster serves (its dashboard) on
 DEVICES = ("cpu", "cuda", "optix", "hip", "metal", "oneapi", "auto")
 SCENE_DIGEST_CHARS = 16
 SETTINGS_DIGEST_CHARS = 8
@@ -148,3 +149,23 @@ def output_paths(out: Path) -> tuple[Path, Path | None]:
     if out.suffix and not out.is_dir():
         raise RenderError(f"the output must be a folder for the frames or a .mp4 path, got {out}")
     return out, None
+
+
+#: A new worker must save this many times its start-up: starting Blender takes CPU from the running workers.
+GROWTH_MARGIN = 2.0
+
+
+def workers_worth_adding(frames_left: int, frame_s: float, start_s: float, running: int, most: int,
+                         chunks_waiting: int) -> int:
+    """How many workers to start beside ``running`` ones (``most`` in all, no more than the chunks not started).
+
+    A new worker renders only after its start-up (``start_s``), so it pays only when the running workers would
+    still be busy then: with work ``W = frames_left * frame_s`` shared by ``n`` workers, ``k`` more finish at
+    ``(W + k * start_s) / (n + k)``, sooner than ``W / n`` exactly when ``W / n > start_s``, and then the more the
+    sooner. The bar is :data:`GROWTH_MARGIN` start-ups, so a few cheap frames stay on one worker.
+    """
+    if running < 1 or running >= most or chunks_waiting < 1 or frame_s <= 0:
+        return 0
+    if frames_left * frame_s / running <= GROWTH_MARGIN * start_s:
+        return 0
+    return min(most - running, chunks_waiting)

@@ -1,11 +1,13 @@
-"""The render farm on real Dask clusters on loopback and real Blender workers (Workbench, 64x48, 12 frames).
+"""The render farm on real Dask clusters on loopback and real Blender render processes (Workbench, 64x48).
 
-One embedded cluster of two single-thread worker processes serves most tests; one test starts a scheduler and a
-worker as separate processes with the `dask` command line and reaches them by address.
+One embedded cluster of two single-thread workers (each with its Blender process) serves most tests; a scheduler
+and two worker processes started with the `dask` command line serve the tests of a cluster reached by address
+and of a Dask worker lost mid-job.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -36,6 +38,7 @@ from apollo_blender_core.render_farm import (  # noqa: E402
     render_scene,
     scene_digest,
 )
+from apollo_blender_core.render_farm.cluster import quiet_dask_logs  # noqa: E402
 
 pytestmark = pytest.mark.slow
 SETTINGS = RenderSettings(resolution=(64, 48), samples=1, threads=1)  # the CLI's default preview quality, 64x48
@@ -73,7 +76,7 @@ def scene(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def client() -> Iterator[object]:
-    with farm_client(2, blender_threads=1) as farm:
+    with farm_client(2, blender_threads=1, lazy=False) as farm:
         yield farm
 
 
@@ -90,7 +93,8 @@ def reference(client: object, scene: Path, tmp_path_factory: pytest.TempPathFact
 
 @pytest.fixture(scope="module")
 def dask_cli_cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    """A scheduler and one single-thread worker started with `python -m dask`; yields the scheduler's address."""
+    """A scheduler and two single-thread worker processes started with `python -m dask`; yields the scheduler's
+    address."""
     folder = tmp_path_factory.mktemp("dask_cli")
     info = folder / "scheduler.json"
     dask = [sys.executable, "-m", "dask"]
@@ -104,7 +108,7 @@ def dask_cli_cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
             time.sleep(0.2)
         address = json.loads(info.read_text())["address"]
         processes.append(subprocess.Popen([*dask, "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
-                                           "--nworkers", "1", "--no-dashboard"], stdout=logs[1], stderr=logs[1]))
+                                           "--nworkers", "2", "--no-dashboard"], stdout=logs[1], stderr=logs[1]))
         yield address
     finally:
         for process in reversed(processes):
@@ -135,7 +139,7 @@ def test_a_cluster_started_with_the_dask_cli_renders_the_same_frames(
     captured = capsys.readouterr()
     assert code == 0, captured.err
     assert f"{FRAMES} frames rendered" in captured.out and "device: OpenGL" in captured.out
-    assert "dask dashboard: http://127.0.0.1:" in captured.err
+    assert "dask dashboard: http://127.0.0.1:" in captured.err and "distributed." not in captured.err
     assert_same_frames(reference[0], tmp_path / "clip_frames")  # one worker renders what two did
     count, seconds = imageio_ffmpeg.count_frames_and_secs(str(video))
     assert count == FRAMES and seconds == pytest.approx(FRAMES / 24, abs=0.05)
@@ -165,30 +169,107 @@ def test_shipped_bytes_equal_the_shared_path(
     assert_same_frames(reference[0], tmp_path / "shipped")
 
 
+def removed_workers(client: object, since: float) -> list[dict[str, object]]:
+    """The scheduler's own record of workers it removed (lost or asked to leave) after ``since`` (its clock)."""
+    events = client.get_events("all")  # type: ignore[attr-defined]
+    return [event for stamp, event in events
+            if stamp >= since and isinstance(event, dict) and event.get("action") == "remove-worker"]
+
+
+def scheduler_time(client: object) -> float:
+    import time as clock
+
+    return float(client.run_on_scheduler(clock.time))  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize("where", ["embedded", "dask-cli"])
+def test_a_hundred_frames_on_two_workers_restart_nothing(
+        client: object, dask_cli_cluster: str, tmp_path: Path, where: str) -> None:
+    scene = write_moving_cube_scene(tmp_path / "long.blend", frames=100, step_m=0.02)
+    small = RenderSettings(resolution=(32, 24), samples=1, threads=1)
+    with contextlib.ExitStack() as stack:
+        farm = client if where == "embedded" else stack.enter_context(farm_client(scheduler=dask_cli_cluster))
+        farm.wait_for_workers(2, timeout=120)  # type: ignore[attr-defined]
+        workers_before = set(farm.nthreads())  # type: ignore[attr-defined]
+        since = scheduler_time(farm)
+        result = render_scene(farm, scene, tmp_path / "frames", settings=small, progress=False)  # type: ignore[arg-type]
+        assert not result.failed and sorted(result.rendered) == list(range(1, 101))
+        assert removed_workers(farm, since) == [], "Dask removed no worker"
+        assert set(farm.nthreads()) == workers_before, "the same workers, none restarted"  # type: ignore[attr-defined]
+        assert result.lost_workers == []
+    by_worker: dict[str, set[int | None]] = {}
+    for report in result.rendered.values():
+        by_worker.setdefault(report.worker, set()).add(report.pid)
+    assert len(by_worker) == 2, "both workers rendered"
+    assert all(len(pids) == 1 for pids in by_worker.values()), f"one Blender process per worker: {by_worker}"
+
+
+def test_a_few_cheap_frames_start_one_worker_and_one_blender(scene: Path, tmp_path: Path) -> None:
+    with farm_client(2, blender_threads=1) as lazy:
+        result = render_scene(lazy, scene, tmp_path / "few", settings=SETTINGS, frames=(1, 3),  # type: ignore[arg-type]
+                              progress=False)
+        assert len(result.rendered) == 3
+        assert len(lazy.nthreads()) == 1, "the second worker was never started"  # type: ignore[attr-defined]
+        assert len({report.pid for report in result.rendered.values()}) == 1
+        cluster = lazy.cluster  # type: ignore[attr-defined]
+        assert cluster.start_s is not None and cluster.start_s > 0  # measured on the first worker
+        # a job whose work left outlasts a start-up many times over gets the second worker (Dask starts it)
+        assert cluster.grow(frames_left=1000, frame_s=10 * cluster.start_s, chunks_waiting=4) == 1
+        lazy.wait_for_workers(2, timeout=120)  # type: ignore[attr-defined]
+        assert cluster.grow(frames_left=1000, frame_s=10 * cluster.start_s, chunks_waiting=4) == 0, "at most 2"
+
+
 @pytest.mark.parametrize("ship", [False, True], ids=["shared", "shipped"])
-def test_a_killed_worker_loses_only_its_unfinished_frames(
+def test_a_killed_blender_process_loses_only_its_unfinished_frame(
         client: object, scene: Path, reference: tuple[Path, list[FrameReport]], tmp_path: Path, ship: bool) -> None:
     killed: list[FrameReport] = []
     written_at: dict[int, int] = {}
     out = tmp_path / "frames"
     names = {frame: frame_name(scene_digest(scene), SETTINGS, frame) for frame in range(1, FRAMES + 1)}
 
-    def kill_first_worker(report: FrameReport) -> None:
+    def kill_first_blender(report: FrameReport) -> None:
         if not killed:
+            assert report.pid is not None
             os.kill(report.pid, signal.SIGKILL)  # mid-chunk: the chunk of 4 has 3 frames to go
             killed.append(report)
         if report.pid == killed[0].pid:
             written_at[report.frame] = (out / names[report.frame]).stat().st_mtime_ns
 
+    notes: list[str] = []
     result = render_scene(client, scene, out, settings=SETTINGS, chunk=4, ship=ship,  # type: ignore[arg-type]
-                          progress=False, on_frame=kill_first_worker)
+                          progress=False, on_frame=kill_first_blender, notice=notes.append)
     assert not result.failed and sorted(result.rendered) == list(range(1, FRAMES + 1))
-    assert {r.pid for r in result.rendered.values()} - {killed[0].pid}, "other workers finished the job"
+    assert {r.pid for r in result.rendered.values()} - {killed[0].pid}, "a new Blender process took over"
     assert_same_frames(reference[0], out)
     assert not [p for p in out.iterdir() if p.name.startswith(".")], "no partial files left"
-    for frame, mtime in written_at.items():  # what the dead worker delivered was not rendered again
+    for frame, mtime in written_at.items():  # what the dead process delivered was not rendered again
         assert (out / names[frame]).stat().st_mtime_ns == mtime
-    client.wait_for_workers(2, timeout=120)  # type: ignore[attr-defined]
+    assert notes == [] and result.lost_workers == [], "a Blender process started again is not news"
+    assert len(client.nthreads()) == 2  # type: ignore[attr-defined]  # the Dask workers were never lost
+
+
+def test_a_lost_dask_worker_is_one_notice_and_its_frames_render_elsewhere(
+        scene: Path, reference: tuple[Path, list[FrameReport]], dask_cli_cluster: str, tmp_path: Path,
+        capfd: pytest.CaptureFixture[str]) -> None:
+    notes: list[str] = []
+    with quiet_dask_logs(), farm_client(scheduler=dask_cli_cluster) as farm:
+        farm.wait_for_workers(2, timeout=120)
+        pids: dict[str, int] = farm.run(os.getpid)
+        killed: list[str] = []
+
+        def kill_its_worker(report: FrameReport) -> None:
+            if not killed:
+                os.kill(pids[report.worker], signal.SIGKILL)  # the Dask worker process, Blender's parent
+                killed.append(report.worker)
+
+        result = render_scene(farm, scene, tmp_path / "frames", settings=SETTINGS, chunk=4, progress=False,
+                              on_frame=kill_its_worker, notice=notes.append)
+        farm.wait_for_workers(2, timeout=120)  # its nanny starts it again
+    assert not result.failed and sorted(result.rendered) == list(range(1, FRAMES + 1))
+    assert_same_frames(reference[0], tmp_path / "frames")
+    assert result.lost_workers == killed
+    assert len(notes) == 1 and f"render worker {killed[0]} left the cluster" in notes[0]
+    assert "distributed." not in capfd.readouterr().err, "no Dask log line reaches the terminal"
 
 
 def test_a_frame_failing_twice_is_reported_and_the_rest_finish(
@@ -244,8 +325,8 @@ def test_an_unreachable_scheduler_is_an_error(scene: Path, tmp_path: Path, capsy
     assert not (tmp_path / "out").exists()
 
 
-def test_replay_renders_its_mp4_on_the_farm(dask_cli_cluster: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                            capsys: pytest.CaptureFixture[str]) -> None:
+def test_replay_renders_its_mp4_on_the_farm(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                            capfd: pytest.CaptureFixture[str]) -> None:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "cli"))
     from test_replay_cli import write_session
 
@@ -253,10 +334,11 @@ def test_replay_renders_its_mp4_on_the_farm(dask_cli_cluster: str, tmp_path: Pat
     session = write_session(tmp_path / "run.mcap", seconds=0.3)
     video = tmp_path / "replay.mp4"
     code = main(["replay", str(session), "--render", str(video), "--frames", "1:4", "--resolution", "64x48",
-                 "--scheduler", dask_cli_cluster, "--quiet"])
-    captured = capsys.readouterr()
+                 "--workers", "2", "--quiet"])
+    captured = capfd.readouterr()
     assert code == 0, captured.err
-    assert "4 frames rendered" in captured.out
+    assert "4 frames rendered" in captured.out and "on 1 worker" in captured.out, "4 cheap frames: one worker"
+    assert "distributed." not in captured.err and "Traceback" not in captured.err
     assert imageio_ffmpeg.count_frames_and_secs(str(video))[0] == 4
     assert len(list((tmp_path / "replay_frames").glob("*.png"))) == 4
     assert not list(tmp_path.glob(".*.blend")), "the scene saved for the workers is removed"

@@ -21,6 +21,7 @@ from apollo_blender_core.render_farm.plan import (
     parse_resolution,
     resolve_frame_range,
     scene_digest,
+    workers_worth_adding,
 )
 
 
@@ -123,3 +124,19 @@ def test_cli_rejects_bad_input_before_rendering(tmp_path: Path, capsys: pytest.C
         err = capsys.readouterr().err
         assert err.startswith("error: ") and message in err and "Traceback" not in err, (argv, err)
     assert not (tmp_path / "out").exists()
+
+
+def test_a_worker_is_added_only_when_the_work_left_outlasts_its_start_up() -> None:
+    # 24 cheap frames (0.1 s) against a 2.5 s start-up: one worker does them before another would be ready
+    assert workers_worth_adding(24, 0.1, 2.5, running=1, most=2, chunks_waiting=5) == 0
+    # 100 frames of 0.3 s: 30 s of work, the second worker pays
+    assert workers_worth_adding(100, 0.3, 2.5, running=1, most=2, chunks_waiting=5) == 1
+    # the margin: 4.8 s of work left outlasts one 2.5 s start-up, but not two
+    assert workers_worth_adding(16, 0.3, 2.5, running=1, most=2, chunks_waiting=5) == 0
+    # never more than allowed, than the chunks nobody has started, nor any while the frame time is unknown
+    assert workers_worth_adding(1000, 1.0, 2.5, running=1, most=8, chunks_waiting=3) == 3
+    assert workers_worth_adding(1000, 1.0, 2.5, running=4, most=4, chunks_waiting=9) == 0
+    assert workers_worth_adding(1000, 1.0, 2.5, running=1, most=4, chunks_waiting=0) == 0
+    assert workers_worth_adding(1000, 0.0, 2.5, running=1, most=4, chunks_waiting=9) == 0
+    # the work is shared by the running workers
+    assert workers_worth_adding(60, 0.3, 2.5, running=4, most=8, chunks_waiting=9) == 0

@@ -1,0 +1,51 @@
+"""The embedded cluster: Dask workers as threads of this process, one more only when a job shows that it pays.
+
+Each worker renders through a Blender process of its own (``render_farm.worker``), so the Dask workers need no
+process of their own: they start in milliseconds, share this process's scheduler over ``inproc://`` and cannot
+be lost the way a worker process can. What costs is a worker's Blender: starting it (importing bpy, opening the
+scene, setting the engine up) takes seconds. The cluster therefore starts one worker, times how long that worker
+took to be ready, and a job asks :meth:`FarmCluster.grow` for more only while the work left would keep the
+running workers busy well beyond that start-up (``plan.workers_worth_adding``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from distributed import LocalCluster
+
+from apollo_blender_core.render_farm.plan import LOOPBACK, workers_worth_adding
+
+
+class FarmCluster(LocalCluster):  # type: ignore[misc]  # distributed carries no annotations
+    """A ``LocalCluster`` of single-thread in-process workers that grows up to ``maximum`` on demand.
+
+    Args:
+        maximum: the most workers a job may use.
+        start: workers started at once (1: the others when a job needs them).
+    """
+
+    def __init__(self, maximum: int, *, start: int = 1, **kwargs: Any) -> None:
+        self.maximum = maximum
+        self.start_s: float | None = None  # how long a new worker takes to be ready, measured on the first
+        super().__init__(n_workers=min(start, maximum), threads_per_worker=1, processes=False,
+                         dashboard_address=f"{LOOPBACK}:0", memory_limit=0, **kwargs)
+
+    def worker_ready(self, start_s: float | None) -> None:
+        """A worker's Blender took ``start_s`` from its start to describing a scene: what a new worker costs."""
+        if start_s is not None and self.start_s is None:
+            self.start_s = start_s
+
+    @property
+    def planned(self) -> int:
+        """The workers started or starting."""
+        return len(self.worker_spec)
+
+    def grow(self, frames_left: int, frame_s: float, chunks_waiting: int) -> int:
+        """Start the workers that would finish the job sooner (see ``plan.workers_worth_adding``); how many."""
+        if self.start_s is None:
+            return 0
+        more = workers_worth_adding(frames_left, frame_s, self.start_s, self.planned, self.maximum, chunks_waiting)
+        if more:
+            self.scale(self.planned + more)
+        return more
