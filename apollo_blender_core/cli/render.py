@@ -53,7 +53,9 @@ def add_farm_arguments(parser: argparse.ArgumentParser) -> None:
     ``--threads``, ``--ship`` (shared by ``render`` and ``replay --render``)."""
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, metavar="N",
-                       help="worker processes of an embedded Dask cluster on this machine (default: one per core)")
+                       help="the most workers of an embedded Dask cluster on this machine, each with a Blender "
+                            "process; it starts one and adds the others only when the job's frames pay for their "
+                            "start-up (default: one per core)")
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="a running Dask scheduler, e.g. tcp://host:8786 (`dask scheduler` + `dask worker`)")
     parser.add_argument("--chunk", type=int, metavar="K", help="frames per task (default: ~4 tasks per worker)")

@@ -1,8 +1,8 @@
 """Distributed rendering of .blend scenes on a Dask cluster: chunks of frames, content-addressed PNGs, an MP4.
 
-Pure orchestration: this package never imports Blender. The workers run
-:mod:`apollo_blender_core.blender.frame_render`, which opens each scene once per worker process. Dask is needed
-only when a job runs (``pip install 'apollo_blender[render]'``).
+Pure orchestration: this package never imports Blender. Each worker renders through a process running
+:mod:`apollo_blender_core.blender.frame_render`, which opens each scene once. Dask is needed only when a job runs
+(``pip install 'apollo_blender[render]'``).
 
     from apollo_blender_core.render_farm import RenderSettings, farm_client, render_scene
 
