@@ -12,7 +12,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from distributed import LocalCluster
+try:
+    from distributed import LocalCluster
+except ImportError:  # every module imports without Dask; the farm itself needs it (farm_client says so)
+    LocalCluster = object  # type: ignore[misc,assignment]
 
 from apollo_blender_core.render_farm.plan import LOOPBACK, workers_worth_adding
 

@@ -20,7 +20,10 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from distributed import Queue, Variable, WorkerPlugin, get_client, get_worker
+try:
+    from distributed import Queue, Variable, WorkerPlugin, get_client, get_worker
+except ImportError:  # every module imports without Dask; the farm itself needs it (farm_client says so)
+    WorkerPlugin = object  # type: ignore[misc,assignment]
 
 from apollo_blender_core.errors import RenderError
 from apollo_blender_core.render_farm.blender_process import BlenderExitedError, BlenderProcess, take_spare
