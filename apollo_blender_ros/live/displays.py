@@ -9,6 +9,10 @@ messages, as RViz's trail. When a topic's kept messages change they are planned 
 that covers every Blender frame, and the Blender side shows them with replay's appliers. Messages are placed with
 the newest transforms when they arrive, as live markers are.
 
+Colour-mapped clouds and scans keep one colour range per topic, so that a colour means the same value from message
+to message as in replay: the first planned message's range (its percentiles, or ``color_range`` when given), only
+ever widened by later messages' ranges.
+
 Every message kept is decoded and checked with replay's display rule
 (:func:`~apollo_blender_core.session.decode.displays.decode_shown`): one that does not decode or cannot be shown is
 skipped and counted (:attr:`DisplayMirror.skipped`), and one warning per topic names it with the first reason.
@@ -16,6 +20,7 @@ skipped and counted (:attr:`DisplayMirror.skipped`), and one warning per topic n
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -63,6 +68,7 @@ class DisplayMirror:
         self._dirty: set[str] = set()
         self._changed: set[str] = set()
         self._removed: set[str] = set()
+        self._color_ranges: dict[str, tuple[str, float, float]] = {}  # topic -> (field, low, high) held so far
 
     def _history(self, topic: str, msgtype: str) -> int:
         options = self.options.for_topic(topic)
@@ -122,7 +128,7 @@ class DisplayMirror:
                     self._changed.discard(topic)
                 continue
             try:
-                track = DISPLAY_PLANNERS[messages.msgtype](messages, context)
+                track = self._plan(topic, messages, context)
             except ApolloBlenderError as exc:
                 self._once(f"plan:{topic}", f"display {topic} cannot be shown: {exc}")
                 continue
@@ -132,6 +138,33 @@ class DisplayMirror:
             self._changed.add(topic)
             self._removed.discard(topic)
         self._dirty.clear()
+
+    def _plan(self, topic: str, messages: DisplayMessages, context: DisplayContext) -> DisplayTrack:
+        """Plan ``topic`` with its colour range held (see the module docstring): planned with the range held so
+        far, and again, wider, only when this step's values reach beyond it."""
+        plan = DISPLAY_PLANNERS[messages.msgtype]
+        if self.options.for_topic(topic).color_range is not None:
+            return plan(messages, context)
+        held = self._color_ranges.get(topic)
+        track = plan(messages, context if held is None else self._with_range(topic, context, held[1:]))
+        scales = getattr(track.geometry, "color_scales", ())
+        if not scales or not np.isfinite([scales[0].data_low, scales[0].data_high]).all():
+            return track
+        scale = scales[0]
+        low, high = scale.data_low, scale.data_high
+        if held is not None and held[0] == scale.field:
+            low, high = min(low, held[1]), max(high, held[2])
+        self._color_ranges[topic] = (scale.field, low, high)
+        if held is None or (scale.field, low, high) == held or not high > low:
+            return track
+        return plan(messages, self._with_range(topic, context, (low, high)))
+
+    def _with_range(self, topic: str, context: DisplayContext, color_range: tuple[float, float]) -> DisplayContext:
+        if not color_range[1] > color_range[0]:
+            return context
+        overrides = {**self.options.topic_overrides,
+                     topic: {**self.options.topic_overrides.get(topic, {}), "color_range": tuple(color_range)}}
+        return dataclasses.replace(context, options=dataclasses.replace(self.options, topic_overrides=overrides))
 
     def skipped_lines(self) -> list[str]:
         """One line per topic that skipped messages: how many of those checked, and the first reason (what

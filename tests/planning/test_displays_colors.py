@@ -11,7 +11,7 @@ from support.display_scenes import S, frames
 
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.colors import color_map_linear, contrast_ratio, linear_to_srgb, srgb_to_linear
-from apollo_blender_core.planning.displays import ColorScale, DisplayMessages, DisplayOptions, plan_displays
+from apollo_blender_core.planning.displays import DisplayMessages, DisplayOptions, plan_displays
 from apollo_blender_core.planning.displays.arrows import POSE_RED
 from apollo_blender_core.planning.displays.lines import PATH_GREEN
 from apollo_blender_core.session.decode.laserscan import LASER_SCAN_TYPE, LaserScan
@@ -58,7 +58,8 @@ def test_auto_picks_rgb_then_intensity_then_height_for_clouds() -> None:
     by_intensity = plan([cloud(points, intensity=intensity)]).geometry
     (scale,) = by_intensity.color_scales
     low, high = np.percentile(intensity, [2, 98])
-    assert scale == ColorScale("intensity", "", pytest.approx(low), pytest.approx(high), "turbo")
+    assert (scale.field, scale.unit, scale.color_map) == ("intensity", "", "turbo")
+    assert (scale.low, scale.high) == (scale.data_low, scale.data_high) == pytest.approx((low, high))
     np.testing.assert_allclose(by_intensity.colors[:, :3], mapped(intensity, low, high), atol=ATOL)
     by_height = plan([cloud(points)]).geometry  # no colour field at all: height, never flat white
     (scale,) = by_height.color_scales
@@ -108,7 +109,9 @@ def test_the_range_is_the_topic_s_percentiles_so_colours_hold_from_message_to_me
 def test_color_range_and_color_map_by_hand() -> None:
     z = np.linspace(-1.0, 3.0, 41)
     g = plan([cloud(np.c_[np.zeros((41, 2)), z])], color_range=(0.0, 2.0), color_map="viridis").geometry
-    assert g.color_scales == (ColorScale("height", "m", 0.0, 2.0, "viridis"),)
+    (scale,) = g.color_scales
+    assert (scale.field, scale.unit, scale.low, scale.high, scale.color_map) == ("height", "m", 0.0, 2.0, "viridis")
+    assert (scale.data_low, scale.data_high) == pytest.approx(tuple(np.percentile(z, [2, 98])))  # measured still
     np.testing.assert_allclose(g.colors[:, :3], mapped(np.clip(z, 0, 2), 0.0, 2.0, "viridis"), atol=ATOL)
     for bad, match in (({"color_range": (2.0, 1.0)}, "color_range"), ({"color_map": "jet"}, "color_map 'jet'"),
                        ({"color_percentiles": (50, 10)}, "color_percentiles"),

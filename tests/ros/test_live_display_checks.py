@@ -55,3 +55,22 @@ def test_a_near_unit_quaternion_is_normalised_and_said_once() -> None:
     np.testing.assert_allclose(R, np.eye(3), atol=1e-12)
     assert reports == ["warning: display /goal: orientation (0, 0, 0, 0.97) of norm 0.97 is normalised (as RViz "
                        "does)"]
+
+
+def test_a_scan_s_colour_range_is_held_from_message_to_message_and_only_widens() -> None:
+    from support.display_messages import laser_scan
+
+    mirror = DisplayMirror()
+
+    def colour_of_1_5_m(ranges: list[float], now_ns: int) -> tuple[np.ndarray, tuple[float, float]]:
+        mirror.feed("/scan", SCAN, [cdr(laser_scan([*ranges, 1.5], []), SCAN)], now_ns=now_ns)
+        mirror.update(now_ns, identity, "odom")
+        g = mirror.tracks["/scan"].geometry
+        return g.colors[-1], (g.color_scales[0].low, g.color_scales[0].high)
+
+    first, held = colour_of_1_5_m(list(np.linspace(1.0, 2.0, 50)), 1)
+    narrow, held_narrow = colour_of_1_5_m(list(np.linspace(1.4, 1.6, 50)), 2)  # alone: 1.5 m would be mid-map
+    np.testing.assert_array_equal(narrow, first)
+    assert held_narrow == held
+    wide, held_wide = colour_of_1_5_m(list(np.linspace(1.0, 5.0, 50)), 3)
+    assert held_wide[0] == held[0] and held_wide[1] > 4.5 and not np.allclose(wide, first)

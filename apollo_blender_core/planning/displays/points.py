@@ -63,6 +63,8 @@ class ColorScale:
         unit: ``"m"`` for positions and ranges, ``""`` for intensities.
         low, high: the values at the two ends of the colour map.
         color_map: one of :data:`~apollo_blender_core.model.colors.COLOR_MAPS`.
+        data_low, data_high: the ``color_percentiles`` of the value over the topic's kept points (``low`` and
+            ``high`` unless ``color_range`` sets them); NaN where not measured.
     """
 
     field: str
@@ -70,6 +72,8 @@ class ColorScale:
     low: float
     high: float
     color_map: str
+    data_low: float = math.nan
+    data_high: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -207,12 +211,10 @@ def map_colors(values: dict[int, tuple[str, NDArray[np.float32]]], options: Disp
     scales = []
     for mode in modes:
         mine = {p: v for p, (m, v) in values.items() if m == mode}
-        if options.color_range is not None:
-            low, high = options.color_range
-        else:
-            low, high = value_range(np.concatenate(list(mine.values())), options.color_percentiles)
+        data_low, data_high = value_range(np.concatenate(list(mine.values())), options.color_percentiles)
+        low, high = options.color_range if options.color_range is not None else (data_low, data_high)
         field, unit = scale_name(mode, options)
-        scales.append(ColorScale(field, unit, float(low), float(high), options.color_map))
+        scales.append(ColorScale(field, unit, float(low), float(high), options.color_map, data_low, data_high))
         for position, v in mine.items():
             out = np.empty((v.size, 4), np.float32)
             out[:, :3] = color_map_linear(options.color_map, normalise(v, low, high))
