@@ -79,6 +79,36 @@ class RecorderConfig:
     queue_bytes: int = 512_000_000
 
 
+#: What ``apollo-blender live`` and the Blender panel mirror when no topic is named: the recorder's defaults and
+#: the heavy displays (point clouds and images), which a view shows.
+LIVE_TOPICS = RecorderConfig(output=Path("live"), heavy_topics=(ANY_TOPIC,))
+
+
+def _short_type(msgtype: str) -> str:
+    return msgtype.rsplit("/", 1)[-1]
+
+
+def describe_topics(config: RecorderConfig) -> str:
+    """The topics ``config`` subscribes to, in words (``--help`` text): named topics as they are, a ``*`` entry as
+    every topic of its type."""
+
+    def role(topics: Sequence[str], every: str) -> list[str]:
+        return [every if topic == ANY_TOPIC else topic for topic in topics]
+
+    parts = [config.robot_description_topic] if config.robot_description_topic else []
+    parts += role(config.joint_states_topics, "every JointState topic")
+    parts += ["/tf", "/tf_static"] if config.record_tf else []
+    every_marker = ANY_TOPIC in config.marker_topics and ANY_TOPIC in config.marker_array_topics
+    parts += ["every Marker and MarkerArray topic"] if every_marker else [
+        *role(config.marker_topics, "every Marker topic"), *role(config.marker_array_topics, "every MarkerArray topic")]
+    shown = {*(DISPLAY_TYPES if ANY_TOPIC in config.display_topics else ()),
+             *(HEAVY_DISPLAY_TYPES if ANY_TOPIC in config.heavy_topics else ())}
+    parts += [t for t in (*config.display_topics, *config.heavy_topics, *config.extra_topics) if t != ANY_TOPIC]
+    if shown:
+        parts.append(f"every topic of a display type ({', '.join(sorted({_short_type(t) for t in shown}))})")
+    return ", ".join(parts)
+
+
 @dataclass(frozen=True)
 class TopicPlan:
     """One subscription to make: ``topic`` of ``msgtype`` for ``role`` with a KEEP_LAST ``depth``."""

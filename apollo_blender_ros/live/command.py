@@ -18,6 +18,7 @@ from typing import Any
 
 from apollo_blender_core.errors import ApolloBlenderError
 from apollo_blender_ros.live import DISCOVERY_RANGES
+from apollo_blender_ros.topics import LIVE_TOPICS, describe_topics
 
 STATUS_PERIOD_S = 5.0
 
@@ -31,7 +32,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p = subparsers.add_parser(
         "live",
         help="mirror a running ROS 2 robot (headless), record it and key the recording into a .blend",
-        description="Mirror a running robot: robot_description, joint states, TF and markers, newest first, as the "
+        description="Mirror a running robot: robot_description, joint states, TF, markers and displays, newest "
+                    "first, as the "
                     "Blender panel (View3D > Sidebar > ROS 2) shows them. --record writes the session file the "
                     "recorder would; with -o the recorded span is keyed into the scene exactly as "
                     "'apollo-blender replay' keys that file (without --record, -o saves the last live pose).",
@@ -45,7 +47,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("-o", "--output", metavar="SCENE.blend", help="write the scene to this .blend file (needs bpy)")
     p.add_argument("--record", metavar="SESSION.mcap", help="record every message into this session file")
     p.add_argument("--topics", nargs="+", default=[], metavar="TOPIC",
-                   help="topics to mirror (default: /robot_description, /joint_states, every marker topic, TF)")
+                   help=f"topics to mirror (default: {describe_topics(LIVE_TOPICS)})")
     p.add_argument("--package-path", action="append", default=[], metavar="PKG=DIR",
                    help="resolve package://PKG/... to DIR/... (repeatable; then the ament index)")
     p.add_argument("--domain-id", type=int, metavar="N", help="ROS domain (default: $ROS_DOMAIN_ID or 0)")

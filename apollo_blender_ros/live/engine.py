@@ -44,10 +44,10 @@ from apollo_blender_ros.recorder import message_class, tf2_msgs_available, to_rc
 from apollo_blender_ros.sink import SessionSink
 from apollo_blender_ros.status import RecordingStats, summary_lines
 from apollo_blender_ros.topics import (
-    ANY_TOPIC,
     DISPLAY_TYPES,
     HEAVY_DISPLAY_TYPES,
     JOINT_STATE_TYPE,
+    LIVE_TOPICS,
     MARKER_ARRAY_TYPE,
     MARKER_TYPE,
     RecorderConfig,
@@ -159,8 +159,8 @@ def package_paths_from_text(text: str) -> dict[str, Path]:
 def topic_config(topics: Sequence[str], graph: Mapping[str, Sequence[str]]) -> RecorderConfig:
     """The recorder's topic selection for ``topics`` (empty: its defaults), each named topic under the role of
     its type in ``graph`` (topics not in the graph yet are picked up once they are)."""
-    if not topics:  # a view shows point clouds and images too, which a recorder takes only when named
-        return RecorderConfig(output=Path("live"), heavy_topics=(ANY_TOPIC,))
+    if not topics:
+        return LIVE_TOPICS
     named = [t if t.startswith("/") else f"/{t}" for t in topics]
 
     def of_type(*msgtypes: str) -> tuple[str, ...]:

@@ -573,3 +573,20 @@ def test_installed_msgdef_matches_rosbags_for_real_types() -> None:
         ours = get_types_from_msg(installed_msgdef(msgtype), msgtype)
         theirs = get_types_from_msg(msgdef_for(msgtype), msgtype)
         assert ours == theirs
+
+
+def test_live_help_names_every_topic_kind_live_mirrors_by_default(capsys: pytest.CaptureFixture[str]) -> None:
+    from apollo_blender_core.cli import main
+    from apollo_blender_ros.topics import DISPLAY_TYPES, HEAVY_DISPLAY_TYPES, LIVE_TOPICS, describe_topics
+
+    with pytest.raises(SystemExit):
+        main(["live", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    for name in ("/robot_description", "/joint_states", "/tf", "/tf_static", "every Marker and MarkerArray topic"):
+        assert name in help_text, name
+    for msgtype in DISPLAY_TYPES | HEAVY_DISPLAY_TYPES:  # the heavy ones (clouds, images) too: a view shows them
+        assert msgtype.rsplit("/", 1)[-1] in help_text, msgtype
+    assert describe_topics(LIVE_TOPICS) in help_text
+    named = RecorderConfig(output=Path("x.mcap"), robot_description_topic="", joint_states_topics=("/js",),
+                           marker_topics=(), marker_array_topics=("/viz",), record_tf=False, display_topics=("/scan",))
+    assert describe_topics(named) == "/js, /viz, /scan"
