@@ -308,3 +308,27 @@ def test_planned_camera_sees_every_object_on_every_frame(tmp_path: Path, monkeyp
     assert len([o for o in scene.objects if o.type == "LIGHT"]) == 3  # the studio rig
     with pytest.raises(ReplayError, match="no camera object"):
         apply_scene_plan(replace(plan, camera="nowhere"))
+
+
+def test_the_blend_saved_beside_a_render_keeps_the_render_settings(tmp_path: Path, monkeypatch: Any) -> None:
+    bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
+    from apollo_blender_core.blender.render import probe_engine
+    from apollo_blender_core.errors import RenderError
+
+    try:
+        probe_engine("WORKBENCH")
+    except RenderError as exc:
+        pytest.skip(f"Workbench cannot render on this machine: {exc}")
+    monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path / "cache"))
+    session = write_session(tmp_path / "run.mcap", seconds=0.2)
+    blend, still = tmp_path / "scene.blend", tmp_path / "shot.png"
+    assert main(["replay", str(session), "-o", str(blend), "--render", str(still), "--quality", "draft",
+                 "--resolution", "64x48", "--quiet"]) == 0
+    assert still.is_file()
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    scene = bpy.context.scene
+    # draft: Workbench, one FXAA pass, no cast shadows, at the asked resolution (not Blender's EEVEE 1920x1080)
+    assert scene.render.engine == "BLENDER_WORKBENCH"
+    assert (scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage) == (64, 48, 100)
+    assert scene.display.render_aa == "FXAA"
+    assert not scene.display.shading.show_shadows
