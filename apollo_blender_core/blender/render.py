@@ -124,6 +124,7 @@ def configure_render(
     transparent: bool = False,
     denoise: bool = True,
     quality: str = "preview",
+    probe: bool = True,
 ) -> Any:
     """Select and set up an engine on ``scene`` (default: the current scene); returns the scene.
 
@@ -137,6 +138,8 @@ def configure_render(
         denoise: Cycles denoising (OpenImageDenoise) when the build has it.
         quality: the look (``draft``, ``preview``, ``final``) given to :func:`blender.scene.apply_look`; explicit
             ``samples`` win over the anti-aliasing it picks.
+        probe: first check that this machine can render with the engine (:func:`probe_engine`); False only sets
+            the scene up (a ``.blend`` saved to render later, or elsewhere).
     """
     from apollo_blender_core.blender.scene import apply_look
 
@@ -147,7 +150,8 @@ def configure_render(
     if samples is not None and samples < 1:
         raise RenderError(f"samples must be >= 1, got {samples}")
     short = compat.engine_name(compat.engine_id(engine))
-    probe_engine(short)
+    if probe:
+        probe_engine(short)
     compat.set_engine(scene, short)
     render = scene.render
     render.resolution_x, render.resolution_y = width, height

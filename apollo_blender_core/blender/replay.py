@@ -167,11 +167,13 @@ class ReplayResult:
 
     def configure_render(self, *, engine: str = "workbench", samples: int | None = None,
                          resolution: tuple[int, int] = (1280, 720), quality: str = "preview") -> None:
-        """Set the scene's engine, resolution, samples and look as :meth:`render` with the same arguments does, so
-        that a ``.blend`` saved now renders in Blender as the command rendered it."""
+        """Set the scene's engine, resolution, samples and look as :meth:`render` with the same arguments does
+        (without checking that this machine can render), so that a ``.blend`` saved now renders in Blender as the
+        command renders it."""
         from apollo_blender_core.blender.render import configure_render
 
-        configure_render(self.scene, engine=engine, resolution=resolution, samples=samples, quality=quality)
+        configure_render(self.scene, engine=engine, resolution=resolution, samples=samples, quality=quality,
+                         probe=False)
 
     def render(self, path: Path, *, frames: tuple[int, int] | None = None, engine: str = "workbench",
                samples: int | None = None, resolution: tuple[int, int] = (1280, 720), quality: str = "preview",

@@ -271,10 +271,9 @@ def run_replay(args: argparse.Namespace) -> int:
             resolution=None if args.resolution is None else quality.resolution)
         result = apply_scene_plan(plan, stage=stages.start)
         stages.start("save")
-        if args.output and args.render and not farm_requested(args):  # the .blend renders as this command renders
+        if args.output:  # the .blend renders in Blender as this command renders (--quality and its options)
             result.configure_render(engine=quality.engine, samples=quality.samples, resolution=quality.resolution,
                                     quality=quality.look)
-        if args.output:
             result.save(Path(args.output))
         rendered: list[Path] = []
         farm_code = 0

@@ -137,7 +137,7 @@ def run_demo(paths: DemoPaths, settings: DemoSettings, *, log: Callable[[str], N
     stages: list[tuple[str, Callable[[], object]]] = [
         ("record", lambda: record_session(paths, settings.duration_s)),
         ("summarise", lambda: summarise_session(paths)),
-        ("replay", lambda: replay_scene(paths)),
+        ("replay", lambda: replay_scene(paths, settings.preview_resolution, settings.preview_samples)),
     ]
     video_jobs: list[_LoggedJob] = []
 
@@ -350,10 +350,19 @@ def summarise_session(paths: DemoPaths) -> str:
                        timeout_s=120.0)
 
 
-def replay_scene(paths: DemoPaths) -> str:
-    """Replay the session into ``paths.scene`` (``apollo-blender replay``)."""
+def _preview_quality(resolution: tuple[int, int], samples: int | None) -> list[str]:
+    """The render options of the preview, which the saved scene keeps too (it renders in Blender as the PNG)."""
+    width, height = resolution
+    return ["--quality", "preview", "--resolution", f"{width}x{height}",
+            *(["--samples", str(samples)] if samples is not None else [])]
+
+
+def replay_scene(paths: DemoPaths, resolution: tuple[int, int] = DemoSettings.preview_resolution,
+                 samples: int | None = None) -> str:
+    """Replay the session into ``paths.scene`` (``apollo-blender replay``), with the preview's render settings."""
     paths.scene.unlink(missing_ok=True)
-    _run_logged("replay", _cli_command("replay", str(paths.session), "-o", str(paths.scene)),
+    _run_logged("replay", _cli_command("replay", str(paths.session), "-o", str(paths.scene),
+                                       *_preview_quality(resolution, samples)),
                 paths.logs / "replay.log", timeout_s=600.0)
     _require_file("replay", paths.scene)
     return str(paths.scene)
@@ -362,12 +371,10 @@ def replay_scene(paths: DemoPaths) -> str:
 def render_preview(paths: DemoPaths, resolution: tuple[int, int], samples: int | None = None) -> str:
     """Render the last frame (the tool's whole path drawn) to ``paths.preview``."""
     paths.preview.unlink(missing_ok=True)
-    width, height = resolution
-    extra = ["--samples", str(samples)] if samples is not None else []
     _run_logged(
         "preview",
-        _cli_command("replay", str(paths.session), "--render", str(paths.preview), "--quality", "preview",
-                     "--resolution", f"{width}x{height}", "--frames=-1:-1", *extra),
+        _cli_command("replay", str(paths.session), "--render", str(paths.preview), "--frames=-1:-1",
+                     *_preview_quality(resolution, samples)),
         paths.logs / "preview.log", timeout_s=600.0,
     )
     _require_file("preview", paths.preview)

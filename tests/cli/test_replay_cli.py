@@ -332,3 +332,8 @@ def test_the_blend_saved_beside_a_render_keeps_the_render_settings(tmp_path: Pat
     assert (scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage) == (64, 48, 100)
     assert scene.display.render_aa == "FXAA"
     assert not scene.display.shading.show_shadows
+    # without --render the .blend keeps the settings of --quality (default preview: Workbench 960x540)
+    assert main(["replay", str(session), "-o", str(blend), "--quiet"]) == 0
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    render = bpy.context.scene.render
+    assert (render.engine, render.resolution_x, render.resolution_y) == ("BLENDER_WORKBENCH", 960, 540)

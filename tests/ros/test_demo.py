@@ -73,6 +73,9 @@ def test_robot_moves_in_the_scene(demo: DemoPaths) -> None:
         tools = [o for o in bpy.data.objects if o.get("apollo_link") in ("tool0", "wrist_3_link")]
         assert tools, "no link object of the UR5e's wrist in the scene (custom property apollo_link)"
         assert scene.frame_end - scene.frame_start >= 10
+        # the scene renders in Blender as preview.png was rendered (Workbench at the demo's resolution)
+        render = scene.render
+        assert (render.engine, render.resolution_x, render.resolution_y) == ("BLENDER_WORKBENCH", 320, 180)
         scene.frame_set(scene.frame_start)
         start = np.array(tools[0].matrix_world)
         scene.frame_set((scene.frame_start + scene.frame_end) // 2)
