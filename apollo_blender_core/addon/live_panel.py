@@ -63,7 +63,7 @@ def tick() -> float | None:
     if session.engine is None:
         return None
     try:
-        session.view.apply(session.engine.step(), evaluate=False)
+        session.view.apply(session.engine.step(camera=session.view.picture_camera()), evaluate=False)
     except Exception as exc:  # the timer must not die silently: say why and stop
         session.error = f"live view stopped: {exc}"
         _disconnect()

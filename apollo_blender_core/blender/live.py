@@ -41,6 +41,9 @@ from apollo_blender_core.blender.replay_markers import (
     object_scale,
 )
 from apollo_blender_core.planning.markers.model import MarkerGeometries
+from apollo_blender_core.planning.picture import PictureCamera
+from apollo_blender_core.planning.primitives import quaternion_wxyz_from_matrix
+from apollo_blender_core.planning.scene_geometry import CameraPlacement
 
 LIVE_COLLECTION = "live"
 MARKER_PROPERTY = "apollo_live_marker"
@@ -166,6 +169,11 @@ class LiveView:
             spawn_from = source.chain if source.chain is not None else source.robot
             self.robot = ChainBlender.spawn(spawn_from, collection=self.collection)
 
+    def picture_camera(self) -> PictureCamera | None:
+        """The scene camera as the pure camera model display sizes in pixels are measured with (None: the scene has
+        no perspective camera); pass it to the engine's ``step``."""
+        return scene_picture_camera(self.scene)
+
     # -- markers ----------------------------------------------------------------------------------------------
     def marker_object(self, key: MarkerKey) -> Any:
         """The object showing marker ``key`` (None when it was never shown)."""
@@ -278,6 +286,22 @@ class LiveView:
             self._clear_display(topic)
         self._displays.clear()
         _remove_collection(self.collection)
+
+
+def scene_picture_camera(scene: Any) -> PictureCamera | None:
+    """``scene``'s camera as a :class:`~apollo_blender_core.planning.picture.PictureCamera`: where it is, its lens,
+    sensor and the scene's render resolution (None without a perspective camera)."""
+    cam = scene.camera
+    if cam is None or cam.type != "CAMERA" or cam.data.type != "PERSP":
+        return None
+    M = np.array(cam.matrix_world, dtype=np.float64)
+    R = M[:3, :3] / np.linalg.norm(M[:3, :3], axis=0)  # columns: image right, image up, back (scale left out)
+    percent = scene.render.resolution_percentage / 100
+    resolution = (max(1, round(scene.render.resolution_x * percent)),
+                  max(1, round(scene.render.resolution_y * percent)))
+    placement = CameraPlacement(M[:3, 3].copy(), R, quaternion_wxyz_from_matrix(R), 1.0, 1.0,
+                                float(cam.data.clip_start), float(cam.data.clip_end))
+    return PictureCamera(placement, resolution, float(cam.data.lens), float(cam.data.sensor_width))
 
 
 def _remove_object(obj: Any) -> None:

@@ -228,8 +228,16 @@ def _measured(tracks: Sequence[DisplayTrack], options: DisplayOptions, picture: 
     if missing:
         boxes = {**sizing_boxes(missing, every_frame), **boxes}
     points = framing.points
-    fallback = np.stack([points.min(axis=0), points.max(axis=0)])
-    sized_options = measured_options(options, [t.topic for t in tracks], picture, boxes, fallback)
+    return measured_tracks(tracks, options, picture, boxes, np.stack([points.min(axis=0), points.max(axis=0)]),
+                           replan)
+
+
+def measured_tracks(tracks: Sequence[DisplayTrack], options: DisplayOptions, picture: PictureCamera,
+                    boxes: Mapping[str, FloatArray], fallback_box: FloatArray, replan: Replan) -> list[DisplayTrack]:
+    """The display ``tracks`` (planned with ``options``) with their pixel sizes measured from ``picture`` at their
+    ``boxes`` (``fallback_box`` for a topic without one): resized, or planned anew by ``replan`` where the elements
+    depend on the sizes (odometry trails)."""
+    sized_options = measured_options(options, [t.topic for t in tracks], picture, boxes, fallback_box)
     again = [t.topic for t in tracks if needs_replanning(t)]
     replanned = {t.topic: t for t in replan(again, sized_options)} if again else {}
     return [replanned.get(t.topic) or resized_track(t, sized_options) for t in tracks]

@@ -107,7 +107,7 @@ def run_live(args: argparse.Namespace) -> int:
             recorded = engine.stop_recording()
         if view is not None and recorded is None:  # the last live pose, with the robot if it is still building
             engine.mirror.builder.wait(60.0)
-            view.apply(engine.step())
+            view.apply(engine.step(camera=view.picture_camera()))
         engine.close()
         for line in engine.mirror.displays.skipped_lines():
             print(f"warning: {line}", file=sys.stderr)
@@ -138,7 +138,7 @@ def mirror_until_done(engine: Any, view: Any, *, duration_s: float | None, rate_
     first: float | None = None
     try:
         while not stop:
-            frame = engine.step()
+            frame = engine.step(camera=None if view is None else view.picture_camera())
             if view is not None:
                 view.apply(frame)
             now = time.monotonic()

@@ -7,7 +7,9 @@ messages, as RViz's trail. When a topic's kept messages change they are planned 
 (:data:`~apollo_blender_core.planning.displays.DISPLAY_PLANNERS`) on a single frame, "now", numbered
 :data:`SHOWN_FROM`: so the planned elements are the ones replay would show at that moment, each with a frame span
 that covers every Blender frame, and the Blender side shows them with replay's appliers. Messages are placed with
-the newest transforms when they arrive, as live markers are.
+the newest transforms when they arrive, as live markers are. Sizes in pixels of the picture (points, lines,
+arrows) are measured as replay measures them, from the view's camera when the Blender side gives one (and again
+when it moves), else from a camera fitted to what is shown.
 
 Colour-mapped clouds and scans keep one colour range per topic, so that a colour means the same value from message
 to message as in replay: the first planned message's range (its percentiles, or ``color_range`` when given), only
@@ -29,13 +31,33 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from apollo_blender_core.errors import ApolloBlenderError
+from apollo_blender_core.errors import ApolloBlenderError, RenderError
 from apollo_blender_core.planning.displays import DISPLAY_PLANNERS, DisplayMessages, DisplayOptions, DisplayTrack
 from apollo_blender_core.planning.displays.model import DisplayContext
+from apollo_blender_core.planning.framing import box_corners
+from apollo_blender_core.planning.picture import PictureCamera, plan_picture_camera
+from apollo_blender_core.planning.scene_camera import measured_tracks, sizing_boxes
 from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
 from apollo_blender_core.session.decode.displays import decode_shown
 from apollo_blender_core.session.decode.poses import ODOMETRY_TYPE
 from apollo_blender_core.session.displays import skipped_line
+
+#: A view camera that moved less than this share of its distance (and turned less than this many radians) keeps
+#: the display sizes measured from it.
+CAMERA_STEADY = 0.02
+
+
+def camera_moved(before: PictureCamera | None, now: PictureCamera | None) -> bool:
+    """Whether display sizes measured from camera ``before`` need measuring again from ``now``."""
+    if before is None or now is None:
+        return (before is None) != (now is None)
+    if (before.resolution, before.lens_mm, before.sensor_mm) != (now.resolution, now.lens_mm, now.sensor_mm):
+        return True
+    a, b = before.placement, now.placement
+    reach = max(a.distance, 1e-3)
+    return bool(np.linalg.norm(np.subtract(a.location, b.location)) > CAMERA_STEADY * reach
+                or np.abs(np.subtract(a.rotation, b.rotation)).max() > CAMERA_STEADY)
+
 
 #: The Blender frame number of "now": the smallest int attribute value, so spans start before any frame.
 SHOWN_FROM = -(2**31)
@@ -69,6 +91,8 @@ class DisplayMirror:
         self._changed: set[str] = set()
         self._removed: set[str] = set()
         self._color_ranges: dict[str, tuple[str, float, float]] = {}  # topic -> (field, low, high) held so far
+        self._planned: dict[str, DisplayTrack] = {}  # topic -> its track before its pixel sizes are measured
+        self._camera: PictureCamera | None = None
 
     def _history(self, topic: str, msgtype: str) -> int:
         options = self.options.for_topic(topic)
@@ -100,15 +124,20 @@ class DisplayMirror:
             history.append((now_ns, checked.message))
         self._dirty.add(topic)
 
-    def update(self, now_ns: int, lookup: Lookup, fixed_frame: str, robot: Any = None) -> None:
-        """Drop decayed messages and plan every topic whose kept messages changed, at ``now_ns``."""
+    def update(self, now_ns: int, lookup: Lookup, fixed_frame: str, robot: Any = None,
+               camera: PictureCamera | None = None) -> None:
+        """Drop decayed messages and plan every topic whose kept messages changed, at ``now_ns``; sizes in pixels
+        are measured from ``camera`` (the view's; None: a camera fitted to what is shown), and every topic is
+        measured anew when the camera has moved."""
         for topic, (_, history) in self._kept.items():
             decay_s = self.options.for_topic(topic).decay_s
             decay_ns = 0 if math.isinf(decay_s) else round(decay_s * 1e9)  # decay "all": the last MAX_HISTORY stay
             while decay_ns > 0 and history and history[0][0] + decay_ns <= now_ns:
                 history.popleft()
                 self._dirty.add(topic)
-        if not self._dirty:
+        moved = camera_moved(self._camera, camera)
+        self._camera = camera
+        if not self._dirty and not moved:
             return
         topics = {topic: DisplayMessages(topic, msgtype, np.array([t for t, _ in history], np.int64),
                                          [m for _, m in history])
@@ -120,9 +149,11 @@ class DisplayMirror:
 
         context = DisplayContext(np.array([now_ns], np.int64), np.array([SHOWN_FROM], np.int64), fixed_frame,
                                  lookup_many, 0, self.options, topics, robot)
+        planned: set[str] = set()
         for topic in sorted(self._dirty):
             messages = topics[topic]
             if not len(messages.messages):
+                self._planned.pop(topic, None)
                 if self.tracks.pop(topic, None) is not None:
                     self._removed.add(topic)
                     self._changed.discard(topic)
@@ -134,10 +165,37 @@ class DisplayMirror:
                 continue
             for problem in track.problems:
                 self._once(problem, problem)
-            self.tracks[topic] = track
-            self._changed.add(topic)
-            self._removed.discard(topic)
+            self._planned[topic] = track
+            planned.add(topic)
         self._dirty.clear()
+        self._measure(sorted(self._planned) if moved else sorted(planned), context, camera)
+
+    def _measure(self, names: Sequence[str], context: DisplayContext, camera: PictureCamera | None) -> None:
+        """Show the planned tracks of ``names`` with their pixel sizes measured from ``camera`` (or from a camera
+        fitted to every planned topic), as replay measures them."""
+        if not names:
+            return
+        boxes = sizing_boxes(list(self._planned.values()), np.array([SHOWN_FROM], np.int64))
+        tracks = [self._planned[name] for name in names]
+        if boxes:
+            every = np.stack(list(boxes.values()))
+            union = np.stack([every[:, 0].min(axis=0), every[:, 1].max(axis=0)])
+            picture = camera
+            if picture is None:
+                try:
+                    picture = plan_picture_camera(box_corners(every).reshape(-1, 3))
+                except RenderError:
+                    picture = None
+            if picture is not None:
+                def replan(topics: Sequence[str], options: DisplayOptions) -> list[DisplayTrack]:
+                    again = dataclasses.replace(context, options=options)
+                    return [DISPLAY_PLANNERS[context.topics[t].msgtype](context.topics[t], again) for t in topics]
+
+                tracks = measured_tracks(tracks, self.options, picture, boxes, union, replan)
+        for track in tracks:
+            self.tracks[track.topic] = track
+            self._changed.add(track.topic)
+            self._removed.discard(track.topic)
 
     def _plan(self, topic: str, messages: DisplayMessages, context: DisplayContext) -> DisplayTrack:
         """Plan ``topic`` with its colour range held (see the module docstring): planned with the range held so

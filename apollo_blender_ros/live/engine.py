@@ -25,6 +25,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from apollo_blender_core.errors import ApolloBlenderError, SessionError
 from apollo_blender_core.planning.displays import DisplayOptions
+from apollo_blender_core.planning.picture import PictureCamera
 from apollo_blender_core.session.assets import AssetCollector
 from apollo_blender_ros.isolation import FASTDDS_PROFILE
 from apollo_blender_ros.live import DISCOVERY_RANGES
@@ -241,8 +242,9 @@ class LiveEngine:
         self.log("live: disconnected")
 
     # -- stepping ---------------------------------------------------------------------------------------------
-    def step(self) -> LiveFrame:
-        """Take every waiting message, hand them to the recording and the mirror; returns the ready frame."""
+    def step(self, camera: PictureCamera | None = None) -> LiveFrame:
+        """Take every waiting message, hand them to the recording and the mirror; returns the ready frame, its
+        display sizes in pixels measured from ``camera`` (the view's, e.g. ``LiveView.picture_camera()``)."""
         if not self.connected:
             raise SessionError("the live engine is not connected: call connect() first")
         now = time.monotonic()
@@ -258,7 +260,7 @@ class LiveEngine:
             if sub.pending:
                 self.mirror.feed(sub.plan.role, topic, sub.pending, now_ns=now_ns, msgtype=sub.plan.msgtype)
                 sub.pending = []
-        frame = self.mirror.frame()
+        frame = self.mirror.frame(camera=camera)
         self._count(frame)
         return frame
 

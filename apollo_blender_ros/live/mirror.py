@@ -25,6 +25,7 @@ from apollo_blender_core.errors import ApolloBlenderError
 from apollo_blender_core.planning.displays import DisplayOptions, DisplayTrack
 from apollo_blender_core.planning.inputs import RobotDescriptions
 from apollo_blender_core.planning.markers.model import pose_matrices
+from apollo_blender_core.planning.picture import PictureCamera
 from apollo_blender_core.planning.replay_robots import RobotSource, robots_for_replay
 from apollo_blender_core.session.assets import AssetCollector
 from apollo_blender_core.session.decode.jointstate import JointStateLayouts, decode_joint_states
@@ -272,15 +273,16 @@ class Mirror:
             return self.tf.to_root(next(iter(self.tf.edges), ""))[0] if self.tf.edges else ""
         return self.tf.to_root(str(source.robot.root_link))[0]
 
-    def frame(self, now_ns: int | None = None) -> LiveFrame:
-        """The frame of everything fed so far (and what changed since the last frame)."""
+    def frame(self, now_ns: int | None = None, camera: PictureCamera | None = None) -> LiveFrame:
+        """The frame of everything fed so far (and what changed since the last frame); display sizes in pixels are
+        measured from ``camera``, the view's (None: one fitted to the displays shown)."""
         now = time.time_ns() if now_ns is None else now_ns
         self.builder.poll()
         source = self.builder.source
         fixed = self.fixed_frame
         self.markers.update(now, self.tf.lookup, fixed)
         changed, removed = self.markers.take_changes()
-        self.displays.update(now, self.tf.lookup, fixed, None if source is None else source.robot)
+        self.displays.update(now, self.tf.lookup, fixed, None if source is None else source.robot, camera)
         changed_displays, removed_displays = self.displays.take_changes()
         q = None if source is None else self.joints.q(source.robot)
         T_root = np.eye(4)
