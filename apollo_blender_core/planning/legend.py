@@ -3,7 +3,8 @@
 One vertical bar per colour-mapped value of the displays (:class:`~apollo_blender_core.planning.displays.points.
 ColorScale`: a point topic coloured by intensity, height or range), in the top-right corner on a light panel:
 the value's name and unit above the bar (``height (m)``; with several bars, the topic first), the value at the
-top, the middle and the bottom of the bar beside it. Everything is sized from the picture's height (the font is
+top, the middle and the bottom of the bar beside it (a value that is the same everywhere: one swatch of the map's
+middle colour and its value). Everything is sized from the picture's height (the font is
 3.2 % of it, never under 10 px), so a draft and a final render carry the same legend and it stays legible when a
 figure is printed at column width.
 
@@ -111,7 +112,10 @@ def draw_legend(image: Any, entries: Sequence[LegendEntry]) -> Any:
     blocks = []
     for entry in entries:
         s = entry.scale
-        labels = [format_value(v, s.high - s.low) for v in (s.high, (s.low + s.high) / 2, s.low)]
+        if s.high > s.low:
+            labels = [format_value(v, s.high - s.low) for v in (s.high, (s.low + s.high) / 2, s.low)]
+        else:  # one value everywhere: one swatch of the map's middle colour, one label
+            labels = [format_value(s.low, abs(s.low))]
         label_width = max(_text_size(draw, t, font)[0] for t in labels)
         title_width, _ = _text_size(draw, entry.title(with_topic), font)
         bar_and_labels = layout.bar_width_px + layout.tick_px + layout.padding_px // 2 + label_width
@@ -119,7 +123,8 @@ def draw_legend(image: Any, entries: Sequence[LegendEntry]) -> Any:
     gap = 2 * layout.padding_px
     inner_width = sum(b[2] for b in blocks) + gap * (len(blocks) - 1)
     line = layout.font_px * 1.25
-    inner_height = round(line + 0.5 * layout.font_px + layout.bar_height_px + 0.5 * layout.font_px)
+    tallest = max(layout.bar_width_px if len(labels) == 1 else layout.bar_height_px for _, labels, _ in blocks)
+    inner_height = round(line + 0.5 * layout.font_px + tallest + 0.5 * layout.font_px)
     right = width - layout.margin_px
     left = right - inner_width - 2 * layout.padding_px
     top = layout.margin_px
@@ -130,15 +135,19 @@ def draw_legend(image: Any, entries: Sequence[LegendEntry]) -> Any:
         y = top + layout.padding_px
         draw.text((x, y), entry.title(with_topic), font=font, fill=(*TEXT_RGB, 255))
         bar_top = round(y + line + 0.5 * layout.font_px)
-        bar_bottom = bar_top + layout.bar_height_px
-        rows = np.linspace(1.0, 0.0, layout.bar_height_px)  # the high end at the top
+        constant = len(labels) == 1
+        bar_height = layout.bar_width_px if constant else layout.bar_height_px
+        bar_bottom = bar_top + bar_height
+        rows = np.full(bar_height, 0.5) if constant else np.linspace(1.0, 0.0, bar_height)  # high end at the top
         colors = np.round(color_map_srgb(entry.scale.color_map, rows) * 255).astype(np.uint8)
         bar = np.repeat(colors[:, None, :], layout.bar_width_px, axis=1)
         alpha = np.full((*bar.shape[:2], 1), 255, np.uint8)
         overlay.paste(Image.fromarray(np.concatenate([bar, alpha], axis=2), "RGBA"), (x, bar_top))
         bar_right = x + layout.bar_width_px
         draw.rectangle((x - 1, bar_top - 1, bar_right, bar_bottom), outline=EDGE_RGBA, width=1)
-        for label, at in zip(labels, (bar_top, (bar_top + bar_bottom - 1) / 2, bar_bottom - 1), strict=True):
+        middle = (bar_top + bar_bottom - 1) / 2
+        ats = [middle] if constant else [bar_top, middle, bar_bottom - 1]
+        for label, at in zip(labels, ats, strict=True):
             draw.line((bar_right, at, bar_right + layout.tick_px, at), fill=EDGE_RGBA,
                       width=max(1, layout.font_px // 12))
             draw.text((bar_right + layout.tick_px + layout.padding_px // 2, at), label, font=font,

@@ -123,3 +123,17 @@ def test_labels_have_the_decimals_their_span_needs() -> None:
     assert [format_value(v, 3.0) for v in (2.5, 1.0, -0.5)] == ["2.5", "1.0", "-0.5"]
     assert format_value(3400.0, 3300.0) == "3400" and format_value(0.0123, 0.02) == "0.012"
     assert format_value(-0.0001, 1.0) == "0"
+
+
+@needs_pillow
+def test_a_value_the_same_everywhere_gets_one_swatch_and_one_label(tmp_path: Path) -> None:
+    path = png(tmp_path, (640, 360))
+    composite_legend(path, [LegendEntry("/scan", ColorScale("range", "m", 2.0, 2.0, "turbo"))])
+    pixels = np.asarray(open_png(path).convert("RGB"))
+    x, rows = bar_column(pixels)
+    layout = LegendLayout.for_height(360)
+    assert rows.size == layout.bar_width_px  # a square, not a bar
+    middle = np.round(color_map_srgb("turbo", [0.5])[0] * 255)
+    np.testing.assert_allclose(pixels[rows, x].astype(float), np.tile(middle, (rows.size, 1)), atol=2)
+    panel = np.flatnonzero((pixels[:, x] != BACKGROUND).any(axis=1))
+    assert panel.max() < 4 * layout.font_px + 2 * layout.margin_px  # the panel shrinks to the swatch
