@@ -145,3 +145,24 @@ def test_a_colour_given_is_kept_as_given() -> None:
     lines, arrows = line_and_arrow_colours(flat_color=(1.0, 1.0, 0.9), alpha=0.5)
     np.testing.assert_allclose(lines, [*srgb_to_linear((1.0, 1.0, 0.9)), 0.5], atol=1e-6)
     np.testing.assert_allclose(arrows, lines)
+
+
+def test_real_logs_get_their_own_colours_by_default(tmp_path: Any) -> None:
+    """A humanoid's coloured depth cloud keeps its rgb; a 2-D laser run without intensities is coloured by range."""
+    from conftest import shared_data
+
+    from apollo_blender_core.planning.scene_plan import plan_scene
+
+    cloud_bag = shared_data("bags", "real_world", "jsk_watercan", "watercan.bag")
+    scan_bag = shared_data("bags", "real_world", "laser_grid_run1", "run1_fixed.bag")
+    (cloud_track,) = plan_scene(cloud_bag, camera="none", look="none", cache_dir=tmp_path).displays
+    assert cloud_track.geometry.color_scales == ()
+    mean = linear_to_srgb(cloud_track.geometry.colors[:, :3]).mean(axis=0)
+    assert np.argmax(mean) == 1 and mean[1] > 0.7  # the watering can's green, as recorded
+    (scan_track,) = plan_scene(scan_bag, camera="none", look="none", cache_dir=tmp_path,
+                               display_options=DisplayOptions(time_stride_s=5.0)).displays
+    (scale,) = scan_track.geometry.color_scales
+    assert (scale.field, scale.unit, scale.color_map) == ("range", "m", "turbo")
+    assert 0.3 < scale.low < 1.5 and 6.0 < scale.high < 10.0  # the run's 2nd-98th percentile ranges
+    colours = scan_track.geometry.colors[:, :3]
+    assert np.ptp(colours, axis=0).max() > 0.5  # many colours, never one flat white
