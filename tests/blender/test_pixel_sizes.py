@@ -12,7 +12,7 @@ bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 
 from blender_images import image_pixels  # noqa: E402
 
-from apollo_blender_core.blender.displays import add_points  # noqa: E402
+from apollo_blender_core.blender.displays import add_points, add_polyline  # noqa: E402
 from apollo_blender_core.blender.render import render_still  # noqa: E402
 from apollo_blender_core.blender.scene import apply_picture_camera, set_world_color  # noqa: E402
 from apollo_blender_core.planning.picture import Size, plan_picture_camera  # noqa: E402
@@ -56,3 +56,22 @@ def test_a_point_sized_in_pixels_renders_that_many_pixels_wide(tmp_path: Path) -
     out = render_still(tmp_path / "points.png", engine="workbench", resolution=RESOLUTION, quality="draft")
     widths = blob_widths(image_pixels(out), camera.pixels(points), reach=round(2 * DIAMETER_PX))
     np.testing.assert_allclose(widths, DIAMETER_PX, atol=2.0)
+
+
+def test_a_line_sized_in_pixels_renders_that_many_pixels_thick(tmp_path: Path) -> None:
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    set_world_color((1.0, 1.0, 1.0))
+    camera = plan_picture_camera(np.array([[-3.0, -3, 0], [3, 3, 1]]), RESOLUTION, margin=0.15)
+    right = camera.placement.rotation[:, 0]  # image x: the line runs across the picture, its width is vertical
+    centre = np.array([0.0, 0.0, 0.5])
+    ends = np.stack([centre - 2 * right, centre + 2 * right])
+    width_m = camera.size_m(Size(DIAMETER_PX, "px"), ends)
+    add_polyline(ends, radius=width_m / 2, color=(0.0, 0.0, 0.0))
+    apply_picture_camera(camera, bpy.context.scene)
+    out = render_still(tmp_path / "line.png", engine="workbench", resolution=RESOLUTION, quality="draft")
+    pixels = image_pixels(out)
+    x, y = camera.pixels(centre[None])[0]
+    column = pixels[::-1, round(x - 0.5), :3].mean(axis=-1) < 0.99  # top row first, as ``y`` counts
+    found = np.flatnonzero(column[round(y) - 2 * round(DIAMETER_PX):round(y) + 2 * round(DIAMETER_PX)])
+    assert found.size
+    assert found[-1] - found[0] + 1 == pytest.approx(DIAMETER_PX, abs=2.0)
