@@ -9,7 +9,8 @@ Modes (``--camera``):
   show in a corner of the whole replay (under :data:`CONTENT_MIN_SHARE` of the picture) what that frame shows, each
   with a note saying how to see everything;
 - ``all``: everything shown over the whole replay, however small the robot;
-- ``frame`` (alias ``instant``): what the rendered frames show (a still: its frame), with the same speck rule;
+- ``frame`` (alias ``instant``): what the rendered frames show (a still: its frame), with the same speck rule
+  whenever one frame is framed (also for a scene saved to be rendered later);
 - ``robot``: the robots and markers over the whole replay.
 
 The camera is a :class:`~.picture.PictureCamera` for the figure's resolution; each display's pixel sizes are
@@ -165,6 +166,8 @@ def plan_scene_camera(replay: ReplayPlan, chains: Sequence[Any | None], resource
     frame_start = int(replay.frame_numbers[0]) if replay.num_frames else 1
     indices = framed_indices(camera, replay.num_frames, shot, frame_start, video)
     focus = still_index(shot, replay.num_frames, frame_start, still) if camera in ("auto", *FRAME_CAMERAS) else None
+    if camera in FRAME_CAMERAS and indices is not None and len(indices) == 1:
+        focus = int(indices[0])  # one frame framed: a still, whenever it is rendered
     framed_tracks = () if camera == "robot" else tracks
 
     def frame(shown: Sequence[DisplayTrack]) -> Framing:

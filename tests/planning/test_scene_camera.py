@@ -111,6 +111,8 @@ def test_a_still_never_shows_its_robot_as_a_speck(plans: dict[str, Any]) -> None
     assert close.picture.placement.distance < 3 * NEIGHBOURHOOD_DIAGONALS * diagonal
     same = speck_camera(plan, "frame")
     assert same.notes and robot_share(plan, same.picture) >= ROBOT_MIN_SHARE
+    saved = speck_camera(plan, "frame", still=False)  # the last frame framed for a .blend rendered later
+    assert saved.notes and robot_share(plan, saved.picture) >= ROBOT_MIN_SHARE
 
 
 def test_a_video_and_a_robot_that_fills_the_picture_keep_the_whole_view(plans: dict[str, Any]) -> None:
