@@ -301,11 +301,23 @@ class ResourcesSubDirectory:
 
         Mesh visuals point at the URDD's own copies of the original meshes where the original-meshes module pairs
         them up unambiguously; other meshes (collision meshes, which a URDD does not copy) keep the URI written in
-        the module, resolved with ``package_paths`` and the usual package search.
+        the module, resolved with ``package_paths`` and the usual package search. Collision meshes found neither
+        way are not counted in ``missing_meshes`` (the URDD was built from them, and keeps convex hulls and
+        decompositions in their place): one warning says how many there are.
         """
         module = self.to_urdf_module()
         xml = urdf_module_to_xml(module, mesh_files=self._original_mesh_files(module), source=str(self.directory))
-        return load_urdf_robot(xml, package_paths=package_paths)
+        robot = load_urdf_robot(xml, package_paths=package_paths)
+        shown = {visual.geometry.uri for link in robot.links for visual in link.visuals}
+        collision_only = [uri for uri in robot.missing_meshes if uri not in shown]
+        if collision_only:
+            robot.missing_meshes = tuple(uri for uri in robot.missing_meshes if uri in shown)
+            robot.warnings = (
+                *(w for w in robot.warnings if not any(f"mesh {uri!r}" in w for uri in collision_only)),
+                f"URDD {self.name!r}: {len(collision_only)} collision meshes of the URDF are not in the URDD (it "
+                "keeps convex hulls and decompositions instead); pass package_paths (CLI: --package-path PKG=DIR) "
+                "to load them")
+        return robot
 
     def _original_mesh_files(self, module: URDFModuleJSON) -> dict[tuple[int, int], Path]:
         folder = MESH_MODULE_FOLDERS["original"]

@@ -67,7 +67,9 @@ def test_urdd_robot_uses_the_urdd_original_meshes() -> None:
     assert geometry.path is not None and geometry.path.is_relative_to(folder.resolve())
     mesh = link_visual_mesh(robot, "shoulder_link")
     assert mesh is not None and mesh.n_faces > 1000 and mesh.colors is not None
-    assert any(uri.endswith("collision/base.stl") for uri in robot.missing_meshes)  # a URDD holds no collision meshes
+    # a URDD holds no collision meshes: one note says so, and they are not counted as missing
+    assert not any(uri.endswith("collision/base.stl") for uri in robot.missing_meshes)
+    assert any("7 collision meshes of the URDF are not in the URDD" in w for w in robot.warnings)
     package = shared_data("urdf", "ur5", "ur_description")
     with_collisions = robot_from_urdd(folder, package_paths={"ur_description": package})
     assert not with_collisions.missing_meshes
@@ -186,3 +188,33 @@ def test_paper_listing_with_the_prelude() -> None:
     with pytest.raises(KinematicsError, match="V takes a flat list"):
         prelude.V([[1.0]])
     assert set(prelude.__all__) <= set(dir(prelude))
+
+
+def test_a_urdd_robot_counts_collision_meshes_it_does_not_carry_as_one_note_not_as_missing(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import trimesh
+
+    from apollo_blender_core.cli import main
+    from apollo_blender_core.urdd import ResourcesRootDirectory, build_urdd
+
+    package = tmp_path / "arm_description"
+    (package / "meshes").mkdir(parents=True)
+    trimesh.creation.box(extents=(0.1, 0.1, 0.1)).export(package / "meshes" / "c.stl")
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text('<robot name="arm"><link name="a"><visual><geometry><box size="0.1 0.1 0.1"/></geometry></visual>'
+                    '<collision><geometry><mesh filename="package://arm_description/meshes/c.stl"/></geometry>'
+                    '</collision></link></robot>', encoding="utf-8")
+    report = build_urdd(urdf, tmp_path / "robots", package_paths={"arm_description": package}, decomposition=False,
+                        progress=False)
+    assert report.missing_meshes == []  # the build found every mesh and said nothing about them
+    robot = ResourcesRootDirectory(tmp_path / "robots").get_subdirectory("arm").to_robot()
+    assert robot.missing_meshes == ()
+    assert [w for w in robot.warnings if "collision" in w] == [
+        "URDD 'arm': 1 collision meshes of the URDF are not in the URDD (it keeps convex hulls and decompositions "
+        "instead); pass package_paths (CLI: --package-path PKG=DIR) to load them"]
+    found = ResourcesRootDirectory(tmp_path / "robots").get_subdirectory("arm").to_robot(
+        package_paths={"arm_description": package})
+    assert found.missing_meshes == () and not [w for w in found.warnings if "collision" in w]
+    # robot info agrees with the build: no missing mesh
+    assert main(["robot", "info", str(tmp_path / "robots" / "arm")]) == 0
+    assert "missing meshes: 0" in capsys.readouterr().out
