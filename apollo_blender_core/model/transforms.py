@@ -17,6 +17,7 @@ from apollo_blender_core.errors import GeometryError
 
 FloatArray = npt.NDArray[np.float64]
 ArrayLike = npt.ArrayLike
+_IDENTITY_XYZW = np.array([0.0, 0.0, 0.0, 1.0])
 
 __all__ = [
     "axis_angle_to_matrix",
@@ -27,6 +28,8 @@ __all__ = [
     "matrix_to_quaternion",
     "matrix_to_quaternion_wxyz",
     "matrix_to_rpy",
+    "pose_matrices",
+    "pose_matrix",
     "quaternion_to_matrix",
     "quaternion_wxyz_to_matrix",
     "quaternion_wxyz_to_xyzw",
@@ -254,6 +257,23 @@ def make_transform(R: ArrayLike | None = None, t: ArrayLike | None = None) -> Fl
     out[..., :3, 3] = trans
     out[..., 3, 3] = 1.0
     return out
+
+
+def pose_matrices(positions: ArrayLike, orientations_xyzw: ArrayLike) -> FloatArray:
+    """Transforms ``(..., 4, 4)`` from positions ``(..., 3)`` and quaternions ``(..., 4)`` ``(x, y, z, w)``, read
+    as ROS viewers read a message's poses: a zero or non-finite quaternion (an unset orientation) is the identity,
+    any other is normalised. (:func:`transform_from_xyz_quaternion` refuses those instead.)"""
+    q = np.asarray(orientations_xyzw, dtype=np.float64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    unset = ~np.isfinite(norm) | (norm < 1e-12)
+    unit = np.where(unset, _IDENTITY_XYZW, q / np.where(unset, 1.0, norm))
+    return make_transform(unit_quaternion_to_matrix(unit), positions)
+
+
+def pose_matrix(position: ArrayLike, orientation_xyzw: ArrayLike) -> FloatArray:
+    """One :func:`pose_matrices` transform ``(4, 4)`` from a position ``(3,)`` and a quaternion ``(4,)`` xyzw."""
+    return pose_matrices(np.reshape(position, 3), np.reshape(orientation_xyzw, 4))
 
 
 def transform_from_xyz_rpy(xyz: ArrayLike, rpy: ArrayLike) -> FloatArray:

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.model.colors import srgb_to_linear
+from apollo_blender_core.model.transforms import pose_matrices
 from apollo_blender_core.planning.markers.model import (
     ADD,
     DEFAULT_MAX_POINTS,
@@ -33,7 +34,6 @@ from apollo_blender_core.planning.markers.model import (
     MarkerGeometry,
     TrackIdentity,
     mesh_resource_file,
-    pose_matrices,
 )
 from apollo_blender_core.planning.markers.shapes import Reporter, expand_marker, finite_geometries, geometry_key
 from apollo_blender_core.session.decode.markers import Marker, MarkerBlock

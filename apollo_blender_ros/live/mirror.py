@@ -22,9 +22,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ApolloBlenderError
+from apollo_blender_core.model.transforms import pose_matrices
 from apollo_blender_core.planning.displays import DisplayOptions, DisplayTrack
 from apollo_blender_core.planning.inputs import RobotDescriptions
-from apollo_blender_core.planning.markers.model import pose_matrices
 from apollo_blender_core.planning.picture import PictureCamera
 from apollo_blender_core.planning.replay_robots import RobotSource, robots_for_replay
 from apollo_blender_core.session.assets import AssetCollector

@@ -12,10 +12,13 @@ from apollo_blender_core.model.transforms import (
     continuous_quaternions,
     matrix_to_quaternion,
     matrix_to_quaternion_wxyz,
+    pose_matrices,
+    pose_matrix,
     quaternion_to_matrix,
     quaternion_wxyz_to_matrix,
     quaternion_wxyz_to_xyzw,
     quaternion_xyzw_to_wxyz,
+    transform_from_xyz_quaternion,
 )
 
 RNG = np.random.default_rng(20240607)
@@ -144,3 +147,17 @@ def test_bad_arguments_raise_geometry_errors() -> None:
         continuous_quaternions([0, 0, 0, 1])
     with pytest.raises(GeometryError, match="no time axis -1"):
         continuous_quaternions(np.zeros((3, 4)), axis=-1)
+
+
+def test_pose_matrices_read_message_poses_leniently_in_any_batch_shape() -> None:
+    rotations = Rotation.random(6, random_state=4)
+    positions = RNG.normal(size=(2, 3, 3))
+    quats = rotations.as_quat().reshape(2, 3, 4) * 3.0  # not normalised, as publishers send them
+    T = pose_matrices(positions, quats)
+    assert T.shape == (2, 3, 4, 4)
+    np.testing.assert_allclose(T, transform_from_xyz_quaternion(positions, quats / 3.0), atol=1e-12)
+    # an unset orientation (all zeros) or a broken one (NaN, inf) is the identity, as in RViz
+    odd = pose_matrices(np.zeros((3, 3)), [[0, 0, 0, 0], [np.nan, 0, 0, 1], [np.inf, 0, 0, 1]])
+    np.testing.assert_array_equal(odd, np.broadcast_to(np.eye(4), (3, 4, 4)))
+    np.testing.assert_allclose(pose_matrix([1, 2, 3], [0, 0, 0, 2]), transform_from_xyz_quaternion([1, 2, 3],
+                                                                                                   [0, 0, 0, 1]))

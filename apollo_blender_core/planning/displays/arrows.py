@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from apollo_blender_core.model.transforms import pose_matrices
 from apollo_blender_core.planning.displays.model import (
     DECAY_ALL,
     DisplayContext,
@@ -36,7 +37,6 @@ from apollo_blender_core.planning.displays.model import (
     DisplayTrack,
     report_unresolved,
 )
-from apollo_blender_core.planning.markers.model import pose_matrices
 from apollo_blender_core.session.decode.poses import (
     ODOMETRY_TYPE,
     POSE_ARRAY_TYPE,
@@ -87,7 +87,7 @@ def _local_poses(message: Any) -> NDArray[np.float64]:
     """(k, 4, 4) the message's poses in its header frame."""
     if hasattr(message, "positions"):
         return pose_matrices(message.positions, message.orientations)
-    return pose_matrices(message.position, message.orientation)
+    return pose_matrices(np.reshape(message.position, (1, 3)), np.reshape(message.orientation, (1, 4)))
 
 
 def _moved_enough(messages: Sequence[Any], options: DisplayOptions) -> NDArray[np.int64]:

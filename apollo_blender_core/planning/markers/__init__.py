@@ -60,8 +60,6 @@ from apollo_blender_core.planning.markers.model import (
     MarkerTimeline,
     MarkerTrack,
     TransformLookup,
-    pose_matrices,
-    pose_matrix,
     runs_of_true,
 )
 from apollo_blender_core.planning.markers.planner import MarkerTimelineBuilder, build_marker_timeline
@@ -73,5 +71,5 @@ __all__ = [
     "DELETE", "DELETEALL", "KIND_OF_TYPE", "LINE_LIST", "LINE_STRIP", "MESH_RESOURCE", "MODIFY_DEPRECATED", "POINTS",
     "SPHERE", "SPHERE_LIST", "TEXT_VIEW_FACING", "TRIANGLE_LIST", "TYPE_NAMES", "Kind", "MarkerEventLike",
     "MarkerGeometries", "MarkerGeometry", "MarkerLike", "MarkerTimeline", "MarkerTimelineBuilder", "MarkerTrack",
-    "TransformLookup", "arrow_mesh", "build_marker_timeline", "pose_matrices", "pose_matrix", "runs_of_true",
+    "TransformLookup", "arrow_mesh", "build_marker_timeline", "runs_of_true",
 ]

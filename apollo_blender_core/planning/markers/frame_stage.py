@@ -13,13 +13,13 @@ from numpy.lib.stride_tricks import as_strided
 from numpy.typing import NDArray
 
 from apollo_blender_core.model.colors import srgb_to_linear
+from apollo_blender_core.model.transforms import pose_matrices
 from apollo_blender_core.planning.markers.model import (
     FloatArray,
     MarkerGeometries,
     MarkerGeometry,
     TrackIdentity,
     TransformLookup,
-    pose_matrices,
 )
 from apollo_blender_core.planning.markers.row_store import FOREVER_NS, GeometryStore, RowStore, mapped_empty
 from apollo_blender_core.planning.markers.shapes import Reporter

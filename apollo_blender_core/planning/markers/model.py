@@ -1,5 +1,5 @@
 """The marker timeline's data model (pure): RViz marker constants, what the planner reads and what it gives the
-Blender layer (:class:`MarkerTrack` with its :class:`MarkerGeometries` table), and colour/pose helpers."""
+Blender layer (:class:`MarkerTrack` with its :class:`MarkerGeometries` table), and mesh-resource and edge helpers."""
 
 from __future__ import annotations
 
@@ -9,10 +9,9 @@ from pathlib import Path
 from typing import Any, Literal, Protocol, overload
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ReplayError
-from apollo_blender_core.model.transforms import unit_quaternion_to_matrix
 from apollo_blender_core.model.urdf import resolve_mesh_uri
 from apollo_blender_core.session.decode.markers import MarkerLike
 
@@ -68,27 +67,6 @@ def mesh_resource_file(uri: str, package_paths: Mapping[str, Path]) -> Path | No
     if uri.startswith("file://"):
         return Path(uri[len("file://"):])
     return Path(uri) if "://" not in uri else None
-
-
-def pose_matrix(position: ArrayLike, orientation_xyzw: ArrayLike) -> FloatArray:
-    """(4, 4) transform from a position (3,) and a quaternion (x, y, z, w); a zero quaternion means identity."""
-    T: FloatArray = pose_matrices(np.reshape(position, 3), np.reshape(orientation_xyzw, 4))[0]
-    return T
-
-
-def pose_matrices(positions: ArrayLike, orientations_xyzw: ArrayLike) -> FloatArray:
-    """(K, 4, 4) transforms from positions (K, 3) and quaternions (K, 4) xyzw (a zero or non-finite quaternion
-    means identity, as in RViz)."""
-    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-    q = np.asarray(orientations_xyzw, dtype=np.float64).reshape(-1, 4)
-    norm = np.sqrt(np.sum(q * q, axis=1))
-    ok = (norm > 1e-12) & np.isfinite(norm)
-    q = np.where(ok[:, None], q / np.where(ok, norm, 1.0)[:, None], np.array([0.0, 0.0, 0.0, 1.0]))
-    T = np.zeros((p.shape[0], 4, 4))
-    T[:, :3, :3] = unit_quaternion_to_matrix(q)
-    T[:, :3, 3] = p
-    T[:, 3, 3] = 1.0
-    return T
 
 
 _STRIP_EDGES: dict[int, NDArray[np.int32]] = {}

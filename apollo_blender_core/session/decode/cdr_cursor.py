@@ -19,9 +19,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import SessionError
-from apollo_blender_core.model.transforms import make_transform, quaternion_to_matrix
-
-_IDENTITY_XYZW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 class MalformedMessageError(SessionError):
@@ -139,13 +136,3 @@ class CdrCursor:
     def poses(self, n: int) -> NDArray[np.float64]:
         """``n`` consecutive ``geometry_msgs/Pose`` (or ``Transform``): (n, 7) position/translation, xyzw."""
         return self.array("f8", 7 * n).reshape(n, 7)
-
-
-def pose_matrices(positions: NDArray[np.float64], orientations: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(..., 3)`` positions and ``(..., 4)`` xyzw quaternions -> ``(..., 4, 4)`` transforms. A zero or non-finite
-    quaternion (an unset orientation) counts as the identity; others are normalised."""
-    q = np.asarray(orientations, dtype=np.float64)
-    with np.errstate(over="ignore", invalid="ignore"):
-        norm = np.linalg.norm(q, axis=-1, keepdims=True)
-    unset = ~np.isfinite(norm) | (norm < 1e-12)
-    return make_transform(quaternion_to_matrix(np.where(unset, _IDENTITY_XYZW, q)), positions)

@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from apollo_blender_core.session.decode.cdr_cursor import CdrCursor, pose_matrices
+from apollo_blender_core.model.transforms import pose_matrices
+from apollo_blender_core.session.decode.cdr_cursor import CdrCursor
 
 OCCUPANCY_GRID_TYPE = "nav_msgs/msg/OccupancyGrid"
 

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from apollo_blender_core.session.decode.cdr_cursor import CdrCursor, pose_matrices
+from apollo_blender_core.model.transforms import pose_matrices
+from apollo_blender_core.session.decode.cdr_cursor import CdrCursor
 
 POSE_STAMPED_TYPE = "geometry_msgs/msg/PoseStamped"
 POSE_WITH_COVARIANCE_STAMPED_TYPE = "geometry_msgs/msg/PoseWithCovarianceStamped"

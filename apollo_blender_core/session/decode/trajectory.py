@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from apollo_blender_core.session.decode.cdr_cursor import CdrCursor, pose_matrices
+from apollo_blender_core.model.transforms import pose_matrices
+from apollo_blender_core.session.decode.cdr_cursor import CdrCursor
 
 JOINT_TRAJECTORY_TYPE = "trajectory_msgs/msg/JointTrajectory"
 MULTI_DOF_TRAJECTORY_TYPE = "trajectory_msgs/msg/MultiDOFJointTrajectory"
