@@ -7,6 +7,7 @@ command, so ``--help`` stays fast and works without Blender.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import re
 import sys
@@ -114,6 +115,11 @@ def add_display_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--point-size", default=f"{d.point_size_px:g}px", metavar="SIZE",
                    help="point diameter: pixels of the picture (3px) or metres (0.02m; a bare number is metres) "
                         f"(default: {d.point_size_px:g}px)")
+    g.add_argument("--line-width", default=f"{d.line_width_px:g}px", metavar="SIZE",
+                   help=f"width of paths and polygons, pixels or metres (default: {d.line_width_px:g}px)")
+    g.add_argument("--arrow-size", default=f"{d.arrow_length_px:g}px", metavar="SIZE",
+                   help="length of pose and odometry arrows, base to tip, pixels or metres (default: "
+                        f"{d.arrow_length_px:g}px)")
     g.add_argument("--voxel", type=float, default=d.voxel_size_m, metavar="M",
                    help="keep one point per voxel of this edge per message; 0 = off (default: 0)")
     g.add_argument("--max-points-per-message", type=int, default=d.max_points_per_message, metavar="N",
@@ -124,12 +130,10 @@ def add_display_arguments(p: argparse.ArgumentParser) -> None:
 
 def display_choice(args: argparse.Namespace) -> tuple[DisplayOptions, list[str] | None]:
     """The display options and topics (None: all) the arguments ask for."""
-    point_size_px, point_size_m = point_sizes(args.point_size)
     options = DisplayOptions(decay_s=parse_decay(args.decay), color_mode=args.color_by, color_map=args.color_map,
-                             color_range=args.color_range, point_size_px=point_size_px,
-                             point_size_m=point_size_m,
-                             voxel_size_m=args.voxel, max_points_per_message=args.max_points_per_message,
-                             time_stride_s=args.time_stride)
+                             color_range=args.color_range, voxel_size_m=args.voxel,
+                             max_points_per_message=args.max_points_per_message, time_stride_s=args.time_stride)
+    options = dataclasses.replace(options, **display_sizes(args))
     options = with_style(options, getattr(args, "style", None))
     text = args.displays.strip()
     if text == "all":
@@ -154,13 +158,19 @@ def parse_color_range(text: str) -> tuple[float, float]:
     return values
 
 
-def point_sizes(text: str) -> tuple[float, float | None]:
-    """``--point-size`` as ``DisplayOptions``' ``(point_size_px, point_size_m)``: ``3px`` -> (3, None), ``0.02m``
-    or ``0.02`` -> (the default pixels, 0.02), metres then winning."""
+def display_sizes(args: argparse.Namespace) -> dict[str, Any]:
+    """``--point-size``, ``--line-width`` and ``--arrow-size`` (``3px``, ``0.02m``, a bare number = metres) as
+    ``DisplayOptions`` fields."""
+    from apollo_blender_core.planning.displays.sizes import size_fields
     from apollo_blender_core.planning.picture import parse_size
 
-    size = parse_size(text, "--point-size")
-    return (size.value, None) if size.unit == "px" else (DisplayOptions().point_size_px, size.value)
+    fields: dict[str, Any] = {}
+    for option, kind, text in (("--point-size", "point", args.point_size),
+                               ("--line-width", "line", getattr(args, "line_width", None)),
+                               ("--arrow-size", "arrow", getattr(args, "arrow_size", None))):
+        if text is not None:
+            fields.update(size_fields(parse_size(text, option), (kind,)))
+    return fields
 
 
 def parse_resolution(text: str) -> tuple[int, int]:

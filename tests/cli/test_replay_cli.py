@@ -158,6 +158,12 @@ def test_point_sizes_take_pixels_or_metres_and_a_bare_number_keeps_metres() -> N
     assert (options("--point-size", "5px").point_size_px, options("--point-size", "5px").point_size_m) == (5.0, None)
     assert options("--point-size", "0.02m").point_size_m == 0.02
     assert options("--point-size", "0.02").point_size_m == 0.02  # as before: metres
+    assert (options().line_width_px, options().line_width_m, options().arrow_length_px) == (4.0, None, 60.0)
+    assert options("--line-width", "0.05m").line_width_m == 0.05
+    assert options("--arrow-size", "0.65m").arrow_length_m == pytest.approx(0.65)
+    assert options("--arrow-size", "40px").arrow_length_px == 40.0
+    with pytest.raises(ReplayError, match="--line-width '2 cubits': unknown unit"):
+        options("--line-width", "2 cubits")
 
 
 # -- end to end (bpy) ----------------------------------------------------------------------------------------------

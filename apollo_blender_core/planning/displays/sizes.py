@@ -22,6 +22,27 @@ from apollo_blender_core.planning.displays.points import PointSet
 from apollo_blender_core.planning.picture import PictureCamera, Size
 from apollo_blender_core.session.decode.poses import ODOMETRY_TYPE
 
+SIZED_KINDS = ("point", "line", "arrow")
+_FIELDS = {"point": ("point_size_px", "point_size_m"), "line": ("line_width_px", "line_width_m"),
+           "arrow": ("arrow_length_px", "arrow_scale")}
+
+
+def size_fields(size: Size, kinds: Iterable[str] = SIZED_KINDS) -> dict[str, Any]:
+    """The :class:`DisplayOptions` fields that give ``kinds`` (``"point"``: a point's diameter, ``"line"``: a line's
+    width, ``"arrow"``: an arrow's length, base to tip) the size ``size``: pixels of the picture (the metre size
+    then None, so the pixels apply) or metres (an arrow's as the factor on its proportions)."""
+    d = DisplayOptions()
+    fields: dict[str, Any] = {}
+    for kind in kinds:
+        px_field, m_field = _FIELDS[kind]
+        if size.unit == "px":
+            fields[px_field], fields[m_field] = size.value, None
+        elif kind == "arrow":
+            fields[m_field] = size.value / (d.arrow_shaft_length_m + d.arrow_head_length_m)
+        else:
+            fields[m_field] = size.value
+    return fields
+
 
 def measured_sizes(options: DisplayOptions, camera: PictureCamera, box: ArrayLike) -> dict[str, float]:
     """The metre sizes (``point_size_m``, ``line_width_m``, ``arrow_scale``) of the pixel sizes of one topic's

@@ -42,6 +42,7 @@ from typing import Any
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.colors import COLOR_MAPS, parse_color
 from apollo_blender_core.planning.displays.model import COLOR_MODES, DisplayOptions, parse_decay
+from apollo_blender_core.planning.displays.sizes import size_fields
 from apollo_blender_core.planning.picture import parse_size
 
 _BARE_HASH = re.compile(r":\s+#[0-9a-fA-F]{3,6}\b")
@@ -74,15 +75,9 @@ def _size(value: Any) -> dict[str, Any]:
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         raise ValueError(f"{value!r}: give pixels or metres, e.g. 3px, 0.02m or 0.02")
     try:
-        size = parse_size(value, "")
+        return size_fields(parse_size(value, ""))
     except ReplayError as exc:
         raise ValueError(str(exc)) from None
-    if size.unit == "px":
-        return {"point_size_px": size.value, "line_width_px": size.value, "arrow_length_px": size.value,
-                "point_size_m": None, "line_width_m": None, "arrow_scale": None}
-    d = DisplayOptions()
-    return {"point_size_m": size.value, "line_width_m": size.value,
-            "arrow_scale": size.value / (d.arrow_shaft_length_m + d.arrow_head_length_m)}
 
 
 def _decay(value: Any) -> dict[str, Any]:
