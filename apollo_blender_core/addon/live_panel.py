@@ -94,6 +94,7 @@ def draw_panel(layout: Any, settings: Any) -> None:
     box.prop(settings, "discovery_range")
     box.prop(settings, "topics")
     box.prop(settings, "package_paths")
+    box.prop(settings, "style")
     box.prop(settings, "ros_python_path")
     row = box.row()
     row.operator(CONNECT, text="Connect", icon="PLAY")
@@ -154,6 +155,9 @@ def _make_classes() -> tuple[Any, ...]:
                                            "/joint_states, markers, TF)")  # type: ignore
         package_paths: StringProperty(name="Package paths", default="",
                                       description="pkg=folder; other=folder2 for package:// meshes")  # type: ignore
+        style: StringProperty(name="Style file", default="", subtype="FILE_PATH",
+                              description="YAML of per-topic display colours, colour maps, sizes, decay and "
+                                          "visibility (as replay --style)")  # type: ignore
         ros_python_path: StringProperty(name="ROS Python path", default="", subtype="DIR_PATH",
                                         description="site-packages of a ROS 2 environment, if rclpy is not "
                                                     "installed in Blender's Python")  # type: ignore
@@ -175,11 +179,17 @@ def _make_classes() -> tuple[Any, ...]:
             if session.engine is not None:
                 return {"FINISHED"}
             try:
+                from apollo_blender_core.planning.displays import DisplayOptions
+                from apollo_blender_core.planning.displays.style import with_style
+
+                style = bpy.path.abspath(settings.style) if settings.style else None
+                display_options = with_style(DisplayOptions(), style)
                 module = load_engine_module(settings.ros_python_path)
                 engine = module.LiveEngine(module.LiveSettings(
                     domain_id=settings.domain_id, discovery_range=settings.discovery_range,
                     topics=tuple(settings.topics.split()),
-                    package_paths=module.package_paths_from_text(settings.package_paths)),
+                    package_paths=module.package_paths_from_text(settings.package_paths),
+                    display_options=display_options),
                     log=session.log)
                 engine.connect()
             except ImportError as exc:

@@ -45,6 +45,16 @@ def test_the_panel_and_operators_register_and_the_docs_list_the_real_layout(regi
     assert "\n".join(listing) in (ROOT / "docs" / "live.md").read_text(encoding="utf-8")
 
 
+def test_a_bad_style_file_stops_connect_with_its_error_line(registered: Any, tmp_path: Path) -> None:
+    style = tmp_path / "style.yaml"
+    style.write_text("/scan: {color_map: jet}\n", encoding="utf-8")
+    registered.style = str(style)
+    with pytest.raises(RuntimeError, match=r"style file .*style.yaml: /scan: color_map: 'jet' is not a colour map"):
+        bpy.ops.apollo.live_connect()
+    assert live_panel.session.engine is None and "color_map" in live_panel.session.error
+    live_panel.session.error = ""
+
+
 def test_without_rclpy_the_add_on_registers_and_the_panel_says_how_to_install(tmp_path: Path) -> None:
     script = f"""
 import sys
