@@ -1,9 +1,11 @@
 """Fuzzed display topics (hypothesis, see :mod:`support.display_fuzz`) applied to real bpy with the replay's
-camera, lights and ground: nothing raises, and no object, mesh, attribute, curve, camera, light, image, node socket
-or keyframe of the scene holds a non-finite value, in its data or evaluated on the first, middle and last frame."""
+camera, lights and ground, and shown in turn in a live view (rewritten in place): nothing raises, and no object,
+mesh, attribute, curve, camera, light, image, node socket or keyframe of the scene holds a non-finite value, in its
+data or evaluated on the first, middle and last frame (the live view: on its current frame)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -17,15 +19,18 @@ from support.display_fuzz import (  # noqa: E402
     REPLAY_S,
     Topic,
     corpus_topics,
+    display_options,
     each_corpus_case,
     fuzz_each_type,
     fuzzed_topic,
     plan_topics,
     topics_for,
+    valid_topics,
 )
 
 from apollo_blender_core.blender.compat import iter_fcurves  # noqa: E402
 from apollo_blender_core.blender.displays import apply_displays  # noqa: E402
+from apollo_blender_core.blender.live import LiveView  # noqa: E402
 from apollo_blender_core.blender.replay import frame_and_light  # noqa: E402
 from apollo_blender_core.planning.framing import Framing  # noqa: E402
 
@@ -159,9 +164,9 @@ def empty_scene() -> None:
     bpy.context.scene.camera = None
 
 
-def apply_and_check(topics: list[Topic]) -> None:
+def apply_and_check(topics: list[Topic], options: Any = None) -> None:
     empty_scene()
-    planned = plan_topics(topics)
+    planned = plan_topics(topics, options)
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = 1, int(REPLAY_S * FPS) + 1
     problems: list[str] = []
@@ -176,14 +181,52 @@ def apply_and_check(topics: list[Topic]) -> None:
     assert not bad, bad
 
 
+@dataclass
+class _LiveFrame:
+    """A live frame of displays only (what ``LiveView.apply`` reads)."""
+
+    displays: dict[str, Any]
+    robot: Any = None
+    robot_version: int = 0
+    q: Any = None
+    T_fixed_root: Any = None
+    markers: dict[Any, Any] = field(default_factory=dict)
+    changed_markers: tuple[Any, ...] = ()
+    removed_markers: tuple[Any, ...] = ()
+    removed_displays: tuple[str, ...] = ()
+
+    @property
+    def changed_displays(self) -> list[str]:
+        return list(self.displays)
+
+
+def update_and_check(updates: list[tuple[list[Topic], Any]]) -> None:
+    """Show each planned update in turn in one live view (tracks rewritten in place where their kind allows),
+    checking the scene after each."""
+    empty_scene()
+    view = LiveView()
+    for topics, options in updates:
+        view.apply(_LiveFrame({t.topic: t for t in plan_topics(topics, options).tracks}))
+        bad = scene_non_finite() + evaluated_non_finite(bpy.context.scene.frame_current)
+        assert not bad, bad
+
+
 @fuzz_each_type(8)
 def test_fuzzed_topics_apply_without_a_non_finite_value(msgtype: str, data: st.DataObject) -> None:
-    apply_and_check(topics_for(msgtype, data.draw(fuzzed_topic(msgtype))))
+    apply_and_check(topics_for(msgtype, data.draw(fuzzed_topic(msgtype))), data.draw(display_options()))
+
+
+@fuzz_each_type(4)
+def test_fuzzed_topics_update_a_live_view_without_a_non_finite_value(msgtype: str, data: st.DataObject) -> None:
+    valid = (valid_topics(msgtype), None)
+    fuzzed = [(topics_for(msgtype, data.draw(fuzzed_topic(msgtype))), data.draw(display_options())) for _ in range(2)]
+    update_and_check([valid, *fuzzed, valid])
 
 
 @each_corpus_case
 def test_corpus_messages_apply_without_a_non_finite_value(msgtype: str, cdr: bytes) -> None:
     apply_and_check(corpus_topics(msgtype, cdr))
+    update_and_check([(valid_topics(msgtype), None), (corpus_topics(msgtype, cdr), None)])
 
 
 def test_the_check_sees_a_non_finite_value() -> None:

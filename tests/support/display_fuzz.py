@@ -3,8 +3,8 @@ values, then truncated or with bits flipped, as CDR bytes; and the checks every 
 
 A fuzzed message starts from a valid base message of its type (:func:`base_message`), has some of its fields
 replaced (:func:`perturbed_message`: any number, boolean, string, array element, array length or list of
-sub-messages, by walking the type's field definitions in the typestore), is serialised with rosbags and then maybe
-cut short or has some bits flipped (:func:`mutated_bytes`).
+sub-messages, by walking the type's field definitions in the typestore), is serialised with rosbags (in either
+byte order) and then maybe cut short or has some bits flipped (:func:`mutated_bytes`).
 
 Runs are reproducible: derandomized, no example database, a bounded number of examples per test
 (``APOLLO_FUZZ_EXAMPLES`` raises it for a longer campaign, see :func:`fuzz_settings`). A failure is kept as a
@@ -316,7 +316,8 @@ def mutated_bytes(draw: st.DrawFn, data: bytes) -> bytes:
 def fuzzed_cdr(draw: st.DrawFn, msgtype: str) -> bytes:
     """One fuzzed message of ``msgtype`` as CDR bytes (see the module docstring)."""
     msg = draw(perturbed_message(msgtype))
-    data = draw(mutated_bytes(dm.cdr(msg, msgtype)))
+    little_endian = draw(st.integers(0, 4)) > 0  # big-endian CDR (encapsulation 00 00) a fifth of the time
+    data = draw(mutated_bytes(dm.cdr(msg, msgtype, little_endian=little_endian)))
     note(f"{msgtype} CDR: {data.hex()}")
     return data
 
@@ -402,6 +403,11 @@ def valid_topic(msgtype: str) -> Topic:
     return Topic(topic_name(msgtype), msgtype, [(100_000_000, dm.cdr(base_message(msgtype), msgtype))])
 
 
+def valid_topics(msgtype: str) -> list[Topic]:
+    """A valid message of ``msgtype`` (with its camera partner, see :func:`topics_for`)."""
+    return topics_for(msgtype, valid_topic(msgtype))
+
+
 def topics_for(msgtype: str, fuzzed: Topic) -> list[Topic]:
     """``fuzzed`` and, for camera messages, a valid topic of its partner (an image's CameraInfo, a CameraInfo's
     image), so that the pairing is planned too."""
@@ -430,12 +436,50 @@ class _TopicInfo:
     expected: int
 
 
-def decode_topics(topics: list[Topic]) -> tuple[list[Any], list[str]]:
-    """Each topic decoded as the reader decodes it (the display collector: a message that does not decode is
-    skipped and reported): its ``DisplayMessages`` and the reading's problems."""
+@st.composite
+def display_options(draw: st.DrawFn) -> Any:
+    """``DisplayOptions`` with some of the choices that change how messages are planned (decay, colouring,
+    thinning, voxels, odometry, maps, cameras, trajectories); the defaults half the time."""
+    from apollo_blender_core.model.colors import COLOR_MAPS
+    from apollo_blender_core.planning.displays.model import COLOR_MODES, DECAY_ALL, DisplayOptions
+
+    if draw(st.booleans()):
+        return DisplayOptions()
+    choices: dict[str, st.SearchStrategy[Any]] = {
+        "decay_s": st.sampled_from([0.0, 0.35, DECAY_ALL]),
+        "color_mode": st.sampled_from(COLOR_MODES),
+        "color_map": st.sampled_from(COLOR_MAPS),
+        "color_range": st.sampled_from([None, (0.0, 1.0), (-1e30, 1e30), (5.0, 5.000001)]),
+        "axis": st.sampled_from(["x", "y", "z"]),
+        "point_size_m": st.sampled_from([None, 0.0, 0.05]),
+        "voxel_size_m": st.sampled_from([0.0, 0.05, 1e-6]),
+        "max_points_per_message": st.sampled_from([20_000, 3, 1]),
+        "max_points_per_topic": st.sampled_from([10_000_000, 4]),
+        "time_stride_s": st.sampled_from([0.0, 0.5]),
+        "odometry_keep": st.sampled_from([100, 1, 0]),
+        "max_versions": st.sampled_from([16, 1]),
+        "map_color_scheme": st.sampled_from(["auto", "map", "costmap", "raw"]),
+        "camera_projection": st.sampled_from(["auto", "K", "P"]),
+        "image_distance_m": st.sampled_from([1.0, 1e-3]),
+        "trajectory_ghosts": st.sampled_from([8, 1]),
+        "animate_trajectory": st.booleans(),
+        "alpha": st.sampled_from([1.0, 0.0, 0.5]),
+    }
+    chosen = draw(st.lists(st.sampled_from(sorted(choices)), max_size=5, unique=True))
+    options = DisplayOptions(**{name: draw(choices[name]) for name in chosen})
+    note(f"options: {', '.join(f'{name}={getattr(options, name)!r}' for name in chosen)}")
+    return options
+
+
+def decode_topics(topics: list[Topic], options: Any = None) -> tuple[list[Any], list[str]]:
+    """Each topic decoded as the reader decodes it for ``options`` (the display collector, with the thinning of
+    the options: a message that does not decode or cannot be shown is skipped and reported): its
+    ``DisplayMessages`` and the reading's problems."""
+    from apollo_blender_core.planning.displays import DisplayOptions
+    from apollo_blender_core.planning.scene_plan import display_reading
     from apollo_blender_core.session.displays import DisplayCollector
 
-    collector = DisplayCollector()
+    collector = DisplayCollector(display_reading(options or DisplayOptions(), None))
     source = _Source(topics)
     for topic in topics:
         kept = collector.collector(source, topic.name)  # type: ignore[arg-type]
@@ -444,9 +488,10 @@ def decode_topics(topics: list[Topic]) -> tuple[list[Any], list[str]]:
             kept.add(log_ns, data)
     displays = collector.displays()
     problems = collector.problems()
-    for topic in topics:
-        decoded = len(displays[topic.name].messages)
-        if decoded < len(topic.messages):
+    for topic in topics:  # a time stride leaves messages unread, a points budget drops some read (reported)
+        read = displays[topic.name]
+        assert len(read.messages) + read.skipped <= read.checked <= len(topic.messages), read
+        if read.skipped:
             assert any(p.startswith(f"{topic.name}:") for p in problems), (topic.name, problems)
     return [displays[t.name] for t in topics], problems
 
@@ -475,16 +520,18 @@ class Planned:
     problems: list[str]
 
 
-def plan_topics(topics: list[Topic]) -> Planned:
-    """Decode, plan and frame ``topics`` (fixed frame ``world``, TF of :mod:`support.display_scenes`), checking
-    what every stage must hold: nothing raises, a message not shown is reported, nothing planned is non-finite."""
+def plan_topics(topics: list[Topic], options: Any = None) -> Planned:
+    """Decode, plan and frame ``topics`` with ``options`` (``DisplayOptions``, default when None; fixed frame
+    ``world``, TF of :mod:`support.display_scenes`), checking what every stage must hold: nothing raises, a message
+    not shown is reported, nothing planned is non-finite."""
     from apollo_blender_core.planning.displays import DisplayOptions, plan_displays
     from apollo_blender_core.planning.framing import display_points, ground_under_maps
     from support.display_scenes import frames, moving_lookup
 
-    displays, problems = decode_topics(topics)
+    options = options or DisplayOptions()
+    displays, problems = decode_topics(topics, options)
     stamps, numbers = frames(FPS, REPLAY_S)
-    tracks = plan_displays(displays, stamps, numbers, "world", moving_lookup, 0, DisplayOptions(), arm_robot())
+    tracks = plan_displays(displays, stamps, numbers, "world", moving_lookup, 0, options, arm_robot())
     for track in tracks:
         problems += track.problems
     for track in tracks:
