@@ -255,7 +255,8 @@ def frame_and_light(scene: Any, framing: Any, *, camera: str = "auto", look: str
                     ground_z: float | None = 0.0, picture: Any = None) -> None:
     """Camera, lights and ground of a replayed scene, fitted to a planned
     :class:`~apollo_blender_core.planning.framing.Framing`: the camera to ``framing.points`` (the whole replay), the
-    lights and ground to ``framing.start_points`` (the first frame). None or no points: a default camera, no look.
+    lights and ground to ``framing.start_points`` (the first frame, or a still's). None or no points: a default
+    camera, no look.
 
     ``camera``: a mode that fits a camera (``"auto"``, ``"all"``, ``"frame"``, ``"instant"``, ``"robot"``: the
     planned ``picture``, a :class:`~apollo_blender_core.planning.picture.PictureCamera`, when given, else a camera

@@ -496,7 +496,8 @@ def plan_framing(plan: Any, chains: Sequence[Any | None] = (), resources: Mappin
     the URDD ``chains`` they are spawned from, one per robot or None), markers and, for the camera only, the world
     ``displays`` (:class:`~.displays.DisplayTrack`, see :func:`display_points`), on ``samples`` frames spread over
     the replay, or on the frame indices ``frame_indices`` (0 = the first frame). ``focus_index``: the frame index
-    whose robot corners go into ``Framing.robot_points``."""
+    whose robot corners go into ``Framing.robot_points``, and whose robots and markers the lights and ground fit
+    (``Framing.start_points``) instead of the first frame's."""
     if frame_indices is None:
         indices = sample_frame_indices(plan.num_frames, samples)
     else:
@@ -531,7 +532,10 @@ def plan_framing(plan: Any, chains: Sequence[Any | None] = (), resources: Mappin
         focus = np.concatenate([robot_points(motion, bounds, at) for motion, bounds in zip(plan.robots, links,
                                                                                             strict=True)])
         focus = focus[np.all(np.isfinite(focus), axis=1)]
-    # the lights and the ground stay with the robots and markers: a ground grown to a map would hide it
+    # the lights and the ground stay with the robots and markers: a ground grown to a map would hide it; a still
+    # with a robot has them under what its frame shows, anything else under the first frame
     first = sample_frame_indices(plan.num_frames, samples)[:1]
+    if len(focus):
+        first = np.array([focus_index], np.int64)
     return Framing(points=corners(indices, displays), start_points=corners(first, ()),
                    frame_numbers=frame_numbers[indices], robot_points=focus)

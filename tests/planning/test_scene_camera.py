@@ -11,7 +11,7 @@ import pytest
 from support.display_session import write_display_session
 
 from apollo_blender_core.planning.displays import DisplayCounts, DisplayOptions, DisplayTrack, PointSet
-from apollo_blender_core.planning.framing import display_boxes, link_bounds, robot_points
+from apollo_blender_core.planning.framing import display_boxes, link_bounds, plan_framing, robot_points
 from apollo_blender_core.planning.picture import FRAME_MARGIN, PictureCamera
 from apollo_blender_core.planning.scene_camera import (
     NEIGHBOURHOOD_DIAGONALS,
@@ -111,6 +111,13 @@ def test_a_still_never_shows_its_robot_as_a_speck(plans: dict[str, Any]) -> None
     assert close.picture.placement.distance < 3 * NEIGHBOURHOOD_DIAGONALS * diagonal
     same = speck_camera(plan, "frame")
     assert same.notes and robot_share(plan, same.picture) >= ROBOT_MIN_SHARE
+    # the lights and the ground stand under the robot where the still shows it, a video's under its first frame
+    np.testing.assert_allclose(close.framing.start_points.min(axis=0), close.framing.robot_points.min(axis=0))
+    np.testing.assert_allclose(close.framing.start_points.max(axis=0), close.framing.robot_points.max(axis=0))
+    video = speck_camera(plan, "auto", still=False, video=True)
+    np.testing.assert_array_equal(video.framing.start_points,
+                                  plan_framing(plan.replay, plan.chains, plan.resources).start_points)
+    assert not np.allclose(video.framing.start_points.mean(axis=0), close.framing.start_points.mean(axis=0))
     saved = speck_camera(plan, "frame", still=False)  # the last frame framed for a .blend rendered later
     assert saved.notes and robot_share(plan, saved.picture) >= ROBOT_MIN_SHARE
 
