@@ -5,11 +5,13 @@ process of their own: they start in milliseconds, share this process's scheduler
 be lost the way a worker process can. What costs is a worker's Blender: starting it (importing bpy, opening the
 scene, setting the engine up) takes seconds. The cluster therefore starts one worker, times how long that worker
 took to be ready, and a job asks :meth:`FarmCluster.grow` for more only while the work left would keep the
-running workers busy well beyond that start-up (``plan.workers_worth_adding``).
+running workers busy well beyond that start-up, and only as many as the machine has idle cores (its load
+average says; other jobs count) (``plan.workers_worth_adding``).
 """
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 try:
@@ -44,11 +46,21 @@ class FarmCluster(LocalCluster):  # type: ignore[misc]  # distributed carries no
         """The workers started or starting."""
         return len(self.worker_spec)
 
-    def grow(self, frames_left: int, frame_s: float, chunks_waiting: int) -> int:
-        """Start the workers that would finish the job sooner (see ``plan.workers_worth_adding``); how many."""
+    def grow(self, frames_left: int, frame_s: float, chunks_waiting: int, idle: float | None = None) -> int:
+        """Start the workers that would finish the job sooner on the cores standing idle (``idle``, default: from
+        the load average; see ``plan.workers_worth_adding``); how many."""
         if self.start_s is None:
             return 0
-        more = workers_worth_adding(frames_left, frame_s, self.start_s, self.planned, self.maximum, chunks_waiting)
+        more = workers_worth_adding(frames_left, frame_s, self.start_s, self.planned, self.maximum, chunks_waiting,
+                                    idle_cores() if idle is None else idle)
         if more:
             self.scale(self.planned + more)
         return more
+
+
+def idle_cores() -> float | None:
+    """This machine's cores less its load average over the last minute (the running workers' included); None
+    where the system does not tell."""
+    if not hasattr(os, "getloadavg"):
+        return None
+    return (os.cpu_count() or 1) - os.getloadavg()[0]

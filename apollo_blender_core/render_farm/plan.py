@@ -156,16 +156,20 @@ GROWTH_MARGIN = 2.0
 
 
 def workers_worth_adding(frames_left: int, frame_s: float, start_s: float, running: int, most: int,
-                         chunks_waiting: int) -> int:
-    """How many workers to start beside ``running`` ones (``most`` in all, no more than the chunks not started).
+                         chunks_waiting: int, idle_cores: float | None = None) -> int:
+    """How many workers to start beside ``running`` ones (``most`` in all, no more than the chunks not started
+    nor than the cores standing idle, ``idle_cores``; None: not known, no limit).
 
     A new worker renders only after its start-up (``start_s``), so it pays only when the running workers would
     still be busy then: with work ``W = frames_left * frame_s`` shared by ``n`` workers, ``k`` more finish at
     ``(W + k * start_s) / (n + k)``, sooner than ``W / n`` exactly when ``W / n > start_s``, and then the more the
-    sooner. The bar is :data:`GROWTH_MARGIN` start-ups, so a few cheap frames stay on one worker.
+    sooner. The bar is :data:`GROWTH_MARGIN` start-ups, so a few cheap frames stay on one worker. The formula
+    assumes a core for each new worker: on a machine whose cores are all busy (other jobs included), a new worker
+    only takes CPU from the running ones, so none is added.
     """
     if running < 1 or running >= most or chunks_waiting < 1 or frame_s <= 0:
         return 0
     if frames_left * frame_s / running <= GROWTH_MARGIN * start_s:
         return 0
-    return min(most - running, chunks_waiting)
+    cores = most - running if idle_cores is None else max(0, round(idle_cores))
+    return min(most - running, chunks_waiting, cores)

@@ -214,9 +214,12 @@ def test_a_few_cheap_frames_start_one_worker_and_one_blender(scene: Path, tmp_pa
         cluster = lazy.cluster  # type: ignore[attr-defined]
         assert cluster.start_s is not None and cluster.start_s > 0  # measured on the first worker
         # a job whose work left outlasts a start-up many times over gets the second worker (Dask starts it)
-        assert cluster.grow(frames_left=1000, frame_s=10 * cluster.start_s, chunks_waiting=4) == 1
+        assert cluster.grow(frames_left=1000, frame_s=10 * cluster.start_s, chunks_waiting=4, idle=0.2) == 0, \
+            "no idle core, no new worker"
+        assert cluster.grow(frames_left=1000, frame_s=10 * cluster.start_s, chunks_waiting=4, idle=4.0) == 1
         lazy.wait_for_workers(2, timeout=120)  # type: ignore[attr-defined]
-        assert cluster.grow(frames_left=1000, frame_s=10 * cluster.start_s, chunks_waiting=4) == 0, "at most 2"
+        assert cluster.grow(frames_left=1000, frame_s=10 * cluster.start_s, chunks_waiting=4, idle=4.0) == 0, \
+            "at most 2"
 
 
 @pytest.mark.parametrize("ship", [False, True], ids=["shared", "shipped"])

@@ -138,5 +138,8 @@ def test_a_worker_is_added_only_when_the_work_left_outlasts_its_start_up() -> No
     assert workers_worth_adding(1000, 1.0, 2.5, running=4, most=4, chunks_waiting=9) == 0
     assert workers_worth_adding(1000, 1.0, 2.5, running=1, most=4, chunks_waiting=0) == 0
     assert workers_worth_adding(1000, 0.0, 2.5, running=1, most=4, chunks_waiting=9) == 0
+    # no more than the idle cores: a new worker on a busy machine only takes CPU from the running ones
+    assert workers_worth_adding(1000, 1.0, 2.5, running=1, most=4, chunks_waiting=9, idle_cores=-6.5) == 0
+    assert workers_worth_adding(1000, 1.0, 2.5, running=1, most=4, chunks_waiting=9, idle_cores=1.6) == 2
     # the work is shared by the running workers
     assert workers_worth_adding(60, 0.3, 2.5, running=4, most=8, chunks_waiting=9) == 0
