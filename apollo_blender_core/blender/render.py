@@ -52,6 +52,8 @@ scene.render.resolution_y = 8
 scene.render.resolution_percentage = 100
 if sys.argv[-1] == 'CYCLES':
     scene.cycles.samples = 1
+elif sys.argv[-1].startswith('BLENDER_EEVEE'):
+    scene.eevee.taa_render_samples = 1  # the factory's 64 samples take minutes on software OpenGL
 out = os.path.join(tempfile.mkdtemp(prefix='apollo_probe_'), 'probe.png')
 scene.render.filepath = out
 bpy.ops.render.render(write_still=True)

@@ -175,9 +175,12 @@ def add_quality_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("render quality")
     group.add_argument("--quality", choices=QUALITIES, default=DEFAULT_QUALITY,
                        help=f"render preset: {presets} (default: {DEFAULT_QUALITY})")
-    group.add_argument("--engine", choices=ENGINES, help="render engine (default: the quality's)")
+    group.add_argument("--engine", choices=ENGINES,
+                       help="render engine (default: the quality's). Without a GPU, EEVEE runs on software OpenGL: "
+                            "a few seconds per sample of a 640x360 frame (a draft, 4 samples: 10-20 s)")
     group.add_argument("--samples", type=int, metavar="N",
-                       help="render samples (default: the quality's; with another --engine, that engine's own)")
+                       help="render samples (default: the quality's; with another --engine, the quality's count "
+                            "for it: eevee 4/16/64, cycles 16/64/64 at draft/preview/final)")
     group.add_argument("--resolution", metavar="WxH", help="render size (default: the quality's)")
 
 

@@ -3,7 +3,10 @@ resolution and a look (``blender.scene.apply_look``). Pure data, shared by ``rep
 
 The defaults suit a machine without a GPU, where Workbench and EEVEE run on Mesa's software OpenGL and every
 anti-aliasing sample of Workbench costs a whole extra pass: ``draft`` and ``preview`` render one Workbench pass
-(smoothed by FXAA), ``final`` path-traces with Cycles on the CPU, which needs no OpenGL at all.
+(smoothed by FXAA), ``final`` path-traces with Cycles on the CPU, which needs no OpenGL at all. Another engine
+asked for without ``samples`` takes the quality's count for it (:data:`ENGINE_SAMPLES`): each EEVEE sample is a
+whole pass too, so a draft takes 4 of them (a 640x360 draft of a 14k-point cloud: about 11 s on two busy cores,
+where EEVEE's own default of 32 took 167 s).
 """
 
 from __future__ import annotations
@@ -37,6 +40,12 @@ QUALITY_PRESETS: dict[str, RenderQuality] = {
     "final": RenderQuality("final", "cycles", 64, (1920, 1080)),
 }
 QUALITIES = tuple(QUALITY_PRESETS)
+ENGINE_SAMPLES: dict[str, dict[str, int | None]] = {
+    "draft": {"workbench": 1, "eevee": 4, "cycles": 16},
+    "preview": {"workbench": 1, "eevee": 16, "cycles": 64},
+    "final": {"workbench": None, "eevee": 64, "cycles": 64},
+}
+"""Samples of each engine at each quality, when ``samples`` is not given (None: the look's own anti-aliasing)."""
 DEFAULT_QUALITY = "preview"
 
 
@@ -49,8 +58,8 @@ def resolve_quality(
 ) -> RenderQuality:
     """The preset ``quality`` (default :data:`DEFAULT_QUALITY`) with each explicit setting put over it.
 
-    An ``engine`` other than the preset's, given without ``samples``, takes that engine's default sample count
-    (one Workbench pass is not one Cycles sample).
+    An ``engine`` other than the preset's, given without ``samples``, takes that engine's count for the quality
+    (:data:`ENGINE_SAMPLES`: one Workbench pass is not one Cycles sample).
 
     Raises:
         RenderError: an unknown quality, or samples below 1.
@@ -65,5 +74,5 @@ def resolve_quality(
     if chosen_engine not in ENGINES:
         raise RenderError(f"unknown engine {engine!r}; use one of {', '.join(ENGINES)}")
     if samples is None:
-        samples = preset.samples if chosen_engine == preset.engine else None
+        samples = preset.samples if chosen_engine == preset.engine else ENGINE_SAMPLES[name][chosen_engine]
     return RenderQuality(preset.look, chosen_engine, samples, resolution or preset.resolution)

@@ -37,8 +37,11 @@ def test_presets_are_the_documented_settings() -> None:
 def test_explicit_options_override_the_preset() -> None:
     assert resolve_quality("draft", samples=8) == RenderQuality("draft", "workbench", 8, (640, 360))
     assert resolve_quality("final", resolution=(320, 240)).resolution == (320, 240)
-    # another engine without samples takes that engine's default, not the preset's count
-    assert resolve_quality("preview", engine="cycles") == RenderQuality("preview", "cycles", None, (960, 540))
+    # another engine without samples takes that engine's count for the quality, not the preset's
+    assert resolve_quality("preview", engine="cycles") == RenderQuality("preview", "cycles", 64, (960, 540))
+    assert resolve_quality("draft", engine="eevee").samples == 4  # each EEVEE sample is a whole pass
+    assert resolve_quality("draft", engine="cycles").samples == 16
+    assert resolve_quality("final", engine="workbench").samples is None  # the look's 16-sample anti-aliasing
     assert resolve_quality("final", engine="cycles").samples == 64
     assert resolve_quality("final", engine="eevee", samples=16).samples == 16
     for bad, message in [({"quality": "best"}, "unknown quality 'best'"), ({"samples": 0}, "samples must be >= 1"),
@@ -51,7 +54,7 @@ def test_replay_and_render_read_the_same_options() -> None:
     parser = build_parser()
     replay = parser.parse_args(["replay", "in.mcap", "--render", "o.png", "--quality", "final", "--engine",
                                 "workbench", "--resolution", "64x48"])
-    assert quality_of(replay, parse_resolution) == RenderQuality("final", "workbench", None, (64, 48))
+    assert quality_of(replay, parse_resolution) == RenderQuality("final", "workbench", None, (64, 48))  # the look's
     assert quality_of(parser.parse_args(["replay", "in.mcap", "-o", "s.blend"]), parse_resolution) \
         == QUALITY_PRESETS["preview"]
     farm = settings_from_args(parser.parse_args(["render", "s.blend", "-o", "out.mp4", "--quality", "draft",
