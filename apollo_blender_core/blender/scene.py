@@ -42,7 +42,7 @@ GROUND_RGBA = (0.92, 0.92, 0.92, 1.0)
 """Linear RGBA of the ground plane: a shade off the white background, so that it is there without dominating."""
 TRANSLUCENT_ALPHA = 0.999
 WORKBENCH_STUDIO_EXPOSURE = 0.7
-WORKBENCH_GROUND_GAIN = 1.4
+WORKBENCH_GROUND_GAIN = 1.25
 """Factor on the ground's colour under Workbench's studio light, which lights an upward face seen from the default
 camera height at about a third of its colour: with it (and the exposure) the ground shows light, not mid-grey."""
 WORKBENCH_SHADOW_TRAVEL = (-0.2, 0.25, -1.0)
@@ -50,6 +50,7 @@ WORKBENCH_SHADOW_TRAVEL = (-0.2, 0.25, -1.0)
 subject's shadow falls on the ground beside it."""
 GROUND_SIZE_FACTOR = 1.5
 _GROUND_RGBA_PROPERTY = "apollo_ground_rgba"
+_GROUND_CATCHER_PROPERTY = "apollo_ground_shadow_catcher"
 
 
 def clear_scene(scene: Any | None = None) -> Any:
@@ -385,7 +386,8 @@ def add_ground_plane(
         size: edge length in m (default: :data:`GROUND_SIZE_FACTOR` x the objects' extent, at least 0.5 m: a
             stage under the subject that catches its shadow, not a floor to the horizon).
         color: linear RGBA shown by Workbench/EEVEE (default :data:`GROUND_RGBA`, a light grey).
-        shadow_catcher: in Cycles the plane then only shows the shadows cast on it.
+        shadow_catcher: in a Cycles render with a transparent background the plane then only shows the shadows
+            cast on it (for compositing); an opaque render shows it as the other engines do (:func:`apply_look`).
         points: world points ``(n, 3)`` to place the plane under instead of ``objects``.
     """
     scene = scene or bpy.context.scene
@@ -413,6 +415,7 @@ def add_ground_plane(
     attribute.data.foreach_set("color", list(plane.color) * 4)
     plane[MESH_COLORS_PROPERTY] = 0.0
     plane.is_shadow_catcher = bool(shadow_catcher)
+    plane[_GROUND_CATCHER_PROPERTY] = bool(shadow_catcher)
     scene.collection.objects.link(plane)
     return plane
 
@@ -421,7 +424,8 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     """Give ``scene``'s render engine the paper look; returns the scene. Call it after choosing the engine.
 
     Every engine: the Standard view transform, so a colour in the scene is that colour in the picture (the film
-    views AgX and Filmic wash light colours out) and the white world is a white background. Workbench: studio
+    views AgX and Filmic wash light colours out), the white world is a white background and the ground plane a light
+    grey square (a Cycles shadow catcher only when the background is transparent). Workbench: studio
     light with soft shadows cast from above onto the ground plane (its colour raised by
     :data:`WORKBENCH_GROUND_GAIN`) and cavity; its *Attribute* colour mode, which shows per-point colours, with
     every object's colour brought there (:mod:`apollo_blender_core.blender.attribute_colors`), and points drawn as
@@ -453,6 +457,8 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
         gain = WORKBENCH_GROUND_GAIN if studio else 1.0
         ground.color = [*(gain * c for c in rgb), alpha]
         ground.data.color_attributes[COLOR_ATTRIBUTE].data.foreach_set("color", list(ground.color) * 4)
+    if ground is not None and _GROUND_CATCHER_PROPERTY in ground:  # opaque: the same grey ground in every engine
+        ground.is_shadow_catcher = bool(ground[_GROUND_CATCHER_PROPERTY]) and scene.render.film_transparent
     return scene
 
 

@@ -31,7 +31,7 @@ UNKNOWN_SRGB = (0x70, 0x89, 0x86)
 #: where each source shows, in world coordinates
 PLACES = {"cube": (0.0, 0.0, 0.5), "points": (0.75, 0.0, 0.34), "path": (-0.8, 0.0, 0.15),
           "arrow": (0.05, -0.75, 0.14), "map_black": (-0.1, 1.1, 0.01), "map_unknown": (-0.1, 0.72, 0.01),
-          "background": None}
+          "ground": (0.9, 0.9, 0.0), "background": None}
 
 
 def _engine_or_skip(engine: str) -> None:
@@ -125,7 +125,8 @@ def test_workbench_eevee_and_cycles_agree_on_one_scene(tmp_path: Path) -> None:
     for engine, colours in seen.items():
         assert_every_source_shows(colours, engine)
         assert bpy.context.scene.view_settings.view_transform == "Standard"
-    for place in ("cube", "path", "arrow", "map_black", "background"):
+        assert 0.6 < colours["ground"].min() < 0.97, f"{engine}: the ground is {colours['ground']}"
+    for place in ("cube", "path", "arrow", "map_black", "ground", "background"):
         values = np.array([colours[place] for colours in seen.values()])
         spread = values.max(axis=0) - values.min(axis=0)
         shown = dict(zip(seen, values.round(2).tolist(), strict=True))
