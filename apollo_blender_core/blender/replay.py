@@ -29,6 +29,7 @@ from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.replay import ReplayPlan
 from apollo_blender_core.planning.scene_camera import FRAMING_CAMERAS
 from apollo_blender_core.planning.stages import StageClock
+from apollo_blender_core.planning.trails import TRAIL_KIND, trail_frame, trail_length_m
 
 STAMP_PROPERTY = "apollo_stamp_s"
 FRAME_TIMES_PROPERTY = "apollo_frame_time_s"
@@ -197,7 +198,8 @@ class ReplayResult:
         duration = (int(plan.stamps_ns[-1]) - int(plan.stamps_ns[0])) / 1e9
         lines = [f"replayed {self.source.name}: {plan.num_frames} frames {self.frame_start}..{self.frame_end} at "
                  f"{plan.options.fps:g} fps, {duration:.2f} s of source time (speed {plan.options.speed:g}), "
-                 f"fixed frame {plan.fixed_frame!r}"]
+                 f"fixed frame {plan.fixed_frame!r}"
+                 + (f" ({plan.fixed_frame_reason})" if plan.fixed_frame_reason not in ("", "given") else "")]
         for motion, source in zip(plan.robots, self.robot_sources, strict=False):
             urdd = f", URDD {source.urdd_path}" if source.urdd_path else ", meshes from the URDF"
             base = "base from TF" if motion.base_from_tf else "fixed base"
@@ -210,6 +212,9 @@ class ReplayResult:
                      f"{len(plan.markers.tracks)} tracks; {self.built.num_objects} objects in the scene")
         for track in self.displays:
             c = track.counts
+            if track.kind == TRAIL_KIND:
+                lines.append(f"  trail {trail_frame(track)}: {trail_length_m(track):.1f} m, {c.points_kept} points")
+                continue
             lines.append(f"  display {track.topic} ({track.kind}): {c.received} messages received, {c.kept} shown"
                          + (f", {c.skipped_invalid} skipped" if c.skipped_invalid else "")
                          + (f", {c.points_kept} points" if c.points_kept else ""))
@@ -255,8 +260,8 @@ def frame_and_light(scene: Any, framing: Any, *, camera: str = "auto", look: str
                     ground_z: float | None = 0.0, picture: Any = None) -> None:
     """Camera, lights and ground of a replayed scene, fitted to a planned
     :class:`~apollo_blender_core.planning.framing.Framing`: the camera to ``framing.points`` (the whole replay), the
-    lights and ground to ``framing.start_points`` (the first frame, or a still's). None or no points: a default
-    camera, no look.
+    lights and ground to ``framing.start_points`` (with a robot its first frame, or a still's; without one
+    everything shown), from the framing's view angles. None or no points: a default camera, no look.
 
     ``camera``: a mode that fits a camera (``"auto"``, ``"all"``, ``"frame"``, ``"instant"``, ``"robot"``: the
     planned ``picture``, a :class:`~apollo_blender_core.planning.picture.PictureCamera`, when given, else a camera
@@ -272,7 +277,8 @@ def frame_and_light(scene: Any, framing: Any, *, camera: str = "auto", look: str
         if picture is not None:
             scene_helpers.apply_picture_camera(picture, scene)
         elif points is not None:
-            scene_helpers.frame_camera(points=points, scene=scene)
+            scene_helpers.frame_camera(points=points, scene=scene, azimuth_deg=framing.azimuth_deg,
+                                       elevation_deg=framing.elevation_deg)
         else:
             cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
             scene.collection.objects.link(cam)

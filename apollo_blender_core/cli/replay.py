@@ -26,6 +26,7 @@ from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.colors import COLOR_MAPS
 from apollo_blender_core.planning.displays.model import COLOR_MODES, DisplayOptions, parse_decay
 from apollo_blender_core.planning.displays.style import with_style
+from apollo_blender_core.planning.framing import AUTO_GROUND
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -64,15 +65,24 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--look", default="studio", choices=("studio", "soft", "sun", "flat", "none"),
                    help="lighting preset; studio also adds a ground plane (default: studio)")
     ground = p.add_mutually_exclusive_group()
-    ground.add_argument("--ground-z", type=float, default=0.0, metavar="Z",
-                        help="height of the studio ground in the fixed frame, m (default 0: RViz's grid)")
+    ground.add_argument("--ground-z", type=_ground_z, default=AUTO_GROUND, metavar="Z|auto",
+                        help="height of the studio ground in the fixed frame, m; auto (default): z = 0 under a "
+                             "robot (RViz's grid), just under the data without one")
     ground.add_argument("--no-ground", dest="ground_z", action="store_const", const=None,
                         help="no ground plane under the studio look")
     p.add_argument("--fps", type=float, default=30.0, help="scene frames per second (default: 30)")
     p.add_argument("--start", type=float, metavar="S", help="start S seconds after the first joint state, TF or marker")
     p.add_argument("--end", type=float, metavar="S", help="end S seconds after the first joint state, TF or marker")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed (0.5 = slow motion; default: 1)")
-    p.add_argument("--fixed-frame", metavar="FRAME", help="TF frame of the scene (default: the TF root)")
+    p.add_argument("--fixed-frame", metavar="FRAME",
+                   help="TF frame of the scene (default: the TF root that reaches the robot; without a robot, the "
+                        "frame that shows most display messages)")
+    trail = p.add_mutually_exclusive_group()
+    trail.add_argument("--trail", action="append", metavar="FRAME",
+                       help="draw the path of a TF frame's or robot link's origin over the replay, a tube coloured "
+                            "by time (repeatable; default: the moving root of a mobile robot, e.g. base_link)")
+    trail.add_argument("--no-trail", dest="trail", action="store_const", const=[],
+                       help="no trail, not even the default one")
     source = p.add_mutually_exclusive_group()
     source.add_argument("--urdf", metavar="FILE", help="robot URDF/xacro when the session has no robot_description")
     source.add_argument("--urdd", metavar="DIR", help="a URDD robot folder to spawn instead of building one")
@@ -90,6 +100,18 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     # let "--frames -1:-1" and "--color-range -0.5:2" through: argparse takes a leading "-" for an option unless
     # it looks like a number
     p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?[\d.]*:-?[\d.]*$")
+
+
+def _ground_z(text: str) -> float | str:
+    if text.strip().lower() == AUTO_GROUND:
+        return AUTO_GROUND
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"give metres or {AUTO_GROUND}, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"give finite metres or {AUTO_GROUND}, got {text!r}")
+    return value
 
 
 def add_display_arguments(p: argparse.ArgumentParser) -> None:
@@ -278,7 +300,7 @@ def run_replay(args: argparse.Namespace) -> int:
             ground_z=args.ground_z,
             stage=stages.start, progress=not args.quiet, display_options=display_options,
             display_topics=display_topics, frames=args.frames, still=still, video=video,
-            resolution=None if args.resolution is None else quality.resolution)
+            resolution=None if args.resolution is None else quality.resolution, trails=args.trail)
         result = apply_scene_plan(plan, stage=stages.start)
         stages.start("save")
         if args.output:  # the .blend renders in Blender as this command renders (--quality and its options)

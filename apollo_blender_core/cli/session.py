@@ -10,6 +10,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from apollo_blender_core.cli.common import (
     add_command_group,
     add_json_argument,
@@ -108,9 +110,9 @@ def _iso(stamp_ns: int) -> str:
 
 
 def robot_meshes(session: Session, package_paths: Mapping[str, Path] | None = None) -> list[dict[str, Any]]:
-    """Per robot description (the latest of each robot name): its name, distinct mesh URIs (``total``) and those
-    neither attached to the session nor found through ``package_paths`` or the ROS environment (``missing``), as
-    a replay would find them. A description that is not a URDF gives ``error`` instead."""
+    """Per robot description (the latest of each robot name): its name, root link, distinct mesh URIs (``total``)
+    and those neither attached to the session nor found through ``package_paths`` or the ROS environment
+    (``missing``), as a replay would find them. A description that is not a URDF gives ``error`` instead."""
     from apollo_blender_core.errors import ApolloBlenderError
     from apollo_blender_core.planning.replay_robots import latest_descriptions
     from apollo_blender_core.urdd.report import mesh_uris
@@ -124,16 +126,29 @@ def robot_meshes(session: Session, package_paths: Mapping[str, Path] | None = No
             robots.append({"robot": name, "error": str(exc)})
             continue
         missing = [uri for uri in robot.missing_meshes if uri not in session.assets]
-        robots.append({"robot": robot.name, "total": len(mesh_uris(robot)), "missing": missing})
+        robots.append({"robot": robot.name, "root_link": str(robot.root_link), "total": len(mesh_uris(robot)),
+                       "missing": missing})
     return robots
 
 
 def session_summary(session: Session, package_paths: Mapping[str, Path] | None = None) -> dict[str, Any]:
     """The facts ``info`` prints, as plain data."""
+    from apollo_blender_core.planning.replay import (
+        choose_fixed_frame,
+        hidden_display_topics,
+        message_frame_counts,
+        replay_span,
+    )
     from apollo_blender_core.planning.scene_plan import display_topics_summary
 
     traj = session.joint_states
     meshes = robot_meshes(session, package_paths)
+    start_ns = np.array([replay_span(session)[0]], dtype=np.int64)
+    frames: dict[str, int] = {}
+    for event in session.markers:
+        frames[str(event.marker.frame_id)] = frames.get(str(event.marker.frame_id), 0) + 1
+    fixed = choose_fixed_frame(session.tf, [m["root_link"] for m in meshes if "root_link" in m], None, start_ns,
+                               message_frame_counts(session, frames))
     return {
         "path": str(session.path),
         "kind": session.kind,
@@ -154,6 +169,8 @@ def session_summary(session: Session, package_paths: Mapping[str, Path] | None =
         "tf_roots": session.tf.roots(),
         "markers": len(session.markers),
         "displays": display_topics_summary(session),
+        "fixed_frame": {"frame": fixed.frame, "reason": fixed.reason},
+        "hidden_displays": hidden_display_topics(session.displays, session.tf, fixed.frame),
         "header_to_log_s": session.header_to_log_ns / 1e9,
         "attachments": {"count": len(session.assets), "bytes": sum(len(d) for d in session.assets.values())},
         "meshes": meshes,
@@ -199,12 +216,18 @@ def run_info(args: argparse.Namespace) -> int:
         print(f"  tf        {len(summary['tf_frames'])} frames, roots: {', '.join(summary['tf_roots'])}")
     if summary["markers"]:
         print(f"  markers   {summary['markers']}")
+    if summary["displays"] or summary["markers"] or summary["tf_frames"]:
+        fixed = summary["fixed_frame"]
+        print(f"  fixed     {fixed['frame']}  ({fixed['reason']})")
+    hidden = summary["hidden_displays"]
     for name, d in summary["displays"].items():
         checked = "all checked" if d["checked"] == d["count"] else f"{d['checked']} checked"
         skipped = f", {d['skipped']} skipped" if d["skipped"] else ""  # the reason is in the problems
         print(f"  display   {name}  {d['count']} messages ({checked}{skipped}), {d['bytes'] / 1e6:.2f} MB -> "
               f"{d['kind']}" + (f" (first shown: {d['first']}" + (f", coloured by {d['color']}" if d["color"] else "")
                                 + ")" if d["first"] else ""))
+        if name in hidden:
+            print(f"    hidden  in fixed frame {summary['fixed_frame']['frame']!r}: {hidden[name]}")
     if abs(session.header_to_log_ns) > 1e9:
         side = "before" if session.header_to_log_ns > 0 else "after"
         print(f"  clock     header stamps lie {abs(session.header_to_log_ns) / 1e9:.3f} s {side} log time "

@@ -41,17 +41,60 @@ _CORNER_PICK = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 
 _STL_RECORD = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")])
 
 
+DEFAULT_AZIMUTH_DEG = -50.0
+"""The automatic camera's azimuth about +z from +x (a three-quarter view of a robot facing +x)."""
+DEFAULT_ELEVATION_DEG = 22.0
+"""The automatic camera's elevation above the ground for a robot: low enough to see its height."""
+FLAT_ELEVATION_DEG = 55.0
+"""The elevation for flat data (a floor plan, a trail, a map): high enough to see its layout, as a figure would."""
+FLAT_RATIO, UPRIGHT_RATIO = 0.1, 0.5
+"""Height over width of what is framed at (and below) which the view is :data:`FLAT_ELEVATION_DEG`, and at (and
+above) which it is :data:`DEFAULT_ELEVATION_DEG`; between, the elevation goes linearly from one to the other."""
+LONG_RATIO = 0.6
+"""A footprint whose short side is at most this share of its long side is viewed across its long side."""
+
+
 @dataclass(frozen=True)
 class Framing:
     """World corners of what the replay shows: ``points (n, 3)`` on the sampled ``frame_numbers`` (what the camera
-    fits: robots, markers and displays) and ``start_points (m, 3)`` of the robots and markers on the first frame
-    (what the lights and ground fit, as the scene opens); ``robot_points (k, 3)``: the robots' link box corners on
-    the frame ``plan_framing`` was asked to focus on (empty without one, or without a robot)."""
+    fits: robots, markers and displays) and ``start_points (m, 3)``, what the lights and ground fit: with a robot the
+    robots and markers on the first frame (as the scene opens; a ground grown to a map would hide it), without one
+    everything shown (the ground then lies under the data and holds its footprint); ``robot_points (k, 3)``: the
+    robots' link box corners on the frame ``plan_framing`` was asked to focus on (empty without one, or without a
+    robot). ``azimuth_deg`` and ``elevation_deg``: the automatic camera's view (:func:`view_angles`)."""
 
     points: FloatArray
     start_points: FloatArray
     frame_numbers: NDArray[np.int64]
     robot_points: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    azimuth_deg: float = DEFAULT_AZIMUTH_DEG
+    elevation_deg: float = DEFAULT_ELEVATION_DEG
+
+
+def view_angles(points: FloatArray, *, has_robot: bool) -> tuple[float, float]:
+    """``(azimuth, elevation)`` in degrees of the automatic camera for what it frames, ``points (n, 3)``.
+
+    With a robot: the three-quarter view (:data:`DEFAULT_AZIMUTH_DEG`, :data:`DEFAULT_ELEVATION_DEG`). Without one
+    the view follows the data's shape: flat data (height at most :data:`FLAT_RATIO` of its width: a floor plan, an
+    odometry trail) is seen from :data:`FLAT_ELEVATION_DEG`, upright data (:data:`UPRIGHT_RATIO`) from the robot's
+    elevation, linearly between; a long footprint (:data:`LONG_RATIO`) is seen across its long side, so that it
+    lies along the picture's width.
+    """
+    p = np.asarray(points, np.float64).reshape(-1, 3)
+    if has_robot or len(p) < 2:
+        return DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG
+    extent = np.ptp(p, axis=0)
+    width = float(max(extent[0], extent[1]))
+    if width <= 0:
+        return DEFAULT_AZIMUTH_DEG, DEFAULT_ELEVATION_DEG
+    share = (float(extent[2]) / width - FLAT_RATIO) / (UPRIGHT_RATIO - FLAT_RATIO)
+    elevation = FLAT_ELEVATION_DEG + float(np.clip(share, 0.0, 1.0)) * (DEFAULT_ELEVATION_DEG - FLAT_ELEVATION_DEG)
+    azimuth = DEFAULT_AZIMUTH_DEG
+    if extent[1] <= LONG_RATIO * extent[0]:
+        azimuth = -75.0  # long along x: seen from -y, a little from the side
+    elif extent[0] <= LONG_RATIO * extent[1]:
+        azimuth = -15.0  # long along y: seen from +x
+    return azimuth, elevation
 
 
 def sample_frame_indices(num_frames: int, count: int = FRAMING_SAMPLES) -> NDArray[np.int64]:
@@ -266,7 +309,22 @@ def marker_points(timeline: Any, indices: NDArray[np.int64], resources: Mapping[
 
 
 MAP_GROUND_GAP_M = 0.01
-"""How far under the lowest map shown the studio ground goes when that map lies at or below the ground's height."""
+"""How far under the lowest map shown the studio ground goes when that map lies at or below the ground's height, and
+under the lowest thing shown for the automatic ground of a scene without a robot."""
+AUTO_GROUND = "auto"
+"""``ground_z`` that puts the ground where a figure wants it (:func:`ground_height`)."""
+
+
+def ground_height(ground_z: float | str | None, framing: Framing | None, has_robot: bool) -> float | None:
+    """The ground's height in the fixed frame: ``ground_z`` as given (None: no ground), or for
+    :data:`AUTO_GROUND` z = 0 under a robot (where RViz draws its grid: the plane an arm is mounted on, the floor a
+    mobile robot drives on) and, without a robot, :data:`MAP_GROUND_GAP_M` under the lowest thing framed (a cloud of a
+    table top, a lidar's road 1.8 m below its frame, scans at z = 0: the ground lies under the data)."""
+    if ground_z != AUTO_GROUND:
+        return None if ground_z is None else float(ground_z)
+    if has_robot or framing is None or not len(framing.start_points):
+        return 0.0
+    return float(np.min(framing.start_points[:, 2])) - MAP_GROUND_GAP_M
 
 
 def ground_under_maps(ground_z: float | None, tracks: Sequence[Any]) -> float | None:
@@ -532,10 +590,15 @@ def plan_framing(plan: Any, chains: Sequence[Any | None] = (), resources: Mappin
         focus = np.concatenate([robot_points(motion, bounds, at) for motion, bounds in zip(plan.robots, links,
                                                                                             strict=True)])
         focus = focus[np.all(np.isfinite(focus), axis=1)]
-    # the lights and the ground stay with the robots and markers: a ground grown to a map would hide it; a still
-    # with a robot has them under what its frame shows, anything else under the first frame
-    first = sample_frame_indices(plan.num_frames, samples)[:1]
-    if len(focus):
-        first = np.array([focus_index], np.int64)
-    return Framing(points=corners(indices, displays), start_points=corners(first, ()),
-                   frame_numbers=frame_numbers[indices], robot_points=focus)
+    points = corners(indices, displays)
+    if plan.robots:  # the lights and the ground stay with the robots and markers: a ground grown to a map hides
+        # it; a still with a robot has them under what its frame shows, anything else under the first frame
+        first = sample_frame_indices(plan.num_frames, samples)[:1]
+        if len(focus):
+            first = np.array([focus_index], np.int64)
+        start = corners(first, ())
+    else:  # nothing but data: the ground lies under all of it
+        start = points
+    azimuth, elevation = view_angles(points, has_robot=bool(plan.robots))
+    return Framing(points=points, start_points=start, frame_numbers=frame_numbers[indices], robot_points=focus,
+                   azimuth_deg=azimuth, elevation_deg=elevation)

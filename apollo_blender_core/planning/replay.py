@@ -15,7 +15,7 @@ warning and non-monotonic stamps are sorted with a warning.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -33,6 +33,7 @@ from apollo_blender_core.planning.markers import (
 
 if TYPE_CHECKING:
     from apollo_blender_core.model.robot import Robot
+    from apollo_blender_core.session.displays import DisplayMessages
 
 FloatArray = NDArray[np.float64]
 NS_PER_S = 1_000_000_000
@@ -111,6 +112,7 @@ class ReplayPlan:
     robots: list[RobotMotion]
     markers: MarkerTimeline
     problems: list[str] = field(default_factory=list)
+    fixed_frame_reason: str = ""
 
     @property
     def num_frames(self) -> int:
@@ -365,32 +367,112 @@ def _tf_roots(tf: TransformTree | None) -> list[str]:
     return [] if tf is None else [str(f) for f in tf.roots()]
 
 
-def _choose_fixed_frame(tf: TransformTree | None, robots: Sequence[Robot], requested: str | None,
-                        stamps: NDArray[np.int64], marker_frames: dict[str, int] | None = None) -> str:
+@dataclass(frozen=True)
+class FixedFrameChoice:
+    """The fixed frame of a replay and why it was chosen (``reason``, a phrase ``info`` and ``replay`` print)."""
+
+    frame: str
+    reason: str
+
+
+def message_frame_counts(session: object, marker_frames: Mapping[str, int] | None = None) -> dict[str, float]:
+    """Messages per header frame (leading slash dropped) of the session's markers and display topics. A display
+    topic thinned while reading counts each kept message for ``received / kept`` messages, so ``info`` (which keeps
+    the first message of each topic) and ``replay`` weigh topics alike."""
+    counts: dict[str, float] = {}
+    for frame, count in (marker_frames or {}).items():
+        name = str(frame).lstrip("/")
+        if name:
+            counts[name] = counts.get(name, 0.0) + float(count)
+    for topic in (getattr(session, "displays", None) or {}).values():
+        kept = len(topic.messages)
+        weight = max(int(getattr(topic, "received", 0) or 0), kept) / kept if kept else 0.0
+        for message in topic.messages:
+            name = str(getattr(message, "frame_id", "") or "").lstrip("/")
+            if name:
+                counts[name] = counts.get(name, 0.0) + weight
+    return counts
+
+
+def choose_fixed_frame(tf: TransformTree | None, robot_roots: Sequence[str], requested: str | None,
+                       stamps: NDArray[np.int64], message_frames: Mapping[str, float] | None = None
+                       ) -> FixedFrameChoice:
+    """The frame a replay is drawn in.
+
+    In order: ``requested`` (checked against TF); the TF root from which a robot's root link is reached; with a
+    robot, the TF root with the most frames, else the robot's root link; without a robot, the frame that shows the
+    most display and marker messages (``message_frames``: messages per header frame): a TF root shows the messages
+    of every frame of its tree, a frame TF does not know only its own (a bag without TF is drawn in the frame most
+    of its messages use, as one would set RViz's fixed frame); ``world`` when nothing names a frame.
+
+    Raises:
+        ReplayError: ``requested`` is neither a TF frame nor a robot's root link.
+    """
     frames = _tf_frames(tf)
     if requested:
         name = requested.lstrip("/")
-        if frames and name not in {f.lstrip("/") for f in frames} and not any(
-                name == str(r.root_link) for r in robots):
+        if frames and name not in {f.lstrip("/") for f in frames} and name not in robot_roots:
             raise ReplayError(f"fixed frame {requested!r} is not in the session's TF (frames: "
                               f"{', '.join(sorted(frames)[:12])}); pass one of those to --fixed-frame")
-        return name
+        return FixedFrameChoice(name, "given")
     roots = _tf_roots(tf)
     for root in roots:  # the root from which the robot can be reached
-        for robot in robots:
-            if str(robot.root_link) in frames and lookup_many_or_nan(tf, root, str(robot.root_link),
-                                                                     stamps[:1]) is not None:
-                return root
-    if roots:
-        return roots[0]
-    if robots:
-        return str(robots[0].root_link)
-    # no TF and no robot: the frame most markers are in (RViz users would pick it as the fixed frame)
-    counts: dict[str, int] = {}
-    for frame, count in (marker_frames or {}).items():
-        name = frame.lstrip("/")
-        counts[name] = counts.get(name, 0) + count
-    return max(counts, key=lambda k: counts[k]) if counts else "world"
+        for link in robot_roots:
+            if link in frames and lookup_many_or_nan(tf, root, link, stamps[:1]) is not None:
+                return FixedFrameChoice(root, f"the TF root above the robot's {link!r}")
+    if robot_roots:
+        if roots:
+            return FixedFrameChoice(roots[0], "the TF root with the most frames; TF does not reach the robot")
+        return FixedFrameChoice(robot_roots[0], "the robot's root link; no TF reaches it")
+    counts = {name: float(n) for name, n in (message_frames or {}).items() if n > 0}
+    known = set(frames)
+    shown = dict.fromkeys(roots, 0.0)
+    for frame, n in counts.items():
+        tree = (_tf_root_of(tf, frame, stamps) if frame in known else None) or frame
+        shown[tree] = shown.get(tree, 0.0) + n
+    if not shown:
+        return FixedFrameChoice("world", "nothing names a frame")
+    best = max(shown, key=lambda k: shown[k])  # the first of equals: TF roots (largest tree first), then frames
+    if best in roots and shown[best] > 0:
+        return FixedFrameChoice(best, "the TF root whose tree holds most display and marker messages")
+    if best in roots:
+        return FixedFrameChoice(best, "the TF root with the most frames")
+    return FixedFrameChoice(best, "the frame most display and marker messages use; no TF tree joins them")
+
+
+def _tf_root_of(tf: TransformTree | None, frame: str, at: NDArray[np.int64]) -> str | None:
+    """The TF root whose tree holds ``frame`` (itself for a root), None for a frame TF does not know."""
+    for root in _tf_roots(tf):
+        if root == frame or lookup_many_or_nan(tf, root, frame, at[:1]) is not None:
+            return root
+    return None
+
+
+def hidden_display_topics(displays: Mapping[str, DisplayMessages], tf: TransformTree | None, fixed_frame: str
+                          ) -> dict[str, str]:
+    """Per display topic whose first message cannot be drawn in ``fixed_frame``: why (its frame is not in TF, or
+    is in another TF tree). A sketch from each topic's first message, as ``info`` reads it; a replay checks every
+    message."""
+    fixed = fixed_frame.lstrip("/")
+    frames = set(_tf_frames(tf))
+    hidden: dict[str, str] = {}
+    for topic, messages in displays.items():
+        if not len(messages.messages):
+            continue
+        frame = str(getattr(messages.messages[0], "frame_id", "") or "").lstrip("/")
+        if frame in ("", fixed):
+            continue
+        at = np.asarray(messages.log_times_ns[:1], dtype=np.int64)
+        if frame in frames and fixed in frames and lookup_many_or_nan(tf, fixed, frame, at) is not None:
+            continue
+        if frame not in frames:
+            hidden[topic] = f"its frame {frame!r} is not in TF" + ("" if frames else " (the log has no TF)")
+        elif fixed not in frames:
+            hidden[topic] = f"its frame {frame!r} has no TF path to {fixed!r}"
+        else:
+            hidden[topic] = (f"its frame {frame!r} is in another TF tree (root {_tf_root_of(tf, frame, at)!r}) "
+                             f"than {fixed!r}")
+    return hidden
 
 
 def _hold_nan_rows(T: FloatArray) -> FloatArray:
@@ -442,7 +524,9 @@ def plan_replay(session: SessionLike, robot: Robot | Sequence[Robot] | None = No
         for event in session.markers:
             name = str(event.marker.frame_id)
             frame_counts[name] = frame_counts.get(name, 0) + 1
-    fixed_frame = _choose_fixed_frame(tf, robots, options.fixed_frame, stamps, frame_counts)
+    choice = choose_fixed_frame(tf, [str(r.root_link) for r in robots], options.fixed_frame, stamps,
+                                message_frame_counts(session, frame_counts))
+    fixed_frame = choice.frame
 
     traj = session.joint_states
     if traj is None or np.asarray(traj.stamps_ns).size == 0:
@@ -487,4 +571,4 @@ def plan_replay(session: SessionLike, robot: Robot | Sequence[Robot] | None = No
         timeline = build_marker_timeline(session.markers, stamps, fixed_frame=fixed_frame,
                                          lookup_many=lookup, max_points=options.max_marker_points)
     problems.extend(timeline.problems)
-    return ReplayPlan(options, fixed_frame, frame_numbers, stamps, motions, timeline, problems)
+    return ReplayPlan(options, fixed_frame, frame_numbers, stamps, motions, timeline, problems, choice.reason)

@@ -212,7 +212,8 @@ def _fit(framing: Framing, resolution: tuple[int, int], notes: list[str],
     if len(framing.points) == 0:
         return None
     try:
-        picture = plan_picture_camera(framing.points, resolution)
+        picture = plan_picture_camera(framing.points, resolution, azimuth_deg=framing.azimuth_deg,
+                                      elevation_deg=framing.elevation_deg)
     except RenderError:
         return None
     closer = robot_neighbourhood(np.zeros((0, 2, 3)) if nearby is None else nearby, framing.robot_points, picture)

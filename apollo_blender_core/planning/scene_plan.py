@@ -13,7 +13,7 @@ automatic camera, lights and ground should fit (:mod:`.framing`: robots, markers
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Collection, Mapping
+from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, TypedDict
@@ -33,7 +33,7 @@ from apollo_blender_core.planning.displays import (
 )
 from apollo_blender_core.planning.displays.points import PLANNERS as POINTS_PLANNERS
 from apollo_blender_core.planning.displays.points import auto_color_name
-from apollo_blender_core.planning.framing import Framing, ground_under_maps
+from apollo_blender_core.planning.framing import AUTO_GROUND, Framing, ground_height, ground_under_maps
 from apollo_blender_core.planning.marker_stream import read_session_for_replay
 from apollo_blender_core.planning.markers import MarkerTimeline
 from apollo_blender_core.planning.markers.model import mesh_resource_file
@@ -55,6 +55,7 @@ from apollo_blender_core.planning.replay_robots import (
 from apollo_blender_core.planning.scene_camera import FRAMING_CAMERAS, plan_scene_camera
 from apollo_blender_core.planning.scene_geometry import LIGHTING_PRESETS
 from apollo_blender_core.planning.stages import StageClock
+from apollo_blender_core.planning.trails import plan_trails
 from apollo_blender_core.session.displays import DisplayLimits, DisplayReading, describe
 
 if TYPE_CHECKING:
@@ -82,10 +83,11 @@ class ScenePlanning(TypedDict, total=False):
     cache_dir: str | os.PathLike[str] | None
     camera: str
     look: str
-    ground_z: float | None
+    ground_z: float | str | None
     progress: bool
     display_options: DisplayOptions | None
     display_topics: Collection[str] | None
+    trails: Sequence[str] | None
 
 
 @dataclass
@@ -101,14 +103,15 @@ class ScenePlan:
         framing: what the automatic camera, lights and ground fit (None when ``camera`` and ``look`` need none):
             the camera everything shown (with ``camera="robot"``: the robots and markers only), the lights and
             ground the robots and markers.
-        displays: one track per display topic read (``displays/<topic>`` collections in Blender), their sizes in
-            pixels measured from ``picture``.
+        displays: one track per display topic read (``displays/<topic>`` collections in Blender), then one per
+            trail (:mod:`.trails`, ``displays/trail/<frame>``), their sizes in pixels measured from ``picture``.
         camera: a mode of :data:`~apollo_blender_core.planning.scene_camera.FRAMING_CAMERAS`, ``"none"`` or the
             name of a camera object of the scene.
         picture: the camera fitted to the framing, for the figure's resolution (None: no camera is fitted).
         look: a lighting preset of :data:`~apollo_blender_core.planning.scene_geometry.LIGHTING_PRESETS`
             (``"studio"`` also adds a ground plane) or ``"none"``.
-        ground_z: height of the studio ground in the fixed frame (m; default 0), None for no ground.
+        ground_z: height of the studio ground in the fixed frame (m; resolved from ``plan_scene``'s), None for no
+            ground.
         problems: warnings from reading, the robots and planning, each once.
         timings_s: wall time per stage (read, robot, plan, displays).
         notes: lines to tell the user about choices made for them (a robot's neighbourhood framed in a still).
@@ -146,7 +149,7 @@ def plan_scene(
     cache_dir: str | os.PathLike[str] | None = None,
     camera: str = "auto",
     look: str = "studio",
-    ground_z: float | None = 0.0,
+    ground_z: float | str | None = AUTO_GROUND,
     stage: Callable[[str], object] | None = None,
     progress: bool = False,
     display_options: DisplayOptions | None = None,
@@ -155,6 +158,7 @@ def plan_scene(
     still: bool = False,
     video: bool = False,
     resolution: tuple[int, int] | None = None,
+    trails: Sequence[str] | None = None,
 ) -> ScenePlan:
     """Read ``source`` and prepare everything its scene needs.
 
@@ -170,8 +174,10 @@ def plan_scene(
             rendered frames show), ``"robot"`` (robots and markers only: a large map or cloud does not shrink the
             robot), ``"none"``, or a camera object name (:mod:`~apollo_blender_core.planning.scene_camera`).
         look: ``"studio"`` (lights + ground plane), another lighting preset, or ``"none"``.
-        ground_z: the studio ground's height in the fixed frame (m; default 0, where RViz draws its grid), None for
-            no ground; with a map shown at or below it, the ground goes just under the lowest map.
+        ground_z: the studio ground's height in the fixed frame (m), None for no ground, or ``"auto"`` (default): z = 0
+            under a robot (where RViz draws its grid), just under the data without one
+            (:func:`~apollo_blender_core.planning.framing.ground_height`); with a map shown at or below it, the
+            ground goes just under the lowest map.
         stage: optional callable ``stage(name)`` called as each stage (read, robot, plan, displays) starts.
         progress: a progress bar over the messages while reading.
         display_options: how displays look and how much of them is kept (default :class:`DisplayOptions`).
@@ -181,6 +187,8 @@ def plan_scene(
         still, video: the render is pictures (PNG) or a video; neither: only the scene is made.
         resolution: ``(width, height)`` of the figure, the pixels display sizes are counted in (default
             :data:`~apollo_blender_core.planning.picture.FIGURE_RESOLUTION`).
+        trails: TF frames or robot links whose path over the replay is drawn (:mod:`.trails`; None: the moving
+            root of a mobile robot; empty: none).
 
     Raises:
         ReplayError: an unknown ``look``, a display topic the source does not have, or a source with neither a
@@ -209,7 +217,7 @@ def plan_scene(
     clock.begin("plan")
     replay = plan_replay(session, [s.robot for s in robot_sources], options, markers=marker_stream)
     resources = marker_resource_files(replay.markers, getattr(session, "assets", {}) or {}, package_paths, cache_root)
-    tracks = []
+    tracks: list[DisplayTrack] = []
     if session.displays:
         clock.begin("displays")
         tf = session.tf
@@ -217,6 +225,12 @@ def plan_scene(
                                replay.fixed_frame, lambda target, frame, at: lookup_many_or_nan(tf, target, frame, at),
                                session.header_to_log_ns, display_options,
                                robot=robot_sources[0].robot if robot_sources else None)
+    trail_problems: list[str] = []
+    if trails is None and display_topics is not None:  # displays chosen by name: no trail unless asked for
+        trails = []
+    tracks += plan_trails(replay, trails, lambda target, frame, at: lookup_many_or_nan(session.tf, target, frame, at),
+                          session.tf.frames, radius_m=display_options.line_diameter_m / 2,
+                          color_map=display_options.color_map, alpha=display_options.alpha, problems=trail_problems)
     shot = frame_range(frames, int(replay.frame_numbers[0]), replay.frame_end)
 
     def replan(topics: Collection[str], sized: DisplayOptions) -> list[DisplayTrack]:
@@ -236,8 +250,10 @@ def plan_scene(
     clock.end()
     problems += [p for p in replay.problems if p not in problems]
     problems += [p for track in tracks for p in track.problems if p not in problems]
+    problems += trail_problems
     return ScenePlan(source=path, replay=replay, robot_sources=robot_sources, resources=resources, framing=framing,
-                     displays=tracks, camera=camera, look=look, ground_z=ground_under_maps(ground_z, tracks),
+                     displays=tracks, camera=camera, look=look,
+                     ground_z=ground_under_maps(ground_height(ground_z, framing, bool(robot_sources)), tracks),
                      problems=problems, timings_s=clock.timings_s, picture=picture, notes=notes)
 
 

@@ -25,7 +25,13 @@ from apollo_blender_core.blender.displays.camera import (
     update_camera_images,
     use_camera,
 )
-from apollo_blender_core.blender.displays.lines import add_polyline, add_polylines, apply_lines, update_lines
+from apollo_blender_core.blender.displays.lines import (
+    add_polyline,
+    add_polylines,
+    apply_lines,
+    apply_trail,
+    update_lines,
+)
 from apollo_blender_core.blender.displays.maps import apply_maps, update_textured_planes
 from apollo_blender_core.blender.displays.points import add_points, apply_points, update_points
 from apollo_blender_core.blender.displays.trajectories import apply_trajectories
@@ -36,6 +42,7 @@ from apollo_blender_core.planning.displays.maps import MAP_KIND
 from apollo_blender_core.planning.displays.model import DisplayTrack
 from apollo_blender_core.planning.displays.points import POINTS_KIND
 from apollo_blender_core.planning.displays.trajectories import TRAJECTORY_KIND
+from apollo_blender_core.planning.trails import TRAIL_KIND
 
 ApplyDisplay = Callable[[DisplayTrack, Any], list[Any]]
 """An applier: a track and its (new, empty) collection -> the objects it created there."""
@@ -48,6 +55,7 @@ DISPLAY_APPLIERS: dict[str, ApplyDisplay] = {
     CAMERA_KIND: apply_camera,
     IMAGE_KIND: apply_camera_images,
     TRAJECTORY_KIND: apply_trajectories,
+    TRAIL_KIND: apply_trail,
 }
 """Track kind -> applier. Kinds in other modules register by adding theirs here."""
 

@@ -19,6 +19,7 @@ from apollo_blender_core.blender.displays.spans import (
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.displays.lines import polyline_edges
 from apollo_blender_core.planning.displays.model import DisplayTrack
+from apollo_blender_core.planning.trails import trail_frame
 
 LINES_GROUP = "apollo_display_lines"
 TUBE_SECTIONS = 8
@@ -76,6 +77,19 @@ def apply_lines(track: DisplayTrack, collection: Any) -> list[Any]:
     """The object of a ``lines`` track (:class:`~apollo_blender_core.planning.displays.PolylineSet`)."""
     name = f"{track.collection_name}/lines"
     return [display_object(name, lines_mesh(track, name), _lines_tree(), collection, track.geometry.radius_m)]
+
+
+TRAIL_PROPERTY = "apollo_trail"
+"""Custom property of a trail's object: the frame whose path it draws."""
+
+
+def apply_trail(track: DisplayTrack, collection: Any) -> list[Any]:
+    """The object of a trail track (:mod:`apollo_blender_core.planning.trails`): its segments as tubes, each shown
+    from the frame it was reached on, with :data:`TRAIL_PROPERTY` naming the frame it follows."""
+    objects = apply_lines(track, collection)
+    for obj in objects:
+        obj[TRAIL_PROPERTY] = trail_frame(track)
+    return objects
 
 
 def update_lines(shown: DisplayTrack, track: DisplayTrack, objects: list[Any]) -> bool:
