@@ -27,6 +27,7 @@ from apollo_blender_core.model.colors import COLOR_MAPS
 from apollo_blender_core.planning.displays.model import COLOR_MODES, DisplayOptions, parse_decay
 from apollo_blender_core.planning.displays.style import with_style
 from apollo_blender_core.planning.framing import AUTO_GROUND
+from apollo_blender_core.session.decode.multiecho import ECHO_MODES
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -80,7 +81,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     trail = p.add_mutually_exclusive_group()
     trail.add_argument("--trail", action="append", metavar="FRAME",
                        help="draw the path of a TF frame's or robot link's origin over the replay, a tube coloured "
-                            "by time (repeatable; default: the moving root of a mobile robot, e.g. base_link)")
+                            "by time (repeatable; default: the moving root of a mobile robot, e.g. base_link, "
+                            "unless --displays names topics or none)")
     trail.add_argument("--no-trail", dest="trail", action="store_const", const=[],
                        help="no trail, not even the default one")
     source = p.add_mutually_exclusive_group()
@@ -142,6 +144,8 @@ def add_display_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--arrow-size", default=f"{d.arrow_length_px:g}px", metavar="SIZE",
                    help="length of pose and odometry arrows, base to tip, pixels or metres (default: "
                         f"{d.arrow_length_px:g}px)")
+    g.add_argument("--echo", choices=ECHO_MODES, default=d.echo,
+                   help="returns of a multi-echo scan shown: each ray's first, last or all (default: first)")
     g.add_argument("--voxel", type=float, default=d.voxel_size_m, metavar="M",
                    help="keep one point per voxel of this edge per message; 0 = off (default: 0)")
     g.add_argument("--max-points-per-message", type=int, default=d.max_points_per_message, metavar="N",
@@ -154,7 +158,8 @@ def display_choice(args: argparse.Namespace) -> tuple[DisplayOptions, list[str] 
     """The display options and topics (None: all) the arguments ask for."""
     options = DisplayOptions(decay_s=parse_decay(args.decay), color_mode=args.color_by, color_map=args.color_map,
                              color_range=args.color_range, voxel_size_m=args.voxel,
-                             max_points_per_message=args.max_points_per_message, time_stride_s=args.time_stride)
+                             max_points_per_message=args.max_points_per_message, time_stride_s=args.time_stride,
+                             echo=getattr(args, "echo", DisplayOptions.echo))
     options = dataclasses.replace(options, **display_sizes(args))
     options = with_style(options, getattr(args, "style", None))
     text = args.displays.strip()

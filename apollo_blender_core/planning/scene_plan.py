@@ -188,7 +188,7 @@ def plan_scene(
         resolution: ``(width, height)`` of the figure, the pixels display sizes are counted in (default
             :data:`~apollo_blender_core.planning.picture.FIGURE_RESOLUTION`).
         trails: TF frames or robot links whose path over the replay is drawn (:mod:`.trails`; None: the moving
-            root of a mobile robot; empty: none).
+            root of a mobile robot, unless ``display_topics`` chooses the displays; empty: none).
 
     Raises:
         ReplayError: an unknown ``look``, a display topic the source does not have, or a source with neither a

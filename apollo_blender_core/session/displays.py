@@ -35,13 +35,12 @@ from numpy.typing import NDArray
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.session.decode.camera import COMPRESSED_IMAGE_TYPE, IMAGE_TYPE
 from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
-from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS, decode_shown
-from apollo_blender_core.session.decode.laserscan import LASER_SCAN_TYPE
+from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS, SCAN_TYPES, decode_shown
 from apollo_blender_core.session.decode.occupancy import OCCUPANCY_GRID_TYPE
 from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE
 from apollo_blender_core.session.sources.records import MessageRun, MessageSource, SourceItem
 
-POINT_TYPES = frozenset({POINT_CLOUD2_TYPE, LASER_SCAN_TYPE})
+POINT_TYPES = frozenset({POINT_CLOUD2_TYPE, *SCAN_TYPES})
 VERSIONED_TYPES = frozenset({IMAGE_TYPE, COMPRESSED_IMAGE_TYPE, OCCUPANCY_GRID_TYPE})
 _BUDGET_FILL = 0.9  # thinning aims at this share of the points budget, leaving room for larger messages
 
@@ -303,6 +302,8 @@ def describe(messages: DisplayMessages) -> str:
         return f"{sum(len(t.joint.times_from_start_ns) for t in m.trajectories)} waypoints"
     if hasattr(m, "times_from_start_ns"):
         return f"{len(m.times_from_start_ns)} waypoints"
+    if getattr(m, "echoes", None) is not None:
+        return f"{len(m.points)} returns of {m.num_rays} rays, up to {int(m.echoes.max(initial=0))} echoes each"
     for name, unit in (("points", "points"), ("positions", "poses")):
         if hasattr(m, name):
             return f"{len(getattr(m, name))} {unit}"

@@ -299,7 +299,8 @@ def test_planned_camera_sees_every_object_on_every_frame(tmp_path: Path, monkeyp
     monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path / "cache"))
     plan = plan_scene(write_session(tmp_path / "run.mcap"))
     result = apply_scene_plan(plan)
-    assert list(result.timings_s) == ["read", "robot", "plan", "scene", "camera"]
+    assert [t.topic for t in plan.displays] == ["trail/base_link"]  # the mobile base's path, by default
+    assert list(result.timings_s) == ["read", "robot", "plan", "scene", "display objects", "camera"]
     scene, camera = result.scene, result.scene.camera
     # what Blender shows, evaluated on every frame: the planned framing (boxes on sampled frames) encloses it
     corners = world_bounding_points(result.built.collection, range(scene.frame_start, scene.frame_end + 1), scene)

@@ -61,7 +61,9 @@ def test_every_display_type_becomes_its_collection_with_the_points_of_each_frame
 
     bpy.ops.wm.open_mainfile(filepath=str(out))
     collections = display_collections(bpy)
-    assert set(collections) == {"displays/" + topic.lstrip("/") for topic in DISPLAY_TOPICS}
+    # and the trail of the robot's base, which drives 1 m in odom
+    assert set(collections) == {"displays/" + topic.lstrip("/") for topic in DISPLAY_TOPICS} | {
+        "displays/trail/base_link"}
     assert all(len(c.all_objects) >= 1 for c in collections.values())
     cloud = collections["displays/points"].all_objects[0]
     scan = collections["displays/scan"].all_objects[0]

@@ -71,9 +71,10 @@ def test_reading_limits_default_to_the_display_options() -> None:
 def test_plan_scene_has_one_track_per_display_topic(tmp_path: Path) -> None:
     session = write_display_session(tmp_path / "run.mcap", malformed=3)
     plan = plan_scene(session, cache_dir=tmp_path / "cache", camera="none", look="none")
-    assert [t.topic for t in plan.displays] == sorted(DISPLAY_TOPICS)
-    assert {t.topic: t.kind for t in plan.displays} == {t: DISPLAY_KINDS[m] for t, m in DISPLAY_TOPICS.items()}
-    assert all(t.counts.kept == 3 and t.counts.skipped_unresolved == 0 for t in plan.displays)
+    assert [t.topic for t in plan.displays] == [*sorted(DISPLAY_TOPICS), "trail/base_link"]  # the base drives 1 m
+    assert {t.topic: t.kind for t in plan.displays} == {t: DISPLAY_KINDS[m] for t, m in DISPLAY_TOPICS.items()} | {
+        "trail/base_link": "trail"}
+    assert all(t.counts.kept == 3 and t.counts.skipped_unresolved == 0 for t in plan.displays if t.kind != "trail")
     assert "displays" in plan.timings_s
     assert sum("/points: 3 of 6 sensor_msgs/msg/PointCloud2 message(s) read are skipped, not shown (first: "
                "malformed" in p for p in plan.problems) == 1

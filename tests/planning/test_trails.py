@@ -11,6 +11,7 @@ import pytest
 from support.display_session import write_display_session
 from support.drive_session import RADIUS, write_drive
 
+from apollo_blender_core.model.colors import color_map_linear
 from apollo_blender_core.planning.displays import SHOWN_FOREVER
 from apollo_blender_core.planning.scene_plan import plan_scene
 from apollo_blender_core.planning.trails import (
@@ -50,7 +51,8 @@ def test_a_trail_is_the_frames_tf_positions_on_the_replay_frames(tmp_path: Path)
     assert trail_length_m(track) == pytest.approx(np.pi * (RADIUS + 0.2), rel=2e-3)
     g = track.geometry
     assert np.all(g.end_frame == SHOWN_FOREVER) and np.all(np.diff(g.start_frame) > 0)  # it grows over the replay
-    assert g.colors[0, 0] > 0.9 and g.colors[0, 2] < 0.1 and g.colors[-1, 2] > 0.9  # red at the start, later blue
+    np.testing.assert_allclose(g.colors[:, :3], color_map_linear("turbo", (np.asarray(g.start_frame) - 1) /
+                                                                  (replay.num_frames - 1)), atol=1e-6)  # by time
     scans = {t.topic: t for t in plan.displays}["/scan"]
     assert scans.counts.kept == 40  # the last scan arrives 1 us after the replay's last frame (the last TF)
 

@@ -74,6 +74,18 @@ def laser_scan(ranges: list[float], intensities: list[float], *, range_min: floa
         ranges=np.array(ranges, np.float32), intensities=np.array(intensities, np.float32))
 
 
+def multi_echo_laser_scan(ranges: list[list[float]], intensities: list[list[float]] | None = None, *,
+                          angle_min: float = -0.4, angle_increment: float = 0.2) -> Any:
+    """A MultiEchoLaserScan in ``/horizontal_laser_link``: per ray its echoes (ranges 0.1..8 m valid)."""
+    echo = T["sensor_msgs/msg/LaserEcho"]
+    return T["sensor_msgs/msg/MultiEchoLaserScan"](
+        header=header(7, 11, "/horizontal_laser_link"), angle_min=angle_min,
+        angle_max=angle_min + angle_increment * (len(ranges) - 1), angle_increment=angle_increment,
+        time_increment=1e-4, scan_time=0.05, range_min=0.1, range_max=8.0,
+        ranges=[echo(echoes=np.array(r, np.float32)) for r in ranges],
+        intensities=[echo(echoes=np.array(i, np.float32)) for i in (intensities or [])])
+
+
 def occupancy_grid(width: int, height: int, cells: np.ndarray, origin: np.ndarray) -> Any:
     info = T["nav_msgs/msg/MapMetaData"](map_load_time=T["builtin_interfaces/msg/Time"](sec=1, nanosec=2),
                                          resolution=0.05, width=width, height=height, origin=pose(origin))
@@ -198,6 +210,8 @@ def sample_messages() -> dict[str, bytes]:
     messages = {
         "sensor_msgs/msg/PointCloud2": point_cloud2(2, 3, xyz, 24, 72, rng.bytes(144)),
         "sensor_msgs/msg/LaserScan": laser_scan([1.0, 2.0, np.nan, 4.0], [1.0, 2.0, 3.0, 4.0]),
+        "sensor_msgs/msg/MultiEchoLaserScan": multi_echo_laser_scan([[1.0, 2.5], [], [np.nan, 3.0]],
+                                                                    [[5.0, 6.0], [], [7.0, 8.0]]),
         "nav_msgs/msg/OccupancyGrid": occupancy_grid(3, 2, np.array([-1, 0, 100, 50, 0, -1]),
                                                      np.array([1, 2, 0, 0, 0, 0, 1.0])),
         "geometry_msgs/msg/PoseStamped": pose_stamped("map", random_poses(rng, 1)[0]),

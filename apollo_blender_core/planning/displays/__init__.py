@@ -6,7 +6,8 @@
 =========  =====================================================================  ======================
 kind       message types                                                          geometry
 =========  =====================================================================  ======================
-points     ``sensor_msgs/PointCloud2``, ``sensor_msgs/LaserScan``                 :class:`PointSet`
+points     ``sensor_msgs/PointCloud2``, ``sensor_msgs/LaserScan``,                :class:`PointSet`
+           ``sensor_msgs/MultiEchoLaserScan``
 lines      ``nav_msgs/Path``, ``geometry_msgs/PolygonStamped``                    :class:`PolylineSet`
 arrows     ``geometry_msgs/PoseStamped``, ``PoseWithCovarianceStamped``,          :class:`ArrowSet`
            ``PoseArray``, ``nav_msgs/Odometry``

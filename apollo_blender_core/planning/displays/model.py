@@ -30,6 +30,7 @@ from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.colors import COLOR_MAPS, contrasting, srgb_to_linear
 from apollo_blender_core.planning.frame_time import arrival_stamps
 from apollo_blender_core.planning.markers.model import TransformLookup
+from apollo_blender_core.session.decode.multiecho import ECHO_MODES
 from apollo_blender_core.session.displays import DisplayMessages as DisplayMessages  # re-exported
 
 ColorMode = Literal["auto", "rgb", "intensity", "axis", "range", "flat"]
@@ -117,6 +118,8 @@ class DisplayOptions:
         animate_trajectory: also play each plan with a translucent robot (default False).
         visible: False hides the topic (as a topic override: what a style file's ``visible: false`` gives; the
             topic is then not even read).
+        echo: the returns of a multi-echo scan shown: ``"first"`` (default: each ray's first valid return),
+            ``"last"`` or ``"all"``.
     """
 
     decay_s: float = 0.0
@@ -153,11 +156,14 @@ class DisplayOptions:
     trajectory_ghosts: int = 8
     animate_trajectory: bool = False
     visible: bool = True
+    echo: str = "first"
     topic_overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.color_mode not in COLOR_MODES:
             raise ReplayError(f"display color_mode {self.color_mode!r}: use one of {', '.join(COLOR_MODES)}")
+        if self.echo not in ECHO_MODES:
+            raise ReplayError(f"display echo {self.echo!r}: use one of {', '.join(ECHO_MODES)}")
         if self.axis not in ("x", "y", "z"):
             raise ReplayError(f"display axis {self.axis!r}: use 'x', 'y' or 'z'")
         if self.color_map not in COLOR_MAPS:

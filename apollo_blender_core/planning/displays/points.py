@@ -1,5 +1,6 @@
-"""Point displays (pure): ``sensor_msgs/PointCloud2`` and ``sensor_msgs/LaserScan`` into one :class:`PointSet` per
-topic, every kept point in world coordinates with its colour and the frames its message is shown on.
+"""Point displays (pure): ``sensor_msgs/PointCloud2``, ``sensor_msgs/LaserScan`` and ``MultiEchoLaserScan`` (the
+returns ``DisplayOptions.echo`` asks for: each ray's first by default, its last, or all) into one :class:`PointSet`
+per topic, every kept point in world coordinates with its colour and the frames its message is shown on.
 
 Colours (``DisplayOptions.color_mode``), picked as RViz's colour transformers and Foxglove do, so that nothing is
 flat by default:
@@ -44,6 +45,7 @@ from apollo_blender_core.planning.displays.model import (
     report_unresolved,
 )
 from apollo_blender_core.session.decode.laserscan import LASER_SCAN_TYPE, LaserScan
+from apollo_blender_core.session.decode.multiecho import MULTI_ECHO_LASER_SCAN_TYPE, select_echoes
 from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE
 
 POINTS_KIND = "points"
@@ -238,6 +240,8 @@ def plan_points(topic: DisplayMessages, context: DisplayContext) -> DisplayTrack
     for chunk_start in range(0, shown.size, _CHUNK):
         positions = [p for p in range(chunk_start, min(chunk_start + _CHUNK, shown.size)) if p % stride == 0]
         messages = [topic.messages[int(shown[p])] for p in positions]  # a thinned-out message is never read
+        if topic.msgtype == MULTI_ECHO_LASER_SCAN_TYPE:
+            messages = [select_echoes(m, options.echo) for m in messages]
         T = context.message_transforms(messages, topic.log_times_ns[shown[positions]])
         for position, message, T_world in zip(positions, messages, T, strict=True):
             if position % stride:
@@ -289,4 +293,4 @@ def plan_points(topic: DisplayMessages, context: DisplayContext) -> DisplayTrack
     return DisplayTrack(topic.topic, topic.msgtype, POINTS_KIND, geometry, counts, problems)
 
 
-PLANNERS = {POINT_CLOUD2_TYPE: plan_points, LASER_SCAN_TYPE: plan_points}
+PLANNERS = {POINT_CLOUD2_TYPE: plan_points, LASER_SCAN_TYPE: plan_points, MULTI_ECHO_LASER_SCAN_TYPE: plan_points}

@@ -7,13 +7,17 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from apollo_blender_core.session.decode import camera, laserscan, occupancy, pointcloud, poses, trajectory
+from apollo_blender_core.session.decode import camera, laserscan, multiecho, occupancy, pointcloud, poses, trajectory
 from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
 from apollo_blender_core.session.decode.checks import Checked, check_display, take_points
+
+SCAN_TYPES = frozenset({laserscan.LASER_SCAN_TYPE, multiecho.MULTI_ECHO_LASER_SCAN_TYPE})
+"""The scan types (decoded into ``laserscan.LaserScan``)."""
 
 DISPLAY_DECODERS: dict[str, Callable[[bytes], object]] = {
     **pointcloud.DECODERS,
     **laserscan.DECODERS,
+    **multiecho.DECODERS,
     **occupancy.DECODERS,
     **poses.DECODERS,
     **camera.DECODERS,
@@ -49,6 +53,6 @@ def decode_shown(msgtype: str, data: bytes, max_points: int = 0) -> Checked:
     else:
         message = decode_display(msgtype, data)
         count = len(getattr(message, "points", ()))
-        if max_points and msgtype == laserscan.LASER_SCAN_TYPE and count > max_points:
+        if max_points and msgtype in SCAN_TYPES and count > max_points:
             message = take_points(message, pointcloud.evenly_spaced(count, max_points))
     return check_display(message)

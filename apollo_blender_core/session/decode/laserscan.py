@@ -31,6 +31,8 @@ class LaserScan:
         ranges: (n,) float64 metres of each kept ray.
         time_increment_s: seconds between two rays; ``scan_time_s``: seconds between two scans.
         angle_max: the last ray's angle as sent; ``num_rays``: rays in the scan, kept or not.
+        echo, echoes: for a multi-echo scan (:mod:`.multiecho`), (n,) int16: the rank of each return among the valid
+            returns of its ray (0: the first) and how many valid returns its ray has; None for a single-echo scan.
     """
 
     frame_id: str
@@ -47,9 +49,49 @@ class LaserScan:
     scan_time_s: float
     angle_max: float = 0.0
     num_rays: int = 0
+    echo: NDArray[np.int16] | None = None
+    echoes: NDArray[np.int16] | None = None
 
     def __len__(self) -> int:
         return int(self.points.shape[0])
+
+
+@dataclass(frozen=True)
+class ScanGeometry:
+    """The fields of a scan message between its header and its ranges."""
+
+    angle_min: float
+    angle_max: float
+    angle_increment: float
+    time_increment: float
+    scan_time: float
+    range_min: float
+    range_max: float
+
+
+def read_scan_head(cur: CdrCursor) -> tuple[str, int, ScanGeometry]:
+    """The header (frame, stamp ns) and the angles, times and range limits of a LaserScan or MultiEchoLaserScan."""
+    frame_id, stamp_ns = cur.header()
+    return frame_id, stamp_ns, ScanGeometry(*(float(v) for v in cur.values("7f")))
+
+
+def valid_returns(ranges: NDArray[np.float64], geometry: ScanGeometry) -> NDArray[np.bool_]:
+    """Which ``ranges`` are returns: finite and within ``range_min..range_max`` (RViz's rule)."""
+    keep: NDArray[np.bool_] = (ranges >= geometry.range_min) & (ranges <= geometry.range_max)  # false for NaN
+    if not math.isfinite(geometry.range_min) or not math.isfinite(geometry.range_max):
+        keep &= np.isfinite(ranges)
+    return keep
+
+
+def scan_of_returns(frame_id: str, stamp_ns: int, geometry: ScanGeometry, num_rays: int, rays: NDArray[np.int64],
+                    ranges: NDArray[np.float64], intensity: NDArray[np.float32] | None, *,
+                    echo: NDArray[np.int16] | None = None, echoes: NDArray[np.int16] | None = None) -> LaserScan:
+    """A :class:`LaserScan` of the returns ``ranges`` along the rays ``rays`` (indices into the ``num_rays``)."""
+    directions, _ = _ray_directions(geometry.angle_min, geometry.angle_increment, num_rays)
+    points = directions.take(rays, axis=0) * ranges[:, None]
+    return LaserScan(frame_id, stamp_ns, points, intensity, rays, ranges, geometry.angle_min,
+                     geometry.angle_increment, geometry.range_min, geometry.range_max, geometry.time_increment,
+                     geometry.scan_time, geometry.angle_max, num_rays, echo, echoes)
 
 
 def decode_laser_scan(data: bytes) -> LaserScan:
@@ -59,26 +101,21 @@ def decode_laser_scan(data: bytes) -> LaserScan:
         MalformedMessageError: truncated bytes, or intensities present but not one per range.
     """
     cur = CdrCursor(data, LASER_SCAN_TYPE)
-    frame_id, stamp_ns = cur.header()
-    angle_min, angle_max, increment, time_increment, scan_time, range_min, range_max = cur.values("7f")
+    frame_id, stamp_ns, geometry = read_scan_head(cur)
     ranges = cur.sequence("f4", as_type="f8")
     intensities = cur.sequence("f4")
     if intensities.size and intensities.size != ranges.size:
         cur.fail(f"{ranges.size} ranges but {intensities.size} intensities (expected one per range, or none)")
-    directions, every_ray = _ray_directions(angle_min, increment, ranges.size)
-    keep = (ranges >= range_min) & (ranges <= range_max)  # false for NaN
-    if not math.isfinite(range_min) or not math.isfinite(range_max):
-        keep &= np.isfinite(ranges)
-    if keep.all():
-        rays, kept, intensity = every_ray, ranges, intensities if intensities.size else None
-        points = directions * ranges[:, None]
-    else:
-        rays = np.flatnonzero(keep)
-        kept, intensity = ranges.take(rays), intensities.take(rays) if intensities.size else None
-        points = directions.take(rays, axis=0) * kept[:, None]
-    return LaserScan(frame_id, stamp_ns, points, intensity, rays, kept, float(angle_min), float(increment),
-                     float(range_min), float(range_max), float(time_increment), float(scan_time),
-                     float(angle_max), int(ranges.size))
+    keep = valid_returns(ranges, geometry)
+    if keep.all():  # every ray: no copies
+        directions, every_ray = _ray_directions(geometry.angle_min, geometry.angle_increment, ranges.size)
+        return LaserScan(frame_id, stamp_ns, directions * ranges[:, None], intensities if intensities.size else None,
+                         every_ray, ranges, geometry.angle_min, geometry.angle_increment, geometry.range_min,
+                         geometry.range_max, geometry.time_increment, geometry.scan_time, geometry.angle_max,
+                         int(ranges.size))
+    rays = np.flatnonzero(keep)
+    return scan_of_returns(frame_id, stamp_ns, geometry, int(ranges.size), rays, ranges.take(rays),
+                           intensities.take(rays) if intensities.size else None)
 
 
 @lru_cache(maxsize=32)
