@@ -56,6 +56,7 @@ from apollo_blender_core.planning.scene_camera import FRAMING_CAMERAS, plan_scen
 from apollo_blender_core.planning.scene_geometry import LIGHTING_PRESETS
 from apollo_blender_core.planning.stages import StageClock
 from apollo_blender_core.planning.trails import plan_trails
+from apollo_blender_core.session.decode.poses import ODOMETRY_TYPE
 from apollo_blender_core.session.displays import DisplayLimits, DisplayReading, describe
 
 if TYPE_CHECKING:
@@ -229,7 +230,9 @@ def plan_scene(
     if trails is None and display_topics is not None:  # displays chosen by name: no trail unless asked for
         trails = []
     tracks += plan_trails(replay, trails, lambda target, frame, at: lookup_many_or_nan(session.tf, target, frame, at),
-                          session.tf.frames, radius_m=display_options.line_diameter_m / 2,
+                          session.tf.frames, odometry=[m for m in session.displays.values()
+                                                       if m.msgtype == ODOMETRY_TYPE],
+                          header_to_log_ns=session.header_to_log_ns, radius_m=display_options.line_diameter_m / 2,
                           color_map=display_options.color_map, alpha=display_options.alpha, problems=trail_problems)
     shot = frame_range(frames, int(replay.frame_numbers[0]), replay.frame_end)
 

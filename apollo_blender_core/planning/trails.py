@@ -11,8 +11,8 @@ trail's extent since the last kept position are left out, so a robot standing st
 at most about :data:`MAX_TRAIL_POINTS` points.
 
 By default (:func:`default_trail_frames`) the moving root of a mobile robot gets a trail: the root link of each
-robot whose base TF drives, else a TF frame ``base_link`` (then ``base_footprint``), when it moves more than
-:data:`MIN_TRAIL_M` in the fixed frame.
+robot whose base TF drives, else a TF frame ``base_link`` (then ``base_footprint``), else the child frame of the
+first odometry topic (a log without TF), when it moves more than :data:`MIN_TRAIL_M` in the fixed frame.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from apollo_blender_core.model.colors import color_map_linear
 from apollo_blender_core.planning.displays.lines import PolylineSet
-from apollo_blender_core.planning.displays.model import SHOWN_FOREVER, DisplayCounts, DisplayTrack
+from apollo_blender_core.planning.displays.model import SHOWN_FOREVER, DisplayCounts, DisplayMessages, DisplayTrack
 
 TRAIL_KIND = "trail"
 TRAIL_PREFIX = "trail/"
@@ -51,11 +51,13 @@ def trail_frame(track: DisplayTrack) -> str:
     return track.topic[len(TRAIL_PREFIX):]
 
 
-def frame_positions(frame: str, replay: Any, lookup: Lookup | None) -> NDArray[np.float64] | None:
+def frame_positions(frame: str, replay: Any, lookup: Lookup | None, odometry: Sequence[DisplayMessages] = (),
+                    header_to_log_ns: int = 0) -> NDArray[np.float64] | None:
     """(F, 3) the origin of ``frame`` in the fixed frame on every replay frame: a link of a replayed robot from its
-    base pose and joints, else TF interpolated at the frames' times (held before and after its samples); None when
-    neither knows it. Frames TF cannot place at some times are held at their nearest earlier (else first) known
-    position."""
+    base pose and joints, else TF interpolated at the frames' times, else an ``odometry`` topic whose child frame it
+    is (its poses interpolated at the frames' times, posed in the fixed frame with TF at their header stamps; a log
+    without TF but with odometry); held before and after the samples, and where TF cannot place it at the nearest
+    earlier (else first) known position. None when none of these knows the frame."""
     name = frame.lstrip("/")
     for motion in replay.robots:
         links = [str(link.name) for link in motion.robot.links]  # the order of the forward kinematics' poses
@@ -65,12 +67,17 @@ def frame_positions(frame: str, replay: Any, lookup: Lookup | None) -> NDArray[n
             return np.ascontiguousarray(T[:, :3, 3])
     if name == replay.fixed_frame.lstrip("/"):
         return np.zeros((replay.num_frames, 3))
-    if lookup is None:
-        return None
-    T = lookup(replay.fixed_frame, name, np.asarray(replay.stamps_ns, np.int64))
-    if T is None:
-        return None
-    positions = np.array(np.asarray(T, np.float64)[:, :3, 3])
+    T = None if lookup is None else lookup(replay.fixed_frame, name, np.asarray(replay.stamps_ns, np.int64))
+    if T is not None:
+        return _held(np.array(np.asarray(T, np.float64)[:, :3, 3]))
+    for topic in odometry:
+        if any(str(m.child_frame_id).lstrip("/") == name for m in topic.messages):
+            return _odometry_positions(name, topic, replay, lookup, header_to_log_ns)
+    return None
+
+
+def _held(positions: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """``positions (F, 3)`` with rows that are not finite held at the nearest earlier (else first) finite row."""
     known = np.isfinite(positions).all(axis=1)
     if not known.any():
         return None
@@ -78,6 +85,33 @@ def frame_positions(frame: str, replay: Any, lookup: Lookup | None) -> NDArray[n
     index[index < 0] = int(np.flatnonzero(known)[0])
     held: NDArray[np.float64] = positions[index]
     return held
+
+
+def _odometry_positions(child: str, topic: DisplayMessages, replay: Any, lookup: Lookup | None,
+                        header_to_log_ns: int) -> NDArray[np.float64] | None:
+    """The child frame's positions of an odometry topic, in the fixed frame, interpolated onto the replay frames."""
+    rows = [i for i, m in enumerate(topic.messages) if str(m.child_frame_id).lstrip("/") == child]
+    messages = [topic.messages[i] for i in rows]
+    log_ns = np.asarray(topic.log_times_ns, np.int64)[rows]
+    header = np.array([m.stamp_ns for m in messages], np.int64)
+    stamps = np.where(header == 0, log_ns, header + np.int64(header_to_log_ns))
+    local = np.array([m.position for m in messages], np.float64).reshape(-1, 3)
+    world = np.full_like(local, np.nan)
+    fixed = replay.fixed_frame.lstrip("/")
+    for frame in {str(m.frame_id).lstrip("/") for m in messages}:
+        mine = np.flatnonzero([str(m.frame_id).lstrip("/") == frame for m in messages])
+        T = (np.broadcast_to(np.eye(4), (mine.size, 4, 4)) if frame in ("", fixed) else
+             None if lookup is None else lookup(replay.fixed_frame, frame, stamps[mine]))
+        if T is not None:
+            T = np.asarray(T, np.float64)
+            world[mine] = np.einsum("nij,nj->ni", T[:, :3, :3], local[mine]) + T[:, :3, 3]
+    ok = np.isfinite(world).all(axis=1)
+    if not ok.any():
+        return None
+    order = np.argsort(stamps[ok], kind="stable")
+    times, points = (stamps[ok][order] - stamps[ok][order][0]).astype(np.float64), world[ok][order]
+    at = (np.asarray(replay.stamps_ns, np.int64) - stamps[ok][order][0]).astype(np.float64)
+    return np.stack([np.interp(at, times, points[:, axis]) for axis in range(3)], axis=1)
 
 
 def kept_positions(positions: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -127,37 +161,43 @@ def trail_length_m(track: DisplayTrack) -> float:
     return float(np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1).sum())
 
 
-def default_trail_frames(replay: Any, tf_frames: Sequence[str], lookup: Lookup | None) -> list[str]:
+def default_trail_frames(replay: Any, tf_frames: Sequence[str], lookup: Lookup | None,
+                         odometry: Sequence[DisplayMessages] = (), header_to_log_ns: int = 0) -> list[str]:
     """The frames that get a trail when none are asked for (see the module docstring)."""
     candidates = [str(m.robot.root_link) for m in replay.robots if m.base_from_tf]
     if not replay.robots:
         known = {f.lstrip("/") for f in tf_frames}
         candidates = [name for name in DEFAULT_TRAIL_FRAMES if name in known][:1]
+        if not candidates:  # no mobile base in TF: the frame an odometry topic follows
+            children = [str(m.child_frame_id).lstrip("/") for topic in odometry for m in topic.messages[:1]]
+            candidates = [c for c in children if c][:1]
     chosen = []
     for frame in candidates:
-        positions = frame_positions(frame, replay, lookup)
+        positions = frame_positions(frame, replay, lookup, odometry, header_to_log_ns)
         if positions is not None and float(np.max(np.ptp(positions, axis=0))) > MIN_TRAIL_M:
             chosen.append(frame)
     return chosen
 
 
 def plan_trails(replay: Any, frames: Sequence[str] | None, lookup: Lookup | None, tf_frames: Sequence[str], *,
+                odometry: Sequence[DisplayMessages] = (), header_to_log_ns: int = 0,
                 radius_m: float = TRAIL_RADIUS_M, color_map: str = TRAIL_COLOR_MAP, alpha: float = 1.0,
                 problems: list[str] | None = None) -> list[DisplayTrack]:
     """One trail track per frame of ``frames`` (None: :func:`default_trail_frames`), ``radius_m`` thick, coloured
     by time on ``color_map`` with ``alpha``; a frame neither a robot link nor placeable by TF in the fixed frame is
     reported in ``problems`` and skipped."""
-    chosen = default_trail_frames(replay, tf_frames, lookup) if frames is None else list(dict.fromkeys(frames))
+    chosen = (default_trail_frames(replay, tf_frames, lookup, odometry, header_to_log_ns) if frames is None
+              else list(dict.fromkeys(frames)))
     tracks = []
     for frame in chosen:
-        positions = frame_positions(frame, replay, lookup)
+        positions = frame_positions(frame, replay, lookup, odometry, header_to_log_ns)
         if positions is None:
             if problems is not None:
                 known = sorted({f.lstrip("/") for f in tf_frames} | {str(n) for m in replay.robots
                                                                       for n in m.robot.link_names})
-                problems.append(f"--trail {frame}: neither a robot link nor a TF frame with a path to the fixed "
-                                f"frame {replay.fixed_frame!r}; no trail (frames: {', '.join(known[:12]) or 'none'}"
-                                f"{' ...' if len(known) > 12 else ''})")
+                problems.append(f"--trail {frame}: neither a robot link, a TF frame with a path to the fixed "
+                                f"frame {replay.fixed_frame!r} nor an odometry topic's child frame; no trail "
+                                f"(frames: {', '.join(known[:12]) or 'none'}{' ...' if len(known) > 12 else ''})")
             continue
         tracks.append(plan_trail(frame, positions, replay.frame_numbers, radius_m=radius_m, color_map=color_map,
                                  alpha=alpha))

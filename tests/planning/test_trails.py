@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 from support.display_session import write_display_session
-from support.drive_session import RADIUS, write_drive
+from support.drive_session import RADIUS, T0, S, write_drive, write_odometry_drive
 
 from apollo_blender_core.model.colors import color_map_linear
 from apollo_blender_core.planning.displays import SHOWN_FOREVER
@@ -88,3 +88,17 @@ def test_standing_still_adds_no_points_and_long_trails_stay_bounded() -> None:
     kept = kept_positions(line)
     assert kept[0] == 0 and kept[-1] == t.size - 1 and kept.size <= MAX_TRAIL_POINTS + 2
     assert np.diff(line[kept, 0]).min() >= 100 / MAX_TRAIL_POINTS - 1e-9
+
+
+def test_without_tf_the_odometry_child_frame_gets_the_trail(tmp_path: Path) -> None:
+    bag = write_odometry_drive(tmp_path / "odom.mcap")
+    plan = plan_scene(bag, cache_dir=tmp_path / "cache")
+    assert plan.replay.fixed_frame == "odom" and list(trails_of(plan)) == ["base_link"]
+    points, index = trail_points(trails_of(plan)["base_link"], plan.replay.options.frame_start)
+    # the odometry positions at their header stamps (0.05 s before logging), interpolated at the frames' times
+    stamps = (plan.replay.stamps_ns[index] - T0 + S // 20) / S  # seconds since the first header stamp
+    angle = np.pi * np.clip(stamps * 10, 0, 40) / 40
+    expected = np.stack([RADIUS * np.cos(angle), RADIUS * np.sin(angle), np.zeros_like(angle)], axis=1)
+    chord = 2 * RADIUS * np.sin(np.pi / 80)  # between two samples the path is the chord, not the arc
+    assert np.linalg.norm(points - expected, axis=1).max() < RADIUS * (1 - np.cos(np.pi / 80)) + 1e-6
+    assert trail_length_m(trails_of(plan)["base_link"]) == pytest.approx(40 * chord * (40 - 0.5) / 40, rel=2e-2)

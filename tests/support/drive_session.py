@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from apollo_blender_core.session import SessionWriter
-from support.display_messages import STORE, T, cdr, header, transform
+from support.display_messages import STORE, T, cdr, header, pose, transform
 
 S = 1_000_000_000
 T0 = 1_600_000_000 * S
@@ -43,3 +43,26 @@ def write_drive(path: Path, *, moving: bool = True) -> Path:
     return path
 
 
+
+
+def write_odometry_drive(path: Path) -> Path:
+    """No TF: ``/odom`` (nav_msgs/Odometry of ``base_link`` in ``odom``) at 10 Hz along the same half circle, header
+    stamps 0.05 s before the log times."""
+    v3 = T["geometry_msgs/msg/Vector3"]
+    with SessionWriter(path) as writer:
+        odom = writer.add_topic("/odom", "nav_msgs/msg/Odometry",
+                                msgdef=STORE.generate_msgdef("nav_msgs/msg/Odometry", ros_version=2)[0])
+        for k in range(41):
+            t = T0 + k * S // 10
+            angle = np.pi * k / 40
+            stamp = t - S // 20
+            message = T["nav_msgs/msg/Odometry"](
+                header=header(stamp // S, stamp % S, "odom"), child_frame_id="base_link",
+                pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose(np.array(
+                    [RADIUS * np.cos(angle), RADIUS * np.sin(angle), 0.0, 0, 0, np.sin(angle / 2), np.cos(angle / 2)])),
+                    covariance=np.zeros(36)),
+                twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                    twist=T["geometry_msgs/msg/Twist"](linear=v3(x=0.0, y=0.0, z=0.0), angular=v3(x=0.0, y=0.0, z=0.0)),
+                    covariance=np.zeros(36)))
+            writer.write(odom, cdr(message, "nav_msgs/msg/Odometry"), t)
+    return path
