@@ -159,7 +159,7 @@ def test_real_logs_get_their_own_colours_by_default(tmp_path: Any) -> None:
     assert cloud_track.geometry.color_scales == ()
     mean = linear_to_srgb(cloud_track.geometry.colors[:, :3]).mean(axis=0)
     assert np.argmax(mean) == 1 and mean[1] > 0.7  # the watering can's green, as recorded
-    (scan_track,) = plan_scene(scan_bag, camera="none", look="none", cache_dir=tmp_path,
+    (scan_track,) = plan_scene(scan_bag, camera="none", look="none", cache_dir=tmp_path, trails=[],
                                display_options=DisplayOptions(time_stride_s=5.0)).displays
     (scale,) = scan_track.geometry.color_scales
     assert (scale.field, scale.unit, scale.color_map) == ("range", "m", "turbo")
