@@ -39,7 +39,6 @@ class BlenderProcess:
 
     def __init__(self, threads: int | None = None) -> None:
         self.threads = threads
-        self.starts = 0
         self._process: subprocess.Popen[bytes] | None = None
         self._requests: Connection | None = None
         self._answers: Connection | None = None
@@ -70,7 +69,6 @@ class BlenderProcess:
         self._answers = Connection(os.dup(self._process.stdout.fileno()), writable=False)
         self._process.stdin.close()
         self._process.stdout.close()
-        self.starts += 1
 
     def call(self, name: str, *args: Any) -> Any:
         """Send one request and wait for its answer.

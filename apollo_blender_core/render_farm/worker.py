@@ -1,12 +1,13 @@
 """The farm's tasks, as they run on a Dask worker: each worker renders through a Blender process of its own.
 
 Blender is not imported into the worker. :class:`BlenderWorker`, a Dask worker plugin, starts a render process
-(``python -m`` :data:`BLENDER_MODULE`) when the worker starts; that process imports bpy in its main thread,
-keeps the scene open across the chunks the worker renders and answers one request at a time through pipes. The
-worker's own threads (event loop, heartbeats, profiler, communication) never share an interpreter with Blender:
-bpy releases the GIL inside its operators, and other Python threads running then crash Blender's process now and
-then. The worker also stays responsive while Blender renders a long frame. A render process that dies (a Blender
-crash, a kill) is started again and the frame is tried again; the Dask worker itself is not lost.
+(``python -m apollo_blender_core.blender.frame_render``, driven by ``render_farm.blender_process``) when the
+worker starts; that process imports bpy in its main thread, keeps the scene open across the chunks the worker
+renders and answers one request at a time through pipes. The worker's own threads (event loop, heartbeats,
+profiler, communication) never share an interpreter with Blender: bpy releases the GIL inside its operators,
+and other Python threads running then crash Blender's process now and then. The worker also stays responsive
+while Blender renders a long frame. A render process that dies (a Blender crash, a kill) is started again and
+the frame is tried again; the Dask worker itself is not lost.
 
 The tasks take plain values: a job dict, the scene's bytes (shipped scenes) or None, ``(frame, name)`` pairs.
 Frames are reported to the client through a Dask queue as soon as they are done.
