@@ -62,6 +62,11 @@ def camera_settings(obj: Any) -> np.ndarray:
                      data.clip_end], np.float64)
 
 
+def corners(points: np.ndarray) -> np.ndarray:
+    """The lowest and highest world coordinates of a plane's vertices."""
+    return np.stack([points.min(axis=0), points.max(axis=0)])
+
+
 def blocks() -> tuple[int, ...]:
     data = bpy.data
     return tuple(len(c) for c in (data.objects, data.meshes, data.images, data.materials, data.cameras,
@@ -96,7 +101,8 @@ def test_a_newer_calibration_and_picture_are_shown_on_the_same_objects_and_data(
         counts = blocks()  # with the fresh view's
     assert not np.allclose(camera_settings(camera), first_settings)  # the lens changed with the calibration
     if sizes[-1] != sizes[0]:
-        assert not np.allclose(world_points(plane), first_points)  # so did the frustum's plane
+        # so did the frustum's plane (its corners: the quads inside follow the picture's cells)
+        assert not np.allclose(corners(world_points(plane)), corners(first_points))
 
 
 def test_a_rewritten_picture_is_saved_with_its_new_pixels(tmp_path: Any) -> None:
