@@ -425,7 +425,8 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
 
     Every engine: the Standard view transform, so a colour in the scene is that colour in the picture (the film
     views AgX and Filmic wash light colours out), the white world is a white background and the ground plane a light
-    grey square (a Cycles shadow catcher only when the background is transparent). Workbench: studio
+    grey square (a Cycles shadow catcher only when the background is transparent); a scene without a world gets the
+    paper's white one. Workbench: studio
     light with soft shadows cast from above onto the ground plane (its colour raised by
     :data:`WORKBENCH_GROUND_GAIN`) and cavity; its *Attribute* colour mode, which shows per-point colours, with
     every object's colour brought there (:mod:`apollo_blender_core.blender.attribute_colors`), and points drawn as
@@ -439,6 +440,8 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     if quality not in QUALITIES:
         raise RenderError(f"unknown quality {quality!r}; choose one of {', '.join(QUALITIES)}")
     engine = compat.engine_name(scene.render.engine)
+    if scene.world is None:  # Blender draws no world black: a figure's background is the paper's white
+        set_world_color(PAPER_BACKGROUND_RGB, PAPER_AMBIENT, scene=scene)
     if engine == "WORKBENCH":
         _workbench_look(scene, quality)
     scene.view_settings.view_transform = "Standard"

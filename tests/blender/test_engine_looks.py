@@ -156,3 +156,16 @@ def test_a_large_point_is_solid_from_centre_to_rim(engine: str, tmp_path: Path) 
         assert g > r + 0.25 and g > b + 0.25, f"{engine}: the point's {where} is {pixels[y, x]}, not green"
     saturation = [float(pixels[y, x, 1] - pixels[y, x, [0, 2]].max()) for y, x in ((cy, cx), (ry, rx))]
     assert saturation[0] > 0.6 * saturation[1], f"{engine}: the centre is paler than the rim: {saturation}"
+
+
+def test_a_scene_without_a_world_renders_on_white(tmp_path: Path) -> None:
+    _engine_or_skip("WORKBENCH")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    assert scene.world is None  # Blender would draw this background black
+    add_polyline([[-0.5, 0.0, 0.0], [0.5, 0.0, 0.0]], radius=0.05, color=GREEN)
+    scene_helpers.frame_camera(points=[[-0.5, -0.2, 0.0], [0.5, 0.2, 0.1]], resolution=(64, 48))
+    out = render.render_still(tmp_path / "bare.png", resolution=(64, 48), quality="draft")
+    pixels = image_pixels(out)[..., :3]
+    assert pixels[1, 1].min() > 0.97 and pixels[-2, -2].min() > 0.97, "the background is not white"
+    assert (pixels[..., 1] > pixels[..., 0] + 0.3).any(), "the green path does not show"
