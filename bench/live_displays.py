@@ -38,7 +38,7 @@ def planned_frames(kind: str, updates: int, sizes: Any) -> list[Any]:
     messages' ``DisplaySizes``)."""
     from rclpy.serialization import serialize_message
 
-    from apollo_blender_ros.live.mirror import Mirror, RobotBuilder
+    from apollo_blender_core.live.mirror import Mirror, RobotBuilder
     from apollo_blender_ros.synthetic_displays import display_message
 
     mirror = Mirror(RobotBuilder(log=lambda line: None), fixed_frame="map")

@@ -1,8 +1,9 @@
 """Apply a live frame to the scene: :class:`LiveView` poses a robot and shows markers and world displays from ready
 arrays, with replay's own builders, so a live scene looks like the replay of its recording.
 
-The frame comes from the ROS side (``apollo_blender_ros.live``); this module reads only its arrays (see
-:class:`LiveFrameLike`) and never touches ROS or a session. The robot is spawned with
+The frame is planned by the pure :mod:`apollo_blender_core.live` (fed by the ROS side's subscriptions); this
+module reads only its arrays (:class:`~apollo_blender_core.live.mirror.LiveFrame`) and never touches ROS or a
+session. The robot is spawned with
 :class:`~apollo_blender_core.blender.robot.ChainBlender` and posed through the same joint channels a replay keys
 (``set_state``), its base pose on the root empty; a new ``robot_version`` respawns it.
 
@@ -20,10 +21,10 @@ anew only when that cannot be done. Nothing is keyed.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import bpy
 import numpy as np
@@ -40,6 +41,8 @@ from apollo_blender_core.blender.replay_markers import (
     marker_object,
     object_scale,
 )
+from apollo_blender_core.live.markers import LiveMarker, MarkerKey
+from apollo_blender_core.live.mirror import LiveFrame
 from apollo_blender_core.planning.markers.model import MarkerGeometries
 from apollo_blender_core.planning.picture import PictureCamera
 from apollo_blender_core.planning.primitives import quaternion_wxyz_from_matrix
@@ -47,55 +50,6 @@ from apollo_blender_core.planning.scene_geometry import CameraPlacement
 
 LIVE_COLLECTION = "live"
 MARKER_PROPERTY = "apollo_live_marker"
-MarkerKey = tuple[str, str, int]
-
-
-class LiveMarkerLike(Protocol):
-    """What :meth:`LiveView.apply` reads of a marker (``apollo_blender_ros.live.markers.LiveMarker``)."""
-
-    @property
-    def key(self) -> MarkerKey: ...
-    @property
-    def type(self) -> int: ...
-    @property
-    def kind(self) -> str: ...  # replay's primitive kind
-    @property
-    def geometry(self) -> Any: ...  # a MarkerGeometry in the marker's pose frame
-    @property
-    def geometry_key(self) -> bytes: ...
-    @property
-    def color(self) -> Any: ...  # linear RGBA (4,)
-    @property
-    def scale(self) -> Any: ...  # (3,)
-    @property
-    def matrix(self) -> Any: ...  # (4, 4) T_fixed_marker, no scale
-    @property
-    def placed(self) -> bool: ...
-
-
-class LiveFrameLike(Protocol):
-    """What :meth:`LiveView.apply` reads of a frame (``apollo_blender_ros.live.mirror.LiveFrame``)."""
-
-    @property
-    def robot(self) -> Any: ...  # .robot (model) and .chain (URDD chain or None), or None
-    @property
-    def robot_version(self) -> int: ...
-    @property
-    def q(self) -> Any: ...  # (num_dofs,) or None
-    @property
-    def T_fixed_root(self) -> Any: ...  # (4, 4)
-    @property
-    def markers(self) -> Mapping[MarkerKey, LiveMarkerLike]: ...
-    @property
-    def changed_markers(self) -> Sequence[MarkerKey]: ...
-    @property
-    def removed_markers(self) -> Sequence[MarkerKey]: ...
-    @property
-    def displays(self) -> Mapping[str, Any]: ...  # topic -> replay's DisplayTrack
-    @property
-    def changed_displays(self) -> Sequence[str]: ...
-    @property
-    def removed_displays(self) -> Sequence[str]: ...
 
 
 @dataclass
@@ -132,7 +86,7 @@ class LiveView:
         self._markers: dict[MarkerKey, _ShownMarker] = {}
         self._displays: dict[str, tuple[Any, Any, list[Any]]] = {}  # topic -> (collection, track shown, objects)
 
-    def apply(self, frame: LiveFrameLike, *, evaluate: bool = True) -> int:
+    def apply(self, frame: LiveFrame, *, evaluate: bool = True) -> int:
         """Show ``frame``; returns the wall time (ns) when every matrix was set (and, with ``evaluate``, the
         scene's world matrices updated, as a redraw would)."""
         if frame.robot_version != self.robot_version:
@@ -180,7 +134,7 @@ class LiveView:
         shown = self._markers.get(key)
         return None if shown is None else shown.obj
 
-    def _show_marker(self, marker: LiveMarkerLike) -> None:
+    def _show_marker(self, marker: LiveMarker) -> None:
         shown = self._markers.get(marker.key)
         if shown is not None and (shown.kind != marker.kind or (
                 marker.kind == "mesh" and shown.geometry_key != marker.geometry_key)):
@@ -201,7 +155,7 @@ class LiveView:
             self._remesh(shown, marker)
         self._set_look(shown, marker)
 
-    def _remesh(self, shown: _ShownMarker, marker: LiveMarkerLike) -> None:
+    def _remesh(self, shown: _ShownMarker, marker: LiveMarker) -> None:
         """The marker's new geometry on the data shown (a new data-block makes Blender rebuild the scene's
         relations): a text's new body; the points (and per-point colours) written in place when only they
         changed; else replay's mesh of the geometry."""
@@ -223,7 +177,7 @@ class LiveView:
                 bpy.data.meshes.remove(mesh)
         shown.type, shown.geometry_key = marker.type, marker.geometry_key
 
-    def _set_look(self, shown: _ShownMarker, marker: LiveMarkerLike) -> None:
+    def _set_look(self, shown: _ShownMarker, marker: LiveMarker) -> None:
         obj = shown.obj
         matrix = np.asarray(marker.matrix, dtype=np.float64)
         scale = np.asarray(marker.scale, dtype=np.float64).reshape(3)

@@ -1,8 +1,8 @@
-"""Live: Blender as a view of a running robot (docs/live.md).
+"""Live: Blender as a view of a running robot (docs/live.md), the ROS side.
 
-:mod:`.mirror` turns raw messages into a ready frame (pure: numpy, no rclpy), :mod:`.engine` subscribes and steps
-(rclpy), :mod:`.command` is ``apollo-blender live`` (imports rclpy only when run) and :mod:`.traffic` a bounded
-publisher for the tests and the benchmark. The Blender side that applies a frame is
+:mod:`.engine` subscribes and steps (rclpy), :mod:`.command` is ``apollo-blender live`` (imports rclpy only when
+run) and :mod:`.traffic` a bounded publisher for the tests and the benchmark. What a step's messages show is
+planned by the pure :mod:`apollo_blender_core.live`; the Blender side that applies a frame is
 :mod:`apollo_blender_core.blender.live`.
 """
 

@@ -24,12 +24,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from apollo_blender_core.errors import ApolloBlenderError, SessionError
+from apollo_blender_core.live.mirror import LiveFrame, Mirror, RobotBuilder
 from apollo_blender_core.planning.displays import DisplayOptions
 from apollo_blender_core.planning.picture import PictureCamera
 from apollo_blender_core.session.assets import AssetCollector
 from apollo_blender_ros.isolation import FASTDDS_PROFILE
 from apollo_blender_ros.live import DISCOVERY_RANGES
-from apollo_blender_ros.live.mirror import LiveFrame, Mirror, RobotBuilder
 from apollo_blender_ros.msgdefs import installed_msgdef
 from apollo_blender_ros.qos import (
     BEST_EFFORT,

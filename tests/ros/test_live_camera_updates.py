@@ -15,7 +15,7 @@ from test_live_engine import world_points
 pytest.importorskip("rclpy", reason="needs rclpy (the ROS 2 Kilted wheels in .venv)")
 bpy = pytest.importorskip("bpy", reason="needs Blender as a Python module")
 
-from apollo_blender_ros.live.mirror import Mirror, RobotBuilder  # noqa: E402
+from apollo_blender_core.live.mirror import Mirror, RobotBuilder  # noqa: E402
 
 INFO, IMAGE = "/camera/camera_info", "/camera/image_raw"
 TYPES = {INFO: "sensor_msgs/msg/CameraInfo", IMAGE: "sensor_msgs/msg/Image"}

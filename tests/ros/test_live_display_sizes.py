@@ -11,11 +11,11 @@ import pytest
 
 pytest.importorskip("rclpy", reason="needs rclpy (the ROS 2 Kilted wheels in .venv)")
 
+from apollo_blender_core.live.displays import SHOWN_FROM, camera_moved
+from apollo_blender_core.live.mirror import Mirror, RobotBuilder
 from apollo_blender_core.planning.displays import DisplayOptions
 from apollo_blender_core.planning.picture import PictureCamera, plan_picture_camera
 from apollo_blender_core.planning.scene_camera import sizing_boxes
-from apollo_blender_ros.live.displays import SHOWN_FROM, camera_moved
-from apollo_blender_ros.live.mirror import Mirror, RobotBuilder
 
 TYPES = {"scan": "sensor_msgs/msg/LaserScan", "odom": "nav_msgs/msg/Odometry", "path": "nav_msgs/msg/Path"}
 

@@ -15,7 +15,7 @@ from test_live_engine import world_points
 pytest.importorskip("rclpy", reason="needs rclpy (the ROS 2 Kilted wheels in .venv)")
 bpy = pytest.importorskip("bpy", reason="needs Blender as a Python module")
 
-from apollo_blender_ros.live.mirror import Mirror, RobotBuilder  # noqa: E402
+from apollo_blender_core.live.mirror import Mirror, RobotBuilder  # noqa: E402
 
 TYPES = {"path": "nav_msgs/msg/Path", "polygon": "geometry_msgs/msg/PolygonStamped",
          "pose": "geometry_msgs/msg/PoseStamped", "poses": "geometry_msgs/msg/PoseArray",

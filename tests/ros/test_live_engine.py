@@ -21,8 +21,8 @@ import pytest
 pytest.importorskip("rclpy", reason="needs rclpy (the ROS 2 Kilted wheels in .venv)")
 bpy = pytest.importorskip("bpy", reason="needs Blender as a Python module")
 
+from apollo_blender_core.live.mirror import LiveFrame  # noqa: E402
 from apollo_blender_ros.live.engine import LiveEngine, LiveSettings  # noqa: E402
-from apollo_blender_ros.live.mirror import LiveFrame  # noqa: E402
 from apollo_blender_ros.live.traffic import base_x, joint_positions, write_robot  # noqa: E402
 from apollo_blender_ros.synthetic_traffic import UR5_JOINTS  # noqa: E402
 
@@ -185,7 +185,7 @@ def test_marker_actions_follow_rviz() -> None:
     from rclpy.serialization import serialize_message
     from visualization_msgs.msg import Marker, MarkerArray
 
-    from apollo_blender_ros.live.markers import MarkerMirror
+    from apollo_blender_core.live.markers import MarkerMirror
 
     def marker(ns: str, ident: int, action: int = Marker.ADD, kind: int = Marker.LINE_STRIP) -> Marker:
         m = Marker(ns=ns, id=ident, type=kind, action=action)

@@ -15,9 +15,9 @@ from test_live_engine import Traffic, make_live_robot, matched, step_until, traf
 pytest.importorskip("rclpy", reason="needs rclpy (the ROS 2 Kilted wheels in .venv)")
 bpy = pytest.importorskip("bpy", reason="needs Blender as a Python module")
 
+from apollo_blender_core.live.markers import MarkerMirror  # noqa: E402
 from apollo_blender_core.planning.markers import MESH_RESOURCE  # noqa: E402
 from apollo_blender_ros.live.engine import LiveEngine, LiveSettings  # noqa: E402
-from apollo_blender_ros.live.markers import MarkerMirror  # noqa: E402
 
 STL = (b"solid m\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n"
        b"endsolid m\n")

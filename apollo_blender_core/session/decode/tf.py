@@ -1,4 +1,7 @@
-"""TF: decoding ``tf2_msgs/msg/TFMessage`` CDR and :class:`TFBuffer`, a transform tree queryable at any time.
+"""TF: decoding ``tf2_msgs/msg/TFMessage`` CDR, :class:`TFBuffer`, a transform tree queryable at any time, and
+:class:`NewestTF`, the tree of the newest transforms that a live view places things with. Both walk the tree the
+same way (:func:`frame_path`: up from each frame to their nearest common ancestor) and read a quaternion the same
+way.
 
 Time base: every TF sample is keyed by the **log time** of its message, the session's one timeline (the
 replay planner asks for transforms at log times). ``header.stamp`` is kept in :attr:`TFSamples.header_ns`.
@@ -17,7 +20,7 @@ Decoding groups messages of one layout (same frames) and reads their stamps and 
 from __future__ import annotations
 
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -282,6 +285,32 @@ def _matrices(translation: NDArray[np.float64], q: NDArray[np.float64]) -> NDArr
     return make_transform(unit_quaternion_to_matrix(q), translation)
 
 
+def frame_chain(frame: str, parent_of: Callable[[str], str | None]) -> list[str]:
+    """``[frame, parent, grandparent, ..., root]`` in a tree given by ``parent_of`` (None for a root); a loop in
+    bad data stops where it closes."""
+    chain = [frame]
+    seen = {frame}
+    while (parent := parent_of(chain[-1])) is not None:
+        if parent in seen:
+            break
+        chain.append(parent)
+        seen.add(parent)
+    return chain
+
+
+def frame_path(target: str, source: str, parent_of: Callable[[str], str | None]
+               ) -> tuple[list[str], list[str]] | None:
+    """The chains from ``target`` and from ``source`` up to their nearest common ancestor (each ends with it), in
+    the tree given by ``parent_of``; None when the frames are not connected. ``T_target_source`` is the inverse of
+    the product along the first times the product along the second."""
+    up_source, up_target = frame_chain(source, parent_of), frame_chain(target, parent_of)
+    in_target = set(up_target)
+    common = next((f for f in up_source if f in in_target), None)
+    if common is None:
+        return None
+    return up_target[: up_target.index(common) + 1], up_source[: up_source.index(common) + 1]
+
+
 class TFBuffer:
     """The TF tree of a session: dynamic and static transforms, queryable at any log time.
 
@@ -366,16 +395,13 @@ class TFBuffer:
     def __len__(self) -> int:
         return len(self._frames)
 
+    def _parent(self, frame: str) -> str | None:
+        edge = self._edges.get(frame)
+        return None if edge is None else edge.parent
+
     def _chain(self, frame: str) -> list[str]:
         """[frame, parent, grandparent, ..., root]."""
-        chain = [frame]
-        seen = {frame}
-        while (edge := self._edges.get(chain[-1])) is not None:
-            if edge.parent in seen:  # a cycle in bad data: stop there
-                break
-            chain.append(edge.parent)
-            seen.add(edge.parent)
-        return chain
+        return frame_chain(frame, self._parent)
 
     def _edge_at(self, child: str, stamps: NDArray[np.int64]) -> NDArray[np.float64]:
         """(T, 4, 4) T_parent_child at the stamps."""
@@ -410,13 +436,10 @@ class TFBuffer:
             return np.broadcast_to(np.eye(4), (stamps.shape[0], 4, 4)).copy()
         if target not in self._frames or source not in self._frames:
             return None
-        up_source, up_target = self._chain(source), self._chain(target)
-        in_target = set(up_target)
-        common = next((f for f in up_source if f in in_target), None)
-        if common is None:
+        path = frame_path(target, source, self._parent)
+        if path is None:
             return None
-        source_part = up_source[: up_source.index(common) + 1]
-        target_part = up_target[: up_target.index(common) + 1]
+        target_part, source_part = path
         T_common_source = self._to_ancestor(source_part, stamps)
         T_common_target = self._to_ancestor(target_part, stamps)
         return np.asarray(invert_transform(T_common_target) @ T_common_source, dtype=np.float64)
@@ -429,3 +452,45 @@ class TFBuffer:
     def __repr__(self) -> str:
         static = sum(e.static for e in self._edges.values())
         return f"TFBuffer({len(self._frames)} frames, {len(self._edges) - static} dynamic and {static} static edges)"
+
+
+class NewestTF:
+    """The tree of the newest transforms: one parent per child (the newest message's, as tf2), dynamic and static
+    alike, each edge the newest sample fed (:meth:`feed`); what a live view places its robot, markers and displays
+    with. Lookups walk the tree as :meth:`TFBuffer.lookup` does."""
+
+    def __init__(self) -> None:
+        self.edges: dict[str, tuple[str, NDArray[np.float64]]] = {}  # child -> (parent, T_parent_child)
+
+    def feed(self, datas: Sequence[bytes]) -> None:
+        """Take the transforms of raw TFMessage CDR ``datas`` (arrival order: the newest wins)."""
+        samples = decode_tf_messages(datas, np.zeros(len(datas), dtype=np.int64))
+        if not len(samples):
+            return
+        matrices = _matrices(samples.translation, _normalize_quaternions(samples.rotation))
+        for parent, child, T in zip(samples.parent, samples.child, matrices, strict=True):
+            if child and child != parent:
+                self.edges[child] = (parent, T)
+
+    def parent(self, frame: str) -> str | None:
+        """The parent of ``frame``, None for a root or an unknown frame."""
+        edge = self.edges.get(frame)
+        return None if edge is None else edge[0]
+
+    def root(self, frame: str) -> str:
+        """The root of ``frame``'s tree (``frame`` itself when TF does not know it)."""
+        return frame_chain(_frame(frame), self.parent)[-1]
+
+    def _to_ancestor(self, chain: list[str]) -> NDArray[np.float64]:
+        T = np.eye(4)
+        for child in chain[:-1]:
+            T = self.edges[child][1] @ T
+        return T
+
+    def lookup(self, target_frame: str, source_frame: str) -> NDArray[np.float64] | None:
+        """(4, 4) ``T_target_source`` with the newest transforms, or None when the frames are not connected."""
+        path = frame_path(_frame(target_frame), _frame(source_frame), self.parent)
+        if path is None:
+            return None
+        T_common_target, T_common_source = (self._to_ancestor(chain) for chain in path)
+        return np.asarray(invert_transform(T_common_target) @ T_common_source, dtype=np.float64)

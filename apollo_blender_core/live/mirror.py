@@ -22,7 +22,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ApolloBlenderError
-from apollo_blender_core.model.transforms import pose_matrices
+from apollo_blender_core.live.displays import DisplayMirror
+from apollo_blender_core.live.markers import LiveMarker, MarkerKey, MarkerMirror
+from apollo_blender_core.model.robot import Robot
 from apollo_blender_core.planning.displays import DisplayOptions, DisplayTrack
 from apollo_blender_core.planning.inputs import RobotDescriptions
 from apollo_blender_core.planning.picture import PictureCamera
@@ -30,9 +32,7 @@ from apollo_blender_core.planning.replay_robots import RobotSource, robots_for_r
 from apollo_blender_core.session.assets import AssetCollector
 from apollo_blender_core.session.decode.jointstate import JointStateLayouts, decode_joint_states
 from apollo_blender_core.session.decode.string_msg import decode_string_cdr
-from apollo_blender_core.session.decode.tf import decode_tf_messages
-from apollo_blender_ros.live.displays import DisplayMirror
-from apollo_blender_ros.live.markers import LiveMarker, MarkerKey, MarkerMirror
+from apollo_blender_core.session.decode.tf import NewestTF
 
 FloatArray = NDArray[np.float64]
 
@@ -108,53 +108,10 @@ class JointMirror:
                     self.values[name] = value
             self.stamp_ns = stamp_ns
 
-    def q(self, robot: Any) -> FloatArray:
-        """``(robot.num_dofs,)``: the robot's zero configuration with every joint known here filled in."""
-        q = np.array(robot.zero_configuration(), dtype=np.float64).reshape(-1)
-        for i, name in enumerate(robot.dof_names):
-            value = self.values.get(str(name))
-            if value is not None:
-                q[i] = value
-        return q
-
-
-class TFMirror:
-    """The newest transform of every child frame (dynamic and static alike: one parent per child, as tf2)."""
-
-    def __init__(self) -> None:
-        self.edges: dict[str, tuple[str, FloatArray]] = {}
-
-    def feed(self, datas: Sequence[bytes]) -> None:
-        samples = decode_tf_messages(datas, np.zeros(len(datas), dtype=np.int64))
-        if not len(samples):
-            return
-        matrices = pose_matrices(samples.translation, samples.rotation)
-        for parent, child, T in zip(samples.parent, samples.child, matrices, strict=True):
-            if child and child != parent:
-                self.edges[child] = (parent, T)
-
-    def to_root(self, frame: str) -> tuple[str, FloatArray]:
-        """(the root of ``frame``'s tree, ``T_root_frame``)."""
-        T, seen = np.eye(4), {frame}
-        while frame in self.edges:
-            parent, T_parent_frame = self.edges[frame]
-            if parent in seen:  # a loop: stop where it closes
-                break
-            seen.add(parent)
-            T, frame = T_parent_frame @ T, parent
-        return frame, T
-
-    def lookup(self, target: str, source: str) -> FloatArray | None:
-        """``T_target_source`` with the newest transforms, or None when the frames are not connected."""
-        target_root, T_root_target = self.to_root(target)
-        source_root, T_root_source = self.to_root(source)
-        if target_root != source_root:
-            return None
-        R_t = T_root_target[:3, :3].T
-        inverse = np.eye(4)
-        inverse[:3, :3], inverse[:3, 3] = R_t, -R_t @ T_root_target[:3, 3]
-        result: FloatArray = inverse @ T_root_source
-        return result
+    def q(self, robot: Robot) -> FloatArray:
+        """``(robot.num_dofs,)``: the robot's zero configuration with every joint known here filled in (the joint
+        mapping replay uses, :meth:`~apollo_blender_core.model.robot.Robot.q_from_joint_positions`)."""
+        return robot.q_from_joint_positions(list(self.values), list(self.values.values()))
 
 
 class RobotBuilder:
@@ -239,7 +196,7 @@ class Mirror:
         self.builder = builder
         self.requested_fixed_frame = fixed_frame.lstrip("/") if fixed_frame else None
         self.joints = JointMirror()
-        self.tf = TFMirror()
+        self.tf = NewestTF()
         self.markers = MarkerMirror(package_paths=builder.package_paths, log=builder.log)
         self.displays = DisplayMirror(display_options, report=builder.log)
         self._taken = 0
@@ -270,8 +227,8 @@ class Mirror:
             return self.requested_fixed_frame
         source = self.builder.source
         if source is None:
-            return self.tf.to_root(next(iter(self.tf.edges), ""))[0] if self.tf.edges else ""
-        return self.tf.to_root(str(source.robot.root_link))[0]
+            return self.tf.root(next(iter(self.tf.edges))) if self.tf.edges else ""
+        return self.tf.root(str(source.robot.root_link))
 
     def frame(self, now_ns: int | None = None, camera: PictureCamera | None = None) -> LiveFrame:
         """The frame of everything fed so far (and what changed since the last frame); display sizes in pixels are
