@@ -55,6 +55,7 @@ def test_every_malformed_topic_is_named_in_one_warning_and_counted(replayed: tup
     assert ("  warning: /uncalibrated/image_raw: its CameraInfo topic /uncalibrated/camera_info has no message that "
             "can be shown") in summary
     assert "display /points (points): 5 messages received, 5 shown, " in summary
+    assert "display /echoes (points): 5 messages received, 5 shown, 15 points" in summary  # first echoes
     assert "Traceback" not in summary and "error:" not in summary
 
 

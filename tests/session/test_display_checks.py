@@ -312,7 +312,7 @@ def test_reading_skips_each_malformed_topic_with_one_line_naming_count_and_first
     assert [p for p in session.problems if p.startswith("/near_unit_goal:")] == [
         "/near_unit_goal: orientation (0, 0, 0, 0.98) of norm 0.98 is normalised (as RViz does); 5 of 5 message(s) "
         "read needed it"]
-    for good in ("/points", "/scan", "/big_endian_points", "/k_unset/camera_info", "/near_unit_goal"):
+    for good in ("/points", "/scan", "/big_endian_points", "/echoes", "/k_unset/camera_info", "/near_unit_goal"):
         assert len(session.displays[good].messages) == MESSAGES and session.displays[good].skipped == 0, good
 
 
@@ -390,3 +390,25 @@ def test_images_of_encodings_no_display_shows_are_rejected() -> None:
     assert rejected("/camera/image_raw", yuv) == ("encoding 'yuv422' cannot be shown (use rgb8, bgr8, mono8, mono16 "
                                                   "or a single-channel depth image)")
     assert shown("/camera/image_raw", depth).message.encoding == "32FC1"
+
+
+def test_multi_echo_scans_follow_the_scan_rule() -> None:
+    from support.display_messages import multi_echo_laser_scan
+
+    multi = "sensor_msgs/msg/MultiEchoLaserScan"
+
+    def rejected_echo(message: Any) -> str:
+        with pytest.raises(NotShownError) as info:
+            decode_shown(multi, cdr(message, multi))
+        return str(info.value)
+
+    good = multi_echo_laser_scan([[1.0, 2.0], [3.0], [1.5, 2.5, 4.0]], [[1.0, 2.0], [np.nan], [1.0, 1.0, 1.0]])
+    checked = decode_shown(multi, cdr(good, multi))
+    assert len(checked.message.points) == 5 and checked.note.startswith("1 point(s) with a non-finite intensity")
+    nan_angle = copy.deepcopy(good)
+    nan_angle.angle_min = NAN
+    assert rejected_echo(nan_angle) == "angle_min nan is not finite"
+    assert rejected_echo(multi_echo_laser_scan([[1.0], [2.0]], angle_increment=0.0)) == "angle_increment 0 for 2 rays"
+    assert rejected_echo(multi_echo_laser_scan([])) == "empty: a scan of 0 rays"
+    assert rejected_echo(multi_echo_laser_scan([[20.0], [np.nan, 30.0]])).startswith(
+        "no valid returns among its 2 rays")

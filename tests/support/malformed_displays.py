@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from support.display_messages import T, pose
-from support.display_session import T0, S, display_message, write_robot_session
+from support.display_messages import T, multi_echo_laser_scan, pose
+from support.display_session import T0, S, display_message, header, write_robot_session
 
 NAN = float("nan")
 MESSAGES = 5
@@ -101,6 +101,14 @@ def _empty_scan(ns: int, k: int) -> Any:
     return message
 
 
+def _echoes(increment: float) -> Callable[[int, int], Any]:
+    def build(ns: int, k: int) -> Any:
+        message = multi_echo_laser_scan([[1.0, 2.0], [1.5], [2.0, 3.0]], angle_increment=increment)
+        message.header = header(ns, "lidar")
+        return message
+    return build
+
+
 def _nan_trajectory(ns: int, k: int) -> Any:
     message = display_message("/display_planned_path", ns, 0)
     message.trajectory[0].joint_trajectory.points[1].positions = np.array([NAN])
@@ -137,6 +145,8 @@ MALFORMED: dict[str, tuple[str, Callable[[int, int], Any], str]] = {
     "/bad/scan_zero_increment": ("sensor_msgs/msg/LaserScan", _changed("/scan", _set("angle_increment", 0.0)),
                                  "angle_increment 0 for 20 rays"),
     "/bad/scan_empty": ("sensor_msgs/msg/LaserScan", _empty_scan, "empty: a scan of 0 rays"),
+    "/bad/echoes_zero_increment": ("sensor_msgs/msg/MultiEchoLaserScan", _echoes(0.0),
+                                   "angle_increment 0 for 3 rays"),
     "/bad/map_zero_resolution": ("nav_msgs/msg/OccupancyGrid", _changed("/map", _set("info.resolution", 0.0)),
                                  "resolution 0 m is not positive"),
     "/bad/map_nan_origin": ("nav_msgs/msg/OccupancyGrid", _map_origin_nan, "origin position (nan, 0, 0) is not finite"),
@@ -152,6 +162,7 @@ GOOD: dict[str, tuple[str, Callable[[int, int], Any]]] = {
     "/points": ("sensor_msgs/msg/PointCloud2", _good("/points")),
     "/scan": ("sensor_msgs/msg/LaserScan", _good("/scan")),
     "/big_endian_points": ("sensor_msgs/msg/PointCloud2", _big_endian_cloud),
+    "/echoes": ("sensor_msgs/msg/MultiEchoLaserScan", _echoes(0.2)),
     "/k_unset/camera_info": ("sensor_msgs/msg/CameraInfo", _info(True, False)),
     "/k_unset/image_raw": ("sensor_msgs/msg/Image", _image),
     "/uncalibrated/image_raw": ("sensor_msgs/msg/Image", _image),
