@@ -2,8 +2,8 @@
 
 Workbench picks one colour source per scene (``scene.display.shading.color_type``). Its *Attribute* mode
 (``'VERTEX'``) shows the active colour attribute of each evaluated mesh, and it is the only mode that shows
-per-point colours (clouds, scans, meshes coloured per vertex), so the paper look uses it and brings every other
-colour there too:
+per-point colours (clouds, scans, meshes coloured per vertex), so the paper look uses it wherever some object has
+such colours (:func:`shows_attribute_colors`) and brings every other colour there too:
 
 - world displays write their per-vertex colours into ``apollo_color`` (:mod:`.displays.spans`);
 - maps and images are meshes of cells coloured per face corner (:mod:`.displays.maps`);
@@ -111,6 +111,17 @@ def _socket(sockets: Any, identifier: str) -> Any:
 def _input_identifier(tree: Any, name: str) -> str:
     return str(next(item.identifier for item in tree.interface.items_tree
                     if getattr(item, "in_out", None) == "INPUT" and item.name == name))
+
+
+def shows_attribute_colors(obj: Any) -> bool:
+    """Whether ``obj`` shows colours of its own that only Workbench's *Attribute* mode shows: a world display
+    (per point), a mesh shown with its colour attribute (per vertex: mesh files, markers with per-point colours) or
+    a mesh of another material that carries one (map and image cells)."""
+    if obj.type != "MESH" or COLOR_ATTRIBUTE not in obj.data.color_attributes:
+        return False
+    own = [m for m in obj.data.materials if m is not None]
+    return (obj.modifiers.get(DISPLAY_MODIFIER) is not None or obj.get(MESH_COLORS_PROPERTY, 0.0) > 0.5
+            or (bool(own) and not any(m.get(MATERIAL_MARKER) for m in own)))
 
 
 def shows_object_color(obj: Any) -> bool:

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.blender import compat
-from apollo_blender_core.blender.attribute_colors import show_object_colors
+from apollo_blender_core.blender.attribute_colors import show_object_colors, shows_attribute_colors
 from apollo_blender_core.blender.displays.points import MESH_POINTS_INPUT
 from apollo_blender_core.blender.displays.spans import set_display_input
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, assign_shared_material
@@ -430,8 +430,9 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     light with soft shadows cast from above onto the ground plane (its colour raised by
     :data:`WORKBENCH_GROUND_GAIN`) and cavity; its *Attribute* colour mode, which shows per-point colours, with
     every object's colour brought there (:mod:`apollo_blender_core.blender.attribute_colors`), and points drawn as
-    mesh spheres (it draws point clouds grey). When some visible object is translucent it shows ``obj.color`` with
-    alpha instead (the *Attribute* mode is opaque), in flat light, because its studio light greys out colours seen
+    mesh spheres (it draws point clouds grey). When no visible object has colours of its own (per point, per vertex,
+    per cell) it shows ``obj.color`` directly, and when some visible object is translucent it shows ``obj.color``
+    with alpha (the *Attribute* mode is opaque), in flat light, because its studio light greys out colours seen
     through alpha. EEVEE: soft shadows. ``quality`` (``draft``, ``preview``, ``final``) picks the Workbench
     anti-aliasing: ``draft`` one pass with the post-process filter (FXAA), so text edges stay smooth at 1 sample,
     and no cast shadows (on software OpenGL they cost about eight times the rest of a Workbench frame).
@@ -469,8 +470,10 @@ def _workbench_look(scene: Any, quality: str) -> None:
     shading = scene.display.shading
     translucent = _has_translucent_objects(scene)
     shading.light = "FLAT" if translucent else "STUDIO"
-    shading.color_type = "OBJECT" if translucent else "VERTEX"
-    if not translucent:
+    # object colours alone: Workbench shows them itself (the modifiers would cost 3-4x a frame of 2000 markers)
+    attribute_mode = not translucent and any(shows_attribute_colors(obj) for obj in _visible_mesh_like(scene))
+    shading.color_type = "VERTEX" if attribute_mode else "OBJECT"
+    if attribute_mode:
         show_object_colors(scene)
     shading.studio_light = "Default"
     shading.use_world_space_lighting = False

@@ -19,6 +19,7 @@ from mathutils import Vector  # noqa: E402
 
 from apollo_blender_core.blender import render  # noqa: E402
 from apollo_blender_core.blender import scene as scene_helpers  # noqa: E402
+from apollo_blender_core.blender.attribute_colors import OBJECT_COLOR_MODIFIER  # noqa: E402
 from apollo_blender_core.blender.displays import add_arrows, add_points, add_polyline  # noqa: E402
 from apollo_blender_core.blender.displays.maps import add_textured_plane  # noqa: E402
 from apollo_blender_core.blender.primitives import BlenderCubeSet, flush_primitives  # noqa: E402
@@ -169,3 +170,21 @@ def test_a_scene_without_a_world_renders_on_white(tmp_path: Path) -> None:
     pixels = image_pixels(out)[..., :3]
     assert pixels[1, 1].min() > 0.97 and pixels[-2, -2].min() > 0.97, "the background is not white"
     assert (pixels[..., 1] > pixels[..., 0] + 0.3).any(), "the green path does not show"
+
+
+def test_object_colours_alone_stay_in_workbench_object_mode_without_modifiers() -> None:
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    cubes = BlenderCubeSet(3)
+    cubes.set_cubes(np.zeros((1, 3, 3)), [1], colors=[BLUE, RED, GREEN])
+    flush_primitives()
+    scene_helpers.add_ground_plane(points=[[-1, -1, 0], [1, 1, 1]])
+    scene.render.engine = "BLENDER_WORKBENCH"
+    scene_helpers.apply_look(scene, "draft")
+    assert scene.display.shading.color_type == "OBJECT"
+    assert not any(obj.modifiers for obj in scene.objects)
+    add_points([[0.0, 0.0, 1.0]], colors=RED)  # a colour of its own: the Attribute mode, object colours brought there
+    scene_helpers.apply_look(scene, "draft")
+    assert scene.display.shading.color_type == "VERTEX"
+    cube_objects = [obj for obj in scene.objects if obj.name.startswith("CubeSet")]
+    assert len(cube_objects) == 3 and all(obj.modifiers.get(OBJECT_COLOR_MODIFIER) for obj in cube_objects)
