@@ -40,5 +40,10 @@ class RenderError(ApolloBlenderError):
     """A render that cannot run (missing engine, EGL, bad settings)."""
 
 
-class OutputPathError(ApolloBlenderError):
+class OptionError(ApolloBlenderError):
+    """A value of an option (command line, add-on field or ROS parameter) that cannot be read; the message names
+    the value and the form it must take."""
+
+
+class OutputPathError(OptionError):
     """An output path that cannot be written (found before any work starts)."""

@@ -13,7 +13,9 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from apollo_blender_core.cli.options import check_output_path
 from apollo_blender_core.errors import SessionError
+from apollo_blender_core.model.urdf import package_path_entry
 from apollo_blender_core.session.decode.camera import COMPRESSED_IMAGE_TYPE, IMAGE_TYPE
 from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS
 from apollo_blender_core.session.decode.occupancy import OCCUPANCY_GRID_TYPE
@@ -162,10 +164,11 @@ def parse_package_paths(entries: Iterable[str]) -> tuple[tuple[tuple[str, Path],
     """Split ``package_paths`` entries into ``pkg=/dir`` mappings and bare folders holding packages.
 
     ``ur_description=/robots/ur5/ur_description`` resolves ``package://ur_description/x`` to
-    ``/robots/ur5/ur_description/x``; a bare ``/robots/ur5`` resolves it to ``/robots/ur5/ur_description/x``.
+    ``/robots/ur5/ur_description/x`` (read as ``--package-path`` reads it); a bare ``/robots/ur5`` resolves it to
+    ``/robots/ur5/ur_description/x``.
 
     Raises:
-        SessionError: an entry with an empty package name or folder.
+        OptionError: a mapping that is not ``pkg=/dir`` or whose folder does not exist.
     """
     mappings: list[tuple[str, Path]] = []
     roots: list[Path] = []
@@ -174,36 +177,21 @@ def parse_package_paths(entries: Iterable[str]) -> tuple[tuple[tuple[str, Path],
         if not text:
             continue
         if "=" in text:
-            pkg, _, folder = text.partition("=")
-            if not pkg.strip() or not folder.strip():
-                raise SessionError(
-                    f"package_paths entry {entry!r} is not 'pkg=/dir': "
-                    "write e.g. 'ur_description=/path/to/ur_description'"
-                )
-            mappings.append((pkg.strip(), Path(os.path.expanduser(folder.strip()))))
+            mappings.append(package_path_entry(text))
         else:
             roots.append(Path(os.path.expanduser(text)))
     return tuple(mappings), tuple(roots)
 
 
 def check_output_writable(output: Path) -> Path:
-    """The absolute output path, after checking that its folder exists and is writable.
+    """The absolute session path, once it is sure the recorder can write it (as ``-o`` is checked); the folders
+    above it that do not exist yet are made.
 
     Raises:
-        SessionError: folder missing, not a folder, not writable, or the path is an existing folder.
+        OutputPathError: the path is a folder, or no file can be created there.
     """
-    path = Path(os.path.expanduser(str(output))).absolute()
-    if path.is_dir():
-        raise SessionError(f"output {str(path)!r} is a folder: give a file name such as {path / default_output_name()}")
-    folder = path.parent
-    if not folder.exists():
-        raise SessionError(
-            f"cannot write the session to {str(path)!r}: folder {str(folder)!r} does not exist; create it first"
-        )
-    if not folder.is_dir():
-        raise SessionError(f"cannot write the session to {str(path)!r}: {str(folder)!r} is not a folder")
-    if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise SessionError(f"cannot write the session to {str(path)!r}: permission denied; choose a writable output")
+    path = check_output_path(output, option="output")
+    path.parent.mkdir(parents=True, exist_ok=True)
     return path
 
 

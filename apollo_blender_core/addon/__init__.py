@@ -14,19 +14,11 @@ from typing import Any, ClassVar
 
 
 def parse_package_paths(text: str) -> dict[str, Path]:
-    """``"pkg=dir; other=dir2"`` -> {pkg: Path(dir), ...} (``;`` or newlines between entries)."""
-    from apollo_blender_core.errors import ReplayError
+    """``"pkg=dir; other=dir2"`` -> {pkg: Path(dir), ...}: a package path field read as ``--package-path`` reads
+    each entry (``;``, commas or new lines between entries)."""
+    from apollo_blender_core.model.urdf import package_paths_from_text
 
-    out: dict[str, Path] = {}
-    for item in text.replace("\n", ";").split(";"):
-        item = item.strip()
-        if not item:
-            continue
-        name, sep, folder = item.partition("=")
-        if not sep or not name.strip() or not folder.strip():
-            raise ReplayError(f"package path {item!r} must look like pkg=/path/to/folder")
-        out[name.strip()] = Path(folder.strip()).expanduser()
-    return out
+    return package_paths_from_text(text)
 
 
 def _bag_path(filepath: str) -> Path:

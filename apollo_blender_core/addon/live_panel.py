@@ -173,6 +173,7 @@ def _make_classes() -> tuple[Any, ...]:
         def execute(self, context: Any) -> set[str]:
             from apollo_blender_core.blender.live import LiveView
             from apollo_blender_core.errors import ApolloBlenderError
+            from apollo_blender_core.model.urdf import package_paths_from_text
 
             settings = context.scene.apollo_live
             session.error = ""
@@ -188,7 +189,7 @@ def _make_classes() -> tuple[Any, ...]:
                 engine = module.LiveEngine(module.LiveSettings(
                     domain_id=settings.domain_id, discovery_range=settings.discovery_range,
                     topics=tuple(settings.topics.split()),
-                    package_paths=module.package_paths_from_text(settings.package_paths),
+                    package_paths=package_paths_from_text(settings.package_paths),
                     display_options=display_options),
                     log=session.log)
                 engine.connect()

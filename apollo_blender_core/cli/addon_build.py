@@ -29,6 +29,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from apollo_blender_core.cli.options import OUTPUT
 from apollo_blender_core.errors import ApolloBlenderError
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
@@ -255,7 +256,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         description="Write apollo_blender-<version>-<platform>.zip (e.g. apollo_blender-0.1.0-linux_x64.zip), "
                     "installable with Blender's Preferences > Get Extensions > Install from Disk. The wheels "
                     "it bundles are downloaded for Blender's Python 3.11 with pip.")
-    build.add_argument("-o", "--output", default=".", metavar="DIR", help="folder for the zips (default: .)")
+    OUTPUT.add(build, what="the zips into this folder", note="default: .", metavar="DIR", default=".")
     build.add_argument("--platform", choices=["all", *PLATFORM_TAGS], default=None,
                        help="the platform to build for, or all (default: this machine's)")
     build.add_argument("--wheel-dir", metavar="DIR", type=Path, default=None,

@@ -13,7 +13,16 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from apollo_blender_core.cli.common import add_quality_arguments, check_output_path, quality_of
+from apollo_blender_core.cli.options import (
+    FRAMES,
+    OUTPUT,
+    QUIET,
+    SCHEDULER,
+    WORKERS,
+    add_quality_arguments,
+    check_output_path,
+    quality_of,
+)
 from apollo_blender_core.errors import RenderError
 from apollo_blender_core.render_farm.plan import DEVICES
 
@@ -36,13 +45,12 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("scene", metavar="SCENE.blend", help="the scene to render")
-    p.add_argument("-o", "--output", required=True, metavar="OUT",
-                   help="a folder for the PNG frames, or OUT.mp4 (frames go in OUT_frames/ beside it)")
-    p.add_argument("--frames", metavar="A:B", help="frames to render, inclusive; negatives count from the end "
-                                                   "(default: the scene's frame range)")
+    OUTPUT.add(p, what="the PNG frames into this folder, or OUT.mp4 (frames go in OUT_frames/ beside it)",
+               metavar="OUT", required=True)
+    FRAMES.add(p, note="default: the scene's frame range")
     add_quality_arguments(p)  # --quality draft|preview|final, --engine, --samples, --resolution
     add_farm_arguments(p)
-    p.add_argument("--quiet", action="store_true", help="no progress bar, only the summary")
+    QUIET.add(p)
     p.set_defaults(func=run_render)
     # let "--frames -30:-1" through: argparse takes a leading "-" for an option unless it looks like a number
     p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?\d*:-?\d*$")
@@ -52,12 +60,10 @@ def add_farm_arguments(parser: argparse.ArgumentParser) -> None:
     """Where and how the frames are rendered: ``--workers``/``--scheduler``, ``--chunk``, ``--device``,
     ``--threads``, ``--ship`` (shared by ``render`` and ``replay --render``)."""
     where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="N",
-                       help="the most workers of an embedded Dask cluster on this machine, each with a Blender "
+    WORKERS.add(where, note="here the workers of an embedded Dask cluster on this machine, each with a Blender "
                             "process; it starts one and adds the others only when the job's frames pay for their "
-                            "start-up (default: one per core)")
-    where.add_argument("--scheduler", metavar="ADDRESS",
-                       help="a running Dask scheduler, e.g. tcp://host:8786 (`dask scheduler` + `dask worker`)")
+                            "start-up")
+    SCHEDULER.add(where)
     parser.add_argument("--chunk", type=int, metavar="K", help="frames per task (default: ~4 tasks per worker)")
     parser.add_argument("--device", choices=DEVICES, default="cpu",
                         help="Cycles device; auto takes a GPU where Blender finds one (default: cpu)")
@@ -70,27 +76,26 @@ def add_farm_arguments(parser: argparse.ArgumentParser) -> None:
 
 def settings_from_args(args: argparse.Namespace) -> RenderSettings:
     """The :class:`RenderSettings` of parsed ``render`` arguments (checks them)."""
-    from apollo_blender_core.render_farm import RenderSettings, parse_resolution
+    from apollo_blender_core.render_farm import RenderSettings
 
     if args.chunk is not None and args.chunk < 1:
         raise RenderError(f"--chunk must be >= 1, got {args.chunk}")
     if args.workers is not None and args.workers < 1:
         raise RenderError(f"--workers must be >= 1, got {args.workers}")
     threads = args.threads
-    quality = quality_of(args, parse_resolution)
+    quality = quality_of(args)
     return RenderSettings(engine=quality.engine, samples=quality.samples, resolution=quality.resolution,
                           device=args.device, threads=threads, quality=quality.look)
 
 
 def run_render(args: argparse.Namespace) -> int:
     """The ``render`` command: returns the exit code."""
-    from apollo_blender_core.render_farm import parse_frame_range
     from apollo_blender_core.render_farm.job import check_scene_path
     from apollo_blender_core.render_farm.plan import output_paths
 
     check_output_path(args.output, kind="file" if Path(args.output).suffix.lower() == ".mp4" else "folder")
     settings = settings_from_args(args)
-    frames = parse_frame_range(args.frames)
+    frames = args.frames or (None, None)
     scene = check_scene_path(Path(args.scene))
     output_paths(Path(args.output))
     return render_on_farm(args, scene, Path(args.output), settings, frames)

@@ -11,14 +11,20 @@ import dataclasses
 import math
 import re
 import sys
-import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from apollo_blender_core.cli.common import (
+from apollo_blender_core.cli.options import (
+    FRAMES,
+    OUTPUT,
+    PACKAGE_PATH,
+    QUIET,
+    URDD,
+    URDF,
+    VERBOSE,
     add_quality_arguments,
-    add_verbose_argument,
     check_output_path,
+    package_paths_of,
     quality_of,
 )
 from apollo_blender_core.cli.render import add_farm_arguments, farm_requested, render_replay_on_farm
@@ -28,6 +34,9 @@ from apollo_blender_core.planning.displays.model import COLOR_MODES, DisplayOpti
 from apollo_blender_core.planning.displays.style import with_style
 from apollo_blender_core.planning.framing import AUTO_GROUND
 from apollo_blender_core.session.decode.multiecho import ECHO_MODES
+
+if TYPE_CHECKING:
+    from apollo_blender_core.planning.replay import FrameSpan
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -48,12 +57,10 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("input", metavar="INPUT", help="session .mcap, ROS 1 .bag, ROS 2 bag folder or bare .mcap")
-    p.add_argument("-o", "--output", metavar="SCENE.blend", help="write the scene to this .blend file")
+    OUTPUT.add(p, what="the scene to this .blend file", metavar="SCENE.blend")
     p.add_argument("--render", metavar="OUT", help="render to OUT.png (one frame; a range gives OUT_####.png) or "
                                                    "OUT.mp4; without -o no .blend is kept")
-    p.add_argument("--frames", metavar="A:B", help="frames to render, inclusive, Blender numbering from 1; negative "
-                                                   "counts from the end (-1:-1 = the last frame). A still renders A "
-                                                   "(default: the last frame)")
+    FRAMES.add(p, note="a still renders A (default: the last frame)")
     p.add_argument("--legend", action="store_true",
                    help="draw a colour bar of each colour-mapped display (field, range, units) onto the rendered "
                         "PNG stills (needs Pillow)")
@@ -86,15 +93,16 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     trail.add_argument("--no-trail", dest="trail", action="store_const", const=[],
                        help="no trail, not even the default one")
     source = p.add_mutually_exclusive_group()
-    source.add_argument("--urdf", metavar="FILE", help="robot URDF/xacro when the session has no robot_description")
-    source.add_argument("--urdd", metavar="DIR", help="a URDD robot folder to spawn instead of building one")
-    p.add_argument("--package-path", action="append", default=[], metavar="PKG=DIR",
-                   help="resolve package://PKG/... to DIR/... (repeatable)")
-    p.add_argument("--hulls", action="store_true", help="also build convex hulls in the URDD")
-    p.add_argument("--decomposition", action="store_true", help="also build convex decompositions in the URDD")
+    URDF.add(source)
+    URDD.add(source)
+    PACKAGE_PATH.add(p)
+    p.add_argument("--hulls", action=argparse.BooleanOptionalAction, default=False,
+                   help="also build convex hulls in the URDD (default: no)")
+    p.add_argument("--decomposition", action=argparse.BooleanOptionalAction, default=False,
+                   help="also build convex decompositions in the URDD (default: no)")
     p.add_argument("--cache-dir", metavar="DIR", help="URDD cache (default: ~/.cache/apollo_blender/urdd)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar, only the summary")
-    add_verbose_argument(p)
+    QUIET.add(p)
+    VERBOSE.add(p)
     add_quality_arguments(p)  # --quality draft|preview|final, --engine, --samples, --resolution
     add_display_arguments(p)
     add_farm_arguments(p)  # --render OUT.mp4 on a Dask cluster (docs/render.md)
@@ -200,33 +208,12 @@ def display_sizes(args: argparse.Namespace) -> dict[str, Any]:
     return fields
 
 
-def parse_resolution(text: str) -> tuple[int, int]:
-    """``"1280x720"`` -> (1280, 720)."""
-    try:
-        width, height = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise ReplayError(f"--resolution must be WIDTHxHEIGHT, e.g. 1280x720; got {text!r}") from None
-    if width < 1 or height < 1:
-        raise ReplayError(f"--resolution must be positive, got {text!r}")
-    return width, height
-
-
-def parse_frames(text: str | None, first: int, last: int) -> tuple[int, int] | None:
-    """``"A:B"`` (inclusive; negatives count from the end, -1 = last) -> absolute frames clipped to the range
+def parse_frames(frames: str | FrameSpan | None, first: int, last: int) -> tuple[int, int] | None:
+    """``--frames`` (inclusive; negatives count from the end, -1 = last) -> absolute frames clipped to the range
     (:func:`~apollo_blender_core.planning.replay.frame_range`)."""
     from apollo_blender_core.planning.replay import frame_range
 
-    return frame_range(text, first, last)
-
-
-def parse_package_paths(items: list[str]) -> dict[str, Path]:
-    out: dict[str, Path] = {}
-    for item in items:
-        name, sep, folder = item.partition("=")
-        if not sep or not name or not folder:
-            raise ReplayError(f"--package-path must be PKG=DIR, got {item!r}")
-        out[name] = Path(folder).expanduser()
-    return out
+    return frame_range(frames, first, last)
 
 
 def robot_notes(robot_sources: list[Any], *, verbose: bool) -> list[str]:
@@ -243,30 +230,30 @@ def robot_notes(robot_sources: list[Any], *, verbose: bool) -> list[str]:
 
 
 class _Stages:
-    """A progress bar over the replay's stages, plus wall time per stage."""
+    """A progress bar over the replay's stages, timed by the planning's :class:`StageClock`."""
 
     def __init__(self, names: list[str], quiet: bool) -> None:
+        from apollo_blender_core.planning.stages import StageClock
         from apollo_blender_core.progress import Progress
 
         self.bar = Progress(len(names), desc="replay", unit="stage", enabled=not quiet)
-        self.times: dict[str, float] = {}
-        self._name: str | None = None
-        self._t = time.perf_counter()
+        self.clock = StageClock(self._advance)
+        self._running = False
 
-    def start(self, name: str) -> None:
-        self.finish()
-        self._name = name
-        self._t = time.perf_counter()
+    def _advance(self, name: str) -> None:
+        if self._running:
+            self.bar.update(1)
+        self._running = True
         self.bar.set_description(name)
 
-    def finish(self) -> None:
-        if self._name is not None:
-            self.times[self._name] = time.perf_counter() - self._t
-            self.bar.update(1)
-            self._name = None
+    def start(self, name: str) -> None:
+        self.clock.begin(name)
 
     def close(self) -> None:
-        self.finish()
+        self.clock.end()
+        if self._running:
+            self.bar.update(1)
+            self._running = False
         self.bar.close()
 
 
@@ -282,10 +269,10 @@ def run_replay(args: argparse.Namespace) -> int:
         check_output_path(args.render, suffixes=(".png", ".mp4"), option="--render")
     if args.legend and not (args.render and Path(args.render).suffix.lower() == ".png"):
         raise ReplayError("--legend draws on rendered stills: give --render OUT.png")
-    quality = quality_of(args, parse_resolution)
+    quality = quality_of(args)
     options = ReplayOptions(fps=args.fps, start_s=args.start, end_s=args.end, speed=args.speed,
                             fixed_frame=args.fixed_frame)
-    package_paths = parse_package_paths(args.package_path)
+    package_paths = package_paths_of(args)
     display_options, display_topics = display_choice(args)
     still = bool(args.render) and args.render.lower().endswith(".png")
     video = bool(args.render) and args.render.lower().endswith(".mp4")

@@ -7,17 +7,25 @@ import argparse
 import datetime as dt
 import json
 from collections.abc import Mapping
+from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from apollo_blender_core.cli.common import (
-    add_command_group,
-    add_json_argument,
-    add_package_path_argument,
+from apollo_blender_core.cli.common import add_command_group
+from apollo_blender_core.cli.options import (
+    JSON,
+    OUTPUT,
+    PACKAGE_PATH,
+    QUIET,
+    URDF,
+    XACRO_ARG,
+    add_positional_alias,
     check_output_path,
     package_paths_of,
+    parse_xacro_args,
+    require_output,
 )
 
 if TYPE_CHECKING:
@@ -25,21 +33,8 @@ if TYPE_CHECKING:
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
-    """Add ``convert``, ``info`` and ``session {repair,extract-assets}`` to ``subparsers``."""
-    convert = subparsers.add_parser(
-        "convert",
-        help="turn any rosbag into a self-contained session file (meshes embedded)",
-        description="Read a ROS 1 .bag, a ROS 2 bag folder (sqlite3/mcap, split), a bare .mcap or a session, and "
-        "write a session: every topic as CDR (rosbag2 MCAP conventions) plus every mesh and texture file the "
-        "robot description needs, attached. The description is the bag's /robot_description or --urdf.",
-    )
-    convert.add_argument("bag", metavar="BAG", help="the bag (file or ROS 2 bag folder)")
-    convert.add_argument("-o", "--output", required=True, metavar="SESSION.mcap", help="the session file to write")
-    convert.add_argument("--urdf", metavar="FILE", help="URDF/xacro to use as the robot description")
-    add_package_path_argument(convert, uses="package:// mesh URIs")
-    convert.add_argument("--no-meshes", action="store_true", help="do not embed meshes and textures")
-    convert.add_argument("--quiet", action="store_true", help="no progress bar, only the summary line")
-    convert.set_defaults(func=run_convert)
+    """Add ``convert``, ``info`` and ``session {convert,repair,extract-assets}`` to ``subparsers``."""
+    add_convert_parser(subparsers)
 
     info = subparsers.add_parser(
         "info",
@@ -50,14 +45,15 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "problems met while reading.",
     )
     info.add_argument("path", metavar="PATH", help="a session, .mcap, .db3, .bag or ROS 2 bag folder")
-    add_package_path_argument(info, uses="package:// mesh URIs the session does not carry")
-    add_json_argument(info)
+    PACKAGE_PATH.add(info)
+    JSON.add(info)
     info.set_defaults(func=run_info)
 
     _, session_commands = add_command_group(
-        subparsers, "session", help="session file tools (repair, extract-assets)", dest="session_command",
+        subparsers, "session", help="session file tools (convert, repair, extract-assets)", dest="session_command",
         metavar="SESSION_COMMAND",
     )
+    add_convert_parser(session_commands)
     repair = session_commands.add_parser(
         "repair",
         help="rewrite a truncated session (recorder killed) as a complete file",
@@ -65,7 +61,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "complete file with summary and index. The input is left unchanged.",
     )
     repair.add_argument("input", metavar="IN", help="the damaged .mcap")
-    repair.add_argument("output", metavar="OUT", help="the repaired .mcap to write")
+    output = OUTPUT.add(repair, what="the repaired session to this .mcap file", metavar="OUT.mcap")
+    add_positional_alias(repair, "OUT", output)
     repair.set_defaults(func=run_repair)
     extract = session_commands.add_parser(
         "extract-assets",
@@ -74,8 +71,30 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "DIR/package/pkg/m.dae). Unsafe names (.., links) are skipped, never written outside DIR.",
     )
     extract.add_argument("session", metavar="SESSION", help="the session file")
-    extract.add_argument("folder", metavar="DIR", help="the folder to write into")
+    output = OUTPUT.add(extract, what="the files into this folder", metavar="DIR")
+    add_positional_alias(extract, "DIR", output)
     extract.set_defaults(func=run_extract_assets)
+
+
+def add_convert_parser(subparsers: argparse._SubParsersAction[Any]) -> None:
+    """``convert`` (top level, and as ``session convert``)."""
+    convert = subparsers.add_parser(
+        "convert",
+        help="turn any rosbag into a self-contained session file (meshes embedded)",
+        description="Read a ROS 1 .bag, a ROS 2 bag folder (sqlite3/mcap, split), a bare .mcap or a session, and "
+        "write a session: every topic as CDR (rosbag2 MCAP conventions) plus every mesh and texture file the "
+        "robot description needs, attached. The description is the bag's /robot_description or --urdf.",
+    )
+    convert.add_argument("bag", metavar="BAG", help="the bag (file or ROS 2 bag folder)")
+    OUTPUT.add(convert, what="the session to this .mcap file", metavar="SESSION.mcap", required=True)
+    URDF.add(convert)
+    PACKAGE_PATH.add(convert)
+    XACRO_ARG.add(convert)
+    convert.add_argument("--meshes", action=argparse.BooleanOptionalAction, default=True,
+                         help="embed the robot's meshes and textures (default: yes)")
+    QUIET.add(convert)
+    JSON.add(convert)
+    convert.set_defaults(func=run_convert)
 
 
 def run_convert(args: argparse.Namespace) -> int:
@@ -87,9 +106,15 @@ def run_convert(args: argparse.Namespace) -> int:
         args.output,
         urdf=args.urdf,
         package_paths=package_paths_of(args),
-        embed_meshes=not args.no_meshes,
+        xacro_args=parse_xacro_args(args.xacro_arg),
+        embed_meshes=args.meshes,
         progress=not args.quiet,
     )
+    if args.json:
+        data = asdict(report)
+        data["output"] = str(report.output)
+        print(json.dumps(data, indent=2))
+        return 0
     print(
         f"wrote {report.output}: {report.messages} messages on {len(report.topics)} topics, "
         f"{report.assets} assets ({report.asset_bytes / 1e6:.1f} MB)"
@@ -250,9 +275,10 @@ def run_info(args: argparse.Namespace) -> int:
 def run_repair(args: argparse.Namespace) -> int:
     from apollo_blender_core.session.repair import repair_session
 
-    report = repair_session(args.input, args.output, progress=True)
+    output = require_output(args, "OUT.mcap")
+    report = repair_session(args.input, output, progress=True)
     state = "was already complete" if report.complete else "was damaged"
-    print(f"{args.input} {state}; wrote {args.output}: {report.messages} messages on {report.channels} channels, "
+    print(f"{args.input} {state}; wrote {output}: {report.messages} messages on {report.channels} channels, "
           f"{report.attachments} attachments, {report.metadata} metadata records")
     for problem in report.problems:
         print(f"note: {problem}")
@@ -264,7 +290,7 @@ def run_extract_assets(args: argparse.Namespace) -> int:
     from apollo_blender_core.session.reader import read_session
 
     session = read_session(args.session)
-    extracted = extract_assets(session.assets, args.folder)
+    extracted = extract_assets(session.assets, require_output(args, "DIR"))
     print(f"wrote {len(extracted.paths)} files under {extracted.folder}")
     for pkg, folder in sorted(extracted.package_paths.items()):
         print(f"  --package-path {pkg}={folder}")

@@ -5,16 +5,25 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from apollo_blender_core.cli.common import (
-    add_command_group,
-    add_json_argument,
-    add_package_path_argument,
-    add_verbose_argument,
+from apollo_blender_core.cli.common import add_command_group
+from apollo_blender_core.cli.options import (
+    JSON,
+    OUTPUT,
+    PACKAGE_PATH,
+    QUIET,
+    VERBOSE,
+    WORKERS,
+    XACRO_ARG,
+    add_alias,
     check_output_path,
     package_paths_of,
+    parse_xacro_args,
 )
+
+if TYPE_CHECKING:
+    from apollo_blender_core.model.robot import Robot
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -31,19 +40,26 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "original, plain, convex-hull and convex-decomposition mesh modules (STL, OBJ, GLB), in the layout "
         "apollo-toolbox-py reads. Decompositions are cached by mesh content; an unchanged rebuild returns at once.",
     )
-    build.add_argument("source", metavar="SOURCE", help="a .urdf/.xml/.xacro file")
-    build.add_argument("-o", "--output", required=True, metavar="ROOT", help="the resources root to write into")
+    build.add_argument("source", metavar="URDF", help="a .urdf/.xml/.xacro file")
+    OUTPUT.add(build, what="the URDD into this resources root", metavar="ROOT", required=True)
     build.add_argument("--name", help="robot folder name (default: the URDF's <robot name>)")
-    add_package_path_argument(build)
-    build.add_argument("--no-decomposition", action="store_true", help="skip convex decompositions (the slow step)")
-    build.add_argument("--no-meshes", action="store_true", help="write the kinematic modules only")
-    build.add_argument("--jobs", type=int, default=None, metavar="N", help="decomposition worker processes")
-    build.add_argument("--cache-dir", default=None, metavar="DIR", help="decomposition cache (default: user cache)")
-    build.add_argument("--no-cache", action="store_true", help="do not read or write the decomposition cache")
+    PACKAGE_PATH.add(build)
+    XACRO_ARG.add(build)
+    build.add_argument("--decomposition", action=argparse.BooleanOptionalAction, default=True,
+                       help="build convex decompositions, the slow step (default: yes)")
+    build.add_argument("--meshes", action=argparse.BooleanOptionalAction, default=True,
+                       help="write the mesh modules; --no-meshes writes the kinematic modules only (default: yes)")
+    add_alias(build, "--jobs", WORKERS.add(build, note="here the decomposition's"))
+    cache = build.add_argument("--decomposition-cache", default=None, metavar="DIR",
+                               help="where decompositions are cached by mesh content (default: the user cache)")
+    add_alias(build, "--cache-dir", cache)
+    no_cache = build.add_argument("--no-decomposition-cache", action="store_true",
+                                  help="do not read or write the decomposition cache")
+    add_alias(build, "--no-cache", no_cache)
     build.add_argument("--force", action="store_true", help="rebuild even if the folder is up to date")
-    build.add_argument("--no-progress", action="store_true", help="no progress bars")
-    add_verbose_argument(build)
-    add_json_argument(build, help="print the build report as JSON")
+    add_alias(build, "--no-progress", QUIET.add(build))
+    VERBOSE.add(build)
+    JSON.add(build)
     build.set_defaults(func=run_build)
 
     info = commands.add_parser(
@@ -53,7 +69,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "given a resources root, list its robots.",
     )
     info.add_argument("directory", metavar="DIR", help="a URDD robot folder (<root>/<name>) or a resources root")
-    add_json_argument(info)
+    JSON.add(info)
     info.set_defaults(func=run_info)
 
 
@@ -62,21 +78,27 @@ def run_build(args: argparse.Namespace) -> int:
 
     from apollo_blender_core.errors import URDDError
     from apollo_blender_core.urdd import build_urdd
-    if args.jobs is not None and args.jobs < 1:
-        raise URDDError(f"--jobs must be at least 1, got {args.jobs}")
+    if args.workers is not None and args.workers < 1:
+        raise URDDError(f"--workers must be at least 1, got {args.workers}")
     check_output_path(args.output, kind="folder")
-    cache: str | bool = False if args.no_cache else (args.cache_dir or True)
+    cache: str | bool = False if args.no_decomposition_cache else (args.decomposition_cache or True)
+    source: str | Robot = args.source
+    xacro_args = parse_xacro_args(args.xacro_arg)
+    if xacro_args:
+        from apollo_blender_core.model.loading import load_urdf_robot
+
+        source = load_urdf_robot(args.source, package_paths=package_paths_of(args), xacro_args=xacro_args)
     report = build_urdd(
-        args.source,
+        source,
         args.output,
         package_paths=package_paths_of(args),
         name=args.name,
-        decomposition=not args.no_decomposition,
-        jobs=args.jobs,
-        progress=not args.no_progress,
+        decomposition=args.decomposition,
+        jobs=args.workers,
+        progress=not args.quiet,
         cache_dir=cache,
         force=args.force,
-        meshes=not args.no_meshes,
+        meshes=args.meshes,
     )
     if args.json:
         data = asdict(report)

@@ -22,7 +22,7 @@ from typing import Any
 
 from lxml import etree
 
-from apollo_blender_core.errors import URDFError
+from apollo_blender_core.errors import OptionError, URDFError
 
 __all__ = [
     "JOINT_TYPES",
@@ -31,6 +31,8 @@ __all__ = [
     "condense_warnings",
     "expand_xacro",
     "find_package",
+    "package_path_entry",
+    "package_paths_from_text",
     "parse_package_paths",
     "parse_urdf_text",
     "read_urdf_source",
@@ -352,23 +354,44 @@ def _describe(exc: BaseException) -> str:
     return text or type(exc).__name__
 
 
-def parse_package_paths(entries: Iterable[str] | None) -> dict[str, Path]:
-    """Turn CLI entries ``["pkg=dir", ...]`` into ``{pkg: Path(dir)}``.
+def package_path_entry(entry: str) -> tuple[str, Path]:
+    """``"pkg=dir"`` -> ``("pkg", /absolute/dir)``: the one reading of a package path, whether it comes from
+    ``--package-path``, an add-on field or a ROS parameter. Spaces around either side are dropped, ``~`` expands.
 
     Raises:
-        URDFError: an entry without ``=``, with an empty name, or whose folder does not exist.
+        OptionError: an entry without ``=``, with an empty name, or whose folder does not exist.
+    """
+    name, sep, folder = entry.partition("=")
+    name, folder = name.strip(), folder.strip()
+    if not sep or not name or not folder:
+        raise OptionError(f"package path {entry!r} is not of the form PKG=DIR, e.g. ur_description=/src/ur_desc")
+    path = Path(folder).expanduser()
+    if not path.is_dir():
+        raise OptionError(f"package path {entry!r}: folder {folder!r} does not exist")
+    return name, path.resolve()
+
+
+def parse_package_paths(entries: Iterable[str | tuple[str, Path]] | None) -> dict[str, Path]:
+    """``["pkg=dir", ...]`` (or entries :func:`package_path_entry` already read) -> ``{pkg: Path(dir)}``.
+
+    Raises:
+        OptionError: as :func:`package_path_entry`.
     """
     result: dict[str, Path] = {}
     for entry in entries or ():
-        name, sep, folder = entry.partition("=")
-        name, folder = name.strip(), folder.strip()
-        if not sep or not name or not folder:
-            raise URDFError(f"package path {entry!r} is not of the form PKG=DIR, e.g. ur_description=/src/ur_desc")
-        path = Path(folder).expanduser()
-        if not path.is_dir():
-            raise URDFError(f"package path {entry!r}: folder {folder!r} does not exist")
-        result[name] = path.resolve()
+        name, path = package_path_entry(entry) if isinstance(entry, str) else entry
+        result[name] = path
     return result
+
+
+def package_paths_from_text(text: str) -> dict[str, Path]:
+    """``"pkg=dir; other=dir2"`` (``;``, commas or new lines between entries; the form of an add-on field or a
+    one-string ROS parameter) -> ``{pkg: Path(dir)}``.
+
+    Raises:
+        OptionError: as :func:`package_path_entry`.
+    """
+    return parse_package_paths(item for item in re.split(r"[;,\n]", text) if item.strip())
 
 
 def find_package(

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from apollo_blender_core.errors import RenderError
+from apollo_blender_core.errors import OptionError, RenderError
 
 ENGINES = ("workbench", "eevee", "cycles")
 
@@ -47,6 +47,21 @@ ENGINE_SAMPLES: dict[str, dict[str, int | None]] = {
 }
 """Samples of each engine at each quality, when ``samples`` is not given (None: the look's own anti-aliasing)."""
 DEFAULT_QUALITY = "preview"
+
+
+def parse_resolution(text: str) -> tuple[int, int]:
+    """``"1280x720"`` -> ``(1280, 720)``: the one reading of a render size (``--resolution``).
+
+    Raises:
+        OptionError: text that is not WIDTHxHEIGHT of positive whole numbers.
+    """
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise OptionError(f"the resolution must be WIDTHxHEIGHT, e.g. 1280x720; got {text!r}") from None
+    if width < 1 or height < 1:
+        raise OptionError(f"the resolution must be positive, got {text!r}")
+    return width, height
 
 
 def resolve_quality(

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.errors import OptionError, ReplayError
 from apollo_blender_core.planning.inputs import JointStatesLike, SessionLike, TransformTree
 from apollo_blender_core.planning.markers import (
     DEFAULT_MAX_POINTS,
@@ -177,37 +177,65 @@ def frame_stamps(start_ns: int, end_ns: int, fps: float, speed: float = 1.0) -> 
     return stamps
 
 
-def frame_range(text: str | None, first: int, last: int) -> tuple[int, int] | None:
-    """``"A:B"`` (inclusive Blender frames; negatives count from the end, -1 = the last; ``"A"`` = ``"A:A"``; an
-    empty side = that end) -> absolute frames clipped to ``first..last``; None for None.
+#: A frame range as given: ``(A, B)``, inclusive; None = that end of the frames; negatives count from the end.
+FrameSpan = tuple[int | None, int | None]
+
+
+def parse_frame_range(text: str | None) -> FrameSpan:
+    """``"A:B"`` -> ``(A, B)``: the one reading of a frame range (``--frames``), checked before the frames are
+    known. Inclusive Blender frames; negatives count from the end (-1 = the last); ``"A"`` = ``"A:A"``; an empty
+    side = that end; None = every frame.
 
     Raises:
-        ReplayError: text that is not ``A:B`` of integers, an end before the start, or a range outside the frames.
+        OptionError: text that is not ``A:B`` of integers, or whose end is before its start.
     """
     if text is None:
-        return None
+        return None, None
     parts = text.split(":")
     if len(parts) == 1:
-        parts = [parts[0], parts[0]]
+        parts = parts * 2
     if len(parts) != 2:
-        raise ReplayError(f"--frames must be A:B (e.g. 1:120 or -1:-1), got {text!r}")
-    count = last - first + 1
+        raise OptionError(f"the frame range must be A:B (e.g. 1:120, 10:, -1:-1), got {text!r}")
+    try:
+        a, b = (int(part) if part.strip() else None for part in parts)
+    except ValueError:
+        raise OptionError(f"the frame range must be integers A:B, got {text!r}") from None
+    if a is not None and b is not None and (a < 0) == (b < 0) and b < a:
+        raise OptionError(f"the frame range {text} ends before it starts")
+    return a, b
 
-    def absolute(part: str, default: int) -> int:
-        if part.strip() == "":
-            return default
-        try:
-            value = int(part)
-        except ValueError:
-            raise ReplayError(f"--frames must be integers A:B, got {text!r}") from None
-        return last + 1 + value if value < 0 else value
 
-    a, b = absolute(parts[0], first), absolute(parts[1], last)
+def absolute_frames(wanted: FrameSpan, first: int, last: int) -> tuple[int, int]:
+    """``wanted`` (from :func:`parse_frame_range`) as absolute frames of ``first..last``, not clipped."""
+    def absolute(value: int | None, default: int) -> int:
+        return default if value is None else last + 1 + value if value < 0 else value
+
+    return absolute(wanted[0], first), absolute(wanted[1], last)
+
+
+def frame_range(frames: str | FrameSpan | None, first: int, last: int) -> tuple[int, int] | None:
+    """``frames`` (``"A:B"`` or what :func:`parse_frame_range` read) -> absolute frames clipped to
+    ``first..last``; None for None.
+
+    Raises:
+        OptionError: text that is not a frame range.
+        ReplayError: an end before the start, or a range outside the frames.
+    """
+    if frames is None:
+        return None
+    wanted = parse_frame_range(frames) if isinstance(frames, str) else frames
+    a, b = absolute_frames(wanted, first, last)
+    shown = _shown(wanted)
     if b < a:
-        raise ReplayError(f"--frames {text}: the end is before the start")
+        raise ReplayError(f"--frames {shown}: the end is before the start")
     if b < first or a > last:
-        raise ReplayError(f"--frames {text} is outside the replayed frames {first}..{last} ({count} frames)")
+        raise ReplayError(f"--frames {shown} is outside the replayed frames {first}..{last} "
+                          f"({last - first + 1} frames)")
     return max(a, first), min(b, last)
+
+
+def _shown(wanted: FrameSpan) -> str:
+    return f"{'' if wanted[0] is None else wanted[0]}:{'' if wanted[1] is None else wanted[1]}"
 
 
 def _check_plan_size(t0: int, t1: int, span_start: int, topics: list[TopicSpan], robots: Sequence[Robot],

@@ -19,8 +19,6 @@ from apollo_blender_core.render_farm.plan import (
     RenderSettings,
     chunk_frames,
     frame_name,
-    parse_frame_range,
-    parse_resolution,
     scene_digest,
 )
 
@@ -33,8 +31,6 @@ __all__ = [
     "dashboard_link",
     "farm_client",
     "frame_name",
-    "parse_frame_range",
-    "parse_resolution",
     "render_scene",
     "scene_digest",
 ]

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from apollo_blender_core.errors import RenderError
 from apollo_blender_core.planning.quality import ENGINES, QUALITIES
+from apollo_blender_core.planning.replay import FrameSpan, absolute_frames
 
 LOOPBACK = "127.0.0.1"  # the only address the embedded cluster serves (its dashboard) on
 DEVICES = ("cpu", "cuda", "optix", "hip", "metal", "oneapi", "auto")
@@ -69,43 +70,10 @@ class RenderSettings:
         return hashlib.sha256(text.encode()).hexdigest()[:SETTINGS_DIGEST_CHARS]
 
 
-def parse_resolution(text: str) -> tuple[int, int]:
-    """``"640x480"`` -> ``(640, 480)``."""
-    try:
-        width, height = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise RenderError(f"the resolution must be WIDTHxHEIGHT, e.g. 1280x720; got {text!r}") from None
-    if width < 1 or height < 1:
-        raise RenderError(f"the resolution must be positive, got {text!r}")
-    return width, height
-
-
-def parse_frame_range(text: str | None) -> tuple[int | None, int | None]:
-    """``"A:B"`` -> ``(A, B)`` (inclusive; either may be empty = the scene's first / last frame; ``"A"`` = one
-    frame; negative numbers count from the end, -1 = the last). Checked before the scene is known; resolve it
-    against the scene with :func:`resolve_frame_range`."""
-    if text is None:
-        return None, None
-    parts = text.split(":")
-    if len(parts) == 1:
-        parts = parts * 2
-    if len(parts) != 2:
-        raise RenderError(f"the frame range must be A:B (e.g. 1:120, 10:, -30:-1), got {text!r}")
-    try:
-        a, b = (int(part) if part.strip() else None for part in parts)
-    except ValueError:
-        raise RenderError(f"the frame range must be integers A:B, got {text!r}") from None
-    if a is not None and b is not None and (a < 0) == (b < 0) and b < a:
-        raise RenderError(f"the frame range {text} ends before it starts")
-    return a, b
-
-
-def resolve_frame_range(wanted: tuple[int | None, int | None], first: int, last: int) -> list[int]:
-    """The frames of ``wanted`` (from :func:`parse_frame_range`) within the scene's ``first..last``."""
-    def absolute(value: int | None, default: int) -> int:
-        return default if value is None else last + 1 + value if value < 0 else value
-
-    a, b = absolute(wanted[0], first), absolute(wanted[1], last)
+def resolve_frame_range(wanted: FrameSpan, first: int, last: int) -> list[int]:
+    """The frames of ``wanted`` (from :func:`~apollo_blender_core.planning.replay.parse_frame_range`) within the
+    scene's ``first..last``."""
+    a, b = absolute_frames(wanted, first, last)
     shown = f"{'' if wanted[0] is None else wanted[0]}:{'' if wanted[1] is None else wanted[1]}"
     if b < a:
         raise RenderError(f"the frame range {shown} ends before it starts in the scene's frames {first}..{last}")

@@ -112,6 +112,7 @@ def convert_bag(
     *,
     urdf: str | os.PathLike[str] | None = None,
     package_paths: Mapping[str, str | os.PathLike[str]] | None = None,
+    xacro_args: Mapping[str, str] | None = None,
     embed_meshes: bool = True,
     progress: bool = False,
 ) -> ConvertReport:
@@ -123,6 +124,7 @@ def convert_bag(
         urdf: a URDF/xacro file used as the robot description (written on ``/robot_description`` when the bag has
             none there, and used for the meshes); by default the bag's latest ``/robot_description``.
         package_paths: ``{pkg: folder}`` for ``package://`` mesh URIs (then ``AMENT_PREFIX_PATH``).
+        xacro_args: arguments of a ``.xacro`` ``urdf``.
         embed_meshes: attach every mesh/texture file the description(s) need.
         progress: show the progress on stderr (:class:`~apollo_blender_core.progress.Progress`).
 
@@ -138,7 +140,7 @@ def convert_bag(
     if urdf is not None:
         from apollo_blender_core.model.urdf import read_urdf_source
 
-        urdf_text, urdf_path = read_urdf_source(urdf, package_paths=package_paths)
+        urdf_text, urdf_path = read_urdf_source(urdf, package_paths=package_paths, xacro_args=xacro_args)
         urdf_dir = Path(urdf_path).parent if urdf_path is not None else None
     source = open_bag(bag)
     source.on_metadata = lambda name, record: check_session_version(record, bag) if name.startswith("apollo") else None

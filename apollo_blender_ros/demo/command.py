@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from apollo_blender_core.cli.options import OUTPUT, RESOLUTION, SAMPLES, add_alias
 from apollo_blender_core.errors import ApolloBlenderError
 
 # Child processes are started through this interpreter, so the demo works from any venv without PATH changes.
@@ -83,25 +84,15 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     )
     parser.add_argument("--duration", type=float, default=10.0, metavar="S",
                         help="seconds to record (default: 10, at most 600)")
-    parser.add_argument("--out", type=Path, default=Path("demo"), metavar="DIR",
-                        help="output folder (default: ./demo)")
+    output = OUTPUT.add(parser, what="the demo's files into this folder", note="default: ./demo", metavar="DIR",
+                        default="demo")
+    add_alias(parser, "--out", output)
     parser.add_argument("--no-render", action="store_true", help="stop after writing scene.blend")
-    parser.add_argument("--resolution", type=_resolution, default=(960, 540), metavar="WxH",
-                        help="preview image size (default: 960x540); the MP4 is half of it")
+    RESOLUTION.add(parser, note="here the preview still's, 960x540 by default; the MP4 is half of it",
+                   default=(960, 540))
     parser.add_argument("--fps", type=int, default=8, help="frames per second of the MP4 (default: 8)")
-    parser.add_argument("--samples", type=int, default=None, metavar="N",
-                        help="anti-aliasing samples of the preview (default: the preview quality's, 1 = fastest)")
+    SAMPLES.add(parser, note="here the preview still's; 1 = fastest")
     parser.set_defaults(func=run_demo_command)
-
-
-def _resolution(text: str) -> tuple[int, int]:
-    try:
-        width, height = (int(part) for part in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"resolution must look like 960x540, got {text!r}") from None
-    if not (16 <= width <= 8192 and 16 <= height <= 8192):
-        raise argparse.ArgumentTypeError(f"resolution {text!r} out of range: use 16..8192 pixels per side")
-    return width, height
 
 
 def run_demo_command(args: argparse.Namespace) -> int:
@@ -112,6 +103,8 @@ def run_demo_command(args: argparse.Namespace) -> int:
     if not 1 <= args.fps <= 120:
         raise DemoError(f"--fps {args.fps} is out of range: use 1..120")
     width, height = args.resolution
+    if not (16 <= width <= 8192 and 16 <= height <= 8192):
+        raise DemoError(f"--resolution {width}x{height} is out of range: use 16..8192 pixels per side")
     settings = DemoSettings(
         duration_s=args.duration,
         preview_resolution=(width, height),
@@ -120,7 +113,7 @@ def run_demo_command(args: argparse.Namespace) -> int:
         preview_samples=args.samples,
         render=not args.no_render,
     )
-    run_demo(DemoPaths(args.out), settings)
+    run_demo(DemoPaths(Path(args.output)), settings)
     return 0
 
 

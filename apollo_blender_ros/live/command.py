@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from apollo_blender_core.cli.options import OUTPUT, PACKAGE_PATH, check_output_path, package_paths_of
 from apollo_blender_core.errors import ApolloBlenderError
 from apollo_blender_ros.live import DISCOVERY_RANGES
 from apollo_blender_ros.topics import LIVE_TOPICS, describe_topics
@@ -44,12 +45,11 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     )
     p.add_argument("--duration", type=float, metavar="S",
                    help="seconds to mirror, counted from the first message (default: until Ctrl-C)")
-    p.add_argument("-o", "--output", metavar="SCENE.blend", help="write the scene to this .blend file (needs bpy)")
+    OUTPUT.add(p, what="the scene to this .blend file", note="needs bpy", metavar="SCENE.blend")
     p.add_argument("--record", metavar="SESSION.mcap", help="record every message into this session file")
     p.add_argument("--topics", nargs="+", default=[], metavar="TOPIC",
                    help=f"topics to mirror (default: {describe_topics(LIVE_TOPICS)})")
-    p.add_argument("--package-path", action="append", default=[], metavar="PKG=DIR",
-                   help="resolve package://PKG/... to DIR/... (repeatable; then the ament index)")
+    PACKAGE_PATH.add(p)
     p.add_argument("--domain-id", type=int, metavar="N", help="ROS domain (default: $ROS_DOMAIN_ID or 0)")
     p.add_argument("--discovery-range", choices=DISCOVERY_RANGES, default="localhost",
                    help="how far discovery reaches (default: localhost)")
@@ -63,8 +63,6 @@ def _check_args(args: argparse.Namespace) -> None:
         raise LiveError(f"--duration must be positive seconds, got {args.duration}")
     if not 1.0 <= args.rate <= 1000.0:
         raise LiveError(f"--rate {args.rate} is out of range: use 1..1000 steps per second")
-    if args.output and not str(args.output).endswith(".blend"):
-        raise LiveError(f"-o must name a .blend file, got {args.output!r}")
     if args.record and not str(args.record).endswith(".mcap"):
         raise LiveError(f"--record must name a .mcap session file, got {args.record!r}")
     if importlib.util.find_spec("rclpy") is None:
@@ -76,15 +74,12 @@ def _check_args(args: argparse.Namespace) -> None:
 
 def run_live(args: argparse.Namespace) -> int:
     """The ``live`` command: returns the exit code."""
-    from apollo_blender_core.cli.replay import parse_package_paths
-
-    _check_args(args)
-    package_paths = parse_package_paths(args.package_path)
-    from apollo_blender_ros.live.engine import LiveEngine, LiveSettings
-    from apollo_blender_ros.topics import check_output_writable
-
     if args.output:
-        check_output_writable(Path(args.output))
+        check_output_path(args.output, suffixes=(".blend",))
+    _check_args(args)
+    package_paths = package_paths_of(args)
+    from apollo_blender_ros.live.engine import LiveEngine, LiveSettings
+
     settings = LiveSettings(domain_id=args.domain_id, discovery_range=args.discovery_range, topics=tuple(args.topics),
                             package_paths=package_paths, fixed_frame=args.fixed_frame)
     engine = LiveEngine(settings, log=lambda line: print(line, file=sys.stderr, flush=True))

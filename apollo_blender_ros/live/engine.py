@@ -54,9 +54,7 @@ from apollo_blender_ros.topics import (
     RecorderConfig,
     TopicPlan,
     check_output_writable,
-    parse_package_paths,
     plan_topics,
-    split_list,
 )
 
 #: Most messages one step takes from one subscription (the history holds 10 s at 1 kHz; the rest waits a step).
@@ -143,18 +141,6 @@ def apply_discovery_range(discovery_range: str, env: Any = os.environ) -> None:
     env["ROS_LOCALHOST_ONLY"] = "1" if discovery_range == "localhost" else "0"
     if discovery_range == "localhost":
         env.setdefault("FASTDDS_DEFAULT_PROFILES_FILE", str(FASTDDS_PROFILE))
-
-
-def package_paths_from_text(text: str) -> dict[str, Path]:
-    """``"pkg=/dir; other=/dir2"`` (``;``, commas, spaces or newlines between entries) -> ``{pkg: Path}``.
-
-    Raises:
-        SessionError: an entry that is not ``pkg=/dir``.
-    """
-    mappings, roots = parse_package_paths(split_list(text.replace(";", " ")))
-    if roots:
-        raise SessionError(f"package path {str(roots[0])!r} must look like pkg=/path/to/folder")
-    return dict(mappings)
 
 
 def topic_config(topics: Sequence[str], graph: Mapping[str, Sequence[str]]) -> RecorderConfig:

@@ -14,14 +14,14 @@ from apollo_blender_core.cli.common import (
     package_paths_of,
     parse_xacro_args,
 )
-from apollo_blender_core.errors import URDFError
+from apollo_blender_core.errors import OptionError
 
 
 def test_xacro_args_accept_both_forms_and_name_bad_entries() -> None:
     assert parse_xacro_args(["a:=1", "b=x=y", " c :="]) == {"a": "1", "b": "x=y", "c": ""}
-    with pytest.raises(URDFError, match="'oops' is not of the form NAME:=VALUE"):
+    with pytest.raises(OptionError, match="'oops' is not of the form NAME:=VALUE"):
         parse_xacro_args(["oops"])
-    with pytest.raises(URDFError, match="not of the form"):
+    with pytest.raises(OptionError, match="not of the form"):
         parse_xacro_args([":=1"])
 
 
@@ -31,10 +31,10 @@ def test_package_paths_parse_the_same_for_every_parser(tmp_path: Path) -> None:
     args = parser.parse_args(["r.urdf", "--package-path", f"p={tmp_path}", "--package-path", f"q={tmp_path}"])
     assert package_paths_of(args) == {"p": tmp_path.resolve(), "q": tmp_path.resolve()}
     bare = argparse.ArgumentParser()
-    add_package_path_argument(bare, uses="meshes")
-    assert "for meshes; repeatable" in bare.format_help()
-    with pytest.raises(URDFError, match="folder '/no/such/dir' does not exist"):
-        package_paths_of(bare.parse_args(["--package-path", "p=/no/such/dir"]))
+    add_package_path_argument(bare)
+    assert bare._actions[-1].help == "where ROS package PKG lives, for package:// URIs and $(find PKG); repeatable"
+    with pytest.raises(OptionError, match="folder '/no/such/dir' does not exist"):  # read while parsing
+        bare.parse_args(["--package-path", "p=/no/such/dir"])
 
 
 @pytest.mark.parametrize("argv", [["robot", "info", "r.urdf"], ["urdd", "build", "r.urdf", "-o", "out"],

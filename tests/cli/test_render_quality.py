@@ -16,7 +16,6 @@ import pytest
 from apollo_blender_core.cli import build_parser
 from apollo_blender_core.cli.common import quality_of
 from apollo_blender_core.cli.render import settings_from_args
-from apollo_blender_core.cli.replay import parse_resolution
 from apollo_blender_core.errors import RenderError
 from apollo_blender_core.model.urdf import condense_warnings
 from apollo_blender_core.planning.quality import DEFAULT_QUALITY, QUALITY_PRESETS, RenderQuality, resolve_quality
@@ -54,8 +53,8 @@ def test_replay_and_render_read_the_same_options() -> None:
     parser = build_parser()
     replay = parser.parse_args(["replay", "in.mcap", "--render", "o.png", "--quality", "final", "--engine",
                                 "workbench", "--resolution", "64x48"])
-    assert quality_of(replay, parse_resolution) == RenderQuality("final", "workbench", None, (64, 48))  # the look's
-    assert quality_of(parser.parse_args(["replay", "in.mcap", "-o", "s.blend"]), parse_resolution) \
+    assert quality_of(replay) == RenderQuality("final", "workbench", None, (64, 48))  # the look's
+    assert quality_of(parser.parse_args(["replay", "in.mcap", "-o", "s.blend"])) \
         == QUALITY_PRESETS["preview"]
     farm = settings_from_args(parser.parse_args(["render", "s.blend", "-o", "out.mp4", "--quality", "draft",
                                                  "--workers", "1"]))

@@ -18,11 +18,11 @@ from apollo_blender_core.cli.replay import (
     add_display_arguments,
     display_choice,
     parse_frames,
-    parse_package_paths,
-    parse_resolution,
 )
-from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.errors import OptionError, ReplayError
+from apollo_blender_core.model.urdf import parse_package_paths
 from apollo_blender_core.planning.displays import DisplayOptions
+from apollo_blender_core.planning.quality import parse_resolution
 from apollo_blender_core.session import SessionWriter
 
 T0 = 1_700_000_000 * S
@@ -107,14 +107,16 @@ def test_frame_ranges_resolution_and_package_paths() -> None:
     assert parse_frames(":50", 1, 100) == (1, 50)
     assert parse_frames("90:500", 1, 100) == (90, 100)
     assert parse_frames(None, 1, 100) is None
-    for bad, message in [("5:2", "before the start"), ("a:b", "integers"), ("200:300", "outside"), ("1:2:3", "A:B")]:
-        with pytest.raises(ReplayError, match=message):
+    for bad, message in [("5:2", "before it starts"), ("a:b", "integers"), ("1:2:3", "A:B")]:
+        with pytest.raises(OptionError, match=message):
             parse_frames(bad, 1, 100)
+    with pytest.raises(ReplayError, match="outside"):
+        parse_frames("200:300", 1, 100)
     assert parse_resolution("640x480") == (640, 480)
-    with pytest.raises(ReplayError, match="WIDTHxHEIGHT"):
+    with pytest.raises(OptionError, match="WIDTHxHEIGHT"):
         parse_resolution("640")
-    assert parse_package_paths(["a=/x", "b=y"]) == {"a": Path("/x"), "b": Path("y")}
-    with pytest.raises(ReplayError, match="PKG=DIR"):
+    assert parse_package_paths(["a=/", "b=~"]) == {"a": Path("/"), "b": Path.home().resolve()}
+    with pytest.raises(OptionError, match="PKG=DIR"):
         parse_package_paths(["nodir"])
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import shared_data
 
-from apollo_blender_core.errors import URDFError
+from apollo_blender_core.errors import OptionError, URDFError
 from apollo_blender_core.model.loading import load_urdf_robot
 from apollo_blender_core.model.urdf import parse_package_paths, resolve_mesh_uri
 
@@ -182,9 +182,9 @@ def test_resolve_mesh_uri_search_order(tmp_path: Path, monkeypatch: pytest.Monke
 
 def test_parse_package_paths(tmp_path: Path) -> None:
     assert parse_package_paths([f"a={tmp_path}", f" b = {tmp_path} "]) == {"a": tmp_path, "b": tmp_path}
-    with pytest.raises(URDFError, match="PKG=DIR"):
+    with pytest.raises(OptionError, match="PKG=DIR"):
         parse_package_paths(["no_equals_sign"])
-    with pytest.raises(URDFError, match="does not exist"):
+    with pytest.raises(OptionError, match="does not exist"):
         parse_package_paths([f"a={tmp_path / 'nope'}"])
 
 

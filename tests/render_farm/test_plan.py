@@ -9,7 +9,9 @@ from pathlib import Path
 import pytest
 
 from apollo_blender_core.cli import main
-from apollo_blender_core.errors import RenderError
+from apollo_blender_core.errors import OptionError, RenderError
+from apollo_blender_core.planning.quality import parse_resolution
+from apollo_blender_core.planning.replay import parse_frame_range
 from apollo_blender_core.render_farm.cluster import check_scheduler_address
 from apollo_blender_core.render_farm.plan import (
     RenderSettings,
@@ -17,8 +19,6 @@ from apollo_blender_core.render_farm.plan import (
     default_chunk_size,
     frame_name,
     output_paths,
-    parse_frame_range,
-    parse_resolution,
     resolve_frame_range,
     scene_digest,
     workers_worth_adding,
@@ -56,7 +56,7 @@ def test_frame_ranges_resolve_against_the_scene() -> None:
     assert resolve_frame_range(parse_frame_range("10:"), 1, 12) == [10, 11, 12]
     assert resolve_frame_range(parse_frame_range("4"), 1, 12) == [4]
     for text, message in (("5:2", "ends before it starts"), ("a:b", "integers"), ("1:2:3", "must be A:B")):
-        with pytest.raises(RenderError, match=message):
+        with pytest.raises(OptionError, match=message):
             parse_frame_range(text)
     with pytest.raises(RenderError, match=r"outside the scene's frames 1\.\.12"):
         resolve_frame_range(parse_frame_range("10:20"), 1, 12)

@@ -115,7 +115,7 @@ def test_executable_runs_with_the_launch_files_parameters(tmp_path: Path, ros_en
     command = [script] if script else [sys.executable, "-m", "apollo_blender_ros.recorder"]
     values = {name: default for name, default, _ in launch_arguments()}
     values.update(output=str(tmp_path / "launched.mcap"), max_duration_s="1.5", status_period_s="0.5",
-                  package_paths="ur_description=/opt/nowhere,/opt/robots", extra_topics="/a,/b")
+                  package_paths=f"ur_description={tmp_path},/opt/robots", extra_topics="/a,/b")
     args = ["--ros-args"]
     for name, value in values.items():
         args += ["-p", f"{name}:={yaml_string(value)}"]
@@ -125,7 +125,7 @@ def test_executable_runs_with_the_launch_files_parameters(tmp_path: Path, ros_en
     assert "record_tf=True" in log and "embed_meshes=True" in log and "max_duration_s=1.5" in log
     assert "joint_states_topics=['/joint_states']" in log and "marker_topics=['*']" in log
     assert "extra_topics=['/a', '/b']" in log
-    assert "package_paths=['ur_description=/opt/nowhere', '/opt/robots']" in log
+    assert f"package_paths=['ur_description={tmp_path}', '/opt/robots']" in log
     assert "never published: /robot_description, /joint_states, /a, /b" in log
     from mcap.reader import make_reader
 

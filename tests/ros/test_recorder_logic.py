@@ -13,7 +13,7 @@ import pytest
 from conftest import shared_data
 from mcap.reader import make_reader
 
-from apollo_blender_core.errors import SessionError
+from apollo_blender_core.errors import OptionError, OutputPathError, SessionError
 from apollo_blender_core.session import SessionWriter
 from apollo_blender_core.session.assets import AssetCollector, description_uris, file_references, resolve_reference
 from apollo_blender_core.session.decode.string_msg import decode_string_cdr, encode_string_cdr, robot_name_of
@@ -227,33 +227,39 @@ def test_topic_names_and_lists() -> None:
 
 
 def test_package_paths_mappings_and_roots(tmp_path: Path) -> None:
-    mappings, roots = parse_package_paths(["ur_description=/robots/ur5/ur_description", str(tmp_path)])
-    assert mappings == (("ur_description", Path("/robots/ur5/ur_description")),)
+    (tmp_path / "ur_description").mkdir()
+    mappings, roots = parse_package_paths([f"ur_description={tmp_path / 'ur_description'}", str(tmp_path)])
+    assert mappings == (("ur_description", (tmp_path / "ur_description").resolve()),)
     assert roots == (tmp_path,)
-    with pytest.raises(SessionError, match="'pkg=/dir'"):
+    with pytest.raises(OptionError, match="PKG=DIR"):  # read as --package-path reads it
         parse_package_paths(["=/x"])
+    with pytest.raises(OptionError, match="does not exist"):
+        parse_package_paths([f"ur_description={tmp_path / 'nope'}"])
 
 
 def test_output_must_be_writable_before_anything_starts(tmp_path: Path) -> None:
     assert check_output_writable(tmp_path / "a.mcap") == (tmp_path / "a.mcap").absolute()
-    with pytest.raises(SessionError, match="does not exist; create it first"):
-        check_output_writable(tmp_path / "missing" / "a.mcap")
-    with pytest.raises(SessionError, match="is a folder"):
+    assert check_output_writable(tmp_path / "new" / "a.mcap") == tmp_path / "new" / "a.mcap"  # folders made
+    assert (tmp_path / "new").is_dir()
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(OutputPathError, match="is a file, so no folder can be made under it"):
+        check_output_writable(tmp_path / "file" / "a.mcap")
+    with pytest.raises(OutputPathError, match="is a folder"):
         check_output_writable(tmp_path)
 
 
 # -- parameters -----------------------------------------------------------------------------------------------
 
 
-def test_parameters_accept_strings_lists_and_numbers() -> None:
+def test_parameters_accept_strings_lists_and_numbers(tmp_path: Path) -> None:
     config = config_from_parameters(defaults(
         output="run.mcap", joint_states_topics="/a,/b", extra_topics=["/c"], max_duration_s=5, record_tf="false",
-        package_paths="ur_description=/x", embed_meshes="true",
+        package_paths=f"ur_description={tmp_path}", embed_meshes="true",
     ))
     assert config.output == Path("run.mcap")
     assert config.joint_states_topics == ("/a", "/b") and config.extra_topics == ("/c",)
     assert config.max_duration_s == 5.0 and config.record_tf is False and config.embed_meshes is True
-    assert config.package_paths == (("ur_description", Path("/x")),)
+    assert config.package_paths == (("ur_description", tmp_path.resolve()),)
     assert config_from_parameters(defaults()).output.name.startswith("apollo_session_")
 
 

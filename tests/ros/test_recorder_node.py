@@ -347,10 +347,11 @@ def _first_joint_state(path: Path) -> bytes:
 
 
 def test_unwritable_output_fails_before_subscribing(tmp_path: Path, ros_env: dict[str, str]) -> None:
-    result = subprocess.run(recorder_command(tmp_path / "no" / "such" / "folder" / "x.mcap"), env=ros_env,
+    (tmp_path / "file").write_text("not a folder")
+    result = subprocess.run(recorder_command(tmp_path / "file" / "x.mcap"), env=ros_env,
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2
-    assert "error: cannot write the session to" in result.stderr and "does not exist; create it first" in result.stderr
+    assert "error: output " in result.stderr and "is a file, so no folder can be made under it" in result.stderr
     assert "Traceback" not in result.stderr and "recording /" not in result.stderr
 
 
