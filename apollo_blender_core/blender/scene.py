@@ -406,6 +406,7 @@ def add_ground_plane(
     mesh.update()
     assign_shared_material(mesh)
     plane = bpy.data.objects.new(GROUND_NAME, mesh)
+    plane.display.show_shadows = False  # in Workbench it would shadow what lies under it (a map, a hanging cable)
     plane.location = (float(centre[0]), float(centre[1]), height)
     rgba = np.asarray(color, dtype=np.float64).reshape(-1)
     plane.color = [*[float(c) for c in rgba[:3]], float(rgba[3]) if rgba.size > 3 else 1.0]

@@ -188,3 +188,35 @@ def test_object_colours_alone_stay_in_workbench_object_mode_without_modifiers() 
     assert scene.display.shading.color_type == "VERTEX"
     cube_objects = [obj for obj in scene.objects if obj.name.startswith("CubeSet")]
     assert len(cube_objects) == 3 and all(obj.modifiers.get(OBJECT_COLOR_MODIFIER) for obj in cube_objects)
+
+
+def test_a_map_on_the_ground_casts_no_workbench_streaks(tmp_path: Path) -> None:
+    """Workbench's shadow volume of a flat plane drew a dashed dark line on the ground along the plane's edges: the
+    ground in a band just outside a (red) map lying on it is as light as the open ground."""
+    _engine_or_skip("WORKBENCH")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    cells = np.zeros((4, 4, 4), np.uint8)
+    cells[...] = (220, 40, 40, 255)
+    corners = np.array([[-0.6, -0.6, 0.01], [0.4, -0.6, 0.01], [0.4, 0.4, 0.01], [-0.6, 0.4, 0.01]])
+    add_textured_plane("map", TexturedPlane(corners, cells, *ALWAYS), scene.collection)
+    framed = [[-1.0, -1.0, 0.0], [1.0, 1.0, 0.2]]
+    scene_helpers.frame_camera(points=framed, resolution=(320, 240), elevation_deg=55.0)
+    scene_helpers.add_ground_plane(points=framed, size=3.0)
+    scene_helpers.set_world_color(scene_helpers.PAPER_BACKGROUND_RGB, scene_helpers.PAPER_AMBIENT)
+    out = render.render_still(tmp_path / "map.png", resolution=(320, 240), quality="preview")
+    pixels = image_pixels(out)[..., :3]
+    h, w = pixels.shape[:2]
+
+    def at(x: float, y: float) -> np.ndarray:
+        co = world_to_camera_view(scene, scene.camera, Vector((x, y, 0.0)))
+        return pixels[int(co.y * h), int(co.x * w)]
+
+    along = np.linspace(-0.55, 0.35, 40)
+    band = [at(x, y) for x in np.linspace(0.4, 0.5, 12) for y in along]
+    band += [at(x, y) for y in np.linspace(0.4, 0.5, 12) for x in along]
+    ground = [p for p in band if p[0] - p[1] < 0.03]  # not the map's red (nor its anti-aliased edge)
+    open_ground = float(np.median([at(0.8, y).mean() for y in along]))
+    darkest = min(float(p.mean()) for p in ground)
+    assert len(ground) > 0.5 * len(band) and darkest > open_ground - 0.05, \
+        f"streaks beside the map: {darkest:.3f} on ground of {open_ground:.3f}"

@@ -7,7 +7,8 @@ coordinates (0,0), (1,0), (1,1), (0,1)). The quads carry their cells' colour as 
 ``apollo_color`` (what Workbench shows) and texture coordinates into the picture; the material of each plane is an
 Image Texture with closest-pixel interpolation (cells and pixels stay crisp), drawn unlit (Emission) and mixed with
 Transparent by the texture's alpha (what Cycles and EEVEE show). The images are sRGB bytes packed into the
-``.blend``, which needs no file beside it.
+``.blend``, which needs no file beside it. The planes cast no Workbench shadow (a flat plane's shadow volume drew
+dashed streaks along its edges on the ground).
 
 A live view shows newer planes on the same objects (:func:`update_textured_planes`): the quads rebuilt in the same
 mesh, the texture's pixels written into its image (resized when the picture's size changed), which is packed again.
@@ -106,6 +107,7 @@ def add_textured_plane(name: str, plane: TexturedPlane, collection: Any) -> Any:
     write_cell_quads(mesh, plane)
     mesh.materials.append(texture_material(name, texture_image(name, plane.rgba)))
     obj = bpy.data.objects.new(name, mesh)
+    obj.display.show_shadows = False  # a flat picture casts no useful shadow; Workbench's drew streaks at its edges
     collection.objects.link(obj)
     animation.keyframe_visibility_spans(obj, [(plane.start_frame, plane.end_frame)])
     return obj
