@@ -1,7 +1,9 @@
 """The markers a live view shows now, from raw Marker / MarkerArray messages (pure: numpy, no rclpy).
 
-RViz's rules, applied as messages arrive: ADD/MODIFY replaces the marker ``(topic, ns, id)`` and restarts its
-lifetime, DELETE removes it, DELETEALL removes the topic's markers (only those of ``ns`` when it is set). A marker
+RViz's rules, applied as messages arrive, are replay's (:mod:`apollo_blender_core.planning.markers.actions`):
+ADD/MODIFY replaces the marker ``(topic, ns, id)`` and restarts its lifetime, DELETE removes it, DELETEALL removes
+the topic's markers (only those of ``ns`` when it is set), and a row with an unknown action or type is skipped. A
+marker
 is placed in the fixed frame with the newest transform when it arrives; a ``frame_locked`` one follows its frame
 at every step, and one whose frame TF does not know yet is placed as soon as it does.
 
@@ -22,13 +24,16 @@ from numpy.typing import NDArray
 
 from apollo_blender_core.model.colors import srgb_to_linear
 from apollo_blender_core.model.transforms import pose_matrices
+from apollo_blender_core.planning.markers.actions import (
+    FOREVER_NS,
+    MarkerActions,
+    deleteall_reaches,
+    lifetime_ends,
+    marker_actions,
+)
 from apollo_blender_core.planning.markers.model import (
-    ADD,
     DEFAULT_MAX_POINTS,
-    DELETE,
-    DELETEALL,
     KIND_OF_TYPE,
-    MODIFY_DEPRECATED,
     Kind,
     MarkerGeometries,
     MarkerGeometry,
@@ -46,7 +51,6 @@ Source = tuple[bytes, str, str, str] | tuple[()]
 #: ``lookup(target, source)`` -> ``T_target_source`` (4, 4) with the newest transforms, or None when unknown.
 Lookup = Callable[[str, str], "FloatArray | None"]
 _WHITE = np.ones(4, np.float32)
-_NEVER = 2**63 - 1
 
 
 @dataclass
@@ -71,7 +75,7 @@ class LiveMarker:
     pose: FloatArray  # in frame_id
     matrix: FloatArray
     placed: bool  # whether TF knew frame_id when matrix was computed
-    expires_ns: int = 0  # 0: never
+    expires_ns: int = FOREVER_NS  # when its lifetime ends
     source: Source = ()  # what the message said (see :func:`row_sources`), to spot a marker re-sent unchanged
 
 
@@ -93,20 +97,22 @@ def row_sources(block: MarkerBlock) -> list[Source]:
     return list(zip(fixed, block.frame_ids, block.texts, block.mesh_resources, strict=True))
 
 
-def newest_rows(blocks: Sequence[MarkerBlock]) -> list[tuple[MarkerBlock, Sequence[int]]]:
-    """The rows of ``blocks`` (one step's messages of a topic, oldest first) that decide what is shown: all of
-    them in order, or, when every marker is an ADD, only the newest version of each marker (latest wins)."""
-    if len(blocks) < 2 or any(np.isin(b.actions, (ADD, MODIFY_DEPRECATED), invert=True).any() for b in blocks):
-        return [(block, range(len(block))) for block in blocks]
+def newest_rows(blocks: Sequence[MarkerBlock], actions: Sequence[MarkerActions]
+                ) -> list[tuple[MarkerBlock, MarkerActions, Sequence[int]]]:
+    """The rows of ``blocks`` (one step's messages of a topic, oldest first, each with its :class:`MarkerActions`)
+    that decide what is shown: all of them in order, or, when every row is a new version, only the newest version
+    of each marker (latest wins)."""
+    if len(blocks) < 2 or not all(a.all_versions for a in actions):
+        return [(block, a, range(len(block))) for block, a in zip(blocks, actions, strict=True)]
     seen: set[tuple[str, int]] = set()
-    chosen: list[tuple[MarkerBlock, Sequence[int]]] = []
-    for block in reversed(blocks):
+    chosen: list[tuple[MarkerBlock, MarkerActions, Sequence[int]]] = []
+    for block, a in zip(reversed(blocks), reversed(actions), strict=True):
         rows: list[int] = []
         for i, key in reversed(list(enumerate(zip(block.ns, block.ids.tolist(), strict=True)))):
             if key not in seen:
                 seen.add(key)
                 rows.append(i)
-        chosen.append((block, rows[::-1]))
+        chosen.append((block, a, rows[::-1]))
     return chosen[::-1]
 
 
@@ -142,7 +148,7 @@ class MarkerMirror:
         self._changed: set[MarkerKey] = set()
         self._removed: set[MarkerKey] = set()
         self._unsettled: set[MarkerKey] = set()  # to place at every update: not placed yet, or frame-locked
-        self._next_expiry_ns = _NEVER  # no lifetime ends before this
+        self._next_expiry_ns = FOREVER_NS  # no lifetime ends before this
         self._decoders: dict[str, MarkerDecoder] = {}
 
     def feed(self, topic: str, datas: Sequence[bytes], *, is_array: bool, now_ns: int, lookup: Lookup,
@@ -154,60 +160,57 @@ class MarkerMirror:
             decoder = self._decoders[topic] = MarkerDecoder(topic, is_array=is_array, problems=problems)
         decoder.problems = problems
         blocks = [block for _, block in decoder.decode(datas, range(len(datas))) if len(block)]
-        for block, rows in newest_rows(blocks):
-            self._apply_rows(topic, block, rows, now_ns)
+        actions = [marker_actions(topic, block, self.report) for block in blocks]
+        for block, block_actions, rows in newest_rows(blocks, actions):
+            self._apply_rows(topic, block, block_actions, rows, now_ns)
         if blocks:
             self.newest_stamp_ns = max(self.newest_stamp_ns, *(int(block.stamps_ns.max()) for block in blocks))
         for problem in problems:
             self.report.once(problem, problem)
         self.update(now_ns, lookup, fixed_frame, only=self._changed)
 
-    def _apply_rows(self, topic: str, block: MarkerBlock, rows: Sequence[int], now_ns: int) -> None:
+    def _apply_rows(self, topic: str, block: MarkerBlock, actions: MarkerActions, rows: Sequence[int],
+                    now_ns: int) -> None:
         """Apply ``rows`` of ``block`` in order; a marker re-sent as it was only restarts its lifetime."""
         sources = row_sources(block)
-        ns, ids, actions, lifetimes = block.ns, block.ids.tolist(), block.actions.tolist(), block.lifetime_ns.tolist()
+        ns, ids = block.ns, block.ids.tolist()
+        versions, deletes, deletealls = (a.tolist() for a in (actions.versions, actions.deletes, actions.deletealls))
+        ends = lifetime_ends(now_ns, block.lifetime_ns).tolist()
         placed: tuple[FloatArray, NDArray[np.float32]] | None = None
         for i in rows:
-            if actions[i] in (ADD, MODIFY_DEPRECATED):
-                known = self.markers.get((topic, ns[i], ids[i]))
-                if known is not None and known.source == sources[i]:
-                    known.expires_ns = self._expires(now_ns + lifetimes[i] if lifetimes[i] > 0 else 0)
-                    continue
-            if placed is None:  # poses and colours of the whole message at once, once one marker needs them
-                placed = pose_matrices(block.pose[:, :3], block.pose[:, 3:7]), srgb_to_linear(block.color)
-            self._apply(topic, block.row(i), now_ns, block.pose[i], placed[0][i], placed[1][i], sources[i])
-
-    def _apply(self, topic: str, m: Marker, now_ns: int, pose_row: FloatArray, pose: FloatArray,
-               color: NDArray[np.float32], source: Source) -> None:
-        action = int(m.action)
-        ns, ident = str(m.ns), int(m.id)
-        if action == DELETEALL:
-            for key in [k for k in self.markers if k[0] == topic and (not ns or k[1] == ns)]:
+            key = (topic, ns[i], ids[i])
+            if deletes[i]:
                 self._remove(key)
-            return
-        key = (topic, ns, ident)
-        if action == DELETE:
-            self._remove(key)
-            return
-        if action not in (ADD, MODIFY_DEPRECATED):
-            self.report.once(f"action:{topic}:{action}", f"marker action {action} on {topic} is unknown; ignored")
-            return
-        marker_type, frame_id, lifetime = int(m.type), str(m.frame_id).lstrip("/"), int(m.lifetime_ns)
-        expires = self._expires(now_ns + lifetime if lifetime > 0 else 0)
-        kind = KIND_OF_TYPE.get(marker_type)
-        geometry = None if kind is None else marker_geometry(m, topic, self.report, self.max_points)
+            elif deletealls[i]:
+                keys = [k for k in self.markers if k[0] == topic]
+                for k, reached in zip(keys, deleteall_reaches(ns[i], [k[1] for k in keys]).tolist(), strict=True):
+                    if reached:
+                        self._remove(k)
+            elif versions[i]:
+                known = self.markers.get(key)
+                if known is not None and known.source == sources[i]:
+                    known.expires_ns = self._expires(ends[i])
+                    continue
+                if placed is None:  # poses and colours of the whole message at once, once one marker needs them
+                    placed = pose_matrices(block.pose[:, :3], block.pose[:, 3:7]), srgb_to_linear(block.color)
+                self._apply(topic, key, block.row(i), ends[i], block.pose[i], placed[0][i], placed[1][i], sources[i])
+            # any other row is skipped (marker_actions reported it)
+
+    def _apply(self, topic: str, key: MarkerKey, m: Marker, expires_ns: int, pose_row: FloatArray, pose: FloatArray,
+               color: NDArray[np.float32], source: Source) -> None:
+        """A new version of marker ``key`` (an ADD of a known type); one with nothing to draw removes it."""
+        marker_type, frame_id = int(m.type), str(m.frame_id).lstrip("/")
+        kind = KIND_OF_TYPE[marker_type]
+        geometry = marker_geometry(m, topic, self.report, self.max_points)
         if geometry is not None and geometry.mesh_resource:
             geometry = self._with_local_file(geometry, topic)
-        if kind is None or geometry is None:
-            if kind is None:
-                self.report.once(f"type:{topic}:{marker_type}", f"marker type {marker_type} on {topic} is unknown; "
-                                 "skipped")
+        if geometry is None:
             self._remove(key)
             return
         self.markers[key] = LiveMarker(
             key, marker_type, kind, geometry, geometry_key(geometry, marker_type),
             _WHITE if geometry.colors is not None else color, np.array(pose_row[7:10], dtype=np.float64), frame_id,
-            bool(m.frame_locked), pose, pose, False, expires, source)
+            bool(m.frame_locked), pose, pose, False, self._expires(expires_ns), source)
         self._removed.discard(key)
         self._changed.add(key)
         self._unsettled.add(key)
@@ -234,16 +237,15 @@ class MarkerMirror:
         self._unsettled.discard(key)
 
     def _expires(self, expires_ns: int) -> int:
-        if expires_ns:
-            self._next_expiry_ns = min(self._next_expiry_ns, expires_ns)
+        self._next_expiry_ns = min(self._next_expiry_ns, expires_ns)
         return expires_ns
 
     def update(self, now_ns: int, lookup: Lookup, fixed_frame: str, *, only: set[MarkerKey] | None = None) -> None:
         """Expire markers past their lifetime and place those that need it (``only``: just these, new ones)."""
         if now_ns >= self._next_expiry_ns:  # only when the earliest lifetime may have ended
-            for key in [k for k, m in self.markers.items() if m.expires_ns and m.expires_ns <= now_ns]:
+            for key in [k for k, m in self.markers.items() if m.expires_ns <= now_ns]:
                 self._remove(key)
-            self._next_expiry_ns = min((m.expires_ns for m in self.markers.values() if m.expires_ns), default=_NEVER)
+            self._next_expiry_ns = min((m.expires_ns for m in self.markers.values()), default=FOREVER_NS)
         for key in list(self._unsettled if only is None else only):
             marker = self.markers.get(key)
             if marker is None:

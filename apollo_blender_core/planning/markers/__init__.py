@@ -27,10 +27,11 @@ geometries come out as one :class:`MarkerGeometries` table (float32 points, as B
 Blender layer turns into a handful of objects whose transform, scale, colour and "which geometry" are keyed only
 where they change.
 
-Modules: :mod:`.model` (constants, the timeline's types, colour and pose helpers), :mod:`.shapes` (one marker into
-its geometry), :mod:`.planner` (:class:`MarkerTimelineBuilder`, :func:`build_marker_timeline`: reading markers into
-columns), :mod:`.row_store` (the builder's log columns and its slabs of distinct geometries and looks) and
-:mod:`.frame_stage` (at ``finish``: alive spans, poses from TF and geometry tables per track).
+Modules: :mod:`.model` (constants, the timeline's types, colour and pose helpers), :mod:`.actions` (RViz's actions
+and lifetimes, which the live view applies too), :mod:`.shapes` (one marker into its geometry), :mod:`.planner`
+(:class:`MarkerTimelineBuilder`, :func:`build_marker_timeline`: reading markers into columns), :mod:`.row_store`
+(the builder's log columns and its slabs of distinct geometries and looks) and :mod:`.frame_stage` (at ``finish``:
+alive spans, poses from TF and geometry tables per track).
 """
 
 from apollo_blender_core.planning.markers.model import (

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from apollo_blender_core.model.colors import srgb_to_linear
 from apollo_blender_core.model.transforms import pose_matrices
+from apollo_blender_core.planning.markers.actions import FOREVER_NS, deleteall_reaches
 from apollo_blender_core.planning.markers.model import (
     FloatArray,
     MarkerGeometries,
@@ -21,7 +22,7 @@ from apollo_blender_core.planning.markers.model import (
     TrackIdentity,
     TransformLookup,
 )
-from apollo_blender_core.planning.markers.row_store import FOREVER_NS, GeometryStore, RowStore, mapped_empty
+from apollo_blender_core.planning.markers.row_store import GeometryStore, RowStore, mapped_empty
 from apollo_blender_core.planning.markers.shapes import Reporter
 
 # a DELETEALL: (log rows before it, log time, topic, namespace or "" for the whole topic)
@@ -53,7 +54,7 @@ def version_ends(identity: NDArray[np.int64], t: NDArray[np.int64], end: NDArray
             groups.setdefault((topic, ns), []).append((before, log_ns))
         seq = np.arange(n)
         for (topic, ns), entries in groups.items():
-            rows = np.flatnonzero((topics == topic) & ((namespaces == ns) if ns else True))
+            rows = np.flatnonzero((topics == topic) & deleteall_reaches(ns, namespaces))
             if not rows.size:
                 continue
             positions = np.array([e[0] for e in entries], np.int64)

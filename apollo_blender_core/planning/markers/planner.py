@@ -10,6 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.frame_time import arrival_stamps
+from apollo_blender_core.planning.markers.actions import lifetime_ends, marker_actions
 from apollo_blender_core.planning.markers.frame_stage import (
     LOOK_WIDTH,
     DeleteAll,
@@ -24,16 +25,13 @@ from apollo_blender_core.planning.markers.frame_stage import (
     version_ends,
 )
 from apollo_blender_core.planning.markers.model import (
-    ADD,
     CUBE,
     CUBE_LIST,
     CYLINDER,
     DEFAULT_MAX_POINTS,
     DELETE,
-    DELETEALL,
     KIND_OF_TYPE,
     LINE_STRIP,
-    MODIFY_DEPRECATED,
     POINTS,
     SPHERE,
     SPHERE_LIST,
@@ -45,7 +43,7 @@ from apollo_blender_core.planning.markers.model import (
     TrackIdentity,
     TransformLookup,
 )
-from apollo_blender_core.planning.markers.row_store import FOREVER_NS, GeometryStore, LogColumns, RowStore
+from apollo_blender_core.planning.markers.row_store import GeometryStore, LogColumns, RowStore
 from apollo_blender_core.planning.markers.shapes import Reporter, expand_marker, finite_geometries, geometry_key
 from apollo_blender_core.session.decode.markers import MarkerBlock, MarkerLike, paused_gc
 
@@ -190,33 +188,15 @@ class MarkerTimelineBuilder:
 
     def _apply(self, topic: str, log_ns: NDArray[np.int64], block: MarkerBlock) -> None:
         """Apply the rows of ``block`` (row ``i`` arrived at ``log_ns[i]``), in order."""
-        types, actions = block.types, block.actions
-        known = (types >= 0) & (types < _N_TYPES)
-        adds = (actions == ADD) | (actions == MODIFY_DEPRECATED)
-        deletes, deletealls = actions == DELETE, actions == DELETEALL
-        if not (known | ~adds).all() or not (adds | deletes | deletealls).all():
-            self._report_unknown(topic, block, known, adds | deletes | deletealls)
-        logged = (adds & known) | deletes
-        if deletealls.any():
-            before = np.cumsum(logged) - logged
-            for i in np.flatnonzero(deletealls).tolist():
+        actions = marker_actions(topic, block, self.report)
+        logged = actions.versions | actions.deletes
+        if actions.deletealls.any():
+            before: NDArray[np.int64] = np.cumsum(logged) - logged
+            for i in np.flatnonzero(actions.deletealls).tolist():
                 self._deleteall.append((self._log.rows + int(before[i]), int(log_ns[i]), topic, block.ns[i]))
         rows = np.flatnonzero(logged)
         if rows.size:
             self._log_rows(topic, log_ns[rows], block, rows, self._identities(topic, block, rows))
-
-    def _report_unknown(self, topic: str, block: MarkerBlock, known: NDArray[np.bool_],
-                        valid_action: NDArray[np.bool_]) -> None:
-        for i in range(len(block)):
-            action, marker_type = int(block.actions[i]), int(block.types[i])
-            name = f"marker {block.ns[i]!r}/{int(block.ids[i])} on {topic}"
-            if not valid_action[i]:
-                self.report.once(f"action:{topic}:{action}", f"{name}: unknown action {action}, ignored "
-                                 "(ADD/MODIFY=0, DELETE=2, DELETEALL=3)")
-            elif action in (ADD, MODIFY_DEPRECATED) and not known[i]:
-                self.report.once(f"type:{topic}:{marker_type}",
-                                 f"{name}: unknown marker type {marker_type}, skipped "
-                                 f"(known: {', '.join(f'{k}={v}' for k, v in TYPE_NAMES.items())})")
 
     def _identities(self, topic: str, block: MarkerBlock, rows: NDArray[np.int64]) -> NDArray[np.int64]:
         known = self._identity_maps.setdefault(topic, {})
@@ -268,8 +248,7 @@ class MarkerTimelineBuilder:
         track = np.full(n, -1, np.int64)
         geometry = np.full(n, -1, np.int64)
         look = np.full(n, -1, np.int64)
-        lifetime = block.lifetime_ns[rows]
-        end = np.where(lifetime > 0, log_ns + lifetime, FOREVER_NS)
+        end = lifetime_ends(log_ns, block.lifetime_ns[rows])
         stamps = block.stamps_ns[rows]
         stamps = np.where(stamps != 0, stamps, log_ns)
         a = np.flatnonzero(add)

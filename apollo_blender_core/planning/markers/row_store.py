@@ -16,7 +16,6 @@ from apollo_blender_core.planning.markers.model import FloatArray, MarkerGeometr
 # one log row per ADD or DELETE: identity, log time, lifetime end, track (-1: DELETE), geometry id (-1: nothing to
 # draw), look id, TF stamp; with the array typecodes of their columns
 LOG_FIELDS = ("identity", "log_ns", "end_ns", "track", "geometry", "look", "stamp_ns")
-FOREVER_NS = int(np.iinfo(np.int64).max)  # the end of a version without a lifetime
 _LOG_CODES = ("i", "q", "q", "i", "q", "i", "q")
 _LOG_DTYPES: dict[str, np.dtype[Any]] = {"i": np.dtype(np.int32), "q": np.dtype(np.int64)}
 
