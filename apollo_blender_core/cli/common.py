@@ -8,6 +8,11 @@ Heavy imports (the robot model, URDF parsing) happen inside the functions that n
 from __future__ import annotations
 
 import argparse
+import contextlib
+import ctypes
+import os
+import sys
+from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
 from apollo_blender_core.cli.options import (
@@ -29,7 +34,7 @@ if TYPE_CHECKING:
 __all__ = [
     "add_command_group", "add_json_argument", "add_package_path_argument", "add_quality_arguments",
     "add_robot_source_arguments", "add_verbose_argument", "add_xacro_arg_argument", "check_output_path",
-    "load_robot_from_args", "package_paths_of", "parse_xacro_args", "print_help", "quality_of",
+    "load_robot_from_args", "package_paths_of", "parse_xacro_args", "print_help", "quality_of", "stdout_on_stderr",
 ]
 
 
@@ -68,6 +73,26 @@ def add_json_argument(parser: argparse.ArgumentParser) -> None:
 def add_verbose_argument(parser: argparse.ArgumentParser) -> None:
     """``-v/--verbose`` into ``args.verbose``: every note of the robot loader, one per line."""
     VERBOSE.add(parser)
+
+
+@contextlib.contextmanager
+def stdout_on_stderr(enabled: bool = True) -> Iterator[None]:
+    """While ``enabled``, whatever is written to stdout (Blender's C code too, past ``sys.stdout``) goes to stderr,
+    so that a ``--json`` summary printed afterwards is all stdout holds."""
+    if not enabled:
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        sys.stdout.flush()
+        ctypes.CDLL(None).fflush(None)  # C stdio buffers, so nothing held leaks onto stdout after the restore
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def load_robot_from_args(args: argparse.Namespace) -> Robot:

@@ -123,7 +123,8 @@ def add_alias(parser: argparse.ArgumentParser | argparse._ArgumentGroup, old: st
 
 
 class _PositionalAlias(argparse.Action):
-    """An old positional spelling of an option (``repair IN OUT`` for ``repair IN -o OUT``)."""
+    """An old positional spelling of an option (``repair IN OUT`` for ``repair IN -o OUT``); it keeps the value in
+    its own destination, for :func:`require_output`."""
 
     def __init__(self, option_strings: Sequence[str], dest: str, *, target: argparse.Action, **kwargs: Any) -> None:
         super().__init__(option_strings, dest, **kwargs)
@@ -133,32 +134,34 @@ class _PositionalAlias(argparse.Action):
                  option_string: str | None = None) -> None:
         if values is None:  # not given
             return
-        if getattr(namespace, self.target.dest, None) not in (None, self.target.default):
-            raise OptionError(f"give {self.metavar} once: as {'/'.join(self.target.option_strings)} or, the old "
-                              "way, after the other arguments")
         if not self.noted:
             self.noted = True
             print(f"note: {self.metavar} as a positional argument is now {'/'.join(self.target.option_strings)} "
                   f"{self.metavar}", file=sys.stderr)
-        setattr(namespace, self.target.dest, values)
+        setattr(namespace, self.dest, values)
 
 
 def add_positional_alias(parser: argparse.ArgumentParser, metavar: str, target: argparse.Action) -> None:
     """Keep an optional trailing positional ``metavar`` working as ``target`` (``-o``), hidden from the help; using
-    it prints ``note: OUT as a positional argument is now -o/--output OUT`` once."""
+    it prints ``note: OUT as a positional argument is now -o/--output OUT`` once. Read the two with
+    :func:`require_output`."""
     parser.add_argument(f"positional_{target.dest}", action=_PositionalAlias, target=target, nargs="?",
                         metavar=metavar, help=argparse.SUPPRESS, default=None)
 
 
 def require_output(args: argparse.Namespace, metavar: str) -> str:
-    """``args.output``, which a command with a positional alias cannot mark required.
+    """``-o`` of a command that also takes it the old way, as a trailing positional (:func:`add_positional_alias`).
 
     Raises:
-        OptionError: no ``-o`` was given.
+        OptionError: neither was given, or both.
     """
-    if not args.output:
+    positional = getattr(args, "positional_output", None)
+    if positional is not None and args.output is not None:
+        raise OptionError(f"give {metavar} once: as -o/--output {metavar}")
+    output = positional if positional is not None else args.output
+    if not output:
         raise OptionError(f"give -o {metavar}, where to write")
-    return str(args.output)
+    return str(output)
 
 
 def _xacro_arg_entry(entry: str) -> tuple[str, str]:

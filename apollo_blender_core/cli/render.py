@@ -7,6 +7,7 @@ the command, so ``--help`` stays fast and works without them.
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import sys
 from collections.abc import Callable
@@ -15,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from apollo_blender_core.cli.options import (
     FRAMES,
+    JSON,
     OUTPUT,
     QUIET,
     SCHEDULER,
@@ -27,7 +29,7 @@ from apollo_blender_core.errors import RenderError
 from apollo_blender_core.render_farm.plan import DEVICES
 
 if TYPE_CHECKING:
-    from apollo_blender_core.render_farm import RenderSettings
+    from apollo_blender_core.render_farm import FarmResult, RenderSettings
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -51,6 +53,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     add_quality_arguments(p)  # --quality draft|preview|final, --engine, --samples, --resolution
     add_farm_arguments(p)
     QUIET.add(p)
+    JSON.add(p)
     p.set_defaults(func=run_render)
     # let "--frames -30:-1" through: argparse takes a leading "-" for an option unless it looks like a number
     p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?\d*:-?\d*$")
@@ -98,12 +101,13 @@ def run_render(args: argparse.Namespace) -> int:
     frames = args.frames or (None, None)
     scene = check_scene_path(Path(args.scene))
     output_paths(Path(args.output))
-    return render_on_farm(args, scene, Path(args.output), settings, frames)
+    return render_on_farm(args, scene, Path(args.output), settings, frames, summary=True)
 
 
 def render_on_farm(args: argparse.Namespace, scene: Path, out: Path, settings: RenderSettings,
-                   frames: tuple[int | None, int | None]) -> int:
-    """Open the cluster ``args`` name, render, print the summary; exit code 1 when a frame failed.
+                   frames: tuple[int | None, int | None], *, summary: bool = False) -> int:
+    """Open the cluster ``args`` name, render, print the summary (with ``--json`` only where ``summary``: as
+    JSON); exit code 1 when a frame failed.
 
     Dask's own log lines stay off the terminal; a worker lost during the job is one ``warning:`` line."""
     from tqdm import tqdm
@@ -119,12 +123,24 @@ def render_on_farm(args: argparse.Namespace, scene: Path, out: Path, settings: R
         print(f"dask dashboard: {link}" if link else "dask dashboard: none (install bokeh for one)", file=sys.stderr)
         result = render_scene(client, scene, out, settings=settings, frames=frames, chunk=args.chunk,
                               ship=args.ship, progress=not args.quiet, notice=warn)
-    print(result.summary())
+    if not getattr(args, "json", False):
+        print(result.summary())
+    elif summary:
+        print(json.dumps(farm_summary(result), indent=2))
     if result.failed:
         print(f"error: {len(result.failed)} frame(s) failed to render twice (see above); the other frames are in "
               f"{result.frames_dir}", file=sys.stderr)
         return 1
     return 0
+
+
+def farm_summary(result: FarmResult) -> dict[str, Any]:
+    """What ``render --json`` prints: the frames rendered, reused and failed, and where they are."""
+    return {"scene": result.scene.name, "blender": result.scene.blender, "frames_dir": str(result.frames_dir),
+            "frames": [str(path) for path in result.frames], "rendered": sorted(result.rendered),
+            "reused": result.reused, "failed": {str(frame): error for frame, error in result.failed.items()},
+            "video": None if result.video is None else str(result.video), "devices": sorted(result.devices),
+            "elapsed_s": result.elapsed_s, "lost_workers": result.lost_workers}
 
 
 def farm_requested(args: argparse.Namespace) -> bool:

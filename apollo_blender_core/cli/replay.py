@@ -7,15 +7,19 @@ command, so ``--help`` stays fast and works without Blender.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import json
 import math
 import re
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from apollo_blender_core.cli.common import stdout_on_stderr
 from apollo_blender_core.cli.options import (
     FRAMES,
+    JSON,
     OUTPUT,
     PACKAGE_PATH,
     QUIET,
@@ -103,6 +107,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--cache-dir", metavar="DIR", help="URDD cache (default: ~/.cache/apollo_blender/urdd)")
     QUIET.add(p)
     VERBOSE.add(p)
+    JSON.add(p)
     add_quality_arguments(p)  # --quality draft|preview|final, --engine, --samples, --resolution
     add_display_arguments(p)
     add_farm_arguments(p)  # --render OUT.mp4 on a Dask cluster (docs/render.md)
@@ -285,6 +290,8 @@ def run_replay(args: argparse.Namespace) -> int:
 
     stages = _Stages(["read", "robot", "plan", "displays", "scene", "display objects", "camera", "save", "render"],
                      args.quiet)
+    held = contextlib.ExitStack()
+    held.enter_context(stdout_on_stderr(args.json))  # Blender's own lines stay off a --json summary
     try:
         plan = plan_scene(
             source, options, urdf=args.urdf, urdd=args.urdd, package_paths=package_paths, hulls=args.hulls,
@@ -313,7 +320,17 @@ def run_replay(args: argparse.Namespace) -> int:
                                          quality=quality.look, progress=not args.quiet)
     finally:
         stages.close()
+        held.close()
     legend = draw_legends(plan.displays, rendered) if args.legend else None
+    if args.json:
+        print(json.dumps({
+            "input": str(source), "scene": args.output, "summary": result.summary().splitlines(),
+            "frames": [result.frame_start, result.frame_end],
+            "robots": [s.robot.name for s in result.robot_sources],
+            "notes": [*plan.notes, *(line.strip() for line in robot_notes(result.robot_sources, verbose=True))],
+            "rendered": [str(path) for path in rendered] or ([args.render] if args.render and not farm_code else []),
+            "legend": legend}, indent=2))
+        return farm_code
     print(result.summary(), file=sys.stdout)
     for note in plan.notes:
         print(f"note: {note}")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import subprocess
 import sys
@@ -346,3 +347,14 @@ def test_the_blend_saved_beside_a_render_keeps_the_render_settings(tmp_path: Pat
     bpy.ops.wm.open_mainfile(filepath=str(blend))
     render = bpy.context.scene.render
     assert (render.engine, render.resolution_x, render.resolution_y) == ("BLENDER_WORKBENCH", 960, 540)
+
+
+def test_replay_json_is_one_summary_on_stdout(tmp_path: Path, capsys: Any, monkeypatch: Any) -> None:
+    pytest.importorskip("bpy", reason="needs Blender's bpy module")
+    monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path / "cache"))
+    session = write_session(tmp_path / "run.mcap", seconds=0.2)
+    out = tmp_path / "a.blend"
+    assert main(["replay", str(session), "-o", str(out), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)  # nothing else on stdout
+    assert data["scene"] == str(out) and data["robots"] == ["tiny"] and data["rendered"] == []
+    assert data["frames"][0] == 1 and any("robot 'tiny'" in line for line in data["summary"])

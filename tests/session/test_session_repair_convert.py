@@ -152,7 +152,7 @@ def test_cli_convert_tf_bag_renames_legacy_type(tmp_path: Path, capsys: pytest.C
 def test_cli_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["info", str(tmp_path / "nope.bag")]) == 1
     assert capsys.readouterr().err.startswith("error: no such bag or session")
-    assert main(["session", "repair", str(tmp_path / "nope.mcap"), str(tmp_path / "o.mcap")]) == 1
+    assert main(["session", "repair", str(tmp_path / "nope.mcap"), "-o", str(tmp_path / "o.mcap")]) == 1
     assert "error: no such session file" in capsys.readouterr().err
     broken = shared_data("bags", "ros1", "markers", "bag-with-empty-message-definition.bag")
     assert main(["convert", str(broken), "-o", str(tmp_path / "b.mcap"), "--quiet"]) == 1
@@ -212,3 +212,26 @@ def test_repair_skips_a_damaged_chunk_in_the_middle(tmp_path: Path) -> None:
     assert report.messages == 200 and not report.complete
     assert any(f"chunk at byte {second.chunk_start_offset} cannot be read" in p for p in report.problems)
     assert read_session(fixed).topics["/chatter"].count == 200
+
+
+def test_cli_convert_json_and_session_convert(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = shared_data("bags", "ros1", "turtlesim_tf", "example-bz2.bag")
+    out = tmp_path / "tf.mcap"
+    assert main(["session", "convert", str(bag), "-o", str(out), "--quiet", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)  # the summary alone on stdout
+    assert data["output"] == str(out) and data["topics"]["/tf"] == 2688 and data["robot_name"] is None
+
+
+def test_cli_old_spellings_work_and_say_so_once(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bag = shared_data("bags", "ros1", "turtlesim_tf", "example-bz2.bag")
+    session = tmp_path / "tf.mcap"
+    assert main(["convert", str(bag), "-o", str(session), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["session", "repair", str(session), str(tmp_path / "fixed.mcap")]) == 0
+    captured = capsys.readouterr()
+    assert captured.err.count("note: OUT as a positional argument is now -o/--output OUT\n") == 1
+    assert (tmp_path / "fixed.mcap").is_file() and "was already complete" in captured.out
+    assert main(["session", "repair", str(session), str(tmp_path / "a.mcap"), "-o", str(tmp_path / "b.mcap")]) == 1
+    assert "error: give OUT.mcap once" in capsys.readouterr().err
+    assert main(["session", "repair", str(session)]) == 1
+    assert capsys.readouterr().err == "error: give -o OUT.mcap, where to write\n"
