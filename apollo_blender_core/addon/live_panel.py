@@ -151,7 +151,7 @@ def _make_classes() -> tuple[Any, ...]:
             ("system_default", "System default", "What the middleware does by default"),
             ("off", "Off", "No discovery")])  # type: ignore
         topics: StringProperty(name="Topics", default="",
-                               description="Topics to mirror, space separated (empty: description, "
+                               description="Topics to mirror, separated by commas (empty: description, "
                                            "/joint_states, markers, TF)")  # type: ignore
         package_paths: StringProperty(name="Package paths", default="",
                                       description="pkg=folder; other=folder2 for package:// meshes")  # type: ignore
@@ -172,6 +172,7 @@ def _make_classes() -> tuple[Any, ...]:
 
         def execute(self, context: Any) -> set[str]:
             from apollo_blender_core.blender.live import LiveView
+            from apollo_blender_core.cli.options import topic_names
             from apollo_blender_core.errors import ApolloBlenderError
             from apollo_blender_core.model.urdf import package_paths_from_text
 
@@ -188,7 +189,7 @@ def _make_classes() -> tuple[Any, ...]:
                 module = load_engine_module(settings.ros_python_path)
                 engine = module.LiveEngine(module.LiveSettings(
                     domain_id=settings.domain_id, discovery_range=settings.discovery_range,
-                    topics=tuple(settings.topics.split()),
+                    topics=tuple(topic_names(settings.topics)),
                     package_paths=package_paths_from_text(settings.package_paths),
                     display_options=display_options),
                     log=session.log)

@@ -187,6 +187,12 @@ def parse_xacro_args(entries: Sequence[str | tuple[str, str]]) -> dict[str, str]
     return dict(_xacro_arg_entry(e) if isinstance(e, str) else e for e in entries)
 
 
+def topic_names(text: str) -> list[str]:
+    """``"/a,/b"`` -> ``["/a", "/b"]``: a list of topics as ``--displays`` and ``--topics`` take it (commas between
+    names; spaces are read as commas too), each name made absolute."""
+    return ["/" + name.lstrip("/") for name in text.replace(",", " ").split()]
+
+
 # --- the robot -------------------------------------------------------------------------------------------------
 ROBOT = Option(("urdf",), metavar="URDF", help="a .urdf/.xml/.xacro file or a URDD robot folder")
 URDF = Option(("--urdf",), metavar="FILE",
@@ -312,5 +318,5 @@ __all__ = [
     "ENGINE", "FRAMES", "JSON", "OPTION_ATTRIBUTE", "OUTPUT", "PACKAGE_PATH", "QUALITY", "QUIET", "RESOLUTION",
     "ROBOT", "SAMPLES", "SCHEDULER", "SHARED_OPTIONS", "URDD", "URDF", "VERBOSE", "WORKERS", "XACRO_ARG", "Option",
     "add_alias", "add_positional_alias", "add_quality_arguments", "add_robot_source_arguments",
-    "check_output_path", "package_paths_of", "parse_xacro_args", "quality_of", "require_output",
+    "check_output_path", "package_paths_of", "parse_xacro_args", "quality_of", "require_output", "topic_names",
 ]

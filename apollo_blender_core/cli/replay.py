@@ -30,6 +30,7 @@ from apollo_blender_core.cli.options import (
     check_output_path,
     package_paths_of,
     quality_of,
+    topic_names,
 )
 from apollo_blender_core.cli.render import add_farm_arguments, farm_requested, render_replay_on_farm
 from apollo_blender_core.errors import ReplayError
@@ -180,10 +181,10 @@ def display_choice(args: argparse.Namespace) -> tuple[DisplayOptions, list[str] 
         return options, None
     if text == "none":
         return options, []
-    topics = [t.strip() for t in text.split(",") if t.strip()]
+    topics = topic_names(text)
     if not topics:
         raise ReplayError(f"--displays must be all, none or topic names separated by commas, got {args.displays!r}")
-    return options, ["/" + t.lstrip("/") for t in topics]
+    return options, topics
 
 
 def parse_color_range(text: str) -> tuple[float, float]:

@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from apollo_blender_core.cli.options import OUTPUT, PACKAGE_PATH, check_output_path, package_paths_of
+from apollo_blender_core.cli.options import OUTPUT, PACKAGE_PATH, check_output_path, package_paths_of, topic_names
 from apollo_blender_core.errors import ApolloBlenderError
 from apollo_blender_ros.live import DISCOVERY_RANGES
 from apollo_blender_ros.topics import LIVE_TOPICS, describe_topics
@@ -40,15 +40,16 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
                     "'apollo-blender replay' keys that file (without --record, -o saves the last live pose).",
         epilog="examples:\n"
                "  apollo-blender live --duration 10 --record run.mcap -o run.blend\n"
-               "  apollo-blender live --topics /joint_states /robot_description --package-path ur_description=./ur",
+               "  apollo-blender live --topics /joint_states,/robot_description --package-path ur_description=./ur",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--duration", type=float, metavar="S",
                    help="seconds to mirror, counted from the first message (default: until Ctrl-C)")
     OUTPUT.add(p, what="the scene to this .blend file", note="needs bpy", metavar="SCENE.blend")
     p.add_argument("--record", metavar="SESSION.mcap", help="record every message into this session file")
-    p.add_argument("--topics", nargs="+", default=[], metavar="TOPIC",
-                   help=f"topics to mirror (default: {describe_topics(LIVE_TOPICS)})")
+    p.add_argument("--topics", nargs="+", default=[], metavar="TOPIC[,TOPIC...]",
+                   help=f"topics to mirror, separated by commas as --displays takes them "
+                        f"(default: {describe_topics(LIVE_TOPICS)})")
     PACKAGE_PATH.add(p)
     p.add_argument("--domain-id", type=int, metavar="N", help="ROS domain (default: $ROS_DOMAIN_ID or 0)")
     p.add_argument("--discovery-range", choices=DISCOVERY_RANGES, default="localhost",
@@ -72,6 +73,13 @@ def _check_args(args: argparse.Namespace) -> None:
         raise LiveError("-o needs Blender as a Python module (bpy): `pip install -r requirements/blender.txt`")
 
 
+def topics_of(args: argparse.Namespace) -> list[str]:
+    """``--topics /a,/b``; the old ``--topics /a /b`` still works and says so once."""
+    if len(args.topics) > 1:
+        print("note: --topics A B is now --topics A,B", file=sys.stderr)
+    return topic_names(",".join(args.topics))
+
+
 def run_live(args: argparse.Namespace) -> int:
     """The ``live`` command: returns the exit code."""
     if args.output:
@@ -80,8 +88,8 @@ def run_live(args: argparse.Namespace) -> int:
     package_paths = package_paths_of(args)
     from apollo_blender_ros.live.engine import LiveEngine, LiveSettings
 
-    settings = LiveSettings(domain_id=args.domain_id, discovery_range=args.discovery_range, topics=tuple(args.topics),
-                            package_paths=package_paths, fixed_frame=args.fixed_frame)
+    settings = LiveSettings(domain_id=args.domain_id, discovery_range=args.discovery_range,
+                            topics=tuple(topics_of(args)), package_paths=package_paths, fixed_frame=args.fixed_frame)
     engine = LiveEngine(settings, log=lambda line: print(line, file=sys.stderr, flush=True))
     view = None
     if args.output:

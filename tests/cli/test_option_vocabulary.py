@@ -224,3 +224,16 @@ def test_a_bad_value_is_one_error_line(capsys: pytest.CaptureFixture[str]) -> No
     assert main(["render", "s.blend", "-o", "out.mp4", "--resolution", "big"]) == 1
     err = capsys.readouterr().err
     assert err == "error: the resolution must be WIDTHxHEIGHT, e.g. 1280x720; got 'big'\n"
+
+
+def test_topic_lists_take_commas_as_displays_does(capsys: pytest.CaptureFixture[str]) -> None:
+    from apollo_blender_core.cli.options import topic_names
+
+    assert topic_names("/scan,map, /tf") == ["/scan", "/map", "/tf"] == topic_names("/scan map /tf")
+    live = pytest.importorskip("apollo_blender_ros.live.command")
+    parser = full_parser()
+    args = parser.parse_args(["live", "--topics", "/joint_states,robot_description"])
+    assert live.topics_of(args) == ["/joint_states", "/robot_description"] and capsys.readouterr().err == ""
+    old = parser.parse_args(["live", "--topics", "/joint_states", "/robot_description"])
+    assert live.topics_of(old) == ["/joint_states", "/robot_description"]
+    assert capsys.readouterr().err == "note: --topics A B is now --topics A,B\n"
