@@ -1,7 +1,8 @@
 """Fuzzed display topics (hypothesis, see :mod:`support.display_fuzz`) applied to real bpy with the replay's
-camera, lights and ground, and shown in turn in a live view (rewritten in place): nothing raises, and no object,
-mesh, attribute, curve, camera, light, image, node socket or keyframe of the scene holds a non-finite value, in its
-data or evaluated on the first, middle and last frame (the live view: on its current frame)."""
+camera, lights and ground, and fed in turn to a live display mirror and view (rewritten in place): nothing raises,
+and no object, mesh, attribute, curve, camera, light, image, node socket or keyframe of the scene holds a
+non-finite value, in its data or evaluated on the first, middle and last frame (the live view: on its current
+frame)."""
 
 from __future__ import annotations
 
@@ -18,21 +19,25 @@ from support.display_fuzz import (  # noqa: E402
     FPS,
     REPLAY_S,
     Topic,
+    arm_robot,
     corpus_topics,
     display_options,
     each_corpus_case,
     fuzz_each_type,
     fuzzed_topic,
+    non_finite,
     plan_topics,
     topics_for,
     valid_topics,
 )
+from support.display_scenes import T_world  # noqa: E402
 
 from apollo_blender_core.blender.compat import iter_fcurves  # noqa: E402
 from apollo_blender_core.blender.displays import apply_displays  # noqa: E402
 from apollo_blender_core.blender.live import LiveView  # noqa: E402
 from apollo_blender_core.blender.replay import frame_and_light  # noqa: E402
 from apollo_blender_core.planning.framing import Framing  # noqa: E402
+from apollo_blender_ros.live.displays import DisplayMirror  # noqa: E402
 
 _ATTRIBUTE_WIDTH = {"FLOAT": ("value", 1), "INT": None, "FLOAT_VECTOR": ("vector", 3), "FLOAT2": ("vector", 2),
                     "FLOAT_COLOR": ("color", 4), "QUATERNION": ("value", 4), "FLOAT4X4": ("value", 16)}
@@ -186,6 +191,8 @@ class _LiveFrame:
     """A live frame of displays only (what ``LiveView.apply`` reads)."""
 
     displays: dict[str, Any]
+    changed_displays: list[str]
+    removed_displays: list[str]
     robot: Any = None
     robot_version: int = 0
     q: Any = None
@@ -193,22 +200,33 @@ class _LiveFrame:
     markers: dict[Any, Any] = field(default_factory=dict)
     changed_markers: tuple[Any, ...] = ()
     removed_markers: tuple[Any, ...] = ()
-    removed_displays: tuple[str, ...] = ()
-
-    @property
-    def changed_displays(self) -> list[str]:
-        return list(self.displays)
 
 
-def update_and_check(updates: list[tuple[list[Topic], Any]]) -> None:
-    """Show each planned update in turn in one live view (tracks rewritten in place where their kind allows),
-    checking the scene after each."""
+def update_and_check(steps: list[list[Topic]], options: Any = None) -> None:
+    """Feed each step's topics to a live display mirror (decoded, checked and planned as ``apollo-blender live``
+    does, 0.1 s apart) and show its changes in one live view (rewritten in place where a kind allows), checking
+    what is planned and the scene after each step, and that every message skipped is reported."""
     empty_scene()
+    reports: list[str] = []
+    mirror = DisplayMirror(options, report=reports.append)
     view = LiveView()
-    for topics, options in updates:
-        view.apply(_LiveFrame({t.topic: t for t in plan_topics(topics, options).tracks}))
-        bad = scene_non_finite() + evaluated_non_finite(bpy.context.scene.frame_current)
+    for step, topics in enumerate(steps):
+        now_ns = (step + 1) * 100_000_000
+        for topic in topics:
+            mirror.feed(topic.name, topic.msgtype, [data for _, data in topic.messages], now_ns=now_ns)
+
+        def lookup(target: str, source: str, now_ns: int = now_ns) -> np.ndarray | None:
+            known = ("world", "base", "sensor")
+            return T_world(source, now_ns) if target == "world" and source in known else None
+
+        mirror.update(now_ns, lookup, "world", arm_robot())
+        changed, removed = mirror.take_changes()
+        view.apply(_LiveFrame(dict(mirror.tracks), changed, removed))
+        bad = [p for t in mirror.tracks.values() for p in non_finite(t.geometry, f"{t.topic} geometry")]
+        bad += scene_non_finite() + evaluated_non_finite(bpy.context.scene.frame_current)
         assert not bad, bad
+    for topic, skipped in mirror.skipped.items():
+        assert not skipped or any(topic in line for line in reports), (topic, reports)
 
 
 @fuzz_each_type(8)
@@ -218,15 +236,14 @@ def test_fuzzed_topics_apply_without_a_non_finite_value(msgtype: str, data: st.D
 
 @fuzz_each_type(4)
 def test_fuzzed_topics_update_a_live_view_without_a_non_finite_value(msgtype: str, data: st.DataObject) -> None:
-    valid = (valid_topics(msgtype), None)
-    fuzzed = [(topics_for(msgtype, data.draw(fuzzed_topic(msgtype))), data.draw(display_options())) for _ in range(2)]
-    update_and_check([valid, *fuzzed, valid])
+    fuzzed = [topics_for(msgtype, data.draw(fuzzed_topic(msgtype))) for _ in range(2)]
+    update_and_check([valid_topics(msgtype), *fuzzed, valid_topics(msgtype)], data.draw(display_options()))
 
 
 @each_corpus_case
 def test_corpus_messages_apply_without_a_non_finite_value(msgtype: str, cdr: bytes) -> None:
     apply_and_check(corpus_topics(msgtype, cdr))
-    update_and_check([(valid_topics(msgtype), None), (corpus_topics(msgtype, cdr), None)])
+    update_and_check([valid_topics(msgtype), corpus_topics(msgtype, cdr)])
 
 
 def test_the_check_sees_a_non_finite_value() -> None:

@@ -18,7 +18,8 @@ def decodes_or_is_malformed(msgtype: str, data: bytes) -> None:
             decode(msgtype, data)
         except MalformedMessageError as error:  # NotShownError included: the display rule's skip
             assert str(error)
-    decode_topics([Topic("/fuzzed", msgtype, [(0, data)])])
+    for first_only in (False, True):  # as replay and as info read a topic
+        decode_topics([Topic("/fuzzed", msgtype, [(0, data)])], first_only=first_only)
 
 
 @fuzz_each_type(60)

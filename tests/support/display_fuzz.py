@@ -471,15 +471,18 @@ def display_options(draw: st.DrawFn) -> Any:
     return options
 
 
-def decode_topics(topics: list[Topic], options: Any = None) -> tuple[list[Any], list[str]]:
+def decode_topics(topics: list[Topic], options: Any = None, *, first_only: bool = False
+                  ) -> tuple[list[Any], list[str]]:
     """Each topic decoded as the reader decodes it for ``options`` (the display collector, with the thinning of
-    the options: a message that does not decode or cannot be shown is skipped and reported): its
-    ``DisplayMessages`` and the reading's problems."""
+    the options: a message that does not decode or cannot be shown is skipped and reported; ``first_only``: as
+    ``apollo-blender info`` reads): its ``DisplayMessages`` and the reading's problems."""
     from apollo_blender_core.planning.displays import DisplayOptions
     from apollo_blender_core.planning.scene_plan import display_reading
     from apollo_blender_core.session.displays import DisplayCollector
 
-    collector = DisplayCollector(display_reading(options or DisplayOptions(), None))
+    reading = display_reading(options or DisplayOptions(), None)
+    assert reading is not None
+    collector = DisplayCollector(dataclasses.replace(reading, first_only=first_only))
     source = _Source(topics)
     for topic in topics:
         kept = collector.collector(source, topic.name)  # type: ignore[arg-type]
