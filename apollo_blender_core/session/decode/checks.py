@@ -18,8 +18,9 @@ rule, after RViz's displays (which reject a message that "contains invalid float
   holes are (the note says how many);
 - an Image's encoding is one a display can show (:func:`.camera.shown_as`: not Bayer, YUV or multi-channel
   non-colour);
-- a CameraInfo needs a usable ``K`` or ``P`` (both focal lengths positive, every entry finite); with ``K`` unusable
-  and ``P`` usable it is shown through ``P`` (the note says so).
+- a CameraInfo needs a usable ``K`` or ``P`` (every entry finite and within :data:`MAX_INTRINSIC_PX`, both focal
+  lengths at least :data:`MIN_FOCAL_PX` and at most :data:`MAX_PIXEL_ASPECT` times apart), and its binning must
+  leave a pixel; with ``K`` unusable and ``P`` usable it is shown through ``P`` (the note says so).
 
 Per-sample fields that are legitimately non-finite stay: a scan's ``inf`` ranges (no return, as REP 117 has it),
 the NaN holes of an organised cloud (the decoder drops them), NaN depth pixels.
@@ -43,6 +44,12 @@ MAX_COORDINATE_M = 1e8
 below 1e7 m), well inside float32."""
 MAX_IMAGE_SIDE_PX = 65_536
 """The widest and tallest camera image shown (Blender's largest render resolution)."""
+MAX_INTRINSIC_PX = 1e8
+"""The largest entry of a K or P that can project (pixels: far beyond any focal length or principal point)."""
+MIN_FOCAL_PX = 1e-3
+"""The smallest focal length of a K or P that can project (pixels; smaller puts the image plane out of reach)."""
+MAX_PIXEL_ASPECT = 200.0
+"""The most two focal lengths of a K or P may differ by, as a ratio (Blender's largest pixel aspect)."""
 UNIT_TOLERANCE = 1e-3
 """A quaternion whose norm is within this of 1 is a unit quaternion (float32 round-off included)."""
 NORMALISE_TOLERANCE = 0.1
@@ -229,11 +236,20 @@ def _polygon(m: poses.Polygon) -> Checked:
 
 
 def _camera_matrix(matrix: NDArray[np.float64]) -> str:
-    """"" when a K or P can project (finite, both focal lengths positive), else what is wrong with it."""
+    """"" when a K or P can project (finite, both focal lengths positive, see the limits above), else what is
+    wrong with it."""
     if not np.isfinite(matrix).all():
         return f"{_fmt(matrix)} is not finite"
     fx, fy = float(matrix[0, 0]), float(matrix[1, 1])
-    return "" if fx > 0 and fy > 0 else f"has focal lengths fx={fx:g}, fy={fy:g}"
+    if not (fx > 0 and fy > 0):
+        return f"has focal lengths fx={fx:g}, fy={fy:g}"
+    if np.abs(matrix).max() > MAX_INTRINSIC_PX:
+        return f"{_fmt(matrix)} has an entry beyond {MAX_INTRINSIC_PX:g} pixels"
+    if min(fx, fy) < MIN_FOCAL_PX:
+        return f"has focal lengths fx={fx:g}, fy={fy:g}, below {MIN_FOCAL_PX:g} pixels"
+    if max(fx, fy) / min(fx, fy) > MAX_PIXEL_ASPECT:
+        return f"has focal lengths fx={fx:g}, fy={fy:g}, more than {MAX_PIXEL_ASPECT:g} times apart"
+    return ""
 
 
 def usable_projections(info: camera.CameraInfo) -> tuple[str, ...]:
@@ -248,10 +264,14 @@ def _camera_info(m: camera.CameraInfo) -> Checked:
     for what, width, height in (("an image", m.width, m.height), ("a region of interest", roi_width, roi_height)):
         if max(width, height) > MAX_IMAGE_SIDE_PX:
             _fail(f"{what} of {width} x {height} pixels: larger than {MAX_IMAGE_SIDE_PX} on a side")
+    bx, by = (max(int(b), 1) for b in m.binning)
+    if (roi_width or m.width) // bx == 0 or (roi_height or m.height) // by == 0:
+        _fail(f"binning {m.binning[0]} x {m.binning[1]} leaves no pixel of an image of {roi_width or m.width} x "
+              f"{roi_height or m.height}")
     k_problem, p_problem = (_camera_matrix(np.asarray(getattr(m, name), np.float64)) for name in ("K", "P"))
     if k_problem and p_problem:
-        _fail(f"K {k_problem} and P {p_problem}; a camera needs one of them with both focal lengths positive "
-              "(is the camera calibrated?)")
+        _fail(f"K {k_problem} and P {p_problem}; a camera needs one of them with both focal lengths positive, "
+              "of like size (is the camera calibrated?)")
     _finite("D", m.D)
     _finite("R", m.R)
     return Checked(m, f"K {k_problem}; the camera projects with P" if k_problem else "")
