@@ -6,7 +6,6 @@ frame)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -36,8 +35,9 @@ from apollo_blender_core.blender.compat import iter_fcurves  # noqa: E402
 from apollo_blender_core.blender.displays import apply_displays  # noqa: E402
 from apollo_blender_core.blender.live import LiveView  # noqa: E402
 from apollo_blender_core.blender.replay import frame_and_light  # noqa: E402
+from apollo_blender_core.live.displays import DisplayMirror  # noqa: E402
+from apollo_blender_core.live.mirror import LiveFrame  # noqa: E402
 from apollo_blender_core.planning.framing import Framing  # noqa: E402
-from apollo_blender_ros.live.displays import DisplayMirror  # noqa: E402
 
 _ATTRIBUTE_WIDTH = {"FLOAT": ("value", 1), "INT": None, "FLOAT_VECTOR": ("vector", 3), "FLOAT2": ("vector", 2),
                     "FLOAT_COLOR": ("color", 4), "QUATERNION": ("value", 4), "FLOAT4X4": ("value", 16)}
@@ -186,22 +186,6 @@ def apply_and_check(topics: list[Topic], options: Any = None) -> None:
     assert not bad, bad
 
 
-@dataclass
-class _LiveFrame:
-    """A live frame of displays only (what ``LiveView.apply`` reads)."""
-
-    displays: dict[str, Any]
-    changed_displays: list[str]
-    removed_displays: list[str]
-    robot: Any = None
-    robot_version: int = 0
-    q: Any = None
-    T_fixed_root: Any = None
-    markers: dict[Any, Any] = field(default_factory=dict)
-    changed_markers: tuple[Any, ...] = ()
-    removed_markers: tuple[Any, ...] = ()
-
-
 def update_and_check(steps: list[list[Topic]], options: Any = None) -> None:
     """Feed each step's topics to a live display mirror (decoded, checked and planned as ``apollo-blender live``
     does, 0.1 s apart) and show its changes in one live view (rewritten in place where a kind allows), checking
@@ -221,7 +205,8 @@ def update_and_check(steps: list[list[Topic]], options: Any = None) -> None:
 
         mirror.update(now_ns, lookup, "world", arm_robot())
         changed, removed = mirror.take_changes()
-        view.apply(_LiveFrame(dict(mirror.tracks), changed, removed))
+        view.apply(LiveFrame(None, 0, None, np.eye(4), "world", 0, 0, {}, displays=dict(mirror.tracks),
+                             changed_displays=changed, removed_displays=removed))
         bad = [p for t in mirror.tracks.values() for p in non_finite(t.geometry, f"{t.topic} geometry")]
         bad += scene_non_finite() + evaluated_non_finite(bpy.context.scene.frame_current)
         assert not bad, bad
