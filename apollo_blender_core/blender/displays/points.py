@@ -33,7 +33,8 @@ POINTS_GROUP = "apollo_display_points"
 MESH_POINTS_INPUT = "Mesh Points"
 """Boolean input of the points modifier: spheres as mesh geometry (on) or a point cloud (off, the default)."""
 SPHERE_SUBDIVISIONS = 1
-"""Icosphere subdivisions of a mesh point: 42 vertices and 80 faces, round at the few pixels a point covers."""
+"""Icosphere subdivisions of a mesh point: an icosahedron (12 vertices, 20 faces), round at the few pixels a point
+covers and light enough for clouds of 100k points."""
 POINTS_PER_BLOCK = 400_000
 """Points an object of a topic holds at most (whole messages; more when :data:`MAX_BLOCKS` would be passed)."""
 MAX_BLOCKS = 32
@@ -75,7 +76,14 @@ def add_points(points: ArrayLike, colors: ArrayLike | None = None, radius: float
     or (n,) each) a point shows only on ``start <= frame < end``. Returns the object (in the scene's collection
     unless ``collection`` is given)."""
     mesh = span_mesh(name, points, start_frames, end_frames, colors)
-    return display_object(name, mesh, _points_tree(), collection, radius)
+    return _without_shadows(display_object(name, mesh, _points_tree(), collection, radius))
+
+
+def _without_shadows(obj: Any) -> Any:
+    """``obj``, casting no Workbench shadow: the shadow volumes of 100k mesh spheres made a 640x360 frame take
+    300 s, not 30 s, and a cloud's shadow on the ground is noise in a figure."""
+    obj.display.show_shadows = False
+    return obj
 
 
 def message_blocks(counts: ArrayLike, points_per_block: int = POINTS_PER_BLOCK) -> NDArray[np.int64]:
@@ -102,8 +110,8 @@ def apply_points(track: DisplayTrack, collection: Any, points_per_block: int = P
 
 
 def _points_object(track: DisplayTrack, name: str, collection: Any, messages: slice | None = None) -> Any:
-    obj = display_object(name, points_mesh(track, name, messages), _points_tree(), collection,
-                         track.geometry.radius_m)
+    obj = _without_shadows(display_object(name, points_mesh(track, name, messages), _points_tree(), collection,
+                                          track.geometry.radius_m))
     if messages is not None:
         _key_block_span(obj, track.geometry.start_frame[messages], track.geometry.end_frame[messages])
     return obj
