@@ -15,7 +15,7 @@ from pathlib import Path
 
 from apollo_blender_core.cli.options import check_output_path
 from apollo_blender_core.errors import SessionError
-from apollo_blender_core.model.urdf import package_path_entry
+from apollo_blender_core.model.urdf import parse_package_paths as parse_package_path_entries
 from apollo_blender_core.session.decode.camera import COMPRESSED_IMAGE_TYPE, IMAGE_TYPE
 from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS
 from apollo_blender_core.session.decode.occupancy import OCCUPANCY_GRID_TYPE
@@ -177,7 +177,7 @@ def parse_package_paths(entries: Iterable[str]) -> tuple[tuple[tuple[str, Path],
         if not text:
             continue
         if "=" in text:
-            mappings.append(package_path_entry(text))
+            mappings.extend(parse_package_path_entries([text]).items())
         else:
             roots.append(Path(os.path.expanduser(text)))
     return tuple(mappings), tuple(roots)

@@ -3,7 +3,7 @@
 Each example runs in its own Python process (a fresh Blender scene), so one failing example is reported and the
 others still render. ``--only 03 07`` renders a subset; ``--resolution`` and ``--engine`` override the defaults.
 ``docs/gallery/cycles/`` holds path-traced versions of two figures (transparent PNGs, about 100 s each here):
-``python examples/render_gallery.py --engine cycles --only 03 07 --out docs/gallery/cycles``.
+``python examples/render_gallery.py --engine cycles --only 03 07 -o docs/gallery/cycles``.
 """
 
 from __future__ import annotations
@@ -13,6 +13,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+from apollo_blender_core.cli.options import OUTPUT, add_alias
 
 EXAMPLES = Path(__file__).resolve().parent
 GALLERY = EXAMPLES.parent / "docs" / "gallery"
@@ -31,7 +33,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", nargs="*", default=None, help="example numbers or names to render")
     parser.add_argument("--resolution", default="640x400", help="WIDTHxHEIGHT (default 640x400)")
     parser.add_argument("--engine", default="workbench", help="workbench (default), eevee or cycles")
-    parser.add_argument("--out", type=Path, default=GALLERY, help=f"output folder (default {GALLERY})")
+    add_alias(parser, "--out", OUTPUT.add(parser, what="the pictures into this folder", note=f"default: {GALLERY}",
+                                          metavar="DIR", default=GALLERY, type=Path))
     parser.add_argument("--timeout", type=float, default=600.0, help="seconds allowed per example")
     args = parser.parse_args(argv)
     scripts = example_scripts()
@@ -40,11 +43,11 @@ def main(argv: list[str] | None = None) -> int:
         if not scripts:
             print(f"error: no example matches {args.only}", file=sys.stderr)
             return 2
-    args.out.mkdir(parents=True, exist_ok=True)
+    args.output.mkdir(parents=True, exist_ok=True)
     failures = 0
     print(f"{'example':<32} {'seconds':>8}  result")
     for script in scripts:
-        out = args.out / f"{script.stem}.png"
+        out = args.output / f"{script.stem}.png"
         start = time.perf_counter()
         try:
             result = subprocess.run(
@@ -61,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
             ok, detail = False, f"FAILED: timed out after {args.timeout:.0f} s"
         failures += not ok
         print(f"{script.stem:<32} {time.perf_counter() - start:8.1f}  {detail}", flush=True)
-    print(f"{len(scripts) - failures}/{len(scripts)} rendered into {args.out}")
+    print(f"{len(scripts) - failures}/{len(scripts)} rendered into {args.output}")
     return 1 if failures else 0
 
 

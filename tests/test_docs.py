@@ -140,8 +140,8 @@ def test_a_wrong_command_is_caught() -> None:
     assert _parses(build_parser(), "apollo-blender demo --no-such-flag") is not None
     assert _parses(build_parser(), "apollo-blender no-such-command") is not None
     assert _parses(build_parser(), "apollo-blender demo --duration 3 --no-render") is None
-    assert _parses(build_parser(), "apollo-blender demo [--duration S | --out DIR] [--no-render] ...") is not None
-    assert _parses(build_parser(), "apollo-blender demo [--duration 3 | --out DIR] [--no-render] ...") is None
+    assert _parses(build_parser(), "apollo-blender demo [--duration S | -o DIR] [--no-render] ...") is not None
+    assert _parses(build_parser(), "apollo-blender demo [--duration 3 | -o DIR] [--no-render] ...") is None
     assert _parses(build_parser(), "apollo-blender demo [--no-such-flag]") is not None
     assert _names_a_command(build_parser(), "apollo-blender demo") is None
     assert _names_a_command(build_parser(), "apollo-blender demo2") is not None

@@ -30,6 +30,31 @@ Besides `apollo-blender`, the package installs the ROS 2 executables `apollo-ble
 
 Progress goes to stderr: a live bar on a terminal, and a few plain lines (no carriage returns or escape codes)
 when stderr is a file, a pipe or a CI log; `--quiet` turns it off.
+
+## One vocabulary
+
+An option that several commands take is defined once (`apollo_blender_core/cli/options.py`) and is spelled,
+explained and read the same in each: the robot (`URDF`, `--urdf`, `--urdd`), `--package-path PKG=DIR` (the folder
+must exist; the add-on's and the recorder's package paths are read the same way), `--xacro-arg NAME:=VALUE`,
+`-o/--output` for whatever a command writes, `--frames A:B`, `--resolution WxH`, `--quality`/`--engine`/`--samples`,
+`--workers`/`--scheduler`, `--quiet`, `-v/--verbose` and `--json` (a JSON summary on stdout instead of text).
+Lists of topics take commas (`--displays /scan,/map`, `--topics /joint_states,/tf`); switches that can go either
+way take both forms (`--decomposition`/`--no-decomposition`, `--meshes`/`--no-meshes`). `convert` is also
+`session convert`.
+
+Renamed options keep their old spelling, which works as before and prints one line on stderr, e.g.
+`note: --out is now -o/--output`:
+
+| old | now |
+|---|---|
+| `demo --out DIR` | `demo -o DIR` |
+| `urdd build --no-progress` | `urdd build --quiet` |
+| `urdd build --jobs N` | `urdd build --workers N` |
+| `urdd build --cache-dir DIR` | `urdd build --decomposition-cache DIR` (`replay --cache-dir` is the URDD cache) |
+| `urdd build --no-cache` | `urdd build --no-decomposition-cache` |
+| `session repair IN OUT` | `session repair IN -o OUT` |
+| `session extract-assets SESSION DIR` | `session extract-assets SESSION -o DIR` |
+| `live --topics A B` | `live --topics A,B` |
 """
 
 

@@ -203,6 +203,8 @@ PACKAGE_PATH = Option(("--package-path",), action="append", default=[], metavar=
 XACRO_ARG = Option(("--xacro-arg",), action="append", default=[], metavar="NAME:=VALUE", parse=_xacro_arg_entry,
                    help="an argument for a .xacro source; repeatable")
 
+FIXED_FRAME = Option(("--fixed-frame",), metavar="FRAME", help="TF frame of the scene")
+
 # --- what a command writes -------------------------------------------------------------------------------------
 OUTPUT = Option(("-o", "--output"), help="write {what}", error=OutputPathError)
 
@@ -233,8 +235,8 @@ VERBOSE = Option(("-v", "--verbose"), action="store_true",
 JSON = Option(("--json",), action="store_true", help="print a JSON summary on stdout instead of text")
 
 #: Every shared option, for the vocabulary test and the docs.
-SHARED_OPTIONS: tuple[Option, ...] = (ROBOT, URDF, URDD, PACKAGE_PATH, XACRO_ARG, OUTPUT, FRAMES, RESOLUTION,
-                                      QUALITY, ENGINE, SAMPLES, WORKERS, SCHEDULER, QUIET, VERBOSE, JSON)
+SHARED_OPTIONS: tuple[Option, ...] = (ROBOT, URDF, URDD, PACKAGE_PATH, XACRO_ARG, FIXED_FRAME, OUTPUT, FRAMES,
+                                      RESOLUTION, QUALITY, ENGINE, SAMPLES, WORKERS, SCHEDULER, QUIET, VERBOSE, JSON)
 
 
 def add_robot_source_arguments(parser: argparse.ArgumentParser) -> None:
@@ -315,8 +317,8 @@ def check_output_path(path: str | os.PathLike[str], *, kind: Literal["file", "fo
 
 
 __all__ = [
-    "ENGINE", "FRAMES", "JSON", "OPTION_ATTRIBUTE", "OUTPUT", "PACKAGE_PATH", "QUALITY", "QUIET", "RESOLUTION",
-    "ROBOT", "SAMPLES", "SCHEDULER", "SHARED_OPTIONS", "URDD", "URDF", "VERBOSE", "WORKERS", "XACRO_ARG", "Option",
-    "add_alias", "add_positional_alias", "add_quality_arguments", "add_robot_source_arguments",
+    "ENGINE", "FIXED_FRAME", "FRAMES", "JSON", "OPTION_ATTRIBUTE", "OUTPUT", "PACKAGE_PATH", "QUALITY", "QUIET",
+    "RESOLUTION", "ROBOT", "SAMPLES", "SCHEDULER", "SHARED_OPTIONS", "URDD", "URDF", "VERBOSE", "WORKERS",
+    "XACRO_ARG", "Option", "add_alias", "add_positional_alias", "add_quality_arguments", "add_robot_source_arguments",
     "check_output_path", "package_paths_of", "parse_xacro_args", "quality_of", "require_output", "topic_names",
 ]

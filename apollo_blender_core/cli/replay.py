@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 from apollo_blender_core.cli.common import stdout_on_stderr
 from apollo_blender_core.cli.options import (
+    FIXED_FRAME,
     FRAMES,
     JSON,
     OUTPUT,
@@ -87,9 +88,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--start", type=float, metavar="S", help="start S seconds after the first joint state, TF or marker")
     p.add_argument("--end", type=float, metavar="S", help="end S seconds after the first joint state, TF or marker")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed (0.5 = slow motion; default: 1)")
-    p.add_argument("--fixed-frame", metavar="FRAME",
-                   help="TF frame of the scene (default: the TF root that reaches the robot; without a robot, the "
-                        "frame that shows most display messages)")
+    FIXED_FRAME.add(p, note="default: the TF root that reaches the robot; without a robot, the frame that shows "
+                            "most display messages")
     trail = p.add_mutually_exclusive_group()
     trail.add_argument("--trail", action="append", metavar="FRAME",
                        help="draw the path of a TF frame's or robot link's origin over the replay, a tube coloured "

@@ -355,32 +355,33 @@ def _describe(exc: BaseException) -> str:
 
 
 def package_path_entry(entry: str) -> tuple[str, Path]:
-    """``"pkg=dir"`` -> ``("pkg", /absolute/dir)``: the one reading of a package path, whether it comes from
-    ``--package-path``, an add-on field or a ROS parameter. Spaces around either side are dropped, ``~`` expands.
+    """``"pkg=dir"`` -> ``("pkg", Path("dir"))``: the one reading of a package path, whether it comes from
+    ``--package-path``, an add-on field or a ROS parameter (its form only: :func:`parse_package_paths` checks the
+    folder). Spaces around either side are dropped, ``~`` expands.
 
     Raises:
-        OptionError: an entry without ``=``, with an empty name, or whose folder does not exist.
+        OptionError: an entry without ``=`` or with an empty name or folder.
     """
     name, sep, folder = entry.partition("=")
     name, folder = name.strip(), folder.strip()
     if not sep or not name or not folder:
         raise OptionError(f"package path {entry!r} is not of the form PKG=DIR, e.g. ur_description=/src/ur_desc")
-    path = Path(folder).expanduser()
-    if not path.is_dir():
-        raise OptionError(f"package path {entry!r}: folder {folder!r} does not exist")
-    return name, path.resolve()
+    return name, Path(folder).expanduser()
 
 
 def parse_package_paths(entries: Iterable[str | tuple[str, Path]] | None) -> dict[str, Path]:
-    """``["pkg=dir", ...]`` (or entries :func:`package_path_entry` already read) -> ``{pkg: Path(dir)}``.
+    """``["pkg=dir", ...]`` (or entries :func:`package_path_entry` already read) -> ``{pkg: /absolute/dir}``.
 
     Raises:
-        OptionError: as :func:`package_path_entry`.
+        OptionError: as :func:`package_path_entry`, or a folder that does not exist.
     """
     result: dict[str, Path] = {}
     for entry in entries or ():
         name, path = package_path_entry(entry) if isinstance(entry, str) else entry
-        result[name] = path
+        if not path.is_dir():
+            text = entry if isinstance(entry, str) else f"{name}={path}"
+            raise OptionError(f"package path {text!r}: folder {str(path)!r} does not exist")
+        result[name] = path.resolve()
     return result
 
 

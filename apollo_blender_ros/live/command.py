@@ -16,7 +16,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from apollo_blender_core.cli.options import OUTPUT, PACKAGE_PATH, check_output_path, package_paths_of, topic_names
+from apollo_blender_core.cli.options import (
+    FIXED_FRAME,
+    OUTPUT,
+    PACKAGE_PATH,
+    check_output_path,
+    package_paths_of,
+    topic_names,
+)
 from apollo_blender_core.errors import ApolloBlenderError
 from apollo_blender_ros.live import DISCOVERY_RANGES
 from apollo_blender_ros.topics import LIVE_TOPICS, describe_topics
@@ -54,7 +61,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--domain-id", type=int, metavar="N", help="ROS domain (default: $ROS_DOMAIN_ID or 0)")
     p.add_argument("--discovery-range", choices=DISCOVERY_RANGES, default="localhost",
                    help="how far discovery reaches (default: localhost)")
-    p.add_argument("--fixed-frame", metavar="FRAME", help="TF frame of the scene (default: the TF root)")
+    FIXED_FRAME.add(p, note="default: the TF root")
     p.add_argument("--rate", type=float, default=60.0, metavar="HZ", help="steps per second (default: 60)")
     p.set_defaults(func=run_live)
 

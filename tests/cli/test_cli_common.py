@@ -33,8 +33,8 @@ def test_package_paths_parse_the_same_for_every_parser(tmp_path: Path) -> None:
     bare = argparse.ArgumentParser()
     add_package_path_argument(bare)
     assert bare._actions[-1].help == "where ROS package PKG lives, for package:// URIs and $(find PKG); repeatable"
-    with pytest.raises(OptionError, match="folder '/no/such/dir' does not exist"):  # read while parsing
-        bare.parse_args(["--package-path", "p=/no/such/dir"])
+    with pytest.raises(OptionError, match="folder '/no/such/dir' does not exist"):
+        package_paths_of(bare.parse_args(["--package-path", "p=/no/such/dir"]))
 
 
 @pytest.mark.parametrize("argv", [["robot", "info", "r.urdf"], ["urdd", "build", "r.urdf", "-o", "out"],

@@ -85,7 +85,7 @@ def test_convert_and_info_on_the_converted_session_agree(tmp_path: Path, capsys:
 
 def test_urdd_build_counts_the_links_with_geometry(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     urdf, package = _tiny(tmp_path)
-    build = ["urdd", "build", str(urdf), "-o", str(tmp_path / "robots"), "--no-decomposition", "--no-progress"]
+    build = ["urdd", "build", str(urdf), "-o", str(tmp_path / "robots"), "--no-decomposition", "--quiet"]
     assert main(build) == 0
     lines = _lines(capsys)
     assert [line for line in lines if "meshes not found" in line] == [TINY_LINE]

@@ -26,6 +26,7 @@ from apollo_blender_core.cli.options import (
     XACRO_ARG,
     Option,
     add_alias,
+    package_paths_of,
 )
 from apollo_blender_core.errors import ApolloBlenderError
 
@@ -207,16 +208,21 @@ def test_the_add_on_and_the_ros_parameters_read_package_paths_as_the_cli(tmp_pat
     from apollo_blender_core.addon import parse_package_paths as addon_package_paths
 
     topics = pytest.importorskip("apollo_blender_ros.topics")
+
+    def cli(entry: str) -> dict[str, Path]:
+        return package_paths_of(full_parser().parse_args(["robot", "info", "r.urdf", "--package-path", entry]))
+
     good = f"a={tmp_path}"
-    assert addon_package_paths(f"{good}; b={tmp_path}\n") == {"a": tmp_path.resolve(), "b": tmp_path.resolve()}
-    assert topics.parse_package_paths([good]) == ((PACKAGE_PATH.read(good),), ())
+    assert addon_package_paths(f"{good}; b={tmp_path}\n") == {**cli(good), "b": tmp_path.resolve()}
+    assert topics.parse_package_paths([good]) == (tuple(cli(good).items()), ())
     for bad in ("broken", "=x", f"a={tmp_path / 'missing'}"):
-        with pytest.raises(ApolloBlenderError) as cli:
-            PACKAGE_PATH.read(bad)
-        with pytest.raises(type(cli.value), match="^" + re.escape(str(cli.value)) + "$"):
+        with pytest.raises(ApolloBlenderError) as error:
+            cli(bad)
+        expected = "^" + re.escape(str(error.value)) + "$"
+        with pytest.raises(type(error.value), match=expected):
             addon_package_paths(bad)
         if "=" in bad:  # an entry without one is a folder of packages to the recorder
-            with pytest.raises(type(cli.value), match="^" + re.escape(str(cli.value)) + "$"):
+            with pytest.raises(type(error.value), match=expected):
                 topics.parse_package_paths([bad])
 
 

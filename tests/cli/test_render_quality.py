@@ -136,7 +136,7 @@ def test_robot_info_and_urdd_build_print_the_notes_once(tmp_path: Path, capsys: 
     urdf.write_text(_panda_like_urdf())
     folded = "28 URDF notes (unknown attributes D, K, mu_coulomb, mu_viscous); --verbose lists them"
     for argv in (["robot", "info", str(urdf)],
-                 ["urdd", "build", str(urdf), "-o", str(tmp_path / "root"), "--no-meshes", "--no-progress"]):
+                 ["urdd", "build", str(urdf), "-o", str(tmp_path / "root"), "--no-meshes", "--quiet"]):
         assert main(argv) == 0
         out = capsys.readouterr().out
         assert out.count(folded) == 1 and "Unknown attribute" not in out

@@ -33,7 +33,7 @@ def _cli(*args: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess[st
 @pytest.fixture(scope="module")
 def demo_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[DemoPaths, subprocess.CompletedProcess[str]]:
     out = tmp_path_factory.mktemp("demo")
-    result = _cli("demo", "--duration", "2", "--out", str(out), "--resolution", "320x180", "--fps", "5",
+    result = _cli("demo", "--duration", "2", "-o", str(out), "--resolution", "320x180", "--fps", "5",
                   "--samples", "1", timeout_s=600.0)
     return DemoPaths(out), result
 

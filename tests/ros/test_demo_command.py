@@ -24,7 +24,7 @@ from apollo_blender_ros.demo import robot as demo_robot
 def test_out_of_range_options_fail_before_any_work(
     argv: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert main(["demo", "--out", str(tmp_path), *argv]) == 1
+    assert main(["demo", "-o", str(tmp_path), *argv]) == 1
     assert message in capsys.readouterr().err
 
 

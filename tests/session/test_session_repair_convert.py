@@ -120,7 +120,7 @@ def test_cli_convert_ros1_with_urdf_then_info_and_extract(tmp_path: Path, capsys
     assert "/joint_states" in text and "42 in 1598 states" in text
 
     folder = tmp_path / "assets"
-    assert main(["session", "extract-assets", str(out), str(folder)]) == 0
+    assert main(["session", "extract-assets", str(out), "-o", str(folder)]) == 0
     assert "--package-path pr2_description=" in capsys.readouterr().out
     assert len([p for p in folder.rglob("*") if p.is_file()]) == len(session.assets)
 
@@ -162,7 +162,7 @@ def test_cli_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[s
 def test_cli_repair(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = killed_session(tmp_path)
     out = tmp_path / "ok.mcap"
-    assert main(["session", "repair", str(path), str(out)]) == 0
+    assert main(["session", "repair", str(path), "-o", str(out)]) == 0
     assert "was damaged" in capsys.readouterr().out
     assert os.path.getsize(out) > 0 and read_session(out).problems == []
 

@@ -184,7 +184,7 @@ def test_repair_and_info_keep_what_reading_keeps(compression: str, tmp_path: Pat
         expected = complete_messages(data, cut)
         if not expected:
             continue
-        assert main(["session", "repair", str(cut_file), str(fixed)]) == 0
+        assert main(["session", "repair", str(cut_file), "-o", str(fixed)]) == 0
         assert f"{sum(expected.values())} messages" in capsys.readouterr().out
         assert main(["info", "--json", str(cut_file)]) == 0
         info = json.loads(capsys.readouterr().out)

@@ -209,7 +209,7 @@ def test_cli_build_and_info(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
     urdf = _write_test_robot(tmp_path / "src")
     root = tmp_path / "robots"
     code = cli_main(["urdd", "build", str(urdf), "-o", str(root), "--name", "bot", "--no-decomposition",
-                     "--no-progress"])
+                     "--quiet"])
     assert code == 0
     assert "URDD 'bot' written to" in capsys.readouterr().out
     assert cli_main(["urdd", "info", str(root / "bot")]) == 0
