@@ -4,14 +4,14 @@ Records robot_description, joint states, markers, TF, world displays (maps, path
 info, planned trajectories; point clouds and images when named) and extra topics into one session file
 (docs/recorder.md).
 ``--help`` lists the parameters.
-This module only wires ROS: parameters, QoS, subscriptions, timers. The decisions live in plain modules that
+This module only wires ROS: parameters, timers, and subscriptions through :mod:`.subscriptions` (discovery, QoS
+and resubscription, shared with the live engine). The decisions live in plain modules that
 tests reach without rclpy: :mod:`.topics` (what to record), :mod:`.qos` (how), :mod:`.sink` (queue and writer
 threads), :mod:`.status` (status line and summary), and the core's ``session.assets.AssetCollector`` (meshes).
 """
 
 from __future__ import annotations
 
-import importlib
 import os
 import signal
 import sys
@@ -22,7 +22,6 @@ from typing import Any
 import rclpy
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from apollo_blender_core.errors import ApolloBlenderError, SessionError
@@ -37,19 +36,19 @@ from apollo_blender_ros.parameters import (
     help_requested,
     usage_text,
 )
-from apollo_blender_ros.qos import (
-    BEST_EFFORT,
-    RELIABLE,
-    TRANSIENT_LOCAL,
-    VOLATILE,
-    OfferedQos,
-    SubscriptionQos,
-    adapt_qos,
-    needs_new_subscription,
-)
+from apollo_blender_ros.qos import OfferedQos
 from apollo_blender_ros.sink import SessionSink
 from apollo_blender_ros.status import DurationLimit, RecordingStats, status_line, summary_lines
-from apollo_blender_ros.topics import TopicPlan, check_output_writable, explicit_topics, plan_topics
+from apollo_blender_ros.subscriptions import (
+    Subscription,
+    check_graph,
+    choose_qos,
+    message_class,
+    resubscribed_line,
+    subscribe_raw,
+    tf2_msgs_available,
+)
+from apollo_blender_ros.topics import TopicPlan, TopicSelection, check_output_writable, explicit_topics, plan_topics
 
 EXIT_OK, EXIT_WRITE_FAILED, EXIT_BAD_CONFIG = 0, 1, 2
 PROGRAM = "apollo-blender-record"
@@ -58,41 +57,6 @@ SUMMARY = ("Record robot_description, joint states, markers, TF, world displays 
            "docs/recorder.md).")
 #: How often the polling loop takes the waiting messages (the subscriptions' history holds 10 s at 1 kHz).
 POLL_PERIOD_S = 0.01
-
-_RELIABILITY = {ReliabilityPolicy.RELIABLE: RELIABLE, ReliabilityPolicy.BEST_EFFORT: BEST_EFFORT}
-_DURABILITY = {DurabilityPolicy.TRANSIENT_LOCAL: TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE: VOLATILE}
-
-
-def tf2_msgs_available() -> bool:
-    """Whether ``tf2_msgs`` imports (it is not on PyPI: tools/build_tf2_msgs.sh builds it)."""
-    try:
-        importlib.import_module("tf2_msgs.msg")
-    except ImportError:
-        return False
-    return True
-
-
-def message_class(msgtype: str) -> Any:
-    """The Python class of ``pkg/msg/Type``.
-
-    Raises:
-        SessionError: the package is not installed.
-    """
-    pkg, _, name = msgtype.replace("/msg/", "/").partition("/")
-    try:
-        return getattr(importlib.import_module(f"{pkg}.msg"), name)
-    except (ImportError, AttributeError):
-        raise SessionError(f"message type {msgtype} is not installed (no Python module {pkg}.msg.{name})") from None
-
-
-def to_rclpy_qos(choice: SubscriptionQos) -> QoSProfile:
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=choice.depth,
-        reliability=ReliabilityPolicy.RELIABLE if choice.reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if choice.transient_local else DurabilityPolicy.VOLATILE,
-    )
-
 
 class Recorder(Node):
     """The node. Construction reads the parameters and opens the session file (errors raise before any
@@ -119,9 +83,8 @@ class Recorder(Node):
             assets = AssetCollector(self.config.package_paths, self.config.package_roots)
         self.sink = SessionSink(writer, self.stats, queue_size=self.config.queue_size,
                                 queue_bytes=self.config.queue_bytes, assets=assets, log=self._log_from_thread)
-        self._recorded: dict[str, tuple[Any, SubscriptionQos, TopicPlan]] = {}
+        self._recorded: dict[str, Subscription] = {}
         self._warned: set[str] = set()
-        self._matched: dict[str, int] = {}
         self._thread_messages: list[str] = []
         self.started_s = time.monotonic()
         self.stop_reason: str | None = None
@@ -136,53 +99,21 @@ class Recorder(Node):
 
     # -- graph ------------------------------------------------------------------------------------------------
 
-    def _offered(self, topic: str) -> list[OfferedQos]:
-        offered = []
-        for info in self.get_publishers_info_by_topic(topic):
-            if info.node_name == self.get_name() and info.node_namespace == self.get_namespace():
-                continue
-            qos = info.qos_profile
-            offered.append(
-                OfferedQos(
-                    reliability=_RELIABILITY.get(qos.reliability, "unknown"),
-                    durability=_DURABILITY.get(qos.durability, "unknown"),
-                    depth=int(qos.depth),
-                    history="keep_all" if qos.history == HistoryPolicy.KEEP_ALL else "keep_last",
-                )
-            )
-        return offered
-
     def _check_graph(self) -> None:
-        graph = {name: list(types) for name, types in self.get_topic_names_and_types()}
-        selection = plan_topics(
-            self.config, graph, subscribed=self._recorded, warned=self._warned,
-            namespace=self.get_namespace(), tf_available=self.tf_available,
-        )
-        for text in selection.warnings:
-            self.get_logger().warning(text)
-        for plan in selection.plans:
-            offered = self._offered(plan.topic)
-            if not offered:
-                continue  # only subscribers so far: subscribe once a publisher says which QoS it offers
-            self._subscribe(plan, offered)
-        for topic, (subscription, current, plan) in list(self._recorded.items()):
-            offered = self._offered(topic)
-            if needs_new_subscription(current, offered):
-                self._subscribe(plan, offered, replacing=True)
-                continue
-            # the subscription's own view of its matched publishers: what has really connected (the graph can
-            # list a publisher before the two endpoints have matched)
-            matched = subscription.get_publisher_count()
-            if matched != self._matched.get(topic):
-                self._matched[topic] = matched
-                self.get_logger().info(f"{topic}: {matched} publisher{'s' if matched != 1 else ''} matched")
+        check_graph(self, self._recorded, choose=self._choose, subscribe=self._subscribe,
+                    info=self.get_logger().info, warning=self.get_logger().warning)
 
-    def _subscribe(self, plan: TopicPlan, offered: list[OfferedQos], *, replacing: bool = False) -> None:
-        choice = adapt_qos(offered, depth=plan.depth, latched=plan.latched)
+    def _choose(self, graph: dict[str, list[str]]) -> TopicSelection:
+        return plan_topics(self.config, graph, subscribed=self._recorded, warned=self._warned,
+                           namespace=self.get_namespace(), tf_available=self.tf_available)
+
+    def _subscribe(self, plan: TopicPlan, offered: list[OfferedQos]) -> None:
+        choice = choose_qos(plan, offered)
+        old = self._recorded.get(plan.topic)
         try:
-            msg_class = message_class(plan.msgtype)
-            if replacing:
-                callback = self._recorded[plan.topic][0].callback
+            message_class(plan.msgtype)  # installed? (before the sink gets the topic)
+            if old is not None:
+                callback = old.handle.callback
             else:
                 qos = [p.as_rosbag2_profile() for p in offered]
                 description = plan.role == "robot_description"
@@ -206,22 +137,17 @@ class Recorder(Node):
         # rclpy 9.1's EventsExecutor deadlocks taking frequent message_lost events under load (the DDS reader's
         # mutex against the GIL, seen at max rate): count DDS-level loss only with the SingleThreadedExecutor.
         events = SubscriptionEventCallbacks(message_lost=on_lost) if self.executor_kind == "single_threaded" else None
-        subscription = self.create_subscription(
-            msg_class, plan.topic, callback, to_rclpy_qos(choice), raw=True, event_callbacks=events
-        )
+        subscription = subscribe_raw(self, plan, choice, callback, event_callbacks=events)
         if self.executor_kind == "polling":
             self._polled.append((subscription, callback))
-        if replacing:
-            old = self._recorded[plan.topic][0]
-            self._polled = [(s, c) for s, c in self._polled if s is not old]
-            self.destroy_subscription(old)
-            self.get_logger().warning(
-                f"{plan.topic}: a publisher with other QoS appeared; resubscribed as {choice.describe()} "
-                "(messages in flight during the switch may be lost)"
-            )
+        if old is not None:
+            self._polled = [(s, c) for s, c in self._polled if s is not old.handle]
+            self.destroy_subscription(old.handle)
+            self.get_logger().warning(resubscribed_line(plan, choice))
         else:
             self.get_logger().info(f"recording {plan.topic} [{plan.msgtype}] qos {choice.describe()}")
-        self._recorded[plan.topic] = (subscription, choice, plan)
+        self._recorded[plan.topic] = Subscription(plan, subscription, choice, offered,
+                                                  None if old is None else old.matched)
 
     def _within_duration(self, queue: Any) -> Any:
         """``queue`` itself, or with ``max_duration_s`` set, a callback that passes on only the messages received
@@ -340,8 +266,8 @@ class Recorder(Node):
     def finish(self) -> int:
         """Drain the queue, close the file, print the summary; returns the exit code."""
         elapsed = time.monotonic() - self.started_s
-        for _, (subscription, _, _) in list(self._recorded.items()):
-            self.destroy_subscription(subscription)
+        for sub in list(self._recorded.values()):
+            self.destroy_subscription(sub.handle)
         self._polled.clear()
         error = self.sink.failed
         try:

@@ -1,11 +1,12 @@
 """The live engine: subscribes like the recorder, and each :meth:`LiveEngine.step` returns a ready frame.
 
-Topics are chosen and subscribed as the recorder does (:mod:`apollo_blender_ros.topics`, QoS adapted to the
-publishers by :mod:`apollo_blender_ros.qos`, raw CDR, ``/robot_description`` transient-local). Nothing runs in
-the background: the caller steps the engine (a ``bpy.app.timers`` callback at the viewport's rate in Blender, a
-loop headless). A step takes every message waiting in every subscription (one take per message, no wait set:
-the executor runs, without blocking, only when the graph is asked for new topics), so nothing is left behind: the
-view uses the newest message of each topic (:mod:`.mirror`) and a recording gets every one of them, through the
+Topics are chosen and subscribed by the recorder's own code (:mod:`apollo_blender_ros.subscriptions`: topics by
+:mod:`apollo_blender_ros.topics`, QoS adapted to the publishers, raw CDR, ``/robot_description`` transient-local).
+Nothing runs in the background: the caller steps the engine (a ``bpy.app.timers`` callback at the viewport's rate in
+Blender, a loop headless). A step takes every message waiting in every subscription (one take per message, no wait
+set: the executor runs, without blocking, only when the graph is asked for new topics), so nothing is left behind:
+the view uses the newest message of each topic
+(:mod:`apollo_blender_core.live.mirror`) and a recording gets every one of them, through the
 recorder's queue and writer thread (:class:`~apollo_blender_ros.sink.SessionSink`).
 """
 
@@ -20,7 +21,6 @@ from typing import Any
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from apollo_blender_core.errors import ApolloBlenderError, SessionError
@@ -31,19 +31,19 @@ from apollo_blender_core.session.assets import AssetCollector
 from apollo_blender_ros.isolation import FASTDDS_PROFILE
 from apollo_blender_ros.live import DISCOVERY_RANGES
 from apollo_blender_ros.msgdefs import installed_msgdef
-from apollo_blender_ros.qos import (
-    BEST_EFFORT,
-    RELIABLE,
-    TRANSIENT_LOCAL,
-    VOLATILE,
-    OfferedQos,
-    SubscriptionQos,
-    adapt_qos,
-    needs_new_subscription,
-)
-from apollo_blender_ros.recorder import message_class, tf2_msgs_available, to_rclpy_qos
+from apollo_blender_ros.qos import OfferedQos
 from apollo_blender_ros.sink import SessionSink
 from apollo_blender_ros.status import RecordingStats, summary_lines
+from apollo_blender_ros.subscriptions import (
+    Subscription,
+    check_graph,
+    choose_qos,
+    message_class,
+    offered_qos,
+    resubscribed_line,
+    subscribe_raw,
+    tf2_msgs_available,
+)
 from apollo_blender_ros.topics import (
     DISPLAY_TYPES,
     HEAVY_DISPLAY_TYPES,
@@ -53,14 +53,13 @@ from apollo_blender_ros.topics import (
     MARKER_TYPE,
     RecorderConfig,
     TopicPlan,
+    TopicSelection,
     check_output_writable,
     plan_topics,
 )
 
 #: Most messages one step takes from one subscription (the history holds 10 s at 1 kHz; the rest waits a step).
 MAX_TAKE = 20_000
-_RELIABILITY = {ReliabilityPolicy.RELIABLE: RELIABLE, ReliabilityPolicy.BEST_EFFORT: BEST_EFFORT}
-_DURABILITY = {DurabilityPolicy.TRANSIENT_LOCAL: TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE: VOLATILE}
 
 
 @dataclass(frozen=True)
@@ -121,16 +120,14 @@ class LiveStatus:
 
 
 @dataclass
-class _Subscription:
-    plan: TopicPlan
-    handle: Any
-    qos: SubscriptionQos
-    offered: list[OfferedQos]
+class _Subscription(Subscription):
+    """A mirrored topic: its messages waiting for the step, counts, and where a recording takes them."""
+
+    matched: int | None = 0
     pending: list[bytes] = field(default_factory=list)
     received: int = 0
     record: Callable[[bytes], None] | None = None
     last: bytes | None = None  # the newest message of a latched topic, for a recording started later
-    matched: int = 0
     rate_hz: float = 0.0
     _window_start: int = 0
 
@@ -282,39 +279,18 @@ class LiveEngine:
             self._rate_window = (now, self._received)
 
     # -- topics -----------------------------------------------------------------------------------------------
-    def _offered(self, topic: str) -> list[OfferedQos]:
-        node = self._node
-        return [OfferedQos(reliability=_RELIABILITY.get(info.qos_profile.reliability, "unknown"),
-                           durability=_DURABILITY.get(info.qos_profile.durability, "unknown"),
-                           depth=int(info.qos_profile.depth),
-                           history="keep_all" if info.qos_profile.history == HistoryPolicy.KEEP_ALL else "keep_last")
-                for info in node.get_publishers_info_by_topic(topic)
-                if (info.node_name, info.node_namespace) != (node.get_name(), node.get_namespace())]
-
     def _discover(self) -> None:
-        graph = {name: list(types) for name, types in self._node.get_topic_names_and_types()}
-        selection = plan_topics(topic_config(self.settings.topics, graph), graph, subscribed=self._subscriptions,
-                                warned=self._warned, tf_available=self._tf_available)
-        for text in selection.warnings:
-            self.log(f"warning: {text}")
-        for plan in selection.plans:
-            offered = self._offered(plan.topic)
-            if offered:  # only subscribers so far: wait until a publisher says which QoS it offers
-                self._subscribe(plan, offered)
-        for topic, sub in list(self._subscriptions.items()):
-            offered = self._offered(topic)
-            if needs_new_subscription(sub.qos, offered):
-                self._subscribe(sub.plan, offered)
-            sub.offered = offered or sub.offered
-            matched = sub.handle.get_publisher_count()
-            if matched != sub.matched:
-                sub.matched = matched
-                self.log(f"live: {topic}: {matched} publisher{'s' if matched != 1 else ''} matched")
+        check_graph(self._node, self._subscriptions, choose=self._choose, subscribe=self._subscribe,
+                    info=lambda text: self.log(f"live: {text}"), warning=lambda text: self.log(f"warning: {text}"))
+
+    def _choose(self, graph: dict[str, list[str]]) -> TopicSelection:
+        return plan_topics(topic_config(self.settings.topics, graph), graph, subscribed=self._subscriptions,
+                           warned=self._warned, tf_available=self._tf_available)
 
     def _subscribe(self, plan: TopicPlan, offered: list[OfferedQos]) -> None:
-        choice = adapt_qos(offered, depth=plan.depth, latched=plan.latched)
+        choice = choose_qos(plan, offered)
         try:
-            msg_class = message_class(plan.msgtype)
+            message_class(plan.msgtype)
         except ApolloBlenderError as exc:
             if plan.topic not in self._warned:
                 self._warned.add(plan.topic)
@@ -322,13 +298,13 @@ class LiveEngine:
             return
         old = self._subscriptions.get(plan.topic)
         sub = _Subscription(plan, None, choice, offered)
-        sub.handle = self._node.create_subscription(msg_class, plan.topic, lambda data: self._on_message(sub, data),
-                                                    to_rclpy_qos(choice), raw=True)
+        sub.handle = subscribe_raw(self._node, plan, choice, lambda data: self._on_message(sub, data))
         if old is not None:
             self._take(old)  # what the old subscription still holds goes first
             sub.pending, sub.received, sub.record, sub.last = old.pending, old.received, old.record, old.last
+            sub.matched = old.matched
             self._node.destroy_subscription(old.handle)
-            self.log(f"live: {plan.topic}: a publisher with other QoS appeared; resubscribed as {choice.describe()}")
+            self.log(f"live: {resubscribed_line(plan, choice)}")
         else:
             self.log(f"live: mirroring {plan.topic} [{plan.msgtype}] qos {choice.describe()}")
             if self._sink is not None:
@@ -377,7 +353,7 @@ class LiveEngine:
     def _sink_topic(self, sub: _Subscription) -> Callable[[bytes], None] | None:
         assert self._sink is not None
         plan = sub.plan
-        qos = [p.as_rosbag2_profile() for p in sub.offered or self._offered(plan.topic)]
+        qos = [p.as_rosbag2_profile() for p in sub.offered or offered_qos(self._node, plan.topic)]
         description = plan.role == "robot_description"
         try:
             try:

@@ -321,3 +321,35 @@ def test_markers_and_displays_look_as_in_the_replay_of_their_recording(
         replayed = world_points(obj)
         assert replayed.shape == live[f"display {topic}"].shape and len(replayed) > 50, topic
         assert np.abs(replayed - live[f"display {topic}"]).max() < 1e-5, topic
+
+
+def test_a_best_effort_publisher_appearing_later_is_resubscribed_as_the_recorder_does() -> None:
+    """The engine discovers and resubscribes through the recorder's code (apollo_blender_ros.subscriptions): a
+    best-effort publisher appearing beside a reliable one gets the topic resubscribed, and both are heard."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    lines: list[str] = []
+    engine = LiveEngine(LiveSettings(topics=["/joint_states"], discovery_period_s=0.1), log=lines.append)
+    engine.connect()
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("live_resubscribe_test", context=context)
+    try:
+        reliable = node.create_publisher(JointState, "/joint_states", QoSProfile(depth=100))
+        step_until(engine, lambda f: "live: /joint_states: 1 publisher matched" in lines, "the reliable match")
+        assert any("mirroring /joint_states" in line and "qos reliable/volatile" in line for line in lines), lines
+        best_effort = node.create_publisher(
+            JointState, "/joint_states", QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+        step_until(engine, lambda f: any("resubscribed as best_effort/volatile" in line for line in lines)
+                   and "live: /joint_states: 2 publishers matched" in lines, "the resubscription")
+        step_until(engine, lambda f: reliable.get_subscription_count() >= 1
+                   and best_effort.get_subscription_count() >= 1, "both publishers to match")
+        reliable.publish(JointState(name=["a"], position=[1.0]))
+        best_effort.publish(JointState(name=["b"], position=[2.0]))
+        step_until(engine, lambda f: engine.mirror.joints.values == {"a": 1.0, "b": 2.0}, "both joint states")
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        engine.close()
