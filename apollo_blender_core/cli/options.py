@@ -69,7 +69,14 @@ class Option:
     @property
     def spelling(self) -> str:
         """``-o/--output``, as the deprecation notes write it."""
-        return "/".join(self.flags)
+        return "/".join(self.option_strings)
+
+    @property
+    def option_strings(self) -> tuple[str, ...]:
+        """Every flag argparse makes of it: a switch (``--decomposition``) also has its ``--no-`` form."""
+        if self.action is argparse.BooleanOptionalAction:
+            return (*self.flags, *(f"--no-{flag[2:]}" for flag in self.flags if flag.startswith("--")))
+        return self.flags
 
     def help_for(self, what: str | None = None, note: str | None = None) -> str:
         """The help text, with ``{what}`` filled in and ``note`` (a command's own remark) after it."""
@@ -203,6 +210,8 @@ PACKAGE_PATH = Option(("--package-path",), action="append", default=[], metavar=
 XACRO_ARG = Option(("--xacro-arg",), action="append", default=[], metavar="NAME:=VALUE", parse=_xacro_arg_entry,
                    help="an argument for a .xacro source; repeatable")
 
+DECOMPOSITION = Option(("--decomposition",), action=argparse.BooleanOptionalAction,
+                       help="build convex decompositions in the URDD, the slow step")
 FIXED_FRAME = Option(("--fixed-frame",), metavar="FRAME", help="TF frame of the scene")
 
 # --- what a command writes -------------------------------------------------------------------------------------
@@ -235,8 +244,9 @@ VERBOSE = Option(("-v", "--verbose"), action="store_true",
 JSON = Option(("--json",), action="store_true", help="print a JSON summary on stdout instead of text")
 
 #: Every shared option, for the vocabulary test and the docs.
-SHARED_OPTIONS: tuple[Option, ...] = (ROBOT, URDF, URDD, PACKAGE_PATH, XACRO_ARG, FIXED_FRAME, OUTPUT, FRAMES,
-                                      RESOLUTION, QUALITY, ENGINE, SAMPLES, WORKERS, SCHEDULER, QUIET, VERBOSE, JSON)
+SHARED_OPTIONS: tuple[Option, ...] = (ROBOT, URDF, URDD, PACKAGE_PATH, XACRO_ARG, DECOMPOSITION, FIXED_FRAME, OUTPUT,
+                                      FRAMES, RESOLUTION, QUALITY, ENGINE, SAMPLES, WORKERS, SCHEDULER, QUIET,
+                                      VERBOSE, JSON)
 
 
 def add_robot_source_arguments(parser: argparse.ArgumentParser) -> None:
@@ -317,8 +327,9 @@ def check_output_path(path: str | os.PathLike[str], *, kind: Literal["file", "fo
 
 
 __all__ = [
-    "ENGINE", "FIXED_FRAME", "FRAMES", "JSON", "OPTION_ATTRIBUTE", "OUTPUT", "PACKAGE_PATH", "QUALITY", "QUIET",
-    "RESOLUTION", "ROBOT", "SAMPLES", "SCHEDULER", "SHARED_OPTIONS", "URDD", "URDF", "VERBOSE", "WORKERS",
-    "XACRO_ARG", "Option", "add_alias", "add_positional_alias", "add_quality_arguments", "add_robot_source_arguments",
-    "check_output_path", "package_paths_of", "parse_xacro_args", "quality_of", "require_output", "topic_names",
+    "DECOMPOSITION", "ENGINE", "FIXED_FRAME", "FRAMES", "JSON", "OPTION_ATTRIBUTE", "OUTPUT", "PACKAGE_PATH",
+    "QUALITY", "QUIET", "RESOLUTION", "ROBOT", "SAMPLES", "SCHEDULER", "SHARED_OPTIONS", "URDD", "URDF", "VERBOSE",
+    "WORKERS", "XACRO_ARG", "Option", "add_alias", "add_positional_alias", "add_quality_arguments",
+    "add_robot_source_arguments", "check_output_path", "package_paths_of", "parse_xacro_args", "quality_of",
+    "require_output", "topic_names",
 ]

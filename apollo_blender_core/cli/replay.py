@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 from apollo_blender_core.cli.common import stdout_on_stderr
 from apollo_blender_core.cli.options import (
+    DECOMPOSITION,
     FIXED_FRAME,
     FRAMES,
     JSON,
@@ -103,8 +104,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     PACKAGE_PATH.add(p)
     p.add_argument("--hulls", action=argparse.BooleanOptionalAction, default=False,
                    help="also build convex hulls in the URDD (default: no)")
-    p.add_argument("--decomposition", action=argparse.BooleanOptionalAction, default=False,
-                   help="also build convex decompositions in the URDD (default: no)")
+    DECOMPOSITION.add(p, note="default: no", default=False)
     p.add_argument("--cache-dir", metavar="DIR", help="URDD cache (default: ~/.cache/apollo_blender/urdd)")
     QUIET.add(p)
     VERBOSE.add(p)

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 from apollo_blender_core.cli.common import add_command_group
 from apollo_blender_core.cli.options import (
+    DECOMPOSITION,
     JSON,
     OUTPUT,
     PACKAGE_PATH,
@@ -45,8 +46,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     build.add_argument("--name", help="robot folder name (default: the URDF's <robot name>)")
     PACKAGE_PATH.add(build)
     XACRO_ARG.add(build)
-    build.add_argument("--decomposition", action=argparse.BooleanOptionalAction, default=True,
-                       help="build convex decompositions, the slow step (default: yes)")
+    DECOMPOSITION.add(build, note="default: yes", default=True)
     build.add_argument("--meshes", action=argparse.BooleanOptionalAction, default=True,
                        help="write the mesh modules; --no-meshes writes the kinematic modules only (default: yes)")
     add_alias(build, "--jobs", WORKERS.add(build, note="here the decomposition's"))

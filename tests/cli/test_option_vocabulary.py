@@ -86,7 +86,7 @@ def vocabulary_problems(parser: argparse.ArgumentParser) -> list[str]:
             name = "/".join(action.option_strings) or action.dest
             if getattr(action, OPTION_ATTRIBUTE, None) is not option:
                 problems.append(f"{where}: {name} is written by hand; add it from its definition in cli/options.py")
-            if action.option_strings and tuple(action.option_strings) != option.flags:
+            if action.option_strings and tuple(action.option_strings) != option.option_strings:
                 problems.append(f"{where}: {name} is spelled {option.spelling} everywhere else")
             if not str(action.help).startswith(_help_prefix(option)):
                 problems.append(f"{where}: {name} has its own help {action.help!r}")
@@ -243,3 +243,14 @@ def test_topic_lists_take_commas_as_displays_does(capsys: pytest.CaptureFixture[
     old = parser.parse_args(["live", "--topics", "/joint_states", "/robot_description"])
     assert live.topics_of(old) == ["/joint_states", "/robot_description"]
     assert capsys.readouterr().err == "note: --topics A B is now --topics A,B\n"
+
+
+def test_a_switch_reads_both_ways_in_every_command() -> None:
+    from apollo_blender_core.cli.options import DECOMPOSITION
+
+    on = _parse_through(DECOMPOSITION, None)
+    assert set(on) == {"urdd build", "replay"} and set(on.values()) == {True}
+    for path, command in _commands_with(DECOMPOSITION):
+        action = next(a for a in command._actions if getattr(a, OPTION_ATTRIBUTE, None) is DECOMPOSITION)
+        args = full_parser().parse_args([*path, *_filled(command, action), "--no-decomposition"])
+        assert args.decomposition is False, path
