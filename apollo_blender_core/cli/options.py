@@ -194,6 +194,21 @@ def parse_xacro_args(entries: Sequence[str | tuple[str, str]]) -> dict[str, str]
     return dict(_xacro_arg_entry(e) if isinstance(e, str) else e for e in entries)
 
 
+def _count(flag: str) -> Callable[[str], int]:
+    """A reader of whole numbers of at least 1 for ``flag``."""
+    def read(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = 0
+        if value < 1:
+            raise OptionError(f"{flag} must be a whole number of at least 1, got {text!r}")
+        return value
+
+    read.__name__ = read.__qualname__ = f"read{flag.replace('-', '_')}"
+    return read
+
+
 def topic_names(text: str) -> list[str]:
     """``"/a,/b"`` -> ``["/a", "/b"]``: a list of topics as ``--displays`` and ``--topics`` take it (commas between
     names; spaces are read as commas too), each name made absolute."""
@@ -230,10 +245,11 @@ QUALITY = Option(("--quality",), choices=QUALITIES, default=DEFAULT_QUALITY,
 ENGINE = Option(("--engine",), choices=ENGINES,
                 help="render engine (default: the quality's). Without a GPU, EEVEE runs on software OpenGL: a few "
                      "seconds per sample of a 640x360 frame (a draft, 4 samples: 10-20 s)")
-SAMPLES = Option(("--samples",), parse=int, metavar="N",
+SAMPLES = Option(("--samples",), parse=_count("--samples"), metavar="N",
                  help="render samples (default: the quality's; with another --engine, the quality's count for it: "
                       "eevee 4/16/64, cycles 16/64/64 at draft/preview/final)")
-WORKERS = Option(("--workers",), parse=int, metavar="N", help="the most worker processes (default: one per core)")
+WORKERS = Option(("--workers",), parse=_count("--workers"), metavar="N",
+                 help="the most worker processes (default: one per core)")
 SCHEDULER = Option(("--scheduler",), metavar="ADDRESS",
                    help="a running Dask scheduler, e.g. tcp://host:8786 (`dask scheduler` + `dask worker`)")
 

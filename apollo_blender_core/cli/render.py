@@ -83,8 +83,6 @@ def settings_from_args(args: argparse.Namespace) -> RenderSettings:
 
     if args.chunk is not None and args.chunk < 1:
         raise RenderError(f"--chunk must be >= 1, got {args.chunk}")
-    if args.workers is not None and args.workers < 1:
-        raise RenderError(f"--workers must be >= 1, got {args.workers}")
     threads = args.threads
     quality = quality_of(args)
     return RenderSettings(engine=quality.engine, samples=quality.samples, resolution=quality.resolution,

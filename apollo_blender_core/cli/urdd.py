@@ -76,10 +76,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
 def run_build(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
-    from apollo_blender_core.errors import URDDError
     from apollo_blender_core.urdd import build_urdd
-    if args.workers is not None and args.workers < 1:
-        raise URDDError(f"--workers must be at least 1, got {args.workers}")
+
     check_output_path(args.output, kind="folder")
     cache: str | bool = False if args.no_decomposition_cache else (args.decomposition_cache or True)
     source: str | Robot = args.source

@@ -22,7 +22,9 @@ from apollo_blender_core.cli.options import (
     OUTPUT,
     PACKAGE_PATH,
     RESOLUTION,
+    SAMPLES,
     SHARED_OPTIONS,
+    WORKERS,
     XACRO_ARG,
     Option,
     add_alias,
@@ -137,6 +139,8 @@ def _parse_through(option: Option, value: str | None) -> dict[str, Any]:
     (XACRO_ARG, ["name:=value", "oops"]),
     (RESOLUTION, ["64x48", "64", "0x5"]),
     (FRAMES, ["-3:-1", "10:", "a:b", "5:2"]),
+    (SAMPLES, ["16", "0", "many"]),
+    (WORKERS, ["2", "0"]),
 ], ids=lambda v: v.name if isinstance(v, Option) else None)
 def test_a_value_reads_the_same_through_every_command(option: Option, values: list[str], tmp_path: Path) -> None:
     assert len(_commands_with(option)) >= 2, f"{option.name} is shared"

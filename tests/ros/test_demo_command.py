@@ -18,7 +18,8 @@ from apollo_blender_ros.demo import robot as demo_robot
         (["--duration", "0"], "error: --duration 0.0 is out of range: record between 1 and 600 seconds"),
         (["--duration", "601"], "error: --duration 601.0 is out of range"),
         (["--fps", "0"], "error: --fps 0 is out of range: use 1..120"),
-        (["--samples", "0"], "error: --samples 0 is out of range: use 1..4096"),
+        (["--samples", "0"], "error: --samples must be a whole number of at least 1, got '0'"),
+        (["--samples", "5000"], "error: --samples 5000 is out of range: use 1..4096"),
     ],
 )
 def test_out_of_range_options_fail_before_any_work(
@@ -28,12 +29,17 @@ def test_out_of_range_options_fail_before_any_work(
     assert message in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("resolution", ["960", "axb", "8x8", "100000x10"])
-def test_bad_resolution_is_an_argparse_error(resolution: str, capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as exit_info:
-        main(["demo", "--resolution", resolution])
-    assert exit_info.value.code == 2
-    assert "--resolution" in capsys.readouterr().err
+@pytest.mark.parametrize(("resolution", "message"), [
+    ("960", "error: the resolution must be WIDTHxHEIGHT, e.g. 1280x720; got '960'"),
+    ("axb", "error: the resolution must be WIDTHxHEIGHT"),
+    ("8x8", "error: --resolution 8x8 is out of range: use 16..8192 pixels per side"),
+    ("100000x10", "error: --resolution 100000x10 is out of range"),
+])
+def test_bad_resolution_is_one_error_line(resolution: str, message: str, tmp_path: Path,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["demo", "-o", str(tmp_path), "--resolution", resolution]) == 1  # read as render reads it
+    err = capsys.readouterr().err
+    assert err.startswith(message) and "Traceback" not in err
 
 
 def test_missing_demo_robot_package_says_how_to_install_it(monkeypatch: pytest.MonkeyPatch) -> None:
