@@ -46,6 +46,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     )
     info.add_argument("path", metavar="PATH", help="a session, .mcap, .db3, .bag or ROS 2 bag folder")
     PACKAGE_PATH.add(info)
+    QUIET.add(info)
     JSON.add(info)
     info.set_defaults(func=run_info)
 
@@ -63,6 +64,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     repair.add_argument("input", metavar="IN", help="the damaged .mcap")
     output = OUTPUT.add(repair, what="the repaired session to this .mcap file", metavar="OUT.mcap")
     add_positional_alias(repair, "OUT", output)
+    QUIET.add(repair)
     repair.set_defaults(func=run_repair)
     extract = session_commands.add_parser(
         "extract-assets",
@@ -209,7 +211,7 @@ def run_info(args: argparse.Namespace) -> int:
     from apollo_blender_core.session.reader import read_session
     from apollo_blender_core.urdd.report import missing_meshes_line
 
-    session = read_session(args.path, progress=not args.json,
+    session = read_session(args.path, progress=not (args.json or args.quiet),
                            displays=DisplayReading(first_only=True))
     summary = session_summary(session, package_paths_of(args))
     if args.json:
@@ -276,7 +278,7 @@ def run_repair(args: argparse.Namespace) -> int:
     from apollo_blender_core.session.repair import repair_session
 
     output = require_output(args, "OUT.mcap")
-    report = repair_session(args.input, output, progress=True)
+    report = repair_session(args.input, output, progress=not args.quiet)
     state = "was already complete" if report.complete else "was damaged"
     print(f"{args.input} {state}; wrote {output}: {report.messages} messages on {report.channels} channels, "
           f"{report.attachments} attachments, {report.metadata} metadata records")
