@@ -68,7 +68,8 @@ def test_example_renders_a_non_blank_image(script: Path, ur5_root: Path, tmp_pat
     pixels = image_pixels(out)
     assert pixels.shape[:2] == (100, 160)
     rgb = pixels[..., :3]
-    background = np.all(rgb > 0.98, axis=-1)  # the white world
+    # the white world and the light grey ground (0.93 in Workbench, as in EEVEE and Cycles)
+    background = np.all(rgb > 0.85, axis=-1) & (np.ptp(rgb, axis=-1) < 0.04)
     covered = 1.0 - background.mean()
     assert 0.05 < covered < 0.95, f"{script.stem}: the subject covers {covered:.0%} of the picture"
     # framed: the subject reaches near two opposite borders of the picture
