@@ -258,3 +258,12 @@ def test_a_switch_reads_both_ways_in_every_command() -> None:
         action = next(a for a in command._actions if getattr(a, OPTION_ATTRIBUTE, None) is DECOMPOSITION)
         args = full_parser().parse_args([*path, *_filled(command, action), "--no-decomposition"])
         assert args.decomposition is False, path
+
+
+def test_live_checks_its_output_as_replay_does(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("apollo_blender_ros.live.command")
+    errors = []
+    for command in (["live"], ["replay", "in.mcap"]):
+        assert main([*command, "-o", str(tmp_path / "x.txt")]) == 1
+        errors.append(capsys.readouterr().err)
+    assert errors == [f"error: -o {tmp_path / 'x.txt'}: must end in .blend\n"] * 2
