@@ -171,8 +171,8 @@ def test_every_display_type_is_light_or_heavy() -> None:
     assert set(DISPLAY_DECODERS) == DISPLAY_TYPES | HEAVY_DISPLAY_TYPES
     assert {t.rsplit("/", 1)[1] for t in DISPLAY_TYPES} == {
         "OccupancyGrid", "Path", "Odometry", "PoseStamped", "PoseWithCovarianceStamped", "PoseArray", "PolygonStamped",
-        "LaserScan", "CameraInfo", "JointTrajectory", "MultiDOFJointTrajectory", "DisplayTrajectory",
-        "DisplayRobotState"}
+        "LaserScan", "MultiEchoLaserScan", "CameraInfo", "JointTrajectory", "MultiDOFJointTrajectory",
+        "DisplayTrajectory", "DisplayRobotState"}
     assert {t.rsplit("/", 1)[1] for t in HEAVY_DISPLAY_TYPES} == {"PointCloud2", "Image", "CompressedImage"}
 
 
