@@ -30,6 +30,7 @@ import bpy
 
 from apollo_blender_core.blender import compat
 from apollo_blender_core.blender.displays.spans import MODIFIER_NAME as DISPLAY_MODIFIER
+from apollo_blender_core.blender.displays.spans import input_identifier, realize_after_carrier
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MATERIAL_MARKER, MESH_COLORS_PROPERTY
 
 OBJECT_COLOR_MODIFIER = "apollo_object_color"
@@ -85,20 +86,8 @@ def object_color_group() -> Any:
     links.new(_socket(mix.outputs, "Result_Color"), store.inputs["Value"])
     names = nodes.new("GeometryNodeObjectInfo")
     names.inputs["Object"].default_value = color_names_object()
-    instances = nodes.new("GeometryNodeGeometryToInstance")
-    links.new(store.outputs["Geometry"], instances.inputs["Geometry"])  # a multi-input socket lists its last link first
-    links.new(names.outputs["Geometry"], instances.inputs["Geometry"])
-    realize = nodes.new("GeometryNodeRealizeInstances")
-    links.new(instances.outputs["Instances"], realize.inputs["Geometry"])
-    first = nodes.new("FunctionNodeCompare")  # the names' vertex: deleting it keeps the active colour's name
-    first.data_type = "INT"
-    first.operation = "EQUAL"
-    links.new(nodes.new("GeometryNodeInputIndex").outputs["Index"], _socket(first.inputs, "A_INT"))
-    without = nodes.new("GeometryNodeDeleteGeometry")
-    without.domain = "POINT"
-    links.new(realize.outputs["Geometry"], without.inputs["Geometry"])
-    links.new(first.outputs["Result"], without.inputs["Selection"])
-    links.new(without.outputs["Geometry"], nodes.new("NodeGroupOutput").inputs["Geometry"])
+    shown = realize_after_carrier(tree, names.outputs["Geometry"], store.outputs["Geometry"])
+    links.new(shown, nodes.new("NodeGroupOutput").inputs["Geometry"])
     for x, node in enumerate(nodes):
         node.location = (x * 200.0, 0.0)
     return tree
@@ -109,8 +98,10 @@ def _socket(sockets: Any, identifier: str) -> Any:
 
 
 def _input_identifier(tree: Any, name: str) -> str:
-    return str(next(item.identifier for item in tree.interface.items_tree
-                    if getattr(item, "in_out", None) == "INPUT" and item.name == name))
+    identifier = input_identifier(tree, name)
+    if identifier is None:
+        raise KeyError(f"node group {tree.name!r} has no input {name!r}")
+    return identifier
 
 
 def shows_attribute_colors(obj: Any) -> bool:

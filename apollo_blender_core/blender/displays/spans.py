@@ -135,26 +135,32 @@ def display_node_group(name: str, build: Callable[[Any, Any, Any], Any], radius_
 def keep_colour_names(tree: Any, group_in: Any, made: Any) -> Any:
     """The mesh ``made`` (a socket of ``tree``) realised after the first vertex of the group's input mesh, so that
     it keeps the input's active colour attribute, then without that vertex (see the module's docstring)."""
-    original = group_in.outputs["Geometry"]
     nodes, links = tree.nodes, tree.links
-    index = nodes.new("GeometryNodeInputIndex")
     rest = nodes.new("FunctionNodeCompare")
     rest.data_type = "INT"
     rest.operation = "GREATER_THAN"
-    links.new(index.outputs["Index"], _input(rest, "A_INT"))
+    links.new(nodes.new("GeometryNodeInputIndex").outputs["Index"], _input(rest, "A_INT"))
     carrier = nodes.new("GeometryNodeDeleteGeometry")
     carrier.domain = "POINT"
-    links.new(original, carrier.inputs["Geometry"])
+    links.new(group_in.outputs["Geometry"], carrier.inputs["Geometry"])
     links.new(rest.outputs["Result"], carrier.inputs["Selection"])
+    return realize_after_carrier(tree, carrier.outputs["Geometry"], made)
+
+
+def realize_after_carrier(tree: Any, carrier: Any, made: Any) -> Any:
+    """``made`` realised after ``carrier`` (sockets of ``tree``; the carrier a one-vertex mesh whose active colour
+    attribute is ``apollo_color``), then without the carrier's vertex: the mesh ``made`` with that active colour
+    attribute (realising keeps the first mesh's, deleting keeps it too)."""
+    nodes, links = tree.nodes, tree.links
     instances = nodes.new("GeometryNodeGeometryToInstance")
     links.new(made, instances.inputs["Geometry"])  # a multi-input socket lists its last link first
-    links.new(carrier.outputs["Geometry"], instances.inputs["Geometry"])
+    links.new(carrier, instances.inputs["Geometry"])
     realize = nodes.new("GeometryNodeRealizeInstances")
     links.new(instances.outputs["Instances"], realize.inputs["Geometry"])
-    first = nodes.new("FunctionNodeCompare")  # the carrier's vertex: deleting keeps the active colour's name
+    first = nodes.new("FunctionNodeCompare")
     first.data_type = "INT"
     first.operation = "EQUAL"
-    links.new(index.outputs["Index"], _input(first, "A_INT"))
+    links.new(nodes.new("GeometryNodeInputIndex").outputs["Index"], _input(first, "A_INT"))
     without = nodes.new("GeometryNodeDeleteGeometry")
     without.domain = "POINT"
     links.new(realize.outputs["Geometry"], without.inputs["Geometry"])
@@ -183,6 +189,12 @@ def set_display_look(obj: Any, tree: Any, radius_m: float | None = None) -> None
         set_display_input(obj, "Radius", float(radius_m))
 
 
+def input_identifier(tree: Any, name: str) -> str | None:
+    """The identifier of the node group ``tree``'s input ``name`` (what a modifier keys its value by), or None."""
+    return next((str(item.identifier) for item in tree.interface.items_tree
+                 if getattr(item, "in_out", None) == "INPUT" and item.name == name), None)
+
+
 def set_display_input(obj: Any, name: str, value: float | bool) -> bool:
     """Set the input ``name`` of ``obj``'s display modifier to ``value`` when it has one and it differs; returns
     whether the modifier has that input."""
@@ -190,8 +202,7 @@ def set_display_input(obj: Any, name: str, value: float | bool) -> bool:
     tree = None if modifier is None else modifier.node_group
     if tree is None:
         return False
-    identifier = next((item.identifier for item in tree.interface.items_tree
-                       if getattr(item, "in_out", None) == "INPUT" and item.name == name), None)
+    identifier = input_identifier(tree, name)
     if identifier is None:
         return False
     if modifier.get(identifier) != value:
