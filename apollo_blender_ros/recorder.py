@@ -28,6 +28,7 @@ from apollo_blender_core.errors import ApolloBlenderError, SessionError
 from apollo_blender_core.session.assets import AssetCollector
 from apollo_blender_ros.msgdefs import installed_msgdef
 from apollo_blender_ros.node_parameters import declare_parameters
+from apollo_blender_ros.pacing import Pacer
 from apollo_blender_ros.parameters import (
     PARAMETERS,
     check_no_user_arguments,
@@ -214,19 +215,14 @@ class Recorder(Node):
         polling = self.executor_kind == "polling"
         try:
             # spin() of the EventsExecutor hangs after SIGINT; spin_once with a timeout notices the stop.
-            next_poll = time.monotonic()
+            pacer = Pacer(POLL_PERIOD_S)
             while rclpy.ok() and self.stop_reason is None:
                 if polling:
                     # one wait-set pass per period instead of one per message: the per-message cost is then
                     # only the take (an executor spends ~0.4 ms per message on its own bookkeeping)
                     executor.spin_once(timeout_sec=0.0)
                     self._poll()
-                    next_poll += POLL_PERIOD_S
-                    delay = next_poll - time.monotonic()
-                    if delay > 0:
-                        time.sleep(delay)
-                    else:
-                        next_poll = time.monotonic()
+                    pacer.wait()
                 else:
                     executor.spin_once(timeout_sec=0.1)
             if self.sink.failed is None and self.stop_reason != "max_duration_s":  # later messages are refused

@@ -26,6 +26,7 @@ from apollo_blender_core.cli.options import (
 )
 from apollo_blender_core.errors import ApolloBlenderError
 from apollo_blender_ros.live import DISCOVERY_RANGES
+from apollo_blender_ros.pacing import Pacer
 from apollo_blender_ros.topics import LIVE_TOPICS, describe_topics
 
 STATUS_PERIOD_S = 5.0
@@ -143,7 +144,8 @@ def mirror_until_done(engine: Any, view: Any, *, duration_s: float | None, rate_
     stop: list[str] = []
     previous = signal.signal(signal.SIGTERM, lambda signum, _frame: stop.append("SIGTERM"))
     period = 1.0 / rate_hz
-    started = next_step = time.monotonic()
+    started = time.monotonic()
+    pacer = Pacer(period)
     next_status = started + STATUS_PERIOD_S
     first: float | None = None
     try:
@@ -159,12 +161,7 @@ def mirror_until_done(engine: Any, view: Any, *, duration_s: float | None, rate_
             if now >= next_status:
                 next_status += STATUS_PERIOD_S
                 print(status_text(engine, now - started), file=sys.stderr, flush=True)
-            next_step += period
-            delay = next_step - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            else:
-                next_step = time.monotonic()
+            pacer.wait()
     except KeyboardInterrupt:
         pass
     finally:
