@@ -18,6 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from apollo_blender_core.cli.options import WORKERS, add_alias
 from apollo_blender_core.urdd import build_urdd
 from apollo_blender_core.urdd.robots import load_robot
 
@@ -66,7 +67,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="UR5 only")
     parser.add_argument("--full", action="store_true", help="PR2 decompositions too (several minutes)")
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    add_alias(parser, "--jobs", WORKERS.add(parser, note="here the decompositions'", default=os.cpu_count() or 1))
     args = parser.parse_args()
     missing = [str(p) for p in ROBOTS.values() if not p.exists()]
     if missing:
@@ -76,10 +77,10 @@ def main() -> int:
     rows: list[tuple[str, ...]] = []
     with tempfile.TemporaryDirectory(prefix="apollo_bench_urdd_") as tmp:
         for name, decompositions in plan:
-            rows.extend(bench_robot(name, ROBOTS[name], Path(tmp) / name, decompositions, args.jobs))
+            rows.extend(bench_robot(name, ROBOTS[name], Path(tmp) / name, decompositions, args.workers))
     header = ("robot", "what", "seconds", "baseline s", "ratio", "note")
     widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
-    print(f"URDD build ({os.cpu_count()} cores, {args.jobs} jobs)")
+    print(f"URDD build ({os.cpu_count()} cores, {args.workers} workers)")
     for row in [header, *rows]:
         print("  ".join(str(cell).ljust(width) for cell, width in zip(row, widths, strict=True)))
     return 0
