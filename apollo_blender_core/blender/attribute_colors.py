@@ -30,7 +30,14 @@ import bpy
 
 from apollo_blender_core.blender import compat
 from apollo_blender_core.blender.displays.spans import MODIFIER_NAME as DISPLAY_MODIFIER
-from apollo_blender_core.blender.displays.spans import input_identifier, realize_after_carrier
+from apollo_blender_core.blender.geometry_nodes import (
+    GroupInput,
+    input_identifier,
+    named_attribute,
+    node_group,
+    realized_after,
+    socket,
+)
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MATERIAL_MARKER, MESH_COLORS_PROPERTY
 
 OBJECT_COLOR_MODIFIER = "apollo_object_color"
@@ -57,51 +64,29 @@ def color_names_object() -> Any:
 
 def object_color_group() -> Any:
     """The node group of :data:`OBJECT_COLOR_MODIFIER` (built once per file)."""
-    existing = bpy.data.node_groups.get(OBJECT_COLOR_MODIFIER)
-    if existing is not None:
-        return existing
-    tree = bpy.data.node_groups.new(OBJECT_COLOR_MODIFIER, "GeometryNodeTree")
-    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    color = tree.interface.new_socket(COLOR_INPUT, in_out="INPUT", socket_type="NodeSocketColor")
-    color.default_value = (1.0, 1.0, 1.0, 1.0)
-    use = tree.interface.new_socket(USE_OBJECT_COLOR_INPUT, in_out="INPUT", socket_type="NodeSocketFloat")
-    use.default_value = 1.0
-    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    nodes, links = tree.nodes, tree.links
-    group_in = nodes.new("NodeGroupInput")
-    # the object's colour where Use Object Color is on, else the geometry's own colour attribute
-    own = nodes.new("GeometryNodeInputNamedAttribute")
-    own.data_type = "FLOAT_COLOR"
-    own.inputs["Name"].default_value = COLOR_ATTRIBUTE
-    mix = nodes.new("ShaderNodeMix")
-    mix.data_type = "RGBA"
-    links.new(group_in.outputs[USE_OBJECT_COLOR_INPUT], _socket(mix.inputs, "Factor_Float"))
-    links.new(own.outputs["Attribute"], _socket(mix.inputs, "A_Color"))
-    links.new(group_in.outputs[COLOR_INPUT], _socket(mix.inputs, "B_Color"))
-    store = nodes.new("GeometryNodeStoreNamedAttribute")
-    store.data_type = "FLOAT_COLOR"
-    store.domain = "POINT"
-    store.inputs["Name"].default_value = COLOR_ATTRIBUTE
-    links.new(group_in.outputs["Geometry"], store.inputs["Geometry"])
-    links.new(_socket(mix.outputs, "Result_Color"), store.inputs["Value"])
-    names = nodes.new("GeometryNodeObjectInfo")
-    names.inputs["Object"].default_value = color_names_object()
-    shown = realize_after_carrier(tree, names.outputs["Geometry"], store.outputs["Geometry"])
-    links.new(shown, nodes.new("NodeGroupOutput").inputs["Geometry"])
-    for x, node in enumerate(nodes):
-        node.location = (x * 200.0, 0.0)
-    return tree
+    inputs = [GroupInput(COLOR_INPUT, "NodeSocketColor", (1.0, 1.0, 1.0, 1.0)),
+              GroupInput(USE_OBJECT_COLOR_INPUT, "NodeSocketFloat", 1.0)]
 
+    def build(tree: Any, group_in: Any) -> Any:
+        nodes, links = tree.nodes, tree.links
+        # the object's colour where Use Object Color is on, else the geometry's own colour attribute
+        own = named_attribute(tree, COLOR_ATTRIBUTE, "FLOAT_COLOR")
+        mix = nodes.new("ShaderNodeMix")
+        mix.data_type = "RGBA"
+        links.new(group_in.outputs[USE_OBJECT_COLOR_INPUT], socket(mix.inputs, "Factor_Float"))
+        links.new(own, socket(mix.inputs, "A_Color"))
+        links.new(group_in.outputs[COLOR_INPUT], socket(mix.inputs, "B_Color"))
+        store = nodes.new("GeometryNodeStoreNamedAttribute")
+        store.data_type = "FLOAT_COLOR"
+        store.domain = "POINT"
+        store.inputs["Name"].default_value = COLOR_ATTRIBUTE
+        links.new(group_in.outputs["Geometry"], store.inputs["Geometry"])
+        links.new(socket(mix.outputs, "Result_Color"), store.inputs["Value"])
+        names = nodes.new("GeometryNodeObjectInfo")
+        names.inputs["Object"].default_value = color_names_object()
+        return realized_after(tree, store.outputs["Geometry"], names.outputs["Geometry"])
 
-def _socket(sockets: Any, identifier: str) -> Any:
-    return next(s for s in sockets if s.identifier == identifier)
-
-
-def _input_identifier(tree: Any, name: str) -> str:
-    identifier = input_identifier(tree, name)
-    if identifier is None:
-        raise KeyError(f"node group {tree.name!r} has no input {name!r}")
-    return identifier
+    return node_group(OBJECT_COLOR_MODIFIER, inputs, build)
 
 
 def shows_attribute_colors(obj: Any) -> bool:
@@ -135,12 +120,12 @@ def add_object_color_modifier(obj: Any) -> Any:
     tree = object_color_group()
     modifier = obj.modifiers.new(OBJECT_COLOR_MODIFIER, "NODES")
     modifier.node_group = tree
-    color = _input_identifier(tree, COLOR_INPUT)
+    color = input_identifier(tree, COLOR_INPUT)
     for index in range(4):
         _drive(obj, f'modifiers["{OBJECT_COLOR_MODIFIER}"]["{color}"]', index, f"color[{index}]", "AVERAGE")
     if MESH_COLORS_PROPERTY not in obj:
         obj[MESH_COLORS_PROPERTY] = 0.0
-    use = _input_identifier(tree, USE_OBJECT_COLOR_INPUT)
+    use = input_identifier(tree, USE_OBJECT_COLOR_INPUT)
     _drive(obj, f'modifiers["{OBJECT_COLOR_MODIFIER}"]["{use}"]', -1, f'["{MESH_COLORS_PROPERTY}"]', "SCRIPTED",
            expression="1 - mesh_colors")
     return modifier

@@ -25,6 +25,7 @@ import bpy
 import numpy as np
 from numpy.typing import NDArray
 
+from apollo_blender_core.blender import geometry_nodes as gn
 from apollo_blender_core.blender.animation import keyframe_block, keyframe_channel
 from apollo_blender_core.blender.compat import set_corner_vertices, set_edge_vertices, set_vertex_positions
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, shared_material
@@ -35,7 +36,6 @@ VERSION_ATTRIBUTE = "apollo_version"
 MODIFIER_NAME = "apollo_marker"
 NODE_GROUP_PREFIX = "apollo_marker_"
 GN_KINDS = ("cubes", "spheres", "cylinders", "lines", "triangles")
-TUBE_SECTIONS = 8
 FACE_CAMERA_CONSTRAINT = "apollo_face_camera"  # the name blender/scene.py retargets when it places a camera
 
 # resolve a mesh_resource URI to a local file (None: cannot)
@@ -148,108 +148,46 @@ def _key_color(obj: Any, frames: NDArray[Any], track: MarkerTrack, rows: NDArray
 # Geometry Nodes kinds
 
 
-def _link(tree: Any, a: Any, b: Any) -> None:
-    tree.links.new(a, b)
-
-
-def _input(node: Any, identifier: str) -> Any:
-    """A node input by identifier (names repeat on multi-type nodes such as Compare)."""
-    for sock in node.inputs:
-        if sock.identifier == identifier:
-            return sock
-    raise KeyError(f"{node.bl_idname} has no input {identifier!r}")
-
-
 def marker_node_group(kind: str) -> Any:
     """The shared Geometry Nodes group of one kind (built once per file): Geometry, Version, Scale -> Geometry."""
-    name = NODE_GROUP_PREFIX + kind
-    existing = bpy.data.node_groups.get(name)
-    if existing is not None:
-        return existing
-    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
-    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    version_socket = tree.interface.new_socket("Version", in_out="INPUT", socket_type="NodeSocketInt")
-    version_socket.default_value = 0
-    scale_socket = tree.interface.new_socket("Scale", in_out="INPUT", socket_type="NodeSocketVector")
-    scale_socket.default_value = (1.0, 1.0, 1.0)
-    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    nodes = tree.nodes
-    group_in = nodes.new("NodeGroupInput")
-    group_out = nodes.new("NodeGroupOutput")
-    attribute = nodes.new("GeometryNodeInputNamedAttribute")
-    attribute.data_type = "INT"
-    attribute.inputs["Name"].default_value = VERSION_ATTRIBUTE
-    compare = nodes.new("FunctionNodeCompare")
-    compare.data_type = "INT"
-    compare.operation = "NOT_EQUAL"
-    _link(tree, attribute.outputs["Attribute"], _input(compare, "A_INT"))
-    _link(tree, group_in.outputs["Version"], _input(compare, "B_INT"))
-    delete = nodes.new("GeometryNodeDeleteGeometry")
-    delete.domain = "POINT"
-    _link(tree, group_in.outputs["Geometry"], delete.inputs["Geometry"])
-    _link(tree, compare.outputs["Result"], delete.inputs["Selection"])
-    current = delete.outputs["Geometry"]
-    if kind in ("cubes", "spheres", "cylinders"):
-        if kind == "cubes":
-            unit = nodes.new("GeometryNodeMeshCube")
-            unit.inputs["Size"].default_value = (1.0, 1.0, 1.0)
-        elif kind == "spheres":
-            unit = nodes.new("GeometryNodeMeshUVSphere")
-            unit.inputs["Radius"].default_value = 0.5
-            unit.inputs["Segments"].default_value = 24
-            unit.inputs["Rings"].default_value = 12
-        else:
-            unit = nodes.new("GeometryNodeMeshCylinder")
-            unit.inputs["Radius"].default_value = 0.5
-            unit.inputs["Depth"].default_value = 1.0
-            unit.inputs["Vertices"].default_value = 24
-        instance = nodes.new("GeometryNodeInstanceOnPoints")
-        _link(tree, current, instance.inputs["Points"])
-        _link(tree, unit.outputs["Mesh"], instance.inputs["Instance"])
-        _link(tree, group_in.outputs["Scale"], instance.inputs["Scale"])
-        realize = nodes.new("GeometryNodeRealizeInstances")
-        _link(tree, instance.outputs["Instances"], realize.inputs["Geometry"])
-        current = realize.outputs["Geometry"]
-        if kind != "cubes":
-            smooth = nodes.new("GeometryNodeSetShadeSmooth")
-            _link(tree, current, smooth.inputs[0])
-            smooth.inputs["Shade Smooth"].default_value = True
-            current = smooth.outputs[0]
-    elif kind == "lines":
-        to_curve = nodes.new("GeometryNodeMeshToCurve")
-        _link(tree, current, to_curve.inputs["Mesh"])
-        # a tube of diameter scale.x: the profile circle's radius is half the keyed width (Curve to Mesh has no
-        # Scale input before Blender 4.5)
-        split = nodes.new("ShaderNodeSeparateXYZ")
-        _link(tree, group_in.outputs["Scale"], split.inputs["Vector"])
-        half = nodes.new("ShaderNodeMath")
-        half.operation = "MULTIPLY"
-        _link(tree, split.outputs["X"], half.inputs[0])
-        half.inputs[1].default_value = 0.5
-        circle = nodes.new("GeometryNodeCurvePrimitiveCircle")
-        circle.inputs["Resolution"].default_value = TUBE_SECTIONS
-        _link(tree, half.outputs["Value"], circle.inputs["Radius"])
-        to_mesh = nodes.new("GeometryNodeCurveToMesh")
-        _link(tree, to_curve.outputs["Curve"], to_mesh.inputs["Curve"])
-        _link(tree, circle.outputs["Curve"], to_mesh.inputs["Profile Curve"])
-        smooth = nodes.new("GeometryNodeSetShadeSmooth")
-        _link(tree, to_mesh.outputs["Mesh"], smooth.inputs[0])
-        smooth.inputs["Shade Smooth"].default_value = True
-        current = smooth.outputs[0]
-    material = nodes.new("GeometryNodeSetMaterial")
-    material.inputs["Material"].default_value = shared_material()
-    _link(tree, current, material.inputs["Geometry"])
-    _link(tree, material.outputs["Geometry"], group_out.inputs["Geometry"])
-    for x, node in enumerate(nodes):
-        node.location = (x * 200.0, 0.0)
-    return tree
+    inputs = [gn.GroupInput("Version", "NodeSocketInt", 0),
+              gn.GroupInput("Scale", "NodeSocketVector", (1.0, 1.0, 1.0))]
 
+    def build(tree: Any, group_in: Any) -> Any:
+        nodes, links = tree.nodes, tree.links
+        other = gn.compare(tree, "INT", "NOT_EQUAL", gn.named_attribute(tree, VERSION_ATTRIBUTE, "INT"),
+                        group_in.outputs["Version"])
+        current = gn.delete_points(tree, group_in.outputs["Geometry"], other)
+        if kind in ("cubes", "spheres", "cylinders"):
+            if kind == "cubes":
+                unit = nodes.new("GeometryNodeMeshCube")
+                unit.inputs["Size"].default_value = (1.0, 1.0, 1.0)
+            elif kind == "spheres":
+                unit = nodes.new("GeometryNodeMeshUVSphere")
+                unit.inputs["Radius"].default_value = 0.5
+                unit.inputs["Segments"].default_value = 24
+                unit.inputs["Rings"].default_value = 12
+            else:
+                unit = nodes.new("GeometryNodeMeshCylinder")
+                unit.inputs["Radius"].default_value = 0.5
+                unit.inputs["Depth"].default_value = 1.0
+                unit.inputs["Vertices"].default_value = 24
+            current = gn.instances_realized(tree, current, unit.outputs["Mesh"], scale=group_in.outputs["Scale"])
+            if kind != "cubes":
+                current = gn.shade_smooth(tree, current)
+        elif kind == "lines":
+            # a tube of diameter scale.x: the profile circle's radius is half the keyed width (Curve to Mesh has no
+            # Scale input before Blender 4.5)
+            split = nodes.new("ShaderNodeSeparateXYZ")
+            links.new(group_in.outputs["Scale"], split.inputs["Vector"])
+            half = nodes.new("ShaderNodeMath")
+            half.operation = "MULTIPLY"
+            links.new(split.outputs["X"], half.inputs[0])
+            half.inputs[1].default_value = 0.5
+            current = gn.tube(tree, current, half.outputs["Value"])
+        return gn.set_material(tree, current, shared_material())
 
-def _socket_identifier(tree: Any, name: str) -> str:
-    for item in tree.interface.items_tree:
-        if getattr(item, "in_out", None) == "INPUT" and item.name == name:
-            return str(item.identifier)
-    raise KeyError(name)
+    return gn.node_group(NODE_GROUP_PREFIX + kind, inputs, build)
 
 
 def track_mesh(track: MarkerTrack, name: str) -> Any:
@@ -295,7 +233,7 @@ def gn_marker_object(kind: str, mesh: Any, name: str) -> Any:
 
 def marker_input(obj: Any, name: str) -> str:
     """The identifier of the marker modifier's input ``name`` (``Version``, ``Scale``) on ``obj``."""
-    return _socket_identifier(obj.modifiers[MODIFIER_NAME].node_group, name)
+    return gn.input_identifier(obj.modifiers[MODIFIER_NAME].node_group, name)
 
 
 def object_scale(kind: str, scale: NDArray[Any]) -> NDArray[Any]:

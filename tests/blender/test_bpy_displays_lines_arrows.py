@@ -16,7 +16,7 @@ from support.display_scenes import S, T_world, frames, moving_lookup, sorted_row
 
 from apollo_blender_core.blender.displays import add_arrows, add_polyline, apply_displays  # noqa: E402
 from apollo_blender_core.blender.displays.arrows import ARROW_SECTIONS  # noqa: E402
-from apollo_blender_core.blender.displays.lines import TUBE_SECTIONS  # noqa: E402
+from apollo_blender_core.blender.geometry_nodes import TUBE_SECTIONS  # noqa: E402
 from apollo_blender_core.planning.displays import DisplayMessages, DisplayOptions, plan_displays  # noqa: E402
 from apollo_blender_core.session.decode.poses import (  # noqa: E402
     ODOMETRY_TYPE,

@@ -18,6 +18,7 @@ from apollo_blender_core.blender.displays.spans import (
     set_display_look,
     span_mesh,
 )
+from apollo_blender_core.blender.geometry_nodes import instances_realized, named_attribute
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.transforms import matrix_to_quaternion_wxyz
 from apollo_blender_core.planning.displays.model import DisplayTrack
@@ -48,16 +49,9 @@ def _arrow_tree(shaft_length: float, shaft_radius: float, head_length: float, he
         along_x = nodes.new("GeometryNodeTransform")  # +90 degrees about y turns +z into +x
         along_x.inputs["Rotation"].default_value = (0.0, math.pi / 2, 0.0)
         links.new(join.outputs["Geometry"], along_x.inputs["Geometry"])
-        rotation = nodes.new("GeometryNodeInputNamedAttribute")
-        rotation.data_type = "QUATERNION"
-        rotation.inputs["Name"].default_value = ROTATION_ATTRIBUTE
-        instance = nodes.new("GeometryNodeInstanceOnPoints")
-        links.new(shown, instance.inputs["Points"])
-        links.new(along_x.outputs["Geometry"], instance.inputs["Instance"])
-        links.new(rotation.outputs["Attribute"], instance.inputs["Rotation"])
-        realize = nodes.new("GeometryNodeRealizeInstances")
-        links.new(instance.outputs["Instances"], realize.inputs["Geometry"])
-        return keep_colour_names(tree, group_in, realize.outputs["Geometry"])
+        rotation = named_attribute(tree, ROTATION_ATTRIBUTE, "QUATERNION")
+        arrows = instances_realized(tree, shown, along_x.outputs["Geometry"], rotation=rotation)
+        return keep_colour_names(tree, group_in, arrows)
 
     return display_node_group("apollo_display_arrow_" + "_".join(f"{v:.6g}" for v in shape), build)
 

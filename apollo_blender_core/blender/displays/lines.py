@@ -1,6 +1,6 @@
 """Line displays in Blender: one object per topic whose mesh holds every kept polyline (vertices and edges),
-swept into tubes of the line width on the frames of its message (see :mod:`.spans`). A live view shows a newer
-track on the same object and mesh (:func:`update_lines`)."""
+swept into tubes of the line width (:func:`~apollo_blender_core.blender.geometry_nodes.tube`) on the frames of its
+message (see :mod:`.spans`). A live view shows a newer track on the same object and mesh (:func:`update_lines`)."""
 
 from __future__ import annotations
 
@@ -16,31 +16,18 @@ from apollo_blender_core.blender.displays.spans import (
     set_display_look,
     span_mesh,
 )
+from apollo_blender_core.blender.geometry_nodes import tube
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.displays.lines import polyline_edges
 from apollo_blender_core.planning.displays.model import DisplayTrack
 from apollo_blender_core.planning.trails import trail_frame
 
 LINES_GROUP = "apollo_display_lines"
-TUBE_SECTIONS = 8
-"""Vertices around each tube: the evaluated mesh holds this many per polyline point, centred on it."""
 
 
 def _lines_tree() -> Any:
     def build(tree: Any, shown: Any, group_in: Any) -> Any:
-        nodes, links = tree.nodes, tree.links
-        to_curve = nodes.new("GeometryNodeMeshToCurve")
-        links.new(shown, to_curve.inputs["Mesh"])
-        circle = nodes.new("GeometryNodeCurvePrimitiveCircle")
-        circle.inputs["Resolution"].default_value = TUBE_SECTIONS
-        links.new(group_in.outputs["Radius"], circle.inputs["Radius"])
-        to_mesh = nodes.new("GeometryNodeCurveToMesh")
-        links.new(to_curve.outputs["Curve"], to_mesh.inputs["Curve"])
-        links.new(circle.outputs["Curve"], to_mesh.inputs["Profile Curve"])
-        smooth = nodes.new("GeometryNodeSetShadeSmooth")
-        links.new(to_mesh.outputs["Mesh"], smooth.inputs[0])
-        smooth.inputs["Shade Smooth"].default_value = True
-        return keep_colour_names(tree, group_in, smooth.outputs[0])
+        return keep_colour_names(tree, group_in, tube(tree, shown, group_in.outputs["Radius"]))
 
     return display_node_group(LINES_GROUP, build, radius_input=True)
 

@@ -27,6 +27,7 @@ from apollo_blender_core.blender.displays.spans import (
     set_display_look,
     span_mesh,
 )
+from apollo_blender_core.blender.geometry_nodes import instances_realized, shade_smooth
 from apollo_blender_core.planning.displays.model import DisplayTrack
 
 POINTS_GROUP = "apollo_display_points"
@@ -50,19 +51,13 @@ def _points_tree() -> Any:
         sphere = nodes.new("GeometryNodeMeshIcoSphere")
         sphere.inputs["Radius"].default_value = 1.0
         sphere.inputs["Subdivisions"].default_value = SPHERE_SUBDIVISIONS
-        smooth = nodes.new("GeometryNodeSetShadeSmooth")
-        links.new(sphere.outputs["Mesh"], smooth.inputs[0])
-        instance = nodes.new("GeometryNodeInstanceOnPoints")
-        links.new(shown, instance.inputs["Points"])
-        links.new(smooth.outputs[0], instance.inputs["Instance"])
-        links.new(group_in.outputs["Radius"], instance.inputs["Scale"])
-        realize = nodes.new("GeometryNodeRealizeInstances")
-        links.new(instance.outputs["Instances"], realize.inputs["Geometry"])
+        spheres = instances_realized(tree, shown, shade_smooth(tree, sphere.outputs["Mesh"]),
+                                     scale=group_in.outputs["Radius"])
         switch = nodes.new("GeometryNodeSwitch")
         switch.input_type = "GEOMETRY"
         links.new(group_in.outputs[MESH_POINTS_INPUT], switch.inputs["Switch"])
         links.new(to_points.outputs["Points"], switch.inputs["False"])
-        links.new(keep_colour_names(tree, group_in, realize.outputs["Geometry"]), switch.inputs["True"])
+        links.new(keep_colour_names(tree, group_in, spheres), switch.inputs["True"])
         return switch.outputs[0]
 
     return display_node_group(POINTS_GROUP, build, radius_input=True, switches=(MESH_POINTS_INPUT,))

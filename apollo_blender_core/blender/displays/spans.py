@@ -23,6 +23,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.blender.compat import set_edge_vertices, set_vertex_positions
+from apollo_blender_core.blender.geometry_nodes import (
+    GroupInput,
+    compare,
+    delete_points,
+    input_identifier,
+    named_attribute,
+    node_group,
+    realized_after,
+    set_material,
+)
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY, display_material
 from apollo_blender_core.errors import ReplayError
 
@@ -81,91 +91,33 @@ def span_mesh(name: str, positions: ArrayLike, start_frames: ArrayLike | None, e
     return mesh
 
 
-def _input(node: Any, identifier: str) -> Any:
-    """A node input by identifier (names repeat on multi-type nodes such as Compare)."""
-    return next(s for s in node.inputs if s.identifier == identifier)
-
-
 def display_node_group(name: str, build: Callable[[Any, Any, Any], Any], radius_input: bool = False,
                        switches: Sequence[str] = ()) -> Any:
     """The node group ``name`` (built once per file): Geometry (+ Radius, + a boolean input per name of
     ``switches``, off by default) -> the shown vertices, made into geometry by
     ``build(tree, shown_geometry_socket, group_input)`` (returns its output socket), with the display material."""
-    existing = bpy.data.node_groups.get(name)
-    if existing is not None:
-        return existing
-    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
-    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
-    if radius_input:
-        radius = tree.interface.new_socket("Radius", in_out="INPUT", socket_type="NodeSocketFloat")
-        radius.default_value = 0.005
-        radius.min_value = 0.0
-    for switch in switches:
-        tree.interface.new_socket(switch, in_out="INPUT", socket_type="NodeSocketBool").default_value = False
-    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
-    nodes, links = tree.nodes, tree.links
-    group_in = nodes.new("NodeGroupInput")
-    time = nodes.new("GeometryNodeInputSceneTime")
-    hidden = nodes.new("FunctionNodeBooleanMath")
-    hidden.operation = "OR"
-    for attribute, operation, slot in ((START_ATTRIBUTE, "LESS_THAN", 0), (END_ATTRIBUTE, "GREATER_EQUAL", 1)):
-        span = nodes.new("GeometryNodeInputNamedAttribute")
-        span.data_type = "INT"
-        span.inputs["Name"].default_value = attribute
-        compare = nodes.new("FunctionNodeCompare")
-        compare.data_type = "FLOAT"
-        compare.operation = operation
-        links.new(time.outputs["Frame"], _input(compare, "A"))
-        links.new(span.outputs["Attribute"], _input(compare, "B"))
-        links.new(compare.outputs["Result"], hidden.inputs[slot])
-    delete = nodes.new("GeometryNodeDeleteGeometry")
-    delete.domain = "POINT"
-    links.new(group_in.outputs["Geometry"], delete.inputs["Geometry"])
-    links.new(hidden.outputs["Boolean"], delete.inputs["Selection"])
-    made = build(tree, delete.outputs["Geometry"], group_in)
-    material = nodes.new("GeometryNodeSetMaterial")
-    material.inputs["Material"].default_value = display_material()
-    links.new(made, material.inputs["Geometry"])
-    links.new(material.outputs["Geometry"], nodes.new("NodeGroupOutput").inputs["Geometry"])
-    for x, node in enumerate(nodes):
-        node.location = (x * 200.0, 0.0)
-    return tree
+    inputs = [GroupInput("Radius", "NodeSocketFloat", 0.005, 0.0)] if radius_input else []
+    inputs += [GroupInput(switch, "NodeSocketBool", False) for switch in switches]
+
+    def shown(tree: Any, group_in: Any) -> Any:
+        time = tree.nodes.new("GeometryNodeInputSceneTime").outputs["Frame"]
+        hidden = tree.nodes.new("FunctionNodeBooleanMath")
+        hidden.operation = "OR"
+        for attribute, operation, slot in ((START_ATTRIBUTE, "LESS_THAN", 0), (END_ATTRIBUTE, "GREATER_EQUAL", 1)):
+            span = named_attribute(tree, attribute, "INT")
+            tree.links.new(compare(tree, "FLOAT", operation, time, span), hidden.inputs[slot])
+        made = build(tree, delete_points(tree, group_in.outputs["Geometry"], hidden.outputs["Boolean"]), group_in)
+        return set_material(tree, made, display_material())
+
+    return node_group(name, inputs, shown)
 
 
 def keep_colour_names(tree: Any, group_in: Any, made: Any) -> Any:
     """The mesh ``made`` (a socket of ``tree``) realised after the first vertex of the group's input mesh, so that
     it keeps the input's active colour attribute, then without that vertex (see the module's docstring)."""
-    nodes, links = tree.nodes, tree.links
-    rest = nodes.new("FunctionNodeCompare")
-    rest.data_type = "INT"
-    rest.operation = "GREATER_THAN"
-    links.new(nodes.new("GeometryNodeInputIndex").outputs["Index"], _input(rest, "A_INT"))
-    carrier = nodes.new("GeometryNodeDeleteGeometry")
-    carrier.domain = "POINT"
-    links.new(group_in.outputs["Geometry"], carrier.inputs["Geometry"])
-    links.new(rest.outputs["Result"], carrier.inputs["Selection"])
-    return realize_after_carrier(tree, carrier.outputs["Geometry"], made)
-
-
-def realize_after_carrier(tree: Any, carrier: Any, made: Any) -> Any:
-    """``made`` realised after ``carrier`` (sockets of ``tree``; the carrier a one-vertex mesh whose active colour
-    attribute is ``apollo_color``), then without the carrier's vertex: the mesh ``made`` with that active colour
-    attribute (realising keeps the first mesh's, deleting keeps it too)."""
-    nodes, links = tree.nodes, tree.links
-    instances = nodes.new("GeometryNodeGeometryToInstance")
-    links.new(made, instances.inputs["Geometry"])  # a multi-input socket lists its last link first
-    links.new(carrier, instances.inputs["Geometry"])
-    realize = nodes.new("GeometryNodeRealizeInstances")
-    links.new(instances.outputs["Instances"], realize.inputs["Geometry"])
-    first = nodes.new("FunctionNodeCompare")
-    first.data_type = "INT"
-    first.operation = "EQUAL"
-    links.new(nodes.new("GeometryNodeInputIndex").outputs["Index"], _input(first, "A_INT"))
-    without = nodes.new("GeometryNodeDeleteGeometry")
-    without.domain = "POINT"
-    links.new(realize.outputs["Geometry"], without.inputs["Geometry"])
-    links.new(first.outputs["Result"], without.inputs["Selection"])
-    return without.outputs["Geometry"]
+    index = tree.nodes.new("GeometryNodeInputIndex").outputs["Index"]
+    carrier = delete_points(tree, group_in.outputs["Geometry"], compare(tree, "INT", "GREATER_THAN", index))
+    return realized_after(tree, made, carrier)
 
 
 def display_object(name: str, mesh: Any, tree: Any, collection: Any | None, radius_m: float | None = None) -> Any:
@@ -189,12 +141,6 @@ def set_display_look(obj: Any, tree: Any, radius_m: float | None = None) -> None
         set_display_input(obj, "Radius", float(radius_m))
 
 
-def input_identifier(tree: Any, name: str) -> str | None:
-    """The identifier of the node group ``tree``'s input ``name`` (what a modifier keys its value by), or None."""
-    return next((str(item.identifier) for item in tree.interface.items_tree
-                 if getattr(item, "in_out", None) == "INPUT" and item.name == name), None)
-
-
 def set_display_input(obj: Any, name: str, value: float | bool) -> bool:
     """Set the input ``name`` of ``obj``'s display modifier to ``value`` when it has one and it differs; returns
     whether the modifier has that input."""
@@ -202,8 +148,9 @@ def set_display_input(obj: Any, name: str, value: float | bool) -> bool:
     tree = None if modifier is None else modifier.node_group
     if tree is None:
         return False
-    identifier = input_identifier(tree, name)
-    if identifier is None:
+    try:
+        identifier = input_identifier(tree, name)
+    except KeyError:
         return False
     if modifier.get(identifier) != value:
         modifier[identifier] = value
