@@ -8,7 +8,7 @@ session. The robot is spawned with
 (``set_state``), its base pose on the root empty; a new ``robot_version`` respawns it.
 
 Each marker identity is one object in the collection ``<collection>/markers``, built once by
-:func:`~apollo_blender_core.blender.replay_markers.marker_object` (replay's mesh, Geometry Nodes modifier, text or
+:func:`~apollo_blender_core.blender.markers.marker_object` (replay's mesh, Geometry Nodes modifier, text or
 mesh-resource object for its kind); its mesh is rewritten only when its geometry changes (in place when the
 topology stays), its matrix, scale and colour set when they change, and a deleted or expired marker is hidden, its
 object kept for the identity's next version. Each display topic shows in a collection ``displays/<topic>`` with
@@ -32,8 +32,7 @@ from mathutils import Matrix
 
 from apollo_blender_core.blender import compat
 from apollo_blender_core.blender.displays import DISPLAY_UPDATERS, apply_display
-from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY
-from apollo_blender_core.blender.replay_markers import (
+from apollo_blender_core.blender.markers import (
     GN_KINDS,
     MODIFIER_NAME,
     geometries_mesh,
@@ -41,6 +40,7 @@ from apollo_blender_core.blender.replay_markers import (
     marker_object,
     object_scale,
 )
+from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY
 from apollo_blender_core.live.markers import LiveMarker, MarkerKey
 from apollo_blender_core.live.mirror import LiveFrame
 from apollo_blender_core.planning.markers.model import MarkerGeometries

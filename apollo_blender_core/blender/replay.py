@@ -5,7 +5,7 @@ reads a session.
 
 The scene gets: one collection ``replay`` holding a collection per robot (spawned through its URDD with
 :class:`ChainBlender`, joints keyed as bulk F-curves, the base keyed per frame when TF moves it) and
-``markers`` with one collection per marker identity (see :mod:`.replay_markers`); a scene plan's world displays
+``markers`` with one collection per marker identity (see :mod:`.markers`); a scene plan's world displays
 add one collection ``displays/<topic>`` each there too (see :mod:`.displays`); the frame range and fps of the
 plan; and the source time of every frame as custom properties: ``scene["apollo_stamp_s"]`` (keyed, seconds from
 the session start), ``scene["apollo_frame_time_s"]`` (an array, one value per frame) and
@@ -24,7 +24,7 @@ import numpy as np
 
 from apollo_blender_core.blender.animation import keyframe_channel
 from apollo_blender_core.blender.displays import apply_displays
-from apollo_blender_core.blender.replay_markers import ResourceResolver, build_marker_objects
+from apollo_blender_core.blender.markers import ResourceResolver, build_marker_objects
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.replay import ReplayPlan
 from apollo_blender_core.planning.scene_camera import FRAMING_CAMERAS

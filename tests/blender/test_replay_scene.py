@@ -11,7 +11,7 @@ bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 
 from support.ros_messages import sliding_base  # noqa: E402
 
-from apollo_blender_core.blender.replay_markers import build_marker_objects  # noqa: E402
+from apollo_blender_core.blender.markers import build_marker_objects  # noqa: E402
 from apollo_blender_core.planning import markers as mk  # noqa: E402
 from apollo_blender_core.session import Marker, MarkerEvent  # noqa: E402
 
