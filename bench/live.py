@@ -91,7 +91,7 @@ def main() -> int:
 
     from apollo_blender_core.blender.live import LiveView
     from apollo_blender_ros.live.engine import LiveEngine, LiveSettings
-    from apollo_blender_ros.live.traffic import write_robot
+    from apollo_blender_ros.testing.live_traffic import write_robot
 
     work = Path(tempfile.mkdtemp(prefix="apollo_live_bench_"))
     urdf, package, package_dir = write_robot(work)
@@ -102,7 +102,7 @@ def main() -> int:
     go, log = work / "go", work / "traffic.log"
     total = 2 * args.duration + 2.0
     with log.open("wb") as out:
-        traffic = subprocess.Popen([PY, "-m", "apollo_blender_ros.live.traffic", "--description", str(urdf),
+        traffic = subprocess.Popen([PY, "-m", "apollo_blender_ros.testing.live_traffic", "--description", str(urdf),
                                     "--duration", str(total), "--joint-rate", "1000", "--marker-array-rate", "30",
                                     "--marker-array-size", *map(str, args.markers), "--go-file", str(go),
                                     "--showcase-rate", str(args.showcase_rate), "--showcase-variants", "1000000",

@@ -39,7 +39,7 @@ def planned_frames(kind: str, updates: int, sizes: Any) -> list[Any]:
     from rclpy.serialization import serialize_message
 
     from apollo_blender_core.live.mirror import Mirror, RobotBuilder
-    from apollo_blender_ros.synthetic_displays import display_message
+    from apollo_blender_ros.testing.synthetic_displays import display_message
 
     mirror = Mirror(RobotBuilder(log=lambda line: None), fixed_frame="map")
     frames = []
@@ -99,7 +99,7 @@ def main() -> int:
     parser.add_argument("--kinds", nargs="+", default=list(KINDS), choices=list(KINDS))
     args = parser.parse_args()
     isolate_ros_network(keep_domain=False)
-    from apollo_blender_ros.synthetic_displays import DisplaySizes
+    from apollo_blender_ros.testing.synthetic_displays import DisplaySizes
 
     sizes = DisplaySizes(map=tuple(args.map), image=tuple(args.image))
     print(f"live displays: {args.updates} updates per kind, map {args.map[0]} x {args.map[1]} cells, "

@@ -88,7 +88,7 @@ def run_once(label: str, workdir: Path, base_env: dict[str, str], *, executor: s
             env=env, stdout=rec_out, stderr=subprocess.STDOUT,
         )
         linger = workdir / f"{label}.done"
-        gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.synthetic_traffic", "--match-timeout", "30",
+        gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.testing.synthetic_traffic", "--match-timeout", "30",
                                 "--linger-file", str(linger), *traffic], env=env, stdout=gen_out,
                                stderr=subprocess.STDOUT)
         try:

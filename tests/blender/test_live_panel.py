@@ -84,7 +84,7 @@ def test_connect_record_and_stop_drive_the_engine(registered: Any, tmp_path: Pat
     pytest.importorskip("rclpy", reason="needs rclpy (the ROS 2 Kilted wheels in .venv)")
     from mcap.reader import make_reader
 
-    from apollo_blender_ros.live.traffic import write_robot
+    from apollo_blender_ros.testing.live_traffic import write_robot
 
     monkeypatch.setenv("APOLLO_BLENDER_CACHE", str(tmp_path / "cache"))
     urdf, package, package_dir = write_robot(tmp_path)
@@ -93,7 +93,7 @@ def test_connect_record_and_stop_drive_the_engine(registered: Any, tmp_path: Pat
     registered.record_path = str(tmp_path / "panel.mcap")
     go, log = tmp_path / "go", tmp_path / "traffic.log"
     with log.open("wb") as out:
-        traffic = subprocess.Popen([PY, "-m", "apollo_blender_ros.live.traffic", "--description", str(urdf),
+        traffic = subprocess.Popen([PY, "-m", "apollo_blender_ros.testing.live_traffic", "--description", str(urdf),
                                     "--duration", "2", "--joint-rate", "500", "--marker-array-rate", "30",
                                     "--go-file", str(go), "--match-timeout", str(TIMEOUT_S)],
                                    env={**os.environ, **ros_env}, stdout=out, stderr=subprocess.STDOUT)

@@ -26,7 +26,7 @@ def messages(variant: int, size: tuple[int, int] = (64, 48)) -> dict[str, bytes]
     (the calibration's focal length and the pixels change with ``variant``)."""
     from rclpy.serialization import serialize_message
 
-    from apollo_blender_ros.synthetic_displays import DisplaySizes, display_message
+    from apollo_blender_ros.testing.synthetic_displays import DisplaySizes, display_message
 
     out = {}
     for topic, kind in ((INFO, "camera_info"), (IMAGE, "image")):

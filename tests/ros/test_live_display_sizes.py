@@ -23,7 +23,7 @@ TYPES = {"scan": "sensor_msgs/msg/LaserScan", "odom": "nav_msgs/msg/Odometry", "
 def serialised(kind: str, variant: int) -> bytes:
     from rclpy.serialization import serialize_message
 
-    from apollo_blender_ros.synthetic_displays import display_message
+    from apollo_blender_ros.testing.synthetic_displays import display_message
 
     built = display_message(kind, variant)
     built.header.frame_id = "map"

@@ -27,7 +27,7 @@ def message(kind: str, variant: int, size: int | None = None) -> bytes:
     or pose array, or a ``size`` x ``size - 3`` cell map."""
     from rclpy.serialization import serialize_message
 
-    from apollo_blender_ros.synthetic_displays import DisplaySizes, display_message
+    from apollo_blender_ros.testing.synthetic_displays import DisplaySizes, display_message
 
     sizes = DisplaySizes() if size is None or kind != "map" else DisplaySizes(map=(size, size - 3))
     built = display_message(kind, variant, sizes)

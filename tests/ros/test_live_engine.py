@@ -23,8 +23,8 @@ bpy = pytest.importorskip("bpy", reason="needs Blender as a Python module")
 
 from apollo_blender_core.live.mirror import LiveFrame  # noqa: E402
 from apollo_blender_ros.live.engine import LiveEngine, LiveSettings  # noqa: E402
-from apollo_blender_ros.live.traffic import base_x, joint_positions, write_robot  # noqa: E402
-from apollo_blender_ros.synthetic_traffic import UR5_JOINTS  # noqa: E402
+from apollo_blender_ros.testing.live_traffic import base_x, joint_positions, write_robot  # noqa: E402
+from apollo_blender_ros.testing.synthetic_traffic import UR5_JOINTS  # noqa: E402
 
 PY = sys.executable
 TIMEOUT_S = 120.0
@@ -47,12 +47,12 @@ def live_robot(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
 
 
 class Traffic:
-    """The publisher process (apollo_blender_ros.live.traffic) with its log and go file."""
+    """The publisher process (apollo_blender_ros.testing.live_traffic) with its log and go file."""
 
     def __init__(self, tmp_path: Path, env: dict[str, str], *args: str) -> None:
         self.log, self.go = tmp_path / "traffic.log", tmp_path / "traffic.go"
         self._out = self.log.open("wb")
-        self.process = subprocess.Popen([PY, "-m", "apollo_blender_ros.live.traffic", "--go-file", str(self.go),
+        self.process = subprocess.Popen([PY, "-m", "apollo_blender_ros.testing.live_traffic", "--go-file", str(self.go),
                                          "--match-timeout", str(TIMEOUT_S), *args],
                                         env=env, stdout=self._out, stderr=subprocess.STDOUT)
 
@@ -268,7 +268,7 @@ def test_markers_and_displays_look_as_in_the_replay_of_their_recording(
     from apollo_blender_core.planning.markers import TYPE_NAMES
     from apollo_blender_core.planning.replay import ReplayOptions
     from apollo_blender_core.replay import replay_to_scene
-    from apollo_blender_ros.live.traffic import SHOWCASE_MARKERS, SHOWCASE_POINTS, SHOWCASE_SCAN
+    from apollo_blender_ros.testing.live_traffic import SHOWCASE_MARKERS, SHOWCASE_POINTS, SHOWCASE_SCAN
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     topics = (SHOWCASE_MARKERS, SHOWCASE_POINTS, SHOWCASE_SCAN)

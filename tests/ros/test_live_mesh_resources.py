@@ -62,7 +62,7 @@ def test_mesh_resource_uris_resolve_as_in_replay(tmp_path: Path, monkeypatch: py
 def test_a_live_package_uri_mesh_is_drawn_from_the_package_paths(
         tmp_path: Path, ros_env: dict[str, str], tmp_path_factory: pytest.TempPathFactory) -> None:
     from apollo_blender_core.blender.live import LiveView
-    from apollo_blender_ros.live.traffic import SHOWCASE_MARKERS, SHOWCASE_POINTS, SHOWCASE_SCAN
+    from apollo_blender_ros.testing.live_traffic import SHOWCASE_MARKERS, SHOWCASE_POINTS, SHOWCASE_SCAN
 
     live_robot = make_live_robot(tmp_path_factory)
     bpy.ops.wm.read_factory_settings(use_empty=True)

@@ -66,8 +66,13 @@ def test_the_view_updates_changing_markers_and_displays_in_place() -> None:
 
     from apollo_blender_core.blender.live import LiveView
     from apollo_blender_core.planning.markers import CUBE_LIST, TEXT_VIEW_FACING
-    from apollo_blender_ros.live.traffic import SHOWCASE_MARKERS, SHOWCASE_POINTS, showcase_display, showcase_markers
-    from apollo_blender_ros.synthetic_displays import DisplaySizes, display_message
+    from apollo_blender_ros.testing.live_traffic import (
+        SHOWCASE_MARKERS,
+        SHOWCASE_POINTS,
+        showcase_display,
+        showcase_markers,
+    )
+    from apollo_blender_ros.testing.synthetic_displays import DisplaySizes, display_message
 
     def mirror_at(variant: int) -> tuple[Mirror, Any]:
         mirror = Mirror(RobotBuilder(log=lambda line: None), fixed_frame="map")

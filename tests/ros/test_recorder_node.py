@@ -112,7 +112,7 @@ def record(
     done = threading.Event()
     with log.open("wb") as rec_out, traffic_log.open("wb") as traffic_out:
         linger = tmp_path / "traffic.done"
-        gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.synthetic_traffic", "--go-dir", str(go_dir),
+        gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.testing.synthetic_traffic", "--go-dir", str(go_dir),
                                 "--linger-file", str(linger), "--match-timeout", str(DISCOVERY_TIMEOUT_S), *traffic],
                                env=env, stdout=traffic_out, stderr=subprocess.STDOUT)
         if traffic_first:
@@ -157,7 +157,7 @@ def run_until_the_recorder_exits(
     traffic_log = log.with_suffix(".traffic.log")
     with log.open("wb") as rec_out, traffic_log.open("wb") as traffic_out:
         recorder = subprocess.Popen(command, env=env, stdout=rec_out, stderr=subprocess.STDOUT, **popen)
-        gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.synthetic_traffic", *traffic,
+        gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.testing.synthetic_traffic", *traffic,
                                 "--match-timeout", str(DISCOVERY_TIMEOUT_S)],
                                env=env, stdout=traffic_out, stderr=subprocess.STDOUT)
         try:
@@ -293,7 +293,7 @@ def test_sigkill_keeps_at_least_two_seconds_of_joint_states(tmp_path: Path, own_
     with log.open("wb") as rec_out, traffic_log.open("wb") as traffic_out:
         recorder = subprocess.Popen(recorder_command(out, "marker_topics:=''", "marker_array_topics:=''"),
                                     env=own_domain, stdout=rec_out, stderr=subprocess.STDOUT)
-        gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.synthetic_traffic", "--duration", "5",
+        gen = subprocess.Popen([PY, "-m", "apollo_blender_ros.testing.synthetic_traffic", "--duration", "5",
                                 "--joint-rate", "1000", "--marker-array-rate", "0",
                                 "--match-timeout", str(DISCOVERY_TIMEOUT_S)],
                                env=own_domain, stdout=traffic_out, stderr=subprocess.STDOUT)

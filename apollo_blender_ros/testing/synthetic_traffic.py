@@ -1,5 +1,5 @@
 """A bounded synthetic ROS 2 load for the recorder's tests and benchmark: ``python -m
-apollo_blender_ros.synthetic_traffic --help``.
+apollo_blender_ros.testing.synthetic_traffic --help``.
 
 It creates the publishers, waits (with a timeout) until each one has matched a subscriber, then publishes at the
 requested rates for ``--duration`` seconds and prints one JSON line with what it sent *after matching*, per
@@ -25,7 +25,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from apollo_blender_ros.synthetic_displays import DISPLAY_STREAMS, UR5_JOINTS, DisplaySizes, display_message
+from apollo_blender_ros.testing.synthetic_displays import DISPLAY_STREAMS, UR5_JOINTS, DisplaySizes, display_message
 
 
 def _qos(*, reliable: bool = True, latched: bool = False, depth: int = 1000) -> QoSProfile:

@@ -1,4 +1,4 @@
-"""A bounded robot for the live tests and benchmark: ``python -m apollo_blender_ros.live.traffic --help``.
+"""A bounded robot for the live tests and benchmark: ``python -m apollo_blender_ros.testing.live_traffic --help``.
 
 Publishes a latched ``/robot_description`` (at the start, or only after ``--description-after`` seconds), joint
 states whose header stamp is the publish time and whose positions are a known function of their index
@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from apollo_blender_ros.synthetic_displays import UR5_JOINTS
+from apollo_blender_ros.testing.synthetic_displays import UR5_JOINTS
 
 _STAMP = struct.Struct("<iI")
 #: Offset of the first marker's header stamp in a serialised MarkerArray (4 bytes encapsulation, 4 the length).
@@ -85,7 +85,7 @@ def showcase_markers(variant: int, mesh_uri: str, frame: str = "map") -> Any:
 
 def showcase_display(kind: str, variant: int, frame: str = "map") -> Any:
     """The ``variant``-th cloud (``kind`` ``cloud``) or scan (``scan``) of the synthetic displays, in ``frame``."""
-    from apollo_blender_ros.synthetic_displays import DisplaySizes, display_message
+    from apollo_blender_ros.testing.synthetic_displays import DisplaySizes, display_message
 
     message = display_message(kind, variant, DisplaySizes(scan_rays=90, cloud_points=300))
     message.header.frame_id = frame
@@ -145,7 +145,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from std_msgs.msg import String
     from visualization_msgs.msg import MarkerArray
 
-    from apollo_blender_ros.synthetic_traffic import _qos, marker_array_bytes
+    from apollo_blender_ros.testing.synthetic_traffic import _qos, marker_array_bytes
 
     rclpy.init()
     node = Node("apollo_live_traffic")
