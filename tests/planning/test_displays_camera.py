@@ -19,6 +19,7 @@ from apollo_blender_core.planning.displays.camera import (
     camera_model,
     image_rgba,
     pair_cameras,
+    resolve_projection,
 )
 from apollo_blender_core.session.decode.camera import CameraInfo, Image
 from apollo_blender_core.session.decode.displays import decode_display
@@ -143,11 +144,16 @@ def test_images_pair_by_namespace_then_frame_id() -> None:
               t("/rear/info", CAMERA_INFO_TYPE, "rear_optical"),
               t("/front/image_raw", IMAGE_TYPE, "whatever"),
               t("/images/rear", "sensor_msgs/msg/CompressedImage", "rear_optical"),
-              t("/lonely/image", IMAGE_TYPE, "nobody")]
+              t("/lonely/image", IMAGE_TYPE, "nobody"),
+              t("/front/image_raw/compressed", "sensor_msgs/msg/CompressedImage", "elsewhere")]
     assert pair_cameras({m.topic: m for m in topics}) == {"/front/image_raw": "/front/camera_info",
-                                                          "/images/rear": "/rear/info"}
+                                                          "/images/rear": "/rear/info",
+                                                          "/front/image_raw/compressed": "/front/camera_info"}
     lonely = plan([topics[4]])[0]
     assert lonely.geometry is None and any("no CameraInfo" in p for p in lonely.problems)
+    rectified = info(K_OFF, P_RECT)
+    assert resolve_projection("auto", rectified, ["/front/image_rect/compressed"]) == "P"
+    assert resolve_projection("auto", rectified, ["/front/image_raw/compressed"]) == "K"
 
 
 def test_image_planes_fill_the_frustum_and_replace_each_other() -> None:

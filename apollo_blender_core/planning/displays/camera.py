@@ -154,8 +154,19 @@ class CameraImageGeometry:
     versions: tuple[TexturedPlane, ...]
 
 
+TRANSPORTS = ("compressed", "compressedDepth", "theora", "zstd", "ffmpeg")
+"""Last names image_transport gives the topics of an image carried another way (``/cam/image_raw/compressed``)."""
+
+
+def image_name(topic: str) -> str:
+    """The image topic ``topic`` carries: itself, or without its image_transport suffix (:data:`TRANSPORTS`)."""
+    name = topic.rstrip("/")
+    return posixpath.dirname(name) if posixpath.basename(name) in TRANSPORTS else name
+
+
 def pair_cameras(topics: Mapping[str, DisplayMessages]) -> dict[str, str]:
-    """Image topic -> its CameraInfo topic (same namespace, else the same frame id)."""
+    """Image topic -> its CameraInfo topic (same namespace, an image_transport suffix left out, else the same frame
+    id)."""
     infos = {name: t for name, t in topics.items() if t.msgtype == CAMERA_INFO_TYPE}
     by_namespace = {posixpath.dirname(name.rstrip("/")): name for name in infos}
     by_frame = {t.messages[0].frame_id.lstrip("/"): name for name, t in infos.items() if len(t.messages)}
@@ -163,7 +174,7 @@ def pair_cameras(topics: Mapping[str, DisplayMessages]) -> dict[str, str]:
     for name, t in topics.items():
         if t.msgtype not in IMAGE_TYPES:
             continue
-        info = by_namespace.get(posixpath.dirname(name.rstrip("/")))
+        info = by_namespace.get(posixpath.dirname(image_name(name)))
         if info is None and len(t.messages):
             info = by_frame.get(t.messages[0].frame_id.lstrip("/"))
         if info is not None:
@@ -172,7 +183,7 @@ def pair_cameras(topics: Mapping[str, DisplayMessages]) -> dict[str, str]:
 
 
 def _is_rectified(image_topic: str) -> bool:
-    return "rect" in posixpath.basename(image_topic.rstrip("/"))
+    return "rect" in posixpath.basename(image_name(image_topic))
 
 
 def resolve_projection(projection: str, info: Any, image_topics: list[str]) -> str:
