@@ -434,7 +434,8 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     mesh spheres (it draws point clouds grey). When no visible object has colours of its own (per point, per vertex,
     per cell) it shows ``obj.color`` directly, and when some visible object is translucent it shows ``obj.color``
     with alpha (the *Attribute* mode is opaque), in flat light, because its studio light greys out colours seen
-    through alpha. EEVEE: soft shadows. ``quality`` (``draft``, ``preview``, ``final``) picks the Workbench
+    through alpha. EEVEE: soft shadows and ray tracing, except in a draft (on software OpenGL they cost half of a
+    draft's time). ``quality`` (``draft``, ``preview``, ``final``) picks the Workbench
     anti-aliasing: ``draft`` one pass with the post-process filter (FXAA), so text edges stay smooth at 1 sample,
     and no cast shadows (on software OpenGL they cost about eight times the rest of a Workbench frame).
     """
@@ -451,10 +452,12 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     studio = engine == "WORKBENCH" and scene.display.shading.light == "STUDIO"
     scene.view_settings.exposure = WORKBENCH_STUDIO_EXPOSURE if studio else 0.0
     scene.view_settings.look = "None"
-    if engine == "EEVEE":
-        scene.eevee.use_shadows = True
+    if engine == "EEVEE":  # on software OpenGL a draft's shadows and ray tracing cost half its time
+        scene.eevee.use_shadows = quality != "draft"
+        scene.eevee.use_raytracing = quality != "draft"
         scene.eevee.shadow_ray_count = 2 if quality == "final" else 1
     for obj in scene.objects:
+        # Workbench draws point clouds grey, EEVEE their points as flat diamonds: both get mesh spheres
         set_display_input(obj, MESH_POINTS_INPUT, engine != "CYCLES")
     ground = scene.objects.get(GROUND_NAME)
     if ground is not None and _GROUND_RGBA_PROPERTY in ground:

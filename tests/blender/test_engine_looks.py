@@ -155,6 +155,13 @@ def test_a_large_point_is_solid_from_centre_to_rim(engine: str, tmp_path: Path) 
     for where, (y, x) in (("centre", (cy, cx)), ("rim", (ry, rx))):
         r, g, b = pixels[y, x]
         assert g > r + 0.25 and g > b + 0.25, f"{engine}: the point's {where} is {pixels[y, x]}, not green"
+    # round, not a diamond: the points 0.55 radii along both of the picture's axes are inside the disc
+    M = np.array(scene.camera.matrix_world)
+    for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+        point = np.array([0.0, 0.0, 0.5]) + 0.55 * 0.2 * (sx * M[:3, 0] + sy * M[:3, 1])
+        co = world_to_camera_view(scene, scene.camera, Vector(point.tolist()))
+        r, g, b = pixels[int(co.y * 96), int(co.x * 96)]
+        assert g > r + 0.2 and g > b + 0.2, f"{engine}: the point is not round ({sx}, {sy}: {(r, g, b)})"
     saturation = [float(pixels[y, x, 1] - pixels[y, x, [0, 2]].max()) for y, x in ((cy, cx), (ry, rx))]
     assert saturation[0] > 0.6 * saturation[1], f"{engine}: the centre is paler than the rim: {saturation}"
 

@@ -1,8 +1,8 @@
 """Point displays in Blender: a topic's kept points, shown as spheres of the given radius on the frames of their
 message (see :mod:`.spans`): a point cloud (Cycles renders each point as a true sphere) or, with the modifier's
 ``Mesh Points`` input on, a mesh of small smooth icospheres, which Workbench shows in each point's colour (it draws
-point clouds grey) and EEVEE shades like any mesh. :func:`~apollo_blender_core.blender.scene.apply_look` sets that
-input for the engine.
+point clouds grey) and EEVEE shades as spheres (it draws a point cloud's points as flat diamonds).
+:func:`~apollo_blender_core.blender.scene.apply_look` sets that input for the engine.
 
 A large topic is split by time into a few blocks of consecutive messages, one object each, keyed visible only on
 the frames its messages can show (from its first start frame to its last end frame): a frame evaluates only the
