@@ -5,8 +5,8 @@ The defaults suit a machine without a GPU, where Workbench and EEVEE run on Mesa
 anti-aliasing sample of Workbench costs a whole extra pass: ``draft`` and ``preview`` render one Workbench pass
 (smoothed by FXAA), ``final`` path-traces with Cycles on the CPU, which needs no OpenGL at all. Another engine
 asked for without ``samples`` takes the quality's count for it (:data:`ENGINE_SAMPLES`): each EEVEE sample is a
-whole pass too, so a draft takes 4 of them (a 640x360 draft of a 14k-point cloud: about 11 s on two busy cores,
-where EEVEE's own default of 32 took 167 s).
+whole pass too, so a draft takes 4 of them, without shadows and ray tracing (``apply_look``): a 640x360 draft of a
+14k-point cloud takes 11-16 s on two busy cores, where EEVEE's own default of 32 samples took 167 s.
 """
 
 from __future__ import annotations
