@@ -18,6 +18,8 @@ ever widened by later messages' ranges.
 Every message kept is decoded and checked with replay's display rule
 (:func:`~apollo_blender_core.session.decode.displays.decode_shown`): one that does not decode or cannot be shown is
 skipped and counted (:attr:`DisplayMirror.skipped`), and one warning per topic names it with the first reason.
+Each track's ``counts`` say, as replay's do, how many messages the topic has received so far, how many of them were
+skipped (``skipped_invalid``) and how many are shown now (``kept``).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ApolloBlenderError, RenderError
 from apollo_blender_core.planning.displays import DISPLAY_PLANNERS, DisplayMessages, DisplayOptions, DisplayTrack
-from apollo_blender_core.planning.displays.model import DisplayContext
+from apollo_blender_core.planning.displays.model import DisplayContext, count_read
 from apollo_blender_core.planning.framing import box_corners
 from apollo_blender_core.planning.picture import PictureCamera, plan_picture_camera
 from apollo_blender_core.planning.scene_camera import measured_tracks, sizing_boxes
@@ -82,6 +84,7 @@ class DisplayMirror:
         self.tracks: dict[str, DisplayTrack] = {}
         self.skipped: dict[str, int] = {}
         """Topic -> messages skipped so far (they do not decode or cannot be shown)."""
+        self._received: dict[str, int] = {}
         self._checked: dict[str, int] = {}
         self._first_reason: dict[str, tuple[str, str]] = {}  # topic -> (msgtype, reason)
         self._report = report
@@ -109,6 +112,7 @@ class DisplayMirror:
         if kept is None:
             kept = self._kept[topic] = (msgtype, deque(maxlen=self._history(topic, msgtype)))
         history = kept[1]
+        self._received[topic] = self._received.get(topic, 0) + len(datas)
         for data in datas[-(history.maxlen or 1):]:
             self._checked[topic] = self._checked.get(topic, 0) + 1
             try:
@@ -140,7 +144,9 @@ class DisplayMirror:
         if not self._dirty and not moved:
             return
         topics = {topic: DisplayMessages(topic, msgtype, np.array([t for t, _ in history], np.int64),
-                                         [m for _, m in history])
+                                         [m for _, m in history], received=self._received.get(topic, 0),
+                                         checked=self._checked.get(topic, 0), skipped=self.skipped.get(topic, 0),
+                                         skip_reason=self._first_reason.get(topic, ("", ""))[1])
                   for topic, (msgtype, history) in self._kept.items()}
 
         def lookup_many(target: str, source: str, stamps_ns: NDArray[np.int64]) -> NDArray[np.float64] | None:
@@ -192,7 +198,9 @@ class DisplayMirror:
                     return [DISPLAY_PLANNERS[context.topics[t].msgtype](context.topics[t], again) for t in topics]
 
                 tracks = measured_tracks(tracks, self.options, picture, boxes, union, replan)
-        for track in tracks:
+        for planned in tracks:
+            track = dataclasses.replace(planned, counts=dataclasses.replace(planned.counts))  # _planned stays as is
+            count_read(track.counts, context.topics[track.topic])
             self.tracks[track.topic] = track
             self._changed.add(track.topic)
             self._removed.discard(track.topic)

@@ -10,7 +10,14 @@ import numpy as np
 import pytest
 from support.display_session import CLOUD_POINTS, SCAN_INVALID, SCAN_RAYS, S
 from support.evaluated import evaluated_points
-from support.malformed_displays import MALFORMED, MESSAGES, big_endian_xyz, message_times_ns, write_malformed_session
+from support.malformed_displays import (
+    HAS_PILLOW,
+    MALFORMED,
+    MESSAGES,
+    big_endian_xyz,
+    message_times_ns,
+    write_malformed_session,
+)
 
 from apollo_blender_core.cli import main
 
@@ -56,6 +63,9 @@ def test_every_malformed_topic_is_named_in_one_warning_and_counted(replayed: tup
             "can be shown") in summary
     assert "display /points (points): 5 messages received, 5 shown, " in summary
     assert "display /echoes (points): 5 messages received, 5 shown, 15 points" in summary  # first echoes
+    if HAS_PILLOW:  # the PNGs of a good CompressedImage topic are shown beside the one whose bytes are corrupt
+        assert "display /k_unset/image_compressed (camera_image): 5 messages received, 5 shown" in summary
+        assert not [line for line in summary.splitlines() if "/k_unset/image_compressed:" in line]
     assert "Traceback" not in summary and "error:" not in summary
 
 
@@ -83,6 +93,12 @@ def test_the_good_data_is_whole(replayed: tuple[Path, str]) -> None:
     assert camera.type == "CAMERA" and camera.name == "displays/k_unset/camera_info"
     assert len(collections["displays/k_unset/image_raw"].all_objects) >= 1
     assert len(collections["displays/uncalibrated/image_raw"].all_objects) == 0
+    if HAS_PILLOW:
+        shown = collections["displays/k_unset/image_compressed"].all_objects
+        assert len(shown) == MESSAGES
+        for obj in shown:  # each a plane textured with its 8 x 6 PNG
+            texture = next(n for n in obj.data.materials[0].node_tree.nodes if n.type == "TEX_IMAGE")
+            assert len(obj.data.vertices) >= 4 and tuple(texture.image.size) == (8, 6), obj.name
     for topic in MALFORMED:  # nothing of them is shown: no object, or an empty one
         for obj in collections["displays" + topic].all_objects:
             assert obj.type == "MESH" and len(obj.data.vertices) == 0, (topic, obj.name, obj.type)

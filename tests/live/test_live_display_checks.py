@@ -44,6 +44,25 @@ def test_a_message_that_cannot_be_shown_is_skipped_and_the_rest_is_shown() -> No
                                       "(nan, 0.2, 0) is not finite)"]
 
 
+def test_live_tracks_count_what_each_topic_received_shows_and_skipped_as_replay_does() -> None:
+    mirror = DisplayMirror()
+    good = display_message("/goal", 0, 0)
+    bad = copy.deepcopy(good)
+    bad.pose.position.y = float("inf")
+    mirror.feed("/goal", GOAL, [cdr(good, GOAL)] * 3, now_ns=1)  # only the newest of a step is decoded
+    mirror.update(1, identity, "odom")
+    c = mirror.tracks["/goal"].counts
+    assert (c.received, c.skipped_invalid, c.kept) == (3, 0, 1)
+    mirror.feed("/goal", GOAL, [cdr(bad, GOAL)], now_ns=2)
+    mirror.update(2, identity, "odom")
+    mirror.feed("/goal", GOAL, [cdr(good, GOAL), cdr(bad, GOAL)], now_ns=3)
+    mirror.update(3, identity, "odom")
+    c = mirror.tracks["/goal"].counts
+    assert (c.received, c.skipped_invalid, c.kept) == (6, 2, 1)
+    mirror.update(4, identity, "odom", camera=None)  # nothing new: the counts stand
+    assert mirror.tracks["/goal"].counts == c
+
+
 def test_a_near_unit_quaternion_is_normalised_and_said_once() -> None:
     reports: list[str] = []
     mirror = DisplayMirror(report=reports.append)

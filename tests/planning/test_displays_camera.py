@@ -178,6 +178,19 @@ def test_image_planes_fill_the_frustum_and_replace_each_other() -> None:
     assert len(bounded.geometry.versions) == 3 and any("12 images" in p for p in bounded.problems)
 
 
+def test_images_that_cannot_be_shown_are_counted_and_reported_in_one_line() -> None:
+    """Images given to the planner unchecked (the read's display rule lets none of these by)."""
+    calibration = info(K_OFF, width=8, height=6)
+    good, bad = image(np.zeros((6, 8, 3), np.uint8)), image(np.zeros((6, 8, 2), np.uint8), "yuv422")
+    track = plan([topic("/cam/camera_info", CAMERA_INFO_TYPE, [calibration], [0.1]),
+                  topic("/cam/image_raw", IMAGE_TYPE, [good, bad, good, bad, good], [0.2, 0.7, 1.2, 1.7, 2.2])])[1]
+    c = track.counts
+    assert (c.received, c.messages, c.kept, c.skipped_invalid) == (5, 5, 3, 2)
+    assert [p for p in track.problems if p.startswith("/cam/image_raw:")] == [
+        f"/cam/image_raw: 2 of 5 {IMAGE_TYPE} message(s) read are skipped, not shown (first: image encoding "
+        "'yuv422' cannot be shown (use rgb8, bgr8, mono8, mono16 or a single-channel depth image))"]
+
+
 def test_image_pixels_become_srgb_bytes_with_the_top_row_last() -> None:
     bgr = np.zeros((2, 3, 3), np.uint8)
     bgr[0, 0] = (10, 20, 30)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from support.display_messages import STORE, T, cdr, header, point_cloud2
 from support.display_session import display_message
-from support.malformed_displays import MALFORMED, MESSAGES, big_endian_xyz, write_malformed_session
+from support.malformed_displays import HAS_PILLOW, MALFORMED, MESSAGES, big_endian_xyz, write_malformed_session
 
 from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
 from apollo_blender_core.session.decode.checks import (
@@ -312,7 +312,8 @@ def test_reading_skips_each_malformed_topic_with_one_line_naming_count_and_first
     assert [p for p in session.problems if p.startswith("/near_unit_goal:")] == [
         "/near_unit_goal: orientation (0, 0, 0, 0.98) of norm 0.98 is normalised (as RViz does); 5 of 5 message(s) "
         "read needed it"]
-    for good in ("/points", "/scan", "/big_endian_points", "/echoes", "/k_unset/camera_info", "/near_unit_goal"):
+    for good in ("/points", "/scan", "/big_endian_points", "/echoes", "/k_unset/camera_info", "/near_unit_goal",
+                 *(["/k_unset/image_compressed"] if HAS_PILLOW else [])):
         assert len(session.displays[good].messages) == MESSAGES and session.displays[good].skipped == 0, good
 
 
@@ -390,6 +391,36 @@ def test_images_of_encodings_no_display_shows_are_rejected() -> None:
     assert rejected("/camera/image_raw", yuv) == ("encoding 'yuv422' cannot be shown (use rgb8, bgr8, mono8, mono16 "
                                                   "or a single-channel depth image)")
     assert shown("/camera/image_raw", depth).message.encoding == "32FC1"
+
+
+def test_compressed_images_are_shown_only_when_their_bytes_decompress_to_pixels_a_display_shows() -> None:
+    from apollo_blender_core.session.decode.camera import CompressedImage
+
+    def image(data: bytes) -> CompressedImage:
+        return CompressedImage("camera", 0, "png", data)
+
+    if not HAS_PILLOW:
+        with pytest.raises(NotShownError, match=r"needs Pillow \(pip install pillow\)"):
+            check_display(image(b"\x89PNG"))
+        return
+    import io
+
+    from PIL import Image as PILImage
+
+    def png(pixels: np.ndarray, mode: str | None = None) -> bytes:
+        out = io.BytesIO()
+        PILImage.fromarray(pixels, mode).save(out, format="PNG")
+        return out.getvalue()
+
+    good = image(png(np.random.default_rng(0).integers(0, 256, (40, 60, 3), np.uint8)))
+    assert check_display(good).message is good
+    cut = good.data[: len(good.data) // 2]  # inside the pixel data
+    with pytest.raises(NotShownError, match=rf"^CompressedImage \('png'\) bytes of {len(cut)} do not decompress: "):
+        check_display(image(cut))
+    with pytest.raises(NotShownError, match=r"^CompressedImage \('png'\) bytes of 9 are not an image file Pillow "):
+        check_display(image(b"not a png"))
+    with pytest.raises(NotShownError, match="its 2-channel uint8 pixels cannot be shown"):
+        check_display(image(png(np.zeros((6, 8, 2), np.uint8), "LA")))
 
 
 def test_multi_echo_scans_follow_the_scan_rule() -> None:

@@ -232,7 +232,7 @@ def test_compressed_pixels_png_jpeg_and_compressed_depth() -> None:
     jpeg = compressed_pixels(decode_compressed_image(cdr(compressed_image("jpeg", encoded(flat, "JPEG")),
                                                          COMPRESSED_IMAGE_TYPE)))
     assert jpeg.shape == (8, 8, 3) and np.abs(jpeg.astype(int) - flat).max() <= 3  # RGB order, lossy
-    with pytest.raises(MalformedMessageError, match="'jpeg'\\) bytes are not a readable image"):
+    with pytest.raises(MalformedMessageError, match="'jpeg'\\) bytes of 10 are not an image file Pillow reads"):
         compressed_pixels(decode_compressed_image(cdr(compressed_image("jpeg", b"not a jpeg"),
                                                       COMPRESSED_IMAGE_TYPE)))
 

@@ -1,6 +1,7 @@
 """A session in which display topics are malformed the ways drivers and hand-written publishers get them wrong,
 each beside good data (a cloud, a scan, a big-endian cloud, a camera whose K is unset but P is set), written with
-SessionWriter, for the display rule's end-to-end tests.
+SessionWriter, for the display rule's end-to-end tests (the CompressedImage topics, a good one and one whose bytes
+do not decompress, are there when Pillow is installed).
 
 Robot, TF and the good topics come from :mod:`support.display_session` (``/points``, ``/scan``); every malformed
 topic has :data:`MESSAGES` messages, all of them malformed in the same way, and :data:`MALFORMED` says what the
@@ -10,13 +11,14 @@ warning about it must name.
 from __future__ import annotations
 
 import copy
+import importlib.util
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from support.display_messages import T, multi_echo_laser_scan, pose
+from support.display_messages import T, compressed_image, multi_echo_laser_scan, pose
 from support.display_session import T0, S, display_message, header, write_robot_session
 
 NAN = float("nan")
@@ -95,6 +97,30 @@ def _image(ns: int, k: int) -> Any:
     return display_message("/camera/image_raw", ns, 1)
 
 
+def _png(k: int) -> bytes:
+    """A PNG of the camera's 8 x 6 pixels, grey ``60 * k`` (written with Pillow)."""
+    import io
+
+    from PIL import Image as PILImage
+
+    out = io.BytesIO()
+    PILImage.fromarray(np.full((6, 8, 3), 60 * (k % 3), np.uint8)).save(out, format="PNG")
+    return out.getvalue()
+
+
+def _compressed(corrupt: bool) -> Callable[[int, int], Any]:
+    """CompressedImage builder: a PNG, or (``corrupt``) bytes that do not decompress: the first not an image at
+    all, the others PNGs cut short."""
+    def build(ns: int, k: int) -> Any:
+        data = _png(k)
+        if corrupt:
+            data = b"not an image" if k == 0 else data[: len(data) // 2]
+        message = compressed_image("png", data)
+        message.header = header(ns, "camera_optical")
+        return message
+    return build
+
+
 def _empty_scan(ns: int, k: int) -> Any:
     message = display_message("/scan", ns, 0)
     message.ranges = np.zeros(0, np.float32)
@@ -169,6 +195,12 @@ GOOD: dict[str, tuple[str, Callable[[int, int], Any]]] = {
     "/near_unit_goal": ("geometry_msgs/msg/PoseStamped", _changed("/goal", _quaternion(0, 0, 0, 0.98))),
 }
 """Topics whose messages can be shown (``/uncalibrated/image_raw``'s camera cannot, so it shows nothing)."""
+
+HAS_PILLOW = importlib.util.find_spec("PIL") is not None
+if HAS_PILLOW:  # without Pillow no CompressedImage can be shown
+    MALFORMED["/k_unset/image_corrupt"] = ("sensor_msgs/msg/CompressedImage", _compressed(True),
+                                           "CompressedImage ('png') bytes of 12 are not an image file Pillow reads")
+    GOOD["/k_unset/image_compressed"] = ("sensor_msgs/msg/CompressedImage", _compressed(False))
 
 
 def message_times_ns() -> list[int]:

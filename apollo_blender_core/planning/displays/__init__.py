@@ -44,6 +44,7 @@ from apollo_blender_core.planning.displays.model import (
     DisplayOptions,
     DisplayTrack,
     PlanDisplay,
+    count_read,
 )
 from apollo_blender_core.planning.displays.points import POINTS_KIND, ColorScale, PointSet
 from apollo_blender_core.planning.markers.model import TransformLookup
@@ -107,7 +108,6 @@ def plan_displays(
             raise ReplayError(f"display topic {topic.topic}: no display for message type {topic.msgtype!r}; "
                               f"displayed types: {sorted(DISPLAY_PLANNERS)}")
         track = planner(topic, context)
-        track.counts.received = max(topic.received, len(topic.messages) + topic.skipped)
-        track.counts.skipped_invalid = topic.skipped
+        count_read(track.counts, topic)
         tracks.append(track)
     return tracks

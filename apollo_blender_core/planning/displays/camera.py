@@ -49,7 +49,7 @@ from apollo_blender_core.planning.displays.model import (
 from apollo_blender_core.planning.frame_time import arrival_stamps
 from apollo_blender_core.session.decode.camera import SHOWN_ENCODINGS, CompressedImage, compressed_pixels, shown_as
 from apollo_blender_core.session.decode.checks import usable_projections
-from apollo_blender_core.session.displays import DisplayMessages
+from apollo_blender_core.session.displays import DisplayMessages, skipped_line
 
 CAMERA_KIND = "camera"
 IMAGE_KIND = "camera_image"
@@ -314,12 +314,13 @@ def plan_camera_images(messages: DisplayMessages, context: DisplayContext, info:
     starts, ends = context.blender_frames(version_first, version_stop)
     corners = np.c_[model.plane_corners(distance_m), np.ones(4)]
     versions = []
+    unshown: list[str] = []  # why each image that cannot be shown is not (the read's display rule lets none by)
     for k, s, e in zip(picked, starts, ends, strict=True):
         image = images[int(kept[k])]
         try:
             rgba = image_rgba(image)
         except ApolloBlenderError as error:
-            problems.append(f"{messages.topic}: {error}; that image is not shown")
+            unshown.append(str(error))
             continue
         if rgba.shape[:2] != (model.height, model.width):
             problems.append(f"{messages.topic}: an image of {rgba.shape[1]} x {rgba.shape[0]} pixels for a camera "
@@ -327,6 +328,9 @@ def plan_camera_images(messages: DisplayMessages, context: DisplayContext, info:
         rgba[..., 3] = np.round(rgba[..., 3] * float(alpha)).astype(np.uint8)
         world = (corners @ T[int(kept[k])].T)[:, :3]
         versions.append(TexturedPlane(world, np.ascontiguousarray(rgba[::-1]), int(s), int(e)))
+    if unshown:
+        counts.skipped_invalid = len(unshown)
+        problems.append(skipped_line(messages.topic, messages.msgtype, len(unshown), picked.size, unshown[0]))
     counts.kept = len(versions)
     geometry = CameraImageGeometry(info.topic, float(distance_m), tuple(versions))
     return DisplayTrack(messages.topic, messages.msgtype, IMAGE_KIND, geometry, counts, problems)

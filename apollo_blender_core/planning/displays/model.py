@@ -253,6 +253,13 @@ class DisplayCounts:
     points_kept: int = 0
 
 
+def count_read(counts: DisplayCounts, messages: DisplayMessages) -> None:
+    """Fill in ``counts`` what the reader saw of the topic: ``received`` and ``skipped_invalid`` (those the
+    display rule skipped while reading, added to any the planner skipped), as replay and live both count them."""
+    counts.skipped_invalid += messages.skipped
+    counts.received = max(messages.received, len(messages.messages) + messages.skipped)
+
+
 @dataclass(frozen=True)
 class DisplayTrack:
     """One topic's display: ``geometry`` is the frozen dataclass of the ``kind`` (see each kind's module)."""

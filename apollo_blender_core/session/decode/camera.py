@@ -193,6 +193,7 @@ def compressed_pixels(image: CompressedImage) -> NDArray[Any]:
     """
     try:
         from PIL import Image as PILImage
+        from PIL import UnidentifiedImageError
     except ImportError:
         raise MalformedMessageError(
             "decoding CompressedImage pixels needs Pillow (pip install pillow); the compressed bytes are in .data"
@@ -201,9 +202,12 @@ def compressed_pixels(image: CompressedImage) -> NDArray[Any]:
     try:
         with PILImage.open(io.BytesIO(payload)) as opened:
             pixels = np.asarray(opened)
-    except (OSError, ValueError) as error:
-        raise MalformedMessageError(f"CompressedImage ({image.format!r}) bytes are not a readable image: {error}"
-                                    ) from None
+    except UnidentifiedImageError:
+        raise MalformedMessageError(f"CompressedImage ({image.format!r}) bytes of {len(payload)} are not an image "
+                                    "file Pillow reads (JPEG, PNG, ...)") from None
+    except (OSError, ValueError, SyntaxError, EOFError, PILImage.DecompressionBombError) as error:
+        raise MalformedMessageError(f"CompressedImage ({image.format!r}) bytes of {len(payload)} do not "
+                                    f"decompress: {error}") from None
     return pixels[:, :, None] if pixels.ndim == 2 else pixels
 
 

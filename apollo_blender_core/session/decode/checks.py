@@ -17,7 +17,9 @@ rule, after RViz's displays (which reject a message that "contains invalid float
 - the points of a cloud or scan with a non-finite intensity, or beyond :data:`MAX_COORDINATE_M`, are dropped as
   holes are (the note says how many);
 - an Image's encoding is one a display can show (:func:`.camera.shown_as`: not Bayer, YUV or multi-channel
-  non-colour);
+  non-colour); a CompressedImage's bytes decompress (:func:`.camera.compressed_pixels`, with Pillow: without it
+  none can be shown) to pixels a display can show, of at most :data:`MAX_IMAGE_SIDE_PX` on a side (each image
+  checked is decompressed once here and again where it is planned; the pixels are not kept);
 - a CameraInfo needs a usable ``K`` or ``P`` (every entry finite and within :data:`MAX_INTRINSIC_PX`, both focal
   lengths at least :data:`MIN_FOCAL_PX` and at most :data:`MAX_PIXEL_ASPECT` times apart), and its binning must
   leave a pixel; with ``K`` unusable and ``P`` usable it is shown through ``P`` (the note says so).
@@ -288,6 +290,17 @@ def _image(m: camera.Image) -> Checked:
 def _compressed(m: camera.CompressedImage) -> Checked:
     if not m.data:
         _fail("empty: no image bytes")
+    try:
+        pixels = camera.compressed_pixels(m)
+    except MalformedMessageError as error:
+        raise NotShownError(str(error)) from None
+    height, width, channels = pixels.shape
+    if width * height == 0:
+        _fail(f"empty: an image of {width} x {height} pixels")
+    if max(width, height) > MAX_IMAGE_SIDE_PX:
+        _fail(f"an image of {width} x {height} pixels: larger than {MAX_IMAGE_SIDE_PX} on a side")
+    if camera.shown_as("rgb8", pixels.dtype, channels) is None:
+        _fail(f"its {channels}-channel {pixels.dtype} pixels cannot be shown (use {camera.SHOWN_ENCODINGS})")
     return Checked(m)
 
 
