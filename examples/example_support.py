@@ -63,6 +63,32 @@ def resources_root() -> ResourcesRootDirectory:
 
 
 
+def real_log(folder: str, name: str) -> Path:
+    """A public log of the project's shared test data (``../shared/data/bags/real_world/<folder>/<name>``, each with
+    its upstream licence beside it); exits with a message when the data is not there (it is not shipped)."""
+    path = PROJECT.parent / "shared" / "data" / "bags" / "real_world" / folder / name
+    if not path.is_file():
+        sys.exit(f"error: this figure replays {path}, the project's shared test data, which is not here")
+    return path
+
+
+def replay_figure(script: str, log: Path, **planning: Any) -> None:
+    """Replay ``log`` with the replay's own camera, lights and ground, fitted to the figure's resolution, and save or
+    render it as :func:`finish` does (``planning``: options of ``plan_scene``)."""
+    from apollo_blender_core.blender.replay import apply_scene_plan
+    from apollo_blender_core.planning.scene_plan import plan_scene
+
+    args = figure_arguments(script)
+    width, height = (int(v) for v in args.resolution.lower().split("x"))
+    result = apply_scene_plan(plan_scene(log, still=True, resolution=(width, height), **planning))
+    if args.render:
+        (out,) = result.render(Path(args.render), engine=args.engine, samples=args.samples, resolution=(width, height),
+                               quality=args.quality)
+        print(f"rendered {out}")
+    if args.blend or not args.render:
+        print(f"saved {result.save(Path(args.blend or Path.cwd() / f'{Path(script).stem}.blend'))}")
+
+
 def figure_arguments(script: str) -> argparse.Namespace:
     """The command line every figure script takes (``--render``, ``--resolution``, ``--engine``, ...)."""
     name = Path(script).stem
