@@ -7,6 +7,8 @@ coloured cloud must render in its own mean hue."""
 from __future__ import annotations
 
 import colorsys
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -48,13 +50,10 @@ def hue(rgb: np.ndarray) -> float:
     return colorsys.rgb_to_hsv(*(float(c) for c in rgb))[0]
 
 
-@pytest.fixture(scope="module", params=sorted(LOGS))
-def stills(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+def render_stills(name: str, out: Path) -> dict[str, Any]:
     """One real log replayed with default options (a still at the last frame, sized for the small picture) and
     rendered with its displays and without them."""
-    name = request.param
     bag = shared_data("bags", "real_world", name, LOGS[name])
-    out = tmp_path_factory.mktemp(name)
     plan = plan_scene(bag, cache_dir=out / "cache", still=True, resolution=RESOLUTION)
     result = apply_scene_plan(plan)
     shown = result.render(out / "with.png", resolution=RESOLUTION)[0]
@@ -65,7 +64,22 @@ def stills(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFact
             "frame": result.frame_end}
 
 
-def test_the_displays_show_in_the_default_still(stills: dict[str, Any]) -> None:
+@pytest.fixture(scope="module")
+def stills_of(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], dict[str, Any]]:
+    """The stills of a log by its folder name, each rendered once per module."""
+    rendered: dict[str, dict[str, Any]] = {}
+
+    def stills(name: str) -> dict[str, Any]:
+        if name not in rendered:
+            rendered[name] = render_stills(name, tmp_path_factory.mktemp(name))
+        return rendered[name]
+
+    return stills
+
+
+@pytest.mark.parametrize("name", sorted(LOGS))
+def test_the_displays_show_in_the_default_still(stills_of: Callable[[str], dict[str, Any]], name: str) -> None:
+    stills = stills_of(name)
     plan, frame = stills["plan"], stills["frame"]
     changed = np.abs(stills["with"] - stills["without"]).max(axis=2) > CHANGED
     points = np.concatenate([shown_points(t, frame) for t in plan.displays])
@@ -81,9 +95,8 @@ def test_the_displays_show_in_the_default_still(stills: dict[str, Any]) -> None:
         "points in view")
 
 
-def test_the_coloured_cloud_renders_in_its_own_hue(stills: dict[str, Any]) -> None:
-    if stills["name"] != "jsk_watercan":
-        pytest.skip("only the watering can's cloud has its own colours (x, y, z, rgb)")
+def test_the_coloured_cloud_renders_in_its_own_hue(stills_of: Callable[[str], dict[str, Any]]) -> None:
+    stills = stills_of("jsk_watercan")  # the one log whose cloud has its own colours (x, y, z, rgb)
     (cloud,) = [t for t in stills["plan"].displays if isinstance(t.geometry, PointSet)]
     own = linear_to_srgb(np.asarray(cloud.geometry.colors[:, :3])).mean(axis=0)
     changed = np.abs(stills["with"] - stills["without"]).max(axis=2) > CHANGED
