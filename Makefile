@@ -57,22 +57,14 @@ $(CORE_VENV)/.stamp: requirements/core.txt requirements/dev.txt setup.py
 	@$(CORE_VENV)/bin/pip install $(PIP_FLAGS) --no-build-isolation -e .
 	@touch $@
 
-$(BPY45_VENV)/.stamp: requirements/core.txt requirements/bpy45.txt requirements/dev.txt setup.py
-	@echo "setup: $(BPY45_VENV) (core + bpy 4.5 LTS)"
-	@test -x $(BPY45_VENV)/bin/python || $(PYTHON) -m venv $(BPY45_VENV)
-	@$(BPY45_VENV)/bin/pip install $(PIP_FLAGS) --upgrade pip setuptools wheel
-	@$(BPY45_VENV)/bin/pip install $(PIP_FLAGS) -r requirements/core.txt -r requirements/bpy45.txt \
+# .venv-bpy45 and .venv-bpy42: the core + the bpy wheel pinned in requirements/bpy45.txt or bpy42.txt
+.venv-bpy%/.stamp: requirements/core.txt requirements/bpy%.txt requirements/dev.txt setup.py
+	@echo "setup: $(@D) (core + $$(grep -E '^bpy==' requirements/bpy$*.txt))"
+	@test -x $(@D)/bin/python || $(PYTHON) -m venv $(@D)
+	@$(@D)/bin/pip install $(PIP_FLAGS) --upgrade pip setuptools wheel
+	@$(@D)/bin/pip install $(PIP_FLAGS) -r requirements/core.txt -r requirements/bpy$*.txt \
 		$$(grep -E '^(pytest|hypothesis)==' requirements/dev.txt)
-	@$(BPY45_VENV)/bin/pip install $(PIP_FLAGS) --no-deps --no-build-isolation -e .
-	@touch $@
-
-$(BPY42_VENV)/.stamp: requirements/core.txt requirements/bpy42.txt requirements/dev.txt setup.py
-	@echo "setup: $(BPY42_VENV) (core + bpy 4.2 LTS)"
-	@test -x $(BPY42_VENV)/bin/python || $(PYTHON) -m venv $(BPY42_VENV)
-	@$(BPY42_VENV)/bin/pip install $(PIP_FLAGS) --upgrade pip setuptools wheel
-	@$(BPY42_VENV)/bin/pip install $(PIP_FLAGS) -r requirements/core.txt -r requirements/bpy42.txt \
-		$$(grep -E '^(pytest)==' requirements/dev.txt)
-	@$(BPY42_VENV)/bin/pip install $(PIP_FLAGS) --no-deps --no-build-isolation -e .
+	@$(@D)/bin/pip install $(PIP_FLAGS) --no-deps --no-build-isolation -e .
 	@touch $@
 
 $(APOLLO_VENV)/.stamp: requirements/apollo.txt
