@@ -253,6 +253,14 @@ WORKERS = Option(("--workers",), parse=_count("--workers"), metavar="N",
 SCHEDULER = Option(("--scheduler",), metavar="ADDRESS",
                    help="a running Dask scheduler, e.g. tcp://host:8786 (`dask scheduler` + `dask worker`)")
 
+# --- what a picture shows --------------------------------------------------------------------------------------
+TRAIL = Option(("--trail",), action="append", metavar="FRAME",
+               help="draw the path of a TF frame's or robot link's origin, a tube coloured by time (repeatable)")
+NO_TRAIL = Option(("--no-trail",), action="store_const",
+                  help="no trail, not even the default one")
+LEGEND = Option(("--legend",), action=argparse.BooleanOptionalAction,
+                help="colour bars on the picture: each colour-mapped display's field, range and units (needs Pillow)")
+
 # --- what a command prints -------------------------------------------------------------------------------------
 QUIET = Option(("--quiet",), action="store_true", help="no progress bar, only the summary")
 VERBOSE = Option(("-v", "--verbose"), action="store_true",
@@ -261,8 +269,8 @@ JSON = Option(("--json",), action="store_true", help="print a JSON summary on st
 
 #: Every shared option, for the vocabulary test and the docs.
 SHARED_OPTIONS: tuple[Option, ...] = (ROBOT, URDF, URDD, PACKAGE_PATH, XACRO_ARG, DECOMPOSITION, FIXED_FRAME, OUTPUT,
-                                      FRAMES, RESOLUTION, QUALITY, ENGINE, SAMPLES, WORKERS, SCHEDULER, QUIET,
-                                      VERBOSE, JSON)
+                                      FRAMES, RESOLUTION, QUALITY, ENGINE, SAMPLES, WORKERS, SCHEDULER, TRAIL,
+                                      NO_TRAIL, LEGEND, QUIET, VERBOSE, JSON)
 
 
 def add_robot_source_arguments(parser: argparse.ArgumentParser) -> None:
@@ -271,6 +279,14 @@ def add_robot_source_arguments(parser: argparse.ArgumentParser) -> None:
     ROBOT.add(parser)
     PACKAGE_PATH.add(parser)
     XACRO_ARG.add(parser)
+
+
+def add_trail_arguments(parser: argparse.ArgumentParser, *, default: str) -> None:
+    """``--trail FRAME`` (repeatable) into ``args.trail``, or ``--no-trail`` (an empty list); None when neither is
+    given, the command's ``default`` (said in the help)."""
+    group = parser.add_mutually_exclusive_group()
+    TRAIL.add(group, note=f"default: {default}")
+    NO_TRAIL.add(group, dest="trail", const=[])
 
 
 def package_paths_of(args: argparse.Namespace) -> dict[str, Path]:
@@ -343,9 +359,10 @@ def check_output_path(path: str | os.PathLike[str], *, kind: Literal["file", "fo
 
 
 __all__ = [
-    "DECOMPOSITION", "ENGINE", "FIXED_FRAME", "FRAMES", "JSON", "OPTION_ATTRIBUTE", "OUTPUT", "PACKAGE_PATH",
-    "QUALITY", "QUIET", "RESOLUTION", "ROBOT", "SAMPLES", "SCHEDULER", "SHARED_OPTIONS", "URDD", "URDF", "VERBOSE",
-    "WORKERS", "XACRO_ARG", "Option", "add_alias", "add_positional_alias", "add_quality_arguments",
-    "add_robot_source_arguments", "check_output_path", "package_paths_of", "parse_xacro_args", "quality_of",
+    "DECOMPOSITION", "ENGINE", "FIXED_FRAME", "FRAMES", "JSON", "LEGEND", "NO_TRAIL", "OPTION_ATTRIBUTE", "OUTPUT",
+    "PACKAGE_PATH", "QUALITY", "QUIET", "RESOLUTION", "ROBOT", "SAMPLES", "SCHEDULER", "SHARED_OPTIONS", "TRAIL",
+    "URDD", "URDF", "VERBOSE", "WORKERS", "XACRO_ARG", "Option", "add_alias", "add_positional_alias",
+    "add_quality_arguments", "add_robot_source_arguments", "add_trail_arguments", "check_output_path",
+    "package_paths_of", "parse_xacro_args", "quality_of",
     "require_output", "topic_names",
 ]

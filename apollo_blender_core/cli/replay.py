@@ -22,6 +22,7 @@ from apollo_blender_core.cli.options import (
     FIXED_FRAME,
     FRAMES,
     JSON,
+    LEGEND,
     OUTPUT,
     PACKAGE_PATH,
     QUIET,
@@ -29,6 +30,7 @@ from apollo_blender_core.cli.options import (
     URDF,
     VERBOSE,
     add_quality_arguments,
+    add_trail_arguments,
     check_output_path,
     package_paths_of,
     quality_of,
@@ -44,6 +46,7 @@ from apollo_blender_core.session.decode.multiecho import ECHO_MODES
 
 if TYPE_CHECKING:
     from apollo_blender_core.planning.replay import FrameSpan
+    from apollo_blender_core.planning.scene_plan import ScenePlanning
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -68,15 +71,29 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p.add_argument("--render", metavar="OUT", help="render to OUT.png (one frame; a range gives OUT_####.png) or "
                                                    "OUT.mp4; without -o no .blend is kept")
     FRAMES.add(p, note="a still renders A (default: the last frame)")
-    p.add_argument("--legend", action="store_true",
-                   help="draw a colour bar of each colour-mapped display (field, range, units) onto the rendered "
-                        "PNG stills (needs Pillow)")
+    LEGEND.add(p, note="drawn onto rendered PNG stills; default: off", default=False)
     p.add_argument("--camera", default="auto", metavar="auto|all|frame|robot|none|NAME",
                    help="'auto' frames everything shown over the replay: robots, markers and displays, but a still "
                         "whose robot would be a speck frames the robot's neighbourhood (default); 'all' frames "
                         "everything however small the robot; 'frame' (or 'instant') what the rendered frame shows; "
                         "'robot' the robots and markers only; 'none' adds no camera; NAME uses that camera object "
                         "of the scene")
+    p.add_argument("--start", type=float, metavar="S", help="start S seconds after the first joint state, TF or marker")
+    p.add_argument("--end", type=float, metavar="S", help="end S seconds after the first joint state, TF or marker")
+    p.add_argument("--speed", type=float, default=1.0, help="playback speed (0.5 = slow motion; default: 1)")
+    add_scene_arguments(p, trail_default="the moving root of a mobile robot, e.g. base_link, unless --displays "
+                                         "names topics or none")
+    p.set_defaults(func=run_replay)
+    # let "--frames -1:-1" and "--color-range -0.5:2" through: argparse takes a leading "-" for an option unless
+    # it looks like a number
+    p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?[\d.]*:-?[\d.]*$")
+
+
+def add_scene_arguments(p: argparse.ArgumentParser, *, trail_default: str) -> None:
+    """What the replayed scene is made of, as ``replay`` and ``figure`` take it: the look and ground, frames per
+    second, fixed frame, trails, the robot source and its URDD, what is printed, the render quality, the world
+    displays and the farm (read them with :func:`scene_plan_arguments`, :func:`quality_of` and
+    :func:`display_choice`)."""
     p.add_argument("--look", default="studio", choices=("studio", "soft", "sun", "flat", "none"),
                    help="lighting preset; studio also adds a ground plane (default: studio)")
     ground = p.add_mutually_exclusive_group()
@@ -86,18 +103,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     ground.add_argument("--no-ground", dest="ground_z", action="store_const", const=None,
                         help="no ground plane under the studio look")
     p.add_argument("--fps", type=float, default=30.0, help="scene frames per second (default: 30)")
-    p.add_argument("--start", type=float, metavar="S", help="start S seconds after the first joint state, TF or marker")
-    p.add_argument("--end", type=float, metavar="S", help="end S seconds after the first joint state, TF or marker")
-    p.add_argument("--speed", type=float, default=1.0, help="playback speed (0.5 = slow motion; default: 1)")
     FIXED_FRAME.add(p, note="default: the TF root that reaches the robot; without a robot, the frame that shows "
                             "most display messages")
-    trail = p.add_mutually_exclusive_group()
-    trail.add_argument("--trail", action="append", metavar="FRAME",
-                       help="draw the path of a TF frame's or robot link's origin over the replay, a tube coloured "
-                            "by time (repeatable; default: the moving root of a mobile robot, e.g. base_link, "
-                            "unless --displays names topics or none)")
-    trail.add_argument("--no-trail", dest="trail", action="store_const", const=[],
-                       help="no trail, not even the default one")
+    add_trail_arguments(p, default=trail_default)
     source = p.add_mutually_exclusive_group()
     URDF.add(source)
     URDD.add(source)
@@ -111,11 +119,26 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     JSON.add(p)
     add_quality_arguments(p)  # --quality draft|preview|final, --engine, --samples, --resolution
     add_display_arguments(p)
-    add_farm_arguments(p)  # --render OUT.mp4 on a Dask cluster (docs/render.md)
-    p.set_defaults(func=run_replay)
-    # let "--frames -1:-1" and "--color-range -0.5:2" through: argparse takes a leading "-" for an option unless
-    # it looks like a number
-    p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?[\d.]*:-?[\d.]*$")
+    add_farm_arguments(p)  # --workers/--scheduler: render on a Dask cluster (docs/render.md)
+
+
+def scene_plan_arguments(args: argparse.Namespace, *, camera: str) -> ScenePlanning:
+    """The keyword arguments of :func:`~apollo_blender_core.planning.scene_plan.plan_scene` that
+    :func:`add_scene_arguments` describes (the robot, look, ground, displays, trails, progress), with ``camera``."""
+    display_options, display_topics = display_choice(args)
+    return {"urdf": args.urdf, "urdd": args.urdd, "package_paths": package_paths_of(args), "hulls": args.hulls,
+            "decomposition": args.decomposition, "cache_dir": args.cache_dir, "camera": camera,
+            "progress": not args.quiet, "look": args.look,
+            "ground_z": args.ground_z, "display_options": display_options, "display_topics": display_topics,
+            "trails": args.trail}
+
+
+def check_input(text: str) -> Path:
+    """The input a replay reads, once it exists."""
+    source = Path(text)
+    if not source.exists():
+        raise ReplayError(f"input {source} does not exist; give a session .mcap, a .bag or a ROS 2 bag folder")
+    return source
 
 
 def _ground_z(text: str) -> float | str:
@@ -278,13 +301,10 @@ def run_replay(args: argparse.Namespace) -> int:
     quality = quality_of(args)
     options = ReplayOptions(fps=args.fps, start_s=args.start, end_s=args.end, speed=args.speed,
                             fixed_frame=args.fixed_frame)
-    package_paths = package_paths_of(args)
-    display_options, display_topics = display_choice(args)
+    scene_arguments = scene_plan_arguments(args, camera=args.camera)
     still = bool(args.render) and args.render.lower().endswith(".png")
     video = bool(args.render) and args.render.lower().endswith(".mp4")
-    source = Path(args.input)
-    if not source.exists():
-        raise ReplayError(f"input {source} does not exist; give a session .mcap, a .bag or a ROS 2 bag folder")
+    source = check_input(args.input)
 
     from apollo_blender_core.blender.replay import apply_scene_plan
     from apollo_blender_core.planning.scene_plan import plan_scene
@@ -295,12 +315,8 @@ def run_replay(args: argparse.Namespace) -> int:
     held.enter_context(stdout_on_stderr(args.json))  # Blender's own lines stay off a --json summary
     try:
         plan = plan_scene(
-            source, options, urdf=args.urdf, urdd=args.urdd, package_paths=package_paths, hulls=args.hulls,
-            decomposition=args.decomposition, cache_dir=args.cache_dir, camera=args.camera, look=args.look,
-            ground_z=args.ground_z,
-            stage=stages.start, progress=not args.quiet, display_options=display_options,
-            display_topics=display_topics, frames=args.frames, still=still, video=video,
-            resolution=None if args.resolution is None else quality.resolution, trails=args.trail)
+            source, options, stage=stages.start, frames=args.frames, still=still, video=video,
+            resolution=None if args.resolution is None else quality.resolution, **scene_arguments)
         result = apply_scene_plan(plan, stage=stages.start)
         stages.start("save")
         if args.output:  # the .blend renders in Blender as this command renders (--quality and its options)
