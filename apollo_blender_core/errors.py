@@ -40,6 +40,10 @@ class RenderError(ApolloBlenderError):
     """A render that cannot run (missing engine, EGL, bad settings)."""
 
 
+class FigureError(ApolloBlenderError):
+    """A figure that cannot be planned or laid out (no panels, unknown instants or views, a page it cannot fill)."""
+
+
 class OptionError(ApolloBlenderError):
     """A value of an option (command line, add-on field or ROS parameter) that cannot be read; the message names
     the value and the form it must take."""

@@ -136,6 +136,10 @@ class PageLayout:
         label_origins: where each panel's label and caption line starts (below its panel).
         legend_box: ``(x, y, width, height)`` of the legend's strip (None: no legend).
         font_px: the text height.
+        margin_px, gutter_px: the space left and right of the grid, and between neighbouring panels (and rows):
+            ``size_px[0] == columns * panel_px[0] + 2 * margin_px + (columns - 1) * gutter_px``.
+        label_lines: lines of text under each panel (0: none).
+        legend_rows: colour bars in the legend strip, one a row.
     """
 
     size_px: tuple[int, int]
@@ -147,6 +151,10 @@ class PageLayout:
     label_origins: tuple[tuple[int, int], ...]
     legend_box: tuple[int, int, int, int] | None
     font_px: int
+    margin_px: int = 0
+    gutter_px: int = 0
+    label_lines: int = 0
+    legend_rows: int = 0
 
 
 @dataclass(frozen=True)
