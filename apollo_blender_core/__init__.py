@@ -29,7 +29,7 @@ if TYPE_CHECKING:
     from apollo_blender_core.model.robot import Robot
     from apollo_blender_core.planning.inputs import SessionLike
     from apollo_blender_core.planning.markers import MarkerTimeline, build_marker_timeline
-    from apollo_blender_core.planning.replay import ReplayOptions, ReplayPlan, plan_replay
+    from apollo_blender_core.planning.replay_plan import ReplayOptions, ReplayPlan, plan_replay
     from apollo_blender_core.session import Session, SessionWriter, read_session
     from apollo_blender_core.urdd import ResourcesRootDirectory, build_urdd, robot_from_urdd
     from apollo_blender_core.urdd.robots import load_robot
@@ -43,9 +43,9 @@ _LAZY = {
     "MarkerTimeline": "apollo_blender_core.planning.markers",
     "build_marker_timeline": "apollo_blender_core.planning.markers",
     "SessionLike": "apollo_blender_core.planning.inputs",
-    "ReplayOptions": "apollo_blender_core.planning.replay",
-    "ReplayPlan": "apollo_blender_core.planning.replay",
-    "plan_replay": "apollo_blender_core.planning.replay",
+    "ReplayOptions": "apollo_blender_core.planning.replay_plan",
+    "ReplayPlan": "apollo_blender_core.planning.replay_plan",
+    "plan_replay": "apollo_blender_core.planning.replay_plan",
     "Session": "apollo_blender_core.session",
     "SessionWriter": "apollo_blender_core.session",
     "read_session": "apollo_blender_core.session",

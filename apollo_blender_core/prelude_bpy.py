@@ -20,7 +20,7 @@ from apollo_blender_core.blender.primitives import (
     BlenderTriadSet,
 )
 from apollo_blender_core.blender.render import render_animation, render_still
-from apollo_blender_core.blender.robot import ChainBlender
+from apollo_blender_core.blender.robot_objects import ChainBlender
 from apollo_blender_core.blender.scene import (
     add_ground_plane,
     add_lighting,

@@ -17,7 +17,7 @@ from apollo_blender_core.cli.options import check_output_path
 from apollo_blender_core.errors import SessionError
 from apollo_blender_core.model.urdf import parse_package_paths as parse_package_path_entries
 from apollo_blender_core.session.decode.camera import COMPRESSED_IMAGE_TYPE, IMAGE_TYPE
-from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS
+from apollo_blender_core.session.decode.display_decoders import DISPLAY_DECODERS
 from apollo_blender_core.session.decode.occupancy import OCCUPANCY_GRID_TYPE
 from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE
 from apollo_blender_core.session.decode.string_msg import STRING_TYPE

@@ -131,7 +131,7 @@ class CpuStages:
 
 def replay(session: Path, out: Path, displays: str) -> tuple[dict[str, float], dict[str, float], Any]:
     """Replay as the CLI does (plan, apply, save); returns the wall and CPU seconds per stage and the result."""
-    from apollo_blender_core.blender.replay import apply_scene_plan
+    from apollo_blender_core.blender.replay_scene import apply_scene_plan
     from apollo_blender_core.cli.replay import display_choice
     from apollo_blender_core.planning.scene_plan import plan_scene
 

@@ -21,7 +21,7 @@ import bpy
 import numpy as np
 
 from apollo_blender_core.blender import compat
-from apollo_blender_core.blender.robot import ChainBlender
+from apollo_blender_core.blender.robot_objects import ChainBlender
 from apollo_blender_core.urdd.robots import load_robot
 
 N_DOFS = 7

@@ -37,7 +37,7 @@ def rosbags_read(bag: Path) -> tuple[float, int]:
 
 def still(bag: Path, out: Path, resolution: tuple[int, int]) -> tuple[dict[str, float], dict[str, float], str]:
     """Bag to default still as the CLI does; wall and CPU seconds per stage, and the summary's first line."""
-    from apollo_blender_core.blender.replay import apply_scene_plan
+    from apollo_blender_core.blender.replay_scene import apply_scene_plan
     from apollo_blender_core.planning.scene_plan import plan_scene
 
     wall: dict[str, float] = {}

@@ -24,7 +24,7 @@ SHARED_UR5 = Path(__file__).resolve().parents[2] / "shared" / "data" / "urdf" / 
 def build_scene() -> str:
     clear_scene()
     if (SHARED_UR5 / "urdf" / "ur5.urdf").is_file():
-        from apollo_blender_core.blender.robot import ChainBlender
+        from apollo_blender_core.blender.robot_objects import ChainBlender
         from apollo_blender_core.urdd.robots import load_robot
 
         robot = load_robot(SHARED_UR5 / "urdf" / "ur5.urdf", package_paths={"ur_description": SHARED_UR5})

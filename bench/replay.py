@@ -128,10 +128,10 @@ def main() -> int:
     import bpy
 
     from apollo_blender_core.blender import scene as scene_helpers
-    from apollo_blender_core.blender.replay import build_replay_scene, frame_and_light
+    from apollo_blender_core.blender.replay_scene import build_replay_scene, frame_and_light
     from apollo_blender_core.planning.framing import FRAMING_SAMPLES, plan_framing
     from apollo_blender_core.planning.marker_stream import read_session_for_replay
-    from apollo_blender_core.planning.replay import ReplayOptions, plan_replay
+    from apollo_blender_core.planning.replay_plan import ReplayOptions, plan_replay
     from apollo_blender_core.planning.replay_robots import robots_for_replay
     from apollo_blender_core.session import read_session
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import bpy
 
 from apollo_blender_core.blender import mesh as blender_mesh
-from apollo_blender_core.blender.robot import ChainBlender
+from apollo_blender_core.blender.robot_objects import ChainBlender
 from apollo_blender_core.urdd.robots import load_robot
 
 ROOT = Path(__file__).resolve().parents[1]

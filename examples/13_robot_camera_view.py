@@ -8,7 +8,7 @@ from display_sessions import finish_beside, replay, write_tabletop_session
 from example_support import resources_root
 
 from apollo_blender_core.planning.displays import DisplayOptions
-from apollo_blender_core.planning.replay import ReplayOptions
+from apollo_blender_core.planning.replay_plan import ReplayOptions
 from apollo_blender_core.prelude import *
 from apollo_blender_core.prelude_bpy import *
 

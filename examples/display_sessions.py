@@ -380,8 +380,8 @@ def write_tabletop_session(path: Path, *, plan: bool = True, seconds: float = 1.
 
 def replay(session: Path, **planning: Any) -> Any:
     """Plan ``session``'s scene and build it in a fresh file, leaving camera and lights to the example's
-    ``finish``; returns the :class:`~apollo_blender_core.blender.replay.ReplayResult`."""
-    from apollo_blender_core.blender.replay import apply_scene_plan
+    ``finish``; returns the :class:`~apollo_blender_core.blender.replay_scene.ReplayResult`."""
+    from apollo_blender_core.blender.replay_scene import apply_scene_plan
     from apollo_blender_core.planning.scene_plan import plan_scene
 
     return apply_scene_plan(plan_scene(session, camera="none", look="none", ground_z=None, **planning))

@@ -43,7 +43,7 @@ def _ur5_source() -> tuple[Path, dict[str, Path] | None]:
     shared = PROJECT.parent / "shared" / "data" / "urdf" / "ur5"
     if (shared / "ur_description" / "urdf" / "ur5.urdf").is_file():
         return shared / "ur_description" / "urdf" / "ur5.urdf", {"ur_description": shared / "ur_description"}
-    from apollo_blender_ros.demo.robot import find_demo_urdf
+    from apollo_blender_ros.demo.demo_robot import find_demo_urdf
 
     return find_demo_urdf("ur5e"), None
 
@@ -75,7 +75,7 @@ def real_log(folder: str, name: str) -> Path:
 def replay_figure(script: str, log: Path, **planning: Any) -> None:
     """Replay ``log`` with the replay's own camera, lights and ground, fitted to the figure's resolution, and save or
     render it as :func:`finish` does (``planning``: options of ``plan_scene``)."""
-    from apollo_blender_core.blender.replay import apply_scene_plan
+    from apollo_blender_core.blender.replay_scene import apply_scene_plan
     from apollo_blender_core.planning.scene_plan import plan_scene
 
     args = figure_arguments(script)

@@ -23,7 +23,7 @@ ENTRY_MODULES = ("apollo_blender_core", "apollo_blender_core.session", "apollo_b
                  "apollo_blender_core.replay", "apollo_blender_core.planning.inputs")
 # what planning accepts and gives, beyond the entry modules
 PLANNING_NAMES = {
-    "apollo_blender_core.planning.replay": ("plan_replay", "replay_span", "resample_positions", "ReplayPlan",
+    "apollo_blender_core.planning.replay_plan": ("plan_replay", "replay_span", "resample_positions", "ReplayPlan",
                                             "RobotMotion", "lookup_many_or_nan"),
     "apollo_blender_core.planning.scene_plan": ("plan_scene", "ScenePlan", "check_display_topics"),
     "apollo_blender_core.planning.replay_robots": ("robots_for_replay", "RobotSource"),

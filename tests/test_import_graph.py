@@ -15,8 +15,8 @@ CLEAN_TREE = {
     "apollo_blender_core/model/robot.py": "from ..errors import ApolloBlenderError\n",
     "apollo_blender_core/session/__init__.py": '_LAZY = {"read": "apollo_blender_core.session.reader"}\n',
     "apollo_blender_core/session/reader.py": "from apollo_blender_core.model import robot\n",
-    "apollo_blender_core/blender/__init__.py": '_LAZY = {"ChainBlender": "robot"}\n',
-    "apollo_blender_core/blender/robot.py": "import bpy\n\nfrom apollo_blender_core.model.robot import Robot\n",
+    "apollo_blender_core/blender/__init__.py": '_LAZY = {"ChainBlender": "robot_objects"}\n',
+    "apollo_blender_core/blender/robot_objects.py": "import bpy\n\nfrom apollo_blender_core.model.robot import Robot\n",
     "apollo_blender_core/prelude_bpy.py": "import mathutils\n",
     "apollo_blender_ros/__init__.py": "",
     "apollo_blender_ros/recorder.py": "import rclpy\n\nfrom apollo_blender_core.session import reader\n",
@@ -44,7 +44,7 @@ def test_the_clean_tree_passes(tmp_path: Path) -> None:
     edges = graph.edges()
     # the tables count as imports, relative names included; a package above the importer does not
     assert "apollo_blender_core.model.robot" in edges["apollo_blender_core"]
-    assert "apollo_blender_core.blender.robot" in edges["apollo_blender_core.blender"]
+    assert "apollo_blender_core.blender.robot_objects" in edges["apollo_blender_core.blender"]
     assert "apollo_blender_core.errors" in edges["apollo_blender_core.model.robot"]
     assert "apollo_blender_core" not in edges["apollo_blender_core.model.robot"]
     # importing a.b.c from outside a.b runs a.b too
@@ -86,7 +86,7 @@ def test_the_core_naming_the_ros_side_in_a_lazy_table_fails(tmp_path: Path) -> N
     "\n\ndef f():\n    import apollo_blender_core.session\n",
 ])
 def test_the_blender_layer_importing_the_session_package_fails(tmp_path: Path, source: str) -> None:
-    problems = layer_violations(_graph(tmp_path, **{"apollo_blender_core.blender.robot": source}))
+    problems = layer_violations(_graph(tmp_path, **{"apollo_blender_core.blender.robot_objects": source}))
     assert problems and all("(the Blender layer never imports apollo_blender_core.session)" in p for p in problems)
 
 
@@ -99,16 +99,17 @@ def test_a_layer_importing_a_later_layer_fails(tmp_path: Path) -> None:
 
 
 def test_a_pure_module_importing_the_blender_layer_eagerly_fails(tmp_path: Path) -> None:
-    lazy = "\n\ndef f():\n    from apollo_blender_core.blender.robot import ChainBlender\n"
+    lazy = "\n\ndef f():\n    from apollo_blender_core.blender.robot_objects import ChainBlender\n"
     assert layer_violations(_graph(tmp_path, **{"apollo_blender_core": lazy})) == []
     problems = layer_violations(_graph(tmp_path, **{"apollo_blender_core": "import apollo_blender_core.prelude_bpy\n"}))
     assert len(problems) == 1 and "bpy loads with it" in problems[0]
 
 
 def test_type_checking_imports_are_not_eager(tmp_path: Path) -> None:
-    source = "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from apollo_blender_core.blender import robot\n"
+    source = ("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+              "    from apollo_blender_core.blender import robot_objects\n")
     graph = _graph(tmp_path, **{"apollo_blender_core": source})
-    (imp,) = [i for i in graph.imports if i.target == "apollo_blender_core.blender.robot"
+    (imp,) = [i for i in graph.imports if i.target == "apollo_blender_core.blender.robot_objects"
               and i.importer == "apollo_blender_core" and i.line == 5]
     assert not imp.eager
     assert layer_violations(graph) == []
@@ -133,9 +134,9 @@ def test_a_cycle_through_a_lazy_table_and_a_package_fails(tmp_path: Path) -> Non
 
 
 def test_a_package_cycle_without_a_module_cycle_fails(tmp_path: Path) -> None:
-    # blender.other -> a facade module -> blender.robot: no module imports itself back, but the packages circle
+    # blender.other -> a facade module -> blender.robot_objects: no module imports itself back, but the packages circle
     _graph(tmp_path)
-    (tmp_path / "apollo_blender_core/facade.py").write_text("from apollo_blender_core.blender import robot\n")
+    (tmp_path / "apollo_blender_core/facade.py").write_text("from apollo_blender_core.blender import robot_objects\n")
     lazy = "\n\ndef f():\n    import apollo_blender_core.facade\n"
     (tmp_path / "apollo_blender_core/blender/other.py").write_text(lazy)
     graph = ImportGraph(tmp_path)

@@ -71,7 +71,7 @@ def _make_classes() -> tuple[Any, ...]:
             from apollo_blender_core.errors import ApolloBlenderError
             from apollo_blender_core.planning.displays import DisplayOptions
             from apollo_blender_core.planning.displays.style import with_style
-            from apollo_blender_core.planning.replay import ReplayOptions
+            from apollo_blender_core.planning.replay_plan import ReplayOptions
             from apollo_blender_core.replay import replay_to_scene
 
             try:
@@ -103,7 +103,7 @@ def _make_classes() -> tuple[Any, ...]:
                                       description="pkg=folder; other=folder2 for package:// URIs")  # type: ignore
 
         def execute(self, context: Any) -> set[str]:
-            from apollo_blender_core.blender.robot import ChainBlender
+            from apollo_blender_core.blender.robot_objects import ChainBlender
             from apollo_blender_core.errors import ApolloBlenderError
 
             try:

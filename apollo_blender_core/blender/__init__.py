@@ -53,8 +53,8 @@ if TYPE_CHECKING:
         render_animation,
         render_still,
     )
-    from apollo_blender_core.blender.replay import apply_scene_plan, build_replay_scene
-    from apollo_blender_core.blender.robot import ChainBlender
+    from apollo_blender_core.blender.replay_scene import apply_scene_plan, build_replay_scene
+    from apollo_blender_core.blender.robot_objects import ChainBlender
     from apollo_blender_core.blender.scene import (
         add_ground_plane,
         add_lighting,
@@ -68,7 +68,7 @@ if TYPE_CHECKING:
 # public name -> module (relative to this package) that defines it
 _LAZY = {
     # robots
-    "ChainBlender": "robot",
+    "ChainBlender": "robot_objects",
     # keyframing
     "keyframe_channel": "animation",
     "keyframe_channels": "animation",
@@ -106,9 +106,9 @@ _LAZY = {
     "configure_render": "render",
     "available_engines": "render",
     "probe_engine": "render",
-    # session replay (blender/replay.py)
-    "build_replay_scene": "replay",
-    "apply_scene_plan": "replay",
+    # session replay (blender/replay_scene.py)
+    "build_replay_scene": "replay_scene",
+    "apply_scene_plan": "replay_scene",
     # primitives (blender/primitives/)
     "BlenderLineSet": "primitives",
     "BlenderCubeSet": "primitives",

@@ -4,7 +4,7 @@ arrays, with replay's own builders, so a live scene looks like the replay of its
 The frame is planned by the pure :mod:`apollo_blender_core.live` (fed by the ROS side's subscriptions); this
 module reads only its arrays (:class:`~apollo_blender_core.live.mirror.LiveFrame`) and never touches ROS or a
 session. The robot is spawned with
-:class:`~apollo_blender_core.blender.robot.ChainBlender` and posed through the same joint channels a replay keys
+:class:`~apollo_blender_core.blender.robot_objects.ChainBlender` and posed through the same joint channels a replay keys
 (``set_state``), its base pose on the root empty; a new ``robot_version`` respawns it.
 
 Each marker identity is one object in the collection ``<collection>/markers``, built once by
@@ -43,9 +43,9 @@ from apollo_blender_core.blender.markers import (
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY
 from apollo_blender_core.live.markers import LiveMarker, MarkerKey
 from apollo_blender_core.live.mirror import LiveFrame
+from apollo_blender_core.model.transforms import matrix_to_quaternion_wxyz
 from apollo_blender_core.planning.markers.model import MarkerGeometries
 from apollo_blender_core.planning.picture import PictureCamera
-from apollo_blender_core.planning.primitives import quaternion_wxyz_from_matrix
 from apollo_blender_core.planning.scene_geometry import CameraPlacement
 
 LIVE_COLLECTION = "live"
@@ -113,7 +113,7 @@ class LiveView:
         return time.time_ns()
 
     def _respawn(self, source: Any) -> None:
-        from apollo_blender_core.blender.robot import ChainBlender
+        from apollo_blender_core.blender.robot_objects import ChainBlender
 
         if self.robot is not None:
             self.robot.remove()
@@ -253,7 +253,7 @@ def scene_picture_camera(scene: Any) -> PictureCamera | None:
     percent = scene.render.resolution_percentage / 100
     resolution = (max(1, round(scene.render.resolution_x * percent)),
                   max(1, round(scene.render.resolution_y * percent)))
-    placement = CameraPlacement(M[:3, 3].copy(), R, quaternion_wxyz_from_matrix(R), 1.0, 1.0,
+    placement = CameraPlacement(M[:3, 3].copy(), R, matrix_to_quaternion_wxyz(R), 1.0, 1.0,
                                 float(cam.data.clip_start), float(cam.data.clip_end))
     return PictureCamera(placement, resolution, float(cam.data.lens), float(cam.data.sensor_width))
 

@@ -1,4 +1,4 @@
-"""Posing and keyframing of :class:`~apollo_blender_core.blender.robot.ChainBlender`: joint states (exact or in
+"""Posing and keyframing of :class:`~apollo_blender_core.blender.robot_objects.ChainBlender`: joint states (exact or in
 bulk over many frames) and the base pose.
 
 Joint channels come from the pure layout maths (:mod:`apollo_blender_core.planning.joint_channels`): one F-curve

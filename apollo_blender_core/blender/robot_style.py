@@ -1,5 +1,5 @@
-"""The paper's per-style setters of :class:`~apollo_blender_core.blender.robot.ChainBlender`, as thin names over its
-general ``set_visibility(style, ...)``, ``set_color(style, ...)`` and ``set_alpha(style, ...)``.
+"""The paper's per-style setters of :class:`~apollo_blender_core.blender.robot_objects.ChainBlender`, as thin names
+over its general ``set_visibility(style, ...)``, ``set_color(style, ...)`` and ``set_alpha(style, ...)``.
 
 Every setter takes ``frame=`` (key it there); the convex decomposition ones also take ``pieces=`` (piece indices).
 A link is given by index or name.

@@ -35,7 +35,7 @@ from apollo_blender_core.planning.quality import (
     parse_resolution,
     resolve_quality,
 )
-from apollo_blender_core.planning.replay import parse_frame_range
+from apollo_blender_core.planning.replay_plan import parse_frame_range
 
 #: The attribute of an argparse action that names the :class:`Option` it was added from.
 OPTION_ATTRIBUTE = "shared_option"

@@ -45,7 +45,7 @@ from apollo_blender_core.planning.framing import AUTO_GROUND
 from apollo_blender_core.session.decode.multiecho import ECHO_MODES
 
 if TYPE_CHECKING:
-    from apollo_blender_core.planning.replay import FrameSpan
+    from apollo_blender_core.planning.replay_plan import FrameSpan
     from apollo_blender_core.planning.scene_plan import ScenePlanning
 
 
@@ -239,8 +239,8 @@ def display_sizes(args: argparse.Namespace) -> dict[str, Any]:
 
 def parse_frames(frames: str | FrameSpan | None, first: int, last: int) -> tuple[int, int] | None:
     """``--frames`` (inclusive; negatives count from the end, -1 = last) -> absolute frames clipped to the range
-    (:func:`~apollo_blender_core.planning.replay.frame_range`)."""
-    from apollo_blender_core.planning.replay import frame_range
+    (:func:`~apollo_blender_core.planning.replay_plan.frame_range`)."""
+    from apollo_blender_core.planning.replay_plan import frame_range
 
     return frame_range(frames, first, last)
 
@@ -288,7 +288,7 @@ class _Stages:
 
 def run_replay(args: argparse.Namespace) -> int:
     """The ``replay`` command: returns the exit code."""
-    from apollo_blender_core.planning.replay import ReplayOptions
+    from apollo_blender_core.planning.replay_plan import ReplayOptions
 
     if not args.output and not args.render:
         raise ReplayError("nothing to write: give -o scene.blend and/or --render out.png|out.mp4")
@@ -306,7 +306,7 @@ def run_replay(args: argparse.Namespace) -> int:
     video = bool(args.render) and args.render.lower().endswith(".mp4")
     source = check_input(args.input)
 
-    from apollo_blender_core.blender.replay import apply_scene_plan
+    from apollo_blender_core.blender.replay_scene import apply_scene_plan
     from apollo_blender_core.planning.scene_plan import plan_scene
 
     stages = _Stages(["read", "robot", "plan", "displays", "scene", "display objects", "camera", "save", "render"],

@@ -160,7 +160,7 @@ def robot_meshes(session: Session, package_paths: Mapping[str, Path] | None = No
 
 def session_summary(session: Session, package_paths: Mapping[str, Path] | None = None) -> dict[str, Any]:
     """The facts ``info`` prints, as plain data."""
-    from apollo_blender_core.planning.replay import (
+    from apollo_blender_core.planning.replay_plan import (
         choose_fixed_frame,
         hidden_display_topics,
         message_frame_counts,
@@ -207,7 +207,7 @@ def session_summary(session: Session, package_paths: Mapping[str, Path] | None =
 
 
 def run_info(args: argparse.Namespace) -> int:
-    from apollo_blender_core.session.displays import DisplayReading
+    from apollo_blender_core.session.display_reading import DisplayReading
     from apollo_blender_core.session.reader import read_session
     from apollo_blender_core.urdd.report import missing_meshes_line
 

@@ -2,7 +2,7 @@
 
 :class:`Mirror` is fed the raw CDR messages the engine took in one step, topic by topic and in arrival order, and
 returns a :class:`LiveFrame`: the newest position of every joint in the robot's DoF order, the robot's base from
-the newest transforms, the current markers (:mod:`.markers`) and world displays (:mod:`.displays`), each planned
+the newest transforms, the current markers (:mod:`.markers`) and world displays (:mod:`.display_mirror`), each planned
 as replay plans it. Everything older in the step is superseded
 (latest wins), so a 1 kHz topic never builds a backlog at the viewport's rate. A new ``robot_description`` is
 built in a background thread (meshes embedded as a recording would, URDD from the replay cache) and shows up in
@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ApolloBlenderError
-from apollo_blender_core.live.displays import DisplayMirror
+from apollo_blender_core.live.display_mirror import DisplayMirror
 from apollo_blender_core.live.markers import LiveMarker, MarkerKey, MarkerMirror
 from apollo_blender_core.model.robot import Robot
 from apollo_blender_core.planning.displays import DisplayOptions, DisplayTrack

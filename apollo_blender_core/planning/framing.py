@@ -550,7 +550,7 @@ _ELEMENT_BOXES: dict[type, Callable[[Any, NDArray[np.int64]], ElementBoxes]] = {
 def plan_framing(plan: Any, chains: Sequence[Any | None] = (), resources: Mapping[str, Path] | None = None, *,
                  displays: Sequence[Any] = (), samples: int = FRAMING_SAMPLES, frame_indices: Any = None,
                  focus_index: int | None = None) -> Framing:
-    """What to frame over ``plan`` (a :class:`~apollo_blender_core.planning.replay.ReplayPlan`): its robots (with
+    """What to frame over ``plan`` (a :class:`~apollo_blender_core.planning.replay_plan.ReplayPlan`): its robots (with
     the URDD ``chains`` they are spawned from, one per robot or None), markers and, for the camera only, the world
     ``displays`` (:class:`~.displays.DisplayTrack`, see :func:`display_points`), on ``samples`` frames spread over
     the replay, or on the frame indices ``frame_indices`` (0 = the first frame). ``focus_index``: the frame index

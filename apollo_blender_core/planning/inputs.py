@@ -60,7 +60,7 @@ class TransformTree(Protocol):
 
 
 class SessionLike(Protocol):
-    """What :func:`~apollo_blender_core.planning.replay.plan_replay` reads: the log-time span, the topics, joint
+    """What :func:`~apollo_blender_core.planning.replay_plan.plan_replay` reads: the log-time span, the topics, joint
     states, TF, markers and the problems already found."""
 
     @property

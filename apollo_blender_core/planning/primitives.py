@@ -7,7 +7,7 @@ This module computes those three arrays in bulk, so the Blender layer only write
 Conventions: metres; quaternions are returned in Blender's order ``(w, x, y, z)`` (``_wxyz`` suffix), unlike the
 ROS ``(x, y, z, w)`` order used elsewhere; rpy is URDF's fixed-axis roll-pitch-yaw, ``R = Rz(yaw) Ry(pitch)
 Rx(roll)``. Conversions between quaternions and matrices, and the sign-continuity pass, come from
-:mod:`apollo_blender_core.model.transforms` (re-exported here under this module's Blender-order names).
+:mod:`apollo_blender_core.model.transforms` (import them from there under their own names).
 """
 
 from __future__ import annotations
@@ -18,10 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.errors import GeometryError
-from apollo_blender_core.model.transforms import continuous_quaternions as make_quaternions_continuous
-from apollo_blender_core.model.transforms import matrix_to_quaternion_wxyz as quaternion_wxyz_from_matrix
-from apollo_blender_core.model.transforms import quaternion_wxyz_to_matrix as rotation_matrix_from_quaternion_wxyz
-from apollo_blender_core.model.transforms import quaternion_xyzw_to_wxyz as quaternion_wxyz_from_xyzw
+from apollo_blender_core.model.transforms import matrix_to_quaternion_wxyz
 from apollo_blender_core.planning.unit_meshes import (
     ARROW_HEAD_LENGTH,
     ARROW_HEAD_RADIUS,
@@ -39,8 +36,7 @@ from apollo_blender_core.planning.unit_meshes import (
 __all__ = [
     "ARROW_HEAD_LENGTH", "ARROW_HEAD_RADIUS", "ARROW_SHAFT_RADIUS", "UNIT_PRIMITIVES", "ArrowPoses", "InstancePoses",
     "UnitPrimitive", "arrow_poses", "box_poses", "compose_quaternions_wxyz", "exact_frame_visibility",
-    "make_quaternions_continuous", "quaternion_wxyz_from_matrix", "quaternion_wxyz_from_rpy",
-    "quaternion_wxyz_from_xyzw", "quaternion_wxyz_z_to", "redundant_key_mask", "rotation_matrix_from_quaternion_wxyz",
+    "quaternion_wxyz_from_rpy", "quaternion_wxyz_z_to", "redundant_key_mask",
     "segment_poses", "sphere_poses", "trail_reveal", "triad_axis_rotations_wxyz", "triad_poses", "unit_arrow",
     "unit_cone", "unit_cube", "unit_cylinder", "unit_primitive", "unit_sphere", "visibility_runs",
 ]
@@ -237,7 +233,7 @@ def triad_poses(T_world_frame: ArrayLike, size: float = 0.1) -> InstancePoses:
         raise GeometryError(f"T_world_frame must have shape (..., 4, 4), got {T.shape}")
     if size <= 0:
         raise GeometryError(f"triad size must be > 0 metres, got {size}")
-    q_frame = quaternion_wxyz_from_matrix(T[..., :3, :3])
+    q_frame = matrix_to_quaternion_wxyz(T[..., :3, :3])
     q = compose_quaternions_wxyz(q_frame[..., None, :], triad_axis_rotations_wxyz())
     location = np.broadcast_to(T[..., None, :3, 3], (*q.shape[:-1], 3))
     scale = np.full((*q.shape[:-1], 3), float(size))

@@ -40,7 +40,7 @@ from apollo_blender_core.planning.framing import (
     topic_frame_boxes,
 )
 from apollo_blender_core.planning.picture import FIGURE_RESOLUTION, PictureCamera, plan_picture_camera
-from apollo_blender_core.planning.replay import ReplayPlan
+from apollo_blender_core.planning.replay_plan import ReplayPlan
 
 FloatArray = NDArray[np.float64]
 FRAME_CAMERAS = ("frame", "instant")
@@ -155,7 +155,7 @@ def plan_scene_camera(replay: ReplayPlan, chains: Sequence[Any | None], resource
     """Frame the scene for ``camera`` (see the module docstring) and measure the display sizes from it.
 
     Args:
-        replay: the :class:`~.replay.ReplayPlan`; ``chains``, ``resources``: as for :func:`~.framing.plan_framing`.
+        replay: the :class:`~.replay_plan.ReplayPlan`; ``chains``, ``resources``: as for :func:`~.framing.plan_framing`.
         tracks: the display tracks, planned with ``options`` (pixel sizes not yet measured).
         replan: plans the given topics anew with other options (odometry trails, spaced by their arrows' length).
         shot: the rendered Blender frames (inclusive), None for the default (a still's last frame).

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.errors import RenderError
-from apollo_blender_core.planning.primitives import quaternion_wxyz_from_matrix
+from apollo_blender_core.model.transforms import matrix_to_quaternion_wxyz
 
 FloatArray = NDArray[np.float64]
 
@@ -113,7 +113,7 @@ def frame_points(
     return CameraPlacement(
         location=location,
         rotation=R,
-        rotation_wxyz=quaternion_wxyz_from_matrix(R),
+        rotation_wxyz=matrix_to_quaternion_wxyz(R),
         distance=float(t),
         ortho_scale=ortho,
         clip_start=float(max(1e-3, 0.5 * depth.min())),
@@ -186,5 +186,5 @@ def light_placements(preset: str, centre: ArrayLike, size: float) -> list[tuple[
         distance = spec.distance_factor * s
         location = c + d * distance
         power = spec.power_factor if spec.kind == "SUN" else spec.power_factor * distance**2
-        out.append((spec, location, quaternion_wxyz_from_matrix(R), float(power), spec.size_factor * s))
+        out.append((spec, location, matrix_to_quaternion_wxyz(R), float(power), spec.size_factor * s))
     return out

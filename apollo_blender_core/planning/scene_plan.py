@@ -2,12 +2,12 @@
 
 :func:`plan_scene` reads a session or bag (markers streamed into the planner while reading, see
 :mod:`.marker_stream`), chooses the robots and builds their URDDs (:mod:`.replay_robots`, cached), plans the frames,
-joints, bases and marker timeline (:func:`~apollo_blender_core.planning.replay.plan_replay`), finds the files of
+joints, bases and marker timeline (:func:`~apollo_blender_core.planning.replay_plan.plan_replay`), finds the files of
 the meshes that markers name, plans the world displays (point clouds, scans, maps, poses, cameras, planned
 trajectories: :mod:`.displays`), read in the same pass with the thinning of their options, and samples what the
 automatic camera, lights and ground should fit (:mod:`.framing`: robots, markers and displays). The
 :class:`ScenePlan` it returns is applied to a Blender scene by
-:func:`apollo_blender_core.blender.replay.apply_scene_plan`.
+:func:`apollo_blender_core.blender.replay_scene.apply_scene_plan`.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from apollo_blender_core.planning.marker_stream import read_session_for_replay
 from apollo_blender_core.planning.markers import MarkerTimeline
 from apollo_blender_core.planning.markers.model import mesh_resource_file
 from apollo_blender_core.planning.picture import PictureCamera
-from apollo_blender_core.planning.replay import (
+from apollo_blender_core.planning.replay_plan import (
     ReplayOptions,
     ReplayPlan,
     frame_range,
@@ -57,7 +57,7 @@ from apollo_blender_core.planning.scene_geometry import LIGHTING_PRESETS
 from apollo_blender_core.planning.stages import StageClock
 from apollo_blender_core.planning.trails import plan_trails
 from apollo_blender_core.session.decode.poses import ODOMETRY_TYPE
-from apollo_blender_core.session.displays import DisplayLimits, DisplayReading, describe
+from apollo_blender_core.session.display_reading import DisplayLimits, DisplayReading, describe
 
 if TYPE_CHECKING:
     from apollo_blender_core.session.reader import Session

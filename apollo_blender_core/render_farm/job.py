@@ -129,7 +129,7 @@ def render_scene(
     Args:
         settings: how to render (default: :class:`RenderSettings`'s defaults).
         out: a folder for the PNG frames, or an ``.mp4`` (frames in ``<stem>_frames/`` beside it).
-        frames: ``(first, last)`` from :func:`~apollo_blender_core.planning.replay.parse_frame_range`
+        frames: ``(first, last)`` from :func:`~apollo_blender_core.planning.replay_plan.parse_frame_range`
             (None: the scene's own start / end; negatives count from the end).
         chunk: frames per task (default: about four tasks per worker, at most 16 frames each).
         ship: send the scene to the workers and the frames back through Dask (workers without a shared disk).

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from apollo_blender_core.errors import RenderError
 from apollo_blender_core.planning.quality import ENGINES, QUALITIES
-from apollo_blender_core.planning.replay import FrameSpan, absolute_frames
+from apollo_blender_core.planning.replay_plan import FrameSpan, absolute_frames
 
 LOOPBACK = "127.0.0.1"  # the only address the embedded cluster serves (its dashboard) on
 DEVICES = ("cpu", "cuda", "optix", "hip", "metal", "oneapi", "auto")
@@ -71,7 +71,7 @@ class RenderSettings:
 
 
 def resolve_frame_range(wanted: FrameSpan, first: int, last: int) -> list[int]:
-    """The frames of ``wanted`` (from :func:`~apollo_blender_core.planning.replay.parse_frame_range`) within the
+    """The frames of ``wanted`` (from :func:`~apollo_blender_core.planning.replay_plan.parse_frame_range`) within the
     scene's ``first..last``."""
     a, b = absolute_frames(wanted, first, last)
     shown = f"{'' if wanted[0] is None else wanted[0]}:{'' if wanted[1] is None else wanted[1]}"

@@ -15,7 +15,7 @@ if TYPE_CHECKING:
     from apollo_blender_core.session.decode.jointstate import JointTrajectory
     from apollo_blender_core.session.decode.markers import Marker, MarkerEvent
     from apollo_blender_core.session.decode.tf import TFBuffer
-    from apollo_blender_core.session.displays import DisplayMessages, DisplayReading
+    from apollo_blender_core.session.display_reading import DisplayMessages, DisplayReading
     from apollo_blender_core.session.reader import Session, read_session
     from apollo_blender_core.session.repair import repair_session
 
@@ -25,8 +25,8 @@ _LAZY = {
     "Marker": "apollo_blender_core.session.decode.markers",
     "MarkerEvent": "apollo_blender_core.session.decode.markers",
     "TFBuffer": "apollo_blender_core.session.decode.tf",
-    "DisplayMessages": "apollo_blender_core.session.displays",
-    "DisplayReading": "apollo_blender_core.session.displays",
+    "DisplayMessages": "apollo_blender_core.session.display_reading",
+    "DisplayReading": "apollo_blender_core.session.display_reading",
     "Session": "apollo_blender_core.session.reader",
     "read_session": "apollo_blender_core.session.reader",
     "repair_session": "apollo_blender_core.session.repair",

@@ -45,7 +45,7 @@ from apollo_blender_core.session.decode.markers import (
 from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder, PendingMarkers
 from apollo_blender_core.session.decode.string_msg import decode_string_cdr, is_description_topic, robot_name_of
 from apollo_blender_core.session.decode.tf import TF_TYPES, TFBuffer, TFSamples, decode_tf_messages
-from apollo_blender_core.session.displays import DisplayCollector, DisplayMessages, DisplayReading
+from apollo_blender_core.session.display_reading import DisplayCollector, DisplayMessages, DisplayReading
 from apollo_blender_core.session.format import (
     METADATA_NAME,
     SESSION_FORMAT,

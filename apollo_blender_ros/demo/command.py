@@ -119,7 +119,7 @@ def run_demo_command(args: argparse.Namespace) -> int:
 
 def run_demo(paths: DemoPaths, settings: DemoSettings, *, log: Callable[[str], None] = print) -> DemoPaths:
     """Run every stage; returns the paths written. Raises :class:`DemoError` naming the stage that failed."""
-    from apollo_blender_ros.demo import robot as demo_robot
+    from apollo_blender_ros.demo import demo_robot
     from apollo_blender_ros.isolation import loopback_environment
 
     paths.out_dir.mkdir(parents=True, exist_ok=True)

@@ -34,7 +34,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from apollo_blender_core.model.transforms import transform_to_xyz_quaternion
 from apollo_blender_core.urdd.robots import load_robot
-from apollo_blender_ros.demo import robot as demo_robot
+from apollo_blender_ros.demo import demo_robot
 from apollo_blender_ros.node_parameters import declare_parameters
 from apollo_blender_ros.parameters import as_float, check_no_user_arguments, help_requested, usage_text
 

@@ -34,8 +34,8 @@ from support.display_scenes import T_world  # noqa: E402
 from apollo_blender_core.blender.compat import iter_fcurves  # noqa: E402
 from apollo_blender_core.blender.displays import apply_displays  # noqa: E402
 from apollo_blender_core.blender.live import LiveView  # noqa: E402
-from apollo_blender_core.blender.replay import frame_and_light  # noqa: E402
-from apollo_blender_core.live.displays import DisplayMirror  # noqa: E402
+from apollo_blender_core.blender.replay_scene import frame_and_light  # noqa: E402
+from apollo_blender_core.live.display_mirror import DisplayMirror  # noqa: E402
 from apollo_blender_core.live.mirror import LiveFrame  # noqa: E402
 from apollo_blender_core.planning.framing import Framing  # noqa: E402
 

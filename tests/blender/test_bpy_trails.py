@@ -14,7 +14,7 @@ bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 
 from apollo_blender_core.blender.displays.lines import TRAIL_PROPERTY  # noqa: E402
 from apollo_blender_core.blender.geometry_nodes import TUBE_SECTIONS  # noqa: E402
-from apollo_blender_core.blender.replay import apply_scene_plan  # noqa: E402
+from apollo_blender_core.blender.replay_scene import apply_scene_plan  # noqa: E402
 from apollo_blender_core.planning.scene_plan import plan_scene  # noqa: E402
 from apollo_blender_core.planning.trails import TRAIL_KIND  # noqa: E402
 

@@ -13,7 +13,7 @@ bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 from conftest import shared_data  # noqa: E402
 
 from apollo_blender_core.blender import compat  # noqa: E402
-from apollo_blender_core.blender.robot import LINK_PROPERTY, ROBOT_PROPERTY, ChainBlender  # noqa: E402
+from apollo_blender_core.blender.robot_objects import LINK_PROPERTY, ROBOT_PROPERTY, ChainBlender  # noqa: E402
 from apollo_blender_core.errors import KinematicsError, ReplayError  # noqa: E402
 from apollo_blender_core.urdd.robots import load_robot  # noqa: E402
 

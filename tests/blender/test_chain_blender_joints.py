@@ -14,7 +14,7 @@ from support.robots import JOINT_ZOO_URDF  # noqa: E402
 
 from apollo_blender_core.blender import compat  # noqa: E402
 from apollo_blender_core.blender.animation import fcurve_keys  # noqa: E402
-from apollo_blender_core.blender.robot import ChainBlender  # noqa: E402
+from apollo_blender_core.blender.robot_objects import ChainBlender  # noqa: E402
 from apollo_blender_core.errors import KinematicsError, ReplayError  # noqa: E402
 from apollo_blender_core.model.transforms import rpy_to_matrix  # noqa: E402
 from apollo_blender_core.urdd.robots import load_robot  # noqa: E402

@@ -13,7 +13,7 @@ bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 from conftest import shared_data  # noqa: E402
 
 from apollo_blender_core.blender.materials import MESH_COLORS_PROPERTY, SHARED_MATERIAL_NAME  # noqa: E402
-from apollo_blender_core.blender.robot import PIECE_PROPERTY, ChainBlender  # noqa: E402
+from apollo_blender_core.blender.robot_objects import PIECE_PROPERTY, ChainBlender  # noqa: E402
 from apollo_blender_core.errors import ReplayError, URDDError  # noqa: E402
 from apollo_blender_core.urdd.robots import load_robot  # noqa: E402
 

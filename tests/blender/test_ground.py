@@ -14,8 +14,8 @@ from conftest import shared_data  # noqa: E402
 
 from apollo_blender_core.blender import compat  # noqa: E402
 from apollo_blender_core.blender import scene as scene_helpers  # noqa: E402
-from apollo_blender_core.blender.replay import frame_and_light  # noqa: E402
-from apollo_blender_core.blender.robot import ChainBlender  # noqa: E402
+from apollo_blender_core.blender.replay_scene import frame_and_light  # noqa: E402
+from apollo_blender_core.blender.robot_objects import ChainBlender  # noqa: E402
 from apollo_blender_core.errors import RenderError  # noqa: E402
 from apollo_blender_core.planning.framing import Framing  # noqa: E402
 
@@ -27,7 +27,7 @@ def empty_scene() -> None:
 
 def _demo_ur5e() -> ChainBlender:
     from apollo_blender_core.errors import URDFError
-    from apollo_blender_ros.demo.robot import find_demo_urdf
+    from apollo_blender_ros.demo.demo_robot import find_demo_urdf
 
     try:
         urdf = find_demo_urdf("ur5e")

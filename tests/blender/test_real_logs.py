@@ -19,7 +19,7 @@ bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 from blender_images import image_pixels  # noqa: E402
 from conftest import shared_data  # noqa: E402
 
-from apollo_blender_core.blender.replay import apply_scene_plan  # noqa: E402
+from apollo_blender_core.blender.replay_scene import apply_scene_plan  # noqa: E402
 from apollo_blender_core.model.colors import linear_to_srgb  # noqa: E402
 from apollo_blender_core.planning.displays import ArrowSet, PointSet  # noqa: E402
 from apollo_blender_core.planning.displays.lines import PolylineSet  # noqa: E402

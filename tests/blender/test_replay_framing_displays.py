@@ -12,7 +12,7 @@ from support.display_session import write_display_session
 
 bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
 
-from apollo_blender_core.blender.replay import apply_scene_plan  # noqa: E402
+from apollo_blender_core.blender.replay_scene import apply_scene_plan  # noqa: E402
 from apollo_blender_core.blender.scene import world_bounding_points  # noqa: E402
 from apollo_blender_core.planning.picture import FRAME_MARGIN  # noqa: E402
 from apollo_blender_core.planning.scene_geometry import CameraPlacement, lens_tangents, project_points  # noqa: E402

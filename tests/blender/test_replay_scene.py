@@ -154,8 +154,8 @@ def _expected_q(session: Any, robot: Any, stamps_ns: np.ndarray) -> np.ndarray:
 def test_pr2_bag_links_follow_fk_of_the_bag_joint_states(bag: tuple[str, ...], tmp_path: Any) -> None:
     from conftest import shared_data
 
-    from apollo_blender_core.blender.replay import apply_scene_plan, frame_stamp_ns
-    from apollo_blender_core.planning.replay import ReplayOptions
+    from apollo_blender_core.blender.replay_scene import apply_scene_plan, frame_stamp_ns
+    from apollo_blender_core.planning.replay_plan import ReplayOptions
     from apollo_blender_core.planning.scene_plan import plan_scene
     from apollo_blender_core.session import read_session
 
@@ -192,8 +192,8 @@ TURTLE_URDF = """<robot name="turtle"><link name="turtle1"/><link name="shell"/>
 def test_turtlesim_tf_drives_the_base(tmp_path: Any) -> None:
     from conftest import shared_data
 
-    from apollo_blender_core.blender.replay import apply_scene_plan, frame_stamp_ns
-    from apollo_blender_core.planning.replay import ReplayOptions
+    from apollo_blender_core.blender.replay_scene import apply_scene_plan, frame_stamp_ns
+    from apollo_blender_core.planning.replay_plan import ReplayOptions
     from apollo_blender_core.planning.scene_plan import plan_scene
     from apollo_blender_core.session import read_session
 
@@ -218,7 +218,7 @@ def test_turtlesim_tf_drives_the_base(tmp_path: Any) -> None:
 def test_marker_cube_bag_shows_the_cube_in_its_frame(tmp_path: Any) -> None:
     from conftest import shared_data
 
-    from apollo_blender_core.blender.replay import apply_scene_plan
+    from apollo_blender_core.blender.replay_scene import apply_scene_plan
     from apollo_blender_core.planning.scene_plan import plan_scene
     from apollo_blender_core.session import read_session
 

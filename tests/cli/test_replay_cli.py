@@ -294,7 +294,7 @@ def test_planned_camera_sees_every_object_on_every_frame(tmp_path: Path, monkeyp
     bpy = pytest.importorskip("bpy", reason="needs Blender's bpy module")
     from dataclasses import replace
 
-    from apollo_blender_core.blender.replay import apply_scene_plan
+    from apollo_blender_core.blender.replay_scene import apply_scene_plan
     from apollo_blender_core.blender.scene import world_bounding_points
     from apollo_blender_core.planning.scene_geometry import CameraPlacement, lens_tangents, project_points
     from apollo_blender_core.planning.scene_plan import plan_scene

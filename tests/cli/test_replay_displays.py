@@ -21,7 +21,7 @@ from support.evaluated import evaluated_point_count, evaluated_points
 
 from apollo_blender_core.cli import main
 from apollo_blender_core.session import read_session
-from apollo_blender_core.session.displays import DisplayReading
+from apollo_blender_core.session.display_reading import DisplayReading
 
 FPS = 30
 

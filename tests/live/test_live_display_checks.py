@@ -9,7 +9,7 @@ import numpy as np
 from support.display_messages import cdr
 from support.display_session import display_message
 
-from apollo_blender_core.live.displays import DisplayMirror
+from apollo_blender_core.live.display_mirror import DisplayMirror
 
 GOAL = "geometry_msgs/msg/PoseStamped"
 SCAN = "sensor_msgs/msg/LaserScan"

@@ -22,7 +22,7 @@ from apollo_blender_core.planning.displays.camera import (
     resolve_projection,
 )
 from apollo_blender_core.session.decode.camera import CameraInfo, Image
-from apollo_blender_core.session.decode.displays import decode_display
+from apollo_blender_core.session.decode.display_decoders import decode_display
 
 RNG = np.random.default_rng(21)
 IMAGE_TYPE = "sensor_msgs/msg/Image"

@@ -13,7 +13,7 @@ from support.display_scenes import S, T_world, frames, moving_lookup
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.displays import DisplayMessages, DisplayOptions, plan_displays
 from apollo_blender_core.planning.displays.maps import MapGeometry, cell_colors, keep_versions
-from apollo_blender_core.session.decode.displays import decode_display
+from apollo_blender_core.session.decode.display_decoders import decode_display
 from apollo_blender_core.session.decode.occupancy import OCCUPANCY_GRID_TYPE, OccupancyGrid
 
 RNG = np.random.default_rng(5)

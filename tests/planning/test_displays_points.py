@@ -20,7 +20,7 @@ from apollo_blender_core.planning.displays import (
     plan_displays,
 )
 from apollo_blender_core.planning.displays.model import DECAY_ALL, parse_decay
-from apollo_blender_core.session.decode.displays import decode_display
+from apollo_blender_core.session.decode.display_decoders import decode_display
 from apollo_blender_core.session.decode.laserscan import LASER_SCAN_TYPE, LaserScan
 from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE, PointCloud
 

@@ -15,7 +15,7 @@ from support.robots import ARM_URDF, JOINT_ZOO_URDF
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.displays import DisplayMessages, DisplayOptions, plan_displays
 from apollo_blender_core.planning.displays.trajectories import EARLY_COLOR, LATE_COLOR, ghost_points
-from apollo_blender_core.session.decode.displays import decode_display
+from apollo_blender_core.session.decode.display_decoders import decode_display
 from apollo_blender_core.session.decode.trajectory import (
     DISPLAY_TRAJECTORY_TYPE,
     JOINT_TRAJECTORY_TYPE,

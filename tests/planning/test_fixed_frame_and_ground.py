@@ -20,11 +20,11 @@ from apollo_blender_core.planning.framing import (
     MAP_GROUND_GAP_M,
     view_angles,
 )
-from apollo_blender_core.planning.replay import choose_fixed_frame, hidden_display_topics
+from apollo_blender_core.planning.replay_plan import choose_fixed_frame, hidden_display_topics
 from apollo_blender_core.planning.scene_plan import plan_scene
 from apollo_blender_core.session import SessionWriter
 from apollo_blender_core.session.decode.tf import TFBuffer, TFSamples
-from apollo_blender_core.session.displays import DisplayMessages
+from apollo_blender_core.session.display_reading import DisplayMessages
 
 S = 1_000_000_000
 T0 = 1_700_000_000 * S

@@ -9,7 +9,7 @@ import numpy as np
 from support.ros_messages import S, T, cdr, header, point
 
 from apollo_blender_core.planning.marker_stream import read_session_for_replay
-from apollo_blender_core.planning.replay import ReplayOptions, plan_replay
+from apollo_blender_core.planning.replay_plan import ReplayOptions, plan_replay
 from apollo_blender_core.session import SessionWriter, read_session
 
 T0 = 1_700_000_000 * S

@@ -11,6 +11,7 @@ import pytest
 from support.display_session import write_display_session
 
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.model.transforms import matrix_to_quaternion_wxyz
 from apollo_blender_core.planning.displays import ArrowSet, DisplayOptions, PointSet, PolylineSet
 from apollo_blender_core.planning.displays.sizes import measured_sizes
 from apollo_blender_core.planning.picture import (
@@ -20,7 +21,6 @@ from apollo_blender_core.planning.picture import (
     parse_size,
     plan_picture_camera,
 )
-from apollo_blender_core.planning.primitives import quaternion_wxyz_from_matrix
 from apollo_blender_core.planning.scene_camera import sizing_boxes
 from apollo_blender_core.planning.scene_geometry import CameraPlacement
 from apollo_blender_core.planning.scene_plan import plan_scene
@@ -29,7 +29,7 @@ from apollo_blender_core.planning.scene_plan import plan_scene
 def looking_down_minus_z(resolution: tuple[int, int] = (1920, 1080), lens_mm: float = 50.0) -> PictureCamera:
     """A camera at the origin looking down -z, image x along world x and image y along world y."""
     R = np.eye(3)
-    placement = CameraPlacement(np.zeros(3), R, quaternion_wxyz_from_matrix(R), 10.0, 1.0, 0.01, 1000.0)
+    placement = CameraPlacement(np.zeros(3), R, matrix_to_quaternion_wxyz(R), 10.0, 1.0, 0.01, 1000.0)
     return PictureCamera(placement, resolution, lens_mm, 36.0)
 
 

@@ -10,7 +10,6 @@ import trimesh
 from apollo_blender_core.errors import ApolloBlenderError, GeometryError
 from apollo_blender_core.model import transforms
 from apollo_blender_core.model.transforms import matrix_to_quaternion_wxyz, quaternion_wxyz_to_matrix
-from apollo_blender_core.planning import primitives
 from apollo_blender_core.planning.primitives import (
     UNIT_PRIMITIVES,
     arrow_poses,
@@ -93,20 +92,12 @@ def test_rpy_matches_urdf_convention_and_round_trips() -> None:
     np.testing.assert_allclose(back, q * sign, atol=1e-12)
 
 
-def test_blender_order_names_are_the_rotation_library() -> None:
-    # one implementation: the primitives' names are the ones in model/transforms
-    assert primitives.quaternion_wxyz_from_matrix is transforms.matrix_to_quaternion_wxyz
-    assert primitives.rotation_matrix_from_quaternion_wxyz is transforms.quaternion_wxyz_to_matrix
-    assert primitives.quaternion_wxyz_from_xyzw is transforms.quaternion_xyzw_to_wxyz
-    assert primitives.make_quaternions_continuous is transforms.continuous_quaternions
-
-
 def test_geometry_errors_are_apollo_errors_and_value_errors() -> None:
     with pytest.raises(GeometryError, match=r"zero-length.*\(0, 0, 0, 1\)") as caught:
-        primitives.quaternion_wxyz_from_xyzw([0, 0, 0, 0])
+        transforms.quaternion_xyzw_to_wxyz([0, 0, 0, 0])
     assert isinstance(caught.value, ApolloBlenderError) and isinstance(caught.value, ValueError)
     with pytest.raises(GeometryError, match=r"R must have shape \(\.\.\., 3, 3\), got \(4, 4\)"):
-        primitives.quaternion_wxyz_from_matrix(np.eye(4))
+        transforms.matrix_to_quaternion_wxyz(np.eye(4))
 
 
 def test_z_to_direction_covers_opposite_and_zero() -> None:

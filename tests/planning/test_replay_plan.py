@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from apollo_blender_core.errors import ReplayError
-from apollo_blender_core.planning.replay import ReplayOptions, frame_stamps, plan_replay, resample_positions
+from apollo_blender_core.planning.replay_plan import ReplayOptions, frame_stamps, plan_replay, resample_positions
 from apollo_blender_core.session.decode.tf import TFBuffer, TFSamples
 from apollo_blender_core.urdd.robots import load_robot
 

@@ -15,7 +15,7 @@ import pytest
 from support.ros_messages import S, T, cdr, joint_state, marker, marker_array, tf_message
 
 from apollo_blender_core.errors import ReplayError
-from apollo_blender_core.planning.replay import MAX_FRAMES, ReplayOptions, frame_stamps, plan_replay
+from apollo_blender_core.planning.replay_plan import MAX_FRAMES, ReplayOptions, frame_stamps, plan_replay
 from apollo_blender_core.session import SessionWriter, read_session
 from apollo_blender_core.urdd.robots import load_robot
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from apollo_blender_core.errors import RenderError
-from apollo_blender_core.planning.primitives import rotation_matrix_from_quaternion_wxyz
+from apollo_blender_core.model.transforms import quaternion_wxyz_to_matrix
 from apollo_blender_core.planning.scene_geometry import (
     LIGHTING_PRESETS,
     frame_points,
@@ -55,7 +55,7 @@ def test_frame_points_fits_exactly_with_margin(azimuth: float) -> None:
     # tight: one axis touches the limit on both sides (the shift centres the points)
     touching = [np.isclose(uv[:, a].max(), limit) and np.isclose(uv[:, a].min(), -limit) for a in (0, 1)]
     assert any(touching), (uv.min(0), uv.max(0))
-    np.testing.assert_allclose(rotation_matrix_from_quaternion_wxyz(placement.rotation_wxyz), placement.rotation,
+    np.testing.assert_allclose(quaternion_wxyz_to_matrix(placement.rotation_wxyz), placement.rotation,
                                atol=1e-12)
     assert 0 < placement.clip_start < placement.clip_end
 
@@ -73,7 +73,7 @@ def test_lights_aim_at_the_subject_and_scale_with_it() -> None:
         small = light_placements(preset, centre, 1.0)
         large = light_placements(preset, centre, 2.0)
         for (spec, location, q, power, _), (_, location2, _, power2, _) in zip(small, large, strict=True):
-            R = rotation_matrix_from_quaternion_wxyz(q)
+            R = quaternion_wxyz_to_matrix(q)
             if spec.kind != "SUN":
                 to_centre = (centre - location) / np.linalg.norm(centre - location)
                 np.testing.assert_allclose(-R[:, 2], to_centre, atol=1e-12)

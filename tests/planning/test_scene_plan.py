@@ -20,7 +20,7 @@ from apollo_blender_core.planning.framing import (
     robot_points,
     sample_frame_indices,
 )
-from apollo_blender_core.planning.replay import RobotMotion
+from apollo_blender_core.planning.replay_plan import RobotMotion
 from apollo_blender_core.planning.scene_plan import marker_resource_files, plan_scene
 from apollo_blender_core.session import Marker, MarkerEvent, SessionWriter
 from apollo_blender_core.urdd.robots import load_robot
@@ -207,4 +207,4 @@ def test_the_blender_layer_imports_no_session_reading_planner() -> None:
     bad = [str(imp) for imp in graph.imports if imp.importer.startswith("apollo_blender_core.blender")
            and any(imp.target == r or imp.target.startswith(r + ".") for r in readers)]
     assert bad == []
-    assert any(imp.importer == "apollo_blender_core.blender.replay" for imp in graph.imports)  # it was read
+    assert any(imp.importer == "apollo_blender_core.blender.replay_scene" for imp in graph.imports)  # it was read

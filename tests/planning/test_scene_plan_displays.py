@@ -25,7 +25,7 @@ from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.planning.displays import DisplayOptions, plan_displays
 from apollo_blender_core.planning.scene_plan import DISPLAY_KINDS, display_reading, plan_scene
 from apollo_blender_core.session import SessionWriter, read_session
-from apollo_blender_core.session.displays import DisplayLimits, DisplayReading
+from apollo_blender_core.session.display_reading import DisplayLimits, DisplayReading
 
 UNLIMITED = DisplayLimits(max_points_per_message=10**9, max_points_per_topic=10**12, max_versions=10**6)
 

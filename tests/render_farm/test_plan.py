@@ -11,7 +11,7 @@ import pytest
 from apollo_blender_core.cli import main
 from apollo_blender_core.errors import OptionError, RenderError
 from apollo_blender_core.planning.quality import parse_resolution
-from apollo_blender_core.planning.replay import parse_frame_range
+from apollo_blender_core.planning.replay_plan import parse_frame_range
 from apollo_blender_core.render_farm.cluster import check_scheduler_address
 from apollo_blender_core.render_farm.plan import (
     RenderSettings,

@@ -9,7 +9,7 @@ import pytest
 
 from apollo_blender_core.cli import main
 from apollo_blender_core.errors import URDFError
-from apollo_blender_ros.demo import robot as demo_robot
+from apollo_blender_ros.demo import demo_robot
 
 
 @pytest.mark.parametrize(

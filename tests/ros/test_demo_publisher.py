@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from apollo_blender_ros.demo import robot as demo_robot  # noqa: E402
+from apollo_blender_ros.demo import demo_robot  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RUN_PUBLISHER = "import sys; from apollo_blender_ros.demo.publisher import main; sys.exit(main())"

@@ -11,7 +11,7 @@ import pytest
 from lxml import etree
 
 from apollo_blender_core.errors import URDFError
-from apollo_blender_ros.demo import robot as demo_robot
+from apollo_blender_ros.demo import demo_robot
 
 TINY_URDF = """<robot name="tiny">
   <link name="a"><visual><geometry><mesh filename="meshes/a.stl" scale="1 1 1"/></geometry></visual></link>

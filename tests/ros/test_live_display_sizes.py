@@ -11,7 +11,7 @@ import pytest
 
 pytest.importorskip("rclpy", reason="needs rclpy (the ROS 2 Kilted wheels in .venv)")
 
-from apollo_blender_core.live.displays import SHOWN_FROM, camera_moved
+from apollo_blender_core.live.display_mirror import SHOWN_FROM, camera_moved
 from apollo_blender_core.live.mirror import Mirror, RobotBuilder
 from apollo_blender_core.planning.displays import DisplayOptions
 from apollo_blender_core.planning.picture import PictureCamera, plan_picture_camera

@@ -266,7 +266,7 @@ def test_markers_and_displays_look_as_in_the_replay_of_their_recording(
         tmp_path: Path, ros_env: dict[str, str], live_robot: dict[str, Any]) -> None:
     from apollo_blender_core.blender.live import LiveView
     from apollo_blender_core.planning.markers import TYPE_NAMES
-    from apollo_blender_core.planning.replay import ReplayOptions
+    from apollo_blender_core.planning.replay_plan import ReplayOptions
     from apollo_blender_core.replay import replay_to_scene
     from apollo_blender_ros.testing.live_traffic import SHOWCASE_MARKERS, SHOWCASE_POINTS, SHOWCASE_SCAN
 

@@ -22,7 +22,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import get_types_from_msg
 from test_recorder_node import TYPESTORE, Recording, fresh_domain_env, mcap_counts, record
 
-from apollo_blender_core.session.decode.displays import decode_display
+from apollo_blender_core.session.decode.display_decoders import decode_display
 from apollo_blender_ros.testing.synthetic_displays import DISPLAY_STREAMS, display_message
 
 LIGHT_RATE_HZ, HEAVY_RATE_HZ, DURATION_S = 20, 10, 2

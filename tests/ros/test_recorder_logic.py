@@ -166,7 +166,7 @@ def planned(config: RecorderConfig, graph: dict[str, list[str]] = DISPLAY_GRAPH)
 
 def test_every_display_type_is_light_or_heavy() -> None:
     """A display type added to the decoders must be classed here: light ones are recorded by default."""
-    from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS
+    from apollo_blender_core.session.decode.display_decoders import DISPLAY_DECODERS
 
     assert set(DISPLAY_DECODERS) == DISPLAY_TYPES | HEAVY_DISPLAY_TYPES
     assert {t.rsplit("/", 1)[1] for t in DISPLAY_TYPES} == {

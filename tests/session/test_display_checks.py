@@ -21,9 +21,9 @@ from apollo_blender_core.session.decode.checks import (
     check_display,
     check_quaternions,
 )
-from apollo_blender_core.session.decode.displays import decode_display, decode_shown
+from apollo_blender_core.session.decode.display_decoders import decode_display, decode_shown
 from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE
-from apollo_blender_core.session.displays import DisplayReading
+from apollo_blender_core.session.display_reading import DisplayReading
 from apollo_blender_core.session.reader import read_session
 
 NAN = float("nan")

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from support.display_fuzz import Topic, decode_topics, each_corpus_case, fuzz_each_type, fuzzed_cdr
 
 from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
-from apollo_blender_core.session.decode.displays import decode_display, decode_shown
+from apollo_blender_core.session.decode.display_decoders import decode_display, decode_shown
 
 
 def decodes_or_is_malformed(msgtype: str, data: bytes) -> None:

@@ -23,7 +23,7 @@ from support.display_messages import (
 
 from apollo_blender_core.errors import SessionError
 from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
-from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS, decode_display
+from apollo_blender_core.session.decode.display_decoders import DISPLAY_DECODERS, decode_display
 from apollo_blender_core.session.decode.laserscan import LASER_SCAN_TYPE, decode_laser_scan
 from apollo_blender_core.session.decode.occupancy import OCCUPANCY_GRID_TYPE, decode_occupancy_grid
 from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE, decode_point_cloud2

@@ -12,7 +12,7 @@ from support.display_messages import STORE, cdr, multi_echo_laser_scan
 
 from apollo_blender_core.planning.displays import DisplayMessages, DisplayOptions, plan_displays
 from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
-from apollo_blender_core.session.decode.displays import decode_display, decode_shown
+from apollo_blender_core.session.decode.display_decoders import decode_display, decode_shown
 from apollo_blender_core.session.decode.multiecho import (
     MULTI_ECHO_LASER_SCAN_TYPE,
     decode_multi_echo_laser_scan,

@@ -68,7 +68,7 @@ def fuzz_settings(examples: int) -> settings:
 def fuzz_each_type(examples: int) -> Callable[[Callable[..., None]], Any]:
     """Decorate ``test(msgtype, data)``: a hypothesis test (``data``: ``st.data()``, :func:`fuzz_settings`) run for
     every fuzzed display type (one with no decoder yet is skipped)."""
-    from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS
+    from apollo_blender_core.session.decode.display_decoders import DISPLAY_DECODERS
 
     types = [pytest.param(t, marks=pytest.mark.skipif(t not in DISPLAY_DECODERS, reason=f"no decoder for {t}"))
              for t in FUZZED_TYPES]
@@ -424,7 +424,7 @@ def corpus_topics(msgtype: str, cdr: bytes) -> list[Topic]:
 
 
 class _Source:
-    """The topics of a bag, as :class:`~apollo_blender_core.session.displays.DisplayCollector` reads them."""
+    """The topics of a bag, as :class:`~apollo_blender_core.session.display_reading.DisplayCollector` reads them."""
 
     def __init__(self, topics: list[Topic]) -> None:
         self.topics = {t.name: _TopicInfo(t.msgtype, len(t.messages)) for t in topics}
@@ -478,7 +478,7 @@ def decode_topics(topics: list[Topic], options: Any = None, *, first_only: bool 
     ``apollo-blender info`` reads): its ``DisplayMessages`` and the reading's problems."""
     from apollo_blender_core.planning.displays import DisplayOptions
     from apollo_blender_core.planning.scene_plan import display_reading
-    from apollo_blender_core.session.displays import DisplayCollector
+    from apollo_blender_core.session.display_reading import DisplayCollector
 
     reading = display_reading(options or DisplayOptions(), None)
     assert reading is not None

@@ -2,8 +2,8 @@
 waypoints, coloured along the plan's gradient and shown on the plan's frame span (the paper's figure); with
 ``animate``, one more translucent copy plays each plan from its arrival and holds its last state until the next.
 
-Copies are :class:`~apollo_blender_core.blender.robot.ChainBlender` robots sharing their meshes; each is posed once
-(the ghosts) or keyed (the animation), and its meshes' visibility is keyed to the frames it is shown on.
+Copies are :class:`~apollo_blender_core.blender.robot_objects.ChainBlender` robots sharing their meshes; each is
+posed once (the ghosts) or keyed (the animation), and its meshes' visibility is keyed to the frames it is shown on.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from apollo_blender_core.blender import animation
-from apollo_blender_core.blender.robot import ChainBlender
+from apollo_blender_core.blender.robot_objects import ChainBlender
 from apollo_blender_core.planning.displays.model import DisplayTrack
 from apollo_blender_core.planning.displays.trajectories import PlannedMotion, TrajectoryGeometry
 

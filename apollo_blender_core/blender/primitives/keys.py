@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 
 from apollo_blender_core.blender import compat
 from apollo_blender_core.blender.animation import fcurve_keys, interpolation_code
-from apollo_blender_core.planning.primitives import make_quaternions_continuous
+from apollo_blender_core.model.transforms import continuous_quaternions
 
 FloatArray = NDArray[np.float64]
 
@@ -25,7 +25,7 @@ def merge_keys(obj: Any, path: str, frames: FloatArray, values: FloatArray, inte
     if continuous and all(np.array_equal(o[0], old[0][0]) for o in old):
         old_block = np.stack([o[1] for o in old], axis=1)
         all_frames, block, codes = _merged(old[0][0], old_block, old[0][2], frames, values, code)
-        block = make_quaternions_continuous(block, axis=0)
+        block = continuous_quaternions(block, axis=0)
         for index, curve in enumerate(curves):
             _write_keys(curve, all_frames, block[:, index], codes)
         return

@@ -22,9 +22,9 @@ from apollo_blender_core.blender.materials import MESH_COLORS_PROPERTY, assign_s
 from apollo_blender_core.blender.mesh import cached_mesh
 from apollo_blender_core.blender.primitives.keys import merge_keys
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.model.transforms import continuous_quaternions
 from apollo_blender_core.planning.primitives import (
     InstancePoses,
-    make_quaternions_continuous,
     redundant_key_mask,
     unit_primitive,
     visibility_runs,
@@ -275,7 +275,7 @@ class PrimitiveSet:
         if vis.shape != (F, n_items):
             raise ReplayError(f"{self.name}: visible must be (F, N) = {(F, n_items)}, got {vis.shape}")
         rgba = self._bulk_colors(colors, F, n_items)
-        rotations = [make_quaternions_continuous(np.asarray(p.rotation_wxyz, dtype=np.float64), axis=0) for p in poses]
+        rotations = [continuous_quaternions(np.asarray(p.rotation_wxyz, dtype=np.float64), axis=0) for p in poses]
         for slot in range(n_items):
             shown = vis[:, slot]
             key_frames, key_visible = visibility_runs(frames_arr, shown)

@@ -20,12 +20,12 @@ from apollo_blender_core.blender.primitives.pool import (
     checked_vector,
 )
 from apollo_blender_core.errors import ReplayError
+from apollo_blender_core.model.transforms import quaternion_xyzw_to_wxyz
 from apollo_blender_core.planning.primitives import (
     InstancePoses,
     arrow_poses,
     box_poses,
     quaternion_wxyz_from_rpy,
-    quaternion_wxyz_from_xyzw,
     segment_poses,
     sphere_poses,
     triad_poses,
@@ -139,7 +139,7 @@ class BlenderCubeSet(PrimitiveSet):
         c = stack_frames(centers, "centers", np.size(frames))
         poses = box_poses(c, np.zeros_like(c) if rpy is None else rpy, np.broadcast_to(lwh, c.shape))
         if quaternions_xyzw is not None:
-            q = quaternion_wxyz_from_xyzw(np.broadcast_to(quaternions_xyzw, (*c.shape[:-1], 4)))
+            q = quaternion_xyzw_to_wxyz(np.broadcast_to(quaternions_xyzw, (*c.shape[:-1], 4)))
             poses = InstancePoses(poses.location, q, poses.scale)
         self.set_instances(frames, [poses], colors=colors, visible=visible, hide_outside=hide_outside)
 
@@ -224,7 +224,7 @@ class BlenderCylinderSet(PrimitiveSet):
     ) -> None:
         """Bulk: ``centers (F, N, 3)``, ``scale (F, N, 3)`` = (radius x, radius y, length) m, ROS quaternions."""
         c = stack_frames(centers, "centers", np.size(frames))
-        q = quaternion_wxyz_from_xyzw(np.broadcast_to(quaternions_xyzw, (*c.shape[:-1], 4)))
+        q = quaternion_xyzw_to_wxyz(np.broadcast_to(quaternions_xyzw, (*c.shape[:-1], 4)))
         s = np.array(np.broadcast_to(np.asarray(scale, dtype=np.float64), c.shape))
         self.set_instances(frames, [InstancePoses(c, q, s)], colors=colors, visible=visible,
                            hide_outside=hide_outside)

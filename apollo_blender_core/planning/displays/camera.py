@@ -49,7 +49,7 @@ from apollo_blender_core.planning.displays.model import (
 from apollo_blender_core.planning.frame_time import arrival_stamps
 from apollo_blender_core.session.decode.camera import SHOWN_ENCODINGS, CompressedImage, compressed_pixels, shown_as
 from apollo_blender_core.session.decode.checks import usable_projections
-from apollo_blender_core.session.displays import DisplayMessages, skipped_line
+from apollo_blender_core.session.display_reading import DisplayMessages, skipped_line
 
 CAMERA_KIND = "camera"
 IMAGE_KIND = "camera_image"

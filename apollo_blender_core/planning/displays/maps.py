@@ -41,7 +41,7 @@ from apollo_blender_core.planning.displays.model import (
     PlanDisplay,
     report_unresolved,
 )
-from apollo_blender_core.session.displays import DisplayMessages
+from apollo_blender_core.session.display_reading import DisplayMessages
 
 MAP_KIND = "map"
 OCCUPANCY_GRID_TYPE = "nav_msgs/msg/OccupancyGrid"

@@ -31,7 +31,7 @@ from apollo_blender_core.model.colors import COLOR_MAPS, contrasting, srgb_to_li
 from apollo_blender_core.planning.frame_time import arrival_stamps
 from apollo_blender_core.planning.markers.model import TransformLookup
 from apollo_blender_core.session.decode.multiecho import ECHO_MODES
-from apollo_blender_core.session.displays import DisplayMessages as DisplayMessages  # re-exported
+from apollo_blender_core.session.display_reading import DisplayMessages as DisplayMessages  # re-exported
 
 ColorMode = Literal["auto", "rgb", "intensity", "axis", "range", "flat"]
 COLOR_MODES = ("auto", "rgb", "intensity", "axis", "range", "flat")

@@ -41,7 +41,7 @@ from apollo_blender_core.session.decode.trajectory import (
     JointTrajectoryMsg,
     MultiDOFTrajectory,
 )
-from apollo_blender_core.session.displays import DisplayMessages
+from apollo_blender_core.session.display_reading import DisplayMessages
 
 TRAJECTORY_KIND = "trajectory"
 EARLY_COLOR = (0.1, 0.35, 0.95, 1.0)

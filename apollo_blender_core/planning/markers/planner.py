@@ -79,7 +79,8 @@ def _frame_stamps(frame_stamps_ns: ArrayLike) -> NDArray[np.int64]:
     """The replay frames' source stamps as a checked ``(F,)`` int64 array."""
     stamps = np.asarray(frame_stamps_ns, dtype=np.int64).reshape(-1)
     if stamps.size > 1 and np.any(np.diff(stamps) < 0):
-        raise ReplayError("frame stamps must be non-decreasing; build them with apollo_blender_core.planning.replay")
+        raise ReplayError("frame stamps must be non-decreasing; build them with "
+                          "apollo_blender_core.planning.replay_plan")
     return stamps
 
 

@@ -1,7 +1,7 @@
 """Whether a decoded display message can be shown: the one rule every display type follows, in replay, ``info`` and
 live (pure numpy).
 
-:func:`check_display` takes a decoded message (the dataclasses of :mod:`.displays`' decoders) and returns it as it
+:func:`check_display` takes a decoded message (the dataclasses of :mod:`.display_decoders`) and returns it as it
 will be shown (:class:`Checked`), or raises :class:`NotShownError` with the reason and the offending value. The
 rule, after RViz's displays (which reject a message that "contains invalid floating point values"):
 

@@ -1,7 +1,7 @@
 """Replay planning (pure): session time onto frames, joint states resampled per frame, bases from TF, markers.
 
 ``plan_replay(session, robot, options)`` returns a :class:`ReplayPlan` of numpy arrays that the Blender layer
-(:mod:`apollo_blender_core.blender.replay`) keys as they are. Frame ``k`` (Blender frame ``frame_start + k``)
+(:mod:`apollo_blender_core.blender.replay_scene`) keys as they are. Frame ``k`` (Blender frame ``frame_start + k``)
 shows the source log time ``stamps_ns[k] = t0 + k * speed / fps`` seconds, with ``t0`` the start of the replay
 span plus ``start_s``. The span covers the topics that move something (joint states, TF, markers), never latched
 or one-off topics such as ``/robot_description``, whose log time may lie anywhere (:func:`replay_span`). A span
@@ -33,7 +33,7 @@ from apollo_blender_core.planning.markers import (
 
 if TYPE_CHECKING:
     from apollo_blender_core.model.robot import Robot
-    from apollo_blender_core.session.displays import DisplayMessages
+    from apollo_blender_core.session.display_reading import DisplayMessages
 
 FloatArray = NDArray[np.float64]
 NS_PER_S = 1_000_000_000

@@ -16,8 +16,8 @@ to message as in replay: the first planned message's range (its percentiles, or 
 ever widened by later messages' ranges.
 
 Every message kept is decoded and checked with replay's display rule
-(:func:`~apollo_blender_core.session.decode.displays.decode_shown`): one that does not decode or cannot be shown is
-skipped and counted (:attr:`DisplayMirror.skipped`), and one warning per topic names it with the first reason.
+(:func:`~apollo_blender_core.session.decode.display_decoders.decode_shown`): one that does not decode or cannot be shown
+is skipped and counted (:attr:`DisplayMirror.skipped`), and one warning per topic names it with the first reason.
 Each track's ``counts`` say, as replay's do, how many messages the topic has received so far, how many of them were
 skipped (``skipped_invalid``) and how many are shown now (``kept``).
 """
@@ -40,9 +40,9 @@ from apollo_blender_core.planning.framing import box_corners
 from apollo_blender_core.planning.picture import PictureCamera, plan_picture_camera
 from apollo_blender_core.planning.scene_camera import measured_tracks, sizing_boxes
 from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
-from apollo_blender_core.session.decode.displays import decode_shown
+from apollo_blender_core.session.decode.display_decoders import decode_shown
 from apollo_blender_core.session.decode.poses import ODOMETRY_TYPE
-from apollo_blender_core.session.displays import skipped_line
+from apollo_blender_core.session.display_reading import skipped_line
 
 #: A view camera that moved less than this share of its distance (and turned less than this many radians) keeps
 #: the display sizes measured from it.

@@ -1,5 +1,5 @@
 """Display topics read from a bag (pure): every message of a display type (point clouds, scans, maps, poses,
-camera messages, planned trajectories) decoded with :func:`~.decode.displays.decode_display` into one
+camera messages, planned trajectories) decoded with :func:`~.decode.display_decoders.decode_display` into one
 :class:`DisplayMessages` per topic, while the bag is read once with everything else.
 
 :class:`DisplayCollector` taps a message source (:meth:`~DisplayCollector.tap`): display messages are decoded as
@@ -15,7 +15,7 @@ thinning the display planners would do anyway happens here, before a message is 
 3. Images and maps: at most ``2 * max_versions`` messages, evenly spread over the topic (every k-th, k doubling),
    from which the planner picks its versions.
 
-Every message decoded is checked with the display rule (:func:`~.decode.displays.decode_shown`, see
+Every message decoded is checked with the display rule (:func:`~.decode.display_decoders.decode_shown`, see
 :mod:`.decode.checks`). A message that does not decode (:class:`~.decode.cdr_cursor.MalformedMessageError`) or
 cannot be shown (:class:`~.decode.checks.NotShownError`) is skipped and counted; one line per topic in the problems
 says how many and the first reason, and one more the first change the rule made (a quaternion normalised, a cloud's
@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.session.decode.camera import COMPRESSED_IMAGE_TYPE, IMAGE_TYPE
 from apollo_blender_core.session.decode.cdr_cursor import MalformedMessageError
-from apollo_blender_core.session.decode.displays import DISPLAY_DECODERS, SCAN_TYPES, decode_shown
+from apollo_blender_core.session.decode.display_decoders import DISPLAY_DECODERS, SCAN_TYPES, decode_shown
 from apollo_blender_core.session.decode.occupancy import OCCUPANCY_GRID_TYPE
 from apollo_blender_core.session.decode.pointcloud import POINT_CLOUD2_TYPE
 from apollo_blender_core.session.sources.records import MessageRun, MessageSource, SourceItem
@@ -47,7 +47,7 @@ _BUDGET_FILL = 0.9  # thinning aims at this share of the points budget, leaving 
 
 @dataclass(frozen=True)
 class DisplayMessages:
-    """The decoded messages of one topic (``session.decode.displays.decode_display`` output), in any order.
+    """The decoded messages of one topic (``session.decode.display_decoders.decode_display`` output), in any order.
 
     Attributes:
         log_times_ns: (n,) int64 log time of each message.

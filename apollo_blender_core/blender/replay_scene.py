@@ -1,6 +1,6 @@
 """Apply a planned replay to a Blender scene: :func:`apply_scene_plan` takes a
 :class:`~apollo_blender_core.planning.scene_plan.ScenePlan` (from ``plan_scene``, which reads the source) and
-:func:`build_replay_scene` the :class:`~apollo_blender_core.planning.replay.ReplayPlan` inside it. Nothing here
+:func:`build_replay_scene` the :class:`~apollo_blender_core.planning.replay_plan.ReplayPlan` inside it. Nothing here
 reads a session.
 
 The scene gets: one collection ``replay`` holding a collection per robot (spawned through its URDD with
@@ -26,7 +26,7 @@ from apollo_blender_core.blender.animation import keyframe_channel
 from apollo_blender_core.blender.displays import apply_displays
 from apollo_blender_core.blender.markers import ResourceResolver, build_marker_objects
 from apollo_blender_core.errors import ReplayError
-from apollo_blender_core.planning.replay import ReplayPlan
+from apollo_blender_core.planning.replay_plan import ReplayPlan
 from apollo_blender_core.planning.scene_camera import FRAMING_CAMERAS
 from apollo_blender_core.planning.stages import StageClock
 from apollo_blender_core.planning.trails import TRAIL_KIND, trail_frame, trail_length_m
@@ -90,7 +90,7 @@ def build_replay_scene(
     """Turn a plan into objects and keys in ``scene`` (default: the current scene).
 
     Args:
-        plan: from :func:`apollo_blender_core.planning.replay.plan_replay`.
+        plan: from :func:`apollo_blender_core.planning.replay_plan.plan_replay`.
         chains: one URDD ``Chain`` per ``plan.robots`` entry (``ResourcesSubDirectory.to_chain_numpy()``); where
             None, the robot is spawned from its model (meshes loaded from the URDF's files).
         resolve_resource: MESH_RESOURCE URI -> file.
@@ -122,7 +122,7 @@ def build_replay_scene(
 
 def spawn_robot_motion(motion: Any, chain: Any | None, frame_numbers: Any, collection: Any) -> Any:
     """Spawn one robot (from its URDD chain, else its model) and key its joints and, when TF drove it, its base."""
-    from apollo_blender_core.blender.robot import ChainBlender
+    from apollo_blender_core.blender.robot_objects import ChainBlender
 
     blender_robot = ChainBlender.spawn(chain if chain is not None else motion.robot, collection=collection)
     frames = np.asarray(frame_numbers, dtype=np.float64)
