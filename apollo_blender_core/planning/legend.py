@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from apollo_blender_core.errors import RenderError
 from apollo_blender_core.model.colors import color_map_srgb
@@ -79,21 +80,92 @@ def format_value(value: float, span: float) -> str:
     else:
         decimals = min(4, max(0, 1 - math.floor(math.log10(span / 2))))
     text = f"{value:.{decimals}f}"
-    return "0" if float(text) == 0 else text
+    return text.lstrip("-") if float(text) == 0 else text  # no "-0.0"
 
 
-def _font(size_px: int) -> Any:
+def load_font(size_px: int) -> Any:
+    """Pillow's own sans (Aileron, FreeType) at ``size_px``, whatever fonts the system has; a Pillow without
+    FreeType gives its fixed bitmap font."""
     from PIL import ImageFont
 
     try:
-        return ImageFont.load_default(size=size_px)  # Pillow's own sans (FreeType), whatever the system has
-    except (TypeError, OSError):  # a Pillow without FreeType: its fixed bitmap font
+        return ImageFont.load_default(size=size_px)
+    except (TypeError, OSError):
         return ImageFont.load_default()
 
 
-def _text_size(draw: Any, text: str, font: Any) -> tuple[int, int]:
+def text_size(draw: Any, text: str, font: Any) -> tuple[int, int]:
+    """The width and height in pixels of ``text`` drawn in ``font``."""
     left, top, right, bottom = draw.textbbox((0, 0), text, font=font)
     return int(right - left), int(bottom - top)
+
+
+@dataclass(frozen=True)
+class BarMark:
+    """A tick of a colour bar and its value: ``line (x0, y0, x1, y1)``, the label's anchor point ``at`` (left
+    middle of the text beside a vertical bar, middle top under a horizontal one) and its ``text``."""
+
+    line: tuple[float, float, float, float]
+    at: tuple[float, float]
+    text: str
+
+
+def bar_ticks(low: float, high: float) -> list[tuple[float, str]]:
+    """The labelled points of a bar from ``low`` to ``high``: ``(fraction from the low end, text)`` at its high
+    end, middle and low end; a single value (``high <= low``) has one label, at the middle."""
+    if high > low:
+        return [(f, format_value(low + f * (high - low), high - low)) for f in (1.0, 0.5, 0.0)]
+    return [(0.5, format_value(low, abs(low)))]
+
+
+def bar_marks(box: tuple[int, int, int, int], ticks: Sequence[tuple[float, str]], *, vertical: bool, tick_px: int,
+              text_gap_px: int) -> list[BarMark]:
+    """Where the ticks of a bar filling ``box (x, y, width, height)`` go: right of a vertical bar (its low end at
+    the bottom), under a horizontal one (its low end on the left), each at its pixel's centre line."""
+    x, y, width, height = box
+    marks = []
+    for fraction, text in ticks:
+        if vertical:
+            at = y + height - 1 - fraction * (height - 1)
+            right = x + width
+            marks.append(BarMark((right, at, right + tick_px, at), (right + tick_px + text_gap_px, at), text))
+        else:
+            at = x + fraction * (width - 1)
+            bottom = y + height
+            marks.append(BarMark((at, bottom, at, bottom + tick_px), (at, bottom + tick_px + text_gap_px), text))
+    return marks
+
+
+def bar_pixels(srgb: Any, size: tuple[int, int], *, vertical: bool) -> NDArray[np.uint8]:
+    """The pixels ``(height, width, 3)`` of a colour bar of ``size (width, height)`` from ``srgb (n, 3)``, colours
+    in 0..1 sampled evenly from the low end to the high end (interpolated linearly along the bar, the ends exact):
+    the low end at the bottom of a vertical bar, on the left of a horizontal one."""
+    colors = np.clip(np.asarray(srgb, dtype=np.float64).reshape(-1, 3), 0.0, 1.0)
+    width, height = size
+    length = height if vertical else width
+    at = np.linspace(0.0, 1.0, length)
+    knots = np.linspace(0.0, 1.0, len(colors)) if len(colors) > 1 else np.zeros(1)
+    line = np.stack([np.interp(at, knots, colors[:, c]) for c in range(3)], axis=1)
+    line = np.round(line * 255).astype(np.uint8)
+    if vertical:
+        return np.repeat(line[::-1, None, :], width, axis=1)
+    return np.repeat(line[None, :, :], height, axis=0)
+
+
+def draw_color_bar(image: Any, box: tuple[int, int, int, int], srgb: Any, marks: Sequence[BarMark], *,
+                   vertical: bool, font: Any, line_px: int) -> None:
+    """Draw onto ``image`` (a PIL image) a colour bar filling ``box (x, y, width, height)`` with
+    :func:`bar_pixels` of ``srgb``, a grey edge around it and its ``marks`` (:func:`bar_marks`), lines
+    ``line_px`` wide."""
+    from PIL import Image, ImageDraw
+
+    x, y, width, height = box
+    image.paste(Image.fromarray(bar_pixels(srgb, (width, height), vertical=vertical), "RGB"), (x, y))
+    draw = ImageDraw.Draw(image)
+    draw.rectangle((x - 1, y - 1, x + width, y + height), outline=EDGE_RGBA, width=1)
+    for mark in marks:
+        draw.line(mark.line, fill=EDGE_RGBA, width=line_px)
+        draw.text(mark.at, mark.text, font=font, fill=(*TEXT_RGB, 255), anchor="lm" if vertical else "mt")
 
 
 def draw_legend(image: Any, entries: Sequence[LegendEntry]) -> Any:
@@ -105,25 +177,22 @@ def draw_legend(image: Any, entries: Sequence[LegendEntry]) -> Any:
         return image
     width, height = image.size
     layout = LegendLayout.for_height(height)
-    font = _font(layout.font_px)
+    font = load_font(layout.font_px)
     overlay = Image.new("RGBA", image.size, (0, 0, 0, 0))
     draw = ImageDraw.Draw(overlay)
     with_topic = len(entries) > 1
     blocks = []
     for entry in entries:
         s = entry.scale
-        if s.high > s.low:
-            labels = [format_value(v, s.high - s.low) for v in (s.high, (s.low + s.high) / 2, s.low)]
-        else:  # one value everywhere: one swatch of the map's middle colour, one label
-            labels = [format_value(s.low, abs(s.low))]
-        label_width = max(_text_size(draw, t, font)[0] for t in labels)
-        title_width, _ = _text_size(draw, entry.title(with_topic), font)
+        ticks = bar_ticks(s.low, s.high)
+        label_width = max(text_size(draw, t, font)[0] for _, t in ticks)
+        title_width, _ = text_size(draw, entry.title(with_topic), font)
         bar_and_labels = layout.bar_width_px + layout.tick_px + layout.padding_px // 2 + label_width
-        blocks.append((entry, labels, max(title_width, bar_and_labels)))
+        blocks.append((entry, ticks, max(title_width, bar_and_labels)))
     gap = 2 * layout.padding_px
     inner_width = sum(b[2] for b in blocks) + gap * (len(blocks) - 1)
     line = layout.font_px * 1.25
-    tallest = max(layout.bar_width_px if len(labels) == 1 else layout.bar_height_px for _, labels, _ in blocks)
+    tallest = max(layout.bar_width_px if len(ticks) == 1 else layout.bar_height_px for _, ticks, _ in blocks)
     inner_height = round(line + 0.5 * layout.font_px + tallest + 0.5 * layout.font_px)
     right = width - layout.margin_px
     left = right - inner_width - 2 * layout.padding_px
@@ -131,27 +200,17 @@ def draw_legend(image: Any, entries: Sequence[LegendEntry]) -> Any:
     bottom = top + inner_height + 2 * layout.padding_px
     draw.rounded_rectangle((left, top, right, bottom), radius=layout.padding_px, fill=PANEL_RGBA)
     x = left + layout.padding_px
-    for entry, labels, block_width in blocks:
+    for entry, ticks, block_width in blocks:
         y = top + layout.padding_px
         draw.text((x, y), entry.title(with_topic), font=font, fill=(*TEXT_RGB, 255))
         bar_top = round(y + line + 0.5 * layout.font_px)
-        constant = len(labels) == 1
+        constant = len(ticks) == 1  # one value everywhere: one swatch of the map's middle colour
         bar_height = layout.bar_width_px if constant else layout.bar_height_px
-        bar_bottom = bar_top + bar_height
-        rows = np.full(bar_height, 0.5) if constant else np.linspace(1.0, 0.0, bar_height)  # high end at the top
-        colors = np.round(color_map_srgb(entry.scale.color_map, rows) * 255).astype(np.uint8)
-        bar = np.repeat(colors[:, None, :], layout.bar_width_px, axis=1)
-        alpha = np.full((*bar.shape[:2], 1), 255, np.uint8)
-        overlay.paste(Image.fromarray(np.concatenate([bar, alpha], axis=2), "RGBA"), (x, bar_top))
-        bar_right = x + layout.bar_width_px
-        draw.rectangle((x - 1, bar_top - 1, bar_right, bar_bottom), outline=EDGE_RGBA, width=1)
-        middle = (bar_top + bar_bottom - 1) / 2
-        ats = [middle] if constant else [bar_top, middle, bar_bottom - 1]
-        for label, at in zip(labels, ats, strict=True):
-            draw.line((bar_right, at, bar_right + layout.tick_px, at), fill=EDGE_RGBA,
-                      width=max(1, layout.font_px // 12))
-            draw.text((bar_right + layout.tick_px + layout.padding_px // 2, at), label, font=font,
-                      fill=(*TEXT_RGB, 255), anchor="lm")
+        samples = np.full(1, 0.5) if constant else np.linspace(0.0, 1.0, bar_height)
+        box = (x, bar_top, layout.bar_width_px, bar_height)
+        marks = bar_marks(box, ticks, vertical=True, tick_px=layout.tick_px, text_gap_px=layout.padding_px // 2)
+        draw_color_bar(overlay, box, color_map_srgb(entry.scale.color_map, samples), marks, vertical=True,
+                       font=font, line_px=max(1, layout.font_px // 12))
         x += block_width + gap
     return Image.alpha_composite(image.convert("RGBA"), overlay)
 

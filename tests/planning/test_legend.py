@@ -122,7 +122,7 @@ def test_legend_entries_come_from_colour_mapped_tracks_only() -> None:
 def test_labels_have_the_decimals_their_span_needs() -> None:
     assert [format_value(v, 3.0) for v in (2.5, 1.0, -0.5)] == ["2.5", "1.0", "-0.5"]
     assert format_value(3400.0, 3300.0) == "3400" and format_value(0.0123, 0.02) == "0.012"
-    assert format_value(-0.0001, 1.0) == "0"
+    assert format_value(-0.0001, 1.0) == "0.00" and format_value(0.0, 10.0) == "0.0"
 
 
 @needs_pillow
