@@ -44,7 +44,8 @@ setup(
         "blender": ["bpy>=4.2"],
         "decompose": ["vhacdx>=0.1"],
         "fast": ["zlib-ng>=1.0"],  # MCAP chunk CRCs checked several times faster
-        "figures": ["pillow>=10.1"],  # replay --legend's colour bars; also decodes CompressedImage topics
+        # replay --legend's colour bars and the figure's page (PNG); also decodes CompressedImage topics
+        "figures": ["pillow>=10.1", "reportlab>=5.2"],  # reportlab: the figure's PDF
         "render": ["dask[distributed]>=2024.1", "imageio-ffmpeg>=0.5"],
     },
     zip_safe=False,
