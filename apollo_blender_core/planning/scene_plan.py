@@ -89,6 +89,7 @@ class ScenePlanning(TypedDict, total=False):
     display_options: DisplayOptions | None
     display_topics: Collection[str] | None
     trails: Sequence[str] | None
+    default_trails: str
 
 
 @dataclass
@@ -116,6 +117,7 @@ class ScenePlan:
         problems: warnings from reading, the robots and planning, each once.
         timings_s: wall time per stage (read, robot, plan, displays).
         notes: lines to tell the user about choices made for them (a robot's neighbourhood framed in a still).
+        display_options: the options the displays and trails were planned with.
     """
 
     source: Path
@@ -131,6 +133,7 @@ class ScenePlan:
     timings_s: dict[str, float] = field(default_factory=dict)
     picture: PictureCamera | None = None
     notes: list[str] = field(default_factory=list)
+    display_options: DisplayOptions = field(default_factory=DisplayOptions)
 
     @property
     def chains(self) -> list[Chain | None]:
@@ -160,6 +163,7 @@ def plan_scene(
     video: bool = False,
     resolution: tuple[int, int] | None = None,
     trails: Sequence[str] | None = None,
+    default_trails: str = "base",
 ) -> ScenePlan:
     """Read ``source`` and prepare everything its scene needs.
 
@@ -190,6 +194,9 @@ def plan_scene(
             :data:`~apollo_blender_core.planning.picture.FIGURE_RESOLUTION`).
         trails: TF frames or robot links whose path over the replay is drawn (:mod:`.trails`; None: the moving
             root of a mobile robot, unless ``display_topics`` chooses the displays; empty: none).
+        default_trails: what ``trails=None`` draws: ``"base"`` (the above) or ``"figure"`` (that, else the tool of
+            each robot, whatever ``display_topics`` chooses: :func:`~apollo_blender_core.planning.trails.
+            figure_trail_frames`).
 
     Raises:
         ReplayError: an unknown ``look``, a display topic the source does not have, or a source with neither a
@@ -227,13 +234,14 @@ def plan_scene(
                                session.header_to_log_ns, display_options,
                                robot=robot_sources[0].robot if robot_sources else None)
     trail_problems: list[str] = []
-    if trails is None and display_topics is not None:  # displays chosen by name: no trail unless asked for
-        trails = []
+    if trails is None and display_topics is not None and default_trails == "base":
+        trails = []  # displays chosen by name: no trail unless asked for (a figure keeps its tool's)
     tracks += plan_trails(replay, trails, lambda target, frame, at: lookup_many_or_nan(session.tf, target, frame, at),
                           session.tf.frames, odometry=[m for m in session.displays.values()
                                                        if m.msgtype == ODOMETRY_TYPE],
                           header_to_log_ns=session.header_to_log_ns, radius_m=display_options.line_diameter_m / 2,
-                          color_map=display_options.color_map, alpha=display_options.alpha, problems=trail_problems)
+                          color_map=display_options.color_map, alpha=display_options.alpha, problems=trail_problems,
+                          default=default_trails)
     shot = frame_range(frames, int(replay.frame_numbers[0]), replay.frame_end)
 
     def replan(topics: Collection[str], sized: DisplayOptions) -> list[DisplayTrack]:
@@ -257,7 +265,8 @@ def plan_scene(
     return ScenePlan(source=path, replay=replay, robot_sources=robot_sources, resources=resources, framing=framing,
                      displays=tracks, camera=camera, look=look,
                      ground_z=ground_under_maps(ground_height(ground_z, framing, bool(robot_sources)), tracks),
-                     problems=problems, timings_s=clock.timings_s, picture=picture, notes=notes)
+                     problems=problems, timings_s=clock.timings_s, picture=picture, notes=notes,
+                     display_options=display_options)
 
 
 def display_reading(options: DisplayOptions, topics: Collection[str] | None) -> DisplayReading | None:

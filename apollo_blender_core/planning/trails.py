@@ -13,6 +13,10 @@ at most about :data:`MAX_TRAIL_POINTS` points.
 By default (:func:`default_trail_frames`) the moving root of a mobile robot gets a trail: the root link of each
 robot whose base TF drives, else a TF frame ``base_link`` (then ``base_footprint``), else the child frame of the
 first odometry topic (a log without TF), when it moves more than :data:`MIN_TRAIL_M` in the fixed frame.
+
+A figure's default (:func:`figure_trail_frames`, ``plan_scene(default_trails="figure")``) adds the tool of every
+robot whose base does not get one: the leaf link with the most moving joints between it and the root (ties: the one
+whose origin travels furthest over the replay, :func:`tool_link`), when it moves more than :data:`MIN_TOOL_TRAIL_M`.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.colors import color_map_linear
 from apollo_blender_core.planning.displays.lines import PolylineSet
 from apollo_blender_core.planning.displays.model import SHOWN_FOREVER, DisplayCounts, DisplayMessages, DisplayTrack
@@ -39,6 +44,10 @@ TRAIL_STEP_SHARE = 1e-4
 """Kept positions are at least this share of the trail's extent apart ..."""
 MAX_TRAIL_POINTS = 20_000
 """... and more apart when the trail would keep more points than this."""
+MIN_TOOL_TRAIL_M = 0.01
+"""A figure's default tool trail is drawn only for a tool whose origin spans more than this."""
+TOOL_SAMPLES = 600
+"""Frames (evenly spread, both ends included) on which :func:`tool_link` measures how far each leaf travels."""
 DEFAULT_TRAIL_FRAMES = ("base_link", "base_footprint")
 """TF frames that get a trail by default when no robot is replayed (REP 105's names of a mobile base)."""
 
@@ -182,11 +191,13 @@ def default_trail_frames(replay: Any, tf_frames: Sequence[str], lookup: Lookup |
 def plan_trails(replay: Any, frames: Sequence[str] | None, lookup: Lookup | None, tf_frames: Sequence[str], *,
                 odometry: Sequence[DisplayMessages] = (), header_to_log_ns: int = 0,
                 radius_m: float = TRAIL_RADIUS_M, color_map: str = TRAIL_COLOR_MAP, alpha: float = 1.0,
-                problems: list[str] | None = None) -> list[DisplayTrack]:
-    """One trail track per frame of ``frames`` (None: :func:`default_trail_frames`), ``radius_m`` thick, coloured
-    by time on ``color_map`` with ``alpha``; a frame neither a robot link nor placeable by TF in the fixed frame is
-    reported in ``problems`` and skipped."""
-    chosen = (default_trail_frames(replay, tf_frames, lookup, odometry, header_to_log_ns) if frames is None
+                problems: list[str] | None = None, default: str = "base") -> list[DisplayTrack]:
+    """One trail track per frame of ``frames`` (None: the default of ``default``, :data:`DEFAULT_TRAILS`),
+    ``radius_m`` thick, coloured by time on ``color_map`` with ``alpha``; a frame neither a robot link nor
+    placeable by TF in the fixed frame is reported in ``problems`` and skipped."""
+    if default not in DEFAULT_TRAILS:
+        raise ReplayError(f"unknown default trails {default!r}; choose one of {', '.join(DEFAULT_TRAILS)}")
+    chosen = (DEFAULT_TRAILS[default](replay, tf_frames, lookup, odometry, header_to_log_ns) if frames is None
               else list(dict.fromkeys(frames)))
     tracks = []
     for frame in chosen:
@@ -202,3 +213,53 @@ def plan_trails(replay: Any, frames: Sequence[str] | None, lookup: Lookup | None
         tracks.append(plan_trail(frame, positions, replay.frame_numbers, radius_m=radius_m, color_map=color_map,
                                  alpha=alpha))
     return tracks
+
+
+def _moving_joints(robot: Any, link: str) -> int:
+    """How many joints that move (any type but ``fixed``) lie between ``link`` and the root of ``robot``."""
+    count = 0
+    joint = robot.parent_joint(link)
+    while joint is not None:
+        count += joint.type != "fixed"
+        joint = robot.parent_joint(joint.parent)
+    return count
+
+
+def tool_link(motion: Any) -> str:
+    """The tool of a planned robot (``motion``: a :class:`~.replay.RobotMotion`): of its leaf links (no child
+    joint), the one with the most moving joints between it and the root; among those, the one whose origin travels
+    furthest in the fixed frame over the replay (measured on up to :data:`TOOL_SAMPLES` frames); then URDF order."""
+    robot = motion.robot
+    names = [str(name) for name in robot.link_names]
+    leaves = [name for name in names if not robot.child_joints(name)]
+    most = max(_moving_joints(robot, name) for name in leaves)
+    tied = [name for name in leaves if _moving_joints(robot, name) == most]
+    if len(tied) == 1:
+        return tied[0]
+    q = np.asarray(motion.q, np.float64)
+    at = np.unique(np.round(np.linspace(0, q.shape[0] - 1, min(q.shape[0], TOOL_SAMPLES)))).astype(np.int64)
+    columns = [names.index(name) for name in tied]
+    T = np.asarray(motion.T_fixed_root, np.float64)[at][:, None] @ robot.fk(q[at])[:, columns]
+    travelled = np.linalg.norm(np.diff(T[:, :, :3, 3], axis=0), axis=2).sum(axis=0)
+    return tied[int(np.argmax(travelled))]  # argmax keeps the first of equals: URDF order
+
+
+def figure_trail_frames(replay: Any, tf_frames: Sequence[str], lookup: Lookup | None,
+                        odometry: Sequence[DisplayMessages] = (), header_to_log_ns: int = 0) -> list[str]:
+    """The frames a figure draws a trail of when none are asked for: those of :func:`default_trail_frames` (a
+    mobile base that moves), then the :func:`tool_link` of every robot whose root got none there, when that tool's
+    origin spans more than :data:`MIN_TOOL_TRAIL_M`."""
+    chosen = default_trail_frames(replay, tf_frames, lookup, odometry, header_to_log_ns)
+    for motion in replay.robots:
+        if str(motion.robot.root_link) in chosen or not motion.robot.child_joints(motion.robot.root_link):
+            continue
+        tool = tool_link(motion)
+        positions = frame_positions(tool, replay, lookup)
+        if positions is not None and float(np.max(np.ptp(positions, axis=0))) > MIN_TOOL_TRAIL_M:
+            chosen.append(tool)
+    return chosen
+
+
+DEFAULT_TRAILS: dict[str, Callable[..., list[str]]] = {"base": default_trail_frames, "figure": figure_trail_frames}
+"""The defaults :func:`plan_trails` draws when no frame is asked for: ``base`` (:func:`default_trail_frames`, a
+replay's) or ``figure`` (:func:`figure_trail_frames`)."""
