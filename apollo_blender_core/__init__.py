@@ -27,6 +27,8 @@ if TYPE_CHECKING:
     from apollo_blender_core.model.mesh_files import load_mesh
     from apollo_blender_core.model.meshes import MeshData
     from apollo_blender_core.model.robot import Robot
+    from apollo_blender_core.planning.figure.model import FigureOptions, FigurePlan
+    from apollo_blender_core.planning.figure.plan import plan_figure
     from apollo_blender_core.planning.inputs import SessionLike
     from apollo_blender_core.planning.markers import MarkerTimeline, build_marker_timeline
     from apollo_blender_core.planning.replay_plan import ReplayOptions, ReplayPlan, plan_replay
@@ -40,6 +42,9 @@ _LAZY = {
     "load_mesh": "apollo_blender_core.model.mesh_files",
     "MeshData": "apollo_blender_core.model.meshes",
     "Robot": "apollo_blender_core.model.robot",
+    "FigureOptions": "apollo_blender_core.planning.figure.model",
+    "FigurePlan": "apollo_blender_core.planning.figure.model",
+    "plan_figure": "apollo_blender_core.planning.figure.plan",
     "MarkerTimeline": "apollo_blender_core.planning.markers",
     "build_marker_timeline": "apollo_blender_core.planning.markers",
     "SessionLike": "apollo_blender_core.planning.inputs",
@@ -57,6 +62,8 @@ _LAZY = {
 
 __all__ = [
     "ApolloBlenderError",
+    "FigureOptions",
+    "FigurePlan",
     "IKResult",
     "KinematicsError",
     "MarkerTimeline",
@@ -78,6 +85,7 @@ __all__ = [
     "build_urdd",
     "load_mesh",
     "load_robot",
+    "plan_figure",
     "plan_replay",
     "read_session",
     "robot_from_urdd",

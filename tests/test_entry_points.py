@@ -28,6 +28,8 @@ PLANNING_NAMES = {
     "apollo_blender_core.planning.scene_plan": ("plan_scene", "ScenePlan", "check_display_topics"),
     "apollo_blender_core.planning.replay_robots": ("robots_for_replay", "RobotSource"),
     "apollo_blender_core.planning.marker_stream": ("read_session_for_replay",),
+    "apollo_blender_core.planning.figure.plan": ("plan_figure", "figure_span", "figure_instants", "Instants"),
+    "apollo_blender_core.planning.figure.model": ("Ghost", "FigureCamera", "Panel", "LegendBar", "PageLayout"),
     "apollo_blender_core.planning.markers": ("build_marker_timeline", "MarkerTimelineBuilder", "MarkerEventLike",
                                              "MarkerLike"),
 }

@@ -244,8 +244,13 @@ def robot_points(motion: Any, bounds: Sequence[FloatArray | None], indices: NDAr
     q = np.asarray(motion.q, np.float64)[indices]
     T_root_link = motion.robot.fk(q)[:, links]  # (K, L, 4, 4)
     T = np.asarray(motion.T_fixed_root, np.float64)[indices][:, None] @ T_root_link
-    corners = box_corners(np.stack(having))  # (L, 8, 3)
-    return _moved(corners[None], T).reshape(-1, 3)
+    return link_box_points(np.stack(having)[None], T)
+
+
+def link_box_points(bounds: FloatArray, T_world_link: FloatArray) -> FloatArray:
+    """World corners ``(n, 3)`` of link boxes ``bounds (..., L, 2, 3)`` (each in its link's frame) at the poses
+    ``T_world_link (..., L, 4, 4)`` (the leading axes broadcast)."""
+    return _moved(box_corners(np.asarray(bounds, np.float64)), np.asarray(T_world_link, np.float64)).reshape(-1, 3)
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -24,9 +24,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import RenderError
-from apollo_blender_core.model.colors import color_map_srgb
+from apollo_blender_core.model.colors import color_map_linear, color_map_srgb
 from apollo_blender_core.planning.displays.model import DisplayTrack
 from apollo_blender_core.planning.displays.points import ColorScale
+from apollo_blender_core.planning.figure.model import LegendBar
 
 FONT_FRACTION = 0.032
 """Font size as a share of the picture's height."""
@@ -71,6 +72,21 @@ def legend_entries(tracks: Sequence[DisplayTrack]) -> list[LegendEntry]:
     """Every colour scale of the displays, in track order (a topic without one, rgb or flat, gives none)."""
     return [LegendEntry(track.topic, scale) for track in tracks
             for scale in getattr(track.geometry, "color_scales", ())]
+
+
+def legend_bar(entry: LegendEntry, with_topic: bool = False, samples: int = 64) -> LegendBar:
+    """``entry`` as a figure's colour bar: its title, the values at its ends and ``samples`` linear RGBA colours of
+    its map from the low end to the high end."""
+    colors = np.ones((samples, 4))
+    colors[:, :3] = color_map_linear(entry.scale.color_map, np.linspace(0.0, 1.0, samples))
+    return LegendBar(entry.title(with_topic), float(entry.scale.low), float(entry.scale.high), colors)
+
+
+def legend_bars(tracks: Sequence[DisplayTrack], samples: int = 64) -> list[LegendBar]:
+    """Every colour scale of the displays as a figure's colour bar (:func:`legend_entries`, titled with the topic
+    when there are several)."""
+    entries = legend_entries(tracks)
+    return [legend_bar(entry, len(entries) > 1, samples) for entry in entries]
 
 
 def format_value(value: float, span: float) -> str:

@@ -69,6 +69,16 @@ class CameraPlacement:
     clip_end: float
 
 
+def _framed_points(points: ArrayLike, margin: float) -> FloatArray:
+    """``points`` as ``(n, 3)`` float64, checked: at least one, all finite, and a margin in [0, 0.5)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(p) == 0 or not np.all(np.isfinite(p)):
+        raise RenderError("nothing to frame: the chosen objects have no finite geometry; pass objects with meshes")
+    if not 0.0 <= margin < 0.5:
+        raise RenderError(f"margin must be within [0, 0.5) of the frame, got {margin}")
+    return p
+
+
 def frame_points(
     points: ArrayLike,
     direction_to_camera: ArrayLike,
@@ -86,11 +96,7 @@ def frame_points(
     centres them follow in closed form: ``t = (A + B) / 2``, ``sx = tx (A - B) / 2`` with
     ``A = max(x / tx + z)``, ``B = max(-x / tx + z)``; likewise for y.
     """
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if len(p) == 0 or not np.all(np.isfinite(p)):
-        raise RenderError("nothing to frame: the chosen objects have no finite geometry; pass objects with meshes")
-    if not 0.0 <= margin < 0.5:
-        raise RenderError(f"margin must be within [0, 0.5) of the frame, got {margin}")
+    p = _framed_points(points, margin)
     R = look_rotation(direction_to_camera, up)
     centre = 0.5 * (p.min(axis=0) + p.max(axis=0))
     local = (p - centre) @ R  # camera-frame coordinates (right, up, back)
@@ -118,6 +124,37 @@ def frame_points(
         ortho_scale=ortho,
         clip_start=float(max(1e-3, 0.5 * depth.min())),
         clip_end=float(max(10.0, 4.0 * depth.max())),
+    )
+
+
+def frame_points_orthographic(points: ArrayLike, direction_to_camera: ArrayLike, *, aspect: float,
+                               margin: float = 0.08, up: ArrayLike = (0.0, 0.0, 1.0)) -> CameraPlacement:
+    """The orthographic camera looking along ``-direction_to_camera`` that sees all ``points (n, 3)`` centred, with
+    ``margin`` (fraction of the frame) left free on the tightest side, in a picture of ``aspect`` (width / height).
+
+    ``ortho_scale`` is the width the picture's larger side spans (Blender's sensor fit AUTO); the camera stands
+    in front of every point, and its clipping range holds them all.
+    """
+    p = _framed_points(points, margin)
+    if not (np.isfinite(aspect) and aspect > 0):
+        raise RenderError(f"the picture's aspect (width / height) must be positive, got {aspect}")
+    R = look_rotation(direction_to_camera, up)
+    local = p @ R  # (right, up, back)
+    low, high = local.min(axis=0), local.max(axis=0)
+    extent = max(float(np.max(high - low)), 1e-3)
+    width, height = (high[:2] - low[:2]) / (1.0 - 2.0 * margin)
+    ortho = float(max(width, height * aspect, 1e-3)) if aspect >= 1 else float(max(width / aspect, height, 1e-3))
+    distance = float(high[2] - low[2]) + extent  # from the farthest point: the nearest is ``extent`` in front
+    centre = 0.5 * (low + high)
+    location = R @ np.array([centre[0], centre[1], low[2] + distance])
+    return CameraPlacement(
+        location=location,
+        rotation=R,
+        rotation_wxyz=matrix_to_quaternion_wxyz(R),
+        distance=float(distance - 0.5 * (high[2] - low[2])),
+        ortho_scale=ortho,
+        clip_start=float(max(1e-3, 0.5 * extent)),
+        clip_end=float(distance + extent),
     )
 
 

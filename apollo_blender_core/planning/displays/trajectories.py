@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.kinematics import planar_basis
@@ -81,10 +81,11 @@ class TrajectoryGeometry:
     animation_alpha: float
 
 
-def ghost_colors(count: int) -> NDArray[np.float64]:
-    """(count, 4) linear RGBA from :data:`EARLY_COLOR` to :data:`LATE_COLOR`."""
+def ghost_colors(count: int, early: ArrayLike = EARLY_COLOR, late: ArrayLike = LATE_COLOR) -> NDArray[np.float64]:
+    """(count, 4) linear RGBA evenly from ``early`` to ``late`` (linear RGBA; default :data:`EARLY_COLOR` to
+    :data:`LATE_COLOR`), interpolated linearly."""
     t = np.linspace(0.0, 1.0, count)[:, None] if count > 1 else np.zeros((count, 1))
-    colors: NDArray[np.float64] = (1 - t) * np.asarray(EARLY_COLOR) + t * np.asarray(LATE_COLOR)
+    colors: NDArray[np.float64] = (1 - t) * np.asarray(early, np.float64) + t * np.asarray(late, np.float64)
     return colors
 
 

@@ -19,8 +19,9 @@ FloatArray = NDArray[np.float64]
 
 DEFAULT_GHOSTS = 6
 VIEWS = ("iso", "front", "side", "top")
-"""Named views: ``iso`` perspective from the front-left above, ``front`` / ``side`` / ``top`` orthographic along
-the fixed frame's -x, +y and -z axes (looking at the robot's front, its left side, down on it)."""
+"""Named views: ``iso`` perspective from the front right above (+x, -y, on the cube's diagonal), ``front`` /
+``side`` / ``top`` orthographic along the fixed frame's -x, +y and -z axes (looking at the robot's front, its right
+side, down on it)."""
 PAPER_COLUMN_IN = 3.5
 PAPER_PAGE_IN = 7.0
 DEFAULT_DPI = 300
@@ -33,8 +34,8 @@ class FigureOptions:
     Attributes:
         ghosts: robot copies evenly spaced over ``from_s`` .. ``to_s`` (the whole run by default).
         at_s: the ghosts' instants instead of ``ghosts``.
-        gradient: the ghosts' colours from the first to the last instant (colour names or hex, sRGB); None: the
-            paper's blue-to-orange.
+        gradient: the ghosts' colours from the first to the last instant (sRGB hex, ``#rrggbb`` or ``#rgb``); None:
+            the paper's blue-to-orange.
         fade: older copies more transparent, in the robot's own colours, instead of the gradient.
         ghost_links: a regular expression; only links whose names match are ghosted, the rest drawn once (at the
             last instant).
