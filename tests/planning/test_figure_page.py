@@ -18,7 +18,13 @@ from apollo_blender_core.errors import FigureError
 from apollo_blender_core.model.colors import linear_to_srgb, srgb_to_linear
 from apollo_blender_core.planning.figure.layout import plan_page
 from apollo_blender_core.planning.figure.model import LegendBar, PageLayout, Panel
-from apollo_blender_core.planning.figure.page import bar_srgb, compose_page, draw_page, label_lines
+from apollo_blender_core.planning.figure.page import (
+    bar_srgb,
+    check_page_libraries,
+    compose_page,
+    draw_page,
+    label_lines,
+)
 
 HAVE_PILLOW = importlib.util.find_spec("PIL") is not None
 needs_pillow = pytest.mark.skipif(not HAVE_PILLOW, reason="the page is drawn with Pillow (the figures extra)")
@@ -220,5 +226,16 @@ def test_pictures_panels_and_legend_rows_must_agree_with_the_layout(tmp_path: Pa
 @pytest.mark.skipif(HAVE_PILLOW, reason="checks the message given when Pillow is missing")
 def test_without_pillow_the_page_names_the_extra_to_install(tmp_path: Path) -> None:
     layout = plan_page(1, None, 3.5, 300, 1.0, False, 0)
-    with pytest.raises(FigureError, match=re.escape("pip install 'apollo_blender[figures]'")):
+    with pytest.raises(FigureError, match=re.escape("need Pillow and reportlab, not installed: pip install "
+                                                    "'apollo_blender[figures]'")):
+        check_page_libraries()
+    with pytest.raises(FigureError, match=re.escape("page needs Pillow, not installed")):
         compose_page(layout, [tmp_path / "p.png"], panels_of(1), [], tmp_path / "fig.png")
+    assert not (tmp_path / "fig.png").exists()
+
+
+@needs_pillow
+@needs_reportlab
+def test_with_the_figures_extra_the_page_can_be_written() -> None:
+    check_page_libraries(pdf=True)
+    check_page_libraries(pdf=False)

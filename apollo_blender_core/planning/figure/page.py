@@ -18,6 +18,7 @@ Drawing needs Pillow, the PDF reportlab (both in the ``figures`` extra); nothing
 
 from __future__ import annotations
 
+import importlib.util
 import io
 import os
 from collections.abc import Sequence
@@ -89,6 +90,19 @@ class PageDrawing:
     font_px: int
     line_width_px: int
     ascent_px: dict[int, int]
+
+
+def check_page_libraries(pdf: bool = True) -> None:
+    """Raise now, before any panel renders, if the page cannot be written: Pillow missing, or reportlab for a PDF.
+
+    Raises:
+        FigureError: naming the extra that installs them.
+    """
+    missing = [name for name, module in (("Pillow", "PIL"), ("reportlab", "reportlab"))
+               if (pdf or module == "PIL") and importlib.util.find_spec(module) is None]
+    if missing:
+        what = "the figure's page and its PDF need" if pdf else "the figure's page needs"
+        raise FigureError(f"{what} {' and '.join(missing)}, not installed: {EXTRA_HINT}")
 
 
 def _pillow() -> Any:
@@ -356,6 +370,7 @@ def compose_page(layout: PageLayout, panel_pngs: Sequence[str | os.PathLike[str]
         FigureError: Pillow (or, for the PDF, reportlab) is missing, a panel picture cannot be read, the inputs
             disagree with the layout, or a file cannot be written.
     """
+    check_page_libraries(pdf=pdf_path is not None)
     drawing = draw_page(layout, panel_pngs, panels, legend)
     write_png(drawing, png_path)
     written = [Path(png_path)]
