@@ -141,7 +141,8 @@ def test_public_names_and_planning_inputs_have_no_any_type(tmp_path: Path) -> No
     revealed: dict[str, str] = {}
     errors = []
     for line in out.splitlines():
-        match = re.match(rf"{re.escape(str(path))}:(\d+): (\w+): (.*)", line)
+        # mypy's cache replays an unchanged module's notes under the path it was first checked at
+        match = re.match(rf"\S*{re.escape(path.name)}:(\d+): (\w+): (.*)", line)
         assert match, line
         label = labels[int(match.group(1)) - 1]
         if match.group(2) == "note" and match.group(3).startswith("Revealed type is "):
