@@ -92,7 +92,7 @@ _LAZY = {
     "set_engine": "compat",
     "set_video_output": "compat",
     "BLENDER_VERSION": "compat",
-    # scene helpers (blender/scene.py)
+    # scene helpers (blender/scene/)
     "clear_scene": "scene",
     "set_world_color": "scene",
     "frame_camera": "scene",
