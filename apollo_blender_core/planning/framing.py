@@ -6,15 +6,14 @@ last included): the corners of each link's or marker's bounding box, moved by it
 camera, not the lights and ground) per display topic and sampled frame the corners of the box around what it shows
 there (:func:`display_points`). Nothing is
 loaded into Blender or evaluated there, so the cost grows with the number of links, markers and display topics, not
-with the session length. Mesh bounds come from the file's header where it has one (glTF accessors), else from
-loading the file once. Only finite points are returned, and no strays (:func:`stray_mask`): one wild value cannot
+with the session length. Mesh bounds come from
+:func:`~apollo_blender_core.model.mesh_bounds.mesh_file_bounds` (the file's header where it has one, else the file
+loaded once). Only finite points are returned, and no strays (:func:`stray_mask`): one wild value cannot
 move the camera, the lights or the ground.
 """
 
 from __future__ import annotations
 
-import json
-import struct
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ApolloBlenderError
+from apollo_blender_core.model.mesh_bounds import mesh_file_bounds, min_max_corners
 from apollo_blender_core.planning.displays.arrows import ArrowSet
 from apollo_blender_core.planning.displays.camera import CameraGeometry, CameraImageGeometry
 from apollo_blender_core.planning.displays.lines import PolylineSet
@@ -35,10 +35,7 @@ from apollo_blender_core.planning.displays.trajectories import TrajectoryGeometr
 FloatArray = NDArray[np.float64]
 FRAMING_SAMPLES = 60
 TEXT_WIDTH_PER_CHARACTER = 0.6  # of the text height, a generous average advance of Blender's default font
-_GLB_MAGIC = b"glTF"
-_GLTF_TRANSFORM_KEYS = ("matrix", "translation", "rotation", "scale")
 _CORNER_PICK = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-_STL_RECORD = np.dtype([("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")])
 
 
 DEFAULT_AZIMUTH_DEG = -50.0
@@ -119,64 +116,7 @@ def _moved(corners: FloatArray, T: FloatArray) -> FloatArray:
 
 
 # ----------------------------------------------------------------------------------------------------------------
-# mesh files and link geometry
-
-
-def mesh_file_bounds(path: str | Path) -> FloatArray | None:
-    """``(2, 3)`` min and max corner of the vertices of a mesh file (None when it cannot be read or is empty).
-
-    Binary glTF written as one untransformed node per mesh is read from its accessors' ``min``/``max``, binary STL
-    straight from its triangles; anything else is loaded with :func:`~apollo_blender_core.model.mesh_files.load_mesh`.
-    """
-    path = Path(path)
-    try:
-        bounds = _glb_bounds(path) if path.suffix.lower() == ".glb" else None
-        if bounds is None and path.suffix.lower() == ".stl":
-            bounds = _binary_stl_bounds(path)
-        if bounds is None:
-            from apollo_blender_core.model.mesh_files import load_mesh
-
-            mesh = load_mesh(path)
-            bounds = None if mesh.n_vertices == 0 else mesh.bounds()
-    except Exception:  # an unreadable file frames nothing; spawning it reports the problem
-        return None
-    return None if bounds is None or not np.all(np.isfinite(bounds)) else np.asarray(bounds, np.float64)
-
-
-def _glb_bounds(path: Path) -> FloatArray | None:
-    with path.open("rb") as stream:
-        head = stream.read(20)
-        if len(head) < 20 or head[:4] != _GLB_MAGIC:
-            return None
-        length, kind = struct.unpack("<II", head[12:20])
-        if kind != 0x4E4F534A:  # "JSON"
-            return None
-        document = json.loads(stream.read(length))
-    nodes = document.get("nodes", [])
-    if any(key in node for node in nodes for key in _GLTF_TRANSFORM_KEYS) or any("children" in n for n in nodes):
-        return None
-    accessors = document.get("accessors", [])
-    corners = []
-    for mesh in document.get("meshes", []):
-        for primitive in mesh.get("primitives", []):
-            accessor = accessors[primitive["attributes"]["POSITION"]]
-            if "min" not in accessor or "max" not in accessor:
-                return None
-            corners.append([accessor["min"], accessor["max"]])
-    if not corners:
-        return None
-    both = np.asarray(corners, np.float64)
-    return _min_max(np.concatenate([both[:, 0], both[:, 1]]))
-
-
-def _binary_stl_bounds(path: Path) -> FloatArray | None:
-    data = path.read_bytes()
-    if len(data) < 84:
-        return None
-    count = struct.unpack("<I", data[80:84])[0]
-    if count == 0 or len(data) != 84 + count * _STL_RECORD.itemsize:
-        return None  # ASCII STL
-    return _min_max(np.frombuffer(data, _STL_RECORD, count, 84)["vertices"].reshape(-1, 3))
+# link geometry (the boxes of mesh files: model.mesh_bounds)
 
 
 def geometry_bounds(geometry: Any, bounds_of_file: Callable[[Path], FloatArray | None]) -> FloatArray | None:
@@ -188,7 +128,7 @@ def geometry_bounds(geometry: Any, bounds_of_file: Callable[[Path], FloatArray |
         bounds = bounds_of_file(Path(geometry.path))
         if bounds is None:
             return None
-        return _min_max(bounds * np.asarray(geometry.scale, np.float64))
+        return min_max_corners(bounds * np.asarray(geometry.scale, np.float64))
     half: FloatArray
     if kind == "box":
         half = 0.5 * np.asarray(geometry.size, np.float64)
@@ -199,13 +139,7 @@ def geometry_bounds(geometry: Any, bounds_of_file: Callable[[Path], FloatArray |
         half = np.array([r, r, 0.5 * length + (r if kind == "capsule" else 0.0)])
     else:
         return None
-    return _min_max([-half, half])
-
-
-def _min_max(points: Any) -> FloatArray:
-    """``(2, 3)`` min and max corner of ``points (n, 3)``."""
-    p = np.asarray(points, np.float64)
-    return np.stack([p.min(axis=0), p.max(axis=0)])
+    return min_max_corners([-half, half])
 
 
 def link_bounds(robot: Any, chain: Any | None = None,
@@ -230,8 +164,8 @@ def link_bounds(robot: Any, chain: Any | None = None,
             for visual in link.visuals:
                 local = geometry_bounds(visual.geometry, bounds_of_file)
                 if local is not None:
-                    boxes.append(_min_max(_moved(box_corners(local), np.asarray(visual.origin, np.float64))))
-        out.append(_min_max(np.concatenate(boxes)) if boxes else None)
+                    boxes.append(min_max_corners(_moved(box_corners(local), np.asarray(visual.origin, np.float64))))
+        out.append(min_max_corners(np.concatenate(boxes)) if boxes else None)
     return out
 
 
@@ -278,7 +212,7 @@ def _track_boxes(track: Any, geometry: NDArray[np.int64], scale: FloatArray,
             if bounds is None:
                 found[row] = False
             else:
-                boxes[row] = _min_max(bounds * scale[row])
+                boxes[row] = min_max_corners(bounds * scale[row])
         return boxes, found
     starts, counts = table.point_offsets[geometry], table.point_offsets[geometry + 1] - table.point_offsets[geometry]
     found = counts > 0
@@ -530,7 +464,7 @@ def _ghost_boxes(trajectory: Any, frames: NDArray[np.int64], bounds: Sequence[Fl
     for m in motions:
         ghost = _Posed(trajectory.robot, m.states, m.T_world_base)
         corners = robot_points(ghost, bounds, np.asarray(m.ghost_points, np.int64))
-        boxes.append(_min_max(corners) if len(corners) else np.full((2, 3), np.nan))
+        boxes.append(min_max_corners(corners) if len(corners) else np.full((2, 3), np.nan))
     found = [i for i, box in enumerate(boxes) if np.isfinite(box).all()]
     return (np.asarray([boxes[i] for i in found]).reshape(-1, 2, 3),
             np.array([motions[i].start_frame for i in found], np.int64),

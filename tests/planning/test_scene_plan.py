@@ -16,7 +16,6 @@ from apollo_blender_core.planning import markers as mk
 from apollo_blender_core.planning.framing import (
     link_bounds,
     marker_points,
-    mesh_file_bounds,
     robot_points,
     sample_frame_indices,
 )
@@ -98,27 +97,6 @@ def test_marker_points_enclose_each_kind_where_it_is_alive() -> None:
     assert points[:, 0].max() < 50  # the brief cube is on no sampled frame
     only_first = marker_points(timeline, np.array([0]))
     assert only_first[:, 0].max() == pytest.approx(2.05)  # the line's end, half its width out
-
-
-def test_mesh_bounds_from_file_headers_equal_the_loaded_mesh(tmp_path: Path) -> None:
-    import trimesh
-
-    from apollo_blender_core.model.mesh_files import load_mesh
-    from apollo_blender_core.urdd.glb import write_mesh
-
-    box = trimesh.creation.box(extents=(0.2, 0.4, 0.6))
-    box.apply_translation((1.0, -2.0, 0.5))
-    stl, ascii_stl, glb = tmp_path / "part.stl", tmp_path / "ascii.stl", tmp_path / "part.glb"
-    box.export(stl)
-    ascii_stl.write_text(trimesh.exchange.stl.export_stl_ascii(box))
-    write_mesh(load_mesh(stl), glb)
-    expected = [[0.9, -2.2, 0.2], [1.1, -1.8, 0.8]]
-    for path in (stl, ascii_stl, glb):
-        np.testing.assert_allclose(mesh_file_bounds(path), expected, atol=1e-6, err_msg=path.name)
-        np.testing.assert_allclose(mesh_file_bounds(path), load_mesh(path).bounds(), atol=1e-6)
-    assert mesh_file_bounds(tmp_path / "missing.stl") is None
-    (tmp_path / "broken.glb").write_bytes(b"glTF\x02\x00\x00\x00")
-    assert mesh_file_bounds(tmp_path / "broken.glb") is None
 
 
 def test_marker_mesh_files_from_attachments_packages_and_paths(tmp_path: Path) -> None:
