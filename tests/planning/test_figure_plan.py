@@ -215,6 +215,19 @@ def test_strip_panels_share_one_camera_and_are_labelled_with_their_time(arm: Sce
         plan_figure(arm, FigureOptions(strip_s=(0.5, 1.0, 1.5), labels=("a", "b", "c", "d")))
 
 
+def test_panels_are_shaped_like_what_they_frame(arm: ScenePlan) -> None:
+    tall = plan_figure(arm, FigureOptions(ghosts=4)).layout.panel_px
+    assert tall[0] == tall[1]  # the arm with its long sensor mount stands taller than wide: a ghost panel is square
+    figure = plan_figure(arm, FigureOptions(strip_s=(0.5, 1.5)))
+    (camera,) = figure.cameras
+    width, height = figure.layout.panel_px
+    assert camera.resolution == (width, height) and 0.75 < width / height < 1.0  # a strip's may stand upright
+    tx, ty = lens_tangents(camera.lens_mm, 36.0, width, height)
+    seen = project_points(figure_points(arm, figure.ghosts), camera.placement, tx, ty)
+    filled = np.ptp(seen, axis=0) / 2  # share of the picture's width and height the figure spans
+    assert np.max(filled) == pytest.approx(1 - 2 * FRAME_MARGIN, abs=1e-6) and np.min(filled) > 0.75
+
+
 def inside(camera: Any, points: np.ndarray) -> bool:
     """Whether every point lies in ``camera``'s picture."""
     placement, (width, height) = camera.placement, camera.resolution
@@ -281,6 +294,9 @@ def test_a_still_arm_gets_no_tool_trail(tmp_path: Path) -> None:
             writer.write(js, joint_state(T0 + k * S // 10, ["shoulder"], [0.2]), T0 + k * S // 10)
     plan = plan_scene(path, cache_dir=tmp_path / "cache", default_trails="figure")
     assert [t for t in plan.displays if t.kind == TRAIL_KIND] == []
+    # nothing travels: of the leaves with three moving joints the first in URDF order
+    assert plan_figure(plan, FigureOptions()).notes == ("no trail: the tool link finger of arm moves less than 1 cm "
+                                                        "over the span (--trail LINK draws one)",)
 
 
 def test_the_legend_has_the_trails_time_the_gradient_and_the_displays_bars(arm: ScenePlan, mobile: ScenePlan

@@ -18,8 +18,9 @@ tool of each robot, :func:`~apollo_blender_core.planning.trails.figure_trail_fra
   points, or one per view of :data:`~.model.VIEWS` (``iso`` perspective, ``front`` / ``side`` / ``top``
   orthographic, their width fitted to the same points), all at the page's panel resolution;
 - the panels, their labels (``t = 2.0 s``, with more decimals when instants are closer than 0.1 s; a view's name)
-  and captions (``labels``), the page (:func:`~.layout.plan_page`) and the legend: a ``time, s`` bar for the trails
-  on their colour map, one for the ghosts' gradient, and the displays' colour bars.
+  and captions (``labels``), the page (:func:`~.layout.plan_page`; the panels of ghosts and strips shaped like
+  what they frame, :func:`panel_aspect`) and the legend: a ``time, s`` bar for the trails on their colour map, one
+  for the ghosts' gradient, and the displays' colour bars.
 """
 
 from __future__ import annotations
@@ -51,9 +52,15 @@ from apollo_blender_core.planning.framing import link_bounds, link_box_points, v
 from apollo_blender_core.planning.legend import legend_bars
 from apollo_blender_core.planning.picture import FRAME_MARGIN, LENS_MM, plan_picture_camera
 from apollo_blender_core.planning.replay_plan import NS_PER_S, ReplayPlan
-from apollo_blender_core.planning.scene_geometry import frame_points_orthographic
+from apollo_blender_core.planning.scene_geometry import frame_points_orthographic, look_rotation, view_direction
 from apollo_blender_core.planning.scene_plan import ScenePlan
-from apollo_blender_core.planning.trails import TRAIL_KIND, trail_frame
+from apollo_blender_core.planning.trails import (
+    MIN_TOOL_TRAIL_M,
+    TRAIL_KIND,
+    frame_positions,
+    tool_link,
+    trail_frame,
+)
 
 FIGURE_CAMERA = "figure"
 """The camera of a ghost figure and of every strip panel."""
@@ -66,7 +73,10 @@ ORTHOGRAPHIC_VIEWS = {"front": (1.0, 0.0, 0.0), "side": (0.0, -1.0, 0.0), "top":
 """The orthographic views' directions from the subject to the camera: looking along -x at the robot's front, along
 +y at its right side, along -z down on it."""
 PANEL_ASPECT = 4 / 3
-"""Panels' width over height."""
+"""The panels' width over height for views (several cameras share the page's grid)."""
+ASPECT_RANGE = {"ghosts": (1.0, 2.0), "strip": (0.75, 2.0)}
+"""The panels of ghosts and strips take the aspect of what the figure camera frames, within these bounds (a tall
+robot's strip panels may stand upright; a ghost figure is never taller than wide)."""
 LEGEND_SAMPLES = 64
 """Colours a legend bar holds."""
 LABEL_DECIMALS = 1
@@ -420,9 +430,19 @@ def plan_legend(scene_plan: ScenePlan, instants: Instants, options: FigureOption
 
 
 def _trail_notes(scene_plan: ScenePlan, options: FigureOptions, trails: Sequence[str]) -> list[str]:
+    """What the default trails were (or why a robot's tool has none)."""
     if options.trails is not None:
         return []
     notes = []
+    for motion in scene_plan.replay.robots:
+        robot = motion.robot
+        if trails or not robot.child_joints(robot.root_link):
+            continue
+        tool = tool_link(motion)
+        positions = frame_positions(tool, scene_plan.replay, None)
+        if positions is not None and float(np.max(np.ptp(positions, axis=0))) <= MIN_TOOL_TRAIL_M:
+            notes.append(f"no trail: the tool link {tool} of {robot.name} moves less than "
+                         f"{MIN_TOOL_TRAIL_M * 100:g} cm over the span (--trail LINK draws one)")
     for frame in trails:
         owners = [m for m in scene_plan.replay.robots if frame in m.robot.link_names]
         if owners and frame == owners[0].robot.root_link:
@@ -432,6 +452,19 @@ def _trail_notes(scene_plan: ScenePlan, options: FigureOptions, trails: Sequence
         else:
             notes.append(f"trail of the frame {frame} (choose others with --trail)")
     return notes
+
+
+def panel_aspect(kind: str, points: FloatArray) -> float:
+    """The panels' width over height: :data:`PANEL_ASPECT` for views; for ghosts and strips that of ``points``
+    seen from the figure camera's direction (their extent across and up the picture), within
+    :data:`ASPECT_RANGE`."""
+    if kind not in ASPECT_RANGE or len(points) < 2:
+        return PANEL_ASPECT
+    azimuth, elevation = view_angles(points, has_robot=True)
+    local = points @ look_rotation(view_direction(azimuth, elevation))
+    across, up = np.ptp(local[:, 0]), np.ptp(local[:, 1])
+    low, high = ASPECT_RANGE[kind]
+    return float(np.clip(across / up, low, high)) if up > 1e-9 else high
 
 
 def default_columns(kind: str, num_panels: int) -> int:
@@ -465,10 +498,10 @@ def plan_figure(scene_plan: ScenePlan, options: FigureOptions) -> FigurePlan:
     legend = plan_legend(scene_plan, instants, options, kind, ghosts_colored)
     captions = any(p.caption for p in panels)
     labelled = kind != "ghosts" or captions
-    layout = plan_page(len(panels), options.columns or default_columns(kind, len(panels)), options.width_in,
-                       options.dpi, PANEL_ASPECT, labelled, len(legend),
-                       label_lines=1 + int(captions and kind != "ghosts"))
     points = figure_points(scene_plan, ghosts)
+    layout = plan_page(len(panels), options.columns or default_columns(kind, len(panels)), options.width_in,
+                       options.dpi, panel_aspect(kind, points), labelled, len(legend),
+                       label_lines=1 + int(captions and kind != "ghosts"))
     names = list(dict.fromkeys(p.camera for p in panels))
     cameras = tuple(plan_camera(name, points, layout.panel_px) for name in names)
     trails = tuple(trail_frame(track) for track in trail_tracks(scene_plan))
