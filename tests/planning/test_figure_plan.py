@@ -11,8 +11,9 @@ from typing import Any
 import numpy as np
 import pytest
 from support.display_session import display_message, write_robot_session
+from support.drive_session import write_drive
 from support.robots import ARM_URDF
-from support.ros_messages import STORE, S, T, cdr, joint_state
+from support.ros_messages import S, T, cdr, joint_state
 
 from apollo_blender_core.errors import FigureError, OptionError
 from apollo_blender_core.model.colors import color_map_linear, srgb_to_linear
@@ -326,10 +327,17 @@ def test_bad_options_are_refused_clearly(arm: ScenePlan, tmp_path: Path) -> None
         plan_figure(arm, FigureOptions(labels=("a", "b")))
     with pytest.raises(OptionError, match="--gradient: colour 'blue'"):
         plan_figure(arm, FigureOptions(gradient=("blue", "#fff")))
-    with SessionWriter(tmp_path / "cloud.mcap") as writer:
-        channel = writer.add_topic("/points", "sensor_msgs/msg/PointCloud2",
-                                   msgdef=STORE.generate_msgdef("sensor_msgs/msg/PointCloud2", ros_version=2)[0])
-        writer.write(channel, cdr(display_message("/points", T0, 0), "sensor_msgs/msg/PointCloud2"), T0)
-    no_robot = plan_scene(tmp_path / "cloud.mcap", cache_dir=tmp_path / "cache")
-    with pytest.raises(FigureError, match="replays no robot"):
-        plan_figure(no_robot, FigureOptions())
+
+
+
+def test_a_log_without_a_robot_makes_panels_of_its_displays_and_trail(tmp_path: Path) -> None:
+    plan = plan_scene(write_drive(tmp_path / "drive.mcap"), cache_dir=tmp_path / "cache", still=True,
+                      default_trails="figure")
+    figure = plan_figure(plan, FigureOptions(strip_s=(0.0, 2.0, 4.0)))
+    assert figure.ghosts == () and figure.trails == ("base_link",) and len(figure.panels) == 3
+    assert "replays no robot" in figure.notes[-1] and [b.title for b in figure.legend] == ["time, s", "range (m)"]
+    framing = plan.framing
+    assert framing is not None and inside(figure.cameras[0], framing.points)  # the scans as well as the trail
+    with pytest.raises(FigureError, match="nothing to frame"):
+        plan_figure(plan_scene(tmp_path / "drive.mcap", cache_dir=tmp_path / "cache", camera="none", look="none",
+                               trails=[]), FigureOptions())

@@ -21,6 +21,9 @@ tool of each robot, :func:`~apollo_blender_core.planning.trails.figure_trail_fra
   and captions (``labels``), the page (:func:`~.layout.plan_page`; the panels of ghosts and strips shaped like
   what they frame, :func:`panel_aspect`) and the legend: a ``time, s`` bar for the trails on their colour map, one
   for the ghosts' gradient, and the displays' colour bars.
+
+A log without a robot (a laser run's TF, a Husky's odometry) makes a figure too: no ghosts, its panels show the
+displays and trails at their instants, framed with everything the replay shows.
 """
 
 from __future__ import annotations
@@ -310,7 +313,7 @@ def trail_tracks(scene_plan: ScenePlan) -> list[DisplayTrack]:
 def figure_points(scene_plan: ScenePlan, ghosts: Sequence[Ghost]) -> FloatArray:
     """World points ``(n, 3)`` the figure's cameras fit: the corners of every ghost's link boxes (as a spawned
     robot shows them, :func:`~apollo_blender_core.planning.framing.link_bounds`), their origins, and the trails'
-    points."""
+    points; without a robot, also everything the replay shows (``scene_plan.framing``: a floor plan's scans)."""
     bounds = [link_bounds(source.robot, source.chain) for source in scene_plan.robot_sources]
     parts = []
     for ghost in ghosts:
@@ -326,19 +329,22 @@ def figure_points(scene_plan: ScenePlan, ghosts: Sequence[Ghost]) -> FloatArray:
             parts.append(link_box_points(np.stack(boxes), np.stack(poses)))
         parts.append(np.asarray(ghost.T_world_link, np.float64)[:, :3, 3])
     parts += [np.asarray(track.geometry.points, np.float64).reshape(-1, 3) for track in trail_tracks(scene_plan)]
+    if not scene_plan.replay.robots and scene_plan.framing is not None:
+        parts.append(np.asarray(scene_plan.framing.points, np.float64).reshape(-1, 3))
     points = np.concatenate(parts) if parts else np.zeros((0, 3))
     finite: FloatArray = points[np.isfinite(points).all(axis=1)]
     return finite
 
 
-def plan_camera(name: str, points: FloatArray, resolution: tuple[int, int]) -> FigureCamera:
+def plan_camera(name: str, points: FloatArray, resolution: tuple[int, int], *, has_robot: bool = True
+                ) -> FigureCamera:
     """The camera ``name`` (``figure`` or a view of :data:`~.model.VIEWS`) fitted to ``points`` at ``resolution``.
 
     Raises:
         FigureError: an unknown view name, or nothing to frame.
     """
     if not len(points):
-        raise FigureError("the figure has nothing to frame: its robots have no links with geometry and no trail")
+        raise FigureError("the figure has nothing to frame: no robot link with geometry, no trail and no display")
     if name in ORTHOGRAPHIC_VIEWS:
         placement = frame_points_orthographic(points, ORTHOGRAPHIC_VIEWS[name], aspect=resolution[0] / resolution[1],
                                               margin=FRAME_MARGIN)
@@ -346,7 +352,7 @@ def plan_camera(name: str, points: FloatArray, resolution: tuple[int, int]) -> F
     if name == "iso":
         azimuth, elevation = ISO_AZIMUTH_DEG, ISO_ELEVATION_DEG
     elif name == FIGURE_CAMERA:
-        azimuth, elevation = view_angles(points, has_robot=True)
+        azimuth, elevation = view_angles(points, has_robot=has_robot)
     else:
         raise FigureError(f"unknown view {name!r}; choose from {', '.join(VIEWS)}")
     picture = plan_picture_camera(points, resolution, azimuth_deg=azimuth, elevation_deg=elevation)
@@ -454,13 +460,13 @@ def _trail_notes(scene_plan: ScenePlan, options: FigureOptions, trails: Sequence
     return notes
 
 
-def panel_aspect(kind: str, points: FloatArray) -> float:
+def panel_aspect(kind: str, points: FloatArray, *, has_robot: bool = True) -> float:
     """The panels' width over height: :data:`PANEL_ASPECT` for views; for ghosts and strips that of ``points``
     seen from the figure camera's direction (their extent across and up the picture), within
     :data:`ASPECT_RANGE`."""
     if kind not in ASPECT_RANGE or len(points) < 2:
         return PANEL_ASPECT
-    azimuth, elevation = view_angles(points, has_robot=True)
+    azimuth, elevation = view_angles(points, has_robot=has_robot)
     local = points @ look_rotation(view_direction(azimuth, elevation))
     across, up = np.ptp(local[:, 0]), np.ptp(local[:, 1])
     low, high = ASPECT_RANGE[kind]
@@ -480,13 +486,10 @@ def plan_figure(scene_plan: ScenePlan, options: FigureOptions) -> FigurePlan:
     Raises:
         OptionError: instants outside the replayed span, a bad gradient, regular expression, view, label count or
             page (width, dpi, columns).
-        FigureError: a replay without robots, or nothing to frame.
+        FigureError: nothing to frame.
     """
     kind = figure_kind(options)
     replay = scene_plan.replay
-    if not replay.robots:
-        raise FigureError(f"{scene_plan.source.name} replays no robot, and a figure draws robots at instants; "
-                          "give the robot's description (--urdf/--urdd), or render a still with replay")
     instants = figure_instants(replay, options)
     ghosts = plan_ghosts(scene_plan, instants, options, kind)
     panels = plan_panels(kind, instants, options)
@@ -500,12 +503,15 @@ def plan_figure(scene_plan: ScenePlan, options: FigureOptions) -> FigurePlan:
     labelled = kind != "ghosts" or captions
     points = figure_points(scene_plan, ghosts)
     layout = plan_page(len(panels), options.columns or default_columns(kind, len(panels)), options.width_in,
-                       options.dpi, panel_aspect(kind, points), labelled, len(legend),
+                       options.dpi, panel_aspect(kind, points, has_robot=bool(replay.robots)), labelled, len(legend),
                        label_lines=1 + int(captions and kind != "ghosts"))
     names = list(dict.fromkeys(p.camera for p in panels))
-    cameras = tuple(plan_camera(name, points, layout.panel_px) for name in names)
+    cameras = tuple(plan_camera(name, points, layout.panel_px, has_robot=bool(replay.robots)) for name in names)
     trails = tuple(trail_frame(track) for track in trail_tracks(scene_plan))
     notes = list(instants.notes) + _trail_notes(scene_plan, options, trails)
+    if not replay.robots:
+        notes.append(f"{scene_plan.source.name} replays no robot: the panels show its displays and trails at their "
+                     "instants (a robot's description, --urdf/--urdd, adds ghosts)")
     if kind == "strip" and options.ghost_links is not None:
         notes.append("--ghost-links: a strip draws the whole robot in each panel; ignored")
     return FigurePlan(kind=kind, ghosts=tuple(ghosts), trails=trails, cameras=cameras, panels=tuple(panels),
