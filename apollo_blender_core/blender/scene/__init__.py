@@ -8,7 +8,13 @@ The placement maths lives in :mod:`apollo_blender_core.planning.scene_geometry` 
 
 from __future__ import annotations
 
-from apollo_blender_core.blender.scene.camera_aim import MAX_FRAMING_SAMPLES, apply_picture_camera, frame_camera
+from apollo_blender_core.blender.scene.camera_aim import (
+    MAX_FRAMING_SAMPLES,
+    apply_picture_camera,
+    frame_camera,
+    place_camera,
+    retarget_face_camera,
+)
 from apollo_blender_core.blender.scene.engine_looks import (
     QUALITIES,
     TRANSLUCENT_ALPHA,
@@ -24,7 +30,7 @@ from apollo_blender_core.blender.scene.ground_plane import (
     add_ground_plane,
 )
 from apollo_blender_core.blender.scene.lighting import LIGHT_PROPERTY, add_lighting
-from apollo_blender_core.blender.scene.object_bounds import world_bounding_points
+from apollo_blender_core.blender.scene.object_bounds import rendered_objects, world_bounding_points
 from apollo_blender_core.blender.scene.scene_file import clear_scene, save_blend
 from apollo_blender_core.blender.scene.world_color import PAPER_AMBIENT, PAPER_BACKGROUND_RGB, set_world_color
 
@@ -47,6 +53,9 @@ __all__ = [
     "apply_picture_camera",
     "clear_scene",
     "frame_camera",
+    "place_camera",
+    "rendered_objects",
+    "retarget_face_camera",
     "save_blend",
     "set_world_color",
     "world_bounding_points",

@@ -78,13 +78,13 @@ def frame_camera(
     data.lens = float(lens_mm)
     tx, ty = lens_tangents(data.lens, data.sensor_width, width, height)
     placement = frame_points(framed, d, tan_half_x=tx, tan_half_y=ty, margin=margin)
-    _place_camera(cam, placement, orthographic=orthographic)
+    place_camera(cam, placement, orthographic=orthographic)
     scene.camera = cam
-    _retarget_face_camera(cam)
+    retarget_face_camera(cam)
     return cam
 
 
-def _place_camera(cam: Any, placement: Any, *, orthographic: bool = False) -> None:
+def place_camera(cam: Any, placement: Any, *, orthographic: bool = False) -> None:
     """Put ``cam`` where a planned :class:`~apollo_blender_core.planning.scene_geometry.CameraPlacement` says."""
     data = cam.data
     cam.rotation_mode = "QUATERNION"
@@ -114,13 +114,14 @@ def apply_picture_camera(picture: Any, scene: Any | None = None) -> Any:
     cam.data.sensor_fit = "AUTO"
     cam.data.sensor_width = float(picture.sensor_mm)
     cam.data.lens = float(picture.lens_mm)
-    _place_camera(cam, picture.placement)
+    place_camera(cam, picture.placement)
     scene.camera = cam
-    _retarget_face_camera(cam)
+    retarget_face_camera(cam)
     return cam
 
 
-def _retarget_face_camera(camera: Any) -> None:
+def retarget_face_camera(camera: Any) -> None:
+    """Point every face-camera constraint (text labels, billboards) at ``camera``."""
     for obj in bpy.data.objects:
         constraint = obj.constraints.get(FACE_CAMERA_CONSTRAINT)
         if constraint is not None:

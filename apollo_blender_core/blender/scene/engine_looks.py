@@ -15,7 +15,7 @@ from apollo_blender_core.blender.displays.points import MESH_POINTS_INPUT
 from apollo_blender_core.blender.displays.spans import set_display_input
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE
 from apollo_blender_core.blender.scene.ground_plane import GROUND_CATCHER_PROPERTY, GROUND_NAME, GROUND_RGBA_PROPERTY
-from apollo_blender_core.blender.scene.object_bounds import mesh_like
+from apollo_blender_core.blender.scene.object_bounds import mesh_like, rendered_objects
 from apollo_blender_core.blender.scene.world_color import PAPER_AMBIENT, PAPER_BACKGROUND_RGB, set_world_color
 from apollo_blender_core.errors import RenderError
 
@@ -108,7 +108,7 @@ def _workbench_look(scene: Any, quality: str) -> None:
 
 
 def _visible_mesh_like(scene: Any) -> list[Any]:
-    return [obj for obj in scene.objects if mesh_like(obj) and not obj.hide_render]
+    return [obj for obj in rendered_objects(scene) if mesh_like(obj)]
 
 
 def _has_translucent_objects(scene: Any) -> bool:

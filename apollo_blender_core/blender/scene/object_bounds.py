@@ -1,5 +1,5 @@
-"""Where the objects of a Blender scene are: the world bounding-box corners of chosen objects over frames, and
-the centre, size and lowest point of a subject (what the camera, the lights and the ground are fitted to).
+"""Where the objects of a Blender scene are: the objects a render shows, the world bounding-box corners of chosen
+objects over frames, and the centre, size and lowest point of a subject (what the camera, the lights and the ground are fitted to).
 """
 
 from __future__ import annotations
@@ -17,6 +17,21 @@ from apollo_blender_core.errors import RenderError
 
 def mesh_like(obj: Any) -> bool:
     return obj.type in {"MESH", "CURVE", "FONT", "SURFACE", "META"}
+
+
+def rendered_objects(scene: Any) -> list[Any]:
+    """The objects of ``scene`` a render shows now: not hidden themselves (``hide_render``) and in a collection
+    whose every parent up to the scene's is shown in renders too."""
+    shown: set[int] = set()
+    pending = [scene.collection]
+    while pending:
+        collection = pending.pop()
+        if collection.as_pointer() in shown:
+            continue
+        shown.add(collection.as_pointer())
+        pending.extend(child for child in collection.children if not child.hide_render)
+    return [obj for obj in scene.objects if not obj.hide_render
+            and any(c.as_pointer() in shown for c in obj.users_collection)]
 
 
 def _with_children(objects: Iterable[Any]) -> list[Any]:
