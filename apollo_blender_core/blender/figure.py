@@ -1,16 +1,17 @@
 """Apply a planned figure to a replayed scene, show one of its panels, render them all.
 
-:func:`apply_figure_plan` takes the :class:`~apollo_blender_core.blender.replay_scene.ReplayResult` of the figure's replay
-and its :class:`~apollo_blender_core.planning.figure.model.FigurePlan`, and adds to the scene:
+:func:`apply_figure_plan` takes the :class:`~apollo_blender_core.blender.replay_scene.ReplayResult` of the
+figure's replay and its :class:`~apollo_blender_core.planning.figure.model.FigurePlan`, and adds to the scene:
 
 - the collection ``figure`` holding one collection per ghost, ``figure/ghost/<k>`` (``k``: the ghost's index in
   ``plan.ghosts``), of static mesh objects that **share the mesh datablocks** of the replayed robot (a copy costs
   objects, not geometry), each placed directly at its link's ``T_world_link`` (times the mesh's offset from its
-  link, identity for robots spawned by :class:`~apollo_blender_core.blender.robot_objects.ChainBlender`) and carrying the
-  custom properties ``apollo_robot``, ``apollo_link`` and ``apollo_time_s``. A ghost's colour and alpha live on its
-  objects (:mod:`.materials`): the robot's own colours when the ghost has none. A link that a later ghost shows at
-  the same pose in the same panels is hidden (:func:`~apollo_blender_core.planning.figure.overlap.covered_links`),
-  so static links are drawn once, in the latest colour, and never flicker between two copies;
+  link, identity for robots spawned by :class:`~apollo_blender_core.blender.robot_objects.ChainBlender`) and
+  carrying the custom properties ``apollo_robot``, ``apollo_link`` and ``apollo_time_s``. A ghost's colour and
+  alpha live on its objects (:mod:`.materials`): the robot's own colours when the ghost has none. A link that a
+  later ghost shows at the same pose in the same panels is hidden
+  (:func:`~apollo_blender_core.planning.figure.overlap.covered_links`), so static links are drawn once, in the
+  latest colour, and never flicker between two copies;
 - one camera per planned camera, ``figure/camera/<name>``;
 - the animated robots hidden (their collections hidden in renders and the viewport): only the ghosts show them;
 - on every object of the trail tracks the plan draws, ``apollo_trail = <frame>``; trail tracks it does not draw are
@@ -87,7 +88,8 @@ def apply_figure_plan(result: Any, plan: FigurePlan) -> FigureScene:
     and show its first panel.
 
     Args:
-        result: the :class:`~apollo_blender_core.blender.replay_scene.ReplayResult` of the replay the plan was made from.
+        result: the :class:`~apollo_blender_core.blender.replay_scene.ReplayResult` of the replay the plan was made
+            from.
         plan: from :func:`~apollo_blender_core.planning.figure.plan.plan_figure`.
 
     Raises:
@@ -186,7 +188,10 @@ def _add_camera(camera: FigureCamera, collection: Any) -> Any:
     data.lens = float(camera.lens_mm)
     obj = bpy.data.objects.new(name, data)
     collection.objects.link(obj)
-    place_camera(obj, camera.placement, orthographic=camera.orthographic)
+    place_camera(obj, camera.placement)
+    if camera.orthographic:  # the planned placement stands in front of everything already: only the projection
+        data.type = "ORTHO"
+        data.ortho_scale = float(camera.placement.ortho_scale)
     return obj
 
 

@@ -30,6 +30,8 @@ from apollo_blender_core.blender.replay_scene import apply_scene_plan  # noqa: E
 from apollo_blender_core.blender.robot_objects import LINK_PROPERTY, ROBOT_PROPERTY  # noqa: E402
 from apollo_blender_core.blender.scene import rendered_objects, save_blend  # noqa: E402
 from apollo_blender_core.errors import RenderError, ReplayError  # noqa: E402
+from apollo_blender_core.planning.figure.model import FigureOptions  # noqa: E402
+from apollo_blender_core.planning.figure.plan import plan_figure  # noqa: E402
 from apollo_blender_core.planning.replay_plan import ReplayOptions  # noqa: E402
 from apollo_blender_core.planning.scene_plan import plan_scene  # noqa: E402
 from apollo_blender_core.planning.trails import TRAIL_KIND, trail_frame  # noqa: E402
@@ -213,7 +215,10 @@ def test_views_have_a_camera_each_perspective_or_orthographic(mobile: Any) -> No
     assert iso.data.type == "PERSP" and iso.data.lens == pytest.approx(plan.cameras[0].lens_mm)
     assert top.data.type == "ORTHO"
     assert top.data.ortho_scale == pytest.approx(plan.cameras[1].placement.ortho_scale, rel=1e-6)
-    np.testing.assert_allclose(np.array(top.matrix_world)[:3, :3], plan.cameras[1].placement.rotation, atol=1e-6)
+    for obj, camera in ((iso, plan.cameras[0]), (top, plan.cameras[1])):  # placed exactly where planned
+        np.testing.assert_allclose(world(obj)[:3, :3], camera.placement.rotation, atol=1e-6)
+        np.testing.assert_allclose(world(obj)[:3, 3], camera.placement.location, atol=1e-5)
+        assert obj.data.clip_end == pytest.approx(camera.placement.clip_end, rel=1e-6)
     for n, name in enumerate(("figure/camera/iso", "figure/camera/top")):
         assert show_panel(result.scene, n).camera == name and result.scene.camera.name == name
         assert not figure.ghost_collections[0].hide_render
@@ -247,3 +252,45 @@ def test_bad_figures_and_panels_are_refused_with_a_clear_message(mobile: Any) ->
     apply_figure_plan(result, plan)
     with pytest.raises(RenderError, match=r"1 panels; panel 3 is outside 0\.\.0"):
         show_panel(result.scene, 3)
+
+
+@pytest.fixture(scope="module")
+def planned(session: Path, tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """The scene plan the figure command makes: the figure's default trails."""
+    return plan_scene(session, cache_dir=tmp_path_factory.mktemp("cache"), still=True, resolution=PANEL_PX,
+                      default_trails="figure")
+
+
+@pytest.mark.parametrize("options", [FigureOptions(width_in=1.0, dpi=100),
+                                     FigureOptions(strip_s=(0.0, 1.0, 2.0), width_in=2.0, dpi=100),
+                                     FigureOptions(views=("iso", "top"), at_s=(1.0,), width_in=2.0, dpi=100)],
+                         ids=["ghosts", "strip", "views"])
+def test_a_planned_figure_applies_poses_cameras_trails_and_panels(planned: Any, options: FigureOptions,
+                                                                 tmp_path: Path) -> None:
+    plan = plan_figure(planned, options)
+    result = apply_scene_plan(planned)
+    figure = apply_figure_plan(result, plan)
+    assert not figure.problems
+    for ghost, collection in zip(plan.ghosts, figure.ghost_collections, strict=True):
+        objects = ghost_objects(collection)
+        assert objects and all(o[TIME_PROPERTY] == pytest.approx(ghost.time_s) for o in objects)
+        for obj in objects:
+            np.testing.assert_allclose(world(obj), ghost.T_world_link[ghost.links.index(obj[LINK_PROPERTY])],
+                                       atol=1e-6)
+    assert sorted(figure.trail_objects) == sorted(plan.trails)
+    assert all(o["apollo_trail"] in plan.trails for objects in figure.trail_objects.values() for o in objects)
+    for camera in plan.cameras:
+        obj = figure.cameras[camera.name]
+        assert (obj.data.type == "ORTHO") is camera.orthographic
+        np.testing.assert_allclose(world(obj)[:3, 3], camera.placement.location, atol=1e-5)
+    cameras = set()
+    for index, panel in enumerate(plan.panels):
+        spec = show_panel(result.scene, index)
+        assert spec.frame == panel.frame == result.scene.frame_current and spec.label == panel.label
+        cameras.add(spec.camera)
+        shown = {c.name for c in figure.ghost_collections if not c.hide_render}
+        assert shown == {c.name for g, c in zip(plan.ghosts, figure.ghost_collections, strict=True)
+                         if index in g.panels}
+    assert len(cameras) == (len(plan.panels) if plan.kind == "views" else 1)
+    paths = render_panels(result.scene, tmp_path, quality="draft")
+    assert [png(p).shape[1::-1] for p in paths] == [plan.layout.panel_px] * len(plan.panels)

@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 
 from apollo_blender_core.planning.figure.model import FigureCamera, FigurePlan, Ghost, PageLayout, Panel
-from apollo_blender_core.planning.picture import LENS_MM, SENSOR_MM, plan_picture_camera
-from apollo_blender_core.planning.scene_geometry import frame_points, lens_tangents, view_direction
+from apollo_blender_core.planning.picture import LENS_MM, plan_picture_camera
+from apollo_blender_core.planning.scene_geometry import frame_points_orthographic, view_direction
 
 EARLY = np.array([0.1, 0.35, 0.95, 1.0])
 LATE = np.array([0.95, 0.3, 0.1, 1.0])
@@ -64,8 +64,8 @@ def ghost_points(scene_plan: Any, ghosts: Sequence[Ghost]) -> np.ndarray:
 def figure_camera(name: str, points: np.ndarray, panel_px: tuple[int, int], *, orthographic: bool = False,
                   azimuth_deg: float = -50.0, elevation_deg: float = 22.0) -> FigureCamera:
     if orthographic:
-        tx, ty = lens_tangents(LENS_MM, SENSOR_MM, *panel_px)
-        placement = frame_points(points, view_direction(azimuth_deg, elevation_deg), tan_half_x=tx, tan_half_y=ty)
+        placement = frame_points_orthographic(points, view_direction(azimuth_deg, elevation_deg),
+                                              aspect=panel_px[0] / panel_px[1])
     else:
         placement = plan_picture_camera(points, panel_px, azimuth_deg=azimuth_deg,
                                         elevation_deg=elevation_deg).placement
