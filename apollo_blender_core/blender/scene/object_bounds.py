@@ -1,5 +1,6 @@
 """Where the objects of a Blender scene are: the objects a render shows, the world bounding-box corners of chosen
-objects over frames, and the centre, size and lowest point of a subject (what the camera, the lights and the ground are fitted to).
+objects over frames, and the centre, size and lowest point of a subject (what the camera, the lights and the ground
+are fitted to).
 """
 
 from __future__ import annotations
