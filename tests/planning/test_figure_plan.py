@@ -15,7 +15,7 @@ from support.drive_session import write_drive
 from support.robots import ARM_URDF
 from support.ros_messages import S, T, cdr, joint_state
 
-from apollo_blender_core.errors import FigureError, OptionError
+from apollo_blender_core.errors import FigureError, OptionError, URDFError
 from apollo_blender_core.model.colors import color_map_linear, srgb_to_linear
 from apollo_blender_core.planning.displays.trajectories import EARLY_COLOR, LATE_COLOR
 from apollo_blender_core.planning.figure.model import FigureOptions
@@ -341,3 +341,34 @@ def test_a_log_without_a_robot_makes_panels_of_its_displays_and_trail(tmp_path: 
     with pytest.raises(FigureError, match="nothing to frame"):
         plan_figure(plan_scene(tmp_path / "drive.mcap", cache_dir=tmp_path / "cache", camera="none", look="none",
                                trails=[]), FigureOptions())
+
+
+def test_the_demo_ur5es_default_figure_has_its_tool_trail_and_exact_ghosts(tmp_path: Path) -> None:
+    demo = pytest.importorskip("apollo_blender_ros.demo.demo_robot")
+    try:
+        description = demo.demo_robot_description()
+    except URDFError as error:  # airo-models (the demo robot's package) is not installed here
+        pytest.skip(str(error))
+    path = tmp_path / "ur5e.mcap"
+    seconds = np.linspace(0.0, 4.0, 81)
+    positions = demo.demo_joint_positions(seconds)
+    with SessionWriter(path) as writer:
+        rd = writer.add_topic("/robot_description", "std_msgs/msg/String", qos={"durability": "transient_local"})
+        writer.write(rd, cdr(T["std_msgs/msg/String"](data=description), "std_msgs/msg/String"), T0)
+        js = writer.add_topic("/joint_states", "sensor_msgs/msg/JointState")
+        for t, q in zip(seconds, positions, strict=True):
+            ns = T0 + round(t * S)
+            writer.write(js, joint_state(ns, list(demo.DEMO_JOINT_NAMES), list(q)), ns)
+    plan = plan_scene(path, cache_dir=tmp_path / "cache", still=True, default_trails="figure")
+    figure = plan_figure(plan, FigureOptions())
+    assert figure.trails == ("tool0",) and "trail of the tool link tool0" in figure.notes[0]
+    assert [g.time_s for g in figure.ghosts] == pytest.approx([0.0, 0.8, 1.6, 2.4, 3.2, 4.0])
+    robot = load_robot(description)
+    for ghost in figure.ghosts:  # the session's joint values at a sample time: no interpolation in between
+        q = robot.zero_configuration()
+        sample = int(np.argmin(np.abs(seconds - ghost.time_s)))
+        for name, value in zip(demo.DEMO_JOINT_NAMES, positions[sample], strict=True):
+            q[robot.dof_index(name)] = value
+        expected = robot.fk(q)[[robot.link_index(link) for link in ghost.links]]
+        np.testing.assert_allclose(ghost.T_world_link, expected, atol=1e-6)
+    assert figure.ghosts[-1].links == robot.link_names and figure.ghosts[0].alpha == 1.0
