@@ -7,7 +7,9 @@ The Dask worker that started it (``apollo_blender_core.render_farm.worker``) sen
 - ``("describe", job)``: open the job's scene, set its engine up (for Workbench and EEVEE that is a tiny render,
   so a machine without OpenGL fails here, before any frame) and answer what it holds;
 - ``("render", job, frame, path)``: render one frame to the PNG ``path`` (written as ``.<name>.part.png`` and
-  moved into place, so no reader sees half a file); answers ``{"seconds", "device"}``.
+  moved into place, so no reader sees half a file); answers ``{"seconds", "device"}``;
+- ``("panel", job, index, path)``: the same for panel ``index`` of a figure scene (``blender.figure.show_panel``
+  chooses its frame, camera and ghosts).
 
 Each answer is ``("ok", value)`` or ``("error", message)``. The scene stays open across requests and is reopened
 only for another scene (by content digest); the render settings are applied again only when the job's change.
@@ -77,9 +79,26 @@ def render_to(job: dict[str, Any], frame: int, path: str) -> dict[str, Any]:
         RenderError: Blender could not render or write the frame.
     """
     scene = _open_scene(job)
+    return _render_configured(scene, job, frame, Path(path))
+
+
+def render_panel_to(job: dict[str, Any], index: int, path: str) -> dict[str, Any]:
+    """Render panel ``index`` of the job's figure scene to the PNG ``path``: its frame, camera and ghosts as
+    :func:`apollo_blender_core.blender.figure.show_panel` sets them; answers as :func:`render_to`.
+
+    Raises:
+        RenderError: the scene holds no figure, or no such panel; Blender could not render or write it.
+    """
+    from apollo_blender_core.blender.figure import show_panel
+
+    scene = _open_scene(job)
+    show_panel(scene, index)
+    return _render_configured(scene, job, scene.frame_current, Path(path))
+
+
+def _render_configured(scene: Any, job: dict[str, Any], frame: int, final: Path) -> dict[str, Any]:
     device = _configure(scene, job)
     started = time.perf_counter()
-    final = Path(path)
     part = partial_path(final)
     try:
         render_frame(scene, frame, part)
@@ -197,7 +216,8 @@ def _find_device(requested: str) -> str:
                       f"{', '.join(b for b in offered if b != 'NONE') or 'no GPU backend'}); use --device auto or cpu")
 
 
-REQUESTS: dict[str, Callable[..., dict[str, Any]]] = {"describe": describe_scene, "render": render_to}
+REQUESTS: dict[str, Callable[..., dict[str, Any]]] = {"describe": describe_scene, "render": render_to,
+                                                      "panel": render_panel_to}
 
 
 def serve(requests: Connection, answers: Connection) -> None:

@@ -26,6 +26,7 @@ SUBCOMMAND_MODULES = (
     "apollo_blender_core.cli.urdd",
     "apollo_blender_core.cli.session",
     "apollo_blender_core.cli.replay",
+    "apollo_blender_core.cli.figure",
     "apollo_blender_core.cli.addon_build",
     "apollo_blender_core.cli.render",
 )

@@ -7,6 +7,7 @@ the command, so ``--help`` stays fast and works without them.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import re
 import sys
@@ -59,15 +60,21 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?\d*:-?\d*$")
 
 
-def add_farm_arguments(parser: argparse.ArgumentParser) -> None:
+def add_farm_arguments(parser: argparse.ArgumentParser, *, panels: bool = False) -> None:
     """Where and how the frames are rendered: ``--workers``/``--scheduler``, ``--chunk``, ``--device``,
-    ``--threads``, ``--ship`` (shared by ``render`` and ``replay --render``)."""
+    ``--threads``, ``--ship`` (shared by ``render``, ``replay --render`` and, with ``panels``, ``figure``, whose
+    tasks are its panels: no ``--chunk``)."""
     where = parser.add_mutually_exclusive_group()
-    WORKERS.add(where, note="here the workers of an embedded Dask cluster on this machine, each with a Blender "
-                            "process; it starts one and adds the others only when the job's frames pay for their "
-                            "start-up")
+    if panels:
+        WORKERS.add(where, note="here the workers of an embedded Dask cluster on this machine, each with a Blender "
+                                "process, one per panel up to N; without it the panels render in this process")
+    else:
+        WORKERS.add(where, note="here the workers of an embedded Dask cluster on this machine, each with a Blender "
+                                "process; it starts one and adds the others only when the job's frames pay for "
+                                "their start-up")
     SCHEDULER.add(where)
-    parser.add_argument("--chunk", type=int, metavar="K", help="frames per task (default: ~4 tasks per worker)")
+    if not panels:
+        parser.add_argument("--chunk", type=int, metavar="K", help="frames per task (default: ~4 tasks per worker)")
     parser.add_argument("--device", choices=DEVICES, default="cpu",
                         help="Cycles device; auto takes a GPU where Blender finds one (default: cpu)")
     parser.add_argument("--threads", type=int, metavar="N",
@@ -81,7 +88,7 @@ def settings_from_args(args: argparse.Namespace) -> RenderSettings:
     """The :class:`RenderSettings` of parsed ``render`` arguments (checks them)."""
     from apollo_blender_core.render_farm import RenderSettings
 
-    if args.chunk is not None and args.chunk < 1:
+    if getattr(args, "chunk", None) is not None and args.chunk < 1:
         raise RenderError(f"--chunk must be >= 1, got {args.chunk}")
     threads = args.threads
     quality = quality_of(args)
@@ -159,6 +166,34 @@ def render_replay_on_farm(args: argparse.Namespace, save: Callable[[Path], objec
         save(blend)
     try:
         return render_on_farm(args, blend, out, settings, frames or (None, None))
+    finally:
+        if not args.output:
+            blend.unlink(missing_ok=True)
+
+
+def render_figure_on_farm(args: argparse.Namespace, save: Callable[[Path], object], out_dir: Path,
+                          resolution: tuple[int, int], count: int) -> list[Path]:
+    """``figure --workers N | --scheduler ADDRESS``: the figure's scene (``-o``, else a hidden .blend beside the
+    figure, removed afterwards) rendered as one task per panel (``render_farm.panels``) into ``out_dir``; returns
+    the panels' PNGs in order. The embedded cluster starts a worker per panel, up to ``--workers``."""
+    from apollo_blender_core.render_farm import dashboard_link, farm_client
+    from apollo_blender_core.render_farm.cluster import quiet_dask_logs
+    from apollo_blender_core.render_farm.panels import render_panels_on_farm
+
+    settings = dataclasses.replace(settings_from_args(args), resolution=resolution)
+    figure = Path(args.render)
+    blend = Path(args.output) if args.output else figure.with_name(f".{figure.stem}.figure.blend")
+    if not args.output:  # -o is saved already
+        save(blend)
+    workers = None if args.workers is None else min(args.workers, count)
+    try:
+        with quiet_dask_logs(), farm_client(workers, args.scheduler, blender_threads=settings.threads,
+                                            lazy=False) as client:
+            link = dashboard_link(client)
+            print(f"dask dashboard: {link}" if link else "dask dashboard: none (install bokeh for one)",
+                  file=sys.stderr)
+            return render_panels_on_farm(client, blend, count, out_dir, settings, ship=args.ship,
+                                         progress=not args.quiet)
     finally:
         if not args.output:
             blend.unlink(missing_ok=True)

@@ -89,11 +89,11 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-?[\d.]*:-?[\d.]*$")
 
 
-def add_scene_arguments(p: argparse.ArgumentParser, *, trail_default: str) -> None:
+def add_scene_arguments(p: argparse.ArgumentParser, *, trail_default: str, panels: bool = False) -> None:
     """What the replayed scene is made of, as ``replay`` and ``figure`` take it: the look and ground, frames per
     second, fixed frame, trails, the robot source and its URDD, what is printed, the render quality, the world
-    displays and the farm (read them with :func:`scene_plan_arguments`, :func:`quality_of` and
-    :func:`display_choice`)."""
+    displays and the farm, whose tasks are frames, or a figure's ``panels`` (read them with
+    :func:`scene_plan_arguments`, :func:`quality_of` and :func:`display_choice`)."""
     p.add_argument("--look", default="studio", choices=("studio", "soft", "sun", "flat", "none"),
                    help="lighting preset; studio also adds a ground plane (default: studio)")
     ground = p.add_mutually_exclusive_group()
@@ -119,7 +119,7 @@ def add_scene_arguments(p: argparse.ArgumentParser, *, trail_default: str) -> No
     JSON.add(p)
     add_quality_arguments(p)  # --quality draft|preview|final, --engine, --samples, --resolution
     add_display_arguments(p)
-    add_farm_arguments(p)  # --workers/--scheduler: render on a Dask cluster (docs/render.md)
+    add_farm_arguments(p, panels=panels)  # --workers/--scheduler: render on a Dask cluster (docs/render.md)
 
 
 def scene_plan_arguments(args: argparse.Namespace, *, camera: str) -> ScenePlanning:

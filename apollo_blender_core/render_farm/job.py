@@ -158,16 +158,12 @@ def render_scene(
         raise RenderError(f"cannot create the frames folder {frames_dir}: {exc.strerror}") from None
     digest = scene_digest(scene)
     job_id = uuid.uuid4().hex[:12]
-    job = {"scene": str(scene), "digest": digest, "engine": settings.engine,
-           "samples": settings.samples, "resolution": list(settings.resolution), "device": settings.device,
-           "quality": settings.quality, "threads": settings.threads, "frames_dir": None if ship else str(frames_dir),
-           "queue": f"apollo-frames-{job_id}", "done": f"apollo-done-{job_id}", "share_cores": None}
+    job = farm_job(client, scene, digest, settings, job_id)
+    job.update(frames_dir=None if ship else str(frames_dir), queue=f"apollo-frames-{job_id}",
+               done=f"apollo-done-{job_id}")
     cluster = getattr(client, "cluster", None)
     embedded = cluster if isinstance(cluster, FarmCluster) else None
-    if embedded is not None and settings.threads is None:
-        job["share_cores"] = os.cpu_count() or 1  # each chunk: this machine's cores over the workers running
-    client.register_plugin(tasks.BlenderWorker(settings.threads))  # kept where a cluster has it already
-    scene_bytes = client.submit(tasks.held_bytes, scene.read_bytes(), key=f"scene-{job_id}") if ship else None
+    scene_bytes = ship_scene(client, scene, job_id) if ship else None
     describe = client.submit(tasks.describe_scene, job, scene_bytes, key=f"describe-{job_id}")
     described = describe.result()
     start_s = described.pop("start_s", None)
@@ -199,6 +195,30 @@ def render_scene(
         result.video = None
     result.elapsed_s = time.perf_counter() - started
     return result
+
+
+def farm_job(client: DaskClient, scene: Path, digest: str, settings: RenderSettings, job_id: str) -> dict[str, Any]:
+    """The job dict the tasks of ``render_farm.worker`` take (the scene, its digest, how to render), once the
+    cluster's workers have their render processes (the plugin is registered; a cluster keeps the one it has)."""
+    from apollo_blender_core.render_farm import worker as tasks
+    from apollo_blender_core.render_farm.local import FarmCluster
+
+    job: dict[str, Any] = {"scene": str(scene), "digest": digest, "engine": settings.engine,
+                           "samples": settings.samples, "resolution": list(settings.resolution),
+                           "device": settings.device, "quality": settings.quality, "threads": settings.threads,
+                           "frames_dir": None, "share_cores": None, "job": job_id}
+    if isinstance(getattr(client, "cluster", None), FarmCluster) and settings.threads is None:
+        job["share_cores"] = os.cpu_count() or 1  # each task: this machine's cores over the workers running
+    client.register_plugin(tasks.BlenderWorker(settings.threads))
+    return job
+
+
+def ship_scene(client: DaskClient, scene: Path, job_id: str) -> Any:
+    """The scene's bytes as the result of a small task (for workers without a shared disk): Dask recomputes it
+    when the worker holding it dies, unlike scattered data."""
+    from apollo_blender_core.render_farm import worker as tasks
+
+    return client.submit(tasks.held_bytes, scene.read_bytes(), key=f"scene-{job_id}")
 
 
 class _Run:
@@ -293,12 +313,13 @@ def _take_message(message: dict[str, Any], result: FarmResult, finished: set[int
         return report
     png = message.get("png")
     if png is not None:
-        _write_atomically(result.frames_dir / message["name"], png)
+        write_atomically(result.frames_dir / message["name"], png)
     result.rendered[frame] = report
     return report
 
 
-def _write_atomically(path: Path, data: bytes) -> None:
+def write_atomically(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` in one step (a partial file moved into place: no reader sees half of it)."""
     part = path.with_name(f".{path.name}.{os.getpid()}.part")
     part.write_bytes(data)
     os.replace(part, path)

@@ -101,8 +101,6 @@ def render_chunk(job: dict[str, Any], scene_bytes: bytes | None, frames: list[tu
     gets :data:`ATTEMPTS` tries; a frame that fails them all is reported with Blender's error.
     """
     job = _local_job(job, scene_bytes)
-    if job.get("share_cores"):
-        job["threads"] = max(1, job["share_cores"] // max(1, len(get_client().nthreads())))
     queue = Queue(job["queue"])
     try:
         done = set(Variable(job["done"]).get(timeout=DONE_WAIT_S))
@@ -129,12 +127,28 @@ def render_chunk(job: dict[str, Any], scene_bytes: bytes | None, frames: list[tu
     return rendered
 
 
-def _render_with_retries(blender: BlenderProcess, job: dict[str, Any], frame: int, path: Path) -> dict[str, Any]:
-    """Render ``frame`` to ``path`` in up to :data:`ATTEMPTS` tries; the message fields of the outcome."""
+def render_panel(job: dict[str, Any], scene_bytes: bytes | None, index: int, name: str) -> dict[str, Any]:
+    """Render panel ``index`` of the job's figure scene (``apollo_blender_core.blender.figure.show_panel`` picks
+    its frame, camera and ghosts); ``{"error": None or Blender's error, "png": its bytes, "seconds", "device",
+    "pid", "worker"}``. The panel gets :data:`ATTEMPTS` tries."""
+    job = _local_job(job, scene_bytes)
+    blender = _blender()
+    with tempfile.TemporaryDirectory(prefix="apollo_panel_") as folder:
+        path = Path(folder) / name
+        outcome = _render_with_retries(blender, job, index, path, request="panel")
+        if outcome["error"] is None:
+            outcome["png"] = path.read_bytes()
+    return {**outcome, "worker": job["worker"]}
+
+
+def _render_with_retries(blender: BlenderProcess, job: dict[str, Any], frame: int, path: Path,
+                         request: str = "render") -> dict[str, Any]:
+    """Render ``frame`` (a panel's index for ``request="panel"``) to ``path`` in up to :data:`ATTEMPTS` tries;
+    the message fields of the outcome."""
     error = None
     for _ in range(ATTEMPTS):
         try:
-            answer = blender.call("render", job, frame, str(path))
+            answer = blender.call(request, job, frame, str(path))
         except RenderError as exc:  # BlenderExitedError too: the next try starts a new render process
             error = str(exc)
             continue
@@ -146,6 +160,8 @@ def _local_job(job: dict[str, Any], scene_bytes: bytes | None) -> dict[str, Any]
     """The job as this worker's render process needs it: the scene's local path (a shipped scene is written
     once per machine, named by its digest) and the worker's address for messages."""
     local = {**job, "worker": get_worker().address}
+    if job.get("share_cores"):  # this machine's cores over the workers running
+        local["threads"] = max(1, job["share_cores"] // max(1, len(get_client().nthreads())))
     if scene_bytes is not None:
         local["scene"] = str(_local_copy(job["digest"], scene_bytes))
     return local

@@ -253,7 +253,7 @@ def test_a_switch_reads_both_ways_in_every_command() -> None:
     from apollo_blender_core.cli.options import DECOMPOSITION
 
     on = _parse_through(DECOMPOSITION, None)
-    assert set(on) == {"urdd build", "replay"} and set(on.values()) == {True}
+    assert set(on) == {"urdd build", "replay", "figure"} and set(on.values()) == {True}
     for path, command in _commands_with(DECOMPOSITION):
         action = next(a for a in command._actions if getattr(a, OPTION_ATTRIBUTE, None) is DECOMPOSITION)
         args = full_parser().parse_args([*path, *_filled(command, action), "--no-decomposition"])
@@ -267,3 +267,38 @@ def test_live_checks_its_output_as_replay_does(tmp_path: Path, capsys: pytest.Ca
         assert main([*command, "-o", str(tmp_path / "x.txt")]) == 1
         errors.append(capsys.readouterr().err)
     assert errors == [f"error: -o {tmp_path / 'x.txt'}: must end in .blend\n"] * 2
+
+
+REPLAY_ONLY = {"--camera", "--start", "--end", "--speed", "--frames", "--chunk"}  # a figure plans its own
+
+
+def test_figure_takes_replays_options_as_replay_reads_them() -> None:
+    parser = full_parser()
+    subparsers = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+
+    def actions(name: str) -> dict[str, argparse.Action]:
+        return {flag: action for action in subparsers.choices[name]._actions for flag in action.option_strings}
+
+    replay, figure = actions("replay"), actions("figure")
+    assert set(replay) - set(figure) == REPLAY_ONLY
+    own_help = {"-h", "--help", "-o", "--output", "--render", "--legend", "--no-legend", "--trail", "--workers"}
+    for flag in set(replay) - REPLAY_ONLY - own_help:  # the same option, its help only saying what differs
+        one, other = replay[flag], figure[flag]
+        assert (one.help, one.type, one.default, one.choices) == (other.help, other.type, other.default,
+                                                                  other.choices), flag
+
+
+def test_trails_and_legends_read_the_same_in_replay_and_figure() -> None:
+    from apollo_blender_core.cli.options import LEGEND, NO_TRAIL, TRAIL
+
+    assert _parse_through(TRAIL, "tool0") == {"replay": ["tool0"], "figure": ["tool0"]}
+    assert _parse_through(NO_TRAIL, None) == {"replay": [], "figure": []}
+    assert _parse_through(LEGEND, None) == {"replay": True, "figure": True}
+    defaults, off = {}, {}
+    for path, command in _commands_with(LEGEND):
+        legend = next(a for a in command._actions if getattr(a, OPTION_ATTRIBUTE, None) is LEGEND)
+        argv = [*path, *_filled(command, legend)]
+        defaults[" ".join(path)] = full_parser().parse_args(argv).legend
+        off[" ".join(path)] = full_parser().parse_args([*argv, "--no-legend"]).legend
+    assert defaults == {"replay": False, "figure": True}  # a figure's legend is on unless --no-legend
+    assert off == {"replay": False, "figure": False}
