@@ -247,7 +247,7 @@ def run_figure(args: argparse.Namespace) -> int:
     figure = figure_options(args)
 
     from apollo_blender_core.planning.figure.plan import figure_span, plan_figure
-    from apollo_blender_core.planning.replay import ReplayOptions
+    from apollo_blender_core.planning.replay_plan import ReplayOptions
 
     png = check_output_path(args.render, suffixes=(".png",), option="--render")
     pdf = png.with_suffix(".pdf")
@@ -262,7 +262,7 @@ def run_figure(args: argparse.Namespace) -> int:
     source = check_input(args.input)
 
     from apollo_blender_core.blender.figure import apply_figure_plan, render_panels
-    from apollo_blender_core.blender.replay import apply_scene_plan
+    from apollo_blender_core.blender.replay_scene import apply_scene_plan
     from apollo_blender_core.planning.figure.page import compose_page
     from apollo_blender_core.planning.scene_plan import plan_scene
 
