@@ -150,17 +150,9 @@ def _instants(flag: str) -> Any:
 
 
 def _gradient(text: str) -> tuple[str, str]:
-    from apollo_blender_core.model.colors import parse_color
+    from apollo_blender_core.planning.figure.plan import parse_gradient  # numpy and the planning: not for --help
 
-    low, sep, high = text.partition(":")
-    if not sep or not low.strip() or not high.strip():
-        raise OptionError(f"--gradient takes two colours A:B, e.g. 1f5fd6:f04d1a; got {text!r}")
-    for color in (low, high):
-        try:
-            parse_color(color)
-        except ValueError as exc:
-            raise OptionError(f"--gradient {text}: {exc}") from None
-    return low.strip(), high.strip()
+    return parse_gradient(text)
 
 
 def _regex(text: str) -> str:
@@ -246,6 +238,7 @@ def run_figure(args: argparse.Namespace) -> int:
     """The ``figure`` command: returns the exit code."""
     figure = figure_options(args)
 
+    from apollo_blender_core.planning.figure.page import check_page_libraries
     from apollo_blender_core.planning.figure.plan import figure_span, plan_figure
     from apollo_blender_core.planning.replay_plan import ReplayOptions
 
@@ -255,10 +248,12 @@ def run_figure(args: argparse.Namespace) -> int:
     if args.output:
         check_output_path(args.output, suffixes=(".blend",))
     quality = quality_of(args)
+    check_page_libraries()
     panel_px = panel_resolution(figure)
     start_s, end_s = figure_span(figure)
     options = ReplayOptions(fps=args.fps, start_s=start_s, end_s=end_s, fixed_frame=args.fixed_frame)
     scene_arguments = scene_plan_arguments(args, camera="auto")
+    scene_arguments["default_trails"] = "figure"  # the tool of an arm, the base of a mobile robot
     source = check_input(args.input)
 
     from apollo_blender_core.blender.figure import apply_figure_plan, render_panels
@@ -271,8 +266,7 @@ def run_figure(args: argparse.Namespace) -> int:
     held = contextlib.ExitStack()
     held.enter_context(stdout_on_stderr(args.json))  # Blender's own lines stay off a --json summary
     try:
-        plan = plan_scene(source, options, stage=stages.start, still=True, resolution=panel_px,
-                          default_trails="figure", **scene_arguments)
+        plan = plan_scene(source, options, stage=stages.start, still=True, resolution=panel_px, **scene_arguments)
         stages.start("figure")
         figure_plan = plan_figure(plan, figure)
         result = apply_scene_plan(plan, stage=stages.start)
@@ -304,9 +298,10 @@ def figure_summary(args: argparse.Namespace, source: Path, png: Path, pdf: Path,
     """What ``figure --json`` prints: the files, the page, the panels, the instants, trails and legend."""
     layout = figure_plan.layout
     return {
-        "input": str(source), "figure": str(png), "pdf": str(pdf), "scene": args.output, "kind": figure_plan.kind,
+        "input": str(source), "figure": str(png), "pdf": str(pdf), "scene": args.output,
+        "summary": result.summary().splitlines(), "kind": figure_plan.kind,
         "size_px": list(layout.size_px), "panel_px": list(layout.panel_px), "columns": layout.columns,
-        "rows": layout.rows, "dpi": layout.dpi, "width_in": layout.size_px[0] / layout.dpi,
+        "rows": layout.rows, "margin_px": layout.margin_px, "gutter_px": layout.gutter_px, "dpi": layout.dpi, "width_in": layout.size_px[0] / layout.dpi,
         "panels": [{"time_s": p.time_s, "frame": p.frame, "camera": p.camera, "label": p.label,
                     "caption": p.caption} for p in figure_plan.panels],
         "instants_s": sorted({g.time_s for g in figure_plan.ghosts}), "ghosts": len(figure_plan.ghosts),
@@ -324,6 +319,7 @@ def report(args: argparse.Namespace, source: Path, png: Path, pdf: Path, plan: A
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0
+    print(result.summary())
     instants = ", ".join(f"{t:.2f}" for t in summary["instants_s"])
     kind = {"ghosts": f"{len(summary['instants_s'])} instant(s)", "strip": f"a strip of {len(figure_plan.panels)}",
             "views": f"{len(figure_plan.panels)} views"}.get(figure_plan.kind, figure_plan.kind)
