@@ -222,8 +222,9 @@ def figure_span(options: FigureOptions, fps: float) -> tuple[float | None, float
 
 
 def panel_resolution(options: FigureOptions) -> tuple[int, int]:
-    """The pixels each panel of the figure renders at (the page's width and dpi over its columns), known before the
-    replay is read: display sizes given in pixels are counted in them."""
+    """The pixels each panel of the figure renders at (the page's width and dpi over its columns), as far as they
+    are known before the replay is read: display sizes given in pixels are counted in them. The plan makes a ghost
+    or strip panel as tall as what it frames needs."""
     from apollo_blender_core.planning.figure.layout import plan_page
     from apollo_blender_core.planning.figure.plan import PANEL_ASPECT, default_columns, figure_kind
 
@@ -237,6 +238,8 @@ def panel_resolution(options: FigureOptions) -> tuple[int, int]:
 def run_figure(args: argparse.Namespace) -> int:
     """The ``figure`` command: returns the exit code."""
     figure = figure_options(args)
+    if args.resolution is not None:
+        raise OptionError("the figure's panels render at the page's pixels: set --width and --dpi, not --resolution")
 
     from apollo_blender_core.planning.figure.page import check_page_libraries
     from apollo_blender_core.planning.figure.plan import figure_span, plan_figure
@@ -247,6 +250,7 @@ def run_figure(args: argparse.Namespace) -> int:
     check_output_path(pdf, suffixes=(".pdf",), option="--render")
     if args.output:
         check_output_path(args.output, suffixes=(".blend",))
+    source = check_input(args.input)
     quality = quality_of(args)
     check_page_libraries()
     panel_px = panel_resolution(figure)
@@ -254,7 +258,6 @@ def run_figure(args: argparse.Namespace) -> int:
     options = ReplayOptions(fps=args.fps, start_s=start_s, end_s=end_s, fixed_frame=args.fixed_frame)
     scene_arguments = scene_plan_arguments(args, camera="auto")
     scene_arguments["default_trails"] = "figure"  # the tool of an arm, the base of a mobile robot
-    source = check_input(args.input)
 
     from apollo_blender_core.blender.figure import apply_figure_plan, render_panels
     from apollo_blender_core.blender.replay_scene import apply_scene_plan
@@ -269,6 +272,7 @@ def run_figure(args: argparse.Namespace) -> int:
         plan = plan_scene(source, options, stage=stages.start, still=True, resolution=panel_px, **scene_arguments)
         stages.start("figure")
         figure_plan = plan_figure(plan, figure)
+        panel_px = figure_plan.layout.panel_px  # as wide as planned; as tall as what the panels frame
         result = apply_scene_plan(plan, stage=stages.start)
         stages.start("ghosts")
         figure_scene = apply_figure_plan(result, figure_plan)
@@ -301,7 +305,8 @@ def figure_summary(args: argparse.Namespace, source: Path, png: Path, pdf: Path,
         "input": str(source), "figure": str(png), "pdf": str(pdf), "scene": args.output,
         "summary": result.summary().splitlines(), "kind": figure_plan.kind,
         "size_px": list(layout.size_px), "panel_px": list(layout.panel_px), "columns": layout.columns,
-        "rows": layout.rows, "margin_px": layout.margin_px, "gutter_px": layout.gutter_px, "dpi": layout.dpi, "width_in": layout.size_px[0] / layout.dpi,
+        "rows": layout.rows, "margin_px": layout.margin_px, "gutter_px": layout.gutter_px, "dpi": layout.dpi,
+        "width_in": layout.size_px[0] / layout.dpi,
         "panels": [{"time_s": p.time_s, "frame": p.frame, "camera": p.camera, "label": p.label,
                     "caption": p.caption} for p in figure_plan.panels],
         "instants_s": sorted({g.time_s for g in figure_plan.ghosts}), "ghosts": len(figure_plan.ghosts),

@@ -18,10 +18,10 @@ pytest.importorskip("bpy", reason="the figure renders with Blender's bpy module"
 pytest.importorskip("PIL", reason="the figure's page needs the figures extra (Pillow)")
 pytest.importorskip("reportlab", reason="the figure's PDF needs the figures extra (reportlab)")
 
-from support.arm_session import SECONDS, write_arm_session  # noqa: E402
+from support.arm_session import SECONDS, write_arm_session
 
-from apollo_blender_core.cli import main  # noqa: E402
-from apollo_blender_core.planning.figure.model import DEFAULT_GHOSTS  # noqa: E402
+from apollo_blender_core.cli import main
+from apollo_blender_core.planning.figure.model import DEFAULT_GHOSTS
 
 pytestmark = pytest.mark.slow
 SMALL = ["--width", "2in", "--dpi", "100", "--quiet"]  # 200 px wide pages, Workbench (the preview quality)
@@ -81,10 +81,10 @@ def test_the_default_figure_is_six_ghosts_the_tools_trail_and_the_legend(
 def test_the_page_is_a_png_and_a_pdf_of_the_same_size(default_figure: tuple[Path, dict[str, Any]]) -> None:
     folder, summary = default_figure
     png, pdf = folder / "fig.png", folder / "fig.pdf"
-    assert summary["figure"] == str(png) and summary["pdf"] == str(pdf) and summary["scene"] == str(folder / "fig.blend")
+    assert (summary["figure"], summary["pdf"], summary["scene"]) == (str(png), str(pdf), str(folder / "fig.blend"))
     width, height = summary["size_px"]
     assert page_pixels(png).shape == (height, width, 3)
-    assert width == round(2 * 100)  # --width 2in at --dpi 100
+    assert width == 2 * 100  # --width 2in at --dpi 100
     box = re.search(rb"/MediaBox\s*\[\s*0\s+0\s+([\d.]+)\s+([\d.]+)\s*\]", pdf.read_bytes())
     assert box is not None and pdf.read_bytes().startswith(b"%PDF")
     assert (float(box.group(1)), float(box.group(2))) == pytest.approx((width / 100 * 72, height / 100 * 72), abs=0.5)

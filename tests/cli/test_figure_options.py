@@ -55,6 +55,7 @@ def test_every_figure_option_reaches_the_figure_options() -> None:
     (["--labels", "a"], "--labels captions the panels of --strip or --views; give one of them"),
     (["--width", "wide"], "the width must be a length such as 3.5in"),
     (["--dpi", "0"], "--dpi takes a whole number of at least 1, got '0'"),
+    (["--resolution", "640x480"], "the figure's panels render at the page's pixels: set --width and --dpi"),
 ], ids=lambda v: v[0] if isinstance(v, list) else None)
 def test_a_bad_figure_option_is_one_error_line(argv: list[str], error: str, tmp_path: Path,
                                                capsys: pytest.CaptureFixture[str]) -> None:

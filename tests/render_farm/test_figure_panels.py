@@ -12,12 +12,12 @@ pytest.importorskip("distributed", reason="needs the render extra (dask[distribu
 pytest.importorskip("bpy", reason="the figure's scene and the farm's workers need Blender's bpy module")
 pytest.importorskip("PIL", reason="the panels are compared with Pillow")
 
-from support.arm_session import write_arm_session  # noqa: E402
+from support.arm_session import write_arm_session
 
-from apollo_blender_core.errors import RenderError  # noqa: E402
-from apollo_blender_core.render_farm import RenderSettings, farm_client  # noqa: E402
-from apollo_blender_core.render_farm.cluster import quiet_dask_logs  # noqa: E402
-from apollo_blender_core.render_farm.panels import panel_name, render_panels_on_farm  # noqa: E402
+from apollo_blender_core.errors import RenderError
+from apollo_blender_core.render_farm import RenderSettings, farm_client
+from apollo_blender_core.render_farm.cluster import quiet_dask_logs
+from apollo_blender_core.render_farm.panels import panel_name, render_panels_on_farm
 
 pytestmark = pytest.mark.slow
 STRIP_S = (0.0, 1.0, 2.0)
