@@ -174,10 +174,10 @@ def snap_instants(seconds: Sequence[float], times_s: FloatArray, option: str) ->
     if outside.size:
         raise OptionError(f"{option} {outside[0]:g} s is outside the figure's span {_span_text(times_s)} (seconds "
                           "from the start of the run); give instants within it, or widen the span with --from/--to")
-    right = np.clip(np.searchsorted(times_s, t), 1, max(times_s.size - 1, 1))
-    left = right - 1
-    nearer_left = np.abs(t - times_s[left]) <= np.abs(times_s[np.minimum(right, times_s.size - 1)] - t)
-    index: NDArray[np.int64] = np.where(nearer_left, left, np.minimum(right, times_s.size - 1)).astype(np.int64)
+    right = np.minimum(np.searchsorted(times_s, t), times_s.size - 1)  # the first frame at or after each instant
+    left = np.maximum(right - 1, 0)
+    nearer_left = np.abs(t - times_s[left]) <= np.abs(times_s[right] - t)
+    index: NDArray[np.int64] = np.where(nearer_left, left, right).astype(np.int64)
     return index
 
 
