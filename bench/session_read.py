@@ -38,7 +38,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from apollo_blender_core.session import SessionWriter, read_session
 from apollo_blender_core.session.decode.jointstate import JOINT_STATE_TYPE, decode_joint_states, merge_joint_states
-from apollo_blender_core.session.decode.markers import marker_from_message
+from apollo_blender_core.session.decode.marker_events import marker_from_message
 from apollo_blender_core.session.decode.markers_cdr import decode_marker_blocks, decode_marker_messages
 from apollo_blender_core.session.decode.tf import decode_tf_messages
 from apollo_blender_core.session.sources.bags import open_bag

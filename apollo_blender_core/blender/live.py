@@ -41,7 +41,7 @@ from apollo_blender_core.blender.markers import (
     object_scale,
 )
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, MESH_COLORS_PROPERTY
-from apollo_blender_core.live.markers import LiveMarker, MarkerKey
+from apollo_blender_core.live.marker_mirror import LiveMarker, MarkerKey
 from apollo_blender_core.live.mirror import LiveFrame
 from apollo_blender_core.model.transforms import matrix_to_quaternion_wxyz
 from apollo_blender_core.planning.markers.model import MarkerGeometries

@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ApolloBlenderError
 from apollo_blender_core.live.display_mirror import DisplayMirror
-from apollo_blender_core.live.markers import LiveMarker, MarkerKey, MarkerMirror
+from apollo_blender_core.live.marker_mirror import LiveMarker, MarkerKey, MarkerMirror
 from apollo_blender_core.model.robot import Robot
 from apollo_blender_core.planning.displays import DisplayOptions, DisplayTrack
 from apollo_blender_core.planning.inputs import RobotDescriptions

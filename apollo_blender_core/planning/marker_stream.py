@@ -17,7 +17,7 @@ from collections.abc import Collection, Iterator
 from typing import Any
 
 from apollo_blender_core.planning.markers import DEFAULT_MAX_POINTS, MarkerTimelineBuilder
-from apollo_blender_core.session.decode.markers import MARKER_ARRAY_TYPE, MARKER_TYPE
+from apollo_blender_core.session.decode.marker_events import MARKER_ARRAY_TYPE, MARKER_TYPE
 from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder, PendingMarkers
 from apollo_blender_core.session.display_reading import DisplayReading
 from apollo_blender_core.session.reader import Session, collect_session, open_session_source

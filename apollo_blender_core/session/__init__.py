@@ -13,7 +13,7 @@ from apollo_blender_core.session.writer import SessionWriter
 
 if TYPE_CHECKING:
     from apollo_blender_core.session.decode.jointstate import JointTrajectory
-    from apollo_blender_core.session.decode.markers import Marker, MarkerEvent
+    from apollo_blender_core.session.decode.marker_events import Marker, MarkerEvent
     from apollo_blender_core.session.decode.tf import TFBuffer
     from apollo_blender_core.session.display_reading import DisplayMessages, DisplayReading
     from apollo_blender_core.session.reader import Session, read_session
@@ -22,8 +22,8 @@ if TYPE_CHECKING:
 # public name -> module that defines it (imported on first use: reading pulls in rosbags' typestores)
 _LAZY = {
     "JointTrajectory": "apollo_blender_core.session.decode.jointstate",
-    "Marker": "apollo_blender_core.session.decode.markers",
-    "MarkerEvent": "apollo_blender_core.session.decode.markers",
+    "Marker": "apollo_blender_core.session.decode.marker_events",
+    "MarkerEvent": "apollo_blender_core.session.decode.marker_events",
     "TFBuffer": "apollo_blender_core.session.decode.tf",
     "DisplayMessages": "apollo_blender_core.session.display_reading",
     "DisplayReading": "apollo_blender_core.session.display_reading",

@@ -34,7 +34,7 @@ from apollo_blender_core.session.decode.jointstate import (
     decode_joint_states,
     merge_joint_states,
 )
-from apollo_blender_core.session.decode.markers import (
+from apollo_blender_core.session.decode.marker_events import (
     MARKER_ARRAY_TYPE,
     MARKER_TYPE,
     MarkerBlock,

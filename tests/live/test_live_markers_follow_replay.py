@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from support.ros_messages import S, T, marker, marker_array, tf_message
 
-from apollo_blender_core.live.markers import MarkerMirror
+from apollo_blender_core.live.marker_mirror import MarkerMirror
 from apollo_blender_core.planning.frame_time import arrival_stamps
 from apollo_blender_core.planning.markers import CUBE, LINE_STRIP, SPHERE_LIST, MarkerTimelineBuilder
 from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder

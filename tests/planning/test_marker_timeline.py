@@ -341,7 +341,7 @@ def test_markers_arriving_within_the_first_frame_show_on_it() -> None:
 
 
 def test_rows_of_several_messages_plan_like_one_block_per_message() -> None:
-    from apollo_blender_core.session.decode.markers import MarkerBlock
+    from apollo_blender_core.session.decode.marker_events import MarkerBlock
 
     times = [0.5, 1.5, 2.5, 2.0, 4.5, 6.5]  # the fourth goes back in time
     messages = [[marker(ns="a", id=i, position=[k, i, 0], lifetime_ns=2 * S if i else 0) for i in range(3)]

@@ -185,7 +185,7 @@ def test_marker_actions_follow_rviz() -> None:
     from rclpy.serialization import serialize_message
     from visualization_msgs.msg import Marker, MarkerArray
 
-    from apollo_blender_core.live.markers import MarkerMirror
+    from apollo_blender_core.live.marker_mirror import MarkerMirror
 
     def marker(ns: str, ident: int, action: int = Marker.ADD, kind: int = Marker.LINE_STRIP) -> Marker:
         m = Marker(ns=ns, id=ident, type=kind, action=action)

@@ -15,7 +15,7 @@ from test_live_engine import Traffic, make_live_robot, matched, step_until, traf
 pytest.importorskip("rclpy", reason="needs rclpy (the ROS 2 Kilted wheels in .venv)")
 bpy = pytest.importorskip("bpy", reason="needs Blender as a Python module")
 
-from apollo_blender_core.live.markers import MarkerMirror  # noqa: E402
+from apollo_blender_core.live.marker_mirror import MarkerMirror  # noqa: E402
 from apollo_blender_core.planning.markers import MESH_RESOURCE  # noqa: E402
 from apollo_blender_ros.live.engine import LiveEngine, LiveSettings  # noqa: E402
 

@@ -14,7 +14,7 @@ from test_live_engine import world_points
 pytest.importorskip("rclpy", reason="needs rclpy (the ROS 2 Kilted wheels in .venv)")
 bpy = pytest.importorskip("bpy", reason="needs Blender as a Python module")
 
-from apollo_blender_core.live.markers import MarkerMirror  # noqa: E402
+from apollo_blender_core.live.marker_mirror import MarkerMirror  # noqa: E402
 from apollo_blender_core.live.mirror import Mirror, RobotBuilder  # noqa: E402
 
 

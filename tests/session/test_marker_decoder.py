@@ -12,7 +12,7 @@ from rosbags.typesys import Stores, get_typestore
 from test_session_markers_cdr import assert_same, make_marker
 
 from apollo_blender_core.session import SessionWriter, read_session
-from apollo_blender_core.session.decode.markers import MarkerEvent, MarkerEvents
+from apollo_blender_core.session.decode.marker_events import MarkerEvent, MarkerEvents
 from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder, decode_marker_messages
 
 HUMBLE = get_typestore(Stores.ROS2_HUMBLE)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from apollo_blender_core.session.decode.markers import Marker, marker_from_message
+from apollo_blender_core.session.decode.marker_events import Marker, marker_from_message
 from apollo_blender_core.session.decode.markers_cdr import decode_marker_messages
 
 HUMBLE = get_typestore(Stores.ROS2_HUMBLE)

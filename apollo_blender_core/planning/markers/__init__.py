@@ -65,7 +65,7 @@ from apollo_blender_core.planning.markers.model import (
 )
 from apollo_blender_core.planning.markers.planner import MarkerTimelineBuilder, build_marker_timeline
 from apollo_blender_core.planning.markers.shapes import ARROW_HEAD_FRACTION, ARROW_SEGMENTS, arrow_mesh
-from apollo_blender_core.session.decode.markers import MarkerLike
+from apollo_blender_core.session.decode.marker_events import MarkerLike
 
 __all__ = [
     "ADD", "ARROW", "ARROW_HEAD_FRACTION", "ARROW_SEGMENTS", "CUBE", "CUBE_LIST", "CYLINDER", "DEFAULT_MAX_POINTS",

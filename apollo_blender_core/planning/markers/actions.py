@@ -11,7 +11,7 @@
 :func:`marker_actions` sorts the rows of one message (or of several) into these, :func:`lifetime_ends` gives each
 version's end and :func:`deleteall_reaches` the markers a DELETEALL ends. The replay planner applies them to a whole
 session in columns (:mod:`.planner`, :func:`.frame_stage.version_ends`), the live view as each message arrives
-(:mod:`apollo_blender_core.live.markers`).
+(:mod:`apollo_blender_core.live.marker_mirror`).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from apollo_blender_core.planning.markers.model import ADD, DELETE, DELETEALL, MODIFY_DEPRECATED, TYPE_NAMES
 from apollo_blender_core.planning.markers.shapes import Reporter
-from apollo_blender_core.session.decode.markers import MarkerBlock
+from apollo_blender_core.session.decode.marker_events import MarkerBlock
 
 FOREVER_NS = int(np.iinfo(np.int64).max)  # the end of a version without a lifetime
 _N_TYPES = len(TYPE_NAMES)

@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from apollo_blender_core.errors import ReplayError
 from apollo_blender_core.model.urdf import resolve_mesh_uri
-from apollo_blender_core.session.decode.markers import MarkerLike
+from apollo_blender_core.session.decode.marker_events import MarkerLike
 
 # visualization_msgs/Marker type and action values
 ARROW, CUBE, SPHERE, CYLINDER, LINE_STRIP, LINE_LIST, CUBE_LIST, SPHERE_LIST, POINTS = range(9)

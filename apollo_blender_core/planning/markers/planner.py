@@ -45,7 +45,7 @@ from apollo_blender_core.planning.markers.model import (
 )
 from apollo_blender_core.planning.markers.row_store import GeometryStore, LogColumns, RowStore
 from apollo_blender_core.planning.markers.shapes import Reporter, expand_marker, finite_geometries, geometry_key
-from apollo_blender_core.session.decode.markers import MarkerBlock, MarkerLike, paused_gc
+from apollo_blender_core.session.decode.marker_events import MarkerBlock, MarkerLike, paused_gc
 
 
 def build_marker_timeline(

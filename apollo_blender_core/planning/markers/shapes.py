@@ -29,7 +29,7 @@ from apollo_blender_core.planning.markers.model import (
     TrackIdentity,
     strip_edges,
 )
-from apollo_blender_core.session.decode.markers import MarkerLike
+from apollo_blender_core.session.decode.marker_events import MarkerLike
 
 
 class Reporter:

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from apollo_blender_core.session.decode.markers import MarkerBlock
+from apollo_blender_core.session.decode.marker_events import MarkerBlock
 
 Buffer = bytes | NDArray[np.uint8]  # message bytes: as read, or several messages' markers joined
 

@@ -30,7 +30,7 @@ from apollo_blender_core.session.decode.marker_columns import (
     template_run,
     unit_columns,
 )
-from apollo_blender_core.session.decode.markers import (
+from apollo_blender_core.session.decode.marker_events import (
     MARKER_ARRAY_TYPE,
     MARKER_TYPE,
     NO_COLORS,

@@ -41,7 +41,7 @@ from apollo_blender_core.planning.markers.model import (
     mesh_resource_file,
 )
 from apollo_blender_core.planning.markers.shapes import Reporter, expand_marker, finite_geometries, geometry_key
-from apollo_blender_core.session.decode.markers import Marker, MarkerBlock
+from apollo_blender_core.session.decode.marker_events import Marker, MarkerBlock
 from apollo_blender_core.session.decode.markers_cdr import MarkerDecoder
 
 FloatArray = NDArray[np.float64]
