@@ -11,7 +11,9 @@ figure's replay and its :class:`~apollo_blender_core.planning.figure.model.Figur
   alpha live on its objects (:mod:`.materials`): the robot's own colours when the ghost has none. A link that a
   later ghost shows at the same pose in the same panels is hidden
   (:func:`~apollo_blender_core.planning.figure.overlap.covered_links`), so static links are drawn once, in the
-  latest colour, and never flicker between two copies;
+  latest colour; an earlier ghost's surfaces are inset a fraction of a millimetre per later ghost in its panels
+  (:func:`~apollo_blender_core.planning.figure.overlap.inset_steps`, a Displace modifier), so where a turning link
+  keeps part of its surface in place the later copy shows and the two never flicker;
 - one camera per planned camera, ``figure/camera/<name>``;
 - the animated robots hidden (their collections hidden in renders and the viewport): only the ghosts show them;
 - on every object of the trail tracks the plan draws, ``apollo_trail = <frame>``; trail tracks it does not draw are
@@ -39,7 +41,7 @@ from apollo_blender_core.blender.robot_objects import LINK_PROPERTY, ROBOT_PROPE
 from apollo_blender_core.blender.scene import place_camera, retarget_face_camera
 from apollo_blender_core.errors import RenderError, ReplayError
 from apollo_blender_core.planning.figure.model import FigureCamera, FigurePlan, Ghost
-from apollo_blender_core.planning.figure.overlap import covered_links
+from apollo_blender_core.planning.figure.overlap import INSET_M, covered_links, inset_steps
 from apollo_blender_core.planning.picture import SENSOR_MM
 from apollo_blender_core.planning.trails import TRAIL_PREFIX
 
@@ -52,6 +54,8 @@ PANELS_PROPERTY = "apollo_figure_panels"
 """Scene custom property: the panels as a JSON list of :class:`PanelSpec`."""
 COVERED_PROPERTY = "apollo_covered"
 """Custom property of a ghost object hidden because a later ghost draws the same link at the same pose (1)."""
+INSET_MODIFIER = "apollo_ghost_inset"
+"""The Displace modifier that moves an earlier ghost's surfaces inwards along their normals (its mesh stays shared)."""
 
 
 @dataclass(frozen=True)
@@ -104,7 +108,8 @@ def apply_figure_plan(result: Any, plan: FigurePlan) -> FigureScene:
     figure = FigureScene(scene=scene, collection=root)
     robots = list(result.built.robots)
     sources = [_link_meshes(robot) for robot in robots]
-    for k, (ghost, covered) in enumerate(zip(plan.ghosts, covered_links(plan.ghosts), strict=True)):
+    overlaps = zip(plan.ghosts, covered_links(plan.ghosts), inset_steps(plan.ghosts), strict=True)
+    for k, (ghost, covered, steps) in enumerate(overlaps):
         if not 0 <= ghost.robot < len(robots):
             raise ReplayError(f"ghost {k} shows robot {ghost.robot}, but the replay has {len(robots)} robots")
         collection = bpy.data.collections.new(f"{GHOST_PREFIX}{k}")
@@ -113,7 +118,7 @@ def apply_figure_plan(result: Any, plan: FigurePlan) -> FigureScene:
         if robots[ghost.robot] is None:
             figure.problems.append(f"ghost {k}: robot {ghost.name!r} was not spawned; its ghost is empty")
             continue
-        _add_ghost(ghost, sources[ghost.robot], collection, covered)
+        _add_ghost(ghost, sources[ghost.robot], collection, covered, steps * INSET_M)
     for collection in result.built.robot_collections:
         collection.hide_render = collection.hide_viewport = True
     figure.trail_objects = _mark_trails(result.built.display_collections, plan.trails, figure.problems)
@@ -136,7 +141,8 @@ def _link_meshes(robot: Any) -> dict[str, list[Any]]:
     return meshes
 
 
-def _add_ghost(ghost: Ghost, sources: dict[str, list[Any]], collection: Any, covered: frozenset[str]) -> None:
+def _add_ghost(ghost: Ghost, sources: dict[str, list[Any]], collection: Any, covered: frozenset[str],
+               inset_m: float) -> None:
     poses = np.asarray(ghost.T_world_link, dtype=np.float64).reshape(len(ghost.links), 4, 4)
     for link, T_world_link in zip(ghost.links, poses, strict=True):
         for source in sources.get(link, []):
@@ -157,6 +163,11 @@ def _add_ghost(ghost: Ghost, sources: dict[str, list[Any]], collection: Any, cov
             if link in covered:
                 obj[COVERED_PROPERTY] = 1
                 obj.hide_render = obj.hide_viewport = True
+            elif inset_m > 0:
+                inset = obj.modifiers.new(INSET_MODIFIER, "DISPLACE")
+                inset.direction = "NORMAL"
+                inset.mid_level = 0.0
+                inset.strength = -float(inset_m)
 
 
 def _mark_trails(display_collections: dict[str, Any], drawn: Sequence[str],

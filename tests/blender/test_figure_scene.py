@@ -18,6 +18,7 @@ from support.figure_plans import frame_times_s, ghost_figure, link_poses, strip_
 
 from apollo_blender_core.blender.figure import (  # noqa: E402
     COVERED_PROPERTY,
+    INSET_MODIFIER,
     PANELS_PROPERTY,
     TIME_PROPERTY,
     apply_figure_plan,
@@ -31,6 +32,7 @@ from apollo_blender_core.blender.robot_objects import LINK_PROPERTY, ROBOT_PROPE
 from apollo_blender_core.blender.scene import rendered_objects, save_blend  # noqa: E402
 from apollo_blender_core.errors import RenderError, ReplayError  # noqa: E402
 from apollo_blender_core.planning.figure.model import FigureOptions  # noqa: E402
+from apollo_blender_core.planning.figure.overlap import INSET_M  # noqa: E402
 from apollo_blender_core.planning.figure.plan import plan_figure  # noqa: E402
 from apollo_blender_core.planning.replay_plan import ReplayOptions  # noqa: E402
 from apollo_blender_core.planning.scene_plan import plan_scene  # noqa: E402
@@ -99,6 +101,13 @@ def test_ghosts_are_the_robots_fk_share_its_meshes_and_survive_a_reload(mobile: 
             assert all(o.color[3] == pytest.approx(1.0) for o in objects)
 
     check()
+    # earlier ghosts sit a hair inside later ones (no z-fighting where a surface stays put): the first is inset by
+    # one step per later ghost along its normals, the last keeps the exact geometry
+    first, last = ghost_objects(figure.ghost_collections[0])[0], ghost_objects(figure.ghost_collections[-1])[0]
+    assert last.modifiers.get(INSET_MODIFIER) is None
+    assert first.modifiers[INSET_MODIFIER].strength == pytest.approx(-(len(indices) - 1) * INSET_M)
+    moved = np.linalg.norm(local_vertices(first, evaluated=True) - local_vertices(first, evaluated=False), axis=1)
+    np.testing.assert_allclose(moved, (len(indices) - 1) * INSET_M, atol=2e-7)
     assert len(bpy.data.meshes) == len({m.name for m in bpy.data.meshes})
     assert sum(1 for m in bpy.data.meshes if m.name in robot_meshes.values()) == len(robot_meshes)
     assert len(figure.ghost_collections) == len(indices) and not figure.problems
@@ -106,6 +115,13 @@ def test_ghosts_are_the_robots_fk_share_its_meshes_and_survive_a_reload(mobile: 
     bpy.ops.wm.open_mainfile(filepath=str(path))
     check()
     assert [s.ghosts for s in panel_specs(bpy.context.scene)] == [tuple(f"figure/ghost/{k}" for k in range(6))]
+
+
+def local_vertices(obj: Any, *, evaluated: bool) -> np.ndarray:
+    mesh = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).data if evaluated else obj.data
+    co = np.empty(3 * len(mesh.vertices), np.float32)
+    mesh.vertices.foreach_get("co", co)
+    return co.reshape(-1, 3).astype(np.float64)
 
 
 def test_the_animated_robot_is_hidden_and_does_not_render(mobile: Any, tmp_path: Path) -> None:

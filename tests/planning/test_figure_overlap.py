@@ -1,11 +1,12 @@
-"""Which ghost links a later ghost covers: the same robot, link and pose, in every panel of the earlier one."""
+"""Which ghost links a later ghost covers (the same robot, link and pose, in every panel of the earlier one), and how
+many later ghosts of its robot each ghost is drawn under."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from apollo_blender_core.planning.figure.model import Ghost
-from apollo_blender_core.planning.figure.overlap import covered_links
+from apollo_blender_core.planning.figure.overlap import covered_links, inset_steps
 
 
 def ghost(robot: int, x_hand: float, panels: tuple[int, ...], base_z: float = 0.0) -> Ghost:
@@ -31,3 +32,10 @@ def test_a_pose_within_the_tolerance_is_the_same_pose() -> None:
     ghosts = [ghost(0, 0.0, (0,)), ghost(0, 1.0, (0,), base_z=5e-7)]
     assert covered_links(ghosts)[0] == frozenset({"base"})
     assert covered_links(ghosts, tolerance=1e-7)[0] == frozenset()
+
+
+def test_inset_steps_count_the_later_ghosts_of_the_robot_in_a_shared_panel() -> None:
+    ghosts = [ghost(0, 0.0, (0,)), ghost(1, 0.0, (0,)), ghost(0, 0.5, (0, 1)), ghost(0, 1.0, (1,)), ghost(0, 2.0, (2,))]
+    assert inset_steps(ghosts) == (1, 0, 1, 0, 0)
+    strip = [ghost(0, x, (n,)) for n, x in enumerate((0.0, 0.5, 1.0))]
+    assert inset_steps(strip) == (0, 0, 0)
