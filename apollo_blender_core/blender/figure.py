@@ -20,7 +20,8 @@ figure's replay and its :class:`~apollo_blender_core.planning.figure.model.Figur
   hidden;
 - the scene custom property ``apollo_figure_panels``: the panels as JSON (per panel its frame, time, camera
   object, ghost collections shown, resolution, label and caption), so that a saved ``.blend`` alone is enough to
-  render any panel: :func:`show_panel` reads it, :func:`render_panels` renders them all.
+  render any panel: :func:`show_panel` reads it, :func:`render_panel` renders one, :func:`render_panels` them
+  all.
 """
 
 from __future__ import annotations
@@ -266,18 +267,24 @@ def show_panel(scene: Any, index: int) -> PanelSpec:
     return spec
 
 
+def render_panel(scene: Any, index: int, path: str | Path, *, engine: str = "WORKBENCH", samples: int | None = None,
+                 quality: str = "preview", transparent: bool = False, progress: bool = False) -> Path:
+    """Show panel ``index`` (:func:`show_panel`) and render it to the PNG ``path`` at its resolution; returns the
+    file. ``engine``, ``samples``, ``quality`` and ``transparent`` as
+    :func:`~apollo_blender_core.blender.render.render_still` takes them. A render worker given the saved ``.blend``
+    needs nothing else."""
+    from apollo_blender_core.blender.render import render_still
+
+    spec = show_panel(scene, index)
+    return render_still(path, frame=spec.frame, engine=engine, resolution=spec.resolution, samples=samples,
+                        transparent=transparent, quality=quality, progress=progress, scene=scene)
+
+
 def render_panels(scene: Any, out_dir: str | Path, *, engine: str = "WORKBENCH", samples: int | None = None,
                   quality: str = "preview", transparent: bool = False, stem: str = "panel",
                   progress: bool = False) -> list[Path]:
-    """Render every panel of the figure in ``scene`` to ``out_dir/<stem>_<index>.png`` (index from 0, two digits),
-    each at its resolution; returns the files in panel order. ``engine``, ``samples``, ``quality`` and
-    ``transparent`` as :func:`~apollo_blender_core.blender.render.render_still` takes them."""
-    from apollo_blender_core.blender.render import render_still
-
-    paths = []
-    for index in range(len(panel_specs(scene))):
-        spec = show_panel(scene, index)
-        paths.append(render_still(Path(out_dir) / f"{stem}_{index:02d}.png", frame=spec.frame, engine=engine,
-                                  resolution=spec.resolution, samples=samples, transparent=transparent,
-                                  quality=quality, progress=progress, scene=scene))
-    return paths
+    """Render every panel of the figure in ``scene`` (:func:`render_panel`) to ``out_dir/<stem>_<index>.png``
+    (index from 0, two digits); returns the files in panel order."""
+    return [render_panel(scene, index, Path(out_dir) / f"{stem}_{index:02d}.png", engine=engine, samples=samples,
+                         quality=quality, transparent=transparent, progress=progress)
+            for index in range(len(panel_specs(scene)))]

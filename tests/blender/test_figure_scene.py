@@ -23,6 +23,7 @@ from apollo_blender_core.blender.figure import (  # noqa: E402
     TIME_PROPERTY,
     apply_figure_plan,
     panel_specs,
+    render_panel,
     render_panels,
     show_panel,
 )
@@ -220,6 +221,12 @@ def test_strip_panels_share_one_camera_and_show_only_their_own_ghost(mobile: Any
     images = [png(p) for p in paths]
     assert all(i.shape[:2] == (PANEL_PX[1], PANEL_PX[0]) for i in images)
     assert not np.array_equal(images[0], images[-1])  # each panel shows its own instant
+    # the saved file alone renders any panel, as a render worker does with it
+    blend = save_blend(tmp_path / "strip.blend")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    again = render_panel(bpy.context.scene, 2, tmp_path / "again.png", quality="draft")
+    assert np.array_equal(png(again), images[2])
 
 
 def test_views_have_a_camera_each_perspective_or_orthographic(mobile: Any) -> None:
