@@ -13,7 +13,8 @@ figure's replay and its :class:`~apollo_blender_core.planning.figure.model.Figur
   (:func:`~apollo_blender_core.planning.figure.overlap.covered_links`), so static links are drawn once, in the
   latest colour; an earlier ghost's surfaces are inset a fraction of a millimetre per later ghost in its panels
   (:func:`~apollo_blender_core.planning.figure.overlap.inset_steps`, a Displace modifier), so where a turning link
-  keeps part of its surface in place the later copy shows and the two never flicker;
+  keeps part of its surface in place the later copy shows and the two never flicker; in Workbench only the latest
+  ghost (the one not inset) casts a shadow;
 - one camera per planned camera, ``figure/camera/<name>``;
 - the animated robots hidden (their collections hidden in renders and the viewport): only the ghosts show them;
 - on every object of the trail tracks the plan draws, ``apollo_trail = <frame>``; trail tracks it does not draw are
@@ -169,6 +170,9 @@ def _add_ghost(ghost: Ghost, sources: dict[str, list[Any]], collection: Any, cov
                 inset.direction = "NORMAL"
                 inset.mid_level = 0.0
                 inset.strength = -float(inset_m)
+            # Workbench: only the latest ghost of its panels casts a shadow (on software OpenGL every caster costs
+            # a shadow pass: six ghosts took four times as long as one, and their shadows overlap on the ground)
+            obj.display.show_shadows = inset_m == 0
 
 
 def _mark_trails(display_collections: dict[str, Any], drawn: Sequence[str],

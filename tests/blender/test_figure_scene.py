@@ -106,6 +106,7 @@ def test_ghosts_are_the_robots_fk_share_its_meshes_and_survive_a_reload(mobile: 
     # one step per later ghost along its normals, the last keeps the exact geometry
     first, last = ghost_objects(figure.ghost_collections[0])[0], ghost_objects(figure.ghost_collections[-1])[0]
     assert last.modifiers.get(INSET_MODIFIER) is None
+    assert last.display.show_shadows and not first.display.show_shadows  # Workbench: the latest casts the shadow
     assert first.modifiers[INSET_MODIFIER].strength == pytest.approx(-(len(indices) - 1) * INSET_M)
     moved = np.linalg.norm(local_vertices(first, evaluated=True) - local_vertices(first, evaluated=False), axis=1)
     np.testing.assert_allclose(moved, (len(indices) - 1) * INSET_M, atol=2e-7)
