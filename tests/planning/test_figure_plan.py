@@ -178,6 +178,13 @@ def test_the_gradient_runs_from_the_first_colour_to_the_last(arm: ScenePlan) -> 
             parse_gradient(bad)
 
 
+def test_one_instant_keeps_the_robots_colours_unless_a_gradient_is_given(arm: ScenePlan) -> None:
+    views = plan_figure(arm, FigureOptions(at_s=(1.0,), views=("iso", "top")))
+    assert [g.color for g in views.ghosts] == [None] and all("ghost" not in bar.title for bar in views.legend)
+    given = plan_figure(arm, FigureOptions(ghosts=1, gradient=("#ff0000", "#0000ff")))
+    np.testing.assert_allclose(given.ghosts[0].color, [1, 0, 0, 1], atol=1e-6)
+
+
 def test_fade_keeps_the_robots_colours_and_makes_older_copies_more_transparent(arm: ScenePlan) -> None:
     figure = plan_figure(arm, FigureOptions(ghosts=4, fade=True))
     alphas = [g.alpha for g in figure.ghosts]

@@ -12,7 +12,8 @@ tool of each robot, :func:`~apollo_blender_core.planning.trails.figure_trail_fra
 - a :class:`~.model.Ghost` per robot per instant, posed exactly as the replay keys that frame:
   ``T_fixed_root[k] @ robot.fk(q[k])`` per link; coloured along the gradient (linear RGB from the first to the last
   instant, default the paper's blue to orange), or, with ``fade``, in the robot's own colours with opacity rising
-  from :data:`FADE_ALPHA` to 1; the last instant is always solid. With ``ghost_links`` only the links whose names
+  from :data:`FADE_ALPHA` to 1; the last instant is always solid. A single instant, and a strip's panels, keep the
+  robot's own colours unless a gradient is given. With ``ghost_links`` only the links whose names
   the regular expression finds (``re.search``) are drawn at every instant, the rest once, at the last;
 - the cameras: ``figure`` (ghosts, strips), perspective and fitted to every ghost's link boxes and the trails'
   points, or one per view of :data:`~.model.VIEWS` (``iso`` perspective, ``front`` / ``side`` / ``top``
@@ -281,7 +282,8 @@ def ghosted_links(scene_plan: ScenePlan, pattern: str | None) -> list[tuple[str,
 def plan_ghosts(scene_plan: ScenePlan, instants: Instants, options: FigureOptions, kind: str) -> list[Ghost]:
     """A :class:`~.model.Ghost` per instant per robot, instant after instant (see the module docstring)."""
     count = instants.indices.size
-    own_colors = options.fade or (kind == "strip" and options.gradient is None)
+    # one instant (views of one pose) has no time to colour: the robot keeps its own colours, as a strip's panels do
+    own_colors = options.fade or (options.gradient is None and (kind == "strip" or count == 1))
     colors = None if own_colors else gradient_colors(count, options.gradient)
     alphas = fade_alphas(count) if options.fade and kind != "strip" else np.ones(count)
     links = ([tuple(str(n) for n in m.robot.link_names) for m in scene_plan.replay.robots] if kind == "strip"
