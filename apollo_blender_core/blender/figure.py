@@ -8,8 +8,9 @@ figure's replay and its :class:`~apollo_blender_core.planning.figure.model.Figur
   objects, not geometry), each placed directly at its link's ``T_world_link`` (times the mesh's offset from its
   link, identity for robots spawned by :class:`~apollo_blender_core.blender.robot_objects.ChainBlender`) and
   carrying the custom properties ``apollo_robot``, ``apollo_link`` and ``apollo_time_s``. A ghost's colour and
-  alpha live on its objects (:mod:`.materials`): the robot's own colours when the ghost has none. A link that a
-  later ghost shows at the same pose in the same panels is hidden
+  alpha live on its objects (:mod:`.materials`): the robot's own colours when the ghost has none; a translucent
+  ghost is marked to fade (``apollo_fade``), which Workbench draws opaque, mixed with the background by its alpha,
+  and EEVEE and Cycles translucent. A link that a later ghost shows at the same pose in the same panels is hidden
   (:func:`~apollo_blender_core.planning.figure.overlap.covered_links`), so static links are drawn once, in the
   latest colour; an earlier ghost's surfaces are inset a fraction of a millimetre per later ghost in its panels
   (:func:`~apollo_blender_core.planning.figure.overlap.inset_steps`, a Displace modifier), so where a turning link
@@ -162,6 +163,8 @@ def _add_ghost(ghost: Ghost, sources: dict[str, list[Any]], collection: Any, cov
             else:
                 materials.set_object_color(obj, np.asarray(ghost.color, dtype=np.float64).reshape(-1)[:3])
             materials.set_object_alpha(obj, float(ghost.alpha))
+            if ghost.alpha < 1.0:
+                materials.set_object_fade(obj)
             if link in covered:
                 obj[COVERED_PROPERTY] = 1
                 obj.hide_render = obj.hide_viewport = True

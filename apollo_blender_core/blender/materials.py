@@ -46,6 +46,11 @@ EEVEE and the mean colour in Workbench (which only reads ``obj.color``)."""
 WORKBENCH_FALLBACK_RGBA = (0.05, 0.05, 0.05, 1.0)
 """The materials' viewport colour: what Workbench's *Attribute* mode shows for objects that carry no colour attribute
 (text and curves), the default colour of text labels."""
+FADE_PROPERTY = "apollo_fade"
+"""Object custom property ``[r, g, b, alpha, mesh_colors]``: a translucent object that Workbench draws as a fade
+instead (opaque, its colour mixed with the world's by its alpha; :func:`~.scene.engine_looks.apply_look`), so that
+one faded object does not turn the whole picture to Workbench's flat, colour-attribute-free transparency. EEVEE and
+Cycles get the colour, alpha and mesh-colour flag back as they are."""
 MATERIAL_MARKER = "apollo_shared_material_version"
 """Custom property of the shared and display materials: the version of their node tree."""
 _VERSION = 3
@@ -180,6 +185,12 @@ def set_object_alpha(obj: Any, alpha: float, *, frame: float | None = None) -> N
     obj.color = color
     if frame is not None:
         keyframe_channel(obj, "color", 3, [frame], [value])
+
+
+def set_object_fade(obj: Any) -> None:
+    """Mark ``obj`` (its colour, alpha and mesh-colour flag as they are now) to be drawn faded in Workbench (see
+    :data:`FADE_PROPERTY`)."""
+    obj[FADE_PROPERTY] = [*(float(v) for v in obj.color), float(obj.get(MESH_COLORS_PROPERTY, 0.0))]
 
 
 def keyframe_object_colors(obj: Any, frames: ArrayLike, rgba: ArrayLike, *, interpolation: str = "LINEAR") -> None:

@@ -28,6 +28,7 @@ from apollo_blender_core.blender.figure import (  # noqa: E402
     show_panel,
 )
 from apollo_blender_core.blender.geometry_nodes import TUBE_SECTIONS  # noqa: E402
+from apollo_blender_core.blender.render import configure_render  # noqa: E402
 from apollo_blender_core.blender.replay_scene import apply_scene_plan  # noqa: E402
 from apollo_blender_core.blender.robot_objects import LINK_PROPERTY, ROBOT_PROPERTY  # noqa: E402
 from apollo_blender_core.blender.scene import rendered_objects, save_blend  # noqa: E402
@@ -261,6 +262,16 @@ def test_a_fading_ghost_keeps_the_robots_colours_and_is_translucent(mobile: Any)
         alphas.append(objects[0].color[3])
         assert objects[0].color[3] == pytest.approx(ghost.alpha, abs=1e-6)
     assert alphas[0] < 0.5 and alphas[-1] == 1.0 and alphas == sorted(alphas)
+    # Workbench draws the older ghosts opaque, mixed with the white world by their alpha (so the rest keeps its
+    # studio light and colours); EEVEE and Cycles get them translucent again
+    first = ghost_objects(figure.ghost_collections[0])[0]
+    rgb = np.array(own[str(first[LINK_PROPERTY])])
+    configure_render(result.scene, engine="WORKBENCH", resolution=PANEL_PX, probe=False)
+    np.testing.assert_allclose(first.color, [*(alphas[0] * rgb + (1 - alphas[0])), 1.0], atol=1e-6)
+    assert result.scene.display.shading.light == "STUDIO"
+    for engine in ("EEVEE", "CYCLES"):
+        configure_render(result.scene, engine=engine, resolution=PANEL_PX, probe=False)
+        np.testing.assert_allclose(first.color, [*rgb, alphas[0]], atol=1e-6)
 
 
 def test_bad_figures_and_panels_are_refused_with_a_clear_message(mobile: Any) -> None:

@@ -13,7 +13,7 @@ from apollo_blender_core.blender import compat
 from apollo_blender_core.blender.attribute_colors import show_object_colors, shows_attribute_colors
 from apollo_blender_core.blender.displays.points import MESH_POINTS_INPUT
 from apollo_blender_core.blender.displays.spans import set_display_input
-from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE
+from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, FADE_PROPERTY, MESH_COLORS_PROPERTY
 from apollo_blender_core.blender.scene.ground_plane import GROUND_CATCHER_PROPERTY, GROUND_NAME, GROUND_RGBA_PROPERTY
 from apollo_blender_core.blender.scene.object_bounds import mesh_like, rendered_objects
 from apollo_blender_core.blender.scene.world_color import PAPER_AMBIENT, PAPER_BACKGROUND_RGB, set_world_color
@@ -43,7 +43,9 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     mesh spheres (it draws point clouds grey). When no visible object has colours of its own (per point, per vertex,
     per cell) it shows ``obj.color`` directly, and when some visible object is translucent it shows ``obj.color``
     with alpha (the *Attribute* mode is opaque), in flat light, because its studio light greys out colours seen
-    through alpha. EEVEE: soft shadows and ray tracing, except in a draft (on software OpenGL they cost half of a
+    through alpha; objects marked to fade (``apollo_fade``: a figure's older ghosts) are not translucent there but
+    opaque, their colour mixed with the world's by their alpha, so they keep the studio light and the colours of
+    everything else. EEVEE: soft shadows and ray tracing, except in a draft (on software OpenGL they cost half of a
     draft's time). ``quality`` (``draft``, ``preview``, ``final``) picks the Workbench
     anti-aliasing: ``draft`` one pass with the post-process filter (FXAA), so text edges stay smooth at 1 sample,
     and no cast shadows (on software OpenGL they cost about eight times the rest of a Workbench frame).
@@ -54,6 +56,7 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     engine = compat.engine_name(scene.render.engine)
     if scene.world is None:  # Blender draws no world black: a figure's background is the paper's white
         set_world_color(PAPER_BACKGROUND_RGB, PAPER_AMBIENT, scene=scene)
+    _show_fades(scene, engine == "WORKBENCH")
     if engine == "WORKBENCH":
         _workbench_look(scene, quality)
     scene.view_settings.view_transform = "Standard"
@@ -77,6 +80,24 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     if ground is not None and GROUND_CATCHER_PROPERTY in ground:  # opaque: the same grey ground in every engine
         ground.is_shadow_catcher = bool(ground[GROUND_CATCHER_PROPERTY]) and scene.render.film_transparent
     return scene
+
+
+def _show_fades(scene: Any, workbench: bool) -> None:
+    """Objects marked with ``apollo_fade``: in Workbench opaque, their colour mixed with the world colour by their
+    alpha (and their mesh's own colours replaced by the mean colour, which Workbench shows of them anyway); in EEVEE
+    and Cycles their colour, alpha and mesh colours as marked."""
+    world = np.asarray(scene.world.color if scene.world is not None else PAPER_BACKGROUND_RGB, np.float64)
+    for obj in scene.objects:
+        fade = obj.get(FADE_PROPERTY)
+        if fade is None:
+            continue
+        *rgb, alpha, mesh_colors = (float(v) for v in fade)
+        if workbench:
+            obj.color = [*(alpha * np.asarray(rgb) + (1.0 - alpha) * world), 1.0]
+            obj[MESH_COLORS_PROPERTY] = 0.0
+        else:
+            obj.color = [*rgb, alpha]
+            obj[MESH_COLORS_PROPERTY] = mesh_colors
 
 
 def _workbench_look(scene: Any, quality: str) -> None:
