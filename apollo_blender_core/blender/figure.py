@@ -10,7 +10,7 @@ figure's replay and its :class:`~apollo_blender_core.planning.figure.model.Figur
   carrying the custom properties ``apollo_robot``, ``apollo_link`` and ``apollo_time_s``. A ghost's colour and
   alpha live on its objects (:mod:`.materials`): the robot's own colours when the ghost has none; a translucent
   ghost is marked to fade (``apollo_fade``), which Workbench draws opaque, mixed with the background by its alpha,
-  and EEVEE and Cycles translucent. A link that a later ghost shows at the same pose in the same panels is hidden
+  and EEVEE and Cycles translucent. A link that a later ghost shows at the same pose (within a quarter pixel) in the same panels is hidden
   (:func:`~apollo_blender_core.planning.figure.overlap.covered_links`), so static links are drawn once, in the
   latest colour; an earlier ghost's surfaces are inset a fraction of a millimetre per later ghost in its panels
   (:func:`~apollo_blender_core.planning.figure.overlap.inset_steps`, a Displace modifier), so where a turning link
@@ -44,7 +44,7 @@ from apollo_blender_core.blender.robot_objects import LINK_PROPERTY, ROBOT_PROPE
 from apollo_blender_core.blender.scene import place_camera, retarget_face_camera
 from apollo_blender_core.errors import RenderError, ReplayError
 from apollo_blender_core.planning.figure.model import FigureCamera, FigurePlan, Ghost
-from apollo_blender_core.planning.figure.overlap import INSET_M, covered_links, inset_steps
+from apollo_blender_core.planning.figure.overlap import INSET_M, covered_links, inset_steps, pose_tolerances
 from apollo_blender_core.planning.picture import SENSOR_MM
 from apollo_blender_core.planning.trails import TRAIL_PREFIX
 
@@ -111,7 +111,8 @@ def apply_figure_plan(result: Any, plan: FigurePlan) -> FigureScene:
     figure = FigureScene(scene=scene, collection=root)
     robots = list(result.built.robots)
     sources = [_link_meshes(robot) for robot in robots]
-    overlaps = zip(plan.ghosts, covered_links(plan.ghosts), inset_steps(plan.ghosts), strict=True)
+    overlaps = zip(plan.ghosts, covered_links(plan.ghosts, tolerance=pose_tolerances(plan)), inset_steps(plan.ghosts),
+                   strict=True)
     for k, (ghost, covered, steps) in enumerate(overlaps):
         if not 0 <= ghost.robot < len(robots):
             raise ReplayError(f"ghost {k} shows robot {ghost.robot}, but the replay has {len(robots)} robots")
