@@ -150,7 +150,10 @@ def test_the_span_the_replay_needs(tmp_path: Path) -> None:
     assert figure_span(FigureOptions()) == (None, None)
     assert figure_span(FigureOptions(from_s=1.0, to_s=3.0, ghosts=4)) == (1.0, 3.0)
     assert figure_span(FigureOptions(at_s=(2.0, 0.5, 1.0))) == (0.5, 2.0)
-    assert figure_span(FigureOptions(strip_s=(0.5, 2.5), to_s=4.0)) == (0.5, 4.0)
+    assert figure_span(FigureOptions(strip_s=(0.5, 2.5), to_s=4.0)) == (None, 4.0)  # a strip: the run so far
+    assert figure_span(FigureOptions(strip_s=(2.5, 0.5))) == (None, 2.5)
+    assert figure_span(FigureOptions(strip_s=(0.5, 2.5), from_s=0.2)) == (0.2, 2.5)
+    assert figure_span(FigureOptions(strip_s=(0.0,))) == (None, None)
     assert figure_span(FigureOptions(at_s=(1.5,))) == (None, 1.5)  # one instant: the run up to it
     assert figure_span(FigureOptions(at_s=(0.0,))) == (0.0, None)
     with pytest.raises(OptionError, match="at least one instant"):

@@ -123,8 +123,9 @@ def _given_instants(options: FigureOptions) -> tuple[str, tuple[float, ...]] | N
 
 def figure_span(options: FigureOptions) -> tuple[float | None, float | None]:
     """``(start_s, end_s)`` of the replay a figure needs (``ReplayOptions(start_s=..., end_s=...)``; None: that end
-    of the run): ``from_s`` / ``to_s`` where given, else, with ``at_s`` or ``strip_s``, the first and last instant
-    (one instant: the run up to it, so its trail shows where it came from), else the whole run.
+    of the run): ``from_s`` / ``to_s`` where given, else, with ``at_s``, the first and last instant (one instant:
+    the run up to it, so its trail shows where it came from), with ``strip_s`` the run up to the last instant (each
+    panel shows the trail and the displays so far), else the whole run.
 
     Raises:
         OptionError: an instant that is not a finite number >= 0, none at all, or ``to_s`` not after ``from_s``.
@@ -143,8 +144,11 @@ def figure_span(options: FigureOptions) -> tuple[float | None, float | None]:
     bad = [t for t in seconds if not (math.isfinite(t) and t >= 0)]
     if bad:
         raise OptionError(f"{name} instants must be seconds >= 0 from the start of the run, got {bad[0]}")
-    start = options.from_s if options.from_s is not None else min(seconds)
+    strip = name == "--strip"
+    start = options.from_s if options.from_s is not None or strip else min(seconds)
     end = options.to_s if options.to_s is not None else max(seconds)
+    if strip:
+        return start, (end if end > (start or 0.0) else options.to_s)
     if end <= start:  # one instant: the run up to it (or, at the very start, from it on)
         return (options.from_s, end) if end > (options.from_s or 0.0) else (start, options.to_s)
     return start, end
