@@ -19,7 +19,10 @@ Object Info node), whose active colour attribute is ``apollo_color``, because re
 active colour, and then deletes that vertex again (deleting keeps it too). Cycles and EEVEE read ``apollo_color``
 only where the shared material is told to (``apollo_mesh_colors``), so the modifier changes nothing they show.
 
-Workbench's *Attribute* mode is opaque: alpha comes from the material, not from the attribute or the object.
+Workbench's *Attribute* mode is opaque: alpha comes from the material, not from the attribute or the object. So
+that a translucent object keeps its look there, the modifier can fade it (:func:`fade_object_colors`): its
+``Fade`` input on, it writes the colour mixed with ``Background`` (the world's colour) by the object's alpha, the
+rule Workbench figures use for faded ghosts.
 """
 
 from __future__ import annotations
@@ -46,6 +49,8 @@ COLOR_NAMES = "apollo_color_names"
 """Name of the one-vertex mesh and object whose active colour attribute the modifier's output keeps."""
 COLOR_INPUT = "Color"
 USE_OBJECT_COLOR_INPUT = "Use Object Color"
+FADE_INPUT = "Fade"
+BACKGROUND_INPUT = "Background"
 
 
 def color_names_object() -> Any:
@@ -65,23 +70,38 @@ def color_names_object() -> Any:
 def object_color_group() -> Any:
     """The node group of :data:`OBJECT_COLOR_MODIFIER` (built once per file)."""
     inputs = [GroupInput(COLOR_INPUT, "NodeSocketColor", (1.0, 1.0, 1.0, 1.0)),
-              GroupInput(USE_OBJECT_COLOR_INPUT, "NodeSocketFloat", 1.0)]
+              GroupInput(USE_OBJECT_COLOR_INPUT, "NodeSocketFloat", 1.0),
+              GroupInput(FADE_INPUT, "NodeSocketFloat", 0.0),
+              GroupInput(BACKGROUND_INPUT, "NodeSocketColor", (1.0, 1.0, 1.0, 1.0))]
+
+    def mix(tree: Any, data_type: str, factor: Any, a: Any, b: Any) -> Any:
+        node = tree.nodes.new("ShaderNodeMix")
+        node.data_type = data_type
+        kind = "Color" if data_type == "RGBA" else "Float"
+        tree.links.new(factor, socket(node.inputs, "Factor_Float"))
+        for name, value in (("A", a), ("B", b)):
+            if isinstance(value, float):
+                socket(node.inputs, f"{name}_{kind}").default_value = value
+            else:
+                tree.links.new(value, socket(node.inputs, f"{name}_{kind}"))
+        return socket(node.outputs, f"Result_{kind}")
 
     def build(tree: Any, group_in: Any) -> Any:
         nodes, links = tree.nodes, tree.links
         # the object's colour where Use Object Color is on, else the geometry's own colour attribute
         own = named_attribute(tree, COLOR_ATTRIBUTE, "FLOAT_COLOR")
-        mix = nodes.new("ShaderNodeMix")
-        mix.data_type = "RGBA"
-        links.new(group_in.outputs[USE_OBJECT_COLOR_INPUT], socket(mix.inputs, "Factor_Float"))
-        links.new(own, socket(mix.inputs, "A_Color"))
-        links.new(group_in.outputs[COLOR_INPUT], socket(mix.inputs, "B_Color"))
+        color = mix(tree, "RGBA", group_in.outputs[USE_OBJECT_COLOR_INPUT], own, group_in.outputs[COLOR_INPUT])
+        # faded: that colour over the background by the object's alpha (1 - Fade * (1 - alpha))
+        alpha = nodes.new("FunctionNodeSeparateColor")
+        links.new(group_in.outputs[COLOR_INPUT], alpha.inputs["Color"])
+        opacity = mix(tree, "FLOAT", group_in.outputs[FADE_INPUT], 1.0, alpha.outputs["Alpha"])
+        shown = mix(tree, "RGBA", opacity, group_in.outputs[BACKGROUND_INPUT], color)
         store = nodes.new("GeometryNodeStoreNamedAttribute")
         store.data_type = "FLOAT_COLOR"
         store.domain = "POINT"
         store.inputs["Name"].default_value = COLOR_ATTRIBUTE
         links.new(group_in.outputs["Geometry"], store.inputs["Geometry"])
-        links.new(socket(mix.outputs, "Result_Color"), store.inputs["Value"])
+        links.new(shown, store.inputs["Value"])
         names = nodes.new("GeometryNodeObjectInfo")
         names.inputs["Object"].default_value = color_names_object()
         return realized_after(tree, store.outputs["Geometry"], names.outputs["Geometry"])
@@ -153,3 +173,19 @@ def show_object_colors(scene: Any) -> int:
     for obj in chosen:
         add_object_color_modifier(obj)
     return len(chosen)
+
+
+def fade_object_colors(scene: Any, background: Any | None) -> None:
+    """Fade every object of ``scene`` with the object-colour modifier by its alpha over ``background`` (RGB: the
+    world's colour), or, with None, show its colour as it is (EEVEE and Cycles, which draw alpha themselves)."""
+    tree = bpy.data.node_groups.get(OBJECT_COLOR_MODIFIER)
+    if tree is None:
+        return
+    fade, back = input_identifier(tree, FADE_INPUT), input_identifier(tree, BACKGROUND_INPUT)
+    for obj in scene.objects:
+        modifier = obj.modifiers.get(OBJECT_COLOR_MODIFIER)
+        if modifier is None:
+            continue
+        modifier[fade] = 0.0 if background is None else 1.0
+        if background is not None:
+            modifier[back] = [*(float(c) for c in list(background)[:3]), 1.0]

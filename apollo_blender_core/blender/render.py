@@ -287,12 +287,15 @@ def render_still(
         engine, resolution, samples, transparent, quality: see :func:`configure_render`.
         progress: print ``frame 1/1 (T s)`` on stderr when done.
     """
+    scene = scene or bpy.context.scene
+    frame = scene.frame_current if frame is None else int(frame)
+    scene.frame_set(frame)  # the look reads what this frame shows (keyed visibility and colours)
     scene = configure_render(scene, engine=engine, resolution=resolution, samples=samples, transparent=transparent,
                              quality=quality)
     _require_camera(scene)
     out = _prepare_path(path, ".png")
     compat.set_image_output(scene, "PNG", color_mode="RGBA" if transparent else "RGB")
-    _render_frames(scene, [scene.frame_current if frame is None else int(frame)], [out], progress)
+    _render_frames(scene, [frame], [out], progress)
     return out
 
 

@@ -19,9 +19,10 @@ from mathutils import Vector  # noqa: E402
 
 from apollo_blender_core.blender import render  # noqa: E402
 from apollo_blender_core.blender import scene as scene_helpers  # noqa: E402
-from apollo_blender_core.blender.attribute_colors import OBJECT_COLOR_MODIFIER  # noqa: E402
+from apollo_blender_core.blender.attribute_colors import FADE_INPUT, OBJECT_COLOR_MODIFIER  # noqa: E402
 from apollo_blender_core.blender.displays import add_arrows, add_points, add_polyline  # noqa: E402
 from apollo_blender_core.blender.displays.maps import add_textured_plane  # noqa: E402
+from apollo_blender_core.blender.geometry_nodes import input_identifier  # noqa: E402
 from apollo_blender_core.blender.primitives import BlenderCubeSet, flush_primitives  # noqa: E402
 from apollo_blender_core.errors import RenderError  # noqa: E402
 from apollo_blender_core.planning.displays.maps import TexturedPlane  # noqa: E402
@@ -42,13 +43,13 @@ def _engine_or_skip(engine: str) -> None:
         pytest.skip(f"{engine} cannot render on this machine: {exc}")
 
 
-def build_scene() -> Any:
-    """A blue cube (an object colour), a grid of red points, a green path, a yellow arrow and a 4 x 4 map (white,
-    a black centre, a row of unknown cells) on the paper look's ground and white world."""
+def build_scene(cube_alpha: float = 1.0) -> Any:
+    """A blue cube (an object colour, of ``cube_alpha``), a grid of red points, a green path, a yellow arrow and a
+    4 x 4 map (white, a black centre, a row of unknown cells) on the paper look's ground and white world."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     cubes = BlenderCubeSet(1)
-    cubes.set_cube_at_frame([0, 0, 0.25], [0, 0, 0], [0.5, 0.5, 0.5], 1, color=BLUE)
+    cubes.set_cube_at_frame([0, 0, 0.25], [0, 0, 0], [0.5, 0.5, 0.5], 1, color=BLUE, alpha=cube_alpha)
     flush_primitives()
     grid = np.mgrid[0:5, 0:5].reshape(2, -1).T * 0.1
     add_points(np.c_[grid + np.array([0.55, -0.2]), np.full(len(grid), 0.3)], colors=RED, radius=0.045)
@@ -85,9 +86,9 @@ def colours_at_places(scene: Any, path: Path) -> dict[str, np.ndarray]:
     return out
 
 
-def render_scene(engine: str, tmp_path: Path) -> dict[str, np.ndarray]:
-    scene = build_scene()
-    out = render.render_still(tmp_path / f"{engine.lower()}.png", engine=engine, resolution=(160, 120),
+def render_scene(engine: str, tmp_path: Path, cube_alpha: float = 1.0) -> dict[str, np.ndarray]:
+    scene = build_scene(cube_alpha)
+    out = render.render_still(tmp_path / f"{engine.lower()}_{cube_alpha:g}.png", engine=engine, resolution=(160, 120),
                               samples={"WORKBENCH": 1, "EEVEE": 2, "CYCLES": 8}[engine], quality="draft")
     return colours_at_places(scene, out)
 
@@ -112,6 +113,26 @@ def test_workbench_shows_every_colour_source_in_one_picture(tmp_path: Path) -> N
     seen = render_scene("WORKBENCH", tmp_path)
     assert bpy.context.scene.display.shading.color_type == "VERTEX"
     assert_every_source_shows(seen, "WORKBENCH")
+
+
+def test_a_translucent_object_fades_in_workbench_and_the_other_colours_still_show(tmp_path: Path) -> None:
+    _engine_or_skip("WORKBENCH")
+    solid = render_scene("WORKBENCH", tmp_path)
+    seen = render_scene("WORKBENCH", tmp_path, cube_alpha=0.4)
+    shading = bpy.context.scene.display.shading
+    assert (shading.color_type, shading.light) == ("VERTEX", "STUDIO")  # the points' and map's colours carry data
+    for place in ("points", "path", "arrow", "map_black", "map_unknown", "background"):
+        np.testing.assert_allclose(seen[place], solid[place], atol=0.05, err_msg=place)
+    # the cube opaque, its blue mixed with the white world by its alpha: lighter, still blue
+    r, g, b = seen["cube"]
+    assert b > r + 0.1 and seen["cube"].mean() > solid["cube"].mean() + 0.15, (seen["cube"], solid["cube"])
+    scene = bpy.context.scene
+    fade = input_identifier(bpy.data.node_groups[OBJECT_COLOR_MODIFIER], FADE_INPUT)
+    cube = next(obj for obj in scene.objects if obj.name.startswith("CubeSet"))
+    assert cube.modifiers[OBJECT_COLOR_MODIFIER][fade] == 1.0
+    scene.render.engine = "CYCLES"  # Cycles draws the alpha itself: the fade is taken off
+    scene_helpers.apply_look(scene, "draft")
+    assert cube.modifiers[OBJECT_COLOR_MODIFIER][fade] == 0.0
 
 
 def test_workbench_eevee_and_cycles_agree_on_one_scene(tmp_path: Path) -> None:

@@ -10,7 +10,7 @@ import bpy
 import numpy as np
 
 from apollo_blender_core.blender import compat
-from apollo_blender_core.blender.attribute_colors import show_object_colors, shows_attribute_colors
+from apollo_blender_core.blender.attribute_colors import fade_object_colors, show_object_colors, shows_attribute_colors
 from apollo_blender_core.blender.displays.points import MESH_POINTS_INPUT
 from apollo_blender_core.blender.displays.spans import set_display_input
 from apollo_blender_core.blender.materials import COLOR_ATTRIBUTE, FADE_PROPERTY, MESH_COLORS_PROPERTY
@@ -43,7 +43,9 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     mesh spheres (it draws point clouds grey). When no visible object has colours of its own (per point, per vertex,
     per cell) it shows ``obj.color`` directly, and when some visible object is translucent it shows ``obj.color``
     with alpha (the *Attribute* mode is opaque), in flat light, because its studio light greys out colours seen
-    through alpha; objects marked to fade (``apollo_fade``: a figure's older ghosts) are not translucent there but
+    through alpha; but when colours of their own show too (a trail by time, a scan by range), those keep the
+    *Attribute* mode and studio light, and the translucent objects are drawn opaque there, their colour faded over
+    the world's by their alpha; objects marked to fade (``apollo_fade``: a figure's older ghosts) are not translucent there but
     opaque, their colour mixed with the world's by their alpha, so they keep the studio light and the colours of
     everything else. EEVEE: soft shadows and ray tracing, except in a draft (on software OpenGL they cost half of a
     draft's time). ``quality`` (``draft``, ``preview``, ``final``) picks the Workbench
@@ -59,6 +61,8 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     _show_fades(scene, engine == "WORKBENCH")
     if engine == "WORKBENCH":
         _workbench_look(scene, quality)
+    else:  # EEVEE and Cycles draw alpha themselves
+        fade_object_colors(scene, None)
     scene.view_settings.view_transform = "Standard"
     # Workbench's studio light leaves light colours (the ground seen at a grazing angle) mid-grey
     studio = engine == "WORKBENCH" and scene.display.shading.light == "STUDIO"
@@ -82,11 +86,20 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     return scene
 
 
+def _world_rgb(scene: Any) -> Any:
+    return np.asarray(scene.world.color if scene.world is not None else PAPER_BACKGROUND_RGB, np.float64)
+
+
+def _is_ground(obj: Any) -> bool:
+    """Whether ``obj`` is the ground plane, whose colour attribute only repeats its one colour."""
+    return bool(obj.name == GROUND_NAME)
+
+
 def _show_fades(scene: Any, workbench: bool) -> None:
     """Objects marked with ``apollo_fade``: in Workbench opaque, their colour mixed with the world colour by their
     alpha (and their mesh's own colours replaced by the mean colour, which Workbench shows of them anyway); in EEVEE
     and Cycles their colour, alpha and mesh colours as marked."""
-    world = np.asarray(scene.world.color if scene.world is not None else PAPER_BACKGROUND_RGB, np.float64)
+    world = _world_rgb(scene)
     for obj in scene.objects:
         fade = obj.get(FADE_PROPERTY)
         if fade is None:
@@ -103,12 +116,16 @@ def _show_fades(scene: Any, workbench: bool) -> None:
 def _workbench_look(scene: Any, quality: str) -> None:
     shading = scene.display.shading
     translucent = _has_translucent_objects(scene)
-    shading.light = "FLAT" if translucent else "STUDIO"
-    # object colours alone: Workbench shows them itself (the modifiers would cost 3-4x a frame of 2000 markers)
-    attribute_mode = not translucent and any(shows_attribute_colors(obj) for obj in _visible_mesh_like(scene))
+    shown = _visible_mesh_like(scene)
+    # object colours alone: Workbench shows them itself (the modifiers would cost 3-4x a frame of 2000 markers);
+    # with translucent objects too, only colours that carry data (a trail by time, a scan by range) are worth
+    # drawing those objects opaque for, faded over the world like a faded ghost
+    attribute_mode = any(shows_attribute_colors(obj) for obj in shown if not (translucent and _is_ground(obj)))
+    shading.light = "FLAT" if translucent and not attribute_mode else "STUDIO"
     shading.color_type = "VERTEX" if attribute_mode else "OBJECT"
     if attribute_mode:
         show_object_colors(scene)
+    fade_object_colors(scene, _world_rgb(scene) if attribute_mode and translucent else None)
     shading.studio_light = "Default"
     shading.use_world_space_lighting = False
     shading.show_shadows = quality != "draft"  # cast shadows cost ~8 passes on software OpenGL: drafts go without
