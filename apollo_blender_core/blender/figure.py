@@ -19,7 +19,7 @@ figure's replay and its :class:`~apollo_blender_core.planning.figure.model.Figur
 - one camera per planned camera, ``figure/camera/<name>``;
 - the animated robots hidden (their collections hidden in renders and the viewport): only the ghosts show them;
 - on every object of the trail tracks the plan draws, ``apollo_trail = <frame>``; trail tracks it does not draw are
-  hidden;
+  hidden, as are the displays the plan leaves out (``hidden_displays``);
 - the scene custom property ``apollo_figure_panels``: the panels as JSON (per panel its frame, time, camera
   object, ghost collections shown, resolution, label and caption), so that a saved ``.blend`` alone is enough to
   render any panel: :func:`show_panel` reads it, :func:`render_panel` renders one, :func:`render_panels` them
@@ -126,6 +126,10 @@ def apply_figure_plan(result: Any, plan: FigurePlan) -> FigureScene:
     for collection in result.built.robot_collections:
         collection.hide_render = collection.hide_viewport = True
     figure.trail_objects = _mark_trails(result.built.display_collections, plan.trails, figure.problems)
+    for topic in plan.hidden_displays:
+        collection = result.built.display_collections.get(topic)
+        if collection is not None:
+            collection.hide_render = collection.hide_viewport = True
     for camera in plan.cameras:
         figure.cameras[camera.name] = _add_camera(camera, root)
     figure.panels = _panel_specs(plan, figure)

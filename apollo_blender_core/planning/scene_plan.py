@@ -118,6 +118,7 @@ class ScenePlan:
         timings_s: wall time per stage (read, robot, plan, displays).
         notes: lines to tell the user about choices made for them (a robot's neighbourhood framed in a still).
         display_options: the options the displays and trails were planned with.
+        display_topics: the display topics asked for (None: every topic of a displayed type).
     """
 
     source: Path
@@ -134,6 +135,7 @@ class ScenePlan:
     picture: PictureCamera | None = None
     notes: list[str] = field(default_factory=list)
     display_options: DisplayOptions = field(default_factory=DisplayOptions)
+    display_topics: tuple[str, ...] | None = None
 
     @property
     def chains(self) -> list[Chain | None]:
@@ -266,7 +268,8 @@ def plan_scene(
                      displays=tracks, camera=camera, look=look,
                      ground_z=ground_under_maps(ground_height(ground_z, framing, bool(robot_sources)), tracks),
                      problems=problems, timings_s=clock.timings_s, picture=picture, notes=notes,
-                     display_options=display_options)
+                     display_options=display_options,
+                     display_topics=None if display_topics is None else tuple(display_topics))
 
 
 def display_reading(options: DisplayOptions, topics: Collection[str] | None) -> DisplayReading | None:

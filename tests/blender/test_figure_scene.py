@@ -329,3 +329,21 @@ def test_a_planned_figure_applies_poses_cameras_trails_and_panels(planned: Any, 
     assert len(cameras) == (len(plan.panels) if plan.kind == "views" else 1)
     paths = render_panels(result.scene, tmp_path, quality="draft")
     assert [png(p).shape[1::-1] for p in paths] == [plan.layout.panel_px] * len(plan.panels)
+
+
+def test_odometry_along_the_drawn_trail_is_hidden_and_other_displays_show(tmp_path: Path) -> None:
+    from support.display_session import DISPLAY_TOPICS, S, T0, display_message
+
+    topics = {topic: (DISPLAY_TOPICS[topic], lambda ns, k, topic=topic: display_message(topic, ns, k))
+              for topic in ("/odom", "/goal")}
+    path = write_robot_session(tmp_path / "odom.apollo", topics, [T0 + round(t * S) for t in (0.2, 0.7, 1.2)])
+    scene_plan = plan_scene(path, cache_dir=tmp_path / "cache", still=True, default_trails="figure")
+    plan = plan_figure(scene_plan, FigureOptions(width_in=1.0, dpi=64))
+    assert plan.trails == ("base_link",) and plan.hidden_displays == ("/odom",)
+    result = apply_scene_plan(scene_plan)
+    apply_figure_plan(result, plan)
+    collections = result.built.display_collections
+    assert collections["/odom"].hide_render and collections["/odom"].hide_viewport
+    assert not collections["/goal"].hide_render
+    odometry_objects = {obj.name for obj in collections["/odom"].all_objects}
+    assert odometry_objects and not odometry_objects & {obj.name for obj in rendered_objects(result.scene)}

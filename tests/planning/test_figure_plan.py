@@ -295,6 +295,24 @@ def test_the_figure_trail_is_a_fixed_arms_tool_and_a_mobile_robots_base(arm: Sce
     assert len(plan_figure(arm, FigureOptions(trails=("tool",))).notes) == 0  # asked for: nothing to say
 
 
+def test_odometry_arrows_along_a_drawn_trail_are_left_out_unless_the_displays_were_chosen(arm: ScenePlan) -> None:
+    import dataclasses
+
+    from apollo_blender_core.planning.displays.model import DisplayCounts, DisplayTrack
+    from apollo_blender_core.session.decode.poses import ODOMETRY_TYPE
+
+    odometry = DisplayTrack("/odom", ODOMETRY_TYPE, "arrows", None, DisplayCounts())
+    poses = DisplayTrack("/goal", "geometry_msgs/msg/PoseStamped", "arrows", None, DisplayCounts())
+    with_odometry = dataclasses.replace(arm, displays=[odometry, poses, *arm.displays])
+    figure = plan_figure(with_odometry, FigureOptions())
+    assert figure.trails == ("tool",) and figure.hidden_displays == ("/odom",)
+    assert any("odometry arrows of /odom are left out" in note for note in figure.notes)
+    untrailed = dataclasses.replace(arm, displays=[odometry, poses])  # no trail: nothing draws the path
+    assert plan_figure(untrailed, FigureOptions()).hidden_displays == ()
+    chosen = dataclasses.replace(with_odometry, display_topics=("/odom",))
+    assert plan_figure(chosen, FigureOptions()).hidden_displays == ()
+
+
 def test_a_still_arm_gets_no_tool_trail(tmp_path: Path) -> None:
     path = tmp_path / "still.mcap"
     with SessionWriter(path) as writer:

@@ -169,6 +169,7 @@ class FigurePlan:
         cameras, panels, layout: what each panel renders and where it goes.
         legend: the colour bars the page shows.
         notes: choices made for the user, to print.
+        hidden_displays: display topics the figure leaves out (their ``displays/<topic>`` collections hidden).
     """
 
     kind: str
@@ -179,3 +180,4 @@ class FigurePlan:
     layout: PageLayout
     legend: tuple[LegendBar, ...] = ()
     notes: tuple[str, ...] = field(default_factory=tuple)
+    hidden_displays: tuple[str, ...] = ()

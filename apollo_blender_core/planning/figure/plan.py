@@ -58,6 +58,7 @@ from apollo_blender_core.planning.picture import FRAME_MARGIN, LENS_MM, plan_pic
 from apollo_blender_core.planning.replay_plan import NS_PER_S, ReplayPlan
 from apollo_blender_core.planning.scene_geometry import frame_points_orthographic, look_rotation, view_direction
 from apollo_blender_core.planning.scene_plan import ScenePlan
+from apollo_blender_core.session.decode.poses import ODOMETRY_TYPE
 from apollo_blender_core.planning.trails import (
     MIN_TOOL_TRAIL_M,
     TRAIL_KIND,
@@ -515,10 +516,22 @@ def plan_figure(scene_plan: ScenePlan, options: FigureOptions) -> FigurePlan:
     cameras = tuple(plan_camera(name, points, layout.panel_px, has_robot=bool(replay.robots)) for name in names)
     trails = tuple(trail_frame(track) for track in trail_tracks(scene_plan))
     notes = list(instants.notes) + _trail_notes(scene_plan, options, trails)
+    hidden = redundant_odometry(scene_plan, trails)
+    if hidden:
+        notes.append(f"the odometry arrows of {', '.join(hidden)} are left out: the trail draws the path they mark "
+                     "(--displays naming the topic keeps them)")
     if not replay.robots:
         notes.append(f"{scene_plan.source.name} replays no robot: the panels show its displays and trails at their "
                      "instants (a robot's description, --urdf/--urdd, adds ghosts)")
     if kind == "strip" and options.ghost_links is not None:
         notes.append("--ghost-links: a strip draws the whole robot in each panel; ignored")
     return FigurePlan(kind=kind, ghosts=tuple(ghosts), trails=trails, cameras=cameras, panels=tuple(panels),
-                      layout=layout, legend=tuple(legend), notes=tuple(notes))
+                      layout=layout, legend=tuple(legend), notes=tuple(notes), hidden_displays=hidden)
+
+
+def redundant_odometry(scene_plan: ScenePlan, trails: Sequence[str]) -> tuple[str, ...]:
+    """The odometry topics a figure leaves out: with a trail drawn, their arrows along the same path hide its colours
+    by time; unless the displays were chosen (``display_topics``), which keeps what was asked for."""
+    if not trails or scene_plan.display_topics is not None:
+        return ()
+    return tuple(track.topic for track in scene_plan.displays if track.msgtype == ODOMETRY_TYPE)
