@@ -10,12 +10,12 @@ figure's replay and its :class:`~apollo_blender_core.planning.figure.model.Figur
   carrying the custom properties ``apollo_robot``, ``apollo_link`` and ``apollo_time_s``. A ghost's colour and
   alpha live on its objects (:mod:`.materials`): the robot's own colours when the ghost has none; a translucent
   ghost is marked to fade (``apollo_fade``), which Workbench draws opaque, mixed with the background by its alpha,
-  and EEVEE and Cycles translucent. A link that a later ghost shows at the same pose (within a quarter pixel) in the same panels is hidden
-  (:func:`~apollo_blender_core.planning.figure.overlap.covered_links`), so static links are drawn once, in the
-  latest colour; an earlier ghost's surfaces are inset a fraction of a millimetre per later ghost in its panels
-  (:func:`~apollo_blender_core.planning.figure.overlap.inset_steps`, a Displace modifier), so where a turning link
-  keeps part of its surface in place the later copy shows and the two never flicker; in Workbench only the latest
-  ghost (the one not inset) casts a shadow;
+  and EEVEE and Cycles translucent. A link that a later ghost shows at the same pose (within a quarter pixel) in
+  the same panels is hidden (:func:`~apollo_blender_core.planning.figure.overlap.covered_links`), so static links
+  are drawn once, in the latest colour; an earlier ghost's surfaces are inset a fraction of a millimetre per
+  later ghost in its panels (:func:`~apollo_blender_core.planning.figure.overlap.inset_steps`, a Displace
+  modifier), so where a turning link keeps part of its surface in place the later copy shows and the two never
+  flicker; in Workbench only the latest ghost (the one not inset) casts a shadow;
 - one camera per planned camera, ``figure/camera/<name>``;
 - the animated robots hidden (their collections hidden in renders and the viewport): only the ghosts show them;
 - on every object of the trail tracks the plan draws, ``apollo_trail = <frame>``; trail tracks it does not draw are

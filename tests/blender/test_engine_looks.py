@@ -124,7 +124,7 @@ def test_a_translucent_object_fades_in_workbench_and_the_other_colours_still_sho
     for place in ("points", "path", "arrow", "map_black", "map_unknown", "background"):
         np.testing.assert_allclose(seen[place], solid[place], atol=0.05, err_msg=place)
     # the cube opaque, its blue mixed with the white world by its alpha: lighter, still blue
-    r, g, b = seen["cube"]
+    r, _, b = seen["cube"]
     assert b > r + 0.1 and seen["cube"].mean() > solid["cube"].mean() + 0.15, (seen["cube"], solid["cube"])
     scene = bpy.context.scene
     fade = input_identifier(bpy.data.node_groups[OBJECT_COLOR_MODIFIER], FADE_INPUT)

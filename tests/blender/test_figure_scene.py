@@ -332,7 +332,7 @@ def test_a_planned_figure_applies_poses_cameras_trails_and_panels(planned: Any, 
 
 
 def test_odometry_along_the_drawn_trail_is_hidden_and_other_displays_show(tmp_path: Path) -> None:
-    from support.display_session import DISPLAY_TOPICS, S, T0, display_message
+    from support.display_session import DISPLAY_TOPICS, T0, S, display_message
 
     topics = {topic: (DISPLAY_TOPICS[topic], lambda ns, k, topic=topic: display_message(topic, ns, k))
               for topic in ("/odom", "/goal")}

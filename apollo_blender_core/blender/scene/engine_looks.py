@@ -45,10 +45,10 @@ def apply_look(scene: Any | None = None, quality: str = "preview") -> Any:
     with alpha (the *Attribute* mode is opaque), in flat light, because its studio light greys out colours seen
     through alpha; but when colours of their own show too (a trail by time, a scan by range), those keep the
     *Attribute* mode and studio light, and the translucent objects are drawn opaque there, their colour faded over
-    the world's by their alpha; objects marked to fade (``apollo_fade``: a figure's older ghosts) are not translucent there but
-    opaque, their colour mixed with the world's by their alpha, so they keep the studio light and the colours of
-    everything else. EEVEE: soft shadows and ray tracing, except in a draft (on software OpenGL they cost half of a
-    draft's time). ``quality`` (``draft``, ``preview``, ``final``) picks the Workbench
+    the world's by their alpha; objects marked to fade (``apollo_fade``: a figure's older ghosts) are not
+    translucent there but opaque, their colour mixed with the world's by their alpha, so they keep the studio light
+    and the colours of everything else. EEVEE: soft shadows and ray tracing, except in a draft (on software OpenGL
+    they cost half of a draft's time). ``quality`` (``draft``, ``preview``, ``final``) picks the Workbench
     anti-aliasing: ``draft`` one pass with the post-process filter (FXAA), so text edges stay smooth at 1 sample,
     and no cast shadows (on software OpenGL they cost about eight times the rest of a Workbench frame).
     """

@@ -58,7 +58,6 @@ from apollo_blender_core.planning.picture import FRAME_MARGIN, LENS_MM, plan_pic
 from apollo_blender_core.planning.replay_plan import NS_PER_S, ReplayPlan
 from apollo_blender_core.planning.scene_geometry import frame_points_orthographic, look_rotation, view_direction
 from apollo_blender_core.planning.scene_plan import ScenePlan
-from apollo_blender_core.session.decode.poses import ODOMETRY_TYPE
 from apollo_blender_core.planning.trails import (
     MIN_TOOL_TRAIL_M,
     TRAIL_KIND,
@@ -66,6 +65,7 @@ from apollo_blender_core.planning.trails import (
     tool_link,
     trail_frame,
 )
+from apollo_blender_core.session.decode.poses import ODOMETRY_TYPE
 
 FIGURE_CAMERA = "figure"
 """The camera of a ghost figure and of every strip panel."""
@@ -145,11 +145,10 @@ def figure_span(options: FigureOptions) -> tuple[float | None, float | None]:
     bad = [t for t in seconds if not (math.isfinite(t) and t >= 0)]
     if bad:
         raise OptionError(f"{name} instants must be seconds >= 0 from the start of the run, got {bad[0]}")
-    strip = name == "--strip"
-    start = options.from_s if options.from_s is not None or strip else min(seconds)
     end = options.to_s if options.to_s is not None else max(seconds)
-    if strip:
-        return start, (end if end > (start or 0.0) else options.to_s)
+    if name == "--strip":
+        return options.from_s, (end if end > (options.from_s or 0.0) else options.to_s)
+    start = options.from_s if options.from_s is not None else min(seconds)
     if end <= start:  # one instant: the run up to it (or, at the very start, from it on)
         return (options.from_s, end) if end > (options.from_s or 0.0) else (start, options.to_s)
     return start, end
