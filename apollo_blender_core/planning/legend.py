@@ -2,11 +2,11 @@
 
 One vertical bar per colour-mapped value of the displays (:class:`~apollo_blender_core.planning.displays.points.
 ColorScale`: a point topic coloured by intensity, height or range), in the top-right corner on a light panel:
-the value's name and unit above the bar (``height (m)``; with several bars, the topic first), the value at the
-top, the middle and the bottom of the bar beside it (a value that is the same everywhere: one swatch of the map's
-middle colour and its value). Everything is sized from the picture's height (the font is
-3.2 % of it, never under 10 px), so a draft and a final render carry the same legend and it stays legible when a
-figure is printed at column width.
+the value's name and unit above the bar (``height, m``, as a figure writes ``time, s``; with several bars, the
+topic first), the value at the top, the middle and the bottom of the bar beside it (a value that is the same
+everywhere: one swatch of the map's middle colour and its value). Everything is sized from the picture's height
+(the font is 3.2 % of it, never under 10 px), so a draft and a final render carry the same legend and it stays
+legible when a figure is printed at column width.
 
 Drawing needs Pillow (``pip install pillow``; the ``figures`` extra); nothing else here does.
 """
@@ -45,7 +45,7 @@ class LegendEntry:
     scale: ColorScale
 
     def title(self, with_topic: bool) -> str:
-        name = f"{self.scale.field} ({self.scale.unit})" if self.scale.unit else self.scale.field
+        name = f"{self.scale.field}, {self.scale.unit}" if self.scale.unit else self.scale.field
         return f"{self.topic} {name}" if with_topic else name
 
 

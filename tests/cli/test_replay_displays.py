@@ -153,7 +153,7 @@ def test_legend_draws_the_colour_bar_of_the_cloud_on_the_still(tmp_path: Path, s
     code = main(["replay", str(session), "--render", str(still), "--quiet", "--cache-dir", str(tmp_path / "cache"),
                  "--displays", "/points", "--legend", "--quality", "draft", "--resolution", "320x180"])
     out = capsys.readouterr().out
-    assert code == 0 and "legend on 1 picture(s): /points height (m)" in out
+    assert code == 0 and "legend on 1 picture(s): /points height, m" in out
     pixels = np.asarray(image.open(still).convert("RGB")).astype(float)
     corner = pixels[:90, 240:].reshape(-1, 3)  # the legend's corner: the map's ends are there
     for end in (0.0, 1.0):

@@ -187,7 +187,7 @@ def test_a_panel_of_another_size_is_fitted_and_centred(tmp_path: Path) -> None:
 @pytest.mark.parametrize("width_in", [3.5, 7.0])
 def test_the_pdf_is_the_page_in_points_with_text_and_vector_bars(tmp_path: Path, width_in: float) -> None:
     layout = plan_page(3, None, width_in, 300, 4 / 3, True, 2)
-    scan = LegendBar("/scan height (m)", -0.5, 2.5, np.array([[0.0, 0.0, 0.5, 1.0], [0.9, 0.1, 0.0, 1.0]]))
+    scan = LegendBar("/scan height, m", -0.5, 2.5, np.array([[0.0, 0.0, 0.5, 1.0], [0.9, 0.1, 0.0, 1.0]]))
     png, pdf = tmp_path / "fig.png", tmp_path / "fig.pdf"
     assert compose_page(layout, solid_pngs(tmp_path, layout), panels_of(3), [TIME_BAR, scan], png, pdf) == [png, pdf]
     data = pdf.read_bytes()
@@ -197,7 +197,7 @@ def test_the_pdf_is_the_page_in_points_with_text_and_vector_bars(tmp_path: Path,
     assert float(media.group(1)) == pytest.approx(width_in * 72, abs=1e-3)
     assert float(media.group(2)) == pytest.approx(layout.size_px[1] * 72 / 300, abs=1e-3)
     content = b"\n".join(pdf_streams(data))
-    for text in ("t = 0.0 s, cap0", "t = 2.0 s, cap1", "t = 4.0 s, cap2", "time, s", "/scan height \\(m\\)",
+    for text in ("t = 0.0 s, cap0", "t = 2.0 s, cap1", "t = 4.0 s, cap2", "time, s", "/scan height, m",
                  "4.0", "-0.5", "2.5"):
         assert f"({text}) Tj".encode() in content, text
     assert content.count(b" sh") >= 2  # one gradient shading per bar: vectors, not pixels

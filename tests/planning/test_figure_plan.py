@@ -363,7 +363,7 @@ def test_a_log_without_a_robot_makes_panels_of_its_displays_and_trail(tmp_path: 
                       default_trails="figure")
     figure = plan_figure(plan, FigureOptions(strip_s=(0.0, 2.0, 4.0)))
     assert figure.ghosts == () and figure.trails == ("base_link",) and len(figure.panels) == 3
-    assert "replays no robot" in figure.notes[-1] and [b.title for b in figure.legend] == ["time, s", "range (m)"]
+    assert "replays no robot" in figure.notes[-1] and [b.title for b in figure.legend] == ["time, s", "range, m"]
     framing = plan.framing
     assert framing is not None and inside(figure.cameras[0], framing.points)  # the scans as well as the trail
     with pytest.raises(FigureError, match="nothing to frame"):

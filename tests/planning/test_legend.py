@@ -115,7 +115,7 @@ def test_legend_entries_come_from_colour_mapped_tracks_only() -> None:
               DisplayTrack("/scan", "t", "points", Geometry((HEIGHT,)), DisplayCounts()),
               DisplayTrack("/plan", "t", "lines", object(), DisplayCounts())]
     assert legend_entries(tracks) == [LegendEntry("/scan", HEIGHT)]
-    assert LegendEntry("/scan", HEIGHT).title(False) == "height (m)"
+    assert LegendEntry("/scan", HEIGHT).title(False) == "height, m"
     assert LegendEntry("/i", ColorScale("intensity", "", 0, 1, "gray")).title(True) == "/i intensity"
 
 
