@@ -20,6 +20,7 @@ import numpy as np
 
 from apollo_blender_core.planning.figure.model import FigureCamera, FigurePlan, FloatArray, Ghost
 from apollo_blender_core.planning.picture import SENSOR_MM
+from apollo_blender_core.planning.scene_geometry import lens_tangents
 
 SAME_POSE_M = 1e-6
 """The default tolerance of :func:`covered_links`: no entry of two poses' difference exceeds it (metres for the
@@ -33,9 +34,11 @@ at a figure's distances, far less than a pixel."""
 
 def pixel_size_m(camera: FigureCamera) -> float:
     """The width in metres one pixel of ``camera`` covers where it is aimed (its frame's centre)."""
-    width_m = (camera.placement.ortho_scale if camera.orthographic
-               else camera.placement.distance * SENSOR_MM / camera.lens_mm)
-    return float(width_m) / max(camera.resolution)
+    width, height = camera.resolution
+    if camera.orthographic:  # the scale spans the larger side, as the sensor does
+        return float(camera.placement.ortho_scale) / max(width, height)
+    tan_x, _ = lens_tangents(camera.lens_mm, SENSOR_MM, width, height)
+    return 2.0 * float(camera.placement.distance) * tan_x / width
 
 
 def pose_tolerances(plan: FigurePlan) -> tuple[float, ...]:
